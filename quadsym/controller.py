@@ -1,0 +1,146 @@
+"""One sample of the complete controller of section 3, as a CasADi function and in Python.
+
+position (16) -> desired thrust and attitude (26)-(27) -> Omega_d (omega_d.py) ->
+quaternion error (29) -> attitude torque (32) -> rotor speeds from (10), clipped.
+
+The function ``quadsym_ctrl_step(x[13], ref[3], mem[8], theta[25]) -> (w[4], mem[8],
+aux[29])`` is what the simulator, the C export and the analysis all call; orders are in
+:mod:`quadsym.layout` and :data:`quadsym.params.CONTROLLER_THETA_NAMES`.
+"""
+from dataclasses import replace
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from . import layout, omega_d as omd
+from .attitude_control import attitude_control
+from .desired_attitude import desired_quaternion, desired_thrust_attitude
+from .model import mixer, mixer_inverse
+from .params import (CONTROLLER_THETA_NAMES, ParameterError, Params, Theta,
+                     controller_theta)
+from .position_control import position_control
+from .powers import sig, sig_floored
+from .quaternion import normalize, quaternion_error, euler_to_quaternion
+
+#: A state quaternion whose norm differs from 1 by more than this is rejected as bad input;
+#: a smaller deviation is normalised.
+QUATERNION_NORM_TOLERANCE = 0.1
+
+INPUT_NAMES = ("x", "ref", "mem", "theta")
+OUTPUT_NAMES = ("w", "mem_next", "aux")
+
+
+def controller_expressions(x, ref, mem, th, exponents, omega_d_mode, exact_floor=1e-4):
+    """Symbolic controller step; returns ``(w, mem_next, aux)`` expressions.
+
+    ``th`` is a :class:`Theta` over CONTROLLER_THETA_NAMES; ``exponents`` =
+    (alpha_1, alpha_2, r_2, r_3) as Python numbers.
+    """
+    a1, a2, r2, r3 = exponents
+    p, v, Om = x[layout.P], x[layout.V], x[layout.OMEGA]
+    q = normalize(x[layout.Q])
+    mu = position_control(p, v, ref, th.K_p, th.K_d, a1, a2)
+    T_d, phi_d, theta_d, q_d = desired_quaternion(mu, th.m, th.g, th.psi_d)
+
+    if omega_d_mode == "backward":
+        q_trk, W_d, dW_d, mem_next = omd.backward(q_d, mem, th.h)
+    elif omega_d_mode == "filter":
+        q_trk, W_d, dW_d, mem_next = omd.command_filter(q_d, mem, th.h, th.filter_wn, th.filter_zeta)
+    elif omega_d_mode == "zero":
+        q_trk, W_d, dW_d, mem_next = omd.zero(q_d)
+    elif omega_d_mode == "exact":
+        def floored(y, a):
+            return sig_floored(y, a, exact_floor)
+        z = x[0:6]
+        mu_f = position_control(p, v, ref, th.K_p, th.K_d, a1, a2, signed_power=floored)
+        _, phf, thf = desired_thrust_attitude(mu_f, th.m, th.g, th.psi_d)
+        q_df = euler_to_quaternion(phf, thf, th.psi_d)
+        W_d, dW_d = omd.exact(q_df, z, ca.vertcat(v, mu_f))
+        q_trk, mem_next = q_d, ca.vertcat(1.0, q_d, W_d)
+    else:
+        raise ParameterError(f"omega_d = {omega_d_mode!r} must be one of {omd.__name__} modes "
+                             "('filter', 'backward', 'exact', 'zero')")
+
+    e = quaternion_error(q_trk, q)
+    tau = attitude_control(e, Om, W_d, dW_d, th.J, th.beta_1, th.beta_2, r2, r3)
+    w_sq = mixer_inverse(T_d, tau, th.b, th.kappa, th.d)
+    lo, hi = th.omega_min ** 2, th.omega_max ** 2
+    w_sq_c = ca.fmin(ca.fmax(w_sq, lo), hi)
+    n_clipped = ca.sum1((w_sq < lo) + (w_sq > hi))
+    w = ca.sqrt(w_sq_c)
+    produced = mixer(w_sq_c, th.b, th.kappa, th.d)
+    aux = ca.vertcat(mu, T_d, phi_d, theta_d, q_trk, W_d, dW_d, e, tau, produced, n_clipped)
+    return w, mem_next, aux
+
+
+@lru_cache(maxsize=None)
+def controller_function(exponents, omega_d_mode="filter", exact_floor=1e-4,
+                        name="quadsym_ctrl_step"):
+    """The CasADi ``Function`` of one controller step (cached per structure)."""
+    x = ca.SX.sym("x", layout.NX)
+    ref = ca.SX.sym("ref", layout.NREF)
+    mem = ca.SX.sym("mem", layout.NMEM)
+    theta = ca.SX.sym("theta", len(CONTROLLER_THETA_NAMES))
+    w, mem_next, aux = controller_expressions(
+        x, ref, mem, Theta(theta, CONTROLLER_THETA_NAMES), tuple(exponents), omega_d_mode,
+        exact_floor)
+    return ca.Function(name, [x, ref, mem, theta], [w, mem_next, aux],
+                       list(INPUT_NAMES), list(OUTPUT_NAMES))
+
+
+def check_vector(name, value, size):
+    """``value`` as a float vector of ``size``; raises ValueError naming it if not finite."""
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.size != size:
+        raise ValueError(f"{name} has {arr.size} elements, expected {size}")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        raise ValueError(f"{name}[{int(np.argmax(bad))}] = {arr[bad][0]!r} must be finite")
+    return arr
+
+
+def check_state(state):
+    x = check_vector("state", state, layout.NX)
+    n = float(np.linalg.norm(x[layout.Q]))
+    if abs(n - 1.0) > QUATERNION_NORM_TOLERANCE:
+        raise ValueError(f"state quaternion norm = {n:.6g} must be within "
+                         f"{QUATERNION_NORM_TOLERANCE} of 1")
+    return x
+
+
+class Controller:
+    """The controller of section 3 with its memory, one sample per :meth:`step`.
+
+    ``controller`` is ``"ft"`` (finite-time, eqs. 16 and 32) or ``"pd"`` (Remark 3);
+    ``omega_d`` overrides ``params.config.omega_d``.  ``step(state, ref)`` takes the
+    13-state (layout.STATE_NAMES, SI units, NED) and the desired position (m) and returns
+    the 4 rotor speeds (rad/s), after clipping to the vehicle's limits.  ``aux`` holds the
+    last step's diagnostics (layout.AUX_NAMES).
+    """
+
+    def __init__(self, controller="ft", omega_d=None, params=None):
+        params = Params() if params is None else params
+        if not isinstance(params, Params):
+            raise ParameterError(f"params = {params!r} must be a quadsym.Params")
+        self.params = params
+        self.kind = controller
+        self.gains = params.gains_for(controller)
+        self.config = params.config if omega_d is None else replace(params.config, omega_d=omega_d)
+        self.function = controller_function(self.gains.exponents(), self.config.omega_d,
+                                            self.config.exact_floor)
+        self.theta = controller_theta(params.vehicle, self.gains, self.config)
+        self.reset()
+
+    def reset(self):
+        """Clear the memory (previous q_d, Omega_d, filter state)."""
+        self.mem = np.zeros(layout.NMEM)
+        self.aux = np.full(layout.NAUX, np.nan)
+
+    def step(self, state, ref):
+        x = check_state(state)
+        r = check_vector("ref", ref, layout.NREF)
+        w, mem, aux = self.function(x, r, self.mem, self.theta)
+        self.mem = np.array(mem).reshape(-1)
+        self.aux = np.array(aux).reshape(-1)
+        return np.array(w).reshape(-1)

@@ -1,0 +1,88 @@
+"""The quadrotor plant of section 2.2 as CasADi expressions: eqs. (3), (7)-(10).
+
+Frames: inertial NED (z down, gravity +g along z); body frame with thrust along -b_z.
+State order is :data:`quadsym.layout.STATE_NAMES`.
+"""
+import casadi as ca
+
+from . import layout
+from .quaternion import E, rotation_matrix
+
+
+def position_dynamics_euler(T, m, g, phi, theta, psi):
+    """Eq. (3) as printed: (x'', y'', z'') from thrust T (N) and Z-Y-X Euler angles (rad)."""
+    return ca.vertcat(
+        -T / m * (ca.cos(phi) * ca.sin(theta) * ca.cos(psi) + ca.sin(phi) * ca.sin(psi)),
+        -T / m * (ca.cos(phi) * ca.sin(theta) * ca.sin(psi) - ca.sin(phi) * ca.cos(psi)),
+        -T / m * ca.cos(phi) * ca.cos(theta) + g)
+
+
+def position_dynamics(T, m, g, q):
+    """Eq. (3) written with the quaternion: p'' = g e3 - (T/m) R(q) e3 (m/s^2).
+
+    Identical to :func:`position_dynamics_euler` with the Euler angles of eq. (6).
+    """
+    return ca.vertcat(0, 0, g) - (T / m) * rotation_matrix(q)[:, 2]
+
+
+def attitude_dynamics(J, Omega, tau):
+    """Eq. (7), first line: dOmega/dt = J^-1 (-Omega x J Omega + tau) (rad/s^2)."""
+    return ca.solve(J, -ca.cross(Omega, J @ Omega) + tau)
+
+
+def quaternion_kinematics(q, Omega):
+    """Eq. (7), second line: dq/dt = 1/2 E(q) Omega."""
+    return 0.5 * E(q) @ Omega
+
+
+def mixer_matrix(b, kappa, d):
+    """The 4x4 matrix of eq. (10): [T, tau1, tau2, tau3] = M [w1^2, w2^2, w3^2, w4^2]."""
+    return ca.vertcat(
+        ca.horzcat(b, b, b, b),
+        ca.horzcat(0, d * b, 0, -d * b),
+        ca.horzcat(d * b, 0, -d * b, 0),
+        ca.horzcat(kappa, -kappa, kappa, -kappa))
+
+
+def mixer(w_sq, b, kappa, d):
+    """Eq. (10): thrust (N) and torques (N m) from squared rotor speeds (rad^2/s^2)."""
+    return mixer_matrix(b, kappa, d) @ w_sq
+
+
+def mixer_inverse(T, tau, b, kappa, d):
+    """Inverse of eq. (10) in closed form: squared rotor speeds for a thrust and torque.
+
+    w1^2 = T/4b + tau2/2db + tau3/4k,  w2^2 = T/4b + tau1/2db - tau3/4k,
+    w3^2 = T/4b - tau2/2db + tau3/4k,  w4^2 = T/4b - tau1/2db - tau3/4k.
+    May be negative (end of section 3); clipping is the caller's decision.
+    """
+    a, c, k = T / (4 * b), 1 / (2 * d * b), 1 / (4 * kappa)
+    return ca.vertcat(a + c * tau[1] + k * tau[2], a + c * tau[0] - k * tau[2],
+                      a - c * tau[1] + k * tau[2], a - c * tau[0] - k * tau[2])
+
+
+def disturbance(t, amplitude, frequency):
+    """Section 4.2: d_i(t) = A_i sin(w_i t) (paper: A = 0.8, 0.5, 0.2; w = 1.5, 2, 2)."""
+    return amplitude * ca.sin(frequency * t)
+
+
+def plant_rhs(x, w, t, th):
+    """dx/dt of the plant (3), (7) driven by rotor speeds ``w`` (rad/s) at time ``t`` (s).
+
+    ``th`` is a :class:`quadsym.params.Theta` over PLANT_THETA_NAMES.  Each rotor's lift
+    and drag torque are scaled by its effectiveness (1 = healthy).  The section 4.2
+    disturbance enters as a torque (N m, added to tau) and/or as an angular
+    acceleration (rad/s^2, added to dOmega/dt), as the parameter vector says.
+    """
+    p, v, q, Om = x[layout.P], x[layout.V], x[layout.Q], x[layout.OMEGA]
+    eff = ca.vertcat(th.eff_1, th.eff_2, th.eff_3, th.eff_4)
+    Tt = mixer(eff * w ** 2, th.b, th.kappa, th.d)
+    freq = ca.vertcat(th.dist_freq_1, th.dist_freq_2, th.dist_freq_3)
+    d_tau = disturbance(t, ca.vertcat(th.dist_torque_1, th.dist_torque_2, th.dist_torque_3), freq)
+    d_acc = disturbance(t, ca.vertcat(th.dist_accel_1, th.dist_accel_2, th.dist_accel_3), freq)
+    J = th.J
+    return ca.vertcat(
+        v,
+        position_dynamics(Tt[0], th.m, th.g, q),
+        quaternion_kinematics(q, Om),
+        attitude_dynamics(J, Om, Tt[1:4] + d_tau) + d_acc)

@@ -1,0 +1,63 @@
+"""Omega_d and dOmega_d/dt for eq. (32); the paper does not say how they are obtained.
+
+Eq. (28) relates them to the desired quaternion, dq_d/dt = 1/2 E(q_d) Omega_d, but q_d
+comes out of the position loop through (16) and (26) and its derivatives are not given.
+Each mode returns ``(q_track, Omega_d, dOmega_d, mem_next)`` where ``q_track`` is the
+quaternion the attitude loop tracks; memory layout is ``quadsym.layout.MEM_NAMES``:
+
+``"backward"``
+    What an embedded controller does: Omega_d = (2/h) vec(conj(q_d,k-1) (x) q_d,k)
+    (shortest arc), dOmega_d = (Omega_d,k - Omega_d,k-1)/h; zero until two (resp.
+    three) samples exist.  A step of the reference makes q_d jump, and these
+    differences then spike.
+``"filter"``
+    A second-order attitude command filter: a quaternion q_f with rate w_f driven towards
+    q_d by dw_f/dt = wn^2 (2 vec(conj(q_f) (x) q_d)) - 2 zeta wn w_f (semi-implicit
+    Euler at the controller rate).  The attitude loop tracks q_f, with Omega_d = w_f and
+    dOmega_d = dw_f/dt, which are consistent with (28) and bounded (by about wn^2).
+``"exact"``
+    Derivatives of q_d by CasADi AD along the designed position loop p'' = mu (15):
+    Omega_d = 2 E(q_d)^T dq_d/dt, dOmega_d its derivative along the same field.  sig^a is
+    floored (``exact_floor``) inside the differentiated expression so the unbounded
+    derivative of sig^a at 0 gives large but finite numbers, never NaN/Inf.
+``"zero"``
+    Omega_d = dOmega_d = 0 (regulation to a moving q_d without feedforward).
+"""
+import casadi as ca
+
+from . import quaternion as quat
+
+
+def _shortest(dq):
+    return ca.if_else(dq[0] >= 0, 1.0, -1.0) * dq[1:4]
+
+
+def backward(q_d, mem, h):
+    init, q_prev, w_prev = mem[0], mem[1:5], mem[5:8]
+    Omega_d = ca.if_else(init >= 1, (2.0 / h) * _shortest(quat.multiply(quat.conjugate(q_prev), q_d)),
+                         ca.DM.zeros(3))
+    dOmega_d = ca.if_else(init >= 2, (Omega_d - w_prev) / h, ca.DM.zeros(3))
+    mem_next = ca.vertcat(ca.fmin(init + 1, 2), q_d, Omega_d)
+    return q_d, Omega_d, dOmega_d, mem_next
+
+
+def command_filter(q_d, mem, h, wn, zeta):
+    init = mem[0]
+    q_f = ca.if_else(init >= 1, mem[1:5], q_d)
+    w_f = ca.if_else(init >= 1, mem[5:8], ca.DM.zeros(3))
+    dw_f = wn ** 2 * 2.0 * _shortest(quat.multiply(quat.conjugate(q_f), q_d)) - 2.0 * zeta * wn * w_f
+    w_next = w_f + h * dw_f
+    q_next = quat.normalize(q_f + 0.5 * h * quat.E(q_f) @ w_next)
+    return q_f, w_f, dw_f, ca.vertcat(1.0, q_next, w_next)
+
+
+def exact(q_d, z, field):
+    """``q_d`` an expression of the symbols ``z`` (p, v) built with floored powers; ``field`` dz/dt."""
+    dq_d = ca.jtimes(q_d, z, field)
+    Omega_d = 2.0 * quat.E(q_d).T @ dq_d
+    dOmega_d = ca.jtimes(Omega_d, z, field)
+    return Omega_d, dOmega_d
+
+
+def zero(q_d):
+    return q_d, ca.DM.zeros(3), ca.DM.zeros(3), ca.vertcat(1.0, q_d, ca.DM.zeros(3))

@@ -1,0 +1,57 @@
+"""Signed powers and saturations of Definitions 1 and 2 (eqs. 11-12), as CasADi expressions.
+
+The exponent is a Python number fixed when the expression is built (it is structural):
+an exponent of exactly 1 gives the plain linear expression, so that the PD baseline of
+Remark 3 is linear and differentiates correctly at 0 (CasADi differentiates
+``sign(x)*|x|`` to 0 at x = 0).
+"""
+import casadi as ca
+
+
+def _check_exponent(a, rule_low=0.0):
+    a = float(a)
+    if not (a >= rule_low) or a != a or a in (float("inf"),):
+        raise ValueError(f"exponent a = {a!r} must be a finite number >= {rule_low}")
+    return a
+
+
+def sig(x, a):
+    """sig^a(x) = sign(x) |x|^a, elementwise (Definition 1, eq. 11).
+
+    The value at 0 is 0 for every a >= 0 except a = 0, where it is sign(0) = 0.  For
+    0 < a < 1 the derivative at 0 is unbounded (CasADi returns NaN there); use
+    :func:`sig_floored` where a derivative is needed.
+    """
+    a = _check_exponent(a)
+    if a == 1.0:
+        return x
+    if a == 0.0:
+        return ca.sign(x)
+    return ca.sign(x) * ca.fabs(x) ** a
+
+
+def sig_floored(x, a, floor):
+    """sig^a with |x| floored at ``floor`` inside the power: x * max(|x|, floor)^(a-1).
+
+    Equal to sig^a(x) for |x| >= floor, linear (slope floor^(a-1)) inside; its
+    derivatives are bounded (by a floor^(a-1) and |a-1| floor^(a-2) ...), so AD through
+    it never yields NaN or Inf.  Used only where the paper's controller must be
+    differentiated (exact Omega_d, analysis).
+    """
+    a = _check_exponent(a)
+    if a == 1.0:
+        return x
+    if not floor > 0:
+        raise ValueError(f"floor = {floor!r} must be > 0")
+    return x * ca.fmax(ca.fabs(x), floor) ** (a - 1.0)
+
+
+def sat(x, a, signed_power=sig):
+    """sat_a(x) = sign(x) for |x| > 1, sig^a(x) for |x| <= 1 (Definition 2, eq. 12).
+
+    Written branch-free as sig^a(clip(x, -1, 1)), which is the same function.
+    """
+    a = _check_exponent(a)
+    if not a <= 1.0:
+        raise ValueError(f"exponent a = {a!r} of sat_a must be in [0, 1] (Definition 2)")
+    return signed_power(ca.fmin(ca.fmax(x, -1.0), 1.0), a)
