@@ -25,9 +25,13 @@ def position_dynamics(T, m, g, q):
     return ca.vertcat(0, 0, g) - (T / m) * rotation_matrix(q)[:, 2]
 
 
-def attitude_dynamics(J, Omega, tau):
-    """Eq. (7), first line: dOmega/dt = J^-1 (-Omega x J Omega + tau) (rad/s^2)."""
-    return ca.solve(J, -ca.cross(Omega, J @ Omega) + tau)
+def attitude_dynamics(J, Omega, tau, J_inv=None):
+    """Eq. (7), first line: dOmega/dt = J^-1 (-Omega x J Omega + tau) (rad/s^2).
+
+    ``J_inv``, if given, is used instead of solving with J (the simulator passes it).
+    """
+    rhs = -ca.cross(Omega, J @ Omega) + tau
+    return ca.solve(J, rhs) if J_inv is None else J_inv @ rhs
 
 
 def quaternion_kinematics(q, Omega):
@@ -66,23 +70,26 @@ def disturbance(t, amplitude, frequency):
     return amplitude * ca.sin(frequency * t)
 
 
-def plant_rhs(x, w, t, th):
+def plant_rhs(x, w, t, th, with_disturbance=True):
     """dx/dt of the plant (3), (7) driven by rotor speeds ``w`` (rad/s) at time ``t`` (s).
 
     ``th`` is a :class:`quadsym.params.Theta` over PLANT_THETA_NAMES.  Each rotor's lift
     and drag torque are scaled by its effectiveness (1 = healthy).  The section 4.2
     disturbance enters as a torque (N m, added to tau) and/or as an angular
-    acceleration (rad/s^2, added to dOmega/dt), as the parameter vector says.
+    acceleration (rad/s^2, added to dOmega/dt), as the parameter vector says;
+    ``with_disturbance=False`` leaves it out of the expression (a faster plant for
+    undisturbed runs).
     """
     p, v, q, Om = x[layout.P], x[layout.V], x[layout.Q], x[layout.OMEGA]
     eff = ca.vertcat(th.eff_1, th.eff_2, th.eff_3, th.eff_4)
     Tt = mixer(eff * w ** 2, th.b, th.kappa, th.d)
-    freq = ca.vertcat(th.dist_freq_1, th.dist_freq_2, th.dist_freq_3)
-    d_tau = disturbance(t, ca.vertcat(th.dist_torque_1, th.dist_torque_2, th.dist_torque_3), freq)
-    d_acc = disturbance(t, ca.vertcat(th.dist_accel_1, th.dist_accel_2, th.dist_accel_3), freq)
-    J = th.J
+    d_tau, d_acc = 0, 0
+    if with_disturbance:
+        freq = ca.vertcat(th.dist_freq_1, th.dist_freq_2, th.dist_freq_3)
+        d_tau = disturbance(t, ca.vertcat(th.dist_torque_1, th.dist_torque_2, th.dist_torque_3), freq)
+        d_acc = disturbance(t, ca.vertcat(th.dist_accel_1, th.dist_accel_2, th.dist_accel_3), freq)
     return ca.vertcat(
         v,
         position_dynamics(Tt[0], th.m, th.g, q),
         quaternion_kinematics(q, Om),
-        attitude_dynamics(J, Om, Tt[1:4] + d_tau) + d_acc)
+        attitude_dynamics(th.J, Om, Tt[1:4] + d_tau, th.J_inv) + d_acc)

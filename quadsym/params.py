@@ -274,6 +274,7 @@ CONTROLLER_THETA_NAMES = (
 
 PLANT_THETA_NAMES = (
     "m", "g", "Jxx", "Jxy", "Jxz", "Jyy", "Jyz", "Jzz", "b", "kappa", "d",
+    "Jixx", "Jixy", "Jixz", "Jiyy", "Jiyz", "Jizz",
     "dist_torque_1", "dist_torque_2", "dist_torque_3",
     "dist_accel_1", "dist_accel_2", "dist_accel_3",
     "dist_freq_1", "dist_freq_2", "dist_freq_3",
@@ -303,7 +304,9 @@ def plant_theta(vehicle: Vehicle, scenario: Scenario, effectiveness=(1.0, 1.0, 1
     if eff.shape != (4,) or np.any(eff < 0) or np.any(eff > 1):
         raise ParameterError(
             f"plant_theta.effectiveness = {effectiveness!r} must be 4 values in [0, 1]")
-    vals = _vehicle_vector(vehicle) + list(torque) + list(accel)
+    Ji = np.linalg.inv(vehicle.J_matrix)  # precomputed: the plant multiplies by J^-1
+    vals = _vehicle_vector(vehicle) + [Ji[0, 0], Ji[0, 1], Ji[0, 2], Ji[1, 1], Ji[1, 2], Ji[2, 2]]
+    vals += list(torque) + list(accel)
     vals += list(scenario.disturbance_frequency) + list(eff)
     return np.array(vals, dtype=float)
 
@@ -312,7 +315,7 @@ class Theta:
     """Attribute access to a flattened parameter vector (numeric or CasADi symbolic).
 
     ``Theta(vec, CONTROLLER_THETA_NAMES).K_p`` gives the 3-vector (K_px, K_py, K_pz);
-    ``.J`` the symmetric 3x3 inertia; any name in the list gives that entry.
+    ``.J`` the symmetric 3x3 inertia (``.J_inv`` its inverse, plant only); any name in the list gives that entry.
     """
 
     def __init__(self, vec, names):
@@ -325,12 +328,12 @@ class Theta:
         names = self.__dict__.get("_names", ())
         if name in names:
             return self._vec[names.index(name)]
-        if name in ("J",):
-            g = self.__getattr__
+        if name in ("J", "J_inv"):
+            g, k = self.__getattr__, "J" if name == "J" else "Ji"
             return self._ca.vertcat(
-                self._ca.horzcat(g("Jxx"), g("Jxy"), g("Jxz")),
-                self._ca.horzcat(g("Jxy"), g("Jyy"), g("Jyz")),
-                self._ca.horzcat(g("Jxz"), g("Jyz"), g("Jzz")))
+                self._ca.horzcat(g(k + "xx"), g(k + "xy"), g(k + "xz")),
+                self._ca.horzcat(g(k + "xy"), g(k + "yy"), g(k + "yz")),
+                self._ca.horzcat(g(k + "xz"), g(k + "yz"), g(k + "zz")))
         if name in ("K_p", "K_d"):
             ax = "pd"[name == "K_d"]
             return self._ca.vertcat(*(self.__getattr__(f"K_{ax}{a}") for a in "xyz"))
@@ -340,7 +343,7 @@ class Theta:
 __all__ = [
     "ParameterError", "Vehicle", "Gains", "ControllerConfig", "Scenario",
     "OMEGA_D_MODES", "DISTURBANCE_MODES", "CONTROLLER_THETA_NAMES", "PLANT_THETA_NAMES",
-    "controller_theta", "plant_theta", "Theta",
+    "controller_theta", "plant_theta", "Theta", "Params", "CONTROLLERS",
 ]
 
 

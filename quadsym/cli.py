@@ -1,0 +1,99 @@
+"""The ``quadsym`` command.
+
+``quadsym`` owns ``simulate`` and ``reproduce``; other packages add subcommands through
+the entry-point group ``quadsym.commands`` (declared in pyproject.toml): each entry point
+is a function ``register(subparsers)`` that adds its parser and sets ``func`` to a
+handler ``handler(args) -> int``.  So ``quadsym`` never imports ``codegen`` or
+``analysis``.  A wrong flag or value prints one line and exits with code 2.
+"""
+import argparse
+import sys
+from importlib.metadata import entry_points
+
+from .params import DISTURBANCE_MODES, OMEGA_D_MODES, ParameterError
+
+
+class UsageError(Exception):
+    """A command-line value that is well-formed but not acceptable (exit code 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def positive_float(text):
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (val > 0 and val != float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+    return val
+
+
+def add_common_flags(p):
+    """Flags shared by commands that fly the paper's controllers."""
+    p.add_argument("--controller", choices=("ft", "pd"), default="ft",
+                   help="finite-time (16)+(32) or the PD baseline of Remark 3")
+    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=None,
+                   help="how Omega_d and its derivative are obtained (default: filter)")
+    p.add_argument("--rate", type=positive_float, default=1000.0, help="controller rate, Hz")
+
+
+def _simulate(args):
+    from .simulation import simulate
+    tr = simulate(controller=args.controller, disturbance=args.disturbance,
+                  duration=args.duration, rate_hz=args.rate, omega_d=args.omega_d,
+                  integrator=args.integrator)
+    tr.to_csv(args.out)
+    e = tr.p[-1] - tr.ref[-1]
+    print(f"wrote {args.out}: {tr.t.size} samples, final position error "
+          f"({e[0]:+.2e}, {e[1]:+.2e}, {e[2]:+.2e}) m, clipped rotor-samples "
+          f"{int(tr.n_clipped.sum())}")
+    return 0
+
+
+def _reproduce(args):
+    from .reproduce import reproduce
+    reproduce(args.out_dir, band=args.band, duration=args.duration, rate_hz=args.rate)
+    return 0
+
+
+def build_parser():
+    parser = _Parser(prog="quadsym", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("simulate", help="fly the section 4 scenario and write a CSV")
+    add_common_flags(p)
+    p.add_argument("--disturbance", choices=DISTURBANCE_MODES, default="none")
+    p.add_argument("--duration", type=positive_float, default=40.0, help="seconds")
+    p.add_argument("--integrator", choices=("rk4", "cvodes"), default="rk4")
+    p.add_argument("--out", required=True, help="CSV file to write")
+    p.set_defaults(func=_simulate)
+
+    p = sub.add_parser("reproduce", help="reproduce section 4: Table 1, Figs 3-5")
+    p.add_argument("--out-dir", required=True)
+    p.add_argument("--band", type=positive_float, default=0.02,
+                   help="convergence band as a fraction of the step size (default 0.02)")
+    p.add_argument("--duration", type=positive_float, default=40.0)
+    p.add_argument("--rate", type=positive_float, default=1000.0, help="controller rate, Hz")
+    p.set_defaults(func=_reproduce)
+
+    for ep in sorted(entry_points(group="quadsym.commands"), key=lambda e: e.name):
+        ep.load()(sub)
+    return parser
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (ParameterError, UsageError, ValueError) as exc:
+        print(f"quadsym {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

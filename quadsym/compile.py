@@ -1,0 +1,107 @@
+"""Compile a CasADi Function to native code and load it back (cached on disk).
+
+The generated C is hashed; the shared object lives in ``$QUADSYM_CACHE`` (default
+``~/.cache/quadsym``) under that hash, so a second build of the same function is a
+load.  Needs a C compiler (``$CC``, default ``cc``); without one, :func:`compile_function`
+raises :class:`CompileError` naming it (it never falls back silently).
+"""
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+
+class CompileError(RuntimeError):
+    pass
+
+
+_last_built = {}
+
+
+def cache_dir():
+    d = Path(os.environ.get("QUADSYM_CACHE", Path.home() / ".cache" / "quadsym"))
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+def compile_function(f, flags=("-O2",)):
+    """Return a ``casadi.external`` Function equivalent to ``f``, compiled with ``flags``."""
+    cc = os.environ.get("CC", "cc")
+    if shutil.which(cc) is None:
+        raise CompileError(f"C compiler CC = {cc!r} not found; install gcc or pass compiled=False")
+    with tempfile.TemporaryDirectory() as tmp:
+        cwd = os.getcwd()
+        try:
+            os.chdir(tmp)
+            src = f.generate(f"{f.name()}.c", {"with_header": False})
+        finally:
+            os.chdir(cwd)
+        code = Path(tmp, src).read_bytes()
+        key = hashlib.sha256(code + " ".join(flags).encode() + cc.encode()).hexdigest()[:20]
+        so = cache_dir() / f"{f.name()}_{key}.so"
+        if not so.exists():
+            tmp_so = Path(tmp, so.name)
+            cmd = [cc, *flags, "-fPIC", "-shared", str(Path(tmp, src)), "-o", str(tmp_so), "-lm"]
+            res = subprocess.run(cmd, capture_output=True, text=True)
+            if res.returncode != 0:
+                raise CompileError(f"{' '.join(cmd)} failed:\n{res.stderr[-2000:]}")
+            shutil.move(str(tmp_so), so)
+    _last_built[f.name()] = str(so)
+    return ca.external(f.name(), str(so))
+
+
+class NativeFunction:
+    """Call a compiled CasADi Function through ctypes with numpy buffers (no copies).
+
+    Same generated code as :func:`compile_function`, called through the standard CasADi
+    C API (``name(arg, res, iw, w, mem)``) with preallocated work vectors.  Inputs and
+    outputs are dense; a (rows x cols) CasADi matrix is column-major, i.e. a numpy array
+    of shape (cols, rows) in C order, which is what :meth:`__call__` takes and returns.
+    """
+
+    def __init__(self, f, flags=("-O2",)):
+        import ctypes
+        import numpy as np
+        for i in range(f.n_in()):
+            if not f.sparsity_in(i).is_dense():
+                raise CompileError(f"input {f.name_in(i)} of {f.name()} is not dense")
+        compile_function(f, flags)
+        self.f = f
+        self._path = _last_built[f.name()]
+        self._lib = ctypes.CDLL(self._path)
+        self._fn = getattr(self._lib, f.name())
+        self._fn.restype = ctypes.c_int
+        self._fn.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
+        self._np = np
+        self._iw = np.zeros(max(1, f.sz_iw()), dtype=np.int64)
+        self._w = np.zeros(max(1, f.sz_w()), dtype=np.float64)
+        self._arg = (ctypes.c_void_p * max(1, f.sz_arg()))()
+        self._res = (ctypes.c_void_p * max(1, f.sz_res()))()
+        self._in_shapes = [(f.size2_in(i), f.size1_in(i)) for i in range(f.n_in())]
+        self._out_shapes = [(f.size2_out(i), f.size1_out(i)) for i in range(f.n_out())]
+
+    def __call__(self, *args):
+        import ctypes
+        np = self._np
+        if len(args) != len(self._in_shapes):
+            raise ValueError(f"{self.f.name()} takes {len(self._in_shapes)} inputs, got {len(args)}")
+        keep = []
+        for i, (a, shp) in enumerate(zip(args, self._in_shapes)):
+            a = np.ascontiguousarray(a, dtype=np.float64)
+            if a.size != shp[0] * shp[1]:
+                raise ValueError(f"input {self.f.name_in(i)} has {a.size} values, expected "
+                                 f"{shp[1]}x{shp[0]}")
+            keep.append(a)
+            self._arg[i] = a.ctypes.data
+        outs = [np.empty(shp) for shp in self._out_shapes]
+        for i, o in enumerate(outs):
+            self._res[i] = o.ctypes.data
+        flag = self._fn(ctypes.addressof(self._arg), ctypes.addressof(self._res),
+                        self._iw.ctypes.data, self._w.ctypes.data, 0)
+        if flag != 0:
+            raise RuntimeError(f"{self.f.name()} returned {flag}")
+        return outs

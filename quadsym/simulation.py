@@ -1,0 +1,210 @@
+"""Sampled-data closed loop of section 4: controller at a fixed rate, ZOH, CasADi plant.
+
+The whole horizon is one CasADi call: the closed-loop step (controller then one plant
+period) is ``mapaccum``-ed over N samples and, by default, compiled to native code once
+(cached).  Time k h: the controller sees x_k, commands w_k, held for [k h, (k+1) h).
+"""
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from . import layout
+from .compile import NativeFunction
+from .controller import controller_function
+from .integrators import INTEGRATORS, plant_step_function
+from .params import (CONTROLLER_THETA_NAMES, DISTURBANCE_MODES, OMEGA_D_MODES, ParameterError, Params, Vehicle,
+                     controller_theta, plant_theta)
+from .quaternion_numpy import quaternion_to_euler as _euler_np
+
+CSV_COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "q0", "q1", "q2", "q3", "wx", "wy", "wz",
+               "phi", "theta", "psi", "T", "tau1", "tau2", "tau3", "w1", "w2", "w3", "w4",
+               "xd", "yd", "zd")
+
+
+COMPILE_FLAGS = ("-O3", "-fno-math-errno")
+
+
+class SimulationError(RuntimeError):
+    """The simulation produced non-finite numbers or the integrator failed."""
+
+
+@dataclass
+class Trajectory:
+    """A closed-loop run sampled at the controller instants t_k = k h (N samples).
+
+    ``T``/``tau`` are what the clipped rotors produce (applied to the plant, before the
+    disturbance); ``T_cmd``/``tau_cmd`` what (26)/(32) asked for; ``aux`` all
+    diagnostics (layout.AUX_NAMES).
+    """
+
+    t: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+    q: np.ndarray
+    omega: np.ndarray
+    w: np.ndarray
+    T: np.ndarray
+    tau: np.ndarray
+    T_cmd: np.ndarray
+    tau_cmd: np.ndarray
+    ref: np.ndarray
+    aux: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def euler(self):
+        """(N, 3) roll, pitch, yaw (rad) by eq. (6)."""
+        return _euler_np(self.q)
+
+    @property
+    def n_clipped(self):
+        return self.aux[:, layout.aux_index("n_clipped")]
+
+    def aux_column(self, name):
+        return self.aux[:, layout.aux_index(name)]
+
+    def table(self):
+        """(N, len(CSV_COLUMNS)) array in the order of :data:`CSV_COLUMNS`."""
+        return np.column_stack([self.t, self.p, self.v, self.q, self.omega, self.euler,
+                                self.T, self.tau, self.w, self.ref])
+
+    def to_csv(self, path):
+        """Write :data:`CSV_COLUMNS` (SI units, rad) with a header row."""
+        np.savetxt(path, self.table(), delimiter=",", header=",".join(CSV_COLUMNS),
+                   comments="", fmt="%.10g")
+
+
+@lru_cache(maxsize=None)
+def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
+                     with_disturbance=True):
+    """``cl_step(x, mem, t, ref, theta_c, theta_p) -> (x_next, mem_next, y)``, y = [w; aux]."""
+    ctrl = controller_function(exponents, omega_d_mode, exact_floor)
+    plant = plant_step_function(integrator, substeps, h_cvodes, with_disturbance)
+    Sym = ca.SX if integrator == "rk4" else ca.MX
+    x = Sym.sym("x", layout.NX)
+    mem = Sym.sym("mem", layout.NMEM)
+    t = Sym.sym("t")
+    ref = Sym.sym("ref", layout.NREF)
+    thc = Sym.sym("theta_c", ctrl.size1_in(3))
+    thp = Sym.sym("theta_p", plant.size1_in(4))
+    w, mem_next, aux = ctrl(x, ref, mem, thc)
+    h = thc[CONTROLLER_THETA_NAMES.index("h")]
+    outs = [plant(x, w, t, h, thp), mem_next, ca.vertcat(w, aux)]
+    if Sym is ca.SX:
+        outs = ca.cse(outs)  # common subexpressions across the four RK4 stages and controller
+    return ca.Function("cl_step", [x, mem, t, ref, thc, thp], outs,
+                       ["x", "mem", "t", "ref", "theta_c", "theta_p"], ["x_next", "mem_next", "y"])
+
+
+@lru_cache(maxsize=None)
+def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
+                     h_cvodes=None, compiled=True, with_disturbance=True):
+    """The closed loop over ``n`` samples as one CasADi Function (mapaccum).
+
+    Returns ``run(x0, mem0, t (n,), ref (n, 3), theta_c, theta_p) -> (X, MEM, Y)`` with
+    X (n, 13) = x_1 .. x_n, MEM (n, 8), Y (n, 4 + NAUX).  Compiled: the generated C of
+    the mapaccum is called through ctypes on numpy buffers (:class:`NativeFunction`);
+    otherwise CasADi's virtual machine evaluates the same Function.
+    """
+    step = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
+                            with_disturbance)
+    F = step.mapaccum("closed_loop", n, [0, 1], [0, 1])
+    if compiled and integrator == "rk4":
+        native = NativeFunction(F, flags=COMPILE_FLAGS)
+
+        def run(x0, mem0, t, ref, thc, thp):
+            return native(x0, mem0, t, ref, np.broadcast_to(thc, (n, thc.size)),
+                          np.broadcast_to(thp, (n, thp.size)))
+    else:
+        def run(x0, mem0, t, ref, thc, thp):
+            X, M, Y = F(x0, mem0, t[None, :], ref.T, thc, thp)
+            return np.array(X).T, np.array(M).T, np.array(Y).T
+    return run
+
+
+def _check_choice(name, value, choices):
+    if value not in choices:
+        raise ParameterError(f"{name} = {value!r} must be one of {choices}")
+
+
+def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0, omega_d=None,
+             params=None, integrator="rk4", substeps=1, compiled=True, plant_vehicle=None,
+             effectiveness=(1.0, 1.0, 1.0, 1.0)):
+    """Fly the section 4 scenario (or ``params.scenario``) in closed loop.
+
+    Parameters
+    ----------
+    controller : "ft" or "pd"
+        Finite-time controller (16), (32) or the PD baseline of Remark 3.
+    disturbance : "none", "torque" or "accel"
+        Section 4.2's d(t) as a torque in N m (as printed) or as an angular
+        acceleration in rad/s^2 (i.e. the torque J d(t)).
+    duration : float
+        Seconds simulated (N = round(duration * rate_hz) samples).
+    rate_hz : float
+        Controller rate (Hz); the plant is integrated over each period with ZOH inputs.
+    omega_d : str, optional
+        How Omega_d and its derivative are obtained (quadsym.omega_d); default
+        ``params.config.omega_d``.
+    params : quadsym.Params, optional
+    integrator : "rk4" or "cvodes"
+    substeps : int
+        RK4 steps per controller period.
+    compiled : bool
+        Compile the horizon function to native code (needs a C compiler; cached).
+    plant_vehicle : quadsym.Vehicle, optional
+        The true vehicle, if it differs from the controller's nominal ``params.vehicle``.
+    effectiveness : 4 floats in [0, 1]
+        Rotor loss of effectiveness in the plant.
+
+    Returns
+    -------
+    Trajectory
+    """
+    params = Params() if params is None else params
+    if not isinstance(params, Params):
+        raise ParameterError(f"params = {params!r} must be a quadsym.Params")
+    _check_choice("disturbance", disturbance, DISTURBANCE_MODES)
+    _check_choice("integrator", integrator, INTEGRATORS)
+    _check_choice("omega_d", params.config.omega_d if omega_d is None else omega_d, OMEGA_D_MODES)
+    for name, val in (("duration", duration), ("rate_hz", rate_hz)):
+        if not (isinstance(val, (int, float)) and np.isfinite(val) and val > 0):
+            raise ParameterError(f"{name} = {val!r} must be a finite number > 0")
+    config = replace(params.config, rate_hz=float(rate_hz),
+                     **({} if omega_d is None else {"omega_d": omega_d}))
+    scenario = replace(params.scenario, disturbance=disturbance)
+    gains = params.gains_for(controller)
+    plant_vehicle = params.vehicle if plant_vehicle is None else plant_vehicle
+    if not isinstance(plant_vehicle, Vehicle):
+        raise ParameterError(f"plant_vehicle = {plant_vehicle!r} must be a quadsym.Vehicle")
+    n = int(round(duration * rate_hz))
+    if n < 1:
+        raise ParameterError(f"duration * rate_hz = {duration * rate_hz!r} must give >= 1 sample")
+    h = config.h
+    t = np.arange(n) * h
+    ref = scenario.reference_at(t)
+    thc = controller_theta(params.vehicle, gains, config)
+    thp = plant_theta(plant_vehicle, scenario, effectiveness)
+    F = horizon_function(n, gains.exponents(), config.omega_d, config.exact_floor, integrator,
+                         substeps, h if integrator == "cvodes" else None, compiled,
+                         disturbance != "none")
+    x0 = scenario.initial_state()
+    try:
+        X, _, Y = F(x0, np.zeros(layout.NMEM), t, ref, thc, thp)
+    except RuntimeError as exc:
+        raise SimulationError(f"{integrator} integration failed: {str(exc).splitlines()[-1]}") from exc
+    xs = np.vstack([x0, X[:-1]])
+    if not (np.all(np.isfinite(xs)) and np.all(np.isfinite(Y))):
+        k = int(np.argmax(~np.all(np.isfinite(np.column_stack([xs, Y])), axis=1)))
+        raise SimulationError(f"non-finite state or command at t = {t[k]:.6g} s (sample {k})")
+    aux = Y[:, layout.NU:]
+    ai = layout.aux_index
+    return Trajectory(
+        t=t, p=xs[:, layout.P], v=xs[:, layout.V], q=xs[:, layout.Q], omega=xs[:, layout.OMEGA],
+        w=Y[:, :layout.NU], T=aux[:, ai("T")], tau=aux[:, ai("tau1"):ai("tau3") + 1],
+        T_cmd=aux[:, ai("T_d")], tau_cmd=aux[:, ai("tau1_cmd"):ai("tau3_cmd") + 1], ref=ref, aux=aux,
+        meta=dict(controller=controller, disturbance=disturbance, duration=float(duration),
+                  rate_hz=float(rate_hz), omega_d=config.omega_d, integrator=integrator,
+                  substeps=substeps, x_final=X[-1].copy()))
