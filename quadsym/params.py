@@ -170,7 +170,8 @@ class ControllerConfig:
 
     rate_hz: float = 1000.0       # Hz, controller sample rate (zero-order hold)
     omega_d: str = "filter"       # one of OMEGA_D_MODES
-    filter_wn: float = 20.0       # rad/s, natural frequency of the attitude command filter
+    filter_wn: float = 15.0       # rad/s, natural frequency of the attitude command filter
+    #                               (chosen by the scan in `quadsym reproduce`, filter_scan.md)
     filter_zeta: float = 1.0      # damping of the attitude command filter
     exact_floor: float = 1e-4     # |x| floor inside sig^a when its derivative is taken
 

@@ -1,0 +1,54 @@
+"""Performance measures of a trajectory; "convergence time" as Table 1 uses it.
+
+The paper does not define its convergence time.  Here: for each axis and each reference
+segment, the first time after which |p_i - p_d,i| stays within ``band`` times the size
+of that segment's step |p_d,i - p_i(start)| for the rest of the segment (``band`` = 0.02,
+a 2 % settling time, by default; absolute instead with ``absolute=True``, in m).
+"""
+import numpy as np
+
+
+def settling_time(t, y, target, band, t_start=None, t_end=None, absolute=False):
+    """Settling time (s, from ``t_start``) of ``y`` to ``target`` within ``band``.
+
+    Returns ``inf`` if the signal is outside the band at ``t_end`` (never settles)
+    and 0 if it never leaves the band.
+    """
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    t_start = t[0] if t_start is None else t_start
+    t_end = t[-1] if t_end is None else t_end
+    if not band > 0:
+        raise ValueError(f"band = {band!r} must be > 0")
+    sel = (t >= t_start) & (t <= t_end)
+    if not sel.any():
+        raise ValueError(f"no samples in [{t_start}, {t_end}]")
+    ts, ys = t[sel], y[sel]
+    tol = band if absolute else band * abs(target - ys[0])
+    if tol == 0:
+        return 0.0
+    out = np.abs(ys - target) > tol
+    if out[-1]:
+        return float("inf")
+    if not out.any():
+        return 0.0
+    last = np.nonzero(out)[0][-1]
+    return float(ts[last + 1] - t_start)
+
+
+def convergence_times(traj, band=0.02, absolute=False):
+    """Per reference segment, per axis settling times: list of dicts.
+
+    Each dict: ``t_start``, ``t_end``, ``target`` (3,), ``times`` (3,) in s.
+    """
+    t, ref = traj.t, traj.ref
+    change = np.nonzero(np.any(np.diff(ref, axis=0) != 0, axis=1))[0] + 1
+    starts = np.concatenate([[0], change])
+    ends = np.concatenate([change, [t.size]])
+    out = []
+    for a, b in zip(starts, ends):
+        times = [settling_time(t[a:b], traj.p[a:b, i], ref[a, i], band, absolute=absolute)
+                 for i in range(3)]
+        out.append(dict(t_start=float(t[a]), t_end=float(t[b - 1]), target=ref[a].tolist(),
+                        times=times))
+    return out
