@@ -96,7 +96,7 @@ def check_vector(name, value, size):
         raise ValueError(f"{name} has {arr.size} elements, expected {size}")
     bad = ~np.isfinite(arr)
     if bad.any():
-        raise ValueError(f"{name}[{int(np.argmax(bad))}] = {arr[bad][0]!r} must be finite")
+        raise ValueError(f"{name}[{int(np.argmax(bad))}] = {float(arr[bad][0])!r} must be finite")
     return arr
 
 

@@ -1,0 +1,101 @@
+"""The controller step: fixed signature, hand-computed hover, numpy oracle, bad input."""
+import numpy as np
+import pytest
+
+from numpy_reference import Reference
+from quadsym import Controller, Params, layout
+from quadsym.controller import controller_function
+from quadsym.params import CONTROLLER_THETA_NAMES, OMEGA_D_MODES, Gains
+from quadsym.simulation import simulate
+
+
+@pytest.mark.parametrize("mode", OMEGA_D_MODES)
+@pytest.mark.parametrize("gains", [Gains(), Gains.pd()])
+def test_fixed_signature(mode, gains):
+    f = controller_function(gains.exponents(), mode)
+    assert [f.name_in(i) for i in range(f.n_in())] == ["x", "ref", "mem", "theta"]
+    assert [f.size_in(i) for i in range(f.n_in())] == [
+        (layout.NX, 1), (layout.NREF, 1), (layout.NMEM, 1), (len(CONTROLLER_THETA_NAMES), 1)]
+    assert [f.name_out(i) for i in range(f.n_out())] == ["w", "mem_next", "aux"]
+    assert [f.size_out(i) for i in range(f.n_out())] == [(layout.NU, 1), (layout.NMEM, 1), (layout.NAUX, 1)]
+
+
+@pytest.mark.parametrize("kind", ["ft", "pd"])
+@pytest.mark.parametrize("mode", OMEGA_D_MODES)
+def test_hover_at_target_gives_hover_rotor_speeds(kind, mode):
+    # mu = 0 -> T_d = m g, q_d = 1, e = 1, tau = 0 -> w_i^2 = m g / 4 b (hand computation)
+    c = Controller(kind, omega_d=mode)
+    x = np.r_[2.0, 2.0, -3.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0]
+    for _ in range(3):
+        w = c.step(x, [2.0, 2.0, -3.0])
+    assert w == pytest.approx(np.full(4, np.sqrt(0.468 * 9.81 / (4 * 2.9e-5))), rel=1e-14)
+    assert np.all(np.isfinite(c.aux))
+
+
+def test_first_step_matches_numpy_oracle():
+    x0 = Params().scenario.initial_state()
+    for kind, ref_kw in (("ft", {}), ("pd", dict(alpha_1=1.0, alpha_2=1.0, r=0.0))):
+        for mode in ("filter", "backward", "zero"):
+            w = Controller(kind, omega_d=mode).step(x0, [2, 2, -3])
+            w_ref = Reference(omega_d=mode, wn=15.0, **ref_kw).control(x0, np.array([2.0, 2.0, -3.0]))
+            assert w == pytest.approx(w_ref, rel=1e-12)
+
+
+@pytest.mark.parametrize("mode", ["filter", "backward", "zero"])
+def test_step_sequence_matches_numpy_oracle_on_the_same_states(mode):
+    """Memory carried across calls; states from a closed-loop run (no chaos amplification)."""
+    tr = simulate(controller="ft", omega_d=mode, duration=3.0)
+    c = Controller("ft", omega_d=mode)
+    ref = Reference(omega_d=mode, wn=15.0)
+    xs = np.column_stack([tr.p, tr.v, tr.q, tr.omega])
+    for k in range(0, xs.shape[0]):
+        w = c.step(xs[k], tr.ref[k])
+        w_ref = ref.control(xs[k], tr.ref[k])
+        assert w == pytest.approx(tr.w[k], rel=1e-12, abs=1e-9)  # simulator = Controller
+        assert w == pytest.approx(w_ref, rel=1e-9, abs=1e-7)     # = independent numpy
+
+
+def test_reset_clears_memory():
+    x0 = Params().scenario.initial_state()
+    c = Controller("ft", omega_d="backward")
+    a = [c.step(x0 + 0.01 * k, [2, 2, -3]) for k in range(3)]
+    c.reset()
+    assert np.all(c.mem == 0)
+    b = [c.step(x0 + 0.01 * k, [2, 2, -3]) for k in range(3)]
+    assert np.array(a) == pytest.approx(np.array(b), rel=0, abs=0)
+
+
+def test_exact_mode_is_finite_where_sig_derivative_is_unbounded():
+    c = Controller("ft", omega_d="exact")
+    for x in (np.r_[2.0, 2.0, -3.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0],          # e = 0, v = 0 exactly
+              np.r_[2.0, 2.0 + 1e-300, -3.0, 0, 1e-300, 0, 1, 0, 0, 0, 0, 0, 0]):
+        w = c.step(x, [2.0, 2.0, -3.0])
+        assert np.all(np.isfinite(w)) and np.all(np.isfinite(c.aux))
+
+
+def test_bad_input_is_rejected_naming_the_argument():
+    c = Controller()
+    x = Params().scenario.initial_state()
+    bad = x.copy()
+    bad[4] = np.nan
+    with pytest.raises(ValueError, match=r"state\[4\] = nan must be finite"):
+        c.step(bad, [0, 0, 0])
+    with pytest.raises(ValueError, match=r"ref\[2\] = inf must be finite"):
+        c.step(x, [0, 0, np.inf])
+    far = x.copy()
+    far[6:10] *= 1.5
+    with pytest.raises(ValueError, match=r"state quaternion norm = 1.5 must be within 0.1 of 1"):
+        c.step(far, [0, 0, 0])
+    with pytest.raises(ValueError, match=r"ref has 2 elements, expected 3"):
+        c.step(x, [0, 0])
+    slightly = x.copy()
+    slightly[6:10] *= 1.01                      # normalised, same command as the unit quaternion
+    assert Controller().step(slightly, [2, 2, -3]) == pytest.approx(Controller().step(x, [2, 2, -3]), rel=1e-13)
+
+
+def test_rotor_speeds_are_clipped_to_the_limits():
+    c = Controller("ft", omega_d="zero")
+    x = np.r_[0, 0, 0, 0, 0, 0, 0.0, 1.0, 0, 0, 30.0, -30.0, 10.0]   # upside down, spinning fast
+    w = c.step(x, [2, 2, -3])
+    assert np.all(w >= 0.0) and np.all(w <= 400.0)
+    assert c.aux[layout.aux_index("n_clipped")] >= 1

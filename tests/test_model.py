@@ -1,0 +1,85 @@
+"""Plant (3), (7), mixer (10), desired attitude (26) against hand computations."""
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from quadsym import layout
+from quadsym.authority import torque_authority
+from quadsym.desired_attitude import desired_thrust_attitude
+from quadsym.model import mixer, mixer_inverse, mixer_matrix, plant_rhs, position_dynamics_euler
+from quadsym.params import PLANT_THETA_NAMES, Scenario, Theta, Vehicle, plant_theta
+
+b, kappa, d = 2.9e-5, 1.1e-6, 0.225
+
+
+def test_mixer_matrix_is_equation_10():
+    M = np.array(ca.DM(mixer_matrix(b, kappa, d)))
+    assert M == pytest.approx(np.array([[b, b, b, b], [0, d * b, 0, -d * b],
+                                        [d * b, 0, -d * b, 0], [kappa, -kappa, kappa, -kappa]]))
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(0.5, 20), st.lists(st.floats(-1, 1), min_size=3, max_size=3))
+def test_mixer_inverse_inverts_mixer(T, tau):
+    tau = ca.DM(tau)
+    w_sq = mixer_inverse(ca.DM(T), tau, b, kappa, d)
+    back = np.array(ca.DM(mixer(w_sq, b, kappa, d))).ravel()
+    assert back == pytest.approx(np.r_[T, np.array(tau).ravel()], rel=1e-12, abs=1e-12)
+
+
+def test_hover_rotor_speed_by_hand():
+    # m g / (4 b) = 0.468 * 9.81 / 1.16e-4 = 39578.79 -> 198.943 rad/s
+    assert Vehicle().hover_rotor_speed == pytest.approx(math.sqrt(0.468 * 9.81 / (4 * 2.9e-5)))
+    assert Vehicle().hover_rotor_speed == pytest.approx(198.9429, abs=1e-3)
+
+
+def test_hover_is_an_equilibrium_of_the_plant():
+    x = ca.SX.sym("x", 13)
+    w = ca.SX.sym("w", 4)
+    thp = ca.SX.sym("thp", len(PLANT_THETA_NAMES))
+    f = ca.Function("f", [x, w, thp], [plant_rhs(x, w, 0.0, Theta(thp, PLANT_THETA_NAMES))])
+    x_h = np.r_[1.0, 2.0, -3.0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0]
+    wh = np.full(4, Vehicle().hover_rotor_speed)
+    dx = np.array(f(x_h, wh, plant_theta(Vehicle(), Scenario()))).ravel()
+    assert dx == pytest.approx(np.zeros(13), abs=1e-12)
+    # 10 % more thrust accelerates upwards (-z in NED) by 0.21 g... exactly 0.21 g
+    dx = np.array(f(x_h, wh * math.sqrt(1.21), plant_theta(Vehicle(), Scenario()))).ravel()
+    assert dx[5] == pytest.approx(-0.21 * 9.81, rel=1e-12)
+
+
+def test_disturbance_enters_as_torque_or_as_acceleration():
+    x = ca.SX.sym("x", 13)
+    thp = ca.SX.sym("thp", len(PLANT_THETA_NAMES))
+    t = ca.SX.sym("t")
+    f = ca.Function("f", [x, t, thp], [plant_rhs(x, ca.DM.ones(4) * Vehicle().hover_rotor_speed, t,
+                                                 Theta(thp, PLANT_THETA_NAMES))])
+    x_h = np.r_[0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0]
+    tt = 0.7
+    dist = np.array([0.8 * math.sin(1.5 * tt), 0.5 * math.sin(2 * tt), 0.2 * math.sin(2 * tt)])
+    J = np.diag([0.0049, 0.0049, 0.0088])
+    dx = np.array(f(x_h, tt, plant_theta(Vehicle(), Scenario(disturbance="torque")))).ravel()
+    assert dx[10:] == pytest.approx(np.linalg.solve(J, dist), rel=1e-12)
+    dx = np.array(f(x_h, tt, plant_theta(Vehicle(), Scenario(disturbance="accel")))).ravel()
+    assert dx[10:] == pytest.approx(dist, rel=1e-12)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-8, 8), st.floats(-8, 8), st.floats(-8, 8), st.floats(-1.4, 1.4))
+def test_desired_attitude_26_realises_mu_through_25(mux, muy, muz, psi):
+    m, g = 0.468, 9.81
+    T_d, phi_d, theta_d = desired_thrust_attitude(ca.DM([mux, muy, muz]), m, g, psi)
+    acc = np.array(ca.DM(position_dynamics_euler(T_d, m, g, phi_d, theta_d, psi))).ravel()
+    assert acc == pytest.approx([mux, muy, muz], abs=1e-10)
+    assert abs(float(phi_d)) < math.pi / 2 and abs(float(theta_d)) < math.pi / 2
+
+
+def test_torque_authority_by_hand():
+    # roll: w1 = w3, 2 w1^2 = w2^2 + w4^2, w4 = 0  ->  tau1 = d T / 2; yaw: tau3 = kappa T / b
+    T = 0.468 * 9.81
+    auth = torque_authority()
+    assert auth == pytest.approx([d * T / 2, d * T / 2, kappa * T / b], rel=1e-9)
+    amp = np.array(Scenario().disturbance_amplitude)
+    assert (amp / auth)[0] > 1.5 and (amp / auth)[2] > 1.1   # 4.2's torque exceeds authority
