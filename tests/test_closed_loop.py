@@ -118,3 +118,11 @@ def test_settling_time_by_hand():
 def test_simulate_rejects_bad_arguments(kw, match):
     with pytest.raises(ParameterError, match=match):
         simulate(duration=kw.pop("duration", 0.01), **kw)
+
+
+def test_a_blown_up_integration_raises_instead_of_returning_garbage():
+    from quadsym.simulation import SimulationError
+    p = Params(scenario=Scenario(disturbance_amplitude=(1e6, 1e6, 1e6),
+                                 disturbance_frequency=(1e3, 1e3, 1e3)))
+    with pytest.raises(SimulationError, match=r"non-finite state or command at t = 0.005 s"):
+        simulate(disturbance="torque", params=p, duration=0.5)
