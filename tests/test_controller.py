@@ -99,3 +99,24 @@ def test_rotor_speeds_are_clipped_to_the_limits():
     w = c.step(x, [2, 2, -3])
     assert np.all(w >= 0.0) and np.all(w <= 400.0)
     assert c.aux[layout.aux_index("n_clipped")] >= 1
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+_f = st.floats(-3, 3, allow_nan=False)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(_f, min_size=13, max_size=13), st.lists(_f, min_size=3, max_size=3),
+       st.sampled_from(["ft", "pd"]), st.sampled_from(["filter", "backward", "zero"]))
+def test_random_states_match_numpy_oracle(x, ref, kind, mode):
+    x = np.array(x)
+    x[6:10] = x[6:10] / np.linalg.norm(x[6:10]) if np.linalg.norm(x[6:10]) > 0.1 else [1, 0, 0, 0]
+    x[[0, 3, 10]] *= 1e-3 ** (abs(x[1]) > 2)          # some components near zero, where sig^a is steep
+    kw = {} if kind == "ft" else dict(alpha_1=1.0, alpha_2=1.0, r=0.0)
+    c, r = Controller(kind, omega_d=mode), Reference(omega_d=mode, wn=15.0, **kw)
+    for k in range(2):                                   # memory carried to the second call
+        xk = x + 0.01 * k
+        xk[6:10] /= np.linalg.norm(xk[6:10])
+        w, w_ref = c.step(xk, ref), r.control(xk, np.array(ref))
+        assert w == pytest.approx(w_ref, rel=1e-9, abs=1e-6)
