@@ -1,0 +1,44 @@
+"""Structure: layers point one way, the state order is pinned, public arguments are documented."""
+import ast
+import inspect
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import quadsym
+from quadsym import layout
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_quadsym_imports_neither_codegen_nor_analysis():
+    for path in (ROOT / "quadsym").glob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                names = [node.module or ""]
+            for n in names:
+                assert n.split(".")[0] not in ("codegen", "analysis"), f"{path.name} imports {n}"
+    code = ("import sys, quadsym, quadsym.simulation, quadsym.reproduce, quadsym.cli; "
+            "print([m for m in sys.modules if m.split('.')[0] in ('codegen', 'analysis')])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"   # only the parser's entry points load them, on demand
+
+
+def test_state_order_is_pinned():
+    assert layout.STATE_NAMES == ("x", "y", "z", "vx", "vy", "vz", "q0", "q1", "q2", "q3", "wx", "wy", "wz")
+    assert (layout.P, layout.V, layout.Q, layout.OMEGA) == (slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13))
+    assert layout.ROTOR_NAMES == ("w1", "w2", "w3", "w4") and layout.REF_NAMES == ("xd", "yd", "zd")
+    assert layout.NMEM == 8 and layout.aux_index("n_clipped") == layout.NAUX - 1
+
+
+@pytest.mark.parametrize("fn", [quadsym.simulate])
+def test_every_public_argument_is_documented(fn):
+    doc = inspect.getdoc(fn)
+    for name in inspect.signature(fn).parameters:
+        assert f"\n{name} :" in doc, f"{fn.__name__} does not document {name!r}"
