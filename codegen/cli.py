@@ -1,9 +1,100 @@
-"""Subcommands contributed by codegen (entry-point group quadsym.commands)."""
+"""Subcommands contributed by codegen (entry-point group ``quadsym.commands``).
+
+``quadsym export-c --out-dir DIR [--controller ft|pd] [--precision double|float]
+[--omega-d MODE] [--prefix NAME]`` writes the C export (:func:`codegen.export.export_c`).
+
+``quadsym sil [--controller ft|pd] [--precision double|float] [--omega-d MODE]
+[--disturbance none|torque|accel] [--duration S] [--rate HZ] [--out CSV]
+[--tolerance M]`` flies the compiled C controller against the CasADi plant and compares
+with the all-Python closed loop; exit code 0 if the largest position difference is
+within the tolerance and no step was rejected, 1 otherwise.
+"""
+import argparse
+
+from quadsym.params import DISTURBANCE_MODES, OMEGA_D_MODES
+
+
+def _prefix(text):
+    from .export import ExportOptions, ExportError
+    try:
+        ExportOptions(prefix=text)
+    except ExportError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def _positive(text):
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (val > 0 and val != float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+    return val
+
+
+def _export_c(args):
+    from .export import export_c
+    exp = export_c(args.out_dir, controller=args.controller, precision=args.precision,
+                   omega_d=args.omega_d, prefix=args.prefix)
+    names = sorted(exp.manifest["files"]) + ["test_vectors.txt", "manifest.json"]
+    print(f"wrote {len(names)} files to {exp.out_dir}: {', '.join(names)}")
+    print(f"inputs sha256 {exp.manifest['inputs_sha256']}")
+    return 0
 
 
 def register_export_c(sub):
-    sub.add_parser("export-c", help="export the controller as embedded C (in progress)")
+    p = sub.add_parser("export-c", help="export the controller step as embedded C",
+                       description="Export one controller step as C99 (CasADi-generated "
+                                   "mathematics plus a struct/init/reset/step API).")
+    p.add_argument("--out-dir", required=True, help="directory to write")
+    p.add_argument("--controller", choices=("ft", "pd"), default="ft",
+                   help="finite-time (16)+(32) or the PD baseline of Remark 3")
+    p.add_argument("--precision", choices=("double", "float"), default="double",
+                   help="arithmetic type quadsym_real (default double)")
+    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default="filter",
+                   help="how Omega_d and its derivative are obtained (default filter)")
+    p.add_argument("--prefix", type=_prefix, default="quadsym",
+                   help="C identifier prefixed to all symbols and files (default quadsym)")
+    p.set_defaults(func=_export_c)
+
+
+def _sil(args):
+    from .sil import POSITION_TOLERANCE, sil
+    res = sil(controller=args.controller, omega_d=args.omega_d, precision=args.precision,
+              disturbance=args.disturbance, duration=args.duration, rate_hz=args.rate)
+    tol = POSITION_TOLERANCE[args.precision] if args.tolerance is None else args.tolerance
+    ok = res.ok(tol)
+    print(f"sil {args.controller}/{args.omega_d or 'filter'}/{args.precision}, disturbance "
+          f"{args.disturbance}: {res.t.size} samples, rejected steps {int((res.rc != 0).sum())}")
+    print(f"  max |p_C - p_python| = {res.position_error:.3e} m (tolerance {tol:.1e}), "
+          f"max attitude difference {res.attitude_error:.3e} rad, "
+          f"max |w_C - w_python| = {res.rotor_speed_error:.3e} rad/s")
+    e = res.x[-1, :3] - res.reference.ref[-1]
+    print(f"  final position error under C control ({e[0]:+.2e}, {e[1]:+.2e}, {e[2]:+.2e}) m: "
+          f"{'PASS' if ok else 'FAIL'}")
+    if args.out:
+        import numpy as np
+        header = ",".join(["t", "x", "y", "z", "x_py", "y_py", "z_py", "w1", "w2", "w3", "w4",
+                           "rc"])
+        np.savetxt(args.out, np.column_stack([res.t, res.x[:, :3], res.reference.p, res.w, res.rc]),
+                   delimiter=",", header=header, comments="", fmt="%.12g")
+        print(f"  wrote {args.out}")
+    return 0 if ok else 1
 
 
 def register_sil(sub):
-    sub.add_parser("sil", help="software in the loop with the compiled C controller (in progress)")
+    p = sub.add_parser("sil", help="software in the loop with the compiled C controller",
+                       description="Fly the section 4 scenario with the compiled C controller "
+                                   "against the CasADi plant; compare with the Python closed loop.")
+    p.add_argument("--controller", choices=("ft", "pd"), default="ft")
+    p.add_argument("--precision", choices=("double", "float"), default="double")
+    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=None,
+                   help="Omega_d mode (default filter)")
+    p.add_argument("--disturbance", choices=DISTURBANCE_MODES, default="none")
+    p.add_argument("--duration", type=_positive, default=40.0, help="seconds")
+    p.add_argument("--rate", type=_positive, default=1000.0, help="controller rate, Hz")
+    p.add_argument("--tolerance", type=_positive, default=None,
+                   help="largest accepted position difference, m (default per precision)")
+    p.add_argument("--out", default=None, help="optional CSV of both trajectories")
+    p.set_defaults(func=_sil)

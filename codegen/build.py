@@ -1,0 +1,225 @@
+"""Build an export with the strict flags, inspect its symbols, load it from Python.
+
+:data:`STRICT_FLAGS` (and :data:`FLOAT_FLAGS` for every build: they are harmless for
+double) are the flags the issue requires; :func:`build_library` compiles the export's
+two sources (plus, optionally, ``codegen/c/harness.c``) into a shared library, keeping
+the objects so :func:`undefined_symbols` can run ``nm`` on them.  :class:`CController`
+is the ctypes binding of the C API; its ``ctypes.Structure`` mirrors the header built
+from the same field list, and the harness reports ``sizeof``/``offsetof`` so the
+mirror is checked at load time.
+"""
+import ctypes
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from quadsym import layout
+from quadsym.params import CONTROLLER_THETA_NAMES
+
+from .export import Export, load_export
+
+STRICT_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")
+FLOAT_FLAGS = ("-Wdouble-promotion", "-Wfloat-conversion")
+OPT_FLAGS = ("-O2",)
+HARNESS = Path(__file__).with_name("c") / "harness.c"
+
+
+class BuildError(RuntimeError):
+    pass
+
+
+def compiler():
+    cc = os.environ.get("CC", "cc")
+    if shutil.which(cc) is None:
+        raise BuildError(f"C compiler CC = {cc!r} not found")
+    return cc
+
+
+def compile_flags(export, opt=OPT_FLAGS):
+    return [*STRICT_FLAGS, *FLOAT_FLAGS, *opt]
+
+
+def _run(cmd):
+    res = subprocess.run([str(c) for c in cmd], capture_output=True, text=True)
+    if res.returncode != 0:
+        raise BuildError(f"{' '.join(map(str, cmd))} failed:\n{res.stderr[-4000:]}")
+    return res
+
+
+def harness_defines(prefix):
+    return [f"-DQS_PREFIX={prefix}", f"-DQS_PREFIX_UPPER={prefix.upper()}",
+            f'-DQS_HEADER="{prefix}_ctrl.h"']
+
+
+def build_library(export, build_dir=None, harness=True, opt=OPT_FLAGS):
+    """Compile ``export`` (an :class:`Export` or its directory) into a shared library.
+
+    Returns ``(library_path, objects)``; objects are the export's own objects only
+    (not the harness), for :func:`undefined_symbols`.
+    """
+    if not isinstance(export, Export):
+        export = load_export(export)
+    cc = compiler()
+    # never inside the export directory (generated/ stays source only)
+    build_dir = Path(build_dir) if build_dir is not None else Path(
+        tempfile.mkdtemp(prefix=f"{export.prefix}_build_"))
+    build_dir.mkdir(parents=True, exist_ok=True)
+    flags = compile_flags(export, opt)
+    objs = []
+    for src in export.sources:
+        obj = build_dir / (src.stem + ".o")
+        _run([cc, *flags, "-fPIC", "-I", export.out_dir, "-c", src, "-o", obj])
+        objs.append(obj)
+    extra = []
+    if harness:
+        obj = build_dir / "harness.o"
+        _run([cc, *flags, *harness_defines(export.prefix), "-fPIC", "-I", export.out_dir,
+              "-c", HARNESS, "-o", obj])
+        extra.append(obj)
+    lib = build_dir / f"lib{export.prefix}_ctrl.so"
+    _run([cc, "-shared", *objs, *extra, "-o", lib, "-lm"])
+    return lib, objs
+
+
+def undefined_symbols(objects):
+    """Sorted names the objects reference but do not define (``nm -u``)."""
+    out = _run(["nm", "-u", *objects]).stdout
+    return sorted({line.split()[-1] for line in out.splitlines()
+                   if line.strip() and not line.endswith(":")})
+
+
+def defined_symbols(objects):
+    """Sorted external (global) symbols the objects define (``nm -g --defined-only``)."""
+    out = _run(["nm", "-g", "--defined-only", *objects]).stdout
+    return sorted({line.split()[-1] for line in out.splitlines()
+                   if line.strip() and not line.endswith(":") and len(line.split()) == 3})
+
+
+def _struct_class(prefix, real):
+    params = type(f"{prefix}_ctrl_params", (ctypes.Structure,),
+                  {"_fields_": [(n, real) for n in CONTROLLER_THETA_NAMES]})
+    ctrl = type(f"{prefix}_ctrl", (ctypes.Structure,), {"_fields_": [
+        ("params", params), ("mem", real * layout.NMEM), ("aux", real * layout.NAUX),
+        ("n_steps", ctypes.c_uint32), ("n_rejected", ctypes.c_uint32),
+        ("last_status", ctypes.c_int)]})
+    return ctrl
+
+
+#: Return codes, as in the header.
+OK, ERR_NULL, ERR_STATE_NONFINITE, ERR_REF_NONFINITE, ERR_QUATERNION, \
+    ERR_PARAMS, ERR_NONFINITE_RESULT, ERR_INTERNAL = range(8)
+
+
+class CController:
+    """The compiled C controller, called through its public API with ctypes.
+
+    ``CController(export)`` builds (strict flags) and loads; ``step(state, ref)``
+    returns ``(rc, rotor_speed)``; ``run(states, refs)`` steps through (N, 13) / (N, 3)
+    arrays in C (memory carried) and returns ``(w, mem, aux, rc)``; ``params`` is the
+    live struct (``c.params.K_px = 4.0`` takes effect at the next step).
+    """
+
+    def __init__(self, export, build_dir=None, opt=OPT_FLAGS):
+        if not isinstance(export, Export):
+            export = load_export(export)
+        self.export = export
+        self.library, self.objects = build_library(export, build_dir, harness=True, opt=opt)
+        self.lib = ctypes.CDLL(str(self.library))
+        self.real = ctypes.c_float if export.options.precision == "float" else ctypes.c_double
+        self.dtype = np.float32 if export.options.precision == "float" else np.float64
+        Ctrl = _struct_class(export.prefix, self.real)
+        self._check_layout(Ctrl)
+        self.ctrl = Ctrl()
+        pre = export.prefix
+        P = ctypes.POINTER
+        self._init = getattr(self.lib, f"{pre}_ctrl_init")
+        self._reset = getattr(self.lib, f"{pre}_ctrl_reset")
+        self._step = getattr(self.lib, f"{pre}_ctrl_step")
+        for fn in (self._init, self._reset):
+            fn.argtypes, fn.restype = [P(Ctrl)], None
+        self._step.argtypes = [P(Ctrl), ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        self._step.restype = ctypes.c_int
+        self._run = self.lib.qs_harness_run
+        self._run.argtypes = [P(Ctrl)] + [ctypes.c_void_p] * 2 + [ctypes.c_long] + \
+            [ctypes.c_void_p] * 4
+        self._run.restype = None
+        self._bench = self.lib.qs_harness_bench
+        self._bench.argtypes = [P(Ctrl), ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long,
+                                ctypes.c_long, ctypes.c_void_p]
+        self._bench.restype = ctypes.c_double
+        self.init()
+
+    def _check_layout(self, Ctrl):
+        for fn in ("qs_harness_sizeof_ctrl", "qs_harness_offsetof_mem",
+                   "qs_harness_offsetof_aux", "qs_harness_offsetof_status"):
+            getattr(self.lib, fn).restype = ctypes.c_size_t
+        got = (self.lib.qs_harness_sizeof_ctrl(), self.lib.qs_harness_offsetof_mem(),
+               self.lib.qs_harness_offsetof_aux(), self.lib.qs_harness_offsetof_status())
+        want = (ctypes.sizeof(Ctrl), Ctrl.mem.offset, Ctrl.aux.offset, Ctrl.last_status.offset)
+        if got != want:
+            raise BuildError(f"ctypes mirror of {self.export.prefix}_ctrl_t does not match the "
+                             f"C layout: C (sizeof, mem, aux, status) = {got}, ctypes = {want}")
+
+    @property
+    def params(self):
+        return self.ctrl.params
+
+    @property
+    def theta(self):
+        """The struct's parameters as a vector in CONTROLLER_THETA_NAMES order."""
+        return np.array([getattr(self.ctrl.params, n) for n in CONTROLLER_THETA_NAMES])
+
+    def set_theta(self, theta):
+        for n, v in zip(CONTROLLER_THETA_NAMES, np.asarray(theta, dtype=float)):
+            setattr(self.ctrl.params, n, float(v))
+
+    @property
+    def mem(self):
+        return np.array(self.ctrl.mem[:], dtype=float)
+
+    @property
+    def aux(self):
+        return np.array(self.ctrl.aux[:], dtype=float)
+
+    def init(self):
+        self._init(ctypes.byref(self.ctrl))
+
+    def reset(self):
+        self._reset(ctypes.byref(self.ctrl))
+
+    def step(self, state, ref):
+        x = np.ascontiguousarray(state, dtype=self.dtype).reshape(layout.NX)
+        r = np.ascontiguousarray(ref, dtype=self.dtype).reshape(layout.NREF)
+        w = np.zeros(layout.NU, dtype=self.dtype)
+        rc = self._step(ctypes.byref(self.ctrl), x.ctypes.data, r.ctypes.data, w.ctypes.data)
+        return rc, w.astype(float)
+
+    def raw_step(self, state_ptr, ref_ptr, w_ptr):
+        """The C function with raw pointers (None for NULL), for the NULL-argument tests."""
+        return self._step(ctypes.byref(self.ctrl), state_ptr, ref_ptr, w_ptr)
+
+    def run(self, states, refs):
+        X = np.ascontiguousarray(states, dtype=self.dtype).reshape(-1, layout.NX)
+        R = np.ascontiguousarray(refs, dtype=self.dtype).reshape(-1, layout.NREF)
+        if X.shape[0] != R.shape[0]:
+            raise ValueError(f"{X.shape[0]} states but {R.shape[0]} references")
+        n = X.shape[0]
+        w = np.empty((n, layout.NU), dtype=self.dtype)
+        mem = np.empty((n, layout.NMEM), dtype=self.dtype)
+        aux = np.empty((n, layout.NAUX), dtype=self.dtype)
+        rc = np.empty(n, dtype=np.intc)
+        self._run(ctypes.byref(self.ctrl), X.ctypes.data, R.ctypes.data, n, w.ctypes.data,
+                  mem.ctypes.data, aux.ctypes.data, rc.ctypes.data)
+        return w.astype(float), mem.astype(float), aux.astype(float), rc
+
+    def bench(self, states, refs, n_steps):
+        """Nanoseconds per ``_ctrl_step`` measured inside C over ``n_steps`` calls."""
+        X = np.ascontiguousarray(states, dtype=self.dtype).reshape(-1, layout.NX)
+        R = np.ascontiguousarray(refs, dtype=self.dtype).reshape(-1, layout.NREF)
+        w = np.zeros(layout.NU, dtype=self.dtype)
+        return self._bench(ctypes.byref(self.ctrl), X.ctypes.data, R.ctypes.data, X.shape[0],
+                           int(n_steps), w.ctypes.data)

@@ -1,0 +1,295 @@
+"""Export one controller step as embedded C: model -> generate -> (build is build.py).
+
+:func:`export_c` writes, into ``out_dir``:
+
+``<prefix>_ctrl_casadi.c/.h``
+    CasADi's C of :func:`quadsym.controller.controller_function` -- the very function
+    the Python reference (:class:`quadsym.Controller`) and the simulator evaluate --
+    named ``<prefix>_ctrl_casadi``, after the lexical rewrites of
+    :mod:`codegen.postprocess` (and, for float, the single-precision rewrite).
+``<prefix>_ctrl.h/.c``
+    The C API: ``<prefix>_ctrl_t`` (parameters + memory), ``_init`` / ``_reset`` /
+    ``_step`` with the input checks and the safe output (templates in
+    ``codegen/templates``).
+``test_vectors.txt``
+    Fixed input/output vectors from the Python reference for the C test program
+    (``codegen/ctest``); see :mod:`codegen.vectors`.
+``manifest.json``
+    Provenance: the hash of everything that determined the export (serialized CasADi
+    function, parameters, options, CasADi and quadsym versions) and the sha256 of
+    each file.  ``tests/test_codegen_export.py`` regenerates ``generated/`` and fails
+    on drift.
+"""
+import hashlib
+import json
+import re
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from string import Template
+
+import casadi as ca
+import numpy as np
+
+import quadsym
+from quadsym import layout
+from quadsym.controller import QUATERNION_NORM_TOLERANCE, controller_function
+from quadsym.params import (CONTROLLER_THETA_NAMES, CONTROLLERS, OMEGA_D_MODES, ParameterError,
+                            Params, controller_theta)
+from dataclasses import replace
+
+from . import postprocess
+
+PRECISIONS = ("double", "float")
+TEMPLATES = Path(__file__).with_name("templates")
+FORMAT_VERSION = 1
+
+#: Unit and meaning of every run-time parameter, for the struct's field comments.
+PARAM_DOC = {
+    "m": ("kg", "mass m"),
+    "g": ("m/s^2", "gravity g (NED, +z down)"),
+    "Jxx": ("kg m^2", "inertia J (symmetric), xx"),
+    "Jxy": ("kg m^2", "inertia J, xy"),
+    "Jxz": ("kg m^2", "inertia J, xz"),
+    "Jyy": ("kg m^2", "inertia J, yy"),
+    "Jyz": ("kg m^2", "inertia J, yz"),
+    "Jzz": ("kg m^2", "inertia J, zz"),
+    "b": ("N/(rad/s)^2", "rotor lift coefficient b of (10)"),
+    "kappa": ("N m/(rad/s)^2", "rotor drag-torque coefficient of (10)"),
+    "d": ("m", "rotor arm d of (10)"),
+    "omega_min": ("rad/s", "lowest rotor speed (clip; also the safe output)"),
+    "omega_max": ("rad/s", "highest rotor speed (clip; not in the paper)"),
+    "K_px": ("m/s^2", "K_px of (16)"),
+    "K_py": ("m/s^2", "K_py of (16)"),
+    "K_pz": ("m/s^2", "K_pz of (16); K_pz + K_dz < g (Remark 2)"),
+    "K_dx": ("m/s^2", "K_dx of (16)"),
+    "K_dy": ("m/s^2", "K_dy of (16)"),
+    "K_dz": ("m/s^2", "K_dz of (16)"),
+    "beta_1": ("-", "beta_1 of (32)"),
+    "beta_2": ("-", "beta_2 of (32)"),
+    "psi_d": ("rad", "desired yaw psi_d, |psi_d| < pi/2 (Assumption 1)"),
+    "h": ("s", "sample period 1/rate (Omega_d differences / command filter)"),
+    "filter_wn": ("rad/s", "attitude command filter natural frequency (filter mode)"),
+    "filter_zeta": ("-", "attitude command filter damping (filter mode)"),
+}
+
+_C_IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+
+
+class ExportError(ValueError):
+    """An export option is not acceptable (the message names it)."""
+
+
+@dataclass(frozen=True)
+class ExportOptions:
+    controller: str = "ft"
+    precision: str = "double"
+    omega_d: str = "filter"
+    prefix: str = "quadsym"
+
+    def __post_init__(self):
+        if self.controller not in CONTROLLERS:
+            raise ExportError(f"controller = {self.controller!r} must be one of {CONTROLLERS}")
+        if self.precision not in PRECISIONS:
+            raise ExportError(f"precision = {self.precision!r} must be one of {PRECISIONS}")
+        if self.omega_d not in OMEGA_D_MODES:
+            raise ExportError(f"omega_d = {self.omega_d!r} must be one of {OMEGA_D_MODES}")
+        if not (isinstance(self.prefix, str) and _C_IDENT.match(self.prefix)
+                and len(self.prefix) <= 40):
+            raise ExportError(f"prefix = {self.prefix!r} must be a C identifier "
+                              "([A-Za-z][A-Za-z0-9_]*, at most 40 characters)")
+
+
+@dataclass
+class Export:
+    """What :func:`export_c` wrote."""
+
+    out_dir: Path
+    options: ExportOptions
+    manifest: dict
+    theta: np.ndarray
+    function: ca.Function = field(repr=False)
+
+    @property
+    def prefix(self):
+        return self.options.prefix
+
+    def path(self, suffix):
+        """``path("_ctrl.c")`` -> out_dir / "<prefix>_ctrl.c"."""
+        return self.out_dir / f"{self.prefix}{suffix}"
+
+    @property
+    def sources(self):
+        return [self.path("_ctrl.c"), self.path("_ctrl_casadi.c")]
+
+
+def _sha256(data):
+    return hashlib.sha256(data if isinstance(data, bytes) else data.encode()).hexdigest()
+
+
+def codegen_options(precision):
+    """CasADi CodeGenerator options of the export (documented options of CasADi 3.8)."""
+    return {"casadi_real": "float" if precision == "float" else "double",
+            "casadi_int": "int", "with_header": True, "with_export": False,
+            "verbose": False}
+
+
+def _literal(value, precision):
+    """A C literal of ``value`` that round-trips (``repr``), with ``f`` for float."""
+    text = repr(float(value))
+    if "e" not in text and "." not in text and "inf" not in text and "nan" not in text:
+        text += ".0"
+    return text + ("f" if precision == "float" else "")
+
+
+def _generate_casadi(f, precision, name):
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator(f"{name}.c", codegen_options(precision))
+        cg.add(f)
+        cg.generate(str(Path(tmp)) + "/")
+        raw_c = Path(tmp, f"{name}.c").read_text()
+        raw_h = Path(tmp, f"{name}.h").read_text()
+    c_src = postprocess.mark_parameters_used(raw_c)
+    if precision == "float":
+        c_src = postprocess.to_single_precision(c_src)
+        raw_h_f = postprocess.to_single_precision(raw_h)
+    else:
+        raw_h_f = raw_h
+    return raw_c, c_src, raw_h_f
+
+
+def _params_of(params, controller, omega_d):
+    params = Params() if params is None else params
+    if not isinstance(params, Params):
+        raise ExportError(f"params = {params!r} must be a quadsym.Params")
+    gains = params.gains_for(controller)
+    config = replace(params.config, omega_d=omega_d)
+    return gains, config, controller_theta(params.vehicle, gains, config)
+
+
+def export_c(out_dir, controller="ft", precision="double", omega_d="filter", prefix="quadsym",
+             params=None, vectors=True):
+    """Generate the C export of one controller step into ``out_dir`` (created).
+
+    Parameters
+    ----------
+    out_dir : path
+        Directory to write (existing files of the same names are overwritten).
+    controller : "ft" or "pd"
+        Finite-time controller (16), (32) or the PD baseline of Remark 3.
+    precision : "double" or "float"
+        ``<prefix>_real``; a float build uses float arithmetic throughout.
+    omega_d : str
+        Omega_d mode (quadsym.omega_d): "filter", "backward", "exact" or "zero".
+    prefix : str
+        C identifier prefixed to every exported symbol and file name.
+    params : quadsym.Params, optional
+        Values of the struct's defaults (paper's section 4 if omitted).
+    vectors : bool
+        Also write ``test_vectors.txt`` from the Python reference.
+
+    Returns
+    -------
+    Export
+    """
+    opts = ExportOptions(controller, precision, omega_d if omega_d is not None else "filter", prefix)
+    gains, config, theta = _params_of(params, opts.controller, opts.omega_d)
+    exponents = gains.exponents()
+    cname = f"{opts.prefix}_ctrl_casadi"
+    f = controller_function(exponents, opts.omega_d, config.exact_floor, name=cname)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    raw_c, c_src, c_hdr = _generate_casadi(f, opts.precision, cname)
+    leftover = postprocess.double_math_calls(c_src) if opts.precision == "float" else []
+    if leftover:
+        raise ExportError(f"float export still calls double functions {leftover}")
+
+    model_sha = _sha256(f.serialize())
+    subs = _substitutions(opts, f, theta, exponents, model_sha)
+    files = {
+        f"{cname}.c": c_src,
+        f"{cname}.h": c_hdr,
+        f"{opts.prefix}_ctrl.h": Template((TEMPLATES / "ctrl.h.in").read_text()).substitute(subs),
+        f"{opts.prefix}_ctrl.c": Template((TEMPLATES / "ctrl.c.in").read_text()).substitute(subs),
+    }
+    for name, text in files.items():
+        (out_dir / name).write_text(text)
+
+    inputs = {
+        "format_version": FORMAT_VERSION,
+        "options": {**opts.__dict__},
+        "casadi_version": ca.__version__,
+        "quadsym_version": quadsym.__version__,
+        "codegen_options": codegen_options(opts.precision),
+        "exponents": list(exponents),
+        "exact_floor": config.exact_floor,
+        "quaternion_norm_tolerance": QUATERNION_NORM_TOLERANCE,
+        "theta": {n: float(v) for n, v in zip(CONTROLLER_THETA_NAMES, theta)},
+        "model_sha256": model_sha,
+        "casadi_c_sha256": _sha256(raw_c),
+        "templates_sha256": {p.name: _sha256(p.read_bytes()) for p in sorted(TEMPLATES.iterdir())},
+        "postprocess_sha256": _sha256(Path(postprocess.__file__).read_bytes()),
+    }
+    manifest = {
+        "generator": "quadsym export-c",
+        "inputs_sha256": _sha256(json.dumps(inputs, sort_keys=True)),
+        "inputs": inputs,
+        "function": {"name": cname, "n_instructions": f.n_instructions(), "sz_w": f.sz_w(),
+                     "sz_iw": f.sz_iw(), "sz_arg": f.sz_arg(), "sz_res": f.sz_res()},
+        "layout": {"state": list(layout.STATE_NAMES), "ref": list(layout.REF_NAMES),
+                   "rotor": list(layout.ROTOR_NAMES), "mem": list(layout.MEM_NAMES),
+                   "aux": list(layout.AUX_NAMES), "params": list(CONTROLLER_THETA_NAMES)},
+        "files": {name: _sha256(text) for name, text in sorted(files.items())},
+    }
+    exp = Export(out_dir, opts, manifest, theta, f)
+    if vectors:
+        from .vectors import write_vectors
+        write_vectors(out_dir / "test_vectors.txt", exp, params=params)
+        manifest["files_not_hashed"] = {
+            "test_vectors.txt": "reference outputs of the Python reference (libm-dependent in "
+                                "the last bits); compared numerically by the drift test"}
+    (out_dir / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    return exp
+
+
+def load_export(out_dir):
+    """An :class:`Export` for a directory written by :func:`export_c` (reads the manifest)."""
+    out_dir = Path(out_dir)
+    man = json.loads((out_dir / "manifest.json").read_text())
+    opts = ExportOptions(**man["inputs"]["options"])
+    inputs = man["inputs"]
+    theta = np.array([inputs["theta"][n] for n in CONTROLLER_THETA_NAMES])
+    f = controller_function(tuple(inputs["exponents"]), opts.omega_d, inputs["exact_floor"],
+                            name=man["function"]["name"])
+    return Export(out_dir, opts, man, theta, f)
+
+
+def _substitutions(opts, f, theta, exponents, model_sha):
+    P, pre, prec = opts.prefix.upper(), opts.prefix, opts.precision
+    real = "float" if prec == "float" else "double"
+    width = max(len(n) for n in CONTROLLER_THETA_NAMES)
+    fields, defaults, pack = [], [], []
+    for i, (n, v) in enumerate(zip(CONTROLLER_THETA_NAMES, theta)):
+        unit, doc = PARAM_DOC[n]
+        fields.append(f"  {pre}_real {n + ';':<{width + 1}}  /* {unit}: {doc} */")
+        defaults.append(f"  .{n:<{width}} = {_literal(v, prec)},")
+        pack.append(f"  theta[{i}] = p->{n};")
+    aux_doc = "".join(f"   *   [{i}] {n}\n" for i, n in enumerate(layout.AUX_NAMES))
+    tol = QUATERNION_NORM_TOLERANCE
+    iq = layout.Q.start
+    return dict(
+        prefix=pre, PREFIX=P, precision=prec, real=real, omega_d=opts.omega_d,
+        controller_long={"ft": "finite-time (16), (32)", "pd": "PD baseline (Remark 3)"}[opts.controller],
+        quadsym_version=quadsym.__version__, casadi_version=ca.__version__,
+        alpha_1=repr(exponents[0]), alpha_2=repr(exponents[1]), r_2=repr(exponents[2]),
+        r_3=repr(exponents[3]), model_sha256=model_sha,
+        nx=layout.NX, nref=layout.NREF, nu=layout.NU, nmem=layout.NMEM, naux=layout.NAUX,
+        nparams=len(CONTROLLER_THETA_NAMES), mem_names=", ".join(layout.MEM_NAMES),
+        quat_tol_literal=_literal(tol, prec), qnorm2_min=_literal((1 - tol) ** 2, prec),
+        qnorm2_max=_literal((1 + tol) ** 2, prec),
+        param_fields="\n".join(fields), param_defaults="\n".join(defaults),
+        param_pack="\n".join(pack), param_xmacro=" ".join(f"X({n})" for n in CONTROLLER_THETA_NAMES), aux_doc=aux_doc, zero=_literal(0.0, prec),
+        sz_arg=f.sz_arg(), sz_res=f.sz_res(), sz_iw=f.sz_iw(), sz_w=f.sz_w(),
+        iq=iq, iq1=iq + 1, iq2=iq + 2, iq3=iq + 3,
+    )

@@ -1,0 +1,68 @@
+"""Documented, tested rewrites of CasADi's generated C (CasADi 3.8 has no option for them).
+
+CasADi's ``casadi_real`` option only changes the ``#define casadi_real``; the code still
+calls the double-precision ``pow``/``sqrt``/``sin``... and writes double literals
+(``8.5714285714285710e-01``), so a float build would silently promote to double.  And its
+fixed calling convention ``f(arg, res, iw, w, mem)`` leaves parameters unused, which
+``-Wextra -Werror`` rejects.  The two rewrites here are purely lexical and are proven
+by the tests (``nm`` on the object, compilation with ``-Wdouble-promotion
+-Wfloat-conversion -Werror``, and the numerical comparison with the Python reference):
+
+* :func:`mark_parameters_used` adds ``(void)name;`` for every parameter at the top of
+  every multi-line function definition (a no-op statement);
+* :func:`to_single_precision` renames the C99 <math.h> functions to their ``f``
+  variants and gives every floating literal the ``f`` suffix.
+"""
+import re
+
+#: C99 <math.h> functions that have a float variant with suffix ``f``.
+MATH_FUNCTIONS = ("pow", "sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "atan2",
+                  "sinh", "cosh", "tanh", "asinh", "acosh", "atanh", "exp", "expm1", "log",
+                  "log1p", "log10", "fabs", "fmin", "fmax", "floor", "ceil", "fmod", "erf",
+                  "erfc", "hypot", "cbrt", "round", "trunc", "copysign")
+
+_CALL = re.compile(r"(?<![\w.])(" + "|".join(MATH_FUNCTIONS) + r")\s*\(")
+# 1.5, 1., 2.5e-01, 3e+00 (not part of an identifier, a version string or a hex number)
+_LITERAL = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)(?![\w.])")
+_DEFINITION = re.compile(r"^(?!\s*(?:#|return\b|else\b|if\b))[^\n;{}()=]*?\b\w+\(([^()]*)\)\s*\{[ \t]*$",
+                         re.M)
+
+
+def _split_outside_comments(src):
+    """Yield (is_code, text) chunks; /* */ comments are not code."""
+    pos = 0
+    for m in re.finditer(r"/\*.*?\*/", src, re.S):
+        yield True, src[pos:m.start()]
+        yield False, m.group(0)
+        pos = m.end()
+    yield True, src[pos:]
+
+
+def _on_code(src, fn):
+    return "".join(fn(text) if code else text for code, text in _split_outside_comments(src))
+
+
+def mark_parameters_used(src):
+    """Insert ``(void)p;`` for each parameter after every multi-line function header."""
+    def repl(m):
+        params = m.group(1).strip()
+        if params in ("", "void"):
+            return m.group(0)
+        names = [re.findall(r"\w+", p)[-1] for p in params.split(",")]
+        return m.group(0) + "\n  " + " ".join(f"(void){n};" for n in names)
+    return _on_code(src, lambda s: _DEFINITION.sub(repl, s))
+
+
+def to_single_precision(src):
+    """``pow(`` -> ``powf(`` ..., ``0.75`` -> ``0.75f``, outside comments."""
+    def code(s):
+        s = _CALL.sub(lambda m: m.group(1) + "f(", s)
+        return _LITERAL.sub(lambda m: m.group(1) + "f", s)
+    return _on_code(src, code)
+
+
+def double_math_calls(src):
+    """Names of double-precision math functions still called in ``src`` (code only)."""
+    found = set()
+    _on_code(src, lambda s: found.update(_CALL.findall(s)) or s)
+    return sorted(found)

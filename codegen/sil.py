@@ -1,0 +1,106 @@
+"""Software in the loop: the compiled C controller flies the CasADi plant.
+
+The C export (built with the strict flags, called through its public API) is stepped
+at the controller rate; between samples the plant is integrated by
+:func:`quadsym.integrators.plant_step_function` (RK4, zero-order hold, compiled), the
+same plant step the all-Python closed loop :func:`quadsym.simulation.simulate` uses.
+The two trajectories are then compared sample by sample.
+"""
+import tempfile
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from quadsym import layout
+from quadsym.compile import NativeFunction
+from quadsym.integrators import plant_step_function
+from quadsym.params import Params, plant_theta
+from quadsym.simulation import COMPILE_FLAGS, simulate
+
+from .build import CController
+from .export import export_c
+
+#: Largest accepted |p_C - p_python| (m) over the run, per precision (see NOTES.md).
+POSITION_TOLERANCE = {"double": 1e-6, "float": 1e-3}
+
+
+@dataclass
+class SilResult:
+    t: np.ndarray
+    x: np.ndarray            # (N, 13) states under the C controller, at t_k
+    w: np.ndarray            # (N, 4) C rotor speeds
+    rc: np.ndarray           # (N,) C return codes
+    reference: object        # quadsym Trajectory of the all-Python closed loop
+    precision: str
+
+    @property
+    def position_error(self):
+        """max_k |p_C(t_k) - p_python(t_k)| (m)."""
+        return float(np.max(np.abs(self.x[:, layout.P] - self.reference.p)))
+
+    @property
+    def rotor_speed_error(self):
+        """max_k |w_C - w_python| (rad/s)."""
+        return float(np.max(np.abs(self.w - self.reference.w)))
+
+    @property
+    def attitude_error(self):
+        """max_k of the angle (rad) between the two attitudes."""
+        dot = np.abs(np.sum(self.x[:, layout.Q] * self.reference.q, axis=1))
+        return float(np.max(2 * np.arccos(np.clip(dot, -1, 1))))
+
+    def ok(self, tolerance=None):
+        tol = POSITION_TOLERANCE[self.precision] if tolerance is None else tolerance
+        return bool(np.all(self.rc == 0)) and self.position_error <= tol
+
+
+def sil(controller="ft", omega_d=None, precision="double", disturbance="none", duration=40.0,
+        rate_hz=1000.0, params=None, export_dir=None):
+    """Fly the section 4 scenario with the C controller; compare with :func:`simulate`.
+
+    Parameters
+    ----------
+    controller : "ft" or "pd"
+    omega_d : str, optional
+        Omega_d mode (default ``params.config.omega_d``), fixed in the export.
+    precision : "double" or "float"
+    disturbance : "none", "torque" or "accel"
+    duration : float
+        Seconds.
+    rate_hz : float
+        Controller rate (Hz); written into the struct's ``h`` at run time.
+    params : quadsym.Params, optional
+    export_dir : path, optional
+        Where to export and build (a temporary directory if omitted).
+
+    Returns
+    -------
+    SilResult
+    """
+    params = Params() if params is None else params
+    omega_d = params.config.omega_d if omega_d is None else omega_d
+    ref_traj = simulate(controller=controller, disturbance=disturbance, duration=duration,
+                        rate_hz=rate_hz, omega_d=omega_d, params=params)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(export_dir) if export_dir is not None else Path(tmp)
+        exp = export_c(out, controller=controller, precision=precision, omega_d=omega_d,
+                       params=params, vectors=False)
+        ctrl = CController(exp)
+    ctrl.params.h = 1.0 / rate_hz
+    scenario = replace(params.scenario, disturbance=disturbance)
+    plant = NativeFunction(plant_step_function("rk4", 1, None, disturbance != "none"),
+                           flags=COMPILE_FLAGS)
+    thp = plant_theta(params.vehicle, scenario)
+    n = ref_traj.t.size
+    h = 1.0 / rate_hz
+    X = np.empty((n, layout.NX))
+    W = np.empty((n, layout.NU))
+    rc = np.empty(n, dtype=int)
+    x = scenario.initial_state()
+    refs = ref_traj.ref
+    for k in range(n):
+        X[k] = x
+        rc[k], W[k] = ctrl.step(x, refs[k])
+        x = plant(x, W[k], k * h, h, thp)[0].reshape(-1)
+    return SilResult(ref_traj.t, X, W, rc, ref_traj, precision)

@@ -1,0 +1,42 @@
+"""Cross-compilation for a Cortex-M4F (arm-none-eabi-gcc), sizes from arm-none-eabi-size."""
+import pytest
+
+from codegen import cross
+from codegen.export import export_c
+
+pytestmark = pytest.mark.skipif(
+    not cross.available(),
+    reason="arm-none-eabi-gcc/size/nm not installed (apt-get install gcc-arm-none-eabi "
+           "libnewlib-arm-none-eabi; .ci/run installs them)")
+
+
+@pytest.fixture(scope="module")
+def sizes(tmp_path_factory):
+    out = {}
+    for prec in ("double", "float"):
+        d = tmp_path_factory.mktemp(f"m4_{prec}")
+        out[prec] = cross.cortex_m4(export_c(d / "e", precision=prec, vectors=False), d / "b")
+    return out
+
+
+def test_float_image_uses_the_fpu_only(sizes):
+    r = sizes["float"]
+    assert r["soft_double"] == [], f"double arithmetic in the float image: {r['soft_double']}"
+    assert r["double_libm"] == []
+    assert {"powf", "sqrtf"} <= set(r["undefined"])
+    assert not {"malloc", "calloc", "realloc", "free"} & set(r["undefined"])
+
+
+def test_double_image_needs_software_double(sizes):
+    # FPv4-SP has no double unit: a double export pays software floating point
+    assert "__aeabi_dmul" in sizes["double"]["soft_double"]
+    assert "pow" in sizes["double"]["undefined"]
+
+
+def test_sizes_fit_a_small_microcontroller(sizes):
+    for prec, r in sizes.items():
+        assert 1000 < r["objects_flash"] < 32 * 1024, (prec, r["objects_flash"])
+        assert r["objects_ram"] == 0                # no static RAM in the export itself
+        assert r["image_flash"] < 64 * 1024 and r["image_ram"] < 8 * 1024
+        assert 0 < r["step_stack"] < 4096
+    assert sizes["float"]["objects_flash"] < sizes["double"]["objects_flash"]
