@@ -80,6 +80,9 @@ def build_parser():
     p.add_argument("--rate", type=positive_float, default=1000.0, help="controller rate, Hz")
     p.set_defaults(func=_reproduce)
 
+    from .campaign import register as register_campaign
+    register_campaign(sub)
+
     for ep in sorted(entry_points(group="quadsym.commands"), key=lambda e: e.name):
         ep.load()(sub)
     return parser

@@ -1,0 +1,287 @@
+"""The campaign closed loop: the paper's controller on a plant with fault knobs.
+
+One sample of this loop is the closed loop of :mod:`quadsym.simulation` (controller of
+section 3, ZOH, RK4 plant (3), (7)-(10)) with five plant-side additions, all off by
+default so that the paper's scenario is unchanged:
+
+* **sensor noise** -- the controller sees ``x + noise`` (position, velocity, a small
+  rotation ``dq = 1/2 E(q) delta`` of the quaternion, body rate); the noise is a per-step
+  input (standard normal, drawn by the caller from its seeded generator) scaled by the
+  per-run standard deviations ``noise_p`` (m), ``noise_v`` (m/s), ``noise_att`` (rad),
+  ``noise_rate`` (rad/s);
+* **one-sample delay** -- with ``delay = 1`` the rotor command computed at t_k reaches
+  the motors at t_(k+1) (an actuation delay; the buffer starts at the nominal hover
+  speed);
+* **rotor-speed limits** -- the true motors saturate at ``[omega_min_p, omega_max_p]``
+  (rad/s), which may be tighter than the controller's nominal limits in theta_c;
+* **first-order motor lag** -- each rotor speed obeys d w/dt = (w_cmd - w)/tau_m; over a
+  period the exact solution ``w(s) = w_cmd + (w_k - w_cmd) exp(-s/tau_m)`` is fed to the
+  RK4 stages (so any tau_m > 0 is stable).  Parameters: ``lag_on`` (1 or 0),
+  ``lag_a_half = exp(-h/(2 tau_m))``, ``lag_a = exp(-h/tau_m)``; the motors start at the
+  nominal hover speed;
+* **loss of effectiveness** of rotors -- already in the plant (eff_1..eff_4 of
+  PLANT_THETA_NAMES); the true vehicle (m, J, b, kappa) and the disturbance are the plant
+  parameters too.  The controller keeps the nominal theta_c.
+
+The loop also accumulates, at every sample t_k = k h on the *true* state, the metrics a
+campaign classifies runs with (:data:`METRIC_NAMES`); a run whose state turns non-finite
+("numerical") or leaves the divergence bounds ("diverged") is frozen from that sample on
+and its cause and time are latched.  Orders of every vector are the constants below.
+
+``batch_function(spec)`` returns the compiled ``map`` over ``spec.batch`` runs of a
+``mapaccum`` over ``spec.segment`` samples: one native call advances a batch of runs by a
+segment, carrying only the accumulator (no per-sample output), through
+:class:`quadsym.compile.NativeFunction`.
+"""
+import threading
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from . import layout
+from .compile import NativeFunction
+from .controller import controller_function
+from .integrators import plant_step_function
+from .model import plant_rhs
+from .params import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, Theta
+from .quaternion import E
+from .simulation import COMPILE_FLAGS
+
+ROTOR_STATE_NAMES = ("wm1", "wm2", "wm3", "wm4")       # motor speeds (lag state), rad/s
+DELAY_NAMES = ("wp1", "wp2", "wp3", "wp4")             # delay buffer: previous command, rad/s
+
+#: Per-run metrics accumulated in the loop (true state, samples k = 0 .. n-1).
+METRIC_NAMES = (
+    "stop",          # 1 once the run is frozen (numerical or diverged)
+    "cause",         # 0 none, 1 numerical (non-finite state/command), 2 diverged
+    "t_stop",        # s, sample time at which it was frozen (-1 if never)
+    "t_out_x", "t_out_y", "t_out_z",   # s, last sample with |p_i - p_d,i| > band (-1: never)
+    "min_r33",       # min over samples of R33 = cos(tilt); tilt >= 90 deg <=> R33 <= 0
+    "n_beyond_a1",   # samples with R33 <= 0, i.e. outside Assumption 1 (|phi|, |theta| < pi/2)
+    "peak_w",        # rad/s, largest rotor speed reaching the plant (after limits and lag)
+    "n_sat",         # samples with a rotor command clipped (controller or true limits)
+    "res_x", "res_y", "res_z",         # m, max |p_i - p_d,i| over samples t_k >= t_window
+    "res_norm",      # m, max |p - p_d| (2-norm) over samples t_k >= t_window
+    "peak_rate",     # rad/s, max |Omega| (2-norm)
+)
+ACC_NAMES = layout.STATE_NAMES + layout.MEM_NAMES + ROTOR_STATE_NAMES + DELAY_NAMES + ("k",) + METRIC_NAMES
+NACC = len(ACC_NAMES)
+_I = {n: i for i, n in enumerate(ACC_NAMES)}
+_M0 = _I["stop"]
+
+FAULT_NAMES = ("omega_min_p", "omega_max_p", "lag_on", "lag_a_half", "lag_a", "delay",
+               "noise_p", "noise_v", "noise_att", "noise_rate")
+#: Per-run parameter vector: true plant, set-point, faults.
+RUN_PARAM_NAMES = PLANT_THETA_NAMES + layout.REF_NAMES + FAULT_NAMES
+NRUN = len(RUN_PARAM_NAMES)
+#: Shared criteria: convergence band (m), divergence bounds on |p - p_d|_inf (m) and
+#: |Omega|_inf (rad/s), start of the residual window (s), number of samples.
+#: Samples k >= n_samples are not flown (the state and metrics are held), so a horizon
+#: need not be a multiple of the segment length.
+CRITERIA_NAMES = ("band", "div_pos", "div_rate", "t_window", "n_samples")
+NOISE_NAMES = ("np1", "np2", "np3", "nv1", "nv2", "nv3", "na1", "na2", "na3", "nr1", "nr2", "nr3")
+NNOISE = len(NOISE_NAMES)
+
+#: |value| above this counts as non-finite (an overflowing run).
+FINITE_BOUND = 1e300
+
+
+@dataclass(frozen=True)
+class LoopSpec:
+    """Structure of a campaign loop (everything that changes the compiled code).
+
+    ``with_disturbance``/``with_noise``/``with_lag`` leave the corresponding terms out
+    of the expression when a campaign does not use them (faster, and then the nominal
+    loop is the simulator's expression exactly).
+    """
+
+    exponents: tuple
+    omega_d_mode: str = "filter"
+    exact_floor: float = 1e-4
+    with_disturbance: bool = False
+    with_noise: bool = False
+    with_lag: bool = False
+    substeps: int = 1
+    segment: int = 1000
+    batch: int = 16
+
+    def key(self):
+        import hashlib
+        return hashlib.sha1(repr(self).encode()).hexdigest()[:10]
+
+
+def _rk4_lagged(x, w_tgt, w_m, lag_on, a_half, a, t, h, th, substeps, with_disturbance):
+    """RK4 over one period with the exact first-order motor response as the input."""
+    def w_at(c):
+        return w_tgt + (w_m - w_tgt) * c
+    dt = h / substeps
+    xk = x
+    for i in range(substeps):
+        tk = t + i * dt
+        # motor factor exp(-s/tau) at s = i dt, (i + 1/2) dt, (i + 1) dt
+        c0 = lag_on * a ** (i / substeps)
+        cm = lag_on * a ** ((i + 0.5) / substeps) if substeps > 1 else a_half
+        c1 = lag_on * a ** ((i + 1) / substeps) if substeps > 1 else a
+        k1 = plant_rhs(xk, w_at(c0), tk, th, with_disturbance)
+        k2 = plant_rhs(xk + dt / 2 * k1, w_at(cm), tk + dt / 2, th, with_disturbance)
+        k3 = plant_rhs(xk + dt / 2 * k2, w_at(cm), tk + dt / 2, th, with_disturbance)
+        k4 = plant_rhs(xk + dt * k3, w_at(c1), tk + dt, th, with_disturbance)
+        xk = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    xk = ca.vertcat(xk[0:6], xk[layout.Q] / ca.norm_2(xk[layout.Q]), xk[layout.OMEGA])
+    return xk, w_at(a)
+
+
+def _any(v):
+    return ca.sum1(v) > 0
+
+
+@lru_cache(maxsize=None)
+def campaign_step(spec):
+    """``step(acc[NACC], run[NRUN], theta_c[25], crit[5], noise[12]) -> (acc_next, y)``.
+
+    ``y`` = [x_k (13), rotor speeds reaching the plant over the period's end (4)].
+    Without ``spec.with_noise`` the ``noise`` input is absent.
+    """
+    ctrl = controller_function(tuple(spec.exponents), spec.omega_d_mode, spec.exact_floor)
+    acc = ca.SX.sym("acc", NACC)
+    run = ca.SX.sym("run", NRUN)
+    thc = ca.SX.sym("theta_c", len(CONTROLLER_THETA_NAMES))
+    crit = ca.SX.sym("crit", len(CRITERIA_NAMES))
+    R = Theta(run, RUN_PARAM_NAMES)
+    C = Theta(crit, CRITERIA_NAMES)
+    thp = run[0:len(PLANT_THETA_NAMES)]
+    x = acc[0:layout.NX]
+    mem = acc[layout.NX:layout.NX + layout.NMEM]
+    w_m = acc[_I["wm1"]:_I["wm4"] + 1]
+    w_prev = acc[_I["wp1"]:_I["wp4"] + 1]
+    k = acc[_I["k"]]
+    M = {n: acc[_I[n]] for n in METRIC_NAMES}
+    h = thc[CONTROLLER_THETA_NAMES.index("h")]
+    t = k * h
+    ref = ca.vertcat(R.xd, R.yd, R.zd)
+
+    ins = [acc, run, thc, crit]
+    x_meas = x
+    if spec.with_noise:
+        nz = ca.SX.sym("noise", NNOISE)
+        ins.append(nz)
+        q = x[layout.Q]
+        x_meas = ca.vertcat(x[layout.P] + R.noise_p * nz[0:3], x[layout.V] + R.noise_v * nz[3:6],
+                            q + 0.5 * E(q) @ (R.noise_att * nz[6:9]),
+                            x[layout.OMEGA] + R.noise_rate * nz[9:12])
+    w_cmd, mem_next, aux = ctrl(x_meas, ref, mem, thc)
+    w_del = w_cmd + R.delay * (w_prev - w_cmd)
+    w_tgt = ca.fmin(ca.fmax(w_del, R.omega_min_p), R.omega_max_p)
+    if spec.with_lag:
+        x_next, w_end = _rk4_lagged(x, w_tgt, w_m, R.lag_on, R.lag_a_half, R.lag_a, t, h,
+                                    Theta(thp, PLANT_THETA_NAMES), spec.substeps,
+                                    spec.with_disturbance)
+    else:
+        plant = plant_step_function("rk4", spec.substeps, None, spec.with_disturbance)
+        x_next, w_end = plant(x, w_tgt, t, h, thp), w_tgt
+
+    # metrics on the true state x_k
+    e = x[layout.P] - ref
+    ae = ca.fabs(e)
+    Om = x[layout.OMEGA]
+    q = x[layout.Q]
+    r33 = q[0] ** 2 - q[1] ** 2 - q[2] ** 2 + q[3] ** 2
+    sat = ca.logic_or(aux[layout.aux_index("n_clipped")] > 0,
+                      ca.logic_or(_any(w_del < R.omega_min_p), _any(w_del > R.omega_max_p)))
+    in_win = t >= C.t_window
+    new = dict(M)
+    for i, a in enumerate("xyz"):
+        new[f"t_out_{a}"] = ca.if_else(ae[i] > C.band, t, M[f"t_out_{a}"])
+        new[f"res_{a}"] = ca.if_else(in_win, ca.fmax(M[f"res_{a}"], ae[i]), M[f"res_{a}"])
+    new["res_norm"] = ca.if_else(in_win, ca.fmax(M["res_norm"], ca.norm_2(e)), M["res_norm"])
+    new["min_r33"] = ca.fmin(M["min_r33"], r33)
+    new["n_beyond_a1"] = M["n_beyond_a1"] + (r33 <= 0)
+    new["peak_w"] = ca.fmax(M["peak_w"], ca.mmax(w_end))
+    new["n_sat"] = M["n_sat"] + sat
+    new["peak_rate"] = ca.fmax(M["peak_rate"], ca.norm_2(Om))
+    # freezing: non-finite (x_k or the command) or beyond the divergence bounds
+    total = ca.sum1(x) + ca.sum1(w_cmd)
+    bad_now = ca.logic_not(ca.fabs(total) <= FINITE_BOUND)
+    div_now = ca.logic_or(ca.mmax(ae) > C.div_pos, ca.mmax(ca.fabs(Om)) > C.div_rate)
+    active = k < C.n_samples
+    fresh = ca.logic_and(ca.logic_and(ca.logic_not(M["stop"]), active), ca.logic_or(bad_now, div_now))
+    stop = ca.logic_or(M["stop"], fresh)
+    dyn_old = ca.vertcat(x, mem, w_m, w_prev)
+    dyn_new = ca.vertcat(x_next, mem_next, w_end, w_cmd)
+    met_old = ca.vertcat(*(M[n] for n in METRIC_NAMES[3:]))
+    met_new = ca.vertcat(*(new[n] for n in METRIC_NAMES[3:]))
+    cause = ca.if_else(fresh, ca.if_else(bad_now, 1, 2), M["cause"])
+    t_stop = ca.if_else(fresh, t, M["t_stop"])
+    hold = ca.logic_or(stop, k >= C.n_samples)
+    acc_next = ca.vertcat(ca.if_else(hold, dyn_old, dyn_new), k + 1, stop, cause, t_stop,
+                          ca.if_else(hold, met_old, met_new))
+    outs = ca.cse([acc_next, ca.vertcat(x, w_end)])
+    names = ["acc", "run", "theta_c", "crit"] + (["noise"] if spec.with_noise else [])
+    return ca.Function(f"cstep_{spec.key()}", ins, outs, names, ["acc_next", "y"])
+
+
+def initial_accumulator(x0, w0):
+    """Accumulator at k = 0: state ``x0`` (13), zero controller memory, motors and the
+    delay buffer at ``w0`` (rad/s, the nominal hover speed), metrics at their neutral values."""
+    a = np.zeros(NACC)
+    a[0:layout.NX] = x0
+    a[_I["wm1"]:_I["wm4"] + 1] = w0
+    a[_I["wp1"]:_I["wp4"] + 1] = w0
+    for n in ("t_stop", "t_out_x", "t_out_y", "t_out_z"):
+        a[_I[n]] = -1.0
+    a[_I["min_r33"]] = 1.0
+    return a
+
+
+def acc_index(name):
+    return _I[name]
+
+
+@lru_cache(maxsize=None)
+def _batch_casadi(spec):
+    step = campaign_step(spec)
+    L, B = spec.segment, spec.batch
+    F = step.mapaccum("acc", L, [0], [0])  # inputs: acc, run, thc, crit[, noise]
+    acc0 = ca.MX.sym("acc0", NACC)
+    run = ca.MX.sym("run", NRUN)
+    thc = ca.MX.sym("theta_c", len(CONTROLLER_THETA_NAMES))
+    crit = ca.MX.sym("crit", len(CRITERIA_NAMES))
+    ins = [acc0, run, thc, crit]
+    args = [acc0, ca.repmat(run, 1, L), ca.repmat(thc, 1, L), ca.repmat(crit, 1, L)]
+    if spec.with_noise:
+        nz = ca.MX.sym("noise", NNOISE, L)
+        ins.append(nz)
+        args.append(nz)
+    A, _ = F(*args)
+    seg = ca.Function("seg", ins, [A[:, -1]])
+    return seg.map(f"cbatch_{spec.key()}", "serial", B, [2, 3], [])
+
+
+_build_lock = threading.Lock()
+_local = threading.local()
+
+
+def batch_function(spec):
+    """Compiled ``batch(acc0 (B, NACC), run (B, NRUN), theta_c, crit[, noise (B, L, 12)])
+    -> acc (B, NACC)`` advancing ``spec.batch`` runs by ``spec.segment`` samples.
+
+    One native instance per thread (the work vectors are not shared); the shared object
+    is built once per machine (cached on disk by :mod:`quadsym.compile`).
+    """
+    cache = getattr(_local, "cache", None)
+    if cache is None:
+        cache = _local.cache = {}
+    if spec not in cache:
+        with _build_lock:
+            cache[spec] = NativeFunction(_batch_casadi(spec), flags=COMPILE_FLAGS)
+    return cache[spec]
+
+
+@lru_cache(maxsize=None)
+def trajectory_function(spec, n):
+    """One run over ``n`` samples, with per-sample output (CasADi VM, for tests and plots):
+    ``traj(acc0, run, theta_c, crit[, noise (12, n)]) -> (acc (NACC, n), y (17, n))``."""
+    step = campaign_step(spec)
+    return step.mapaccum("traj", n, [0], [0])
