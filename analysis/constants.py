@@ -35,6 +35,17 @@ def c2(beta_1, r, corrected=True):
     return 3.0 * K + 3.0 * K * beta_1 * gamma ** (-r2) / (1.0 + r2)
 
 
+def ev_zero_coefficient(beta_1, r):
+    """k with dV2/dt = (k - beta_2) sum_j |Omega_e,j|^(1 + 1/r_2) on the set e_v = 0 (e0 = 1).
+
+    There f* = 0, M_j = int_0^f |s|^((1-r_2)/r_2) ds = r_2 sig^(1/r_2)(f_j) and
+    de_j/dt = Omega_e,j / 2, so the chain rule of (39) gives k = (2 - r_2) r_2 beta_1^(1/r_2) / 2.
+    V2 increases on e_v = 0 whenever beta_2 < k, and (48) needs beta_2 >= k + 1 there.
+    """
+    r2, _ = exponents(r)
+    return (2.0 - r2) * r2 * beta_1 ** (1.0 / r2) / 2.0
+
+
 def proof_constants(beta_1, beta_2, r):
     """Dict of rho, c_1, c_2 (printed and corrected), the bound on beta_2 and whether the
     gains meet the proof's conditions beta_1 >= 2 (46-48) and beta_2 >= 1 + c_1 + c_2 (47)."""
@@ -46,6 +57,9 @@ def proof_constants(beta_1, beta_2, r):
         beta_1=float(beta_1), beta_2=float(beta_2), r=float(r),
         meets_beta_1_condition=bool(beta_1 >= 2.0),
         meets_beta_2_condition=bool(beta_2 >= 1.0 + a + bc),
+        ev_zero_k=ev_zero_coefficient(beta_1, r),
+        beta_2_min_for_dV2_negative_on_ev_zero=ev_zero_coefficient(beta_1, r),
+        beta_2_min_for_eq48_on_ev_zero=1.0 + ev_zero_coefficient(beta_1, r),
         method=("Lemma 4 weights chosen so that the |e_j|^(1+r_2) coefficients in (41) and "
                 "(45) are exactly 1/2; (45) bounds each of the 18 cross terms of (43)x(44) "
                 "separately; 'corrected' includes the factor (2 - r_2) missing in (40)"),

@@ -566,6 +566,9 @@ def markdown(res):
             L.append(f"Along the run, log(spectral radius) vs log|e_v| has slope "
                      f"{f['trajectory_slope_attitude']:.3f}.")
         rows = [r for r in f["trajectory"] if r["finite"]]
+        L += ["", "Isolated spikes of the spectral radius away from the equilibrium occur where one "
+              "component of xi (or of e_v, Omega_e, the position errors) crosses 0: the Jacobian is "
+              "unbounded on those sets too, not only at the equilibrium."]
         L += ["", "| t (s) | |p_d - p| (m) | |e_v| | attitude spectral radius | full spectral radius |",
               "|---:|---:|---:|---:|---:|"]
         for r in rows[:: max(1, len(rows) // 12)]:

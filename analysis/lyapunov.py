@@ -389,7 +389,9 @@ def markdown(res):
     if res["lemma2"]:
         L += ["", "## Lemma 2", "",
               "T <= V2(0)^(1-a)/(c (1-a)) with a = (1+r_2)/2, c = rho^(-a) from (52); settling = "
-              "first time after which V2 stays below the threshold.", "",
+              "first time after which V2 stays below the threshold; 'c empirical' is the largest c "
+              "with dV2/dt + c V2^a <= 0 along the run ('-': none exists, dV2/dt > 0 somewhere on "
+              "the run).", "",
               "| gains | beta_1 | beta_2 | r | V2(0) | bound (s) | settling (s) | within | c empirical | bound with c empirical (s) |",
               "|---|---:|---:|---:|---:|---:|---:|---|---:|---:|"]
         for e in res["lemma2"]:

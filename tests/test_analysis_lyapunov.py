@@ -242,3 +242,54 @@ def test_settling_time():
     t = np.arange(6.0)
     assert settling_time(t, np.array([5, 1, 1e-9, 2, 1e-9, 0]), 1e-6) == 4.0
     assert settling_time(t, np.ones(6), 1e-6) is None
+
+
+def test_ev_zero_constant_matches_the_sampled_threshold():
+    from analysis.constants import ev_zero_coefficient
+    k = ev_zero_coefficient(6.0, R)
+    X = np.hstack([np.tile([1.0, 0, 0, 0], (200, 1)), np.random.default_rng(12).uniform(-3, 3, (200, 3))])
+    fn = al.fast_check_function(R)
+    below = lc.evaluate(fn, X, al.params_vector(6, k - 0.01))["dV2"]
+    above = lc.evaluate(fn, X, al.params_vector(6, k + 0.01))["dV2"]
+    assert np.all(below > 0) and np.all(above < 0)
+    eq48 = lc.evaluate(fn, X, al.params_vector(6, k + 1.01))["eq48"]
+    assert np.all(eq48 <= 0)
+
+
+def test_cli_lyapunov_end_to_end(tmp_path, capsys):
+    import json
+    from quadsym.cli import main
+    rc = main(["lyapunov", "--out-dir", str(tmp_path), "--samples", "2000", "--starts", "2",
+               "--duration", "3", "--lemma2-duration", "4", "--seed", "3"])
+    assert rc == 0
+    data = json.loads((tmp_path / "lyapunov.json").read_text())
+    names = [c["name"] for c in data["checks"]]
+    for n in ("eq18", "eq20", "eq37", "eq48", "eq51", "eq52"):
+        assert n in names
+    for c in data["checks"]:
+        assert set(("name", "points", "holds_fraction", "worst")) <= set(c)
+        assert set(c["worst"]) >= {"state", "value"}
+    by = {c["name"]: c for c in data["checks"]}
+    assert by["eq20"]["holds_fraction"] == 1.0 and by["eq37"]["holds_fraction"] == 1.0
+    assert by["eq48"]["holds_fraction"] < 0.95 and by["eq48"]["worst"]["value"] > 300
+    assert data["constants"]["rho"] == 2.0 and data["constants"]["c1"] == pytest.approx(0.8316, abs=1e-4)
+    l2 = {e["label"]: e for e in data["lemma2"]}
+    assert l2["paper"]["bound_paper_s"] == pytest.approx(
+        l2["paper"]["V2_0"] ** (1 / 7) / (2 ** (-6 / 7) / 7), rel=1e-12)
+    assert all(e["within_paper_bound"] for e in data["lemma2"])
+    for png in ("violations_attitude.png", "violations_position.png", "lemma2.png"):
+        assert (tmp_path / png).stat().st_size > 1000
+    assert "eq48" in (tmp_path / "lyapunov.md").read_text()
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["--beta-2", "-1"], "beta_2"),
+    (["--K-d", "3.8", "3.8", "6"], "Remark 2"),
+    (["--r", "-0.7"], "r = -0.7"),
+    (["--samples", "3"], "samples"),
+])
+def test_cli_lyapunov_bad_values_exit_2(tmp_path, capsys, argv, msg):
+    from quadsym.cli import main
+    assert main(["lyapunov", "--out-dir", str(tmp_path)] + argv) == 2
+    err = capsys.readouterr().err
+    assert msg in err and err.count("\n") == 1
