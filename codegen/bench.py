@@ -6,7 +6,8 @@ one process and on the same inputs (the states of the section 4 closed loop, mem
 carried):
 
 * ``C double`` / ``C float``: ``quadsym_ctrl_step`` timed inside C (CLOCK_MONOTONIC
-  around N calls of the public API, input checks included; codegen/c/harness.c);
+  around N calls of the public API, input checks included; codegen/c/harness.c), and
+  the generated CasADi function alone (no checks, no packing) for the breakdown;
 * ``CasADi Function from Python``: ``controller_function(...)(x, ref, mem, theta)``,
   the same CasADi function evaluated by CasADi's virtual machine, called from Python;
 * ``quadsym.Controller.step``: the Python reference (input checks + that call);
@@ -62,6 +63,9 @@ def main(argv=None):
                 c.init()
                 return c.bench(X, R, args.steps)
             rows.append((f"C {prec} (quadsym_ctrl_step, timed in C)", _best(run_c, args.repeat)))
+        for prec, c in ctrls.items():
+            rows.append((f"  of which CasADi function alone ({prec})",
+                         _best(lambda c=c: c.bench_raw(X, R, args.steps), args.repeat)))
         py = quadsym.Controller()
         f, theta = py.function, py.theta
         n = args.python_steps
@@ -89,7 +93,7 @@ def main(argv=None):
 
     print(f"ns per controller step (ft, omega_d filter; {X.shape[0]} closed-loop states cycled, "
           f"memory carried; best of {args.repeat}; C flags {' '.join(OPT_FLAGS)})")
-    base = rows[2][1]
+    base = next(ns for name, ns in rows if name.startswith("CasADi Function"))
     for name, ns in rows:
         print(f"  {name:52s} {ns:10.1f} ns   ({base / ns:7.1f}x vs CasADi from Python)")
     return 0

@@ -24,7 +24,9 @@ from .export import Export, load_export
 
 STRICT_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")
 FLOAT_FLAGS = ("-Wdouble-promotion", "-Wfloat-conversion")
-OPT_FLAGS = ("-O2",)
+#: Library flags: -fno-semantic-interposition lets gcc inline CasADi's small helpers
+#: (casadi_sq, casadi_sign, ...) inside the shared object, as a static firmware link would.
+OPT_FLAGS = ("-O2", "-fno-semantic-interposition")
 HARNESS = Path(__file__).with_name("c") / "harness.c"
 
 
@@ -52,7 +54,7 @@ def _run(cmd):
 
 def harness_defines(prefix):
     return [f"-DQS_PREFIX={prefix}", f"-DQS_PREFIX_UPPER={prefix.upper()}",
-            f'-DQS_HEADER="{prefix}_ctrl.h"']
+            f'-DQS_HEADER="{prefix}_ctrl.h"', f'-DQS_CASADI_HEADER="{prefix}_ctrl_casadi.h"']
 
 
 def build_library(export, build_dir=None, harness=True, opt=OPT_FLAGS):
@@ -151,6 +153,10 @@ class CController:
         self._bench.argtypes = [P(Ctrl), ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long,
                                 ctypes.c_long, ctypes.c_void_p]
         self._bench.restype = ctypes.c_double
+        self._bench_raw = self.lib.qs_harness_bench_raw
+        self._bench_raw.argtypes = [ctypes.c_void_p] * 3 + [ctypes.c_long, ctypes.c_long,
+                                                             ctypes.c_void_p]
+        self._bench_raw.restype = ctypes.c_double
         self.init()
 
     def _check_layout(self, Ctrl):
@@ -223,3 +229,12 @@ class CController:
         w = np.zeros(layout.NU, dtype=self.dtype)
         return self._bench(ctypes.byref(self.ctrl), X.ctypes.data, R.ctypes.data, X.shape[0],
                            int(n_steps), w.ctypes.data)
+
+    def bench_raw(self, states, refs, n_steps):
+        """Nanoseconds per call of the generated CasADi function alone (no API wrapper)."""
+        X = np.ascontiguousarray(states, dtype=self.dtype).reshape(-1, layout.NX)
+        R = np.ascontiguousarray(refs, dtype=self.dtype).reshape(-1, layout.NREF)
+        th = np.ascontiguousarray(self.theta, dtype=self.dtype)
+        w = np.zeros(layout.NU, dtype=self.dtype)
+        return self._bench_raw(th.ctypes.data, X.ctypes.data, R.ctypes.data, X.shape[0],
+                               int(n_steps), w.ctypes.data)

@@ -5,7 +5,7 @@
 
 ``quadsym sil [--controller ft|pd] [--precision double|float] [--omega-d MODE]
 [--disturbance none|torque|accel] [--duration S] [--rate HZ] [--out CSV]
-[--tolerance M]`` flies the compiled C controller against the CasADi plant and compares
+[--tolerance M] [--same-loop]`` flies the compiled C controller against the CasADi plant and compares
 with the all-Python closed loop; exit code 0 if the largest position difference is
 within the tolerance and no step was rejected, 1 otherwise.
 """
@@ -62,7 +62,8 @@ def register_export_c(sub):
 def _sil(args):
     from .sil import POSITION_TOLERANCE, sil
     res = sil(controller=args.controller, omega_d=args.omega_d, precision=args.precision,
-              disturbance=args.disturbance, duration=args.duration, rate_hz=args.rate)
+              disturbance=args.disturbance, duration=args.duration, rate_hz=args.rate,
+              same_loop=args.same_loop)
     tol = POSITION_TOLERANCE[args.precision] if args.tolerance is None else args.tolerance
     ok = res.ok(tol)
     print(f"sil {args.controller}/{args.omega_d or 'filter'}/{args.precision}, disturbance "
@@ -70,6 +71,8 @@ def _sil(args):
     print(f"  max |p_C - p_python| = {res.position_error:.3e} m (tolerance {tol:.1e}), "
           f"max attitude difference {res.attitude_error:.3e} rad, "
           f"max |w_C - w_python| = {res.rotor_speed_error:.3e} rad/s")
+    if args.same_loop:
+        print(f"  max |x_C - x_(Python controller, same plant loop)| = {res.same_loop_error:.3e}")
     e = res.x[-1, :3] - res.reference.ref[-1]
     print(f"  final position error under C control ({e[0]:+.2e}, {e[1]:+.2e}, {e[2]:+.2e}) m: "
           f"{'PASS' if ok else 'FAIL'}")
@@ -97,4 +100,7 @@ def register_sil(sub):
     p.add_argument("--tolerance", type=_positive, default=None,
                    help="largest accepted position difference, m (default per precision)")
     p.add_argument("--out", default=None, help="optional CSV of both trajectories")
+    p.add_argument("--same-loop", action="store_true",
+                   help="also fly quadsym.Controller in the same plant loop (separates "
+                        "controller differences from plant evaluation order)")
     p.set_defaults(func=_sil)

@@ -97,7 +97,7 @@ def cortex_m4(export, build_dir):
 
 
 DOUBLE_LIBM = {"pow", "sqrt", "sin", "cos", "sincos", "asin", "atan2", "fmin", "fmax", "fabs",
-               "exp", "log", "tan", "acos", "atan"}
+               "exp", "log", "tan", "acos", "atan", "log1p", "expm1", "hypot", "cbrt"}
 
 
 def soft_double_calls(result):

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+import quadsym
+
 from quadsym import layout
 from quadsym.compile import NativeFunction
 from quadsym.integrators import plant_step_function
@@ -33,6 +35,12 @@ class SilResult:
     rc: np.ndarray           # (N,) C return codes
     reference: object        # quadsym Trajectory of the all-Python closed loop
     precision: str
+    x_same_loop: np.ndarray = None   # (N, 13) Python controller in this same loop, if asked
+
+    @property
+    def same_loop_error(self):
+        """max |x_C - x_python controller in the same loop| (None if not computed)."""
+        return None if self.x_same_loop is None else float(np.max(np.abs(self.x - self.x_same_loop)))
 
     @property
     def position_error(self):
@@ -56,7 +64,7 @@ class SilResult:
 
 
 def sil(controller="ft", omega_d=None, precision="double", disturbance="none", duration=40.0,
-        rate_hz=1000.0, params=None, export_dir=None):
+        rate_hz=1000.0, params=None, export_dir=None, same_loop=False):
     """Fly the section 4 scenario with the C controller; compare with :func:`simulate`.
 
     Parameters
@@ -73,6 +81,12 @@ def sil(controller="ft", omega_d=None, precision="double", disturbance="none", d
     params : quadsym.Params, optional
     export_dir : path, optional
         Where to export and build (a temporary directory if omitted).
+    same_loop : bool
+        Also fly :class:`quadsym.Controller` in this same loop (same plant calls), which
+        separates the controller from the plant's evaluation order: ``simulate``
+        evaluates the plant fused with the controller (CSE across both), which differs
+        from a separate plant call in the last bits, and the backward/exact Omega_d
+        closed loops amplify such differences exponentially (NOTES.md).
 
     Returns
     -------
@@ -103,4 +117,13 @@ def sil(controller="ft", omega_d=None, precision="double", disturbance="none", d
         X[k] = x
         rc[k], W[k] = ctrl.step(x, refs[k])
         x = plant(x, W[k], k * h, h, thp)[0].reshape(-1)
-    return SilResult(ref_traj.t, X, W, rc, ref_traj, precision)
+    XS = None
+    if same_loop:
+        py = quadsym.Controller(controller, omega_d=omega_d, params=replace(
+            params, config=replace(params.config, rate_hz=float(rate_hz))))
+        XS = np.empty_like(X)
+        x = scenario.initial_state()
+        for k in range(n):
+            XS[k] = x
+            x = plant(x, py.step(x, refs[k]), k * h, h, thp)[0].reshape(-1)
+    return SilResult(ref_traj.t, X, W, rc, ref_traj, precision, XS)

@@ -23,14 +23,14 @@ def test_float_image_uses_the_fpu_only(sizes):
     r = sizes["float"]
     assert r["soft_double"] == [], f"double arithmetic in the float image: {r['soft_double']}"
     assert r["double_libm"] == []
-    assert {"powf", "sqrtf"} <= set(r["undefined"])
+    assert "sqrtf" in r["undefined"] and {"powf", "expf"} & set(r["undefined"])
     assert not {"malloc", "calloc", "realloc", "free"} & set(r["undefined"])
 
 
 def test_double_image_needs_software_double(sizes):
     # FPv4-SP has no double unit: a double export pays software floating point
     assert "__aeabi_dmul" in sizes["double"]["soft_double"]
-    assert "pow" in sizes["double"]["undefined"]
+    assert {"pow", "exp"} & set(sizes["double"]["undefined"])
 
 
 def test_sizes_fit_a_small_microcontroller(sizes):

@@ -334,9 +334,10 @@ def test_no_heap_no_mutable_globals(exports, prec):
 
 def test_float_build_calls_no_double_math(exports):
     und = set(undefined_symbols(exports["float"].objects))
-    assert und & {"powf", "sqrtf"} == {"powf", "sqrtf"}
+    assert "sqrtf" in und and und & {"powf", "expf"}        # it does call float math
     assert not und & DOUBLE_MATH
-    assert set(undefined_symbols(exports["double"].objects)) & {"pow", "sqrt"} == {"pow", "sqrt"}
+    und_d = set(undefined_symbols(exports["double"].objects))
+    assert "sqrt" in und_d and und_d & {"pow", "exp"}
 
 
 def test_prefix_renames_every_symbol(tmp_path):

@@ -94,7 +94,7 @@ def test_float_export_source_has_no_double_math_or_literals(tmp_path):
     assert postprocess.double_math_calls(src) == []
     code = "".join(t for is_code, t in postprocess._split_outside_comments(src) if is_code)
     assert not re.findall(r"(?<![\w.])\d+\.\d*(?:[eE][+-]?\d+)?(?![\w.f])", code)
-    assert "powf(" in src and "pow(" not in src.replace("powf(", "")
+    assert "sqrtf(" in src and re.search(r"\b(?:powf|expf)\(", src)
 
 
 def test_load_export_round_trips(tmp_path):

@@ -24,13 +24,17 @@ def test_sil_with_disturbance(controller, disturbance):
     assert np.all(res.rc == 0) and res.position_error <= POSITION_TOLERANCE["double"]
 
 
-def test_sil_backward_mode_is_as_sensitive_as_the_python_loop_itself():
+def test_sil_backward_mode_difference_is_the_plant_evaluation_order():
     """With backward differences the closed loop amplifies rounding (1/h, 1/h^2 and the
-    non-Lipschitz sig^a): C and Python agree only until ~1 s, as the Python loop agrees
-    with itself started 1e-13 m away (NOTES.md).  Both still hold hover at the start."""
-    res = sil(omega_d="backward", duration=2.0)
+    non-Lipschitz sig^a): simulate() and the SIL loop differ in the plant's last bits
+    (simulate fuses plant and controller with CSE) and diverge after ~1 s.  Flying the
+    Python controller in the SIL's own plant loop shows the C controller is not the
+    cause: that trajectory is bit-identical to the C-flown one."""
+    res = sil(omega_d="backward", duration=2.0, same_loop=True)
     d = np.max(np.abs(res.x[:, :3] - res.reference.p), axis=1)
     assert np.all(res.rc == 0) and d[res.t < 0.5].max() < 1e-9
+    # the same Python controller in the same plant loop: identical to the C-flown one
+    assert res.same_loop_error == 0.0
 
 
 def test_sil_command_line(tmp_path, capsys):

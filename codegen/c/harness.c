@@ -9,6 +9,7 @@
 #include <time.h>
 
 #include QS_HEADER
+#include QS_CASADI_HEADER
 
 #define QS_CAT2(a, b) a##b
 #define QS_CAT(a, b) QS_CAT2(a, b)
@@ -54,6 +55,37 @@ double qs_harness_bench(qs_ctrl *c, const qs_real *states, const qs_real *refs, 
   for (k = 0; k < n_steps; ++k) {
     sink += QS(_ctrl_step)(c, states + j * QS_CAT(QS_PREFIX_UPPER, _CTRL_NX),
                            refs + j * QS_CAT(QS_PREFIX_UPPER, _CTRL_NREF), w_out);
+    if (++j == n_inputs) j = 0;
+  }
+  clock_gettime(CLOCK_MONOTONIC, &t1);
+  (void)sink;
+  return ((double)(t1.tv_sec - t0.tv_sec) * 1e9 + (double)(t1.tv_nsec - t0.tv_nsec))
+         / (double)n_steps;
+}
+
+/* The generated CasADi function alone (no input checks, no packing, no copies), on the
+ * same inputs with the default parameters in theta: the cost of the mathematics. */
+double qs_harness_bench_raw(const qs_real *theta, const qs_real *states, const qs_real *refs,
+                            long n_inputs, long n_steps, qs_real *w_out) {
+  struct timespec t0, t1;
+  long k, j = 0;
+  qs_real mem[QS_CAT(QS_PREFIX_UPPER, _CTRL_NMEM)] = {0}, aux[QS_CAT(QS_PREFIX_UPPER, _CTRL_NAUX)];
+  qs_real mem_next[QS_CAT(QS_PREFIX_UPPER, _CTRL_NMEM)];
+  int i;
+  const qs_real *arg[4];
+  qs_real *res[3];
+  volatile int sink = 0;
+  arg[2] = mem;
+  arg[3] = theta;
+  res[0] = w_out;
+  res[1] = mem_next;
+  res[2] = aux;
+  clock_gettime(CLOCK_MONOTONIC, &t0);
+  for (k = 0; k < n_steps; ++k) {
+    arg[0] = states + j * QS_CAT(QS_PREFIX_UPPER, _CTRL_NX);
+    arg[1] = refs + j * QS_CAT(QS_PREFIX_UPPER, _CTRL_NREF);
+    sink += QS(_ctrl_casadi)(arg, res, NULL, NULL, 0);
+    for (i = 0; i < QS_CAT(QS_PREFIX_UPPER, _CTRL_NMEM); ++i) mem[i] = mem_next[i];
     if (++j == n_inputs) j = 0;
   }
   clock_gettime(CLOCK_MONOTONIC, &t1);
