@@ -544,7 +544,7 @@ def markdown(res):
         ideal = ", ".join(f"{a:+.4g}{b:+.4g}j" for a, b in res["ideal_cascade_eigenvalues"])
         L += ["", "The ideal cascade (Omega_d the true rate of q_d) would have: " + ideal + ". The roll "
               "and pitch poles differ because the exact Omega_d of quadsym differentiates q_d along "
-              "the designed p'' = mu (the trace drops by K_dx + K_dy)."]
+              "the designed p'' = mu (the trace rises by K_dx + K_dy: damping is lost; with K_d > beta_2 hover is unstable)."]
         L += ["", "| loop broken at | gain margin | phase margin (deg) | crossover (rad/s) |", "|---|---:|---:|---:|"]
         for l in res["loops"]:
             L.append(f"| {l['channel']} | {l['gain_margin']} | {l['phase_margin_deg']} | {l['gain_crossover_rad_s']} |")

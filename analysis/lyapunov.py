@@ -283,13 +283,13 @@ def run_lyapunov(out_dir, controller="ft", gains=None, samples=200_000, seed=0, 
     with open(os.path.join(out_dir, "lyapunov.json"), "w") as fh:
         json.dump(result, fh, indent=1, default=float)
     if plots:
-        _plots(out_dir, Xs, o_s, pos_plot, curves, g)
+        _plots(out_dir, Xs, o_s, pos_plot, curves, g, Xl, o_l)
     with open(os.path.join(out_dir, "lyapunov.md"), "w") as fh:
         fh.write(markdown(result))
     return result
 
 
-def _plots(out_dir, Xs, o_s, pos_plot, curves, g):
+def _plots(out_dir, Xs, o_s, pos_plot, curves, g, Xl=None, o_l=None):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -309,6 +309,23 @@ def _plots(out_dir, Xs, o_s, pos_plot, curves, g):
     fig.tight_layout()
     fig.savefig(os.path.join(out_dir, "violations_attitude.png"), dpi=110)
     plt.close(fig)
+    if Xl is not None:
+        # near the equilibrium, in homogeneous coordinates: |e_v| against |sig^(1/r_2)(Omega_e)|
+        k = min(Xl.shape[0], 30000)
+        x = np.linalg.norm(Xl[:k, 1:4], axis=1)
+        y = np.linalg.norm(np.abs(Xl[:k, 4:7]) ** (1.0 / g.r_2), axis=1)
+        fig, axs = plt.subplots(1, 3, figsize=(15, 4.5))
+        for ax, name in zip(axs, ("dV2", "eq48", "eq52")):
+            ok = o_l[name][:k] <= lc.TOLERANCE
+            ax.scatter(x[ok], y[ok], s=1, c="0.7", label="holds")
+            ax.scatter(x[~ok], y[~ok], s=2, c="r", label="violated")
+            ax.set_xlabel("|e_v|")
+            ax.set_ylabel("|sig^(1/r_2)(Omega_e)|")
+            ax.set_title(f"{name} near e = 1: {100 * np.mean(o_l[name] <= lc.TOLERANCE):.2f}% hold")
+            ax.legend(loc="upper right", markerscale=5)
+        fig.tight_layout()
+        fig.savefig(os.path.join(out_dir, "violations_attitude_local.png"), dpi=110)
+        plt.close(fig)
     if pos_plot is not None:
         X, dV = pos_plot
         fig, ax = plt.subplots(figsize=(6, 5))
@@ -398,5 +415,6 @@ def markdown(res):
             L.append(f"| {e['label']} | {e['beta_1']:g} | {e['beta_2']:g} | {e['r']:.4g} | "
                      f"{e['V2_0']:.4g} | {e['bound_paper_s']:.4g} | {_fmt(e['settling_time_s'])} | "
                      f"{e['within_paper_bound']} | {_fmt(e['c_empirical'])} | {_fmt(e['bound_empirical_s'])} |")
-    L += ["", "Plots: violations_attitude.png, violations_position.png, lemma2.png.", ""]
+    L += ["", "Plots: violations_attitude.png (sphere x box), violations_attitude_local.png (near the "
+          "equilibrium, homogeneous coordinates), violations_position.png, lemma2.png.", ""]
     return "\n".join(L)
