@@ -57,12 +57,11 @@ static const quadsym_ctrl_params_t quadsym_ctrl_defaults = {
   .filter_zeta = 1.0,
 };
 
+/* 1 if no element is NaN or +-Inf (branch-free: one test per array, not per element). */
 static int quadsym_ctrl_all_finite(const quadsym_real *v, int n) {
-  int i;
-  for (i = 0; i < n; ++i) {
-    if (!isfinite(v[i])) return 0;
-  }
-  return 1;
+  int i, bad = 0;
+  for (i = 0; i < n; ++i) bad |= !isfinite(v[i]);
+  return !bad;
 }
 
 /* Parameters in the order of quadsym.params.CONTROLLER_THETA_NAMES. */
