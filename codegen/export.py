@@ -24,7 +24,7 @@ import hashlib
 import json
 import re
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from string import Template
 
@@ -34,9 +34,8 @@ import numpy as np
 import quadsym
 from quadsym import layout
 from quadsym.controller import QUATERNION_NORM_TOLERANCE, controller_function
-from quadsym.params import (CONTROLLER_THETA_NAMES, CONTROLLERS, OMEGA_D_MODES, ParameterError,
-                            Params, controller_theta)
-from dataclasses import replace
+from quadsym.params import (CONTROLLER_THETA_NAMES, CONTROLLERS, OMEGA_D_MODES, Params,
+                            controller_theta)
 
 from . import postprocess
 

@@ -352,3 +352,20 @@ def test_prefix_renames_every_symbol(tmp_path):
     X, R = random_inputs(200, seed=4)
     w, _, _, rc = c.run(X, R)
     assert np.all(rc == 0) and np.all(np.isfinite(w))
+
+
+def test_export_is_built_from_the_reference_expressions(tmp_path):
+    """Same CasADi algorithm as quadsym.Controller's function (only the name differs):
+    their generated C is identical after renaming."""
+    import casadi as ca
+
+    def c_of(f):
+        cg = ca.CodeGenerator("x.c", {"with_header": False, "verbose": False})
+        cg.add(f)
+        return cg.dump().replace(f.name(), "F")
+
+    py = quadsym.Controller()
+    exp = export_c(tmp_path, vectors=False)
+    assert exp.function.name() == "quadsym_ctrl_casadi" and py.function.name() != exp.function.name()
+    assert c_of(exp.function) == c_of(py.function)
+    assert exp.function.n_instructions() == py.function.n_instructions()

@@ -45,3 +45,8 @@ def test_sil_command_line(tmp_path, capsys):
     data = np.loadtxt(out, delimiter=",", skiprows=1)
     assert data.shape == (5000, 12)
     assert np.max(np.abs(data[:, 1:4] - data[:, 4:7])) <= POSITION_TOLERANCE["float"]
+
+
+def test_sil_command_line_fails_beyond_the_tolerance(capsys):
+    rc = quadsym_main(["sil", "--duration", "1", "--precision", "float", "--tolerance", "1e-300"])
+    assert rc == 1 and "FAIL" in capsys.readouterr().out
