@@ -138,8 +138,8 @@ struct quadsym_ctrl {
    *   [27] n_clipped
    */
   quadsym_real aux[QUADSYM_CTRL_NAUX];
-  uint32_t n_steps;     /* successful steps since reset */
-  uint32_t n_rejected;  /* rejected steps since reset */
+  uint32_t n_steps;     /* successful steps since reset (wraps modulo 2^32) */
+  uint32_t n_rejected;  /* rejected steps since reset (wraps modulo 2^32) */
   int last_status;      /* return code of the last step */
 };
 
