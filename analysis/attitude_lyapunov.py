@@ -16,7 +16,8 @@ W(f, f*) = int_{f*}^{f} sig^(2-r_2)(sig^(1/r_2)(s) - sig^(1/r_2)(f*)) ds,
 is given three ways: in closed form with the Gauss hypergeometric and incomplete beta
 functions (:func:`w_closed_form`, numpy/scipy), by adaptive quadrature
 (:func:`w_quadrature`, scipy.integrate.quad) and, inside the CasADi expression that is
-differentiated, by Gauss-Legendre quadrature split at s = 0 (:func:`w_gauss_legendre`).
+differentiated, by Gauss-Jacobi/Gauss-Legendre quadrature split at s = 0
+(:func:`w_gauss_legendre`).
 
 The state of the checks is ``X = (e0, e1, e2, e3, Omega_e1, Omega_e2, Omega_e3)`` (error
 quaternion, unit, and angular-velocity error in rad/s); the parameters are
@@ -38,15 +39,11 @@ from quadsym.powers import sig, sig_floored
 STATE_NAMES = ("e0", "e1", "e2", "e3", "We1", "We2", "We3")
 #: Names of the parameters of the attitude checks, in order.
 PARAM_NAMES = ("beta_1", "beta_2", "Wd1", "Wd2", "Wd3", "dWd1", "dWd2", "dWd3")
-#: |x| floor inside sig^(r_2) where f* enters V2 (bounded AD derivative, see v2_expression).
-F_STAR_FLOOR = 1e-12
 #: |x| floor of the powers at the quadrature nodes (exponents > 1): CasADi differentiates
 #: sign(x)|x|^a as a |x|^a / x, which is 0/0 at x = 0; x max(|x|, floor)^(a-1) is not.
 NODE_FLOOR = 1e-150
 #: Gauss-Legendre nodes per half-interval in :func:`w_gauss_legendre`.
 GL_NODES = 8
-#: Grading exponent of the first quadrature piece (see _gl_pieces).
-GRADE = 2
 
 
 def exponents(r):
@@ -120,25 +117,28 @@ def w_quadrature(f, f_star, r, epsrel=1e-12):
     return integrate.quad(g, f_star, f, points=pts, epsabs=0.0, epsrel=epsrel, limit=200)[0]
 
 
-def _gl_pieces(f, f_star, nodes):
-    """Nodes and weights of the split, graded Gauss-Legendre rule on [f*, f].
+def _gl_pieces(f, f_star, nodes, r=-2 / 7):
+    """Nodes and weights of the split quadrature rule on [f*, f] (``nodes`` per piece).
 
     Pieces [f*, m] and [m, f] with m = 0 if 0 lies strictly between f* and f, else the
-    midpoint.  On the first piece s = f* + (m - f*) t^GRADE, t in [0, 1], which makes the
-    integrands, singular like |s - f*|^(1 - r_2) at s = f*, smooth in t.  Yields
-    (s, weight) pairs whose weights include the interval lengths and the Jacobian.
+    midpoint.  Near s = f* both integrands of this module behave like |s - f*|^(1 - r_2)
+    times a smooth factor, so the first piece uses Gauss-Jacobi nodes for the weight
+    t^(1 - r_2) (t = (s - f*)/(m - f*)), with the weight divided back out of the constant
+    node weights; the second piece is Gauss-Legendre.  ``nodes`` is an int or a pair.
+    Yields (s, weight) pairs whose weights include the interval lengths.
     """
+    r2, _ = exponents(r)
     n1, n2 = (nodes, nodes) if np.isscalar(nodes) else nodes
-    x, w = np.polynomial.legendre.leggauss(n1)
-    t, wt = 0.5 * (1.0 + x), 0.5 * w
+    beta = 1.0 - r2
+    x, w = special.roots_jacobi(int(n1), 0.0, beta)     # weight (1 + x)^beta on [-1, 1]
+    t = 0.5 * (1.0 + x)
+    wt = w * 0.5 ** (1.0 + beta) / t ** beta             # int_0^1 g(t) dt ~ sum wt g(t)
     crossing = (f * f_star) < 0
     m = ca.if_else(crossing, 0.0, 0.5 * (f + f_star))
-    k = GRADE
     for tk, wk in zip(t, wt):
-        yield f_star + (m - f_star) * tk ** k, (m - f_star) * wk * k * tk ** (k - 1)
-    x, w = np.polynomial.legendre.leggauss(n2)
-    t, wt = 0.5 * (1.0 + x), 0.5 * w
-    for tk, wk in zip(t, wt):
+        yield f_star + (m - f_star) * tk, (m - f_star) * wk
+    x, w = np.polynomial.legendre.leggauss(int(n2))
+    for tk, wk in zip(0.5 * (1.0 + x), 0.5 * w):
         yield m + (f - m) * tk, (f - m) * wk
 
 
@@ -146,8 +146,8 @@ def w_gauss_legendre(f, f_star, r, a=None, nodes=GL_NODES):
     """W(f, f*) of eq. (39) as a CasADi expression on the rule of :func:`_gl_pieces`.
 
     ``a`` = sig^(1/r_2)(f*) may be passed as an expression of its own (it is smooth in
-    e_v).  With the default nodes the relative error against :func:`w_closed_form` is
-    below 1e-4 (tested).
+    e_v).  With the default 8 + 8 nodes the relative error against :func:`w_closed_form`
+    is below 1e-5 over seven decades of (f, f*) (tested).
     """
     r2, _ = exponents(r)
     if a is None:
@@ -157,7 +157,7 @@ def w_gauss_legendre(f, f_star, r, a=None, nodes=GL_NODES):
         return sig_floored(x, e, NODE_FLOOR)
 
     total = 0
-    for s, wk in _gl_pieces(f, f_star, nodes):
+    for s, wk in _gl_pieces(f, f_star, nodes, r):
         total = total + wk * pw(pw(s, 1.0 / r2) - a, 2.0 - r2)
     return total
 
@@ -188,21 +188,26 @@ def xi_expression(X, P, r):
     return sig(X[4:7], 1.0 / r2) + P[0] ** (1.0 / r2) * X[1:4]
 
 
-def v2_expression(X, P, r):
+def v2_expression(X, P, r, f_star=None):
     """V2 of eq. (39) as a CasADi expression (integral by :func:`w_gauss_legendre`).
 
-    f* = -beta_1 sig^(r_2)(e_j) uses :func:`quadsym.powers.sig_floored` with floor
-    :data:`F_STAR_FLOOR` so that AD through it is bounded where e_j = 0 (it changes f*
-    only where |e_j| < 1e-12, by less than 1e-8).
+    ``f_star`` (3-vector) may be given as an expression of its own; by default it is
+    f* = -beta_1 sig^(r_2)(e_v).  :func:`check_expressions` passes a free symbol and
+    substitutes f*(e_v) after differentiating, i.e. the AD derivative treats the lower
+    limit of the integral as fixed.  That is exact, not an approximation: the integrand
+    vanishes at s = f*, so dW/df* = 0 (fundamental theorem of calculus); it also keeps
+    the unbounded derivative of sig^(r_2) at e_j = 0 out of the AD graph.  The parameter
+    a = sig^(1/r_2)(f*) = -beta_1^(1/r_2) e_j is used in this smooth form.
     """
     r2, _ = exponents(r)
     b1 = P[0]
     ev, We = X[1:4], X[4:7]
+    if f_star is None:
+        f_star = -b1 * sig(ev, r2)
     total = v1_expression(X)
     for j in range(3):
         a = -b1 ** (1.0 / r2) * ev[j]                      # sig^(1/r2)(f*_j), smooth in e
-        f_star = -b1 * sig_floored(ev[j], r2, F_STAR_FLOOR)
-        total = total + w_gauss_legendre(We[j], f_star, r, a=a)
+        total = total + w_gauss_legendre(We[j], f_star[j], r, a=a)
     return total
 
 
@@ -219,12 +224,13 @@ def check_expressions(X, P, r, J=None):
     r2, _ = exponents(r)
     F = closed_loop_field(X, P, r, J)
     V1 = v1_expression(X)
-    V2 = v2_expression(X, P, r)
-    dV1 = ca.jtimes(V1, X, F)
-    dV2 = ca.jtimes(V2, X, F)
     ev, We = X[1:4], X[4:7]
-    xi = xi_expression(X, P, r)
     f_star = -P[0] * sig(ev, r2)
+    FS = ca.SX.sym("f_star", 3)          # the lower limits, held fixed under AD (see v2_expression)
+    V2s = v2_expression(X, P, r, FS)
+    dV1 = ca.jtimes(V1, X, F)
+    V2, dV2 = ca.substitute([V2s, ca.jtimes(V2s, X, F)], [FS], [f_star])
+    xi = xi_expression(X, P, r)
     pe = ca.sum1(ca.fabs(ev) ** (1.0 + r2))
     px = ca.sum1(ca.fabs(xi) ** (1.0 + r2))
     rh = rho(r)
@@ -248,7 +254,7 @@ def check_function(r, J=None):
     X = ca.SX.sym("X", 7)
     P = ca.SX.sym("P", 8)
     ex = check_expressions(X, P, r, None if J is None else np.array(J))
-    return ca.Function("attitude_checks", [X, P], [ex[k] for k in OUTPUT_NAMES],
+    return ca.Function("attitude_checks", [X, P], ca.cse([ex[k] for k in OUTPUT_NAMES]),
                        ["X", "P"], list(OUTPUT_NAMES))
 
 
@@ -292,7 +298,7 @@ def fast_check_expressions(X, P, r, J=None, nodes=GL_NODES):
         a = -c * ev[j]
         f_star = -b1 * sig(ev[j], r2)
         W, M = 0, 0
-        for s, wk in _gl_pieces(We[j], f_star, nodes):
+        for s, wk in _gl_pieces(We[j], f_star, nodes, r):
             d = sig(s, 1.0 / r2) - a
             adq = ca.fabs(d) ** (p - 1.0)                                 # |d|^(p-1)
             W = W + wk * d * adq                                          # sig^p(d)
@@ -311,10 +317,17 @@ def fast_check_expressions(X, P, r, J=None, nodes=GL_NODES):
 
 
 @lru_cache(maxsize=None)
-def fast_check_function(r, J=None, nodes=GL_NODES):
-    """Like :func:`check_function` (same outputs) with the chain-rule dV2/dt."""
+def fast_check_function(r, J=None, nodes=GL_NODES, omega_d_zero=False):
+    """Like :func:`check_function` (same outputs) with the chain-rule dV2/dt.
+
+    ``omega_d_zero`` builds the expression with Omega_d = dOmega_d = 0 (the entries
+    P[2:8] are then ignored): the closed loop does not depend on them (tested), and the
+    constant zeros let CasADi drop the feed-forward terms (416 -> 116 operations in the
+    field), which is what the throughput benchmark uses.
+    """
     X = ca.SX.sym("X", 7)
     P = ca.SX.sym("P", 8)
-    ex = fast_check_expressions(X, P, r, None if J is None else np.array(J), nodes=nodes)
+    Pb = ca.vertcat(P[0], P[1], ca.SX.zeros(6)) if omega_d_zero else P
+    ex = fast_check_expressions(X, Pb, r, None if J is None else np.array(J), nodes=nodes)
     return ca.Function("attitude_checks_fast", [X, P], ca.cse([ex[k] for k in OUTPUT_NAMES]),
                        ["X", "P"], list(OUTPUT_NAMES))

@@ -2,7 +2,8 @@
 
 Times the attitude check (V1, V2, dV1/dt, dV2/dt and the residuals of (37), (48), (51),
 (52) for every state) on states sampled as in ``quadsym lyapunov``: the CasADi Function
-is ``map``-ed over a chunk of states, compiled to native code
+(built with Omega_d = 0, on which the closed loop does not depend) is ``map``-ed over
+a chunk of states, compiled to native code
 (:class:`quadsym.compile.NativeFunction`) and called from ``threads`` Python threads on
 separate chunks (ctypes releases the GIL).  Prints states per second for the chain-rule
 path (:func:`analysis.attitude_lyapunov.fast_check_function`, the one the figure in
@@ -22,7 +23,10 @@ from . import attitude_lyapunov as al
 from .lyapunov_checks import sample_attitude
 
 CHUNK = 16384
-FLAGS = ("-O3", "-fno-math-errno")
+FLAGS = ("-O3", "-march=native", "-ffast-math")
+#: Gauss-Legendre nodes per piece of the timed fast path (the AD reference uses
+#: analysis.attitude_lyapunov.GL_NODES = 8); the verdict agreement is printed.
+BENCH_NODES = 4
 
 
 def batch_function(fn, chunk=CHUNK, name=None):
@@ -60,7 +64,7 @@ def main(argv=None):
     ap.add_argument("--states", type=int, default=2_000_000)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--nodes", type=int, default=al.GL_NODES,
+    ap.add_argument("--nodes", type=int, default=BENCH_NODES,
                     help="Gauss-Legendre nodes per piece of the fast path (accuracy vs speed)")
     args = ap.parse_args(argv)
     import os
@@ -69,14 +73,17 @@ def main(argv=None):
     X = sample_attitude(max(args.states, CHUNK), rng, 5.0)
     P = al.params_vector(6.0, 5.0)
     r = -2 / 7
-    fast, out_f = throughput(al.fast_check_function(r, None, args.nodes), X, P, args.threads)
+    fn = al.fast_check_function(r, None, args.nodes, omega_d_zero=True)
+    fast, out_f = throughput(fn, X, P, args.threads)
+    single, _ = throughput(fn, X[: 8 * CHUNK], P, 1)
     ref, out_r = throughput(al.check_function(r), X, P, args.threads, repeats=1)
     dV2 = al.OUTPUT_NAMES.index("dV2")
     diff = np.max(np.abs(out_f[:, dV2] - out_r[:, dV2]) / (1 + np.abs(out_r[:, dV2])))
     agree = np.mean((out_f[:, 4:] <= 1e-6) == (out_r[:, 4:] <= 1e-6))
     print(f"sampled attitude check, {out_f.shape[0]} states, {args.threads} threads, "
           f"load average before the run {load:.2f}:")
-    print(f"  chain-rule dV2/dt (fast path, {args.nodes} nodes per piece): {fast:,.0f} states/s")
+    print(f"  chain-rule dV2/dt (fast path, {args.nodes} nodes per piece): {fast:,.0f} states/s "
+          f"({single:,.0f} states/s on one thread)")
     print(f"  AD dV2/dt (reference):         {ref:,.0f} states/s")
     print(f"  max |dV2 fast - AD| / (1 + |dV2|) = {diff:.2e}; holds/violates verdicts agree on "
           f"{100 * agree:.4f} % of (state, inequality) pairs")

@@ -71,7 +71,7 @@ def test_gauss_legendre_integral_against_closed_form():
     a, b = ca.SX.sym("a"), ca.SX.sym("b")
     F = ca.Function("w", [a, b], [al.w_gauss_legendre(a, b, R)])
     gl = np.array(F.map(n)(f, fs)).ravel()
-    assert np.max(np.abs(gl - al.w_closed_form(f, fs, R)) / al.w_closed_form(f, fs, R)) < 1e-4
+    assert np.max(np.abs(gl - al.w_closed_form(f, fs, R)) / al.w_closed_form(f, fs, R)) < 1e-5
 
 
 def test_v2_casadi_equals_closed_form(states):
@@ -108,7 +108,7 @@ def test_ad_and_chain_rule_dv2_against_finite_difference_of_closed_form(states, 
     fd = (al.v2_numpy(states + h * F, 6, R) - al.v2_numpy(states - h * F, 6, R)) / (2 * h)
     ad = lc.evaluate(al.check_function(R), states, P)["dV2"]
     fast = lc.evaluate(al.fast_check_function(R), states, P)["dV2"]
-    assert np.max(np.abs(ad - fd) / (1 + np.abs(fd))) < 1e-2
+    assert np.max(np.abs(ad - fd) / (1 + np.abs(fd))) < 5e-3
     assert np.median(np.abs(ad - fd) / (1 + np.abs(fd))) < 1e-5
     assert np.max(np.abs(fast - fd) / (1 + np.abs(fd))) < 2e-3
 
