@@ -11,6 +11,7 @@ within the tolerance and no step was rejected, 1 otherwise.
 """
 import argparse
 
+from quadsym.cli import positive_float as _positive
 from quadsym.params import DISTURBANCE_MODES, OMEGA_D_MODES
 
 
@@ -21,16 +22,6 @@ def _prefix(text):
     except ExportError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
     return text
-
-
-def _positive(text):
-    try:
-        val = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (val > 0 and val != float("inf")):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
-    return val
 
 
 def _export_c(args):
