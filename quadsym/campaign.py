@@ -3,13 +3,16 @@
 A campaign draws N runs from a seeded distribution (:data:`KNOBS`), flies each draw with
 the finite-time controller (16), (32) and with the PD baseline of Remark 3 (paired: the
 same draw and the same sensor-noise sequence), and classifies every flight.  The closed
-loop is :mod:`quadsym.faults` (the simulator's loop plus plant-side fault knobs, compiled,
-a ``map`` over a batch of runs of a ``mapaccum`` over time).
+loop is :mod:`quadsym.faults` (the simulator's loop plus plant-side fault knobs, with the
+metrics accumulated in the loop), compiled either by CasADi (``kernel="scalar"``: a
+``map`` over a batch of runs of a ``mapaccum`` over time) or, by default, as a SIMD
+kernel that flies 4 or 8 runs per instruction (:mod:`quadsym.campaign_kernel`).
 
 Determinism: run i's draw comes from ``numpy.random.SeedSequence([seed, i])`` and its
 noise from ``SeedSequence([seed, i, 1])``; a run is computed by the same compiled code
-whichever batch, worker or backend carries it, so the per-run table is identical for
-any worker count and for the local and Dask backends.
+whichever batch, lane, worker or backend carries it, so the per-run table is identical
+for any worker count and for the local and Dask backends (for one kernel; the SIMD and
+scalar kernels agree to rounding, about 1e-12).
 
 Criteria (all on the true state at the samples t_k = k h, k = 0 .. n-1):
 
@@ -18,10 +21,12 @@ Criteria (all on the true state at the samples t_k = k h, k = 0 .. n-1):
   t_conv,i = (last sample with |e_i| > band) + h, or 0 if never outside.
 * **failure class** of a run that did not converge, the first that applies:
   ``numerical`` (a non-finite state or command, or the batch raised), ``diverged``
-  (|p - p_d|_inf > ``div_pos`` or |Omega|_inf > ``div_rate``), ``attitude`` (the tilt
-  reached 90 deg at some sample, i.e. the run left Assumption 1: |phi|, |theta| < pi/2 is
-  R33 = cos(phi) cos(theta) > 0), ``saturated`` (a rotor command was clipped in at least
-  ``sat_frac`` of the samples), else ``not_converged`` (slow: none of the above).
+  (|p - p_d|_inf > ``div_pos`` or |Omega|_inf > ``div_rate``), ``attitude`` (the run
+  left Assumption 1 in flight -- the tilt reached 90 deg after having been below it --
+  or never entered it; |phi|, |theta| < pi/2 is R33 = cos(phi) cos(theta) > 0, i.e. tilt
+  < 90 deg; a start beyond it that is recovered from does not count), ``saturated`` (a
+  rotor command was clipped in at least ``sat_frac`` of the samples), else
+  ``not_converged`` (none of the above: slow, or a steady offset larger than the band).
   A converged run has class ``none``.
 """
 import json
@@ -33,7 +38,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from . import faults, layout
+from . import campaign_kernel, faults, layout
 from .params import (CONTROLLERS, DISTURBANCE_MODES, OMEGA_D_MODES, ParameterError, Params,
                      Vehicle, controller_theta, plant_theta)
 
@@ -153,6 +158,7 @@ class CampaignSpec:
     criteria: Criteria = field(default_factory=Criteria)
     batch: int = 16                 # runs per native call
     segment: int = 1000             # samples per native call
+    kernel: str = "auto"            # campaign_kernel.KERNELS
 
     def __post_init__(self):
         if isinstance(self.knobs, dict):
@@ -176,6 +182,8 @@ class CampaignSpec:
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):
                 raise CampaignError(f"{name} = {v!r} must be an integer >= 1")
+        if self.kernel not in campaign_kernel.KERNELS:
+            raise CampaignError(f"kernel = {self.kernel!r} must be one of {campaign_kernel.KERNELS}")
         if self.n_samples < 1:
             raise CampaignError(f"duration * rate = {self.duration * self.rate_hz!r} must be >= 1 sample")
         if self.criteria.hold >= self.duration:
@@ -200,14 +208,19 @@ class CampaignSpec:
         p = Params()
         return replace(p, config=replace(p.config, rate_hz=float(self.rate_hz), omega_d=self.omega_d))
 
-    def loop_spec(self, controller):
+    def loop_spec(self, controller, draws=None):
+        """The loop structure for ``controller``; noise and lag terms are built in when a
+        knob asks for them or (constructed ``draws``) a draw has them."""
         p = self.params()
         k = self.knob
+        noise = ("noise_pos", "noise_vel", "noise_att", "noise_rate")
+        drawn = (lambda n: bool(np.any(np.asarray(draws[n]) != 0))) if draws is not None else (lambda n: False)
         return faults.LoopSpec(
             exponents=p.gains_for(controller).exponents(), omega_d_mode=self.omega_d,
             exact_floor=p.config.exact_floor, with_disturbance=self.disturbance != "none",
-            with_noise=any(k(n) > 0 for n in ("noise_pos", "noise_vel", "noise_att", "noise_rate")),
-            with_lag=k("motor_lag") > 0, segment=min(self.segment, self.n_samples), batch=self.batch)
+            with_noise=any(k(n) > 0 or drawn(n) for n in noise),
+            with_lag=k("motor_lag") > 0 or drawn("tau_m"), segment=min(self.segment, self.n_samples), batch=self.batch,
+            kernel=campaign_kernel.resolve_kernel(self.kernel))
 
 
 # ---- sampling --------------------------------------------------------------------------
@@ -318,7 +331,7 @@ def run_batch(loop_spec, thc, crit, acc0, run, noise_keys, n_segments):
     b = acc0.shape[0]
     B, L = loop_spec.batch, loop_spec.segment
     try:
-        fn = faults.batch_function(loop_spec)
+        fn = campaign_kernel.batch_callable(loop_spec)
         pad = B - b
         acc = np.vstack([acc0, np.repeat(acc0[:1], pad, 0)]) if pad else acc0.copy()
         runs = np.vstack([run, np.repeat(run[:1], pad, 0)]) if pad else run
@@ -371,11 +384,11 @@ class Progress:
             self.stream.flush()
 
 
-def _tasks(spec, acc0, run, crit):
+def _tasks(spec, draws, acc0, run, crit):
     p = spec.params()
     n_seg = -(-spec.n_samples // min(spec.segment, spec.n_samples))
     for c in spec.controllers:
-        ls = spec.loop_spec(c)
+        ls = spec.loop_spec(c, draws)
         thc = controller_theta(p.vehicle, p.gains_for(c), p.config)
         for start in range(0, spec.n, spec.batch):
             end = min(spec.n, start + spec.batch)
@@ -383,13 +396,18 @@ def _tasks(spec, acc0, run, crit):
             yield (c, start, end), (ls, thc, crit, acc0[start:end], run[start:end], keys, n_seg)
 
 
-def _prebuild(spec):
+def _prebuild(spec, draws=None):
     for c in spec.controllers:
-        faults.batch_function(spec.loop_spec(c))
+        campaign_kernel.batch_callable(spec.loop_spec(c, draws))
 
 
 class LocalBackend:
-    """This machine: ``workers`` processes (1: in this process), each flying whole batches."""
+    """This machine: ``workers`` processes (1: in this process), each flying whole batches.
+
+    A worker that dies (e.g. a crash in native code) breaks the pool: the pool is
+    restarted for the batches left, and a batch that breaks it twice is recorded as
+    ``numerical`` with the message, never retried for ever.
+    """
 
     def __init__(self, workers=None):
         workers = (os.cpu_count() or 1) if workers is None else workers
@@ -400,8 +418,8 @@ class LocalBackend:
     def describe(self):
         return f"local, {self.workers} worker(s)"
 
-    def map(self, spec, tasks, on_done):
-        _prebuild(spec)  # compile once here; workers load the cached shared object
+    def map(self, spec, tasks, on_done, draws=None):
+        _prebuild(spec, draws)  # compile once here; workers load the cached shared object
         if self.workers == 1:
             for key, args in tasks:
                 on_done(key, run_batch(*args))
@@ -411,8 +429,12 @@ class LocalBackend:
         from concurrent.futures.process import BrokenProcessPool
         pending = dict(tasks)
         attempts = {k: 0 for k in pending}
+        import threading
+        # fork is fast (no re-import, the compiled kernel is inherited); only safe while
+        # this process has no other threads (e.g. a Dask client's), else spawn
+        method = "fork" if sys.platform.startswith("linux") and threading.active_count() == 1 else "spawn"
         while pending:
-            ctx = mp.get_context("spawn")
+            ctx = mp.get_context(method)
             with ProcessPoolExecutor(self.workers, mp_context=ctx) as ex:
                 futs = {ex.submit(run_batch, *args): key for key, args in pending.items()}
                 try:
@@ -473,7 +495,7 @@ class DaskBackend:
         n = len(self.client.scheduler_info().get("workers", {}))
         return f"dask {self.address}, {n} worker(s)"
 
-    def map(self, spec, tasks, on_done):
+    def map(self, spec, tasks, on_done, draws=None):
         from distributed import as_completed
         futs = {}
         for key, args in tasks:
@@ -522,7 +544,7 @@ def run_campaign(spec, backend=None, progress=True, draws=None):
         bar.update(end - start)
 
     t0 = time.perf_counter()
-    backend.map(spec, _tasks(spec, acc0, run, crit), on_done)
+    backend.map(spec, _tasks(spec, draws, acc0, run, crit), on_done, draws)
     wall = time.perf_counter() - t0
     table = {c: classify(spec, finals[c], errors[c]) for c in spec.controllers}
     return CampaignResult(spec, draws, table, wall, backend.describe())
@@ -532,7 +554,7 @@ def run_campaign(spec, backend=None, progress=True, draws=None):
 
 #: Per-run outcome columns (per controller) of the table.
 OUTCOME_NAMES = ("converged", "failure", "t_conv_x", "t_conv_y", "t_conv_z", "t_conv",
-                 "peak_tilt_deg", "beyond_a1_frac", "peak_rotor_speed", "sat_frac",
+                 "peak_tilt_deg", "beyond_a1_frac", "a1_exit_frac", "peak_rotor_speed", "sat_frac",
                  "res_x", "res_y", "res_z", "res_norm", "peak_rate", "t_stop", "error")
 
 
@@ -555,9 +577,10 @@ def classify(spec, acc, errors):
     converged = (~broken) & (stop == 0) & (t_max <= T - crit.hold + 1e-9 * h)
     sat_frac = acc[:, I("n_sat")] / flown
     a1 = acc[:, I("n_beyond_a1")]
+    a1_flight = (acc[:, I("n_a1_exits")] > 0) | (acc[:, I("a1_entered")] == 0)
     fail = np.full(spec.n, "not_converged", dtype=object)
     fail[sat_frac >= crit.sat_frac] = "saturated"
-    fail[a1 > 0] = "attitude"
+    fail[a1_flight] = "attitude"
     fail[(stop > 0) & (cause == 2)] = "diverged"
     fail[broken | ((stop > 0) & (cause == 1))] = "numerical"
     fail[converged] = "none"
@@ -570,6 +593,7 @@ def classify(spec, acc, errors):
         "t_conv": nanc(t_max),
         "peak_tilt_deg": np.degrees(np.arccos(np.clip(acc[:, I("min_r33")], -1, 1))),
         "beyond_a1_frac": a1 / flown,
+        "a1_exit_frac": acc[:, I("n_a1_exits")] / flown,
         "peak_rotor_speed": acc[:, I("peak_w")],
         "sat_frac": sat_frac,
         "res_x": acc[:, I("res_x")], "res_y": acc[:, I("res_y")], "res_z": acc[:, I("res_z")],
@@ -635,8 +659,8 @@ def summarize(result):
     """The JSON summary (see CAMPAIGN_NOTES.md for its keys)."""
     from scipy import stats
     spec, tab = result.spec, result.table
-    out = {"spec": _spec_json(spec), "backend": result.backend, "wall_s": result.wall,
-           "controllers": {}}
+    out = {"spec": _spec_json(spec), "kernel": campaign_kernel.resolve_kernel(spec.kernel),
+           "backend": result.backend, "wall_s": result.wall, "controllers": {}}
     for c, t in tab.items():
         k = int(t["converged"].sum())
         cls = {f: int((t["failure"] == f).sum()) for f in FAILURE_CLASSES}
@@ -871,6 +895,8 @@ def register(sub):
     p.add_argument("--workers", type=_pos_int, default=None, help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--batch", type=_pos_int, default=16, help="runs per native call")
+    p.add_argument("--kernel", choices=campaign_kernel.KERNELS, default="auto",
+                   help="compiled loop: SIMD over runs (avx512/avx2) or CasADi's scalar C")
     p.add_argument("--out-dir", required=True)
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -885,8 +911,14 @@ def _main(args):
                         knobs=parse_knobs(args.knob), disturbance=args.disturbance,
                         omega_d=args.omega_d,
                         controllers=tuple(c.strip() for c in args.controllers.split(",") if c.strip()),
-                        criteria=crit, batch=args.batch)
+                        criteria=crit, batch=args.batch, kernel=args.kernel)
     backend = DaskBackend(args.scheduler) if args.scheduler else LocalBackend(args.workers)
+    try:
+        _prebuild(spec)  # a loop that does not compile is reported before any run
+    except Exception as exc:
+        if isinstance(backend, DaskBackend):
+            backend.close()
+        raise CampaignError(f"building the campaign loop failed: {str(exc).splitlines()[0]}") from None
     try:
         res = run_campaign(spec, backend, progress=not args.quiet)
     finally:

@@ -60,6 +60,8 @@ METRIC_NAMES = (
     "t_out_x", "t_out_y", "t_out_z",   # s, last sample with |p_i - p_d,i| > band (-1: never)
     "min_r33",       # min over samples of R33 = cos(tilt); tilt >= 90 deg <=> R33 <= 0
     "n_beyond_a1",   # samples with R33 <= 0, i.e. outside Assumption 1 (|phi|, |theta| < pi/2)
+    "a1_entered",    # 1 once a sample was inside Assumption 1 (R33 > 0)
+    "n_a1_exits",    # samples outside Assumption 1 after having been inside (a flip in flight)
     "peak_w",        # rad/s, largest rotor speed reaching the plant (after limits and lag)
     "n_sat",         # samples with a rotor command clipped (controller or true limits)
     "res_x", "res_y", "res_z",         # m, max |p_i - p_d,i| over samples t_k >= t_window
@@ -106,6 +108,7 @@ class LoopSpec:
     substeps: int = 1
     segment: int = 1000
     batch: int = 16
+    kernel: str = "scalar"   # "scalar" (CasADi's C) or a SIMD kernel (quadsym.campaign_kernel)
 
     def key(self):
         import hashlib
@@ -198,6 +201,8 @@ def campaign_step(spec):
     new["res_norm"] = ca.if_else(in_win, ca.fmax(M["res_norm"], ca.norm_2(e)), M["res_norm"])
     new["min_r33"] = ca.fmin(M["min_r33"], r33)
     new["n_beyond_a1"] = M["n_beyond_a1"] + (r33 <= 0)
+    new["a1_entered"] = ca.logic_or(M["a1_entered"], r33 > 0)
+    new["n_a1_exits"] = M["n_a1_exits"] + ca.logic_and(M["a1_entered"], r33 <= 0)
     new["peak_w"] = ca.fmax(M["peak_w"], ca.mmax(w_end))
     new["n_sat"] = M["n_sat"] + sat
     new["peak_rate"] = ca.fmax(M["peak_rate"], ca.norm_2(Om))

@@ -39,10 +39,12 @@ def _oracle_metrics(tr, ref, band, t_window):
     return out
 
 
-def test_nominal_draw_reproduces_simulate():
+@pytest.mark.parametrize("kernel", ["scalar", "avx2", "auto"])
+def test_nominal_draw_reproduces_simulate(kernel):
     """All spreads 0, no faults: the campaign loop is the paper's closed loop, and its
-    accumulated metrics equal the ones computed from simulate()'s trajectory."""
-    spec = C.CampaignSpec(n=2, duration=6.0, batch=4, segment=500)
+    accumulated metrics equal the ones computed from simulate()'s trajectory, with
+    CasADi's scalar C and with the SIMD kernels."""
+    spec = C.CampaignSpec(n=2, duration=6.0, batch=4, segment=500, kernel=kernel)
     draws = C.sample_draws(spec)
     sc = Params().scenario
     assert np.allclose([draws[f"q{i}"][1] for i in range(4)], sc.q0, rtol=0, atol=0)
@@ -51,7 +53,8 @@ def test_nominal_draw_reproduces_simulate():
     for c in ("ft", "pd"):
         tr = simulate(controller=c, duration=6.0)
         t = res.table[c]
-        np.testing.assert_allclose(t["final_pos"][0], tr.meta["x_final"][:3], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(t["final_pos"][0], tr.meta["x_final"][:3], rtol=0,
+                                   atol=1e-14 if kernel == "scalar" else 1e-11)
         assert t["final_pos"][0].tolist() == t["final_pos"][1].tolist()
         orc = _oracle_metrics(tr, tr.ref, BAND, 6.0 - C.Criteria().window)
         assert t["converged"][0] and t["failure"][0] == "none"
@@ -144,9 +147,29 @@ def test_same_seed_same_results_local_1_2_workers_and_dask(dask_cluster, tmp_pat
     assert s["controllers"]["ft"]["n"] == 7 and "success_diff_ci95" in s["paired"]
 
 
+def test_simd_kernels_agree_with_the_scalar_kernel():
+    """Every knob on: the SIMD kernels (fast-math, FMA, libmvec) give the scalar kernel's
+    classes and convergence samples, and its numbers to rounding."""
+    knobs = dict(mass=0.02, inertia=0.2, attitude=45, position=0.5, target=0.5, dist_amp=0.5,
+                 motor_lag=0.02, loe=0.05, omega_max=0.1, noise_pos=0.002, noise_rate=0.005,
+                 delay=0.5)
+    spec = C.CampaignSpec(n=12, seed=5, duration=6.0, knobs=knobs, disturbance="accel", batch=8,
+                          segment=500, criteria=C.Criteria(hold=1.0, band=0.1))
+    ref = C.run_campaign(replace(spec, kernel="scalar"), C.LocalBackend(1), progress=False)
+    assert ref.table["ft"]["converged"].any()
+    for kernel in sorted({"avx2", C.campaign_kernel.resolve_kernel("auto")} - {"scalar"}):
+        r = C.run_campaign(replace(spec, kernel=kernel), C.LocalBackend(1), progress=False)
+        for c in ("ft", "pd"):
+            a, b = ref.table[c], r.table[c]
+            assert list(a["failure"]) == list(b["failure"]), (kernel, c)
+            np.testing.assert_array_equal(a["t_conv"], b["t_conv"])
+            for k in ("peak_tilt_deg", "peak_rotor_speed", "sat_frac", "res_norm", "peak_rate", "final_pos"):
+                np.testing.assert_allclose(b[k], a[k], rtol=1e-9, atol=1e-9, err_msg=f"{kernel} {c} {k}")
+
+
 def _constructed():
     v = Vehicle()
-    spec = C.CampaignSpec(n=7, duration=8.0, batch=4, segment=500)
+    spec = C.CampaignSpec(n=7, duration=8.0, batch=4, segment=200)
     d = {k: x.copy() for k, x in C.sample_draws(spec).items()}
     d["m"][1] *= 3.0                                     # cannot carry itself: falls
     d["q0"][2], d["q1"][2], d["q2"][2], d["q3"][2] = 0.0, 1.0, 0.0, 0.0   # upside down
@@ -161,23 +184,35 @@ def test_failure_classes_from_constructed_cases():
     spec, d = _constructed()
     r = C.run_campaign(spec, C.LocalBackend(1), progress=False, draws=d)
     # over 3 s and with a wider divergence bound the rotor-limited vehicle is "saturated"
-    # (all four rotors at their limit, so the tilt stays at its initial 42 deg)
+    # (all four rotors at their limit, so the tilt stays at its initial 42 deg), and a
+    # 1 s motor lag flips the vehicle over in flight ("attitude")
     spec_w = replace(spec, duration=3.0, criteria=C.Criteria(hold=1.0, div_pos=1e4))
-    rw = C.run_campaign(spec_w, C.LocalBackend(1), progress=False, draws=d)
+    dw = {k: x.copy() for k, x in d.items()}
+    for i in range(4):
+        dw[f"q{i}"][2] = d[f"q{i}"][0]
+    dw["tau_m"][2] = 1.0
+    rw = C.run_campaign(spec_w, C.LocalBackend(1), progress=False, draws=dw)
+    # upside down for 0.4 s: it has not yet come back inside Assumption 1 ("attitude")
+    rs = C.run_campaign(replace(spec, duration=0.4, criteria=C.Criteria(hold=0.1)),
+                        C.LocalBackend(1), progress=False, draws=d)
     for c in ("ft", "pd"):
         t = r.table[c]
-        assert list(t["failure"]) == ["none", "diverged", "attitude", "diverged", "numerical",
+        assert list(t["failure"]) == ["none", "diverged", "not_converged", "diverged", "numerical",
                                       "numerical", "not_converged"], c
         assert 0 < t["t_stop"][1] < 8.0 and t["t_stop"][5] == 0.0 and t["t_stop"][4] == 1e-3
+        # a start upside down that is recovered from is not a failure of Assumption 1 in flight
         assert t["peak_tilt_deg"][2] == pytest.approx(180.0) and t["beyond_a1_frac"][2] > 0
+        assert t["a1_exit_frac"][2] == 0.0
         assert np.isnan(t["t_conv"][1:]).all() and t["t_conv"][0] > 0
         tw = rw.table[c]
         assert tw["failure"][3] == "saturated" and tw["sat_frac"][3] >= 0.5
         assert tw["peak_rotor_speed"][3] == Vehicle().hover_rotor_speed
         assert tw["peak_tilt_deg"][3] == pytest.approx(t["peak_tilt_deg"][0])
+        assert tw["failure"][2] == "attitude" and tw["a1_exit_frac"][2] > 0
         # the 3x heavier vehicle sinks without saturating: (16) bounds mu_z (Remark 2), so
         # the thrust command m_nom (g - mu_z) stays below what the rotors can give
         assert tw["failure"][1] == "not_converged" and tw["sat_frac"][1] == 0.0
+        assert rs.table[c]["failure"][2] == "attitude" and rs.table[c]["beyond_a1_frac"][2] == 1.0
 
 
 def test_heavier_vehicle_settles_at_the_hand_computed_offset():
