@@ -26,7 +26,7 @@ CHUNK = 16384
 FLAGS = ("-O3", "-march=native", "-ffast-math")
 #: Gauss-Legendre nodes per piece of the timed fast path (the AD reference uses
 #: analysis.attitude_lyapunov.GL_NODES = 8); the verdict agreement is printed.
-BENCH_NODES = 4
+BENCH_NODES = 6
 
 
 def batch_function(fn, chunk=CHUNK, name=None):
@@ -79,14 +79,15 @@ def main(argv=None):
     ref, out_r = throughput(al.check_function(r), X, P, args.threads, repeats=1)
     dV2 = al.OUTPUT_NAMES.index("dV2")
     diff = np.max(np.abs(out_f[:, dV2] - out_r[:, dV2]) / (1 + np.abs(out_r[:, dV2])))
-    agree = np.mean((out_f[:, 4:] <= 1e-6) == (out_r[:, 4:] <= 1e-6))
+    disagree = int(np.sum((out_f[:, 4:] <= 1e-6) != (out_r[:, 4:] <= 1e-6)))
+    agree = 1.0 - disagree / out_f[:, 4:].size
     print(f"sampled attitude check, {out_f.shape[0]} states, {args.threads} threads, "
           f"load average before the run {load:.2f}:")
     print(f"  chain-rule dV2/dt (fast path, {args.nodes} nodes per piece): {fast:,.0f} states/s "
           f"({single:,.0f} states/s on one thread)")
     print(f"  AD dV2/dt (reference):         {ref:,.0f} states/s")
     print(f"  max |dV2 fast - AD| / (1 + |dV2|) = {diff:.2e}; holds/violates verdicts agree on "
-          f"{100 * agree:.4f} % of (state, inequality) pairs")
+          f"{100 * agree:.5f} % of (state, inequality) pairs ({disagree} disagree)")
     return 0
 
 
