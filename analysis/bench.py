@@ -1,16 +1,24 @@
 """Throughput of the sampled Lyapunov check: ``python -m analysis.bench [--states N] [--threads K]``.
 
-Times the attitude check (V1, V2, dV1/dt, dV2/dt and the residuals of (37), (48), (51),
-(52) for every state) on states sampled as in ``quadsym lyapunov``: the CasADi Function
-(built with Omega_d = 0, on which the closed loop does not depend) is ``map``-ed over
-a chunk of states, compiled to native code
-(:class:`quadsym.compile.NativeFunction`) and called from ``threads`` Python threads on
-separate chunks (ctypes releases the GIL).  Prints states per second for the chain-rule
-path (:func:`analysis.attitude_lyapunov.fast_check_function`, the one the figure in
-NOTES.md refers to) and for the AD reference (:func:`~analysis.attitude_lyapunov.check_function`),
-and the largest difference between the two.  Not a test: a figure to quote.
+Times the attitude check (V1, V2 with its quadrature, dV1/dt, dV2/dt and the residuals of
+(37), (48), (51), (52) for every state) on states sampled as in ``quadsym lyapunov``
+(e uniform on S^3, Omega_e uniform in [-5, 5]^3 rad/s), called from ``threads`` Python
+threads on separate chunks (ctypes releases the GIL), in two builds of the same CasADi
+Function (built with Omega_d = 0, on which the closed loop does not depend):
+
+* ``simd``: CasADi's generated C of one state in an ``omp simd`` loop over the states
+  (:func:`analysis.simd.simd_function`; 4 or 8 states per instruction), the default;
+* ``scalar``: the Function ``map``-ed over a chunk and compiled
+  (:class:`quadsym.compile.NativeFunction`).
+
+Paths: the chain-rule dV2/dt (:func:`analysis.attitude_lyapunov.fast_check_function`,
+``--nodes`` per quadrature piece) and the AD reference
+(:func:`~analysis.attitude_lyapunov.check_function`, 8 + 8 nodes).  Prints states per
+second, and how the fast path's verdicts compare with the AD reference.  Not a test: a
+figure to quote (analysis/NOTES.md).
 """
 import argparse
+import os
 import threading
 import time
 
@@ -21,31 +29,39 @@ from quadsym.compile import NativeFunction
 
 from . import attitude_lyapunov as al
 from .lyapunov_checks import sample_attitude
+from .simd import isa, simd_function
 
 CHUNK = 16384
 FLAGS = ("-O3", "-march=native", "-ffast-math")
 #: Gauss-Legendre nodes per piece of the timed fast path (the AD reference uses
-#: analysis.attitude_lyapunov.GL_NODES = 8); the verdict agreement is printed.
+#: analysis.attitude_lyapunov.GL_NODES = 8).
 BENCH_NODES = 6
 
 
-def batch_function(fn, chunk=CHUNK, name=None):
-    """``name(X[7 x chunk], P[8]) -> out[8 x chunk]``: ``fn`` mapped over the columns of X."""
+def _single_output(fn, name):
+    X, P = ca.SX.sym("X", 7), ca.SX.sym("P", 8)
+    return ca.Function(name, [X, P], [ca.vertcat(*fn(X, P))])
+
+
+def scalar_caller(fn, chunk=CHUNK):
+    """``call(X (chunk, 7), P) -> (chunk, 8)`` through a compiled ``map`` (one state per call)."""
     X = ca.MX.sym("X", 7, chunk)
     P = ca.MX.sym("P", 8)
-    return ca.Function(name or fn.name() + "_batch", [X, P], [ca.vertcat(*fn.map(chunk)(X, P))])
+    F = ca.Function(fn.name() + "_batch", [X, P], [ca.vertcat(*fn.map(chunk)(X, P))])
+    nf = NativeFunction(F, flags=FLAGS)
+    return lambda Xc, Pv: nf(Xc, Pv)[0]
 
 
-def throughput(fn, states, P, threads=2, repeats=3, chunk=CHUNK):
-    """States per second of ``fn`` over ``states`` (N, 7), best of ``repeats``; and the outputs."""
-    natives = [NativeFunction(batch_function(fn, chunk), flags=FLAGS) for _ in range(threads)]
+def throughput(make_caller, states, P, threads=2, repeats=3, chunk=CHUNK):
+    """Best-of-``repeats`` states per second; ``make_caller()`` gives one caller per thread."""
+    callers = [make_caller() for _ in range(threads)]
     n = states.shape[0] - states.shape[0] % chunk
     chunks = [np.ascontiguousarray(states[i:i + chunk]) for i in range(0, n, chunk)]
     outs = [None] * len(chunks)
 
     def work(k):
         for i in range(k, len(chunks), threads):
-            outs[i] = natives[k](chunks[i], P)[0]
+            outs[i] = callers[k](chunks[i], P)
 
     best = np.inf
     for _ in range(repeats):
@@ -67,27 +83,41 @@ def main(argv=None):
     ap.add_argument("--nodes", type=int, default=BENCH_NODES,
                     help="Gauss-Legendre nodes per piece of the fast path (accuracy vs speed)")
     args = ap.parse_args(argv)
-    import os
     load = os.getloadavg()[0]
     rng = np.random.default_rng(args.seed)
     X = sample_attitude(max(args.states, CHUNK), rng, 5.0)
     P = al.params_vector(6.0, 5.0)
     r = -2 / 7
-    fn = al.fast_check_function(r, None, args.nodes, omega_d_zero=True)
-    fast, out_f = throughput(fn, X, P, args.threads)
-    single, _ = throughput(fn, X[: 8 * CHUNK], P, 1)
-    ref, out_r = throughput(al.check_function(r), X, P, args.threads, repeats=1)
+    fast = al.fast_check_function(r, None, args.nodes, omega_d_zero=True)
+    ref = al.check_function(r)
+    kern = isa()
+    rows = []
+    if kern:
+        sf = simd_function(_single_output(fast, "att_fast_simd"), kern)
+        sr = simd_function(_single_output(ref, "att_ref_simd"), kern)
+        v_fast, out_f = throughput(lambda: sf, X, P, args.threads)
+        v1, _ = throughput(lambda: sf, X[: 16 * CHUNK], P, 1)
+        v_ref, out_r = throughput(lambda: sr, X, P, args.threads, repeats=1)
+        rows += [(f"chain rule, {args.nodes}+{args.nodes} nodes, simd ({kern})", v_fast, v1),
+                 (f"AD reference, {al.GL_NODES}+{al.GL_NODES} nodes, simd ({kern})", v_ref, None)]
+    vs, out_s = throughput(lambda: scalar_caller(fast), X, P, args.threads, repeats=1)
+    rows.append((f"chain rule, {args.nodes}+{args.nodes} nodes, scalar map", vs, None))
+    if not kern:
+        out_f = out_s
+        vr, out_r = throughput(lambda: scalar_caller(ref), X, P, args.threads, repeats=1)
+        rows.append((f"AD reference, {al.GL_NODES}+{al.GL_NODES} nodes, scalar map", vr, None))
     dV2 = al.OUTPUT_NAMES.index("dV2")
     diff = np.max(np.abs(out_f[:, dV2] - out_r[:, dV2]) / (1 + np.abs(out_r[:, dV2])))
     disagree = int(np.sum((out_f[:, 4:] <= 1e-6) != (out_r[:, 4:] <= 1e-6)))
-    agree = 1.0 - disagree / out_f[:, 4:].size
-    print(f"sampled attitude check, {out_f.shape[0]} states, {args.threads} threads, "
-          f"load average before the run {load:.2f}:")
-    print(f"  chain-rule dV2/dt (fast path, {args.nodes} nodes per piece): {fast:,.0f} states/s "
-          f"({single:,.0f} states/s on one thread)")
-    print(f"  AD dV2/dt (reference):         {ref:,.0f} states/s")
-    print(f"  max |dV2 fast - AD| / (1 + |dV2|) = {diff:.2e}; holds/violates verdicts agree on "
-          f"{100 * agree:.5f} % of (state, inequality) pairs ({disagree} disagree)")
+    simd_vs_scalar = np.max(np.abs(out_f - out_s) / (1 + np.abs(out_s)))
+    print(f"sampled attitude check (V1, V2, dV1, dV2, eq37, eq48, eq51, eq52), {out_f.shape[0]} "
+          f"states, {args.threads} threads, load average before the run {load:.2f}:")
+    for name, v, v1 in rows:
+        extra = f"  ({v1:,.0f} states/s on one thread)" if v1 else ""
+        print(f"  {name:<48} {v:>12,.0f} states/s{extra}")
+    print(f"  fast vs AD reference: max |dV2 diff| / (1 + |dV2|) = {diff:.2e}; verdicts differ on "
+          f"{disagree} of {out_f[:, 4:].size} (state, inequality) pairs")
+    print(f"  simd vs scalar build of the fast path: max relative difference {simd_vs_scalar:.1e}")
     return 0
 
 

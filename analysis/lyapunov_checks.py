@@ -42,9 +42,43 @@ def sample_position(n, rng, e_box=5.0, de_box=5.0):
     return np.column_stack([rng.uniform(-e_box, e_box, n), rng.uniform(-de_box, de_box, n)])
 
 
-def evaluate(function, X, P, chunk=200_000):
-    """Evaluate a checks Function on the rows of X; dict name -> (N,) arrays."""
+_SIMD = {}
+
+
+def _simd_caller(function):
+    """The SIMD build of ``function`` (analysis.simd), or None where it is unavailable."""
+    key = id(function)
+    if key not in _SIMD:
+        from quadsym.compile import CompileError
+        from .simd import isa, simd_function
+        try:
+            X, P = ca.SX.sym("X", function.size1_in(0)), ca.SX.sym("P", function.size1_in(1))
+            single = ca.Function(function.name() + "_simd", [X, P], [ca.vertcat(*function(X, P))])
+            _SIMD[key] = (function, simd_function(single) if isa() else None)
+        except CompileError:
+            _SIMD[key] = (function, None)
+    return _SIMD[key][1]
+
+
+def evaluate(function, X, P, chunk=200_000, backend="auto"):
+    """Evaluate a checks Function on the rows of X; dict name -> (N,) arrays.
+
+    ``backend``: "simd" (CasADi's generated C of one state in an ``omp simd`` loop, see
+    :mod:`analysis.simd`; needs a C compiler and AVX2), "casadi" (``map`` in CasADi's
+    virtual machine, 2 threads), or "auto" (simd when available).  The two agree to
+    rounding (tested).
+    """
     X = np.atleast_2d(np.asarray(X, float))
+    if backend not in ("auto", "simd", "casadi"):
+        raise ValueError(f"backend = {backend!r} must be 'auto', 'simd' or 'casadi'")
+    if backend != "casadi" and function.n_in() == 2 and all(
+            function.size1_out(i) == 1 and function.size2_out(i) == 1 for i in range(function.n_out())):
+        call = _simd_caller(function)
+        if call is not None:
+            out = call(X, np.asarray(P, float).reshape(-1)) if X.shape[0] else np.zeros((0, function.n_out()))
+            return {name: out[:, i].copy() for i, name in enumerate(function.name_out())}
+        if backend == "simd":
+            raise RuntimeError("the SIMD backend is not available on this machine")
     outs = {name: [] for name in function.name_out()}
     for i in range(0, X.shape[0], chunk):
         Xi = X[i:i + chunk]

@@ -293,3 +293,18 @@ def test_cli_lyapunov_bad_values_exit_2(tmp_path, capsys, argv, msg):
     assert main(["lyapunov", "--out-dir", str(tmp_path)] + argv) == 2
     err = capsys.readouterr().err
     assert msg in err and err.count("\n") == 1
+
+
+def test_simd_backend_agrees_with_casadi_vm(states):
+    from analysis.simd import isa
+    if isa() is None:   # no AVX2: the SIMD backend must refuse loudly, "auto" falls back
+        with pytest.raises(RuntimeError, match="SIMD backend"):
+            lc.evaluate(al.check_function(R), states, al.params_vector(6, 5), backend="simd")
+        return
+    for fn in (al.check_function(R), pl.check_function(0.75, 6 / 7)):
+        X = states if fn.size1_in(0) == 7 else lc.sample_position(4000, np.random.default_rng(2))
+        P = al.params_vector(6, 5) if fn.size1_in(0) == 7 else np.array([4.2, 3.8])
+        a = lc.evaluate(fn, X, P, backend="simd")
+        b = lc.evaluate(fn, X, P, backend="casadi")
+        for k in a:
+            assert np.allclose(a[k], b[k], rtol=1e-9, atol=1e-12), k
