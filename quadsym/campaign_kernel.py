@@ -167,18 +167,22 @@ def _library(spec, flags=None):
     if shutil.which(cc) is None:
         raise CompileError(f"C compiler CC = {cc!r} not found")
     code = kernel_source(spec).encode()
-    key = hashlib.sha256(code + " ".join(flags).encode() + cc.encode()).hexdigest()[:20]
+    key = hashlib.sha256(code + " ".join(flags).encode() + cc.encode() + b"link-apart").hexdigest()[:20]
     so = cache_dir() / f"campaign_kernel_{key}.so"
     with _lock:
         if not so.exists():
             with tempfile.TemporaryDirectory() as tmp:
                 c = Path(tmp, "kernel.c")
                 c.write_bytes(code)
+                obj = Path(tmp, "kernel.o")
                 out = Path(tmp, so.name)
-                cmd = [cc, *flags, "-fPIC", "-shared", str(c), "-o", str(out), "-lmvec", "-lm"]
-                res = subprocess.run(cmd, capture_output=True, text=True)
-                if res.returncode != 0:
-                    raise CompileError(f"{' '.join(cmd)} failed:\n{res.stderr[-2000:]}")
+                # compile and link apart: linking with -ffast-math would add crtfastmath.o,
+                # which sets flush-to-zero/denormals-are-zero for the whole process on load
+                for cmd in ([cc, *flags, "-fPIC", "-c", str(c), "-o", str(obj)],
+                            [cc, "-shared", str(obj), "-o", str(out), "-lmvec", "-lm"]):
+                    res = subprocess.run(cmd, capture_output=True, text=True)
+                    if res.returncode != 0:
+                        raise CompileError(f"{' '.join(cmd)} failed:\n{res.stderr[-2000:]}")
                 shutil.move(str(out), so)
     lib = ctypes.CDLL(str(so))
     fn = lib.campaign_kernel

@@ -167,6 +167,15 @@ def test_simd_kernels_agree_with_the_scalar_kernel():
                 np.testing.assert_allclose(b[k], a[k], rtol=1e-9, atol=1e-9, err_msg=f"{kernel} {c} {k}")
 
 
+def test_loading_the_simd_kernel_leaves_the_process_fp_mode_alone():
+    """A -ffast-math shared object linked with crtfastmath.o would switch the whole
+    process to flush-to-zero on load (and change every later computation)."""
+    tiny = np.array([5e-324])
+    spec = C.CampaignSpec(n=1, duration=1.0, criteria=C.Criteria(hold=0.5), kernel="avx2")
+    C.campaign_kernel.batch_callable(spec.loop_spec("pd"))
+    assert (tiny * 1.0)[0] == 5e-324
+
+
 def _constructed():
     v = Vehicle()
     spec = C.CampaignSpec(n=7, duration=8.0, batch=4, segment=200)
