@@ -23,7 +23,7 @@ import numpy as np
 from quadsym import layout
 from quadsym.controller import controller_function
 from quadsym.model import mixer, mixer_inverse, plant_rhs
-from quadsym.params import (PLANT_THETA_NAMES, ControllerConfig, Params, Scenario, Theta,
+from quadsym.params import (PLANT_THETA_NAMES, ControllerConfig, Gains, Params, Scenario, Theta,
                             controller_theta, plant_theta)
 
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "q1", "q2", "q3", "wx", "wy", "wz")
@@ -254,7 +254,7 @@ def pd_analysis(params, rate_hz=1000.0, step=0.2, duration=10.0):
 
 # ---- finite-time controller: Jacobians along the trajectory, homogeneity ---------------
 
-def homogeneity():
+def homogeneity(gains=None):
     """Homogeneity degrees of the finite-time loops (Lemma 1 / (24) and (32) near e = 1).
 
     Position (24): e'' = -K_p sig^a1(e) - K_d sig^a2(e') is homogeneous of degree
@@ -265,11 +265,14 @@ def homogeneity():
     delta_lambda(x) has eigenvalues lambda^kappa times those at x: they grow without bound
     as lambda -> 0 because kappa < 0.
     """
+    g = Gains() if gains is None else gains
     return dict(
         position=dict(degree="alpha_1 - 1", weights="(e, de) = (2, 1 + alpha_1)",
-                      eigenvalue_scaling="|lambda_J| ~ |e|^((alpha_1 - 1)/2)"),
+                      eigenvalue_scaling="|lambda_J| ~ |e|^((alpha_1 - 1)/2)",
+                      degree_value=float(g.alpha_1 - 1), weights_value=[2.0, float(1 + g.alpha_1)]),
         attitude=dict(degree="r", weights="(e_v, Omega_e) = (1, r_2) (homogeneous approximation at e0 = 1)",
-                      eigenvalue_scaling="|lambda_J| ~ |e_v|^r"),
+                      eigenvalue_scaling="|lambda_J| ~ |e_v|^r",
+                      degree_value=float(g.r), weights_value=[1.0, float(g.r_2)]),
     )
 
 
@@ -409,7 +412,7 @@ def run_linearize(out_dir, controller="pd", gains=None, rate_hz=1000.0, step=0.2
                           minimal_state="q0 dropped, q0 = +sqrt(1 - |q_v|^2)"),
                controllable=bool(ctr), controllability_rank=rank,
                open_loop_eigenvalues=[[float(l.real), float(l.imag)] for l in np.linalg.eigvals(A)],
-               homogeneity=homogeneity())
+               homogeneity=homogeneity(params.gains_for("ft") if not params.gains.is_pd else None))
     pd = ft = None
     if controller == "pd":
         pd = pd_analysis(params, rate_hz, step, duration)
@@ -577,6 +580,10 @@ def markdown(res):
         L += ["", "Plot: poles_ft.png."]
     h = res["homogeneity"]
     L += ["", "## Homogeneity", "",
-          f"- position (24): degree {h['position']['degree']}, weights {h['position']['weights']}",
-          f"- attitude: degree {h['attitude']['degree']}, weights {h['attitude']['weights']}", ""]
+          f"- position (24): degree {h['position']['degree']} = {h['position']['degree_value']:.4g}, "
+          f"weights {h['position']['weights']} = {h['position']['weights_value']}; "
+          f"{h['position']['eigenvalue_scaling']}",
+          f"- attitude: degree {h['attitude']['degree']} = {h['attitude']['degree_value']:.4g}, "
+          f"weights {h['attitude']['weights']} = {[round(w, 4) for w in h['attitude']['weights_value']]}; "
+          f"{h['attitude']['eigenvalue_scaling']}", ""]
     return "\n".join(L)

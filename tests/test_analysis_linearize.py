@@ -139,3 +139,21 @@ def test_cli_linearize(tmp_path, capsys):
     assert data["input_names"] == ["w1", "w2", "w3", "w4"]
     assert main(["linearize", "--out-dir", str(tmp_path), "--step", "2"]) == 2
     assert "step = 2.0" in capsys.readouterr().err
+
+
+def test_homogeneity_degrees_of_the_paper():
+    h = lz.homogeneity(Gains())
+    assert h["position"]["degree_value"] == pytest.approx(-0.25)
+    assert h["position"]["weights_value"] == [2.0, 1.75]
+    assert h["attitude"]["degree_value"] == pytest.approx(-2 / 7)
+    assert h["attitude"]["weights_value"] == pytest.approx([1.0, 5 / 7])
+
+
+def test_public_arguments_are_documented():
+    # python-control's docstrings_test idea: every parameter of the command runners is documented
+    import inspect
+    from analysis.lyapunov import run_lyapunov
+    for fn in (run_lyapunov, lz.run_linearize):
+        doc = fn.__doc__
+        for name in inspect.signature(fn).parameters:
+            assert f"{name} :" in doc or f", {name} :" in doc or f"{name}," in doc, (fn.__name__, name)
