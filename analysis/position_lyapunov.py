@@ -60,7 +60,7 @@ def check_function(alpha_1, alpha_2):
 
 
 def v_numpy(e, de, K_p, alpha_1):
-    """V of (18) with the integral by the trapezoid-free closed form (numpy oracle)."""
+    """V of (18) with the integral in closed form, in numpy (test oracle)."""
     e, de = np.asarray(e, float), np.asarray(de, float)
     a = float(alpha_1)
     ae = np.abs(e)
