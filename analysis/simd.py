@@ -114,10 +114,14 @@ int simd_eval(const double *x, const double *p, double *out, long B) {{
             c = Path(tmp, "k.c")
             c.write_bytes(code)
             out = Path(tmp, so.name)
-            cmd = [cc, *flags, "-fPIC", "-shared", str(c), "-o", str(out), "-lmvec", "-lm"]
-            res = subprocess.run(cmd, capture_output=True, text=True)
-            if res.returncode != 0:
-                raise CompileError(f"{' '.join(cmd)} failed:\n{res.stderr[-2000:]}")
+            obj = Path(tmp, "k.o")
+            # compile and link apart: linking a shared object with -ffast-math adds
+            # crtfastmath.o, which switches the whole process to flush-to-zero on load
+            for cmd in ([cc, *flags, "-fPIC", "-c", str(c), "-o", str(obj)],
+                        [cc, "-shared", str(obj), "-o", str(out), "-lmvec", "-lm"]):
+                res = subprocess.run(cmd, capture_output=True, text=True)
+                if res.returncode != 0:
+                    raise CompileError(f"{' '.join(cmd)} failed:\n{res.stderr[-2000:]}")
             shutil.move(str(out), so)
     fn = ctypes.CDLL(str(so)).simd_eval
     fn.restype = ctypes.c_int

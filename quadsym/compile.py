@@ -44,11 +44,15 @@ def compile_function(f, flags=("-O2",)):
         key = hashlib.sha256(code + " ".join(flags).encode() + cc.encode()).hexdigest()[:20]
         so = cache_dir() / f"{f.name()}_{key}.so"
         if not so.exists():
-            tmp_so = Path(tmp, so.name)
-            cmd = [cc, *flags, "-fPIC", "-shared", str(Path(tmp, src)), "-o", str(tmp_so), "-lm"]
-            res = subprocess.run(cmd, capture_output=True, text=True)
-            if res.returncode != 0:
-                raise CompileError(f"{' '.join(cmd)} failed:\n{res.stderr[-2000:]}")
+            tmp_so, obj = Path(tmp, so.name), Path(tmp, "f.o")
+            # Compile with the flags, link without them: a shared object linked with
+            # -ffast-math/-Ofast carries crtfastmath.o, which switches the whole process
+            # to flush-to-zero when loaded (tests/test_fp_state.py).
+            for cmd in ([cc, *flags, "-fPIC", "-c", str(Path(tmp, src)), "-o", str(obj)],
+                        [cc, "-shared", str(obj), "-o", str(tmp_so), "-lm"]):
+                res = subprocess.run(cmd, capture_output=True, text=True)
+                if res.returncode != 0:
+                    raise CompileError(f"{' '.join(cmd)} failed:\n{res.stderr[-2000:]}")
             shutil.move(str(tmp_so), so)
     _last_built[f.name()] = str(so)
     return ca.external(f.name(), str(so))

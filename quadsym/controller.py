@@ -16,7 +16,7 @@ import numpy as np
 from . import layout, omega_d as omd
 from .attitude_control import attitude_control
 from .desired_attitude import desired_quaternion, desired_thrust_attitude
-from .model import mixer, mixer_inverse
+from .model import mixer, mixer_inverse, position_dynamics, quaternion_kinematics
 from .params import (CONTROLLER_THETA_NAMES, ParameterError, Params, Theta,
                      controller_theta)
 from .position_control import position_control
@@ -49,14 +49,18 @@ def controller_expressions(x, ref, mem, th, exponents, omega_d_mode, exact_floor
         q_trk, W_d, dW_d, mem_next = omd.command_filter(q_d, mem, th.h, th.filter_wn, th.filter_zeta)
     elif omega_d_mode == "zero":
         q_trk, W_d, dW_d, mem_next = omd.zero(q_d)
-    elif omega_d_mode == "exact":
+    elif omega_d_mode in ("exact", "plant"):
         def floored(y, a):
             return sig_floored(y, a, exact_floor)
-        z = x[0:6]
         mu_f = position_control(p, v, ref, th.K_p, th.K_d, a1, a2, signed_power=floored)
-        _, phf, thf = desired_thrust_attitude(mu_f, th.m, th.g, th.psi_d)
+        T_f, phf, thf = desired_thrust_attitude(mu_f, th.m, th.g, th.psi_d)
         q_df = euler_to_quaternion(phf, thf, th.psi_d)
-        W_d, dW_d = omd.exact(q_df, z, ca.vertcat(v, mu_f))
+        if omega_d_mode == "exact":      # along the designed position loop p'' = mu (15)
+            z, field = x[0:6], ca.vertcat(v, mu_f)
+        else:                            # along the plant (3), (7) with the measured q, Omega
+            z = x[0:10]
+            field = ca.vertcat(v, position_dynamics(T_f, th.m, th.g, q), quaternion_kinematics(q, Om))
+        W_d, dW_d = omd.exact(q_df, z, field)
         q_trk, mem_next = q_d, ca.vertcat(1.0, q_d, W_d)
     else:
         raise ParameterError(f"omega_d = {omega_d_mode!r} must be one of {omd.__name__} modes "

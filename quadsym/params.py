@@ -161,7 +161,7 @@ class Gains:
         return (float(self.alpha_1), float(self.alpha_2), self.r_2, self.r_3)
 
 
-OMEGA_D_MODES = ("filter", "backward", "exact", "zero")
+OMEGA_D_MODES = ("filter", "backward", "exact", "plant", "zero")
 
 
 @dataclass(frozen=True)

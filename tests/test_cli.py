@@ -1,6 +1,7 @@
 """The quadsym command: CSV output, reproduce outputs, one-line errors with exit code 2."""
 import csv
 import json
+import re
 import subprocess
 import sys
 
@@ -54,4 +55,4 @@ def test_reproduce_writes_tables_figures_and_json(tmp_path):
     assert t1["paper"]["ft"] == [3.524, 3.931, 4.519]
     ft, pd = np.array(t1["measured"]["ft"]), np.array(t1["measured"]["pd"])
     assert np.all(ft < pd) and np.all(ft > 1.0) and np.all(pd < 6.0)
-    assert "[12/12]" in res.stderr                       # progress lines
+    assert re.search(r"\[(\d+)/\1\] simulate", res.stderr)   # progress lines, to the last run
