@@ -20,6 +20,11 @@ quaternion the attitude loop tracks; memory layout is ``quadsym.layout.MEM_NAMES
     Omega_d = 2 E(q_d)^T dq_d/dt, dOmega_d its derivative along the same field.  sig^a is
     floored (``exact_floor``) inside the differentiated expression so the unbounded
     derivative of sig^a at 0 gives large but finite numbers, never NaN/Inf.
+``"plant"``
+    As ``"exact"``, but along the plant (3), (7) as measured: p'' = g e3 - (T_d/m) R(q) e3
+    with the measured q and dq/dt = 1/2 E(q) Omega with the measured Omega (held for the
+    second derivative, which would otherwise need the torque being computed).  Unlike
+    ``"exact"`` it accounts for the attitude lag of the inner loop.
 ``"zero"``
     Omega_d = dOmega_d = 0 (regulation to a moving q_d without feedforward).
 """
