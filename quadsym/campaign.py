@@ -21,12 +21,14 @@ Criteria (all on the true state at the samples t_k = k h, k = 0 .. n-1):
   t_conv,i = (last sample with |e_i| > band) + h, or 0 if never outside.
 * **failure class** of a run that did not converge, the first that applies:
   ``numerical`` (a non-finite state or command, or the batch raised), ``diverged``
-  (|p - p_d|_inf > ``div_pos`` or |Omega|_inf > ``div_rate``), ``attitude`` (the run
-  left Assumption 1 in flight -- the tilt reached 90 deg after having been below it --
-  or never entered it; |phi|, |theta| < pi/2 is R33 = cos(phi) cos(theta) > 0, i.e. tilt
-  < 90 deg; a start beyond it that is recovered from does not count), ``saturated`` (a
-  rotor command was clipped in at least ``sat_frac`` of the samples), else
+  (|p - p_d|_inf > ``div_pos`` or |Omega|_inf > ``div_rate``), ``attitude`` (outside
+  Assumption 1 at a sample of the final ``window`` -- |phi|, |theta| < pi/2 is
+  R33 = cos(phi) cos(theta) > 0, i.e. tilt < 90 deg -- or never inside it), ``saturated``
+  (a rotor command was clipped in at least ``sat_frac`` of the samples), else
   ``not_converged`` (none of the above: slow, or a steady offset larger than the band).
+  Excursions that were recovered from are reported, not classified: ``beyond_a1_frac``
+  (time outside Assumption 1, a start upside down included) and ``a1_exit_frac`` (time
+  outside it after having been inside: a flip in flight).
   A converged run has class ``none``.
 """
 import json
@@ -320,39 +322,64 @@ def run_vectors(spec, draws):
 
 # ---- running ---------------------------------------------------------------------------
 
-def run_batch(loop_spec, thc, crit, acc0, run, noise_keys, n_segments):
-    """Fly up to ``loop_spec.batch`` runs through ``n_segments`` native calls.
+def _message(exc):
+    text = str(exc).strip()
+    return f"{type(exc).__name__}: {text.splitlines()[-1] if text else ''}"
 
-    ``noise_keys`` is a list of (seed, run index) when the loop has a noise input (each
+
+def run_draws(loop_specs, thcs, crit, acc0, run, noise_keys, n_segments):
+    """Fly up to ``batch`` draws with each controller's loop (paired: the same draws and
+    the same noise) through ``n_segments`` native calls each.
+
+    ``noise_keys`` is a list of (seed, run index); when the loops have a noise input each
     run's noise is drawn from ``SeedSequence([seed, i, 1])``, one (segment, 12) block per
-    call).  Returns ``(acc (b, NACC), error)``; on an exception ``acc`` is NaN and
-    ``error`` its one-line message (the campaign records the runs as numerical).
+    call, once for all controllers.  Returns one ``(acc (b, NACC), error)`` per loop; on
+    an exception ``acc`` is NaN and ``error`` its one-line message (the campaign records
+    those runs as numerical).  Never raises.
     """
     b = acc0.shape[0]
-    B, L = loop_spec.batch, loop_spec.segment
+    B, L = loop_specs[0].batch, loop_specs[0].segment
+    pad = B - b
+    stop = faults.acc_index("stop")
+    state = []
+    for ls in loop_specs:
+        try:
+            fn = campaign_kernel.batch_callable(ls)
+            acc = np.vstack([acc0, np.repeat(acc0[:1], pad, 0)]) if pad else acc0.copy()
+            state.append({"fn": fn, "acc": acc, "err": None, "done": False})
+        except Exception as exc:  # recorded, never raised: a batch must not stop a campaign
+            state.append({"err": _message(exc), "done": True})
     try:
-        fn = campaign_kernel.batch_callable(loop_spec)
-        pad = B - b
-        acc = np.vstack([acc0, np.repeat(acc0[:1], pad, 0)]) if pad else acc0.copy()
         runs = np.vstack([run, np.repeat(run[:1], pad, 0)]) if pad else run
         gens = None
-        if loop_spec.with_noise:
+        if any(ls.with_noise for ls in loop_specs):
             gens = [np.random.default_rng(np.random.SeedSequence([s, i, 1])) for s, i in noise_keys]
             noise = np.zeros((B, L, faults.NNOISE))
-        stop = faults.acc_index("stop")
         for _ in range(n_segments):
-            args = [acc, runs, thc, crit]
+            if all(st["done"] for st in state):
+                break  # every run frozen: nothing left to fly
             if gens is not None:
                 for j, g in enumerate(gens):
                     noise[j] = g.standard_normal((L, faults.NNOISE))
-                args.append(noise)
-            acc, = fn(*args)
-            if np.all(acc[:b, stop] > 0):
-                break  # every run frozen: nothing left to fly
-        return acc[:b], None
-    except Exception as exc:  # recorded, never raised: one batch must not stop a campaign
-        msg = f"{type(exc).__name__}: {str(exc).strip().splitlines()[-1] if str(exc).strip() else ''}"
-        return np.full((b, faults.NACC), np.nan), msg
+            for ls, thc, st in zip(loop_specs, thcs, state):
+                if st["done"]:
+                    continue
+                try:
+                    args = [st["acc"], runs, thc, crit] + ([noise] if ls.with_noise else [])
+                    st["acc"], = st["fn"](*args)
+                    st["done"] = bool(np.all(st["acc"][:b, stop] > 0))
+                except Exception as exc:
+                    st["err"], st["done"] = _message(exc), True
+    except Exception as exc:
+        for st in state:
+            st["err"] = st["err"] or _message(exc)
+    return [(np.full((b, faults.NACC), np.nan), st["err"]) if st["err"] else (st["acc"][:b], None)
+            for st in state]
+
+
+def run_batch(loop_spec, thc, crit, acc0, run, noise_keys, n_segments):
+    """:func:`run_draws` for one controller: returns ``(acc (b, NACC), error)``."""
+    return run_draws((loop_spec,), (thc,), crit, acc0, run, noise_keys, n_segments)[0]
 
 
 class Progress:
@@ -385,15 +412,19 @@ class Progress:
 
 
 def _tasks(spec, draws, acc0, run, crit):
+    """One task per batch of draws, flying every controller (the noise is drawn once)."""
     p = spec.params()
     n_seg = -(-spec.n_samples // min(spec.segment, spec.n_samples))
-    for c in spec.controllers:
-        ls = spec.loop_spec(c, draws)
-        thc = controller_theta(p.vehicle, p.gains_for(c), p.config)
-        for start in range(0, spec.n, spec.batch):
-            end = min(spec.n, start + spec.batch)
-            keys = [(spec.seed, i) for i in range(start, end)]
-            yield (c, start, end), (ls, thc, crit, acc0[start:end], run[start:end], keys, n_seg)
+    specs = tuple(spec.loop_spec(c, draws) for c in spec.controllers)
+    thcs = tuple(controller_theta(p.vehicle, p.gains_for(c), p.config) for c in spec.controllers)
+    for start in range(0, spec.n, spec.batch):
+        end = min(spec.n, start + spec.batch)
+        keys = [(spec.seed, i) for i in range(start, end)]
+        yield (start, end), (specs, thcs, crit, acc0[start:end], run[start:end], keys, n_seg)
+
+
+def _failed(key, n_loops, msg):
+    return [(np.full((key[1] - key[0], faults.NACC), np.nan), msg)] * n_loops
 
 
 def _prebuild(spec, draws=None):
@@ -422,7 +453,7 @@ class LocalBackend:
         _prebuild(spec, draws)  # compile once here; workers load the cached shared object
         if self.workers == 1:
             for key, args in tasks:
-                on_done(key, run_batch(*args))
+                on_done(key, run_draws(*args))
             return
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -436,7 +467,7 @@ class LocalBackend:
         while pending:
             ctx = mp.get_context(method)
             with ProcessPoolExecutor(self.workers, mp_context=ctx) as ex:
-                futs = {ex.submit(run_batch, *args): key for key, args in pending.items()}
+                futs = {ex.submit(run_draws, *args): key for key, args in pending.items()}
                 try:
                     for f in as_completed(futs):
                         key = futs[f]
@@ -447,8 +478,7 @@ class LocalBackend:
             for key in list(pending):
                 attempts[key] += 1
                 if attempts[key] >= 2:  # this batch kills its worker: record, do not retry
-                    on_done(key, (np.full((key[2] - key[1], faults.NACC), np.nan),
-                                  "worker process died (BrokenProcessPool)"))
+                    on_done(key, _failed(key, len(spec.controllers), "worker process died (BrokenProcessPool)"))
                     del pending[key]
 
 
@@ -499,14 +529,13 @@ class DaskBackend:
         from distributed import as_completed
         futs = {}
         for key, args in tasks:
-            futs[self.client.submit(run_batch, *args, pure=False)] = key
+            futs[self.client.submit(run_draws, *args, pure=False)] = key
         for f in as_completed(list(futs)):
             key = futs[f]
             try:
                 on_done(key, f.result())
             except Exception as exc:  # a lost worker or a task that could not run
-                on_done(key, (np.full((key[2] - key[1], faults.NACC), np.nan),
-                              f"dask task failed: {type(exc).__name__}: {exc}"))
+                on_done(key, _failed(key, len(spec.controllers), f"dask task failed: {_message(exc)}"))
 
     def close(self):
         if self._own:
@@ -534,14 +563,13 @@ def run_campaign(spec, backend=None, progress=True, draws=None):
     errors = {c: np.full(spec.n, "", dtype=object) for c in spec.controllers}
     bar = Progress(spec.n * len(spec.controllers), enabled=progress)
 
-    def on_done(key, result):
-        c, start, end = key
-        idx = slice(start, end)
-        acc, err = result
-        finals[c][idx] = acc
-        if err:
-            errors[c][idx] = err
-        bar.update(end - start)
+    def on_done(key, results):
+        start, end = key
+        for c, (acc, err) in zip(spec.controllers, results):
+            finals[c][start:end] = acc
+            if err:
+                errors[c][start:end] = err
+            bar.update(end - start)
 
     t0 = time.perf_counter()
     backend.map(spec, _tasks(spec, draws, acc0, run, crit), on_done, draws)
@@ -577,10 +605,10 @@ def classify(spec, acc, errors):
     converged = (~broken) & (stop == 0) & (t_max <= T - crit.hold + 1e-9 * h)
     sat_frac = acc[:, I("n_sat")] / flown
     a1 = acc[:, I("n_beyond_a1")]
-    a1_flight = (acc[:, I("n_a1_exits")] > 0) | (acc[:, I("a1_entered")] == 0)
+    a1_end = (acc[:, I("n_a1_window")] > 0) | (acc[:, I("a1_entered")] == 0)
     fail = np.full(spec.n, "not_converged", dtype=object)
     fail[sat_frac >= crit.sat_frac] = "saturated"
-    fail[a1_flight] = "attitude"
+    fail[a1_end] = "attitude"
     fail[(stop > 0) & (cause == 2)] = "diverged"
     fail[broken | ((stop > 0) & (cause == 1))] = "numerical"
     fail[converged] = "none"
@@ -672,6 +700,8 @@ def summarize(result):
             "t_conv_median_s": med(t["t_conv"]), "t_conv_p90_s": pct(t["t_conv"], 90),
             "res_norm_median_m": med(t["res_norm"]), "res_norm_p90_m": pct(t["res_norm"], 90),
             "peak_tilt_median_deg": med(t["peak_tilt_deg"]),
+            "left_a1_in_flight": int(np.sum(t["a1_exit_frac"] > 0)),
+            "left_a1_in_flight_converged": int(np.sum((t["a1_exit_frac"] > 0) & t["converged"])),
             "peak_rotor_speed_max": float(np.nanmax(t["peak_rotor_speed"])) if np.isfinite(t["peak_rotor_speed"]).any() else None,
             "sat_frac_mean": float(np.nanmean(t["sat_frac"])) if np.isfinite(t["sat_frac"]).any() else None,
         }
@@ -834,16 +864,19 @@ def markdown(s):
              "", f"Knobs: {', '.join(f'{k}={v:g}' for k, v in spec['knobs'].items()) or 'none (paper scenario)'}; "
              f"disturbance: {spec['disturbance']}; backend: {s['backend']}; run wall time {s['wall_s']:.2f} s.", "",
              f"Converged: every axis error within {spec['criteria']['band']:g} m from t_conv on, "
-             f"t_conv <= T - {spec['criteria']['hold']:g} s.", "",
+             f"t_conv <= T - {spec['criteria']['hold']:g} s; residual = max |p - p_d| over the last "
+             f"{spec['criteria']['window']:g} s. Failure classes in order of precedence "
+             "(see quadsym/CAMPAIGN_NOTES.md).", "",
              "| controller | success | 95 % CI | " + " | ".join(FAILURE_CLASSES[1:]) +
-             " | median t_conv (s) | median residual (m) | median peak tilt (deg) |",
-             "|---|---|---|" + "---|" * (len(FAILURE_CLASSES) - 1) + "---|---|---|"]
+             " | median t_conv (s) | median residual (m) | median peak tilt (deg) | left Ass. 1 in flight |",
+             "|---|---|---|" + "---|" * (len(FAILURE_CLASSES) - 1) + "---|---|---|---|"]
     f = lambda v, p=3: "-" if v is None else f"{v:.{p}g}"
     for c, r in s["controllers"].items():
         lo, hi = r["success_ci95"]
         lines.append(f"| {c.upper()} | {r['success_rate']:.3f} | [{lo:.3f}, {hi:.3f}] | " +
                      " | ".join(str(r["failures"][k]) for k in FAILURE_CLASSES[1:]) +
-                     f" | {f(r['t_conv_median_s'])} | {f(r['res_norm_median_m'])} | {f(r['peak_tilt_median_deg'])} |")
+                     f" | {f(r['t_conv_median_s'])} | {f(r['res_norm_median_m'])} | {f(r['peak_tilt_median_deg'])}"
+                     f" | {r['left_a1_in_flight']} ({r['left_a1_in_flight_converged']} converged) |")
     if "paired" in s:
         p = s["paired"]
         lo, hi = p["success_diff_ci95"]

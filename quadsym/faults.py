@@ -62,6 +62,7 @@ METRIC_NAMES = (
     "n_beyond_a1",   # samples with R33 <= 0, i.e. outside Assumption 1 (|phi|, |theta| < pi/2)
     "a1_entered",    # 1 once a sample was inside Assumption 1 (R33 > 0)
     "n_a1_exits",    # samples outside Assumption 1 after having been inside (a flip in flight)
+    "n_a1_window",   # samples outside Assumption 1 with t_k >= t_window (at the end)
     "peak_w",        # rad/s, largest rotor speed reaching the plant (after limits and lag)
     "n_sat",         # samples with a rotor command clipped (controller or true limits)
     "res_x", "res_y", "res_z",         # m, max |p_i - p_d,i| over samples t_k >= t_window
@@ -203,6 +204,7 @@ def campaign_step(spec):
     new["n_beyond_a1"] = M["n_beyond_a1"] + (r33 <= 0)
     new["a1_entered"] = ca.logic_or(M["a1_entered"], r33 > 0)
     new["n_a1_exits"] = M["n_a1_exits"] + ca.logic_and(M["a1_entered"], r33 <= 0)
+    new["n_a1_window"] = M["n_a1_window"] + ca.logic_and(in_win, r33 <= 0)
     new["peak_w"] = ca.fmax(M["peak_w"], ca.mmax(w_end))
     new["n_sat"] = M["n_sat"] + sat
     new["peak_rate"] = ca.fmax(M["peak_rate"], ca.norm_2(Om))

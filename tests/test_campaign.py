@@ -170,10 +170,14 @@ def test_simd_kernels_agree_with_the_scalar_kernel():
 def test_loading_the_simd_kernel_leaves_the_process_fp_mode_alone():
     """A -ffast-math shared object linked with crtfastmath.o would switch the whole
     process to flush-to-zero on load (and change every later computation)."""
-    tiny = np.array([5e-324])
-    spec = C.CampaignSpec(n=1, duration=1.0, criteria=C.Criteria(hold=0.5), kernel="avx2")
-    C.campaign_kernel.batch_callable(spec.loop_spec("pd"))
-    assert (tiny * 1.0)[0] == 5e-324
+    import subprocess
+    import sys
+    code = ("import numpy as np; from quadsym import campaign as C; "
+            "s = C.CampaignSpec(n=1, duration=1.0, criteria=C.Criteria(hold=0.5), kernel='avx2'); "
+            "t = np.array([5e-324]); a = (t * 1.0)[0]; "
+            "C.campaign_kernel.batch_callable(s.loop_spec('pd')); print(a, (t * 1.0)[0])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["5e-324", "5e-324"]  # (a fresh process: FTZ off before and after)
 
 
 def _constructed():
@@ -217,7 +221,7 @@ def test_failure_classes_from_constructed_cases():
         assert tw["failure"][3] == "saturated" and tw["sat_frac"][3] >= 0.5
         assert tw["peak_rotor_speed"][3] == Vehicle().hover_rotor_speed
         assert tw["peak_tilt_deg"][3] == pytest.approx(t["peak_tilt_deg"][0])
-        assert tw["failure"][2] == "attitude" and tw["a1_exit_frac"][2] > 0
+        assert tw["failure"][2] == "attitude" and tw["a1_exit_frac"][2] > 0  # flipped, stays over
         # the 3x heavier vehicle sinks without saturating: (16) bounds mu_z (Remark 2), so
         # the thrust command m_nom (g - mu_z) stays below what the rotors can give
         assert tw["failure"][1] == "not_converged" and tw["sat_frac"][1] == 0.0
