@@ -127,7 +127,23 @@ def check_knobs(knobs):
 
 @dataclass(frozen=True)
 class Criteria:
-    """How runs are judged (see the module docstring)."""
+    """How runs are judged (see the module docstring).
+
+    Parameters
+    ----------
+    band : float
+        Convergence band on each axis error (m).
+    hold : float
+        A converged run stays in the band for at least this long at the end (s).
+    div_pos : float
+        |p - p_d|_inf beyond this (m) is "diverged".
+    div_rate : float
+        |Omega|_inf beyond this (rad/s) is "diverged".
+    sat_frac : float
+        Fraction of samples with a clipped rotor command that makes a run "saturated".
+    window : float
+        The last ``window`` seconds give the residual error band and the final-attitude check.
+    """
 
     band: float = 0.05       # m, convergence band on each axis error
     hold: float = 2.0        # s, a converged run stays in the band for at least this long
@@ -147,7 +163,35 @@ class Criteria:
 
 @dataclass(frozen=True)
 class CampaignSpec:
-    """A campaign: N draws flown by each controller in ``controllers``."""
+    """A campaign: N draws flown by each controller in ``controllers``.
+
+    Parameters
+    ----------
+    n : int
+        Number of draws (>= 1); each is flown by every controller (paired).
+    seed : int
+        Seed (>= 0); draw i comes from ``SeedSequence([seed, i])``.
+    duration : float
+        Seconds per run.
+    rate_hz : float
+        Controller rate (Hz); the plant is integrated over each period (RK4, ZOH).
+    knobs : dict or tuple of (name, value)
+        Spreads and fault maxima, see :data:`KNOBS`; all 0 is the paper's scenario.
+    disturbance : "none", "torque" or "accel"
+        Section 4.2's d(t) in the plant (as in :func:`quadsym.simulate`).
+    omega_d : str
+        How the controller obtains Omega_d (:data:`quadsym.params.OMEGA_D_MODES`).
+    controllers : tuple of "ft", "pd"
+        The controllers that fly every draw.
+    criteria : Criteria
+        Convergence band, hold, divergence bounds, saturation fraction, residual window.
+    batch : int
+        Runs per native call.
+    segment : int
+        Samples per native call.
+    kernel : "auto", "avx512", "avx2" or "scalar"
+        The compiled loop (:mod:`quadsym.campaign_kernel`).
+    """
 
     n: int = 100
     seed: int = 0
@@ -543,10 +587,25 @@ class DaskBackend:
 
 
 def run_campaign(spec, backend=None, progress=True, draws=None):
-    """Fly ``spec`` on ``backend`` (default :class:`LocalBackend` with all cores).
+    """Fly a campaign: every draw with every controller of ``spec``.
 
-    ``draws`` (a dict of arrays (N,) over :data:`DRAW_NAMES`) replaces the sampled draws,
-    for constructed cases.  Returns a :class:`CampaignResult`.
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign (N, seed, knobs, criteria, kernel ...).
+    backend : LocalBackend or DaskBackend, optional
+        Where the batches run; default :class:`LocalBackend` with all cores.
+    progress : bool
+        Draw a progress bar on stderr.
+    draws : dict, optional
+        Arrays (N,) over :data:`DRAW_NAMES` that replace the sampled draws (constructed
+        cases); noise and lag terms are built in if a draw asks for them.
+
+    Returns
+    -------
+    CampaignResult
+        ``table[controller]`` holds the outcome columns (:data:`OUTCOME_NAMES`, plus
+        ``final_pos`` (N, 3) in m); ``draws`` the draws; ``wall`` the run time in s.
     """
     backend = LocalBackend() if backend is None else backend
     if draws is None:

@@ -383,3 +383,11 @@ def test_cli_writes_tables_summary_and_plots(tmp_path, capsys):
     r = s["controllers"]["pd"]
     assert sum(r["failures"].values()) == 3 and r["converged"] == r["failures"]["none"]
     assert "| FT |" in (out / "summary.md").read_text()
+
+
+@pytest.mark.parametrize("fn", [C.run_campaign, C.CampaignSpec, C.Criteria])
+def test_every_public_argument_is_documented(fn):
+    import inspect
+    doc = inspect.getdoc(fn)
+    for name in inspect.signature(fn).parameters:
+        assert f"\n{name} :" in doc, f"{fn.__name__} does not document {name!r}"
