@@ -40,9 +40,9 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from . import campaign_kernel, faults, layout
-from .params import (CONTROLLERS, DISTURBANCE_MODES, OMEGA_D_MODES, ParameterError, Params,
-                     Vehicle, controller_theta, plant_theta)
+from . import campaign_kernel, faults
+from .params import (CONTROLLERS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig, Params,
+                     controller_theta, plant_theta)
 
 # ---- knobs -----------------------------------------------------------------------------
 
@@ -199,7 +199,7 @@ class CampaignSpec:
     rate_hz: float = 1000.0         # Hz
     knobs: tuple = ()               # ((name, value), ...); see KNOBS
     disturbance: str = "none"       # DISTURBANCE_MODES: section 4.2's d(t) in the plant
-    omega_d: str = "filter"
+    omega_d: str = ControllerConfig.omega_d   # the controller's default mode
     controllers: tuple = CONTROLLERS
     criteria: Criteria = field(default_factory=Criteria)
     batch: int = 16                 # runs per native call
@@ -980,7 +980,7 @@ def register(sub):
     p.add_argument("--knob", action="append", default=[], metavar="NAME=VALUE",
                    help="spread or fault maximum, repeatable or comma-separated; names: " + ", ".join(KNOBS))
     p.add_argument("--disturbance", choices=DISTURBANCE_MODES, default="none")
-    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default="filter")
+    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=ControllerConfig.omega_d)
     p.add_argument("--controllers", default="ft,pd", help="comma-separated subset of ft,pd")
     p.add_argument("--band", type=positive_float, default=Criteria.band, help="convergence band, m")
     p.add_argument("--hold", type=positive_float, default=Criteria.hold, help="s in the band at the end")
