@@ -479,16 +479,23 @@ def _prebuild(spec, draws=None):
 class LocalBackend:
     """This machine: ``workers`` processes (1: in this process), each flying whole batches.
 
-    A worker that dies (e.g. a crash in native code) breaks the pool: the pool is
-    restarted for the batches left, and a batch that breaks it twice is recorded as
-    ``numerical`` with the message, never retried for ever.
+    ``start_method`` (default: fork while this process has no other threads, else spawn)
+    is multiprocessing's.
+
+    A worker that dies (e.g. a crash in native code) breaks the pool: the batches left
+    are run again on a fresh pool, and if that breaks too, each alone in a pool of its
+    own; a batch that kills its worker alone is recorded as ``numerical`` with the
+    message, and every other batch completes.
     """
 
-    def __init__(self, workers=None):
+    def __init__(self, workers=None, start_method=None):
         workers = (os.cpu_count() or 1) if workers is None else workers
         if not (isinstance(workers, int) and workers >= 1):
             raise CampaignError(f"workers = {workers!r} must be an integer >= 1")
+        if start_method not in (None, "fork", "spawn", "forkserver"):
+            raise CampaignError(f"start_method = {start_method!r} must be fork, spawn or forkserver")
         self.workers = workers
+        self.start_method = start_method
 
     def describe(self):
         return f"local, {self.workers} worker(s)"
@@ -500,30 +507,35 @@ class LocalBackend:
                 on_done(key, run_draws(*args))
             return
         import multiprocessing as mp
+        import threading
         from concurrent.futures import ProcessPoolExecutor, as_completed
         from concurrent.futures.process import BrokenProcessPool
-        pending = dict(tasks)
-        attempts = {k: 0 for k in pending}
-        import threading
         # fork is fast (no re-import, the compiled kernel is inherited); only safe while
         # this process has no other threads (e.g. a Dask client's), else spawn
-        method = "fork" if sys.platform.startswith("linux") and threading.active_count() == 1 else "spawn"
-        while pending:
-            ctx = mp.get_context(method)
-            with ProcessPoolExecutor(self.workers, mp_context=ctx) as ex:
-                futs = {ex.submit(run_draws, *args): key for key, args in pending.items()}
+        method = self.start_method or (
+            "fork" if sys.platform.startswith("linux") and threading.active_count() == 1 else "spawn")
+        ctx = mp.get_context(method)
+
+        def fly(items, workers):
+            """Run ``items`` in a pool; return the ones left when the pool broke."""
+            left = dict(items)
+            with ProcessPoolExecutor(workers, mp_context=ctx) as ex:
+                futs = {ex.submit(run_draws, *args): key for key, args in left.items()}
                 try:
                     for f in as_completed(futs):
                         key = futs[f]
                         on_done(key, f.result())
-                        del pending[key]
+                        del left[key]
                 except BrokenProcessPool:
-                    pass  # a worker died: restart the pool for what is left
-            for key in list(pending):
-                attempts[key] += 1
-                if attempts[key] >= 2:  # this batch kills its worker: record, do not retry
-                    on_done(key, _failed(key, len(spec.controllers), "worker process died (BrokenProcessPool)"))
-                    del pending[key]
+                    pass
+            return left
+
+        pending = fly(tasks, self.workers)
+        if pending:  # a worker died: once more on a fresh pool ...
+            pending = fly(pending, self.workers)
+        for key, args in pending.items():  # ... then each batch alone, to find the culprit
+            if fly({key: args}, 1):
+                on_done(key, _failed(key, len(spec.controllers), "worker process died (BrokenProcessPool)"))
 
 
 def _probe(address, timeout):

@@ -256,6 +256,36 @@ def test_a_batch_that_raises_is_recorded_not_raised():
     assert list(t["failure"]) == ["numerical", "numerical"] and list(t["error"]) == [err, err]
 
 
+def test_a_batch_that_kills_its_worker_is_recorded_and_the_rest_completes(monkeypatch):
+    """A native crash is simulated by os._exit in the worker (fork start: the worker
+    inherits the patched kernel) for the batch holding draw 5."""
+    import os
+    spec = C.CampaignSpec(n=12, duration=0.5, batch=4, segment=500, criteria=C.Criteria(hold=0.1))
+    d = {k: x.copy() for k, x in C.sample_draws(spec).items()}
+    d["xd"][5] = 2.5
+    real = C.campaign_kernel.batch_callable
+
+    def crashing(ls):
+        fn = real(ls)
+
+        def call(acc, run, *rest):
+            if np.any(run[:, F.RUN_PARAM_NAMES.index("xd")] == 2.5):
+                os._exit(3)
+            return fn(acc, run, *rest)
+        return call
+
+    ok = C.run_campaign(spec, C.LocalBackend(1), progress=False, draws=d)
+    monkeypatch.setattr(C.campaign_kernel, "batch_callable", crashing)
+    r = C.run_campaign(spec, C.LocalBackend(2, start_method="fork"), progress=False, draws=d)
+    for c in ("ft", "pd"):
+        t = r.table[c]
+        assert list(t["failure"][4:8]) == ["numerical"] * 4
+        assert all("worker process died" in e for e in t["error"][4:8])
+        keep = np.r_[0:4, 8:12]
+        assert list(t["failure"][keep]) == list(ok.table[c]["failure"][keep])
+        np.testing.assert_array_equal(t["final_pos"][keep], ok.table[c]["final_pos"][keep])
+
+
 def _step_fn(spec):
     return F.campaign_step(spec)
 
