@@ -19,17 +19,14 @@ class CompileError(RuntimeError):
     pass
 
 
-_last_built = {}
-
-
 def cache_dir():
     d = Path(os.environ.get("QUADSYM_CACHE", Path.home() / ".cache" / "quadsym"))
     d.mkdir(parents=True, exist_ok=True)
     return d
 
 
-def compile_function(f, flags=("-O2",)):
-    """Return a ``casadi.external`` Function equivalent to ``f``, compiled with ``flags``."""
+def build_shared_object(f, flags=("-O2",)):
+    """Generate ``f``'s C, compile it with ``flags`` (cached by hash); returns the .so path."""
     cc = os.environ.get("CC", "cc")
     if shutil.which(cc) is None:
         raise CompileError(f"C compiler CC = {cc!r} not found; install gcc or pass compiled=False")
@@ -41,7 +38,7 @@ def compile_function(f, flags=("-O2",)):
         finally:
             os.chdir(cwd)
         code = Path(tmp, src).read_bytes()
-        key = hashlib.sha256(code + " ".join(flags).encode() + cc.encode()).hexdigest()[:20]
+        key = hashlib.sha256(code + " ".join(flags).encode() + cc.encode() + b"link-apart").hexdigest()[:20]
         so = cache_dir() / f"{f.name()}_{key}.so"
         if not so.exists():
             tmp_so, obj = Path(tmp, so.name), Path(tmp, "f.o")
@@ -54,8 +51,12 @@ def compile_function(f, flags=("-O2",)):
                 if res.returncode != 0:
                     raise CompileError(f"{' '.join(cmd)} failed:\n{res.stderr[-2000:]}")
             shutil.move(str(tmp_so), so)
-    _last_built[f.name()] = str(so)
-    return ca.external(f.name(), str(so))
+    return so
+
+
+def compile_function(f, flags=("-O2",)):
+    """Return a ``casadi.external`` Function equivalent to ``f``, compiled with ``flags``."""
+    return ca.external(f.name(), str(build_shared_object(f, flags)))
 
 
 class NativeFunction:
@@ -73,9 +74,8 @@ class NativeFunction:
         for i in range(f.n_in()):
             if not f.sparsity_in(i).is_dense():
                 raise CompileError(f"input {f.name_in(i)} of {f.name()} is not dense")
-        compile_function(f, flags)
         self.f = f
-        self._path = _last_built[f.name()]
+        self._path = str(build_shared_object(f, flags))
         self._lib = ctypes.CDLL(self._path)
         self._fn = getattr(self._lib, f.name())
         self._fn.restype = ctypes.c_int
