@@ -63,14 +63,15 @@ class NativeFunction:
     """Call a compiled CasADi Function through ctypes with numpy buffers (no copies).
 
     Same generated code as :func:`compile_function`, called through the standard CasADi
-    C API (``name(arg, res, iw, w, mem)``) with preallocated work vectors.  Inputs and
-    outputs are dense; a (rows x cols) CasADi matrix is column-major, i.e. a numpy array
-    of shape (cols, rows) in C order, which is what :meth:`__call__` takes and returns.
+    C API (``name(arg, res, iw, w, mem)``) with preallocated work vectors, one set per
+    calling thread (so that threads may share the object).  Inputs and outputs are
+    dense; a (rows x cols) CasADi matrix is column-major, i.e. a numpy array of shape
+    (cols, rows) in C order, which is what :meth:`__call__` takes and returns.
     """
 
     def __init__(self, f, flags=("-O2",)):
         import ctypes
-        import numpy as np
+        import threading
         for i in range(f.n_in()):
             if not f.sparsity_in(i).is_dense():
                 raise CompileError(f"input {f.name_in(i)} of {f.name()} is not dense")
@@ -80,19 +81,28 @@ class NativeFunction:
         self._fn = getattr(self._lib, f.name())
         self._fn.restype = ctypes.c_int
         self._fn.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
-        self._np = np
-        self._iw = np.zeros(max(1, f.sz_iw()), dtype=np.int64)
-        self._w = np.zeros(max(1, f.sz_w()), dtype=np.float64)
-        self._arg = (ctypes.c_void_p * max(1, f.sz_arg()))()
-        self._res = (ctypes.c_void_p * max(1, f.sz_res()))()
+        self._local = threading.local()
         self._in_shapes = [(f.size2_in(i), f.size1_in(i)) for i in range(f.n_in())]
         self._out_shapes = [(f.size2_out(i), f.size1_out(i)) for i in range(f.n_out())]
 
+    def _buffers(self):
+        import ctypes
+        import numpy as np
+        loc = self._local
+        if not hasattr(loc, "w"):
+            f = self.f
+            loc.iw = np.zeros(max(1, f.sz_iw()), dtype=np.int64)
+            loc.w = np.zeros(max(1, f.sz_w()), dtype=np.float64)
+            loc.arg = (ctypes.c_void_p * max(1, f.sz_arg()))()
+            loc.res = (ctypes.c_void_p * max(1, f.sz_res()))()
+        return loc
+
     def __call__(self, *args):
         import ctypes
-        np = self._np
+        import numpy as np
         if len(args) != len(self._in_shapes):
             raise ValueError(f"{self.f.name()} takes {len(self._in_shapes)} inputs, got {len(args)}")
+        buf = self._buffers()
         keep = []
         for i, (a, shp) in enumerate(zip(args, self._in_shapes)):
             a = np.ascontiguousarray(a, dtype=np.float64)
@@ -100,12 +110,12 @@ class NativeFunction:
                 raise ValueError(f"input {self.f.name_in(i)} has {a.size} values, expected "
                                  f"{shp[1]}x{shp[0]}")
             keep.append(a)
-            self._arg[i] = a.ctypes.data
+            buf.arg[i] = a.ctypes.data
         outs = [np.empty(shp) for shp in self._out_shapes]
         for i, o in enumerate(outs):
-            self._res[i] = o.ctypes.data
-        flag = self._fn(ctypes.addressof(self._arg), ctypes.addressof(self._res),
-                        self._iw.ctypes.data, self._w.ctypes.data, 0)
+            buf.res[i] = o.ctypes.data
+        flag = self._fn(ctypes.addressof(buf.arg), ctypes.addressof(buf.res),
+                        buf.iw.ctypes.data, buf.w.ctypes.data, 0)
         if flag != 0:
             raise RuntimeError(f"{self.f.name()} returned {flag}")
         return outs

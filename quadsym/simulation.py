@@ -4,6 +4,7 @@ The whole horizon is one CasADi call: the closed-loop step (controller then one 
 period) is ``mapaccum``-ed over N samples and, by default, compiled to native code once
 (cached).  Time k h: the controller sees x_k, commands w_k, held for [k h, (k+1) h).
 """
+import threading
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
@@ -23,7 +24,7 @@ CSV_COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "q0", "q1", "q2", "q3", "wx
                "xd", "yd", "zd")
 
 
-COMPILE_FLAGS = ("-O3", "-fno-math-errno")
+COMPILE_FLAGS = ("-O3", "-fno-math-errno", "-fno-semantic-interposition")
 
 
 class SimulationError(RuntimeError):
@@ -113,10 +114,15 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
     F = step.mapaccum("closed_loop", n, [0, 1], [0, 1])
     if compiled and integrator == "rk4":
         native = NativeFunction(F, flags=COMPILE_FLAGS)
+        tiled = threading.local()   # the parameters repeated n times (mapaccum maps them)
 
         def run(x0, mem0, t, ref, thc, thp):
-            return native(x0, mem0, t, ref, np.broadcast_to(thc, (n, thc.size)),
-                          np.broadcast_to(thp, (n, thp.size)))
+            th = np.concatenate([thc, thp])
+            if not (hasattr(tiled, "th") and np.array_equal(tiled.th, th)):
+                if not hasattr(tiled, "c"):   # allocated once: refilling beats page faults
+                    tiled.c, tiled.p = np.empty((n, thc.size)), np.empty((n, thp.size))
+                tiled.c[:], tiled.p[:], tiled.th = thc, thp, th
+            return native(x0, mem0, t, ref, tiled.c, tiled.p)
     else:
         def run(x0, mem0, t, ref, thc, thp):
             X, M, Y = F(x0, mem0, t[None, :], ref.T, thc, thp)

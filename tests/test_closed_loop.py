@@ -126,3 +126,15 @@ def test_a_blown_up_integration_raises_instead_of_returning_garbage():
                                  disturbance_frequency=(1e3, 1e3, 1e3)))
     with pytest.raises(SimulationError, match=r"non-finite state or command at t = 0.005 s"):
         simulate(disturbance="torque", params=p, duration=0.5)
+
+
+def test_parameter_buffer_is_refilled_when_parameters_change():
+    from quadsym import Gains
+    other = Params(gains=Gains(K_p=(3.0, 3.0, 3.0)))
+    a1 = simulate(duration=2.0)
+    b = simulate(duration=2.0, params=other)
+    a2 = simulate(duration=2.0)
+    b_vm = simulate(duration=2.0, params=other, compiled=False)
+    assert np.array_equal(a1.p, a2.p)
+    assert np.abs(b.p - b_vm.p).max() < 1e-12
+    assert np.abs(a1.p - b.p).max() > 1e-3
