@@ -12,7 +12,7 @@ within the tolerance and no step was rejected, 1 otherwise.
 import argparse
 
 from quadsym.cli import positive_float as _positive
-from quadsym.params import DISTURBANCE_MODES, OMEGA_D_MODES
+from quadsym.params import DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig
 
 
 def _prefix(text):
@@ -43,8 +43,8 @@ def register_export_c(sub):
                    help="finite-time (16)+(32) or the PD baseline of Remark 3")
     p.add_argument("--precision", choices=("double", "float"), default="double",
                    help="arithmetic type quadsym_real (default double)")
-    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default="filter",
-                   help="how Omega_d and its derivative are obtained (default filter)")
+    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=ControllerConfig.omega_d,
+                   help=f"how Omega_d and its derivative are obtained (default {ControllerConfig.omega_d})")
     p.add_argument("--prefix", type=_prefix, default="quadsym",
                    help="C identifier prefixed to all symbols and files (default quadsym)")
     p.set_defaults(func=_export_c)
