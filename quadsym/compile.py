@@ -97,7 +97,9 @@ class NativeFunction:
             loc.res = (ctypes.c_void_p * max(1, f.sz_res()))()
         return loc
 
-    def __call__(self, *args):
+    def __call__(self, *args, out=None):
+        """Evaluate; ``out`` may give, per output, a preallocated C-contiguous float64 array
+        of the output's shape to write into (None: allocate)."""
         import ctypes
         import numpy as np
         if len(args) != len(self._in_shapes):
@@ -111,7 +113,12 @@ class NativeFunction:
                                  f"{shp[1]}x{shp[0]}")
             keep.append(a)
             buf.arg[i] = a.ctypes.data
-        outs = [np.empty(shp) for shp in self._out_shapes]
+        outs = [np.empty(shp) for shp in self._out_shapes] if out is None else list(out)
+        for i, (o, shp) in enumerate(zip(outs, self._out_shapes)):
+            if o is None:
+                outs[i] = np.empty(shp)
+            elif o.shape != shp or o.dtype != np.float64 or not o.flags.c_contiguous:
+                raise ValueError(f"out[{i}] must be a C-contiguous float64 array of shape {shp}")
         for i, o in enumerate(outs):
             buf.res[i] = o.ctypes.data
         flag = self._fn(ctypes.addressof(buf.arg), ctypes.addressof(buf.res),

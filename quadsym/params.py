@@ -254,11 +254,9 @@ class Scenario:
     def reference_at(self, t):
         """Desired position (N, 3) at times ``t`` (s): eq. (53) by default."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = np.empty((t.size, 3))
-        out[:] = self.references[0][1]
-        for t0, pos in self.references[1:]:
-            out[t > t0] = pos
-        return out
+        starts = np.array([t0 for t0, _ in self.references[1:]])
+        positions = np.array([pos for _, pos in self.references])
+        return positions[np.searchsorted(starts, t, side="left")]   # starts strictly before t
 
     def initial_state(self):
         return np.concatenate([self.p0, self.v0, self.q0, self.omega0])

@@ -104,10 +104,11 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
                      h_cvodes=None, compiled=True, with_disturbance=True):
     """The closed loop over ``n`` samples as one CasADi Function (mapaccum).
 
-    Returns ``run(x0, mem0, t (n,), ref (n, 3), theta_c, theta_p) -> (X, MEM, Y)`` with
-    X (n, 13) = x_1 .. x_n, MEM (n, 8), Y (n, 4 + NAUX).  Compiled: the generated C of
-    the mapaccum is called through ctypes on numpy buffers (:class:`NativeFunction`);
-    otherwise CasADi's virtual machine evaluates the same Function.
+    Returns ``run(x0, mem0, t (n,), ref (n, 3), theta_c, theta_p, X) -> Y`` that writes
+    X (n, 13) = x_1 .. x_n into the given array and returns Y (n, 4 + NAUX); the memory
+    history is not kept.  Compiled: the generated C of the mapaccum is called through
+    ctypes on numpy buffers (:class:`NativeFunction`); otherwise CasADi's virtual machine
+    evaluates the same Function.
     """
     step = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
                             with_disturbance)
@@ -116,17 +117,19 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
         native = NativeFunction(F, flags=COMPILE_FLAGS)
         tiled = threading.local()   # the parameters repeated n times (mapaccum maps them)
 
-        def run(x0, mem0, t, ref, thc, thp):
+        def run(x0, mem0, t, ref, thc, thp, X):
             th = np.concatenate([thc, thp])
             if not (hasattr(tiled, "th") and np.array_equal(tiled.th, th)):
                 if not hasattr(tiled, "c"):   # allocated once: refilling beats page faults
                     tiled.c, tiled.p = np.empty((n, thc.size)), np.empty((n, thp.size))
+                    tiled.mem = np.empty((n, layout.NMEM))   # memory history, discarded
                 tiled.c[:], tiled.p[:], tiled.th = thc, thp, th
-            return native(x0, mem0, t, ref, tiled.c, tiled.p)
+            return native(x0, mem0, t, ref, tiled.c, tiled.p, out=[X, tiled.mem, None])[2]
     else:
-        def run(x0, mem0, t, ref, thc, thp):
-            X, M, Y = F(x0, mem0, t[None, :], ref.T, thc, thp)
-            return np.array(X).T, np.array(M).T, np.array(Y).T
+        def run(x0, mem0, t, ref, thc, thp, X):
+            Xc, _, Y = F(x0, mem0, t[None, :], ref.T, thc, thp)
+            X[:] = np.array(Xc).T
+            return np.array(Y).T
     return run
 
 
@@ -196,15 +199,19 @@ def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0,
     F = horizon_function(n, gains.exponents(), config.omega_d, config.exact_floor, integrator,
                          substeps, h if integrator == "cvodes" else None, compiled,
                          disturbance != "none")
-    x0 = scenario.initial_state()
+    x_all = np.empty((n + 1, layout.NX))      # x_0 .. x_n; the run writes x_1 .. x_n
+    x_all[0] = scenario.initial_state()
     try:
-        X, _, Y = F(x0, np.zeros(layout.NMEM), t, ref, thc, thp)
+        Y = F(x_all[0], np.zeros(layout.NMEM), t, ref, thc, thp, x_all[1:])
     except RuntimeError as exc:
         raise SimulationError(f"{integrator} integration failed: {str(exc).splitlines()[-1]}") from exc
-    xs = np.vstack([x0, X[:-1]])
-    if not (np.all(np.isfinite(xs)) and np.all(np.isfinite(Y))):
-        k = int(np.argmax(~np.all(np.isfinite(np.column_stack([xs, Y])), axis=1)))
-        raise SimulationError(f"non-finite state or command at t = {t[k]:.6g} s (sample {k})")
+    xs = x_all[:-1]
+    # one sum detects any NaN/Inf (an overflowing sum only sends us to the exact check)
+    if not (np.isfinite(x_all.sum()) and np.isfinite(Y.sum())):
+        bad = ~np.all(np.isfinite(np.column_stack([xs, Y])), axis=1)
+        if bad.any() or not np.all(np.isfinite(x_all[-1])):
+            k = int(np.argmax(bad)) if bad.any() else n - 1
+            raise SimulationError(f"non-finite state or command at t = {t[k]:.6g} s (sample {k})")
     aux = Y[:, layout.NU:]
     ai = layout.aux_index
     return Trajectory(
@@ -213,4 +220,4 @@ def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0,
         T_cmd=aux[:, ai("T_d")], tau_cmd=aux[:, ai("tau1_cmd"):ai("tau3_cmd") + 1], ref=ref, aux=aux,
         meta=dict(controller=controller, disturbance=disturbance, duration=float(duration),
                   rate_hz=float(rate_hz), omega_d=config.omega_d, integrator=integrator,
-                  substeps=substeps, x_final=X[-1].copy()))
+                  substeps=substeps, x_final=x_all[-1].copy()))

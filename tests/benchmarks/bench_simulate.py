@@ -50,7 +50,8 @@ def main():
     ref = p.scenario.reference_at(t)
     thc, thp = controller_theta(p.vehicle, p.gains, p.config), plant_theta(p.vehicle, p.scenario)
     x0, m0 = p.scenario.initial_state(), np.zeros(layout.NMEM)
-    call_best, call_med = timeit(lambda: F(x0, m0, t, ref, thc, thp), args.repeat)
+    X = np.empty((n, layout.NX))
+    call_best, call_med = timeit(lambda: F(x0, m0, t, ref, thc, thp, X), args.repeat)
 
     simulate(compiled=False)
     vm_best, _ = timeit(lambda: simulate(compiled=False), 3)
