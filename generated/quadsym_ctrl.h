@@ -4,7 +4,7 @@
  * Controller: finite-time (16), (32); Omega_d mode: filter; precision: double.
  * Exponents (structural, fixed at export): alpha_1 = 0.75, alpha_2 = 0.8571428571428571,
  * r_2 = 0.7142857142857143, r_3 = 0.4285714285714286.  Model hash (sha256 of the serialized CasADi function):
- * 685745403c09daf728f534601e5d8793ccd58d3389fc1140ebede9a29aec0302
+ * c8e6b6e704f8c051bb7afbfad268f9ddc37de73cf74a0b7fbafb32c21fd9cee0
  *
  * Zhu, Du, Cheng & Chu, "Hovering control for quadrotor aircraft based on finite-time
  * control algorithm": position controller (16) -> desired thrust and attitude (26)-(27)

@@ -21,7 +21,7 @@ def attitude_control(e, Omega, Omega_d, dOmega_d, J, beta_1, beta_2, r_2, r_3, s
     """
     C = error_rotation(e)
     Omega_e = Omega - C @ Omega_d
-    xi = signed_power(Omega_e, 1.0 / r_2) + beta_1 ** (1.0 / r_2) * e[1:4]
+    xi = signed_power(Omega_e, 1.0 / r_2) + signed_power(beta_1, 1.0 / r_2) * e[1:4]  # beta_1 > 0
     feedforward = ca.cross(Omega, J @ Omega) - J @ (skew(Omega_e) @ (C @ Omega_d) - C @ dOmega_d)
     return -beta_2 * (J @ signed_power(xi, r_3)) + feedforward
 

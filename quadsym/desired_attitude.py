@@ -15,7 +15,9 @@ def desired_thrust_attitude(mu, m, g, psi_d):
     g - mu_z > 0, which Remark 2 guarantees.
     """
     mux, muy, muz = mu[0], mu[1], mu[2]
-    cp, sp = ca.cos(psi_d), ca.sin(psi_d)
+    # cos/sin of psi_d from the half angle that (27) needs anyway (one trig pair, not two)
+    ch, sh = ca.cos(psi_d / 2), ca.sin(psi_d / 2)
+    cp, sp = 1 - 2 * sh ** 2, 2 * sh * ch
     T_d = m * ca.sqrt(mux ** 2 + muy ** 2 + (g - muz) ** 2)
     s = -m * (mux * sp - muy * cp) / T_d
     phi_d = ca.asin(ca.fmin(ca.fmax(s, -1.0), 1.0))
