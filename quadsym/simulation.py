@@ -181,9 +181,12 @@ def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0,
     for name, val in (("duration", duration), ("rate_hz", rate_hz)):
         if not (isinstance(val, (int, float)) and np.isfinite(val) and val > 0):
             raise ParameterError(f"{name} = {val!r} must be a finite number > 0")
-    config = replace(params.config, rate_hz=float(rate_hz),
-                     **({} if omega_d is None else {"omega_d": omega_d}))
-    scenario = replace(params.scenario, disturbance=disturbance)
+    config, scenario = params.config, params.scenario
+    if config.rate_hz != rate_hz or (omega_d is not None and omega_d != config.omega_d):
+        config = replace(config, rate_hz=float(rate_hz),
+                         **({} if omega_d is None else {"omega_d": omega_d}))
+    if scenario.disturbance != disturbance:
+        scenario = replace(scenario, disturbance=disturbance)
     gains = params.gains_for(controller)
     plant_vehicle = params.vehicle if plant_vehicle is None else plant_vehicle
     if not isinstance(plant_vehicle, Vehicle):
@@ -206,8 +209,10 @@ def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0,
     except RuntimeError as exc:
         raise SimulationError(f"{integrator} integration failed: {str(exc).splitlines()[-1]}") from exc
     xs = x_all[:-1]
-    # one sum detects any NaN/Inf (an overflowing sum only sends us to the exact check)
-    if not (np.isfinite(x_all.sum()) and np.isfinite(Y.sum())):
+    # A non-finite state stays non-finite through the plant (no clipping there), so the
+    # final state and one sum over the commands detect any NaN/Inf; an overflowing sum
+    # only sends us to the exact check.
+    if not (np.all(np.isfinite(x_all[-1])) and np.isfinite(Y.sum())):
         bad = ~np.all(np.isfinite(np.column_stack([xs, Y])), axis=1)
         if bad.any() or not np.all(np.isfinite(x_all[-1])):
             k = int(np.argmax(bad)) if bad.any() else n - 1
