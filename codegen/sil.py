@@ -54,9 +54,16 @@ class SilResult:
 
     @property
     def attitude_error(self):
-        """max_k of the angle (rad) between the two attitudes."""
-        dot = np.abs(np.sum(self.x[:, layout.Q] * self.reference.q, axis=1))
-        return float(np.max(2 * np.arccos(np.clip(dot, -1, 1))))
+        """max_k of the angle (rad) between the two attitudes.
+
+        theta = 4 arcsin(|q_a - s q_b| / 2), s = sign(q_a . q_b) (q and -q are one
+        attitude): accurate for small angles, where 2 arccos(|q_a . q_b|) cannot resolve
+        less than 2 arccos(1 - 2^-52) = 4.2e-8 rad.
+        """
+        qa, qb = self.x[:, layout.Q], self.reference.q
+        s = np.where(np.sum(qa * qb, axis=1) < 0, -1.0, 1.0)[:, None]
+        chord = np.linalg.norm(qa - s * qb, axis=1)
+        return float(np.max(4 * np.arcsin(np.clip(chord / 2, 0, 1))))
 
     def ok(self, tolerance=None):
         tol = POSITION_TOLERANCE[self.precision] if tolerance is None else tolerance
