@@ -225,6 +225,8 @@ class Scenario:
         if q.shape != (4,):
             raise ParameterError(f"{c}.q0 = {self.q0!r} must have 4 elements (scalar first)")
         n = float(np.linalg.norm(q))
+        if not n > 0:
+            raise ParameterError(f"{c}.q0 = {self.q0!r} has norm 0; it must be a unit quaternion")
         if abs(n - 1.0) > self.quaternion_tolerance:
             raise ParameterError(
                 f"{c}.q0 = {self.q0!r} has norm {n:.6g}; it must be within "
