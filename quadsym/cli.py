@@ -9,6 +9,7 @@ handler ``handler(args) -> int``.  So ``quadsym`` never imports ``codegen`` or
 import argparse
 import sys
 from importlib.metadata import entry_points
+from pathlib import Path
 
 from .params import DISTURBANCE_MODES, OMEGA_D_MODES, ParameterError
 
@@ -43,6 +44,9 @@ def add_common_flags(p):
 
 def _simulate(args):
     from .simulation import simulate
+    parent = Path(args.out).resolve().parent
+    if not parent.is_dir():
+        raise UsageError(f"--out {args.out}: directory {parent} does not exist")
     tr = simulate(controller=args.controller, disturbance=args.disturbance,
                   duration=args.duration, rate_hz=args.rate, omega_d=args.omega_d,
                   integrator=args.integrator)
@@ -93,7 +97,8 @@ def main(argv=None):
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ParameterError, UsageError, ValueError) as exc:
+    except (ParameterError, UsageError, ValueError, FileExistsError, FileNotFoundError,
+            NotADirectoryError, IsADirectoryError, PermissionError) as exc:
         print(f"quadsym {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

@@ -25,7 +25,7 @@ import numpy as np
 from . import layout
 from .authority import torque_authority
 from .metrics import convergence_times
-from .params import OMEGA_D_MODES, Params
+from .params import OMEGA_D_MODES, ParameterError, Params
 from .simulation import simulate
 
 PAPER_TABLE1 = {"ft": [3.524, 3.931, 4.519], "pd": [4.784, 5.477, 5.810],
@@ -140,6 +140,11 @@ def _plot_log(out, trs):
 def reproduce(out_dir, band=0.02, duration=40.0, rate_hz=1000.0, params=None):
     """Run section 4 and write tables, figures and JSON into ``out_dir`` (see module doc)."""
     params = Params() if params is None else params
+    if not 0 < band < 1:
+        raise ParameterError(f"band = {band!r} must be in (0, 1) (a fraction of the step size)")
+    if not duration >= 10.0 + 2.0 / rate_hz:
+        raise ParameterError(f"duration = {duration!r} s must be > 10 s (the residuals are "
+                             "taken over 10-20 s)")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()

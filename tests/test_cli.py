@@ -32,6 +32,9 @@ def test_simulate_writes_csv(tmp_path):
     (["simulate"], "the following arguments are required: --out"),
     (["simulate", "--rate", "20", "--out", "x.csv"], "filter_wn = 15.0 rad/s must be < 0.2 rate_hz"),
     (["reproduce", "--out-dir", "d", "--band", "0"], "'0' must be a finite number > 0"),
+    (["reproduce", "--out-dir", "d", "--band", "1"], "band = 1.0 must be in (0, 1)"),
+    (["reproduce", "--out-dir", "d", "--duration", "10"], "must be > 10 s"),
+    (["simulate", "--duration", "1", "--out", "no/such/dir/x.csv"], "does not exist"),
     (["fly"], "invalid choice: 'fly'"),
 ])
 def test_bad_flags_give_one_line_and_exit_2(args, needle, tmp_path):
