@@ -39,6 +39,9 @@ def _add_gain_flags(p):
 def gains_from_args(args):
     """A validated :class:`quadsym.params.Gains` from the flags (paper's defaults)."""
     from quadsym.params import Gains
+    if getattr(args, "controller", "ft") == "pd" and (args.alpha_1 is not None or args.r is not None):
+        raise ValueError("--alpha-1 and --r are exponents of the finite-time controller; "
+                         "--controller pd fixes alpha_1 = alpha_2 = 1, r = 0 (Remark 3)")
     kw = {}
     if args.K_p is not None:
         kw["K_p"] = tuple(args.K_p)

@@ -287,6 +287,7 @@ def test_cli_lyapunov_end_to_end(tmp_path, capsys):
     (["--K-d", "3.8", "3.8", "6"], "Remark 2"),
     (["--r", "-0.7"], "r = -0.7"),
     (["--samples", "3"], "samples"),
+    (["--controller", "pd", "--r", "-0.2"], "--controller pd fixes"),
 ])
 def test_cli_lyapunov_bad_values_exit_2(tmp_path, capsys, argv, msg):
     from quadsym.cli import main
