@@ -32,7 +32,7 @@ def _add_gain_flags(p):
     p.add_argument("--beta-2", type=float, default=None, help="beta_2 of (32) (default 5)")
     p.add_argument("--r", type=float, default=None, help="r of (32) in (-1/2, 0) (default -2/7)")
     p.add_argument("--rate", type=positive_float, default=1000.0, help="controller rate, Hz")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random samples")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the random samples")
     p.add_argument("--out-dir", required=True, help="directory for the report, JSON and PNGs")
 
 
