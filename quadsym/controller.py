@@ -4,7 +4,7 @@ position (16) -> desired thrust and attitude (26)-(27) -> Omega_d (omega_d.py) -
 quaternion error (29) -> attitude torque (32) -> rotor speeds from (10), clipped.
 
 The function ``quadsym_ctrl_step(x[13], ref[3], mem[8], theta[25]) -> (w[4], mem[8],
-aux[29])`` is what the simulator, the C export and the analysis all call; orders are in
+aux[28])`` is what the simulator, the C export and the analysis all call; orders are in
 :mod:`quadsym.layout` and :data:`quadsym.params.CONTROLLER_THETA_NAMES`.
 """
 from dataclasses import replace
