@@ -65,6 +65,10 @@ def _clean(obj):
     return obj
 
 
+#: filter_wn values (rad/s) of the command-filter bandwidth scan
+SCAN_WN = (5.0, 8.0, 10.0, 15.0, 20.0, 30.0, 50.0)
+
+
 def run_summary(tr, band):
     """Numbers of one run: convergence times per segment, clipping, peaks, residuals."""
     ct = convergence_times(tr, band)
@@ -145,6 +149,10 @@ def reproduce(out_dir, band=0.02, duration=40.0, rate_hz=1000.0, params=None):
     if not duration >= 10.0 + 2.0 / rate_hz:
         raise ParameterError(f"duration = {duration!r} s must be > 10 s (the residuals are "
                              "taken over 10-20 s)")
+    if max(SCAN_WN) / rate_hz > 0.2:
+        raise ParameterError(f"rate_hz = {rate_hz!r} must be >= {5 * max(SCAN_WN):g} Hz (the "
+                             f"filter scan flies filter_wn up to {max(SCAN_WN):g} rad/s, which "
+                             "needs filter_wn < 0.2 rate_hz)")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -226,9 +234,8 @@ def reproduce(out_dir, band=0.02, duration=40.0, rate_hz=1000.0, params=None):
     (out / "disturbance.json").write_text(json.dumps(_clean(dist), indent=2))
 
     # Command-filter bandwidth scan (the paper gives no Omega_d; filter_wn is our choice)
-    scan_wn = (5.0, 8.0, 10.0, 15.0, 20.0, 30.0, 50.0)
     scan = []
-    for wn in scan_wn:
+    for wn in SCAN_WN:
         p_wn = replace(params, config=replace(params.config, omega_d="filter", filter_wn=wn))
         row = dict(filter_wn=wn)
         for c in ("ft", "pd"):

@@ -34,6 +34,7 @@ def test_simulate_writes_csv(tmp_path):
     (["reproduce", "--out-dir", "d", "--band", "0"], "'0' must be a finite number > 0"),
     (["reproduce", "--out-dir", "d", "--band", "1"], "band = 1.0 must be in (0, 1)"),
     (["reproduce", "--out-dir", "d", "--duration", "10"], "must be > 10 s"),
+    (["reproduce", "--out-dir", "d", "--rate", "100"], "must be >= 250 Hz"),
     (["simulate", "--duration", "1", "--out", "no/such/dir/x.csv"], "does not exist"),
     (["fly"], "invalid choice: 'fly'"),
 ])
