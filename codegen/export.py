@@ -22,6 +22,7 @@
 """
 import hashlib
 import json
+import math
 import re
 import tempfile
 from dataclasses import dataclass, field, replace
@@ -34,7 +35,7 @@ import numpy as np
 import quadsym
 from quadsym import layout
 from quadsym.controller import QUATERNION_NORM_TOLERANCE, controller_function
-from quadsym.params import (CONTROLLER_THETA_NAMES, CONTROLLERS, OMEGA_D_MODES, Params,
+from quadsym.params import (CONTROLLER_THETA_NAMES, CONTROLLERS, FILTER_WN_H_MAX, OMEGA_D_MODES, Params,
                             controller_theta)
 
 from . import postprocess
@@ -289,6 +290,7 @@ def _substitutions(opts, f, theta, exponents, model_sha):
         qnorm2_max=_literal((1 + tol) ** 2, prec),
         param_fields="\n".join(fields), param_defaults="\n".join(defaults),
         param_pack="\n".join(pack), param_xmacro=" ".join(f"X({n})" for n in CONTROLLER_THETA_NAMES), aux_doc=aux_doc, zero=_literal(0.0, prec),
+        half_pi=_literal(math.pi / 2, prec), filter_wn_h_max=_literal(FILTER_WN_H_MAX, prec),
         sz_arg=f.sz_arg(), sz_res=f.sz_res(), sz_iw=f.sz_iw(), sz_w=f.sz_w(),
         iq=iq, iq1=iq + 1, iq2=iq + 2, iq3=iq + 3,
     )

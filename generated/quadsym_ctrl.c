@@ -93,11 +93,22 @@ static void quadsym_ctrl_pack(const quadsym_ctrl_params_t *p, quadsym_real theta
   theta[24] = p->filter_zeta;
 }
 
-/* The ranges the arithmetic needs (divisions, the clip); see the header. */
+/* The ranges the arithmetic needs (divisions, the clip) and the rules quadsym.params
+   enforces in Python (Vehicle, Gains, ControllerConfig, Params); see the header. */
 static int quadsym_ctrl_params_in_range(const quadsym_ctrl_params_t *p) {
+  const quadsym_real det = p->Jxx * (p->Jyy * p->Jzz - p->Jyz * p->Jyz)
+                           - p->Jxy * (p->Jxy * p->Jzz - p->Jyz * p->Jxz)
+                           + p->Jxz * (p->Jxy * p->Jyz - p->Jyy * p->Jxz);
   return p->m > 0.0 && p->g > 0.0 && p->b > 0.0 && p->kappa > 0.0 && p->d > 0.0
-      && p->h > 0.0 && p->filter_wn > 0.0 && p->omega_min >= 0.0
-      && p->omega_min < p->omega_max;
+      && p->h > 0.0 && p->filter_wn > 0.0 && p->filter_zeta > 0.0
+      && p->filter_wn * p->h <= 0.2                  /* ControllerConfig */
+      && p->omega_min >= 0.0 && p->omega_min < p->omega_max
+      && p->K_px > 0.0 && p->K_py > 0.0 && p->K_pz > 0.0
+      && p->K_dx > 0.0 && p->K_dy > 0.0 && p->K_dz > 0.0
+      && p->K_pz + p->K_dz < p->g                                   /* Remark 2 */
+      && p->beta_1 > 0.0 && p->beta_2 > 0.0
+      && p->psi_d > -1.5707963267948966 && p->psi_d < 1.5707963267948966             /* Assumption 1 */
+      && p->Jxx > 0.0 && p->Jxx * p->Jyy - p->Jxy * p->Jxy > 0.0 && det > 0.0;  /* J > 0 */
 }
 
 static void quadsym_ctrl_safe_output(const quadsym_ctrl_t *c, quadsym_real rotor_speed[4]) {

@@ -22,8 +22,10 @@
  *
  * Bad input.  The step checks, before any arithmetic: every element of state and ref
  * is finite (NaN and +-Inf are rejected), every parameter is finite and within the
- * ranges the arithmetic needs (m, g, b, kappa, d, h, filter_wn > 0 and
- * 0 <= omega_min < omega_max; a zero b would give T/(4b) = Inf, which the clip would
+ * ranges the arithmetic needs and that quadsym.params enforces in Python (m, g, b,
+ * kappa, d, h, filter_wn, filter_zeta, K_p*, K_d*, beta_1, beta_2 > 0;
+ * 0 <= omega_min < omega_max; K_pz + K_dz < g (Remark 2); |psi_d| < pi/2; J positive
+ * definite; filter_wn h <= 0.2; a zero b would give T/(4b) = Inf, which the clip would
  * turn into a plausible command), and the state
  * quaternion's norm is within QUADSYM_CTRL_QUATERNION_NORM_TOLERANCE of 1 (a smaller
  * deviation is normalised inside the step).  After the arithmetic it checks that the

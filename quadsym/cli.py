@@ -12,6 +12,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 
 from .params import DISTURBANCE_MODES, OMEGA_D_MODES, ParameterError
+from .simulation import SimulationError
 
 
 class UsageError(Exception):
@@ -101,6 +102,9 @@ def main(argv=None):
             NotADirectoryError, IsADirectoryError, PermissionError) as exc:
         print(f"quadsym {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except SimulationError as exc:      # a run that failed, not a usage error
+        print(f"quadsym {args.command}: simulation failed: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

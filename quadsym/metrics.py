@@ -11,8 +11,9 @@ import numpy as np
 def settling_time(t, y, target, band, t_start=None, t_end=None, absolute=False):
     """Settling time (s, from ``t_start``) of ``y`` to ``target`` within ``band``.
 
-    Returns ``inf`` if the signal is outside the band at ``t_end`` (never settles)
-    and 0 if it never leaves the band.
+    Returns ``inf`` if the signal is outside the band at ``t_end`` (never settles),
+    0 if it never leaves the band, and NaN for a relative band on a zero-size step
+    (undefined: use ``absolute=True``).
     """
     t = np.asarray(t, float)
     y = np.asarray(y, float)
@@ -26,7 +27,7 @@ def settling_time(t, y, target, band, t_start=None, t_end=None, absolute=False):
     ts, ys = t[sel], y[sel]
     tol = band if absolute else band * abs(target - ys[0])
     if tol == 0:
-        return 0.0
+        return float("nan")
     out = np.abs(ys - target) > tol
     if out[-1]:
         return float("inf")

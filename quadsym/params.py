@@ -70,6 +70,15 @@ class Vehicle:
         if self.omega_min >= self.omega_max:
             raise ParameterError(
                 f"{c}.omega_min = {self.omega_min!r} must be < omega_max = {self.omega_max!r}")
+        weight, thrust_max = self.m * self.g, 4 * self.b * self.omega_max ** 2
+        if not thrust_max > weight:
+            raise ParameterError(
+                f"{c}.omega_max = {self.omega_max!r} rad/s must exceed the hover speed "
+                f"sqrt(m g / 4 b) = {math.sqrt(weight / (4 * self.b)):.6g} rad/s (4 rotors must lift m g)")
+        if not 4 * self.b * self.omega_min ** 2 < weight:
+            raise ParameterError(
+                f"{c}.omega_min = {self.omega_min!r} rad/s must be below the hover speed "
+                f"{math.sqrt(weight / (4 * self.b)):.6g} rad/s (the idle thrust would exceed m g)")
         J = _finite(c, "J", self.J)
         if J.shape != (3, 3):
             raise ParameterError(f"{c}.J = {self.J!r} must be a 3x3 matrix")
@@ -162,6 +171,8 @@ class Gains:
 
 
 OMEGA_D_MODES = ("filter", "backward", "exact", "plant", "zero")
+#: Largest filter_wn * h (rad) for which the discrete command filter is accurate.
+FILTER_WN_H_MAX = 0.2
 
 
 @dataclass(frozen=True)
@@ -182,10 +193,10 @@ class ControllerConfig:
         if self.omega_d not in OMEGA_D_MODES:
             raise ParameterError(
                 f"{c}.omega_d = {self.omega_d!r} must be one of {OMEGA_D_MODES}")
-        if self.filter_wn / self.rate_hz > 0.2:
+        if self.filter_wn / self.rate_hz > FILTER_WN_H_MAX:
             raise ParameterError(
-                f"{c}.filter_wn = {self.filter_wn!r} rad/s must be < 0.2 rate_hz = "
-                f"{0.2 * self.rate_hz!r} for the discrete command filter to be accurate")
+                f"{c}.filter_wn = {self.filter_wn!r} rad/s must be < {FILTER_WN_H_MAX} rate_hz = "
+                f"{FILTER_WN_H_MAX * self.rate_hz!r} for the discrete command filter to be accurate")
 
     @property
     def h(self):

@@ -25,6 +25,8 @@ CSV_COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "q0", "q1", "q2", "q3", "wx
 
 
 COMPILE_FLAGS = ("-O3", "-fno-math-errno", "-fno-semantic-interposition")
+#: Largest run simulate() accepts (states, commands and diagnostics take ~900 bytes a sample).
+MAX_SAMPLES = 5_000_000
 
 
 class SimulationError(RuntimeError):
@@ -194,6 +196,9 @@ def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0,
     n = int(round(duration * rate_hz))
     if n < 1:
         raise ParameterError(f"duration * rate_hz = {duration * rate_hz!r} must give >= 1 sample")
+    if n > MAX_SAMPLES:
+        raise ParameterError(f"duration * rate_hz = {n} samples must be <= {MAX_SAMPLES:,} "
+                             f"(about {MAX_SAMPLES * 900 / 1e9:.1f} GB of results)")
     h = config.h
     t = np.arange(n) * h
     ref = scenario.reference_at(t)

@@ -138,3 +138,11 @@ def test_parameter_buffer_is_refilled_when_parameters_change():
     assert np.array_equal(a1.p, a2.p)
     assert np.abs(b.p - b_vm.p).max() < 1e-12
     assert np.abs(a1.p - b.p).max() > 1e-3
+
+
+def test_zero_size_step_has_no_relative_settling_time_and_huge_runs_are_refused():
+    t = np.arange(5.0)
+    assert np.isnan(settling_time(t, [0, 0.4, 0.1, 0, 0], 0.0, 0.02))
+    assert settling_time(t, [0, 0.4, 0.1, 0, 0], 0.0, 0.05, absolute=True) == 3.0
+    with pytest.raises(ParameterError, match=r"5,000,000"):
+        simulate(duration=2.0, rate_hz=1e9)

@@ -6,6 +6,7 @@ strict flags and called through its public API (ctypes; ``codegen/c/harness.c`` 
 over the same API in C).
 """
 import math
+import re
 
 import numpy as np
 import pytest
@@ -271,6 +272,45 @@ def test_bad_parameters_are_rejected(exports, name, value):
     rc, w = c.step(x, r)
     assert rc == build.ERR_PARAMS
     assert np.array_equal(w, np.zeros(4))      # omega_min is not a valid limit either: 0
+
+
+@pytest.mark.parametrize("changes,python_rule", [
+    ({"K_pz": 8.0}, "Remark 2"), ({"beta_2": -5.0}, "must be > 0"), ({"beta_1": 0.0}, "must be > 0"),
+    ({"K_dy": 0.0}, "must be > 0"), ({"filter_zeta": 0.0}, "must be > 0"),
+    ({"filter_zeta": -1.0}, "must be > 0"), ({"Jxx": -0.0049}, "positive definite"),
+    ({"Jxy": 0.01}, "positive definite"), ({"psi_d": 3.0}, "pi/2"), ({"h": 1.0}, "filter_wn"),
+])
+def test_parameters_python_rejects_are_rejected_in_c(exports, changes, python_rule):
+    """The C range check mirrors quadsym.params: the same values fail in both places."""
+    from quadsym import ParameterError, Params
+    from quadsym.params import ControllerConfig, Gains, Vehicle
+    name, value = next(iter(changes.items()))
+    with pytest.raises(ParameterError, match=re.escape(python_rule)):
+        v, g = Vehicle(), Gains()
+        if name in ("K_pz", "K_dy"):
+            kp, kd = list(g.K_p), list(g.K_d)
+            (kp if name[2] == "p" else kd)["xyz".index(name[-1])] = value
+            Params(gains=Gains(K_p=kp, K_d=kd))
+        elif name in ("beta_1", "beta_2", "psi_d"):
+            Gains(**{name: value})
+        elif name in ("filter_zeta",):
+            ControllerConfig(filter_zeta=value)
+        elif name == "h":
+            ControllerConfig(rate_hz=1.0 / value)
+        else:
+            J = np.array(v.J)
+            i, j = {"Jxx": (0, 0), "Jxy": (0, 1)}[name]
+            J[i, j] = J[j, i] = value
+            Vehicle(J=J.tolist())
+    c = exports["double"]
+    c.init()
+    setattr(c.params, name, value)
+    x, r = _good()
+    rc, w = c.step(x, r)
+    assert rc == build.ERR_PARAMS
+    assert np.array_equal(w, np.zeros(4))
+    c.init()
+    assert c.step(x, r)[0] == 0
 
 
 def test_nonfinite_result_is_detected_although_the_clip_would_hide_it(exports):

@@ -73,3 +73,12 @@ def test_frozen():
     with pytest.raises(Exception):
         Vehicle().m = 1.0
     assert math.isfinite(Vehicle().hover_rotor_speed)
+
+
+@pytest.mark.parametrize("kw,match", [
+    (dict(omega_max=100.0), r"Vehicle.omega_max = 100.0 rad/s must exceed the hover speed sqrt\(m g / 4 b\) = 198.943"),
+    (dict(omega_min=300.0, omega_max=400.0), r"Vehicle.omega_min = 300.0 rad/s must be below the hover speed 198.943"),
+])
+def test_rotor_limits_must_allow_hover(kw, match):
+    with pytest.raises(ParameterError, match=match):
+        Vehicle(**kw)
