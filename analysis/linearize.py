@@ -452,7 +452,11 @@ def run_linearize(out_dir, controller="pd", gains=None, rate_hz=1000.0, step=0.2
     if plots:
         _plots(out_dir, A, B, pd, ft)
     with open(os.path.join(out_dir, "linearize.md"), "w") as fh:
-        fh.write(markdown(res))
+        md = markdown(res)
+        if not plots:
+            md = md.replace("Plots: poles_pd.png, bode_pd.png, step_pd.png.", "Plots: not written (--no-plots).")
+            md = md.replace("Plot: poles_ft.png.", "Plot: not written (--no-plots).")
+        fh.write(md)
     return res
 
 

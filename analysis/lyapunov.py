@@ -286,7 +286,8 @@ def run_lyapunov(out_dir, controller="ft", gains=None, samples=200_000, seed=0, 
     if plots:
         _plots(out_dir, Xs, o_s, pos_plot, curves, g, Xl, o_l)
     with open(os.path.join(out_dir, "lyapunov.md"), "w") as fh:
-        fh.write(markdown(result))
+        fh.write(markdown(result) if plots else
+                 markdown(result).replace(_PLOTS_LINE, "Plots: not written (--no-plots)."))
     return result
 
 
@@ -416,6 +417,9 @@ def markdown(res):
             L.append(f"| {e['label']} | {e['beta_1']:g} | {e['beta_2']:g} | {e['r']:.4g} | "
                      f"{e['V2_0']:.4g} | {e['bound_paper_s']:.4g} | {_fmt(e['settling_time_s'])} | "
                      f"{e['within_paper_bound']} | {_fmt(e['c_empirical'])} | {_fmt(e['bound_empirical_s'])} |")
-    L += ["", "Plots: violations_attitude.png (sphere x box), violations_attitude_local.png (near the "
-          "equilibrium, homogeneous coordinates), violations_position.png, lemma2.png.", ""]
+    L += ["", _PLOTS_LINE, ""]
     return "\n".join(L)
+
+
+_PLOTS_LINE = ("Plots: violations_attitude.png (sphere x box), violations_attitude_local.png (near the "
+               "equilibrium, homogeneous coordinates), violations_position.png, lemma2.png.")
