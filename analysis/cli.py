@@ -4,19 +4,11 @@
 parser and sets ``func``.  Bad values raise ValueError/ParameterError in the handler,
 which ``quadsym.cli.main`` turns into a one-line error and exit code 2.
 """
-import argparse
 
-from quadsym.cli import positive_float
+from quadsym.cli import integer_at_least, positive_float
 
 
-def _nonneg_int(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
-    return v
+_nonneg_int = integer_at_least(0)
 
 
 def _add_gain_flags(p):

@@ -480,7 +480,6 @@ def _plots(out_dir, A, B, pd, ft):
         fig, axs = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
         w = np.logspace(-2, 3, 500)
         for L in pd["loops"]:
-            mag, ph, om = control.frequency_response(L["tf"], w).magnitude, None, w
             resp = control.frequency_response(L["tf"], w)
             axs[0].loglog(w, np.ravel(resp.magnitude), label=L["channel"])
             axs[1].semilogx(w, np.degrees(np.unwrap(np.ravel(resp.phase))), label=L["channel"])

@@ -6,13 +6,12 @@ simulations, and writes ``lyapunov.json``, ``lyapunov.md`` and PNG plots to ``ou
 The JSON keys are documented in ``analysis/NOTES.md``.
 """
 import json
-import math
 import os
 from dataclasses import replace
 
 import numpy as np
 
-from quadsym.params import Gains, Params
+from quadsym.params import Params
 
 from . import attitude_lyapunov as al
 from . import lyapunov_checks as lc

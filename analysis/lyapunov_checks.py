@@ -18,7 +18,6 @@ import numpy as np
 from quadsym.attitude_control import angular_velocity_error
 
 from . import attitude_lyapunov as al
-from . import position_lyapunov as pl
 
 #: A residual <= TOLERANCE counts as "holds".  It absorbs rounding and the quadrature
 #: error of V2 (< 1e-4 relative) at states where an inequality is tight (e.g. (51) holds

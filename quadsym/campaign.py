@@ -969,20 +969,10 @@ def markdown(s):
 
 # ---- command line ----------------------------------------------------------------------
 
-def _pos_int(text):
-    import argparse
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be an integer >= 1")
-    return v
-
-
 def register(sub):
     """Add ``quadsym campaign`` to the ``quadsym`` subparsers."""
-    from .cli import positive_float
+    from .cli import integer_at_least, positive_float
+    _pos_int = integer_at_least(1)
     p = sub.add_parser("campaign", help="Monte Carlo robustness campaign, FT vs PD (paired)",
                        description=__doc__.splitlines()[0])
     p.add_argument("-n", "--n", type=_pos_int, required=True, help="number of draws (each flown by FT and PD)")

@@ -34,6 +34,19 @@ def positive_float(text):
     return val
 
 
+def integer_at_least(minimum):
+    """An argparse type: an integer >= ``minimum`` (the message names the value and the rule)."""
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"{text!r} must be an integer >= {minimum}")
+        return v
+    return parse
+
+
 def add_common_flags(p):
     """Flags shared by commands that fly the paper's controllers."""
     p.add_argument("--controller", choices=("ft", "pd"), default="ft",

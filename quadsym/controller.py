@@ -20,7 +20,7 @@ from .model import mixer, mixer_inverse, position_dynamics, quaternion_kinematic
 from .params import (CONTROLLER_THETA_NAMES, ParameterError, Params, Theta,
                      controller_theta)
 from .position_control import position_control
-from .powers import sig, sig_floored
+from .powers import sig_floored
 from .quaternion import normalize, quaternion_error, euler_to_quaternion
 
 #: A state quaternion whose norm differs from 1 by more than this is rejected as bad input;

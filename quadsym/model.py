@@ -80,7 +80,7 @@ def plant_rhs(x, w, t, th, with_disturbance=True):
     ``with_disturbance=False`` leaves it out of the expression (a faster plant for
     undisturbed runs).
     """
-    p, v, q, Om = x[layout.P], x[layout.V], x[layout.Q], x[layout.OMEGA]
+    v, q, Om = x[layout.V], x[layout.Q], x[layout.OMEGA]
     eff = ca.vertcat(th.eff_1, th.eff_2, th.eff_3, th.eff_4)
     Tt = mixer(eff * w ** 2, th.b, th.kappa, th.d)
     d_tau, d_acc = 0, 0

@@ -1,6 +1,4 @@
 """Saturated finite-time position controller, eq. (16) (Theorem 1)."""
-import casadi as ca
-
 from .powers import sat, sig
 
 

@@ -5,8 +5,6 @@ to flush-to-zero when it is loaded: subnormal numbers silently become 0 in every
 computation (numpy, CasADi, the simulator).  This test loads every compiled evaluator the
 project builds and checks that a subnormal survives.
 """
-import sys
-
 import numpy as np
 
 import quadsym

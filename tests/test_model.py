@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from quadsym import layout
 from quadsym.authority import torque_authority
 from quadsym.desired_attitude import desired_thrust_attitude
 from quadsym.model import mixer, mixer_inverse, mixer_matrix, plant_rhs, position_dynamics_euler

@@ -63,8 +63,8 @@ def main():
     np_time = time.perf_counter() - t0
 
     print("40 s closed loop at 1 kHz (40,000 samples), FT controller, omega_d=filter")
-    print(f"| what | time |")
-    print(f"|---|---|")
+    print("| what | time |")
+    print("|---|---|")
     print(f"| one-time build (generate C + gcc, or load from cache) | {build * 1e3:.0f} ms |")
     print(f"| quadsym.simulate(), compiled, best / median of {args.repeat} | {best * 1e3:.1f} / {med * 1e3:.1f} ms |")
     print(f"| bare horizon call (generated mapaccum), best / median | {call_best * 1e3:.1f} / {call_med * 1e3:.1f} ms |")
