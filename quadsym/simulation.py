@@ -101,7 +101,7 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
                        ["x", "mem", "t", "ref", "theta_c", "theta_p"], ["x_next", "mem_next", "y"])
 
 
-@lru_cache(maxsize=None)
+@lru_cache(maxsize=16)   # each entry holds a loaded library and n-sized parameter tiles
 def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
                      h_cvodes=None, compiled=True, with_disturbance=True):
     """The closed loop over ``n`` samples as one CasADi Function (mapaccum).
@@ -181,7 +181,7 @@ def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0,
     _check_choice("integrator", integrator, INTEGRATORS)
     _check_choice("omega_d", params.config.omega_d if omega_d is None else omega_d, OMEGA_D_MODES)
     for name, val in (("duration", duration), ("rate_hz", rate_hz)):
-        if not (isinstance(val, (int, float)) and np.isfinite(val) and val > 0):
+        if not (isinstance(val, (int, float, np.integer, np.floating)) and np.isfinite(val) and val > 0):
             raise ParameterError(f"{name} = {val!r} must be a finite number > 0")
     config, scenario = params.config, params.scenario
     if config.rate_hz != rate_hz or (omega_d is not None and omega_d != config.omega_d):
