@@ -290,6 +290,23 @@ def run_lyapunov(out_dir, controller="ft", gains=None, samples=200_000, seed=0, 
     return result
 
 
+def _violation_panels(path, x, y, outcomes, k, xlabel, ylabel, where):
+    """Three panels (dV2, eq48, eq52): states that hold in grey, violations in red."""
+    import matplotlib.pyplot as plt
+    fig, axs = plt.subplots(1, 3, figsize=(15, 4.5))
+    for ax, name in zip(axs, ("dV2", "eq48", "eq52")):
+        ok = outcomes[name][:k] <= lc.TOLERANCE
+        ax.scatter(x[ok], y[ok], s=1, c="0.7", label="holds")
+        ax.scatter(x[~ok], y[~ok], s=2, c="r", label="violated")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"{name}{where}: {100 * np.mean(outcomes[name] <= lc.TOLERANCE):.2f}% hold")
+        ax.legend(loc="upper right", markerscale=5)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def _plots(out_dir, Xs, o_s, pos_plot, curves, g, Xl=None, o_l=None):
     import matplotlib
     matplotlib.use("Agg")
@@ -297,36 +314,15 @@ def _plots(out_dir, Xs, o_s, pos_plot, curves, g, Xl=None, o_l=None):
     ang = 2 * np.arccos(np.clip(np.abs(Xs[:, 0]), 0, 1))
     wn = np.linalg.norm(Xs[:, 4:7], axis=1)
     k = min(Xs.shape[0], 30000)
-    fig, axs = plt.subplots(1, 3, figsize=(15, 4.5))
-    for ax, name in zip(axs, ("dV2", "eq48", "eq52")):
-        res = o_s[name][:k]
-        ok = res <= lc.TOLERANCE
-        ax.scatter(ang[:k][ok], wn[:k][ok], s=1, c="0.7", label="holds")
-        ax.scatter(ang[:k][~ok], wn[:k][~ok], s=2, c="r", label="violated")
-        ax.set_xlabel("angle error 2 arccos|e0| (rad)")
-        ax.set_ylabel("|Omega_e| (rad/s)")
-        ax.set_title(f"{name}: {100 * np.mean(o_s[name] <= lc.TOLERANCE):.2f}% hold")
-        ax.legend(loc="upper right", markerscale=5)
-    fig.tight_layout()
-    fig.savefig(os.path.join(out_dir, "violations_attitude.png"), dpi=110)
-    plt.close(fig)
+    _violation_panels(os.path.join(out_dir, "violations_attitude.png"), ang[:k], wn[:k], o_s, k,
+                      "angle error 2 arccos|e0| (rad)", "|Omega_e| (rad/s)", "")
     if Xl is not None:
         # near the equilibrium, in homogeneous coordinates: |e_v| against |sig^(1/r_2)(Omega_e)|
         k = min(Xl.shape[0], 30000)
         x = np.linalg.norm(Xl[:k, 1:4], axis=1)
         y = np.linalg.norm(np.abs(Xl[:k, 4:7]) ** (1.0 / g.r_2), axis=1)
-        fig, axs = plt.subplots(1, 3, figsize=(15, 4.5))
-        for ax, name in zip(axs, ("dV2", "eq48", "eq52")):
-            ok = o_l[name][:k] <= lc.TOLERANCE
-            ax.scatter(x[ok], y[ok], s=1, c="0.7", label="holds")
-            ax.scatter(x[~ok], y[~ok], s=2, c="r", label="violated")
-            ax.set_xlabel("|e_v|")
-            ax.set_ylabel("|sig^(1/r_2)(Omega_e)|")
-            ax.set_title(f"{name} near e = 1: {100 * np.mean(o_l[name] <= lc.TOLERANCE):.2f}% hold")
-            ax.legend(loc="upper right", markerscale=5)
-        fig.tight_layout()
-        fig.savefig(os.path.join(out_dir, "violations_attitude_local.png"), dpi=110)
-        plt.close(fig)
+        _violation_panels(os.path.join(out_dir, "violations_attitude_local.png"), x, y, o_l, k,
+                          "|e_v|", "|sig^(1/r_2)(Omega_e)|", " near e = 1")
     if pos_plot is not None:
         X, dV = pos_plot
         fig, ax = plt.subplots(figsize=(6, 5))

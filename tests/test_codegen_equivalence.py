@@ -261,15 +261,18 @@ def test_antipodal_quaternions_match_the_reference_for_both_signs(exports):
     assert differ > 100
 
 
+def _step_with_parameter(c, name, value):
+    """One step of a freshly initialised controller with params.<name> = value."""
+    c.init()
+    setattr(c.params, name, value)
+    return c.step(*_good())
+
+
 @pytest.mark.parametrize("name,value", [("K_px", math.nan), ("m", math.inf), ("b", 0.0),
                                         ("kappa", -1e-6), ("h", 0.0), ("omega_min", -1.0),
                                         ("omega_min", 400.0), ("filter_wn", math.nan)])
 def test_bad_parameters_are_rejected(exports, name, value):
-    c = exports["double"]
-    c.init()
-    setattr(c.params, name, value)
-    x, r = _good()
-    rc, w = c.step(x, r)
+    rc, w = _step_with_parameter(exports["double"], name, value)
     assert rc == build.ERR_PARAMS
     assert np.array_equal(w, np.zeros(4))      # omega_min is not a valid limit either: 0
 
@@ -303,14 +306,11 @@ def test_parameters_python_rejects_are_rejected_in_c(exports, changes, python_ru
             J[i, j] = J[j, i] = value
             Vehicle(J=J.tolist())
     c = exports["double"]
-    c.init()
-    setattr(c.params, name, value)
-    x, r = _good()
-    rc, w = c.step(x, r)
+    rc, w = _step_with_parameter(c, name, value)
     assert rc == build.ERR_PARAMS
     assert np.array_equal(w, np.zeros(4))
     c.init()
-    assert c.step(x, r)[0] == 0
+    assert c.step(*_good())[0] == 0
 
 
 def test_nonfinite_result_is_detected_although_the_clip_would_hide_it(exports):
