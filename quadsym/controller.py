@@ -15,13 +15,13 @@ import numpy as np
 
 from . import layout, omega_d as omd
 from .attitude_control import attitude_control
-from .desired_attitude import desired_quaternion, desired_thrust_attitude
+from .desired_attitude import desired_quaternion
 from .model import mixer, mixer_inverse, position_dynamics, quaternion_kinematics
 from .params import (CONTROLLER_THETA_NAMES, ParameterError, Params, Theta,
                      controller_theta)
 from .position_control import position_control
 from .powers import sig_floored
-from .quaternion import normalize, quaternion_error, euler_to_quaternion
+from .quaternion import normalize, quaternion_error
 
 #: A state quaternion whose norm differs from 1 by more than this is rejected as bad input;
 #: a smaller deviation is normalised.
@@ -41,7 +41,7 @@ def controller_expressions(x, ref, mem, th, exponents, omega_d_mode, exact_floor
     p, v, Om = x[layout.P], x[layout.V], x[layout.OMEGA]
     q = normalize(x[layout.Q])
     mu = position_control(p, v, ref, th.K_p, th.K_d, a1, a2)
-    T_d, phi_d, theta_d, q_d = desired_quaternion(mu, th.m, th.g, th.psi_d)
+    T_d, q_d = desired_quaternion(mu, th.m, th.g, th.psi_d)
 
     if omega_d_mode == "backward":
         q_trk, W_d, dW_d, mem_next = omd.backward(q_d, mem, th.h)
@@ -53,8 +53,7 @@ def controller_expressions(x, ref, mem, th, exponents, omega_d_mode, exact_floor
         def floored(y, a):
             return sig_floored(y, a, exact_floor)
         mu_f = position_control(p, v, ref, th.K_p, th.K_d, a1, a2, signed_power=floored)
-        T_f, phf, thf = desired_thrust_attitude(mu_f, th.m, th.g, th.psi_d)
-        q_df = euler_to_quaternion(phf, thf, th.psi_d)
+        T_f, q_df = desired_quaternion(mu_f, th.m, th.g, th.psi_d)
         if omega_d_mode == "exact":      # along the designed position loop p'' = mu (15)
             z, field = x[0:6], ca.vertcat(v, mu_f)
         else:                            # along the plant (3), (7) with the measured q, Omega
@@ -74,22 +73,69 @@ def controller_expressions(x, ref, mem, th, exponents, omega_d_mode, exact_floor
     n_clipped = ca.sum1((w_sq < lo) + (w_sq > hi))
     w = ca.sqrt(w_sq_c)
     produced = mixer(w_sq_c, th.b, th.kappa, th.d)
-    aux = ca.vertcat(mu, T_d, phi_d, theta_d, q_trk, W_d, dW_d, e, tau, produced, n_clipped)
+    aux = ca.vertcat(mu, T_d, q_d, q_trk, W_d, dW_d, e, tau, produced, n_clipped)
     return w, mem_next, aux
+
+
+def hoist_parameters(outputs, theta, phi_name="phi"):
+    """Split expressions ``outputs`` of some symbols and ``theta`` into a parameter-only part and the rest.
+
+    CasADi's ``extract_parametric`` collects every subexpression of ``outputs`` that
+    depends on ``theta`` alone (cos(psi_d/2), beta_1^(1/r_2), the mixer's 4 b, ... and,
+    with ``extract_trivial``, the plain parameters) into ``phi``.  Returns
+    ``(phi_sym, phi_expr, outputs_of_phi)``: ``outputs == substitute(outputs_of_phi,
+    phi_sym, phi_expr)`` operation for operation, so evaluating ``phi_expr`` once per
+    parameter change and ``outputs_of_phi`` every sample gives bit-identical results.
+    """
+    outs = ca.cse(list(outputs))
+    ret, syms, par = ca.extract_parametric(outs, theta, {"extract_trivial": True,
+                                                         "prefix": f"{phi_name}_"})
+    deps = [i for i, o in enumerate(ret) if ca.depends_on(o, theta)]
+    if deps:
+        raise AssertionError(f"outputs {deps} still depend on theta after extraction")
+    return ca.vertcat(*syms), ca.vertcat(*par), ret
+
+
+@lru_cache(maxsize=None)
+def controller_split(exponents, omega_d_mode="filter", exact_floor=1e-4,
+                     name="quadsym_ctrl_step"):
+    """The step as ``(params_fn, step_fn)`` (cached per structure).
+
+    ``params_fn(theta[25]) -> phi[P]``: the parameter-only subexpressions of the step
+    (:func:`hoist_parameters`), evaluated when the parameters change;
+    ``step_fn(x, ref, mem, phi) -> (w, mem_next, aux)``: the rest, evaluated every
+    sample.  :func:`controller_function` is ``step_fn(x, ref, mem, params_fn(theta))``.
+    Names: ``name`` and ``name + "_params"``.
+    """
+    x = ca.SX.sym("x", layout.NX)
+    ref = ca.SX.sym("ref", layout.NREF)
+    mem = ca.SX.sym("mem", layout.NMEM)
+    theta = ca.SX.sym("theta", len(CONTROLLER_THETA_NAMES))
+    outs = controller_expressions(
+        x, ref, mem, Theta(theta, CONTROLLER_THETA_NAMES), tuple(exponents), omega_d_mode,
+        exact_floor)
+    phi, phi_expr, outs_phi = hoist_parameters(outs, theta)
+    params_fn = ca.Function(name + "_params", [theta], [phi_expr], ["theta"], ["phi"])
+    step_fn = ca.Function(name, [x, ref, mem, phi], outs_phi,
+                          ["x", "ref", "mem", "phi"], list(OUTPUT_NAMES))
+    return params_fn, step_fn
 
 
 @lru_cache(maxsize=None)
 def controller_function(exponents, omega_d_mode="filter", exact_floor=1e-4,
                         name="quadsym_ctrl_step"):
-    """The CasADi ``Function`` of one controller step (cached per structure)."""
+    """The CasADi ``Function`` of one controller step (cached per structure).
+
+    ``(x[13], ref[3], mem[8], theta[25]) -> (w[4], mem_next[8], aux[NAUX])``: the
+    composition ``step_fn(x, ref, mem, params_fn(theta))`` of :func:`controller_split`
+    (one graph, so the C export and this function compute the same operations).
+    """
+    params_fn, step_fn = controller_split(tuple(exponents), omega_d_mode, exact_floor, name)
     x = ca.SX.sym("x", layout.NX)
     ref = ca.SX.sym("ref", layout.NREF)
     mem = ca.SX.sym("mem", layout.NMEM)
     theta = ca.SX.sym("theta", len(CONTROLLER_THETA_NAMES))
-    w, mem_next, aux = controller_expressions(
-        x, ref, mem, Theta(theta, CONTROLLER_THETA_NAMES), tuple(exponents), omega_d_mode,
-        exact_floor)
-    return ca.Function(name, [x, ref, mem, theta], [w, mem_next, aux],
+    return ca.Function(name, [x, ref, mem, theta], step_fn(x, ref, mem, params_fn(theta)),
                        list(INPUT_NAMES), list(OUTPUT_NAMES))
 
 

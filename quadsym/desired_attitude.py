@@ -4,20 +4,25 @@ import casadi as ca
 from .quaternion import euler_to_quaternion
 
 
+def _psi_half(psi_d):
+    """cos/sin of psi_d/2 and of psi_d (one trig pair; parameter-only, so hoisted)."""
+    ch, sh = ca.cos(psi_d / 2), ca.sin(psi_d / 2)
+    return ch, sh, 1 - 2 * sh ** 2, 2 * sh * ch
+
+
 def desired_thrust_attitude(mu, m, g, psi_d):
-    """Eq. (26): T_d (N), phi_d and theta_d (rad) that realise mu through eq. (25).
+    """Eq. (26) as printed: T_d (N), phi_d and theta_d (rad) that realise mu through (25).
 
     T_d = m sqrt(mu_x^2 + mu_y^2 + (g - mu_z)^2),
     phi_d = arcsin(-m (mu_x sin psi_d - mu_y cos psi_d) / T_d),
     theta_d = arctan(-(mu_x cos psi_d + mu_y sin psi_d) / (g - mu_z)).
     The arcsin argument is clipped to [-1, 1] against rounding (it is within it
     exactly) and the arctan is taken as atan2(., g - mu_z), equal to it while
-    g - mu_z > 0, which Remark 2 guarantees.
+    g - mu_z > 0, which Remark 2 guarantees.  The controller uses
+    :func:`desired_quaternion`, which needs no angles; this is its oracle.
     """
     mux, muy, muz = mu[0], mu[1], mu[2]
-    # cos/sin of psi_d from the half angle that (27) needs anyway (one trig pair, not two)
-    ch, sh = ca.cos(psi_d / 2), ca.sin(psi_d / 2)
-    cp, sp = 1 - 2 * sh ** 2, 2 * sh * ch
+    _, _, cp, sp = _psi_half(psi_d)
     T_d = m * ca.sqrt(mux ** 2 + muy ** 2 + (g - muz) ** 2)
     s = -m * (mux * sp - muy * cp) / T_d
     phi_d = ca.asin(ca.fmin(ca.fmax(s, -1.0), 1.0))
@@ -26,6 +31,40 @@ def desired_thrust_attitude(mu, m, g, psi_d):
 
 
 def desired_quaternion(mu, m, g, psi_d):
-    """Eq. (27): q_d from (phi_d, theta_d, psi_d) with the Z-Y-X convention of quaternion.py."""
+    """Eqs. (26)-(27) without inverse trigonometry: ``(T_d, q_d)``.
+
+    With b = g - mu_z (> 0 by Remark 2), a = -(mu_x cos psi_d + mu_y sin psi_d) and
+    c = mu_x sin psi_d - mu_y cos psi_d, (26) says tan theta_d = a / b and
+    sin phi_d = -c / n with n = sqrt(a^2 + b^2 + c^2) = T_d / m.  So, with
+    rho = sqrt(a^2 + b^2), cos theta_d = b / rho and cos phi_d = rho / n (both > 0:
+    |phi_d|, |theta_d| < pi/2), and the half angles that (27) needs follow from
+    cos(x/2) = sqrt((1 + cos x) / 2) >= sqrt(1/2) and sin(x/2) = sin x / (2 cos(x/2)).
+    Equal to euler_to_quaternion(phi_d, theta_d, psi_d) of :func:`desired_thrust_attitude`
+    (tested to rounding); four square roots and divisions instead of asin, atan2 and
+    two sin/cos pairs, with derivatives bounded everywhere (b > 0), so AD through it
+    (the exact Omega_d modes) is safe.
+    """
+    mux, muy, muz = mu[0], mu[1], mu[2]
+    ch, sh, cp, sp = _psi_half(psi_d)
+    a = -(mux * cp + muy * sp)
+    b = g - muz
+    c = mux * sp - muy * cp
+    rho2 = a ** 2 + b ** 2
+    rho = ca.sqrt(rho2)
+    n = ca.sqrt(rho2 + c ** 2)          # >= rho also after rounding
+    cf = ca.sqrt((n + rho) / (2 * n))   # cos(phi_d / 2)
+    sf = -c / (2 * n * cf)              # sin(phi_d / 2)
+    ct = ca.sqrt((rho + b) / (2 * rho))  # cos(theta_d / 2)
+    st = a / (2 * rho * ct)             # sin(theta_d / 2)
+    q_d = ca.vertcat(
+        cf * ct * ch + sf * st * sh,
+        sf * ct * ch - cf * st * sh,
+        cf * st * ch + sf * ct * sh,
+        cf * ct * sh - sf * st * ch)
+    return m * n, q_d
+
+
+def desired_quaternion_from_angles(mu, m, g, psi_d):
+    """(26) then (27) literally: ``(T_d, q_d)`` via the angles (the test oracle)."""
     T_d, phi_d, theta_d = desired_thrust_attitude(mu, m, g, psi_d)
-    return T_d, phi_d, theta_d, euler_to_quaternion(phi_d, theta_d, psi_d)
+    return T_d, euler_to_quaternion(phi_d, theta_d, psi_d)

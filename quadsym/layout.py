@@ -30,8 +30,9 @@ NMEM = len(MEM_NAMES)
 AUX_NAMES = (
     "mux", "muy", "muz",            # virtual inputs of eq. (16), m/s^2
     "T_d",                          # desired thrust of eq. (26), N
-    "phi_d", "theta_d",             # desired roll / pitch of eq. (26), rad
-    "qd0", "qd1", "qd2", "qd3",     # quaternion the attitude loop tracks (27)
+    "qd0", "qd1", "qd2", "qd3",     # desired quaternion of eqs. (26)-(27)
+    "qt0", "qt1", "qt2", "qt3",     # quaternion the attitude loop tracks (q_d, or the
+                                    # command filter's q_f; quadsym.omega_d)
     "Wd1", "Wd2", "Wd3",            # Omega_d, rad/s
     "dWd1", "dWd2", "dWd3",         # dOmega_d/dt, rad/s^2
     "e0", "e1", "e2", "e3",         # quaternion error of eq. (29)

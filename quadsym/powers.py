@@ -27,10 +27,26 @@ def sig(x, a):
         return x
     if a == 0.0:
         return ca.sign(x)
-    # |x|^a as exp(a log|x|): a third cheaper than pow() in the generated C, equal to it
-    # within a few ulp for the |x| <= ~1e3 that occur here, and exactly 0 at x = 0
-    # (log 0 = -inf, exp(-inf) = 0).
-    return ca.sign(x) * ca.exp(a * ca.log(ca.fabs(x)))
+    return ca.sign(x) * abs_power(ca.fabs(x), a)
+
+
+def abs_power(y, a):
+    """y^a for y >= 0 and a fixed a > 0, exactly 0 at y = 0, in the cheapest exact form.
+
+    Quarter-integer exponents below 1 (1/4, 1/2, 3/4 -- the paper's alpha_1) by square
+    roots: sqrt(sqrt(y)), sqrt(y), sqrt(y) sqrt(sqrt(y)) (within 2 ulp; a fraction of the
+    cost of exp/log).  Any other exponent as exp(a log y): a third cheaper than pow() in
+    the generated C, equal to it within a few ulp for the y <= ~1e3 that occur here, and
+    exactly 0 at y = 0 (log 0 = -inf, exp(-inf) = 0).
+    """
+    if a == 0.25:
+        return ca.sqrt(ca.sqrt(y))
+    if a == 0.5:
+        return ca.sqrt(y)
+    if a == 0.75:
+        r = ca.sqrt(y)
+        return r * ca.sqrt(r)   # not sqrt(y sqrt(y)): y^1.5 underflows for y < 1e-205
+    return ca.exp(a * ca.log(y))
 
 
 def sig_floored(x, a, floor):

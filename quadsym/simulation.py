@@ -13,7 +13,7 @@ import numpy as np
 
 from . import layout
 from .compile import NativeFunction
-from .controller import controller_function
+from .controller import controller_function, hoist_parameters
 from .integrators import INTEGRATORS, plant_step_function
 from .params import (CONTROLLER_THETA_NAMES, DISTURBANCE_MODES, OMEGA_D_MODES, ParameterError, Params, Vehicle,
                      controller_theta, plant_theta)
@@ -27,6 +27,11 @@ CSV_COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "q0", "q1", "q2", "q3", "wx
 COMPILE_FLAGS = ("-O3", "-fno-math-errno", "-fno-semantic-interposition")
 #: Largest run simulate() accepts (states, commands and diagnostics take ~900 bytes a sample).
 MAX_SAMPLES = 5_000_000
+#: Unrolled iterations per level of the mapaccum tower.  CasADi's default (10) gives
+#: five levels for 40,000 samples, and every level copies its block of results once
+#: more; 40 gives three levels and was measured ~20% faster (tests/benchmarks/
+#: bench_simulate.py; 200, 400 and 2000 no faster, and slower to compile).
+MAPACCUM_BASE = 40
 
 
 class SimulationError(RuntimeError):
@@ -62,6 +67,11 @@ class Trajectory:
         return _euler_np(self.q)
 
     @property
+    def desired_euler(self):
+        """(N, 3) phi_d, theta_d, psi_d (rad) of eq. (26), from the desired quaternion (27)."""
+        return _euler_np(self.aux[:, layout.aux_index("qd0"):layout.aux_index("qd3") + 1])
+
+    @property
     def n_clipped(self):
         return self.aux[:, layout.aux_index("n_clipped")]
 
@@ -82,7 +92,14 @@ class Trajectory:
 @lru_cache(maxsize=None)
 def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
                      with_disturbance=True):
-    """``cl_step(x, mem, t, ref, theta_c, theta_p) -> (x_next, mem_next, y)``, y = [w; aux]."""
+    """``(cl_step, cl_params)``: one closed-loop period split at the parameters.
+
+    ``cl_params(theta_c, theta_p) -> phi`` holds every parameter-only subexpression of the
+    controller and the plant period (:func:`quadsym.controller.hoist_parameters`);
+    ``cl_step(x, mem, t, ref, phi) -> (x_next, mem_next, y)``, y = [w; aux], the rest,
+    so a run evaluates cos(psi_d/2), beta_1^(1/r_2), J^-1 ... once, not every sample.
+    (With CVODES the plant is an MX integrator: phi is then just [theta_c; theta_p].)
+    """
     ctrl = controller_function(exponents, omega_d_mode, exact_floor)
     plant = plant_step_function(integrator, substeps, h_cvodes, with_disturbance)
     Sym = ca.SX if integrator == "rk4" else ca.MX
@@ -90,15 +107,24 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
     mem = Sym.sym("mem", layout.NMEM)
     t = Sym.sym("t")
     ref = Sym.sym("ref", layout.NREF)
-    thc = Sym.sym("theta_c", ctrl.size1_in(3))
-    thp = Sym.sym("theta_p", plant.size1_in(4))
-    w, mem_next, aux = ctrl(x, ref, mem, thc)
-    h = thc[CONTROLLER_THETA_NAMES.index("h")]
-    outs = [plant(x, w, t, h, thp), mem_next, ca.vertcat(w, aux)]
+    nc, npl = ctrl.size1_in(3), plant.size1_in(4)
+    thc, thp = Sym.sym("theta_c", nc), Sym.sym("theta_p", npl)
+    if Sym is ca.MX:   # the integrator is a black box: phi = [theta_c; theta_p]
+        phi = Sym.sym("phi", nc + npl)
+        phi_expr, thc_in, thp_in = ca.vertcat(thc, thp), phi[:nc], phi[nc:]
+    else:
+        thc_in, thp_in = thc, thp
+    w, mem_next, aux = ctrl(x, ref, mem, thc_in)
+    h = thc_in[CONTROLLER_THETA_NAMES.index("h")]
+    outs = [plant(x, w, t, h, thp_in), mem_next, ca.vertcat(w, aux)]
     if Sym is ca.SX:
-        outs = ca.cse(outs)  # common subexpressions across the four RK4 stages and controller
-    return ca.Function("cl_step", [x, mem, t, ref, thc, thp], outs,
-                       ["x", "mem", "t", "ref", "theta_c", "theta_p"], ["x_next", "mem_next", "y"])
+        # common subexpressions across the four RK4 stages and the controller, then the
+        # parameter-only ones out of the sample loop
+        phi, phi_expr, outs = hoist_parameters(outs, ca.vertcat(thc, thp))
+    cl_params = ca.Function("cl_params", [thc, thp], [phi_expr], ["theta_c", "theta_p"], ["phi"])
+    cl_step = ca.Function("cl_step", [x, mem, t, ref, phi], outs,
+                          ["x", "mem", "t", "ref", "phi"], ["x_next", "mem_next", "y"])
+    return cl_step, cl_params
 
 
 @lru_cache(maxsize=16)   # each entry holds a loaded library and n-sized parameter tiles
@@ -108,28 +134,30 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
 
     Returns ``run(x0, mem0, t (n,), ref (n, 3), theta_c, theta_p, X) -> Y`` that writes
     X (n, 13) = x_1 .. x_n into the given array and returns Y (n, 4 + NAUX); the memory
-    history is not kept.  Compiled: the generated C of the mapaccum is called through
-    ctypes on numpy buffers (:class:`NativeFunction`); otherwise CasADi's virtual machine
-    evaluates the same Function.
+    history is not kept.  The parameter-only part ``phi`` is evaluated once per run.
+    Compiled: the generated C of the mapaccum is called through ctypes on numpy buffers
+    (:class:`NativeFunction`); otherwise CasADi's virtual machine evaluates the same
+    Function.
     """
-    step = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
-                            with_disturbance)
-    F = step.mapaccum("closed_loop", n, [0, 1], [0, 1])
+    step, params = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
+                                    h_cvodes, with_disturbance)
+    F = step.mapaccum("closed_loop", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
     if compiled and integrator == "rk4":
         native = NativeFunction(F, flags=COMPILE_FLAGS)
-        tiled = threading.local()   # the parameters repeated n times (mapaccum maps them)
+        tiled = threading.local()   # phi repeated n times (mapaccum maps it)
 
         def run(x0, mem0, t, ref, thc, thp, X):
             th = np.concatenate([thc, thp])
             if not (hasattr(tiled, "th") and np.array_equal(tiled.th, th)):
-                if not hasattr(tiled, "c"):   # allocated once: refilling beats page faults
-                    tiled.c, tiled.p = np.empty((n, thc.size)), np.empty((n, thp.size))
+                phi = np.array(params(thc, thp)).reshape(-1)
+                if not hasattr(tiled, "phi"):   # allocated once: refilling beats page faults
+                    tiled.phi = np.empty((n, phi.size))
                     tiled.mem = np.empty((n, layout.NMEM))   # memory history, discarded
-                tiled.c[:], tiled.p[:], tiled.th = thc, thp, th
-            return native(x0, mem0, t, ref, tiled.c, tiled.p, out=[X, tiled.mem, None])[2]
+                tiled.phi[:], tiled.th = phi, th
+            return native(x0, mem0, t, ref, tiled.phi, out=[X, tiled.mem, None])[2]
     else:
         def run(x0, mem0, t, ref, thc, thp, X):
-            Xc, _, Y = F(x0, mem0, t[None, :], ref.T, thc, thp)
+            Xc, _, Y = F(x0, mem0, t[None, :], ref.T, params(thc, thp))
             X[:] = np.array(Xc).T
             return np.array(Y).T
     return run

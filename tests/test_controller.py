@@ -48,11 +48,15 @@ def test_step_sequence_matches_numpy_oracle_on_the_same_states(mode):
     c = Controller("ft", omega_d=mode)
     ref = Reference(omega_d=mode, wn=15.0)
     xs = np.column_stack([tr.p, tr.v, tr.q, tr.omega])
+    # The oracle forms q_d with (26)'s asin/atan and (27)'s trig, the controller with
+    # half-angle identities (equal to 3e-16); backward differences divide that by h and
+    # h^2 (measured: 1.1e-7 rad/s at w = 2.7 rad/s; filter 3.6e-10, zero 4e-13).
+    atol = 1e-6 if mode == "backward" else 1e-8
     for k in range(0, xs.shape[0]):
         w = c.step(xs[k], tr.ref[k])
         w_ref = ref.control(xs[k], tr.ref[k])
         assert w == pytest.approx(tr.w[k], rel=1e-12, abs=1e-9)  # simulator = Controller
-        assert w == pytest.approx(w_ref, rel=1e-9, abs=1e-7)     # = independent numpy
+        assert w == pytest.approx(w_ref, rel=1e-9, abs=atol)     # = independent numpy
 
 
 def test_reset_clears_memory():

@@ -82,3 +82,34 @@ def test_torque_authority_by_hand():
     assert auth == pytest.approx([d * T / 2, d * T / 2, kappa * T / b], rel=1e-9)
     amp = np.array(Scenario().disturbance_amplitude)
     assert (amp / auth)[0] > 1.5 and (amp / auth)[2] > 1.1   # 4.2's torque exceeds authority
+
+
+def test_trig_free_desired_quaternion_equals_26_then_27():
+    """desired_quaternion (half-angle identities) = euler_to_quaternion of (26)'s angles."""
+    from quadsym.desired_attitude import desired_quaternion, desired_quaternion_from_angles
+    mu, psi = ca.SX.sym("mu", 3), ca.SX.sym("psi")
+    f = ca.Function("f", [mu, psi], list(desired_quaternion(mu, 0.468, 9.81, psi)))
+    g = ca.Function("g", [mu, psi], list(desired_quaternion_from_angles(mu, 0.468, 9.81, psi)))
+    rng = np.random.default_rng(7)
+    worst_q = worst_T = 0.0
+    for _ in range(3000):
+        m = rng.uniform(-8.3, 8.3, 3) * 10.0 ** rng.uniform(-12, 0, 3)  # incl. tiny tilts
+        m[2] = rng.uniform(-8.3, 8.3)                                   # g - mu_z > 1.5
+        p = rng.uniform(-1.5, 1.5)
+        (Ta, qa), (Tb, qb) = f(m, p), g(m, p)
+        worst_T = max(worst_T, abs(float(Ta - Tb)) / float(Tb))
+        worst_q = max(worst_q, float(ca.mmax(ca.fabs(qa - qb))))
+        assert abs(float(ca.norm_2(qa)) - 1.0) < 1e-15
+    assert worst_T < 1e-15 and worst_q < 1e-15
+
+
+def test_desired_quaternion_has_no_trigonometry_of_the_state():
+    """The per-sample part of the step calls no sin/cos/asin/atan2 (only psi_d's pair, hoisted)."""
+    from quadsym.controller import controller_split
+    from quadsym.params import Gains
+    params_fn, step_fn = controller_split(Gains().exponents(), "filter")
+    ops = {step_fn.instruction_id(k) for k in range(step_fn.n_instructions())}
+    trig = {ca.OP_SIN, ca.OP_COS, ca.OP_ASIN, ca.OP_ATAN2, ca.OP_ATAN, ca.OP_ACOS, ca.OP_TAN}
+    assert not ops & trig
+    pops = {params_fn.instruction_id(k) for k in range(params_fn.n_instructions())}
+    assert {ca.OP_SIN, ca.OP_COS} <= pops

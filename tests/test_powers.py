@@ -3,7 +3,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from quadsym.powers import sat, sig, sig_floored
+from quadsym.powers import sat, sig, sig_floored, abs_power
 
 x = ca.SX.sym("x")
 
@@ -61,3 +61,25 @@ def test_bad_exponents_are_rejected():
         sat(x, 1.5)
     with pytest.raises(ValueError, match="floor"):
         sig_floored(x, 0.5, 0.0)
+
+
+@pytest.mark.parametrize("a", [0.25, 0.5, 0.75])
+def test_quarter_exponents_by_square_roots_equal_pow_within_an_ulp(a):
+    """abs_power's sqrt forms (used for alpha_1 = 3/4) against numpy's correctly rounded-ish pow."""
+    y = ca.SX.sym("y")
+    f = ca.Function("f", [y], [abs_power(y, a)])
+    assert a in (0.25, 0.5, 0.75) and "sqrt" in str(f(y)) and "exp" not in str(f(y))
+    rng = np.random.default_rng(3)
+    ys = np.concatenate([10.0 ** rng.uniform(-300, 3, 20000), rng.uniform(0, 1, 20000), [1.0, 4.0]])
+    got = np.array(f.map(ys.size)(ys)).ravel()
+    ref = ys ** a
+    ulp = np.abs(got - ref) / np.spacing(ref)
+    assert ulp.max() <= 2.0
+    assert float(f(0.0)) == 0.0 and float(f(1.0)) == 1.0
+
+
+def test_other_exponents_by_exp_log_are_exactly_zero_at_zero():
+    y = ca.SX.sym("y")
+    f = ca.Function("f", [y], [abs_power(y, 6 / 7)])
+    assert "exp" in str(f(y)) and float(f(0.0)) == 0.0
+    assert float(f(2.0)) == pytest.approx(2.0 ** (6 / 7), rel=4e-16)
