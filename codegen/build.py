@@ -101,13 +101,15 @@ def defined_symbols(objects):
                    if line.strip() and not line.endswith(":") and len(line.split()) == 3})
 
 
-def _struct_class(prefix, real):
+def _struct_class(prefix, real, n_derived):
     params = type(f"{prefix}_ctrl_params", (ctypes.Structure,),
                   {"_fields_": [(n, real) for n in CONTROLLER_THETA_NAMES]})
     ctrl = type(f"{prefix}_ctrl", (ctypes.Structure,), {"_fields_": [
         ("params", params), ("mem", real * layout.NMEM), ("aux", real * layout.NAUX),
         ("n_steps", ctypes.c_uint32), ("n_rejected", ctypes.c_uint32),
-        ("last_status", ctypes.c_int)]})
+        ("last_status", ctypes.c_int),
+        ("params_accepted", real * len(CONTROLLER_THETA_NAMES)),
+        ("derived", real * n_derived), ("derived_valid", ctypes.c_int)]})
     return ctrl
 
 
@@ -133,7 +135,8 @@ class CController:
         self.lib = ctypes.CDLL(str(self.library))
         self.real = ctypes.c_float if export.options.precision == "float" else ctypes.c_double
         self.dtype = np.float32 if export.options.precision == "float" else np.float64
-        Ctrl = _struct_class(export.prefix, self.real)
+        Ctrl = _struct_class(export.prefix, self.real,
+                             export.manifest["params_function"]["n_derived"])
         self._check_layout(Ctrl)
         self.ctrl = Ctrl()
         pre = export.prefix
@@ -161,14 +164,18 @@ class CController:
 
     def _check_layout(self, Ctrl):
         for fn in ("qs_harness_sizeof_ctrl", "qs_harness_offsetof_mem",
-                   "qs_harness_offsetof_aux", "qs_harness_offsetof_status"):
+                   "qs_harness_offsetof_aux", "qs_harness_offsetof_status",
+                   "qs_harness_offsetof_derived"):
             getattr(self.lib, fn).restype = ctypes.c_size_t
         got = (self.lib.qs_harness_sizeof_ctrl(), self.lib.qs_harness_offsetof_mem(),
-               self.lib.qs_harness_offsetof_aux(), self.lib.qs_harness_offsetof_status())
-        want = (ctypes.sizeof(Ctrl), Ctrl.mem.offset, Ctrl.aux.offset, Ctrl.last_status.offset)
+               self.lib.qs_harness_offsetof_aux(), self.lib.qs_harness_offsetof_status(),
+               self.lib.qs_harness_offsetof_derived())
+        want = (ctypes.sizeof(Ctrl), Ctrl.mem.offset, Ctrl.aux.offset, Ctrl.last_status.offset,
+                Ctrl.derived.offset)
         if got != want:
             raise BuildError(f"ctypes mirror of {self.export.prefix}_ctrl_t does not match the "
-                             f"C layout: C (sizeof, mem, aux, status) = {got}, ctypes = {want}")
+                             f"C layout: C (sizeof, mem, aux, status, derived) = {got}, "
+                             f"ctypes = {want}")
 
     @property
     def params(self):

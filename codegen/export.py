@@ -3,10 +3,13 @@
 :func:`export_c` writes, into ``out_dir``:
 
 ``<prefix>_ctrl_casadi.c/.h``
-    CasADi's C of :func:`quadsym.controller.controller_function` -- the very function
-    the Python reference (:class:`quadsym.Controller`) and the simulator evaluate --
-    named ``<prefix>_ctrl_casadi``, after the lexical rewrites of
-    :mod:`codegen.postprocess` (and, for float, the single-precision rewrite).
+    CasADi's C of the two halves of :func:`quadsym.controller.controller_split` -- the
+    very graph that :func:`quadsym.controller.controller_function`, the Python
+    reference (:class:`quadsym.Controller`) and the simulator evaluate:
+    ``<prefix>_ctrl_casadi_params`` (parameters -> their parameter-only terms, run when
+    the parameters change) and ``<prefix>_ctrl_casadi`` (one sample), after the
+    lexical rewrites of :mod:`codegen.postprocess` (and, for float, the
+    single-precision rewrite).
 ``<prefix>_ctrl.h/.c``
     The C API: ``<prefix>_ctrl_t`` (parameters + memory), ``_init`` / ``_reset`` /
     ``_step`` with the input checks and the safe output (templates in
@@ -34,7 +37,7 @@ import numpy as np
 
 import quadsym
 from quadsym import layout
-from quadsym.controller import QUATERNION_NORM_TOLERANCE, controller_function
+from quadsym.controller import QUATERNION_NORM_TOLERANCE, controller_function, controller_split
 from quadsym.params import (CONTROLLER_THETA_NAMES, CONTROLLERS, FILTER_WN_H_MAX, OMEGA_D_MODES, Params,
                             controller_theta)
 
@@ -142,10 +145,11 @@ def _literal(value, precision):
     return text + ("f" if precision == "float" else "")
 
 
-def _generate_casadi(f, precision, name):
+def _generate_casadi(functions, precision, name):
     with tempfile.TemporaryDirectory() as tmp:
         cg = ca.CodeGenerator(f"{name}.c", codegen_options(precision))
-        cg.add(f)
+        for f in functions:
+            cg.add(f)
         cg.generate(str(Path(tmp)) + "/")
         raw_c = Path(tmp, f"{name}.c").read_text()
         raw_h = Path(tmp, f"{name}.h").read_text()
@@ -197,16 +201,17 @@ def export_c(out_dir, controller="ft", precision="double", omega_d="filter", pre
     exponents = gains.exponents()
     cname = f"{opts.prefix}_ctrl_casadi"
     f = controller_function(exponents, opts.omega_d, config.exact_floor, name=cname)
+    params_fn, step_fn = controller_split(exponents, opts.omega_d, config.exact_floor, name=cname)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
 
-    raw_c, c_src, c_hdr = _generate_casadi(f, opts.precision, cname)
+    raw_c, c_src, c_hdr = _generate_casadi([step_fn, params_fn], opts.precision, cname)
     leftover = postprocess.double_math_calls(c_src) if opts.precision == "float" else []
     if leftover:
         raise ExportError(f"float export still calls double functions {leftover}")
 
-    model_sha = _sha256(f.serialize())
-    subs = _substitutions(opts, f, theta, exponents, model_sha)
+    model_sha = _sha256(step_fn.serialize() + params_fn.serialize())
+    subs = _substitutions(opts, step_fn, params_fn, theta, exponents, model_sha)
     files = {
         f"{cname}.c": c_src,
         f"{cname}.h": c_hdr,
@@ -235,8 +240,11 @@ def export_c(out_dir, controller="ft", precision="double", omega_d="filter", pre
         "generator": "quadsym export-c",
         "inputs_sha256": _sha256(json.dumps(inputs, sort_keys=True)),
         "inputs": inputs,
-        "function": {"name": cname, "n_instructions": f.n_instructions(), "sz_w": f.sz_w(),
-                     "sz_iw": f.sz_iw(), "sz_arg": f.sz_arg(), "sz_res": f.sz_res()},
+        "function": {"name": cname, "n_instructions": step_fn.n_instructions(),
+                     "sz_w": step_fn.sz_w(), "sz_iw": step_fn.sz_iw(),
+                     "sz_arg": step_fn.sz_arg(), "sz_res": step_fn.sz_res()},
+        "params_function": {"name": params_fn.name(), "n_derived": params_fn.size1_out(0),
+                            "n_instructions": params_fn.n_instructions()},
         "layout": {"state": list(layout.STATE_NAMES), "ref": list(layout.REF_NAMES),
                    "rotor": list(layout.ROTOR_NAMES), "mem": list(layout.MEM_NAMES),
                    "aux": list(layout.AUX_NAMES), "params": list(CONTROLLER_THETA_NAMES)},
@@ -265,7 +273,7 @@ def load_export(out_dir):
     return Export(out_dir, opts, man, theta, f)
 
 
-def _substitutions(opts, f, theta, exponents, model_sha):
+def _substitutions(opts, f, params_fn, theta, exponents, model_sha):
     P, pre, prec = opts.prefix.upper(), opts.prefix, opts.precision
     real = "float" if prec == "float" else "double"
     width = max(len(n) for n in CONTROLLER_THETA_NAMES)
@@ -292,5 +300,6 @@ def _substitutions(opts, f, theta, exponents, model_sha):
         param_pack="\n".join(pack), param_xmacro=" ".join(f"X({n})" for n in CONTROLLER_THETA_NAMES), aux_doc=aux_doc, zero=_literal(0.0, prec),
         half_pi=_literal(math.pi / 2, prec), filter_wn_h_max=_literal(FILTER_WN_H_MAX, prec),
         sz_arg=f.sz_arg(), sz_res=f.sz_res(), sz_iw=f.sz_iw(), sz_w=f.sz_w(),
+        nderived=params_fn.size1_out(0),
         iq=iq, iq1=iq + 1, iq2=iq + 2, iq3=iq + 3,
     )

@@ -4,7 +4,7 @@
  * Controller: finite-time (16), (32); Omega_d mode: filter; precision: double.
  * Exponents (structural, fixed at export): alpha_1 = 0.75, alpha_2 = 0.8571428571428571,
  * r_2 = 0.7142857142857143, r_3 = 0.4285714285714286.  Model hash (sha256 of the serialized CasADi function):
- * c8e6b6e704f8c051bb7afbfad268f9ddc37de73cf74a0b7fbafb32c21fd9cee0
+ * 8114047cc57d04a0ec227d38f4ac0a8929aafd40fb03814e03dc2610f40116ad
  *
  * Zhu, Du, Cheng & Chu, "Hovering control for quadrotor aircraft based on finite-time
  * control algorithm": position controller (16) -> desired thrust and attitude (26)-(27)
@@ -14,7 +14,8 @@
  * Usage:
  *     quadsym_ctrl_t ctrl;                  (static or on the stack; no heap)
  *     quadsym_ctrl_init(&ctrl);             (section 4 values, memory cleared)
- *     ctrl.params.K_px = 4.0;                 (optional: tune at run time)
+ *     ctrl.params.K_px = 4.0;                 (optional: tune at run time; taken,
+ *                                              checked, at the next step)
  *     rc = quadsym_ctrl_step(&ctrl, state, ref, rotor_speed);   (every h seconds)
  *
  * state = [p (3, m), v (3, m/s), q (4, scalar first, body -> inertial), Omega (3, rad/s)]
@@ -57,8 +58,9 @@ typedef double quadsym_real;
 #define QUADSYM_CTRL_NREF 3    /* desired position */
 #define QUADSYM_CTRL_NU 4      /* rotor speeds */
 #define QUADSYM_CTRL_NMEM 8    /* memory: init, mq0, mq1, mq2, mq3, mw1, mw2, mw3 */
-#define QUADSYM_CTRL_NAUX 28   /* diagnostics, see aux below */
+#define QUADSYM_CTRL_NAUX 30   /* diagnostics, see aux below */
 #define QUADSYM_CTRL_NPARAMS 25
+#define QUADSYM_CTRL_NDERIVED 32  /* parameter-only terms of the step (internal) */
 #define QUADSYM_CTRL_QUATERNION_NORM_TOLERANCE 0.1
 
 /* Return codes of quadsym_ctrl_step. */
@@ -114,35 +116,44 @@ struct quadsym_ctrl {
    *   [1] muy
    *   [2] muz
    *   [3] T_d
-   *   [4] phi_d
-   *   [5] theta_d
-   *   [6] qd0
-   *   [7] qd1
-   *   [8] qd2
-   *   [9] qd3
-   *   [10] Wd1
-   *   [11] Wd2
-   *   [12] Wd3
-   *   [13] dWd1
-   *   [14] dWd2
-   *   [15] dWd3
-   *   [16] e0
-   *   [17] e1
-   *   [18] e2
-   *   [19] e3
-   *   [20] tau1_cmd
-   *   [21] tau2_cmd
-   *   [22] tau3_cmd
-   *   [23] T
-   *   [24] tau1
-   *   [25] tau2
-   *   [26] tau3
-   *   [27] n_clipped
+   *   [4] qd0
+   *   [5] qd1
+   *   [6] qd2
+   *   [7] qd3
+   *   [8] qt0
+   *   [9] qt1
+   *   [10] qt2
+   *   [11] qt3
+   *   [12] Wd1
+   *   [13] Wd2
+   *   [14] Wd3
+   *   [15] dWd1
+   *   [16] dWd2
+   *   [17] dWd3
+   *   [18] e0
+   *   [19] e1
+   *   [20] e2
+   *   [21] e3
+   *   [22] tau1_cmd
+   *   [23] tau2_cmd
+   *   [24] tau3_cmd
+   *   [25] T
+   *   [26] tau1
+   *   [27] tau2
+   *   [28] tau3
+   *   [29] n_clipped
    */
   quadsym_real aux[QUADSYM_CTRL_NAUX];
   uint32_t n_steps;     /* successful steps since reset (wraps modulo 2^32) */
   uint32_t n_rejected;  /* rejected steps since reset (wraps modulo 2^32) */
   int last_status;      /* return code of the last step */
+  /* Internal (written by init and step only): the parameters last accepted and the
+     parameter-only terms of the step computed from them (cos(psi_d/2),
+     beta_1^(1/r_2), 4 b, ...).  The step compares params with params_accepted and
+     re-validates and recomputes only when they differ. */
+  quadsym_real params_accepted[QUADSYM_CTRL_NPARAMS];
+  quadsym_real derived[QUADSYM_CTRL_NDERIVED];
+  int derived_valid;
 };
 
 /** Parameters of the paper's section 4, memory cleared. */

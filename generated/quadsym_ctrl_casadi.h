@@ -35,6 +35,24 @@ int quadsym_ctrl_casadi_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define quadsym_ctrl_casadi_SZ_RES 3
 #define quadsym_ctrl_casadi_SZ_IW 0
 #define quadsym_ctrl_casadi_SZ_W 0
+int quadsym_ctrl_casadi_params(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int quadsym_ctrl_casadi_params_checkout(void);
+void quadsym_ctrl_casadi_params_release(int mem);
+void quadsym_ctrl_casadi_params_incref(void);
+void quadsym_ctrl_casadi_params_decref(void);
+casadi_int quadsym_ctrl_casadi_params_n_in(void);
+casadi_int quadsym_ctrl_casadi_params_n_out(void);
+casadi_real quadsym_ctrl_casadi_params_default_in(casadi_int i);
+const char* quadsym_ctrl_casadi_params_name_in(casadi_int i);
+const char* quadsym_ctrl_casadi_params_name_out(casadi_int i);
+const casadi_int* quadsym_ctrl_casadi_params_sparsity_in(casadi_int i);
+const casadi_int* quadsym_ctrl_casadi_params_sparsity_out(casadi_int i);
+int quadsym_ctrl_casadi_params_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int quadsym_ctrl_casadi_params_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define quadsym_ctrl_casadi_params_SZ_ARG 1
+#define quadsym_ctrl_casadi_params_SZ_RES 1
+#define quadsym_ctrl_casadi_params_SZ_IW 0
+#define quadsym_ctrl_casadi_params_SZ_W 0
 void quadsym_ctrl_casadi_casadi_version(int* major, int* minor, int* patch);
 int quadsym_ctrl_casadi_casadi_int_size(void);
 int quadsym_ctrl_casadi_casadi_real_size(void);

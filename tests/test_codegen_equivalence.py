@@ -147,6 +147,41 @@ def test_parameters_are_tunable_at_run_time(exports):
         assert w.min() >= theta[IDX["omega_min"]] and w.max() <= theta[IDX["omega_max"]]
 
 
+def test_parameter_changes_mid_run_take_effect_and_bad_ones_leave_the_memory(exports):
+    """The step caches the parameter-only terms and refreshes them when params change:
+    a change between two steps acts at the next step (memory carried); a bad value is
+    rejected (rc 5, safe output, memory and diagnostics kept) at every step until it is
+    undone, after which the run continues as if it had never been set."""
+    X, R = random_inputs(300, seed=21)
+    c = exports["double"]
+    py = quadsym.Controller()
+    f = py.function
+    th0 = py.theta.copy()
+    th1 = th0.copy()
+    th1[IDX["K_px"]], th1[IDX["psi_d"]] = 2.5, 0.4
+    c.init()
+    mem = np.zeros(layout.NMEM)
+    for k in range(300):
+        th = th1 if 100 <= k < 200 else th0
+        if k == 100:
+            c.params.K_px, c.params.psi_d = 2.5, 0.4
+        if k == 200:
+            c.params.K_px, c.params.psi_d = th0[IDX["K_px"]], th0[IDX["psi_d"]]
+        if k in (150, 151, 152):     # a bad value for three steps, then undone
+            saved_mem, saved_aux = c.mem.copy(), c.aux.copy()
+            c.params.K_pz = 8.0           # K_pz + K_dz > g (Remark 2)
+            rc, w = c.step(X[k], R[k])
+            assert rc == build.ERR_PARAMS and np.array_equal(w, np.zeros(4))
+            assert np.array_equal(c.mem, saved_mem) and np.array_equal(c.aux, saved_aux, equal_nan=True)
+            c.params.K_pz = th0[IDX["K_pz"]]
+        rc, w = c.step(X[k], R[k])
+        w_ref, mem, _ = f(X[k], R[k], mem, th)
+        mem = np.array(mem).ravel()
+        assert rc == 0
+        assert np.array_equal(w, np.array(w_ref).ravel()), k
+        assert np.array_equal(c.mem, mem), k
+
+
 def test_init_loads_the_paper_values_and_reset_clears_memory(exports):
     for prec, c in exports.items():
         c.init()
@@ -366,7 +401,7 @@ def test_no_heap_no_mutable_globals(exports, prec):
     objs = exports[prec].objects
     und = set(undefined_symbols(objs))
     assert not und & FORBIDDEN
-    assert und <= DOUBLE_MATH | {s + "f" for s in DOUBLE_MATH} | {"quadsym_ctrl_casadi"}
+    assert und <= DOUBLE_MATH | {s + "f" for s in DOUBLE_MATH} | {"quadsym_ctrl_casadi", "quadsym_ctrl_casadi_params"}
     out = build._run(["nm", *objs]).stdout
     kinds = {line.split()[-2] for line in out.splitlines() if len(line.split()) == 3}
     assert not kinds & set("DdBbCG"), f"writable data in the export: {kinds}"

@@ -23,6 +23,7 @@ size_t qs_harness_sizeof_ctrl(void) { return sizeof(qs_ctrl); }
 size_t qs_harness_offsetof_mem(void) { return offsetof(qs_ctrl, mem); }
 size_t qs_harness_offsetof_aux(void) { return offsetof(qs_ctrl, aux); }
 size_t qs_harness_offsetof_status(void) { return offsetof(qs_ctrl, last_status); }
+size_t qs_harness_offsetof_derived(void) { return offsetof(qs_ctrl, derived); }
 
 /* n steps with the memory carried in c: states (n x NX), refs (n x NREF) row-major;
  * writes rotor speeds (n x NU), memory after each step (n x NMEM, may be NULL),
@@ -63,20 +64,25 @@ double qs_harness_bench(qs_ctrl *c, const qs_real *states, const qs_real *refs, 
          / (double)n_steps;
 }
 
-/* The generated CasADi function alone (no input checks, no packing, no copies), on the
- * same inputs with the default parameters in theta: the cost of the mathematics. */
+/* The generated CasADi step alone (no input checks, no copies), on the same inputs with
+ * the parameter-only terms computed once from theta beforehand: the cost of the
+ * mathematics of one sample. */
 double qs_harness_bench_raw(const qs_real *theta, const qs_real *states, const qs_real *refs,
                             long n_inputs, long n_steps, qs_real *w_out) {
   struct timespec t0, t1;
   long k, j = 0;
   qs_real mem[QS_CAT(QS_PREFIX_UPPER, _CTRL_NMEM)] = {0}, aux[QS_CAT(QS_PREFIX_UPPER, _CTRL_NAUX)];
   qs_real mem_next[QS_CAT(QS_PREFIX_UPPER, _CTRL_NMEM)];
+  qs_real derived[QS_CAT(QS_PREFIX_UPPER, _CTRL_NDERIVED)];
   int i;
   const qs_real *arg[4];
   qs_real *res[3];
   volatile int sink = 0;
+  arg[0] = theta;
+  res[0] = derived;
+  if (QS(_ctrl_casadi_params)(arg, res, NULL, NULL, 0) != 0) return -1.0;
   arg[2] = mem;
-  arg[3] = theta;
+  arg[3] = derived;
   res[0] = w_out;
   res[1] = mem_next;
   res[2] = aux;
