@@ -14,9 +14,19 @@ carried):
 * ``C via ctypes``: one ctypes call of the C step per sample (what a Python caller of
   the library pays).
 
+With ``--breakdown``, two more builds say where the double step's time goes:
+
+* ``PD baseline``: the export of the PD controller of Remark 3 -- the same step with
+  every exponent 1, i.e. without the fractional powers;
+* ``FT, powers made free``: the FT export with its ``exp``/``log`` calls replaced by
+  the identity.  Its numbers are WRONG (it is never used for anything but this
+  timing); it is a lower bound on what any faster implementation of the 9
+  ``|x|^a = exp(a log|x|)`` could give.
+
 Each figure is the best of ``--repeat`` runs (the machine is shared).  Not a test.
 """
 import argparse
+import re
 import sys
 import tempfile
 import time
@@ -42,11 +52,25 @@ def _per_call(fn, n):
     return (time.perf_counter() - t0) / n * 1e9
 
 
+def _breakdown_builds(tmp):
+    """(name, CController) for the PD export and the FT export with free powers."""
+    pd = export_c(tmp / "pd", controller="pd", vectors=False)
+    yield "C double, PD baseline (no fractional powers)", CController(pd)
+    free = export_c(tmp / "free", vectors=False)
+    src = free.path("_ctrl_casadi.c")
+    text, n = re.subn(r"(?<![\w.])(exp|log)\((\w+)\)", r"(\2)", src.read_text())
+    src.write_text(text)
+    assert n > 0, "no exp/log calls found to replace"
+    yield "C double, FT with exp/log made free (WRONG numbers)", CController(free)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m codegen.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=2_000_000, help="C steps per run")
     ap.add_argument("--python-steps", type=int, default=20_000, help="Python calls per run")
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--breakdown", action="store_true",
+                    help="also time the PD step and the FT step with its powers made free")
     args = ap.parse_args(argv)
 
     tr = simulate(duration=40.0)
@@ -66,6 +90,11 @@ def main(argv=None):
         for prec, c in ctrls.items():
             rows.append((f"  of which CasADi function alone ({prec})",
                          _best(lambda c=c: c.bench_raw(X, R, args.steps), args.repeat)))
+        if args.breakdown:
+            for name, c in _breakdown_builds(Path(tmp)):
+                c.init()
+                rows.append((name, _best(lambda c=c: (c.init(), c.bench(X, R, args.steps))[1],
+                                         args.repeat)))
         py = quadsym.Controller()
         f, theta = py.function, py.theta
         n = args.python_steps

@@ -108,7 +108,7 @@ def _struct_class(prefix, real, n_derived):
         ("params", params), ("mem", real * layout.NMEM), ("aux", real * layout.NAUX),
         ("n_steps", ctypes.c_uint32), ("n_rejected", ctypes.c_uint32),
         ("last_status", ctypes.c_int),
-        ("params_accepted", real * len(CONTROLLER_THETA_NAMES)),
+        ("params_accepted", params),
         ("derived", real * n_derived), ("derived_valid", ctypes.c_int)]})
     return ctrl
 

@@ -154,6 +154,9 @@ def _generate_casadi(functions, precision, name):
         raw_c = Path(tmp, f"{name}.c").read_text()
         raw_h = Path(tmp, f"{name}.h").read_text()
     c_src = postprocess.mark_parameters_used(raw_c)
+    c_src, n_rewrites = postprocess.assume_nonnull_io(c_src)
+    if n_rewrites == 0:   # a CasADi that writes its element access differently
+        raise ExportError("assume_nonnull_io found no CasADi element accesses to rewrite")
     if precision == "float":
         c_src = postprocess.to_single_precision(c_src)
         raw_h_f = postprocess.to_single_precision(raw_h)

@@ -11,7 +11,12 @@ by the tests (``nm`` on the object, compilation with ``-Wdouble-promotion
 * :func:`mark_parameters_used` adds ``(void)name;`` for every parameter at the top of
   every multi-line function definition (a no-op statement);
 * :func:`to_single_precision` renames the C99 <math.h> functions to their ``f``
-  variants and gives every floating literal the ``f`` suffix.
+  variants and gives every floating literal the ``f`` suffix;
+* :func:`assume_nonnull_io` drops CasADi's per-element NULL tests on the inputs and
+  outputs (``arg[3]? arg[3][9] : 0`` -> ``arg[3][9]``, ``if (res[1]!=0) res[1][0]=``
+  -> ``res[1][0]=``): the only caller, the step of ``<prefix>_ctrl.c``, passes every
+  input and output (measured ~4 % of the step; the generated functions' contract is
+  stated in the header).
 """
 import re
 
@@ -59,6 +64,23 @@ def to_single_precision(src):
         s = _CALL.sub(lambda m: m.group(1) + "f(", s)
         return _LITERAL.sub(lambda m: m.group(1) + "f", s)
     return _on_code(src, code)
+
+
+_ARG_OR_ZERO = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
+_RES_IF_SET = re.compile(r"if \(res\[(\d+)\]!=0\) (res\[\1\]\[\d+\]=)")
+
+
+def assume_nonnull_io(src):
+    """Remove the NULL tests of every input/output element; returns ``(src, n_rewrites)``."""
+    n = 0
+
+    def code(s):
+        nonlocal n
+        s, a = _ARG_OR_ZERO.subn(r"arg[\1][\2]", s)
+        s, b = _RES_IF_SET.subn(r"\2", s)
+        n += a + b
+        return s
+    return _on_code(src, code), n
 
 
 def double_math_calls(src):

@@ -140,7 +140,7 @@ void quadsym_ctrl_init(quadsym_ctrl_t *c) {
   int i;
   if (c == NULL) return;
   c->params = quadsym_ctrl_defaults;
-  for (i = 0; i < QUADSYM_CTRL_NPARAMS; ++i) c->params_accepted[i] = 0.0;
+  c->params_accepted = quadsym_ctrl_defaults;
   for (i = 0; i < QUADSYM_CTRL_NDERIVED; ++i) c->derived[i] = 0.0;
   c->derived_valid = 0;
   quadsym_ctrl_reset(c);
@@ -161,17 +161,18 @@ static int quadsym_ctrl_check_input(const quadsym_real state[13], const quadsym_
    last accepted (NaN always differs), validates them all and recomputes the
    parameter-only terms with the generated quadsym_ctrl_casadi_params.  Unchanged
    parameters cost NPARAMS comparisons. */
+#define QUADSYM_CTRL_DIFFERS(name) | (p->name != a->name)
 static int quadsym_ctrl_update_params(quadsym_ctrl_t *c) {
   quadsym_real theta[QUADSYM_CTRL_NPARAMS];
   quadsym_real work[QUADSYM_CTRL_P_SZ_W > 0 ? QUADSYM_CTRL_P_SZ_W : 1];
   casadi_int iwork[QUADSYM_CTRL_P_SZ_IW > 0 ? QUADSYM_CTRL_P_SZ_IW : 1];
   const quadsym_real *arg[QUADSYM_CTRL_P_SZ_ARG];
   quadsym_real *res[QUADSYM_CTRL_P_SZ_RES];
-  int i, changed = !c->derived_valid;
-  quadsym_ctrl_pack(&c->params, theta);
-  for (i = 0; i < QUADSYM_CTRL_NPARAMS; ++i) changed |= (theta[i] != c->params_accepted[i]);
-  if (!changed) return QUADSYM_CTRL_OK;
+  const quadsym_ctrl_params_t *p = &c->params, *a = &c->params_accepted;
+  int i;
+  if (c->derived_valid && !(0 QUADSYM_CTRL_PARAMS(QUADSYM_CTRL_DIFFERS))) return QUADSYM_CTRL_OK;
   c->derived_valid = 0;
+  quadsym_ctrl_pack(p, theta);
   if (!quadsym_ctrl_all_finite(theta, QUADSYM_CTRL_NPARAMS)) return QUADSYM_CTRL_ERR_PARAMS;
   if (!quadsym_ctrl_params_in_range(&c->params)) return QUADSYM_CTRL_ERR_PARAMS;
   for (i = 0; i < QUADSYM_CTRL_P_SZ_ARG; ++i) arg[i] = NULL;
@@ -180,7 +181,7 @@ static int quadsym_ctrl_update_params(quadsym_ctrl_t *c) {
   res[0] = c->derived;
   if (quadsym_ctrl_casadi_params(arg, res, iwork, work, 0) != 0) return QUADSYM_CTRL_ERR_INTERNAL;
   if (!quadsym_ctrl_all_finite(c->derived, QUADSYM_CTRL_NDERIVED)) return QUADSYM_CTRL_ERR_PARAMS;
-  for (i = 0; i < QUADSYM_CTRL_NPARAMS; ++i) c->params_accepted[i] = theta[i];
+  c->params_accepted = c->params;
   c->derived_valid = 1;
   return QUADSYM_CTRL_OK;
 }

@@ -4,7 +4,7 @@
  * Controller: finite-time (16), (32); Omega_d mode: filter; precision: double.
  * Exponents (structural, fixed at export): alpha_1 = 0.75, alpha_2 = 0.8571428571428571,
  * r_2 = 0.7142857142857143, r_3 = 0.4285714285714286.  Model hash (sha256 of the serialized CasADi function):
- * 8114047cc57d04a0ec227d38f4ac0a8929aafd40fb03814e03dc2610f40116ad
+ * dc0253403a1a23b387ed5e932ccfc797b6fa59d90af621c90eee39d2e9e363fe
  *
  * Zhu, Du, Cheng & Chu, "Hovering control for quadrotor aircraft based on finite-time
  * control algorithm": position controller (16) -> desired thrust and attitude (26)-(27)
@@ -37,6 +37,11 @@
  * omega_min is not a valid limit, i.e. not finite or not in [0, omega_max)) -- leaves mem and aux unchanged, stores the
  * code in last_status and counts it in n_rejected.  What to do next (retry, land,
  * disarm) is the caller's decision.
+ *
+ * quadsym_ctrl_casadi.c holds CasADi's code of the step and of its parameter-only
+ * terms; those two functions are internal to this API (they need every input and
+ * output pointer: CasADi's NULL-means-zeros convention is removed, see
+ * codegen/postprocess.py in quadsym).
  *
  * Threads: all state is in the struct; the functions are reentrant for distinct structs.
  * Do not compile with -ffast-math / -ffinite-math-only (the NaN checks would be
@@ -151,7 +156,7 @@ struct quadsym_ctrl {
      parameter-only terms of the step computed from them (cos(psi_d/2),
      beta_1^(1/r_2), 4 b, ...).  The step compares params with params_accepted and
      re-validates and recomputes only when they differ. */
-  quadsym_real params_accepted[QUADSYM_CTRL_NPARAMS];
+  quadsym_ctrl_params_t params_accepted;
   quadsym_real derived[QUADSYM_CTRL_NDERIVED];
   int derived_valid;
 };

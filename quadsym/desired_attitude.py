@@ -38,7 +38,7 @@ def desired_quaternion(mu, m, g, psi_d):
     sin phi_d = -c / n with n = sqrt(a^2 + b^2 + c^2) = T_d / m.  So, with
     rho = sqrt(a^2 + b^2), cos theta_d = b / rho and cos phi_d = rho / n (both > 0:
     |phi_d|, |theta_d| < pi/2), and the half angles that (27) needs follow from
-    cos(x/2) = sqrt((1 + cos x) / 2) >= sqrt(1/2) and sin(x/2) = sin x / (2 cos(x/2)).
+    cos(x/2) = sqrt((1 + cos x) / 2) >= sqrt(1/2) and sin(x/2) = sin x cos(x/2) / (1 + cos x).
     Equal to euler_to_quaternion(phi_d, theta_d, psi_d) of :func:`desired_thrust_attitude`
     (tested to rounding); four square roots and divisions instead of asin, atan2 and
     two sin/cos pairs, with derivatives bounded everywhere (b > 0), so AD through it
@@ -52,10 +52,12 @@ def desired_quaternion(mu, m, g, psi_d):
     rho2 = a ** 2 + b ** 2
     rho = ca.sqrt(rho2)
     n = ca.sqrt(rho2 + c ** 2)          # >= rho also after rounding
-    cf = ca.sqrt((n + rho) / (2 * n))   # cos(phi_d / 2)
-    sf = -c / (2 * n * cf)              # sin(phi_d / 2)
+    # sin(x/2) = sin x / (2 cos(x/2)) = sin x cos(x/2) / (1 + cos x): the division then
+    # runs beside the square root instead of after it (shorter dependency chain)
+    cf = ca.sqrt((n + rho) / (2 * n))    # cos(phi_d / 2)
+    sf = (-c / (n + rho)) * cf           # sin(phi_d / 2)
     ct = ca.sqrt((rho + b) / (2 * rho))  # cos(theta_d / 2)
-    st = a / (2 * rho * ct)             # sin(theta_d / 2)
+    st = (a / (rho + b)) * ct            # sin(theta_d / 2)
     q_d = ca.vertcat(
         cf * ct * ch + sf * st * sh,
         sf * ct * ch - cf * st * sh,

@@ -269,6 +269,13 @@ class Scenario:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         starts = np.array([t0 for t0, _ in self.references[1:]])
         positions = np.array([pos for _, pos in self.references])
+        if t.ndim == 1 and t.size > 1 and np.all(t[1:] >= t[:-1]):
+            # sorted times (a simulation grid): fill one slice per segment
+            out = np.empty((t.size, 3))
+            edges = [0, *np.searchsorted(t, starts, side="right"), t.size]
+            for k, pos in enumerate(positions):
+                out[edges[k]:edges[k + 1]] = pos
+            return out
         return positions[np.searchsorted(starts, t, side="left")]   # starts strictly before t
 
     def initial_state(self):

@@ -30,3 +30,21 @@ def test_unused_parameters_are_marked_used():
     assert "void f_release(int mem) {\n  (void)mem;\n}" in out
     assert "int f_checkout(void) {\n  return 0;" in out
     assert "{ return x*x;}" in out and "  if (a) {\n" in out
+
+
+def test_nonnull_io_drops_the_element_null_tests_only():
+    from codegen.postprocess import assume_nonnull_io
+    src = ("  a00=arg[3]? arg[3][9] : 0;\n"
+           "  a01=arg[12]? arg[12][0] : 0;\n"
+           "  if (res[1]!=0) res[1][0]=a45;\n"
+           "  /* arg[3]? arg[3][9] : 0 in a comment stays */\n"
+           "  w=arg[0]? arg[1][2] : 0;\n"          # not the pattern (different pointers)
+           "  if (res[0]!=0) casadi_copy(w0, 3, res[0]);\n")
+    out, n = assume_nonnull_io(src)
+    assert n == 3
+    assert out == ("  a00=arg[3][9];\n"
+                   "  a01=arg[12][0];\n"
+                   "  res[1][0]=a45;\n"
+                   "  /* arg[3]? arg[3][9] : 0 in a comment stays */\n"
+                   "  w=arg[0]? arg[1][2] : 0;\n"
+                   "  if (res[0]!=0) casadi_copy(w0, 3, res[0]);\n")
