@@ -8,6 +8,7 @@
  */
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
 
 #include "quadsym_ctrl.h"
 #include "quadsym_ctrl_casadi.h"
@@ -62,11 +63,20 @@ static const quadsym_ctrl_params_t quadsym_ctrl_defaults = {
   .filter_zeta = 1.0,
 };
 
-/* 1 if no element is NaN or +-Inf (branch-free: one test per array, not per element). */
+/* 1 if no element is NaN or +-Inf.  v - v is +0 for every finite v and NaN for NaN and
+   +-Inf, and a sum with a NaN term is NaN: four independent sums, one test per array
+   (a third of the instructions of one isfinite() test per element, measured). */
 static int quadsym_ctrl_all_finite(const quadsym_real *v, int n) {
-  int i, bad = 0;
-  for (i = 0; i < n; ++i) bad |= !isfinite(v[i]);
-  return !bad;
+  quadsym_real s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+  int i;
+  for (i = 0; i + 3 < n; i += 4) {
+    s0 += v[i] - v[i];
+    s1 += v[i + 1] - v[i + 1];
+    s2 += v[i + 2] - v[i + 2];
+    s3 += v[i + 3] - v[i + 3];
+  }
+  for (; i < n; ++i) s0 += v[i] - v[i];
+  return (s0 + s1) + (s2 + s3) == 0.0;
 }
 
 /* Parameters in the order of quadsym.params.CONTROLLER_THETA_NAMES. */
@@ -160,8 +170,7 @@ static int quadsym_ctrl_check_input(const quadsym_real state[13], const quadsym_
 /* Brings c->derived up to date with c->params: if any parameter differs from the ones
    last accepted (NaN always differs), validates them all and recomputes the
    parameter-only terms with the generated quadsym_ctrl_casadi_params.  Unchanged
-   parameters cost NPARAMS comparisons. */
-#define QUADSYM_CTRL_DIFFERS(name) | (p->name != a->name)
+   parameters cost one memcmp of the struct. */
 static int quadsym_ctrl_update_params(quadsym_ctrl_t *c) {
   quadsym_real theta[QUADSYM_CTRL_NPARAMS];
   quadsym_real work[QUADSYM_CTRL_P_SZ_W > 0 ? QUADSYM_CTRL_P_SZ_W : 1];
@@ -170,7 +179,9 @@ static int quadsym_ctrl_update_params(quadsym_ctrl_t *c) {
   quadsym_real *res[QUADSYM_CTRL_P_SZ_RES];
   const quadsym_ctrl_params_t *p = &c->params, *a = &c->params_accepted;
   int i;
-  if (c->derived_valid && !(0 QUADSYM_CTRL_PARAMS(QUADSYM_CTRL_DIFFERS))) return QUADSYM_CTRL_OK;
+  /* bytes, not values: a NaN parameter (never accepted) always differs, and so does -0
+     from +0 (a harmless re-validation) */
+  if (c->derived_valid && memcmp(p, a, sizeof *p) == 0) return QUADSYM_CTRL_OK;
   c->derived_valid = 0;
   quadsym_ctrl_pack(p, theta);
   if (!quadsym_ctrl_all_finite(theta, QUADSYM_CTRL_NPARAMS)) return QUADSYM_CTRL_ERR_PARAMS;

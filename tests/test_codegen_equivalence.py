@@ -401,7 +401,9 @@ def test_no_heap_no_mutable_globals(exports, prec):
     objs = exports[prec].objects
     und = set(undefined_symbols(objs))
     assert not und & FORBIDDEN
-    assert und <= DOUBLE_MATH | {s + "f" for s in DOUBLE_MATH} | {"quadsym_ctrl_casadi", "quadsym_ctrl_casadi_params"}
+    allowed = DOUBLE_MATH | {s + "f" for s in DOUBLE_MATH} | {"memcmp"} \
+        | {"quadsym_ctrl_casadi", "quadsym_ctrl_casadi_params"}   # memcmp: parameter-change test
+    assert und <= allowed
     out = build._run(["nm", *objs]).stdout
     kinds = {line.split()[-2] for line in out.splitlines() if len(line.split()) == 3}
     assert not kinds & set("DdBbCG"), f"writable data in the export: {kinds}"
