@@ -41,6 +41,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from . import campaign_kernel, faults
+from .simulation import MAX_SAMPLES
 from .params import (CONTROLLERS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig, Params,
                      controller_theta, plant_theta)
 
@@ -232,6 +233,9 @@ class CampaignSpec:
             raise CampaignError(f"kernel = {self.kernel!r} must be one of {campaign_kernel.KERNELS}")
         if self.n_samples < 1:
             raise CampaignError(f"duration * rate = {self.duration * self.rate_hz!r} must be >= 1 sample")
+        if self.n_samples > MAX_SAMPLES:
+            raise CampaignError(f"duration * rate = {self.n_samples} samples per run must be <= "
+                                f"{MAX_SAMPLES:,} (as quadsym.simulate; a run would not end)")
         if self.criteria.hold >= self.duration:
             raise CampaignError(f"hold = {self.criteria.hold!r} s must be < duration = {self.duration!r} s")
         d = dict(self.knobs)
