@@ -124,3 +124,33 @@ def test_random_states_match_numpy_oracle(x, ref, kind, mode):
         xk[6:10] /= np.linalg.norm(xk[6:10])
         w, w_ref = c.step(xk, ref), r.control(xk, np.array(ref))
         assert w == pytest.approx(w_ref, rel=1e-9, abs=1e-6)
+
+
+@pytest.mark.parametrize("mode", ["filter", "backward", "exact", "zero"])
+def test_split_step_is_the_controller_bit_for_bit(mode):
+    """step_fn(x, ref, mem, params_fn(theta)) == controller_function(x, ref, mem, theta)
+    exactly, and only params_fn sees theta (the hoisting of quadsym.controller)."""
+    import casadi as ca
+    from quadsym.controller import controller_function, controller_split
+    from quadsym.params import Gains
+    ex = Gains().exponents()
+    params_fn, step_fn = controller_split(ex, mode)
+    f = controller_function(ex, mode)
+    assert step_fn.name_in() == ["x", "ref", "mem", "phi"]
+    c = Controller("ft", omega_d=mode)
+    rng = np.random.default_rng(5)
+    theta = c.theta.copy()
+    theta[list(CONTROLLER_THETA_NAMES).index("psi_d")] = 0.3
+    phi = params_fn(theta)
+    x0 = Params().scenario.initial_state()
+    mem = np.zeros(8)
+    for _ in range(200):
+        x = x0 + rng.normal(0, 0.2, 13)
+        x[6:10] /= np.linalg.norm(x[6:10])
+        r = rng.normal(0, 2, 3)
+        a, b = f(x, r, mem, theta), step_fn(x, r, mem, phi)
+        for u, v in zip(a, b):
+            assert np.array_equal(np.array(u), np.array(v))
+        mem = np.array(a[1]).ravel()
+    assert not step_fn.has_free() and not params_fn.has_free()
+    assert params_fn.size1_out(0) == phi.numel() and isinstance(phi, ca.DM)
