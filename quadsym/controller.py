@@ -4,8 +4,11 @@ position (16) -> desired thrust and attitude (26)-(27) -> Omega_d (omega_d.py) -
 quaternion error (29) -> attitude torque (32) -> rotor speeds from (10), clipped.
 
 The function ``quadsym_ctrl_step(x[13], ref[3], mem[8], theta[25]) -> (w[4], mem[8],
-aux[28])`` is what the simulator, the C export and the analysis all call; orders are in
-:mod:`quadsym.layout` and :data:`quadsym.params.CONTROLLER_THETA_NAMES`.
+aux[30])`` is what the simulator, the C export and the analysis all call; orders are in
+:mod:`quadsym.layout` and :data:`quadsym.params.CONTROLLER_THETA_NAMES`.  It is built in
+two halves (:func:`controller_split`): the parameter-only terms ``phi = params_fn(theta)``
+and the per-sample rest ``step_fn(x, ref, mem, phi)``, which the C export and the
+simulator evaluate separately (once per parameter change / every sample).
 """
 from dataclasses import replace
 from functools import lru_cache
@@ -78,7 +81,7 @@ def controller_expressions(x, ref, mem, th, exponents, omega_d_mode, exact_floor
 
 
 def hoist_parameters(outputs, theta, phi_name="phi"):
-    """Split expressions ``outputs`` of some symbols and ``theta`` into a parameter-only part and the rest.
+    """Split expressions of some symbols and ``theta`` into a parameter-only part and the rest.
 
     CasADi's ``extract_parametric`` collects every subexpression of ``outputs`` that
     depends on ``theta`` alone (cos(psi_d/2), beta_1^(1/r_2), the mixer's 4 b, ... and,
@@ -92,7 +95,7 @@ def hoist_parameters(outputs, theta, phi_name="phi"):
                                                          "prefix": f"{phi_name}_"})
     deps = [i for i, o in enumerate(ret) if ca.depends_on(o, theta)]
     if deps:
-        raise AssertionError(f"outputs {deps} still depend on theta after extraction")
+        raise RuntimeError(f"outputs {deps} still depend on theta after extract_parametric")
     return ca.vertcat(*syms), ca.vertcat(*par), ret
 
 
