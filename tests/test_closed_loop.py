@@ -150,3 +150,18 @@ def test_zero_size_step_has_no_relative_settling_time_and_huge_runs_are_refused(
     assert settling_time(t, [0, 0.4, 0.1, 0, 0], 0.0, 0.05, absolute=True) == 3.0
     with pytest.raises(ParameterError, match=r"5,000,000"):
         simulate(duration=2.0, rate_hz=1e9)
+
+
+def test_desired_euler_are_the_angles_of_26():
+    """Trajectory.desired_euler (from q_d in aux) = (26)'s phi_d, theta_d of the logged mu."""
+    import casadi as ca
+    from quadsym.desired_attitude import desired_thrust_attitude
+    tr = simulate(duration=2.0)
+    mu = tr.aux[:, 0:3]
+    mus = ca.SX.sym("mu", 3)
+    f = ca.Function("f", [mus], list(desired_thrust_attitude(mus, 0.468, 9.81, 0.0))).map(mu.shape[0])
+    T_d, phi_d, theta_d = (np.array(v).ravel() for v in f(mu.T))
+    eul = tr.desired_euler
+    assert np.abs(eul[:, 0] - phi_d).max() < 1e-12 and np.abs(eul[:, 1] - theta_d).max() < 1e-12
+    assert np.abs(eul[:, 2]).max() < 1e-12                 # psi_d = 0
+    assert np.abs(tr.T_cmd - T_d).max() < 1e-12
