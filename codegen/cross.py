@@ -8,7 +8,14 @@ controller adds) and a linked image (``codegen/c/m4_main.c`` + newlib's libm/lib
 The FPv4-SP unit has single precision only: a double export runs on software
 floating point (``__aeabi_d*`` calls), which :func:`soft_double_calls` shows.
 
-``python -m codegen.cross [EXPORT_DIR]`` prints the table for double and float.
+:func:`run_on_emulator` also *executes* an export on an emulated Cortex-M4F (QEMU's
+``mps2-an386``; ``codegen/c/m4_run.c`` with ``m4_run.ld``): the step over fixed inputs
+from the Python reference, memory carried, compared on the target through semihosting.
+QEMU is not cycle-accurate, so this checks the arithmetic on the target (newlib's libm,
+the FPv4-SP unit, soft double), not its speed.
+
+``python -m codegen.cross [EXPORT_DIR]`` prints the table for double and float and the
+emulator runs.
 """
 import re
 import shutil
@@ -16,6 +23,8 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+import numpy as np
 
 from .build import BuildError, FLOAT_FLAGS, STRICT_FLAGS, harness_defines
 from .export import Export, export_c, load_export
@@ -25,6 +34,12 @@ ARM_SIZE = "arm-none-eabi-size"
 ARM_NM = "arm-none-eabi-nm"
 CPU_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard")
 M4_MAIN = Path(__file__).with_name("c") / "m4_main.c"
+M4_RUN = Path(__file__).with_name("c") / "m4_run.c"
+M4_RUN_LD = Path(__file__).with_name("c") / "m4_run.ld"
+QEMU = "qemu-system-arm"
+#: |w_C^2 - w_py^2| / omega_max^2 accepted on the target: the stated float tolerance, and
+#: for double 1e-12 (newlib's exp/log are not glibc's, so not bit-identical there).
+EMULATOR_TOLERANCE = {"float": 1e-5, "double": 1e-12}
 
 
 def available():
@@ -96,6 +111,71 @@ def cortex_m4(export, build_dir):
     }
 
 
+def emulator_available():
+    return available() and shutil.which(QEMU) is not None
+
+
+def _vectors_header(export, n, seed, tol):
+    """C arrays of n inputs and the Python reference's rotor speeds (memory carried)."""
+    from quadsym import Controller, layout
+    from quadsym.params import CONTROLLER_THETA_NAMES
+    from .vectors import random_inputs, representable
+    prec = export.options.precision
+    X, R = random_inputs(n, seed=seed)
+    X, R = representable(X, prec), representable(R, prec)
+    py = Controller(export.options.controller, omega_d=export.options.omega_d)
+    F = py.function.mapaccum("m4_reference", n, [2], [1], {})
+    W = np.array(F(X.T, R.T, np.zeros(layout.NMEM), representable(py.theta, prec))[0]).T
+    suffix = "f" if prec == "float" else ""
+
+    def rows(a, lit):
+        return ",\n".join("  {" + ", ".join(lit(v) for v in row) + "}" for row in a)
+    real = f"{export.prefix}_real"
+    omega_max = float(export.theta[CONTROLLER_THETA_NAMES.index("omega_max")])
+    return (f"#define QS_NV {n}\n#define QS_OMEGA_MAX {omega_max!r}\n"
+            f"#define QS_TOL_E12 {tol * 1e12!r}\n"
+            f"static const {real} qs_state[QS_NV][13] = {{\n{rows(X, lambda v: repr(float(v)) + suffix)}\n}};\n"
+            f"static const {real} qs_ref[QS_NV][3] = {{\n{rows(R, lambda v: repr(float(v)) + suffix)}\n}};\n"
+            f"static const double qs_w_expected[QS_NV][4] = {{\n{rows(W, lambda v: repr(float(v)))}\n}};\n")
+
+
+def run_on_emulator(export, build_dir, n=300, seed=7, timeout=300, tolerance=None):
+    """Build ``export`` for the M4F with ``m4_run.c``, run it in QEMU (mps2-an386).
+
+    Returns ``{"steps", "rc_bad", "max_err", "tolerance", "passed", "output"}``; max_err
+    is max |w_C^2 - w_py^2| / omega_max^2 over the n steps, computed on the target.
+    """
+    if not isinstance(export, Export):
+        export = load_export(export)
+    build_dir = Path(build_dir)
+    build_dir.mkdir(parents=True, exist_ok=True)
+    tol = EMULATOR_TOLERANCE[export.options.precision] if tolerance is None else tolerance
+    (build_dir / "m4_vectors.h").write_text(_vectors_header(export, n, seed, tol))
+    flags = [*STRICT_FLAGS, *FLOAT_FLAGS, *CPU_FLAGS, "-Os", "-ffunction-sections",
+             "-fdata-sections"]
+    objs = []
+    for src in [*export.sources, M4_RUN]:
+        obj = build_dir / (src.stem + "_run.o")
+        _run([ARM_CC, *flags, *harness_defines(export.prefix), '-DQS_VECTORS="m4_vectors.h"',
+              "-I", export.out_dir, "-I", build_dir, "-c", src, "-o", obj])
+        objs.append(obj)
+    elf = build_dir / "m4_run.elf"
+    _run([ARM_CC, *CPU_FLAGS, "-nostartfiles", "--specs=nosys.specs", "-T", M4_RUN_LD,
+          "-Wl,--gc-sections", *objs, "-lm", "-lc", "-lgcc", "-o", elf])
+    cmd = [QEMU, "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
+           "-semihosting-config", "enable=on,target=native", "-kernel", str(elf)]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    out = res.stdout + res.stderr   # where QEMU writes semihosting output varies
+    m = re.search(r"m4 steps (\d+) rc_bad (\d+) max_err_e12 (\S+)", out)
+    if not m:
+        raise BuildError(f"{' '.join(cmd)}: no result (exit {res.returncode}):\n"
+                         f"{res.stdout[-2000:]}{res.stderr[-2000:]}")
+    err = float("nan") if m.group(3) == "nan" else int(m.group(3)) * 1e-12
+    return {"steps": int(m.group(1)), "rc_bad": int(m.group(2)), "max_err": err,
+            "tolerance": tol,
+            "passed": res.returncode == 0, "output": m.group(0)}
+
+
 DOUBLE_LIBM = {"pow", "sqrt", "sin", "cos", "sincos", "asin", "atan2", "fmin", "fmax", "fabs",
                "exp", "log", "tan", "acos", "atan", "log1p", "expm1", "hypot", "cbrt"}
 
@@ -122,6 +202,16 @@ def main(argv=None):
                   f"{len(r['soft_double'])}")
             if argv:
                 break
+        if emulator_available():
+            for prec in ("double", "float"):
+                exp = export_c(Path(tmp, f"q_{prec}"), precision=prec, vectors=False)
+                r = run_on_emulator(exp, Path(tmp, f"q_{prec}", "m4"), n=1000)
+                print(f"{prec:9}  on QEMU mps2-an386 (Cortex-M4F), {r['steps']} steps vs the Python "
+                      f"reference: max |w_C^2 - w_py^2| / omega_max^2 = {r['max_err']:.2g} "
+                      f"(tolerance {r['tolerance']:g}), bad return codes {r['rc_bad']}: "
+                      f"{'PASS' if r['passed'] else 'FAIL'}")
+        else:
+            print(f"{QEMU} not found: the images are not executed (apt-get install qemu-system-arm)")
     return 0
 
 

@@ -40,3 +40,21 @@ def test_sizes_fit_a_small_microcontroller(sizes):
         assert r["image_flash"] < 64 * 1024 and r["image_ram"] < 8 * 1024
         assert 0 < r["step_stack"] < 4096
     assert sizes["float"]["objects_flash"] < sizes["double"]["objects_flash"]
+
+
+@pytest.mark.skipif(not cross.emulator_available(),
+                    reason="qemu-system-arm not installed (apt-get install qemu-system-arm; "
+                           ".ci/run installs it)")
+@pytest.mark.parametrize("prec", ["float", "double"])
+def test_the_export_runs_on_an_emulated_cortex_m4f_and_matches_python(tmp_path, prec):
+    """The M4F image executed in QEMU (mps2-an386): 1000 steps with memory carried, compared
+    on the target with the Python reference (newlib's libm, FPv4-SP / soft double)."""
+    e = export_c(tmp_path / "e", precision=prec, vectors=False)
+    r = cross.run_on_emulator(e, tmp_path / "b", n=1000)
+    assert r["steps"] == 1000 and r["rc_bad"] == 0, r
+    assert r["passed"] and r["max_err"] <= cross.EMULATOR_TOLERANCE[prec], r
+    if prec == "float":      # float arithmetic really ran: not the double numbers
+        assert r["max_err"] > 1e-9, r
+        # and the check can fail: the same run against a tolerance it does not meet
+        r2 = cross.run_on_emulator(e, tmp_path / "b2", n=1000, tolerance=r["max_err"] / 10)
+        assert not r2["passed"], r2
