@@ -4,7 +4,7 @@
  * Controller: finite-time (16), (32); Omega_d mode: filter; precision: double.
  * Exponents (structural, fixed at export): alpha_1 = 0.75, alpha_2 = 0.8571428571428571,
  * r_2 = 0.7142857142857143, r_3 = 0.4285714285714286.  Model hash (sha256 of the serialized CasADi function):
- * dc0253403a1a23b387ed5e932ccfc797b6fa59d90af621c90eee39d2e9e363fe
+ * 8870e2730526f2c29a356e66c3e2395957f76630c34f669272200c4d252dfdee
  *
  * Zhu, Du, Cheng & Chu, "Hovering control for quadrotor aircraft based on finite-time
  * control algorithm": position controller (16) -> desired thrust and attitude (26)-(27)

@@ -27,7 +27,9 @@ def sig(x, a):
         return x
     if a == 0.0:
         return ca.sign(x)
-    return ca.sign(x) * abs_power(ca.fabs(x), a)
+    # copysign(|x|^a, x): the same value as sign(x) |x|^a for every x (also +-0 and NaN),
+    # one bit operation in C instead of a branchy sign() and a multiplication
+    return ca.copysign(abs_power(ca.fabs(x), a), x)
 
 
 def abs_power(y, a):
