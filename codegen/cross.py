@@ -117,15 +117,15 @@ def emulator_available():
 
 def _vectors_header(export, n, seed, tol):
     """C arrays of n inputs and the Python reference's rotor speeds (memory carried)."""
-    from quadsym import Controller, layout
+    from quadsym import layout
     from quadsym.params import CONTROLLER_THETA_NAMES
     from .vectors import random_inputs, representable
     prec = export.options.precision
     X, R = random_inputs(n, seed=seed)
     X, R = representable(X, prec), representable(R, prec)
-    py = Controller(export.options.controller, omega_d=export.options.omega_d)
-    F = py.function.mapaccum("m4_reference", n, [2], [1], {})
-    W = np.array(F(X.T, R.T, np.zeros(layout.NMEM), representable(py.theta, prec))[0]).T
+    # the export's own function and parameter defaults (what the image's init loads)
+    F = export.function.mapaccum("m4_reference", n, [2], [1], {})
+    W = np.array(F(X.T, R.T, np.zeros(layout.NMEM), representable(export.theta, prec))[0]).T
     suffix = "f" if prec == "float" else ""
 
     def rows(a, lit):
@@ -164,7 +164,10 @@ def run_on_emulator(export, build_dir, n=300, seed=7, timeout=300, tolerance=Non
           "-Wl,--gc-sections", *objs, "-lm", "-lc", "-lgcc", "-o", elf])
     cmd = [QEMU, "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
            "-semihosting-config", "enable=on,target=native", "-kernel", str(elf)]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    try:
+        res = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        raise BuildError(f"{' '.join(cmd)}: no result within {timeout} s") from None
     out = res.stdout + res.stderr   # where QEMU writes semihosting output varies
     m = re.search(r"m4 steps (\d+) rc_bad (\d+) max_err_e12 (\S+)", out)
     if not m:

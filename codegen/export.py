@@ -304,5 +304,9 @@ def _substitutions(opts, f, params_fn, theta, exponents, model_sha):
         half_pi=_literal(math.pi / 2, prec), filter_wn_h_max=_literal(FILTER_WN_H_MAX, prec),
         sz_arg=f.sz_arg(), sz_res=f.sz_res(), sz_iw=f.sz_iw(), sz_w=f.sz_w(),
         nderived=params_fn.size1_out(0),
+        uint="uint32_t" if prec == "float" else "uint64_t",
+        exp_mask="UINT32_C(0x7F800000)" if prec == "float" else "UINT64_C(0x7FF0000000000000)",
+        exp_lsb="UINT32_C(0x00800000)" if prec == "float" else "UINT64_C(0x0010000000000000)",
+        sign_bit="UINT32_C(0x80000000)" if prec == "float" else "UINT64_C(0x8000000000000000)",
         iq=iq, iq1=iq + 1, iq2=iq + 2, iq3=iq + 3,
     )

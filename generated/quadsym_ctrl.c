@@ -13,8 +13,9 @@
 #include "quadsym_ctrl.h"
 #include "quadsym_ctrl_casadi.h"
 
-#if defined(__FAST_MATH__) || (defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__)
-#error "quadsym_ctrl.c must not be compiled with -ffast-math/-ffinite-math-only: its NaN/Inf checks would be removed"
+#if defined(__FAST_MATH__) || (defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__) \
+    || defined(__ASSOCIATIVE_MATH__)
+#error "quadsym_ctrl.c must not be compiled with -ffast-math/-ffinite-math-only/-fassociative-math: the step's comparisons would no longer mean what they say"
 #endif
 
 /* The generated code and the API must agree on the arithmetic type. */
@@ -63,20 +64,28 @@ static const quadsym_ctrl_params_t quadsym_ctrl_defaults = {
   .filter_zeta = 1.0,
 };
 
-/* 1 if no element is NaN or +-Inf.  v - v is +0 for every finite v and NaN for NaN and
-   +-Inf, and a sum with a NaN term is NaN: four independent sums, one test per array
-   (a third of the instructions of one isfinite() test per element, measured). */
+/* 1 if no element is NaN or +-Inf, by the exponent bits, which are all ones only for
+   NaN and +-Inf: adding one unit of the exponent field to them carries into the sign
+   bit exactly then.  Integer operations only, so no floating-point exception is raised
+   and no floating-point optimisation flag can remove the test; one test per array. */
+static uint64_t quadsym_ctrl_exp_carry(const quadsym_real *x) {
+  uint64_t b;
+  memcpy(&b, x, sizeof b);
+  return (b & UINT64_C(0x7FF0000000000000)) + UINT64_C(0x0010000000000000);
+}
+
 static int quadsym_ctrl_all_finite(const quadsym_real *v, int n) {
-  quadsym_real s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+  /* four independent accumulators: the compiler packs them into vector registers */
+  uint64_t a0 = 0u, a1 = 0u, a2 = 0u, a3 = 0u;
   int i;
   for (i = 0; i + 3 < n; i += 4) {
-    s0 += v[i] - v[i];
-    s1 += v[i + 1] - v[i + 1];
-    s2 += v[i + 2] - v[i + 2];
-    s3 += v[i + 3] - v[i + 3];
+    a0 |= quadsym_ctrl_exp_carry(&v[i]);
+    a1 |= quadsym_ctrl_exp_carry(&v[i + 1]);
+    a2 |= quadsym_ctrl_exp_carry(&v[i + 2]);
+    a3 |= quadsym_ctrl_exp_carry(&v[i + 3]);
   }
-  for (; i < n; ++i) s0 += v[i] - v[i];
-  return (s0 + s1) + (s2 + s3) == 0.0;
+  for (; i < n; ++i) a0 |= quadsym_ctrl_exp_carry(&v[i]);
+  return ((a0 | a1 | a2 | a3) & UINT64_C(0x8000000000000000)) == 0u;
 }
 
 /* Parameters in the order of quadsym.params.CONTROLLER_THETA_NAMES. */
@@ -143,6 +152,7 @@ void quadsym_ctrl_reset(quadsym_ctrl_t *c) {
   for (i = 0; i < QUADSYM_CTRL_NAUX; ++i) c->aux[i] = NAN;
   c->n_steps = 0;
   c->n_rejected = 0;
+  c->derived_valid = 0;   /* re-validate the parameters at the next step */
   c->last_status = QUADSYM_CTRL_OK;
 }
 
@@ -152,7 +162,6 @@ void quadsym_ctrl_init(quadsym_ctrl_t *c) {
   c->params = quadsym_ctrl_defaults;
   c->params_accepted = quadsym_ctrl_defaults;
   for (i = 0; i < QUADSYM_CTRL_NDERIVED; ++i) c->derived[i] = 0.0;
-  c->derived_valid = 0;
   quadsym_ctrl_reset(c);
 }
 
@@ -170,29 +179,34 @@ static int quadsym_ctrl_check_input(const quadsym_real state[13], const quadsym_
 /* Brings c->derived up to date with c->params: if any parameter differs from the ones
    last accepted (NaN always differs), validates them all and recomputes the
    parameter-only terms with the generated quadsym_ctrl_casadi_params.  Unchanged
-   parameters cost one memcmp of the struct. */
+   parameters cost one memcmp of the struct.  On a change, one snapshot of c->params is
+   validated, used and stored, so a writer that changes params meanwhile (an interrupt,
+   a telemetry task) cannot leave accepted parameters that were never validated: its
+   change differs from the snapshot and is taken at the next step. */
 static int quadsym_ctrl_update_params(quadsym_ctrl_t *c) {
   quadsym_real theta[QUADSYM_CTRL_NPARAMS];
   quadsym_real work[QUADSYM_CTRL_P_SZ_W > 0 ? QUADSYM_CTRL_P_SZ_W : 1];
   casadi_int iwork[QUADSYM_CTRL_P_SZ_IW > 0 ? QUADSYM_CTRL_P_SZ_IW : 1];
   const quadsym_real *arg[QUADSYM_CTRL_P_SZ_ARG];
   quadsym_real *res[QUADSYM_CTRL_P_SZ_RES];
-  const quadsym_ctrl_params_t *p = &c->params, *a = &c->params_accepted;
+  quadsym_ctrl_params_t snap;
   int i;
   /* bytes, not values: a NaN parameter (never accepted) always differs, and so does -0
      from +0 (a harmless re-validation) */
-  if (c->derived_valid && memcmp(p, a, sizeof *p) == 0) return QUADSYM_CTRL_OK;
+  if (c->derived_valid && memcmp(&c->params, &c->params_accepted, sizeof snap) == 0)
+    return QUADSYM_CTRL_OK;
   c->derived_valid = 0;
-  quadsym_ctrl_pack(p, theta);
+  memcpy(&snap, &c->params, sizeof snap);
+  quadsym_ctrl_pack(&snap, theta);
   if (!quadsym_ctrl_all_finite(theta, QUADSYM_CTRL_NPARAMS)) return QUADSYM_CTRL_ERR_PARAMS;
-  if (!quadsym_ctrl_params_in_range(&c->params)) return QUADSYM_CTRL_ERR_PARAMS;
+  if (!quadsym_ctrl_params_in_range(&snap)) return QUADSYM_CTRL_ERR_PARAMS;
   for (i = 0; i < QUADSYM_CTRL_P_SZ_ARG; ++i) arg[i] = NULL;
   for (i = 0; i < QUADSYM_CTRL_P_SZ_RES; ++i) res[i] = NULL;
   arg[0] = theta;
   res[0] = c->derived;
   if (quadsym_ctrl_casadi_params(arg, res, iwork, work, 0) != 0) return QUADSYM_CTRL_ERR_INTERNAL;
   if (!quadsym_ctrl_all_finite(c->derived, QUADSYM_CTRL_NDERIVED)) return QUADSYM_CTRL_ERR_PARAMS;
-  c->params_accepted = c->params;
+  c->params_accepted = snap;
   c->derived_valid = 1;
   return QUADSYM_CTRL_OK;
 }

@@ -231,11 +231,12 @@ class CampaignSpec:
                 raise CampaignError(f"{name} = {v!r} must be an integer >= 1")
         if self.kernel not in campaign_kernel.KERNELS:
             raise CampaignError(f"kernel = {self.kernel!r} must be one of {campaign_kernel.KERNELS}")
-        if self.n_samples < 1:
-            raise CampaignError(f"duration * rate = {self.duration * self.rate_hz!r} must be >= 1 sample")
-        if self.n_samples > MAX_SAMPLES:
-            raise CampaignError(f"duration * rate = {self.n_samples} samples per run must be <= "
+        samples = self.duration * self.rate_hz
+        if not (math.isfinite(samples) and int(round(samples)) <= MAX_SAMPLES):
+            raise CampaignError(f"duration * rate = {samples:.6g} samples per run must be <= "
                                 f"{MAX_SAMPLES:,} (as quadsym.simulate; a run would not end)")
+        if self.n_samples < 1:
+            raise CampaignError(f"duration * rate = {samples!r} must be >= 1 sample")
         if self.criteria.hold >= self.duration:
             raise CampaignError(f"hold = {self.criteria.hold!r} s must be < duration = {self.duration!r} s")
         d = dict(self.knobs)

@@ -389,6 +389,7 @@ def test_wilson_and_newcombe_intervals():
     (["-n", "4", "--knob", "dist_amp=0.2"], "need --disturbance"),
     (["-n", "4", "--scheduler", "tcp://127.0.0.1:9"], "unreachable"),
     (["-n", "2", "--duration", "1e9"], "samples per run must be <= 5,000,000"),
+    (["-n", "2", "--duration", "1e300", "--rate", "1e300"], "samples per run must be <= 5,000,000"),
 ])
 def test_bad_input_exits_2_with_one_line_before_any_work(argv, needle, tmp_path, capsys):
     out = tmp_path / "out"

@@ -58,3 +58,14 @@ def test_the_export_runs_on_an_emulated_cortex_m4f_and_matches_python(tmp_path, 
         # and the check can fail: the same run against a tolerance it does not meet
         r2 = cross.run_on_emulator(e, tmp_path / "b2", n=1000, tolerance=r["max_err"] / 10)
         assert not r2["passed"], r2
+
+
+@pytest.mark.skipif(not cross.emulator_available(), reason="qemu-system-arm not installed")
+def test_the_emulator_check_uses_the_exports_own_parameters(tmp_path):
+    """An export with other defaults (params=) is compared with the reference of those."""
+    from quadsym import Params
+    from quadsym.params import Gains
+    p = Params(gains=Gains(K_p=(2.0, 4.5, 4.5)))
+    e = export_c(tmp_path / "e", precision="float", vectors=False, params=p)
+    r = cross.run_on_emulator(e, tmp_path / "b", n=300)
+    assert r["passed"] and r["rc_bad"] == 0, r

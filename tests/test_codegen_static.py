@@ -65,3 +65,17 @@ def test_no_recursion_and_bounded_stack(tmp_path, precision, omega_d):
                 stack.append(m)
     assert f"{prefix}_ctrl_casadi" in callees
     assert not callees & {"malloc", "calloc", "realloc", "free", "alloca"}
+
+
+@pytest.mark.parametrize("flags", [["-ffast-math"], ["-ffinite-math-only"],
+                                   ["-funsafe-math-optimizations"],
+                                   ["-fassociative-math", "-fno-signed-zeros", "-fno-trapping-math"]])
+def test_api_refuses_flags_that_would_defeat_its_checks(tmp_path, flags):
+    """-ffinite-math-only lets gcc delete isfinite tests and the NaN comparisons of the
+    range checks; -fassociative-math lets it reorder the comparisons' arithmetic.  The API
+    source stops with #error instead of compiling into a controller that accepts NaN."""
+    exp = export_c(tmp_path / "e", vectors=False)
+    res = subprocess.run([compiler(), "-std=c99", *flags, "-I", str(exp.out_dir), "-c",
+                          str(exp.path("_ctrl.c")), "-o", str(tmp_path / "x.o")],
+                         capture_output=True, text=True)
+    assert res.returncode != 0 and "must not be compiled with" in res.stderr, res.stderr[-500:]

@@ -74,13 +74,17 @@ double qs_harness_bench_raw(const qs_real *theta, const qs_real *states, const q
   qs_real mem[QS_CAT(QS_PREFIX_UPPER, _CTRL_NMEM)] = {0}, aux[QS_CAT(QS_PREFIX_UPPER, _CTRL_NAUX)];
   qs_real mem_next[QS_CAT(QS_PREFIX_UPPER, _CTRL_NMEM)];
   qs_real derived[QS_CAT(QS_PREFIX_UPPER, _CTRL_NDERIVED)];
+  qs_real pw[QS_CAT(QS_PREFIX, _ctrl_casadi_params_SZ_W) + 1];
+  casadi_int piw[QS_CAT(QS_PREFIX, _ctrl_casadi_params_SZ_IW) + 1];
+  qs_real sw[QS_CAT(QS_PREFIX, _ctrl_casadi_SZ_W) + 1];
+  casadi_int siw[QS_CAT(QS_PREFIX, _ctrl_casadi_SZ_IW) + 1];
   int i;
   const qs_real *arg[4];
   qs_real *res[3];
   volatile int sink = 0;
   arg[0] = theta;
   res[0] = derived;
-  if (QS(_ctrl_casadi_params)(arg, res, NULL, NULL, 0) != 0) return -1.0;
+  if (QS(_ctrl_casadi_params)(arg, res, piw, pw, 0) != 0) return -1.0;
   arg[2] = mem;
   arg[3] = derived;
   res[0] = w_out;
@@ -90,7 +94,7 @@ double qs_harness_bench_raw(const qs_real *theta, const qs_real *states, const q
   for (k = 0; k < n_steps; ++k) {
     arg[0] = states + j * QS_CAT(QS_PREFIX_UPPER, _CTRL_NX);
     arg[1] = refs + j * QS_CAT(QS_PREFIX_UPPER, _CTRL_NREF);
-    sink += QS(_ctrl_casadi)(arg, res, NULL, NULL, 0);
+    sink += QS(_ctrl_casadi)(arg, res, siw, sw, 0);
     for (i = 0; i < QS_CAT(QS_PREFIX_UPPER, _CTRL_NMEM); ++i) mem[i] = mem_next[i];
     if (++j == n_inputs) j = 0;
   }

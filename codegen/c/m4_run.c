@@ -83,7 +83,7 @@ int main(void) {
       double a = (double)w[i], b = qs_w_expected[k][i];
       double e = (a * a - b * b) / (QS_OMEGA_MAX * QS_OMEGA_MAX);
       if (e < 0.0) e = -e;
-      if (!(e <= worst)) worst = e;   /* NaN makes it NaN-worst */
+      if (worst == worst && !(e <= worst)) worst = e;   /* a NaN stays */
     }
   }
   qs_put_num("m4 steps ", (unsigned long)QS_NV);
