@@ -24,8 +24,6 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 from .build import BuildError, FLOAT_FLAGS, STRICT_FLAGS, harness_defines
 from .export import Export, export_c, load_export
 
@@ -117,15 +115,13 @@ def emulator_available():
 
 def _vectors_header(export, n, seed, tol):
     """C arrays of n inputs and the Python reference's rotor speeds (memory carried)."""
-    from quadsym import layout
     from quadsym.params import CONTROLLER_THETA_NAMES
-    from .vectors import random_inputs, representable
+    from .vectors import random_inputs, reference_run, representable
     prec = export.options.precision
     X, R = random_inputs(n, seed=seed)
     X, R = representable(X, prec), representable(R, prec)
     # the export's own function and parameter defaults (what the image's init loads)
-    F = export.function.mapaccum("m4_reference", n, [2], [1], {})
-    W = np.array(F(X.T, R.T, np.zeros(layout.NMEM), representable(export.theta, prec))[0]).T
+    W = reference_run(export.function, X, R, representable(export.theta, prec))[0]
     suffix = "f" if prec == "float" else ""
 
     def rows(a, lit):

@@ -98,6 +98,15 @@ def random_inputs(n, seed=0, antipodal_fraction=0.1, hover_fraction=0.15):
     return x, ref
 
 
+def reference_run(function, X, R, theta):
+    """The reference ``function`` (x, ref, mem, theta) over (n, 13) / (n, 3) inputs with
+    the memory carried from zero, as one CasADi mapaccum: (w, mem, aux) as (n, .) arrays."""
+    n = X.shape[0]
+    F = function.mapaccum("reference_run", n, [2], [1], {})
+    W, M, A = F(X.T, R.T, np.zeros(layout.NMEM), theta)
+    return np.array(W).T, np.array(M).T, np.array(A).T
+
+
 def _hex(v):
     return float(v).hex()
 

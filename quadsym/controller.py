@@ -99,6 +99,12 @@ def hoist_parameters(outputs, theta, phi_name="phi"):
     return ca.vertcat(*syms), ca.vertcat(*par), ret
 
 
+def _step_symbols():
+    """Fresh SX symbols x[13], ref[3], mem[8], theta[25] of the step's inputs."""
+    return (ca.SX.sym("x", layout.NX), ca.SX.sym("ref", layout.NREF),
+            ca.SX.sym("mem", layout.NMEM), ca.SX.sym("theta", len(CONTROLLER_THETA_NAMES)))
+
+
 @lru_cache(maxsize=None)
 def controller_split(exponents, omega_d_mode="filter", exact_floor=1e-4,
                      name="quadsym_ctrl_step"):
@@ -110,10 +116,7 @@ def controller_split(exponents, omega_d_mode="filter", exact_floor=1e-4,
     sample.  :func:`controller_function` is ``step_fn(x, ref, mem, params_fn(theta))``.
     Names: ``name`` and ``name + "_params"``.
     """
-    x = ca.SX.sym("x", layout.NX)
-    ref = ca.SX.sym("ref", layout.NREF)
-    mem = ca.SX.sym("mem", layout.NMEM)
-    theta = ca.SX.sym("theta", len(CONTROLLER_THETA_NAMES))
+    x, ref, mem, theta = _step_symbols()
     outs = controller_expressions(
         x, ref, mem, Theta(theta, CONTROLLER_THETA_NAMES), tuple(exponents), omega_d_mode,
         exact_floor)
@@ -134,10 +137,7 @@ def controller_function(exponents, omega_d_mode="filter", exact_floor=1e-4,
     (one graph, so the C export and this function compute the same operations).
     """
     params_fn, step_fn = controller_split(tuple(exponents), omega_d_mode, exact_floor, name)
-    x = ca.SX.sym("x", layout.NX)
-    ref = ca.SX.sym("ref", layout.NREF)
-    mem = ca.SX.sym("mem", layout.NMEM)
-    theta = ca.SX.sym("theta", len(CONTROLLER_THETA_NAMES))
+    x, ref, mem, theta = _step_symbols()
     return ca.Function(name, [x, ref, mem, theta], step_fn(x, ref, mem, params_fn(theta)),
                        list(INPUT_NAMES), list(OUTPUT_NAMES))
 

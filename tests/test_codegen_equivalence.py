@@ -19,6 +19,7 @@ from quadsym.params import CONTROLLER_THETA_NAMES, Params
 from codegen import build
 from codegen.build import CController, defined_symbols, undefined_symbols
 from codegen.export import export_c
+from codegen import vectors
 from codegen.vectors import TOLERANCES, random_inputs, representable
 
 N_MAIN = 100_000
@@ -28,11 +29,7 @@ IDX = {n: i for i, n in enumerate(CONTROLLER_THETA_NAMES)}
 
 def reference_run(py, X, R, theta=None):
     """The reference's Function mapped over the sequence, memory carried from zero."""
-    n = X.shape[0]
-    F = py.function.mapaccum("reference_run", n, [2], [1], {})
-    th = py.theta if theta is None else theta
-    W, M, A = F(X.T, R.T, np.zeros(layout.NMEM), th)
-    return np.array(W).T, np.array(M).T, np.array(A).T
+    return vectors.reference_run(py.function, X, R, py.theta if theta is None else theta)
 
 
 def rel(a, b):
