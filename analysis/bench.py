@@ -7,9 +7,9 @@ threads on separate chunks (ctypes releases the GIL), in two builds of the same 
 Function (built with Omega_d = 0, on which the closed loop does not depend):
 
 * ``simd``: CasADi's generated C of one state in an ``omp simd`` loop over the states
-  (:func:`analysis.simd.simd_function`; 4 or 8 states per instruction), the default;
+  (:func:`analysis.simd_eval.simd_function`; 4 or 8 states per instruction), the default;
 * ``scalar``: the Function ``map``-ed over a chunk and compiled
-  (:class:`quadsym.compile.NativeFunction`).
+  (:class:`quadsym.native.NativeFunction`).
 
 Paths: the chain-rule dV2/dt (:func:`analysis.attitude_lyapunov.fast_check_function`,
 ``--nodes`` per quadrature piece) and the AD reference
@@ -25,11 +25,11 @@ import time
 import casadi as ca
 import numpy as np
 
-from quadsym.compile import NativeFunction
+from quadsym.native import NativeFunction
 
 from . import attitude_lyapunov as al
 from .lyapunov_checks import sample_attitude
-from .simd import isa, simd_function
+from .simd_eval import isa, simd_function
 
 CHUNK = 16384
 FLAGS = ("-O3", "-march=native", "-ffast-math")

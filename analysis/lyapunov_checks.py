@@ -45,11 +45,11 @@ _SIMD = {}
 
 
 def _simd_caller(function):
-    """The SIMD build of ``function`` (analysis.simd), or None where it is unavailable."""
+    """The SIMD build of ``function`` (analysis.simd_eval), or None where it is unavailable."""
     key = id(function)
     if key not in _SIMD:
-        from quadsym.compile import CompileError
-        from .simd import isa, simd_function
+        from quadsym.native import CompileError
+        from .simd_eval import isa, simd_function
         try:
             X, P = ca.SX.sym("X", function.size1_in(0)), ca.SX.sym("P", function.size1_in(1))
             single = ca.Function(function.name() + "_simd", [X, P], [ca.vertcat(*function(X, P))])
@@ -63,7 +63,7 @@ def evaluate(function, X, P, chunk=200_000, backend="auto"):
     """Evaluate a checks Function on the rows of X; dict name -> (N,) arrays.
 
     ``backend``: "simd" (CasADi's generated C of one state in an ``omp simd`` loop, see
-    :mod:`analysis.simd`; needs a C compiler and AVX2), "casadi" (``map`` in CasADi's
+    :mod:`analysis.simd_eval`; needs a C compiler and AVX2), "casadi" (``map`` in CasADi's
     virtual machine, 2 threads), or "auto" (simd when available).  The two agree to
     rounding (tested).
     """

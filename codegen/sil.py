@@ -15,7 +15,7 @@ import numpy as np
 import quadsym
 
 from quadsym import layout
-from quadsym.compile import NativeFunction
+from quadsym.native import NativeFunction
 from quadsym.integrators import plant_step_function
 from quadsym.params import Params, plant_theta
 from quadsym.simulation import COMPILE_FLAGS, simulate

@@ -31,7 +31,7 @@ and its cause and time are latched.  Orders of every vector are the constants be
 ``batch_function(spec)`` returns the compiled ``map`` over ``spec.batch`` runs of a
 ``mapaccum`` over ``spec.segment`` samples: one native call advances a batch of runs by a
 segment, carrying only the accumulator (no per-sample output), through
-:class:`quadsym.compile.NativeFunction`.
+:class:`quadsym.native.NativeFunction`.
 """
 import threading
 from dataclasses import dataclass
@@ -41,7 +41,7 @@ import casadi as ca
 import numpy as np
 
 from . import layout
-from .compile import NativeFunction
+from .native import NativeFunction
 from .controller import controller_function
 from .integrators import plant_step_function
 from .model import plant_rhs
@@ -275,7 +275,7 @@ def batch_function(spec):
     -> acc (B, NACC)`` advancing ``spec.batch`` runs by ``spec.segment`` samples.
 
     One native instance per thread (the work vectors are not shared); the shared object
-    is built once per machine (cached on disk by :mod:`quadsym.compile`).
+    is built once per machine (cached on disk by :mod:`quadsym.native`).
     """
     cache = getattr(_local, "cache", None)
     if cache is None:

@@ -13,12 +13,9 @@ import hashlib
 import os
 import re
 import shutil
-import subprocess
-import tempfile
-import threading
-from pathlib import Path
 
-from .compile import CompileError, cache_dir
+from . import native
+from .native import CompileError
 
 #: ``-march`` of each SIMD kernel (never ``native``: workers of one instruction-set level
 #: run the same code).
@@ -84,14 +81,7 @@ static inline double casadi_fmin(double x, double y) { return x < y ? x : y; }
 
 def casadi_body(f):
     """The statements of casadi_f0 of ``f``'s generated C, inputs/outputs as macros."""
-    with tempfile.TemporaryDirectory() as tmp:
-        cwd = os.getcwd()
-        try:
-            os.chdir(tmp)
-            f.generate("step.c", {"with_header": False})
-        finally:
-            os.chdir(cwd)
-        src = Path(tmp, "step.c").read_text()
+    src = native.casadi_source(f)
     start = src.index("static int casadi_f0(")
     body = src[src.index("{", start) + 1: src.index("  return 0;\n}", start)]
     body = re.sub(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0", r"IN\1(\2)", body)
@@ -111,26 +101,9 @@ def casadi_body(f):
 
 
 
-_lock = threading.Lock()
-
 
 def build_library(code, kernel, stem, flags=None):
     """Compile C ``code`` (bytes) for ``kernel`` into a cached shared object; returns its path."""
-    flags = SIMD_FLAGS + (f"-march={KERNEL_MARCH[kernel]}",) if flags is None else flags
-    cc = os.environ.get("CC", "cc")
-    if shutil.which(cc) is None:
-        raise CompileError(f"C compiler CC = {cc!r} not found")
-    key = hashlib.sha256(code + " ".join(flags).encode() + cc.encode() + b"link-apart").hexdigest()[:20]
-    so = cache_dir() / f"{stem}_{key}.so"
-    with _lock:
-        if not so.exists():
-            with tempfile.TemporaryDirectory() as tmp:
-                c, obj, out = Path(tmp, "kernel.c"), Path(tmp, "kernel.o"), Path(tmp, so.name)
-                c.write_bytes(code)
-                for cmd in ([cc, *flags, "-fPIC", "-c", str(c), "-o", str(obj)],
-                            [cc, "-shared", str(obj), "-o", str(out), "-lmvec", "-lm"]):
-                    res = subprocess.run(cmd, capture_output=True, text=True)
-                    if res.returncode != 0:
-                        raise CompileError(f"{' '.join(cmd)} failed:\n{res.stderr[-2000:]}")
-                shutil.move(str(out), so)
-    return so
+    flags = SIMD_FLAGS + (f"-march={KERNEL_MARCH[kernel]}",) if flags is None else tuple(flags)
+    key = {"source_sha256": hashlib.sha256(code).hexdigest()}
+    return native.build(stem, key, code, flags, libs=("-lmvec", "-lm")).path

@@ -12,7 +12,8 @@ import casadi as ca
 import numpy as np
 
 from . import layout
-from .compile import NativeFunction
+from . import native
+from .native import NativeFunction
 from .controller import controller_function, hoist_parameters
 from .integrators import INTEGRATORS, plant_step_function
 from .params import (CONTROLLER_THETA_NAMES, DISTURBANCE_MODES, OMEGA_D_MODES, ParameterError, Params, Vehicle,
@@ -127,6 +128,30 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
     return cl_step, cl_params
 
 
+def horizon_key(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
+                with_disturbance=True):
+    """What determines the generated code of a compiled horizon (the cache key of its build)."""
+    return dict(kind="closed_loop_horizon", n=int(n), exponents=list(exponents),
+                omega_d=omega_d_mode, exact_floor=float(exact_floor), integrator=integrator,
+                substeps=int(substeps), with_disturbance=bool(with_disturbance),
+                mapaccum_base=MAPACCUM_BASE, builders=native.source_version("quadsym"))
+
+
+def horizon_job(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
+                with_disturbance=True):
+    """The :func:`quadsym.native.build` job of a compiled horizon; the mapaccum graph and its
+    C are made only if the build is not cached."""
+    key = horizon_key(n, exponents, omega_d_mode, exact_floor, integrator, substeps,
+                      with_disturbance)
+
+    def make():
+        step, _ = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
+                                   None, with_disturbance)
+        return step.mapaccum("closed_loop", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
+    return dict(stem="closed_loop", key=key,
+                **NativeFunction.job("closed_loop", key, make, flags=COMPILE_FLAGS))
+
+
 @lru_cache(maxsize=16)   # each entry holds a loaded library and n-sized parameter tiles
 def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
                      h_cvodes=None, compiled=True, with_disturbance=True):
@@ -136,14 +161,16 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
     X (n, 13) = x_1 .. x_n into the given array and returns Y (n, 4 + NAUX); the memory
     history is not kept.  The parameter-only part ``phi`` is evaluated once per run.
     Compiled: the generated C of the mapaccum is called through ctypes on numpy buffers
-    (:class:`NativeFunction`); otherwise CasADi's virtual machine evaluates the same
-    Function.
+    (:class:`quadsym.native.NativeFunction`), built only if the cache (keyed on
+    :func:`horizon_key`) does not hold it; otherwise CasADi's virtual machine evaluates
+    the same Function.
     """
     step, params = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
                                     h_cvodes, with_disturbance)
-    F = step.mapaccum("closed_loop", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
     if compiled and integrator == "rk4":
-        native = NativeFunction(F, flags=COMPILE_FLAGS)
+        job = horizon_job(n, exponents, omega_d_mode, exact_floor, integrator, substeps,
+                          with_disturbance)
+        native_fn = NativeFunction(None, _build=native.build(**job))
         tiled = threading.local()   # phi repeated n times (mapaccum maps it)
 
         def run(x0, mem0, t, ref, thc, thp, X):
@@ -154,8 +181,10 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
                     tiled.phi = np.empty((n, phi.size))
                     tiled.mem = np.empty((n, layout.NMEM))   # memory history, discarded
                 tiled.phi[:], tiled.th = phi, th
-            return native(x0, mem0, t, ref, tiled.phi, out=[X, tiled.mem, None])[2]
+            return native_fn(x0, mem0, t, ref, tiled.phi, out=[X, tiled.mem, None])[2]
     else:
+        F = step.mapaccum("closed_loop", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
+
         def run(x0, mem0, t, ref, thc, thp, X):
             Xc, _, Y = F(x0, mem0, t[None, :], ref.T, params(thc, thp))
             X[:] = np.array(Xc).T

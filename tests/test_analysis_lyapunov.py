@@ -297,7 +297,7 @@ def test_cli_lyapunov_bad_values_exit_2(tmp_path, capsys, argv, msg):
 
 
 def test_simd_backend_agrees_with_casadi_vm(states):
-    from analysis.simd import isa
+    from analysis.simd_eval import isa
     if isa() is None:   # no AVX2: the SIMD backend must refuse loudly, "auto" falls back
         with pytest.raises(RuntimeError, match="SIMD backend"):
             lc.evaluate(al.check_function(R), states, al.params_vector(6, 5), backend="simd")

@@ -20,12 +20,12 @@ def test_compiled_kernels_keep_subnormals():
     quadsym.simulate(duration=0.01)
     assert subnormal_survives()
     import casadi as ca
-    from quadsym.compile import compile_function
+    from quadsym.native import compile_function
     y = ca.SX.sym("y")
     f = compile_function(ca.Function("fm", [y], [ca.exp(y)]), flags=("-O3", "-ffast-math"))
     assert float(f(1.0)) == np.e or abs(float(f(1.0)) - np.e) < 1e-15
     assert subnormal_survives()
-    from analysis import simd
+    from analysis import simd_eval as simd
     if simd.isa() is not None:
         import casadi as ca
         x = ca.SX.sym("x", 2)

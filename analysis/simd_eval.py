@@ -18,7 +18,7 @@ import ctypes
 import numpy as np
 
 from quadsym import simd as qsimd
-from quadsym.compile import CompileError
+from quadsym.native import CompileError
 
 
 def isa():

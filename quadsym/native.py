@@ -1,0 +1,418 @@
+"""Native builds: C source -> shared object in an atomic, verified cache -> loaded.
+
+The one module that finds the compiler, hashes, caches and loads compiled code; the
+simulator, the campaign's SIMD kernels, the analysis evaluators and codegen use it.
+
+Cache
+-----
+Entries live in ``$QUADSYM_CACHE`` (default ``~/.cache/quadsym``), one directory per
+object, ``<stem>_<key>/`` holding ``lib.so``, ``source.c`` and ``meta.json``.
+
+* **Keyed on what determines the code.**  The key hashes a caller-given description of
+  the build (e.g. the exponents and Omega_d mode of a controller), the flags, the
+  compiler's identity, CasADi's version and the source of the Python packages that build
+  the expressions (:func:`source_version`): a cached build is a load, the CasADi graph
+  and its C are produced only on a miss (:func:`build` takes the source as a callable).
+* **Published atomically.**  A build is compiled inside a fresh directory next to its
+  final name (same filesystem: never a temporary directory elsewhere) and renamed into
+  place; concurrent builders of one object never see each other's partial files, and
+  the first rename wins.
+* **Verified before it is loaded.**  ``meta.json`` records the size and SHA-256 of
+  ``lib.so`` (and of the generated C); an entry that does not match (truncated, garbage,
+  missing metadata) is never loaded: it is rebuilt, with a one-line warning.
+* **An unusable cache falls back** to a private temporary one (one-line warning); a
+  read-only cache still serves the entries it holds.
+
+Nothing here changes the process's working directory.  Objects are compiled and linked
+apart, so that a shared object compiled with ``-ffast-math`` never carries crtfastmath.o
+(which would switch the whole process to flush-to-zero, tests/test_fp_state.py).
+"""
+import ctypes
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from functools import lru_cache
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+#: Bump when the layout of a cache entry or the way objects are built changes.
+CACHE_FORMAT = 2
+#: Flags of a plain build of CasADi-generated C.
+DEFAULT_FLAGS = ("-O2",)
+
+
+class CompileError(RuntimeError):
+    """No compiler, or the compiler or linker failed (the message has its output)."""
+
+
+# --------------------------------------------------------------------------- toolchain
+
+def compiler():
+    """The C compiler: ``$CC`` (default ``cc``); :class:`CompileError` if it is not found."""
+    cc = os.environ.get("CC", "cc")
+    if shutil.which(cc) is None:
+        raise CompileError(f"C compiler CC = {cc!r} not found; install gcc (or set CC), "
+                           "or pass compiled=False")
+    return cc
+
+
+@lru_cache(maxsize=None)
+def _compiler_identity(cc):
+    try:
+        res = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30)
+        first = (res.stdout or res.stderr).splitlines()[:1]
+    except (OSError, subprocess.SubprocessError):
+        first = []
+    return f"{shutil.which(cc)} {first[0] if first else '?'}"
+
+
+def toolchain_id():
+    """What besides the source decides the object: compiler path and version, CasADi version."""
+    return f"{_compiler_identity(compiler())}; casadi {ca.__version__}; format {CACHE_FORMAT}"
+
+
+@lru_cache(maxsize=None)
+def source_version(*packages):
+    """SHA-256 of the ``.py`` files of the named packages (default ``quadsym``).
+
+    The builders' version: any edit of the code that builds the expressions changes the
+    keys of :func:`build`, so a cached object never outlives the code that made it.
+    """
+    import importlib
+    h = hashlib.sha256()
+    for name in packages or ("quadsym",):
+        root = Path(importlib.import_module(name).__file__).parent
+        for p in sorted(root.rglob("*.py")):
+            h.update(str(p.relative_to(root)).encode() + b"\0" + p.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def run_compiler(cmd):
+    """Run one compiler/linker command; :class:`CompileError` with its stderr on failure."""
+    res = subprocess.run([str(c) for c in cmd], capture_output=True, text=True)
+    if res.returncode != 0:
+        raise CompileError(f"{' '.join(map(str, cmd))} failed:\n{res.stderr[-4000:]}")
+    return res
+
+
+def casadi_source(*functions):
+    """The generated C of ``functions`` (one file, no header), produced in memory."""
+    cg = ca.CodeGenerator("quadsym_native.c", {"with_header": False})
+    for f in functions:
+        cg.add(f)
+    return cg.dump()
+
+
+# --------------------------------------------------------------------------- the cache
+
+_warned = set()
+_lock = threading.Lock()
+_fallback = []
+
+
+def _warn(msg):
+    with _lock:
+        if msg in _warned:
+            return
+        _warned.add(msg)
+    print(f"quadsym: warning: {msg}", file=sys.stderr, flush=True)
+
+
+def primary_cache():
+    """The configured cache directory (``$QUADSYM_CACHE`` or ``~/.cache/quadsym``)."""
+    env = os.environ.get("QUADSYM_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "quadsym"
+
+
+def _fallback_cache():
+    with _lock:
+        if not _fallback:
+            _fallback.append(Path(tempfile.mkdtemp(prefix="quadsym-cache-")))
+        return _fallback[0]
+
+
+def _usable(d):
+    """Whether new entries can be written to directory ``d`` (creating it if needed)."""
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=d, prefix=".probe-")
+        os.close(fd)
+        os.unlink(probe)
+        return True, ""
+    except OSError as exc:
+        return False, exc.strerror or str(exc)
+
+
+def cache_dir():
+    """The directory new builds go to: the configured cache, or a private fallback."""
+    d = primary_cache()
+    ok, why = _usable(d)
+    if ok:
+        return d
+    fb = _fallback_cache()
+    _warn(f"cache {d} is not usable ({why}); using a private cache {fb} for this run")
+    return fb
+
+
+def _sha256(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _verified_meta(entry):
+    """``meta`` if ``entry`` is a complete, intact build; None if absent; str if corrupt."""
+    if not entry.is_dir():
+        return None
+    try:
+        meta = json.loads((entry / "meta.json").read_text())
+        lib = entry / "lib.so"
+        size = lib.stat().st_size
+    except (OSError, ValueError) as exc:
+        return f"unreadable ({exc.__class__.__name__})"
+    if not isinstance(meta, dict) or meta.get("format") != CACHE_FORMAT:
+        return "of another format"
+    if size != meta.get("size"):
+        return f"of {size} bytes, recorded {meta.get('size')}"
+    if _sha256(lib) != meta.get("sha256"):
+        return "whose hash does not match its record"
+    return meta
+
+
+class Build:
+    """A verified cache entry: ``path`` (the shared object) and its ``meta`` record."""
+
+    def __init__(self, entry, meta):
+        self.entry, self.meta, self.path = entry, meta, entry / "lib.so"
+
+    def load(self):
+        return ctypes.CDLL(str(self.path))
+
+
+def _key(stem, key, flags, libs):
+    text = json.dumps({"stem": stem, "key": key, "flags": list(flags), "libs": list(libs),
+                       "toolchain": toolchain_id()}, sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def lookup(stem, key, flags=DEFAULT_FLAGS, libs=("-lm",)):
+    """The verified entry for this build, or None (a corrupt entry is reported and skipped)."""
+    name = f"{stem}_{_key(stem, key, flags, libs)}"
+    for d in [primary_cache()] + list(_fallback):
+        meta = _verified_meta(d / name)
+        if isinstance(meta, dict):
+            return Build(d / name, meta)
+        if isinstance(meta, str):
+            _warn(f"cached object {d / name / 'lib.so'} is {meta}: rebuilding it")
+    return None
+
+
+def _publish(tmp, final):
+    """Rename build directory ``tmp`` to ``final``; a valid entry already there wins."""
+    for _ in range(5):
+        try:
+            os.rename(tmp, final)
+            return final
+        except OSError:
+            meta = _verified_meta(final)
+            if isinstance(meta, dict):          # a concurrent builder got there first
+                shutil.rmtree(tmp, ignore_errors=True)
+                return final
+            if meta is None:                    # vanished meanwhile: try again
+                continue
+            trash = Path(tempfile.mkdtemp(dir=final.parent, prefix=".trash-"))
+            try:                                # corrupt: move it aside, then retry
+                os.rename(final, trash / "old")
+            except OSError:
+                pass
+            shutil.rmtree(trash, ignore_errors=True)
+    raise CompileError(f"could not publish {tmp} as {final}")
+
+
+def compile_source(source, flags, libs, out_dir):
+    """Compile C ``source`` into ``out_dir/lib.so`` (object and link apart)."""
+    cc = compiler()
+    out_dir = Path(out_dir)
+    c, obj, lib = out_dir / "source.c", out_dir / "object.o", out_dir / "lib.so"
+    c.write_text(source) if isinstance(source, str) else c.write_bytes(source)
+    run_compiler([cc, *flags, "-fPIC", "-c", c, "-o", obj])
+    run_compiler([cc, "-shared", obj, "-o", lib, *libs])
+    obj.unlink()
+    return lib
+
+
+def build(stem, key, source, flags=DEFAULT_FLAGS, libs=("-lm",), meta=None):
+    """The cached, verified shared object for ``key``; compiled only on a miss.
+
+    ``key`` (JSON-able) describes everything that determines the generated code besides
+    the flags and the toolchain; ``source`` is the C text, or a callable returning it
+    (called only on a miss, so a cached build costs a load); ``meta`` (a dict, or a
+    callable returning one, also only on a miss) is recorded in the entry.
+    """
+    hit = lookup(stem, key, flags, libs)
+    if hit is not None:
+        return hit
+    src = source() if callable(source) else source
+    extra = meta() if callable(meta) else (meta or {})
+    cache = cache_dir()
+    final = cache / f"{stem}_{_key(stem, key, flags, libs)}"
+    tmp = Path(tempfile.mkdtemp(dir=cache, prefix=f".build-{stem}-"))
+    os.chmod(tmp, 0o755)
+    try:
+        lib = compile_source(src, flags, libs, tmp)
+        data = src.encode() if isinstance(src, str) else src
+        record = dict(extra, format=CACHE_FORMAT, stem=stem, key=key, flags=list(flags),
+                      libs=list(libs), toolchain=toolchain_id(),
+                      source_sha256=hashlib.sha256(data).hexdigest(),
+                      size=lib.stat().st_size, sha256=_sha256(lib))
+        (tmp / "meta.json").write_text(json.dumps(record, indent=1, default=repr))
+        final = _publish(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    meta_ = _verified_meta(final)
+    if not isinstance(meta_, dict):
+        raise CompileError(f"cache entry {final} failed verification right after its build")
+    return Build(final, meta_)
+
+
+def build_all(jobs, workers=None):
+    """Run several :func:`build` calls (dicts of its keyword arguments), compiling in parallel.
+
+    The sources are produced one after another in the calling thread (CasADi holds the
+    interpreter); the compilers run on ``workers`` threads (default: the CPU count).
+    Returns the :class:`Build` of each job, in order.
+    """
+    jobs = list(jobs)
+    results = [lookup(j["stem"], j["key"], j.get("flags", DEFAULT_FLAGS), j.get("libs", ("-lm",)))
+               for j in jobs]
+    missing = [i for i, r in enumerate(results) if r is None]
+    if not missing:
+        return results
+    with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+        futures = {}
+        for i in missing:
+            j = dict(jobs[i])
+            if callable(j["source"]):
+                j["source"] = j["source"]()
+            if callable(j.get("meta")):
+                j["meta"] = j["meta"]()
+            futures[i] = pool.submit(build, **j)
+        for i, fut in futures.items():
+            results[i] = fut.result()
+    return results
+
+
+# --------------------------------------------------------------------------- loading
+
+def signature(f):
+    """What :class:`NativeFunction` needs of a CasADi Function to call its compiled code."""
+    for i in range(f.n_in()):
+        if not f.sparsity_in(i).is_dense():
+            raise CompileError(f"input {f.name_in(i)} of {f.name()} is not dense")
+    return dict(name=f.name(), sz_arg=f.sz_arg(), sz_res=f.sz_res(), sz_iw=f.sz_iw(),
+                sz_w=f.sz_w(), names_in=f.name_in(), names_out=f.name_out(),
+                shapes_in=[[f.size2_in(i), f.size1_in(i)] for i in range(f.n_in())],
+                shapes_out=[[f.size2_out(i), f.size1_out(i)] for i in range(f.n_out())])
+
+
+def compile_function(f, flags=DEFAULT_FLAGS):
+    """A ``casadi.external`` Function equivalent to ``f``, compiled with ``flags`` (cached)."""
+    code = casadi_source(f)
+    b = build(f.name(), {"source_sha256": hashlib.sha256(code.encode()).hexdigest()}, code, flags)
+    return ca.external(f.name(), str(b.path))
+
+
+class NativeFunction:
+    """Call a compiled CasADi Function through ctypes with numpy buffers (no copies).
+
+    ``NativeFunction(f, flags)`` keys the cache on ``f``'s generated C;
+    :meth:`from_key` keys it on a description of the build and makes the Function only
+    on a miss.  The standard CasADi C API (``name(arg, res, iw, w, mem)``) is called with
+    preallocated work vectors, one set per calling thread (so threads may share the
+    object).  Inputs and outputs are dense; a (rows x cols) CasADi matrix is column-major,
+    i.e. a numpy array of shape (cols, rows) in C order, which :meth:`__call__` takes and
+    returns.
+    """
+
+    def __init__(self, f, flags=DEFAULT_FLAGS, _build=None):
+        if _build is None:
+            code = casadi_source(f)
+            _build = build(f.name(), {"source_sha256": hashlib.sha256(code.encode()).hexdigest()},
+                           code, flags, meta={"signature": signature(f)})
+        sig = _build.meta["signature"]
+        self.name = sig["name"]
+        self.path = str(_build.path)
+        self._sig = sig
+        self._lib = _build.load()
+        self._fn = getattr(self._lib, self.name)
+        self._fn.restype = ctypes.c_int
+        self._fn.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
+        self._local = threading.local()
+        self._in_shapes = [tuple(s) for s in sig["shapes_in"]]
+        self._out_shapes = [tuple(s) for s in sig["shapes_out"]]
+
+    @classmethod
+    def from_key(cls, stem, key, make, flags=DEFAULT_FLAGS):
+        """The compiled ``make()`` for the build described by ``key``; ``make`` runs on a miss."""
+        return cls(None, flags, _build=build(stem, key, **cls.job(stem, key, make, flags)))
+
+    @staticmethod
+    def job(stem, key, make, flags=DEFAULT_FLAGS):
+        """Keyword arguments of :func:`build` (without stem/key) for ``make()``'s code."""
+        made = []
+
+        def function():
+            if not made:
+                made.append(make())
+            return made[0]
+        return dict(source=lambda: casadi_source(function()), flags=flags,
+                    meta=lambda: {"signature": signature(function())})
+
+    def _buffers(self):
+        loc = self._local
+        if not hasattr(loc, "w"):
+            s = self._sig
+            loc.iw = np.zeros(max(1, s["sz_iw"]), dtype=np.int64)
+            loc.w = np.zeros(max(1, s["sz_w"]), dtype=np.float64)
+            loc.arg = (ctypes.c_void_p * max(1, s["sz_arg"]))()
+            loc.res = (ctypes.c_void_p * max(1, s["sz_res"]))()
+        return loc
+
+    def __call__(self, *args, out=None):
+        """Evaluate; ``out`` may give, per output, a preallocated C-contiguous float64 array
+        of the output's shape to write into (None: allocate)."""
+        if len(args) != len(self._in_shapes):
+            raise ValueError(f"{self.name} takes {len(self._in_shapes)} inputs, got {len(args)}")
+        buf = self._buffers()
+        keep = []
+        for i, (a, shp) in enumerate(zip(args, self._in_shapes)):
+            a = np.ascontiguousarray(a, dtype=np.float64)
+            if a.size != shp[0] * shp[1]:
+                raise ValueError(f"input {self._sig['names_in'][i]} has {a.size} values, "
+                                 f"expected {shp[1]}x{shp[0]}")
+            keep.append(a)
+            buf.arg[i] = a.ctypes.data
+        outs = [np.empty(shp) for shp in self._out_shapes] if out is None else list(out)
+        for i, (o, shp) in enumerate(zip(outs, self._out_shapes)):
+            if o is None:
+                outs[i] = np.empty(shp)
+            elif o.shape != shp or o.dtype != np.float64 or not o.flags.c_contiguous:
+                raise ValueError(f"out[{i}] must be a C-contiguous float64 array of shape {shp}")
+        for i, o in enumerate(outs):
+            buf.res[i] = o.ctypes.data
+        flag = self._fn(ctypes.addressof(buf.arg), ctypes.addressof(buf.res),
+                        buf.iw.ctypes.data, buf.w.ctypes.data, 0)
+        if flag != 0:
+            raise RuntimeError(f"{self.name} returned {flag}")
+        return outs

@@ -1,0 +1,169 @@
+"""The compiled-code cache, tried as users use it: real processes at once, corrupted
+entries, a read-only or unusable cache (quadsym.native).
+
+Every test runs ``quadsym simulate`` in subprocesses, each with its own fresh cache
+directory, and compares the CSV it writes with a reference run.
+"""
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+TMPFS = Path("/dev/shm")
+
+
+def _env(cache, tmpdir=None):
+    env = dict(os.environ, QUADSYM_CACHE=str(cache), PYTHONPATH=str(ROOT))
+    if tmpdir is not None:
+        env["TMPDIR"] = str(tmpdir)
+    return env
+
+
+def _simulate_cmd(out):
+    return [sys.executable, "-m", "quadsym.cli", "simulate", "--duration", "0.5", "--out", str(out)]
+
+
+def _run(cmd, env, prefix=()):
+    return subprocess.run([*prefix, *cmd], env=env, capture_output=True, text=True, timeout=300)
+
+
+def _entries(cache):
+    return sorted(p for p in Path(cache).iterdir() if p.name.startswith("closed_loop_"))
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """A run on a cache of its own: the CSV every other run must reproduce."""
+    d = tmp_path_factory.mktemp("ref")
+    res = _run(_simulate_cmd(d / "ref.csv"), _env(d / "cache"))
+    assert res.returncode == 0, res.stderr
+    return (d / "ref.csv").read_text()
+
+
+@pytest.mark.skipif(not TMPFS.is_dir(), reason="needs /dev/shm (a RAM filesystem)")
+def test_concurrent_cold_runs_with_tmpdir_on_another_filesystem(tmp_path, reference):
+    """Six `quadsym simulate` at once on an empty cache, TMPDIR on tmpfs, cache on disk."""
+    cache = tmp_path / "cache"
+    tmpdir = Path(os.environ.get("QUADSYM_TEST_TMPFS", TMPFS)) / f"qs-{os.getpid()}-{tmp_path.name}"
+    tmpdir.mkdir()
+    try:
+        assert os.stat(tmpdir).st_dev != os.stat(tmp_path).st_dev
+        procs = [subprocess.Popen(_simulate_cmd(tmp_path / f"run{i}.csv"), env=_env(cache, tmpdir),
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                 for i in range(6)]
+        results = [(p.wait(timeout=300), p.stderr.read()) for p in procs]
+    finally:
+        shutil.rmtree(tmpdir, ignore_errors=True)
+    for rc, err in results:
+        assert rc == 0, err
+    for i in range(6):
+        assert (tmp_path / f"run{i}.csv").read_text() == reference
+    assert len(_entries(cache)) == 1
+    # no partial build left behind, nothing written to TMPDIR's filesystem for the build
+    assert [p.name for p in cache.iterdir() if p.name.startswith(".")] == []
+
+
+@pytest.mark.parametrize("damage", ["truncated", "garbage", "empty", "no-metadata"])
+def test_damaged_cached_object_is_rebuilt_with_one_line(tmp_path, reference, damage):
+    cache = tmp_path / "cache"
+    assert _run(_simulate_cmd(tmp_path / "a.csv"), _env(cache)).returncode == 0
+    (entry,) = _entries(cache)
+    lib = entry / "lib.so"
+    data = lib.read_bytes()
+    if damage == "truncated":
+        lib.write_bytes(data[: len(data) // 2])
+    elif damage == "garbage":
+        lib.write_bytes(os.urandom(len(data)))
+    elif damage == "empty":
+        lib.write_bytes(b"")
+    else:
+        (entry / "meta.json").unlink()
+    res = _run(_simulate_cmd(tmp_path / "b.csv"), _env(cache))
+    assert res.returncode == 0, res.stderr       # no SIGBUS (-7), no traceback
+    assert "Traceback" not in res.stderr
+    warnings = [ln for ln in res.stderr.splitlines() if "warning" in ln]
+    assert len(warnings) == 1 and "rebuilding" in warnings[0], res.stderr
+    assert (tmp_path / "b.csv").read_text() == reference
+    # the entry is whole again: the next run is silent
+    res = _run(_simulate_cmd(tmp_path / "c.csv"), _env(cache))
+    assert res.returncode == 0 and "warning" not in res.stderr, res.stderr
+
+
+def _read_only(path):
+    """A command prefix that runs the command with ``path`` read-only (even for root)."""
+    if os.geteuid() != 0:
+        os.chmod(path, 0o555)
+        return ()
+    if shutil.which("unshare") is None:
+        pytest.fail("running as root without unshare(1): cannot make a read-only directory")
+    # a private mount namespace: the read-only bind mount exists for the child only
+    return ("unshare", "-m", "sh", "-c",
+            f'mount --bind "{path}" "{path}" && mount -o remount,ro,bind "{path}" && exec "$@"',
+            "sh")
+
+
+def test_read_only_empty_cache_falls_back_to_a_private_one(tmp_path, reference):
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    res = _run(_simulate_cmd(tmp_path / "a.csv"), _env(cache), prefix=_read_only(cache))
+    assert res.returncode == 0, res.stderr
+    assert "Traceback" not in res.stderr
+    warnings = [ln for ln in res.stderr.splitlines() if "warning" in ln]
+    assert len(warnings) == 1 and "not usable" in warnings[0] and "private cache" in warnings[0]
+    assert (tmp_path / "a.csv").read_text() == reference
+    assert list(cache.iterdir()) == []
+
+
+def test_read_only_cache_still_serves_its_entries(tmp_path, reference):
+    cache = tmp_path / "cache"
+    assert _run(_simulate_cmd(tmp_path / "a.csv"), _env(cache)).returncode == 0
+    res = _run(_simulate_cmd(tmp_path / "b.csv"), _env(cache), prefix=_read_only(cache))
+    assert res.returncode == 0 and res.stderr == "", res.stderr
+    assert (tmp_path / "b.csv").read_text() == reference
+
+
+def test_cache_path_that_cannot_be_a_directory(tmp_path, reference):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    res = _run(_simulate_cmd(tmp_path / "a.csv"), _env(blocker / "cache"))
+    assert res.returncode == 0, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and "not usable" in res.stderr
+    assert (tmp_path / "a.csv").read_text() == reference
+
+
+def test_concurrent_builders_of_one_object_in_one_process_and_many(tmp_path):
+    """native.build from 4 processes x 3 threads on one key: one entry, all loads valid."""
+    code = (
+        "import sys, threading\n"
+        "from quadsym import native\n"
+        "src = 'double twice(double x) { return 2 * x; }\\n'\n"
+        "out = []\n"
+        "def go():\n"
+        "    b = native.build('twice', {'k': 1}, lambda: src, ('-O0',))\n"
+        "    out.append(b.load().twice)\n"
+        "ts = [threading.Thread(target=go) for _ in range(3)]\n"
+        "[t.start() for t in ts]; [t.join() for t in ts]\n"
+        "import ctypes\n"
+        "for f in out:\n"
+        "    f.restype, f.argtypes = ctypes.c_double, [ctypes.c_double]\n"
+        "    assert f(21.0) == 42.0\n"
+        "print(len(out))\n")
+    cache = tmp_path / "cache"
+    procs = [subprocess.Popen([sys.executable, "-c", code], env=_env(cache), text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE) for _ in range(4)]
+    for p in procs:
+        assert p.wait(timeout=120) == 0, p.stderr.read()
+        assert p.stdout.read().strip() == "3"
+    entries = [p for p in cache.iterdir()]
+    assert [p.name.split("_")[0] for p in entries] == ["twice"]
+
+
+def test_nothing_changes_the_working_directory():
+    """No module of the packages calls os.chdir (builds are collected in memory)."""
+    offenders = [str(p.relative_to(ROOT)) for pkg in ("quadsym", "codegen", "analysis")
+                 for p in (ROOT / pkg).rglob("*.py") if "chdir(" in p.read_text()]
+    assert offenders == []
