@@ -36,7 +36,6 @@ import subprocess
 import sys
 import tempfile
 import threading
-from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
 from pathlib import Path
 
@@ -286,31 +285,52 @@ def build(stem, key, source, flags=DEFAULT_FLAGS, libs=("-lm",), meta=None):
     return Build(final, meta_)
 
 
-def build_all(jobs, workers=None):
-    """Run several :func:`build` calls (dicts of its keyword arguments), compiling in parallel.
+def _job_of(spec):
+    import importlib
+    path, kwargs = spec
+    module, name = path.split(":")
+    return getattr(importlib.import_module(module), name)(**kwargs)
 
-    The sources are produced one after another in the calling thread (CasADi holds the
-    interpreter); the compilers run on ``workers`` threads (default: the CPU count).
-    Returns the :class:`Build` of each job, in order.
+
+def _build_spec(spec):
+    return str(build(**_job_of(spec)).path)
+
+
+def build_parallel(specs, workers=None):
+    """Make the missing builds of ``specs`` on ``workers`` processes (default: CPU count).
+
+    A spec is ``("module:function", kwargs)`` naming a function that returns the keyword
+    arguments of :func:`build` (so a fresh process can make the job: CasADi holds the
+    interpreter while it builds a graph, so builds run side by side only in separate
+    processes).  Builds already cached cost a lookup.  Returns the number that were missing.
     """
-    jobs = list(jobs)
-    results = [lookup(j["stem"], j["key"], j.get("flags", DEFAULT_FLAGS), j.get("libs", ("-lm",)))
-               for j in jobs]
-    missing = [i for i, r in enumerate(results) if r is None]
-    if not missing:
-        return results
-    with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
-        futures = {}
-        for i in missing:
-            j = dict(jobs[i])
-            if callable(j["source"]):
-                j["source"] = j["source"]()
-            if callable(j.get("meta")):
-                j["meta"] = j["meta"]()
-            futures[i] = pool.submit(build, **j)
-        for i, fut in futures.items():
-            results[i] = fut.result()
-    return results
+    missing = []
+    for spec in specs:
+        j = _job_of(spec)
+        if lookup(j["stem"], j["key"], j.get("flags", DEFAULT_FLAGS),
+                  j.get("libs", ("-lm",))) is None and spec not in missing:
+            missing.append(spec)
+    workers = min(workers or os.cpu_count() or 1, len(missing))
+    if workers <= 1:
+        for spec in missing:
+            _build_spec(spec)
+        return len(missing)
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    try:
+        for _ in pool.map(_build_spec, missing):
+            pass
+    except BaseException:                       # Ctrl-C or a failed build: leave nothing behind
+        procs = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            proc.terminate()
+        for proc in procs:
+            proc.join(5)
+        raise
+    pool.shutdown()
+    return len(missing)
 
 
 # --------------------------------------------------------------------------- loading

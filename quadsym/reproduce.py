@@ -26,7 +26,7 @@ from . import layout
 from .authority import torque_authority
 from .metrics import convergence_times
 from .params import OMEGA_D_MODES, ParameterError, Params
-from .simulation import simulate
+from .simulation import prebuild, simulate
 
 PAPER_TABLE1 = {"ft": [3.524, 3.931, 4.519], "pd": [4.784, 5.477, 5.810],
                 "improve_percent": [26.34, 28.23, 22.22]}
@@ -159,6 +159,10 @@ def reproduce(out_dir, band=0.02, duration=40.0, rate_hz=1000.0, params=None):
     runs = {}
     jobs = [(c, case, params.config.omega_d) for case in CASES for c in ("ft", "pd")]
     jobs += [(c, "none", m) for m in OMEGA_D_MODES if m != params.config.omega_d for c in ("ft", "pd")]
+    n_built = prebuild([dict(controller=c, disturbance=case, duration=duration, rate_hz=rate_hz,
+                             omega_d=mode, params=params) for c, case, mode in jobs])
+    if n_built:
+        _progress(f"compiled {n_built} closed loops in {time.perf_counter() - t0:.1f} s")
     for i, (c, case, mode) in enumerate(jobs, 1):
         _progress(f"[{i}/{len(jobs)}] simulate controller={c} disturbance={case} omega_d={mode}")
         runs[(c, case, mode)] = simulate(controller=c, disturbance=case, duration=duration,

@@ -197,6 +197,71 @@ def _check_choice(name, value, choices):
         raise ParameterError(f"{name} = {value!r} must be one of {choices}")
 
 
+def _plan(controller, disturbance, duration, rate_hz, omega_d, params, integrator, substeps,
+          compiled, plant_vehicle, effectiveness):
+    """Validate :func:`simulate`'s arguments; the run's grid, parameters and horizon."""
+    params = Params() if params is None else params
+    if not isinstance(params, Params):
+        raise ParameterError(f"params = {params!r} must be a quadsym.Params")
+    _check_choice("disturbance", disturbance, DISTURBANCE_MODES)
+    _check_choice("integrator", integrator, INTEGRATORS)
+    _check_choice("omega_d", params.config.omega_d if omega_d is None else omega_d, OMEGA_D_MODES)
+    for name, val in (("duration", duration), ("rate_hz", rate_hz)):
+        if not (isinstance(val, (int, float, np.integer, np.floating)) and np.isfinite(val) and val > 0):
+            raise ParameterError(f"{name} = {val!r} must be a finite number > 0")
+    config, scenario = params.config, params.scenario
+    if config.rate_hz != rate_hz or (omega_d is not None and omega_d != config.omega_d):
+        config = replace(config, rate_hz=float(rate_hz),
+                         **({} if omega_d is None else {"omega_d": omega_d}))
+    if scenario.disturbance != disturbance:
+        scenario = replace(scenario, disturbance=disturbance)
+    gains = params.gains_for(controller)
+    plant_vehicle = params.vehicle if plant_vehicle is None else plant_vehicle
+    if not isinstance(plant_vehicle, Vehicle):
+        raise ParameterError(f"plant_vehicle = {plant_vehicle!r} must be a quadsym.Vehicle")
+    n = int(round(duration * rate_hz))
+    if n < 1:
+        raise ParameterError(f"duration * rate_hz = {duration * rate_hz!r} must give >= 1 sample")
+    if n > MAX_SAMPLES:
+        raise ParameterError(f"duration * rate_hz = {n} samples must be <= {MAX_SAMPLES:,} "
+                             f"(about {MAX_SAMPLES * 900 / 1e9:.1f} GB of results)")
+    h = config.h
+    t = np.arange(n) * h
+    ref = scenario.reference_at(t)
+    thc = controller_theta(params.vehicle, gains, config)
+    thp = plant_theta(plant_vehicle, scenario, effectiveness)
+    horizon = (n, gains.exponents(), config.omega_d, config.exact_floor, integrator, substeps,
+               h if integrator == "cvodes" else None, compiled, disturbance != "none")
+    return dict(n=n, t=t, ref=ref, thc=thc, thp=thp, config=config, scenario=scenario,
+                horizon=horizon)
+
+
+def prebuild(runs, workers=None):
+    """Build the compiled horizons of several :func:`simulate` calls at once, in parallel.
+
+    ``runs`` is a list of dicts of :func:`simulate` keyword arguments.  Builds already
+    cached cost a lookup; the missing ones are made on ``workers`` processes (default: the
+    CPU count), so a command that flies many configurations compiles them side by side.
+    Returns the number of builds that were missing.
+    """
+    import inspect
+    defaults = {k: v.default for k, v in inspect.signature(simulate).parameters.items()}
+    specs = []
+    for kw in runs:
+        unknown = set(kw) - set(defaults)
+        if unknown:
+            raise ParameterError(f"prebuild: unknown simulate() arguments {sorted(unknown)}")
+        n, exponents, mode, floor, integrator, substeps, _, compiled, dist = _plan(
+            **dict(defaults, **kw))["horizon"]
+        if compiled and integrator == "rk4":
+            spec = ("quadsym.simulation:horizon_job",
+                    dict(n=n, exponents=tuple(exponents), omega_d_mode=mode, exact_floor=floor,
+                         integrator=integrator, substeps=substeps, with_disturbance=dist))
+            if spec not in specs:
+                specs.append(spec)
+    return native.build_parallel(specs, workers)
+
+
 def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0, omega_d=None,
              params=None, integrator="rk4", substeps=1, compiled=True, plant_vehicle=None,
              effectiveness=(1.0, 1.0, 1.0, 1.0)):
@@ -231,39 +296,11 @@ def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0,
     -------
     Trajectory
     """
-    params = Params() if params is None else params
-    if not isinstance(params, Params):
-        raise ParameterError(f"params = {params!r} must be a quadsym.Params")
-    _check_choice("disturbance", disturbance, DISTURBANCE_MODES)
-    _check_choice("integrator", integrator, INTEGRATORS)
-    _check_choice("omega_d", params.config.omega_d if omega_d is None else omega_d, OMEGA_D_MODES)
-    for name, val in (("duration", duration), ("rate_hz", rate_hz)):
-        if not (isinstance(val, (int, float, np.integer, np.floating)) and np.isfinite(val) and val > 0):
-            raise ParameterError(f"{name} = {val!r} must be a finite number > 0")
-    config, scenario = params.config, params.scenario
-    if config.rate_hz != rate_hz or (omega_d is not None and omega_d != config.omega_d):
-        config = replace(config, rate_hz=float(rate_hz),
-                         **({} if omega_d is None else {"omega_d": omega_d}))
-    if scenario.disturbance != disturbance:
-        scenario = replace(scenario, disturbance=disturbance)
-    gains = params.gains_for(controller)
-    plant_vehicle = params.vehicle if plant_vehicle is None else plant_vehicle
-    if not isinstance(plant_vehicle, Vehicle):
-        raise ParameterError(f"plant_vehicle = {plant_vehicle!r} must be a quadsym.Vehicle")
-    n = int(round(duration * rate_hz))
-    if n < 1:
-        raise ParameterError(f"duration * rate_hz = {duration * rate_hz!r} must give >= 1 sample")
-    if n > MAX_SAMPLES:
-        raise ParameterError(f"duration * rate_hz = {n} samples must be <= {MAX_SAMPLES:,} "
-                             f"(about {MAX_SAMPLES * 900 / 1e9:.1f} GB of results)")
-    h = config.h
-    t = np.arange(n) * h
-    ref = scenario.reference_at(t)
-    thc = controller_theta(params.vehicle, gains, config)
-    thp = plant_theta(plant_vehicle, scenario, effectiveness)
-    F = horizon_function(n, gains.exponents(), config.omega_d, config.exact_floor, integrator,
-                         substeps, h if integrator == "cvodes" else None, compiled,
-                         disturbance != "none")
+    plan = _plan(controller, disturbance, duration, rate_hz, omega_d, params, integrator,
+                 substeps, compiled, plant_vehicle, effectiveness)
+    n, t, ref, thc, thp = (plan[k] for k in ("n", "t", "ref", "thc", "thp"))
+    config, scenario = plan["config"], plan["scenario"]
+    F = horizon_function(*plan["horizon"])
     x_all = np.empty((n + 1, layout.NX))      # x_0 .. x_n; the run writes x_1 .. x_n
     x_all[0] = scenario.initial_state()
     try:
