@@ -1,0 +1,134 @@
+"""The sampled closed loop linearized at hover (analysis.discrete) against independent oracles."""
+from dataclasses import replace
+
+import control
+import numpy as np
+import pytest
+
+import quadsym
+from analysis import discrete as dl
+from analysis import linearize as lz
+from quadsym.params import Params, Scenario
+
+
+@pytest.fixture(scope="module", params=["filter", "backward", "exact"])
+def loop(request):
+    return dl.SampledLoop(controller="pd", omega_d=request.param)
+
+
+def test_jacobian_equals_central_differences_of_the_one_period_map(loop):
+    A, K = loop.matrices()
+    n = len(loop.state_names)
+
+    def central(eps):
+        A_fd, K_fd = np.zeros((n, n)), np.zeros((4, n))
+        for i in range(n):
+            d = np.zeros(n)
+            d[i] = eps
+            sp, wp = (np.array(v).ravel() for v in loop.map(d))
+            sm, wm = (np.array(v).ravel() for v in loop.map(-d))
+            A_fd[:, i], K_fd[:, i] = (sp - sm) / (2 * eps), (wp - wm) / (2 * eps)
+        return A_fd, K_fd
+    # a small step: the backward differences' 1/h^2 gains clip a rotor already at 1e-5
+    A_fd, K_fd = central(1e-8)
+    assert np.max(np.abs(A - A_fd)) < 1e-6 * max(1.0, np.max(np.abs(A)))
+    assert np.max(np.abs(K - K_fd)) < 1e-6 * max(1.0, np.max(np.abs(K)))
+
+
+def test_hover_is_a_fixed_point_in_minimal_coordinates(loop):
+    s_next, w = (np.array(v).ravel() for v in loop.map(np.zeros(len(loop.state_names))))
+    assert np.max(np.abs(s_next)) < 1e-12
+    wh = loop.params.vehicle.hover_rotor_speed
+    assert np.allclose(w, wh, rtol=1e-12)
+
+
+def test_memory_states_only_where_the_memory_feeds_back(loop):
+    n = 18 if loop.omega_d in dl.MODES_WITH_MEMORY else 12
+    assert len(loop.state_names) == n == loop.matrices()[0].shape[0]
+
+
+def _z_channel(loop):
+    A, _ = loop.matrices()
+    iz, ivz = loop.state_names.index("z"), loop.state_names.index("vz")
+    others = [i for i in range(A.shape[0]) if i not in (iz, ivz)]
+    # the altitude channel is decoupled at hover (the attitude filter does not touch it)
+    assert np.max(np.abs(A[np.ix_([iz, ivz], others)])) < 1e-12
+    assert np.max(np.abs(A[np.ix_(others, [iz, ivz])])) < 1e-12
+    return np.linalg.eigvals(A[np.ix_([iz, ivz], [iz, ivz])]), np.linalg.eigvals(A)
+
+
+def test_z_channel_eigenvalues_are_exp_sh_to_first_order_in_h():
+    """Discrete PD altitude poles vs exp(s h) of s^2 + K_dz s + K_pz (hand oracle)."""
+    g = Params().gains_for("pd")
+    s = np.sort_complex(np.roots([1.0, g.K_d[2], g.K_p[2]]))
+    errors = []
+    for rate in (250.0, 500.0, 1000.0, 2000.0):
+        loop = dl.SampledLoop(controller="pd", omega_d="filter", rate_hz=rate)
+        zc, zall = _z_channel(loop)
+        for v in zc:                      # they are eigenvalues of the whole loop
+            assert np.min(np.abs(zall - v)) < 1e-9
+        s_eq = np.sort_complex(np.log(zc) * rate)
+        errors.append(np.max(np.abs(s_eq - s)))
+        # first order in h: |log(z)/h - s| <= |s|^2 h (the ZOH's one-sample hold)
+        assert errors[-1] <= np.max(np.abs(s)) ** 2 / rate
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all((ratios > 1.7) & (ratios < 2.3)), ratios   # halves with h
+
+
+def test_discrete_margins_tend_to_the_continuous_exact_mode_margins():
+    cont = lz.pd_analysis(Params())["loops"]
+    disc = dl.loop_margins(dl.SampledLoop(controller="pd", omega_d="exact", rate_hz=4000.0))
+    for c, d in zip(cont, disc):
+        assert c["channel"] == d["channel"]
+        assert abs(c["phase_margin_deg"] - d["phase_margin_deg"]) < 0.5
+        assert abs(c["gain_crossover_rad_s"] - d["gain_crossover_rad_s"]) < 0.01
+        if np.isfinite(c["gain_margin"]):
+            assert abs(c["gain_margin"] - d["gain_margin"]) < 0.01
+        assert isinstance(d["ss"], control.StateSpace) and d["ss"].dt == 1 / 4000.0
+
+
+def test_python_control_objects_are_discrete_with_named_states():
+    block, obj = dl.discrete_report(omega_d="filter", rates_hz=(100.0, 1000.0))
+    cl = obj["closed_loop"]
+    assert isinstance(cl, control.StateSpace) and cl.dt == 1e-3
+    assert list(cl.state_labels) == block["state_names"]
+    cont, disc = obj["plant"], obj["plant_zoh"]
+    assert cont.dt == 0 and disc.dt == 1e-3
+    assert list(disc.input_labels) == ["w1", "w2", "w3", "w4"]
+    # the plant's ZOH period map is exp(A h) to RK4 accuracy (closed-form oracle)
+    from scipy.linalg import expm
+    assert np.max(np.abs(disc.A - expm(cont.A * 1e-3))) < 1e-12
+    assert set(block) >= {"rate_hz", "omega_d_mode", "state_names", "eigenvalues_z",
+                          "spectral_radius", "continuous_equivalent", "stable", "rate_scan"}
+    assert block["stable"] is True and block["spectral_radius"] < 1
+    z = np.array([complex(*p) for p in block["eigenvalues_z"]])
+    s = np.array([complex(*p) for p in block["continuous_equivalent"]])
+    assert np.allclose(np.exp(s * 1e-3), z, rtol=0, atol=1e-12)
+
+
+def test_rate_scan_skips_rates_the_filter_forbids_and_finds_the_lowest_stable():
+    rows, lowest = dl.rate_scan(omega_d="filter", rates_hz=(50.0, 80.0, 1000.0))
+    assert rows[0]["spectral_radius"] is None and "filter_wn" in rows[0]["skipped"]
+    assert rows[1]["spectral_radius"] < 1 and rows[2]["spectral_radius"] < 1
+    assert lowest == 80.0
+
+
+def test_zero_feedforward_pd_loop_is_unstable_at_hover_and_the_simulator_agrees():
+    """A finding: with Omega_d = dOmega_d = 0 the PD loop has an unstable pair at hover."""
+    loop = dl.SampledLoop(controller="pd", omega_d="zero")
+    z = loop.eigenvalues()
+    worst = z[np.argmax(np.abs(z))]
+    growth = np.log(abs(worst)) / loop.h          # 1/s
+    assert 0.05 < growth < 1.0
+    p = Params()
+    sc = Scenario(p0=(0.01, 0.0, 0.0), q0=(1.0, 0.0, 0.0, 0.0), references=((0.0, (0.0, 0.0, 0.0)),))
+    tr = quadsym.simulate("pd", omega_d="zero", duration=20.0, params=replace(p, scenario=sc))
+    e10, e20 = np.abs(tr.p[10000, 0]), np.max(np.abs(tr.p[19000:20000, 0]))
+    assert e20 > 1.2 * 0.01            # the 1 cm offset grows instead of decaying
+    assert e10 > 0.01
+
+
+def test_finite_time_loop_has_no_finite_jacobian_and_says_so():
+    loop = dl.SampledLoop(controller="ft", omega_d="filter")
+    with pytest.raises(quadsym.ParameterError, match="unbounded slope"):
+        loop.matrices()
