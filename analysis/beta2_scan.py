@@ -1,0 +1,104 @@
+"""The smallest beta_2 the attitude proof covers: empirically, and by the proof's own constants.
+
+For the paper's beta_1 and r, the attitude inequalities of Theorem 2 ((37), dV2/dt <= 0,
+(48) on the whole sphere x box; (51), (52) on the hemisphere e_0 >= 0, where the paper's
+V2 is meant) are checked on sampled states (uniform on S^3 x [-omega_box, omega_box]^3
+and near the equilibrium in homogeneous coordinates) and then attacked by IPOPT from the
+worst sampled states (:func:`analysis.lyapunov_checks.falsify`).  ``holds(beta_2)`` is
+True when no sampled state and no IPOPT solution violates any of them.
+
+:func:`scan` brackets the smallest passing beta_2 (it verifies that the lower end fails
+and the upper end holds) and bisects the bracket.  The proof's own bound is (47),
+beta_2 >= 1 + c_1 + c_2, with the constants of :mod:`analysis.constants`.
+"""
+import numpy as np
+
+from . import attitude_lyapunov as al
+from . import lyapunov_checks as lc
+from .constants import proof_constants
+
+#: (check, on the hemisphere e_0 >= 0 only)
+CHECKS = (("eq37", False), ("dV2", False), ("eq48", False), ("eq51", True), ("eq52", True))
+
+
+def local_samples(n, rng, eps, omega_scale, r):
+    """|e_v| <= eps uniform in the ball, e_0 >= 0, Omega_e in [-1, 1]^3 omega_scale eps^r_2."""
+    r2, _ = al.exponents(r)
+    ev = rng.standard_normal((n, 3))
+    ev *= (eps * rng.uniform(0, 1, (n, 1)) ** (1 / 3)) / np.linalg.norm(ev, axis=1, keepdims=True)
+    e0 = np.sqrt(1 - np.sum(ev ** 2, 1))
+    We = rng.uniform(-1, 1, (n, 3)) * omega_scale * eps ** r2
+    return np.column_stack([e0, ev, We])
+
+
+def holds(beta_1, beta_2, r, samples=50_000, seed=0, omega_box=5.0, local_eps=1e-3, starts=6):
+    """Whether every attitude inequality holds for (beta_1, beta_2, r); and the worst residuals.
+
+    Returns ``(ok, worst)`` with ``worst[check] = (largest residual, source)``; a residual
+    above :data:`analysis.lyapunov_checks.TOLERANCE` is a violation.
+    """
+    if not (np.isfinite(beta_2) and beta_2 > 0):
+        raise ValueError(f"beta_2 = {beta_2!r} must be a finite number > 0")
+    rng = np.random.default_rng(seed)
+    f = al.check_function(r)
+    P = al.params_vector(beta_1, beta_2)
+    Xs = lc.sample_attitude(int(samples), rng, omega_box)
+    Xl = local_samples(int(samples), rng, local_eps, omega_box, r)
+    o_s, o_l = lc.evaluate(f, Xs, P), lc.evaluate(f, Xl, P)
+    lb, ub = [-1.0] * 4 + [-omega_box] * 3, [1.0] * 4 + [omega_box] * 3
+    worst, ok = {}, True
+    for name, hemi in CHECKS:
+        mask = Xs[:, 0] >= 0 if hemi else np.ones(len(Xs), bool)
+        vs = np.where(mask & np.isfinite(o_s[name]), o_s[name], -np.inf)
+        vl = np.where(np.isfinite(o_l[name]), o_l[name], -np.inf)
+        w = (float(np.max(vs)), "sampled")
+        if np.max(vl) > w[0]:
+            w = (float(np.max(vl)), "local")
+        if starts > 0:
+            st = list(Xs[np.argsort(-vs)[:starts]])
+            lbh = list(lb)
+            if hemi:
+                lbh[0] = 0.0
+            res = lc.falsify(f, name, P, st, lbh, ub)
+            if res["values"] and res["best_value"] > w[0]:
+                w = (float(res["best_value"]), "falsification")
+        worst[name] = w
+        ok = ok and w[0] <= lc.TOLERANCE
+    return ok, worst
+
+
+def scan(beta_1=6.0, r=-2 / 7, lower=5.0, upper=20.0, tol=0.05, **kw):
+    """Bisect the smallest beta_2 in [lower, upper] at which :func:`holds` is True.
+
+    Both ends are verified first (``ValueError`` if ``lower`` holds or ``upper`` fails,
+    naming the end).  ``tol`` is the relative width at which bisection stops.  Returns
+    the ``beta_2_scan`` block of lyapunov.json: ``beta_1``, ``r``,
+    ``beta_2_min_empirical`` (the upper end of the final bracket), ``bracket``
+    [fails, holds], ``beta_2_min_proof`` ((47) with the corrected c_2) and the steps.
+    """
+    steps = []
+
+    def test(b2):
+        ok, worst = holds(beta_1, b2, r, **kw)
+        steps.append(dict(beta_2=float(b2), holds=bool(ok),
+                          worst={k: dict(value=v[0], source=v[1]) for k, v in worst.items()}))
+        return ok
+
+    if test(lower):
+        raise ValueError(f"lower = {lower!r}: every attitude inequality already holds there; "
+                         "choose a smaller lower end")
+    if not test(upper):
+        raise ValueError(f"upper = {upper!r}: the attitude inequalities still fail there; "
+                         "choose a larger upper end")
+    lo, hi = float(lower), float(upper)
+    while (hi - lo) > tol * hi:
+        mid = 0.5 * (lo + hi)
+        if test(mid):
+            hi = mid
+        else:
+            lo = mid
+    pc = proof_constants(beta_1, hi, r)
+    return dict(beta_1=float(beta_1), r=float(r), beta_2_min_empirical=hi, bracket=[lo, hi],
+                beta_2_min_proof=pc["beta_2_min_corrected"],
+                beta_2_min_proof_as_printed=pc["beta_2_min_as_printed"],
+                relative_tolerance=tol, settings=dict(kw), steps=steps)

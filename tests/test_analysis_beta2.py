@@ -1,0 +1,37 @@
+"""The smallest beta_2 the attitude inequalities hold for (analysis.beta2_scan)."""
+import pytest
+
+from analysis import beta2_scan as bs
+from analysis.constants import proof_constants
+
+KW = dict(samples=4000, starts=2, seed=3)
+
+
+@pytest.fixture(scope="module")
+def scan():
+    return bs.scan(beta_1=6.0, r=-2 / 7, lower=5.0, upper=20.0, tol=0.15, **KW)
+
+
+def test_bracket_is_verified_at_both_ends(scan):
+    lo, hi = scan["bracket"]
+    assert 5.0 <= lo < hi <= 20.0 and (hi - lo) <= 0.15 * hi
+    assert bs.holds(6.0, lo, -2 / 7, **KW)[0] is False
+    assert bs.holds(6.0, hi, -2 / 7, **KW)[0] is True
+    # and with other samples (another seed), the ends keep their verdicts
+    assert bs.holds(6.0, hi * 1.05, -2 / 7, samples=4000, starts=2, seed=11)[0] is True
+    assert bs.holds(6.0, 5.0, -2 / 7, samples=4000, starts=2, seed=11)[0] is False
+
+
+def test_paper_beta_2_fails_and_the_proof_needs_far_more(scan):
+    assert scan["steps"][0]["beta_2"] == 5.0 and scan["steps"][0]["holds"] is False
+    pc = proof_constants(6.0, 5.0, -2 / 7)
+    assert scan["beta_2_min_proof"] == pc["beta_2_min_corrected"]
+    assert scan["beta_2_min_proof"] > 100 * scan["beta_2_min_empirical"]
+    assert set(scan) >= {"beta_1", "r", "beta_2_min_empirical", "bracket", "beta_2_min_proof"}
+
+
+def test_ends_that_do_not_bracket_are_rejected_by_name():
+    with pytest.raises(ValueError, match="upper = 6.0"):
+        bs.scan(lower=5.0, upper=6.0, **KW)
+    with pytest.raises(ValueError, match="beta_2 = -1"):
+        bs.holds(6.0, -1.0, -2 / 7, **KW)
