@@ -289,20 +289,19 @@ def _job_of(spec):
     import importlib
     path, kwargs = spec
     module, name = path.split(":")
+    kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in kwargs.items()}
     return getattr(importlib.import_module(module), name)(**kwargs)
 
 
-def _build_spec(spec):
-    return str(build(**_job_of(spec)).path)
-
-
 def build_parallel(specs, workers=None):
-    """Make the missing builds of ``specs`` on ``workers`` processes (default: CPU count).
+    """Make the missing builds of ``specs`` in ``workers`` processes (default: CPU count).
 
-    A spec is ``("module:function", kwargs)`` naming a function that returns the keyword
-    arguments of :func:`build` (so a fresh process can make the job: CasADi holds the
-    interpreter while it builds a graph, so builds run side by side only in separate
-    processes).  Builds already cached cost a lookup.  Returns the number that were missing.
+    A spec is ``("module:function", kwargs)`` (JSON-able kwargs) naming a function that
+    returns the keyword arguments of :func:`build`, so that a fresh process can make the
+    job: CasADi holds the interpreter while it builds a graph, so builds run side by side
+    only in separate processes (:func:`_worker`, run with this process's
+    ``sys.path``).  Builds already cached cost a lookup.  Returns the number that were
+    missing.  On an interrupt or a failure the worker processes are ended.
     """
     missing = []
     for spec in specs:
@@ -313,24 +312,44 @@ def build_parallel(specs, workers=None):
     workers = min(workers or os.cpu_count() or 1, len(missing))
     if workers <= 1:
         for spec in missing:
-            _build_spec(spec)
+            build(**_job_of(spec))
         return len(missing)
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    chunks = [missing[i::workers] for i in range(workers)]
+    cmd = [sys.executable, "-c", "from quadsym.native import _worker; _worker()"]
+    procs = [subprocess.Popen(cmd, stdin=subprocess.PIPE,
+                              stderr=subprocess.PIPE, env=env, text=True) for _ in chunks]
     try:
-        for _ in pool.map(_build_spec, missing):
-            pass
-    except BaseException:                       # Ctrl-C or a failed build: leave nothing behind
-        procs = list(getattr(pool, "_processes", {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
+        errors = []
+        for proc, chunk in zip(procs, chunks):
+            proc.stdin.write(json.dumps(chunk))
+            proc.stdin.close()
         for proc in procs:
-            proc.terminate()
+            err = proc.stderr.read()
+            if proc.wait() != 0:
+                errors.append(err.strip().splitlines()[-1] if err.strip() else f"rc {proc.returncode}")
+            elif err:
+                sys.stderr.write(err)
+        if errors:
+            raise CompileError(f"parallel build failed: {errors[0]}")
+    finally:
         for proc in procs:
-            proc.join(5)
-        raise
-    pool.shutdown()
+            if proc.poll() is None:
+                proc.terminate()
+        for proc in procs:
+            try:
+                proc.wait(5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
     return len(missing)
+
+
+def _worker():
+    """The worker of :func:`build_parallel`: build the specs (a JSON list) read from stdin."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_DFL)      # the parent reports an interrupt
+    for spec in json.loads(sys.stdin.read()):
+        build(**_job_of(spec))
 
 
 # --------------------------------------------------------------------------- loading

@@ -10,3 +10,15 @@ def quaternion_to_euler(q):
     theta = np.arcsin(np.clip(2 * (q0 * q2 - q1 * q3), -1.0, 1.0))
     psi = np.arctan2(2 * (q0 * q3 + q1 * q2), 1 - 2 * (q2 ** 2 + q3 ** 2))
     return np.column_stack([phi, theta, psi])
+
+
+def tilt_cosine(q):
+    """R33 = q0^2 - q1^2 - q2^2 + q3^2 = cos(tilt) of (N, 4) quaternions (the body z axis
+    against the inertial z axis); tilt < 90 deg <=> R33 > 0 (Assumption 1)."""
+    q = np.atleast_2d(q)
+    return q[:, 0] ** 2 - q[:, 1] ** 2 - q[:, 2] ** 2 + q[:, 3] ** 2
+
+
+def tilt_deg(q):
+    """Tilt angle (deg) of (N, 4) quaternions, arccos of :func:`tilt_cosine`."""
+    return np.degrees(np.arccos(np.clip(tilt_cosine(q), -1.0, 1.0)))
