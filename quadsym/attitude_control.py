@@ -13,8 +13,11 @@ def angular_velocity_error(e, Omega, Omega_d):
 def attitude_control(e, Omega, Omega_d, dOmega_d, J, beta_1, beta_2, r_2, r_3, signed_power=sig):
     """Control torque tau (N m) of eq. (32).
 
-    tau = -beta_2 J (Omega_e^(1/r_2) + beta_1^(1/r_2) e_v)^(r_3)
-          + Omega x J Omega - J (Omega_e^x C Omega_d - C dOmega_d/dt),
+    ::
+
+        tau = -beta_2 J (Omega_e^(1/r_2) + beta_1^(1/r_2) e_v)^(r_3)
+              + Omega x J Omega - J (Omega_e^x C Omega_d - C dOmega_d/dt),
+
     with the fractional powers taken elementwise as sig^a (Definition 1): for
     r = -2/7 they are ratios of odd integers (7/5, 3/7), where sig^a(x) = x^a.
     r_2 = r_3 = 1 is the PD of Remark 3: tau = -beta_2 J (Omega_e + beta_1 e_v) + ...

@@ -37,7 +37,7 @@ def desired_quaternion(mu, m, g, psi_d):
     c = mu_x sin psi_d - mu_y cos psi_d, (26) says tan theta_d = a / b and
     sin phi_d = -c / n with n = sqrt(a^2 + b^2 + c^2) = T_d / m.  So, with
     rho = sqrt(a^2 + b^2), cos theta_d = b / rho and cos phi_d = rho / n (both > 0:
-    |phi_d|, |theta_d| < pi/2), and the half angles that (27) needs follow from
+    ``|phi_d|, |theta_d| < pi/2``), and the half angles that (27) needs follow from
     cos(x/2) = sqrt((1 + cos x) / 2) >= sqrt(1/2) and sin(x/2) = sin x cos(x/2) / (1 + cos x).
     Equal to euler_to_quaternion(phi_d, theta_d, psi_d) of :func:`desired_thrust_attitude`
     (tested to rounding); four square roots and divisions instead of asin, atan2 and

@@ -1,8 +1,8 @@
 """Performance measures of a trajectory; "convergence time" as Table 1 uses it.
 
 The paper does not define its convergence time.  Here: for each axis and each reference
-segment, the first time after which |p_i - p_d,i| stays within ``band`` times the size
-of that segment's step |p_d,i - p_i(start)| for the rest of the segment (``band`` = 0.02,
+segment, the first time after which ``|p_i - p_d,i|`` stays within ``band`` times the size
+of that segment's step ``|p_d,i - p_i(start)|`` for the rest of the segment (``band`` = 0.02,
 a 2 % settling time, by default; absolute instead with ``absolute=True``, in m).
 """
 import numpy as np

@@ -16,7 +16,7 @@ def _check_exponent(a, rule_low=0.0):
 
 
 def sig(x, a):
-    """sig^a(x) = sign(x) |x|^a, elementwise (Definition 1, eq. 11).
+    """``sig^a(x) = sign(x) |x|^a``, elementwise (Definition 1, eq. 11).
 
     The value at 0 is 0 for every a >= 0 except a = 0, where it is sign(0) = 0.  For
     0 < a < 1 the derivative at 0 is unbounded (CasADi returns NaN there); use
@@ -52,10 +52,10 @@ def abs_power(y, a):
 
 
 def sig_floored(x, a, floor):
-    """sig^a with |x| floored at ``floor`` inside the power: x * max(|x|, floor)^(a-1).
+    """sig^a with ``|x|`` floored at ``floor`` inside the power: ``x * max(|x|, floor)^(a-1)``.
 
-    Equal to sig^a(x) for |x| >= floor, linear (slope floor^(a-1)) inside; its
-    derivatives are bounded (by a floor^(a-1) and |a-1| floor^(a-2) ...), so AD through
+    Equal to sig^a(x) for ``|x| >= floor``, linear (slope floor^(a-1)) inside; its
+    derivatives are bounded (by ``a floor^(a-1)`` and ``|a-1| floor^(a-2)`` ...), so AD through
     it never yields NaN or Inf.  Used only where the paper's controller must be
     differentiated (exact Omega_d, analysis).
     """
@@ -68,7 +68,7 @@ def sig_floored(x, a, floor):
 
 
 def sat(x, a, signed_power=sig):
-    """sat_a(x) = sign(x) for |x| > 1, sig^a(x) for |x| <= 1 (Definition 2, eq. 12).
+    """``sat_a(x) = sign(x)`` for ``|x| > 1``, ``sig^a(x)`` for ``|x| <= 1`` (Definition 2, eq. 12).
 
     Written branch-free as sig^a(clip(x, -1, 1)), which is the same function.
     """
