@@ -15,7 +15,7 @@ Paths: the chain-rule dV2/dt (:func:`analysis.attitude_lyapunov.fast_check_funct
 ``--nodes`` per quadrature piece) and the AD reference
 (:func:`~analysis.attitude_lyapunov.check_function`, 8 + 8 nodes).  Prints states per
 second, and how the fast path's verdicts compare with the AD reference.  Not a test: a
-figure to quote (analysis/NOTES.md).
+figure to quote (docs/performance.md).
 """
 import argparse
 import os

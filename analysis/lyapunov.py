@@ -3,7 +3,7 @@
 :func:`run_lyapunov` evaluates every inequality on sampled states, along a simulated
 closed-loop run and by IPOPT falsification, checks Lemma 2's settling-time bound against
 simulations, and writes ``lyapunov.json``, ``lyapunov.md`` and PNG plots to ``out_dir``.
-The JSON keys are documented in ``analysis/NOTES.md``.
+The JSON keys are documented in ``docs/analysis.md`` (JSON keys).
 """
 import json
 import os

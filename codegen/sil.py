@@ -23,7 +23,7 @@ from quadsym.simulation import COMPILE_FLAGS, simulate
 from .build import CController
 from .export import export_c
 
-#: Largest accepted |p_C - p_python| (m) over the run, per precision (see NOTES.md).
+#: Largest accepted |p_C - p_python| (m) over the run, per precision (docs/c_export.md, Tolerances).
 POSITION_TOLERANCE = {"double": 1e-6, "float": 1e-3}
 
 
@@ -93,7 +93,7 @@ def sil(controller="ft", omega_d=None, precision="double", disturbance="none", d
         separates the controller from the plant's evaluation order: ``simulate``
         evaluates the plant fused with the controller (CSE across both), which differs
         from a separate plant call in the last bits, and the backward/exact Omega_d
-        closed loops amplify such differences exponentially (NOTES.md).
+        closed loops amplify such differences exponentially (docs/paper_notes.md, note 19).
 
     Returns
     -------

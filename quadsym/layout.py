@@ -1,7 +1,8 @@
 """Fixed orders of every vector that crosses a function boundary.
 
 One place, one constant each: the simulator, the controller, the C export and the
-analysis all index through these names, and ``tests/test_layout.py`` pins them.
+analysis all index through these names, and ``tests/test_structure.py``
+(``test_state_order_is_pinned``) pins them.
 
 State (13): ``p`` position in the inertial NED frame (m), ``v`` its rate (m/s),
 ``q`` the attitude quaternion, scalar first, body -> inertial (eq. 4), and

@@ -273,7 +273,7 @@ def test_quaternion_norm_far_from_one_is_rejected_and_near_one_normalised(export
 def test_antipodal_quaternions_match_the_reference_for_both_signs(exports):
     """q and -q are the same attitude, but eq. (29) gives e(-q) = -e(q) and (32) uses e_v
     without regard to the sign of e_0, so the paper's torque differs (unwinding; see
-    codegen/NOTES.md).  The C export must reproduce the reference for both signs."""
+    docs/paper_notes.md, note 12).  The C export must reproduce the reference for both signs."""
     X, R = random_inputs(500, seed=21, antipodal_fraction=0)
     c = exports["double"]
     ie = slice(layout.aux_index("e0"), layout.aux_index("e3") + 1)
