@@ -760,7 +760,7 @@ def _mean_ci(x):
 
 
 def summarize(result):
-    """The JSON summary (see CAMPAIGN_NOTES.md for its keys)."""
+    """The JSON summary (its keys: docs/campaigns.md, Outputs)."""
     from scipy import stats
     spec, tab = result.spec, result.table
     out = {"spec": _spec_json(spec), "kernel": campaign_kernel.resolve_kernel(spec.kernel),
@@ -942,7 +942,7 @@ def markdown(s):
              f"Converged: every axis error within {spec['criteria']['band']:g} m from t_conv on, "
              f"t_conv <= T - {spec['criteria']['hold']:g} s; residual = max |p - p_d| over the last "
              f"{spec['criteria']['window']:g} s. Failure classes in order of precedence "
-             "(see quadsym/CAMPAIGN_NOTES.md).", "",
+             "(see docs/campaigns.md, Criteria).", "",
              "| controller | success | 95 % CI | " + " | ".join(FAILURE_CLASSES[1:]) +
              " | median t_conv (s) | median residual (m) | median peak tilt (deg) | left Ass. 1 in flight |",
              "|---|---|---|" + "---|" * (len(FAILURE_CLASSES) - 1) + "---|---|---|---|"]
