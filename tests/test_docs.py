@@ -84,6 +84,19 @@ def test_every_markdown_table_renders_whole(path):
     assert table_defects(path.read_text()) == []
 
 
+def heading_anchors(text):
+    """The anchors GitHub gives the headings of a Markdown text (MyST makes the same ones,
+    normalising '_' to '-' in its HTML ids, and Sphinx resolves both)."""
+    md = MarkdownIt("commonmark").enable("table")
+    tokens = md.parse(text)
+    anchors = set()
+    for tok, nxt in zip(tokens, tokens[1:]):
+        if tok.type == "heading_open":
+            title = re.sub(r"[`*]", "", nxt.content).strip().lower()
+            anchors.add(re.sub(r"[^\w\- ]", "", title).replace(" ", "-"))
+    return anchors
+
+
 @pytest.mark.parametrize("path", markdown_files(), ids=lambda p: p.name)
 def test_every_relative_link_resolves(path):
     md = MarkdownIt("commonmark").enable("table")
@@ -96,8 +109,11 @@ def test_every_relative_link_resolves(path):
     for href in links:
         if re.match(r"[a-z]+:", href) or href.startswith("#"):
             continue
-        target = (path.parent / href.split("#")[0]).resolve()
+        file, _, anchor = href.partition("#")
+        target = (path.parent / file).resolve()
         assert target.exists(), f"{path.name} links to {href}, which does not exist"
+        if anchor and target.suffix == ".md":
+            assert anchor in heading_anchors(target.read_text()), f"{path.name}: no heading {href}"
 
 
 def test_readme_is_a_short_guide_with_the_setup_commands():
