@@ -25,9 +25,10 @@ exclude_patterns = ["_build"]
 # MyST: anchors for the section headings (links such as simulation.md#speed), GitHub tables.
 myst_heading_anchors = 3
 
-# autodoc + numpydoc: one page per module, members in source order, no autosummary stubs.
+# autodoc + numpydoc: every public member (documented or not) in source order, no autosummary
+# stubs; numpydoc renders the Parameters / Returns sections.
 autodoc_member_order = "bysource"
-autodoc_default_options = {"members": True, "show-inheritance": False}
+autodoc_default_options = {"members": True, "undoc-members": True}
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
