@@ -22,7 +22,7 @@ source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
 exclude_patterns = ["_build"]
 
-# MyST: anchors for the section headings (links such as simulation.md#speed), GitHub tables.
+# MyST: anchors for the section headings (links such as performance.md#campaigns), GitHub tables.
 myst_heading_anchors = 3
 
 # autodoc + numpydoc: every public member (documented or not) in source order, no autosummary

@@ -154,6 +154,8 @@ def check_vector(name, value, size):
 
 
 def check_state(state):
+    """``state`` as a finite float 13-vector whose quaternion has norm within
+    ``QUATERNION_NORM_TOLERANCE`` of 1; raises ValueError naming what is wrong."""
     x = check_vector("state", state, layout.NX)
     n = float(np.linalg.norm(x[layout.Q]))
     if abs(n - 1.0) > QUATERNION_NORM_TOLERANCE:
@@ -191,6 +193,11 @@ class Controller:
         self.aux = np.full(layout.NAUX, np.nan)
 
     def step(self, state, ref):
+        """One controller sample: rotor speeds (4,), rad/s, for ``state`` (13,) and ``ref`` (3,), m.
+
+        Updates the memory and :attr:`aux`; raises ValueError naming a non-finite or
+        wrongly sized input or a quaternion that is not unit.
+        """
         x = check_state(state)
         r = check_vector("ref", ref, layout.NREF)
         w, mem, aux = self.function(x, r, self.mem, self.theta)

@@ -38,6 +38,7 @@ def _shortest(dq):
 
 
 def backward(q_d, mem, h):
+    """The ``"backward"`` mode: finite differences of q_d at period ``h`` (s)."""
     init, q_prev, w_prev = mem[0], mem[1:5], mem[5:8]
     Omega_d = ca.if_else(init >= 1, (2.0 / h) * _shortest(quat.multiply(quat.conjugate(q_prev), q_d)),
                          ca.DM.zeros(3))
@@ -47,6 +48,7 @@ def backward(q_d, mem, h):
 
 
 def command_filter(q_d, mem, h, wn, zeta):
+    """The ``"filter"`` mode: the attitude command filter (``wn`` rad/s, damping ``zeta``)."""
     init = mem[0]
     q_f = ca.if_else(init >= 1, mem[1:5], q_d)
     w_f = ca.if_else(init >= 1, mem[5:8], ca.DM.zeros(3))
@@ -65,4 +67,5 @@ def exact(q_d, z, field):
 
 
 def zero(q_d):
+    """The ``"zero"`` mode: Omega_d = dOmega_d = 0, q_d tracked directly."""
     return q_d, ca.DM.zeros(3), ca.DM.zeros(3), ca.vertcat(1.0, q_d, ca.DM.zeros(3))

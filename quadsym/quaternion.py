@@ -31,6 +31,7 @@ def multiply(a, b):
 
 
 def conjugate(q):
+    """conj(q) = (q0, -q_v), scalar first: the inverse rotation of a unit quaternion."""
     return ca.vertcat(q[0], -q[1:4])
 
 
@@ -92,4 +93,5 @@ def error_rotation(e):
 
 
 def normalize(q):
+    """``q / |q|`` (the projection onto unit quaternions after each plant period)."""
     return q / ca.norm_2(q)

@@ -73,9 +73,11 @@ class Trajectory:
 
     @property
     def n_clipped(self):
+        """(N,) number of rotors whose omega^2 was clipped at each sample."""
         return self.aux[:, layout.aux_index("n_clipped")]
 
     def aux_column(self, name):
+        """(N,) the diagnostic ``name`` of :data:`quadsym.layout.AUX_NAMES`."""
         return self.aux[:, layout.aux_index(name)]
 
     def table(self):
