@@ -109,7 +109,8 @@ def _struct_class(prefix, real, n_derived):
         ("n_steps", ctypes.c_uint32), ("n_rejected", ctypes.c_uint32),
         ("last_status", ctypes.c_int),
         ("params_accepted", params),
-        ("derived", real * n_derived), ("derived_valid", ctypes.c_int)]})
+        ("derived", real * n_derived), ("derived_valid", ctypes.c_int),
+        ("omega_stop", real)]})
     return ctrl
 
 
@@ -165,16 +166,16 @@ class CController:
     def _check_layout(self, Ctrl):
         for fn in ("qs_harness_sizeof_ctrl", "qs_harness_offsetof_mem",
                    "qs_harness_offsetof_aux", "qs_harness_offsetof_status",
-                   "qs_harness_offsetof_derived"):
+                   "qs_harness_offsetof_derived", "qs_harness_offsetof_omega_stop"):
             getattr(self.lib, fn).restype = ctypes.c_size_t
         got = (self.lib.qs_harness_sizeof_ctrl(), self.lib.qs_harness_offsetof_mem(),
                self.lib.qs_harness_offsetof_aux(), self.lib.qs_harness_offsetof_status(),
-               self.lib.qs_harness_offsetof_derived())
+               self.lib.qs_harness_offsetof_derived(), self.lib.qs_harness_offsetof_omega_stop())
         want = (ctypes.sizeof(Ctrl), Ctrl.mem.offset, Ctrl.aux.offset, Ctrl.last_status.offset,
-                Ctrl.derived.offset)
+                Ctrl.derived.offset, Ctrl.omega_stop.offset)
         if got != want:
             raise BuildError(f"ctypes mirror of {self.export.prefix}_ctrl_t does not match the "
-                             f"C layout: C (sizeof, mem, aux, status, derived) = {got}, "
+                             f"C layout: C (sizeof, mem, aux, status, derived, omega_stop) = {got}, "
                              f"ctypes = {want}")
 
     @property

@@ -157,6 +157,7 @@ def _generate_casadi(functions, precision, name):
     c_src, n_rewrites = postprocess.assume_nonnull_io(c_src)
     if n_rewrites == 0:   # a CasADi that writes its element access differently
         raise ExportError("assume_nonnull_io found no CasADi element accesses to rewrite")
+    c_src, _ = postprocess.explicit_truth_tests(c_src)   # none in some modes (exact, zero)
     if precision == "float":
         c_src = postprocess.to_single_precision(c_src)
         raw_h_f = postprocess.to_single_precision(raw_h)

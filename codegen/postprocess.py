@@ -4,9 +4,10 @@ CasADi's ``casadi_real`` option only changes the ``#define casadi_real``; the co
 calls the double-precision ``pow``/``sqrt``/``sin``... and writes double literals
 (``8.5714285714285710e-01``), so a float build would silently promote to double.  And its
 fixed calling convention ``f(arg, res, iw, w, mem)`` leaves parameters unused, which
-``-Wextra -Werror`` rejects.  The two rewrites here are purely lexical and are proven
-by the tests (``nm`` on the object, compilation with ``-Wdouble-promotion
--Wfloat-conversion -Werror``, and the numerical comparison with the Python reference):
+``-Wextra -Werror`` rejects.  The rewrites here are purely lexical and are proven
+by the tests (``nm`` on the object, compilation with gcc ``-Wdouble-promotion
+-Wfloat-conversion -Werror`` and clang ``-Wconversion -Wdouble-promotion -Werror``, and the
+numerical comparison with the Python reference):
 
 * :func:`mark_parameters_used` adds ``(void)name;`` for every parameter at the top of
   every multi-line function definition (a no-op statement);
@@ -16,7 +17,16 @@ by the tests (``nm`` on the object, compilation with ``-Wdouble-promotion
   outputs (``arg[3]? arg[3][9] : 0`` -> ``arg[3][9]``, ``if (res[1]!=0) res[1][0]=``
   -> ``res[1][0]=``): the only caller, the step of ``<prefix>_ctrl.c``, passes every
   input and output (measured ~4 % of the step; the generated functions' contract is
-  stated in the header).
+  stated in the header);
+* :func:`explicit_truth_tests` writes CasADi's truth tests of a real value as the
+  comparison with zero that C defines them to be (C99 6.5.15, 6.5.3.3, 6.5.13, 6.5.14:
+  the operand "compares unequal to 0"): ``(a23?a24:0)`` -> ``(a23!=0?a24:0)``,
+  ``(!a23)`` -> ``(a23==0)``, ``(a1&&a0)`` -> ``(a1!=0&&a0!=0)``, ``(a1||a0)`` ->
+  ``(a1!=0||a0!=0)``.  The same operations, so the same results for every value
+  (NaN != 0 is true, -0 == 0 is true, exactly as the implicit test); what changes is
+  that no real is converted to _Bool, which clang's ``-Wconversion``
+  (``-Wfloat-conversion``) reports ("implicit conversion turns floating-point number
+  into integer: 'double' to '_Bool'", 18-24 per export before this rewrite).
 """
 import re
 
@@ -88,3 +98,24 @@ def double_math_calls(src):
     found = set()
     _on_code(src, lambda s: found.update(_CALL.findall(s)) or s)
     return sorted(found)
+
+
+# a CasADi operand: a work variable (a23, w[4]) -- never an expression
+_OPERAND = r"[A-Za-z_]\w*(?:\[\d+\])*"
+_IF_ELSE_ZERO = re.compile(r"\((" + _OPERAND + r")\?")
+_NOT = re.compile(r"\(!(" + _OPERAND + r")\)")
+_AND_OR = re.compile(r"\((" + _OPERAND + r")(&&|\|\|)(" + _OPERAND + r")\)")
+
+
+def explicit_truth_tests(src):
+    """Truth tests of reals as explicit comparisons with 0; returns ``(src, n_rewrites)``."""
+    n = 0
+
+    def code(s):
+        nonlocal n
+        s, a = _IF_ELSE_ZERO.subn(r"(\1!=0?", s)
+        s, b = _NOT.subn(r"(\1==0)", s)
+        s, c = _AND_OR.subn(r"(\1!=0\2\3!=0)", s)
+        n += a + b + c
+        return s
+    return _on_code(src, code), n

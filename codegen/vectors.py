@@ -11,6 +11,8 @@ step normalises).
 :func:`write_vectors` runs the Python reference (:class:`quadsym.Controller`) on a
 fixed script of such inputs, bad inputs (NaN, +-Inf, |q| far from 1, a NaN parameter,
 parameters out of range, a finite state whose result overflows), a reset and run-time parameter changes,
+the safe output after corrupted parameters (the last accepted omega_min: before and after
+an accepted step, after reset and init),
 and writes the expected return codes and rotor speeds as C99 hex floats (``%a``, exact)
 for ``codegen/ctest/ctrl_test.c``.  File format, one record per line::
 
@@ -126,13 +128,19 @@ def vector_script(export, params=None, n_random=120, seed=7):
         X, R = representable(X, prec), representable(R, prec)
     good_x, good_r = X[0].copy(), R[0].copy()
     recs = [("init",)]
+    # the safe output of a rejected step: omega_min of the last parameters a step
+    # accepted (rc 0 or 6: valid parameters), 0 before any (the header's policy)
+    i_omega_min = CONTROLLER_THETA_NAMES.index("omega_min")
+    accepted = {"omega_min": 0.0}
 
     def step(x, r, expect_rc=0):
         x, r = representable(x, prec), representable(r, prec)
+        if expect_rc in (0, 6):
+            accepted["omega_min"] = float(py.theta[i_omega_min])
         if expect_rc == 0:
             w = py.step(x, r)
         else:
-            w = np.full(layout.NU, max(float(py.theta[CONTROLLER_THETA_NAMES.index("omega_min")]), 0.0))
+            w = np.full(layout.NU, accepted["omega_min"])
         recs.append(("step", expect_rc, np.asarray(x, float), np.asarray(r, float), w))
 
     def bad_state(x, r, rc):
@@ -169,26 +177,59 @@ def vector_script(export, params=None, n_random=120, seed=7):
         x = good_x.copy()
         x[layout.Q] = x[layout.Q] / np.linalg.norm(x[layout.Q]) * scale
         step(x, good_r)
-    recs.append(("param", "K_px", math.nan))
+    def undo(name):
+        param(name, float(theta0[CONTROLLER_THETA_NAMES.index(name)]))
+
+    param("K_px", math.nan)
     step(good_x, good_r, 5)
-    recs.append(("param", "K_px", float(theta0[CONTROLLER_THETA_NAMES.index("K_px")])))
-    recs.append(("param", "b", 0.0))                      # T/(4b) = Inf would be masked by the clip
+    undo("K_px")
+    param("b", 0.0)                                       # T/(4b) = Inf would be masked by the clip
     step(good_x, good_r, 5)
-    recs.append(("param", "b", float(theta0[CONTROLLER_THETA_NAMES.index("b")])))
-    recs.append(("param", "omega_min", 500.0))           # omega_min >= omega_max
-    recs.append(("step", 5, good_x.copy(), good_r.copy(), np.zeros(layout.NU)))
-    recs.append(("param", "omega_min", float(theta0[CONTROLLER_THETA_NAMES.index("omega_min")])))
+    undo("b")
+    param("omega_min", 500.0)                             # omega_min >= omega_max
+    step(good_x, good_r, 5)
+    undo("omega_min")
     x = good_x.copy()
     x[layout.OMEGA] = 1e30 if opts.precision == "float" else 1e200   # finite; Omega x J Omega = Inf
     step(x, good_r, 6)
     step(good_x, good_r)
+    # the safe output is the last ACCEPTED omega_min, never a rejected one (issue 9.6)
+    param("omega_min", 30.0)
+    step(good_x, good_r)                                              # accepted: 30
+    for name, value in (("b", -1.0), ("omega_min", 390.0)):          # b < 0, omega_min valid
+        param(name, value)
+    step(good_x, good_r, 5)
+    with np.errstate(over="ignore"):
+        param("omega_min", 1e300)                                     # float: +Inf
+    step(good_x, good_r, 5)
+    param("omega_min", math.nan)
+    step(good_x, good_r, 5)
+    undo("b")
+    param("omega_min", 100.0)                                         # valid, not yet accepted
+    x = good_x.copy()
+    x[0] = math.nan
+    step(x, good_r, 2)                                                # rejected first: 30
+    param("omega_min", 30.0)
+    step(good_x, good_r)
     recs.append(("reset",))
     py.reset()
+    param("b", -1.0)
+    param("omega_min", 390.0)
+    step(good_x, good_r, 5)                                           # reset keeps 30
+    undo("b")
+    param("omega_min", 30.0)
     param("psi_d", 1.5)                                               # near Assumption 1's limit
     param("K_px", 2.0)
     param("omega_max", 300.0)
     for k in range(n_random // 2, n_random):
         step(X[k], R[k])
+    recs.append(("init",))                                            # nothing accepted: 0
+    py = Controller(opts.controller, omega_d=opts.omega_d, params=params)
+    py.theta = theta0.copy()
+    accepted["omega_min"] = 0.0
+    param("b", -1.0)
+    param("omega_min", 390.0)
+    step(good_x, good_r, 5)
     return recs
 
 

@@ -135,12 +135,15 @@ static int quadsym_ctrl_params_in_range(const quadsym_ctrl_params_t *p) {
       && p->Jxx > 0.0 && p->Jxx * p->Jyy - p->Jxy * p->Jxy > 0.0 && det > 0.0;  /* J > 0 */
 }
 
+/* The SAFE OUTPUT of a rejected step: c->omega_stop, which only init (0) and an
+   accepted parameter set (its omega_min) write, so it never depends on values the step
+   has rejected; 0 without a struct.  The range test guards against a caller that wrote
+   the internal field: anything but a finite value >= 0 gives 0. */
 static void quadsym_ctrl_safe_output(const quadsym_ctrl_t *c, quadsym_real rotor_speed[4]) {
   quadsym_real w = 0.0;
   int i;
-  if (c != NULL && isfinite(c->params.omega_min) && isfinite(c->params.omega_max)
-      && c->params.omega_min >= 0.0 && c->params.omega_min < c->params.omega_max) {
-    w = c->params.omega_min;
+  if (c != NULL && quadsym_ctrl_all_finite(&c->omega_stop, 1) && c->omega_stop >= 0.0) {
+    w = c->omega_stop;
   }
   for (i = 0; i < QUADSYM_CTRL_NU; ++i) rotor_speed[i] = w;
 }
@@ -149,10 +152,11 @@ void quadsym_ctrl_reset(quadsym_ctrl_t *c) {
   int i;
   if (c == NULL) return;
   for (i = 0; i < QUADSYM_CTRL_NMEM; ++i) c->mem[i] = 0.0;
-  for (i = 0; i < QUADSYM_CTRL_NAUX; ++i) c->aux[i] = NAN;
+  for (i = 0; i < QUADSYM_CTRL_NAUX; ++i) c->aux[i] = (quadsym_real)NAN;
   c->n_steps = 0;
   c->n_rejected = 0;
   c->derived_valid = 0;   /* re-validate the parameters at the next step */
+  /* omega_stop is kept: the last accepted limits stay the safe output */
   c->last_status = QUADSYM_CTRL_OK;
 }
 
@@ -162,6 +166,7 @@ void quadsym_ctrl_init(quadsym_ctrl_t *c) {
   c->params = quadsym_ctrl_defaults;
   c->params_accepted = quadsym_ctrl_defaults;
   for (i = 0; i < QUADSYM_CTRL_NDERIVED; ++i) c->derived[i] = 0.0;
+  c->omega_stop = 0.0;   /* no parameters accepted yet */
   quadsym_ctrl_reset(c);
 }
 
@@ -207,6 +212,7 @@ static int quadsym_ctrl_update_params(quadsym_ctrl_t *c) {
   if (quadsym_ctrl_casadi_params(arg, res, iwork, work, 0) != 0) return QUADSYM_CTRL_ERR_INTERNAL;
   if (!quadsym_ctrl_all_finite(c->derived, QUADSYM_CTRL_NDERIVED)) return QUADSYM_CTRL_ERR_PARAMS;
   c->params_accepted = snap;
+  c->omega_stop = snap.omega_min;   /* validated: finite, 0 <= omega_min < omega_max */
   c->derived_valid = 1;
   return QUADSYM_CTRL_OK;
 }

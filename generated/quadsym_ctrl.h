@@ -31,12 +31,29 @@
  * quaternion's norm is within QUADSYM_CTRL_QUATERNION_NORM_TOLERANCE of 1 (a smaller
  * deviation is normalised inside the step).  After the arithmetic it checks that the
  * rotor speeds, the next memory and all diagnostics are finite (the saturations
- * fmin/fmax would turn an internal NaN into a plausible finite command).  On any
- * failure it returns a non-zero QUADSYM_CTRL_ERR_* code, writes the SAFE OUTPUT --
- * all four rotor_speed[i] = params.omega_min (0 rad/s by default: motors stopped; 0 if
- * omega_min is not a valid limit, i.e. not finite or not in [0, omega_max)) -- leaves mem and aux unchanged, stores the
- * code in last_status and counts it in n_rejected.  What to do next (retry, land,
- * disarm) is the caller's decision.
+ * fmin/fmax would turn an internal NaN into a plausible finite command).
+ *
+ * Output policy.  Every call writes all four rotor_speed[i] (unless rotor_speed itself
+ * is NULL) and returns one code:
+ *   rc 0 OK                   the step's command, clipped to [omega_min, omega_max] of
+ *                             the parameters in ctrl.params, which the step has just
+ *                             accepted; mem, aux and n_steps advance.
+ *   rc 1 ERR_NULL             state or ref NULL: the SAFE OUTPUT (ctrl NULL: 0 rad/s;
+ *                             rotor_speed NULL: nothing is written).
+ *   rc 2 ERR_STATE_NONFINITE, rc 3 ERR_REF_NONFINITE, rc 4 ERR_QUATERNION,
+ *   rc 5 ERR_PARAMS, rc 6 ERR_NONFINITE_RESULT, rc 7 ERR_INTERNAL
+ *                             the SAFE OUTPUT.
+ * The SAFE OUTPUT is the "motors stopped" command of the last ACCEPTED parameters:
+ * rotor_speed[i] = omega_min of the last parameter set a step validated (ctrl.omega_stop;
+ * 0 rad/s by default), or 0 rad/s if no parameters have been accepted since init.  It
+ * never depends on the values being rejected: with ctrl.params.b = -1 and omega_min =
+ * 390 (rc 5) the output is the previously accepted omega_min, not 390; nor on parameters
+ * changed but not yet accepted (rc 2-4 are decided before the parameters are read).
+ * Parameters are accepted when a step finds them valid (rc 0, or rc 6/7 whose
+ * parameters passed); reset keeps the last accepted limits, init clears them (0).
+ * On every rejection mem and aux are left unchanged, the code is stored in last_status
+ * and counted in n_rejected.  What to do next (retry, land, disarm) is the caller's
+ * decision.
  *
  * quadsym_ctrl_casadi.c holds CasADi's code of the step and of its parameter-only
  * terms; those two functions are internal to this API (they need every input and
@@ -159,11 +176,15 @@ struct quadsym_ctrl {
   quadsym_ctrl_params_t params_accepted;
   quadsym_real derived[QUADSYM_CTRL_NDERIVED];
   int derived_valid;
+  /* Internal: the SAFE OUTPUT (rad/s), omega_min of the last accepted parameters, 0
+     before any were accepted (init); written by init and by a step that accepts. */
+  quadsym_real omega_stop;
 };
 
-/** Parameters of the paper's section 4, memory cleared. */
+/** Parameters of the paper's section 4, memory cleared, none accepted yet (safe output 0). */
 void quadsym_ctrl_init(quadsym_ctrl_t *c);
-/** Clears memory (previous q_d, Omega_d, filter state), diagnostics and counters. */
+/** Clears memory (previous q_d, Omega_d, filter state), diagnostics and counters; keeps
+    the parameters and the last accepted safe output; re-validates at the next step. */
 void quadsym_ctrl_reset(quadsym_ctrl_t *c);
 /** One controller sample; returns QUADSYM_CTRL_OK or a QUADSYM_CTRL_ERR_* code. */
 int quadsym_ctrl_step(quadsym_ctrl_t *c, const quadsym_real state[13],

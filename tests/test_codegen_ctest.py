@@ -57,3 +57,19 @@ def test_c_program_fails_on_a_wrong_vector(tmp_path):
 def test_committed_generated_passes(tmp_path):
     res = make("test", ROOT / "generated", "quadsym", tmp_path)
     assert res.returncode == 0, res.stdout + res.stderr
+
+
+def test_c_program_checks_the_safe_output_exactly(tmp_path):
+    """A rejected step's expected rotor speeds (the last accepted omega_min, 30 rad/s
+    here) are compared exactly: 1e-9 rad/s off fails."""
+    d = tmp_path / "e"
+    export_c(d)
+    lines = (d / "test_vectors.txt").read_text().splitlines()
+    k = next(i for i, line in enumerate(lines)
+             if line.startswith("step 5 ") and float.fromhex(line.split()[-1]) == 30.0)
+    f = lines[k].split()
+    f[-2] = float.hex(30.0 + 1e-9)
+    lines[k] = " ".join(f)
+    (d / "test_vectors.txt").write_text("\n".join(lines) + "\n")
+    res = make("test", d, "quadsym", tmp_path / "b")
+    assert res.returncode != 0 and "safe rotor_speed[2]" in res.stderr, res.stdout + res.stderr

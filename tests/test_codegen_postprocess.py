@@ -1,4 +1,9 @@
-"""The lexical rewrites of CasADi's C (codegen/postprocess.py), on hand-written inputs."""
+"""The lexical rewrites of CasADi's C (codegen/postprocess.py), on hand-written inputs and, for
+the truth tests, compiled and run against the unrewritten C."""
+import subprocess
+
+import pytest
+
 from codegen.postprocess import double_math_calls, mark_parameters_used, to_single_precision
 
 
@@ -48,3 +53,67 @@ def test_nonnull_io_drops_the_element_null_tests_only():
                    "  /* arg[3]? arg[3][9] : 0 in a comment stays */\n"
                    "  w=arg[0]? arg[1][2] : 0;\n"
                    "  if (res[0]!=0) casadi_copy(w0, 3, res[0]);\n")
+
+
+def test_explicit_truth_tests_rewrites_the_four_casadi_forms_only():
+    from codegen.postprocess import explicit_truth_tests
+    src = ("  a24=(a23?a24:0);\n"
+           "  a25=(!a23);\n"
+           "  a3=(a1&&a0);\n"
+           "  a3=(a1||a0);\n"
+           "  /* (a1?a2:0) in a comment stays */\n"
+           "  return x>y ? x : y;\n"                  # CasADi's runtime: not a bare operand
+           "  a2=(a0<a1);\n"
+           "  a5=(!(a1));\n")
+    out, n = explicit_truth_tests(src)
+    assert n == 4
+    assert out == ("  a24=(a23!=0?a24:0);\n"
+                   "  a25=(a23==0);\n"
+                   "  a3=(a1!=0&&a0!=0);\n"
+                   "  a3=(a1!=0||a0!=0);\n"
+                   "  /* (a1?a2:0) in a comment stays */\n"
+                   "  return x>y ? x : y;\n"
+                   "  a2=(a0<a1);\n"
+                   "  a5=(!(a1));\n")
+    assert explicit_truth_tests(out) == (out, 0)          # idempotent
+
+
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_explicit_truth_tests_compute_the_same_bits(tmp_path, real):
+    """Oracle: the C compiler itself.  A CasADi function with if_else, not, and, or
+    (generated C, before and after the rewrite) on +-0, +-1, +-Inf, NaN, tiny values:
+    every output bit-identical."""
+    import casadi as ca
+    from codegen.build import compiler
+    from codegen.postprocess import explicit_truth_tests, to_single_precision
+    x, y = ca.SX.sym("x"), ca.SX.sym("y")
+    f = ca.Function("f", [x, y], [ca.if_else(x, y, 2 * y, True), ca.logic_not(x),
+                                  ca.logic_and(x, y), ca.logic_or(x, y),
+                                  ca.if_else(x > y, x, y), ca.if_else(x, y, 0)])
+    cg = ca.CodeGenerator("f.c", {"with_header": False, "casadi_real": real,
+                                  "verbose": False})
+    cg.add(f)
+    raw = cg.dump()
+    if real == "float":
+        raw = to_single_precision(raw)
+    rewritten, n = explicit_truth_tests(raw)
+    assert n >= 6
+    main = (f"#include <stdio.h>\n#include <math.h>\nint main(void) {{\n"
+            f"  {real} v[] = {{0.0, -0.0, 1.0, -1.0, 1e-30, INFINITY, -INFINITY, NAN}};\n"
+            f"  {real} o[6]; const {real} *arg[2]; {real} *res[6]; int i, j, k;\n"
+            "  for (i = 0; i < 8; ++i) for (j = 0; j < 8; ++j) {\n"
+            "    arg[0] = &v[i]; arg[1] = &v[j];\n"
+            "    for (k = 0; k < 6; ++k) res[k] = &o[k];\n"
+            "    f(arg, res, 0, 0, 0);\n"
+            "    for (k = 0; k < 6; ++k) printf(\"%a \", (double)o[k]);\n"
+            "    printf(\"\\n\");\n  }\n  return 0;\n}\n")
+    outs = []
+    for name, text in (("raw", raw), ("rewritten", rewritten)):
+        c = tmp_path / f"{name}.c"
+        c.write_text(text + main)
+        exe = tmp_path / name
+        subprocess.run([compiler(), "-std=c99", "-O0", str(c), "-o", str(exe), "-lm"],
+                       check=True, capture_output=True)
+        outs.append(subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout)
+    assert outs[0] == outs[1]
+    assert len(outs[0].splitlines()) == 64 and "nan" in outs[0]

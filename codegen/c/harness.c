@@ -24,6 +24,7 @@ size_t qs_harness_offsetof_mem(void) { return offsetof(qs_ctrl, mem); }
 size_t qs_harness_offsetof_aux(void) { return offsetof(qs_ctrl, aux); }
 size_t qs_harness_offsetof_status(void) { return offsetof(qs_ctrl, last_status); }
 size_t qs_harness_offsetof_derived(void) { return offsetof(qs_ctrl, derived); }
+size_t qs_harness_offsetof_omega_stop(void) { return offsetof(qs_ctrl, omega_stop); }
 
 /* n steps with the memory carried in c: states (n x NX), refs (n x NREF) row-major;
  * writes rotor speeds (n x NU), memory after each step (n x NMEM, may be NULL),

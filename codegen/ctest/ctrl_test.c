@@ -4,8 +4,9 @@
  *     ctrl_test <vectors file>
  *
  * Replays codegen/vectors.py's script (init, reset, parameter changes, steps) through
- * the public API and checks every return code and rotor speed; also checks NULL
- * arguments and that the safe output is written on every error.  Exits 0 if all
+ * the public API and checks every return code and rotor speed (on a rejected step
+ * exactly: the safe output, the last accepted omega_min); also checks NULL arguments
+ * and that the safe output is written on every error.  Exits 0 if all
  * checks pass, 1 on a mismatch, 2 on an unreadable file.
  */
 #include <math.h>
@@ -107,10 +108,14 @@ int main(int argc, char **argv) {
       if (c.last_status != rc) fail(lineno, "last_status", 0, (double)c.last_status, (double)rc);
       for (i = 0; i < QSU(_CTRL_NU); ++i) {
         double got = (double)w[i], wmax = (double)c.params.omega_max;
-        /* |w^2 - w_expected^2| <= tol omega_max^2: thrust error / full thrust */
-        if (!isfinite(got) || fabs(got * got - want[i] * want[i]) > tol * wmax * wmax)
+        if (want_rc != 0) {
+          /* the safe output is a copy of the last accepted omega_min: exact */
+          if (!(got == want[i])) fail(lineno, "safe rotor_speed", i, got, want[i]);
+        } else if (!isfinite(got) || !(fabs(got * got - want[i] * want[i]) <= tol * wmax * wmax)) {
+          /* |w^2 - w_expected^2| <= tol omega_max^2: thrust error / full thrust */
           fail(lineno, "rotor_speed", i, got, want[i]);
-        if (rc == 0 && (got < (double)c.params.omega_min || got > (double)c.params.omega_max))
+        }
+        if (rc == 0 && !(got >= (double)c.params.omega_min && got <= (double)c.params.omega_max))
           fail(lineno, "rotor_speed outside [omega_min, omega_max]", i, got, want[i]);
       }
     } else {
