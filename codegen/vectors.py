@@ -158,6 +158,9 @@ def vector_script(export, params=None, n_random=120, seed=7):
         py.theta[CONTROLLER_THETA_NAMES.index(name)] = value
         recs.append(("param", name, float(value)))
 
+    def undo(name):
+        param(name, float(theta0[CONTROLLER_THETA_NAMES.index(name)]))
+
     for k in range(n_random // 2):
         step(X[k], R[k])
     for idx in (0, 6, 9, 12):
@@ -177,9 +180,6 @@ def vector_script(export, params=None, n_random=120, seed=7):
         x = good_x.copy()
         x[layout.Q] = x[layout.Q] / np.linalg.norm(x[layout.Q]) * scale
         step(x, good_r)
-    def undo(name):
-        param(name, float(theta0[CONTROLLER_THETA_NAMES.index(name)]))
-
     param("K_px", math.nan)
     step(good_x, good_r, 5)
     undo("K_px")
@@ -196,8 +196,8 @@ def vector_script(export, params=None, n_random=120, seed=7):
     # the safe output is the last ACCEPTED omega_min, never a rejected one (issue 9.6)
     param("omega_min", 30.0)
     step(good_x, good_r)                                              # accepted: 30
-    for name, value in (("b", -1.0), ("omega_min", 390.0)):          # b < 0, omega_min valid
-        param(name, value)
+    param("b", -1.0)                                                  # b < 0 ...
+    param("omega_min", 390.0)                                         # ... omega_min valid
     step(good_x, good_r, 5)
     with np.errstate(over="ignore"):
         param("omega_min", 1e300)                                     # float: +Inf
