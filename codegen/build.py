@@ -1,7 +1,8 @@
 """Build an export with the strict flags, inspect its symbols, load it from Python.
 
 :data:`STRICT_FLAGS` (and :data:`FLOAT_FLAGS` for every build: they are harmless for
-double) are the flags the issue requires; :func:`build_library` compiles the export's
+double; ``-Wconversion`` since issue 9, which :mod:`codegen.lint` also checks under
+clang) are the flags the issues require; :func:`build_library` compiles the export's
 two sources (plus, optionally, ``codegen/c/harness.c``) into a shared library, keeping
 the objects so :func:`undefined_symbols` can run ``nm`` on them.  :class:`CController`
 is the ctypes binding of the C API; its ``ctypes.Structure`` mirrors the header built
@@ -23,7 +24,7 @@ from quadsym.params import CONTROLLER_THETA_NAMES
 from .export import Export, load_export
 
 STRICT_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")
-FLOAT_FLAGS = ("-Wdouble-promotion", "-Wfloat-conversion")
+FLOAT_FLAGS = ("-Wdouble-promotion", "-Wfloat-conversion", "-Wconversion")
 #: Library flags: -fno-semantic-interposition lets gcc inline CasADi's small helpers
 #: (casadi_sq, casadi_sign, ...) inside the shared object, as a static firmware link would.
 OPT_FLAGS = ("-O2", "-fno-semantic-interposition")

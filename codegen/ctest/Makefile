@@ -13,7 +13,7 @@ BUILD ?= build
 CC ?= cc
 PREFIX_UPPER := $(shell echo $(PREFIX) | tr a-z A-Z)
 CFLAGS ?= -O2 -g
-STRICT := -std=c99 -pedantic -Wall -Wextra -Werror -Wdouble-promotion -Wfloat-conversion
+STRICT := -std=c99 -pedantic -Wall -Wextra -Werror -Wdouble-promotion -Wfloat-conversion -Wconversion
 DEFS := -DQS_PREFIX=$(PREFIX) -DQS_PREFIX_UPPER=$(PREFIX_UPPER) '-DQS_HEADER="$(PREFIX)_ctrl.h"'
 SRCS := $(EXPORT)/$(PREFIX)_ctrl.c $(EXPORT)/$(PREFIX)_ctrl_casadi.c ctrl_test.c
 VALGRIND ?= valgrind --error-exitcode=3 --leak-check=full --errors-for-leak-kinds=all -q
