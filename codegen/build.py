@@ -1,7 +1,8 @@
 """Build an export with the strict flags, inspect its symbols, load it from Python.
 
 :data:`STRICT_FLAGS` (and :data:`FLOAT_FLAGS` for every build: they are harmless for
-double) are the flags the issue requires; :func:`build_library` compiles the export's
+double; ``-Wconversion`` since issue 9, which :mod:`codegen.lint` also checks under
+clang) are the flags the issues require; :func:`build_library` compiles the export's
 two sources (plus, optionally, ``codegen/c/harness.c``) into a shared library, keeping
 the objects so :func:`undefined_symbols` can run ``nm`` on them.  :class:`CController`
 is the ctypes binding of the C API; its ``ctypes.Structure`` mirrors the header built
@@ -23,7 +24,7 @@ from quadsym.params import CONTROLLER_THETA_NAMES
 from .export import Export, load_export
 
 STRICT_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")
-FLOAT_FLAGS = ("-Wdouble-promotion", "-Wfloat-conversion")
+FLOAT_FLAGS = ("-Wdouble-promotion", "-Wfloat-conversion", "-Wconversion")
 #: Library flags: -fno-semantic-interposition lets gcc inline CasADi's small helpers
 #: (casadi_sq, casadi_sign, ...) inside the shared object, as a static firmware link would.
 OPT_FLAGS = ("-O2", "-fno-semantic-interposition")
@@ -109,7 +110,8 @@ def _struct_class(prefix, real, n_derived):
         ("n_steps", ctypes.c_uint32), ("n_rejected", ctypes.c_uint32),
         ("last_status", ctypes.c_int),
         ("params_accepted", params),
-        ("derived", real * n_derived), ("derived_valid", ctypes.c_int)]})
+        ("derived", real * n_derived), ("derived_valid", ctypes.c_int),
+        ("omega_stop", real)]})
     return ctrl
 
 
@@ -165,16 +167,16 @@ class CController:
     def _check_layout(self, Ctrl):
         for fn in ("qs_harness_sizeof_ctrl", "qs_harness_offsetof_mem",
                    "qs_harness_offsetof_aux", "qs_harness_offsetof_status",
-                   "qs_harness_offsetof_derived"):
+                   "qs_harness_offsetof_derived", "qs_harness_offsetof_omega_stop"):
             getattr(self.lib, fn).restype = ctypes.c_size_t
         got = (self.lib.qs_harness_sizeof_ctrl(), self.lib.qs_harness_offsetof_mem(),
                self.lib.qs_harness_offsetof_aux(), self.lib.qs_harness_offsetof_status(),
-               self.lib.qs_harness_offsetof_derived())
+               self.lib.qs_harness_offsetof_derived(), self.lib.qs_harness_offsetof_omega_stop())
         want = (ctypes.sizeof(Ctrl), Ctrl.mem.offset, Ctrl.aux.offset, Ctrl.last_status.offset,
-                Ctrl.derived.offset)
+                Ctrl.derived.offset, Ctrl.omega_stop.offset)
         if got != want:
             raise BuildError(f"ctypes mirror of {self.export.prefix}_ctrl_t does not match the "
-                             f"C layout: C (sizeof, mem, aux, status, derived) = {got}, "
+                             f"C layout: C (sizeof, mem, aux, status, derived, omega_stop) = {got}, "
                              f"ctypes = {want}")
 
     @property
