@@ -11,7 +11,8 @@ import sys
 from importlib.metadata import entry_points
 from pathlib import Path
 
-from .params import DISTURBANCE_MODES, OMEGA_D_MODES, ParameterError
+from .params import (ATTITUDE_LAWS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig,
+                     ParameterError, Params)
 from .simulation import SimulationError
 
 
@@ -61,9 +62,10 @@ def _simulate(args):
     parent = Path(args.out).resolve().parent
     if not parent.is_dir():
         raise UsageError(f"--out {args.out}: directory {parent} does not exist")
+    params = Params(config=ControllerConfig(attitude_law=args.attitude_law))
     tr = simulate(controller=args.controller, disturbance=args.disturbance,
                   duration=args.duration, rate_hz=args.rate, omega_d=args.omega_d,
-                  integrator=args.integrator)
+                  integrator=args.integrator, params=params)
     tr.to_csv(args.out)
     e = tr.p[-1] - tr.ref[-1]
     print(f"wrote {args.out}: {tr.t.size} samples, final position error "
@@ -87,6 +89,10 @@ def build_parser():
     p.add_argument("--disturbance", choices=DISTURBANCE_MODES, default="none")
     p.add_argument("--duration", type=positive_float, default=40.0, help="seconds")
     p.add_argument("--integrator", choices=("rk4", "cvodes"), default="rk4")
+    p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, default="paper",
+                   help="quaternion error fed to (32): 'paper' = (29) as printed (default: the "
+                        "section 4 reproduction), 'hybrid' = invariant to the sign of the "
+                        "measured quaternion (docs/attitude_law.md)")
     p.add_argument("--out", required=True, help="CSV file to write")
     p.set_defaults(func=_simulate)
 

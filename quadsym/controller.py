@@ -1,9 +1,10 @@
 """One sample of the complete controller of section 3, as a CasADi function and in Python.
 
 position (16) -> desired thrust and attitude (26)-(27) -> Omega_d (omega_d.py) ->
-quaternion error (29) -> attitude torque (32) -> rotor speeds from (10), clipped.
+quaternion error (29) (or the sign-invariant hybrid error, quadsym.attitude_law) ->
+attitude torque (32) -> rotor speeds from (10), clipped.
 
-The function ``quadsym_ctrl_step(x[13], ref[3], mem[8], theta[25]) -> (w[4], mem[8],
+The function ``quadsym_ctrl_step(x[13], ref[3], mem[12], theta[25]) -> (w[4], mem[12],
 aux[30])`` is what the simulator, the C export and the analysis all call; orders are in
 :mod:`quadsym.layout` and :data:`quadsym.params.CONTROLLER_THETA_NAMES`.  It is built in
 two halves (:func:`controller_split`): the parameter-only terms ``phi = params_fn(theta)``
@@ -18,13 +19,14 @@ import numpy as np
 
 from . import layout, omega_d as omd
 from .attitude_control import attitude_control
+from .attitude_law import attitude_error
 from .desired_attitude import desired_quaternion
 from .model import mixer, mixer_inverse, position_dynamics, quaternion_kinematics
-from .params import (CONTROLLER_THETA_NAMES, ParameterError, Params, Theta,
+from .params import (CONTROLLER_THETA_NAMES, ControllerConfig, ParameterError, Params, Theta,
                      controller_theta)
 from .position_control import position_control
 from .powers import sig_floored
-from .quaternion import normalize, quaternion_error
+from .quaternion import normalize
 
 #: A state quaternion whose norm differs from 1 by more than this is rejected as bad input;
 #: a smaller deviation is normalised.
@@ -34,12 +36,20 @@ INPUT_NAMES = ("x", "ref", "mem", "theta")
 OUTPUT_NAMES = ("w", "mem_next", "aux")
 
 
-def controller_expressions(x, ref, mem, th, exponents, omega_d_mode, exact_floor=1e-4):
+#: The hybrid law's band when none is given: ControllerConfig's default (one place).
+DEFAULT_BAND = ControllerConfig.hysteresis_band
+
+
+def controller_expressions(x, ref, mem, th, exponents, omega_d_mode, exact_floor=1e-4,
+                           attitude_law="paper", hysteresis_band=DEFAULT_BAND):
     """Symbolic controller step; returns ``(w, mem_next, aux)`` expressions.
 
     ``th`` is a :class:`Theta` over CONTROLLER_THETA_NAMES; ``exponents`` =
-    (alpha_1, alpha_2, r_2, r_3) as Python numbers.
+    (alpha_1, alpha_2, r_2, r_3) as Python numbers; ``attitude_law`` and
+    ``hysteresis_band`` as :class:`quadsym.params.ControllerConfig` (structural).
     """
+    mem_zeta = mem[layout.MEM_NAMES.index("zq0"):layout.MEM_NAMES.index("zq3") + 1]
+    mem = mem[0:layout.MEM_NAMES.index("zq0")]
     a1, a2, r2, r3 = exponents
     p, v, Om = x[layout.P], x[layout.V], x[layout.OMEGA]
     q = normalize(x[layout.Q])
@@ -68,7 +78,8 @@ def controller_expressions(x, ref, mem, th, exponents, omega_d_mode, exact_floor
         raise ParameterError(f"omega_d = {omega_d_mode!r} must be one of {omd.__name__} modes "
                              "('filter', 'backward', 'exact', 'zero')")
 
-    e = quaternion_error(q_trk, q)
+    e, zeta_next = attitude_error(attitude_law, q_trk, q, mem_zeta, hysteresis_band)
+    mem_next = ca.vertcat(mem_next, zeta_next)
     tau = attitude_control(e, Om, W_d, dW_d, th.J, th.beta_1, th.beta_2, r2, r3)
     w_sq = mixer_inverse(T_d, tau, th.b, th.kappa, th.d)
     lo, hi = th.omega_min ** 2, th.omega_max ** 2
@@ -107,19 +118,20 @@ def _step_symbols():
 
 @lru_cache(maxsize=None)
 def controller_split(exponents, omega_d_mode="filter", exact_floor=1e-4,
-                     name="quadsym_ctrl_step"):
+                     name="quadsym_ctrl_step", attitude_law="paper", hysteresis_band=DEFAULT_BAND):
     """The step as ``(params_fn, step_fn)`` (cached per structure).
 
     ``params_fn(theta[25]) -> phi[P]``: the parameter-only subexpressions of the step
     (:func:`hoist_parameters`), evaluated when the parameters change;
     ``step_fn(x, ref, mem, phi) -> (w, mem_next, aux)``: the rest, evaluated every
     sample.  :func:`controller_function` is ``step_fn(x, ref, mem, params_fn(theta))``.
-    Names: ``name`` and ``name + "_params"``.
+    Names: ``name`` and ``name + "_params"``.  ``attitude_law``, ``hysteresis_band``: see
+    :func:`controller_expressions`.
     """
     x, ref, mem, theta = _step_symbols()
     outs = controller_expressions(
         x, ref, mem, Theta(theta, CONTROLLER_THETA_NAMES), tuple(exponents), omega_d_mode,
-        exact_floor)
+        exact_floor, attitude_law, float(hysteresis_band))
     phi, phi_expr, outs_phi = hoist_parameters(outs, theta)
     params_fn = ca.Function(name + "_params", [theta], [phi_expr], ["theta"], ["phi"])
     step_fn = ca.Function(name, [x, ref, mem, phi], outs_phi,
@@ -129,14 +141,16 @@ def controller_split(exponents, omega_d_mode="filter", exact_floor=1e-4,
 
 @lru_cache(maxsize=None)
 def controller_function(exponents, omega_d_mode="filter", exact_floor=1e-4,
-                        name="quadsym_ctrl_step"):
+                        name="quadsym_ctrl_step", attitude_law="paper",
+                        hysteresis_band=DEFAULT_BAND):
     """The CasADi ``Function`` of one controller step (cached per structure).
 
-    ``(x[13], ref[3], mem[8], theta[25]) -> (w[4], mem_next[8], aux[NAUX])``: the
+    ``(x[13], ref[3], mem[NMEM], theta[25]) -> (w[4], mem_next[NMEM], aux[NAUX])``: the
     composition ``step_fn(x, ref, mem, params_fn(theta))`` of :func:`controller_split`
     (one graph, so the C export and this function compute the same operations).
     """
-    params_fn, step_fn = controller_split(tuple(exponents), omega_d_mode, exact_floor, name)
+    params_fn, step_fn = controller_split(tuple(exponents), omega_d_mode, exact_floor, name,
+                                          attitude_law, float(hysteresis_band))
     x, ref, mem, theta = _step_symbols()
     return ca.Function(name, [x, ref, mem, theta], step_fn(x, ref, mem, params_fn(theta)),
                        list(INPUT_NAMES), list(OUTPUT_NAMES))
@@ -166,7 +180,8 @@ class Controller:
     """The controller of section 3 with its memory, one sample per :meth:`step`.
 
     ``controller`` is ``"ft"`` (finite-time, eqs. 16 and 32) or ``"pd"`` (Remark 3);
-    ``omega_d`` overrides ``params.config.omega_d``.  ``step(state, ref)`` takes the
+    ``omega_d`` overrides ``params.config.omega_d``; the attitude law is
+    ``params.config.attitude_law`` (quadsym.attitude_law).  ``step(state, ref)`` takes the
     13-state (layout.STATE_NAMES, SI units, NED) and the desired position (m) and returns
     the 4 rotor speeds (rad/s), after clipping to the vehicle's limits.  ``aux`` holds the
     last step's diagnostics (layout.AUX_NAMES).
@@ -181,12 +196,14 @@ class Controller:
         self.gains = params.gains_for(controller)
         self.config = params.config if omega_d is None else replace(params.config, omega_d=omega_d)
         self.function = controller_function(self.gains.exponents(), self.config.omega_d,
-                                            self.config.exact_floor)
+                                            self.config.exact_floor,
+                                            attitude_law=self.config.attitude_law,
+                                            hysteresis_band=self.config.hysteresis_band)
         self.theta = controller_theta(params.vehicle, self.gains, self.config)
         self.reset()
 
     def reset(self):
-        """Clear the memory (previous q_d, Omega_d, filter state)."""
+        """Clear the memory (previous q_d, Omega_d, filter state, the hybrid law's zeta)."""
         self.mem = np.zeros(layout.NMEM)
         self.aux = np.full(layout.NAUX, np.nan)
 

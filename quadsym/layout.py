@@ -21,9 +21,11 @@ NREF = len(REF_NAMES)
 ROTOR_NAMES = ("w1", "w2", "w3", "w4")
 NU = len(ROTOR_NAMES)
 
-#: Controller memory: [initialised flag, a quaternion (4), an angular rate (3)].
-#: Its meaning depends on the Omega_d mode (see ``quadsym.omega_d``).
-MEM_NAMES = ("init", "mq0", "mq1", "mq2", "mq3", "mw1", "mw2", "mw3")
+#: Controller memory: [initialised flag, a quaternion (4), an angular rate (3)] of the
+#: Omega_d mode (see ``quadsym.omega_d``), then the hybrid attitude law's lifted, signed
+#: measured quaternion zeta (``quadsym.attitude_law``; 0 = no previous sample, and always
+#: 0 under the paper's law).  All zeros is the reset state.
+MEM_NAMES = ("init", "mq0", "mq1", "mq2", "mq3", "mw1", "mw2", "mw3", "zq0", "zq1", "zq2", "zq3")
 NMEM = len(MEM_NAMES)
 
 #: Diagnostic outputs of one controller step, in order.

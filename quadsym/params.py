@@ -171,6 +171,8 @@ class Gains:
 
 
 OMEGA_D_MODES = ("filter", "backward", "exact", "plant", "zero")
+#: Quaternion errors fed to (32) (quadsym.attitude_law): (29) as printed, or sign-invariant.
+ATTITUDE_LAWS = ("paper", "hybrid")
 #: Largest filter_wn * h (rad) for which the discrete command filter is accurate.
 FILTER_WN_H_MAX = 0.2
 
@@ -185,6 +187,9 @@ class ControllerConfig:
     #                               (chosen by the scan in `quadsym reproduce`, filter_scan.md)
     filter_zeta: float = 1.0      # damping of the attitude command filter
     exact_floor: float = 1e-4     # |x| floor inside sig^a when its derivative is taken
+    attitude_law: str = "paper"   # one of ATTITUDE_LAWS: (29) as printed, or "hybrid"
+    #                               (invariant to the sign of the measured q; attitude_law.py)
+    hysteresis_band: float = 0.1  # delta of the hybrid law, dimensionless, in (0, 1)
 
     def __post_init__(self):
         c = "ControllerConfig"
@@ -197,6 +202,14 @@ class ControllerConfig:
             raise ParameterError(
                 f"{c}.filter_wn = {self.filter_wn!r} rad/s must be < {FILTER_WN_H_MAX} rate_hz = "
                 f"{FILTER_WN_H_MAX * self.rate_hz!r} for the discrete command filter to be accurate")
+        if self.attitude_law not in ATTITUDE_LAWS:
+            raise ParameterError(
+                f"{c}.attitude_law = {self.attitude_law!r} must be one of {ATTITUDE_LAWS}")
+        _finite(c, "hysteresis_band", self.hysteresis_band)
+        if not 0.0 < self.hysteresis_band < 1.0:
+            raise ParameterError(
+                f"{c}.hysteresis_band = {self.hysteresis_band!r} must be in (0, 1) "
+                "(the hybrid law's band delta on e0; Mayhew, Sanfelice & Teel 2011)")
 
     @property
     def h(self):
@@ -361,7 +374,7 @@ class Theta:
 
 __all__ = [
     "ParameterError", "Vehicle", "Gains", "ControllerConfig", "Scenario",
-    "OMEGA_D_MODES", "DISTURBANCE_MODES", "CONTROLLER_THETA_NAMES", "PLANT_THETA_NAMES",
+    "OMEGA_D_MODES", "ATTITUDE_LAWS", "DISTURBANCE_MODES", "CONTROLLER_THETA_NAMES", "PLANT_THETA_NAMES",
     "controller_theta", "plant_theta", "Theta", "Params", "CONTROLLERS",
 ]
 

@@ -91,7 +91,7 @@ class Trajectory:
 
 @lru_cache(maxsize=None)
 def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
-                     with_disturbance=True):
+                     with_disturbance=True, attitude_law="paper", hysteresis_band=None):
     """``(cl_step, cl_params)``: one closed-loop period split at the parameters.
 
     ``cl_params(theta_c, theta_p) -> phi`` holds every parameter-only subexpression of the
@@ -99,8 +99,10 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
     ``cl_step(x, mem, t, ref, phi) -> (x_next, mem_next, y)``, y = [w; aux], the rest,
     so a run evaluates cos(psi_d/2), beta_1^(1/r_2), J^-1 ... once, not every sample.
     (With CVODES the plant is an MX integrator: phi is then just [theta_c; theta_p].)
+    ``attitude_law``, ``hysteresis_band``: see :func:`quadsym.controller.controller_function`.
     """
-    ctrl = controller_function(exponents, omega_d_mode, exact_floor)
+    ctrl = controller_function(exponents, omega_d_mode, exact_floor, attitude_law=attitude_law,
+                               **({} if hysteresis_band is None else {"hysteresis_band": hysteresis_band}))
     plant = plant_step_function(integrator, substeps, h_cvodes, with_disturbance)
     Sym = ca.SX if integrator == "rk4" else ca.MX
     x = Sym.sym("x", layout.NX)
@@ -129,7 +131,8 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
 
 @lru_cache(maxsize=16)   # each entry holds a loaded library and n-sized parameter tiles
 def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
-                     h_cvodes=None, compiled=True, with_disturbance=True):
+                     h_cvodes=None, compiled=True, with_disturbance=True, attitude_law="paper",
+                     hysteresis_band=None):
     """The closed loop over ``n`` samples as one CasADi Function (mapaccum).
 
     Returns ``run(x0, mem0, t (n,), ref (n, 3), theta_c, theta_p, X) -> Y`` that writes
@@ -140,7 +143,7 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
     Function.
     """
     step, params = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
-                                    h_cvodes, with_disturbance)
+                                    h_cvodes, with_disturbance, attitude_law, hysteresis_band)
     F = step.mapaccum("closed_loop", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
     if compiled and integrator == "rk4":
         native = NativeFunction(F, flags=COMPILE_FLAGS)
@@ -188,6 +191,8 @@ def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0,
         How Omega_d and its derivative are obtained (quadsym.omega_d); default
         ``params.config.omega_d``.
     params : quadsym.Params, optional
+        The attitude law (the paper's, or the sign-invariant hybrid one) is
+        ``params.config.attitude_law`` (quadsym.attitude_law).
     integrator : "rk4" or "cvodes"
     substeps : int
         RK4 steps per controller period.
@@ -234,7 +239,7 @@ def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0,
     thp = plant_theta(plant_vehicle, scenario, effectiveness)
     F = horizon_function(n, gains.exponents(), config.omega_d, config.exact_floor, integrator,
                          substeps, h if integrator == "cvodes" else None, compiled,
-                         disturbance != "none")
+                         disturbance != "none", config.attitude_law, config.hysteresis_band)
     x_all = np.empty((n + 1, layout.NX))      # x_0 .. x_n; the run writes x_1 .. x_n
     x_all[0] = scenario.initial_state()
     try:
@@ -257,5 +262,6 @@ def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0,
         w=Y[:, :layout.NU], T=aux[:, ai("T")], tau=aux[:, ai("tau1"):ai("tau3") + 1],
         T_cmd=aux[:, ai("T_d")], tau_cmd=aux[:, ai("tau1_cmd"):ai("tau3_cmd") + 1], ref=ref, aux=aux,
         meta=dict(controller=controller, disturbance=disturbance, duration=float(duration),
-                  rate_hz=float(rate_hz), omega_d=config.omega_d, integrator=integrator,
+                  rate_hz=float(rate_hz), omega_d=config.omega_d, attitude_law=config.attitude_law,
+                  integrator=integrator,
                   substeps=substeps, x_final=x_all[-1].copy()))
