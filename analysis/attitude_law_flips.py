@@ -1,0 +1,212 @@
+"""Flights with the sign of the measured quaternion flipped: the paper's law vs the hybrid law.
+
+q and -q are the same attitude; an estimator may hand out either (issue 13).  This module
+flies the closed loop -- :func:`quadsym.controller.controller_function` (the one builder,
+with ``attitude_law``) and :func:`quadsym.integrators.plant_step_function` (RK4, one step
+per period, no disturbance) -- with the controller fed ``s_k c_k q_k`` instead of the
+plant's q_k, where
+
+* ``s_k`` in {-1, +1} is a flip pattern (:data:`PATTERNS`):
+  ``"none"`` (+1), ``"alternate"`` ((-1)^k, the worst case flight-stack attitude tests use),
+  ``"resets"`` (the sign toggles at ``RESETS`` random instants, like filter resets),
+  ``"random"`` (an independent fair sign every sample);
+* ``c_k`` = sign(q0) (+1 at 0) for ``"canonical"`` (the estimator's q0 >= 0 output), else 1.
+
+Every flight starts at the set-point (p = ref = 0, v = 0, Omega = 0) from an attitude of
+:func:`initial_attitudes` (tilted, inverted, yawed half a turn, random) and holds the
+reference.  A flight *converges* when over its last second the position error stays below
+``POSITION_TOL`` m and the tilt/yaw error 2 acos|q_d . q| below ``ANGLE_TOL`` rad.
+
+``python -m analysis.attitude_law_flips`` prints the table of docs/attitude_law.md.
+The horizon is one ``mapaccum`` compiled once per (controller, law) into the
+``$QUADSYM_CACHE`` (quadsym.compile).
+"""
+import argparse
+import math
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from quadsym import layout
+from quadsym.compile import compile_function
+from quadsym.controller import controller_function
+from quadsym.integrators import plant_step_function
+from quadsym.params import (ATTITUDE_LAWS, CONTROLLER_THETA_NAMES, ControllerConfig, Params,
+                            controller_theta, plant_theta)
+
+PATTERNS = ("none", "alternate", "resets", "random", "canonical")
+#: Sign toggles of the "resets" pattern per flight.
+RESETS = 6
+#: Convergence: position error (m) and attitude error (rad) over the last second.
+POSITION_TOL = 0.05
+ANGLE_TOL = 0.05
+#: A flight whose position error ever exceeds this (m) is counted as lost.
+LOST_DISTANCE = 50.0
+DURATION = 12.0      # s
+RATE_HZ = 1000.0     # Hz
+MAPACCUM_BASE = 40
+
+
+def _axis_angle(axis, angle):
+    a = np.asarray(axis, float)
+    a = a / np.linalg.norm(a)
+    return np.r_[math.cos(angle / 2), math.sin(angle / 2) * a]
+
+
+def initial_attitudes(n_random=8, seed=0):
+    """(labels, (N, 4) unit quaternions): tilts of 45, 90, 135, 170 and 180 deg about x, y
+    and (1, 1, 0), yaw 90 and 180 deg (upright), and ``n_random`` uniform on S^3."""
+    labels, qs = [], []
+    for name, axis in (("x", (1, 0, 0)), ("y", (0, 1, 0)), ("xy", (1, 1, 0))):
+        for deg in (45, 90, 135, 170, 180):
+            labels.append(f"{deg} deg about {name}")
+            qs.append(_axis_angle(axis, math.radians(deg)))
+    for deg in (90, 180):
+        labels.append(f"yaw {deg} deg")
+        qs.append(_axis_angle((0, 0, 1), math.radians(deg)))
+    rng = np.random.default_rng(seed)
+    for i in range(n_random):
+        q = rng.standard_normal(4)
+        labels.append(f"random {i}")
+        qs.append(q / np.linalg.norm(q))
+    return labels, np.array(qs)
+
+
+def flip_signs(pattern, n, rng):
+    """(s (n,), canonical flag) of a flip pattern over n samples (see the module docstring)."""
+    if pattern not in PATTERNS:
+        raise ValueError(f"pattern = {pattern!r} must be one of {PATTERNS}")
+    if not (isinstance(n, (int, np.integer)) and n >= 1):
+        raise ValueError(f"n = {n!r} must be an integer >= 1")
+    s = np.ones(n)
+    if pattern == "alternate":
+        s[1::2] = -1.0
+    elif pattern == "resets":
+        for k in np.sort(rng.choice(np.arange(1, n), size=min(RESETS, n - 1), replace=False)):
+            s[k:] *= -1.0
+    elif pattern == "random":
+        s = rng.choice([-1.0, 1.0], size=n)
+    return s, float(pattern == "canonical")
+
+
+def measured_quaternion(q, s, canonical):
+    """The quaternion the controller is fed: s c q with c = sign(q0) (+1 at 0) if canonical."""
+    c = ca.if_else(ca.logic_and(canonical > 0.5, q[0] < 0), -1.0, 1.0)
+    return s * c * q
+
+
+@lru_cache(maxsize=None)
+def flip_horizon(controller, law, n, hysteresis_band=ControllerConfig.hysteresis_band):
+    """``run(x0, mem0, t (1, n), s (1, n), ref, canonical, theta_c, theta_p) -> (xN, memN, y (2, n))``.
+
+    y_k = (|p_k - ref| (m), 2 acos|q_d,k . q_k| (rad)) at the controller instants, with
+    q_d the controller's desired quaternion (26)-(27) and q_k the plant's attitude.
+    Compiled (cached) external Function.
+    """
+    params = Params(config=ControllerConfig(attitude_law=law, hysteresis_band=hysteresis_band))
+    gains, cfg = params.gains_for(controller), params.config
+    ctrl = controller_function(gains.exponents(), cfg.omega_d, cfg.exact_floor,
+                               attitude_law=law, hysteresis_band=cfg.hysteresis_band)
+    plant = plant_step_function("rk4", 1, None, False)
+    x, mem = ca.SX.sym("x", layout.NX), ca.SX.sym("mem", layout.NMEM)
+    t, s, canon = ca.SX.sym("t"), ca.SX.sym("s"), ca.SX.sym("canonical")
+    ref = ca.SX.sym("ref", layout.NREF)
+    thc = ca.SX.sym("theta_c", len(CONTROLLER_THETA_NAMES))
+    thp = ca.SX.sym("theta_p", plant.size1_in(4))
+    q = x[layout.Q]
+    x_meas = ca.vertcat(x[0:6], measured_quaternion(q, s, canon), x[layout.OMEGA])
+    w, mem_next, aux = ctrl(x_meas, ref, mem, thc)
+    qd = aux[layout.aux_index("qd0"):layout.aux_index("qd3") + 1]
+    angle = 2 * ca.acos(ca.fmin(ca.fabs(ca.dot(qd, q)), 1.0))
+    y = ca.vertcat(ca.norm_2(x[layout.P] - ref), angle)
+    x_next = plant(x, w, t, thc[CONTROLLER_THETA_NAMES.index("h")], thp)
+    step = ca.Function("flip_step", [x, mem, t, s, ref, canon, thc, thp], [x_next, mem_next, y])
+    F = step.mapaccum(f"flip_{controller}_{law}_{n}", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
+    return compile_function(F, flags=("-O2", "-fno-math-errno"))
+
+
+def fly(controller, law, q0, pattern, seed=0, duration=DURATION, rate_hz=RATE_HZ,
+        hysteresis_band=ControllerConfig.hysteresis_band):
+    """One flight from attitude ``q0`` at the set-point; returns a dict of outcomes.
+
+    ``converged`` (bool), ``lost`` (max position error > LOST_DISTANCE), ``max_distance_m``,
+    ``final_distance_m``, ``final_angle_rad``, ``settle_s`` (first time after which the
+    convergence tolerances hold to the end; None if never).
+    """
+    n = int(round(duration * rate_hz))
+    params = Params(config=ControllerConfig(rate_hz=rate_hz, attitude_law=law,
+                                            hysteresis_band=hysteresis_band))
+    gains = params.gains_for(controller)
+    thc = controller_theta(params.vehicle, gains, params.config)
+    thp = plant_theta(params.vehicle, params.scenario)
+    s, canon = flip_signs(pattern, n, np.random.default_rng(seed))
+    q0 = np.asarray(q0, float) / np.linalg.norm(q0)
+    x0 = np.r_[np.zeros(6), q0, np.zeros(3)]
+    t = np.arange(n) / rate_hz
+    F = flip_horizon(controller, law, n, hysteresis_band)
+    _, _, y = F(x0, np.zeros(layout.NMEM), t[None, :], s[None, :], np.zeros(3), canon, thc, thp)
+    y = np.array(y)
+    dist, ang = y[0], y[1]
+    finite = bool(np.all(np.isfinite(y)))
+    ok = (dist < POSITION_TOL) & (ang < ANGLE_TOL)
+    last = int(round(rate_hz))
+    converged = finite and bool(np.all(ok[-last:]))
+    bad = np.nonzero(~ok)[0]
+    settle = (0.0 if bad.size == 0 else (float(t[bad[-1] + 1]) if bad[-1] + 1 < n else None)) \
+        if converged else None
+    max_d = float(np.nanmax(dist)) if finite else math.inf
+    return dict(converged=converged, lost=(not finite) or max_d > LOST_DISTANCE,
+                max_distance_m=max_d, final_distance_m=float(dist[-1]),
+                final_angle_rad=float(ang[-1]), settle_s=settle)
+
+
+def campaign(controllers=("ft", "pd"), laws=ATTITUDE_LAWS, patterns=PATTERNS, n_random=8, seed=0,
+             duration=DURATION):
+    """Every (controller, law, pattern) over :func:`initial_attitudes`; list of row dicts."""
+    labels, qs = initial_attitudes(n_random, seed)
+    rows = []
+    for c in controllers:
+        for law in laws:
+            for pat in patterns:
+                res = [fly(c, law, q, pat, seed=seed + i, duration=duration) for i, q in enumerate(qs)]
+                settles = [r["settle_s"] for r in res if r["settle_s"] is not None]
+                rows.append(dict(
+                    controller=c, law=law, pattern=pat, flights=len(res),
+                    converged=sum(r["converged"] for r in res), lost=sum(r["lost"] for r in res),
+                    worst_max_distance_m=max(r["max_distance_m"] for r in res),
+                    worst_settle_s=max(settles) if settles else None,
+                    failed=[lab for lab, r in zip(labels, res) if not r["converged"]]))
+    return rows
+
+
+def markdown_table(rows):
+    lines = ["| controller | law | pattern | converged | lost (> 50 m) | worst max distance (m) "
+             "| worst settle (s) |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        ws = "-" if r["worst_settle_s"] is None else f"{r['worst_settle_s']:.2f}"
+        lines.append(f"| {r['controller']} | {r['law']} | {r['pattern']} | "
+                     f"{r['converged']}/{r['flights']} | {r['lost']} | "
+                     f"{r['worst_max_distance_m']:.3g} | {ws} |")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m analysis.attitude_law_flips",
+                                description="flip-test table of docs/attitude_law.md")
+    p.add_argument("--duration", type=float, default=DURATION, help="seconds per flight")
+    p.add_argument("--random", type=int, default=8, help="random initial attitudes")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--failed", action="store_true", help="also list the failed initial attitudes")
+    a = p.parse_args(argv)
+    rows = campaign(n_random=a.random, seed=a.seed, duration=a.duration)
+    print(markdown_table(rows))
+    if a.failed:
+        for r in rows:
+            if r["failed"]:
+                print(f"{r['controller']} {r['law']} {r['pattern']}: {', '.join(r['failed'])}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
