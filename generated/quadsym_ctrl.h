@@ -4,7 +4,7 @@
  * Controller: finite-time (16), (32); Omega_d mode: filter; precision: double.
  * Exponents (structural, fixed at export): alpha_1 = 0.75, alpha_2 = 0.8571428571428571,
  * r_2 = 0.7142857142857143, r_3 = 0.4285714285714286.  Model hash (sha256 of the serialized CasADi function):
- * 8870e2730526f2c29a356e66c3e2395957f76630c34f669272200c4d252dfdee
+ * 62ea1f6679ca93b794e9e89d25ec7e697a8a5a860e28a581dd9f8f8d5e0118b0
  *
  * Zhu, Du, Cheng & Chu, "Hovering control for quadrotor aircraft based on finite-time
  * control algorithm": position controller (16) -> desired thrust and attitude (26)-(27)
@@ -62,7 +62,7 @@ typedef double quadsym_real;
 #define QUADSYM_CTRL_NX 13      /* state: p(3), v(3), q(4), Omega(3) */
 #define QUADSYM_CTRL_NREF 3    /* desired position */
 #define QUADSYM_CTRL_NU 4      /* rotor speeds */
-#define QUADSYM_CTRL_NMEM 8    /* memory: init, mq0, mq1, mq2, mq3, mw1, mw2, mw3 */
+#define QUADSYM_CTRL_NMEM 12    /* memory: init, mq0, mq1, mq2, mq3, mw1, mw2, mw3, zq0, zq1, zq2, zq3 */
 #define QUADSYM_CTRL_NAUX 30   /* diagnostics, see aux below */
 #define QUADSYM_CTRL_NPARAMS 25
 #define QUADSYM_CTRL_NDERIVED 32  /* parameter-only terms of the step (internal) */
@@ -114,7 +114,7 @@ typedef struct quadsym_ctrl quadsym_ctrl_t;   /* parameters + memory, no pointer
 
 struct quadsym_ctrl {
   quadsym_ctrl_params_t params;
-  /** Memory carried between steps (init, mq0, mq1, mq2, mq3, mw1, mw2, mw3); cleared by reset. */
+  /** Memory carried between steps (init, mq0, mq1, mq2, mq3, mw1, mw2, mw3, zq0, zq1, zq2, zq3); cleared by reset. */
   quadsym_real mem[QUADSYM_CTRL_NMEM];
   /** Diagnostics of the last successful step:
    *   [0] mux

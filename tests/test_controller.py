@@ -143,7 +143,7 @@ def test_split_step_is_the_controller_bit_for_bit(mode):
     theta[list(CONTROLLER_THETA_NAMES).index("psi_d")] = 0.3
     phi = params_fn(theta)
     x0 = Params().scenario.initial_state()
-    mem = np.zeros(8)
+    mem = np.zeros(layout.NMEM)
     for _ in range(200):
         x = x0 + rng.normal(0, 0.2, 13)
         x[6:10] /= np.linalg.norm(x[6:10])

@@ -34,7 +34,9 @@ def test_state_order_is_pinned():
     assert layout.STATE_NAMES == ("x", "y", "z", "vx", "vy", "vz", "q0", "q1", "q2", "q3", "wx", "wy", "wz")
     assert (layout.P, layout.V, layout.Q, layout.OMEGA) == (slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13))
     assert layout.ROTOR_NAMES == ("w1", "w2", "w3", "w4") and layout.REF_NAMES == ("xd", "yd", "zd")
-    assert layout.NMEM == 8 and layout.aux_index("n_clipped") == layout.NAUX - 1
+    assert layout.MEM_NAMES == ("init", "mq0", "mq1", "mq2", "mq3", "mw1", "mw2", "mw3",
+                                "zq0", "zq1", "zq2", "zq3")   # zq: the hybrid attitude law
+    assert layout.NMEM == 12 and layout.aux_index("n_clipped") == layout.NAUX - 1
 
 
 @pytest.mark.parametrize("fn", [quadsym.simulate])
