@@ -1,0 +1,48 @@
+"""The hybrid attitude law's step compiles to C and computes what the Python builder does.
+
+Scope: the CasADi C of :func:`quadsym.controller.controller_function` with
+``attitude_law="hybrid"`` (the very Function ``codegen/export.py`` exports), compiled with
+strict warnings, against CasADi's virtual machine over a flight with the measured
+quaternion's sign flipped at random, memory carried.  ``codegen.export_c`` does not yet
+pass ``ControllerConfig.attitude_law`` to the builder (docs/attitude_law.md, "C export"):
+its SIL/M4F equality tests for the hybrid law are the codegen owners' to add.
+"""
+import numpy as np
+import pytest
+
+from quadsym import ControllerConfig, Params, layout
+from quadsym.compile import compile_function
+from quadsym.controller import controller_function
+from quadsym.params import controller_theta
+
+STRICT = ("-O2", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter")
+ZQ = slice(layout.MEM_NAMES.index("zq0"), layout.MEM_NAMES.index("zq3") + 1)
+
+
+@pytest.mark.parametrize("controller", ["ft", "pd"])
+@pytest.mark.parametrize("omega_d", ["filter", "backward"])
+def test_compiled_hybrid_step_equals_the_python_function(controller, omega_d):
+    p = Params(config=ControllerConfig(attitude_law="hybrid", omega_d=omega_d))
+    gains = p.gains_for(controller)
+    f = controller_function(gains.exponents(), omega_d, p.config.exact_floor,
+                            attitude_law="hybrid", hysteresis_band=p.config.hysteresis_band)
+    c = compile_function(f, flags=STRICT)
+    theta = controller_theta(p.vehicle, gains, p.config)
+    rng = np.random.default_rng(11)
+    mem_py = mem_c = np.zeros(layout.NMEM)
+    q = rng.standard_normal(4)
+    jumps, flips = 0, 0
+    for k in range(3000):
+        q = q + 0.03 * rng.standard_normal(4)           # a wandering attitude ...
+        q /= np.linalg.norm(q)
+        s = rng.choice([-1.0, 1.0])                       # ... measured with either sign
+        flips += s < 0
+        x = np.r_[rng.normal(0, 1, 6), s * q, rng.normal(0, 2, 3)]
+        ref = rng.normal(0, 1, 3)
+        a = [np.array(v).ravel() for v in f(x, ref, mem_py, theta)]
+        b = [np.array(v).ravel() for v in c(x, ref, mem_c, theta)]
+        for u, v in zip(a, b):
+            np.testing.assert_allclose(v, u, rtol=1e-13, atol=1e-12)
+        jumps += bool(a[1][ZQ] @ mem_py[ZQ] < 0)        # the hysteresis sign jumped
+        mem_py, mem_c = a[1], b[1]
+    assert flips > 1000 and jumps > 0
