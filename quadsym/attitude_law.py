@@ -16,7 +16,7 @@ attitude alone (issue 13; docs/attitude_law.md has the measured consequences).
        attitude control", IEEE TAC 58(5), 2013): of q and -q take the representative
        xi closest to the previous sample's quaternion zeta_{k-1} (xi = sign(zeta_{k-1}.q) q),
        so whatever sign the estimator hands out, xi is the same (the attitude cannot turn
-       by half a turn in one sample: that would take ~2 pi / h rad/s);
+       by half a turn in one sample: that would take pi / h = 3142 rad/s at 1 kHz);
     2. *hysteretic sign* ("Quaternion-based hybrid control for robust global attitude
        tracking", IEEE TAC 56(11), 2011): h in {-1, +1} with h e0 >= -delta on the flow
        set and a jump h -> -h when h e0 < -delta; e = h e(q_track, xi), so the torque
