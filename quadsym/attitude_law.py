@@ -37,6 +37,7 @@ the first sample.
 """
 import casadi as ca
 
+from .params import ATTITUDE_LAWS, ParameterError
 from .quaternion import quaternion_error
 
 #: |zeta|^2 above this means the memory holds a previous sample (it is 0 or 1).
@@ -75,11 +76,9 @@ def attitude_error(law, q_track, q, zeta_prev, band):
         return quaternion_error(q_track, q), ca.DM.zeros(4)
     if law == "hybrid":
         if not 0.0 < float(band) < 1.0:
-            from .params import ParameterError
             raise ParameterError(f"hysteresis_band = {band!r} must be in (0, 1)")
         xi, have = path_lift(q, zeta_prev)
         e_lift = quaternion_error(q_track, xi)
         h = hysteresis_sign(e_lift[0], float(band), have)
         return h * e_lift, h * xi
-    from .params import ATTITUDE_LAWS, ParameterError
     raise ParameterError(f"attitude_law = {law!r} must be one of {ATTITUDE_LAWS}")

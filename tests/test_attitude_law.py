@@ -76,6 +76,18 @@ def test_bad_law_or_band_is_rejected_naming_field_value_rule(law, field, value, 
     assert f"ControllerConfig.{field} = {value!r}" in msg and rule in msg
 
 
+@pytest.mark.parametrize("kwargs,msg", [
+    (dict(attitude_law="unwound"), "attitude_law = 'unwound' must be one of ('paper', 'hybrid')"),
+    (dict(attitude_law="hybrid", hysteresis_band=1.5), "hysteresis_band = 1.5 must be in (0, 1)"),
+])
+def test_the_builder_rejects_a_bad_law_or_band(kwargs, msg):
+    from quadsym.controller import controller_function
+    from quadsym.params import Gains
+    with pytest.raises(ParameterError) as exc:
+        controller_function(Gains().exponents(), "filter", 1e-4, **kwargs)
+    assert msg in str(exc.value)
+
+
 def test_paper_is_the_default_and_leaves_the_hybrid_memory_zero():
     assert ControllerConfig().attitude_law == "paper"
     c = Controller("ft")

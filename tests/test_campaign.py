@@ -322,7 +322,7 @@ def test_delay_noise_and_motor_lag_against_the_controller_and_an_ode_solver():
     f = ca.Function("f", [xs, ws, ts], [plant_rhs(xs, ws, ts, Theta(ca.DM(thp), PLANT_THETA_NAMES))])
     ratios = []
     for k in (0, 1, 7, 30):
-        x, mem = A[0:13, k], A[13:21, k]
+        x, mem = A[0:layout.NX, k], A[layout.NX:layout.NX + layout.NMEM, k]
         q = x[6:10]
         Eq = np.array([[-q[1], -q[2], -q[3]], [q[0], -q[3], q[2]], [q[3], q[0], -q[1]], [-q[2], q[1], q[0]]])
         nz = noise[k]
