@@ -94,7 +94,7 @@ class Trajectory:
 
 @lru_cache(maxsize=None)
 def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
-                     with_disturbance=True):
+                     with_disturbance=True, attitude_law="paper", hysteresis_band=None):
     """``(cl_step, cl_params)``: one closed-loop period split at the parameters.
 
     ``cl_params(theta_c, theta_p) -> phi`` holds every parameter-only subexpression of the
@@ -102,8 +102,10 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
     ``cl_step(x, mem, t, ref, phi) -> (x_next, mem_next, y)``, y = [w; aux], the rest,
     so a run evaluates cos(psi_d/2), beta_1^(1/r_2), J^-1 ... once, not every sample.
     (With CVODES the plant is an MX integrator: phi is then just [theta_c; theta_p].)
+    ``attitude_law``, ``hysteresis_band``: see :func:`quadsym.controller.controller_function`.
     """
-    ctrl = controller_function(exponents, omega_d_mode, exact_floor)
+    ctrl = controller_function(exponents, omega_d_mode, exact_floor, attitude_law=attitude_law,
+                               **({} if hysteresis_band is None else {"hysteresis_band": hysteresis_band}))
     plant = plant_step_function(integrator, substeps, h_cvodes, with_disturbance)
     Sym = ca.SX if integrator == "rk4" else ca.MX
     x = Sym.sym("x", layout.NX)
@@ -131,24 +133,26 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
 
 
 def horizon_key(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
-                with_disturbance=True):
+                with_disturbance=True, attitude_law="paper", hysteresis_band=None):
     """What determines the generated code of a compiled horizon (the cache key of its build)."""
     return dict(kind="closed_loop_horizon", n=int(n), exponents=list(exponents),
                 omega_d=omega_d_mode, exact_floor=float(exact_floor), integrator=integrator,
                 substeps=int(substeps), with_disturbance=bool(with_disturbance),
+                attitude_law=attitude_law,
+                hysteresis_band=None if hysteresis_band is None else float(hysteresis_band),
                 mapaccum_base=MAPACCUM_BASE, builders=native.source_version("quadsym"))
 
 
 def horizon_job(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
-                with_disturbance=True):
+                with_disturbance=True, attitude_law="paper", hysteresis_band=None):
     """The :func:`quadsym.native.build` job of a compiled horizon; the mapaccum graph and its
     C are made only if the build is not cached."""
     key = horizon_key(n, exponents, omega_d_mode, exact_floor, integrator, substeps,
-                      with_disturbance)
+                      with_disturbance, attitude_law, hysteresis_band)
 
     def make():
         step, _ = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
-                                   None, with_disturbance)
+                                   None, with_disturbance, attitude_law, hysteresis_band)
         return step.mapaccum("closed_loop", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
     return dict(stem="closed_loop", key=key,
                 **NativeFunction.job("closed_loop", key, make, flags=COMPILE_FLAGS))
@@ -156,7 +160,8 @@ def horizon_job(n, exponents, omega_d_mode, exact_floor, integrator="rk4", subst
 
 @lru_cache(maxsize=16)   # each entry holds a loaded library and n-sized parameter tiles
 def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
-                     h_cvodes=None, compiled=True, with_disturbance=True):
+                     h_cvodes=None, compiled=True, with_disturbance=True, attitude_law="paper",
+                     hysteresis_band=None):
     """The closed loop over ``n`` samples as one CasADi Function (mapaccum).
 
     Returns ``run(x0, mem0, t (n,), ref (n, 3), theta_c, theta_p, X) -> Y`` that writes
@@ -168,10 +173,10 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
     the same Function.
     """
     step, params = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
-                                    h_cvodes, with_disturbance)
+                                    h_cvodes, with_disturbance, attitude_law, hysteresis_band)
     if compiled and integrator == "rk4":
         job = horizon_job(n, exponents, omega_d_mode, exact_floor, integrator, substeps,
-                          with_disturbance)
+                          with_disturbance, attitude_law, hysteresis_band)
         native_fn = NativeFunction(None, _build=native.build(**job))
         tiled = threading.local()   # phi repeated n times (mapaccum maps it)
 
@@ -233,7 +238,8 @@ def _plan(controller, disturbance, duration, rate_hz, omega_d, params, integrato
     thc = controller_theta(params.vehicle, gains, config)
     thp = plant_theta(plant_vehicle, scenario, effectiveness)
     horizon = (n, gains.exponents(), config.omega_d, config.exact_floor, integrator, substeps,
-               h if integrator == "cvodes" else None, compiled, disturbance != "none")
+               h if integrator == "cvodes" else None, compiled, disturbance != "none",
+               config.attitude_law, config.hysteresis_band)
     return dict(n=n, t=t, ref=ref, thc=thc, thp=thp, config=config, scenario=scenario,
                 horizon=horizon)
 
@@ -253,12 +259,13 @@ def prebuild(runs, workers=None):
         unknown = set(kw) - set(defaults)
         if unknown:
             raise ParameterError(f"prebuild: unknown simulate() arguments {sorted(unknown)}")
-        n, exponents, mode, floor, integrator, substeps, _, compiled, dist = _plan(
+        n, exponents, mode, floor, integrator, substeps, _, compiled, dist, law, band = _plan(
             **dict(defaults, **kw))["horizon"]
         if compiled and integrator == "rk4":
             spec = ("quadsym.simulation:horizon_job",
                     dict(n=n, exponents=tuple(exponents), omega_d_mode=mode, exact_floor=floor,
-                         integrator=integrator, substeps=substeps, with_disturbance=dist))
+                         integrator=integrator, substeps=substeps, with_disturbance=dist,
+                         attitude_law=law, hysteresis_band=band))
             if spec not in specs:
                 specs.append(spec)
     return native.build_parallel(specs, workers)
@@ -284,6 +291,8 @@ def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0,
         How Omega_d and its derivative are obtained (quadsym.omega_d); default
         ``params.config.omega_d``.
     params : quadsym.Params, optional
+        The attitude law (the paper's, or the sign-invariant hybrid one) is
+        ``params.config.attitude_law`` (quadsym.attitude_law).
     integrator : "rk4" or "cvodes"
     substeps : int
         RK4 steps per controller period.
@@ -325,5 +334,6 @@ def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0,
         w=Y[:, :layout.NU], T=aux[:, ai("T")], tau=aux[:, ai("tau1"):ai("tau3") + 1],
         T_cmd=aux[:, ai("T_d")], tau_cmd=aux[:, ai("tau1_cmd"):ai("tau3_cmd") + 1], ref=ref, aux=aux,
         meta=dict(controller=controller, disturbance=disturbance, duration=float(duration),
-                  rate_hz=float(rate_hz), omega_d=config.omega_d, integrator=integrator,
+                  rate_hz=float(rate_hz), omega_d=config.omega_d, attitude_law=config.attitude_law,
+                  integrator=integrator,
                   substeps=substeps, x_final=x_all[-1].copy()))
