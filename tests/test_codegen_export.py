@@ -114,7 +114,8 @@ def test_cli_export_c_writes_the_export(tmp_path, capsys):
                      "manifest.json", "test_vectors.txt"}
     man = json.loads((tmp_path / "manifest.json").read_text())
     assert man["inputs"]["options"] == {"controller": "pd", "precision": "float",
-                                        "omega_d": "backward", "prefix": "fc"}
+                                        "omega_d": "backward", "prefix": "fc",
+                                        "attitude_law": "paper"}
     assert "wrote 6 files" in capsys.readouterr().out
 
 
