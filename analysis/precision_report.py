@@ -1,0 +1,140 @@
+"""``quadsym precision``: precision.json, log-log figures and precision.md (analysis.precision)."""
+import json
+from pathlib import Path
+
+import numpy as np
+
+from quadsym.params import Params
+
+from . import precision as pr
+
+QUANTITY_LABELS = {"pos_x": "|x - x_d| (m)", "pos_y": "|y - y_d| (m)", "pos_z": "|z - z_d| (m)",
+                   "att": "|e_v|", "rate": "|Omega_e| (rad/s)"}
+
+
+def _clean(v):
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    if isinstance(v, float) and not np.isfinite(v):
+        return None
+    return v
+
+
+def _g(v, digits=2):
+    return "n/a" if v is None else f"{v:.{digits}g}"
+
+
+def practitioner(factors):
+    """Answers from the measured bounds: the smallest filter bandwidth and rate (among the
+    values flown) at which FT's x residual is below PD's, and what that costs."""
+    out = {}
+    for e in factors:
+        if e["kind"] == "categorical":
+            continue
+        ft, pd = e["bounds"]["ft"], e["bounds"]["pd"]
+        hit = [i for i, (a, b) in enumerate(zip(ft["pos_x"], pd["pos_x"])) if a < b]
+        i = hit[0] if hit else None
+        out.setdefault(e["factor"], {})[e["disturbance"]] = dict(
+            smallest_value_ft_beats_pd_x=(e["values"][i] if i is not None else None),
+            ft_x_residual_m=(ft["pos_x"][i] if i is not None else None),
+            pd_x_residual_m=(pd["pos_x"][i] if i is not None else None),
+            ft_peak_tilt_deg=(ft["peak_tilt_deg"][i] if i is not None else None),
+            ft_clipped_samples=(ft["clipped_samples"][i] if i is not None else None),
+            note=None if i is not None else "FT does not beat PD at any value flown")
+    return out
+
+
+def _plot(out_dir, entry, pred):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    qs = list(pr.QUANTITIES)
+    fig, axes = plt.subplots(1, len(qs), figsize=(4 * len(qs), 3.4), layout="constrained")
+    x = np.array(entry["values"], float)
+    for ax, q in zip(axes, qs):
+        for c, style in (("ft", "o-"), ("pd", "s--")):
+            y = np.array(entry["bounds"][c][q], float)
+            ax.loglog(x, np.where(y > 0, y, np.nan), style, label=c.upper())
+        p = (pred or {}).get(q) if pred else None
+        if p is not None:
+            y0 = np.array(entry["bounds"]["ft"][q], float)
+            k = int(np.argmin(np.abs(np.log(x) - np.log(x).mean())))
+            ax.loglog(x, y0[k] * (x / x[k]) ** p, ":", color="0.4", label=f"predicted x^{p:.2g}")
+        ax.set_xlabel(f"{entry['factor']} ({entry['unit']})")
+        ax.set_ylabel(QUANTITY_LABELS[q])
+        ax.legend(fontsize=7)
+    fig.suptitle(f"Ultimate bound against {entry['factor']}, disturbance {entry['disturbance']}")
+    name = f"precision_{entry['factor']}_{entry['disturbance']}.png"
+    fig.savefig(Path(out_dir) / name, dpi=90)
+    plt.close(fig)
+    return name
+
+
+def markdown(res):
+    lines = ["# Where finite-time precision is lost", "",
+             f"Ultimate bound = max over t in [{res['t_window_s']:g}, {res['duration_s']:g}) s of the "
+             "first reference segment of (53); each factor varied alone (others at their defaults: "
+             f"{res['defaults']['rate_hz']:g} Hz, filter_wn {res['defaults']['filter_wn']:g} rad/s, "
+             f"Omega_d {res['defaults']['omega_d']}).", "",
+             "## Fitted exponents p of bound ~ x^p (FT; r^2 in brackets) against homogeneity", "",
+             "| factor | disturbance | quantity | measured p | predicted p (loop alone) | predicted p (cascade) |",
+             "|---|---|---|---|---|---|"]
+    for e in res["factors"]:
+        if e["kind"] == "categorical":
+            continue
+        pe = e["predicted_exponent"].get("ft") or {}
+        pc = e["predicted_exponent"].get("ft_cascade") or {}
+        for q in pr.QUANTITIES:
+            f = e["fit"]["ft"][q]
+            lines.append(f"| {e['factor']} | {e['disturbance']} | {q} | {_g(f['exponent'])} "
+                         f"({_g(f['r2'], 3)}) | {_g(pe.get(q))} | {_g(pc.get(q))} |")
+    lines += ["", "## Bounds", ""]
+    for e in res["factors"]:
+        lines += [f"### {e['factor']} ({e['unit']}), disturbance {e['disturbance']}", "",
+                  "| value | " + " | ".join(f"FT {q}" for q in pr.QUANTITIES) + " | " +
+                  " | ".join(f"PD {q}" for q in pr.QUANTITIES) + " | FT peak tilt (deg) | FT clipped |",
+                  "|---" * (2 * len(pr.QUANTITIES) + 3) + "|"]
+        for i, v in enumerate(e["values"]):
+            row = [str(v)] + [_g(e["bounds"][c][q][i]) for c in ("ft", "pd") for q in pr.QUANTITIES]
+            row += [_g(e["bounds"]["ft"]["peak_tilt_deg"][i], 3), str(e["bounds"]["ft"]["clipped_samples"][i])]
+            lines.append("| " + " | ".join(row) + " |")
+        if e.get("figure"):
+            lines += ["", f"![{e['factor']}]({e['figure']})"]
+        lines.append("")
+    lines += ["## A practitioner's questions", ""]
+    for f, by in res["practitioner"].items():
+        for d, a in by.items():
+            if a["smallest_value_ft_beats_pd_x"] is None:
+                lines.append(f"- {f}, disturbance {d}: {a['note']}.")
+            else:
+                lines.append(f"- {f}, disturbance {d}: FT's x residual is below PD's from "
+                             f"{f} = {a['smallest_value_ft_beats_pd_x']:g} ({_g(a['ft_x_residual_m'])} m "
+                             f"vs {_g(a['pd_x_residual_m'])} m), at a peak tilt of "
+                             f"{_g(a['ft_peak_tilt_deg'], 3)} deg and {a['ft_clipped_samples']} clipped rotor-samples.")
+    lines += ["", "Derivation of the predictions: " + " ".join(
+        pr.predicted_exponents.__doc__.split("\n\n")[1].split())]
+    return "\n".join(lines) + "\n"
+
+
+def run_precision(out_dir, params=None, factors=tuple(pr.FACTORS), disturbances=("none", "accel"),
+                  plots=True, progress=None):
+    """Measure, fit, and write precision.json, precision.md and the PNGs into ``out_dir``."""
+    params = Params() if params is None else params
+    res = dict(command="precision", duration_s=pr.DURATION_S, t_window_s=pr.T_WINDOW_S,
+               defaults=dict(rate_hz=params.config.rate_hz, filter_wn=params.config.filter_wn,
+                             omega_d=params.config.omega_d),
+               quantities=pr.QUANTITIES,
+               factors=pr.measure(params, factors, disturbances=disturbances, progress=progress),
+               homogeneity=pr.predicted_exponents(params.gains))
+    res["practitioner"] = practitioner(res["factors"])
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if plots:
+        for e in res["factors"]:
+            if e["kind"] != "categorical":
+                e["figure"] = _plot(out, e, e["predicted_exponent"].get("ft"))
+    (out / "precision.json").write_text(json.dumps(_clean(res), indent=1))
+    (out / "precision.md").write_text(markdown(res))
+    return res
