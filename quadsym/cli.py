@@ -1,10 +1,11 @@
 """The ``quadsym`` command.
 
-``quadsym`` owns ``simulate`` and ``reproduce``; other packages add subcommands through
+``quadsym`` owns ``simulate`` and ``reproduce``; ``campaign`` (:mod:`quadsym.campaign.command`)
+and the other packages add subcommands through
 the entry-point group ``quadsym.commands`` (declared in pyproject.toml): each entry point
 is a function ``register(subparsers)`` that adds its parser and sets ``func`` to a
-handler ``handler(args) -> int``.  So ``quadsym`` never imports ``codegen`` or
-``analysis``.  A wrong flag or value prints one line and exits with code 2.
+handler ``handler(args) -> int``.  So ``quadsym.cli`` never imports ``codegen``,
+``analysis`` or the campaign.  A wrong flag or value prints one line and exits with code 2.
 """
 import argparse
 import sys
@@ -97,9 +98,6 @@ def build_parser():
     p.add_argument("--duration", type=positive_float, default=40.0)
     p.add_argument("--rate", type=positive_float, default=1000.0, help="controller rate, Hz")
     p.set_defaults(func=_reproduce)
-
-    from .campaign import register as register_campaign
-    register_campaign(sub)
 
     for ep in sorted(entry_points(group="quadsym.commands"), key=lambda e: e.name):
         ep.load()(sub)

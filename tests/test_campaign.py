@@ -9,7 +9,10 @@ import numpy as np
 import pytest
 
 from quadsym import campaign as C
-from quadsym import faults as F
+from quadsym.campaign import kernel as campaign_kernel
+from quadsym.campaign import loop as F
+from quadsym.campaign import sampling
+from quadsym.campaign.runner import run_batch
 from quadsym import layout
 from quadsym.cli import main
 from quadsym.controller import controller_function
@@ -70,7 +73,8 @@ def test_nominal_trajectory_matches_simulate_sample_by_sample():
     FT error component crosses zero (about 2e-6 near t = 1.6 s, back to 1e-10 after)."""
     spec = C.CampaignSpec(n=1, duration=2.0, criteria=C.Criteria(hold=0.5))
     p = spec.params()
-    acc0, run, crit = C.run_vectors(spec, C.sample_draws(spec))
+    acc0, run = sampling.run_vectors(spec, C.sample_draws(spec))
+    crit = sampling.criteria_vector(spec)
     n = spec.n_samples
     for c in ("ft", "pd"):
         ls = replace(spec.loop_spec(c), with_lag=True)  # the lagged RK4 with the lag off
@@ -106,40 +110,27 @@ def _same(a, b):
                 np.testing.assert_array_equal(v, v2, err_msg=f"{c} {k}")
 
 
-@pytest.fixture(scope="module")
-def dask_cluster():
-    from distributed import Client, LocalCluster
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
-    client = Client(cluster)
-    yield cluster, client
-    client.close()
-    cluster.close()
-
-
-def test_same_seed_same_results_local_1_2_workers_and_dask(dask_cluster, tmp_path):
+def test_same_seed_same_results_on_1_and_2_local_workers(tmp_path):
     """Every knob on (7 draws in batches of 3, so a padded batch): bit-identical tables
-    on 1 and 2 local worker processes and a two-worker Dask LocalCluster, also through
-    the command line (--workers / --scheduler)."""
-    cluster, client = dask_cluster
+    on 1 and 2 local worker processes, also through the command line (--workers).  The
+    Dask backend against real scheduler and worker processes: tests/test_campaign_cluster.py."""
     spec = _fault_spec()
     r1 = C.run_campaign(spec, C.LocalBackend(1), progress=False)
     r2 = C.run_campaign(spec, C.LocalBackend(2), progress=False)
-    rd = C.run_campaign(spec, C.DaskBackend(client), progress=False)
-    assert "2 worker" in rd.backend
     _same(r1, r2)
-    _same(r1, rd)
     assert not any(r1.table["ft"]["error"])
     # the faults are really drawn and flown: a different seed gives different numbers
     r3 = C.run_campaign(replace(spec, seed=12), C.LocalBackend(1), progress=False)
     assert not np.array_equal(r1.table["ft"]["peak_rate"], r3.table["ft"]["peak_rate"])
     assert r1.draws["delay"].sum() > 0 and (r1.draws["tau_m"] > 0).all()
-    # command line, both backends, same runs.csv byte for byte
+    # the draws the runner sampled batch by batch are those of sample_draws over all N
+    for k, v in C.sample_draws(spec).items():
+        np.testing.assert_array_equal(r1.draws[k], v, err_msg=k)
     base = ["campaign", "-n", "7", "--seed", "11", "--duration", "1.5", "--disturbance", "accel",
             "--batch", "3", "--hold", "0.5", "--knob", ",".join(f"{k}={v}" for k, v in spec.knobs), "--no-plots",
             "--quiet"]
     assert main(base + ["--workers", "2", "--out-dir", str(tmp_path / "a")]) == 0
-    assert main(base + ["--scheduler", cluster.scheduler_address, "--out-dir", str(tmp_path / "b")]) == 0
+    assert main(base + ["--workers", "1", "--out-dir", str(tmp_path / "b")]) == 0
     a = (tmp_path / "a" / "runs.csv").read_text()
     assert a == (tmp_path / "b" / "runs.csv").read_text()
     assert len(a.splitlines()) == 1 + 2 * 7
@@ -157,7 +148,7 @@ def test_simd_kernels_agree_with_the_scalar_kernel():
                           segment=500, criteria=C.Criteria(hold=1.0, band=0.1))
     ref = C.run_campaign(replace(spec, kernel="scalar"), C.LocalBackend(1), progress=False)
     assert ref.table["ft"]["converged"].any()
-    for kernel in sorted({"avx2", C.campaign_kernel.resolve_kernel("auto")} - {"scalar"}):
+    for kernel in sorted({"avx2", campaign_kernel.resolve_kernel("auto")} - {"scalar"}):
         r = C.run_campaign(replace(spec, kernel=kernel), C.LocalBackend(1), progress=False)
         for c in ("ft", "pd"):
             a, b = ref.table[c], r.table[c]
@@ -172,10 +163,10 @@ def test_loading_the_simd_kernel_leaves_the_process_fp_mode_alone():
     process to flush-to-zero on load (and change every later computation)."""
     import subprocess
     import sys
-    code = ("import numpy as np; from quadsym import campaign as C; "
+    code = ("import numpy as np; from quadsym import campaign as C; from quadsym.campaign import kernel; "
             "s = C.CampaignSpec(n=1, duration=1.0, criteria=C.Criteria(hold=0.5), kernel='avx2'); "
             "t = np.array([5e-324]); a = (t * 1.0)[0]; "
-            "C.campaign_kernel.batch_callable(s.loop_spec('pd')); print(a, (t * 1.0)[0])")
+            "kernel.batch_callable(s.loop_spec('pd')); print(a, (t * 1.0)[0])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["5e-324", "5e-324"]  # (a fresh process: FTZ off before and after)
 
@@ -246,10 +237,11 @@ def test_heavier_vehicle_settles_at_the_hand_computed_offset():
 
 def test_a_batch_that_raises_is_recorded_not_raised():
     spec = C.CampaignSpec(n=2, duration=1.0, batch=2, criteria=C.Criteria(hold=0.5))
-    acc0, run, crit = C.run_vectors(spec, C.sample_draws(spec))
+    acc0, run = sampling.run_vectors(spec, C.sample_draws(spec))
+    crit = sampling.criteria_vector(spec)
     p = spec.params()
     thc = controller_theta(p.vehicle, p.gains_for("ft"), p.config)
-    acc, err = C.run_batch(spec.loop_spec("ft"), thc, crit, acc0[:, :-1], run, [(0, 0), (0, 1)], 1)
+    acc, err = run_batch(spec.loop_spec("ft"), thc, crit, acc0[:, :-1], run, [(0, 0), (0, 1)], 1)
     assert np.isnan(acc).all() and acc.shape == (2, F.NACC)
     assert err.startswith("ValueError") and "\n" not in err
     t = C.classify(spec, acc, np.array([err, err], dtype=object))
@@ -263,7 +255,7 @@ def test_a_batch_that_kills_its_worker_is_recorded_and_the_rest_completes(monkey
     spec = C.CampaignSpec(n=12, duration=0.5, batch=4, segment=500, criteria=C.Criteria(hold=0.1))
     d = {k: x.copy() for k, x in C.sample_draws(spec).items()}
     d["xd"][5] = 2.5
-    real = C.campaign_kernel.batch_callable
+    real = campaign_kernel.batch_callable
 
     def crashing(ls):
         fn = real(ls)
@@ -275,7 +267,7 @@ def test_a_batch_that_kills_its_worker_is_recorded_and_the_rest_completes(monkey
         return call
 
     ok = C.run_campaign(spec, C.LocalBackend(1), progress=False, draws=d)
-    monkeypatch.setattr(C.campaign_kernel, "batch_callable", crashing)
+    monkeypatch.setattr(campaign_kernel, "batch_callable", crashing)
     r = C.run_campaign(spec, C.LocalBackend(2, start_method="fork"), progress=False, draws=d)
     for c in ("ft", "pd"):
         t = r.table[c]
@@ -300,7 +292,8 @@ def test_delay_noise_and_motor_lag_against_the_controller_and_an_ode_solver():
                                                          noise_rate=0.1, noise_att=0.02, delay=1.0),
                           seed=3, criteria=C.Criteria(hold=0.01))
     draws = C.sample_draws(spec)
-    acc0, run, crit = C.run_vectors(spec, draws)
+    acc0, run = sampling.run_vectors(spec, draws)
+    crit = sampling.criteria_vector(spec)
     p = spec.params()
     ls = spec.loop_spec("ft")
     assert ls.with_noise and ls.with_lag
@@ -352,11 +345,11 @@ def test_delay_noise_and_motor_lag_against_the_controller_and_an_ode_solver():
 
 def test_attitude_sampler_is_haar_uniform_and_draws_do_not_depend_on_n():
     rng = np.random.default_rng(0)
-    q = np.array([C._random_rotation(rng.random(3), math.pi) for _ in range(4000)])
+    q = np.array([sampling._random_rotation(rng.random(3), math.pi) for _ in range(4000)])
     cos_angle = 2 * q[:, 0] ** 2 - 1
     assert cos_angle.mean() == pytest.approx(-0.5, abs=0.03)        # E[cos a] = -1/2 (Haar)
     assert np.mean(cos_angle < 0) == pytest.approx(1 - (math.pi / 2 - 1) / math.pi, abs=0.03)
-    q45 = np.array([C._random_rotation(rng.random(3), math.radians(45)) for _ in range(200)])
+    q45 = np.array([sampling._random_rotation(rng.random(3), math.radians(45)) for _ in range(200)])
     assert (2 * np.arccos(np.clip(q45[:, 0], -1, 1)) <= math.radians(45) + 1e-12).all()
     knobs = dict(mass=0.2, attitude=180)
     d5 = C.sample_draws(C.CampaignSpec(n=5, seed=4, knobs=knobs))
@@ -382,14 +375,18 @@ def test_wilson_and_newcombe_intervals():
 
 
 @pytest.mark.parametrize("argv, needle", [
-    (["-n", "0"], "must be an integer >= 1"),
+    (["-n", "0", "--knob", "mass=0.1"], "must be an integer >= 1"),
     (["-n", "4", "--knob", "wind=1"], "unknown knob 'wind'"),
     (["-n", "4", "--knob", "mass=-0.1"], "must be >= 0"),
     (["-n", "4", "--knob", "mass=1.5"], "must be < 1"),
     (["-n", "4", "--knob", "dist_amp=0.2"], "need --disturbance"),
-    (["-n", "4", "--scheduler", "tcp://127.0.0.1:9"], "unreachable"),
-    (["-n", "2", "--duration", "1e9"], "samples per run must be <= 5,000,000"),
-    (["-n", "2", "--duration", "1e300", "--rate", "1e300"], "samples per run must be <= 5,000,000"),
+    (["-n", "4", "--knob", "mass=0.1", "--scheduler", "tcp://127.0.0.1:9"], "unreachable"),
+    (["-n", "2", "--knob", "mass=0.1", "--duration", "1e9"], "samples per run must be <= 5,000,000"),
+    (["-n", "2", "--knob", "mass=0.1", "--duration", "1e300", "--rate", "1e300"],
+     "samples per run must be <= 5,000,000"),
+    (["-n", "4"], "no --knob > 0 given"),
+    (["-n", "4", "--knob", "mass=0,attitude=0"], "no --knob > 0 given"),
+    (["-n", "1000000000", "--knob", "mass=0.1"], "of memory and the machine has"),
 ])
 def test_bad_input_exits_2_with_one_line_before_any_work(argv, needle, tmp_path, capsys):
     out = tmp_path / "out"

@@ -2,7 +2,7 @@
 
 CasADi's generated code evaluates one run at a time (``map`` is a loop of calls), so a
 batch costs B times one run.  This module takes CasADi's own generated C of one step
-(:func:`quadsym.faults.campaign_step`, straight-line code over scalars ``a000 ..``) and
+(:func:`quadsym.campaign.loop.campaign_step`, straight-line code over scalars ``a000 ..``) and
 places that body inside ``#pragma omp simd`` loop over the runs of a batch, with every
 vector stored run-minor ("structure of arrays": element i of run j at ``[i * B + j]``).
 GCC then evaluates 4 (AVX2) or 8 (AVX-512) runs per instruction, calling glibc's vector
@@ -21,7 +21,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from . import faults, simd
+from .. import simd
+from . import loop
 
 #: Kernels: ``scalar`` is CasADi's generated C (a ``map`` of a ``mapaccum``, compiled as
 #: the simulator is); ``avx2`` / ``avx512`` are this module's SIMD kernel for x86-64-v3
@@ -39,7 +40,7 @@ def resolve_kernel(name):
 
 
 def kernel_source(spec):
-    f = faults.campaign_step(spec)
+    f = loop.campaign_step(spec)
     body = simd.casadi_body(f)
     noise = "IN4(i) (nz[(i) * B + j])" if spec.with_noise else "IN4(i) 0"
     return simd.C_PRELUDE + f"""
@@ -56,14 +57,14 @@ int campaign_kernel(double *acc, double *tmp, const double *run, const double *t
   for (int k = 0; k < L; ++k) {{
     const double *in0 = (k % 2 == 0) ? acc : tmp;
     double *out0 = (k % 2 == 0) ? tmp : acc;
-    const double *nz = noise ? noise + (long)k * {faults.NNOISE} * B : 0;
+    const double *nz = noise ? noise + (long)k * {loop.NNOISE} * B : 0;
     (void)nz;
 #pragma omp simd
     for (long j = 0; j < B; ++j) {{
 {body}
     }}
   }}
-  if (L % 2 == 1) memcpy(acc, tmp, sizeof(double) * {faults.NACC} * (long)B);
+  if (L % 2 == 1) memcpy(acc, tmp, sizeof(double) * {loop.NACC} * (long)B);
   return 0;
 }}
 """
@@ -82,9 +83,9 @@ _local = threading.local()
 
 
 def batch_callable(spec):
-    """The per-thread batch function of ``spec.kernel`` (see :func:`faults.batch_function`)."""
+    """The per-thread batch function of ``spec.kernel`` (see :func:`quadsym.campaign.loop.batch_function`)."""
     if spec.kernel == "scalar":
-        return faults.batch_function(spec)
+        return loop.batch_function(spec)
     if spec.kernel not in simd.KERNEL_MARCH:
         raise ValueError(f"kernel = {spec.kernel!r} must be resolved to one of "
                          f"{tuple(simd.KERNEL_MARCH) + ('scalar',)}")
@@ -97,7 +98,7 @@ def batch_callable(spec):
 
 
 class SimdBatch:
-    """Same call as :func:`quadsym.faults.batch_function`'s result:
+    """Same call as :func:`quadsym.campaign.loop.batch_function`'s result:
     ``(acc0 (B, NACC), run (B, NRUN), theta_c, crit[, noise (B, L, 12)]) -> [acc (B, NACC)]``."""
 
     def __init__(self, spec):
@@ -107,19 +108,19 @@ class SimdBatch:
     def __call__(self, acc, run, thc, crit, noise=None):
         B, L = self.spec.batch, self.spec.segment
         a = np.ascontiguousarray(np.asarray(acc, dtype=float).T)
-        if a.shape != (faults.NACC, B):
-            raise ValueError(f"acc has shape {np.shape(acc)}, expected ({B}, {faults.NACC})")
+        if a.shape != (loop.NACC, B):
+            raise ValueError(f"acc has shape {np.shape(acc)}, expected ({B}, {loop.NACC})")
         r = np.ascontiguousarray(np.asarray(run, dtype=float).T)
-        if r.shape != (faults.NRUN, B):
-            raise ValueError(f"run has shape {np.shape(run)}, expected ({B}, {faults.NRUN})")
+        if r.shape != (loop.NRUN, B):
+            raise ValueError(f"run has shape {np.shape(run)}, expected ({B}, {loop.NRUN})")
         th = np.ascontiguousarray(thc, dtype=float)
         cr = np.ascontiguousarray(crit, dtype=float)
         tmp = np.empty_like(a)
         nz = None
         if self.spec.with_noise:
             nz = np.ascontiguousarray(np.asarray(noise, dtype=float).transpose(1, 2, 0))  # L, 12, B
-            if nz.shape != (L, faults.NNOISE, B):
-                raise ValueError(f"noise has shape {np.shape(noise)}, expected ({B}, {L}, {faults.NNOISE})")
+            if nz.shape != (L, loop.NNOISE, B):
+                raise ValueError(f"noise has shape {np.shape(noise)}, expected ({B}, {L}, {loop.NNOISE})")
         self._fn(a.ctypes.data, tmp.ctypes.data, r.ctypes.data, th.ctypes.data, cr.ctypes.data,
                  None if nz is None else nz.ctypes.data, B, L)
         return [a.T.copy()]

@@ -1,6 +1,6 @@
 """Speed benchmark of ``quadsym campaign`` (prints figures; not a test).
 
-    python -m quadsym.campaign_bench [--flights 10000] [--duration 20] [--rate 1000]
+    python -m quadsym.campaign.bench [--flights 10000] [--duration 20] [--rate 1000]
 
 A *flight* is one draw flown by one controller; a campaign of N draws flies 2N (FT and
 PD, paired).  Measures, on the representative uncertainty campaign below (or
@@ -13,19 +13,19 @@ import argparse
 import os
 import time
 
-from . import campaign as C
+from . import backends, kernel, runner, spec as specs, statistics
 
 DEFAULT_KNOBS = "mass=0.1,inertia=0.2,b=0.05,kappa=0.05,attitude=60,position=1,velocity=0.5,target=1"
 
 
 def _run(spec, workers):
     t0 = time.perf_counter()
-    res = C.run_campaign(spec, C.LocalBackend(workers), progress=False)
+    res = runner.run_campaign(spec, backends.LocalBackend(workers), progress=False)
     return time.perf_counter() - t0, res
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m quadsym.campaign_bench", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m quadsym.campaign.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--flights", type=int, default=10000, help="flights in the full run (2 per draw)")
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--rate", type=float, default=1000.0)
@@ -34,28 +34,28 @@ def main(argv=None):
     ap.add_argument("--scaling-flights", type=int, default=2048, help="flights for the 1 vs 2 worker figure")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--target", type=float, default=60.0, help="s allowed for --flights")
-    ap.add_argument("--kernel", default="auto", choices=C.campaign_kernel.KERNELS)
+    ap.add_argument("--kernel", default="auto", choices=kernel.KERNELS)
     a = ap.parse_args(argv)
-    knobs = C.parse_knobs([a.knob])
-    base = C.CampaignSpec(n=1, duration=a.duration, rate_hz=a.rate, knobs=knobs, disturbance=a.disturbance, kernel=a.kernel)
+    knobs = specs.parse_knobs([a.knob])
+    base = specs.CampaignSpec(n=1, duration=a.duration, rate_hz=a.rate, knobs=knobs, disturbance=a.disturbance, kernel=a.kernel)
     steps = base.n_samples
     print(f"campaign benchmark: {a.duration:g} s at {a.rate:g} Hz = {steps} samples per flight; "
           f"knobs {a.knob}; disturbance {a.disturbance}; kernel {a.kernel} -> "
-          f"{C.campaign_kernel.resolve_kernel(a.kernel)}; {os.cpu_count()} cores; "
+          f"{kernel.resolve_kernel(a.kernel)}; {os.cpu_count()} cores; "
           f"load average {os.getloadavg()[0]:.2f}")
 
     t0 = time.perf_counter()
-    C._prebuild(base)
+    runner.prebuild(base)
     print(f"build (codegen + cc, or load from cache): {time.perf_counter() - t0:.2f} s")
 
     per = {}
     n1 = max(1, a.scaling_flights // 2)
     t0 = time.perf_counter()
-    _run(C.CampaignSpec(n=1, duration=a.duration, rate_hz=a.rate, knobs=knobs, disturbance=a.disturbance,
+    _run(specs.CampaignSpec(n=1, duration=a.duration, rate_hz=a.rate, knobs=knobs, disturbance=a.disturbance,
                         kernel=a.kernel, controllers=("pd",)), 2)
     print(f"2-worker pool start-up + 1 flight: {time.perf_counter() - t0:.2f} s")
     for c in ("ft", "pd"):
-        spec = C.CampaignSpec(n=n1, duration=a.duration, rate_hz=a.rate, knobs=knobs,
+        spec = specs.CampaignSpec(n=n1, duration=a.duration, rate_hz=a.rate, knobs=knobs,
                               disturbance=a.disturbance, controllers=(c,), kernel=a.kernel)
         wall, _ = _run(spec, 1)
         per[c] = wall / n1
@@ -65,7 +65,7 @@ def main(argv=None):
     print(f"  mean per flight (FT+PD)/2: {1e3 * mean:.2f} ms; single-core projection for {a.flights} flights: "
           f"{mean * a.flights:.1f} s")
 
-    spec = C.CampaignSpec(n=n1, duration=a.duration, rate_hz=a.rate, knobs=knobs, disturbance=a.disturbance, kernel=a.kernel)
+    spec = specs.CampaignSpec(n=n1, duration=a.duration, rate_hz=a.rate, knobs=knobs, disturbance=a.disturbance, kernel=a.kernel)
     w1, r1 = _run(spec, 1)
     w2, r2 = _run(spec, 2)
     same = all((r1.table[c]["final_pos"] == r2.table[c]["final_pos"]).all() for c in r1.table)
@@ -73,7 +73,7 @@ def main(argv=None):
           f"speed-up {w1 / w2:.2f}x; identical results: {same}")
 
     n = max(1, a.flights // 2)
-    spec = C.CampaignSpec(n=n, duration=a.duration, rate_hz=a.rate, knobs=knobs, disturbance=a.disturbance, kernel=a.kernel)
+    spec = specs.CampaignSpec(n=n, duration=a.duration, rate_hz=a.rate, knobs=knobs, disturbance=a.disturbance, kernel=a.kernel)
     wall, res = _run(spec, a.workers)
     flights = 2 * n
     verdict = "meets" if wall <= a.target else "misses"
@@ -81,7 +81,7 @@ def main(argv=None):
           f"({1e3 * wall / flights:.2f} ms per flight wall, {1e6 * wall * a.workers / flights / steps:.3f} "
           f"core-us per sample); target {a.target:g} s: {verdict}")
     print(f"load average after: {os.getloadavg()[0]:.2f} (other processes on the machine slow every figure)")
-    s = C.summarize(res)
+    s = statistics.summarize(res)
     print("success: " + "; ".join(f"{c.upper()} {r['success_rate']:.3f}" for c, r in s["controllers"].items()))
     return 0
 

@@ -1,4 +1,4 @@
-"""The campaign closed loop: the paper's controller on a plant with fault knobs.
+"""The campaign closed loop (the campaign's fault loop): the paper's controller on a plant with fault knobs.
 
 One sample of this loop is the closed loop of :mod:`quadsym.simulation` (controller of
 section 3, ZOH, RK4 plant (3), (7)-(10)) with five plant-side additions, all off by
@@ -40,14 +40,14 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from . import layout
-from .compile import NativeFunction
-from .controller import controller_function
-from .integrators import plant_step_function
-from .model import plant_rhs
-from .params import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, Theta
-from .quaternion import E
-from .simulation import COMPILE_FLAGS
+from .. import layout
+from ..compile import NativeFunction
+from ..controller import controller_function
+from ..integrators import plant_step_function
+from ..model import plant_rhs
+from ..params import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, Theta
+from ..quaternion import E
+from ..simulation import COMPILE_FLAGS
 
 ROTOR_STATE_NAMES = ("wm1", "wm2", "wm3", "wm4")       # motor speeds (lag state), rad/s
 DELAY_NAMES = ("wp1", "wp2", "wp3", "wp4")             # delay buffer: previous command, rad/s
@@ -109,7 +109,7 @@ class LoopSpec:
     substeps: int = 1
     segment: int = 1000
     batch: int = 16
-    kernel: str = "scalar"   # "scalar" (CasADi's C) or a SIMD kernel (quadsym.campaign_kernel)
+    kernel: str = "scalar"   # "scalar" (CasADi's C) or a SIMD kernel (quadsym.campaign.kernel)
 
     def key(self):
         import hashlib

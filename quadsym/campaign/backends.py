@@ -1,0 +1,212 @@
+"""Where a campaign's batches run: this machine (:class:`LocalBackend`) or a Dask cluster
+(:class:`DaskBackend`).
+
+A backend's ``map(spec, tasks, on_done, draws)`` runs every task ``(key, args)`` of
+:func:`quadsym.campaign.runner.tasks` with :func:`quadsym.campaign.runner.run_draws` and
+calls ``on_done(key, result)`` in this process for each, in any order.  It holds only a
+few tasks in flight at once (tasks are sampled as they are handed out), and on an
+interrupt (KeyboardInterrupt) it stops its work before re-raising: the local pool's
+processes are terminated, the Dask futures cancelled.
+"""
+import itertools
+import os
+import signal
+import sys
+
+from .runner import failed, message, prebuild, run_draws
+from .spec import CampaignError
+
+#: Tasks in flight per worker (enough to keep a worker busy while its next batch is sampled).
+IN_FLIGHT_PER_WORKER = 4
+
+
+def _ignore_sigint():
+    """Pool worker initializer: Ctrl-C is the main process's to handle (it stops the pool)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_pool(ex):
+    """Terminate a ProcessPoolExecutor's workers now (no waiting for running batches)."""
+    procs = list((getattr(ex, "_processes", None) or {}).values())  # the executor's own record
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(5)
+        if p.is_alive():
+            p.kill()
+            p.join(5)
+    ex.shutdown(wait=True, cancel_futures=True)
+
+
+class LocalBackend:
+    """This machine: ``workers`` processes (1: in this process), each flying whole batches.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Worker processes (default: all cores); 1 flies in this process.
+    start_method : "fork", "spawn" or "forkserver", optional
+        multiprocessing's start method (default: fork while this process has no other
+        threads, else spawn).
+
+    A worker that dies (e.g. a crash in native code) breaks the pool: the batches left
+    are run again on a fresh pool, and if that breaks too, each alone in a pool of its
+    own; a batch that kills its worker alone is recorded as ``numerical`` with the
+    message, and every other batch completes.  Workers ignore SIGINT: on Ctrl-C this
+    process terminates them and re-raises KeyboardInterrupt.
+    """
+
+    def __init__(self, workers=None, start_method=None):
+        workers = (os.cpu_count() or 1) if workers is None else workers
+        if not (isinstance(workers, int) and not isinstance(workers, bool) and workers >= 1):
+            raise CampaignError(f"workers = {workers!r} must be an integer >= 1")
+        if start_method not in (None, "fork", "spawn", "forkserver"):
+            raise CampaignError(f"start_method = {start_method!r} must be fork, spawn or forkserver")
+        self.workers = workers
+        self.start_method = start_method
+
+    def describe(self):
+        return f"local, {self.workers} worker(s)"
+
+    def map(self, spec, tasks, on_done, draws=None):
+        prebuild(spec, draws)  # compile once here; workers load the cached shared object
+        if self.workers == 1:
+            for key, args in tasks:
+                on_done(key, run_draws(*args))
+            return
+        import multiprocessing as mp
+        import threading
+        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+        from concurrent.futures.process import BrokenProcessPool
+        # fork is fast (no re-import, the compiled kernel is inherited); only safe while
+        # this process has no other threads (e.g. a Dask client's), else spawn
+        method = self.start_method or (
+            "fork" if sys.platform.startswith("linux") and threading.active_count() == 1 else "spawn")
+        ctx = mp.get_context(method)
+
+        def fly(source, workers):
+            """Run the tasks of the iterator ``source`` in a pool; when the pool breaks,
+            return the tasks not done (the ones in flight, then the rest of ``source``)."""
+            ex = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_ignore_sigint)
+            pending = {}
+            try:
+                limit = IN_FLIGHT_PER_WORKER * workers
+                for key, args in itertools.islice(source, limit):
+                    pending[ex.submit(run_draws, *args)] = (key, args)
+                while pending:
+                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for f in done:
+                        key, args = pending[f]
+                        try:
+                            result = f.result()
+                        except BrokenProcessPool:
+                            left = [pending[g] for g in pending]
+                            ex.shutdown(wait=True, cancel_futures=True)
+                            return itertools.chain(left, source)
+                        del pending[f]
+                        on_done(key, result)
+                        for key2, args2 in itertools.islice(source, 1):
+                            pending[ex.submit(run_draws, *args2)] = (key2, args2)
+            except BaseException:   # KeyboardInterrupt included: stop the workers first
+                _stop_pool(ex)
+                raise
+            ex.shutdown(wait=True)
+            return None
+
+        left = fly(iter(tasks), self.workers)
+        if left is not None:  # a worker died: once more on a fresh pool ...
+            left = fly(left, self.workers)
+        for key, args in left or ():  # ... then each batch alone, to find the culprit
+            if fly(iter([(key, args)]), 1) is not None:
+                on_done(key, failed(key, len(spec.controllers), "worker process died (BrokenProcessPool)"))
+
+
+def _probe(address, timeout):
+    """Fail fast on a tcp:// scheduler nobody listens at (Client would retry until timeout)."""
+    import socket
+    from urllib.parse import urlsplit
+    if not isinstance(address, str) or "://" in address and not address.startswith("tcp://"):
+        return
+    u = urlsplit(address if "://" in address else "tcp://" + address)
+    try:
+        host, port = u.hostname, u.port
+    except ValueError:
+        raise CampaignError(f"scheduler address {address!r} is not host:port") from None
+    if not host or not port:
+        raise CampaignError(f"scheduler address {address!r} must be tcp://HOST:PORT")
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        raise CampaignError(f"scheduler {address!r} is unreachable: {exc.strerror or exc}") from None
+
+
+class DaskBackend:
+    """A Dask distributed cluster at ``address`` (or an existing ``distributed.Client``).
+
+    Parameters
+    ----------
+    address : str or distributed.Client
+        The scheduler, ``tcp://HOST:PORT`` (as printed by ``dask scheduler``), or a client.
+    timeout : float
+        Seconds to wait for the scheduler before giving up (s).
+
+    Each worker imports quadsym (the same version as here, with a C compiler: a worker
+    builds or loads the campaign kernel into its own ``QUADSYM_CACHE``).  On an interrupt
+    the futures in flight are cancelled.
+    """
+
+    def __init__(self, address, timeout=5):
+        try:
+            from distributed import Client
+        except ImportError as exc:
+            raise CampaignError("--scheduler needs dask[distributed] (pip install 'quadsym[dask]')") from exc
+        if isinstance(address, Client):
+            self.client, self._own = address, False
+        else:
+            _probe(address, timeout)
+            try:
+                self.client = Client(address, timeout=timeout, set_as_default=False)
+            except Exception as exc:
+                raise CampaignError(f"scheduler {address!r} is unreachable: "
+                                    f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
+            self._own = True
+        self.address = self.client.scheduler.address
+
+    def describe(self):
+        n = len(self.client.scheduler_info().get("workers", {}))
+        return f"dask {self.address}, {n} worker(s)"
+
+    def map(self, spec, tasks, on_done, draws=None):
+        from distributed import as_completed
+        source = iter(tasks)
+        limit = IN_FLIGHT_PER_WORKER * max(1, len(self.client.scheduler_info().get("workers", {})))
+        futs = {}
+
+        def submit(n):
+            for key, args in itertools.islice(source, n):
+                f = self.client.submit(run_draws, *args, pure=False)
+                futs[f] = key
+                yield f
+
+        ac = as_completed(list(submit(limit)), with_results=False)
+        try:
+            for f in ac:
+                key = futs.pop(f)
+                try:
+                    result = f.result()
+                except Exception as exc:  # a lost worker or a task that could not run
+                    result = failed(key, len(spec.controllers), f"dask task failed: {message(exc)}")
+                on_done(key, result)
+                for g in submit(1):
+                    ac.add(g)
+        except BaseException:   # KeyboardInterrupt included: cancel what is in flight
+            if futs:
+                self.client.cancel(list(futs), force=True)
+            raise
+
+    def close(self):
+        """Close the client this backend opened (not one it was given); idempotent."""
+        if self._own:
+            self._own = False
+            self.client.close()

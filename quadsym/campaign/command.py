@@ -1,0 +1,110 @@
+"""``quadsym campaign``: a Monte Carlo robustness campaign, FT vs PD (paired), from the shell.
+
+Registered through the entry-point group ``quadsym.commands`` (pyproject.toml), as the
+commands of codegen and analysis are.  Bad input, a campaign that does not fit in memory,
+a campaign without any ``--knob`` and an unreachable scheduler exit with code 2 and one
+line before any work.  Ctrl-C (SIGINT to the process group or to this process alone)
+stops the workers (local pool terminated, Dask futures cancelled) and exits with code
+130 and one line saying what was kept: nothing is written before every run is done.
+"""
+import signal
+import sys
+
+from ..cli import integer_at_least, positive_float
+from ..params import DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig
+from . import kernel as campaign_kernel
+from .backends import DaskBackend, LocalBackend
+from .memory import check_fits
+from .progress import Progress
+from .report import write_outputs
+from .runner import prebuild, run_campaign
+from .spec import KNOBS, CampaignError, CampaignSpec, Criteria, parse_knobs
+
+#: Exit code of a command stopped by SIGINT (128 + 2, the shell's convention).
+EXIT_INTERRUPTED = 130
+
+
+def register(sub):
+    """Add ``quadsym campaign`` to the ``quadsym`` subparsers (entry point ``quadsym.commands``)."""
+    _pos_int = integer_at_least(1)
+    p = sub.add_parser("campaign", help="Monte Carlo robustness campaign, FT vs PD (paired)",
+                       description=__doc__.splitlines()[0])
+    p.add_argument("-n", "--n", type=_pos_int, required=True, help="number of draws (each flown by FT and PD)")
+    p.add_argument("--seed", type=int, default=CampaignSpec.seed)
+    p.add_argument("--duration", type=positive_float, default=CampaignSpec.duration, help="seconds per run")
+    p.add_argument("--rate", type=positive_float, default=CampaignSpec.rate_hz, help="controller rate, Hz")
+    p.add_argument("--knob", action="append", default=[], metavar="NAME=VALUE",
+                   help="spread or fault maximum, repeatable or comma-separated; at least one > 0 "
+                        "is required; names: " + ", ".join(KNOBS))
+    p.add_argument("--disturbance", choices=DISTURBANCE_MODES, default=CampaignSpec.disturbance)
+    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=ControllerConfig.omega_d)
+    p.add_argument("--controllers", default=",".join(CampaignSpec.controllers),
+                   help="comma-separated subset of ft,pd")
+    p.add_argument("--band", type=positive_float, default=Criteria.band, help="convergence band, m")
+    p.add_argument("--hold", type=positive_float, default=Criteria.hold, help="s in the band at the end")
+    p.add_argument("--workers", type=_pos_int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--batch", type=_pos_int, default=CampaignSpec.batch, help="runs per native call")
+    p.add_argument("--kernel", choices=campaign_kernel.KERNELS, default=CampaignSpec.kernel,
+                   help="compiled loop: SIMD over runs (avx512/avx2) or CasADi's scalar C")
+    p.add_argument("--out-dir", required=True)
+    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_main)
+
+
+def _spec(args):
+    if args.scheduler and args.workers:
+        raise CampaignError("give --workers (local) or --scheduler (Dask), not both")
+    knobs = parse_knobs(args.knob)
+    if not any(v > 0 for v in knobs.values()):
+        raise CampaignError("no --knob > 0 given: every draw would be the paper's scenario, N identical "
+                            "runs with confidence intervals of zero width; give at least one --knob "
+                            "NAME=VALUE, e.g. --knob mass=0.1,attitude=30 (one flight: quadsym simulate)")
+    crit = Criteria(band=args.band, hold=args.hold)
+    return CampaignSpec(n=args.n, seed=args.seed, duration=args.duration, rate_hz=args.rate,
+                        knobs=knobs, disturbance=args.disturbance, omega_d=args.omega_d,
+                        controllers=tuple(c.strip() for c in args.controllers.split(",") if c.strip()),
+                        criteria=crit, batch=args.batch, kernel=args.kernel)
+
+
+def _main(args):
+    spec = _spec(args)
+    workers = 1 if args.scheduler else (args.workers or LocalBackend().workers)
+    check_fits(spec, workers)
+    backend = DaskBackend(args.scheduler) if args.scheduler else LocalBackend(args.workers)
+    bar = None
+    stage = "flying"
+    try:
+        try:
+            prebuild(spec)  # a loop that does not compile is reported before any run
+        except Exception as exc:
+            raise CampaignError(f"building the campaign loop failed: {str(exc).splitlines()[0]}") from None
+        bar = Progress(spec.n * len(spec.controllers), enabled=not args.quiet)
+        res = run_campaign(spec, backend, progress=bar)
+        stage = "writing"
+        files, s = write_outputs(args.out_dir, res, plots=not args.no_plots)
+    except KeyboardInterrupt:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean-up
+        if bar is not None:
+            bar.close()
+        _close(backend)
+        done = 0 if bar is None else bar.done
+        kept = (f"nothing was written to {args.out_dir}" if stage == "flying" else
+                f"{args.out_dir} may hold part of this campaign's outputs")
+        print(f"quadsym campaign: interrupted {stage if stage == 'writing' else 'after'}"
+              f"{'' if stage == 'writing' else f' {done}/{spec.n * len(spec.controllers)} flights'}; "
+              f"{kept} (workers stopped)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        _close(backend)
+    parts = [f"{c.upper()} {r['success_rate']:.3f} [{r['success_ci95'][0]:.3f}, {r['success_ci95'][1]:.3f}]"
+             for c, r in s["controllers"].items()]
+    print(f"wrote {', '.join(files)} to {args.out_dir}: {spec.n} draws x {len(spec.controllers)} "
+          f"controllers in {res.wall:.1f} s ({res.backend}); success {'; '.join(parts)}")
+    return 0
+
+
+def _close(backend):
+    if isinstance(backend, DaskBackend):
+        backend.close()

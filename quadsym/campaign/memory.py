@@ -1,0 +1,58 @@
+"""What a campaign needs in memory, estimated before anything is allocated, against what
+the machine has (``MemAvailable`` of /proc/meminfo).
+
+The main process holds, per draw, the draws (:data:`quadsym.campaign.sampling.DRAW_NAMES`,
+float64) and per controller the outcome columns (15 float64, a bool, two object pointers,
+the final position) plus the few N-sized temporaries of the summary and figures; loop
+inputs and accumulators exist only for the batches in flight.  Each local worker process
+adds its own interpreter, CasADi and kernel (:data:`WORKER_BYTES`).
+"""
+from .outcomes import OUTCOME_NAMES
+from .sampling import DRAW_NAMES
+
+#: B per draw per controller: 15 float64 outcome columns, 1 bool, 2 object pointers,
+#: final_pos (3 float64), and about 10 float64 temporaries of summarize() and plot().
+BYTES_PER_FLIGHT = (len(OUTCOME_NAMES) - 3) * 8 + 1 + 2 * 8 + 3 * 8 + 10 * 8
+#: B per draw for the draws themselves.
+BYTES_PER_DRAW = len(DRAW_NAMES) * 8
+#: B of private memory per local worker process (measured about 150 MB with the kernel loaded).
+WORKER_BYTES = 250 * 2 ** 20
+
+
+def estimate_bytes(spec, workers=1):
+    """Bytes a campaign ``spec`` adds to this process, plus ``workers`` local worker
+    processes when ``workers`` > 1 (workers = 1 flies in this process)."""
+    n = int(spec.n)
+    per_draw = BYTES_PER_DRAW + len(spec.controllers) * BYTES_PER_FLIGHT
+    return n * per_draw + (workers * WORKER_BYTES if workers > 1 else 0)
+
+
+def available_bytes(meminfo="/proc/meminfo"):
+    """``MemAvailable`` of ``meminfo`` in bytes, or None where the file or the field is missing."""
+    try:
+        with open(meminfo) as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def _gb(b):
+    return f"{b / 1e9:.3g} GB"
+
+
+def check_fits(spec, workers=1, meminfo="/proc/meminfo"):
+    """Raise :class:`quadsym.campaign.spec.CampaignError` (one line) when the estimate
+    exceeds what the machine has available; return the estimate in bytes otherwise."""
+    from .spec import CampaignError
+    need = estimate_bytes(spec, workers)
+    have = available_bytes(meminfo)
+    if have is not None and need > have:
+        per = BYTES_PER_DRAW + len(spec.controllers) * BYTES_PER_FLIGHT
+        fit = max(0, (have - (workers * WORKER_BYTES if workers > 1 else 0)) // per)
+        raise CampaignError(f"-n {spec.n}: the campaign needs about {_gb(need)} of memory and the "
+                            f"machine has {_gb(have)} available (MemAvailable); at most about "
+                            f"{fit:,} draws fit, or split the campaign by seed")
+    return need

@@ -1,0 +1,47 @@
+"""A one-line progress bar on stderr for long runs."""
+import sys
+import time
+
+
+class Progress:
+    """Progress of ``total`` runs on stderr, shown from the start (0/total at creation).
+
+    On a terminal the line is redrawn in place (``\\r``); otherwise a line is printed at
+    every tenth of the work and at least every ``every`` seconds, so a log shows that a
+    long campaign is alive.
+    """
+
+    def __init__(self, total, label="campaign", stream=None, enabled=True, every=10.0):
+        self.total, self.label, self.done = total, label, 0
+        self.stream = sys.stderr if stream is None else stream
+        self.enabled = enabled
+        self.every = every
+        self.t0 = time.perf_counter()
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self._last_decile = -1
+        self._last_print = -float("inf")
+        self.update(0)
+
+    def update(self, k):
+        self.done += k
+        if not self.enabled:
+            return
+        frac = self.done / self.total
+        el = time.perf_counter() - self.t0
+        eta = f"{el / frac - el:5.1f} s" if frac > 0 else "    - s"
+        bar = "#" * int(30 * frac)
+        line = f"{self.label} [{bar:<30}] {self.done}/{self.total} runs {el:6.1f} s, eta {eta}"
+        if self.tty:
+            self.stream.write("\r" + line + ("\n" if self.done >= self.total else ""))
+            self.stream.flush()
+        elif int(10 * frac) > self._last_decile or el - self._last_print >= self.every:
+            self._last_decile = int(10 * frac)
+            self._last_print = el
+            self.stream.write(line + "\n")
+            self.stream.flush()
+
+    def close(self):
+        """End an unfinished in-place line (after an interrupt) so the next message starts clean."""
+        if self.enabled and self.tty and self.done < self.total:
+            self.stream.write("\n")
+            self.stream.flush()

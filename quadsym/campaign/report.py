@@ -1,0 +1,183 @@
+"""The outputs of a campaign: runs.csv (one row per draw and controller), summary.json
+(:func:`quadsym.campaign.statistics.summarize`), summary.md and PNG figures, all written by
+:func:`write_outputs`.
+"""
+import csv
+import json
+import os
+
+import numpy as np
+
+from ..params import Params
+from .outcomes import FAILURE_CLASSES, OUTCOME_NAMES
+from .sampling import DRAW_NAMES
+from .spec import KNOBS
+from .statistics import summarize
+
+#: Files every campaign writes (figures come in addition unless plots are off).
+TABLE_FILES = ("runs.csv", "summary.json", "summary.md")
+
+
+def write_outputs(out_dir, result, plots=True):
+    """Write every output of ``result`` into ``out_dir`` (created if missing): runs.csv,
+    summary.json, summary.md and (``plots``) the figures.  The one function that writes a
+    campaign's files.  Returns ``(file names, summary dict)``."""
+    os.makedirs(out_dir, exist_ok=True)
+    write_csv(os.path.join(out_dir, "runs.csv"), result)
+    s = summarize(result)
+    with open(os.path.join(out_dir, "summary.json"), "w") as fh:
+        json.dump(s, fh, indent=2)
+    with open(os.path.join(out_dir, "summary.md"), "w") as fh:
+        fh.write(markdown(s))
+    files = list(TABLE_FILES)
+    if plots:
+        files += plot(out_dir, result)
+    return files, s
+
+
+def rows(result):
+    """Per-run table: the header and an iterator over the rows (one per draw and controller)."""
+    header = ["draw", "controller", *DRAW_NAMES, *OUTCOME_NAMES, "final_x", "final_y", "final_z"]
+
+    def each():
+        for c, t in result.table.items():
+            for i in range(result.spec.n):
+                r = [i, c, *(result.draws[k][i] for k in DRAW_NAMES)]
+                r += [t[n][i] for n in OUTCOME_NAMES]
+                r += list(t["final_pos"][i])
+                yield r
+    return header, each()
+
+
+def write_csv(path, result):
+    """The per-run table as CSV (floats with 10 significant digits, NaN as empty, bools as 0/1)."""
+    header, body = rows(result)
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for r in body:
+            w.writerow([_fmt(v) for v in r])
+
+
+def plot(out_dir, result):
+    """Histograms of the outcomes and success rate against each active knob (PNG); the file names."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    written = []
+    colors = {"ft": "C0", "pd": "C1"}
+    fig, axs = plt.subplots(1, 4, figsize=(16, 3.6))
+    for ax, (col, lab) in zip(axs, (("t_conv", "convergence time (s)"),
+                                     ("res_norm", "residual |p - p_d| (m), last window"),
+                                     ("peak_tilt_deg", "peak tilt (deg)"),
+                                     ("sat_frac", "fraction of samples saturated"))):
+        vals = {c: t[col][np.isfinite(t[col])] for c, t in result.table.items()}
+        allv = np.concatenate(list(vals.values())) if vals else np.array([])
+        if allv.size:
+            if col == "res_norm" and np.all(allv > 0):
+                bins = np.logspace(np.log10(allv.min()), np.log10(allv.max() * 1.0001), 30)
+                ax.set_xscale("log")
+            else:
+                bins = np.linspace(allv.min(), allv.max() + 1e-12, 30)
+            for c, v in vals.items():
+                ax.hist(v, bins=bins, alpha=0.55, color=colors.get(c), label=c.upper())
+        ax.set_xlabel(lab)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend()
+    axs[0].set_ylabel("runs")
+    fig.tight_layout()
+    fig.savefig(os.path.join(out_dir, "histograms.png"), dpi=110)
+    plt.close(fig)
+    written.append("histograms.png")
+    active = [k for k, v in result.spec.knobs if v > 0]
+    if active:
+        var = {"mass": "m", "inertia": "Jxx", "b": "b", "kappa": "kappa", "attitude": "tilt0_deg",
+               "position": None, "velocity": None, "target": None, "dist_amp": "dist_amp_1",
+               "dist_freq": "dist_freq_1", "motor_lag": "tau_m", "loe": "loe",
+               "omega_max": "omega_max_p", "omega_min": "omega_min_p", "noise_pos": "noise_pos",
+               "noise_vel": "noise_vel", "noise_att": "noise_att", "noise_rate": "noise_rate",
+               "delay": "delay"}
+        ncol = min(4, len(active))
+        nrow = -(-len(active) // ncol)
+        fig, axs = plt.subplots(nrow, ncol, figsize=(4 * ncol, 3.2 * nrow), squeeze=False)
+        for ax, k in zip(axs.flat, active):
+            x = _knob_value(result, k, var[k])
+            edges = np.unique(np.quantile(x, np.linspace(0, 1, 9)))
+            if edges.size < 2:
+                edges = np.array([x.min(), x.max() + 1e-12])
+            mids = 0.5 * (edges[1:] + edges[:-1])
+            for c, t in result.table.items():
+                idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, edges.size - 2)
+                rate = [t["converged"][idx == j].mean() if np.any(idx == j) else np.nan
+                        for j in range(edges.size - 1)]
+                ax.plot(mids, rate, "o-", color=colors.get(c), label=c.upper())
+            ax.set_ylim(-0.05, 1.05)
+            ax.set_xlabel(f"{k} draw ({KNOBS[k][0]})" if var[k] else f"{k}: |offset| (m or m/s)")
+            ax.set_ylabel("success rate")
+            ax.legend()
+        for ax in list(axs.flat)[len(active):]:
+            ax.axis("off")
+        fig.tight_layout()
+        fig.savefig(os.path.join(out_dir, "success_vs_knobs.png"), dpi=110)
+        plt.close(fig)
+        written.append("success_vs_knobs.png")
+    return written
+
+
+def _knob_value(result, k, col):
+    d = result.draws
+    if col is not None:
+        return d[col]
+    names = {"position": ("px0", "py0", "pz0"), "velocity": ("vx0", "vy0", "vz0"),
+             "target": ("xd", "yd", "zd")}[k]
+    base = {"position": Params().scenario.p0, "velocity": Params().scenario.v0,
+            "target": Params().scenario.references[0][1]}[k]
+    return np.linalg.norm(np.column_stack([d[n] - b for n, b in zip(names, base)]), axis=1)
+
+
+def _fmt(v):
+    if isinstance(v, (bool, np.bool_)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return "" if not np.isfinite(v) else f"{v:.10g}"
+    return v
+
+
+
+def markdown(s):
+    """summary.md from the summary dict ``s`` of :func:`quadsym.campaign.statistics.summarize`."""
+    spec = s["spec"]
+    lines = [f"# Campaign: {spec['n']} draws, seed {spec['seed']}, {spec['duration']:g} s at {spec['rate_hz']:g} Hz",
+             "", f"Knobs: {', '.join(f'{k}={v:g}' for k, v in spec['knobs'].items()) or 'none (paper scenario)'}; "
+             f"disturbance: {spec['disturbance']}; backend: {s['backend']}; run wall time {s['wall_s']:.2f} s.", "",
+             f"Converged: every axis error within {spec['criteria']['band']:g} m from t_conv on, "
+             f"t_conv <= T - {spec['criteria']['hold']:g} s; residual = max |p - p_d| over the last "
+             f"{spec['criteria']['window']:g} s. Failure classes in order of precedence "
+             "(see quadsym.campaign.outcomes).", "",
+             "| controller | success | 95 % CI | " + " | ".join(FAILURE_CLASSES[1:]) +
+             " | median t_conv (s) | median residual (m) | median peak tilt (deg) | left Ass. 1 in flight |",
+             "|---|---|---|" + "---|" * (len(FAILURE_CLASSES) - 1) + "---|---|---|---|"]
+    f = lambda v, p=3: "-" if v is None else f"{v:.{p}g}"
+    for c, r in s["controllers"].items():
+        lo, hi = r["success_ci95"]
+        lines.append(f"| {c.upper()} | {r['success_rate']:.3f} | [{lo:.3f}, {hi:.3f}] | " +
+                     " | ".join(str(r["failures"][k]) for k in FAILURE_CLASSES[1:]) +
+                     f" | {f(r['t_conv_median_s'])} | {f(r['res_norm_median_m'])} | {f(r['peak_tilt_median_deg'])}"
+                     f" | {r['left_a1_in_flight']} ({r['left_a1_in_flight_converged']} converged) |")
+    if "paired" in s:
+        p = s["paired"]
+        lo, hi = p["success_diff_ci95"]
+        lines += ["", "## FT vs PD, paired (same draws)", "",
+                  f"- both converged {p['both_converged']}, FT only {p['ft_only']}, PD only {p['pd_only']}, "
+                  f"neither {p['neither']}; success difference FT - PD = {p['success_diff_ft_minus_pd']:+.3f} "
+                  f"(95 % CI [{lo:+.3f}, {hi:+.3f}], McNemar exact p = {p['mcnemar_exact_p']:.3g})."]
+        d = p["t_conv_diff_ft_minus_pd_s"]
+        if d["n"]:
+            ci = "" if d["ci95"] is None else f", 95 % CI [{d['ci95'][0]:+.3f}, {d['ci95'][1]:+.3f}]"
+            lines.append(f"- convergence time FT - PD over {d['n']} pairs: mean {d['mean']:+.3f} s{ci}, "
+                         f"median {d['median']:+.3f} s; FT faster in {100 * p['ft_faster_frac']:.1f} %.")
+        d = p["res_norm_diff_ft_minus_pd_m"]
+        if d["n"]:
+            lines.append(f"- residual error band FT - PD: median {d['median']:+.3g} m; median ratio FT/PD "
+                         f"{p['res_norm_ratio_ft_over_pd_median']:.3g}.")
+    return "\n".join(lines) + "\n"

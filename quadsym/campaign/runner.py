@@ -1,0 +1,211 @@
+"""The batch runner: flies a campaign's draws, batch by batch, on a backend.
+
+A task is one batch of up to ``spec.batch`` draws flown by every controller of the spec
+(paired: the same draws and the same sensor-noise sequence).  Draws are sampled when
+their batch is handed out (:mod:`quadsym.campaign.sampling`), and a batch's outcomes are
+classified when it comes back (:mod:`quadsym.campaign.outcomes`), so the main process
+holds only the draws and the outcome columns, and the progress bar moves from the first
+batch on.
+
+Determinism: run i's draw comes from ``numpy.random.SeedSequence([seed, i])`` and its
+noise from ``SeedSequence([seed, i, 1])``; a run is computed by the same compiled code
+whichever batch, lane, worker or backend carries it, so the per-run table is identical
+for any worker count and for the local and Dask backends (for one kernel; the SIMD and
+scalar kernels agree to rounding, about 1e-12).
+"""
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..params import controller_theta
+from . import kernel as campaign_kernel
+from . import loop
+from .outcomes import classify
+from .progress import Progress
+from .sampling import DRAW_NAMES, criteria_vector, run_vectors, sample_draws
+from .spec import CampaignError, CampaignSpec
+
+
+def message(exc):
+    """``exc`` as one line: its type and the last line of its text."""
+    text = str(exc).strip()
+    return f"{type(exc).__name__}: {text.splitlines()[-1] if text else ''}"
+
+
+def run_draws(loop_specs, thcs, crit, acc0, run, noise_keys, n_segments):
+    """Fly up to ``batch`` draws with each controller's loop (paired: the same draws and
+    the same noise) through ``n_segments`` native calls each.
+
+    ``noise_keys`` is a list of (seed, run index); when the loops have a noise input each
+    run's noise is drawn from ``SeedSequence([seed, i, 1])``, one (segment, 12) block per
+    call, once for all controllers.  Returns one ``(acc (b, NACC), error)`` per loop; on
+    an exception ``acc`` is NaN and ``error`` its one-line message (the campaign records
+    those runs as numerical).  Never raises.
+    """
+    b = acc0.shape[0]
+    B, L = loop_specs[0].batch, loop_specs[0].segment
+    pad = B - b
+    stop = loop.acc_index("stop")
+    state = []
+    for ls in loop_specs:
+        try:
+            fn = campaign_kernel.batch_callable(ls)
+            acc = np.vstack([acc0, np.repeat(acc0[:1], pad, 0)]) if pad else acc0.copy()
+            state.append({"fn": fn, "acc": acc, "err": None, "done": False})
+        except Exception as exc:  # recorded, never raised: a batch must not stop a campaign
+            state.append({"err": message(exc), "done": True})
+    try:
+        runs = np.vstack([run, np.repeat(run[:1], pad, 0)]) if pad else run
+        gens = None
+        if any(ls.with_noise for ls in loop_specs):
+            gens = [np.random.default_rng(np.random.SeedSequence([s, i, 1])) for s, i in noise_keys]
+            noise = np.zeros((B, L, loop.NNOISE))
+        for _ in range(n_segments):
+            if all(st["done"] for st in state):
+                break  # every run frozen: nothing left to fly
+            if gens is not None:
+                for j, g in enumerate(gens):
+                    noise[j] = g.standard_normal((L, loop.NNOISE))
+            for ls, thc, st in zip(loop_specs, thcs, state):
+                if st["done"]:
+                    continue
+                try:
+                    args = [st["acc"], runs, thc, crit] + ([noise] if ls.with_noise else [])
+                    st["acc"], = st["fn"](*args)
+                    st["done"] = bool(np.all(st["acc"][:b, stop] > 0))
+                except Exception as exc:
+                    st["err"], st["done"] = message(exc), True
+    except Exception as exc:
+        for st in state:
+            st["err"] = st["err"] or message(exc)
+    return [(np.full((b, loop.NACC), np.nan), st["err"]) if st["err"] else (st["acc"][:b], None)
+            for st in state]
+
+
+def run_batch(loop_spec, thc, crit, acc0, run, noise_keys, n_segments):
+    """:func:`run_draws` for one controller: returns ``(acc (b, NACC), error)``."""
+    return run_draws((loop_spec,), (thc,), crit, acc0, run, noise_keys, n_segments)[0]
+
+
+def failed(key, n_loops, msg):
+    """The result of a batch ``key = (start, end)`` that could not be flown: NaN, ``msg``."""
+    return [(np.full((key[1] - key[0], loop.NACC), np.nan), msg)] * n_loops
+
+
+def prebuild(spec, draws=None):
+    """Build (or load from the cache) every controller's compiled loop of ``spec``."""
+    for c in spec.controllers:
+        campaign_kernel.batch_callable(spec.loop_spec(c, draws))
+
+
+
+@dataclass
+class CampaignResult:
+    """What a campaign produced (its outputs are written by :func:`quadsym.campaign.report.write_outputs`)."""
+
+    spec: CampaignSpec
+    draws: dict          # DRAW_NAMES -> (N,)
+    table: dict          # controller -> outcome columns (OUTCOME_NAMES, final_pos (N, 3))
+    wall: float          # s, wall time of the runs (outputs excluded)
+    backend: str
+
+
+def tasks(spec, draws, on_sampled=None):
+    """One task ``((start, end), args of run_draws)`` per batch of draws, in order.
+
+    ``draws`` is None (sample each batch as it is handed out) or the constructed draws.
+    ``on_sampled(start, end, d)`` receives each sampled batch.
+    """
+    p = spec.params()
+    n_seg = -(-spec.n_samples // min(spec.segment, spec.n_samples))
+    specs = tuple(spec.loop_spec(c, draws) for c in spec.controllers)
+    thcs = tuple(controller_theta(p.vehicle, p.gains_for(c), p.config) for c in spec.controllers)
+    crit = criteria_vector(spec)
+    for start in range(0, spec.n, spec.batch):
+        end = min(spec.n, start + spec.batch)
+        if draws is None:
+            d = sample_draws(spec, start, end)
+            if on_sampled is not None:
+                on_sampled(start, end, d)
+        else:
+            d = {k: v[start:end] for k, v in draws.items()}
+        acc0, run = run_vectors(spec, d)
+        keys = [(spec.seed, i) for i in range(start, end)]
+        yield (start, end), (specs, thcs, crit, acc0, run, keys, n_seg)
+
+
+def _constructed(spec, draws):
+    missing = [k for k in DRAW_NAMES if k not in draws]
+    if missing:
+        raise CampaignError(f"draws lack {missing}")
+    draws = {k: np.asarray(draws[k], dtype=float).reshape(-1) for k in DRAW_NAMES}
+    if any(v.size != spec.n for v in draws.values()):
+        raise CampaignError(f"every draw column must have N = {spec.n} values")
+    return draws
+
+
+def run_campaign(spec, backend=None, progress=True, draws=None):
+    """Fly a campaign: every draw with every controller of ``spec``.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign (N, seed, knobs, criteria, kernel ...).
+    backend : LocalBackend or DaskBackend, optional
+        Where the batches run; default :class:`quadsym.campaign.backends.LocalBackend`
+        with all cores.
+    progress : bool or Progress
+        Draw a progress bar on stderr (or update this
+        :class:`quadsym.campaign.progress.Progress` of N x controllers runs).
+    draws : dict, optional
+        Arrays (N,) over :data:`quadsym.campaign.sampling.DRAW_NAMES` that replace the
+        sampled draws (constructed cases); noise and lag terms are built in if a draw asks
+        for them.
+
+    Returns
+    -------
+    CampaignResult
+        ``table[controller]`` holds the outcome columns
+        (:data:`quadsym.campaign.outcomes.OUTCOME_NAMES`, plus ``final_pos`` (N, 3) in m);
+        ``draws`` the draws; ``wall`` the run time in s.
+    """
+    if not isinstance(spec, CampaignSpec):
+        raise CampaignError(f"spec = {spec!r} must be a CampaignSpec")
+    if backend is None:
+        from .backends import LocalBackend
+        backend = LocalBackend()
+    if draws is None:
+        sampled = {k: np.empty(spec.n) for k in DRAW_NAMES}
+
+        def keep(start, end, d):
+            for k in DRAW_NAMES:
+                sampled[k][start:end] = d[k]
+        source = tasks(spec, None, keep)
+    else:
+        sampled = _constructed(spec, draws)
+        source = tasks(spec, sampled)
+    table = {c: None for c in spec.controllers}
+    flown = {c: 0 for c in spec.controllers}
+    bar = progress if isinstance(progress, Progress) else Progress(spec.n * len(spec.controllers),
+                                                                   enabled=bool(progress))
+
+    def on_done(key, results):
+        start, end = key
+        for c, (acc, err) in zip(spec.controllers, results):
+            errors = np.full(end - start, err or "", dtype=object)
+            cols = classify(spec, acc, errors)
+            if table[c] is None:
+                table[c] = {k: np.empty((spec.n,) + v.shape[1:], dtype=v.dtype) for k, v in cols.items()}
+            for k, v in cols.items():
+                table[c][k][start:end] = v
+            flown[c] += end - start
+            bar.update(end - start)
+
+    t0 = time.perf_counter()
+    backend.map(spec, source, on_done, None if draws is None else sampled)
+    wall = time.perf_counter() - t0
+    short = {c: k for c, k in flown.items() if k != spec.n}
+    if short:  # every batch reports (flown or failed); anything else is a bug
+        raise RuntimeError(f"runs reported per controller {short}, expected N = {spec.n} each")
+    return CampaignResult(spec, sampled, table, wall, backend.describe())

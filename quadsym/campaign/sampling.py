@@ -1,0 +1,130 @@
+"""Sampling a campaign: run i's draw from ``SeedSequence([seed, i])``, and the per-run
+input vectors of the campaign loop (:mod:`quadsym.campaign.loop`) built from draws.
+
+Draws are made in chunks ``[start, stop)`` so that a large campaign is sampled as it is
+flown (progress from the start, no N-sized loop input held in memory); a draw depends on
+``(seed, i)`` only, never on N or on the chunk.
+"""
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from ..params import plant_theta
+from . import loop
+
+#: Drawn quantities, in the order they are drawn from each run's generator (fixed, so
+#: switching one knob on does not change the others' draws).
+DRAW_NAMES = (
+    "m", "Jxx", "Jyy", "Jzz", "b", "kappa",
+    "q0", "q1", "q2", "q3", "tilt0_deg",
+    "px0", "py0", "pz0", "vx0", "vy0", "vz0", "xd", "yd", "zd",
+    "dist_amp_1", "dist_amp_2", "dist_amp_3", "dist_freq_1", "dist_freq_2", "dist_freq_3",
+    "tau_m", "loe_rotor", "loe", "omega_max_p", "omega_min_p",
+    "noise_pos", "noise_vel", "noise_att", "noise_rate", "delay",
+)
+_NUNIFORM = 40  # uniforms drawn per run (some spare, so the stream layout can grow)
+
+
+def _random_rotation(u3, max_angle):
+    """Unit quaternion uniform over rotations with angle <= max_angle (rad), from 3
+    uniforms: the rotation angle has density (1 - cos a)/pi on [0, pi] (Haar measure),
+    sampled by inverting its CDF restricted to [0, max_angle]; the axis is uniform."""
+    from scipy.optimize import brentq
+    cdf = lambda a: (a - math.sin(a)) / math.pi
+    target = u3[0] * cdf(max_angle)
+    a = 0.0 if target <= 0 else brentq(lambda x: cdf(x) - target, 0.0, max_angle, xtol=1e-14)
+    z = 2 * u3[1] - 1
+    phi = 2 * math.pi * u3[2]
+    r = math.sqrt(max(0.0, 1 - z * z))
+    axis = np.array([r * math.cos(phi), r * math.sin(phi), z])
+    return np.concatenate([[math.cos(a / 2)], math.sin(a / 2) * axis])
+
+
+def _qmul(a, b):
+    a0, av, b0, bv = a[0], a[1:], b[0], b[1:]
+    return np.concatenate([[a0 * b0 - av @ bv], a0 * bv + b0 * av + np.cross(av, bv)])
+
+
+def sample_draws(spec, start=0, stop=None):
+    """Draws ``start .. stop - 1`` of a campaign (default: all N): a dict of arrays
+    (stop - start,) keyed by :data:`DRAW_NAMES`."""
+    stop = spec.n if stop is None else stop
+    if not (0 <= start <= stop <= spec.n):
+        raise ValueError(f"draws [{start!r}, {stop!r}) must lie in [0, N = {spec.n}]")
+    p = spec.params()
+    v, sc = p.vehicle, p.scenario
+    k = spec.knob
+    J = v.J_matrix
+    amp0 = np.array(sc.disturbance_amplitude) if spec.disturbance != "none" else np.zeros(3)
+    freq0 = np.array(sc.disturbance_frequency)
+    out = np.empty((stop - start, len(DRAW_NAMES)))
+    for i in range(start, stop):
+        rng = np.random.default_rng(np.random.SeedSequence([spec.seed, i]))
+        u = rng.random(_NUNIFORM)
+        s = 2 * u - 1  # U(-1, 1)
+        row = [v.m * (1 + k("mass") * s[0]),
+               J[0, 0] * (1 + k("inertia") * s[1]), J[1, 1] * (1 + k("inertia") * s[2]),
+               J[2, 2] * (1 + k("inertia") * s[3]),
+               v.b * (1 + k("b") * s[4]), v.kappa * (1 + k("kappa") * s[5])]
+        q = np.array(sc.q0)
+        if k("attitude") > 0:
+            r = _random_rotation(u[6:9], math.radians(k("attitude")))
+            q = _qmul(r, q)
+            q = q / np.linalg.norm(q) * (1.0 if u[9] < 0.5 else -1.0)
+        r33 = q[0] ** 2 - q[1] ** 2 - q[2] ** 2 + q[3] ** 2
+        row += list(q) + [math.degrees(math.acos(min(1.0, max(-1.0, r33))))]
+        row += list(np.array(sc.p0) + k("position") * s[10:13])
+        row += list(np.array(sc.v0) + k("velocity") * s[13:16])
+        row += list(np.array(sc.references[0][1]) + k("target") * s[16:19])
+        row += list(amp0 * (1 + k("dist_amp") * s[19:22]))
+        row += list(freq0 * (1 + k("dist_freq") * s[22:25]))
+        row += [k("motor_lag") * u[25], float(min(3, int(u[26] * 4))), k("loe") * u[27],
+                v.omega_max * (1 - k("omega_max") * u[28]),
+                max(v.omega_min, k("omega_min") * u[29])]
+        row += [k("noise_pos") * u[30], k("noise_vel") * u[31], k("noise_att") * u[32],
+                k("noise_rate") * u[33], float(u[34] < k("delay"))]
+        out[i - start] = row
+    return {name: out[:, j] for j, name in enumerate(DRAW_NAMES)}
+
+
+def run_vectors(spec, draws):
+    """Per-run inputs of the campaign loop for ``draws`` (arrays of any length n):
+    (acc0 (n, NACC), run (n, NRUN)).  The controller's theta_c is nominal
+    (:func:`quadsym.params.controller_theta`)."""
+    p = spec.params()
+    v, sc = p.vehicle, p.scenario
+    n = len(draws[DRAW_NAMES[0]])
+    acc0 = np.empty((n, loop.NACC))
+    run = np.empty((n, loop.NRUN))
+    h = spec.h
+    scen = replace(sc, disturbance=spec.disturbance)
+    for i in range(n):
+        d = {k: draws[k][i] for k in DRAW_NAMES}
+        J = np.array(v.J)
+        J[0, 0], J[1, 1], J[2, 2] = d["Jxx"], d["Jyy"], d["Jzz"]
+        veh = replace(v, m=d["m"], b=d["b"], kappa=d["kappa"], J=tuple(map(tuple, J)))
+        eff = np.ones(4)
+        eff[int(d["loe_rotor"])] = 1.0 - d["loe"]
+        s_i = replace(scen, disturbance_amplitude=(d["dist_amp_1"], d["dist_amp_2"], d["dist_amp_3"]),
+                      disturbance_frequency=(d["dist_freq_1"], d["dist_freq_2"], d["dist_freq_3"]))
+        thp = plant_theta(veh, s_i, eff)
+        tau = d["tau_m"]
+        lag = [1.0, math.exp(-h / (2 * tau)), math.exp(-h / tau)] if tau > 0 else [0.0, 0.0, 0.0]
+        run[i] = np.concatenate([thp, [d["xd"], d["yd"], d["zd"]],
+                                 [d["omega_min_p"], d["omega_max_p"]], lag,
+                                 [d["delay"], d["noise_pos"], d["noise_vel"], d["noise_att"],
+                                  d["noise_rate"]]])
+        x0 = np.array([d["px0"], d["py0"], d["pz0"], d["vx0"], d["vy0"], d["vz0"],
+                       d["q0"], d["q1"], d["q2"], d["q3"], *sc.omega0])
+        acc0[i] = loop.initial_accumulator(x0, v.hover_rotor_speed)
+    return acc0, run
+
+
+def criteria_vector(spec):
+    """The loop's shared criteria input (:data:`quadsym.campaign.loop.CRITERIA_NAMES`)."""
+    c = spec.criteria
+    return np.array([c.band, c.div_pos, c.div_rate, spec.duration - c.window if c.window < spec.duration else 0.0,
+                     spec.n_samples], dtype=float)
+
+

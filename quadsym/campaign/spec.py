@@ -1,0 +1,238 @@
+"""A campaign's definition: the uncertainty and fault knobs, the criteria runs are judged
+by, and :class:`CampaignSpec` (N, seed, horizon, knobs, controllers, kernel).
+
+Every knob is 0 by default (the paper's section 4 scenario); see :data:`KNOBS` for units
+and what each one draws.
+"""
+import math
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from ..params import (CONTROLLERS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig, Params)
+from ..simulation import MAX_SAMPLES
+from . import kernel as campaign_kernel
+from . import loop
+
+
+#: name -> (unit, upper bound (exclusive if the name is in _OPEN), meaning).  Every knob is
+#: 0 by default (the paper's scenario); u ~ U(-1, 1) and v ~ U(0, 1) are per-run draws.
+KNOBS = {
+    "mass": ("relative", 1.0, "true m = m (1 + s u)"),
+    "inertia": ("relative", 1.0, "each principal moment Jii (1 + s u_i), independently"),
+    "b": ("relative", 1.0, "true rotor lift coefficient b (1 + s u)"),
+    "kappa": ("relative", 1.0, "true rotor drag coefficient kappa (1 + s u)"),
+    "attitude": ("deg", 180.0, "q0 = r (x) q0_paper, r uniform over rotations of angle <= s, "
+                 "sign of q0 random when s > 0 (s = 180: uniform over all attitudes)"),
+    "position": ("m", math.inf, "p0 = p0_paper + s u (per axis)"),
+    "velocity": ("m/s", math.inf, "v0 = s u (per axis)"),
+    "target": ("m", math.inf, "set-point p_d = (2, 2, -3) + s u (per axis)"),
+    "dist_amp": ("relative", 1.0, "disturbance amplitudes A_i (1 + s u_i) (needs --disturbance)"),
+    "dist_freq": ("relative", 1.0, "disturbance frequencies w_i (1 + s u_i) (needs --disturbance)"),
+    "motor_lag": ("s", math.inf, "first-order motor time constant tau_m = s v"),
+    "loe": ("fraction", 1.0, "one rotor (uniform among 4) loses s v of its effectiveness"),
+    "omega_max": ("relative", 1.0, "true top rotor speed omega_max (1 - s v)"),
+    "omega_min": ("rad/s", math.inf, "true idle rotor speed s v (>= the nominal omega_min)"),
+    "noise_pos": ("m", math.inf, "position noise, standard deviation s v"),
+    "noise_vel": ("m/s", math.inf, "velocity noise, standard deviation s v"),
+    "noise_att": ("rad", math.inf, "attitude noise (small rotation per axis), std s v"),
+    "noise_rate": ("rad/s", math.inf, "body-rate noise, standard deviation s v"),
+    "delay": ("probability", 1.0, "one-sample actuation delay with probability s"),
+}
+_OPEN = {"mass", "inertia", "b", "kappa", "dist_amp", "dist_freq", "omega_max"}
+
+
+class CampaignError(ValueError):
+    """Bad campaign input (the command exits with code 2 before any work)."""
+
+
+def parse_knobs(items):
+    """``["mass=0.1", "attitude=180,loe=0.5"]`` -> {"mass": 0.1, ...}; checks names and ranges."""
+    out = {}
+    for item in items or ():
+        for part in str(item).split(","):
+            part = part.strip()
+            if not part:
+                continue
+            name, sep, val = part.partition("=")
+            name = name.strip()
+            if not sep:
+                raise CampaignError(f"knob {part!r} must be NAME=VALUE")
+            try:
+                out[name] = float(val)
+            except ValueError:
+                raise CampaignError(f"knob {name} = {val!r} is not a number") from None
+    check_knobs(out)
+    return out
+
+
+def check_knobs(knobs):
+    for name, s in knobs.items():
+        if name not in KNOBS:
+            raise CampaignError(f"unknown knob {name!r}; known: {', '.join(KNOBS)}")
+        unit, hi, _ = KNOBS[name]
+        if not math.isfinite(s):
+            raise CampaignError(f"knob {name} = {s!r} must be finite")
+        if s < 0:
+            raise CampaignError(f"knob {name} = {s!r} must be >= 0 (a spread or a maximum)")
+        if (name in _OPEN and s >= hi) or s > hi:
+            rel = "<" if name in _OPEN else "<="
+            raise CampaignError(f"knob {name} = {s!r} must be {rel} {hi:g} ({unit})")
+
+
+@dataclass(frozen=True)
+class Criteria:
+    """How runs are judged (see the module docstring).
+
+    Parameters
+    ----------
+    band : float
+        Convergence band on each axis error (m).
+    hold : float
+        A converged run stays in the band for at least this long at the end (s).
+    div_pos : float
+        |p - p_d|_inf beyond this (m) is "diverged".
+    div_rate : float
+        |Omega|_inf beyond this (rad/s) is "diverged".
+    sat_frac : float
+        Fraction of samples with a clipped rotor command that makes a run "saturated".
+    window : float
+        The last ``window`` seconds give the residual error band and the final-attitude check.
+    """
+
+    band: float = 0.05       # m, convergence band on each axis error
+    hold: float = 2.0        # s, a converged run stays in the band for at least this long
+    div_pos: float = 50.0    # m, |p - p_d|_inf beyond this is "diverged"
+    div_rate: float = 100.0  # rad/s, |Omega|_inf beyond this is "diverged"
+    sat_frac: float = 0.5    # fraction of samples with a clipped rotor for "saturated"
+    window: float = 5.0      # s, residual error band: max error over the last `window` s
+
+    def __post_init__(self):
+        for name in ("band", "hold", "div_pos", "div_rate", "sat_frac", "window"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise CampaignError(f"Criteria.{name} = {v!r} must be a finite number > 0")
+        if self.sat_frac > 1:
+            raise CampaignError(f"Criteria.sat_frac = {self.sat_frac!r} must be <= 1")
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """A campaign: N draws flown by each controller in ``controllers``.
+
+    Parameters
+    ----------
+    n : int
+        Number of draws (>= 1); each is flown by every controller (paired).
+    seed : int
+        Seed (>= 0); draw i comes from ``SeedSequence([seed, i])``.
+    duration : float
+        Seconds per run.
+    rate_hz : float
+        Controller rate (Hz); the plant is integrated over each period (RK4, ZOH).
+    knobs : dict or tuple of (name, value)
+        Spreads and fault maxima, see :data:`KNOBS`; all 0 is the paper's scenario.
+    disturbance : "none", "torque" or "accel"
+        Section 4.2's d(t) in the plant (as in :func:`quadsym.simulate`).
+    omega_d : str
+        How the controller obtains Omega_d (:data:`quadsym.params.OMEGA_D_MODES`).
+    controllers : tuple of "ft", "pd"
+        The controllers that fly every draw.
+    criteria : Criteria
+        Convergence band, hold, divergence bounds, saturation fraction, residual window.
+    batch : int
+        Runs per native call.
+    segment : int
+        Samples per native call.
+    kernel : "auto", "avx512", "avx2" or "scalar"
+        The compiled loop (:mod:`quadsym.campaign.kernel`).
+    """
+
+    n: int = 100
+    seed: int = 0
+    duration: float = 20.0          # s
+    rate_hz: float = 1000.0         # Hz
+    knobs: tuple = ()               # ((name, value), ...); see KNOBS
+    disturbance: str = "none"       # DISTURBANCE_MODES: section 4.2's d(t) in the plant
+    omega_d: str = ControllerConfig.omega_d   # the controller's default mode
+    controllers: tuple = CONTROLLERS
+    criteria: Criteria = field(default_factory=Criteria)
+    batch: int = 16                 # runs per native call
+    segment: int = 1000             # samples per native call
+    kernel: str = "auto"            # campaign_kernel.KERNELS
+
+    def __post_init__(self):
+        if isinstance(self.knobs, dict):
+            object.__setattr__(self, "knobs", tuple(sorted(self.knobs.items())))
+        check_knobs(dict(self.knobs))
+        if not (isinstance(self.n, (int, np.integer)) and self.n >= 1):
+            raise CampaignError(f"N = {self.n!r} must be an integer >= 1")
+        if not (isinstance(self.seed, (int, np.integer)) and self.seed >= 0):
+            raise CampaignError(f"seed = {self.seed!r} must be an integer >= 0")
+        for name in ("duration", "rate_hz"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise CampaignError(f"{name} = {v!r} must be a finite number > 0")
+        if self.disturbance not in DISTURBANCE_MODES:
+            raise CampaignError(f"disturbance = {self.disturbance!r} must be one of {DISTURBANCE_MODES}")
+        if self.omega_d not in OMEGA_D_MODES:
+            raise CampaignError(f"omega_d = {self.omega_d!r} must be one of {OMEGA_D_MODES}")
+        if not self.controllers or any(c not in CONTROLLERS for c in self.controllers):
+            raise CampaignError(f"controllers = {self.controllers!r} must be from {CONTROLLERS}")
+        for name in ("batch", "segment"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= 1):
+                raise CampaignError(f"{name} = {v!r} must be an integer >= 1")
+        if self.kernel not in campaign_kernel.KERNELS:
+            raise CampaignError(f"kernel = {self.kernel!r} must be one of {campaign_kernel.KERNELS}")
+        samples = self.duration * self.rate_hz
+        if not (math.isfinite(samples) and int(round(samples)) <= MAX_SAMPLES):
+            raise CampaignError(f"duration * rate = {samples:.6g} samples per run must be <= "
+                                f"{MAX_SAMPLES:,} (as quadsym.simulate; a run would not end)")
+        if self.n_samples < 1:
+            raise CampaignError(f"duration * rate = {samples!r} must be >= 1 sample")
+        if self.criteria.hold >= self.duration:
+            raise CampaignError(f"hold = {self.criteria.hold!r} s must be < duration = {self.duration!r} s")
+        d = dict(self.knobs)
+        if self.disturbance == "none" and (d.get("dist_amp", 0) or d.get("dist_freq", 0)):
+            raise CampaignError("knobs dist_amp/dist_freq need --disturbance torque or accel")
+        Params(config=replace(Params().config, rate_hz=float(self.rate_hz), omega_d=self.omega_d))
+
+    @property
+    def n_samples(self):
+        return int(round(self.duration * self.rate_hz))
+
+    @property
+    def h(self):
+        return 1.0 / self.rate_hz
+
+    def knob(self, name):
+        return dict(self.knobs).get(name, 0.0)
+
+    def params(self):
+        p = Params()
+        return replace(p, config=replace(p.config, rate_hz=float(self.rate_hz), omega_d=self.omega_d))
+
+    def loop_spec(self, controller, draws=None):
+        """The loop structure for ``controller``; noise and lag terms are built in when a
+        knob asks for them or (constructed ``draws``) a draw has them."""
+        p = self.params()
+        k = self.knob
+        noise = ("noise_pos", "noise_vel", "noise_att", "noise_rate")
+        drawn = (lambda n: bool(np.any(np.asarray(draws[n]) != 0))) if draws is not None else (lambda n: False)
+        return loop.LoopSpec(
+            exponents=p.gains_for(controller).exponents(), omega_d_mode=self.omega_d,
+            exact_floor=p.config.exact_floor, with_disturbance=self.disturbance != "none",
+            with_noise=any(k(n) > 0 or drawn(n) for n in noise),
+            with_lag=k("motor_lag") > 0 or drawn("tau_m"), segment=min(self.segment, self.n_samples), batch=self.batch,
+            kernel=campaign_kernel.resolve_kernel(self.kernel))
+
+
+
+def spec_json(spec):
+    """``spec`` as a JSON-ready dict (knobs as a mapping, plus ``n_samples``)."""
+    d = asdict(spec)
+    d["knobs"] = dict(spec.knobs)
+    d["controllers"] = list(spec.controllers)
+    d["n_samples"] = spec.n_samples
+    return d
