@@ -189,7 +189,9 @@ class DaskBackend:
                 futs[f] = key
                 yield f
 
-        ac = as_completed(list(submit(limit)), with_results=False)
+        # loop= ties as_completed to this client: without it, it looks for a default
+        # client, and a client made with set_as_default=False is none ("No clients found")
+        ac = as_completed(list(submit(limit)), loop=self.client.loop, with_results=False)
         try:
             for f in ac:
                 key = futs.pop(f)

@@ -1,0 +1,68 @@
+"""The campaign subpackage writes what the one-module campaign wrote: runs.csv byte for
+byte (and summary.json but for wall time and backend) against tests/data/campaign_reference,
+produced by the code before the refactor (see its README.md), through the command line."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REF = Path(__file__).parent / "data" / "campaign_reference"
+KNOBS = ("mass=0.1,inertia=0.1,attitude=30,position=0.5,motor_lag=0.005,loe=0.05,"
+         "noise_pos=0.001,noise_rate=0.002,delay=0.3")
+#: The reference command (tests/data/campaign_reference/README.md), without --workers/--kernel/--out-dir.
+ARGS = ["campaign", "-n", "10", "--seed", "7", "--duration", "10", "--knob", KNOBS,
+        "--batch", "4", "--no-plots", "--quiet"]
+
+
+def run_cli(*args, timeout=600):
+    """``python -m quadsym.cli ARGS`` in a subprocess: (returncode, stdout, stderr)."""
+    p = subprocess.run([sys.executable, "-m", "quadsym.cli", *args], capture_output=True,
+                       text=True, timeout=timeout)
+    return p.returncode, p.stdout, p.stderr
+
+
+def assert_same_as_reference(out_dir, kernel="avx2"):
+    """runs.csv byte for byte; summary.json equal but for wall time and backend (another
+    kernel than the reference's avx2: the kernel's name differs and the summary's full
+    precision floats agree to 1e-9, as the kernels do; runs.csv rounds to 10 digits)."""
+    assert (Path(out_dir) / "runs.csv").read_bytes() == (REF / "runs.csv").read_bytes()
+    got = json.loads((Path(out_dir) / "summary.json").read_text())
+    want = json.loads((REF / "summary.json").read_text())
+    assert got["kernel"] == kernel and got["spec"]["kernel"] == kernel
+    for d in (got, want):
+        d.pop("wall_s")
+        d.pop("backend")
+        d.pop("kernel")
+        d["spec"].pop("kernel")
+    assert got == (want if kernel == "avx2" else _approx(want))
+
+
+def _approx(x):
+    if isinstance(x, dict):
+        return {k: _approx(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_approx(v) for v in x]
+    if isinstance(x, float):
+        return pytest.approx(x, rel=1e-9, abs=1e-12)
+    return x
+
+
+@pytest.mark.parametrize("workers, kernel", [("1", "avx2"), ("2", "avx2"), ("1", "scalar")])
+def test_runs_csv_is_the_reference_byte_for_byte(tmp_path, workers, kernel):
+    rc, out, err = run_cli(*ARGS, "--workers", workers, "--kernel", kernel, "--out-dir", str(tmp_path))
+    assert rc == 0, err
+    assert_same_as_reference(tmp_path, kernel)
+
+
+def test_the_reference_is_not_trivial():
+    """The reference exercises the knobs: draws differ, some runs converge and some do not."""
+    rows = (REF / "runs.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    body = [r.split(",") for r in rows[1:]]
+    assert len(body) == 20
+    col = {n: [r[header.index(n)] for r in body] for n in ("m", "tau_m", "delay", "failure")}
+    assert len(set(col["m"])) == 10 and len(set(col["tau_m"])) == 10
+    assert set(col["delay"]) == {"0", "1"}
+    assert "none" in col["failure"] and len(set(col["failure"])) >= 2
