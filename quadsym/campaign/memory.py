@@ -11,8 +11,8 @@ from .outcomes import OUTCOME_NAMES
 from .sampling import DRAW_NAMES
 
 #: B per draw per controller: 15 float64 outcome columns, 1 bool, 2 object pointers,
-#: final_pos (3 float64), and about 10 float64 temporaries of summarize() and plot().
-BYTES_PER_FLIGHT = (len(OUTCOME_NAMES) - 3) * 8 + 1 + 2 * 8 + 3 * 8 + 10 * 8
+#: final_pos (3 float64), and about 12 float64 temporaries of summarize() and plot().
+BYTES_PER_FLIGHT = (len(OUTCOME_NAMES) - 3) * 8 + 1 + 2 * 8 + 3 * 8 + 12 * 8
 #: B per draw for the draws themselves.
 BYTES_PER_DRAW = len(DRAW_NAMES) * 8
 #: B of private memory per local worker process (measured about 150 MB with the kernel loaded).

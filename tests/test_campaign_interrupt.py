@@ -1,0 +1,97 @@
+"""``quadsym campaign`` as a user runs it: Ctrl-C by a real SIGINT to a real process group
+(or to the main process alone), a campaign too large for the machine, a huge campaign that
+must show progress at once, and a campaign without any knob -- all through the command
+line in a subprocess."""
+import resource
+import subprocess
+import sys
+
+import pytest
+
+from campaign_processes import interrupt_and_check, process_tree, start_cli, wait_for_progress
+from quadsym.campaign import CampaignSpec, Criteria
+from quadsym.campaign.memory import available_bytes, estimate_bytes
+
+LONG = ["campaign", "-n", "4000", "--duration", "20", "--knob", "mass=0.1,attitude=20", "--no-plots"]
+
+
+@pytest.mark.parametrize("group", [True, False], ids=["process-group", "main-pid-only"])
+@pytest.mark.parametrize("workers", ["2", "1"])
+def test_ctrl_c_exits_130_with_one_line_and_leaves_no_process(tmp_path, group, workers):
+    out = tmp_path / "out"
+    p = start_cli(*LONG, "--workers", workers, "--out-dir", str(out))
+    lines, _ = wait_for_progress(p, 2)
+    assert " 0/8000" not in lines[1]         # runs were flown before the interrupt
+    if workers == "2":                       # the pool's workers exist, and must go
+        assert len(process_tree(p.pid) - {p.pid}) >= 2
+    line, took, _ = interrupt_and_check(p, group)
+    assert took < 10
+    assert f"nothing was written to {out}" in line and "/8000 flights" in line
+    assert not out.exists()
+
+
+def test_ten_million_draws_show_progress_at_once_and_stop_on_ctrl_c(tmp_path):
+    """-n 10000000 (about 8 GB, checked against MemAvailable first): a progress line at
+    once, one with flown runs within the progress period (10 s), then Ctrl-C."""
+    need = estimate_bytes(CampaignSpec(n=10_000_000, knobs={"mass": 0.1}), 2)
+    if available_bytes() is not None and need > available_bytes():
+        # the machine cannot hold it: then the refusal is what the user must see
+        p = subprocess.run([sys.executable, "-m", "quadsym.cli", "campaign", "-n", "10000000",
+                            "--knob", "mass=0.1", "--out-dir", str(tmp_path / "o")],
+                           capture_output=True, text=True, timeout=60)
+        assert p.returncode == 2 and "of memory" in p.stderr and len(p.stderr.splitlines()) == 1
+        return
+    p = start_cli("campaign", "-n", "10000000", "--knob", "mass=0.1", "--workers", "2",
+                  "--no-plots", "--out-dir", str(tmp_path / "o"))
+    first, took = wait_for_progress(p, 1, timeout=30)
+    assert took < 15, f"first progress line after {took:.1f} s"   # interpreter start-up included
+    second, took2 = wait_for_progress(p, 1, timeout=40)
+    assert " 0/20000000" not in second[0]
+    interrupt_and_check(p, group=True)
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["-n", "1000000000", "--knob", "mass=0.1"], "of memory and the machine has"),
+    (["-n", "100"], "no --knob > 0 given"),
+    (["-n", "100", "--knob", "mass=0.1", "--scheduler", "tcp://127.0.0.1:9"], "unreachable"),
+])
+def test_refusals_are_one_line_and_exit_2_before_any_work(tmp_path, argv, needle):
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "quadsym.cli", "campaign", *argv, "--out-dir", str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert needle in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert "--knob" in p.stderr or needle != "no --knob > 0 given"
+    assert not out.exists()
+
+
+def _peak_rss_kib(n, tmp_path):
+    """Peak RSS (KiB) of ``quadsym campaign -n n`` on one worker (a short horizon), measured
+    by a parent process of its own (RUSAGE_CHILDREN covers that one child only)."""
+    cmd = [sys.executable, "-m", "quadsym.cli", "campaign", "-n", str(n), "--duration", "0.002",
+           "--hold", "0.001", "--knob", "mass=0.1", "--workers", "1", "--no-plots", "--quiet",
+           "--out-dir", str(tmp_path / f"m{n}")]
+    code = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, "
+            "stdout=subprocess.DEVNULL); print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+    p = subprocess.run([sys.executable, "-c", code, *cmd], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    return int(p.stdout.split()[-1])
+
+
+def test_memory_estimate_matches_the_measured_growth(tmp_path):
+    """The estimate of the N-dependent memory is within 20 % above / 50 % below the
+    growth of the real peak RSS from N = 500 to N = 10,500."""
+    spec = lambda n: CampaignSpec(n=n, duration=0.002, criteria=Criteria(hold=0.001), knobs={"mass": 0.1})
+    measured = (_peak_rss_kib(10_500, tmp_path) - _peak_rss_kib(500, tmp_path)) * 1024
+    estimated = estimate_bytes(spec(10_500)) - estimate_bytes(spec(500))
+    assert 0.5 * estimated <= measured <= 1.2 * estimated, (measured, estimated)
+
+
+def test_available_memory_reads_meminfo(tmp_path):
+    f = tmp_path / "meminfo"
+    f.write_text("MemTotal:       24000000 kB\nMemFree:  100 kB\nMemAvailable:   1234 kB\n")
+    assert available_bytes(str(f)) == 1234 * 1024
+    f.write_text("MemTotal: 1 kB\n")
+    assert available_bytes(str(f)) is None
+    assert available_bytes(str(tmp_path / "missing")) is None
+    assert resource.getpagesize() > 0
