@@ -414,9 +414,38 @@ def test_cli_writes_tables_summary_and_plots(tmp_path, capsys):
     assert "| FT |" in (out / "summary.md").read_text()
 
 
-@pytest.mark.parametrize("fn", [C.run_campaign, C.CampaignSpec, C.Criteria])
+@pytest.mark.parametrize("fn", [C.run_campaign, C.CampaignSpec, C.Criteria, C.LocalBackend,
+                                C.DaskBackend, C.write_outputs])
 def test_every_public_argument_is_documented(fn):
     import inspect
     doc = inspect.getdoc(fn)
     for name in inspect.signature(fn).parameters:
         assert f"\n{name} :" in doc, f"{fn.__name__} does not document {name!r}"
+
+
+def test_campaign_comes_in_through_the_entry_point_group_and_no_cycle():
+    """quadsym.cli does not import the campaign (it is the entry point ``campaign`` of
+    ``quadsym.commands``, loaded by the parser on demand); the campaign imports neither
+    codegen nor analysis."""
+    import ast
+    import subprocess
+    import sys
+    from importlib.metadata import entry_points
+    from pathlib import Path
+    eps = {e.name: e.value for e in entry_points(group="quadsym.commands")}
+    assert eps["campaign"] == "quadsym.campaign.command:register"
+    code = ("import sys, quadsym.cli; print(sorted(m for m in sys.modules if m.startswith('quadsym.campaign'))); "
+            "quadsym.cli.build_parser(); print('quadsym.campaign.command' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split("\n")[:2] == ["[]", "True"]
+    src = Path(C.__file__).parent
+    cli = ast.parse((src.parent / "cli.py").read_text())
+    for node in ast.walk(cli):
+        if isinstance(node, ast.ImportFrom):
+            assert "campaign" not in (node.module or ""), "quadsym/cli.py imports the campaign"
+    for path in src.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
+            for n in names:
+                assert n.split(".")[0] not in ("codegen", "analysis"), f"{path.name} imports {n}"

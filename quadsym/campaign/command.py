@@ -72,10 +72,10 @@ def _main(args):
     spec = _spec(args)
     workers = 1 if args.scheduler else (args.workers or LocalBackend().workers)
     check_fits(spec, workers)
-    backend = DaskBackend(args.scheduler) if args.scheduler else LocalBackend(args.workers)
-    bar = None
+    backend = bar = None
     stage = "flying"
     try:
+        backend = DaskBackend(args.scheduler) if args.scheduler else LocalBackend(args.workers)
         try:
             prebuild(spec)  # a loop that does not compile is reported before any run
         except Exception as exc:

@@ -19,9 +19,23 @@ TABLE_FILES = ("runs.csv", "summary.json", "summary.md")
 
 
 def write_outputs(out_dir, result, plots=True):
-    """Write every output of ``result`` into ``out_dir`` (created if missing): runs.csv,
-    summary.json, summary.md and (``plots``) the figures.  The one function that writes a
-    campaign's files.  Returns ``(file names, summary dict)``."""
+    """Write every output of a campaign: the one function that writes a campaign's files.
+
+    Parameters
+    ----------
+    out_dir : str or path
+        Folder of the outputs (created if missing): runs.csv, summary.json, summary.md
+        and the figures; files of these names are replaced.
+    result : CampaignResult
+        What :func:`quadsym.campaign.runner.run_campaign` returned.
+    plots : bool
+        Also write histograms.png and (with an active knob) success_vs_knobs.png.
+
+    Returns
+    -------
+    (list of str, dict)
+        The names of the files written and the summary (as in summary.json).
+    """
     os.makedirs(out_dir, exist_ok=True)
     write_csv(os.path.join(out_dir, "runs.csv"), result)
     s = summarize(result)

@@ -107,7 +107,7 @@ class CampaignResult:
     spec: CampaignSpec
     draws: dict          # DRAW_NAMES -> (N,)
     table: dict          # controller -> outcome columns (OUTCOME_NAMES, final_pos (N, 3))
-    wall: float          # s, wall time of the runs (outputs excluded)
+    wall: float          # s, wall time of sampling and flying (outputs excluded)
     backend: str
 
 
