@@ -2,7 +2,6 @@
 (or to the main process alone), a campaign too large for the machine, a huge campaign that
 must show progress at once, and a campaign without any knob -- all through the command
 line in a subprocess."""
-import resource
 import subprocess
 import sys
 
@@ -94,4 +93,3 @@ def test_available_memory_reads_meminfo(tmp_path):
     f.write_text("MemTotal: 1 kB\n")
     assert available_bytes(str(f)) is None
     assert available_bytes(str(tmp_path / "missing")) is None
-    assert resource.getpagesize() > 0
