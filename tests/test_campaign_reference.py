@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from quadsym.campaign.kernel import resolve_kernel
+
 REF = Path(__file__).parent / "data" / "campaign_reference"
 KNOBS = ("mass=0.1,inertia=0.1,attitude=30,position=0.5,motor_lag=0.005,loe=0.05,"
          "noise_pos=0.001,noise_rate=0.002,delay=0.3")
@@ -26,17 +28,18 @@ def run_cli(*args, timeout=600):
 def assert_same_as_reference(out_dir, kernel="avx2"):
     """runs.csv byte for byte; summary.json equal but for wall time and backend (another
     kernel than the reference's avx2: the kernel's name differs and the summary's full
-    precision floats agree to 1e-9, as the kernels do; runs.csv rounds to 10 digits)."""
+    precision floats agree to 1e-9, as the kernels do; runs.csv rounds to 10 digits, and
+    the reference machine's avx512 ("auto" there) and scalar kernels wrote the same bytes)."""
     assert (Path(out_dir) / "runs.csv").read_bytes() == (REF / "runs.csv").read_bytes()
     got = json.loads((Path(out_dir) / "summary.json").read_text())
     want = json.loads((REF / "summary.json").read_text())
-    assert got["kernel"] == kernel and got["spec"]["kernel"] == kernel
+    assert got["spec"]["kernel"] == kernel and got["kernel"] == resolve_kernel(kernel)
     for d in (got, want):
         d.pop("wall_s")
         d.pop("backend")
         d.pop("kernel")
         d["spec"].pop("kernel")
-    assert got == (want if kernel == "avx2" else _approx(want))
+    assert got == (want if resolve_kernel(kernel) == "avx2" else _approx(want))
 
 
 def _approx(x):
@@ -49,7 +52,7 @@ def _approx(x):
     return x
 
 
-@pytest.mark.parametrize("workers, kernel", [("1", "avx2"), ("2", "avx2"), ("1", "scalar")])
+@pytest.mark.parametrize("workers, kernel", [("1", "avx2"), ("2", "avx2"), ("1", "scalar"), ("2", "auto")])
 def test_runs_csv_is_the_reference_byte_for_byte(tmp_path, workers, kernel):
     rc, out, err = run_cli(*ARGS, "--workers", workers, "--kernel", kernel, "--out-dir", str(tmp_path))
     assert rc == 0, err
