@@ -2,7 +2,7 @@
 (:class:`DaskBackend`).
 
 A backend's ``map(spec, tasks, on_done, draws)`` runs every task ``(key, args)`` of
-:func:`quadsym.campaign.runner.tasks` with :func:`quadsym.campaign.runner.run_draws` and
+:func:`quadsym.campaign.runner.tasks` with :func:`quadsym.campaign.runner.fly_batch` and
 calls ``on_done(key, result)`` in this process for each, in any order.  It holds only a
 few tasks in flight at once (tasks are sampled as they are handed out), and on an
 interrupt (KeyboardInterrupt) it stops its work before re-raising: the local pool's
@@ -13,7 +13,7 @@ import os
 import signal
 import sys
 
-from .runner import failed, message, prebuild, run_draws
+from .runner import failed, fly_batch, message, prebuild
 from .spec import CampaignError
 
 #: Tasks in flight per worker (enough to keep a worker busy while its next batch is sampled).
@@ -73,7 +73,7 @@ class LocalBackend:
         prebuild(spec, draws)  # compile once here; workers load the cached shared object
         if self.workers == 1:
             for key, args in tasks:
-                on_done(key, run_draws(*args))
+                on_done(key, fly_batch(*args))
             return
         import multiprocessing as mp
         import threading
@@ -93,7 +93,7 @@ class LocalBackend:
             try:
                 limit = IN_FLIGHT_PER_WORKER * workers
                 for key, args in itertools.islice(source, limit):
-                    pending[ex.submit(run_draws, *args)] = (key, args)
+                    pending[ex.submit(fly_batch, *args)] = (key, args)
                 while pending:
                     done, _ = wait(pending, return_when=FIRST_COMPLETED)
                     for f in done:
@@ -107,7 +107,7 @@ class LocalBackend:
                         del pending[f]
                         on_done(key, result)
                         for key2, args2 in itertools.islice(source, 1):
-                            pending[ex.submit(run_draws, *args2)] = (key2, args2)
+                            pending[ex.submit(fly_batch, *args2)] = (key2, args2)
             except BaseException:   # KeyboardInterrupt included: stop the workers first
                 _stop_pool(ex)
                 raise
@@ -185,7 +185,7 @@ class DaskBackend:
 
         def submit(n):
             for key, args in itertools.islice(source, n):
-                f = self.client.submit(run_draws, *args, pure=False)
+                f = self.client.submit(fly_batch, *args, pure=False)
                 futs[f] = key
                 yield f
 

@@ -1,11 +1,11 @@
 """The batch runner: flies a campaign's draws, batch by batch, on a backend.
 
-A task is one batch of up to ``spec.batch`` draws flown by every controller of the spec
-(paired: the same draws and the same sensor-noise sequence).  Draws are sampled when
-their batch is handed out (:mod:`quadsym.campaign.sampling`), and a batch's outcomes are
-classified when it comes back (:mod:`quadsym.campaign.outcomes`), so the main process
-holds only the draws and the outcome columns, and the progress bar moves from the first
-batch on.
+A task (:func:`fly_batch`) is one batch of up to ``spec.batch`` draws, sampled by the
+task itself (:mod:`quadsym.campaign.sampling`) and flown by every controller of the spec
+(paired: the same draws and the same sensor-noise sequence); a batch's outcomes are
+classified when it comes back (:mod:`quadsym.campaign.outcomes`).  So the main process
+holds only the draws and the outcome columns, its per-draw work is small, and the
+progress bar moves from the first batch on.
 
 Determinism: run i's draw comes from ``numpy.random.SeedSequence([seed, i])`` and its
 noise from ``SeedSequence([seed, i, 1])``; a run is computed by the same compiled code
@@ -89,8 +89,24 @@ def run_batch(loop_spec, thc, crit, acc0, run, noise_keys, n_segments):
 
 
 def failed(key, n_loops, msg):
-    """The result of a batch ``key = (start, end)`` that could not be flown: NaN, ``msg``."""
-    return [(np.full((key[1] - key[0], loop.NACC), np.nan), msg)] * n_loops
+    """What :func:`fly_batch` would return for a batch ``key = (start, end)`` that could
+    not be flown: no draws (the caller samples them) and NaN accumulators with ``msg``."""
+    return None, [(np.full((key[1] - key[0], loop.NACC), np.nan), msg)] * n_loops
+
+
+def fly_batch(spec, start, end, loop_specs, thcs, crit, n_segments, draws=None):
+    """One task, run where the backend puts it: sample draws ``start .. end - 1`` of
+    ``spec`` (unless constructed ``draws`` of that batch are given), build their loop
+    inputs and fly them with every loop (:func:`run_draws`).  Sampling where the batch
+    is flown keeps the main process from being the bottleneck of a large cluster.
+
+    Returns ``(draws of the batch, [(acc (b, NACC), error)] per loop)``.
+    """
+    if draws is None:
+        draws = sample_draws(spec, start, end)
+    acc0, run = run_vectors(spec, draws)
+    keys = [(spec.seed, i) for i in range(start, end)]
+    return draws, run_draws(loop_specs, thcs, crit, acc0, run, keys, n_segments)
 
 
 def prebuild(spec, draws=None):
@@ -111,11 +127,11 @@ class CampaignResult:
     backend: str
 
 
-def tasks(spec, draws, on_sampled=None):
-    """One task ``((start, end), args of run_draws)`` per batch of draws, in order.
+def tasks(spec, draws=None):
+    """One task ``((start, end), args of fly_batch)`` per batch of draws, in order.
 
-    ``draws`` is None (sample each batch as it is handed out) or the constructed draws.
-    ``on_sampled(start, end, d)`` receives each sampled batch.
+    ``draws`` is None (each batch is sampled by its task) or the constructed draws (N,).
+    The loop structures are decided here, once for the whole campaign.
     """
     p = spec.params()
     n_seg = -(-spec.n_samples // min(spec.segment, spec.n_samples))
@@ -124,15 +140,8 @@ def tasks(spec, draws, on_sampled=None):
     crit = criteria_vector(spec)
     for start in range(0, spec.n, spec.batch):
         end = min(spec.n, start + spec.batch)
-        if draws is None:
-            d = sample_draws(spec, start, end)
-            if on_sampled is not None:
-                on_sampled(start, end, d)
-        else:
-            d = {k: v[start:end] for k, v in draws.items()}
-        acc0, run = run_vectors(spec, d)
-        keys = [(spec.seed, i) for i in range(start, end)]
-        yield (start, end), (specs, thcs, crit, acc0, run, keys, n_seg)
+        d = None if draws is None else {k: v[start:end] for k, v in draws.items()}
+        yield (start, end), (spec, start, end, specs, thcs, crit, n_seg, d)
 
 
 def _constructed(spec, draws):
@@ -176,12 +185,8 @@ def run_campaign(spec, backend=None, progress=True, draws=None):
         from .backends import LocalBackend
         backend = LocalBackend()
     if draws is None:
-        sampled = {k: np.empty(spec.n) for k in DRAW_NAMES}
-
-        def keep(start, end, d):
-            for k in DRAW_NAMES:
-                sampled[k][start:end] = d[k]
-        source = tasks(spec, None, keep)
+        sampled = {k: np.empty(spec.n) for k in DRAW_NAMES}   # filled as batches return
+        source = tasks(spec)
     else:
         sampled = _constructed(spec, draws)
         source = tasks(spec, sampled)
@@ -190,8 +195,14 @@ def run_campaign(spec, backend=None, progress=True, draws=None):
     bar = progress if isinstance(progress, Progress) else Progress(spec.n * len(spec.controllers),
                                                                    enabled=bool(progress))
 
-    def on_done(key, results):
+    def on_done(key, out):
         start, end = key
+        batch_draws, results = out
+        if draws is None:
+            if batch_draws is None:  # a batch that could not be flown: its draws from here
+                batch_draws = sample_draws(spec, start, end)
+            for k in DRAW_NAMES:
+                sampled[k][start:end] = batch_draws[k]
         for c, (acc, err) in zip(spec.controllers, results):
             errors = np.full(end - start, err or "", dtype=object)
             cols = classify(spec, acc, errors)
