@@ -12,7 +12,9 @@ PROGRESS_PREFIX = "campaign ["
 
 def start_cli(*args, env=None):
     """``python -m quadsym.cli ARGS`` in its own session (process group = its pid)."""
-    return subprocess.Popen([sys.executable, "-m", "quadsym.cli", *args], stdout=subprocess.PIPE,
+    # -X faulthandler: a process that hangs is made to print its threads' stacks (SIGABRT)
+    return subprocess.Popen([sys.executable, "-X", "faulthandler", "-m", "quadsym.cli", *args],
+                            stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True, env=env)
 
 
@@ -86,9 +88,14 @@ def interrupt_and_check(p, group, timeout=15):
     try:
         out, err = p.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
+        os.kill(p.pid, signal.SIGABRT)       # faulthandler prints where it hangs
+        try:
+            _, err = p.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            err = ""
         os.killpg(p.pid, signal.SIGKILL)
         p.communicate()
-        raise AssertionError(f"still running {timeout} s after SIGINT")
+        raise AssertionError(f"still running {timeout} s after SIGINT; stacks:\n{err[-6000:]}")
     took = time.monotonic() - t0
     assert p.returncode == 130, (p.returncode, err)
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err

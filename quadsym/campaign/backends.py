@@ -12,6 +12,8 @@ import itertools
 import os
 import signal
 import sys
+import threading
+import time
 
 from .runner import failed, fly_batch, message, prebuild
 from .spec import CampaignError
@@ -23,6 +25,47 @@ IN_FLIGHT_PER_WORKER = 4
 def _ignore_sigint():
     """Pool worker initializer: Ctrl-C is the main process's to handle (it stops the pool)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class _DeferredInterrupt:
+    """Within the block, SIGINT only sets a flag, and :meth:`check` raises
+    KeyboardInterrupt at a point where no library is half-way through its own state.
+
+    An interrupt raised inside concurrent.futures' submit/wait (or the Dask client's
+    calls) can leave the executor's manager thread unable to finish, and the process
+    then hangs at exit; so the backends poll instead (every :data:`POLL` s).  Only when
+    SIGINT has Python's default handler and this is the main thread; an interrupt that
+    came after the last check is raised on leaving the block.
+    """
+
+    def __init__(self):
+        self.hit = False
+        self._old = None
+
+    def __enter__(self):
+        if (threading.current_thread() is threading.main_thread()
+                and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
+            self._old = signal.signal(signal.SIGINT, self._on_sigint)
+        return self
+
+    def _on_sigint(self, signum, frame):
+        self.hit = True
+
+    def check(self):
+        if self.hit:
+            self.hit = False
+            raise KeyboardInterrupt
+
+    def __exit__(self, exc_type, exc, tb):
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        if exc_type is None:
+            self.check()
+        return False
+
+
+#: s between checks for an interrupt while waiting for results.
+POLL = 0.1
 
 
 def _stop_pool(ex):
@@ -72,11 +115,12 @@ class LocalBackend:
     def map(self, spec, tasks, on_done, draws=None):
         prebuild(spec, draws)  # compile once here; workers load the cached shared object
         if self.workers == 1:
-            for key, args in tasks:
-                on_done(key, fly_batch(*args))
+            with _DeferredInterrupt() as guard:
+                for key, args in tasks:
+                    on_done(key, fly_batch(*args))
+                    guard.check()
             return
         import multiprocessing as mp
-        import threading
         from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
         from concurrent.futures.process import BrokenProcessPool
         # fork is fast (no re-import, the compiled kernel is inherited); only safe while
@@ -91,23 +135,25 @@ class LocalBackend:
             ex = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_ignore_sigint)
             pending = {}
             try:
-                limit = IN_FLIGHT_PER_WORKER * workers
-                for key, args in itertools.islice(source, limit):
-                    pending[ex.submit(fly_batch, *args)] = (key, args)
-                while pending:
-                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                    for f in done:
-                        key, args = pending[f]
-                        try:
-                            result = f.result()
-                        except BrokenProcessPool:
-                            left = [pending[g] for g in pending]
-                            ex.shutdown(wait=True, cancel_futures=True)
-                            return itertools.chain(left, source)
-                        del pending[f]
-                        on_done(key, result)
-                        for key2, args2 in itertools.islice(source, 1):
-                            pending[ex.submit(fly_batch, *args2)] = (key2, args2)
+                with _DeferredInterrupt() as guard:
+                    limit = IN_FLIGHT_PER_WORKER * workers
+                    for key, args in itertools.islice(source, limit):
+                        pending[ex.submit(fly_batch, *args)] = (key, args)
+                    while pending:
+                        done, _ = wait(pending, timeout=POLL, return_when=FIRST_COMPLETED)
+                        guard.check()
+                        for f in done:
+                            key, args = pending[f]
+                            try:
+                                result = f.result()
+                            except BrokenProcessPool:
+                                left = [pending[g] for g in pending]
+                                ex.shutdown(wait=True, cancel_futures=True)
+                                return itertools.chain(left, source)
+                            del pending[f]
+                            on_done(key, result)
+                            for key2, args2 in itertools.islice(source, 1):
+                                pending[ex.submit(fly_batch, *args2)] = (key2, args2)
             except BaseException:   # KeyboardInterrupt included: stop the workers first
                 _stop_pool(ex)
                 raise
@@ -191,17 +237,24 @@ class DaskBackend:
 
         # loop= ties as_completed to this client: without it, it looks for a default
         # client, and a client made with set_as_default=False is none ("No clients found")
-        ac = as_completed(list(submit(limit)), loop=self.client.loop, with_results=False)
         try:
-            for f in ac:
-                key = futs.pop(f)
-                try:
-                    result = f.result()
-                except Exception as exc:  # a lost worker or a task that could not run
-                    result = failed(key, len(spec.controllers), f"dask task failed: {message(exc)}")
-                on_done(key, result)
-                for g in submit(1):
-                    ac.add(g)
+            with _DeferredInterrupt() as guard:
+                ac = as_completed(list(submit(limit)), loop=self.client.loop, with_results=False)
+                while futs:
+                    ready = ac.next_batch(block=False)
+                    guard.check()
+                    if not ready:
+                        time.sleep(POLL)
+                        continue
+                    for f in ready:
+                        key = futs.pop(f)
+                        try:
+                            result = f.result()
+                        except Exception as exc:  # a lost worker or a task that could not run
+                            result = failed(key, len(spec.controllers), f"dask task failed: {message(exc)}")
+                        on_done(key, result)
+                        for g in submit(1):
+                            ac.add(g)
         except BaseException:   # KeyboardInterrupt included: cancel what is in flight
             if futs:
                 self.client.cancel(list(futs), force=True)
