@@ -93,13 +93,14 @@ def test_cluster_writes_the_local_runs_csv_byte_for_byte(cluster, tmp_path):
     assert_same_as_reference(tmp_path / "dask")     # = the local backend's (test_campaign_reference)
 
 
-def test_ctrl_c_cancels_the_cluster_tasks(cluster, tmp_path):
+@pytest.mark.parametrize("group", [True, False], ids=["process-group", "main-pid-only"])
+def test_ctrl_c_cancels_the_cluster_tasks(cluster, tmp_path, group):
     out = tmp_path / "out"
     p = start_cli("campaign", "-n", "4000", "--duration", "20", "--knob", "mass=0.1,attitude=20",
                   "--no-plots", "--scheduler", cluster, "--out-dir", str(out))
     lines, _ = wait_for_progress(p, 2)
     assert " 0/8000" not in lines[1]
-    line, took, _ = interrupt_and_check(p, group=True)
+    line, took, _ = interrupt_and_check(p, group)
     assert took < 10 and not out.exists()
     deadline = time.monotonic() + 20
     while (n := _scheduler_tasks(cluster)) and time.monotonic() < deadline:
