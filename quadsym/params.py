@@ -1,7 +1,12 @@
 """Parameters: frozen dataclasses with the paper's section 4 values as defaults.
 
-Every value is validated on construction; a bad value raises :class:`ParameterError`
-whose message names the field, the value and the rule it breaks.
+This module is the one home of every default and every choice list of a run: the CLI
+flags, their help (:func:`describe`) and every API entry point read them from here.
+Every value is validated on construction (:mod:`quadsym.validation`) and stored
+normalised (floats, tuples of floats); a bad value raises :class:`ParameterError`
+whose message names the field, the value and the rule it breaks, and so does a value
+whose derived quantities (the weight m g, the hover speed, J^-1, h = 1/rate_hz,
+beta_1^(1/r_2), the largest thrust (26) can ask for ...) overflow a float.
 
 The numeric parameters that may change at run time (masses, gains, limits, rate) are
 flattened into the parameter vectors ``theta_c`` (controller) and ``theta_p`` (plant)
@@ -12,35 +17,54 @@ and are chosen when a controller is built.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from . import validation as V
+from .validation import ParameterError
 
-class ParameterError(ValueError):
-    """A parameter value breaks a rule; the message names field, value and rule."""
-
-
-def _finite(cls, name, value):
-    arr = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(arr)):
-        raise ParameterError(f"{cls}.{name} = {value!r} must be finite (no NaN or Inf)")
-    return arr
-
-
-def _positive(cls, name, value):
-    arr = _finite(cls, name, value)
-    if np.any(arr <= 0):
-        raise ParameterError(f"{cls}.{name} = {value!r} must be > 0")
-    return arr
+#: The controllers: the finite-time one of (16), (32) and the PD baseline of Remark 3.
+#: The first is the default everywhere.
+CONTROLLERS = ("ft", "pd")
+DEFAULT_CONTROLLER = CONTROLLERS[0]
+#: How Omega_d and its derivative are obtained (quadsym.omega_d).
+OMEGA_D_MODES = ("filter", "backward", "exact", "plant", "zero")
+#: Section 4.2's d(t): absent, as a torque (N m), or as an angular acceleration (rad/s^2).
+DISTURBANCE_MODES = ("none", "torque", "accel")
+#: Largest filter_wn * h (rad) for which the discrete command filter is accurate.
+FILTER_WN_H_MAX = 0.2
 
 
-def _vec3(cls, name, value):
-    arr = _finite(cls, name, value)
-    if arr.shape != (3,):
-        raise ParameterError(f"{cls}.{name} = {value!r} must have 3 elements (x, y, z)")
-    return tuple(float(a) for a in arr)
+def _field(default, unit, doc):
+    """A dataclass field whose unit and meaning :func:`describe` gives to the CLI help."""
+    return dataclasses.field(default=default, metadata={"unit": unit, "doc": doc})
+
+
+def describe(cls, name):
+    """``(default, unit, doc)`` of field ``name`` of the parameter dataclass ``cls``."""
+    f = {f.name: f for f in dataclasses.fields(cls)}.get(name)
+    if f is None:
+        raise ParameterError(f"{cls.__name__} has no field {name!r}")
+    return f.default, f.metadata.get("unit", ""), f.metadata.get("doc", name)
+
+
+def _pow(x, a):
+    try:
+        return math.pow(x, a)
+    except OverflowError:
+        return math.inf
+
+
+def _validate(obj, checks):
+    """Normalise each field ``name`` with ``check(owner, name, value)``; returns the raw values."""
+    owner, raw = type(obj).__name__, {}
+    for name, check in checks.items():
+        raw[name] = getattr(obj, name)
+        object.__setattr__(obj, name, check(owner, name, raw[name]))
+    return raw
 
 
 @dataclass(frozen=True)
@@ -51,44 +75,68 @@ class Vehicle:
     weight 4) does not bind on the paper's position manoeuvre.
     """
 
-    m: float = 0.468          # kg, mass
-    g: float = 9.81           # m/s^2, gravity (NED: +z is down)
-    J: tuple = ((0.0049, 0.0, 0.0), (0.0, 0.0049, 0.0), (0.0, 0.0, 0.0088))  # kg m^2
-    b: float = 2.9e-5         # N/(rad/s)^2, rotor lift f_i = b w_i^2 (eq. 10)
-    kappa: float = 1.1e-6     # N m/(rad/s)^2, rotor drag torque Q_i = kappa w_i^2
-    d: float = 0.225          # m, rotor arm
-    omega_min: float = 0.0    # rad/s, lowest rotor speed (negative w^2 is clipped here)
-    omega_max: float = 400.0  # rad/s, highest rotor speed (not in the paper)
+    m: float = _field(0.468, "kg", "mass")
+    g: float = _field(9.81, "m/s^2", "gravity (NED: +z is down)")
+    J: tuple = _field(((0.0049, 0.0, 0.0), (0.0, 0.0049, 0.0), (0.0, 0.0, 0.0088)), "kg m^2",
+                      "inertia matrix (symmetric, positive definite)")
+    b: float = _field(2.9e-5, "N/(rad/s)^2", "rotor lift coefficient, f_i = b w_i^2 (10)")
+    kappa: float = _field(1.1e-6, "N m/(rad/s)^2", "rotor drag torque coefficient, Q_i = kappa w_i^2")
+    d: float = _field(0.225, "m", "rotor arm")
+    omega_min: float = _field(0.0, "rad/s", "lowest rotor speed (negative w^2 is clipped here)")
+    omega_max: float = _field(400.0, "rad/s", "highest rotor speed (not in the paper)")
 
     def __post_init__(self):
         c = "Vehicle"
-        for name in ("m", "g", "b", "kappa", "d", "omega_max"):
-            _positive(c, name, getattr(self, name))
-        _finite(c, "omega_min", self.omega_min)
-        if self.omega_min < 0:
-            raise ParameterError(f"{c}.omega_min = {self.omega_min!r} must be >= 0")
-        if self.omega_min >= self.omega_max:
-            raise ParameterError(
-                f"{c}.omega_min = {self.omega_min!r} must be < omega_max = {self.omega_max!r}")
-        weight, thrust_max = self.m * self.g, 4 * self.b * self.omega_max ** 2
-        if not thrust_max > weight:
-            raise ParameterError(
-                f"{c}.omega_max = {self.omega_max!r} rad/s must exceed the hover speed "
-                f"sqrt(m g / 4 b) = {math.sqrt(weight / (4 * self.b)):.6g} rad/s (4 rotors must lift m g)")
-        if not 4 * self.b * self.omega_min ** 2 < weight:
-            raise ParameterError(
-                f"{c}.omega_min = {self.omega_min!r} rad/s must be below the hover speed "
-                f"{math.sqrt(weight / (4 * self.b)):.6g} rad/s (the idle thrust would exceed m g)")
-        J = _finite(c, "J", self.J)
-        if J.shape != (3, 3):
-            raise ParameterError(f"{c}.J = {self.J!r} must be a 3x3 matrix")
-        if not np.allclose(J, J.T, rtol=0, atol=1e-12 * max(1.0, np.abs(J).max())):
-            raise ParameterError(f"{c}.J = {self.J!r} must be symmetric")
-        if np.linalg.eigvalsh(J).min() <= 0:
-            raise ParameterError(
-                f"{c}.J = {self.J!r} must be positive definite "
-                f"(smallest eigenvalue {np.linalg.eigvalsh(J).min():.3g})")
-        object.__setattr__(self, "J", tuple(tuple(float(x) for x in row) for row in J))
+        raw = _validate(self, dict(m=V.positive, g=V.positive, J=V.matrix3, b=V.positive,
+                                   kappa=V.positive, d=V.positive, omega_min=V.real,
+                                   omega_max=V.positive))
+        m, g, b, kappa, d = self.m, self.g, self.b, self.kappa, self.d
+        lo, hi = self.omega_min, self.omega_max
+        show = {k: V.show(v) for k, v in raw.items()}
+        if lo < 0:
+            V.fail(c, "omega_min", raw["omega_min"], "must be >= 0")
+        if lo >= hi:
+            V.fail(c, "omega_min", raw["omega_min"], f"must be < omega_max = {show['omega_max']}")
+        def values(*names):
+            return ", ".join(f"{n} = {show[n]}" for n in names)
+
+        weight, w2_max = m * g, hi * hi
+        for names, what, value in (
+                (("m", "g"), "the weight m g", weight),
+                (("omega_max",), "omega_max^2", w2_max),
+                (("b", "omega_max"), "the largest rotor lift 4 b omega_max^2", 4 * b * w2_max),
+                (("kappa", "omega_max"), "the largest rotor drag torque 4 kappa omega_max^2",
+                 4 * kappa * w2_max),
+                (("b",), "1/(4 b) in the mixer inverse", 1 / (4 * b)),
+                (("b", "d"), "1/(2 d b) in the mixer inverse", 1 / (2 * d * b) if d * b else math.inf),
+                (("kappa",), "1/(4 kappa) in the mixer inverse", 1 / (4 * kappa)),
+                (("m", "b", "omega_max"), "the largest acceleration 4 b omega_max^2 / m",
+                 4 * b * w2_max / m),
+                (("m", "g", "b"), "the hover speed^2 m g / 4 b", weight / (4 * b))):
+            V.finite_result(c, f"{values(*names)}: {what}", value, nonzero=True)
+        if not 4 * b * w2_max > weight:
+            V.fail(c, "omega_max", raw["omega_max"],
+                   f"rad/s must exceed the hover speed sqrt(m g / 4 b) = "
+                   f"{math.sqrt(weight / (4 * b)):.6g} rad/s (4 rotors must lift m g; "
+                   f"{values('m', 'g', 'b')})")
+        if not 4 * b * lo * lo < weight:
+            V.fail(c, "omega_min", raw["omega_min"],
+                   f"rad/s must be below the hover speed {math.sqrt(weight / (4 * b)):.6g} rad/s "
+                   f"(the idle thrust would exceed m g; {values('m', 'g', 'b')})")
+        with np.errstate(all="ignore"):
+            J = np.array(self.J)
+            scale = float(np.abs(J).max())
+            if not np.allclose(J, J.T, rtol=0, atol=1e-12 * max(1.0, scale)):
+                V.fail(c, "J", raw["J"], "must be symmetric")
+            eig = np.linalg.eigvalsh(J / scale) * scale if scale > 0 else np.zeros(3)
+            if not (np.all(np.isfinite(eig)) and eig.min() > 0):
+                V.fail(c, "J", raw["J"], f"must be positive definite (smallest eigenvalue "
+                                         f"{eig.min():.3g})")
+            J_inv = np.linalg.inv(J)
+            torque = 2 * (d * b + kappa) * w2_max      # >= the largest |tau_i| of (10)
+            V.finite_result(c, f"{values('J')}: J^-1", J_inv)
+            V.finite_result(c, f"{values('J', 'b', 'kappa', 'd', 'omega_max')}: the largest angular "
+                               "acceleration |J^-1| tau_max", np.abs(J_inv).sum() * torque)
 
     @property
     def J_matrix(self):
@@ -106,47 +154,57 @@ class Gains:
 
     ``alpha_1`` in (0, 1) and ``r`` in (-1/2, 0) give the finite-time controller;
     ``alpha_1 = alpha_2 = 1`` and ``r = 0`` give the PD baseline of Remark 3
-    (use :meth:`pd`).  ``alpha_2 = 2 alpha_1 / (1 + alpha_1)`` (Theorem 1) is enforced
-    unless ``free_alpha_2`` is set.
+    (use :meth:`pd`).  ``alpha_2`` left at None is Theorem 1's
+    :meth:`theorem1_alpha_2` of ``alpha_1``; a given ``alpha_2`` must equal it unless
+    ``free_alpha_2`` is set.
     """
 
-    K_p: tuple = (4.2, 4.5, 4.5)   # m/s^2 per m (saturated), K_px, K_py, K_pz
-    K_d: tuple = (3.8, 3.8, 3.8)   # m/s^2 (saturated), K_dx, K_dy, K_dz
-    alpha_1: float = 3 / 4
-    alpha_2: float = 6 / 7
-    beta_1: float = 6.0            # attitude "position" gain of (32)
-    beta_2: float = 5.0            # attitude gain of (32)
-    r: float = -2 / 7              # r_2 = 1 + r, r_3 = 1 + 2 r
-    psi_d: float = 0.0             # rad, desired yaw (section 3.2 chooses 0)
-    free_alpha_2: bool = False
+    K_p: tuple = _field((4.2, 4.5, 4.5), "m/s^2", "position gains K_px, K_py, K_pz of (16) (saturated)")
+    K_d: tuple = _field((3.8, 3.8, 3.8), "m/s^2", "velocity gains K_dx, K_dy, K_dz of (16) (saturated)")
+    alpha_1: float = _field(3 / 4, "1", "exponent alpha_1 of (16), in (0, 1); 1 is the PD")
+    alpha_2: float = _field(None, "1", "exponent alpha_2 of (16); None: 2 alpha_1/(1 + alpha_1) "
+                                       "(Theorem 1)")
+    beta_1: float = _field(6.0, "1", "attitude gain beta_1 of (32)")
+    beta_2: float = _field(5.0, "1/s", "attitude gain beta_2 of (32)")
+    r: float = _field(-2 / 7, "1", "exponent r of (32) in (-1/2, 0]: r_2 = 1 + r, r_3 = 1 + 2 r")
+    psi_d: float = _field(0.0, "rad", "desired yaw (section 3.2 chooses 0)")
+    free_alpha_2: bool = _field(False, "", "allow an alpha_2 other than Theorem 1's")
+
+    @staticmethod
+    def theorem1_alpha_2(alpha_1):
+        """Theorem 1's ``alpha_2 = 2 alpha_1 / (1 + alpha_1)`` (1 for the PD's alpha_1 = 1)."""
+        a1 = V.real("Gains", "alpha_1", alpha_1)
+        if not 0.0 < a1 <= 1.0:
+            V.fail("Gains", "alpha_1", alpha_1, "must be in (0, 1) (Theorem 1), "
+                   "or exactly 1 for the PD baseline (Remark 3)")
+        return 2 * a1 / (1 + a1)
 
     def __post_init__(self):
         c = "Gains"
-        object.__setattr__(self, "K_p", _vec3(c, "K_p", self.K_p))
-        object.__setattr__(self, "K_d", _vec3(c, "K_d", self.K_d))
-        _positive(c, "K_p", self.K_p)
-        _positive(c, "K_d", self.K_d)
-        for name in ("alpha_1", "alpha_2", "beta_1", "beta_2", "r", "psi_d"):
-            _finite(c, name, getattr(self, name))
-        _positive(c, "beta_1", self.beta_1)
-        _positive(c, "beta_2", self.beta_2)
+        if self.alpha_2 is None:
+            object.__setattr__(self, "alpha_2", self.theorem1_alpha_2(self.alpha_1))
+        raw = _validate(self, dict(K_p=V.positive_vector, K_d=V.positive_vector,
+                                   alpha_1=V.real, alpha_2=V.real, beta_1=V.positive,
+                                   beta_2=V.positive, r=V.real, psi_d=V.real,
+                                   free_alpha_2=V.flag))
+        for ax, kp, kd in zip("xyz", self.K_p, self.K_d):
+            V.finite_result(c, f"K_p = {V.show(raw['K_p'])}, K_d = {V.show(raw['K_d'])}: "
+                               f"the bound K_p{ax} + K_d{ax} on |mu_{ax}| of (16)", kp + kd)
         if not (0.0 < self.alpha_1 <= 1.0):
-            raise ParameterError(
-                f"{c}.alpha_1 = {self.alpha_1!r} must be in (0, 1) (Theorem 1), "
-                "or exactly 1 for the PD baseline (Remark 3)")
+            V.fail(c, "alpha_1", raw["alpha_1"], "must be in (0, 1) (Theorem 1), "
+                   "or exactly 1 for the PD baseline (Remark 3)")
         if not (0.0 < self.alpha_2 <= 1.0):
-            raise ParameterError(f"{c}.alpha_2 = {self.alpha_2!r} must be in (0, 1]")
-        a2 = 2 * self.alpha_1 / (1 + self.alpha_1)
+            V.fail(c, "alpha_2", raw["alpha_2"], "must be in (0, 1]")
+        a2 = self.theorem1_alpha_2(self.alpha_1)
         if not self.free_alpha_2 and abs(self.alpha_2 - a2) > 1e-9:
-            raise ParameterError(
-                f"{c}.alpha_2 = {self.alpha_2!r} must equal 2 alpha_1/(1 + alpha_1) = {a2!r} "
-                "(Theorem 1); set free_alpha_2=True to allow another value")
+            V.fail(c, "alpha_2", raw["alpha_2"], f"must equal 2 alpha_1/(1 + alpha_1) = {a2!r} "
+                   "(Theorem 1); set free_alpha_2=True to allow another value")
         if not (-0.5 < self.r <= 0.0):
-            raise ParameterError(
-                f"{c}.r = {self.r!r} must be in (-1/2, 0] (Theorem 2; r = 0 is the PD of Remark 3)")
+            V.fail(c, "r", raw["r"], "must be in (-1/2, 0] (Theorem 2; r = 0 is the PD of Remark 3)")
+        V.finite_result(c, f"beta_1 = {V.show(raw['beta_1'])} (r = {V.show(raw['r'])}): "
+                           "beta_1^(1/r_2) of (32)", _pow(self.beta_1, 1 / self.r_2), nonzero=True)
         if abs(self.psi_d) >= math.pi / 2:
-            raise ParameterError(
-                f"{c}.psi_d = {self.psi_d!r} must satisfy |psi_d| < pi/2 (Assumption 1)")
+            V.fail(c, "psi_d", raw["psi_d"], "must satisfy |psi_d| < pi/2 (Assumption 1)")
 
     @classmethod
     def pd(cls, **overrides):
@@ -170,45 +228,61 @@ class Gains:
         return (float(self.alpha_1), float(self.alpha_2), self.r_2, self.r_3)
 
 
-OMEGA_D_MODES = ("filter", "backward", "exact", "plant", "zero")
-#: Largest filter_wn * h (rad) for which the discrete command filter is accurate.
-FILTER_WN_H_MAX = 0.2
-
-
 @dataclass(frozen=True)
 class ControllerConfig:
     """How the controller runs: sample rate, how Omega_d is obtained (see omega_d.py)."""
 
-    rate_hz: float = 1000.0       # Hz, controller sample rate (zero-order hold)
-    omega_d: str = "filter"       # one of OMEGA_D_MODES
-    filter_wn: float = 15.0       # rad/s, natural frequency of the attitude command filter
-    #                               (chosen by the scan in `quadsym reproduce`, filter_scan.md)
-    filter_zeta: float = 1.0      # damping of the attitude command filter
-    exact_floor: float = 1e-4     # |x| floor inside sig^a when its derivative is taken
+    rate_hz: float = _field(1000.0, "Hz", "controller sample rate (zero-order hold)")
+    omega_d: str = _field("filter", "", "how Omega_d and its derivative are obtained")
+    filter_wn: float = _field(15.0, "rad/s", "natural frequency of the attitude command filter "
+                                             "(chosen by the scan of `quadsym reproduce`)")
+    filter_zeta: float = _field(1.0, "1", "damping ratio of the attitude command filter")
+    exact_floor: float = _field(1e-4, "m, m/s", "|x| floor inside sig^a where its derivative is "
+                                                "taken (Omega_d modes exact, plant)")
 
     def __post_init__(self):
         c = "ControllerConfig"
-        for name in ("rate_hz", "filter_wn", "filter_zeta", "exact_floor"):
-            _positive(c, name, getattr(self, name))
-        if self.omega_d not in OMEGA_D_MODES:
-            raise ParameterError(
-                f"{c}.omega_d = {self.omega_d!r} must be one of {OMEGA_D_MODES}")
-        if self.filter_wn / self.rate_hz > FILTER_WN_H_MAX:
-            raise ParameterError(
-                f"{c}.filter_wn = {self.filter_wn!r} rad/s must be < {FILTER_WN_H_MAX} rate_hz = "
-                f"{FILTER_WN_H_MAX * self.rate_hz!r} for the discrete command filter to be accurate")
+        raw = _validate(self, dict(rate_hz=V.positive, filter_wn=V.positive,
+                                   filter_zeta=V.positive, exact_floor=V.positive))
+        object.__setattr__(self, "omega_d", V.choice(c, "omega_d", self.omega_d, OMEGA_D_MODES))
+        V.finite_result(c, f"rate_hz = {V.show(raw['rate_hz'])}: the period h = 1/rate_hz",
+                        1 / self.rate_hz)
+        if not self.filter_wn / self.rate_hz <= FILTER_WN_H_MAX:
+            V.fail(c, "filter_wn", raw["filter_wn"],
+                   f"rad/s must be < {FILTER_WN_H_MAX} rate_hz = {FILTER_WN_H_MAX * self.rate_hz!r} "
+                   f"(rate_hz = {V.show(raw['rate_hz'])}) for the discrete command filter to be "
+                   "accurate")
+        wn, zeta = self.filter_wn, self.filter_zeta
+        V.finite_result(c, f"filter_wn = {V.show(raw['filter_wn'])}: filter_wn^2", wn * wn,
+                        nonzero=True)
+        V.finite_result(c, f"filter_zeta = {V.show(raw['filter_zeta'])}, filter_wn = "
+                           f"{V.show(raw['filter_wn'])}: "
+                           "2 filter_zeta filter_wn", 2 * zeta * wn)
 
     @property
     def h(self):
         return 1.0 / self.rate_hz
 
 
-DISTURBANCE_MODES = ("none", "torque", "accel")
+def _references(owner, name, value):
+    """``((t_start, (xd, yd, zd)), ...)`` with strictly increasing starts."""
+    if not isinstance(value, (tuple, list)) or len(value) < 1:
+        V.fail(owner, name, value, "must be a non-empty tuple of (t_start, (xd, yd, zd))")
+    clean, last = [], -math.inf
+    for i, entry in enumerate(value):
+        if not (isinstance(entry, (tuple, list)) and len(entry) == 2):
+            V.fail(owner, f"{name}[{i}]", entry, "must be a pair (t_start, (xd, yd, zd))")
+        t0 = V.real(owner, f"{name}[{i}].t_start", entry[0])
+        if t0 <= last:
+            V.fail(owner, f"{name}[{i}].t_start", entry[0], f"must be > the previous start {last!r}")
+        last = t0
+        clean.append((t0, V.vector(owner, f"{name}[{i}].position", entry[1])))
+    return tuple(clean)
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """Section 4: initial state, reference (53) and the disturbance of section 4.2.
+    """Section 4: initial state, reference (53), the disturbance of section 4.2, duration.
 
     ``references`` is a sequence of ``(t_start, (xd, yd, zd))``; the reference holds
     from ``t_start`` (exclusive, except for the first) to the next entry's start, as
@@ -217,52 +291,43 @@ class Scenario:
     1.0000211) and rejected otherwise.
     """
 
-    p0: tuple = (0.0, 0.0, 0.0)                 # m
-    v0: tuple = (0.0, 0.0, 0.0)                 # m/s
-    q0: tuple = (0.8832, 0.3, -0.2, -0.3)       # scalar first
-    omega0: tuple = (0.0, 0.0, 0.0)             # rad/s
-    references: tuple = ((0.0, (2.0, 2.0, -3.0)), (20.0, (3.0, 1.0, 1.0)))
-    disturbance: str = "none"                   # one of DISTURBANCE_MODES
-    disturbance_amplitude: tuple = (0.8, 0.5, 0.2)   # N m ("torque") or rad/s^2 ("accel")
-    disturbance_frequency: tuple = (1.5, 2.0, 2.0)   # rad/s
-    quaternion_tolerance: float = 1e-3
+    p0: tuple = _field((0.0, 0.0, 0.0), "m", "initial position (NED)")
+    v0: tuple = _field((0.0, 0.0, 0.0), "m/s", "initial velocity")
+    q0: tuple = _field((0.8832, 0.3, -0.2, -0.3), "1", "initial attitude quaternion, scalar first")
+    omega0: tuple = _field((0.0, 0.0, 0.0), "rad/s", "initial body rate")
+    references: tuple = _field(((0.0, (2.0, 2.0, -3.0)), (20.0, (3.0, 1.0, 1.0))), "s, m",
+                               "reference (53): (t_start, (xd, yd, zd)) entries")
+    disturbance: str = _field("none", "", "section 4.2's d(t): none, a torque (N m) or an "
+                                          "angular acceleration (rad/s^2)")
+    disturbance_amplitude: tuple = _field((0.8, 0.5, 0.2), "N m or rad/s^2", "amplitudes of d(t)")
+    disturbance_frequency: tuple = _field((1.5, 2.0, 2.0), "rad/s", "angular frequencies of d(t)")
+    quaternion_tolerance: float = _field(1e-3, "1", "largest accepted | |q0| - 1 |")
+    duration: float = _field(40.0, "s", "simulated time")
 
     def __post_init__(self):
         c = "Scenario"
-        for name in ("p0", "v0", "omega0", "disturbance_amplitude", "disturbance_frequency"):
-            object.__setattr__(self, name, _vec3(c, name, getattr(self, name)))
-        _positive(c, "quaternion_tolerance", self.quaternion_tolerance)
-        q = _finite(c, "q0", self.q0)
-        if q.shape != (4,):
-            raise ParameterError(f"{c}.q0 = {self.q0!r} must have 4 elements (scalar first)")
-        n = float(np.linalg.norm(q))
+        raw = _validate(self, dict(
+            p0=V.vector, v0=V.vector, omega0=V.vector, disturbance_amplitude=V.vector,
+            disturbance_frequency=V.vector, quaternion_tolerance=V.positive,
+            duration=V.positive, references=_references))
+        object.__setattr__(self, "disturbance",
+                           V.choice(c, "disturbance", self.disturbance, DISTURBANCE_MODES))
+        if not self.quaternion_tolerance < 1:
+            V.fail(c, "quaternion_tolerance", raw["quaternion_tolerance"], "must be < 1")
+        raw_q = self.q0
+        q = V.vector(c, "q0", raw_q, 4, "scalar first")
+        n = math.hypot(*q)      # no overflow for large or underflow for tiny entries
         if not n > 0:
-            raise ParameterError(f"{c}.q0 = {self.q0!r} has norm 0; it must be a unit quaternion")
-        if abs(n - 1.0) > self.quaternion_tolerance:
-            raise ParameterError(
-                f"{c}.q0 = {self.q0!r} has norm {n:.6g}; it must be within "
-                f"{self.quaternion_tolerance} of 1 (it is then normalised)")
-        object.__setattr__(self, "q0", tuple(float(x) for x in q / n))
-        if self.disturbance not in DISTURBANCE_MODES:
-            raise ParameterError(
-                f"{c}.disturbance = {self.disturbance!r} must be one of {DISTURBANCE_MODES}")
-        refs = tuple(self.references)
-        if len(refs) < 1:
-            raise ParameterError(f"{c}.references = {self.references!r} must not be empty")
-        clean, last = [], -math.inf
-        for i, entry in enumerate(refs):
-            try:
-                t0, pos = entry
-            except (TypeError, ValueError):
-                raise ParameterError(
-                    f"{c}.references[{i}] = {entry!r} must be (t_start, (xd, yd, zd))") from None
-            t0 = float(_finite(c, f"references[{i}].t_start", t0))
-            if t0 <= last:
-                raise ParameterError(
-                    f"{c}.references[{i}].t_start = {t0!r} must be > the previous start {last!r}")
-            last = t0
-            clean.append((t0, _vec3(c, f"references[{i}].position", pos)))
-        object.__setattr__(self, "references", tuple(clean))
+            V.fail(c, "q0", raw_q, "has norm 0; it must be a unit quaternion")
+        if not abs(n - 1.0) <= self.quaternion_tolerance:
+            V.fail(c, "q0", raw_q, f"has norm {n:.6g}; it must be within quaternion_tolerance = "
+                                   f"{V.show(raw['quaternion_tolerance'])} of 1 (it is then "
+                                   "normalised)")
+        object.__setattr__(self, "q0", tuple(x / n for x in q))
+        for i, (_, pos) in enumerate(self.references):
+            V.finite_result(c, f"p0 = {V.show(raw['p0'])}, references[{i}].position = "
+                               f"{V.show(raw['references'][i][1])}: the position error p_d - p0",
+                            [a - b for a, b in zip(pos, self.p0)])
 
     def reference_at(self, t):
         """Desired position (N, 3) at times ``t`` (s): eq. (53) by default."""
@@ -280,6 +345,59 @@ class Scenario:
 
     def initial_state(self):
         return np.concatenate([self.p0, self.v0, self.q0, self.omega0])
+
+
+@dataclass(frozen=True)
+class Params:
+    """Everything a run needs: vehicle, gains, controller configuration and scenario.
+
+    Checks across its parts: Remark 2 (K_pz + K_dz < g keeps g - mu_z > 0 in (26)) and
+    that the largest thrust (26) can ask for, m sqrt(sum (K_pi + K_di)^2 + ...), is finite.
+    """
+
+    vehicle: Vehicle = None
+    gains: Gains = None
+    config: ControllerConfig = None
+    scenario: Scenario = None
+
+    def __post_init__(self):
+        for name, cls in (("vehicle", Vehicle), ("gains", Gains),
+                          ("config", ControllerConfig), ("scenario", Scenario)):
+            val = getattr(self, name)
+            if val is None:
+                object.__setattr__(self, name, cls())
+            elif not isinstance(val, cls):
+                V.fail("Params", name, val, f"must be a quadsym.{cls.__name__} (or None for the "
+                                            "paper's values)")
+        g, v = self.gains, self.vehicle
+        s = g.K_p[2] + g.K_d[2]
+        if not s < v.g:
+            raise ParameterError(
+                f"Params: K_pz + K_dz = {s:.6g} must be < g = {v.g:.6g} (Remark 2): gains.K_p = "
+                f"{g.K_p!r}, gains.K_d = {g.K_d!r}, vehicle.g = {v.g!r}")
+        bound = [kp + kd for kp, kd in zip(g.K_p, g.K_d)]
+        T_max = v.m * math.hypot(bound[0], bound[1], v.g + bound[2])
+        V.finite_result("Params", f"gains.K_p = {g.K_p!r}, K_d = {g.K_d!r} with vehicle.m = {v.m!r}: "
+                                  "the largest thrust m |(mu_x, mu_y, g - mu_z)| of (26)", T_max)
+        floor = self.config.exact_floor
+        for name in ("alpha_1", "alpha_2"):
+            a = getattr(g, name)
+            if a != 1.0:    # the derivative bound of sig_floored: |a - 1| floor^(a - 2)
+                V.finite_result("Params", f"config.exact_floor = {floor!r} with gains.{name} = {a!r}: "
+                                          f"the derivative bound exact_floor^({name} - 2) of the "
+                                          "floored sig^a", _pow(floor, a - 2))
+
+    def gains_for(self, controller):
+        """The finite-time gains (``"ft"``) or the PD baseline of Remark 3 (``"pd"``)."""
+        if not (isinstance(controller, str) and controller in CONTROLLERS):
+            raise ParameterError(f"controller = {V.show(controller)} must be one of {CONTROLLERS}")
+        if controller == "ft":
+            if self.gains.is_pd:
+                raise ParameterError("Params.gains are the PD exponents; controller='ft' needs "
+                                     "alpha_1 < 1 and r < 0")
+            return self.gains
+        g = self.gains
+        return Gains.pd(K_p=g.K_p, K_d=g.K_d, beta_1=g.beta_1, beta_2=g.beta_2, psi_d=g.psi_d)
 
 
 # ---- flattened run-time parameter vectors --------------------------------------------
@@ -319,10 +437,9 @@ def plant_theta(vehicle: Vehicle, scenario: Scenario, effectiveness=(1.0, 1.0, 1
     amp = np.array(scenario.disturbance_amplitude)
     torque = amp if scenario.disturbance == "torque" else np.zeros(3)
     accel = amp if scenario.disturbance == "accel" else np.zeros(3)
-    eff = _finite("plant_theta", "effectiveness", effectiveness)
-    if eff.shape != (4,) or np.any(eff < 0) or np.any(eff > 1):
-        raise ParameterError(
-            f"plant_theta.effectiveness = {effectiveness!r} must be 4 values in [0, 1]")
+    eff = V.vector("plant_theta", "effectiveness", effectiveness, 4, "rotors 1-4")
+    if not all(0 <= e <= 1 for e in eff):
+        V.fail("plant_theta", "effectiveness", effectiveness, "must be 4 values in [0, 1]")
     Ji = np.linalg.inv(vehicle.J_matrix)  # precomputed: the plant multiplies by J^-1
     vals = _vehicle_vector(vehicle) + [Ji[0, 0], Ji[0, 1], Ji[0, 2], Ji[1, 1], Ji[1, 2], Ji[2, 2]]
     vals += list(torque) + list(accel)
@@ -360,48 +477,8 @@ class Theta:
 
 
 __all__ = [
-    "ParameterError", "Vehicle", "Gains", "ControllerConfig", "Scenario",
-    "OMEGA_D_MODES", "DISTURBANCE_MODES", "CONTROLLER_THETA_NAMES", "PLANT_THETA_NAMES",
-    "controller_theta", "plant_theta", "Theta", "Params", "CONTROLLERS",
+    "ParameterError", "Vehicle", "Gains", "ControllerConfig", "Scenario", "Params",
+    "CONTROLLERS", "DEFAULT_CONTROLLER", "OMEGA_D_MODES", "DISTURBANCE_MODES", "FILTER_WN_H_MAX",
+    "CONTROLLER_THETA_NAMES", "PLANT_THETA_NAMES", "controller_theta", "plant_theta", "Theta",
+    "describe",
 ]
-
-
-CONTROLLERS = ("ft", "pd")
-
-
-@dataclass(frozen=True)
-class Params:
-    """Everything a run needs: vehicle, gains, controller configuration and scenario.
-
-    Checks Remark 2 across its parts: K_pz + K_dz < g keeps g - mu_z > 0 in (26).
-    """
-
-    vehicle: Vehicle = None
-    gains: Gains = None
-    config: ControllerConfig = None
-    scenario: Scenario = None
-
-    def __post_init__(self):
-        for name, cls in (("vehicle", Vehicle), ("gains", Gains),
-                          ("config", ControllerConfig), ("scenario", Scenario)):
-            val = getattr(self, name)
-            if val is None:
-                object.__setattr__(self, name, cls())
-            elif not isinstance(val, cls):
-                raise ParameterError(f"Params.{name} = {val!r} must be a {cls.__name__}")
-        s = self.gains.K_p[2] + self.gains.K_d[2]
-        if not s < self.vehicle.g:
-            raise ParameterError(
-                f"K_pz + K_dz = {s:.6g} must be < g = {self.vehicle.g:.6g} (Remark 2)")
-
-    def gains_for(self, controller):
-        """The finite-time gains (``"ft"``) or the PD baseline of Remark 3 (``"pd"``)."""
-        if controller == "ft":
-            if self.gains.is_pd:
-                raise ParameterError("Params.gains are the PD exponents; controller='ft' needs "
-                                     "alpha_1 < 1 and r < 0")
-            return self.gains
-        if controller == "pd":
-            g = self.gains
-            return Gains.pd(K_p=g.K_p, K_d=g.K_d, beta_1=g.beta_1, beta_2=g.beta_2, psi_d=g.psi_d)
-        raise ParameterError(f"controller = {controller!r} must be one of {CONTROLLERS}")

@@ -1,0 +1,163 @@
+"""Checks of single parameter values: real numbers, vectors, matrices, choices, flags.
+
+Every check takes the owner (``"Vehicle"``), the field name and the value, returns the
+value normalised (``float``, a tuple of floats, ``str``, ``bool``) and otherwise raises
+:class:`ParameterError` whose message names ``owner.field``, shows the value and states
+the rule.  Bools are not numbers here; complex numbers, strings, None, numpy datetimes and
+timedeltas are not real numbers; an integer too large for a float and NaN/Inf are
+rejected.  No check emits a warning or lets a TypeError, OverflowError or numpy
+floating-point error escape.
+"""
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+
+#: Longest shown value in a message (longer reprs are cut and say how long they were).
+MAX_SHOWN = 80
+
+
+class ParameterError(ValueError):
+    """A parameter value breaks a rule; the message names field, value and rule."""
+
+
+def show(value):
+    """``repr(value)``, cut to :data:`MAX_SHOWN` characters; never raises."""
+    try:
+        text = repr(value)
+    except ValueError:          # an int beyond sys.get_int_max_str_digits()
+        text = f"<int of {value.bit_length()} bits>" if isinstance(value, int) else "<value>"
+    except Exception:           # noqa: BLE001 - a broken __repr__ must not hide the rule
+        text = f"<{type(value).__name__} object>"
+    text = " ".join(text.split())     # one line: numpy prints arrays over several
+    if len(text) > MAX_SHOWN:
+        text = f"{text[:MAX_SHOWN - 20]}... ({len(text)} characters)"
+    return text
+
+
+def fail(owner, name, value, rule):
+    """Raise :class:`ParameterError` ``"owner.name = value rule"``."""
+    raise ParameterError(f"{owner}.{name} = {show(value)} {rule}")
+
+
+def _kind(value):
+    """``"a bool"``, ``"an ndarray"`` ...: the type of ``value`` with its article."""
+    name = "bool" if isinstance(value, (bool, np.bool_)) else type(value).__name__
+    return f"{'an' if name[0] in 'aeiou' else 'a'} {name}"
+
+
+def to_float(value):
+    """``value`` as a Python float, or None if it is not a real number (no bools)."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    if isinstance(value, (bool, np.bool_, np.timedelta64, np.datetime64)):
+        return None
+    if not isinstance(value, numbers.Real):   # str, complex, None, Decimal, lists ...
+        return None
+    try:
+        with np.errstate(all="ignore"):
+            return float(value)
+    except OverflowError:
+        return math.inf
+    except (TypeError, ValueError):
+        return None
+
+
+def real(owner, name, value):
+    """A finite real number (int, float, numpy integer or float, Fraction) as a float."""
+    f = to_float(value)
+    if f is None:
+        fail(owner, name, value, f"must be a real number (int or float), not {_kind(value)}")
+    if not math.isfinite(f):
+        fail(owner, name, value, "must be finite (no NaN or Inf, and within the float range)")
+    return f
+
+
+def positive(owner, name, value):
+    """A finite real number > 0."""
+    f = real(owner, name, value)
+    if not f > 0:
+        fail(owner, name, value, "must be > 0")
+    return f
+
+
+def _elements(owner, name, value, n, what):
+    if isinstance(value, np.ndarray):
+        if value.shape != (n,):
+            fail(owner, name, value, f"must have {n} elements ({what}); its shape is {value.shape}")
+        return list(value)
+    if not isinstance(value, (tuple, list)):
+        fail(owner, name, value, f"must be a tuple, list or array of {n} real numbers ({what}), "
+                                 f"not {_kind(value)}")
+    if len(value) != n:
+        fail(owner, name, value, f"must have {n} elements ({what}); it has {len(value)}")
+    return list(value)
+
+
+def vector(owner, name, value, n=3, what="x, y, z"):
+    """A tuple of ``n`` finite floats from a tuple, list or 1-d array."""
+    out = []
+    for i, v in enumerate(_elements(owner, name, value, n, what)):
+        f = to_float(v)
+        if f is None:
+            fail(owner, name, value, f"must have {n} real numbers ({what}); element [{i}] "
+                                     f"is {_kind(v)}")
+        if not math.isfinite(f):
+            fail(owner, name, value, f"must be finite (no NaN or Inf); element [{i}] is {f!r}")
+        out.append(f)
+    return tuple(out)
+
+
+def positive_vector(owner, name, value, n=3, what="x, y, z"):
+    out = vector(owner, name, value, n, what)
+    if not all(x > 0 for x in out):
+        fail(owner, name, value, "must be > 0 in every element")
+    return out
+
+
+def matrix3(owner, name, value):
+    """A 3x3 matrix of finite floats (nested tuples/lists or a (3, 3) array) as tuples."""
+    if isinstance(value, np.ndarray):
+        if value.shape != (3, 3):
+            fail(owner, name, value, f"must be a 3x3 matrix; its shape is {value.shape}")
+        rows = list(value)
+    else:
+        rows = _elements(owner, name, value, 3, "three rows")
+    out = []
+    for i, row in enumerate(rows):
+        if not isinstance(row, (tuple, list, np.ndarray)):
+            fail(owner, name, value, f"must be a 3x3 matrix; row [{i}] is {_kind(row)}")
+        out.append(vector(owner, f"{name}[{i}]", row, 3, "three columns"))
+    return tuple(out)
+
+
+def choice(owner, name, value, choices):
+    """One of the strings ``choices``."""
+    if not (isinstance(value, str) and value in choices):
+        fail(owner, name, value, f"must be one of {choices}")
+    return str(value)
+
+
+def flag(owner, name, value):
+    """True or False (a bool or numpy bool; numbers are not flags)."""
+    if not isinstance(value, (bool, np.bool_)):
+        fail(owner, name, value, f"must be True or False, not {_kind(value)}")
+    return bool(value)
+
+
+def finite_result(owner, what, value, nonzero=False):
+    """Raise if a derived quantity ``value`` (computed from validated fields) is not finite
+    (or, with ``nonzero``, is 0: a positive quantity that underflowed).
+
+    ``what`` names the fields, their values and the quantity, e.g.
+    ``"omega_max = 1e+200: omega_max^2"``; the message is ``"owner.what = ... overflows
+    a float"``.
+    """
+    with np.errstate(all="ignore"):
+        arr = np.asarray(value, dtype=float)
+        if not np.all(np.isfinite(arr)):
+            raise ParameterError(f"{owner}.{what} overflows a float (it must be finite)")
+        if nonzero and not np.all(arr != 0):
+            raise ParameterError(f"{owner}.{what} underflows to 0 (it must be > 0)")
