@@ -316,14 +316,16 @@ class Scenario:
             V.fail(c, "quaternion_tolerance", raw["quaternion_tolerance"], "must be < 1")
         raw_q = self.q0
         q = V.vector(c, "q0", raw_q, 4, "scalar first")
-        n = math.hypot(*q)      # no overflow for large or underflow for tiny entries
+        with np.errstate(all="ignore"):     # the same rounding as before validation was added
+            q = np.array(q)
+            n = float(np.linalg.norm(q))
         if not n > 0:
             V.fail(c, "q0", raw_q, "has norm 0; it must be a unit quaternion")
         if not abs(n - 1.0) <= self.quaternion_tolerance:
             V.fail(c, "q0", raw_q, f"has norm {n:.6g}; it must be within quaternion_tolerance = "
                                    f"{V.show(raw['quaternion_tolerance'])} of 1 (it is then "
                                    "normalised)")
-        object.__setattr__(self, "q0", tuple(x / n for x in q))
+        object.__setattr__(self, "q0", tuple(float(x) for x in q / n))
         for i, (_, pos) in enumerate(self.references):
             V.finite_result(c, f"p0 = {V.show(raw['p0'])}, references[{i}].position = "
                                f"{V.show(raw['references'][i][1])}: the position error p_d - p0",

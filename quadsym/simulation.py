@@ -15,8 +15,9 @@ from . import layout
 from .compile import NativeFunction
 from .controller import controller_function, hoist_parameters
 from .integrators import INTEGRATORS, plant_step_function
-from .params import (CONTROLLER_THETA_NAMES, DISTURBANCE_MODES, OMEGA_D_MODES, ParameterError, Params, Vehicle,
-                     controller_theta, plant_theta)
+from .params import (CONTROLLER_THETA_NAMES, CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES,
+                     OMEGA_D_MODES, ParameterError, Params, Vehicle, controller_theta, plant_theta)
+from .validation import positive, show
 from .quaternion_numpy import quaternion_to_euler as _euler_np
 
 CSV_COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "q0", "q1", "q2", "q3", "wx", "wy", "wz",
@@ -164,26 +165,32 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
 
 
 def _check_choice(name, value, choices):
-    if value not in choices:
-        raise ParameterError(f"{name} = {value!r} must be one of {choices}")
+    if not (isinstance(value, str) and value in choices):
+        raise ParameterError(f"{name} = {show(value)} must be one of {choices}")
 
 
-def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0, omega_d=None,
-             params=None, integrator="rk4", substeps=1, compiled=True, plant_vehicle=None,
-             effectiveness=(1.0, 1.0, 1.0, 1.0)):
+def simulate(controller=DEFAULT_CONTROLLER, disturbance=None, duration=None, rate_hz=None,
+             omega_d=None, params=None, integrator=INTEGRATORS[0], substeps=1, compiled=True,
+             plant_vehicle=None, effectiveness=(1.0, 1.0, 1.0, 1.0)):
     """Fly the section 4 scenario (or ``params.scenario``) in closed loop.
+
+    Every keyword left at None is taken from ``params`` (default: the paper's
+    :class:`quadsym.Params`); a keyword given overrides it.
 
     Parameters
     ----------
     controller : "ft" or "pd"
         Finite-time controller (16), (32) or the PD baseline of Remark 3.
-    disturbance : "none", "torque" or "accel"
+    disturbance : "none", "torque" or "accel", optional
         Section 4.2's d(t) as a torque in N m (as printed) or as an angular
-        acceleration in rad/s^2 (i.e. the torque J d(t)).
-    duration : float
-        Seconds simulated (N = round(duration * rate_hz) samples).
-    rate_hz : float
-        Controller rate (Hz); the plant is integrated over each period with ZOH inputs.
+        acceleration in rad/s^2 (i.e. the torque J d(t)); default
+        ``params.scenario.disturbance``.
+    duration : float, optional
+        Seconds simulated (N = round(duration * rate_hz) samples); default
+        ``params.scenario.duration``.
+    rate_hz : float, optional
+        Controller rate (Hz); the plant is integrated over each period with ZOH inputs;
+        default ``params.config.rate_hz``.
     omega_d : str, optional
         How Omega_d and its derivative are obtained (quadsym.omega_d); default
         ``params.config.omega_d``.
@@ -204,29 +211,40 @@ def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0,
     """
     params = Params() if params is None else params
     if not isinstance(params, Params):
-        raise ParameterError(f"params = {params!r} must be a quadsym.Params")
-    _check_choice("disturbance", disturbance, DISTURBANCE_MODES)
+        raise ParameterError(f"params = {show(params)} must be a quadsym.Params")
+    _check_choice("controller", controller, CONTROLLERS)
     _check_choice("integrator", integrator, INTEGRATORS)
-    _check_choice("omega_d", params.config.omega_d if omega_d is None else omega_d, OMEGA_D_MODES)
-    for name, val in (("duration", duration), ("rate_hz", rate_hz)):
-        if not (isinstance(val, (int, float, np.integer, np.floating)) and np.isfinite(val) and val > 0):
-            raise ParameterError(f"{name} = {val!r} must be a finite number > 0")
+    if disturbance is not None:
+        _check_choice("disturbance", disturbance, DISTURBANCE_MODES)
+    if omega_d is not None:
+        _check_choice("omega_d", omega_d, OMEGA_D_MODES)
+    if not (isinstance(substeps, (int, np.integer)) and not isinstance(substeps, (bool, np.bool_))
+            and substeps >= 1):
+        raise ParameterError(f"substeps = {show(substeps)} must be an integer >= 1")
+    if not isinstance(compiled, (bool, np.bool_)):
+        raise ParameterError(f"compiled = {show(compiled)} must be True or False")
     config, scenario = params.config, params.scenario
-    if config.rate_hz != rate_hz or (omega_d is not None and omega_d != config.omega_d):
-        config = replace(config, rate_hz=float(rate_hz),
-                         **({} if omega_d is None else {"omega_d": omega_d}))
-    if scenario.disturbance != disturbance:
+    if rate_hz is not None:
+        rate_hz = positive("simulate", "rate_hz", rate_hz)    # names the keyword
+    duration = scenario.duration if duration is None else positive("simulate", "duration", duration)
+    # a keyword that changes the params replaces that field (and is validated with it)
+    kw = {k: v for k, v in (("rate_hz", rate_hz), ("omega_d", omega_d))
+          if v is not None and v != getattr(config, k)}
+    if kw:
+        config = replace(config, **kw)
+    if disturbance is not None and disturbance != scenario.disturbance:
         scenario = replace(scenario, disturbance=disturbance)
     gains = params.gains_for(controller)
     plant_vehicle = params.vehicle if plant_vehicle is None else plant_vehicle
     if not isinstance(plant_vehicle, Vehicle):
-        raise ParameterError(f"plant_vehicle = {plant_vehicle!r} must be a quadsym.Vehicle")
-    n = int(round(duration * rate_hz))
-    if n < 1:
-        raise ParameterError(f"duration * rate_hz = {duration * rate_hz!r} must give >= 1 sample")
-    if n > MAX_SAMPLES:
-        raise ParameterError(f"duration * rate_hz = {n} samples must be <= {MAX_SAMPLES:,} "
+        raise ParameterError(f"plant_vehicle = {show(plant_vehicle)} must be a quadsym.Vehicle")
+    samples = duration * config.rate_hz
+    if not samples <= MAX_SAMPLES + 0.5:
+        raise ParameterError(f"duration * rate_hz = {samples:.6g} samples must be <= {MAX_SAMPLES:,} "
                              f"(about {MAX_SAMPLES * 900 / 1e9:.1f} GB of results)")
+    n = int(round(samples))
+    if n < 1:
+        raise ParameterError(f"duration * rate_hz = {samples!r} must give >= 1 sample")
     h = config.h
     t = np.arange(n) * h
     ref = scenario.reference_at(t)
@@ -234,7 +252,7 @@ def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0,
     thp = plant_theta(plant_vehicle, scenario, effectiveness)
     F = horizon_function(n, gains.exponents(), config.omega_d, config.exact_floor, integrator,
                          substeps, h if integrator == "cvodes" else None, compiled,
-                         disturbance != "none")
+                         scenario.disturbance != "none")
     x_all = np.empty((n + 1, layout.NX))      # x_0 .. x_n; the run writes x_1 .. x_n
     x_all[0] = scenario.initial_state()
     try:
@@ -256,6 +274,7 @@ def simulate(controller="ft", disturbance="none", duration=40.0, rate_hz=1000.0,
         t=t, p=xs[:, layout.P], v=xs[:, layout.V], q=xs[:, layout.Q], omega=xs[:, layout.OMEGA],
         w=Y[:, :layout.NU], T=aux[:, ai("T")], tau=aux[:, ai("tau1"):ai("tau3") + 1],
         T_cmd=aux[:, ai("T_d")], tau_cmd=aux[:, ai("tau1_cmd"):ai("tau3_cmd") + 1], ref=ref, aux=aux,
-        meta=dict(controller=controller, disturbance=disturbance, duration=float(duration),
-                  rate_hz=float(rate_hz), omega_d=config.omega_d, integrator=integrator,
+        meta=dict(controller=controller, disturbance=scenario.disturbance,
+                  duration=duration, rate_hz=config.rate_hz, omega_d=config.omega_d,
+                  integrator=integrator,
                   substeps=substeps, x_final=x_all[-1].copy()))
