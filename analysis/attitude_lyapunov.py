@@ -117,7 +117,7 @@ def w_quadrature(f, f_star, r, epsrel=1e-12):
     return integrate.quad(g, f_star, f, points=pts, epsabs=0.0, epsrel=epsrel, limit=200)[0]
 
 
-def _gl_pieces(f, f_star, nodes, r=-2 / 7):
+def _gl_pieces(f, f_star, nodes, r):
     """Nodes and weights of the split quadrature rule on [f*, f] (``nodes`` per piece).
 
     Pieces [f*, m] and [m, f] with m = 0 if 0 lies strictly between f* and f, else the

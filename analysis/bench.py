@@ -26,6 +26,7 @@ import casadi as ca
 import numpy as np
 
 from quadsym.compile import NativeFunction
+from quadsym.params import Gains
 
 from . import attitude_lyapunov as al
 from .lyapunov_checks import sample_attitude
@@ -87,7 +88,7 @@ def main(argv=None):
     rng = np.random.default_rng(args.seed)
     X = sample_attitude(max(args.states, CHUNK), rng, 5.0)
     P = al.params_vector(6.0, 5.0)
-    r = -2 / 7
+    r = Gains().r
     fast = al.fast_check_function(r, None, args.nodes, omega_d_zero=True)
     ref = al.check_function(r)
     kern = isa()

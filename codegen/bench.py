@@ -73,7 +73,7 @@ def main(argv=None):
                     help="also time the PD step and the FT step with its powers made free")
     args = ap.parse_args(argv)
 
-    tr = simulate(duration=40.0)
+    tr = simulate()     # the section 4 run: 40 s (Scenario.duration) at 1 kHz
     X = np.column_stack([tr.p, tr.v, tr.q, tr.omega])
     R = tr.ref
     rows = []

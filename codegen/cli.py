@@ -11,12 +11,14 @@ within the tolerance and no step was rejected, 1 otherwise.
 """
 import argparse
 
-from quadsym.cli import positive_float as _positive
-from quadsym.params import DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig
+from quadsym.cli import (add_controller_flag, add_disturbance_flag, add_duration_flag,
+                         add_omega_d_flag, add_rate_flag, positive_float as _positive)
+
+from .export import PRECISIONS, ExportOptions
 
 
 def _prefix(text):
-    from .export import ExportOptions, ExportError
+    from .export import ExportError
     try:
         ExportOptions(prefix=text)
     except ExportError as exc:
@@ -38,15 +40,13 @@ def register_export_c(sub):
     p = sub.add_parser("export-c", help="export the controller step as embedded C",
                        description="Export one controller step as C99 (CasADi-generated "
                                    "mathematics plus a struct/init/reset/step API).")
-    p.add_argument("--out-dir", required=True, help="directory to write")
-    p.add_argument("--controller", choices=("ft", "pd"), default="ft",
-                   help="finite-time (16)+(32) or the PD baseline of Remark 3")
-    p.add_argument("--precision", choices=("double", "float"), default="double",
-                   help="arithmetic type quadsym_real (default double)")
-    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=ControllerConfig.omega_d,
-                   help=f"how Omega_d and its derivative are obtained (default {ControllerConfig.omega_d})")
-    p.add_argument("--prefix", type=_prefix, default="quadsym",
-                   help="C identifier prefixed to all symbols and files (default quadsym)")
+    p.add_argument("--out-dir", required=True, help="directory to write (required)")
+    add_controller_flag(p)
+    p.add_argument("--precision", choices=PRECISIONS, default=ExportOptions.precision,
+                   help="arithmetic type quadsym_real (default %(default)s)")
+    add_omega_d_flag(p)
+    p.add_argument("--prefix", type=_prefix, default=ExportOptions.prefix,
+                   help="C identifier prefixed to all symbols and files (default %(default)s)")
     p.set_defaults(func=_export_c)
 
 
@@ -57,7 +57,7 @@ def _sil(args):
               same_loop=args.same_loop)
     tol = POSITION_TOLERANCE[args.precision] if args.tolerance is None else args.tolerance
     ok = res.ok(tol)
-    print(f"sil {args.controller}/{args.omega_d or 'filter'}/{args.precision}, disturbance "
+    print(f"sil {args.controller}/{args.omega_d}/{args.precision}, disturbance "
           f"{args.disturbance}: {res.t.size} samples, rejected steps {int((res.rc != 0).sum())}")
     print(f"  max |p_C - p_python| = {res.position_error:.3e} m (tolerance {tol:.1e}), "
           f"max attitude difference {res.attitude_error:.3e} rad, "
@@ -81,17 +81,18 @@ def register_sil(sub):
     p = sub.add_parser("sil", help="software in the loop with the compiled C controller",
                        description="Fly the section 4 scenario with the compiled C controller "
                                    "against the CasADi plant; compare with the Python closed loop.")
-    p.add_argument("--controller", choices=("ft", "pd"), default="ft")
-    p.add_argument("--precision", choices=("double", "float"), default="double")
-    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=None,
-                   help="Omega_d mode (default filter)")
-    p.add_argument("--disturbance", choices=DISTURBANCE_MODES, default="none")
-    p.add_argument("--duration", type=_positive, default=40.0, help="seconds")
-    p.add_argument("--rate", type=_positive, default=1000.0, help="controller rate, Hz")
+    add_controller_flag(p)
+    p.add_argument("--precision", choices=PRECISIONS, default=ExportOptions.precision,
+                   help="arithmetic type of the compiled controller (default %(default)s)")
+    add_omega_d_flag(p)
+    add_disturbance_flag(p)
+    add_duration_flag(p)
+    add_rate_flag(p)
     p.add_argument("--tolerance", type=_positive, default=None,
-                   help="largest accepted position difference, m (default per precision)")
-    p.add_argument("--out", default=None, help="optional CSV of both trajectories")
+                   help="largest accepted position difference, m (default: per precision, "
+                        "codegen.sil.POSITION_TOLERANCE)")
+    p.add_argument("--out", default=None, help="CSV of both trajectories (default: none written)")
     p.add_argument("--same-loop", action="store_true",
                    help="also fly quadsym.Controller in the same plant loop (separates "
-                        "controller differences from plant evaluation order)")
+                        "controller differences from plant evaluation order; default off)")
     p.set_defaults(func=_sil)

@@ -38,7 +38,8 @@ import numpy as np
 import quadsym
 from quadsym import layout
 from quadsym.controller import QUATERNION_NORM_TOLERANCE, controller_function, controller_split
-from quadsym.params import (CONTROLLER_THETA_NAMES, CONTROLLERS, FILTER_WN_H_MAX, OMEGA_D_MODES, Params,
+from quadsym.params import (CONTROLLER_THETA_NAMES, CONTROLLERS, DEFAULT_CONTROLLER, FILTER_WN_H_MAX,
+                            OMEGA_D_MODES, ControllerConfig, Params,
                             controller_theta)
 
 from . import postprocess
@@ -85,9 +86,9 @@ class ExportError(ValueError):
 
 @dataclass(frozen=True)
 class ExportOptions:
-    controller: str = "ft"
+    controller: str = DEFAULT_CONTROLLER
     precision: str = "double"
-    omega_d: str = "filter"
+    omega_d: str = ControllerConfig.omega_d
     prefix: str = "quadsym"
 
     def __post_init__(self):
@@ -174,8 +175,8 @@ def _params_of(params, controller, omega_d):
     return gains, config, controller_theta(params.vehicle, gains, config)
 
 
-def export_c(out_dir, controller="ft", precision="double", omega_d="filter", prefix="quadsym",
-             params=None, vectors=True):
+def export_c(out_dir, controller=DEFAULT_CONTROLLER, precision="double", omega_d=None,
+             prefix="quadsym", params=None, vectors=True):
     """Generate the C export of one controller step into ``out_dir`` (created).
 
     Parameters
@@ -186,8 +187,9 @@ def export_c(out_dir, controller="ft", precision="double", omega_d="filter", pre
         Finite-time controller (16), (32) or the PD baseline of Remark 3.
     precision : "double" or "float"
         ``<prefix>_real``; a float build uses float arithmetic throughout.
-    omega_d : str
-        Omega_d mode (quadsym.omega_d): "filter", "backward", "exact" or "zero".
+    omega_d : str, optional
+        Omega_d mode (quadsym.omega_d, one of quadsym.params.OMEGA_D_MODES); default
+        ``params.config.omega_d``.
     prefix : str
         C identifier prefixed to every exported symbol and file name.
     params : quadsym.Params, optional
@@ -199,7 +201,9 @@ def export_c(out_dir, controller="ft", precision="double", omega_d="filter", pre
     -------
     Export
     """
-    opts = ExportOptions(controller, precision, omega_d if omega_d is not None else "filter", prefix)
+    if omega_d is None:     # from the params given (their validity is checked below)
+        omega_d = params.config.omega_d if isinstance(params, Params) else ControllerConfig.omega_d
+    opts = ExportOptions(controller, precision, omega_d, prefix)
     gains, config, theta = _params_of(params, opts.controller, opts.omega_d)
     exponents = gains.exponents()
     cname = f"{opts.prefix}_ctrl_casadi"

@@ -7,11 +7,16 @@ handler ``handler(args) -> int``.  So ``quadsym`` never imports ``codegen`` or
 ``analysis``.  A wrong flag or value prints one line and exits with code 2.
 """
 import argparse
+import difflib
+import re
 import sys
 from importlib.metadata import entry_points
 from pathlib import Path
 
-from .params import DISTURBANCE_MODES, OMEGA_D_MODES, ParameterError
+from . import __version__
+from .integrators import INTEGRATORS
+from .params import (CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES, OMEGA_D_MODES,
+                     ControllerConfig, ParameterError, Scenario, describe)
 from .simulation import SimulationError
 
 
@@ -19,9 +24,69 @@ class UsageError(Exception):
     """A command-line value that is well-formed but not acceptable (exit code 2)."""
 
 
+def _format_default(value):
+    if isinstance(value, tuple):
+        return " ".join(_format_default(v) for v in value)
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def param_default(cls, name):
+    """The default of field ``name`` of a parameter dataclass (its one home, quadsym.params)."""
+    return describe(cls, name)[0]
+
+
+def param_help(cls, name, text=None):
+    """Help for a flag that sets ``cls.name``: its meaning, unit and default, from the dataclass.
+
+    ``"controller sample rate (zero-order hold), Hz (default 1000)"``; ``text`` replaces
+    the field's own description.
+    """
+    default, unit, doc = describe(cls, name)
+    unit = "dimensionless" if unit == "1" else unit
+    shown = "Theorem 1's rule" if default is None else _format_default(default)
+    return f"{text or doc}{', ' + unit if unit else ''} (default {shown})".replace("%", "%%")
+
+
+def _close(word, candidates):
+    match = difflib.get_close_matches(word, list(candidates), n=1, cutoff=0.6)
+    return match[0] if match else None
+
+
 class _Parser(argparse.ArgumentParser):
+    """One-line errors (exit code 2) that suggest the nearest flag, command or choice."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        self._argv = list(sys.argv[1:] if args is None else args)
+        return super().parse_known_args(args, namespace)
+
+    def _subcommand_parser(self):
+        """The subcommand's parser named in the command line, or this parser."""
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for token in getattr(self, "_argv", ()):
+                    if token in action.choices:
+                        return action.choices[token]
+        return self
+
+    def _suggestion(self, message):
+        m = re.match(r"unrecognized arguments: (.*)", message)
+        if m:
+            options = [o for a in self._subcommand_parser()._actions for o in a.option_strings]
+            hints = [(tok.split("=")[0], hint) for tok in m.group(1).split()
+                     if tok.startswith("-") and (hint := _close(tok.split("=")[0], options))]
+            if len(hints) == 1:
+                return f" (did you mean {hints[0][1]}?)"
+            return (" (did you mean " + ", ".join(f"{h} for {t}" for t, h in hints) + "?)"
+                    if hints else "")
+        m = re.search(r"invalid choice: '?(.*?)'? \(choose from (.*)\)$", message)
+        if m:
+            hint = _close(m.group(1), [c.strip().strip("'") for c in m.group(2).split(",")])
+            return f" (did you mean {hint!r}?)" if hint else ""
+        return ""
+
     def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        message = " ".join(message.split())
+        self.exit(2, f"{self.prog}: error: {message}{self._suggestion(message)}\n")
 
 
 def positive_float(text):
@@ -47,13 +112,37 @@ def integer_at_least(minimum):
     return parse
 
 
+def add_controller_flag(p, text="finite-time (16)+(32) or the PD baseline of Remark 3"):
+    p.add_argument("--controller", choices=CONTROLLERS, default=DEFAULT_CONTROLLER,
+                   help=f"{text} (default {DEFAULT_CONTROLLER})")
+
+
+def add_omega_d_flag(p):
+    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=param_default(ControllerConfig, "omega_d"),
+                   help=param_help(ControllerConfig, "omega_d"))
+
+
+def add_rate_flag(p):
+    p.add_argument("--rate", type=positive_float, default=param_default(ControllerConfig, "rate_hz"),
+                   help=param_help(ControllerConfig, "rate_hz"))
+
+
+def add_duration_flag(p, text=None):
+    p.add_argument("--duration", type=positive_float, default=param_default(Scenario, "duration"),
+                   help=param_help(Scenario, "duration", text))
+
+
+def add_disturbance_flag(p):
+    p.add_argument("--disturbance", choices=DISTURBANCE_MODES,
+                   default=param_default(Scenario, "disturbance"),
+                   help=param_help(Scenario, "disturbance"))
+
+
 def add_common_flags(p):
     """Flags shared by commands that fly the paper's controllers."""
-    p.add_argument("--controller", choices=("ft", "pd"), default="ft",
-                   help="finite-time (16)+(32) or the PD baseline of Remark 3")
-    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=None,
-                   help="how Omega_d and its derivative are obtained (default: filter)")
-    p.add_argument("--rate", type=positive_float, default=1000.0, help="controller rate, Hz")
+    add_controller_flag(p)
+    add_omega_d_flag(p)
+    add_rate_flag(p)
 
 
 def _simulate(args):
@@ -80,22 +169,26 @@ def _reproduce(args):
 
 def build_parser():
     parser = _Parser(prog="quadsym", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}",
+                        help="print the package version and exit")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("simulate", help="fly the section 4 scenario and write a CSV")
     add_common_flags(p)
-    p.add_argument("--disturbance", choices=DISTURBANCE_MODES, default="none")
-    p.add_argument("--duration", type=positive_float, default=40.0, help="seconds")
-    p.add_argument("--integrator", choices=("rk4", "cvodes"), default="rk4")
-    p.add_argument("--out", required=True, help="CSV file to write")
+    add_disturbance_flag(p)
+    add_duration_flag(p)
+    p.add_argument("--integrator", choices=INTEGRATORS, default=INTEGRATORS[0],
+                   help="plant integrator over each controller period (default %(default)s)")
+    p.add_argument("--out", required=True, help="CSV file to write (required)")
     p.set_defaults(func=_simulate)
 
     p = sub.add_parser("reproduce", help="reproduce section 4: Table 1, Figs 3-5")
-    p.add_argument("--out-dir", required=True)
+    p.add_argument("--out-dir", required=True, help="directory for tables, figures and JSON "
+                                                     "(required)")
     p.add_argument("--band", type=positive_float, default=0.02,
-                   help="convergence band as a fraction of the step size (default 0.02)")
-    p.add_argument("--duration", type=positive_float, default=40.0)
-    p.add_argument("--rate", type=positive_float, default=1000.0, help="controller rate, Hz")
+                   help="convergence band, a fraction of the step size (default %(default)s)")
+    add_duration_flag(p, "simulated time of each run")
+    add_rate_flag(p)
     p.set_defaults(func=_reproduce)
 
     from .campaign import register as register_campaign

@@ -20,8 +20,8 @@ from . import layout, omega_d as omd
 from .attitude_control import attitude_control
 from .desired_attitude import desired_quaternion
 from .model import mixer, mixer_inverse, position_dynamics, quaternion_kinematics
-from .params import (CONTROLLER_THETA_NAMES, ParameterError, Params, Theta,
-                     controller_theta)
+from .params import (CONTROLLER_THETA_NAMES, DEFAULT_CONTROLLER, OMEGA_D_MODES, ControllerConfig,
+                     ParameterError, Params, Theta, controller_theta)
 from .position_control import position_control
 from .powers import sig_floored
 from .quaternion import normalize, quaternion_error
@@ -34,7 +34,8 @@ INPUT_NAMES = ("x", "ref", "mem", "theta")
 OUTPUT_NAMES = ("w", "mem_next", "aux")
 
 
-def controller_expressions(x, ref, mem, th, exponents, omega_d_mode, exact_floor=1e-4):
+def controller_expressions(x, ref, mem, th, exponents, omega_d_mode,
+                           exact_floor=ControllerConfig.exact_floor):
     """Symbolic controller step; returns ``(w, mem_next, aux)`` expressions.
 
     ``th`` is a :class:`Theta` over CONTROLLER_THETA_NAMES; ``exponents`` =
@@ -65,8 +66,8 @@ def controller_expressions(x, ref, mem, th, exponents, omega_d_mode, exact_floor
         W_d, dW_d = omd.exact(q_df, z, field)
         q_trk, mem_next = q_d, ca.vertcat(1.0, q_d, W_d)
     else:
-        raise ParameterError(f"omega_d = {omega_d_mode!r} must be one of {omd.__name__} modes "
-                             "('filter', 'backward', 'exact', 'zero')")
+        raise ParameterError(f"omega_d = {omega_d_mode!r} must be one of {OMEGA_D_MODES} "
+                             f"({omd.__name__})")
 
     e = quaternion_error(q_trk, q)
     tau = attitude_control(e, Om, W_d, dW_d, th.J, th.beta_1, th.beta_2, r2, r3)
@@ -106,8 +107,8 @@ def _step_symbols():
 
 
 @lru_cache(maxsize=None)
-def controller_split(exponents, omega_d_mode="filter", exact_floor=1e-4,
-                     name="quadsym_ctrl_step"):
+def controller_split(exponents, omega_d_mode=ControllerConfig.omega_d,
+                     exact_floor=ControllerConfig.exact_floor, name="quadsym_ctrl_step"):
     """The step as ``(params_fn, step_fn)`` (cached per structure).
 
     ``params_fn(theta[25]) -> phi[P]``: the parameter-only subexpressions of the step
@@ -128,8 +129,8 @@ def controller_split(exponents, omega_d_mode="filter", exact_floor=1e-4,
 
 
 @lru_cache(maxsize=None)
-def controller_function(exponents, omega_d_mode="filter", exact_floor=1e-4,
-                        name="quadsym_ctrl_step"):
+def controller_function(exponents, omega_d_mode=ControllerConfig.omega_d,
+                        exact_floor=ControllerConfig.exact_floor, name="quadsym_ctrl_step"):
     """The CasADi ``Function`` of one controller step (cached per structure).
 
     ``(x[13], ref[3], mem[8], theta[25]) -> (w[4], mem_next[8], aux[NAUX])``: the
@@ -172,7 +173,7 @@ class Controller:
     last step's diagnostics (layout.AUX_NAMES).
     """
 
-    def __init__(self, controller="ft", omega_d=None, params=None):
+    def __init__(self, controller=DEFAULT_CONTROLLER, omega_d=None, params=None):
         params = Params() if params is None else params
         if not isinstance(params, Params):
             raise ParameterError(f"params = {params!r} must be a quadsym.Params")

@@ -58,7 +58,7 @@ def main():
 
     sc = p.scenario
     t0 = time.perf_counter()
-    Reference(omega_d="filter", wn=p.config.filter_wn).simulate(
+    Reference(omega_d=p.config.omega_d, wn=p.config.filter_wn).simulate(
         sc.initial_state(), lambda tt: sc.reference_at(tt)[0], n)
     np_time = time.perf_counter() - t0
 
