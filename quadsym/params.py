@@ -164,8 +164,8 @@ class Gains:
     alpha_1: float = _field(3 / 4, "1", "exponent alpha_1 of (16), in (0, 1); 1 is the PD")
     alpha_2: float = _field(None, "1", "exponent alpha_2 of (16); None: 2 alpha_1/(1 + alpha_1) "
                                        "(Theorem 1)")
-    beta_1: float = _field(6.0, "1", "attitude gain beta_1 of (32)")
-    beta_2: float = _field(5.0, "1/s", "attitude gain beta_2 of (32)")
+    beta_1: float = _field(6.0, "1/s for r = 0", "attitude gain beta_1 of (32)")
+    beta_2: float = _field(5.0, "1/s for r = 0", "attitude gain beta_2 of (32)")
     r: float = _field(-2 / 7, "1", "exponent r of (32) in (-1/2, 0]: r_2 = 1 + r, r_3 = 1 + 2 r")
     psi_d: float = _field(0.0, "rad", "desired yaw (section 3.2 chooses 0)")
     free_alpha_2: bool = _field(False, "", "allow an alpha_2 other than Theorem 1's")

@@ -1,0 +1,124 @@
+"""The command line a person reads: help with defaults and units, --version, suggestions.
+
+Everything runs ``python -m quadsym.cli`` in a subprocess (the path a user takes), except
+the walk over every option of every parser, which reads the parser the command builds.
+"""
+import argparse
+import re
+import subprocess
+import sys
+from importlib.metadata import version
+from pathlib import Path
+
+import pytest
+
+from quadsym.cli import build_parser
+from quadsym.params import ControllerConfig, Gains, Scenario
+
+try:
+    import tomllib
+except ModuleNotFoundError:     # Python 3.10
+    tomllib = None
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Units a numeric option's help may state (or "dimensionless" / a count).
+UNITS = ("Hz", "rad/s", "m/s^2", "m/s", "rad", "N m", "1/s", "kg", ", s ", ", s (", ", m ",
+         ", m (", "dimensionless", "fraction", "count", "seconds")
+COMMANDS = ("simulate", "reproduce", "export-c", "sil", "lyapunov", "linearize")
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "quadsym.cli", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=120)
+
+
+def _subparsers():
+    parser = build_parser()
+    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return parser, action.choices
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_option_has_help_with_its_default_and_unit(command):
+    sub = _subparsers()[1][command]
+    for a in sub._actions:
+        if isinstance(a, (argparse._HelpAction, argparse._VersionAction)):
+            continue
+        flag = a.option_strings[0] if a.option_strings else a.dest
+        assert a.help and a.help is not argparse.SUPPRESS, f"{command} {flag} has no help"
+        text = a.help % {"default": a.default} if "%(default)" in a.help else a.help
+        if a.required:
+            assert "required" in text, (command, flag, text)
+        elif isinstance(a, argparse._StoreTrueAction):
+            assert "default off" in text or "default: plots on" in text, (command, flag, text)
+        else:
+            assert "default" in text, (command, flag, text)
+            if a.default is not None and not a.choices:
+                shown = (" ".join(f"{x:g}" for x in a.default) if isinstance(a.default, tuple)
+                         else f"{a.default:g}" if isinstance(a.default, float) else str(a.default))
+                assert f"default {shown}" in text, (command, flag, text)
+        if a.type in (float,) or getattr(a.type, "__name__", "") == "positive_float":
+            assert any(u in text for u in UNITS), f"{command} {flag}: no unit in {text!r}"
+
+
+def test_help_shows_the_dataclass_defaults_and_units():
+    """`quadsym simulate --help` etc. print the values of quadsym.params, with units."""
+    res = run("simulate", "--help")
+    assert res.returncode == 0, res.stderr
+    text = " ".join(res.stdout.split())
+    rate, dur = ControllerConfig().rate_hz, Scenario().duration
+    assert f"--rate RATE controller sample rate (zero-order hold), Hz (default {rate:g})" in text
+    assert f"--duration DURATION simulated time, s (default {dur:g})" in text
+    assert f"(default {ControllerConfig().omega_d})" in text and "(default none)" in text
+    res = run("lyapunov", "--help")
+    text = " ".join(res.stdout.split())
+    g = Gains()
+    assert "m/s^2 (default " + " ".join(f"{k:g}" for k in g.K_p) + ")" in text
+    assert "m/s^2 (default " + " ".join(f"{k:g}" for k in g.K_d) + ")" in text
+    assert f"attitude gain beta_2 of (32), 1/s for r = 0 (default {g.beta_2:g})" in text
+    assert f"dimensionless (default {g.r:g})" in text
+    # and the paper's numbers themselves (an oracle independent of the dataclass)
+    assert "Hz (default 1000)" in text and "(default 4.2 4.5 4.5)" in text and "(default 0.75)" in text
+
+
+def test_version_is_the_installed_one():
+    res = run("--version")
+    assert res.returncode == 0 and res.stderr == ""
+    assert res.stdout.strip() == f"quadsym {version('quadsym')}"
+    if tomllib is not None:
+        project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+        assert res.stdout.strip() == f"quadsym {project['version']}"
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["simulate", "--ratee", "5", "--out", "x.csv"],
+     "unrecognized arguments: --ratee 5 (did you mean --rate?)"),
+    (["simulate", "--duraton=3", "--out", "x.csv"],
+     "unrecognized arguments: --duraton=3 (did you mean --duration?)"),
+    (["lyapunov", "--K-P", "1", "2", "3", "--out-dir", "d"], "(did you mean --K-p?)"),
+    (["export-c", "--out-dir", "d", "--precison", "float"], "(did you mean --precision?)"),
+    (["simulat", "--out", "x.csv"], "invalid choice: 'simulat'"),
+    (["simulat", "--out", "x.csv"], "(did you mean 'simulate'?)"),
+    (["linearise", "--out-dir", "d"], "(did you mean 'linearize'?)"),
+    (["simulate", "--controller", "fft", "--out", "x.csv"], "(did you mean 'ft'?)"),
+    (["simulate", "--omega-d", "filtr", "--out", "x.csv"], "(did you mean 'filter'?)"),
+    (["simulate", "--disturbance", "torq", "--out", "x.csv"], "(did you mean 'torque'?)"),
+    (["simulate", "--zzz", "--out", "x.csv"], "unrecognized arguments: --zzz"),
+])
+def test_unknown_flag_or_command_suggests_the_nearest_in_one_line(args, needle, tmp_path):
+    res = run(*args, cwd=tmp_path)
+    assert res.returncode == 2, res
+    assert res.stdout == "" and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert needle in res.stderr, res.stderr
+    assert not list(tmp_path.iterdir())           # nothing was written
+    if "--zzz" in args:
+        assert "did you mean" not in res.stderr   # no suggestion when nothing is close
+
+
+def test_bad_flag_values_name_the_flag_in_one_line(tmp_path):
+    res = run("simulate", "--rate", "nan", "--out", "x.csv", cwd=tmp_path)
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
+    assert "argument --rate: 'nan' must be a finite number > 0" in res.stderr
+    res = run("lyapunov", "--K-p", "1", "2", "--out-dir", "d", cwd=tmp_path)
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
+    assert "argument --K-p: expected 3 arguments" in res.stderr
