@@ -4,6 +4,7 @@ The whole horizon is one CasADi call: the closed-loop step (controller then one 
 period) is ``mapaccum``-ed over N samples and, by default, compiled to native code once
 (cached).  Time k h: the controller sees x_k, commands w_k, held for [k h, (k+1) h).
 """
+import math
 import threading
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
@@ -17,7 +18,7 @@ from .controller import controller_function, hoist_parameters
 from .integrators import INTEGRATORS, plant_step_function
 from .params import (CONTROLLER_THETA_NAMES, CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES,
                      OMEGA_D_MODES, ParameterError, Params, Vehicle, controller_theta, plant_theta)
-from .validation import positive, show
+from .validation import show, to_float
 from .quaternion_numpy import quaternion_to_euler as _euler_np
 
 CSV_COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "q0", "q1", "q2", "q3", "wx", "wy", "wz",
@@ -164,6 +165,15 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
     return run
 
 
+def _check_positive(name, value):
+    """A keyword's finite number > 0 as a float (bools, strings, NaN, Inf, 10**400 rejected)."""
+    f = to_float(value)
+    if f is None or not (math.isfinite(f) and f > 0):
+        kind = "" if f is not None else f" (not {type(value).__name__})"
+        raise ParameterError(f"{name} = {show(value)} must be a finite number > 0{kind}")
+    return f
+
+
 def _check_choice(name, value, choices):
     if not (isinstance(value, str) and value in choices):
         raise ParameterError(f"{name} = {show(value)} must be one of {choices}")
@@ -225,8 +235,8 @@ def simulate(controller=DEFAULT_CONTROLLER, disturbance=None, duration=None, rat
         raise ParameterError(f"compiled = {show(compiled)} must be True or False")
     config, scenario = params.config, params.scenario
     if rate_hz is not None:
-        rate_hz = positive("simulate", "rate_hz", rate_hz)    # names the keyword
-    duration = scenario.duration if duration is None else positive("simulate", "duration", duration)
+        rate_hz = _check_positive("rate_hz", rate_hz)
+    duration = scenario.duration if duration is None else _check_positive("duration", duration)
     # a keyword that changes the params replaces that field (and is validated with it)
     kw = {k: v for k, v in (("rate_hz", rate_hz), ("omega_d", omega_d))
           if v is not None and v != getattr(config, k)}

@@ -21,10 +21,11 @@ except ModuleNotFoundError:     # Python 3.10
     tomllib = None
 
 ROOT = Path(__file__).resolve().parents[1]
-#: Units a numeric option's help may state (or "dimensionless" / a count).
-UNITS = ("Hz", "rad/s", "m/s^2", "m/s", "rad", "N m", "1/s", "kg", ", s ", ", s (", ", m ",
-         ", m (", "dimensionless", "fraction", "count", "seconds")
-COMMANDS = ("simulate", "reproduce", "export-c", "sil", "lyapunov", "linearize")
+#: A unit as a numeric option's help states it: ", Hz", ", m/s^2 (default ...)", "seconds"...
+UNIT = re.compile(r", (Hz|rad/s|m/s\^2|m/s|rad|N m|1/s|kg|s|m|dimensionless)(?=[ ;,)]|$)"
+                  r"|\b(seconds|fraction of)\b")
+#: Every subcommand (campaign's parser is quadsym/campaign.py's).
+COMMANDS = ("simulate", "reproduce", "export-c", "sil", "lyapunov", "linearize", "campaign")
 
 
 def run(*args, cwd=None):
@@ -58,7 +59,7 @@ def test_every_option_has_help_with_its_default_and_unit(command):
                          else f"{a.default:g}" if isinstance(a.default, float) else str(a.default))
                 assert f"default {shown}" in text, (command, flag, text)
         if a.type in (float,) or getattr(a.type, "__name__", "") == "positive_float":
-            assert any(u in text for u in UNITS), f"{command} {flag}: no unit in {text!r}"
+            assert UNIT.search(text), f"{command} {flag}: no unit in {text!r}"
 
 
 def test_help_shows_the_dataclass_defaults_and_units():

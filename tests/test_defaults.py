@@ -269,8 +269,9 @@ def test_params_disturbance_is_flown_and_a_keyword_overrides_it():
 
 
 @pytest.mark.parametrize("kw,match", [
-    (dict(rate_hz=True), r"simulate.rate_hz = True must be a real number"),
-    (dict(duration="2"), r"simulate.duration = '2' must be a real number"),
+    (dict(rate_hz=True), r"^rate_hz = True must be a finite number > 0 \(not bool\)$"),
+    (dict(duration="2"), r"^duration = '2' must be a finite number > 0 \(not str\)$"),
+    (dict(duration=10 ** 400), r"^duration = 1000.* must be a finite number > 0$"),
     (dict(duration=1e300), r"duration \* rate_hz = 1e\+303 samples must be <= 5,000,000"),
     (dict(controller=["ft"]), r"controller = \['ft'\] must be one of \('ft', 'pd'\)"),
     (dict(disturbance=1), r"disturbance = 1 must be one of \('none', 'torque', 'accel'\)"),

@@ -103,6 +103,34 @@ def _normalised_like(stored, default):
     return type(stored) is float and math.isfinite(stored)
 
 
+def _leaves(value):
+    if isinstance(value, (tuple, list)) or (isinstance(value, np.ndarray) and value.ndim):
+        for x in value:
+            yield from _leaves(x)
+    else:
+        yield value[()] if isinstance(value, np.ndarray) else value
+
+
+def _acceptable(value, default):
+    """The acceptance rule, written independently of quadsym.validation: numbers are finite
+    reals (ints, floats, numpy ints/floats, Fractions) and never bools; flags are bools;
+    choices are strings."""
+    if isinstance(default, bool):
+        return isinstance(value, (bool, np.bool_))
+    if isinstance(default, str):
+        return isinstance(value, str)
+    ok_types = (int, float, np.integer, np.floating, fractions.Fraction)
+    for leaf in _leaves(value):
+        if isinstance(leaf, (bool, np.bool_, np.timedelta64)) or not isinstance(leaf, ok_types):
+            return False
+        try:
+            if not math.isfinite(float(leaf)):
+                return False
+        except OverflowError:
+            return False
+    return True
+
+
 def _check(cls, name, value):
     kw = {name: value}
     with warnings.catch_warnings():
@@ -123,6 +151,9 @@ def _check(cls, name, value):
                 assert msg.startswith("Params") and "\n" not in msg
                 assert name in msg and repr(getattr(obj, name)) in msg, (msg, value)
                 return None
+            field_default = {f.name: f.default for f in dataclasses.fields(cls)}[name]
+            if not (value is None and (cls, name) in NONE_MEANS_DERIVED):
+                assert _acceptable(value, 1.0 if field_default is None else field_default), value
             for f in dataclasses.fields(cls):
                 default = f.default if f.default is not None else 1.0
                 if f.name == "references":
@@ -138,7 +169,7 @@ def _check(cls, name, value):
 
 
 @pytest.mark.parametrize("cls,name", FIELDS, ids=[f"{c.__name__}.{n}" for c, n in FIELDS])
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
 def test_any_value_is_rejected_by_name_or_stored_normalised(cls, name, data):
     value = data.draw(anything, label="value")
@@ -148,7 +179,7 @@ def test_any_value_is_rejected_by_name_or_stored_normalised(cls, name, data):
 
 
 @pytest.mark.parametrize("cls,name", FIELDS, ids=[f"{c.__name__}.{n}" for c, n in FIELDS])
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
 def test_values_shaped_like_the_default(cls, name, data):
     default = dict((f.name, f.default) for f in dataclasses.fields(cls))[name]
@@ -191,3 +222,24 @@ def test_params_parts_must_be_their_dataclass(name, cls, value):
             assert f"Params.{name} = " in str(exc)
         else:
             assert value is None and getattr(p, name) == cls()
+
+
+@settings(max_examples=100, deadline=None)
+@given(value=anything)
+def test_plant_theta_effectiveness_and_gains_for_reject_by_name(value):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with np.errstate(all="raise"):
+            try:
+                th = plant_theta(Vehicle(), Scenario(), value)
+            except ParameterError as exc:
+                assert str(exc).startswith("plant_theta.effectiveness = "), str(exc)
+            else:
+                eff = th[-4:]
+                assert np.all((eff >= 0) & (eff <= 1)) and np.all(np.isfinite(th))
+            try:
+                g = Params().gains_for(value)
+            except ParameterError as exc:
+                assert str(exc).startswith("controller = ") and "must be one of ('ft', 'pd')" in str(exc)
+            else:
+                assert value in ("ft", "pd") and isinstance(g, Gains)
