@@ -4,7 +4,10 @@
 the entry-point group ``quadsym.commands`` (declared in pyproject.toml): each entry point
 is a function ``register(subparsers)`` that adds its parser and sets ``func`` to a
 handler ``handler(args) -> int``.  So ``quadsym`` never imports ``codegen`` or
-``analysis``.  A wrong flag or value prints one line and exits with code 2.
+``analysis``.  A wrong flag or value prints one line and exits with code 2; an unknown
+flag, command or choice names the nearest one (difflib).  Flags that set a parameter
+take their default, unit and meaning from the dataclass field (:func:`param_help`), so
+the help and the API cannot disagree.
 """
 import argparse
 import difflib

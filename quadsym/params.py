@@ -45,6 +45,8 @@ def _field(default, unit, doc):
 
 def describe(cls, name):
     """``(default, unit, doc)`` of field ``name`` of the parameter dataclass ``cls``."""
+    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+        raise ParameterError(f"describe: cls = {V.show(cls)} must be a parameter dataclass")
     f = {f.name: f for f in dataclasses.fields(cls)}.get(name)
     if f is None:
         raise ParameterError(f"{cls.__name__} has no field {name!r}")
@@ -97,6 +99,7 @@ class Vehicle:
             V.fail(c, "omega_min", raw["omega_min"], "must be >= 0")
         if lo >= hi:
             V.fail(c, "omega_min", raw["omega_min"], f"must be < omega_max = {show['omega_max']}")
+
         def values(*names):
             return ", ".join(f"{n} = {show[n]}" for n in names)
 
