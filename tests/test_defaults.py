@@ -29,11 +29,14 @@ from quadsym.integrators import INTEGRATORS
 from quadsym.params import CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES, OMEGA_D_MODES
 
 ROOT = Path(__file__).resolve().parents[1]
-HOMES = {"quadsym/params.py", "quadsym/integrators.py", "quadsym/validation.py"}
+HOMES = {"quadsym/params.py"}      # not scanned: the home of the defaults
+
 SCANNED = sorted(str(p.relative_to(ROOT)) for d in ("quadsym", "analysis", "codegen", "tests/benchmarks")
                  for p in (ROOT / d).rglob("*.py"))
 CHOICE_LISTS = {"CONTROLLERS": CONTROLLERS, "OMEGA_D_MODES": OMEGA_D_MODES,
                 "DISTURBANCE_MODES": DISTURBANCE_MODES, "INTEGRATORS": INTEGRATORS}
+#: Where a choice list is defined outside params.py (that one definition is not a retyping).
+CHOICE_HOMES = {"INTEGRATORS": "quadsym/integrators.py"}
 ALIASES = {"rate_hz": ("rate",), "omega_d": ("omega_d_mode",)}
 
 
@@ -176,6 +179,8 @@ def default_sites(path, root=ROOT):
         if isinstance(node, (ast.Tuple, ast.List, ast.Set)):
             vals = [_const(e) for e in node.elts]
             for name, choices in CHOICE_LISTS.items():
+                if CHOICE_HOMES.get(name) == path and tuple(vals) == choices:
+                    continue
                 if len(vals) >= 2 and all(isinstance(v, str) for v in vals) and set(vals) == set(choices):
                     sites.append(f"{node.lineno}: the choice list {tuple(vals)!r} (home: {name})")
         elif (isinstance(node, ast.Constant) and isinstance(node.value, str)
