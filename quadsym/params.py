@@ -424,6 +424,13 @@ PLANT_THETA_NAMES = (
 )
 
 
+def _require(fn, **objects):
+    """Raise ParameterError unless each ``name=(value, cls)`` is an instance of ``cls``."""
+    for name, (value, cls) in objects.items():
+        if not isinstance(value, cls):
+            V.fail(fn, name, value, f"must be a quadsym.{cls.__name__}")
+
+
 def _vehicle_vector(v: Vehicle):
     J = v.J_matrix
     return [v.m, v.g, J[0, 0], J[0, 1], J[0, 2], J[1, 1], J[1, 2], J[2, 2], v.b, v.kappa, v.d]
@@ -431,6 +438,8 @@ def _vehicle_vector(v: Vehicle):
 
 def controller_theta(vehicle: Vehicle, gains: Gains, config: ControllerConfig):
     """Run-time controller parameters in the order of :data:`CONTROLLER_THETA_NAMES`."""
+    _require("controller_theta", vehicle=(vehicle, Vehicle), gains=(gains, Gains),
+             config=(config, ControllerConfig))
     vals = _vehicle_vector(vehicle) + [vehicle.omega_min, vehicle.omega_max]
     vals += list(gains.K_p) + list(gains.K_d) + [gains.beta_1, gains.beta_2, gains.psi_d]
     vals += [config.h, config.filter_wn, config.filter_zeta]
@@ -439,6 +448,7 @@ def controller_theta(vehicle: Vehicle, gains: Gains, config: ControllerConfig):
 
 def plant_theta(vehicle: Vehicle, scenario: Scenario, effectiveness=(1.0, 1.0, 1.0, 1.0)):
     """Plant parameters in the order of :data:`PLANT_THETA_NAMES`."""
+    _require("plant_theta", vehicle=(vehicle, Vehicle), scenario=(scenario, Scenario))
     amp = np.array(scenario.disturbance_amplitude)
     torque = amp if scenario.disturbance == "torque" else np.zeros(3)
     accel = amp if scenario.disturbance == "accel" else np.zeros(3)

@@ -163,3 +163,13 @@ def test_alpha_2_has_one_rule_in_gains():
     assert Gains.theorem1_alpha_2(1) == 1.0
     with pytest.raises(ParameterError, match=r"Gains.alpha_1 = 'x' must be a real number"):
         Gains.theorem1_alpha_2("x")
+
+
+def test_theta_builders_reject_what_is_not_their_dataclass():
+    from quadsym.params import controller_theta, plant_theta
+    with pytest.raises(ParameterError, match=r"^controller_theta.gains = None must be a quadsym.Gains$"):
+        controller_theta(Vehicle(), None, ControllerConfig())
+    with pytest.raises(ParameterError, match=r"^plant_theta.scenario = 'section 4' must be a quadsym.Scenario$"):
+        plant_theta(Vehicle(), "section 4")
+    with pytest.raises(ParameterError, match=r"^describe: cls = 3 must be a parameter dataclass$"):
+        __import__("quadsym.params").params.describe(3, "m")
