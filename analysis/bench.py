@@ -7,15 +7,15 @@ threads on separate chunks (ctypes releases the GIL), in two builds of the same 
 Function (built with Omega_d = 0, on which the closed loop does not depend):
 
 * ``simd``: CasADi's generated C of one state in an ``omp simd`` loop over the states
-  (:func:`analysis.simd.simd_function`; 4 or 8 states per instruction), the default;
+  (:func:`analysis.simd_eval.simd_function`; 4 or 8 states per instruction), the default;
 * ``scalar``: the Function ``map``-ed over a chunk and compiled
-  (:class:`quadsym.compile.NativeFunction`).
+  (:class:`quadsym.native.NativeFunction`).
 
 Paths: the chain-rule dV2/dt (:func:`analysis.attitude_lyapunov.fast_check_function`,
 ``--nodes`` per quadrature piece) and the AD reference
 (:func:`~analysis.attitude_lyapunov.check_function`, 8 + 8 nodes).  Prints states per
 second, and how the fast path's verdicts compare with the AD reference.  Not a test: a
-figure to quote (analysis/NOTES.md).
+figure to quote (docs/performance.md).
 """
 import argparse
 import os
@@ -25,12 +25,12 @@ import time
 import casadi as ca
 import numpy as np
 
-from quadsym.compile import NativeFunction
+from quadsym.native import NativeFunction
 from quadsym.params import Gains
 
 from . import attitude_lyapunov as al
 from .lyapunov_checks import sample_attitude
-from .simd import isa, simd_function
+from .simd_eval import isa, simd_function
 
 CHUNK = 16384
 FLAGS = ("-O3", "-march=native", "-ffast-math")

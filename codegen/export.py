@@ -37,9 +37,10 @@ import numpy as np
 
 import quadsym
 from quadsym import layout
-from quadsym.controller import QUATERNION_NORM_TOLERANCE, controller_function, controller_split
-from quadsym.params import (CONTROLLER_THETA_NAMES, CONTROLLERS, DEFAULT_CONTROLLER, FILTER_WN_H_MAX,
-                            OMEGA_D_MODES, ControllerConfig, Params,
+from quadsym.controller import (DEFAULT_BAND, QUATERNION_NORM_TOLERANCE, controller_function,
+                                controller_split)
+from quadsym.params import (ATTITUDE_LAWS, CONTROLLER_THETA_NAMES, CONTROLLERS, DEFAULT_CONTROLLER,
+                            FILTER_WN_H_MAX, OMEGA_D_MODES, ControllerConfig, Params,
                             controller_theta)
 
 from . import postprocess
@@ -90,6 +91,7 @@ class ExportOptions:
     precision: str = "double"
     omega_d: str = ControllerConfig.omega_d
     prefix: str = "quadsym"
+    attitude_law: str = ControllerConfig.attitude_law
 
     def __post_init__(self):
         if self.controller not in CONTROLLERS:
@@ -98,6 +100,8 @@ class ExportOptions:
             raise ExportError(f"precision = {self.precision!r} must be one of {PRECISIONS}")
         if self.omega_d not in OMEGA_D_MODES:
             raise ExportError(f"omega_d = {self.omega_d!r} must be one of {OMEGA_D_MODES}")
+        if self.attitude_law not in ATTITUDE_LAWS:
+            raise ExportError(f"attitude_law = {self.attitude_law!r} must be one of {ATTITUDE_LAWS}")
         if not (isinstance(self.prefix, str) and _C_IDENT.match(self.prefix)
                 and len(self.prefix) <= 40):
             raise ExportError(f"prefix = {self.prefix!r} must be a C identifier "
@@ -158,6 +162,7 @@ def _generate_casadi(functions, precision, name):
     c_src, n_rewrites = postprocess.assume_nonnull_io(c_src)
     if n_rewrites == 0:   # a CasADi that writes its element access differently
         raise ExportError("assume_nonnull_io found no CasADi element accesses to rewrite")
+    c_src, _ = postprocess.explicit_truth_tests(c_src)   # none in some modes (exact, zero)
     if precision == "float":
         c_src = postprocess.to_single_precision(c_src)
         raw_h_f = postprocess.to_single_precision(raw_h)
@@ -166,17 +171,17 @@ def _generate_casadi(functions, precision, name):
     return raw_c, c_src, raw_h_f
 
 
-def _params_of(params, controller, omega_d):
+def _params_of(params, controller, omega_d, attitude_law):
     params = Params() if params is None else params
     if not isinstance(params, Params):
         raise ExportError(f"params = {params!r} must be a quadsym.Params")
     gains = params.gains_for(controller)
-    config = replace(params.config, omega_d=omega_d)
+    config = replace(params.config, omega_d=omega_d, attitude_law=attitude_law)
     return gains, config, controller_theta(params.vehicle, gains, config)
 
 
 def export_c(out_dir, controller=DEFAULT_CONTROLLER, precision="double", omega_d=None,
-             prefix="quadsym", params=None, vectors=True):
+             prefix="quadsym", params=None, vectors=True, attitude_law=None):
     """Generate the C export of one controller step into ``out_dir`` (created).
 
     Parameters
@@ -196,19 +201,27 @@ def export_c(out_dir, controller=DEFAULT_CONTROLLER, precision="double", omega_d
         Values of the struct's defaults (paper's section 4 if omitted).
     vectors : bool
         Also write ``test_vectors.txt`` from the Python reference.
+    attitude_law : str, optional
+        "paper" ((29) + (32) as printed) or "hybrid" (invariant to the sign of the measured
+        quaternion, quadsym.attitude_law); default ``params.config.attitude_law``.
 
     Returns
     -------
     Export
     """
+    config0 = params.config if isinstance(params, Params) else ControllerConfig()
     if omega_d is None:     # from the params given (their validity is checked below)
-        omega_d = params.config.omega_d if isinstance(params, Params) else ControllerConfig.omega_d
-    opts = ExportOptions(controller, precision, omega_d, prefix)
-    gains, config, theta = _params_of(params, opts.controller, opts.omega_d)
+        omega_d = config0.omega_d
+    if attitude_law is None:
+        attitude_law = config0.attitude_law
+    opts = ExportOptions(controller, precision, omega_d, prefix, attitude_law)
+    gains, config, theta = _params_of(params, opts.controller, opts.omega_d, opts.attitude_law)
     exponents = gains.exponents()
     cname = f"{opts.prefix}_ctrl_casadi"
-    f = controller_function(exponents, opts.omega_d, config.exact_floor, name=cname)
-    params_fn, step_fn = controller_split(exponents, opts.omega_d, config.exact_floor, name=cname)
+    law = dict(attitude_law=opts.attitude_law, hysteresis_band=config.hysteresis_band)
+    f = controller_function(exponents, opts.omega_d, config.exact_floor, name=cname, **law)
+    params_fn, step_fn = controller_split(exponents, opts.omega_d, config.exact_floor, name=cname,
+                                          **law)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
 
@@ -236,6 +249,7 @@ def export_c(out_dir, controller=DEFAULT_CONTROLLER, precision="double", omega_d
         "codegen_options": codegen_options(opts.precision),
         "exponents": list(exponents),
         "exact_floor": config.exact_floor,
+        "hysteresis_band": config.hysteresis_band,
         "quaternion_norm_tolerance": QUATERNION_NORM_TOLERANCE,
         "theta": {n: float(v) for n, v in zip(CONTROLLER_THETA_NAMES, theta)},
         "model_sha256": model_sha,
@@ -276,7 +290,8 @@ def load_export(out_dir):
     inputs = man["inputs"]
     theta = np.array([inputs["theta"][n] for n in CONTROLLER_THETA_NAMES])
     f = controller_function(tuple(inputs["exponents"]), opts.omega_d, inputs["exact_floor"],
-                            name=man["function"]["name"])
+                            name=man["function"]["name"], attitude_law=opts.attitude_law,
+                            hysteresis_band=inputs.get("hysteresis_band", DEFAULT_BAND))
     return Export(out_dir, opts, man, theta, f)
 
 

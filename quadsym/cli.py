@@ -18,8 +18,8 @@ from pathlib import Path
 
 from . import __version__
 from .integrators import INTEGRATORS
-from .params import (CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES, OMEGA_D_MODES,
-                     ControllerConfig, ParameterError, Scenario, describe)
+from .params import (ATTITUDE_LAWS, CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES,
+                     OMEGA_D_MODES, ControllerConfig, ParameterError, Params, Scenario, describe)
 from .simulation import SimulationError
 
 
@@ -153,9 +153,10 @@ def _simulate(args):
     parent = Path(args.out).resolve().parent
     if not parent.is_dir():
         raise UsageError(f"--out {args.out}: directory {parent} does not exist")
+    params = Params(config=ControllerConfig(attitude_law=args.attitude_law))
     tr = simulate(controller=args.controller, disturbance=args.disturbance,
                   duration=args.duration, rate_hz=args.rate, omega_d=args.omega_d,
-                  integrator=args.integrator)
+                  integrator=args.integrator, params=params)
     tr.to_csv(args.out)
     e = tr.p[-1] - tr.ref[-1]
     print(f"wrote {args.out}: {tr.t.size} samples, final position error "
@@ -182,6 +183,9 @@ def build_parser():
     add_duration_flag(p)
     p.add_argument("--integrator", choices=INTEGRATORS, default=INTEGRATORS[0],
                    help="plant integrator over each controller period (default %(default)s)")
+    p.add_argument("--attitude-law", choices=ATTITUDE_LAWS,
+                   default=param_default(ControllerConfig, "attitude_law"),
+                   help=param_help(ControllerConfig, "attitude_law"))
     p.add_argument("--out", required=True, help="CSV file to write (required)")
     p.set_defaults(func=_simulate)
 

@@ -1,7 +1,8 @@
 """Fixed orders of every vector that crosses a function boundary.
 
 One place, one constant each: the simulator, the controller, the C export and the
-analysis all index through these names, and ``tests/test_layout.py`` pins them.
+analysis all index through these names, and ``tests/test_structure.py``
+(``test_state_order_is_pinned``) pins them.
 
 State (13): ``p`` position in the inertial NED frame (m), ``v`` its rate (m/s),
 ``q`` the attitude quaternion, scalar first, body -> inertial (eq. 4), and
@@ -21,9 +22,11 @@ NREF = len(REF_NAMES)
 ROTOR_NAMES = ("w1", "w2", "w3", "w4")
 NU = len(ROTOR_NAMES)
 
-#: Controller memory: [initialised flag, a quaternion (4), an angular rate (3)].
-#: Its meaning depends on the Omega_d mode (see ``quadsym.omega_d``).
-MEM_NAMES = ("init", "mq0", "mq1", "mq2", "mq3", "mw1", "mw2", "mw3")
+#: Controller memory: [initialised flag, a quaternion (4), an angular rate (3)] of the
+#: Omega_d mode (see ``quadsym.omega_d``), then the hybrid attitude law's lifted, signed
+#: measured quaternion zeta (``quadsym.attitude_law``; 0 = no previous sample, and always
+#: 0 under the paper's law).  All zeros is the reset state.
+MEM_NAMES = ("init", "mq0", "mq1", "mq2", "mq3", "mw1", "mw2", "mw3", "zq0", "zq1", "zq2", "zq3")
 NMEM = len(MEM_NAMES)
 
 #: Diagnostic outputs of one controller step, in order.

@@ -32,6 +32,8 @@ CONTROLLERS = ("ft", "pd")
 DEFAULT_CONTROLLER = CONTROLLERS[0]
 #: How Omega_d and its derivative are obtained (quadsym.omega_d).
 OMEGA_D_MODES = ("filter", "backward", "exact", "plant", "zero")
+#: Quaternion errors fed to (32) (quadsym.attitude_law): (29) as printed, or sign-invariant.
+ATTITUDE_LAWS = ("paper", "hybrid")
 #: Section 4.2's d(t): absent, as a torque (N m), or as an angular acceleration (rad/s^2).
 DISTURBANCE_MODES = ("none", "torque", "accel")
 #: Largest filter_wn * h (rad) for which the discrete command filter is accurate.
@@ -242,12 +244,19 @@ class ControllerConfig:
     filter_zeta: float = _field(1.0, "1", "damping ratio of the attitude command filter")
     exact_floor: float = _field(1e-4, "m, m/s", "|x| floor inside sig^a where its derivative is "
                                                 "taken (Omega_d modes exact, plant)")
+    attitude_law: str = _field("paper", "", "quaternion error fed to (32): 'paper' = (29) as "
+                                            "printed, 'hybrid' = invariant to the sign of the "
+                                            "measured quaternion (docs/attitude_law.md)")
+    hysteresis_band: float = _field(0.1, "1", "band delta on e0 of the hybrid law, in (0, 1)")
 
     def __post_init__(self):
         c = "ControllerConfig"
         raw = _validate(self, dict(rate_hz=V.positive, filter_wn=V.positive,
-                                   filter_zeta=V.positive, exact_floor=V.positive))
+                                   filter_zeta=V.positive, exact_floor=V.positive,
+                                   hysteresis_band=V.real))
         object.__setattr__(self, "omega_d", V.choice(c, "omega_d", self.omega_d, OMEGA_D_MODES))
+        object.__setattr__(self, "attitude_law",
+                           V.choice(c, "attitude_law", self.attitude_law, ATTITUDE_LAWS))
         V.finite_result(c, f"rate_hz = {V.show(raw['rate_hz'])}: the period h = 1/rate_hz",
                         1 / self.rate_hz)
         if not self.filter_wn / self.rate_hz <= FILTER_WN_H_MAX:
@@ -261,6 +270,10 @@ class ControllerConfig:
         V.finite_result(c, f"filter_zeta = {V.show(raw['filter_zeta'])}, filter_wn = "
                            f"{V.show(raw['filter_wn'])}: "
                            "2 filter_zeta filter_wn", 2 * zeta * wn)
+        if not 0.0 < self.hysteresis_band < 1.0:
+            V.fail(c, "hysteresis_band", raw["hysteresis_band"],
+                   "must be in (0, 1) (the hybrid law's band delta on e0; Mayhew, Sanfelice & "
+                   "Teel 2011)")
 
     @property
     def h(self):
@@ -493,7 +506,7 @@ class Theta:
 
 __all__ = [
     "ParameterError", "Vehicle", "Gains", "ControllerConfig", "Scenario", "Params",
-    "CONTROLLERS", "DEFAULT_CONTROLLER", "OMEGA_D_MODES", "DISTURBANCE_MODES", "FILTER_WN_H_MAX",
-    "CONTROLLER_THETA_NAMES", "PLANT_THETA_NAMES", "controller_theta", "plant_theta", "Theta",
-    "describe",
+    "CONTROLLERS", "DEFAULT_CONTROLLER", "OMEGA_D_MODES", "ATTITUDE_LAWS", "DISTURBANCE_MODES",
+    "FILTER_WN_H_MAX", "CONTROLLER_THETA_NAMES", "PLANT_THETA_NAMES", "controller_theta",
+    "plant_theta", "Theta", "describe",
 ]

@@ -13,7 +13,8 @@ import casadi as ca
 import numpy as np
 
 from . import layout
-from .compile import NativeFunction
+from . import native
+from .native import NativeFunction
 from .controller import controller_function, hoist_parameters
 from .integrators import INTEGRATORS, plant_step_function
 from .params import (CONTROLLER_THETA_NAMES, CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES,
@@ -75,9 +76,11 @@ class Trajectory:
 
     @property
     def n_clipped(self):
+        """(N,) number of rotors whose omega^2 was clipped at each sample."""
         return self.aux[:, layout.aux_index("n_clipped")]
 
     def aux_column(self, name):
+        """(N,) the diagnostic ``name`` of :data:`quadsym.layout.AUX_NAMES`."""
         return self.aux[:, layout.aux_index(name)]
 
     def table(self):
@@ -93,7 +96,7 @@ class Trajectory:
 
 @lru_cache(maxsize=None)
 def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
-                     with_disturbance=True):
+                     with_disturbance=True, attitude_law="paper", hysteresis_band=None):
     """``(cl_step, cl_params)``: one closed-loop period split at the parameters.
 
     ``cl_params(theta_c, theta_p) -> phi`` holds every parameter-only subexpression of the
@@ -101,8 +104,10 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
     ``cl_step(x, mem, t, ref, phi) -> (x_next, mem_next, y)``, y = [w; aux], the rest,
     so a run evaluates cos(psi_d/2), beta_1^(1/r_2), J^-1 ... once, not every sample.
     (With CVODES the plant is an MX integrator: phi is then just [theta_c; theta_p].)
+    ``attitude_law``, ``hysteresis_band``: see :func:`quadsym.controller.controller_function`.
     """
-    ctrl = controller_function(exponents, omega_d_mode, exact_floor)
+    ctrl = controller_function(exponents, omega_d_mode, exact_floor, attitude_law=attitude_law,
+                               **({} if hysteresis_band is None else {"hysteresis_band": hysteresis_band}))
     plant = plant_step_function(integrator, substeps, h_cvodes, with_disturbance)
     Sym = ca.SX if integrator == "rk4" else ca.MX
     x = Sym.sym("x", layout.NX)
@@ -129,23 +134,52 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
     return cl_step, cl_params
 
 
+def horizon_key(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
+                with_disturbance=True, attitude_law="paper", hysteresis_band=None):
+    """What determines the generated code of a compiled horizon (the cache key of its build)."""
+    return dict(kind="closed_loop_horizon", n=int(n), exponents=list(exponents),
+                omega_d=omega_d_mode, exact_floor=float(exact_floor), integrator=integrator,
+                substeps=int(substeps), with_disturbance=bool(with_disturbance),
+                attitude_law=attitude_law,
+                hysteresis_band=None if hysteresis_band is None else float(hysteresis_band),
+                mapaccum_base=MAPACCUM_BASE, builders=native.source_version("quadsym"))
+
+
+def horizon_job(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
+                with_disturbance=True, attitude_law="paper", hysteresis_band=None):
+    """The :func:`quadsym.native.build` job of a compiled horizon; the mapaccum graph and its
+    C are made only if the build is not cached."""
+    key = horizon_key(n, exponents, omega_d_mode, exact_floor, integrator, substeps,
+                      with_disturbance, attitude_law, hysteresis_band)
+
+    def make():
+        step, _ = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
+                                   None, with_disturbance, attitude_law, hysteresis_band)
+        return step.mapaccum("closed_loop", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
+    return dict(stem="closed_loop", key=key,
+                **NativeFunction.job("closed_loop", key, make, flags=COMPILE_FLAGS))
+
+
 @lru_cache(maxsize=16)   # each entry holds a loaded library and n-sized parameter tiles
 def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
-                     h_cvodes=None, compiled=True, with_disturbance=True):
+                     h_cvodes=None, compiled=True, with_disturbance=True, attitude_law="paper",
+                     hysteresis_band=None):
     """The closed loop over ``n`` samples as one CasADi Function (mapaccum).
 
     Returns ``run(x0, mem0, t (n,), ref (n, 3), theta_c, theta_p, X) -> Y`` that writes
     X (n, 13) = x_1 .. x_n into the given array and returns Y (n, 4 + NAUX); the memory
     history is not kept.  The parameter-only part ``phi`` is evaluated once per run.
     Compiled: the generated C of the mapaccum is called through ctypes on numpy buffers
-    (:class:`NativeFunction`); otherwise CasADi's virtual machine evaluates the same
-    Function.
+    (:class:`quadsym.native.NativeFunction`), built only if the cache (keyed on
+    :func:`horizon_key`) does not hold it; otherwise CasADi's virtual machine evaluates
+    the same Function.
     """
     step, params = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
-                                    h_cvodes, with_disturbance)
-    F = step.mapaccum("closed_loop", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
+                                    h_cvodes, with_disturbance, attitude_law, hysteresis_band)
     if compiled and integrator == "rk4":
-        native = NativeFunction(F, flags=COMPILE_FLAGS)
+        job = horizon_job(n, exponents, omega_d_mode, exact_floor, integrator, substeps,
+                          with_disturbance, attitude_law, hysteresis_band)
+        native_fn = NativeFunction(None, _build=native.build(**job))
         tiled = threading.local()   # phi repeated n times (mapaccum maps it)
 
         def run(x0, mem0, t, ref, thc, thp, X):
@@ -156,8 +190,10 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
                     tiled.phi = np.empty((n, phi.size))
                     tiled.mem = np.empty((n, layout.NMEM))   # memory history, discarded
                 tiled.phi[:], tiled.th = phi, th
-            return native(x0, mem0, t, ref, tiled.phi, out=[X, tiled.mem, None])[2]
+            return native_fn(x0, mem0, t, ref, tiled.phi, out=[X, tiled.mem, None])[2]
     else:
+        F = step.mapaccum("closed_loop", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
+
         def run(x0, mem0, t, ref, thc, thp, X):
             Xc, _, Y = F(x0, mem0, t[None, :], ref.T, params(thc, thp))
             X[:] = np.array(Xc).T
@@ -179,46 +215,10 @@ def _check_choice(name, value, choices):
         raise ParameterError(f"{name} = {show(value)} must be one of {choices}")
 
 
-def simulate(controller=DEFAULT_CONTROLLER, disturbance=None, duration=None, rate_hz=None,
-             omega_d=None, params=None, integrator=INTEGRATORS[0], substeps=1, compiled=True,
-             plant_vehicle=None, effectiveness=(1.0, 1.0, 1.0, 1.0)):
-    """Fly the section 4 scenario (or ``params.scenario``) in closed loop.
-
-    Every keyword left at None is taken from ``params`` (default: the paper's
-    :class:`quadsym.Params`); a keyword given overrides it.
-
-    Parameters
-    ----------
-    controller : "ft" or "pd"
-        Finite-time controller (16), (32) or the PD baseline of Remark 3.
-    disturbance : "none", "torque" or "accel", optional
-        Section 4.2's d(t) as a torque in N m (as printed) or as an angular
-        acceleration in rad/s^2 (i.e. the torque J d(t)); default
-        ``params.scenario.disturbance``.
-    duration : float, optional
-        Seconds simulated (N = round(duration * rate_hz) samples); default
-        ``params.scenario.duration``.
-    rate_hz : float, optional
-        Controller rate (Hz); the plant is integrated over each period with ZOH inputs;
-        default ``params.config.rate_hz``.
-    omega_d : str, optional
-        How Omega_d and its derivative are obtained (quadsym.omega_d); default
-        ``params.config.omega_d``.
-    params : quadsym.Params, optional
-    integrator : "rk4" or "cvodes"
-    substeps : int
-        RK4 steps per controller period.
-    compiled : bool
-        Compile the horizon function to native code (needs a C compiler; cached).
-    plant_vehicle : quadsym.Vehicle, optional
-        The true vehicle, if it differs from the controller's nominal ``params.vehicle``.
-    effectiveness : 4 floats in [0, 1]
-        Rotor loss of effectiveness in the plant.
-
-    Returns
-    -------
-    Trajectory
-    """
+def _plan(controller, disturbance, duration, rate_hz, omega_d, params, integrator, substeps,
+          compiled, plant_vehicle, effectiveness):
+    """Validate :func:`simulate`'s arguments (None = from ``params``); the run's grid,
+    parameters and horizon."""
     params = Params() if params is None else params
     if not isinstance(params, Params):
         raise ParameterError(f"params = {show(params)} must be a quadsym.Params")
@@ -260,9 +260,87 @@ def simulate(controller=DEFAULT_CONTROLLER, disturbance=None, duration=None, rat
     ref = scenario.reference_at(t)
     thc = controller_theta(params.vehicle, gains, config)
     thp = plant_theta(plant_vehicle, scenario, effectiveness)
-    F = horizon_function(n, gains.exponents(), config.omega_d, config.exact_floor, integrator,
-                         substeps, h if integrator == "cvodes" else None, compiled,
-                         scenario.disturbance != "none")
+    horizon = (n, gains.exponents(), config.omega_d, config.exact_floor, integrator, substeps,
+               h if integrator == "cvodes" else None, compiled, scenario.disturbance != "none",
+               config.attitude_law, config.hysteresis_band)
+    return dict(n=n, t=t, ref=ref, thc=thc, thp=thp, config=config, scenario=scenario,
+                duration=duration, horizon=horizon)
+
+
+def prebuild(runs, workers=None):
+    """Build the compiled horizons of several :func:`simulate` calls at once, in parallel.
+
+    ``runs`` is a list of dicts of :func:`simulate` keyword arguments.  Builds already
+    cached cost a lookup; the missing ones are made on ``workers`` processes (default: the
+    CPU count), so a command that flies many configurations compiles them side by side.
+    Returns the number of builds that were missing.
+    """
+    import inspect
+    defaults = {k: v.default for k, v in inspect.signature(simulate).parameters.items()}
+    specs = []
+    for kw in runs:
+        unknown = set(kw) - set(defaults)
+        if unknown:
+            raise ParameterError(f"prebuild: unknown simulate() arguments {sorted(unknown)}")
+        n, exponents, mode, floor, integrator, substeps, _, compiled, dist, law, band = _plan(
+            **dict(defaults, **kw))["horizon"]
+        if compiled and integrator == "rk4":
+            spec = ("quadsym.simulation:horizon_job",
+                    dict(n=n, exponents=tuple(exponents), omega_d_mode=mode, exact_floor=floor,
+                         integrator=integrator, substeps=substeps, with_disturbance=dist,
+                         attitude_law=law, hysteresis_band=band))
+            if spec not in specs:
+                specs.append(spec)
+    return native.build_parallel(specs, workers)
+
+
+def simulate(controller=DEFAULT_CONTROLLER, disturbance=None, duration=None, rate_hz=None,
+             omega_d=None, params=None, integrator=INTEGRATORS[0], substeps=1, compiled=True,
+             plant_vehicle=None, effectiveness=(1.0, 1.0, 1.0, 1.0)):
+    """Fly the section 4 scenario (or ``params.scenario``) in closed loop.
+
+    Every keyword left at None is taken from ``params`` (default: the paper's
+    :class:`quadsym.Params`); a keyword given overrides it.
+
+    Parameters
+    ----------
+    controller : "ft" or "pd"
+        Finite-time controller (16), (32) or the PD baseline of Remark 3.
+    disturbance : "none", "torque" or "accel", optional
+        Section 4.2's d(t) as a torque in N m (as printed) or as an angular
+        acceleration in rad/s^2 (i.e. the torque J d(t)); default
+        ``params.scenario.disturbance``.
+    duration : float, optional
+        Seconds simulated (N = round(duration * rate_hz) samples); default
+        ``params.scenario.duration``.
+    rate_hz : float, optional
+        Controller rate (Hz); the plant is integrated over each period with ZOH inputs;
+        default ``params.config.rate_hz``.
+    omega_d : str, optional
+        How Omega_d and its derivative are obtained (quadsym.omega_d); default
+        ``params.config.omega_d``.
+    params : quadsym.Params, optional
+        The attitude law (the paper's, or the sign-invariant hybrid one) is
+        ``params.config.attitude_law`` (quadsym.attitude_law).
+    integrator : "rk4" or "cvodes"
+    substeps : int
+        RK4 steps per controller period.
+    compiled : bool
+        Compile the horizon function to native code (needs a C compiler; cached).
+    plant_vehicle : quadsym.Vehicle, optional
+        The true vehicle, if it differs from the controller's nominal ``params.vehicle``.
+    effectiveness : 4 floats in [0, 1]
+        Rotor loss of effectiveness in the plant.
+
+    Returns
+    -------
+    Trajectory
+    """
+    plan = _plan(controller, disturbance, duration, rate_hz, omega_d, params, integrator,
+                 substeps, compiled, plant_vehicle, effectiveness)
+    n, t, ref, thc, thp = (plan[k] for k in ("n", "t", "ref", "thc", "thp"))
+    config, scenario, duration = plan["config"], plan["scenario"], plan["duration"]
+    F = horizon_function(*plan["horizon"])
     x_all = np.empty((n + 1, layout.NX))      # x_0 .. x_n; the run writes x_1 .. x_n
     x_all[0] = scenario.initial_state()
     try:
@@ -286,5 +364,6 @@ def simulate(controller=DEFAULT_CONTROLLER, disturbance=None, duration=None, rat
         T_cmd=aux[:, ai("T_d")], tau_cmd=aux[:, ai("tau1_cmd"):ai("tau3_cmd") + 1], ref=ref, aux=aux,
         meta=dict(controller=controller, disturbance=scenario.disturbance,
                   duration=duration, rate_hz=config.rate_hz, omega_d=config.omega_d,
+                  attitude_law=config.attitude_law,
                   integrator=integrator,
                   substeps=substeps, x_final=x_all[-1].copy()))
