@@ -39,7 +39,8 @@ import quadsym
 from quadsym import layout
 from quadsym.controller import (DEFAULT_BAND, QUATERNION_NORM_TOLERANCE, controller_function,
                                 controller_split)
-from quadsym.params import (ATTITUDE_LAWS, CONTROLLER_THETA_NAMES, CONTROLLERS, FILTER_WN_H_MAX, OMEGA_D_MODES, Params,
+from quadsym.params import (ATTITUDE_LAWS, CONTROLLER_THETA_NAMES, CONTROLLERS, DEFAULT_CONTROLLER,
+                            FILTER_WN_H_MAX, OMEGA_D_MODES, ControllerConfig, Params,
                             controller_theta)
 
 from . import postprocess
@@ -86,11 +87,11 @@ class ExportError(ValueError):
 
 @dataclass(frozen=True)
 class ExportOptions:
-    controller: str = "ft"
+    controller: str = DEFAULT_CONTROLLER
     precision: str = "double"
-    omega_d: str = "filter"
+    omega_d: str = ControllerConfig.omega_d
     prefix: str = "quadsym"
-    attitude_law: str = "paper"
+    attitude_law: str = ControllerConfig.attitude_law
 
     def __post_init__(self):
         if self.controller not in CONTROLLERS:
@@ -179,8 +180,8 @@ def _params_of(params, controller, omega_d, attitude_law):
     return gains, config, controller_theta(params.vehicle, gains, config)
 
 
-def export_c(out_dir, controller="ft", precision="double", omega_d="filter", prefix="quadsym",
-             params=None, vectors=True, attitude_law=None):
+def export_c(out_dir, controller=DEFAULT_CONTROLLER, precision="double", omega_d=None,
+             prefix="quadsym", params=None, vectors=True, attitude_law=None):
     """Generate the C export of one controller step into ``out_dir`` (created).
 
     Parameters
@@ -191,8 +192,9 @@ def export_c(out_dir, controller="ft", precision="double", omega_d="filter", pre
         Finite-time controller (16), (32) or the PD baseline of Remark 3.
     precision : "double" or "float"
         ``<prefix>_real``; a float build uses float arithmetic throughout.
-    omega_d : str
-        Omega_d mode (quadsym.omega_d): "filter", "backward", "exact" or "zero".
+    omega_d : str, optional
+        Omega_d mode (quadsym.omega_d, one of quadsym.params.OMEGA_D_MODES); default
+        ``params.config.omega_d``.
     prefix : str
         C identifier prefixed to every exported symbol and file name.
     params : quadsym.Params, optional
@@ -207,10 +209,12 @@ def export_c(out_dir, controller="ft", precision="double", omega_d="filter", pre
     -------
     Export
     """
+    config0 = params.config if isinstance(params, Params) else ControllerConfig()
+    if omega_d is None:     # from the params given (their validity is checked below)
+        omega_d = config0.omega_d
     if attitude_law is None:
-        attitude_law = (Params() if params is None else params).config.attitude_law
-    opts = ExportOptions(controller, precision, omega_d if omega_d is not None else "filter", prefix,
-                         attitude_law)
+        attitude_law = config0.attitude_law
+    opts = ExportOptions(controller, precision, omega_d, prefix, attitude_law)
     gains, config, theta = _params_of(params, opts.controller, opts.omega_d, opts.attitude_law)
     exponents = gains.exponents()
     cname = f"{opts.prefix}_ctrl_casadi"

@@ -22,8 +22,8 @@ from .attitude_control import attitude_control
 from .attitude_law import attitude_error
 from .desired_attitude import desired_quaternion
 from .model import mixer, mixer_inverse, position_dynamics, quaternion_kinematics
-from .params import (CONTROLLER_THETA_NAMES, ControllerConfig, ParameterError, Params, Theta,
-                     controller_theta)
+from .params import (CONTROLLER_THETA_NAMES, DEFAULT_CONTROLLER, OMEGA_D_MODES, ControllerConfig,
+                     ParameterError, Params, Theta, controller_theta)
 from .position_control import position_control
 from .powers import sig_floored
 from .quaternion import normalize
@@ -40,8 +40,9 @@ OUTPUT_NAMES = ("w", "mem_next", "aux")
 DEFAULT_BAND = ControllerConfig.hysteresis_band
 
 
-def controller_expressions(x, ref, mem, th, exponents, omega_d_mode, exact_floor=1e-4,
-                           attitude_law="paper", hysteresis_band=DEFAULT_BAND):
+def controller_expressions(x, ref, mem, th, exponents, omega_d_mode,
+                           exact_floor=ControllerConfig.exact_floor,
+                           attitude_law=ControllerConfig.attitude_law, hysteresis_band=DEFAULT_BAND):
     """Symbolic controller step; returns ``(w, mem_next, aux)`` expressions.
 
     ``th`` is a :class:`Theta` over CONTROLLER_THETA_NAMES; ``exponents`` =
@@ -75,8 +76,8 @@ def controller_expressions(x, ref, mem, th, exponents, omega_d_mode, exact_floor
         W_d, dW_d = omd.exact(q_df, z, field)
         q_trk, mem_next = q_d, ca.vertcat(1.0, q_d, W_d)
     else:
-        raise ParameterError(f"omega_d = {omega_d_mode!r} must be one of {omd.__name__} modes "
-                             "('filter', 'backward', 'exact', 'zero')")
+        raise ParameterError(f"omega_d = {omega_d_mode!r} must be one of {OMEGA_D_MODES} "
+                             f"({omd.__name__})")
 
     e, zeta_next = attitude_error(attitude_law, q_trk, q, mem_zeta, hysteresis_band)
     mem_next = ca.vertcat(mem_next, zeta_next)
@@ -117,8 +118,9 @@ def _step_symbols():
 
 
 @lru_cache(maxsize=None)
-def controller_split(exponents, omega_d_mode="filter", exact_floor=1e-4,
-                     name="quadsym_ctrl_step", attitude_law="paper", hysteresis_band=DEFAULT_BAND):
+def controller_split(exponents, omega_d_mode=ControllerConfig.omega_d,
+                     exact_floor=ControllerConfig.exact_floor, name="quadsym_ctrl_step",
+                     attitude_law=ControllerConfig.attitude_law, hysteresis_band=DEFAULT_BAND):
     """The step as ``(params_fn, step_fn)`` (cached per structure).
 
     ``params_fn(theta[25]) -> phi[P]``: the parameter-only subexpressions of the step
@@ -140,9 +142,9 @@ def controller_split(exponents, omega_d_mode="filter", exact_floor=1e-4,
 
 
 @lru_cache(maxsize=None)
-def controller_function(exponents, omega_d_mode="filter", exact_floor=1e-4,
-                        name="quadsym_ctrl_step", attitude_law="paper",
-                        hysteresis_band=DEFAULT_BAND):
+def controller_function(exponents, omega_d_mode=ControllerConfig.omega_d,
+                        exact_floor=ControllerConfig.exact_floor, name="quadsym_ctrl_step",
+                        attitude_law=ControllerConfig.attitude_law, hysteresis_band=DEFAULT_BAND):
     """The CasADi ``Function`` of one controller step (cached per structure).
 
     ``(x[13], ref[3], mem[NMEM], theta[25]) -> (w[4], mem_next[NMEM], aux[NAUX])``: the
@@ -189,7 +191,7 @@ class Controller:
     last step's diagnostics (layout.AUX_NAMES).
     """
 
-    def __init__(self, controller="ft", omega_d=None, params=None):
+    def __init__(self, controller=DEFAULT_CONTROLLER, omega_d=None, params=None):
         params = Params() if params is None else params
         if not isinstance(params, Params):
             raise ParameterError(f"params = {params!r} must be a quadsym.Params")
