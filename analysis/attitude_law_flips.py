@@ -32,7 +32,7 @@ from quadsym import layout
 from quadsym.native import compile_function
 from quadsym.controller import controller_function
 from quadsym.integrators import plant_step_function
-from quadsym.params import (ATTITUDE_LAWS, CONTROLLER_THETA_NAMES, ControllerConfig, Params,
+from quadsym.params import (ATTITUDE_LAWS, CONTROLLERS, CONTROLLER_THETA_NAMES, ControllerConfig, Params,
                             controller_theta, plant_theta)
 
 PATTERNS = ("none", "alternate", "resets", "random", "canonical")
@@ -161,7 +161,7 @@ def fly(controller, law, q0, pattern, seed=0, duration=DURATION, rate_hz=RATE_HZ
                 final_angle_rad=float(ang[-1]), settle_s=settle)
 
 
-def campaign(controllers=("ft", "pd"), laws=ATTITUDE_LAWS, patterns=PATTERNS, n_random=8, seed=0,
+def campaign(controllers=CONTROLLERS, laws=ATTITUDE_LAWS, patterns=PATTERNS, n_random=8, seed=0,
              duration=DURATION):
     """Every (controller, law, pattern) over :func:`initial_attitudes`; list of row dicts."""
     labels, qs = initial_attitudes(n_random, seed)

@@ -37,7 +37,7 @@ import numpy as np
 
 from quadsym.attitude_control import attitude_control, error_dynamics
 from quadsym.attitude_law import attitude_error
-from quadsym.params import ControllerConfig, Params, Scenario, Vehicle
+from quadsym.params import ControllerConfig, Gains, Params, Scenario, Vehicle
 from quadsym.powers import sig
 from quadsym.quaternion import error_rotation
 
@@ -145,8 +145,9 @@ def jump_changes(n, rng, beta_1, r, delta, omega_box=5.0):
                 omega_box_rad_s=omega_box)
 
 
-def lemma2_hybrid(label, q0, law, beta_1=6.0, beta_2=5.0, r=-2 / 7, duration=10.0,
-                  threshold=1e-6, rate_hz=1000.0, delta=DELTA, omega0=(0.0, 0.0, 0.0)):
+def lemma2_hybrid(label, q0, law, beta_1=Gains.beta_1, beta_2=Gains.beta_2, r=Gains.r,
+                  duration=10.0, threshold=1e-6, rate_hz=ControllerConfig.rate_hz, delta=DELTA,
+                  omega0=Scenario.omega0):
     """Lemma 2's bound vs the settling time of V2 along a simulated flight (section 4's
     references) from attitude ``q0`` and body rate ``omega0`` (rad/s), for ``law`` ("paper": c = rho^(-a) with rho = 2 of
     (51); "hybrid": rho_delta, and the bound counted from the last jump of h)."""
@@ -196,7 +197,7 @@ LEMMA2_STARTS = (
 
 
 def run_attitude_law_lyapunov(out_dir=None, samples=100_000, seed=0, omega_box=5.0,
-                              beta_1=6.0, beta_2=5.0, r=-2 / 7, delta=DELTA,
+                              beta_1=Gains.beta_1, beta_2=Gains.beta_2, r=Gains.r, delta=DELTA,
                               lemma2_duration=10.0, lemma2=True):
     """Every check of the hybrid law and the paper's for comparison; returns a dict and
     writes ``attitude_law_lyapunov.json`` / ``.md`` into ``out_dir`` if given.

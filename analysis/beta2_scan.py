@@ -15,6 +15,8 @@ import numpy as np
 
 from . import attitude_lyapunov as al
 from . import lyapunov_checks as lc
+from quadsym.params import Gains
+
 from .constants import proof_constants
 
 #: (check, on the hemisphere e_0 >= 0 only)
@@ -67,7 +69,7 @@ def holds(beta_1, beta_2, r, samples=50_000, seed=0, omega_box=5.0, local_eps=1e
     return ok, worst
 
 
-def scan(beta_1=6.0, r=-2 / 7, lower=5.0, upper=20.0, tol=0.05, **kw):
+def scan(beta_1=Gains.beta_1, r=Gains.r, lower=Gains.beta_2, upper=20.0, tol=0.05, **kw):
     """Bisect the smallest beta_2 in [lower, upper] at which :func:`holds` is True.
 
     Both ends are verified first (``ValueError`` if ``lower`` holds or ``upper`` fails,

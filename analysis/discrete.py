@@ -29,7 +29,7 @@ import numpy as np
 
 from quadsym import layout
 from quadsym import quaternion as quat
-from quadsym.params import CONTROLLER_THETA_NAMES, ParameterError, Params, controller_theta, plant_theta
+from quadsym.params import CONTROLLER_THETA_NAMES, NO_DISTURBANCE, ParameterError, Params, controller_theta, plant_theta
 from quadsym.simulation import closed_loop_step
 
 PLANT_STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "q1", "q2", "q3", "wx", "wy", "wz")
@@ -81,7 +81,7 @@ class SampledLoop:
         self.h = self.config.h
         self.omega_d = self.config.omega_d
         self.has_memory = self.omega_d in MODES_WITH_MEMORY
-        scen = replace(self.params.scenario, disturbance="none")
+        scen = replace(self.params.scenario, disturbance=NO_DISTURBANCE)
         step, cl_params = closed_loop_step(self.gains.exponents(), self.omega_d,
                                            self.config.exact_floor, "rk4", 1, None, False)
         thc = controller_theta(self.params.vehicle, self.gains, self.config)
@@ -184,7 +184,7 @@ def plant_at_hover(params=None, rate_hz=None):
     z, w = ca.SX.sym("z", 12), ca.SX.sym("w", 4)
     qh = np.array([1.0, 0.0, 0.0, 0.0])
     x = ca.vertcat(z[0:6], _chart(qh, z[6:9]), z[9:12])
-    xn = ps(x, w, 0.0, cfg.h, plant_theta(params.vehicle, replace(params.scenario, disturbance="none")))
+    xn = ps(x, w, 0.0, cfg.h, plant_theta(params.vehicle, replace(params.scenario, disturbance=NO_DISTURBANCE)))
     zn = ca.vertcat(xn[0:6], _unchart(qh, xn[6:10]), xn[10:13])
     Ad, Bd = ca.Function("plant_period", [z, w], [ca.jacobian(zn, z), ca.jacobian(zn, w)])(
         np.zeros(12), np.full(4, wh))

@@ -20,7 +20,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from quadsym.params import Params
+from quadsym.params import CONTROLLERS, NO_DISTURBANCE, OMEGA_D_MODES, Params
+
+#: The Omega_d mode that has the command filter whose bandwidth is scanned.
+FILTER_MODE = OMEGA_D_MODES[0]
 
 #: Measured quantities, in order, with units.
 QUANTITIES = {"pos_x": "m", "pos_y": "m", "pos_z": "m", "att": "1", "rate": "rad/s"}
@@ -30,7 +33,7 @@ FACTORS = {
                     kind="sampling"),
     "filter_wn": dict(unit="rad/s", values=(5.0, 8.0, 10.0, 15.0, 20.0, 30.0, 50.0),
                       kind="parasitic"),
-    "omega_d": dict(unit="mode", values=("filter", "backward", "exact", "plant", "zero"),
+    "omega_d": dict(unit="mode", values=OMEGA_D_MODES,
                     kind="categorical"),
 }
 DURATION_S = 20.0
@@ -43,7 +46,7 @@ def _run_kwargs(params, factor, value, controller, disturbance):
     if factor == "rate_hz":
         kw["rate_hz"] = float(value)
     elif factor == "filter_wn":
-        kw["params"] = replace(params, config=replace(cfg, filter_wn=float(value), omega_d="filter"))
+        kw["params"] = replace(params, config=replace(cfg, filter_wn=float(value), omega_d=FILTER_MODE))
         kw["rate_hz"] = cfg.rate_hz
     elif factor == "omega_d":
         kw["omega_d"] = value
@@ -126,8 +129,8 @@ def predicted_exponents(gains):
                 degrees=dict(position=kp, attitude=ka))
 
 
-def measure(params=None, factors=tuple(FACTORS), controllers=("ft", "pd"),
-            disturbances=("none", "accel"), progress=None):
+def measure(params=None, factors=tuple(FACTORS), controllers=CONTROLLERS,
+            disturbances=(NO_DISTURBANCE, "accel"), progress=None):
     """Fly every (factor value, controller, disturbance) and return the ``factors`` list of
     precision.json (see :mod:`analysis.precision_report`)."""
     from quadsym.simulation import prebuild, simulate

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadsym.params import Params
+from quadsym.params import CONTROLLERS, NO_DISTURBANCE, Params
 
 from . import precision as pr
 
@@ -97,7 +97,7 @@ def markdown(res):
                   " | ".join(f"PD {q}" for q in pr.QUANTITIES) + " | FT peak tilt (deg) | FT clipped |",
                   "|---" * (2 * len(pr.QUANTITIES) + 3) + "|"]
         for i, v in enumerate(e["values"]):
-            row = [str(v)] + [_g(e["bounds"][c][q][i]) for c in ("ft", "pd") for q in pr.QUANTITIES]
+            row = [str(v)] + [_g(e["bounds"][c][q][i]) for c in CONTROLLERS for q in pr.QUANTITIES]
             row += [_g(e["bounds"]["ft"]["peak_tilt_deg"][i], 3), str(e["bounds"]["ft"]["clipped_samples"][i])]
             lines.append("| " + " | ".join(row) + " |")
         if e.get("figure"):
@@ -118,7 +118,7 @@ def markdown(res):
     return "\n".join(lines) + "\n"
 
 
-def run_precision(out_dir, params=None, factors=tuple(pr.FACTORS), disturbances=("none", "accel"),
+def run_precision(out_dir, params=None, factors=tuple(pr.FACTORS), disturbances=(NO_DISTURBANCE, "accel"),
                   plots=True, progress=None):
     """Measure, fit, and write precision.json, precision.md and the PNGs into ``out_dir``."""
     params = Params() if params is None else params

@@ -33,7 +33,7 @@ import quadsym
 from quadsym import layout
 from quadsym.attitude_control import angular_velocity_error
 from quadsym.model import mixer_matrix
-from quadsym.params import CONTROLLER_THETA_NAMES, Params
+from quadsym.params import CONTROLLER_THETA_NAMES, CONTROLLERS, DEFAULT_CONTROLLER, Params
 from quadsym.powers import sig
 
 from .vectors import reference_run
@@ -50,7 +50,7 @@ def _aux(A, names):
     return A[:, [layout.aux_index(n) for n in names]]
 
 
-def divergence(res, controller="ft", omega_d=None, params=None):
+def divergence(res, controller=DEFAULT_CONTROLLER, omega_d=None, params=None):
     """Figures 1-4 of the module doc for ``res = sil(controller, omega_d, params=params)``."""
     params = Params() if params is None else params
     omega_d = params.config.omega_d if omega_d is None else omega_d
@@ -96,7 +96,7 @@ def divergence(res, controller="ft", omega_d=None, params=None):
 def main(argv=None):
     from .sil import sil
     duration = float((sys.argv[1:] if argv is None else argv or ["40"])[0])
-    for controller in ("ft", "pd"):
+    for controller in CONTROLLERS:
         res = sil(controller=controller, precision="double", duration=duration)
         d = divergence(res, controller)
         print(f"{controller}: max |w_C - w_python| = {d['dw_max']:.3g} rad/s at t = {d['t_worst']:.3f} s "

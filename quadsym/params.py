@@ -36,6 +36,8 @@ OMEGA_D_MODES = ("filter", "backward", "exact", "plant", "zero")
 ATTITUDE_LAWS = ("paper", "hybrid")
 #: Section 4.2's d(t): absent, as a torque (N m), or as an angular acceleration (rad/s^2).
 DISTURBANCE_MODES = ("none", "torque", "accel")
+#: The undisturbed plant (what linearizations and the precision study's baseline fly).
+NO_DISTURBANCE = DISTURBANCE_MODES[0]
 #: Largest filter_wn * h (rad) for which the discrete command filter is accurate.
 FILTER_WN_H_MAX = 0.2
 

@@ -18,7 +18,7 @@ from .native import NativeFunction
 from .controller import controller_function, hoist_parameters
 from .integrators import INTEGRATORS, plant_step_function
 from .params import (CONTROLLER_THETA_NAMES, CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES,
-                     OMEGA_D_MODES, ParameterError, Params, Vehicle, controller_theta, plant_theta)
+                     OMEGA_D_MODES, ControllerConfig, ParameterError, Params, Vehicle, controller_theta, plant_theta)
 from .validation import show, to_float
 from .quaternion_numpy import quaternion_to_euler as _euler_np
 
@@ -96,7 +96,7 @@ class Trajectory:
 
 @lru_cache(maxsize=None)
 def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
-                     with_disturbance=True, attitude_law="paper", hysteresis_band=None):
+                     with_disturbance=True, attitude_law=ControllerConfig.attitude_law, hysteresis_band=None):
     """``(cl_step, cl_params)``: one closed-loop period split at the parameters.
 
     ``cl_params(theta_c, theta_p) -> phi`` holds every parameter-only subexpression of the
@@ -135,7 +135,7 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
 
 
 def horizon_key(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
-                with_disturbance=True, attitude_law="paper", hysteresis_band=None):
+                with_disturbance=True, attitude_law=ControllerConfig.attitude_law, hysteresis_band=None):
     """What determines the generated code of a compiled horizon (the cache key of its build)."""
     return dict(kind="closed_loop_horizon", n=int(n), exponents=list(exponents),
                 omega_d=omega_d_mode, exact_floor=float(exact_floor), integrator=integrator,
@@ -146,7 +146,7 @@ def horizon_key(n, exponents, omega_d_mode, exact_floor, integrator="rk4", subst
 
 
 def horizon_job(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
-                with_disturbance=True, attitude_law="paper", hysteresis_band=None):
+                with_disturbance=True, attitude_law=ControllerConfig.attitude_law, hysteresis_band=None):
     """The :func:`quadsym.native.build` job of a compiled horizon; the mapaccum graph and its
     C are made only if the build is not cached."""
     key = horizon_key(n, exponents, omega_d_mode, exact_floor, integrator, substeps,
@@ -162,7 +162,7 @@ def horizon_job(n, exponents, omega_d_mode, exact_floor, integrator="rk4", subst
 
 @lru_cache(maxsize=16)   # each entry holds a loaded library and n-sized parameter tiles
 def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
-                     h_cvodes=None, compiled=True, with_disturbance=True, attitude_law="paper",
+                     h_cvodes=None, compiled=True, with_disturbance=True, attitude_law=ControllerConfig.attitude_law,
                      hysteresis_band=None):
     """The closed loop over ``n`` samples as one CasADi Function (mapaccum).
 

@@ -14,6 +14,7 @@ import os
 import time
 
 from . import backends, kernel, runner, spec as specs, statistics
+from ..params import CONTROLLERS, DISTURBANCE_MODES, ControllerConfig, Scenario
 
 DEFAULT_KNOBS = "mass=0.1,inertia=0.2,b=0.05,kappa=0.05,attitude=60,position=1,velocity=0.5,target=1"
 
@@ -28,9 +29,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m quadsym.campaign.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--flights", type=int, default=10000, help="flights in the full run (2 per draw)")
     ap.add_argument("--duration", type=float, default=20.0)
-    ap.add_argument("--rate", type=float, default=1000.0)
+    ap.add_argument("--rate", type=float, default=ControllerConfig.rate_hz, help="controller rate, Hz")
     ap.add_argument("--knob", default=DEFAULT_KNOBS)
-    ap.add_argument("--disturbance", default="none")
+    ap.add_argument("--disturbance", default=Scenario.disturbance, choices=DISTURBANCE_MODES)
     ap.add_argument("--scaling-flights", type=int, default=2048, help="flights for the 1 vs 2 worker figure")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--target", type=float, default=60.0, help="s allowed for --flights")
@@ -54,7 +55,7 @@ def main(argv=None):
     _run(specs.CampaignSpec(n=1, duration=a.duration, rate_hz=a.rate, knobs=knobs, disturbance=a.disturbance,
                         kernel=a.kernel, controllers=("pd",)), 2)
     print(f"2-worker pool start-up + 1 flight: {time.perf_counter() - t0:.2f} s")
-    for c in ("ft", "pd"):
+    for c in CONTROLLERS:
         spec = specs.CampaignSpec(n=n1, duration=a.duration, rate_hz=a.rate, knobs=knobs,
                               disturbance=a.disturbance, controllers=(c,), kernel=a.kernel)
         wall, _ = _run(spec, 1)

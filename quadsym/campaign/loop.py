@@ -45,7 +45,7 @@ from ..native import NativeFunction
 from ..controller import controller_function
 from ..integrators import plant_step_function
 from ..model import plant_rhs
-from ..params import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, Theta
+from ..params import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, ControllerConfig, Theta
 from ..quaternion import E
 from ..simulation import COMPILE_FLAGS
 
@@ -101,8 +101,8 @@ class LoopSpec:
     """
 
     exponents: tuple
-    omega_d_mode: str = "filter"
-    exact_floor: float = 1e-4
+    omega_d_mode: str = ControllerConfig.omega_d
+    exact_floor: float = ControllerConfig.exact_floor
     with_disturbance: bool = False
     with_noise: bool = False
     with_lag: bool = False

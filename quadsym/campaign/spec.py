@@ -9,7 +9,8 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from ..params import (CONTROLLERS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig, Params)
+from ..params import (CONTROLLERS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig, Params,
+                      Scenario)
 from ..simulation import MAX_SAMPLES
 from . import kernel as campaign_kernel
 from . import loop
@@ -151,9 +152,9 @@ class CampaignSpec:
     n: int = 100
     seed: int = 0
     duration: float = 20.0          # s
-    rate_hz: float = 1000.0         # Hz
+    rate_hz: float = ControllerConfig.rate_hz   # Hz
     knobs: tuple = ()               # ((name, value), ...); see KNOBS
-    disturbance: str = "none"       # DISTURBANCE_MODES: section 4.2's d(t) in the plant
+    disturbance: str = Scenario.disturbance     # DISTURBANCE_MODES: section 4.2's d(t) in the plant
     omega_d: str = ControllerConfig.omega_d   # the controller's default mode
     controllers: tuple = CONTROLLERS
     criteria: Criteria = field(default_factory=Criteria)
