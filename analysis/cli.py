@@ -1,6 +1,6 @@
 """Subcommands contributed by analysis (entry-point group ``quadsym.commands``).
 
-``quadsym lyapunov`` and ``quadsym linearize``; each ``register_*(subparsers)`` adds its
+``quadsym lyapunov``, ``quadsym linearize`` and ``quadsym precision``; each ``register_*(subparsers)`` adds its
 parser and sets ``func``.  Bad values raise ValueError/ParameterError in the handler,
 which ``quadsym.cli.main`` turns into a one-line error and exit code 2.
 """
@@ -114,3 +114,36 @@ def register_linearize(sub):
                    help="simulated time of each run, s (default %(default)s)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (default: plots on)")
     p.set_defaults(func=_linearize)
+
+
+def _precision(args):
+    import sys
+    from quadsym.params import Params
+    from .precision import FACTORS
+    from .precision_report import run_precision
+    factors = tuple(args.factors.split(",")) if args.factors else tuple(FACTORS)
+    for f in factors:
+        if f not in FACTORS:
+            raise ValueError(f"--factors: {f!r} must be one of {', '.join(FACTORS)}")
+    res = run_precision(args.out_dir, Params(), factors=factors, plots=not args.no_plots,
+                        progress=lambda m: print(m, file=sys.stderr, flush=True))
+    for e in res["factors"]:
+        if e["kind"] == "categorical" or e["disturbance"] != "none":
+            continue
+        fx = e["fit"]["ft"]["pos_x"]["exponent"]
+        pe = (e["predicted_exponent"].get("ft") or {}).get("pos_x")
+        print(f"FT x residual ~ {e['factor']}^p: measured p = "
+              f"{'n/a' if fx is None else f'{fx:.2f}'}, homogeneity predicts {pe:.2f}")
+    print(f"wrote {args.out_dir}/precision.md, precision.json")
+    return 0
+
+
+def register_precision(sub):
+    p = sub.add_parser("precision", help="where finite-time precision is lost: ultimate bound vs "
+                                          "rate, filter bandwidth, Omega_d mode")
+    p.add_argument("--out-dir", required=True, help="directory for precision.json, .md and PNGs "
+                                                     "(required)")
+    p.add_argument("--factors", default=None,
+                   help="comma-separated factors (default: all: rate_hz, filter_wn, omega_d)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (default: plots on)")
+    p.set_defaults(func=_precision)

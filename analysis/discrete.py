@@ -110,7 +110,9 @@ class SampledLoop:
         if not self.has_memory:
             return x, ca.DM(self.mem_hover)
         m = self.mem_hover
-        mem = ca.vertcat(m[0], _chart(m[1:5], s[12:15]), s[15:18])
+        # the memory past the filter's (the hybrid law's lifted quaternion) is held at its
+        # hover value: it only selects between q and -q, a choice constant near hover
+        mem = ca.vertcat(m[0], _chart(m[1:5], s[12:15]), s[15:18], ca.DM(m[8:]))
         return x, mem
 
     def minimal(self, x, mem):

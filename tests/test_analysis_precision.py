@@ -53,3 +53,27 @@ def test_rate_does_not_set_the_position_residual():
     b = [pr.ultimate_bound(simulate(**kw))["pos_x"] for kw in kws]
     assert 1e-6 < b[0] < 1e-3
     assert abs(np.log(b[1] / b[0])) < np.log(1.3)        # eightfold rate, < 30 % change
+
+
+def test_cli_precision_writes_the_documented_keys(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    res = subprocess.run([sys.executable, "-m", "quadsym.cli", "precision", "--out-dir",
+                          str(tmp_path), "--factors", "filter_wn"], capture_output=True, text=True,
+                         timeout=900, env={**__import__("os").environ, "PYTHONPATH": str(root)})
+    assert res.returncode == 0, res.stderr
+    assert "FT x residual ~ filter_wn^p" in res.stdout
+    doc = json.loads((tmp_path / "precision.json").read_text())
+    (f0,) = [f for f in doc["factors"] if f["disturbance"] == "none"]
+    assert set(f0) >= {"factor", "unit", "values", "bounds", "fit", "predicted_exponent"}
+    assert set(f0["bounds"]) == {"ft", "pd"} and len(f0["bounds"]["ft"]["pos_x"]) == len(f0["values"])
+    assert set(f0["fit"]["ft"]["pos_x"]) == {"exponent", "r2"}
+    assert f0["predicted_exponent"]["ft"]["pos_x"] == pytest.approx(-8.0)
+    assert (tmp_path / "precision_filter_wn_none.png").stat().st_size > 1000
+    bad = subprocess.run([sys.executable, "-m", "quadsym.cli", "precision", "--out-dir",
+                          str(tmp_path), "--factors", "wind"], capture_output=True, text=True,
+                         env={**__import__("os").environ, "PYTHONPATH": str(root)})
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
