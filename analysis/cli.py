@@ -50,7 +50,7 @@ def gains_from_args(args):
 
 def _lyapunov(args):
     from quadsym.params import Params
-    from .lyapunov import run_lyapunov
+    from .lyapunov_report import run_lyapunov
     g = gains_from_args(args)
     Params(gains=g)  # Remark 2 check: K_pz + K_dz < g
     res = run_lyapunov(args.out_dir, controller=args.controller, gains=g, samples=args.samples,
@@ -88,7 +88,7 @@ def register_lyapunov(sub):
 
 def _linearize(args):
     from quadsym.params import Params
-    from .linearize import run_linearize
+    from .linearize_report import run_linearize
     g = gains_from_args(args)
     Params(gains=g)
     res = run_linearize(args.out_dir, controller=args.controller, gains=g, rate_hz=args.rate,

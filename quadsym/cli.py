@@ -57,14 +57,14 @@ def add_common_flags(p):
 
 
 def _simulate(args):
+    from .outputs import atomic_file, check_file_destination
     from .simulation import simulate
-    parent = Path(args.out).resolve().parent
-    if not parent.is_dir():
-        raise UsageError(f"--out {args.out}: directory {parent} does not exist")
+    check_file_destination(args.out)          # before any work: exit 2, one line
     tr = simulate(controller=args.controller, disturbance=args.disturbance,
                   duration=args.duration, rate_hz=args.rate, omega_d=args.omega_d,
                   integrator=args.integrator)
-    tr.to_csv(args.out)
+    with atomic_file(args.out) as tmp:        # the CSV appears whole or not at all
+        tr.to_csv(tmp)
     e = tr.p[-1] - tr.ref[-1]
     print(f"wrote {args.out}: {tr.t.size} samples, final position error "
           f"({e[0]:+.2e}, {e[1]:+.2e}, {e[2]:+.2e}) m, clipped rotor-samples "
@@ -106,18 +106,49 @@ def build_parser():
     return parser
 
 
+def _interrupted_line(args):
+    """The one line printed after Ctrl-C: what was interrupted and what was kept."""
+    from .outputs import HISTORY
+    done = [d for d, state in HISTORY if state == "committed"]
+    target = getattr(args, "out_dir", None) or getattr(args, "out", None)
+    if done:
+        kept = f"completed before the interrupt: {', '.join(done)}"
+    elif target is not None and Path(target).exists():
+        kept = f"{target} is untouched (the previous outputs, nothing of this run)"
+    elif target is not None:
+        kept = f"nothing was written ({target} does not exist)"
+    else:
+        kept = "nothing was written"
+    return f"quadsym {args.command}: interrupted; {kept}"
+
+
 def main(argv=None):
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Run the command; exit codes: 0 ok, 1 run failed, 2 usage, 130 interrupted (Ctrl-C).
+
+    An interrupt (SIGINT to the process or its group) ends every command the same way:
+    the output set being built is removed (quadsym.outputs), one line says what was kept,
+    no traceback.
+    """
+    args = None
     try:
-        return args.func(args)
-    except (ParameterError, UsageError, ValueError, FileExistsError, FileNotFoundError,
-            NotADirectoryError, IsADirectoryError, PermissionError) as exc:
-        print(f"quadsym {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except SimulationError as exc:      # a run that failed, not a usage error
-        print(f"quadsym {args.command}: simulation failed: {exc}", file=sys.stderr)
-        return 1
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        try:
+            return args.func(args)
+        except (ParameterError, UsageError, ValueError, FileExistsError, FileNotFoundError,
+                NotADirectoryError, IsADirectoryError, PermissionError) as exc:
+            print(f"quadsym {args.command}: error: {exc}", file=sys.stderr)
+            return 2
+        except SimulationError as exc:      # a run that failed, not a usage error
+            print(f"quadsym {args.command}: simulation failed: {exc}", file=sys.stderr)
+            return 1
+    except KeyboardInterrupt:
+        import signal
+        signal.signal(signal.SIGINT, signal.SIG_IGN)     # a second Ctrl-C cannot break the exit
+        line = (_interrupted_line(args) if args is not None and hasattr(args, "command")
+                else "quadsym: interrupted")
+        print(line, file=sys.stderr, flush=True)
+        return 130
 
 
 if __name__ == "__main__":

@@ -14,18 +14,18 @@ Writes into ``out_dir``:
   finite-time against exponential convergence;
 - ``summary.json``: everything above in one file; ``report.md``: all tables.
 """
-import json
 import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 
 from . import layout
 from .authority import torque_authority
 from .metrics import convergence_times
+from .outputs import OutputSet
 from .params import OMEGA_D_MODES, ParameterError, Params
+from .report import figure, fmt, md_table, save_figure, write_json, write_text
 from .simulation import simulate
 
 PAPER_TABLE1 = {"ft": [3.524, 3.931, 4.519], "pd": [4.784, 5.477, 5.810],
@@ -38,31 +38,18 @@ def _progress(msg):
     print(msg, file=sys.stderr, flush=True)
 
 
-def _fmt(v):
-    return "not settled" if not np.isfinite(v) else f"{v:.3f}"
+def _t(v):
+    """A convergence time (s) in a table: 3 decimals, or "not settled"."""
+    return "not settled" if v is None or not np.isfinite(v) else fmt(v, decimals=3)
+
+
+def _ts(times):
+    return ", ".join(_t(v) for v in times)
 
 
 def _improve(ft, pd):
     return [float(100 * (p - f) / p) if np.isfinite(f) and np.isfinite(p) and p > 0 else None
             for f, p in zip(ft, pd)]
-
-
-def _jsonable(v):
-    if isinstance(v, float) and not np.isfinite(v):
-        return None
-    return v
-
-
-def _clean(obj):
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        return _jsonable(float(obj))
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
 
 
 #: filter_wn values (rad/s) of the command-filter bandwidth scan
@@ -85,9 +72,6 @@ def run_summary(tr, band):
 
 
 def _plot_case(out, trs, case):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     styles = {"ft": dict(color="C3", label="FT (16)+(32)"),
               "pd": dict(color="C0", ls="--", label="PD (Remark 3)")}
     title = {"none": "no disturbance", "accel": "disturbance as angular acceleration",
@@ -97,30 +81,26 @@ def _plot_case(out, trs, case):
               ("roll phi", "pitch theta", "yaw psi")),
              ("fig5_torque", "torque (N m)", lambda tr: tr.tau, ("tau1", "tau2", "tau3"))]
     for stem, ylabel, get, names in specs:
-        fig, axs = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
+        fig, axs = figure(3, 1, figsize=(8, 7.5), sharex=True)
         for c, tr in trs.items():
             y = get(tr)
             for i, ax in enumerate(axs):
                 ax.plot(tr.t, y[:, i], lw=1.0, **styles[c])
         if stem == "fig3_position":
             for i, ax in enumerate(axs):
-                ax.plot(trs["ft"].t, trs["ft"].ref[:, i], color="k", lw=0.6, ls=":", label="reference (53)")
+                ax.plot(trs["ft"].t, trs["ft"].ref[:, i], color="k", lw=0.6, ls=":",
+                        label="reference (53)")
         for i, ax in enumerate(axs):
             ax.set_ylabel(f"{names[i]}")
             ax.grid(alpha=0.3)
-        axs[0].legend(loc="best", fontsize=8)
+        axs[0].legend(loc="upper right", fontsize=8)
         axs[0].set_title(f"{ylabel}: {title}")
         axs[-1].set_xlabel("t (s)")
-        fig.tight_layout()
-        fig.savefig(out / f"{stem}_{case}.png", dpi=110)
-        plt.close(fig)
+        save_figure(fig, out / f"{stem}_{case}.png")
 
 
 def _plot_log(out, trs):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, axs = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig, axs = figure(2, 1, figsize=(8, 6), sharex=True)
     for c, tr in trs.items():
         sel = tr.t <= 20
         ep = np.linalg.norm(tr.p[sel] - tr.ref[sel], axis=1)
@@ -135,15 +115,109 @@ def _plot_log(out, trs):
                      "(exponential = straight line; finite-time bends down to the sampling floor)")
     for ax in axs:
         ax.grid(alpha=0.3, which="both")
-        ax.legend()
-    fig.tight_layout()
-    fig.savefig(out / "convergence_log.png", dpi=110)
-    plt.close(fig)
+        ax.legend(loc="upper right")
+    save_figure(fig, out / "convergence_log.png")
 
 
-def reproduce(out_dir, band=0.02, duration=40.0, rate_hz=1000.0, params=None):
-    """Run section 4 and write tables, figures and JSON into ``out_dir`` (see module doc)."""
-    params = Params() if params is None else params
+def _table1(summ, mode0, band, rate_hz):
+    ft = summ[f"ft/none/{mode0}"]["convergence"][0]["times"]
+    pd = summ[f"pd/none/{mode0}"]["convergence"][0]["times"]
+    table1 = dict(definition=(f"time after which |p_i - p_d,i| stays within {band:g} x the step "
+                              "size of the first segment of (53) (0 <= t <= 20 s)"),
+                  band=band, omega_d=mode0, rate_hz=rate_hz,
+                  measured=dict(ft=ft, pd=pd, improve_percent=_improve(ft, pd)),
+                  paper=PAPER_TABLE1)
+    imp = table1["measured"]["improve_percent"]
+    header = [""] + [f"{a} ({w})" for a in AXES for w in ("measured", "paper")]
+    rows = [["FT controller"] + [c for i in range(3) for c in (_t(ft[i]), fmt(PAPER_TABLE1["ft"][i], decimals=3))],
+            ["PD controller"] + [c for i in range(3) for c in (_t(pd[i]), fmt(PAPER_TABLE1["pd"][i], decimals=3))],
+            ["Improve (%)"] + [c for i in range(3) for c in (
+                "n/a" if imp[i] is None else fmt(imp[i], decimals=2),
+                fmt(PAPER_TABLE1["improve_percent"][i], decimals=2))]]
+    md = ["## Table 1: convergence time (s), first segment of (53)", "",
+          f"Definition: {table1['definition']}; Omega_d mode `{mode0}`, {rate_hz:g} Hz.", "",
+          md_table(header, rows)]
+    conv_ft, conv_pd = summ[f"ft/none/{mode0}"]["convergence"], summ[f"pd/none/{mode0}"]["convergence"]
+    if len(conv_ft) > 1:
+        seg2_ft, seg2_pd = conv_ft[1]["times"], conv_pd[1]["times"]
+        table1["measured_second_segment"] = dict(ft=seg2_ft, pd=seg2_pd,
+                                                 improve_percent=_improve(seg2_ft, seg2_pd))
+        md += [f"Second segment (t > 20 s, not in the paper's table): FT {_ts(seg2_ft)}; "
+               f"PD {_ts(seg2_pd)} s (x, y, z).", ""]
+    return table1, "\n".join(md)
+
+
+def _modes_table(summ, mode0):
+    modes = {m: {c: summ[f"{c}/none/{m}"] for c in ("ft", "pd")} for m in OMEGA_D_MODES}
+    rows = []
+    for m in OMEGA_D_MODES:
+        for c in ("ft", "pd"):
+            s = modes[m][c]
+            seg = [_ts(g["times"]) for g in s["convergence"]]
+            rows.append([f"{m}{' (default)' if m == mode0 else ''}", c.upper(), seg[0],
+                         seg[1] if len(seg) > 1 else "", fmt(s["clipped_samples"]),
+                         fmt(max(s["peak_attitude_deg"]), decimals=1)])
+    md = ["## Omega_d modes (no disturbance)", "",
+          md_table(["mode", "controller", "settle x, y, z (s), segment 1", "segment 2",
+                    "clipped samples", "peak attitude (deg)"], rows)]
+    return modes, "\n".join(md)
+
+
+def _disturbance_table(summ, mode0, params):
+    auth = torque_authority(params.vehicle)
+    amp = np.array(params.scenario.disturbance_amplitude)
+    dist = dict(torque_authority_at_hover=auth.tolist(), amplitude=amp.tolist(),
+                amplitude_over_authority=(amp / auth).tolist(),
+                runs={case: {c: summ[f"{c}/{case}/{mode0}"] for c in ("ft", "pd")} for case in CASES})
+    rows = [[case, c.upper(), fmt(dist["runs"][case][c]["residual_position_10_20s"], sig=3),
+             fmt(dist["runs"][case][c]["residual_attitude_deg_10_20s"], sig=3),
+             fmt(dist["runs"][case][c]["clipped_samples"])]
+            for case in CASES for c in ("ft", "pd")]
+    v = params.vehicle
+    md = ["## Section 4.2 disturbance", "",
+          "Largest torque the rotors of (10) can make about each axis while T = m g and the other "
+          f"torques are 0 (rotor speeds in [{fmt(v.omega_min)}, {fmt(v.omega_max)}] rad/s): "
+          f"{fmt(auth, decimals=3)} N m. The printed amplitudes {fmt(amp)} N m are "
+          + ", ".join(f"{100 * r:.0f} %" for r in amp / auth) + " of it.", "",
+          md_table(["case", "controller", "residual |p - p_d| 10-20 s (m)",
+                    "residual attitude 10-20 s (deg)", "clipped samples"], rows)]
+    return dist, "\n".join(md)
+
+
+def _filter_scan(params, duration, rate_hz, band):
+    """The command filter's bandwidth against settling (the paper gives no Omega_d)."""
+    scan = []
+    for wn in SCAN_WN:
+        p_wn = replace(params, config=replace(params.config, omega_d="filter", filter_wn=wn))
+        row = dict(filter_wn=wn)
+        for c in ("ft", "pd"):
+            _progress(f"filter scan: filter_wn={wn:g} controller={c}")
+            s = run_summary(simulate(controller=c, duration=duration, rate_hz=rate_hz,
+                                     params=p_wn), band)
+            row[c] = dict(convergence=[g["times"] for g in s["convergence"]],
+                          clipped_samples=s["clipped_samples"],
+                          peak_attitude_deg=max(s["peak_attitude_deg"]))
+        scan.append(row)
+    nseg = max(len(row[c]["convergence"]) for row in scan for c in ("ft", "pd"))
+    rows = []
+    for row in scan:
+        for c in ("ft", "pd"):
+            r = row[c]
+            segs = [_ts(seg) for seg in r["convergence"]]
+            segs += [""] * (nseg - len(segs))
+            rows.append([fmt(row["filter_wn"]), c.upper(), *segs, fmt(r["clipped_samples"]),
+                         fmt(r["peak_attitude_deg"], decimals=1)])
+    header = ["filter_wn (rad/s)", "controller", "settle seg. 1 (x, y, z)"]
+    header += [f"settle seg. {k + 1}" for k in range(1, nseg)]
+    header += ["clipped samples", "peak attitude (deg)"]
+    md = ["## Command-filter bandwidth scan (omega_d = filter)", "",
+          f"Default filter_wn = {fmt(params.config.filter_wn)} rad/s, zeta = "
+          f"{fmt(params.config.filter_zeta)}.", "", md_table(header, rows)]
+    return scan, "\n".join(md)
+
+
+def check_arguments(band, duration, rate_hz):
+    """Raise ParameterError (naming the argument, value and rule) on a bad argument."""
     if not 0 < band < 1:
         raise ParameterError(f"band = {band!r} must be in (0, 1) (a fraction of the step size)")
     if not duration >= 10.0 + 2.0 / rate_hz:
@@ -153,120 +227,55 @@ def reproduce(out_dir, band=0.02, duration=40.0, rate_hz=1000.0, params=None):
         raise ParameterError(f"rate_hz = {rate_hz!r} must be >= {5 * max(SCAN_WN):g} Hz (the "
                              f"filter scan flies filter_wn up to {max(SCAN_WN):g} rad/s, which "
                              "needs filter_wn < 0.2 rate_hz)")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+
+
+def reproduce(out_dir, band=0.02, duration=40.0, rate_hz=1000.0, params=None):
+    """Run section 4 and write tables, figures and JSON into ``out_dir`` (see module doc).
+
+    ``out_dir`` receives one complete output set or is left as it was
+    (:class:`quadsym.outputs.OutputSet`: an earlier set there is replaced whole).
+    """
+    params = Params() if params is None else params
+    check_arguments(band, duration, rate_hz)
+    with OutputSet(out_dir, "reproduce", dict(band=band, duration=duration,
+                                              rate_hz=rate_hz)) as outset:
+        summary, table1_md = _run(outset.path, band, duration, rate_hz, params)
+        dest = outset.dest
+    _progress(f"wrote {dest}/ (report.md, table1.md, summary.json, PNGs) in "
+              f"{summary['elapsed_s']:.1f} s")
+    print(table1_md)
+    return summary
+
+
+def _run(out, band, duration, rate_hz, params):
     t0 = time.perf_counter()
     runs = {}
-    jobs = [(c, case, params.config.omega_d) for case in CASES for c in ("ft", "pd")]
-    jobs += [(c, "none", m) for m in OMEGA_D_MODES if m != params.config.omega_d for c in ("ft", "pd")]
+    mode0 = params.config.omega_d
+    jobs = [(c, case, mode0) for case in CASES for c in ("ft", "pd")]
+    jobs += [(c, "none", m) for m in OMEGA_D_MODES if m != mode0 for c in ("ft", "pd")]
     for i, (c, case, mode) in enumerate(jobs, 1):
         _progress(f"[{i}/{len(jobs)}] simulate controller={c} disturbance={case} omega_d={mode}")
         runs[(c, case, mode)] = simulate(controller=c, disturbance=case, duration=duration,
                                          rate_hz=rate_hz, omega_d=mode, params=params)
-    mode0 = params.config.omega_d
     summ = {f"{c}/{case}/{mode}": run_summary(tr, band) for (c, case, mode), tr in runs.items()}
 
-    # Table 1
-    ft = summ[f"ft/none/{mode0}"]["convergence"][0]["times"]
-    pd = summ[f"pd/none/{mode0}"]["convergence"][0]["times"]
-    table1 = dict(definition=(f"time after which |p_i - p_d,i| stays within {band:g} x the step "
-                              "size of the first segment of (53) (0 <= t <= 20 s)"),
-                  band=band, omega_d=mode0, rate_hz=rate_hz,
-                  measured=dict(ft=ft, pd=pd, improve_percent=_improve(ft, pd)),
-                  paper=PAPER_TABLE1)
-    lines = ["## Table 1: convergence time (s), first segment of (53)", "",
-             f"Definition: {table1['definition']}; Omega_d mode `{mode0}`, {rate_hz:g} Hz.", "",
-             "| | x (measured) | x (paper) | y (measured) | y (paper) | z (measured) | z (paper) |",
-             "|---|---|---|---|---|---|---|"]
-    imp = table1["measured"]["improve_percent"]
-    lines.append("| FT controller | " + " | ".join(f"{_fmt(ft[i])} | {PAPER_TABLE1['ft'][i]}" for i in range(3)) + " |")
-    lines.append("| PD controller | " + " | ".join(f"{_fmt(pd[i])} | {PAPER_TABLE1['pd'][i]}" for i in range(3)) + " |")
-    lines.append("| Improve (%) | " + " | ".join(
-        f"{'n/a' if imp[i] is None else f'{imp[i]:.2f}'} | {PAPER_TABLE1['improve_percent'][i]}" for i in range(3)) + " |")
-    seg2_ft = summ[f"ft/none/{mode0}"]["convergence"][1]["times"] if len(summ[f"ft/none/{mode0}"]["convergence"]) > 1 else None
-    if seg2_ft is not None:
-        seg2_pd = summ[f"pd/none/{mode0}"]["convergence"][1]["times"]
-        table1["measured_second_segment"] = dict(ft=seg2_ft, pd=seg2_pd, improve_percent=_improve(seg2_ft, seg2_pd))
-        lines += ["", "Second segment (t > 20 s, not in the paper's table): FT "
-                  + ", ".join(_fmt(v) for v in seg2_ft) + "; PD " + ", ".join(_fmt(v) for v in seg2_pd) + " s (x, y, z)."]
-    table1_md = "\n".join(lines) + "\n"
-    (out / "table1.md").write_text(table1_md)
-    (out / "table1.json").write_text(json.dumps(_clean(table1), indent=2))
-
-    # Omega_d modes
-    modes = {m: {c: summ[f"{c}/none/{m}"] for c in ("ft", "pd")} for m in OMEGA_D_MODES}
-    ml = ["## Omega_d modes (no disturbance)", "",
-          "| mode | controller | settle x, y, z (s), segment 1 | segment 2 | clipped samples | peak attitude (deg) |",
-          "|---|---|---|---|---|---|"]
-    for m in OMEGA_D_MODES:
-        for c in ("ft", "pd"):
-            s = modes[m][c]
-            seg = [", ".join(_fmt(v) for v in g["times"]) for g in s["convergence"]]
-            ml.append(f"| {m}{' (default)' if m == mode0 else ''} | {c.upper()} | {seg[0]} | "
-                      f"{seg[1] if len(seg) > 1 else ''} | {s['clipped_samples']} | "
-                      f"{max(s['peak_attitude_deg']):.1f} |")
-    modes_md = "\n".join(ml) + "\n"
-    (out / "omega_d_modes.md").write_text(modes_md)
-    (out / "omega_d_modes.json").write_text(json.dumps(_clean(modes), indent=2))
-
-    # Disturbance
-    auth = torque_authority(params.vehicle)
-    amp = np.array(params.scenario.disturbance_amplitude)
-    dist = dict(torque_authority_at_hover=auth.tolist(), amplitude=amp.tolist(),
-                amplitude_over_authority=(amp / auth).tolist(),
-                runs={case: {c: summ[f"{c}/{case}/{mode0}"] for c in ("ft", "pd")} for case in CASES})
-    dl = ["## Section 4.2 disturbance", "",
-          "Largest torque the rotors of (10) can make about each axis while T = m g and the other "
-          f"torques are 0 (rotor speeds in [{params.vehicle.omega_min:g}, {params.vehicle.omega_max:g}] rad/s): "
-          + ", ".join(f"{a:.3f}" for a in auth) + " N m. The printed amplitudes "
-          + ", ".join(f"{a:g}" for a in amp) + " N m are "
-          + ", ".join(f"{100 * r:.0f} %" for r in amp / auth) + " of it.", "",
-          "| case | controller | residual |p - p_d| 10-20 s (m) | residual attitude 10-20 s (deg) | clipped samples |",
-          "|---|---|---|---|---|"]
-    for case in CASES:
-        for c in ("ft", "pd"):
-            s = dist["runs"][case][c]
-            dl.append(f"| {case} | {c.upper()} | " + ", ".join(f"{v:.3g}" for v in s["residual_position_10_20s"])
-                      + " | " + ", ".join(f"{v:.3g}" for v in s["residual_attitude_deg_10_20s"])
-                      + f" | {s['clipped_samples']} |")
-    dist_md = "\n".join(dl) + "\n"
-    (out / "disturbance.md").write_text(dist_md)
-    (out / "disturbance.json").write_text(json.dumps(_clean(dist), indent=2))
-
-    # Command-filter bandwidth scan (the paper gives no Omega_d; filter_wn is our choice)
-    scan = []
-    for wn in SCAN_WN:
-        p_wn = replace(params, config=replace(params.config, omega_d="filter", filter_wn=wn))
-        row = dict(filter_wn=wn)
-        for c in ("ft", "pd"):
-            _progress(f"filter scan: filter_wn={wn:g} controller={c}")
-            s = run_summary(simulate(controller=c, duration=duration, rate_hz=rate_hz, params=p_wn), band)
-            row[c] = dict(convergence=[g["times"] for g in s["convergence"]],
-                          clipped_samples=s["clipped_samples"], peak_attitude_deg=max(s["peak_attitude_deg"]))
-        scan.append(row)
-    sl = ["## Command-filter bandwidth scan (omega_d = filter)", "",
-          f"Default filter_wn = {params.config.filter_wn:g} rad/s, zeta = {params.config.filter_zeta:g}.", "",
-          "| filter_wn (rad/s) | controller | settle seg. 1 (x, y, z) | settle seg. 2 | clipped samples | peak attitude (deg) |",
-          "|---|---|---|---|---|---|"]
-    for row in scan:
-        for c in ("ft", "pd"):
-            r = row[c]
-            sl.append(f"| {row['filter_wn']:g} | {c.upper()} | " + " | ".join(", ".join(_fmt(v) for v in seg) for seg in r["convergence"])
-                      + f" | {r['clipped_samples']} | {r['peak_attitude_deg']:.1f} |")
-    scan_md = "\n".join(sl) + "\n"
-    (out / "filter_scan.md").write_text(scan_md)
-    (out / "filter_scan.json").write_text(json.dumps(_clean(scan), indent=2))
+    table1, table1_md = _table1(summ, mode0, band, rate_hz)
+    modes, modes_md = _modes_table(summ, mode0)
+    dist, dist_md = _disturbance_table(summ, mode0, params)
+    scan, scan_md = _filter_scan(params, duration, rate_hz, band)
+    for stem, data, md in (("table1", table1, table1_md), ("omega_d_modes", modes, modes_md),
+                           ("disturbance", dist, dist_md), ("filter_scan", scan, scan_md)):
+        write_text(out / f"{stem}.md", md)
+        write_json(out / f"{stem}.json", data, indent=2)
 
     _progress("plotting")
     for case in CASES:
         _plot_case(out, {c: runs[(c, case, mode0)] for c in ("ft", "pd")}, case)
     _plot_log(out, {c: runs[(c, "none", mode0)] for c in ("ft", "pd")})
 
-    summary = dict(table1=table1, omega_d_modes=modes, disturbance=dist, filter_scan=scan, runs=summ,
-                   elapsed_s=time.perf_counter() - t0)
-    (out / "summary.json").write_text(json.dumps(_clean(summary), indent=2))
-    (out / "report.md").write_text("# quadsym reproduce: section 4\n\n" + table1_md + "\n" + modes_md
-                                   + "\n" + dist_md + "\n" + scan_md)
-    _progress(f"wrote {out}/ (report.md, table1.md, summary.json, PNGs) in {summary['elapsed_s']:.1f} s")
-    print(table1_md)
-    return summary
+    summary = dict(table1=table1, omega_d_modes=modes, disturbance=dist, filter_scan=scan,
+                   runs=summ, elapsed_s=time.perf_counter() - t0)
+    write_json(out / "summary.json", summary, indent=2)
+    write_text(out / "report.md", "# quadsym reproduce: section 4\n\n" + "\n".join(
+        md.rstrip("\n") + "\n" for md in (table1_md, modes_md, dist_md, scan_md)))
+    return summary, table1_md

@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 
 from analysis import linearize as lz
+from analysis import linearize_report as lzr
+from linearize_oracle import hand_closed_loop_blocks, hand_linearization
 from quadsym.params import Gains, Params
 
 
@@ -16,7 +18,7 @@ def pd_result():
 
 def test_hover_A_B_against_hand_derivation():
     A, B, wh = lz.hover_linearization()
-    Ah, Bh = lz.hand_linearization()
+    Ah, Bh = hand_linearization()
     assert wh == pytest.approx(np.sqrt(0.468 * 9.81 / (4 * 2.9e-5)))
     assert np.max(np.abs(A - Ah)) < 1e-12
     assert np.max(np.abs(B - Bh)) < 1e-12
@@ -39,7 +41,7 @@ def test_hover_is_controllable_with_full_rank():
 def test_pd_eigenvalues_equal_hand_derived_blocks(pd_result):
     eig = pd_result["eig"]
     assert eig.size == 12 and np.all(eig.real < 0)
-    assert np.max(np.abs(eig - pd_result["oracle"])) < 1e-9
+    assert np.max(np.abs(eig - hand_closed_loop_blocks(pd_result["gains"], Params().vehicle.g)[1])) < 1e-9
     # the z and yaw loops are the characteristic polynomials of the gains
     for poly in ([1, 3.8, 4.5], [1, 5.0, 15.0]):
         for root in np.roots(poly):
@@ -56,7 +58,7 @@ def test_pd_roll_pitch_poles_differ_from_the_ideal_cascade(pd_result):
 
 def test_pd_instability_predicted_when_K_d_exceeds_beta_2():
     g = Gains.pd(K_p=(4.2, 4.5, 4.5), K_d=(5.5, 5.5, 3.8), beta_1=6.0, beta_2=5.0)
-    _, oracle = lz.hand_closed_loop_blocks(g)
+    _, oracle = hand_closed_loop_blocks(g)
     cl = lz.closed_loop_functions(Params(gains=Gains(K_d=(5.5, 5.5, 3.8))), g)
     eig = np.linalg.eigvals(np.array(cl(np.zeros(12), np.zeros(3))[1]))
     assert np.max(eig.real) > 0 and np.max(oracle.real) == pytest.approx(np.max(eig.real), abs=1e-9)
@@ -101,7 +103,7 @@ def test_position_jacobian_is_infinite_at_zero_and_reported_as_nan():
 
 
 def test_run_linearize_writes_documented_keys(tmp_path):
-    res = lz.run_linearize(str(tmp_path), "pd", duration=4.0, plots=True)
+    res = lzr.run_linearize(str(tmp_path), "pd", duration=4.0, plots=True)
     data = json.loads((tmp_path / "linearize.json").read_text())
     for key in ("A", "B", "state_names", "input_names", "controllable", "closed_loop_eigenvalues",
                 "loops", "step_comparison", "homogeneity"):
@@ -116,7 +118,7 @@ def test_run_linearize_writes_documented_keys(tmp_path):
 
 
 def test_run_linearize_ft_reports_unbounded_jacobian(tmp_path):
-    res = lz.run_linearize(str(tmp_path), "ft", duration=6.0, samples=60, plots=True)
+    res = lzr.run_linearize(str(tmp_path), "ft", duration=6.0, samples=60, plots=True)
     f = res["finite_time"]
     assert "closed_loop_eigenvalues" not in res
     assert f["equilibrium_jacobian"].startswith("unbounded")
@@ -152,8 +154,8 @@ def test_homogeneity_degrees_of_the_paper():
 def test_public_arguments_are_documented():
     # python-control's docstrings_test idea: every parameter of the command runners is documented
     import inspect
-    from analysis.lyapunov import run_lyapunov
-    for fn in (run_lyapunov, lz.run_linearize):
+    from analysis.lyapunov_report import run_lyapunov
+    for fn in (run_lyapunov, lzr.run_linearize):
         doc = fn.__doc__
         for name in inspect.signature(fn).parameters:
             assert f"{name} :" in doc or f", {name} :" in doc or f"{name}," in doc, (fn.__name__, name)

@@ -1,0 +1,262 @@
+"""``quadsym linearize``: the runner, plots and Markdown of :mod:`analysis.linearize`.
+
+:func:`run_linearize` computes (analysis.linearize), then writes one output set
+(quadsym.outputs: all of it or nothing) into ``out_dir``: ``linearize.json``,
+``linearize.md``, ``manifest.json`` and the PNG plots (``poles_pd.png``, ``bode_pd.png``,
+``step_pd.png`` for PD; ``poles_ft.png`` for FT).  Numbers, tables, JSON and figures go
+through quadsym.report (one policy each; non-finite JSON numbers are null, e.g. an
+infinite gain margin).
+"""
+import numpy as np
+
+from quadsym.outputs import OutputSet
+from quadsym.params import CONTROLLERS, Params
+from quadsym.report import figure, fmt, md_table, save_figure, write_json, write_text
+
+from . import linearize as lz
+
+
+def _check(controller, step, samples):
+    if controller not in CONTROLLERS:
+        raise ValueError(f"controller = {controller!r} must be one of {CONTROLLERS}")
+    if not 0 < step <= 1.0:
+        raise ValueError(f"step = {step!r} m must be in (0, 1] (the linear region of sat)")
+    if int(samples) < 2:
+        raise ValueError(f"samples = {samples!r} must be >= 2")
+
+
+def _pairs(values):
+    return [[float(l.real), float(l.imag)] for l in values]
+
+
+def linearize_results(params, controller, rate_hz, step, duration, samples):
+    """``(res, pd, ft)``: the content of ``linearize.json`` and the raw analyses for plots."""
+    A, B, wh = lz.hover_linearization(params)
+    ctr, rank = lz.controllability(A, B)
+    res = dict(command="linearize", controller=controller, state_names=list(lz.STATE_NAMES),
+               input_names=list(lz.INPUT_NAMES), A=A.tolist(), B=B.tolist(),
+               hover=dict(rotor_speed_rad_s=wh, omega_d_mode=lz.OMEGA_D_MODE,
+                          minimal_state="q0 dropped, q0 = +sqrt(1 - |q_v|^2)"),
+               controllable=bool(ctr), controllability_rank=rank,
+               open_loop_eigenvalues=_pairs(np.linalg.eigvals(A)),
+               homogeneity=lz.homogeneity(params.gains_for("ft") if not params.gains.is_pd
+                                          else None))
+    pd = ft = None
+    if controller == "pd":
+        pd = lz.pd_analysis(params, rate_hz, step, duration)
+        res["closed_loop_eigenvalues"] = _pairs(pd["eig"])
+        res["ideal_cascade_eigenvalues"] = _pairs(pd["ideal"])
+        res["natural_frequencies_rad_s"] = [float(x) for x in pd["wn"]]
+        res["damping_ratios"] = [float(x) for x in pd["zeta"]]
+        res["A_cl"] = pd["Acl"].tolist()
+        res["loops"] = [dict(channel=L["channel"], input=L["input"],
+                             num=[float(c) for c in np.ravel(L["tf"].num[0][0])],
+                             den=[float(c) for c in np.ravel(L["tf"].den[0][0])],
+                             gain_margin=L["gain_margin"], phase_margin_deg=L["phase_margin_deg"],
+                             gain_crossover_rad_s=L["gain_crossover_rad_s"],
+                             phase_crossover_rad_s=L["phase_crossover_rad_s"])
+                        for L in pd["loops"]]
+        res["step_comparison"] = pd["step"]
+    else:
+        ft = lz.ft_analysis(params, rate_hz, duration, samples)
+        rows = ft["rows"]
+        res["finite_time"] = dict(
+            equilibrium_jacobian=("unbounded: sig^a with 0 < a < 1 has derivative a |x|^(a-1) -> inf "
+                                  "at x = 0 (d mu/d e = K_p alpha_1 |e|^(alpha_1 - 1), d tau/d xi ~ "
+                                  "|xi|^(r_3 - 1)); the controller is not Lipschitz at hover, so no "
+                                  "closed-loop eigenvalues exist there"),
+            trajectory=rows, dilation=ft["dilation"],
+            non_finite_points=int(sum(not r["finite"] for r in rows)),
+            omega_d_mode=lz.OMEGA_D_MODE)
+        tail = [r for r in rows if r["finite"] and r["ev_norm"] > 1e-9]
+        if len(tail) > 4:
+            ev = np.array([r["ev_norm"] for r in tail])
+            sr = np.array([r["attitude_spectral_radius"] for r in tail])
+            res["finite_time"]["trajectory_slope_attitude"] = float(
+                np.polyfit(np.log(ev), np.log(sr), 1)[0])
+    return res, pd, ft
+
+
+def run_linearize(out_dir, controller="pd", gains=None, rate_hz=1000.0, step=0.2, duration=10.0,
+                  samples=200, seed=0, plots=True):
+    """Write ``linearize.json``, ``linearize.md`` and PNG plots into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : str
+        Destination folder: receives one complete output set (an earlier one there is
+        replaced whole) or is left as it was (quadsym.outputs).
+    controller : "ft" or "pd"
+        "pd": closed-loop linearization at hover, eigenvalues, margins, step comparison.
+        "ft": the Jacobian at hover is unbounded; Jacobians along the simulated run and
+        under dilation instead.  The plant linearization (A, B) is written for both.
+    gains : quadsym.params.Gains, optional
+    rate_hz : float
+        Controller rate of the simulations, Hz.
+    step : float
+        Reference step for the linear-vs-nonlinear comparison, m (kept inside |e| <= 1,
+        where sat is linear).
+    duration : float
+        Seconds simulated.
+    samples : int
+        Operating points along the run (FT).
+    seed : int
+        Unused (the analysis is deterministic); accepted for a uniform command line.
+    plots : bool
+
+    Returns
+    -------
+    dict
+        The content of ``linearize.json`` (non-finite numbers as floats; null in the file).
+    """
+    _check(controller, step, samples)
+    params = Params() if gains is None else Params(gains=gains)
+    args = dict(controller=controller, rate_hz=rate_hz, step=step, duration=duration,
+                samples=int(samples), plots=bool(plots), gains=vars(params.gains))
+    with OutputSet(out_dir, "linearize", args, seed=seed) as out:
+        res, pd, ft = linearize_results(params, controller, rate_hz, step, duration, samples)
+        write_json(out.path / "linearize.json", res)
+        names = _plots(out.path, pd, ft) if plots else []
+        write_text(out.path / "linearize.md", markdown(res, names))
+    return res
+
+
+def _plot_pd(out, pd):
+    import control
+    fig, ax = figure(figsize=(6, 5))
+    ax.plot(pd["eig"].real, pd["eig"].imag, "x", ms=9, label="Jacobian eigenvalues")
+    ax.plot(pd["ideal"].real, pd["ideal"].imag, "+", ms=10, label="ideal cascade (true Omega_d)")
+    ax.axvline(0, color="k", lw=0.5)
+    ax.set_xlabel("Re (1/s)")
+    ax.set_ylabel("Im (rad/s)")
+    ax.set_title("PD closed loop at hover")
+    ax.legend()
+    save_figure(fig, out / "poles_pd.png")
+    fig, axs = figure(2, 1, figsize=(8, 7), sharex=True)
+    w = np.logspace(-2, 3, 500)
+    for L in pd["loops"]:
+        resp = control.frequency_response(L["tf"], w)
+        axs[0].loglog(w, np.ravel(resp.magnitude), label=L["channel"])
+        axs[1].semilogx(w, np.degrees(np.unwrap(np.ravel(resp.phase))), label=L["channel"])
+    axs[0].axhline(1, color="k", lw=0.5)
+    axs[1].axhline(-180, color="k", lw=0.5)
+    axs[0].set_ylabel("|L(jw)|")
+    axs[1].set_ylabel("phase (deg)")
+    axs[1].set_xlabel("w (rad/s)")
+    axs[0].legend(fontsize=8)
+    axs[0].set_title("Loop transfer functions, broken at each generalised input")
+    save_figure(fig, out / "bode_pd.png")
+    fig, ax = figure(figsize=(8, 4.5))
+    for i, nm in enumerate("xyz"):
+        ax.plot(pd["t"], pd["y_nl"][:, i], label=f"{nm} nonlinear simulation")
+        ax.plot(pd["t"], pd["y_lin"][:, i], "--", label=f"{nm} linear model")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("position (m)")
+    ax.set_title(f"PD step of {fmt(pd['step']['step_m'])} m: max difference "
+                 f"{fmt(pd['step']['max_abs_difference_m'], sig=3)} m")
+    ax.legend(fontsize=8, ncol=2)
+    save_figure(fig, out / "step_pd.png")
+    return ["poles_pd.png", "bode_pd.png", "step_pd.png"]
+
+
+def _plot_ft(out, ft):
+    rows = [r for r in ft["rows"] if r["finite"]]
+    fig, axs = figure(1, 2, figsize=(12, 4.5))
+    ev = np.array([r["ev_norm"] for r in rows])
+    axs[0].loglog(ev, [r["attitude_spectral_radius"] for r in rows], ".",
+                  label="attitude error (30)+(32), 6x6")
+    axs[0].loglog(ev, [r["full_spectral_radius"] for r in rows], ".", label="full closed loop, 12x12")
+    axs[0].set_xlabel("|e_v| along the run")
+    axs[0].set_ylabel("spectral radius of the Jacobian (1/s)")
+    axs[0].legend(fontsize=8)
+    axs[0].set_title("FT: Jacobian eigenvalues grow as the error shrinks")
+    d = ft["dilation"]
+    axs[1].loglog(d["lambdas"], d["position_spectral_radius"], "o-",
+                  label=f"position, slope {fmt(d['position_slope'])} "
+                        f"(alpha_1-1 = {fmt(d['position_expected'])})")
+    axs[1].loglog(d["lambdas"], d["attitude_spectral_radius"], "s-",
+                  label=f"attitude, slope {fmt(d['attitude_slope'])} (r = {fmt(d['attitude_expected'])})")
+    axs[1].set_xlabel("dilation lambda")
+    axs[1].legend(fontsize=8)
+    axs[1].set_title("Under exact dilation")
+    save_figure(fig, out / "poles_ft.png")
+    return ["poles_ft.png"]
+
+
+def _plots(out, pd, ft):
+    """Write the plots of the analyses that ran; returns the file names."""
+    return (_plot_pd(out, pd) if pd is not None else []) + (_plot_ft(out, ft) if ft is not None else [])
+
+
+def _c(pair, sig=6):
+    return fmt(complex(pair[0], pair[1]), sig=sig)
+
+
+def markdown(res, plots=()):
+    """The Markdown report of :func:`run_linearize` (from its JSON content; ``plots``: the
+    PNG names written, or empty when none were)."""
+    names = res["state_names"]
+    plot_line = ("Plots: " + ", ".join(plots) + ".") if plots else "Plots: not written (--no-plots)."
+    L = [f"# Linearized stability ({res['controller']})", "",
+         f"Minimal state (12): {', '.join(names)}; {res['hover']['minimal_state']}. "
+         f"Inputs: {', '.join(res['input_names'])} (rad/s), hover at "
+         f"{fmt(res['hover']['rotor_speed_rad_s'])} rad/s. "
+         f"Controllable: {fmt(res['controllable'])} (rank {res['controllability_rank']} of 12). "
+         "Open-loop eigenvalues: all 0 (a chain of integrators).", ""]
+    A, B = np.array(res["A"]), np.array(res["B"])
+    L.append("Nonzero entries of A: " + ", ".join(
+        f"A[{names[i]},{names[j]}] = {fmt(A[i, j])}" for i, j in zip(*np.nonzero(A))))
+    L.append("")
+    L.append("Nonzero entries of B: " + ", ".join(
+        f"B[{names[i]},{res['input_names'][j]}] = {fmt(B[i, j])}" for i, j in zip(*np.nonzero(B))))
+    if "closed_loop_eigenvalues" in res:
+        rows = [[_c(e), fmt(wn), fmt(z)] for e, wn, z in zip(
+            res["closed_loop_eigenvalues"], res["natural_frequencies_rad_s"], res["damping_ratios"])]
+        L += ["", "## PD baseline at hover (Omega_d exact)", "",
+              md_table(["eigenvalue (CasADi Jacobian, 1/s)", "natural frequency (rad/s)", "damping"],
+                       rows, align=("l", "r", "r"))]
+        ideal = ", ".join(_c(e, 4) for e in res["ideal_cascade_eigenvalues"])
+        L += ["The ideal cascade (Omega_d the true rate of q_d) would have: " + ideal + ". The roll "
+              "and pitch poles differ because the exact Omega_d of quadsym differentiates q_d along "
+              "the designed p'' = mu (the trace rises by K_dx + K_dy: damping is lost; with K_d > "
+              "beta_2 hover is unstable).", ""]
+        rows = [[l["channel"], fmt(l["gain_margin"]), fmt(l["phase_margin_deg"]),
+                 fmt(l["gain_crossover_rad_s"])] for l in res["loops"]]
+        L += [md_table(["loop broken at", "gain margin", "phase margin (deg)", "crossover (rad/s)"],
+                       rows, align=("l", "r", "r", "r"))]
+        s = res["step_comparison"]
+        L += [f"Step of {fmt(s['step_m'])} m on x, y, z from hover: the linear model and the nonlinear "
+              f"simulation ({fmt(s['rate_hz'])} Hz) differ by at most "
+              f"{fmt(s['max_abs_difference_m'], sig=3)} m ({fmt(100 * s['relative_to_step'], sig=3)} % "
+              f"of the step); for a {fmt(s['small_step_m'])} m step "
+              f"{fmt(s['small_step_max_abs_difference_m'], sig=3)} m "
+              f"({fmt(100 * s['small_step_relative'], sig=3)} %): the difference is quadratic in the "
+              "step size, i.e. nonlinear, not a modelling error.", "", plot_line]
+    if "finite_time" in res:
+        f = res["finite_time"]
+        d = f["dilation"]
+        L += ["", "## Finite-time controller", "", f"Jacobian at the equilibrium: {f['equilibrium_jacobian']}.", "",
+              f"Under exact dilation the Jacobian spectral radius scales with slope {fmt(d['position_slope'])} "
+              f"(position, expected alpha_1 - 1 = {fmt(d['position_expected'])}) and "
+              f"{fmt(d['attitude_slope'])} (attitude, expected r = {fmt(d['attitude_expected'])}).", ""]
+        if "trajectory_slope_attitude" in f:
+            L.append(f"Along the run, log(spectral radius) vs log|e_v| has slope "
+                     f"{fmt(f['trajectory_slope_attitude'], sig=3)}.")
+        rows = [r for r in f["trajectory"] if r["finite"]]
+        L += ["", "Isolated spikes of the spectral radius away from the equilibrium occur where one "
+              "component of xi (or of e_v, Omega_e, the position errors) crosses 0: the Jacobian is "
+              "unbounded on those sets too, not only at the equilibrium.", ""]
+        table = [[fmt(r["t"], decimals=3), fmt(r["position_error_m"], sig=3), fmt(r["ev_norm"], sig=3),
+                  fmt(r["attitude_spectral_radius"]), fmt(r["full_spectral_radius"])]
+                 for r in rows[:: max(1, len(rows) // 12)]]
+        L += [md_table(["t (s)", "|p_d - p| (m)", "|e_v|", "attitude spectral radius (1/s)",
+                        "full spectral radius (1/s)"], table, align=("r",) * 5), plot_line]
+    h = res["homogeneity"]
+    L += ["", "## Homogeneity", "",
+          f"- position (24): degree {h['position']['degree']} = {fmt(h['position']['degree_value'])}, "
+          f"weights {h['position']['weights']} = ({fmt(h['position']['weights_value'])}); "
+          f"{h['position']['eigenvalue_scaling']}",
+          f"- attitude: degree {h['attitude']['degree']} = {fmt(h['attitude']['degree_value'])}, "
+          f"weights {h['attitude']['weights']} = ({fmt(h['attitude']['weights_value'])}); "
+          f"{h['attitude']['eigenvalue_scaling']}", ""]
+    return "\n".join(L)

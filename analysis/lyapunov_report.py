@@ -1,0 +1,179 @@
+"""``quadsym lyapunov``: the runner, plots and Markdown of :mod:`analysis.lyapunov`.
+
+:func:`run_lyapunov` computes (analysis.lyapunov.lyapunov_results) and writes one output
+set (quadsym.outputs: all of it or nothing) into ``out_dir``: ``lyapunov.json``,
+``lyapunov.md``, ``manifest.json`` and the PNG plots.  Numbers, tables, JSON and figures
+go through quadsym.report (non-finite JSON numbers are null).
+"""
+import numpy as np
+
+from quadsym.outputs import OutputSet
+from quadsym.params import CONTROLLERS, Params
+from quadsym.report import figure, fmt, md_table, save_figure, write_json, write_text
+
+from . import lyapunov_checks as lc
+from .lyapunov import LEMMA2_GAINS, LyapunovSettings, lyapunov_results
+
+
+def run_lyapunov(out_dir, controller="ft", gains=None, samples=200_000, seed=0, omega_box=5.0,
+                 e_box=5.0, de_box=5.0, local_eps=1e-3, starts=20, duration=20.0, rate_hz=1000.0,
+                 lemma2_duration=10.0, settle_threshold=1e-6, lemma2_gains=LEMMA2_GAINS,
+                 plots=True):
+    """Run every check and write ``lyapunov.json``, ``lyapunov.md`` and PNGs into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : str
+        Destination folder: receives one complete output set (an earlier one there is
+        replaced whole) or is left as it was (quadsym.outputs).
+    controller : "ft" or "pd"
+        Finite-time gains or the PD of Remark 3 (exponents 1).
+    gains : quadsym.params.Gains, optional
+        Default: the paper's section 4 gains.
+    samples, seed, omega_box, e_box, de_box, local_eps, starts, duration, rate_hz :
+        See :class:`analysis.lyapunov.LyapunovSettings` (samples : int, seed : int,
+        omega_box : float rad/s, e_box, de_box : float m and m/s, local_eps : float,
+        starts : int, duration : float s, rate_hz : float Hz).
+    lemma2_duration : float
+        Seconds of each Lemma 2 simulation.
+    settle_threshold : float
+        V2 level (dimensionless) below which a run counts as settled.
+    lemma2_gains : sequence of (label, beta_1, beta_2, r)
+        Gain sets for Lemma 2 (finite-time controller only).
+    plots : bool
+        Write the PNG plots.
+
+    Returns
+    -------
+    dict
+        The content of ``lyapunov.json``.
+    """
+    if controller not in CONTROLLERS:
+        raise ValueError(f"controller = {controller!r} must be one of {CONTROLLERS}")
+    s = LyapunovSettings(samples=samples, seed=seed, omega_box=omega_box, e_box=e_box,
+                         de_box=de_box, local_eps=local_eps, starts=starts, duration=duration,
+                         rate_hz=rate_hz, lemma2_duration=lemma2_duration,
+                         settle_threshold=settle_threshold, lemma2_gains=tuple(lemma2_gains))
+    params = Params() if gains is None else Params(gains=gains)
+    args = {k: v for k, v in vars(s).items() if k != "seed"}
+    args.update(controller=controller, plots=bool(plots), gains=vars(params.gains))
+    with OutputSet(out_dir, "lyapunov", args, seed=seed) as out:
+        result, data = lyapunov_results(controller, params, s)
+        write_json(out.path / "lyapunov.json", result)
+        names = _plots(out.path, data) if plots else []
+        write_text(out.path / "lyapunov.md", markdown(result, names))
+    return result
+
+
+def _violation_panels(path, x, y, outcomes, k, xlabel, ylabel, where):
+    """Three panels (dV2, eq48, eq52): states that hold in grey, violations in red."""
+    fig, axs = figure(1, 3, figsize=(15, 4.5))
+    for ax, name in zip(axs, ("dV2", "eq48", "eq52")):
+        ok = outcomes[name][:k] <= lc.TOLERANCE
+        ax.scatter(x[ok], y[ok], s=1, c="0.7", label="holds")
+        ax.scatter(x[~ok], y[~ok], s=2, c="r", label="violated")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"{name}{where}: {fmt(100 * np.mean(outcomes[name] <= lc.TOLERANCE), decimals=2)}% hold")
+        ax.legend(loc="upper right", markerscale=5)
+    save_figure(fig, path)
+    return path.name
+
+
+def _plots(out, data):
+    """Write the plots; returns their file names."""
+    Xs, o_s, Xl, o_l, g = data["Xs"], data["o_s"], data["Xl"], data["o_l"], data["gains"]
+    names = []
+    ang = 2 * np.arccos(np.clip(np.abs(Xs[:, 0]), 0, 1))
+    wn = np.linalg.norm(Xs[:, 4:7], axis=1)
+    k = min(Xs.shape[0], 30000)
+    names.append(_violation_panels(out / "violations_attitude.png", ang[:k], wn[:k], o_s, k,
+                                   "angle error 2 arccos|e0| (rad)", "|Omega_e| (rad/s)", ""))
+    # near the equilibrium, in homogeneous coordinates: |e_v| against |sig^(1/r_2)(Omega_e)|
+    k = min(Xl.shape[0], 30000)
+    x = np.linalg.norm(Xl[:k, 1:4], axis=1)
+    y = np.linalg.norm(np.abs(Xl[:k, 4:7]) ** (1.0 / g.r_2), axis=1)
+    names.append(_violation_panels(out / "violations_attitude_local.png", x, y, o_l, k,
+                                   "|e_v|", "|sig^(1/r_2)(Omega_e)|", " near e = 1"))
+    if data["pos_plot"] is not None:
+        X, dV = data["pos_plot"]
+        fig, ax = figure(figsize=(6, 5))
+        sc = ax.scatter(X[:, 0], X[:, 1], c=dV, s=2, cmap="viridis")
+        fig.colorbar(sc, label="dV/dt of (20)")
+        ax.set_xlabel("e_x (m)")
+        ax.set_ylabel("de_x/dt (m/s)")
+        ax.set_title(f"position x: max dV/dt = {fmt(dV.max(), sig=3)}")
+        names.append(save_figure(fig, out / "violations_position.png").name)
+    curves = data["curves"]
+    if curves:
+        fig, ax = figure(figsize=(8, 5))
+        for label, (t, V2), res in curves:
+            line, = ax.semilogy(t, np.maximum(V2, 1e-16), label=f"{label}")
+            ax.axvline(res["bound_paper_s"], color=line.get_color(), ls="--", lw=0.8)
+        ax.axhline(curves[0][2]["settling_threshold_V2"], color="k", lw=0.5)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("V2 (39)")
+        ax.set_title("V2 along the simulated run; dashed: Lemma 2 bound with c of (52)")
+        ax.legend(loc="upper right")
+        names.append(save_figure(fig, out / "lemma2.png").name)
+    return names
+
+
+def markdown(res, plots=()):
+    """The Markdown report of :func:`run_lyapunov` (from its JSON content; ``plots``: the
+    PNG names written, empty when none were)."""
+    L = [f"# Lyapunov checks ({res['controller']})", ""]
+    g = res["gains"]
+    L.append(f"Gains: K_p = ({fmt(g['K_p'])}), K_d = ({fmt(g['K_d'])}), alpha_1 = {fmt(g['alpha_1'])}, "
+             f"alpha_2 = {fmt(g['alpha_2'])}, beta_1 = {fmt(g['beta_1'])}, beta_2 = {fmt(g['beta_2'])}, "
+             f"r = {fmt(g['r'])} (r_2 = {fmt(g['r_2'])}, r_3 = {fmt(g['r_3'])}).  Samples per domain: "
+             f"{res['samples']}, seed {res['seed']}, tolerance {fmt(res['tolerance'])}.")
+    d = res["domains"]
+    ob = fmt(d["attitude_sphere_box"]["omega_box_rad_s"])
+    eb, db = fmt(d["position_box"]["e_box_m"]), fmt(d["position_box"]["de_box_m_s"])
+    L += ["", f"Domains: attitude e uniform on S^3 with Omega_e in [-{ob}, {ob}]^3 rad/s; "
+          f"local: |e_v| <= {fmt(d['attitude_local']['ev_radius'])}, e0 > 0, |Omega_e,j| <= "
+          f"{fmt(d['attitude_local']['omega_box_rad_s'], sig=3)} rad/s; position (e, de) in "
+          f"[-{eb}, {eb}] m x [-{db}, {db}] m/s per axis; trajectory: "
+          f"{fmt(d['trajectory']['duration_s'])} s of the section 4 run at "
+          f"{fmt(d['trajectory']['rate_hz'])} Hz.", ""]
+    rows = []
+    for c in res["checks"]:
+        w = c["worst"] or {}
+        rows.append([c["name"], c["description"], fmt(c["points"]), fmt(c["holds_fraction"]),
+                     fmt(c["violations"]), fmt(w.get("value")), w.get("source", "-")])
+    L.append(md_table(["check", "inequality", "points", "holds", "violations", "worst value",
+                       "worst found by"], rows, align=("l", "l", "r", "r", "r", "r", "l")))
+    L += ["Worst states (attitude: e0..e3, Omega_e rad/s; position: e m, de m/s):", ""]
+    for c in res["checks"]:
+        w = c["worst"]
+        if w and w["value"] is not None and w["value"] > res["tolerance"]:
+            st = ", ".join(f"{k}={fmt(v)}" for k, v in w["state"].items())
+            L.append(f"- {c['name']}: {fmt(w['value'])} at ({st})")
+    L += ["", "Where attitude violations concentrate (sphere x box samples):", ""]
+    for c in res["checks"]:
+        cc = c.get("concentration")
+        if cc and cc.get("violations"):
+            L.append(f"- {c['name']}: {cc['violations']} violations; e0 < 0 in "
+                     f"{fmt(cc['fraction_e0_negative'], decimals=3)}; median |e_v| "
+                     f"{fmt(cc['ev_norm_quartiles'][1], sig=3)}, median |Omega_e| "
+                     f"{fmt(cc['omega_e_norm_quartiles'][1], sig=3)} rad/s, median |xi| "
+                     f"{fmt(cc['xi_norm_quartiles'][1], sig=3)}, median angle error "
+                     f"{fmt(cc['angle_error_quartiles_rad'][1], sig=3)} rad")
+    L += ["", "## Constants of the proof", ""]
+    for key, v in res["constants"].items():
+        L.append(f"- {key}: {v if isinstance(v, str) else fmt(v)}")
+    if res["lemma2"]:
+        L += ["", "## Lemma 2", "",
+              "T <= V2(0)^(1-a)/(c (1-a)) with a = (1+r_2)/2, c = rho^(-a) from (52); settling = "
+              "first time after which V2 stays below the threshold; 'c empirical' is the largest c "
+              "with dV2/dt + c V2^a <= 0 along the run ('-': none exists, dV2/dt > 0 somewhere on "
+              "the run).", ""]
+        rows = [[e["label"], fmt(e["beta_1"]), fmt(e["beta_2"]), fmt(e["r"]), fmt(e["V2_0"]),
+                 fmt(e["bound_paper_s"]), fmt(e["settling_time_s"]), fmt(e["within_paper_bound"]),
+                 fmt(e["c_empirical"]), fmt(e["bound_empirical_s"])] for e in res["lemma2"]]
+        L.append(md_table(["gains", "beta_1", "beta_2", "r", "V2(0)", "bound (s)", "settling (s)",
+                           "within", "c empirical", "bound with c empirical (s)"], rows,
+                          align=("l",) + ("r",) * 6 + ("l", "r", "r")))
+    L += ["", ("Plots: " + ", ".join(plots) + ".") if plots else "Plots: not written (--no-plots).", ""]
+    return "\n".join(L)

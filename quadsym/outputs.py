@@ -1,0 +1,257 @@
+"""Output sets that are one consistent set or nothing.
+
+A command that writes a folder of results (``reproduce``, ``lyapunov``, ``linearize``,
+``export-c``, the campaign) opens an :class:`OutputSet` on its ``--out-dir`` **before any
+work**, writes every file into ``out.path`` (a fresh temporary folder *beside* the
+destination, so on the same filesystem), and the set is moved into place only when the
+``with`` block ends without an exception, with a ``manifest.json`` recording what produced
+it (command, arguments, package version, seed, time, file list)::
+
+    with OutputSet(out_dir, "reproduce", dict(band=0.02), seed=None) as out:
+        write_json(out.path / "table1.json", ...)
+
+Policy for an existing destination (chosen so that no flag is needed and no user file is
+ever lost):
+
+- missing, or an empty folder: the set is moved there;
+- a folder holding an earlier output set (it has the manifest file): **replaced whole**.
+  The new set is swapped in atomically (Linux ``renameat2(RENAME_EXCHANGE)``; elsewhere two
+  renames), then the old set is deleted.  A reader sees the old set or the new one, never a
+  mixture, and a failed or interrupted run leaves the old set untouched (the temporary
+  folder is removed).  Two commands writing into one folder end with the complete set of
+  whichever finished last (swaps are serialised by a lock on the parent folder);
+- a non-empty folder without the manifest (user files, or another tool's): **refused** with
+  an error (exit code 2) before any work, since replacing it would delete files quadsym did
+  not write; the user picks another folder or empties it;
+- a file, a read-only folder, or a parent folder where nothing can be created: refused
+  before any work (exit 2, one line).
+
+Single files (``simulate --out FILE``, ``sil --out FILE``) use :func:`atomic_file`: the
+data go to a temporary file beside the target, moved over it with :func:`os.replace`.
+"""
+import contextlib
+import ctypes
+import errno
+import fcntl
+import os
+import shutil
+import signal
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from . import __version__
+
+MANIFEST = "manifest.json"
+_TMP_PREFIX = ".quadsym-tmp-"
+
+#: The output destinations of this process and their state ("open", "aborted",
+#: "committed"), in order: what ``quadsym.cli.main`` reports after an interrupt.
+HISTORY = []
+
+
+class OutputError(ValueError):
+    """A destination that cannot receive an output set (the CLI exits with code 2)."""
+
+
+def check_destination(dest, manifest=MANIFEST):
+    """Raise :class:`OutputError` unless an output set can be moved to ``dest`` (module doc).
+
+    Returns the absolute destination path.  Creates missing parent folders.
+    """
+    dest = Path(dest).expanduser().absolute()
+    if dest.exists() or dest.is_symlink():
+        if not dest.is_dir():
+            raise OutputError(f"out-dir {dest}: exists and is not a folder")
+        if not os.access(dest, os.W_OK | os.X_OK):
+            raise OutputError(f"out-dir {dest}: folder is not writable (read-only)")
+        entries = [e for e in os.listdir(dest)]
+        if entries and manifest not in entries:
+            raise OutputError(f"out-dir {dest}: folder is not empty and holds no quadsym output "
+                              f"set ({manifest} missing); choose a new or empty folder")
+    parent = dest.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"out-dir {dest}: cannot create its parent folder "
+                          f"({exc.strerror})") from None
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"out-dir {dest}: parent folder {parent} is not writable")
+    return dest
+
+
+_libc = None
+
+
+def _exchange(a, b):
+    """Atomically swap the two paths (Linux renameat2 RENAME_EXCHANGE); False if unsupported."""
+    global _libc
+    if not sys.platform.startswith("linux"):
+        return False
+    if _libc is None:
+        _libc = ctypes.CDLL(None, use_errno=True)
+    fn = getattr(_libc, "renameat2", None)
+    if fn is None:
+        return False
+    AT_FDCWD, RENAME_EXCHANGE = -100, 2
+    if fn(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, errno.ENOTSUP):
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+@contextlib.contextmanager
+def _signals_deferred():
+    """Hold SIGINT/SIGTERM while the set is swapped in (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    sigs = {signal.SIGINT, signal.SIGTERM}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+class OutputSet:
+    """A folder of outputs built beside ``dest`` and moved into place whole (module doc).
+
+    Parameters
+    ----------
+    dest : str or Path
+        The destination folder (``--out-dir``).
+    command : str
+        The command name recorded in the manifest (e.g. ``"reproduce"``).
+    arguments : dict
+        The arguments recorded in the manifest (JSON-able values).
+    seed : int, optional
+        The random seed, recorded (None for deterministic commands).
+    manifest : str
+        File name of the manifest (``manifest.json``; ``export-c`` writes its own
+        ``manifest.json`` of the generated code, so it passes another name).
+    """
+
+    def __init__(self, dest, command, arguments=None, seed=None, manifest=MANIFEST):
+        self.dest = check_destination(dest, manifest)
+        self.command = command
+        self.arguments = dict(arguments or {})
+        self.seed = seed
+        self.manifest_name = manifest
+        self.path = None
+        self.state = "new"
+
+    def _set_state(self, state):
+        self.state = state
+        HISTORY.append((str(self.dest), state))
+
+    def open(self):
+        try:
+            self.path = Path(tempfile.mkdtemp(prefix=_TMP_PREFIX + self.dest.name + "-",
+                                              dir=self.dest.parent))
+        except OSError as exc:
+            raise OutputError(f"out-dir {self.dest}: cannot create a folder beside it "
+                              f"({exc.strerror})") from None
+        self._set_state("open")
+        return self
+
+    def __enter__(self):
+        return self.open()
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.commit()
+        else:
+            self.abort()
+        return False
+
+    def abort(self):
+        """Remove the temporary folder; the destination is left as it was."""
+        if self.path is not None:
+            shutil.rmtree(self.path, ignore_errors=True)
+            self.path = None
+            self._set_state("aborted")
+
+    def manifest(self):
+        files = sorted(str(p.relative_to(self.path)) for p in self.path.rglob("*")
+                       if p.is_file() and p.name != self.manifest_name)
+        return dict(command=self.command, arguments=self.arguments, version=__version__,
+                    seed=self.seed, time=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                    files=files)
+
+    def commit(self):
+        """Write the manifest and move the set into place (replacing an earlier set whole)."""
+        from .report import json_text
+        (self.path / self.manifest_name).write_text(json_text(self.manifest()))
+        os.chmod(self.path, 0o777 & ~_umask())
+        with _signals_deferred():
+            lock = os.open(self.dest.parent, os.O_RDONLY)
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX)
+                check_destination(self.dest, self.manifest_name)   # still ours to replace?
+                old = self._swap_in()
+            finally:
+                os.close(lock)
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+            self.path = None
+            self._set_state("committed")
+        return self.dest
+
+    def _swap_in(self):
+        """Move self.path to self.dest; return where the previous set now is (or None)."""
+        if not self.dest.exists():
+            os.rename(self.path, self.dest)
+            return None
+        if _exchange(self.path, self.dest):
+            return self.path          # the old set is now at the temporary name
+        old = Path(tempfile.mkdtemp(prefix=_TMP_PREFIX + "old-", dir=self.dest.parent))
+        os.rmdir(old)
+        os.rename(self.dest, old)
+        os.rename(self.path, self.dest)
+        return old
+
+
+def _umask():
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def check_file_destination(path):
+    """Raise :class:`OutputError` unless ``path`` can be written (parent exists, writable)."""
+    path = Path(path).expanduser().absolute()
+    if path.is_dir():
+        raise OutputError(f"{path}: is a folder, not a file")
+    parent = path.parent
+    if not parent.is_dir():
+        raise OutputError(f"{path}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"{path}: directory {parent} is not writable")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise OutputError(f"{path}: file is read-only")
+    return path
+
+
+@contextlib.contextmanager
+def atomic_file(path):
+    """Yield a temporary path beside ``path``; on success it replaces ``path`` (os.replace).
+
+    On an exception (or an interrupt) the temporary file is removed and ``path`` is left
+    as it was.
+    """
+    path = check_file_destination(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
