@@ -17,11 +17,15 @@ import quadsym
 from quadsym import layout
 from quadsym.compile import NativeFunction
 from quadsym.integrators import plant_step_function
+from quadsym.outputs import atomic_file, check_file_destination
 from quadsym.params import Params, plant_theta
 from quadsym.simulation import COMPILE_FLAGS, simulate
 
 from .build import CController
 from .export import export_c
+
+#: Columns of the CSV written by :func:`write_csv` (SI units; rc = C return code).
+CSV_COLUMNS = ("t", "x", "y", "z", "x_py", "y_py", "z_py", "w1", "w2", "w3", "w4", "rc")
 
 #: Largest accepted |p_C - p_python| (m) over the run, per precision (see NOTES.md).
 POSITION_TOLERANCE = {"double": 1e-6, "float": 1e-3}
@@ -134,3 +138,22 @@ def sil(controller="ft", omega_d=None, precision="double", disturbance="none", d
             XS[k] = x
             x = plant(x, py.step(x, refs[k]), k * h, h, thp)[0].reshape(-1)
     return SilResult(ref_traj.t, X, W, rc, ref_traj, precision, XS)
+
+
+def check_csv_destination(path):
+    """Raise quadsym.outputs.OutputError (exit 2) unless ``path`` can be written: call it
+    before :func:`sil`, so a bad ``--out`` is found before the work."""
+    return check_file_destination(path)
+
+
+def write_csv(res, path):
+    """Write both trajectories of ``res`` (:data:`CSV_COLUMNS`) to ``path``, whole or not at all.
+
+    The rows go to a temporary file beside ``path`` that replaces it only when complete
+    (quadsym.outputs.atomic_file); an interrupt leaves an earlier file untouched.
+    """
+    data = np.column_stack([res.t, res.x[:, :3], res.reference.p, res.w, res.rc])
+    with atomic_file(path) as tmp:
+        np.savetxt(tmp, data, delimiter=",", header=",".join(CSV_COLUMNS), comments="",
+                   fmt="%.12g")
+    return path

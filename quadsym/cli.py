@@ -114,7 +114,7 @@ def _interrupted_line(args):
     if done:
         kept = f"completed before the interrupt: {', '.join(done)}"
     elif target is not None and Path(target).exists():
-        kept = f"{target} is untouched (the previous outputs, nothing of this run)"
+        kept = f"the previous contents of {target} are untouched, nothing of this run was kept"
     elif target is not None:
         kept = f"nothing was written ({target} does not exist)"
     else:
@@ -129,7 +129,14 @@ def main(argv=None):
     the output set being built is removed (quadsym.outputs), one line says what was kept,
     no traceback.
     """
+    from .interrupts import EXIT_INTERRUPTED, Watchdog
     args = None
+
+    def line():
+        return (_interrupted_line(args) if args is not None and hasattr(args, "command")
+                else "quadsym: interrupted")
+
+    watchdog = Watchdog(line).start()   # exits even if the main thread is inside C code
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
@@ -145,10 +152,15 @@ def main(argv=None):
     except KeyboardInterrupt:
         import signal
         signal.signal(signal.SIGINT, signal.SIG_IGN)     # a second Ctrl-C cannot break the exit
-        line = (_interrupted_line(args) if args is not None and hasattr(args, "command")
-                else "quadsym: interrupted")
-        print(line, file=sys.stderr, flush=True)
-        return 130
+        from .interrupts import end_children
+        from .outputs import abort_open
+        watchdog.finish()
+        abort_open()
+        end_children()
+        print(line(), file=sys.stderr, flush=True)
+        return EXIT_INTERRUPTED
+    finally:
+        watchdog.finish()
 
 
 if __name__ == "__main__":

@@ -51,6 +51,30 @@ _TMP_PREFIX = ".quadsym-tmp-"
 #: "committed"), in order: what ``quadsym.cli.main`` reports after an interrupt.
 HISTORY = []
 
+#: Held while a set or file is moved into place, and while an interrupt removes what is
+#: still open (quadsym.interrupts), so the two never interleave.
+_LOCK = threading.RLock()
+#: Temporary folders and files not yet moved into place: id -> path.
+_OPEN = {}
+
+
+def abort_open():
+    """Remove every temporary output of this process not yet moved into place.
+
+    Called on an interrupt (quadsym.interrupts) from any thread; destinations are left as
+    they were.  Returns the number of temporary outputs removed.
+    """
+    with _LOCK:
+        items = list(_OPEN.items())
+        _OPEN.clear()
+        for _, path in items:
+            if Path(path).is_dir():
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(path)
+        return len(items)
+
 
 class OutputError(ValueError):
     """A destination that cannot receive an output set (the CLI exits with code 2)."""
@@ -156,6 +180,7 @@ class OutputSet:
         except OSError as exc:
             raise OutputError(f"out-dir {self.dest}: cannot create a folder beside it "
                               f"({exc.strerror})") from None
+        _OPEN[id(self)] = self.path
         self._set_state("open")
         return self
 
@@ -171,10 +196,12 @@ class OutputSet:
 
     def abort(self):
         """Remove the temporary folder; the destination is left as it was."""
-        if self.path is not None:
-            shutil.rmtree(self.path, ignore_errors=True)
-            self.path = None
-            self._set_state("aborted")
+        with _LOCK:
+            _OPEN.pop(id(self), None)
+            if self.path is not None:
+                shutil.rmtree(self.path, ignore_errors=True)
+                self.path = None
+                self._set_state("aborted")
 
     def manifest(self):
         files = sorted(str(p.relative_to(self.path)) for p in self.path.rglob("*")
@@ -188,7 +215,9 @@ class OutputSet:
         from .report import json_text
         (self.path / self.manifest_name).write_text(json_text(self.manifest()))
         os.chmod(self.path, 0o777 & ~_umask())
-        with _signals_deferred():
+        with _signals_deferred(), _LOCK:
+            if id(self) not in _OPEN:     # removed by an interrupt meanwhile
+                raise KeyboardInterrupt
             lock = os.open(self.dest.parent, os.O_RDONLY)
             try:
                 fcntl.flock(lock, fcntl.LOCK_EX)
@@ -198,6 +227,7 @@ class OutputSet:
                 os.close(lock)
             if old is not None:
                 shutil.rmtree(old, ignore_errors=True)
+            _OPEN.pop(id(self), None)
             self.path = None
             self._set_state("committed")
         return self.dest
@@ -247,11 +277,19 @@ def atomic_file(path):
     path = check_file_destination(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
+    key = ("file", tmp)
+    _OPEN[key] = tmp
     try:
         yield Path(tmp)
         os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
+        with _signals_deferred(), _LOCK:
+            if _OPEN.pop(key, None) is None:      # removed by an interrupt meanwhile
+                raise KeyboardInterrupt
+            os.replace(tmp, path)
+            HISTORY.append((str(path), "committed"))
     except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
+        with _LOCK:
+            _OPEN.pop(key, None)
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
         raise

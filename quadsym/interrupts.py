@@ -1,0 +1,167 @@
+"""Ctrl-C ends a command within seconds, even inside a long compiled call.
+
+Python raises KeyboardInterrupt only between bytecodes of the main thread, so a SIGINT
+that arrives while the main thread is inside one long CasADi call (a whole flight in
+one ``mapaccum`` evaluation, an IPOPT solve) would wait for that call to end (a minute
+for ``simulate --integrator cvodes --duration 100``).  :class:`Watchdog` closes that gap:
+the interpreter's C-level signal handler writes the signal number to a wakeup pipe
+(:func:`signal.set_wakeup_fd`), a daemon thread reads it, and if the main thread has not
+finished its own KeyboardInterrupt handling ``grace`` seconds later the watchdog does the
+same from its thread: removes every output still being built
+(:func:`quadsym.outputs.abort_open`), ends the child processes of this process, prints
+the one line, and ends the process with exit code 130 (:func:`os._exit`, since the main
+thread cannot be unwound from inside C).
+"""
+import os
+import signal
+import sys
+import threading
+
+#: Exit code of an interrupted command (128 + SIGINT, as a shell reports it).
+EXIT_INTERRUPTED = 130
+
+
+def _processes():
+    """(pid, ppid, pgrp) of every process, from /proc (empty where /proc is missing)."""
+    out = []
+    try:
+        names = os.listdir("/proc")
+    except OSError:
+        return out
+    for name in names:
+        if not name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{name}/stat", "rb") as fh:
+                stat = fh.read()
+        except OSError:
+            continue
+        fields = stat[stat.rfind(b")") + 2:].split()
+        if len(fields) > 2 and fields[0] != b"Z":
+            out.append((int(name), int(fields[1]), int(fields[2])))
+    return out
+
+
+def leftover_processes():
+    """Live processes this one would leave behind: its children and, when it leads its
+    process group (a shell job), the other members of the group (compilers' children)."""
+    me, pg = os.getpid(), os.getpgrp()
+    return sorted(pid for pid, ppid, pgrp in _processes()
+                  if pid != me and (ppid == me or (pg == me and pgrp == pg)))
+
+
+def _reap():
+    while True:
+        try:
+            pid, _ = os.waitpid(-1, os.WNOHANG)
+        except ChildProcessError:
+            return
+        if pid == 0:
+            return
+
+
+def end_children(timeout=2.0):
+    """End the processes :func:`leftover_processes` lists: SIGTERM, then SIGKILL after
+    ``timeout`` s; reaps its own children.  Returns the pids that were signalled."""
+    import multiprocessing
+    import time
+    for p in multiprocessing.active_children():
+        p.terminate()
+    kids = leftover_processes()
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        for k in kids:
+            try:
+                os.kill(k, sig)
+            except ProcessLookupError:
+                pass
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            _reap()
+            if not set(kids) & set(leftover_processes()):
+                return kids
+            time.sleep(0.02)
+    _reap()
+    return kids
+
+
+class Watchdog:
+    """Exit with :data:`EXIT_INTERRUPTED` ``grace`` s after SIGINT unless :meth:`finish`\\ ed.
+
+    Parameters
+    ----------
+    line : callable
+        Returns the one line to print to stderr (called after the outputs are removed).
+    grace : float
+        Seconds the main thread gets to handle the KeyboardInterrupt itself, > 0.
+    """
+
+    def __init__(self, line, grace=1.5):
+        if not grace > 0:
+            raise ValueError(f"grace = {grace!r} s must be > 0")
+        self.line = line
+        self.grace = grace
+        self.finished = threading.Event()
+        self._claim = threading.Lock()      # whoever holds it ends the command
+        self._old_fd = None
+        self._pipe = None
+
+    def start(self):
+        """Install the wakeup pipe; a no-op outside the main thread.  Returns self."""
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        r, w = os.pipe()
+        os.set_blocking(w, False)
+        try:
+            self._old_fd = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+        except ValueError:
+            os.close(r)
+            os.close(w)
+            return self
+        self._pipe = (r, w)
+        threading.Thread(target=self._watch, name="quadsym-interrupt-watchdog",
+                         daemon=True).start()
+        return self
+
+    def _watch(self):
+        r = self._pipe[0]
+        try:
+            while not self.finished.is_set():
+                data = os.read(r, 64)
+                if not data:
+                    return
+                if signal.SIGINT in data and not self.finished.wait(self.grace):
+                    self._exit_now()
+        except OSError:
+            return
+        finally:
+            os.close(r)
+
+    def _exit_now(self):
+        if not self._claim.acquire(blocking=False):
+            return                          # the main thread is ending the command itself
+        from .outputs import abort_open
+        abort_open()
+        end_children()
+        try:
+            sys.stderr.write(self.line() + "\n")
+            sys.stderr.flush()
+        finally:
+            os._exit(EXIT_INTERRUPTED)
+
+    def finish(self):
+        """The main thread is done (normally or after handling the interrupt itself).
+
+        If the watchdog has already begun to end the process, wait for it to do so.
+        """
+        if not self.finished.is_set() and not self._claim.acquire(timeout=10.0):
+            threading.Event().wait(10.0)    # the watchdog calls os._exit meanwhile
+        self.finished.set()
+        if self._pipe is not None:
+            signal.set_wakeup_fd(self._old_fd if self._old_fd is not None else -1)
+            w = self._pipe[1]
+            self._pipe = None
+            try:
+                os.write(w, b"\0")          # wake the thread so it sees `finished`
+            except OSError:
+                pass
+            os.close(w)

@@ -1,0 +1,64 @@
+"""Ctrl-C (issue 9 part 3): every long command, a real SIGINT to a real process.
+
+Each command runs as ``python -m quadsym.cli`` in its own process group over an earlier
+output (a set, or a file); it is interrupted while it works, either as a shell's Ctrl-C
+does (SIGINT to the whole group) or with SIGINT to the main pid only.  Expected: exit 130
+within a few seconds, one line on stderr that says it was interrupted and what was kept,
+no traceback, no process of the group left, the earlier output byte for byte as it was,
+and no temporary file or folder left beside it.
+"""
+import time
+
+import pytest
+
+from interrupt_helpers import (earlier_set, group_alive, interrupt, leftovers, snapshot, start,
+                               wait_until_main_runs)
+
+#: command -> (arguments, output flag, output is a folder); each runs for many seconds
+LONG = {
+    "reproduce": (["reproduce"], "--out-dir", True),
+    "lyapunov": (["lyapunov", "--samples", "200000"], "--out-dir", True),
+    "linearize": (["linearize", "--controller", "ft", "--samples", "400", "--duration", "20"],
+                  "--out-dir", True),
+    "sil": (["sil", "--duration", "100"], "--out", False),
+    "simulate": (["simulate", "--integrator", "cvodes", "--duration", "100"], "--out", False),
+}
+
+
+@pytest.mark.parametrize("to_group", [True, False], ids=["process-group", "main-pid-only"])
+@pytest.mark.parametrize("command", list(LONG))
+def test_interrupt_exits_130_with_one_line_and_keeps_the_earlier_output(tmp_path, command,
+                                                                        to_group):
+    args, flag, is_dir = LONG[command]
+    out = tmp_path / ("out" if is_dir else "out.csv")
+    if is_dir:
+        before = earlier_set(out)
+    else:
+        out.write_text("t,x\n0,1\n")
+        before = snapshot(out)
+    proc = start(args + [flag, str(out)], cwd=tmp_path)
+    wait_until_main_runs(proc)
+    time.sleep(1.5)                       # into the work (parsing is done in ms)
+    assert proc.poll() is None, f"{command} ended before the interrupt"
+    rc, seconds, err = interrupt(proc, to_group)
+    lines = err.strip().splitlines()
+    assert rc == 130, err[-3000:]
+    assert seconds < 5.0, seconds
+    assert "Traceback" not in err, err[-3000:]
+    assert lines[-1].startswith(f"quadsym {command}: interrupted; "), lines[-1]
+    assert f"the previous contents of {out} are untouched" in lines[-1]
+    assert sum("interrupted" in ln for ln in lines) == 1
+    assert group_alive(proc.pid) == []
+    assert snapshot(out) == before
+    assert leftovers(tmp_path) == []
+
+
+def test_interrupt_before_any_output_says_nothing_was_written(tmp_path):
+    proc = start(["lyapunov", "--out-dir", str(tmp_path / "new")], cwd=tmp_path)
+    wait_until_main_runs(proc)
+    time.sleep(1.0)
+    rc, seconds, err = interrupt(proc, to_group=True)
+    assert rc == 130 and seconds < 5.0 and "Traceback" not in err
+    assert err.strip().splitlines()[-1] == (
+        f"quadsym lyapunov: interrupted; nothing was written ({tmp_path / 'new'} does not exist)")
+    assert not (tmp_path / "new").exists() and leftovers(tmp_path) == []
