@@ -13,8 +13,6 @@ from quadsym.outputs import OutputSet
 from quadsym.params import CONTROLLERS, Params
 from quadsym.report import figure, fmt, md_table, save_figure, write_json, write_text
 
-from . import linearize as lz
-
 
 def _check(controller, step, samples):
     if controller not in CONTROLLERS:
@@ -31,6 +29,7 @@ def _pairs(values):
 
 def linearize_results(params, controller, rate_hz, step, duration, samples):
     """``(res, pd, ft)``: the content of ``linearize.json`` and the raw analyses for plots."""
+    from . import linearize as lz      # imports python-control (1-3 s): only when needed
     A, B, wh = lz.hover_linearization(params)
     ctr, rank = lz.controllability(A, B)
     res = dict(command="linearize", controller=controller, state_names=list(lz.STATE_NAMES),
@@ -110,6 +109,8 @@ def run_linearize(out_dir, controller="pd", gains=None, rate_hz=1000.0, step=0.2
         The content of ``linearize.json`` (non-finite numbers as floats; null in the file).
     """
     _check(controller, step, samples)
+    from quadsym.outputs import check_destination
+    check_destination(out_dir)          # before the maths' imports (python-control) and work
     params = Params() if gains is None else Params(gains=gains)
     args = dict(controller=controller, rate_hz=rate_hz, step=step, duration=duration,
                 samples=int(samples), plots=bool(plots), gains=vars(params.gains))

@@ -11,13 +11,11 @@ from quadsym.outputs import OutputSet
 from quadsym.params import CONTROLLERS, Params
 from quadsym.report import figure, fmt, md_table, save_figure, write_json, write_text
 
-from . import lyapunov_checks as lc
-from .lyapunov import LEMMA2_GAINS, LyapunovSettings, lyapunov_results
 
 
 def run_lyapunov(out_dir, controller="ft", gains=None, samples=200_000, seed=0, omega_box=5.0,
                  e_box=5.0, de_box=5.0, local_eps=1e-3, starts=20, duration=20.0, rate_hz=1000.0,
-                 lemma2_duration=10.0, settle_threshold=1e-6, lemma2_gains=LEMMA2_GAINS,
+                 lemma2_duration=10.0, settle_threshold=1e-6, lemma2_gains=None,
                  plots=True):
     """Run every check and write ``lyapunov.json``, ``lyapunov.md`` and PNGs into ``out_dir``.
 
@@ -38,8 +36,9 @@ def run_lyapunov(out_dir, controller="ft", gains=None, samples=200_000, seed=0, 
         Seconds of each Lemma 2 simulation.
     settle_threshold : float
         V2 level (dimensionless) below which a run counts as settled.
-    lemma2_gains : sequence of (label, beta_1, beta_2, r)
-        Gain sets for Lemma 2 (finite-time controller only).
+    lemma2_gains : sequence of (label, beta_1, beta_2, r), optional
+        Gain sets for Lemma 2 (finite-time controller only); default
+        :data:`analysis.lyapunov.LEMMA2_GAINS`.
     plots : bool
         Write the PNG plots.
 
@@ -50,6 +49,10 @@ def run_lyapunov(out_dir, controller="ft", gains=None, samples=200_000, seed=0, 
     """
     if controller not in CONTROLLERS:
         raise ValueError(f"controller = {controller!r} must be one of {CONTROLLERS}")
+    from quadsym.outputs import check_destination
+    check_destination(out_dir)          # before the maths' imports (scipy, 0.5 s) and work
+    from .lyapunov import LEMMA2_GAINS, LyapunovSettings, lyapunov_results
+    lemma2_gains = LEMMA2_GAINS if lemma2_gains is None else lemma2_gains
     s = LyapunovSettings(samples=samples, seed=seed, omega_box=omega_box, e_box=e_box,
                          de_box=de_box, local_eps=local_eps, starts=starts, duration=duration,
                          rate_hz=rate_hz, lemma2_duration=lemma2_duration,
@@ -67,6 +70,7 @@ def run_lyapunov(out_dir, controller="ft", gains=None, samples=200_000, seed=0, 
 
 def _violation_panels(path, x, y, outcomes, k, xlabel, ylabel, where):
     """Three panels (dV2, eq48, eq52): states that hold in grey, violations in red."""
+    from . import lyapunov_checks as lc
     fig, axs = figure(1, 3, figsize=(15, 4.5))
     for ax, name in zip(axs, ("dV2", "eq48", "eq52")):
         ok = outcomes[name][:k] <= lc.TOLERANCE

@@ -21,7 +21,6 @@ from dataclasses import replace
 import numpy as np
 
 from . import layout
-from .authority import torque_authority
 from .metrics import convergence_times
 from .outputs import OutputSet
 from .params import OMEGA_D_MODES, ParameterError, Params
@@ -164,6 +163,7 @@ def _modes_table(summ, mode0):
 
 
 def _disturbance_table(summ, mode0, params):
+    from .authority import torque_authority     # imports scipy.optimize (0.9 s): only here
     auth = torque_authority(params.vehicle)
     amp = np.array(params.scenario.disturbance_amplitude)
     dist = dict(torque_authority_at_hover=auth.tolist(), amplitude=amp.tolist(),
