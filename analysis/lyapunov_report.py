@@ -71,7 +71,7 @@ def run_lyapunov(out_dir, controller="ft", gains=None, samples=200_000, seed=0, 
 def _violation_panels(path, x, y, outcomes, k, xlabel, ylabel, where):
     """Three panels (dV2, eq48, eq52): states that hold in grey, violations in red."""
     from . import lyapunov_checks as lc
-    fig, axs = figure(1, 3, figsize=(15, 4.5))
+    fig, axs = figure(1, 3, figsize=(15, 4.5), layout="constrained")
     for ax, name in zip(axs, ("dV2", "eq48", "eq52")):
         ok = outcomes[name][:k] <= lc.TOLERANCE
         ax.scatter(x[ok], y[ok], s=1, c="0.7", label="holds")
@@ -101,7 +101,7 @@ def _plots(out, data):
                                    "|e_v|", "|sig^(1/r_2)(Omega_e)|", " near e = 1"))
     if data["pos_plot"] is not None:
         X, dV = data["pos_plot"]
-        fig, ax = figure(figsize=(6, 5))
+        fig, ax = figure(figsize=(6, 5), layout="constrained")     # room for the colour bar
         sc = ax.scatter(X[:, 0], X[:, 1], c=dV, s=2, cmap="viridis")
         fig.colorbar(sc, label="dV/dt of (20)")
         ax.set_xlabel("e_x (m)")

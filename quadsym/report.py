@@ -18,9 +18,10 @@ campaign):
   same run says which (``inf``, ``not settled``, ``-``).  ``allow_nan=False`` guarantees that
   no ``NaN``/``Infinity`` token (invalid JSON) is ever written.
 - **Figures** (:func:`figure`, :func:`save_figure`): a :class:`matplotlib.figure.Figure`
-  made without pyplot (no global figure registry, no backend switch, nothing to close) with
-  ``layout="constrained"`` chosen at creation, so the layout is solved once, when the figure
-  is drawn by its single ``savefig``; never a ``tight_layout`` pass on top.
+  made without pyplot (no global figure registry, no backend switch, nothing to close),
+  its layout chosen at creation: fixed margins (no layout pass, the default) or
+  ``layout="constrained"`` (solved once, in the figure's single draw by ``savefig``);
+  never a ``tight_layout`` pass on top.
 """
 import json
 import math
@@ -180,13 +181,43 @@ def write_text(path, text):
     return path
 
 
-def figure(nrows=1, ncols=1, figsize=(8, 5), **subplot_kw):
-    """``(fig, axes)``: a pyplot-free Figure with ``layout="constrained"`` and its subplots.
+#: Margins (inches) of the ``"fixed"`` layout: room for tick labels up to 6 characters
+#: and an axis label on the left, the x label below, a title of up to two lines on top.
+FIXED_MARGINS = dict(left=0.9, right=0.2, bottom=0.55, top=0.65, hspace=0.3, wspace=0.75)
 
-    ``subplot_kw`` goes to :meth:`matplotlib.figure.Figure.subplots` (``sharex`` ...).
+
+def figure(nrows=1, ncols=1, figsize=(8, 5), layout="fixed", **subplot_kw):
+    """``(fig, axes)``: a pyplot-free Figure and its subplots, laid out once.
+
+    Parameters
+    ----------
+    nrows, ncols : int
+        Subplot grid.
+    figsize : (float, float)
+        Width and height, inches.
+    layout : "fixed" or "constrained"
+        ``"fixed"`` (default): margins of :data:`FIXED_MARGINS` (inches) set at creation,
+        no layout pass at all (the cheapest: reproduce's figures take 40 % less time than
+        with one tight_layout each, tests/benchmarks/bench_plots.py).  ``"constrained"``:
+        matplotlib's constrained layout, solved once in the one draw of :func:`save_figure`,
+        for figures whose decorations vary (colour bars, many panels).
+    **subplot_kw
+        Passed to :meth:`matplotlib.figure.Figure.subplots` (``sharex`` ...).
     """
     from matplotlib.figure import Figure
-    fig = Figure(figsize=figsize, layout="constrained")
+    if layout not in ("fixed", "constrained"):
+        raise ValueError(f"layout = {layout!r} must be 'fixed' or 'constrained'")
+    w, h = figsize
+    if not (w > 2 and h > 2):
+        raise ValueError(f"figsize = {figsize!r} must be > (2, 2) inches")
+    if layout == "constrained":
+        fig = Figure(figsize=figsize, layout="constrained")
+    else:
+        m = FIXED_MARGINS
+        fig = Figure(figsize=figsize)
+        fig.subplots_adjust(left=m["left"] / w, right=1 - m["right"] / w, bottom=m["bottom"] / h,
+                            top=1 - m["top"] / h, hspace=m["hspace"] * nrows / h,
+                            wspace=m["wspace"] * ncols / w)
     return fig, fig.subplots(nrows, ncols, **subplot_kw)
 
 
