@@ -14,7 +14,8 @@ Policy for an existing destination (chosen so that no flag is needed and no user
 ever lost):
 
 - missing, or an empty folder: the set is moved there;
-- a folder holding an earlier output set (it has the manifest file): **replaced whole**.
+- a folder holding an earlier output set (it has ``manifest.json``, or the command's own
+  manifest name, see :class:`OutputSet`): **replaced whole**.
   The new set is swapped in atomically (Linux ``renameat2(RENAME_EXCHANGE)``; elsewhere two
   renames), then the old set is deleted.  A reader sees the old set or the new one, never a
   mixture, and a failed or interrupted run leaves the old set untouched (the temporary
@@ -91,8 +92,8 @@ def check_destination(dest, manifest=MANIFEST):
             raise OutputError(f"out-dir {dest}: exists and is not a folder")
         if not os.access(dest, os.W_OK | os.X_OK):
             raise OutputError(f"out-dir {dest}: folder is not writable (read-only)")
-        entries = [e for e in os.listdir(dest)]
-        if entries and manifest not in entries:
+        entries = os.listdir(dest)
+        if entries and not {manifest, MANIFEST} & set(entries):
             raise OutputError(f"out-dir {dest}: folder is not empty and holds no quadsym output "
                               f"set ({manifest} missing); choose a new or empty folder")
     parent = dest.parent
@@ -152,7 +153,8 @@ class OutputSet:
     command : str
         The command name recorded in the manifest (e.g. ``"reproduce"``).
     arguments : dict
-        The arguments recorded in the manifest (JSON-able values).
+        The arguments recorded in the manifest (JSON-able values; callables such as
+        argparse's ``func`` are left out, so ``vars(args)`` can be passed as it is).
     seed : int, optional
         The random seed, recorded (None for deterministic commands).
     manifest : str
@@ -163,7 +165,7 @@ class OutputSet:
     def __init__(self, dest, command, arguments=None, seed=None, manifest=MANIFEST):
         self.dest = check_destination(dest, manifest)
         self.command = command
-        self.arguments = dict(arguments or {})
+        self.arguments = {k: v for k, v in dict(arguments or {}).items() if not callable(v)}
         self.seed = seed
         self.manifest_name = manifest
         self.path = None
