@@ -129,7 +129,7 @@ def main(argv=None):
     the output set being built is removed (quadsym.outputs), one line says what was kept,
     no traceback.
     """
-    from .interrupts import EXIT_INTERRUPTED, Watchdog
+    from .interrupts import Watchdog
     args = None
 
     def line():
@@ -150,17 +150,43 @@ def main(argv=None):
             print(f"quadsym {args.command}: simulation failed: {exc}", file=sys.stderr)
             return 1
     except KeyboardInterrupt:
-        import signal
-        signal.signal(signal.SIGINT, signal.SIG_IGN)     # a second Ctrl-C cannot break the exit
-        from .interrupts import end_children
-        from .outputs import abort_open
-        watchdog.finish()
-        abort_open()
-        end_children()
-        print(line(), file=sys.stderr, flush=True)
-        return EXIT_INTERRUPTED
+        return _interrupted(watchdog, line)
+    except SystemError as exc:          # a KeyboardInterrupt raised inside a C extension
+        if not _caused_by_interrupt(exc):
+            raise
+        return _interrupted(watchdog, line)
     finally:
         watchdog.finish()
+
+
+def _caused_by_interrupt(exc):
+    while exc is not None:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def _interrupted(watchdog, line):
+    """After Ctrl-C: remove what was being built, end children, print one line, exit 130."""
+    import os
+    import signal
+    from .interrupts import EXIT_INTERRUPTED, end_children
+    from .outputs import abort_open
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # a second Ctrl-C cannot break the exit
+    watchdog.finish()
+    abort_open()
+    end_children()
+    print(line(), file=sys.stderr, flush=True)
+    main_module = sys.modules.get("__main__")
+    if (getattr(main_module, "main", None) is main
+            or getattr(getattr(main_module, "__spec__", None), "name", None) == __name__):
+        # The process is this command: exit now with 130.  (An interrupt that a C extension
+        # saw first can leave CPython's "unhandled KeyboardInterrupt" flag set, which would
+        # turn a normal exit into a death by SIGINT, status -2.)
+        sys.stdout.flush()
+        os._exit(EXIT_INTERRUPTED)
+    return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

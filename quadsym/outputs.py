@@ -131,16 +131,20 @@ def _exchange(a, b):
 
 @contextlib.contextmanager
 def _signals_deferred():
-    """Hold SIGINT/SIGTERM while the set is swapped in (main thread only)."""
+    """Defer SIGINT (Ctrl-C) while a set is swapped in: its KeyboardInterrupt is raised
+    after the block, once the outcome (old set or new set) is recorded.  Main thread only
+    (elsewhere Python raises no KeyboardInterrupt)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    sigs = {signal.SIGINT, signal.SIGTERM}
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    caught = []
+    old = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        signal.signal(signal.SIGINT, old)
+    if caught and callable(old):
+        old(signal.SIGINT, None)        # the default handler raises KeyboardInterrupt
 
 
 class OutputSet:
@@ -176,14 +180,15 @@ class OutputSet:
         HISTORY.append((str(self.dest), state))
 
     def open(self):
-        try:
-            self.path = Path(tempfile.mkdtemp(prefix=_TMP_PREFIX + self.dest.name + "-",
-                                              dir=self.dest.parent))
-        except OSError as exc:
-            raise OutputError(f"out-dir {self.dest}: cannot create a folder beside it "
-                              f"({exc.strerror})") from None
-        _OPEN[id(self)] = self.path
-        self._set_state("open")
+        with _signals_deferred():       # created and registered, or neither
+            try:
+                self.path = Path(tempfile.mkdtemp(prefix=_TMP_PREFIX + self.dest.name + "-",
+                                                  dir=self.dest.parent))
+            except OSError as exc:
+                raise OutputError(f"out-dir {self.dest}: cannot create a folder beside it "
+                                  f"({exc.strerror})") from None
+            _OPEN[id(self)] = self.path
+            self._set_state("open")
         return self
 
     def __enter__(self):
@@ -191,14 +196,18 @@ class OutputSet:
 
     def __exit__(self, exc_type, exc, tb):
         if exc_type is None:
-            self.commit()
+            try:
+                self.commit()
+            except BaseException:
+                self.abort()
+                raise
         else:
             self.abort()
         return False
 
     def abort(self):
         """Remove the temporary folder; the destination is left as it was."""
-        with _LOCK:
+        with _signals_deferred(), _LOCK:
             _OPEN.pop(id(self), None)
             if self.path is not None:
                 shutil.rmtree(self.path, ignore_errors=True)

@@ -211,3 +211,29 @@ def test_atomic_file_replaces_whole_or_keeps_the_old(tmp_path):
     with pytest.raises(OutputError, match="does not exist"):
         with atomic_file(tmp_path / "no" / "x.csv"):
             pass
+
+
+def test_sigint_at_any_moment_of_a_swap_leaves_one_whole_set(tmp_path):
+    """20 SIGINTs at random moments into a process that replaces a 300-file set in a loop
+    (so many land inside a swap and the deletion of the old set): afterwards the folder
+    is always one whole set, and no temporary folder is left."""
+    import random
+    import signal
+    dest = tmp_path / "set"
+    script = WRITER.replace("range(20)", "range(300)").replace("time.sleep(0.001)", "pass")
+    rng = random.Random(4)
+    for k in range(20):
+        p = subprocess.Popen([sys.executable, "-c", script, f"w{k}", str(dest), "1000"],
+                             stderr=subprocess.PIPE, text=True)
+        time.sleep(0.3 + rng.uniform(0, 0.7))
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+        assert p.returncode != 0 and "KeyboardInterrupt" in err
+        if not dest.exists():
+            continue
+        m = json.loads((dest / "manifest.json").read_text())
+        assert sorted(os.listdir(dest)) == sorted(m["files"] + ["manifest.json"])
+        who, rnd = m["arguments"]["who"], m["arguments"]["round"]
+        assert len(m["files"]) == 300
+        assert {(dest / f).read_text() for f in m["files"]} == {f"{who} {rnd}\n"}
+        assert leftovers(tmp_path) == []
