@@ -12,7 +12,12 @@ Writes into ``out_dir``:
 - ``filter_scan.md`` / ``.json``: the command filter's bandwidth against settling;
 - ``convergence_log.png``: log10 of the position and attitude errors against time,
   finite-time against exponential convergence;
-- ``summary.json``: everything above in one file; ``report.md``: all tables.
+- ``summary.json``: everything above in one file; ``report.md``: all tables;
+- ``manifest.json``: what produced the set (command, arguments, version, time, files).
+
+The folder receives the whole set or is left as it was (quadsym.outputs); numbers, tables,
+JSON and figures are written by quadsym.report (non-finite JSON numbers are null:
+"not settled").
 """
 import sys
 import time
