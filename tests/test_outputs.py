@@ -20,25 +20,39 @@ def run(args, cwd, **kw):
                           env=dict(os.environ, MPLBACKEND="Agg"), **kw)
 
 
-@pytest.mark.parametrize("to_group", [True, False], ids=["process-group", "main-pid-only"])
-def test_interrupted_reproduce_leaves_the_earlier_band_run_whole(tmp_path, to_group):
-    out = tmp_path / "section4"
-    first = run(["reproduce", "--band", "0.02", "--duration", "12", "--out-dir", str(out)], tmp_path)
+@pytest.fixture(scope="module")
+def band_002_run(tmp_path_factory):
+    """One earlier ``reproduce --band 0.02`` output set (copied by each test)."""
+    out = tmp_path_factory.mktemp("earlier") / "section4"
+    first = run(["reproduce", "--band", "0.02", "--duration", "12", "--out-dir", str(out)],
+                out.parent)
     assert first.returncode == 0, first.stderr[-2000:]
+    return out
+
+
+@pytest.mark.parametrize("to_group", [True, False], ids=["process-group", "main-pid-only"])
+def test_interrupted_reproduce_leaves_the_earlier_band_run_whole(tmp_path, band_002_run, to_group):
+    import shutil
+    out = tmp_path / "section4"
+    shutil.copytree(band_002_run, out)
     before = snapshot(out)
     assert json.loads((out / "manifest.json").read_text())["arguments"]["band"] == 0.02
     proc = start(["reproduce", "--band", "0.05", "--duration", "12", "--out-dir", str(out)],
                  cwd=tmp_path)
-    # interrupt once the new table1.md/.json, omega_d_modes, disturbance have been written
+    # interrupt once the new table1, omega_d_modes, disturbance, filter_scan .md/.json are written
     # (into the set being built): the moment issue 9 saw them mixed with the old set
     for line in proc.stderr:
-        if line.startswith("filter scan: filter_wn=8"):
+        if line.startswith("plotting"):
             break
     else:
-        raise AssertionError(f"no filter-scan progress line; rc {proc.wait()}")
+        raise AssertionError(f"no plotting progress line; rc {proc.wait()}")
+    building = [p for p in tmp_path.glob(".quadsym-tmp-section4-*") if (p / "table1.json").exists()]
+    assert len(building) == 1      # the new run's table1.json exists, in the set being built
     rc, seconds, err = interrupt(proc, to_group)
     assert rc == 130 and seconds < 5.0 and "Traceback" not in err, err[-2000:]
-    assert "interrupted" in err.strip().splitlines()[-1]
+    assert err.strip().splitlines()[-1] == (
+        f"quadsym reproduce: interrupted; the previous contents of {out} are untouched, "
+        "nothing of this run was kept")
     assert snapshot(out) == before
     assert json.loads((out / "table1.json").read_text())["band"] == 0.02
     assert leftovers(tmp_path) == []
