@@ -150,15 +150,15 @@ def add_common_flags(p):
 
 
 def _simulate(args):
+    from .outputs import atomic_file, check_file_destination
     from .simulation import simulate
-    parent = Path(args.out).resolve().parent
-    if not parent.is_dir():
-        raise UsageError(f"--out {args.out}: directory {parent} does not exist")
+    check_file_destination(args.out)          # before any work: exit 2, one line
     params = Params(config=ControllerConfig(attitude_law=args.attitude_law))
     tr = simulate(controller=args.controller, disturbance=args.disturbance,
                   duration=args.duration, rate_hz=args.rate, omega_d=args.omega_d,
                   integrator=args.integrator, params=params)
-    tr.to_csv(args.out)
+    with atomic_file(args.out) as tmp:        # the CSV appears whole or not at all
+        tr.to_csv(tmp)
     e = tr.p[-1] - tr.ref[-1]
     print(f"wrote {args.out}: {tr.t.size} samples, final position error "
           f"({e[0]:+.2e}, {e[1]:+.2e}, {e[2]:+.2e}) m, clipped rotor-samples "
@@ -204,18 +204,87 @@ def build_parser():
     return parser
 
 
+def _interrupted_line(args):
+    """The one line printed after Ctrl-C: what was interrupted and what was kept."""
+    from .outputs import HISTORY
+    done = [d for d, state in HISTORY if state == "committed"]
+    target = getattr(args, "out_dir", None) or getattr(args, "out", None)
+    if done:
+        kept = f"completed before the interrupt: {', '.join(done)}"
+    elif target is not None and Path(target).exists():
+        kept = f"the previous contents of {target} are untouched, nothing of this run was kept"
+    elif target is not None:
+        kept = f"nothing was written ({target} does not exist)"
+    else:
+        kept = "nothing was written"
+    return f"quadsym {args.command}: interrupted; {kept}"
+
+
 def main(argv=None):
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Run the command; exit codes: 0 ok, 1 run failed, 2 usage, 130 interrupted (Ctrl-C).
+
+    An interrupt (SIGINT to the process or its group) ends every command the same way:
+    the output set being built is removed (quadsym.outputs), one line says what was kept,
+    no traceback.
+    """
+    from .interrupts import Watchdog
+    args = None
+
+    def line():
+        return (_interrupted_line(args) if args is not None and hasattr(args, "command")
+                else "quadsym: interrupted")
+
+    watchdog = Watchdog(line).start()   # exits even if the main thread is inside C code
     try:
-        return args.func(args)
-    except (ParameterError, UsageError, ValueError, FileExistsError, FileNotFoundError,
-            NotADirectoryError, IsADirectoryError, PermissionError) as exc:
-        print(f"quadsym {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except SimulationError as exc:      # a run that failed, not a usage error
-        print(f"quadsym {args.command}: simulation failed: {exc}", file=sys.stderr)
-        return 1
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        try:
+            return args.func(args)
+        except (ParameterError, UsageError, ValueError, FileExistsError, FileNotFoundError,
+                NotADirectoryError, IsADirectoryError, PermissionError) as exc:
+            print(f"quadsym {args.command}: error: {exc}", file=sys.stderr)
+            return 2
+        except SimulationError as exc:      # a run that failed, not a usage error
+            print(f"quadsym {args.command}: simulation failed: {exc}", file=sys.stderr)
+            return 1
+    except KeyboardInterrupt:
+        return _interrupted(watchdog, line)
+    except SystemError as exc:          # a KeyboardInterrupt raised inside a C extension
+        if not _caused_by_interrupt(exc):
+            raise
+        return _interrupted(watchdog, line)
+    finally:
+        watchdog.finish()
+
+
+def _caused_by_interrupt(exc):
+    while exc is not None:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def _interrupted(watchdog, line):
+    """After Ctrl-C: remove what was being built, end children, print one line, exit 130."""
+    import os
+    import signal
+    from .interrupts import EXIT_INTERRUPTED, end_children
+    from .outputs import abort_open
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # a second Ctrl-C cannot break the exit
+    watchdog.finish()
+    abort_open()
+    end_children()
+    print(line(), file=sys.stderr, flush=True)
+    main_module = sys.modules.get("__main__")
+    if (getattr(main_module, "main", None) is main
+            or getattr(getattr(main_module, "__spec__", None), "name", None) == __name__):
+        # The process is this command: exit now with 130.  (An interrupt that a C extension
+        # saw first can leave CPython's "unhandled KeyboardInterrupt" flag set, which would
+        # turn a normal exit into a death by SIGINT, status -2.)
+        sys.stdout.flush()
+        os._exit(EXIT_INTERRUPTED)
+    return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":
