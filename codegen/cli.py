@@ -1,7 +1,7 @@
 """Subcommands contributed by codegen (entry-point group ``quadsym.commands``).
 
 ``quadsym export-c --out-dir DIR [--controller ft|pd] [--precision double|float]
-[--omega-d MODE] [--prefix NAME]`` writes the C export (:func:`codegen.export.export_c`).
+[--omega-d MODE] [--attitude-law LAW] [--prefix NAME]`` writes the C export (:func:`codegen.export.export_c`).
 
 ``quadsym sil [--controller ft|pd] [--precision double|float] [--omega-d MODE]
 [--disturbance none|torque|accel] [--duration S] [--rate HZ] [--out CSV]
@@ -11,8 +11,11 @@ within the tolerance and no step was rejected, 1 otherwise.
 """
 import argparse
 
+import numpy as np
+
 from quadsym.cli import (add_controller_flag, add_disturbance_flag, add_duration_flag,
-                         add_omega_d_flag, add_rate_flag, positive_float as _positive)
+                         add_omega_d_flag, add_rate_flag, param_help, positive_float as _positive)
+from quadsym.params import ATTITUDE_LAWS, ControllerConfig
 
 from .export import PRECISIONS, ExportOptions
 
@@ -27,11 +30,14 @@ def _prefix(text):
 
 
 def _export_c(args):
+    from quadsym.outputs import OutputSet
     from .export import export_c
-    exp = export_c(args.out_dir, controller=args.controller, precision=args.precision,
-                   omega_d=args.omega_d, prefix=args.prefix)
+    # the export writes its own provenance manifest.json; the output set's is outputs.json
+    with OutputSet(args.out_dir, "export-c", vars(args), manifest="outputs.json") as out:
+        exp = export_c(out.path, controller=args.controller, precision=args.precision,
+                       omega_d=args.omega_d, prefix=args.prefix, attitude_law=args.attitude_law)
     names = sorted(exp.manifest["files"]) + ["test_vectors.txt", "manifest.json"]
-    print(f"wrote {len(names)} files to {exp.out_dir}: {', '.join(names)}")
+    print(f"wrote {len(names)} files to {out.dest}: {', '.join(names)}")
     print(f"inputs sha256 {exp.manifest['inputs_sha256']}")
     return 0
 
@@ -45,13 +51,17 @@ def register_export_c(sub):
     p.add_argument("--precision", choices=PRECISIONS, default=ExportOptions.precision,
                    help="arithmetic type quadsym_real (default %(default)s)")
     add_omega_d_flag(p)
+    p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, default=None,
+                   help=param_help(ControllerConfig, "attitude_law"))
     p.add_argument("--prefix", type=_prefix, default=ExportOptions.prefix,
                    help="C identifier prefixed to all symbols and files (default %(default)s)")
     p.set_defaults(func=_export_c)
 
 
 def _sil(args):
-    from .sil import POSITION_TOLERANCE, sil
+    from .sil import POSITION_TOLERANCE, check_csv_destination, sil, write_csv
+    if args.out:
+        check_csv_destination(args.out)       # before any work: exit 2, one line
     res = sil(controller=args.controller, omega_d=args.omega_d, precision=args.precision,
               disturbance=args.disturbance, duration=args.duration, rate_hz=args.rate,
               same_loop=args.same_loop)
@@ -67,12 +77,18 @@ def _sil(args):
     e = res.x[-1, :3] - res.reference.ref[-1]
     print(f"  final position error under C control ({e[0]:+.2e}, {e[1]:+.2e}, {e[2]:+.2e}) m: "
           f"{'PASS' if ok else 'FAIL'}")
+    if res.rotor_speed_error > 1e3 * max(res.position_error, 1e-300) and args.controller == "ft":
+        from .sil_divergence import divergence
+        d = divergence(res, args.controller, args.omega_d)
+        j = int(np.argmax(d["channels_worst"][1:]))
+        print(f"  why the rotor speeds differ more than the positions: the two loops' states "
+              f"differ by {d['dq']:.1e} in q and {d['dOmega']:.1e} rad/s in Omega (last-bit "
+              f"plant differences grown by the loop); at t = {d['t_worst']:.3f} s the torque "
+              f"tau{j + 1} differs by {d['channels_worst'][1 + j]:.1e} N m because xi_{j + 1} of "
+              f"(32) = {d['xi_c'][j]:.1e} sits where sig^r_3 has slope {d['slope'][j]:.1e}: "
+              "the finite-time law amplifies tiny state differences near its equilibrium")
     if args.out:
-        import numpy as np
-        header = ",".join(["t", "x", "y", "z", "x_py", "y_py", "z_py", "w1", "w2", "w3", "w4",
-                           "rc"])
-        np.savetxt(args.out, np.column_stack([res.t, res.x[:, :3], res.reference.p, res.w, res.rc]),
-                   delimiter=",", header=header, comments="", fmt="%.12g")
+        write_csv(res, args.out)              # appears whole or not at all
         print(f"  wrote {args.out}")
     return 0 if ok else 1
 

@@ -407,7 +407,8 @@ def test_cli_writes_tables_summary_and_plots(tmp_path, capsys):
     cap = capsys.readouterr()
     assert "wrote runs.csv" in cap.out and "6/6 runs" in cap.err  # the progress bar, on stderr
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["histograms.png", "runs.csv", "success_vs_knobs.png", "summary.json", "summary.md"]
+    assert names == ["histograms.png", "manifest.json", "runs.csv", "success_vs_knobs.png",
+                     "summary.json", "summary.md"]
     s = json.loads((out / "summary.json").read_text())
     r = s["controllers"]["pd"]
     assert sum(r["failures"].values()) == 3 and r["converged"] == r["failures"]["none"]

@@ -111,7 +111,7 @@ def test_cli_export_c_writes_the_export(tmp_path, capsys):
     assert rc == 0
     names = {p.name for p in tmp_path.iterdir()}
     assert names == {"fc_ctrl.c", "fc_ctrl.h", "fc_ctrl_casadi.c", "fc_ctrl_casadi.h",
-                     "manifest.json", "test_vectors.txt"}
+                     "manifest.json", "test_vectors.txt", "outputs.json"}   # + the output set's
     man = json.loads((tmp_path / "manifest.json").read_text())
     assert man["inputs"]["options"] == {"controller": "pd", "precision": "float",
                                         "omega_d": "backward", "prefix": "fc",

@@ -16,6 +16,7 @@ from . import kernel as campaign_kernel
 from .backends import DaskBackend, LocalBackend
 from .memory import check_fits
 from .progress import Progress
+from ..outputs import OutputSet
 from .report import write_outputs
 from .runner import prebuild, run_campaign
 from .spec import KNOBS, CampaignError, CampaignSpec, Criteria, parse_knobs
@@ -70,6 +71,7 @@ def _spec(args):
 
 def _main(args):
     spec = _spec(args)
+    outset = OutputSet(args.out_dir, "campaign", vars(args), seed=args.seed)   # checked now
     workers = 1 if args.scheduler else (args.workers or LocalBackend().workers)
     check_fits(spec, workers)
     backend = bar = None
@@ -83,15 +85,15 @@ def _main(args):
         bar = Progress(spec.n * len(spec.controllers), enabled=not args.quiet)
         res = run_campaign(spec, backend, progress=bar)
         stage = "writing"
-        files, s = write_outputs(args.out_dir, res, plots=not args.no_plots)
+        with outset as out:                 # the set appears whole, or not at all
+            files, s = write_outputs(out.path, res, plots=not args.no_plots)
     except KeyboardInterrupt:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean-up
         if bar is not None:
             bar.close()
         _close(backend)
         done = 0 if bar is None else bar.done
-        kept = (f"nothing was written to {args.out_dir}" if stage == "flying" else
-                f"{args.out_dir} may hold part of this campaign's outputs")
+        kept = f"nothing was written to {args.out_dir} (an earlier set there is kept as it was)"
         print(f"quadsym campaign: interrupted {stage if stage == 'writing' else 'after'}"
               f"{'' if stage == 'writing' else f' {done}/{spec.n * len(spec.controllers)} flights'}; "
               f"{kept} (workers stopped)", file=sys.stderr)
