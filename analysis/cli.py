@@ -5,7 +5,7 @@ parser and sets ``func``.  Bad values raise ValueError/ParameterError in the han
 which ``quadsym.cli.main`` turns into a one-line error and exit code 2.
 """
 
-from quadsym.cli import (add_controller_flag, add_rate_flag, integer_at_least, param_help,
+from quadsym.cli import (add_controller_flag, add_omega_d_flag, add_rate_flag, integer_at_least, param_help,
                          positive_float)
 from quadsym.params import Gains
 
@@ -89,7 +89,7 @@ def _linearize(args):
     Params(gains=g)
     res = run_linearize(args.out_dir, controller=args.controller, gains=g, rate_hz=args.rate,
                         step=args.step, duration=args.duration, samples=args.samples,
-                        seed=args.seed, plots=not args.no_plots)
+                        seed=args.seed, plots=not args.no_plots, omega_d=args.omega_d)
     print(f"hover linearization: {len(res['state_names'])} states, {len(res['input_names'])} "
           f"inputs, controllable = {res['controllable']} (rank {res['controllability_rank']})")
     if "closed_loop_eigenvalues" in res:
@@ -97,6 +97,10 @@ def _linearize(args):
         print(f"PD closed-loop eigenvalues: {eig}")
     else:
         print(res["finite_time"]["equilibrium_jacobian"])
+    d = res["discrete"]
+    print(f"PD loop as flown ({d['omega_d_mode']}, {d['rate_hz']:g} Hz): spectral radius "
+          f"{d['spectral_radius']:.6f} ({'stable' if d['stable'] else 'unstable'}); lowest stable "
+          f"scanned rate {d['lowest_stable_rate_hz']} Hz")
     print(f"wrote {args.out_dir}/linearize.md, linearize.json")
     return 0
 
@@ -112,6 +116,7 @@ def register_linearize(sub):
                         "(default %(default)s)")
     p.add_argument("--duration", type=positive_float, default=10.0,
                    help="simulated time of each run, s (default %(default)s)")
+    add_omega_d_flag(p)
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (default: plots on)")
     p.set_defaults(func=_linearize)
 

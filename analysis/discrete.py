@@ -29,22 +29,29 @@ import numpy as np
 
 from quadsym import layout
 from quadsym import quaternion as quat
-from quadsym.params import CONTROLLER_THETA_NAMES, NO_DISTURBANCE, ParameterError, Params, controller_theta, plant_theta
+from quadsym.params import CONTROLLER_THETA_NAMES, FILTER_WN_H_MAX, NO_DISTURBANCE, OMEGA_D_MODES, ParameterError, Params, controller_theta, plant_theta
 from quadsym.simulation import closed_loop_step
 
 PLANT_STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "q1", "q2", "q3", "wx", "wy", "wz")
 MEMORY_STATE_NAMES = ("mq1", "mq2", "mq3", "mw1", "mw2", "mw3")
+FILTER_MODE = OMEGA_D_MODES[0]   # "filter": the mode with the command filter
 #: The Omega_d modes whose memory feeds back into the next sample.
 MODES_WITH_MEMORY = ("filter", "backward")
 #: Default rate scan (Hz) of :func:`rate_scan`.
-SCAN_RATES_HZ = (50.0, 60.0, 70.0, 80.0, 90.0, 100.0, 120.0, 150.0, 200.0, 300.0, 500.0,
-                 1000.0, 2000.0, 4000.0)
+SCAN_RATES_HZ = (2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 15.0, 20.0, 30.0, 50.0, 60.0, 70.0, 80.0,
+                 100.0, 200.0, 500.0, 1000.0, 2000.0, 4000.0)
 
 
 def _config(params, omega_d, rate_hz):
+    """The configuration at ``rate_hz``; in modes without the command filter its (unused)
+    bandwidth is lowered to the largest the rate allows, so that low rates can be scanned."""
     cfg = params.config
-    return replace(cfg, omega_d=cfg.omega_d if omega_d is None else omega_d,
-                   rate_hz=cfg.rate_hz if rate_hz is None else float(rate_hz))
+    mode = cfg.omega_d if omega_d is None else omega_d
+    rate = cfg.rate_hz if rate_hz is None else float(rate_hz)
+    wn = cfg.filter_wn
+    if mode != FILTER_MODE:
+        wn = min(wn, 0.999 * FILTER_WN_H_MAX * rate)
+    return replace(cfg, omega_d=mode, rate_hz=rate, filter_wn=wn)
 
 
 def _chart(q_ref, dv):

@@ -27,7 +27,20 @@ def _pairs(values):
     return [[float(l.real), float(l.imag)] for l in values]
 
 
-def linearize_results(params, controller, rate_hz, step, duration, samples):
+def discrete_block(params, rate_hz, omega_d):
+    """The ``discrete`` block of linearize.json: the PD loop as flown (analysis.discrete).
+
+    Linearized as the one-period map of the sampled loop at ``rate_hz`` in Omega_d mode
+    ``omega_d`` (the simulator's default unless given), compared with the continuous-time
+    exact-mode eigenvalues above.  The finite-time loop has no Jacobian at hover: for FT the
+    block is the PD baseline's (``controller`` says so).
+    """
+    from .discrete import discrete_report
+    block, _ = discrete_report(params, "pd", omega_d, rate_hz)
+    return block
+
+
+def linearize_results(params, controller, rate_hz, step, duration, samples, omega_d=None):
     """``(res, pd, ft)``: the content of ``linearize.json`` and the raw analyses for plots."""
     from . import linearize as lz      # imports python-control (1-3 s): only when needed
     A, B, wh = lz.hover_linearization(params)
@@ -73,11 +86,12 @@ def linearize_results(params, controller, rate_hz, step, duration, samples):
             sr = np.array([r["attitude_spectral_radius"] for r in tail])
             res["finite_time"]["trajectory_slope_attitude"] = float(
                 np.polyfit(np.log(ev), np.log(sr), 1)[0])
+    res["discrete"] = discrete_block(params, rate_hz, omega_d)
     return res, pd, ft
 
 
-def run_linearize(out_dir, controller="pd", gains=None, rate_hz=1000.0, step=0.2, duration=10.0,
-                  samples=200, seed=0, plots=True):
+def run_linearize(out_dir, controller="pd", gains=None, rate_hz=None, step=0.2, duration=10.0,
+                  samples=200, seed=0, plots=True, omega_d=None):
     """Write ``linearize.json``, ``linearize.md`` and PNG plots into ``out_dir``.
 
     Parameters
@@ -102,6 +116,9 @@ def run_linearize(out_dir, controller="pd", gains=None, rate_hz=1000.0, step=0.2
     seed : int
         Unused (the analysis is deterministic); accepted for a uniform command line.
     plots : bool
+    omega_d : str, optional
+        Omega_d mode of the discrete-time linearization of the loop as flown (``discrete``
+        block); default ``ControllerConfig.omega_d``, the simulator's.
 
     Returns
     -------
@@ -112,10 +129,13 @@ def run_linearize(out_dir, controller="pd", gains=None, rate_hz=1000.0, step=0.2
     from quadsym.outputs import check_destination
     check_destination(out_dir)          # before the maths' imports (python-control) and work
     params = Params() if gains is None else Params(gains=gains)
+    rate_hz = params.config.rate_hz if rate_hz is None else rate_hz
+    omega_d = params.config.omega_d if omega_d is None else omega_d
     args = dict(controller=controller, rate_hz=rate_hz, step=step, duration=duration,
-                samples=int(samples), plots=bool(plots), gains=vars(params.gains))
+                samples=int(samples), plots=bool(plots), gains=vars(params.gains), omega_d=omega_d)
     with OutputSet(out_dir, "linearize", args, seed=seed) as out:
-        res, pd, ft = linearize_results(params, controller, rate_hz, step, duration, samples)
+        res, pd, ft = linearize_results(params, controller, rate_hz, step, duration, samples,
+                                        omega_d)
         write_json(out.path / "linearize.json", res)
         names = _plots(out.path, pd, ft) if plots else []
         write_text(out.path / "linearize.md", markdown(res, names))
@@ -193,6 +213,31 @@ def _c(pair, sig=6):
     return fmt(complex(pair[0], pair[1]), sig=sig)
 
 
+def _discrete_md(d):
+    rows = [[_c(z), fmt(a), _c(s), fmt(wn), fmt(zeta)] for z, a, s, wn, zeta in zip(
+        d["eigenvalues_z"], d["abs_z"], d["continuous_equivalent"],
+        d["natural_frequency_rad_s"], d["damping"])]
+    scan = [[fmt(r["rate_hz"]), "not allowed (filter_wn h > 0.2)" if r["spectral_radius"] is None
+             else fmt(r["spectral_radius"], sig=6)] for r in d["rate_scan"]]
+    loops = [[l["channel"], fmt(l["gain_margin"]), fmt(l["phase_margin_deg"]),
+              fmt(l["gain_crossover_rad_s"])] for l in d["loops"]]
+    low = d["lowest_stable_rate_hz"]
+    return ["", f"## The PD loop as flown: discrete time, Omega_d {d['omega_d_mode']}, "
+                f"{fmt(d['rate_hz'])} Hz", "",
+            "One period of the sampled loop (controller with its memory, ZOH, RK4 plant) "
+            f"linearized at hover; states {', '.join(d['state_names'])}. Spectral radius "
+            f"{fmt(d['spectral_radius'], sig=6)}: {'stable' if d['stable'] else 'UNSTABLE'}. "
+            "Continuous equivalents s = log(z)/h.", "",
+            md_table(["z", "abs z", "s = log(z)/h (1/s)", "natural frequency (rad/s)", "damping"],
+                     rows, align=("l", "r", "l", "r", "r")), "",
+            md_table(["loop broken at", "gain margin", "phase margin (deg)", "crossover (rad/s)"],
+                     loops, align=("l", "r", "r", "r")), "",
+            md_table(["rate (Hz)", "spectral radius"], scan, align=("r", "r")), "",
+            ("Lowest scanned rate from which the PD loop at hover is stable: "
+             f"{fmt(low)} Hz." if low is not None else
+             "The PD loop at hover is not stable at the highest scanned rate.")]
+
+
 def markdown(res, plots=()):
     """The Markdown report of :func:`run_linearize` (from its JSON content; ``plots``: the
     PNG names written, or empty when none were)."""
@@ -260,4 +305,6 @@ def markdown(res, plots=()):
           f"- attitude: degree {h['attitude']['degree']} = {fmt(h['attitude']['degree_value'])}, "
           f"weights {h['attitude']['weights']} = ({fmt(h['attitude']['weights_value'])}); "
           f"{h['attitude']['eigenvalue_scaling']}", ""]
+    if "discrete" in res:
+        L += _discrete_md(res["discrete"]) + [""]
     return "\n".join(L)

@@ -132,3 +132,24 @@ def test_finite_time_loop_has_no_finite_jacobian_and_says_so():
     loop = dl.SampledLoop(controller="ft", omega_d="filter")
     with pytest.raises(quadsym.ParameterError, match="unbounded slope"):
         loop.matrices()
+
+
+def test_cli_linearize_writes_the_discrete_block_for_the_chosen_mode(tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, PYTHONPATH=str(root))
+    res = subprocess.run([sys.executable, "-m", "quadsym.cli", "linearize", "--out-dir",
+                          str(tmp_path / "o"), "--controller", "pd", "--omega-d", "backward",
+                          "--no-plots"], capture_output=True, text=True, env=env, timeout=600)
+    assert res.returncode == 0, res.stderr
+    d = json.loads((tmp_path / "o" / "linearize.json").read_text())["discrete"]
+    assert d["omega_d_mode"] == "backward" and d["rate_hz"] == 1000.0
+    assert set(d) >= {"rate_hz", "omega_d_mode", "state_names", "eigenvalues_z", "spectral_radius",
+                      "continuous_equivalent", "stable", "rate_scan"}
+    assert all(set(r) >= {"rate_hz", "spectral_radius"} for r in d["rate_scan"])
+    assert d["stable"] and 2.0 < d["lowest_stable_rate_hz"] <= 50.0
+    assert "The PD loop as flown: discrete time" in (tmp_path / "o" / "linearize.md").read_text()
