@@ -104,3 +104,33 @@ def scan(beta_1=Gains.beta_1, r=Gains.r, lower=Gains.beta_2, upper=20.0, tol=0.0
                 beta_2_min_proof=pc["beta_2_min_corrected"],
                 beta_2_min_proof_as_printed=pc["beta_2_min_as_printed"],
                 relative_tolerance=tol, settings=dict(kw), steps=steps)
+
+
+def flight_comparison(beta_2_values, params=None):
+    """What a beta_2 costs or buys in flight (FT, section 4): Table 1 under the headline
+    settling definition (quadsym.band_study.HEADLINE) and the residual under section 4.2's
+    disturbance as an angular acceleration, per beta_2 (the other gains the paper's)."""
+    from dataclasses import replace
+
+    from quadsym import band_study
+    from quadsym.params import Params
+    from quadsym.simulation import prebuild, simulate
+    params = Params() if params is None else params
+    runs = []
+    for b2 in beta_2_values:
+        p = replace(params, gains=replace(params.gains, beta_2=float(b2)))
+        runs.append((b2, dict(controller="ft", params=p),
+                     dict(controller="ft", params=p, disturbance="accel")))
+    prebuild([kw for _, a, b in runs for kw in (a, b)])
+    out = []
+    for b2, calm_kw, dist_kw in runs:
+        calm, dist = simulate(**calm_kw), simulate(**dist_kw)
+        absolute = band_study.HEADLINE["kind"] == "absolute"
+        late = (dist.t > 10) & (dist.t <= 20)
+        out.append(dict(
+            beta_2=float(b2),
+            table1_ft_s=band_study.segment_times(calm, band_study.HEADLINE["band"], absolute),
+            disturbed_residual_m=np.abs(dist.p[late] - dist.ref[late]).max(axis=0).tolist(),
+            peak_rotor_speed_rad_s=float(calm.w.max()),
+            clipped_samples=int(np.count_nonzero(calm.n_clipped))))
+    return out

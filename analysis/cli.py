@@ -7,7 +7,7 @@ which ``quadsym.cli.main`` turns into a one-line error and exit code 2.
 
 from quadsym.cli import (add_controller_flag, add_omega_d_flag, add_rate_flag, integer_at_least, param_help,
                          positive_float)
-from quadsym.params import Gains
+from quadsym.params import ATTITUDE_LAWS, ControllerConfig, Gains
 
 
 _nonneg_int = integer_at_least(0)
@@ -50,14 +50,23 @@ def _lyapunov(args):
     res = run_lyapunov(args.out_dir, controller=args.controller, gains=g, samples=args.samples,
                        seed=args.seed, omega_box=args.omega_box, local_eps=args.local_eps,
                        starts=args.starts, duration=args.duration, rate_hz=args.rate,
-                       lemma2_duration=args.lemma2_duration, plots=not args.no_plots)
+                       lemma2_duration=args.lemma2_duration, plots=not args.no_plots,
+                       beta_2_scan=args.beta_2_scan, attitude_law=args.attitude_law == "hybrid")
     for c in res["checks"]:
         w = c["worst"]["value"] if c["worst"] else float("nan")
         print(f"{c['name']:>16}: {c['points']:>8} points, holds {c['holds_fraction']:.4f}, "
               f"worst {w:+.4g} ({c['worst']['source'] if c['worst'] else '-'})")
     for e in res["lemma2"]:
         print(f"lemma 2 [{e['label']}]: bound {e['bound_paper_s']:.3g} s, settled "
-              f"{e['settling_time_s']} s")
+              f"{'never' if e['settling_time_s'] is None else format(e['settling_time_s'], '.3f')} s")
+    if "beta_2_scan" in res:
+        b = res["beta_2_scan"]
+        print(f"beta_2 scan (beta_1 = {b['beta_1']:g}, r = {b['r']:.4g}): every attitude inequality "
+              f"holds from beta_2 = {b['beta_2_min_empirical']:.3g} (bracket {b['bracket'][0]:.3g} "
+              f"fails, {b['bracket'][1]:.3g} holds); the proof's (47) needs "
+              f"{b['beta_2_min_proof']:.4g}")
+    if "attitude_law_hybrid" in res:
+        print("hybrid attitude law: checks in lyapunov.json (attitude_law_hybrid)")
     print(f"wrote {args.out_dir}/lyapunov.md, lyapunov.json")
     return 0
 
@@ -78,6 +87,12 @@ def register_lyapunov(sub):
                    help="simulated time of the run whose states are checked, s (default %(default)s)")
     p.add_argument("--lemma2-duration", type=positive_float, default=10.0,
                    help="simulated time of each Lemma 2 run, s (default %(default)s)")
+    p.add_argument("--beta-2-scan", action="store_true",
+                   help="also bisect the smallest beta_2 at which every attitude inequality holds "
+                        "(adds beta_2_scan to lyapunov.json; default off)")
+    p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, default=ControllerConfig.attitude_law,
+                   help="'hybrid' also checks the sign-invariant attitude law (adds "
+                        "attitude_law_hybrid; default %(default)s)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (default: plots on)")
     p.set_defaults(func=_lyapunov)
 

@@ -16,7 +16,7 @@ from quadsym.report import figure, fmt, md_table, save_figure, write_json, write
 def run_lyapunov(out_dir, controller="ft", gains=None, samples=200_000, seed=0, omega_box=5.0,
                  e_box=5.0, de_box=5.0, local_eps=1e-3, starts=20, duration=20.0, rate_hz=1000.0,
                  lemma2_duration=10.0, settle_threshold=1e-6, lemma2_gains=None,
-                 plots=True):
+                 plots=True, beta_2_scan=False, attitude_law=False):
     """Run every check and write ``lyapunov.json``, ``lyapunov.md`` and PNGs into ``out_dir``.
 
     Parameters
@@ -41,6 +41,13 @@ def run_lyapunov(out_dir, controller="ft", gains=None, samples=200_000, seed=0, 
         :data:`analysis.lyapunov.LEMMA2_GAINS`.
     plots : bool
         Write the PNG plots.
+    beta_2_scan : bool
+        Also bisect the smallest beta_2 at which every attitude inequality holds for these
+        beta_1 and r (:func:`analysis.beta2_scan.scan`): the ``beta_2_scan`` block.
+    attitude_law : bool
+        Also check the sign-invariant hybrid attitude law
+        (:func:`analysis.attitude_law_lyapunov.run_attitude_law_lyapunov`): the
+        ``attitude_law_hybrid`` block.
 
     Returns
     -------
@@ -62,6 +69,20 @@ def run_lyapunov(out_dir, controller="ft", gains=None, samples=200_000, seed=0, 
     args.update(controller=controller, plots=bool(plots), gains=vars(params.gains))
     with OutputSet(out_dir, "lyapunov", args, seed=seed) as out:
         result, data = lyapunov_results(controller, params, s)
+        g = params.gains_for("ft")
+        if beta_2_scan:
+            from .beta2_scan import scan
+            result["beta_2_scan"] = scan(beta_1=g.beta_1, r=g.r, lower=g.beta_2,
+                                         upper=max(20.0, 4 * g.beta_2), tol=0.05,
+                                         samples=min(int(samples), 50_000), seed=seed)
+            from .beta2_scan import flight_comparison
+            result["beta_2_scan"]["flight"] = flight_comparison(
+                (g.beta_2, result["beta_2_scan"]["beta_2_min_empirical"]), params)
+        if attitude_law:
+            from .attitude_law_lyapunov import run_attitude_law_lyapunov
+            result["attitude_law_hybrid"] = run_attitude_law_lyapunov(
+                None, samples=min(int(samples), 100_000), seed=seed, beta_1=g.beta_1,
+                beta_2=g.beta_2, r=g.r)
         write_json(out.path / "lyapunov.json", result)
         names = _plots(out.path, data) if plots else []
         write_text(out.path / "lyapunov.md", markdown(result, names))
@@ -179,5 +200,32 @@ def markdown(res, plots=()):
         L.append(md_table(["gains", "beta_1", "beta_2", "r", "V2(0)", "bound (s)", "settling (s)",
                            "within", "c empirical", "bound with c empirical (s)"], rows,
                           align=("l",) + ("r",) * 6 + ("l", "r", "r")))
+    if "beta_2_scan" in res:
+        b = res["beta_2_scan"]
+        L += ["", "## The smallest beta_2 the attitude inequalities hold for", "",
+              f"beta_1 = {fmt(b['beta_1'])}, r = {fmt(b['r'])}: every attitude inequality holds on the "
+              f"sampled domains and survives IPOPT from beta_2 = {fmt(b['beta_2_min_empirical'], sig=3)} "
+              f"(bracket: {fmt(b['bracket'][0], sig=3)} fails, {fmt(b['bracket'][1], sig=3)} holds; "
+              f"both ends verified); the proof's own bound (47) needs beta_2 >= "
+              f"{fmt(b['beta_2_min_proof'], sig=4)} (as printed: {fmt(b['beta_2_min_proof_as_printed'], sig=4)}).", ""]
+        L.append(md_table(["beta_2", "holds", "worst residual (check: value)"],
+                          [[fmt(st["beta_2"], sig=4), fmt(st["holds"]),
+                            "; ".join(f"{k}: {fmt(v['value'], sig=3)}" for k, v in st["worst"].items())]
+                           for st in b["steps"]], align=("r", "l", "l")))
+        if b.get("flight"):
+            L += ["", "What the gains cost or buy in flight (FT, section 4; Table 1 under the "
+                  "headline 1 mm settling definition; residual over 10-20 s under the 4.2 "
+                  "disturbance as an angular acceleration):", "",
+                  md_table(["beta_2", "settling x, y, z (s)", "disturbed residual x, y, z (m)",
+                            "peak rotor speed (rad/s)", "clipped samples"],
+                           [[fmt(f["beta_2"], sig=4), ", ".join(fmt(v, decimals=3) for v in f["table1_ft_s"]),
+                             ", ".join(fmt(v, sig=3) for v in f["disturbed_residual_m"]),
+                             fmt(f["peak_rotor_speed_rad_s"], decimals=1), fmt(f["clipped_samples"])]
+                            for f in b["flight"]], align=("r", "l", "l", "r", "r"))]
+    if "attitude_law_hybrid" in res:
+        L += ["", "## The sign-invariant hybrid attitude law", "",
+              "Checks of the hybrid law (docs/attitude_law.md) are in lyapunov.json under "
+              "`attitude_law_hybrid`; `python -m analysis.attitude_law_lyapunov --out-dir DIR` "
+              "writes their own report."]
     L += ["", ("Plots: " + ", ".join(plots) + ".") if plots else "Plots: not written (--no-plots).", ""]
     return "\n".join(L)

@@ -35,3 +35,24 @@ def test_ends_that_do_not_bracket_are_rejected_by_name():
         bs.scan(lower=5.0, upper=6.0, **KW)
     with pytest.raises(ValueError, match="beta_2 = -1"):
         bs.holds(6.0, -1.0, -2 / 7, **KW)
+
+
+def test_cli_lyapunov_beta_2_scan_block(tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    res = subprocess.run([sys.executable, "-m", "quadsym.cli", "lyapunov", "--out-dir",
+                          str(tmp_path / "o"), "--samples", "4000", "--starts", "2",
+                          "--lemma2-duration", "2", "--duration", "4", "--beta-2-scan", "--no-plots"],
+                         capture_output=True, text=True, timeout=900,
+                         env=dict(os.environ, PYTHONPATH=str(root)))
+    assert res.returncode == 0, res.stderr
+    b = json.loads((tmp_path / "o" / "lyapunov.json").read_text())["beta_2_scan"]
+    assert set(b) >= {"beta_1", "r", "beta_2_min_empirical", "bracket", "beta_2_min_proof"}
+    lo, hi = b["bracket"]
+    assert lo < hi == b["beta_2_min_empirical"] and b["beta_2_min_proof"] > 1000
+    assert [f["beta_2"] for f in b["flight"]] == [5.0, hi]
+    assert "smallest beta_2" in (tmp_path / "o" / "lyapunov.md").read_text()
