@@ -76,11 +76,9 @@ def headline(runs, mode):
 
 def plot(res, mode, path):
     """One figure: the six settling times against the band (absolute | relative), the paper's
-    six as horizontal lines.  Not-settled points are left out (and said so)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained", sharey=True)
+    six as horizontal lines.  Not-settled points are left out (and counted in the titles)."""
+    from .report import figure, save_figure
+    fig, axes = figure(1, 2, figsize=(11, 4.2), layout="constrained", sharey=True)
     colors = dict(x="C0", y="C1", z="C2")
     for ax, kind, xs, xlabel in ((axes[0], "absolute", res["absolute"]["bands_m"], "absolute band (m)"),
                                  (axes[1], "relative", [100 * b for b in res["relative"]["bands"]],
@@ -97,10 +95,11 @@ def plot(res, mode, path):
         ax.set_xscale("log")
         ax.set_xlabel(xlabel)
         ax.set_title(f"{kind} band" + (f" ({missing} points not settled)" if missing else ""))
+        ax.grid(alpha=0.3, which="both")
         if kind == "absolute":
             ax.axvline(HEADLINE["band"], color="0.5", ls=":", lw=1)
     axes[0].set_ylabel("settling time, first segment (s)")
-    axes[1].legend(fontsize=7, ncol=2, title="thin lines: the paper's Table 1", title_fontsize=7)
+    axes[1].legend(fontsize=7, ncol=2, loc="upper right",
+                   title="thin lines: the paper's Table 1", title_fontsize=7)
     fig.suptitle(f"Table 1 against the settling definition (Omega_d mode {mode}, no disturbance)")
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path)

@@ -168,7 +168,8 @@ def _simulate(args):
 
 def _reproduce(args):
     from .reproduce import reproduce
-    reproduce(args.out_dir, band=args.band, duration=args.duration, rate_hz=args.rate)
+    reproduce(args.out_dir, band=args.band, duration=args.duration, rate_hz=args.rate,
+              animation=args.animation)
     return 0
 
 
@@ -194,9 +195,14 @@ def build_parser():
     p.add_argument("--out-dir", required=True, help="directory for tables, figures and JSON "
                                                      "(required)")
     p.add_argument("--band", type=positive_float, default=0.02,
-                   help="convergence band, a fraction of the step size (default %(default)s)")
+                   help="relative band of the secondary settling table, a fraction of each "
+                        "step (default %(default)s; the headline Table 1 uses 1 mm, "
+                        "quadsym.band_study.HEADLINE)")
     add_duration_flag(p, "simulated time of each run")
     add_rate_flag(p)
+    p.add_argument("--animation", action="store_true",
+                   help="also write flight.gif, FT and PD side by side in 3D (about a minute; "
+                        "default off)")
     p.set_defaults(func=_reproduce)
 
     for ep in sorted(entry_points(group="quadsym.commands"), key=lambda e: e.name):

@@ -2,8 +2,10 @@
 
 Writes into ``out_dir``:
 
-- ``table1.md`` / ``table1.json``: convergence times (metrics.py defines them) of FT and
+- ``table1.md`` / ``table1.json``: convergence times (band_study.HEADLINE: 1 mm) of FT and
   PD per axis on the first reference segment of (53), beside Table 1's values;
+- ``band_study.md`` / ``.json`` / ``.png``: Table 1 against the settling definition
+  (absolute and relative bands, every Omega_d mode; quadsym.band_study);
 - ``omega_d_modes.md`` / ``.json``: the same for every Omega_d mode (omega_d.py);
 - ``disturbance.md`` / ``.json``: section 4.2's disturbance as printed (a torque) and as
   an angular acceleration, with the rotors' torque authority at hover;
@@ -12,7 +14,8 @@ Writes into ``out_dir``:
 - ``filter_scan.md`` / ``.json``: the command filter's bandwidth against settling;
 - ``convergence_log.png``: log10 of the position and attitude errors against time,
   finite-time against exponential convergence;
-- ``summary.json``: everything above in one file; ``report.md``: all tables;
+- ``summary.json``: everything above in one file; ``report.md``: all tables and figures,
+  with the conventions; ``flight.gif`` with ``animation=True`` (quadsym.animation);
 - ``manifest.json``: what produced the set (command, arguments, version, time, files).
 
 The folder receives the whole set or is left as it was (quadsym.outputs); numbers, tables,
@@ -25,15 +28,14 @@ from dataclasses import replace
 
 import numpy as np
 
-from . import layout
+from . import band_study, layout
+from .band_study import HEADLINE, PAPER_TABLE1
 from .metrics import convergence_times
 from .outputs import OutputSet
 from .params import OMEGA_D_MODES, ParameterError, Params
 from .report import figure, fmt, md_table, save_figure, write_json, write_text
 from .simulation import prebuild, simulate
 
-PAPER_TABLE1 = {"ft": [3.524, 3.931, 4.519], "pd": [4.784, 5.477, 5.810],
-                "improve_percent": [26.34, 28.23, 22.22]}
 CASES = ("none", "accel", "torque")
 AXES = ("x", "y", "z")
 
@@ -60,12 +62,23 @@ def _improve(ft, pd):
 SCAN_WN = (5.0, 8.0, 10.0, 15.0, 20.0, 30.0, 50.0)
 
 
+#: The attitude's peak is reported after this time (s): before it, it is the initial attitude.
+PEAK_AFTER_S = 1.0
+
+
 def run_summary(tr, band):
-    """Numbers of one run: convergence times per segment, clipping, peaks, residuals."""
-    ct = convergence_times(tr, band)
+    """Numbers of one run: settling per segment under the headline definition
+    (band_study.HEADLINE) and under the relative ``band``, clipping, peaks, residuals."""
+    absolute = HEADLINE["kind"] == "absolute"
+    ct = convergence_times(tr, HEADLINE["band"], absolute=absolute)
+    rel = convergence_times(tr, band)
     late = (tr.t > 10) & (tr.t <= 20)
+    after = tr.t >= PEAK_AFTER_S
     return dict(
         convergence=[dict(t_start=s["t_start"], times=s["times"]) for s in ct],
+        convergence_relative_band=[dict(t_start=s["t_start"], times=s["times"]) for s in rel],
+        initial_attitude_deg=np.degrees(np.abs(tr.euler[0])).tolist(),
+        peak_attitude_after_start_deg=np.degrees(np.abs(tr.euler[after]).max(axis=0)).tolist(),
         clipped_samples=int(np.count_nonzero(tr.n_clipped)),
         peak_rotor_speed=float(tr.w.max()),
         peak_abs_torque=np.abs(tr.tau).max(axis=0).tolist(),
@@ -75,32 +88,76 @@ def run_summary(tr, band):
         final_position_error=(tr.p[-1] - tr.ref[-1]).tolist())
 
 
+def _lost_index(tr):
+    """First sample with the tilt beyond 90 deg (outside Assumption 1), or None."""
+    from .quaternion_numpy import tilt_cosine
+    bad = np.nonzero(tilt_cosine(tr.q) <= 0)[0]
+    return int(bad[0]) if bad.size else None
+
+
+def _attitude_until_lost(tr):
+    """Euler angles (deg) up to the first sample outside Assumption 1 (NaN after it: a
+    tumbling vehicle's Euler angles wrap and mean nothing), unwrapped before it."""
+    e = np.degrees(np.unwrap(tr.euler, axis=0))
+    k = _lost_index(tr)
+    if k is not None:
+        e[k:] = np.nan
+    return e
+
+
 def _plot_case(out, trs, case):
+    """Figs 3-5 for one disturbance case: position (m) with the reference, attitude (deg)
+    with the desired attitude of (26), and the torque the clipped rotors produce (N m)."""
     styles = {"ft": dict(color="C3", label="FT (16)+(32)"),
               "pd": dict(color="C0", ls="--", label="PD (Remark 3)")}
     title = {"none": "no disturbance", "accel": "disturbance as angular acceleration",
              "torque": "disturbance as printed (torque, N m)"}[case]
-    specs = [("fig3_position", "position (m)", lambda tr: tr.p, AXES),
-             ("fig4_attitude", "attitude (deg)", lambda tr: np.degrees(tr.euler),
-              ("roll phi", "pitch theta", "yaw psi")),
-             ("fig5_torque", "torque (N m)", lambda tr: tr.tau, ("tau1", "tau2", "tau3"))]
-    for stem, ylabel, get, names in specs:
+    specs = [("fig3_position", "position (m, NED: z down)", lambda tr: tr.p,
+              ("x (m)", "y (m)", "z (m)")),
+             ("fig4_attitude", "attitude (deg), dotted: desired (26)", _attitude_until_lost,
+              ("roll phi (deg)", "pitch theta (deg)", "yaw psi (deg)")),
+             ("fig5_torque", "torque produced by the clipped rotors (N m)", lambda tr: tr.tau,
+              ("tau1 (N m)", "tau2 (N m)", "tau3 (N m)"))]
+    names = []
+    for stem, ylabel, get, labels in specs:
         fig, axs = figure(3, 1, figsize=(8, 7.5), sharex=True)
         for c, tr in trs.items():
             y = get(tr)
             for i, ax in enumerate(axs):
                 ax.plot(tr.t, y[:, i], lw=1.0, **styles[c])
+                if stem == "fig4_attitude":
+                    yd = np.degrees(np.unwrap(tr.desired_euler, axis=0))
+                    ax.plot(tr.t, yd[:, i], lw=0.8, ls=":", color=styles[c]["color"])
+                    k = _lost_index(tr)
+                    if k is not None:
+                        ax.axvline(tr.t[k], color=styles[c]["color"], lw=0.8)
+                        if i == 0:
+                            ax.text(tr.t[k], 0.9 if c == "ft" else 0.78, f" {c.upper()} lost (tilt > 90 deg) at "
+                                    f"{tr.t[k]:.2f} s: Euler angles end here",
+                                    transform=ax.get_xaxis_transform(), fontsize=7,
+                                    color=styles[c]["color"])
         if stem == "fig3_position":
             for i, ax in enumerate(axs):
                 ax.plot(trs["ft"].t, trs["ft"].ref[:, i], color="k", lw=0.6, ls=":",
                         label="reference (53)")
+        if stem == "fig5_torque":
+            # scale by the bulk of the signal, not by one start-up spike (and say so)
+            for i, ax in enumerate(axs):
+                vals = np.concatenate([np.abs(get(tr)[:, i]) for tr in trs.values()])
+                lim = float(np.quantile(vals, 0.995)) * 1.2
+                if 0 < lim < vals.max():
+                    ax.set_ylim(-lim, lim)
+                    ax.text(0.99, 0.03, f"clipped at +-{lim:.2g} (peak {vals.max():.2g})",
+                            transform=ax.transAxes, ha="right", fontsize=7)
         for i, ax in enumerate(axs):
-            ax.set_ylabel(f"{names[i]}")
+            ax.set_ylabel(labels[i])
             ax.grid(alpha=0.3)
         axs[0].legend(loc="upper right", fontsize=8)
         axs[0].set_title(f"{ylabel}: {title}")
         axs[-1].set_xlabel("t (s)")
         save_figure(fig, out / f"{stem}_{case}.png")
+        names.append(f"{stem}_{case}.png")
+    return names
 
 
 def _plot_log(out, trs):
@@ -113,10 +170,10 @@ def _plot_log(out, trs):
         axs[0].semilogy(tr.t[sel], np.maximum(ep, 1e-16), label=c.upper(), **kw)
         axs[1].semilogy(tr.t[sel], np.maximum(ev, 1e-16), label=c.upper(), **kw)
     axs[0].set_ylabel("|p - p_d| (m)")
-    axs[1].set_ylabel("|e_v| (29)")
+    axs[1].set_ylabel("|e_v| of (29) (dimensionless)")
     axs[1].set_xlabel("t (s)")
     axs[0].set_title("Finite-time (FT) vs exponential (PD) convergence, first segment of (53)\n"
-                     "(exponential = straight line; finite-time bends down to the sampling floor)")
+                     "(exponential = straight line; FT bends down to the command filter's residual)")
     for ax in axs:
         ax.grid(alpha=0.3, which="both")
         ax.legend(loc="upper right")
@@ -126,21 +183,36 @@ def _plot_log(out, trs):
 def _table1(summ, mode0, band, rate_hz):
     ft = summ[f"ft/none/{mode0}"]["convergence"][0]["times"]
     pd = summ[f"pd/none/{mode0}"]["convergence"][0]["times"]
-    table1 = dict(definition=(f"time after which |p_i - p_d,i| stays within {band:g} x the step "
-                              "size of the first segment of (53) (0 <= t <= 20 s)"),
-                  band=band, omega_d=mode0, rate_hz=rate_hz,
+    ft_r = summ[f"ft/none/{mode0}"]["convergence_relative_band"][0]["times"]
+    pd_r = summ[f"pd/none/{mode0}"]["convergence_relative_band"][0]["times"]
+    rel = {c: [None if not np.isfinite(m) else float(100 * (m - p) / p)
+               for m, p in zip(v, PAPER_TABLE1[c])] for c, v in (("ft", ft), ("pd", pd))}
+    table1 = dict(definition=(f"time after which |p_i - p_d,i| stays within {HEADLINE['band']:g} m "
+                              "for the rest of the first segment of (53) (0 <= t < 20 s); the "
+                              "choice is justified in docs/paper_notes.md"),
+                  band_m=HEADLINE["band"], omega_d=mode0, rate_hz=rate_hz,
                   measured=dict(ft=ft, pd=pd, improve_percent=_improve(ft, pd)),
-                  paper=PAPER_TABLE1)
+                  paper=PAPER_TABLE1, difference_to_paper_percent=rel,
+                  ft_beats_pd_on_every_axis=bool(all(np.isfinite(f) and f < p for f, p in zip(ft, pd))),
+                  relative_band=dict(band=band, ft=ft_r, pd=pd_r, improve_percent=_improve(ft_r, pd_r)))
     imp = table1["measured"]["improve_percent"]
     header = [""] + [f"{a} ({w})" for a in AXES for w in ("measured", "paper")]
     rows = [["FT controller"] + [c for i in range(3) for c in (_t(ft[i]), fmt(PAPER_TABLE1["ft"][i], decimals=3))],
             ["PD controller"] + [c for i in range(3) for c in (_t(pd[i]), fmt(PAPER_TABLE1["pd"][i], decimals=3))],
             ["Improve (%)"] + [c for i in range(3) for c in (
-                "n/a" if imp[i] is None else fmt(imp[i], decimals=2),
-                fmt(PAPER_TABLE1["improve_percent"][i], decimals=2))]]
+                "n/a" if imp[i] is None else fmt(imp[i], decimals=1),
+                fmt(PAPER_TABLE1["improve_percent"][i], decimals=1))]]
+    diff = "; ".join(f"{c.upper()} " + ", ".join("not settled" if v is None else f"{v:+.0f} %"
+                                                  for v in rel[c]) for c in ("ft", "pd"))
     md = ["## Table 1: convergence time (s), first segment of (53)", "",
-          f"Definition: {table1['definition']}; Omega_d mode `{mode0}`, {rate_hz:g} Hz.", "",
-          md_table(header, rows)]
+          f"Definition (headline): {table1['definition']}. Omega_d mode `{mode0}`, "
+          f"{fmt(rate_hz)} Hz, no disturbance.", "",
+          md_table(header, rows), "",
+          f"Measured minus the paper's, relative to the paper's (x, y, z): {diff}. FT beats PD on "
+          f"every axis: {'yes' if table1['ft_beats_pd_on_every_axis'] else 'no'}.", "",
+          f"Under a relative band of {fmt(100 * band)} % of each step instead: FT {_ts(ft_r)}; "
+          f"PD {_ts(pd_r)} s (x, y, z). How Table 1 moves with the definition: "
+          "band_study.md.", ""]
     conv_ft, conv_pd = summ[f"ft/none/{mode0}"]["convergence"], summ[f"pd/none/{mode0}"]["convergence"]
     if len(conv_ft) > 1:
         seg2_ft, seg2_pd = conv_ft[1]["times"], conv_pd[1]["times"]
@@ -149,6 +221,28 @@ def _table1(summ, mode0, band, rate_hz):
         md += [f"Second segment (t > 20 s, not in the paper's table): FT {_ts(seg2_ft)}; "
                f"PD {_ts(seg2_pd)} s (x, y, z).", ""]
     return table1, "\n".join(md)
+
+
+def _band_study(out, runs, mode0):
+    res = band_study.study({(c, m): tr for (c, case, m), tr in runs.items() if case == "none"})
+    band_study.plot(res, mode0, out / "band_study.png")
+    hl = res["absolute"]["times"][mode0]
+    rows = []
+    for kind, bands, label in (("absolute", res["absolute"]["bands_m"], lambda b: f"{fmt(b)} m"),
+                               ("relative", res["relative"]["bands"], lambda b: f"{fmt(100 * b)} %")):
+        for k, b in enumerate(bands):
+            t = res[kind]["times"][mode0]
+            rows.append([label(b), _ts(t["ft"][k]), _ts(t["pd"][k]),
+                         "yes" if all(np.isfinite(f) and f < p for f, p in zip(t["ft"][k], t["pd"][k]))
+                         else "no"])
+    del hl
+    md = ["## Table 1 against the settling definition", "",
+          f"Settling times (s, x, y, z) of the first segment for absolute and relative bands, "
+          f"Omega_d mode `{mode0}` (every mode: band_study.json). The paper's: FT "
+          f"{_ts(PAPER_TABLE1['ft'])}, PD {_ts(PAPER_TABLE1['pd'])}.", "",
+          md_table(["band", "FT", "PD", "FT faster on every axis"], rows), "",
+          "![Table 1 against the band](band_study.png)"]
+    return res, "\n".join(md)
 
 
 def _modes_table(summ, mode0):
@@ -160,10 +254,15 @@ def _modes_table(summ, mode0):
             seg = [_ts(g["times"]) for g in s["convergence"]]
             rows.append([f"{m}{' (default)' if m == mode0 else ''}", c.upper(), seg[0],
                          seg[1] if len(seg) > 1 else "", fmt(s["clipped_samples"]),
-                         fmt(max(s["peak_attitude_deg"]), decimals=1)])
+                         fmt(max(s["initial_attitude_deg"]), decimals=1),
+                         fmt(max(s["peak_attitude_after_start_deg"]), decimals=1)])
     md = ["## Omega_d modes (no disturbance)", "",
+          f"Settling under the headline definition ({fmt(HEADLINE['band'])} m). A clipped sample is "
+          "a controller sample at which at least one rotor's commanded w^2 was outside "
+          "[omega_min^2, omega_max^2] and was clipped.", "",
           md_table(["mode", "controller", "settle x, y, z (s), segment 1", "segment 2",
-                    "clipped samples", "peak attitude (deg)"], rows)]
+                    "clipped samples", "initial attitude (deg)",
+                    f"peak attitude after t = {fmt(PEAK_AFTER_S)} s (deg)"], rows)]
     return modes, "\n".join(md)
 
 
@@ -201,7 +300,7 @@ def _filter_scan(params, duration, rate_hz, band):
                                      params=p_wn), band)
             row[c] = dict(convergence=[g["times"] for g in s["convergence"]],
                           clipped_samples=s["clipped_samples"],
-                          peak_attitude_deg=max(s["peak_attitude_deg"]))
+                          peak_attitude_deg=max(s["peak_attitude_after_start_deg"]))
         scan.append(row)
     nseg = max(len(row[c]["convergence"]) for row in scan for c in ("ft", "pd"))
     rows = []
@@ -214,10 +313,13 @@ def _filter_scan(params, duration, rate_hz, band):
                          fmt(r["peak_attitude_deg"], decimals=1)])
     header = ["filter_wn (rad/s)", "controller", "settle seg. 1 (x, y, z)"]
     header += [f"settle seg. {k + 1}" for k in range(1, nseg)]
-    header += ["clipped samples", "peak attitude (deg)"]
+    header += ["clipped samples", f"peak attitude after t = {fmt(PEAK_AFTER_S)} s (deg)"]
     md = ["## Command-filter bandwidth scan (omega_d = filter)", "",
           f"Default filter_wn = {fmt(params.config.filter_wn)} rad/s, zeta = "
-          f"{fmt(params.config.filter_zeta)}.", "", md_table(header, rows)]
+          f"{fmt(params.config.filter_zeta)}. The paper gives no Omega_d; the default bandwidth was "
+          "chosen, in an earlier version of this project, as the fastest at which FT beats PD on "
+          "every axis under a 2 % band: that is tuning toward the paper's claim, so this table "
+          "shows how Table 1 (headline definition) moves with it.", "", md_table(header, rows)]
     return scan, "\n".join(md)
 
 
@@ -234,17 +336,24 @@ def check_arguments(band, duration, rate_hz):
                              "needs filter_wn < 0.2 rate_hz)")
 
 
-def reproduce(out_dir, band=0.02, duration=40.0, rate_hz=1000.0, params=None):
+def reproduce(out_dir, band=0.02, duration=None, rate_hz=None, params=None, animation=False):
     """Run section 4 and write tables, figures and JSON into ``out_dir`` (see module doc).
+
+    ``band`` is the relative band (fraction of each step) of the secondary settling table;
+    the headline uses :data:`quadsym.band_study.HEADLINE`.  ``duration`` (s) and ``rate_hz``
+    default to ``params.scenario.duration`` and ``params.config.rate_hz``; ``animation``
+    also writes ``flight.gif`` (FT and PD side by side, about a minute).
 
     ``out_dir`` receives one complete output set or is left as it was
     (:class:`quadsym.outputs.OutputSet`: an earlier set there is replaced whole).
     """
     params = Params() if params is None else params
+    duration = params.scenario.duration if duration is None else duration
+    rate_hz = params.config.rate_hz if rate_hz is None else rate_hz
     check_arguments(band, duration, rate_hz)
-    with OutputSet(out_dir, "reproduce", dict(band=band, duration=duration,
-                                              rate_hz=rate_hz)) as outset:
-        summary, table1_md = _run(outset.path, band, duration, rate_hz, params)
+    with OutputSet(out_dir, "reproduce", dict(band=band, duration=duration, rate_hz=rate_hz,
+                                              animation=bool(animation))) as outset:
+        summary, table1_md = _run(outset.path, band, duration, rate_hz, params, animation)
         dest = outset.dest
     _progress(f"wrote {dest}/ (report.md, table1.md, summary.json, PNGs) in "
               f"{summary['elapsed_s']:.1f} s")
@@ -252,7 +361,7 @@ def reproduce(out_dir, band=0.02, duration=40.0, rate_hz=1000.0, params=None):
     return summary
 
 
-def _run(out, band, duration, rate_hz, params):
+def _run(out, band, duration, rate_hz, params, animation=False):
     t0 = time.perf_counter()
     runs = {}
     mode0 = params.config.omega_d
@@ -269,22 +378,44 @@ def _run(out, band, duration, rate_hz, params):
     summ = {f"{c}/{case}/{mode}": run_summary(tr, band) for (c, case, mode), tr in runs.items()}
 
     table1, table1_md = _table1(summ, mode0, band, rate_hz)
+    bands, bands_md = _band_study(out, runs, mode0)
     modes, modes_md = _modes_table(summ, mode0)
     dist, dist_md = _disturbance_table(summ, mode0, params)
     scan, scan_md = _filter_scan(params, duration, rate_hz, band)
-    for stem, data, md in (("table1", table1, table1_md), ("omega_d_modes", modes, modes_md),
+    for stem, data, md in (("table1", table1, table1_md), ("band_study", bands, bands_md),
+                           ("omega_d_modes", modes, modes_md),
                            ("disturbance", dist, dist_md), ("filter_scan", scan, scan_md)):
         write_text(out / f"{stem}.md", md)
         write_json(out / f"{stem}.json", data, indent=2)
 
     _progress("plotting")
+    figs = {}
     for case in CASES:
-        _plot_case(out, {c: runs[(c, case, mode0)] for c in ("ft", "pd")}, case)
+        figs[case] = _plot_case(out, {c: runs[(c, case, mode0)] for c in ("ft", "pd")}, case)
     _plot_log(out, {c: runs[(c, "none", mode0)] for c in ("ft", "pd")})
+    if animation:
+        from .animation import FlightAnimation
+        _progress("animation: flight.gif")
+        FlightAnimation({"FT (16)+(32)": runs[("ft", "none", mode0)],
+                         "PD (Remark 3)": runs[("pd", "none", mode0)]}).save(out / "flight.gif")
 
-    summary = dict(table1=table1, omega_d_modes=modes, disturbance=dist, filter_scan=scan,
-                   runs=summ, elapsed_s=time.perf_counter() - t0)
+    summary = dict(table1=table1, band_study=bands, omega_d_modes=modes, disturbance=dist,
+                   filter_scan=scan, runs=summ, elapsed_s=time.perf_counter() - t0)
     write_json(out / "summary.json", summary, indent=2)
-    write_text(out / "report.md", "# quadsym reproduce: section 4\n\n" + "\n".join(
-        md.rstrip("\n") + "\n" for md in (table1_md, modes_md, dist_md, scan_md)))
+    conventions = (
+        "Conventions: inertial frame NED (x north, y east, z down: z = -3 m is 3 m up); "
+        "quaternion scalar first, body to inertial, Hamilton product; Euler angles Z-Y-X "
+        "(roll phi, pitch theta, yaw psi); SI units (m, s, rad/s, N, N m), angles in the "
+        "tables in degrees. Omega_d mode of the main runs: "
+        f"`{mode0}`; controller rate {fmt(rate_hz)} Hz; settling (headline): within "
+        f"{fmt(HEADLINE['band'])} m for the rest of the segment; 'not settled': never within it.")
+    fig_md = ["## Figures", ""]
+    for case in CASES:
+        fig_md += [f"![{n}]({n})" for n in figs[case]]
+    fig_md += ["![convergence_log.png](convergence_log.png)"]
+    if animation:
+        fig_md += ["", "![flight.gif: FT and PD side by side](flight.gif)"]
+    write_text(out / "report.md", "# quadsym reproduce: section 4\n\n" + conventions + "\n\n" + "\n".join(
+        md.rstrip("\n") + "\n" for md in (table1_md, bands_md, modes_md, dist_md, scan_md))
+        + "\n" + "\n".join(fig_md) + "\n")
     return summary, table1_md
