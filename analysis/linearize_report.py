@@ -213,8 +213,14 @@ def _c(pair, sig=6):
     return fmt(complex(pair[0], pair[1]), sig=sig)
 
 
+def _z(pair):
+    """A discrete eigenvalue near 1: 6 significant digits of each part, as 1 - a +- b j."""
+    re_, im = pair
+    return f"1 - {fmt(1.0 - re_, sig=4)} {'+' if im >= 0 else '-'} {fmt(abs(im), sig=4)}j"
+
+
 def _discrete_md(d):
-    rows = [[_c(z), fmt(a), _c(s), fmt(wn), fmt(zeta)] for z, a, s, wn, zeta in zip(
+    rows = [[_z(z), fmt(1.0 - a, sig=4), _c(s, sig=4), fmt(wn), fmt(zeta)] for z, a, s, wn, zeta in zip(
         d["eigenvalues_z"], d["abs_z"], d["continuous_equivalent"],
         d["natural_frequency_rad_s"], d["damping"])]
     scan = [[fmt(r["rate_hz"]), "not allowed (filter_wn h > 0.2)" if r["spectral_radius"] is None
@@ -228,7 +234,7 @@ def _discrete_md(d):
             f"linearized at hover; states {', '.join(d['state_names'])}. Spectral radius "
             f"{fmt(d['spectral_radius'], sig=6)}: {'stable' if d['stable'] else 'UNSTABLE'}. "
             "Continuous equivalents s = log(z)/h.", "",
-            md_table(["z", "abs z", "s = log(z)/h (1/s)", "natural frequency (rad/s)", "damping"],
+            md_table(["z", "1 - abs z", "s = log(z)/h (1/s)", "natural frequency (rad/s)", "damping"],
                      rows, align=("l", "r", "l", "r", "r")), "",
             md_table(["loop broken at", "gain margin", "phase margin (deg)", "crossover (rad/s)"],
                      loops, align=("l", "r", "r", "r")), "",

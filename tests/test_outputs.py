@@ -54,7 +54,7 @@ def test_interrupted_reproduce_leaves_the_earlier_band_run_whole(tmp_path, band_
         f"quadsym reproduce: interrupted; the previous contents of {out} are untouched, "
         "nothing of this run was kept")
     assert snapshot(out) == before
-    assert json.loads((out / "table1.json").read_text())["band"] == 0.02
+    assert json.loads((out / "table1.json").read_text())["relative_band"]["band"] == 0.02
     assert leftovers(tmp_path) == []
 
 
