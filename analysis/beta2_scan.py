@@ -15,7 +15,7 @@ import numpy as np
 
 from . import attitude_lyapunov as al
 from . import lyapunov_checks as lc
-from quadsym.params import Gains
+from quadsym.params import CONTROLLERS, Gains
 
 from .constants import proof_constants
 
@@ -116,11 +116,12 @@ def flight_comparison(beta_2_values, params=None):
     from quadsym.params import Params
     from quadsym.simulation import prebuild, simulate
     params = Params() if params is None else params
+    ft = CONTROLLERS[0]          # the finite-time controller: beta_2 is its gain
     runs = []
     for b2 in beta_2_values:
         p = replace(params, gains=replace(params.gains, beta_2=float(b2)))
-        runs.append((b2, dict(controller="ft", params=p),
-                     dict(controller="ft", params=p, disturbance="accel")))
+        runs.append((b2, dict(controller=ft, params=p),
+                     dict(controller=ft, params=p, disturbance="accel")))
     prebuild([kw for _, a, b in runs for kw in (a, b)])
     out = []
     for b2, calm_kw, dist_kw in runs:

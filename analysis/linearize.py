@@ -24,7 +24,7 @@ import numpy as np
 from quadsym import layout
 from quadsym.controller import controller_function
 from quadsym.model import mixer, mixer_inverse, plant_rhs
-from quadsym.params import (PLANT_THETA_NAMES, ControllerConfig, Gains, Params, Scenario, Theta,
+from quadsym.params import (NO_DISTURBANCE, PLANT_THETA_NAMES, ControllerConfig, Gains, Params, Scenario, Theta,
                             controller_theta, plant_theta)
 
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "q1", "q2", "q3", "wx", "wy", "wz")
@@ -50,7 +50,7 @@ def minimal_state(x):
 
 
 def _plant_theta(params):
-    return Theta(plant_theta(params.vehicle, replace(params.scenario, disturbance="none")),
+    return Theta(plant_theta(params.vehicle, replace(params.scenario, disturbance=NO_DISTURBANCE)),
                  PLANT_THETA_NAMES)
 
 
@@ -151,7 +151,7 @@ def loop_transfer_functions(A, Bu, K):
     return out
 
 
-def pd_analysis(params, rate_hz=1000.0, step=0.2, duration=10.0):
+def pd_analysis(params, rate_hz=ControllerConfig.rate_hz, step=0.2, duration=10.0):
     """Closed-loop linearization of the PD baseline at hover and its comparison with simulation."""
     from quadsym.simulation import simulate
     g = params.gains_for("pd")
@@ -274,7 +274,7 @@ def dilation_slopes(gains, lambdas=(1e-1, 1e-2, 1e-3, 1e-4)):
                 attitude_slope=float(sa), attitude_expected=float(gains.r))
 
 
-def ft_analysis(params, rate_hz=1000.0, duration=10.0, samples=200):
+def ft_analysis(params, rate_hz=ControllerConfig.rate_hz, duration=10.0, samples=200):
     """Jacobians of the FT closed loop at operating points along a simulated run."""
     from quadsym.simulation import simulate
     from .attitude_lyapunov import params_vector

@@ -10,6 +10,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 
+from quadsym.params import ControllerConfig, Gains
+
 from . import attitude_lyapunov as al
 from . import lyapunov_checks as lc
 from . import position_lyapunov as pl
@@ -70,7 +72,7 @@ def _falsify_summary(res, names):
                             state=dict(zip(names, map(float, res["best_state"])))) if ok else None))
 
 
-def local_attitude_samples(n, rng, eps, omega_scale=5.0, r=-2 / 7):
+def local_attitude_samples(n, rng, eps, omega_scale=5.0, r=Gains.r):
     """States near the equilibrium in homogeneous coordinates: |e_v| <= eps (uniform in the
     ball), e0 = +sqrt(1 - |e_v|^2), Omega_e uniform in [-1, 1]^3 * omega_scale eps^(r_2)."""
     r2, _ = al.exponents(r)
@@ -159,7 +161,7 @@ class LyapunovSettings:
     local_eps: float = 1e-3
     starts: int = 20
     duration: float = 20.0
-    rate_hz: float = 1000.0
+    rate_hz: float = ControllerConfig.rate_hz
     lemma2_duration: float = 10.0
     settle_threshold: float = 1e-6
     lemma2_gains: tuple = LEMMA2_GAINS

@@ -8,13 +8,13 @@ go through quadsym.report (non-finite JSON numbers are null).
 import numpy as np
 
 from quadsym.outputs import OutputSet
-from quadsym.params import CONTROLLERS, Params
+from quadsym.params import CONTROLLERS, DEFAULT_CONTROLLER, ControllerConfig, Params
 from quadsym.report import figure, fmt, md_table, save_figure, write_json, write_text
 
 
 
-def run_lyapunov(out_dir, controller="ft", gains=None, samples=200_000, seed=0, omega_box=5.0,
-                 e_box=5.0, de_box=5.0, local_eps=1e-3, starts=20, duration=20.0, rate_hz=1000.0,
+def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200_000, seed=0, omega_box=5.0,
+                 e_box=5.0, de_box=5.0, local_eps=1e-3, starts=20, duration=20.0, rate_hz=ControllerConfig.rate_hz,
                  lemma2_duration=10.0, settle_threshold=1e-6, lemma2_gains=None,
                  plots=True, beta_2_scan=False, attitude_law=False):
     """Run every check and write ``lyapunov.json``, ``lyapunov.md`` and PNGs into ``out_dir``.

@@ -18,7 +18,7 @@ from quadsym import layout
 from quadsym.native import NativeFunction
 from quadsym.integrators import plant_step_function
 from quadsym.outputs import atomic_file, check_file_destination
-from quadsym.params import Params, plant_theta
+from quadsym.params import DEFAULT_CONTROLLER, NO_DISTURBANCE, Params, plant_theta
 from quadsym.simulation import COMPILE_FLAGS, simulate
 
 from .build import CController
@@ -74,8 +74,8 @@ class SilResult:
         return bool(np.all(self.rc == 0)) and self.position_error <= tol
 
 
-def sil(controller="ft", omega_d=None, precision="double", disturbance="none", duration=40.0,
-        rate_hz=1000.0, params=None, export_dir=None, same_loop=False):
+def sil(controller=DEFAULT_CONTROLLER, omega_d=None, precision="double", disturbance=None,
+        duration=None, rate_hz=None, params=None, export_dir=None, same_loop=False):
     """Fly the section 4 scenario with the C controller; compare with :func:`simulate`.
 
     Parameters
@@ -84,11 +84,13 @@ def sil(controller="ft", omega_d=None, precision="double", disturbance="none", d
     omega_d : str, optional
         Omega_d mode (default ``params.config.omega_d``), fixed in the export.
     precision : "double" or "float"
-    disturbance : "none", "torque" or "accel"
-    duration : float
-        Seconds.
-    rate_hz : float
-        Controller rate (Hz); written into the struct's ``h`` at run time.
+    disturbance : "none", "torque" or "accel", optional
+        Default ``params.scenario.disturbance``.
+    duration : float, optional
+        Seconds (default ``params.scenario.duration``).
+    rate_hz : float, optional
+        Controller rate (Hz; default ``params.config.rate_hz``); written into the struct's
+        ``h`` at run time.
     params : quadsym.Params, optional
     export_dir : path, optional
         Where to export and build (a temporary directory if omitted).
@@ -105,6 +107,9 @@ def sil(controller="ft", omega_d=None, precision="double", disturbance="none", d
     """
     params = Params() if params is None else params
     omega_d = params.config.omega_d if omega_d is None else omega_d
+    disturbance = params.scenario.disturbance if disturbance is None else disturbance
+    duration = params.scenario.duration if duration is None else duration
+    rate_hz = params.config.rate_hz if rate_hz is None else rate_hz
     ref_traj = simulate(controller=controller, disturbance=disturbance, duration=duration,
                         rate_hz=rate_hz, omega_d=omega_d, params=params)
     with tempfile.TemporaryDirectory() as tmp:
@@ -114,7 +119,7 @@ def sil(controller="ft", omega_d=None, precision="double", disturbance="none", d
         ctrl = CController(exp)
     ctrl.params.h = 1.0 / rate_hz
     scenario = replace(params.scenario, disturbance=disturbance)
-    plant = NativeFunction(plant_step_function("rk4", 1, None, disturbance != "none"),
+    plant = NativeFunction(plant_step_function("rk4", 1, None, disturbance != NO_DISTURBANCE),
                            flags=COMPILE_FLAGS)
     thp = plant_theta(params.vehicle, scenario)
     n = ref_traj.t.size

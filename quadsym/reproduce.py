@@ -32,11 +32,15 @@ from . import band_study, layout
 from .band_study import HEADLINE, PAPER_TABLE1
 from .metrics import convergence_times
 from .outputs import OutputSet
-from .params import OMEGA_D_MODES, ParameterError, Params
+from .params import CONTROLLERS, NO_DISTURBANCE, OMEGA_D_MODES, ParameterError, Params
+
+#: The Omega_d mode with the command filter whose bandwidth is scanned.
+FILTER_MODE = OMEGA_D_MODES[0]
 from .report import figure, fmt, md_table, save_figure, write_json, write_text
 from .simulation import prebuild, simulate
 
-CASES = ("none", "accel", "torque")
+#: Section 4.2 disturbance cases flown, in report order (no disturbance first).
+CASES = (NO_DISTURBANCE, "accel", "torque")
 AXES = ("x", "y", "z")
 
 
@@ -203,7 +207,7 @@ def _table1(summ, mode0, band, rate_hz):
                 "n/a" if imp[i] is None else fmt(imp[i], decimals=1),
                 fmt(PAPER_TABLE1["improve_percent"][i], decimals=1))]]
     diff = "; ".join(f"{c.upper()} " + ", ".join("not settled" if v is None else f"{v:+.0f} %"
-                                                  for v in rel[c]) for c in ("ft", "pd"))
+                                                  for v in rel[c]) for c in CONTROLLERS)
     md = ["## Table 1: convergence time (s), first segment of (53)", "",
           f"Definition (headline): {table1['definition']}. Omega_d mode `{mode0}`, "
           f"{fmt(rate_hz)} Hz, no disturbance.", "",
@@ -246,10 +250,10 @@ def _band_study(out, runs, mode0):
 
 
 def _modes_table(summ, mode0):
-    modes = {m: {c: summ[f"{c}/none/{m}"] for c in ("ft", "pd")} for m in OMEGA_D_MODES}
+    modes = {m: {c: summ[f"{c}/none/{m}"] for c in CONTROLLERS} for m in OMEGA_D_MODES}
     rows = []
     for m in OMEGA_D_MODES:
-        for c in ("ft", "pd"):
+        for c in CONTROLLERS:
             s = modes[m][c]
             seg = [_ts(g["times"]) for g in s["convergence"]]
             rows.append([f"{m}{' (default)' if m == mode0 else ''}", c.upper(), seg[0],
@@ -272,11 +276,11 @@ def _disturbance_table(summ, mode0, params):
     amp = np.array(params.scenario.disturbance_amplitude)
     dist = dict(torque_authority_at_hover=auth.tolist(), amplitude=amp.tolist(),
                 amplitude_over_authority=(amp / auth).tolist(),
-                runs={case: {c: summ[f"{c}/{case}/{mode0}"] for c in ("ft", "pd")} for case in CASES})
+                runs={case: {c: summ[f"{c}/{case}/{mode0}"] for c in CONTROLLERS} for case in CASES})
     rows = [[case, c.upper(), fmt(dist["runs"][case][c]["residual_position_10_20s"], sig=3),
              fmt(dist["runs"][case][c]["residual_attitude_deg_10_20s"], sig=3),
              fmt(dist["runs"][case][c]["clipped_samples"])]
-            for case in CASES for c in ("ft", "pd")]
+            for case in CASES for c in CONTROLLERS]
     v = params.vehicle
     md = ["## Section 4.2 disturbance", "",
           "Largest torque the rotors of (10) can make about each axis while T = m g and the other "
@@ -292,9 +296,9 @@ def _filter_scan(params, duration, rate_hz, band):
     """The command filter's bandwidth against settling (the paper gives no Omega_d)."""
     scan = []
     for wn in SCAN_WN:
-        p_wn = replace(params, config=replace(params.config, omega_d="filter", filter_wn=wn))
+        p_wn = replace(params, config=replace(params.config, omega_d=FILTER_MODE, filter_wn=wn))
         row = dict(filter_wn=wn)
-        for c in ("ft", "pd"):
+        for c in CONTROLLERS:
             _progress(f"filter scan: filter_wn={wn:g} controller={c}")
             s = run_summary(simulate(controller=c, duration=duration, rate_hz=rate_hz,
                                      params=p_wn), band)
@@ -302,10 +306,10 @@ def _filter_scan(params, duration, rate_hz, band):
                           clipped_samples=s["clipped_samples"],
                           peak_attitude_deg=max(s["peak_attitude_after_start_deg"]))
         scan.append(row)
-    nseg = max(len(row[c]["convergence"]) for row in scan for c in ("ft", "pd"))
+    nseg = max(len(row[c]["convergence"]) for row in scan for c in CONTROLLERS)
     rows = []
     for row in scan:
-        for c in ("ft", "pd"):
+        for c in CONTROLLERS:
             r = row[c]
             segs = [_ts(seg) for seg in r["convergence"]]
             segs += [""] * (nseg - len(segs))
@@ -365,8 +369,8 @@ def _run(out, band, duration, rate_hz, params, animation=False):
     t0 = time.perf_counter()
     runs = {}
     mode0 = params.config.omega_d
-    jobs = [(c, case, mode0) for case in CASES for c in ("ft", "pd")]
-    jobs += [(c, "none", m) for m in OMEGA_D_MODES if m != mode0 for c in ("ft", "pd")]
+    jobs = [(c, case, mode0) for case in CASES for c in CONTROLLERS]
+    jobs += [(c, "none", m) for m in OMEGA_D_MODES if m != mode0 for c in CONTROLLERS]
     n_built = prebuild([dict(controller=c, disturbance=case, duration=duration, rate_hz=rate_hz,
                              omega_d=mode, params=params) for c, case, mode in jobs])
     if n_built:
@@ -391,8 +395,8 @@ def _run(out, band, duration, rate_hz, params, animation=False):
     _progress("plotting")
     figs = {}
     for case in CASES:
-        figs[case] = _plot_case(out, {c: runs[(c, case, mode0)] for c in ("ft", "pd")}, case)
-    _plot_log(out, {c: runs[(c, "none", mode0)] for c in ("ft", "pd")})
+        figs[case] = _plot_case(out, {c: runs[(c, case, mode0)] for c in CONTROLLERS}, case)
+    _plot_log(out, {c: runs[(c, "none", mode0)] for c in CONTROLLERS})
     if animation:
         from .animation import FlightAnimation
         _progress("animation: flight.gif")

@@ -22,6 +22,7 @@ import numpy as np
 import quadsym
 from quadsym import reproduce as rp
 from quadsym.simulation import simulate
+from quadsym.params import CONTROLLERS
 
 
 def numpy_workload():
@@ -37,7 +38,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
-    runs = {case: {c: simulate(controller=c, disturbance=case) for c in ("ft", "pd")}
+    runs = {case: {c: simulate(controller=c, disturbance=case) for c in CONTROLLERS}
             for case in rp.CASES}
     times, ref = [], []
     with tempfile.TemporaryDirectory() as tmp:
