@@ -17,7 +17,7 @@ Every flight starts at the set-point (p = ref = 0, v = 0, Omega = 0) from an att
 reference.  A flight *converges* when over its last second the position error stays below
 ``POSITION_TOL`` m and the tilt/yaw error 2 acos|q_d . q| below ``ANGLE_TOL`` rad.
 
-``python -m analysis.attitude_law_flips`` prints the table of docs/attitude_law.md.
+``python -m quadsym_analysis.attitude_law_flips`` prints the table of docs/attitude_law.md.
 The horizon is one ``mapaccum`` compiled once per (controller, law) into the
 ``$QUADSYM_CACHE`` (quadsym.native).
 """
@@ -192,7 +192,7 @@ def markdown_table(rows):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m analysis.attitude_law_flips",
+    p = argparse.ArgumentParser(prog="python -m quadsym_analysis.attitude_law_flips",
                                 description="flip-test table of docs/attitude_law.md")
     p.add_argument("--duration", type=float, default=DURATION, help="seconds per flight")
     p.add_argument("--random", type=int, default=8, help="random initial attitudes")

@@ -23,7 +23,7 @@ torque is (32) of e~: on F the closed loop in e~ *is* the paper's.  Hence, eq. b
   across jumps.  :func:`jump_changes` measures where.  Lemma 2 then applies on each flow
   interval, from the last jump on (:func:`lemma2_hybrid`).
 
-``python -m analysis.attitude_law_lyapunov --out-dir DIR`` writes the JSON/markdown
+``python -m quadsym_analysis.attitude_law_lyapunov --out-dir DIR`` writes the JSON/markdown
 report; :func:`run_attitude_law_lyapunov` is the hook for ``quadsym lyapunov``.
 """
 import argparse
@@ -75,7 +75,7 @@ def check_expressions(X, P, r, delta, J=None):
     """V1, V2, their AD derivatives along the hybrid closed loop and the residuals.
 
     ``X`` = (e (raw), Omega_e), ``P`` = PARAM_NAMES.  A residual <= 0 holds:
-    eq37, eq48 as in :func:`analysis.attitude_lyapunov.check_expressions` with e~;
+    eq37, eq48 as in :func:`quadsym_analysis.attitude_lyapunov.check_expressions` with e~;
     ``eq49`` = V1 - 2/(1 - delta) e~_v.e~_v; ``eq51`` = V2 - rho_delta (e~_v.e~_v + xi.xi);
     ``eq52`` = dV2/dt + rho_delta^(-k) V2^k, k = (1 + r_2)/2.  Meaningful on F only.
     """
@@ -276,7 +276,7 @@ def markdown(res):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m analysis.attitude_law_lyapunov")
+    p = argparse.ArgumentParser(prog="python -m quadsym_analysis.attitude_law_lyapunov")
     p.add_argument("--out-dir", default=None)
     p.add_argument("--samples", type=int, default=100_000)
     p.add_argument("--seed", type=int, default=0)

@@ -1,4 +1,4 @@
-"""Throughput of the sampled Lyapunov check: ``python -m analysis.bench [--states N] [--threads K]``.
+"""Throughput of the sampled Lyapunov check: ``python -m quadsym_analysis.bench [--states N] [--threads K]``.
 
 Times the attitude check (V1, V2 with its quadrature, dV1/dt, dV2/dt and the residuals of
 (37), (48), (51), (52) for every state) on states sampled as in ``quadsym lyapunov``
@@ -7,13 +7,13 @@ threads on separate chunks (ctypes releases the GIL), in two builds of the same 
 Function (built with Omega_d = 0, on which the closed loop does not depend):
 
 * ``simd``: CasADi's generated C of one state in an ``omp simd`` loop over the states
-  (:func:`analysis.simd_eval.simd_function`; 4 or 8 states per instruction), the default;
+  (:func:`quadsym_analysis.simd_eval.simd_function`; 4 or 8 states per instruction), the default;
 * ``scalar``: the Function ``map``-ed over a chunk and compiled
   (:class:`quadsym.native.NativeFunction`).
 
-Paths: the chain-rule dV2/dt (:func:`analysis.attitude_lyapunov.fast_check_function`,
+Paths: the chain-rule dV2/dt (:func:`quadsym_analysis.attitude_lyapunov.fast_check_function`,
 ``--nodes`` per quadrature piece) and the AD reference
-(:func:`~analysis.attitude_lyapunov.check_function`, 8 + 8 nodes).  Prints states per
+(:func:`~quadsym_analysis.attitude_lyapunov.check_function`, 8 + 8 nodes).  Prints states per
 second, and how the fast path's verdicts compare with the AD reference.  Not a test: a
 figure to quote (docs/performance.md).
 """
@@ -35,7 +35,7 @@ from .simd_eval import isa, simd_function
 CHUNK = 16384
 FLAGS = ("-O3", "-march=native", "-ffast-math")
 #: Gauss-Legendre nodes per piece of the timed fast path (the AD reference uses
-#: analysis.attitude_lyapunov.GL_NODES = 8).
+#: quadsym_analysis.attitude_lyapunov.GL_NODES = 8).
 BENCH_NODES = 6
 
 
@@ -77,7 +77,7 @@ def throughput(make_caller, states, P, threads=2, repeats=3, chunk=CHUNK):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m analysis.bench", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m quadsym_analysis.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--states", type=int, default=2_000_000)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)

@@ -4,12 +4,12 @@ For the paper's beta_1 and r, the attitude inequalities of Theorem 2 ((37), dV2/
 (48) on the whole sphere x box; (51), (52) on the hemisphere e_0 >= 0, where the paper's
 V2 is meant) are checked on sampled states (uniform on S^3 x [-omega_box, omega_box]^3
 and near the equilibrium in homogeneous coordinates) and then attacked by IPOPT from the
-worst sampled states (:func:`analysis.lyapunov_checks.falsify`).  ``holds(beta_2)`` is
+worst sampled states (:func:`quadsym_analysis.lyapunov_checks.falsify`).  ``holds(beta_2)`` is
 True when no sampled state and no IPOPT solution violates any of them.
 
 :func:`scan` brackets the smallest passing beta_2 (it verifies that the lower end fails
 and the upper end holds) and bisects the bracket.  The proof's own bound is (47),
-beta_2 >= 1 + c_1 + c_2, with the constants of :mod:`analysis.constants`.
+beta_2 >= 1 + c_1 + c_2, with the constants of :mod:`quadsym_analysis.constants`.
 """
 import numpy as np
 
@@ -37,7 +37,7 @@ def holds(beta_1, beta_2, r, samples=50_000, seed=0, omega_box=5.0, local_eps=1e
     """Whether every attitude inequality holds for (beta_1, beta_2, r); and the worst residuals.
 
     Returns ``(ok, worst)`` with ``worst[check] = (largest residual, source)``; a residual
-    above :data:`analysis.lyapunov_checks.TOLERANCE` is a violation.
+    above :data:`quadsym_analysis.lyapunov_checks.TOLERANCE` is a violation.
     """
     if not (np.isfinite(beta_2) and beta_2 > 0):
         raise ValueError(f"beta_2 = {beta_2!r} must be a finite number > 0")

@@ -19,7 +19,7 @@ branches) and is not a state.  Modes whose memory does not feed back (``exact``,
 12 plant states only.
 
 Only the PD baseline (exponents 1, Remark 3) has a Jacobian at hover: the finite-time
-laws' sig^a with a < 1 has an unbounded slope at 0 (see :mod:`analysis.linearize`).
+laws' sig^a with a < 1 has an unbounded slope at 0 (see :mod:`quadsym_analysis.linearize`).
 """
 from dataclasses import replace
 

@@ -1,6 +1,6 @@
 """The mathematics of ``quadsym linearize``: hover linearization, PD poles and margins, FT Jacobians.
 
-The command's runner, plots and Markdown are in :mod:`analysis.linearize_report`; the
+The command's runner, plots and Markdown are in :mod:`quadsym_analysis.linearize_report`; the
 hand-derived oracles the results are tested against are in tests/linearize_oracle.py.
 
 Minimal state (12): ``z = (x, y, z, vx, vy, vz, q1, q2, q3, wx, wy, wz)``: the quaternion

@@ -1,6 +1,6 @@
-"""``quadsym linearize``: the runner, plots and Markdown of :mod:`analysis.linearize`.
+"""``quadsym linearize``: the runner, plots and Markdown of :mod:`quadsym_analysis.linearize`.
 
-:func:`run_linearize` computes (analysis.linearize), then writes one output set
+:func:`run_linearize` computes (quadsym_analysis.linearize), then writes one output set
 (quadsym.outputs: all of it or nothing) into ``out_dir``: ``linearize.json``,
 ``linearize.md``, ``manifest.json`` and the PNG plots (``poles_pd.png``, ``bode_pd.png``,
 ``step_pd.png`` for PD; ``poles_ft.png`` for FT).  Numbers, tables, JSON and figures go
@@ -28,7 +28,7 @@ def _pairs(values):
 
 
 def discrete_block(params, rate_hz, omega_d):
-    """The ``discrete`` block of linearize.json: the PD loop as flown (analysis.discrete).
+    """The ``discrete`` block of linearize.json: the PD loop as flown (quadsym_analysis.discrete).
 
     Linearized as the one-period map of the sampled loop at ``rate_hz`` in Omega_d mode
     ``omega_d`` (the simulator's default unless given), compared with the continuous-time

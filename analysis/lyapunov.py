@@ -3,7 +3,7 @@
 :func:`lyapunov_results` evaluates every inequality on sampled states, along a simulated
 closed-loop run and by IPOPT falsification, and checks Lemma 2's settling-time bound
 against simulations; the settings are one :class:`LyapunovSettings`.  The command's
-runner, plots and Markdown (``quadsym lyapunov``) are in :mod:`analysis.lyapunov_report`.
+runner, plots and Markdown (``quadsym lyapunov``) are in :mod:`quadsym_analysis.lyapunov_report`.
 """
 from dataclasses import dataclass, replace
 

@@ -1,8 +1,8 @@
 """Where the Lyapunov inequalities are checked: sampled states, simulated trajectories, IPOPT.
 
 Each check evaluates a residual (<= 0 means the inequality holds; see
-:func:`analysis.attitude_lyapunov.check_expressions` and
-:func:`analysis.position_lyapunov.check_expressions`) at many states and summarises it
+:func:`quadsym_analysis.attitude_lyapunov.check_expressions` and
+:func:`quadsym_analysis.position_lyapunov.check_expressions`) at many states and summarises it
 with :func:`summarise`: points, fraction that holds, worst state and value.
 
 * :func:`sample_attitude`: e uniform on the unit sphere S^3 (normalised Gaussians),
@@ -45,7 +45,7 @@ _SIMD = {}
 
 
 def _simd_caller(function):
-    """The SIMD build of ``function`` (analysis.simd_eval), or None where it is unavailable."""
+    """The SIMD build of ``function`` (quadsym_analysis.simd_eval), or None where it is unavailable."""
     key = id(function)
     if key not in _SIMD:
         from quadsym.native import CompileError
@@ -63,7 +63,7 @@ def evaluate(function, X, P, chunk=200_000, backend="auto"):
     """Evaluate a checks Function on the rows of X; dict name -> (N,) arrays.
 
     ``backend``: "simd" (CasADi's generated C of one state in an ``omp simd`` loop, see
-    :mod:`analysis.simd_eval`; needs a C compiler and AVX2), "casadi" (``map`` in CasADi's
+    :mod:`quadsym_analysis.simd_eval`; needs a C compiler and AVX2), "casadi" (``map`` in CasADi's
     virtual machine, 2 threads), or "auto" (simd when available).  The two agree to
     rounding (tested).
     """

@@ -1,6 +1,6 @@
-"""``quadsym lyapunov``: the runner, plots and Markdown of :mod:`analysis.lyapunov`.
+"""``quadsym lyapunov``: the runner, plots and Markdown of :mod:`quadsym_analysis.lyapunov`.
 
-:func:`run_lyapunov` computes (analysis.lyapunov.lyapunov_results) and writes one output
+:func:`run_lyapunov` computes (quadsym_analysis.lyapunov.lyapunov_results) and writes one output
 set (quadsym.outputs: all of it or nothing) into ``out_dir``: ``lyapunov.json``,
 ``lyapunov.md``, ``manifest.json`` and the PNG plots.  Numbers, tables, JSON and figures
 go through quadsym.report (non-finite JSON numbers are null).
@@ -29,7 +29,7 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
     gains : quadsym.params.Gains, optional
         Default: the paper's section 4 gains.
     samples, seed, omega_box, e_box, de_box, local_eps, starts, duration, rate_hz :
-        See :class:`analysis.lyapunov.LyapunovSettings` (samples : int, seed : int,
+        See :class:`quadsym_analysis.lyapunov.LyapunovSettings` (samples : int, seed : int,
         omega_box : float rad/s, e_box, de_box : float m and m/s, local_eps : float,
         starts : int, duration : float s, rate_hz : float Hz).
     lemma2_duration : float
@@ -38,15 +38,15 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
         V2 level (dimensionless) below which a run counts as settled.
     lemma2_gains : sequence of (label, beta_1, beta_2, r), optional
         Gain sets for Lemma 2 (finite-time controller only); default
-        :data:`analysis.lyapunov.LEMMA2_GAINS`.
+        :data:`quadsym_analysis.lyapunov.LEMMA2_GAINS`.
     plots : bool
         Write the PNG plots.
     beta_2_scan : bool
         Also bisect the smallest beta_2 at which every attitude inequality holds for these
-        beta_1 and r (:func:`analysis.beta2_scan.scan`): the ``beta_2_scan`` block.
+        beta_1 and r (:func:`quadsym_analysis.beta2_scan.scan`): the ``beta_2_scan`` block.
     attitude_law : bool
         Also check the sign-invariant hybrid attitude law
-        (:func:`analysis.attitude_law_lyapunov.run_attitude_law_lyapunov`): the
+        (:func:`quadsym_analysis.attitude_law_lyapunov.run_attitude_law_lyapunov`): the
         ``attitude_law_hybrid`` block.
 
     Returns
@@ -225,7 +225,7 @@ def markdown(res, plots=()):
     if "attitude_law_hybrid" in res:
         L += ["", "## The sign-invariant hybrid attitude law", "",
               "Checks of the hybrid law (docs/attitude_law.md) are in lyapunov.json under "
-              "`attitude_law_hybrid`; `python -m analysis.attitude_law_lyapunov --out-dir DIR` "
+              "`attitude_law_hybrid`; `python -m quadsym_analysis.attitude_law_lyapunov --out-dir DIR` "
               "writes their own report."]
     L += ["", ("Plots: " + ", ".join(plots) + ".") if plots else "Plots: not written (--no-plots).", ""]
     return "\n".join(L)

@@ -65,7 +65,7 @@ def flight_cost(tr):
 
 def ultimate_bound(tr, t_window=T_WINDOW_S):
     """The quantities of :data:`QUANTITIES` over the samples t >= ``t_window`` of ``tr``."""
-    from analysis.lyapunov_checks import trajectory_states
+    from quadsym_analysis.lyapunov_checks import trajectory_states
     sel = tr.t >= t_window
     if not sel.any():
         raise ValueError(f"t_window = {t_window!r} s is after the last sample ({tr.t[-1]:g} s)")
@@ -97,7 +97,7 @@ def predicted_exponents(gains):
     The position loop (16) in its error coordinates, e'' = -K_p sig^a1(e) - K_d sig^a2(e'),
     is homogeneous of degree kappa_p = alpha_1 - 1 with weights (2, 1 + alpha_1) for
     (e, e'); the attitude loop (32) near e = 1 of degree kappa_a = r with weights (1, r_2)
-    for (e_v, Omega_e) (:func:`analysis.linearize.homogeneity`).  A homogeneous loop of
+    for (e_v, Omega_e) (:func:`quadsym_analysis.linearize.homogeneity`).  A homogeneous loop of
     degree kappa < 0 perturbed on a time scale tau (a sampling period, or a parasitic
     time constant such as the command filter's 1/wn or a motor lag) has an ultimate bound
     |x_i| ~ tau^(w_i / -kappa) (Levant 2005; Bernuau et al. 2014): the time has weight
@@ -132,7 +132,7 @@ def predicted_exponents(gains):
 def measure(params=None, factors=tuple(FACTORS), controllers=CONTROLLERS,
             disturbances=(NO_DISTURBANCE, "accel"), progress=None):
     """Fly every (factor value, controller, disturbance) and return the ``factors`` list of
-    precision.json (see :mod:`analysis.precision_report`)."""
+    precision.json (see :mod:`quadsym_analysis.precision_report`)."""
     from quadsym.simulation import prebuild, simulate
     params = Params() if params is None else params
     runs = [(f, v, c, d) for f in factors for v in FACTORS[f]["values"]

@@ -1,4 +1,4 @@
-"""``quadsym precision``: precision.json, log-log figures and precision.md (analysis.precision)."""
+"""``quadsym precision``: precision.json, log-log figures and precision.md (quadsym_analysis.precision)."""
 import json
 from pathlib import Path
 

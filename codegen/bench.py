@@ -1,6 +1,6 @@
 """Benchmark: nanoseconds per controller step, C (double, float) vs CasADi from Python.
 
-``python -m codegen.bench [--steps N]`` exports and builds the default controller (ft,
+``python -m quadsym_codegen.bench [--steps N]`` exports and builds the default controller (ft,
 filter) in both precisions with the library flags (``-O2``, strict warnings), then, in
 one process and on the same inputs (the states of the section 4 closed loop, memory
 carried):
@@ -65,7 +65,7 @@ def _breakdown_builds(tmp):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m codegen.bench", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m quadsym_codegen.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=2_000_000, help="C steps per run")
     ap.add_argument("--python-steps", type=int, default=20_000, help="Python calls per run")
     ap.add_argument("--repeat", type=int, default=5)

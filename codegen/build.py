@@ -1,7 +1,7 @@
 """Build an export with the strict flags, inspect its symbols, load it from Python.
 
 :data:`STRICT_FLAGS` (and :data:`FLOAT_FLAGS` for every build: they are harmless for
-double; ``-Wconversion`` since issue 9, which :mod:`codegen.lint` also checks under
+double; ``-Wconversion`` since issue 9, which :mod:`quadsym_codegen.lint` also checks under
 clang) are the flags the issues require; :func:`build_library` compiles the export's
 two sources (plus, optionally, ``codegen/c/harness.c``) into a shared library, keeping
 the objects so :func:`undefined_symbols` can run ``nm`` on them.  :class:`CController`

@@ -1,7 +1,7 @@
 """Subcommands contributed by codegen (entry-point group ``quadsym.commands``).
 
 ``quadsym export-c --out-dir DIR [--controller ft|pd] [--precision double|float]
-[--omega-d MODE] [--attitude-law LAW] [--prefix NAME]`` writes the C export (:func:`codegen.export.export_c`).
+[--omega-d MODE] [--attitude-law LAW] [--prefix NAME]`` writes the C export (:func:`quadsym_codegen.export.export_c`).
 
 ``quadsym sil [--controller ft|pd] [--precision double|float] [--omega-d MODE]
 [--disturbance none|torque|accel] [--duration S] [--rate HZ] [--out CSV]
@@ -106,7 +106,7 @@ def register_sil(sub):
     add_rate_flag(p)
     p.add_argument("--tolerance", type=_positive, default=None,
                    help="largest accepted position difference, m (default: per precision, "
-                        "codegen.sil.POSITION_TOLERANCE)")
+                        "quadsym_codegen.sil.POSITION_TOLERANCE)")
     p.add_argument("--out", default=None, help="CSV of both trajectories (default: none written)")
     p.add_argument("--same-loop", action="store_true",
                    help="also fly quadsym.Controller in the same plant loop (separates "

@@ -14,7 +14,7 @@ from the Python reference, memory carried, compared on the target through semiho
 QEMU is not cycle-accurate, so this checks the arithmetic on the target (newlib's libm,
 the FPv4-SP unit, soft double), not its speed.
 
-``python -m codegen.cross [EXPORT_DIR]`` prints the table for double and float and the
+``python -m quadsym_codegen.cross [EXPORT_DIR]`` prints the table for double and float and the
 emulator runs.
 """
 import re

@@ -8,7 +8,7 @@
     reference (:class:`quadsym.Controller`) and the simulator evaluate:
     ``<prefix>_ctrl_casadi_params`` (parameters -> their parameter-only terms, run when
     the parameters change) and ``<prefix>_ctrl_casadi`` (one sample), after the
-    lexical rewrites of :mod:`codegen.postprocess` (and, for float, the
+    lexical rewrites of :mod:`quadsym_codegen.postprocess` (and, for float, the
     single-precision rewrite).
 ``<prefix>_ctrl.h/.c``
     The C API: ``<prefix>_ctrl_t`` (parameters + memory), ``_init`` / ``_reset`` /
@@ -16,7 +16,7 @@
     ``codegen/templates``).
 ``test_vectors.txt``
     Fixed input/output vectors from the Python reference for the C test program
-    (``codegen/ctest``); see :mod:`codegen.vectors`.
+    (``codegen/ctest``); see :mod:`quadsym_codegen.vectors`.
 ``manifest.json``
     Provenance: the hash of everything that determined the export (serialized CasADi
     function, parameters, options, CasADi and quadsym versions) and the sha256 of

@@ -6,7 +6,7 @@ translation unit quadsym writes or ships, each with the defines and target it is
 with:
 
 * the export: ``<prefix>_ctrl.c`` (the templates) and ``<prefix>_ctrl_casadi.c``
-  (CasADi's code after :mod:`codegen.postprocess`), for the host and for the
+  (CasADi's code after :mod:`quadsym_codegen.postprocess`), for the host and for the
   Cortex-M4F (``--target=thumbv7em-none-eabihf``, newlib's headers), where ``long``
   and ``size_t`` are 32 bits and other conversions can appear;
 * the hand-written programs: ``codegen/c/harness.c`` and ``codegen/ctest/ctrl_test.c``
@@ -14,7 +14,7 @@ with:
 
 :func:`clang_warnings` compiles them all with ``-Werror`` (none is exempt: the
 generated file is warning-free after ``explicit_truth_tests``) and returns the
-diagnostics of each unit, empty when clean.  ``python -m codegen.lint [EXPORT_DIR]``
+diagnostics of each unit, empty when clean.  ``python -m quadsym_codegen.lint [EXPORT_DIR]``
 prints them for a double and a float export (or for EXPORT_DIR).
 """
 import re

@@ -1,6 +1,6 @@
 """Why the SIL's rotor speeds differ by ~2e-2 rad/s while its positions agree to 4e-11 m.
 
-A measurement of a :class:`codegen.sil.SilResult` (issue 11, section 3):
+A measurement of a :class:`quadsym_codegen.sil.SilResult` (issue 11, section 3):
 
 1. the C controller is not the cause: the Python reference evaluated on the very states
    the C controller saw (``vectors.reference_run``, memory carried) gives the C rotor
@@ -19,7 +19,7 @@ A measurement of a :class:`codegen.sil.SilResult` (issue 11, section 3):
    beta_2 J_zz |d sig^(r_3)(xi_3)| ~ 4e-5 N m of yaw torque, i.e. 4e-5 / (4 kappa) =
    8.7 (rad/s)^2 of w^2 and 8.7 / (2 w) = 0.023 rad/s at w = 190 rad/s;
 5. the PD baseline (r_2 = r_3 = 1: Lipschitz) in the same comparison differs by ~1e-11
-   rad/s (``python -m codegen.sil_divergence`` prints both).
+   rad/s (``python -m quadsym_codegen.sil_divergence`` prints both).
 
 :func:`divergence` returns these figures; :func:`main` prints them.
 """

@@ -1,8 +1,8 @@
-"""The smallest beta_2 the attitude inequalities hold for (analysis.beta2_scan)."""
+"""The smallest beta_2 the attitude inequalities hold for (quadsym_analysis.beta2_scan)."""
 import pytest
 
-from analysis import beta2_scan as bs
-from analysis.constants import proof_constants
+from quadsym_analysis import beta2_scan as bs
+from quadsym_analysis.constants import proof_constants
 
 KW = dict(samples=4000, starts=2, seed=3)
 

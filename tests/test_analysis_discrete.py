@@ -1,4 +1,4 @@
-"""The sampled closed loop linearized at hover (analysis.discrete) against independent oracles."""
+"""The sampled closed loop linearized at hover (quadsym_analysis.discrete) against independent oracles."""
 from dataclasses import replace
 
 import control
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import quadsym
-from analysis import discrete as dl
-from analysis import linearize as lz
+from quadsym_analysis import discrete as dl
+from quadsym_analysis import linearize as lz
 from quadsym.params import Params, Scenario
 
 

@@ -5,8 +5,8 @@ import control
 import numpy as np
 import pytest
 
-from analysis import linearize as lz
-from analysis import linearize_report as lzr
+from quadsym_analysis import linearize as lz
+from quadsym_analysis import linearize_report as lzr
 from linearize_oracle import hand_closed_loop_blocks, hand_linearization
 from quadsym.params import Gains, Params
 
@@ -154,7 +154,7 @@ def test_homogeneity_degrees_of_the_paper():
 def test_public_arguments_are_documented():
     # python-control's docstrings_test idea: every parameter of the command runners is documented
     import inspect
-    from analysis.lyapunov_report import run_lyapunov
+    from quadsym_analysis.lyapunov_report import run_lyapunov
     for fn in (run_lyapunov, lzr.run_linearize):
         doc = fn.__doc__
         for name in inspect.signature(fn).parameters:

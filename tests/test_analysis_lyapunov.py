@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from analysis import attitude_lyapunov as al
-from analysis import constants
-from analysis import lyapunov_checks as lc
-from analysis import position_lyapunov as pl
+from quadsym_analysis import attitude_lyapunov as al
+from quadsym_analysis import constants
+from quadsym_analysis import lyapunov_checks as lc
+from quadsym_analysis import position_lyapunov as pl
 
 R = -2 / 7
 R2 = 5 / 7
@@ -202,7 +202,7 @@ def test_falsification_beats_sampling_for_eq48():
 
 def test_local_violations_are_scale_invariant():
     # (48) is homogeneous near e = 1: the violated fraction does not shrink with the region
-    from analysis.lyapunov import local_attitude_samples
+    from quadsym_analysis.lyapunov import local_attitude_samples
     fn, P = al.check_function(R), al.params_vector(6, 5)
     fr = []
     for eps in (1e-2, 1e-4):
@@ -238,14 +238,14 @@ def test_wrong_position_gain_produces_violations():
 
 
 def test_settling_time():
-    from analysis.lyapunov import settling_time
+    from quadsym_analysis.lyapunov import settling_time
     t = np.arange(6.0)
     assert settling_time(t, np.array([5, 1, 1e-9, 2, 1e-9, 0]), 1e-6) == 4.0
     assert settling_time(t, np.ones(6), 1e-6) is None
 
 
 def test_ev_zero_constant_matches_the_sampled_threshold():
-    from analysis.constants import ev_zero_coefficient
+    from quadsym_analysis.constants import ev_zero_coefficient
     k = ev_zero_coefficient(6.0, R)
     X = np.hstack([np.tile([1.0, 0, 0, 0], (200, 1)), np.random.default_rng(12).uniform(-3, 3, (200, 3))])
     fn = al.fast_check_function(R)
@@ -297,7 +297,7 @@ def test_cli_lyapunov_bad_values_exit_2(tmp_path, capsys, argv, msg):
 
 
 def test_simd_backend_agrees_with_casadi_vm(states):
-    from analysis.simd_eval import isa
+    from quadsym_analysis.simd_eval import isa
     if isa() is None:   # no AVX2: the SIMD backend must refuse loudly, "auto" falls back
         with pytest.raises(RuntimeError, match="SIMD backend"):
             lc.evaluate(al.check_function(R), states, al.params_vector(6, 5), backend="simd")

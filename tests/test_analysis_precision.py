@@ -1,8 +1,8 @@
-"""Where finite-time precision is lost (analysis.precision): measured exponents, reproducibly."""
+"""Where finite-time precision is lost (quadsym_analysis.precision): measured exponents, reproducibly."""
 import numpy as np
 import pytest
 
-from analysis import precision as pr
+from quadsym_analysis import precision as pr
 from quadsym.params import Gains, Params
 
 

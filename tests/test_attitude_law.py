@@ -15,7 +15,7 @@ from numpy_reference import qmul
 from quadsym import Controller, ControllerConfig, ParameterError, Params, Scenario, simulate
 from quadsym import layout
 
-from analysis import attitude_law_flips as af
+from quadsym_analysis import attitude_law_flips as af
 
 ZQ = slice(layout.MEM_NAMES.index("zq0"), layout.MEM_NAMES.index("zq3") + 1)
 E = slice(layout.aux_index("e0"), layout.aux_index("e3") + 1)

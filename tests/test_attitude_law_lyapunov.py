@@ -1,15 +1,15 @@
-"""Theorem 2's argument for the hybrid attitude law (analysis.attitude_law_lyapunov).
+"""Theorem 2's argument for the hybrid attitude law (quadsym_analysis.attitude_law_lyapunov).
 
-Oracles: the paper's own checks (analysis.attitude_lyapunov) at e~ = h e, closed-form
+Oracles: the paper's own checks (quadsym_analysis.attitude_lyapunov) at e~ = h e, closed-form
 identities (V1 = 2 - 2 e~0, |e~_v|^2 = 1 - e~0^2, Delta V1 = -4 delta), the invariance
 (e, h) -> (-e, -h), and simulated flights for Lemma 2.
 """
 import numpy as np
 import pytest
 
-from analysis import attitude_lyapunov as al
-from analysis import attitude_law_lyapunov as hl
-from analysis import lyapunov_checks as lc
+from quadsym_analysis import attitude_lyapunov as al
+from quadsym_analysis import attitude_law_lyapunov as hl
+from quadsym_analysis import lyapunov_checks as lc
 
 R = -2 / 7
 DELTA = 0.1

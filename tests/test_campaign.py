@@ -449,4 +449,4 @@ def test_campaign_comes_in_through_the_entry_point_group_and_no_cycle():
             names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
                      [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
             for n in names:
-                assert n.split(".")[0] not in ("codegen", "analysis"), f"{path.name} imports {n}"
+                assert n.split(".")[0] not in ("quadsym_codegen", "quadsym_analysis", "codegen", "analysis"), f"{path.name} imports {n}"

@@ -4,7 +4,7 @@ Scope: the CasADi C of :func:`quadsym.controller.controller_function` with
 ``attitude_law="hybrid"`` (the very Function ``codegen/export.py`` exports), compiled with
 strict warnings, against CasADi's virtual machine over a flight with the measured
 quaternion's sign flipped at random, memory carried; and the whole C export
-(``codegen.export_c(attitude_law="hybrid")``, the struct API) against the same reference.
+(``quadsym_codegen.export_c(attitude_law="hybrid")``, the struct API) against the same reference.
 """
 import numpy as np
 import pytest
@@ -49,11 +49,11 @@ def test_compiled_hybrid_step_equals_the_python_function(controller, omega_d):
 
 @pytest.mark.parametrize("controller", ["ft", "pd"])
 def test_exported_hybrid_law_equals_python_under_sign_flips(tmp_path, controller):
-    """codegen.export_c(attitude_law="hybrid") -> strict C build -> the same w, mem, aux as
+    """quadsym_codegen.export_c(attitude_law="hybrid") -> strict C build -> the same w, mem, aux as
     the Python builder over a flight whose measured quaternion flips sign at random."""
-    from codegen.build import CController
-    from codegen.export import export_c, load_export
-    from codegen.vectors import reference_run
+    from quadsym_codegen.build import CController
+    from quadsym_codegen.export import export_c, load_export
+    from quadsym_codegen.vectors import reference_run
     p = Params(config=ControllerConfig(attitude_law="hybrid"))
     exp = export_c(tmp_path / "e", controller=controller, params=p, vectors=False)
     assert exp.manifest["inputs"]["options"]["attitude_law"] == "hybrid"

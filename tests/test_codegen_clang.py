@@ -1,19 +1,19 @@
 """The export and the hand-written C compile cleanly under clang's conversion warnings.
 
 ``clang -std=c99 -pedantic -Wall -Wextra -Wconversion -Wdouble-promotion -Werror`` on
-every unit of :func:`codegen.lint.clang_units`: the export's two files (host and
+every unit of :func:`quadsym_codegen.lint.clang_units`: the export's two files (host and
 Cortex-M4F) and the harness, the C test program and the two M4F programs; for double
 and float exports.  The check is shown able to fail on each kind of warning that was
 fixed: CasADi's implicit truth tests of reals (without
-:func:`codegen.postprocess.explicit_truth_tests`) and ``NAN`` (a float) stored in a
+:func:`quadsym_codegen.postprocess.explicit_truth_tests`) and ``NAN`` (a float) stored in a
 double without a cast.
 """
 import re
 
 import pytest
 
-from codegen import lint, postprocess
-from codegen.export import export_c
+from quadsym_codegen import lint, postprocess
+from quadsym_codegen.export import export_c
 
 
 @pytest.mark.parametrize("controller,precision,omega_d", [

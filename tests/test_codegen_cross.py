@@ -1,8 +1,8 @@
 """Cross-compilation for a Cortex-M4F (arm-none-eabi-gcc), sizes from arm-none-eabi-size."""
 import pytest
 
-from codegen import cross
-from codegen.export import export_c
+from quadsym_codegen import cross
+from quadsym_codegen.export import export_c
 
 pytestmark = pytest.mark.skipif(
     not cross.available(),

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from codegen.export import export_c
+from quadsym_codegen.export import export_c
 
 ROOT = Path(__file__).resolve().parents[1]
 CTEST = ROOT / "codegen" / "ctest"

@@ -16,11 +16,11 @@ from quadsym import layout
 from quadsym.controller import QUATERNION_NORM_TOLERANCE
 from quadsym.params import CONTROLLER_THETA_NAMES, Params
 
-from codegen import build
-from codegen.build import CController, defined_symbols, undefined_symbols
-from codegen.export import export_c
-from codegen import vectors
-from codegen.vectors import TOLERANCES, random_inputs, representable
+from quadsym_codegen import build
+from quadsym_codegen.build import CController, defined_symbols, undefined_symbols
+from quadsym_codegen.export import export_c
+from quadsym_codegen import vectors
+from quadsym_codegen.vectors import TOLERANCES, random_inputs, representable
 
 N_MAIN = 100_000
 OMEGA_MAX = Params().vehicle.omega_max

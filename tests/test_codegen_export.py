@@ -11,8 +11,8 @@ import quadsym
 from quadsym.cli import main as quadsym_main
 from quadsym.params import CONTROLLER_THETA_NAMES
 
-from codegen import postprocess
-from codegen.export import PARAM_DOC, ExportError, export_c, load_export
+from quadsym_codegen import postprocess
+from quadsym_codegen.export import PARAM_DOC, ExportError, export_c, load_export
 
 GENERATED = Path(__file__).resolve().parents[1] / "generated"
 REGENERATE = "quadsym export-c --out-dir generated"
@@ -149,7 +149,7 @@ def test_python_api_rejects_bad_options_naming_them(tmp_path, kwargs, word):
 
 
 def test_every_public_argument_is_documented():
-    from codegen import sil as sil_mod
+    from quadsym_codegen import sil as sil_mod
     for fn in (export_c, sil_mod.sil):
         doc = inspect.getdoc(fn)
         for name in inspect.signature(fn).parameters:

@@ -4,7 +4,7 @@ import subprocess
 
 import pytest
 
-from codegen.postprocess import double_math_calls, mark_parameters_used, to_single_precision
+from quadsym_codegen.postprocess import double_math_calls, mark_parameters_used, to_single_precision
 
 
 def test_single_precision_renames_calls_and_suffixes_literals():
@@ -38,7 +38,7 @@ def test_unused_parameters_are_marked_used():
 
 
 def test_nonnull_io_drops_the_element_null_tests_only():
-    from codegen.postprocess import assume_nonnull_io
+    from quadsym_codegen.postprocess import assume_nonnull_io
     src = ("  a00=arg[3]? arg[3][9] : 0;\n"
            "  a01=arg[12]? arg[12][0] : 0;\n"
            "  if (res[1]!=0) res[1][0]=a45;\n"
@@ -56,7 +56,7 @@ def test_nonnull_io_drops_the_element_null_tests_only():
 
 
 def test_explicit_truth_tests_rewrites_the_four_casadi_forms_only():
-    from codegen.postprocess import explicit_truth_tests
+    from quadsym_codegen.postprocess import explicit_truth_tests
     src = ("  a24=(a23?a24:0);\n"
            "  a25=(!a23);\n"
            "  a3=(a1&&a0);\n"
@@ -84,8 +84,8 @@ def test_explicit_truth_tests_compute_the_same_bits(tmp_path, real):
     (generated C, before and after the rewrite) on +-0, +-1, +-Inf, NaN, tiny values:
     every output bit-identical."""
     import casadi as ca
-    from codegen.build import compiler
-    from codegen.postprocess import explicit_truth_tests, to_single_precision
+    from quadsym_codegen.build import compiler
+    from quadsym_codegen.postprocess import explicit_truth_tests, to_single_precision
     x, y = ca.SX.sym("x"), ca.SX.sym("y")
     f = ca.Function("f", [x, y], [ca.if_else(x, y, 2 * y, True), ca.logic_not(x),
                                   ca.logic_and(x, y), ca.logic_or(x, y),

@@ -17,10 +17,10 @@ import pytest
 from quadsym import layout
 from quadsym.params import CONTROLLER_THETA_NAMES
 
-from codegen import build
-from codegen.build import CController
-from codegen.export import export_c
-from codegen.vectors import random_inputs
+from quadsym_codegen import build
+from quadsym_codegen.build import CController
+from quadsym_codegen.export import export_c
+from quadsym_codegen.vectors import random_inputs
 
 #: Rejected values the output must not follow (omega_min candidates, incl. valid ones).
 REJECTED_OMEGA_MIN = (390.0, 1e300, math.nan, -1.0, 100.0, math.inf)

@@ -4,7 +4,7 @@ import pytest
 
 from quadsym.cli import main as quadsym_main
 
-from codegen.sil import POSITION_TOLERANCE, sil
+from quadsym_codegen.sil import POSITION_TOLERANCE, sil
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])

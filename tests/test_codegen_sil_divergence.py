@@ -10,8 +10,8 @@ exponents: no amplification).
 import numpy as np
 import pytest
 
-from codegen.sil import sil
-from codegen.sil_divergence import divergence
+from quadsym_codegen.sil import sil
+from quadsym_codegen.sil_divergence import divergence
 
 
 @pytest.fixture(scope="module")

@@ -9,8 +9,8 @@ import subprocess
 
 import pytest
 
-from codegen.build import FLOAT_FLAGS, STRICT_FLAGS, compiler
-from codegen.export import export_c
+from quadsym_codegen.build import FLOAT_FLAGS, STRICT_FLAGS, compiler
+from quadsym_codegen.export import export_c
 
 
 def call_graph(export, tmp_path):

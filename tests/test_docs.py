@@ -11,7 +11,8 @@ from markdown_it import MarkdownIt
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
-GUIDE_PAGES = ("paper_notes", "simulation", "c_export", "analysis", "campaigns", "performance")
+GUIDE_PAGES = ("paper_notes", "simulation", "c_export", "analysis", "campaigns", "attitude_law",
+               "performance")
 #: Modules of the public API that the reference must document (docs/api.rst).
 API_MODULES = ("quadsym.params", "quadsym.simulation", "quadsym.controller", "quadsym.model",
                "quadsym.quaternion", "quadsym.position_control", "quadsym.desired_attitude",

@@ -25,7 +25,7 @@ def test_compiled_kernels_keep_subnormals():
     f = compile_function(ca.Function("fm", [y], [ca.exp(y)]), flags=("-O3", "-ffast-math"))
     assert float(f(1.0)) == np.e or abs(float(f(1.0)) - np.e) < 1e-15
     assert subnormal_survives()
-    from analysis import simd_eval as simd
+    from quadsym_analysis import simd_eval as simd
     if simd.isa() is not None:
         import casadi as ca
         x = ca.SX.sym("x", 2)

@@ -23,9 +23,9 @@ def test_quadsym_imports_neither_codegen_nor_analysis():
             elif isinstance(node, ast.ImportFrom) and node.level == 0:
                 names = [node.module or ""]
             for n in names:
-                assert n.split(".")[0] not in ("codegen", "analysis"), f"{path.name} imports {n}"
+                assert n.split(".")[0] not in ("quadsym_codegen", "quadsym_analysis", "codegen", "analysis"), f"{path.name} imports {n}"
     code = ("import sys, quadsym, quadsym.simulation, quadsym.reproduce, quadsym.cli; "
-            "print([m for m in sys.modules if m.split('.')[0] in ('codegen', 'analysis')])")
+            "print([m for m in sys.modules if m.split('.')[0] in ('quadsym_codegen', 'quadsym_analysis', 'codegen', 'analysis')])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"   # only the parser's entry points load them, on demand
 
@@ -44,3 +44,21 @@ def test_every_public_argument_is_documented(fn):
     doc = inspect.getdoc(fn)
     for name in inspect.signature(fn).parameters:
         assert f"\n{name} :" in doc, f"{fn.__name__} does not document {name!r}"
+
+
+def test_codegen_and_analysis_are_installed_under_names_that_cannot_collide(tmp_path):
+    """Outside the repository, the packages are quadsym_codegen / quadsym_analysis; no
+    top-level ``codegen`` or ``analysis`` is installed by quadsym."""
+    import subprocess
+    import sys
+    code = ("import importlib.util as u, quadsym_codegen, quadsym_analysis\n"
+            "import pathlib\n"
+            "print(pathlib.Path(quadsym_codegen.__file__).parent.name, "
+            "pathlib.Path(quadsym_analysis.__file__).parent.name)\n"
+            "for n in ('codegen', 'analysis'):\n"
+            "    s = u.find_spec(n)\n"
+            "    assert s is None or 'quadsym' not in str(s.origin), (n, s.origin)\n")
+    res = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
+                         env={k: v for k, v in __import__("os").environ.items() if k != "PYTHONPATH"})
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["codegen", "analysis"]      # the folders, under the new names
