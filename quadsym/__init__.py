@@ -1,12 +1,38 @@
-"""quadsym: the quadrotor and finite-time controllers of Zhu, Du, Cheng & Chu, in CasADi."""
-from importlib.metadata import PackageNotFoundError, version as _version
+"""quadsym: the quadrotor and finite-time controllers of Zhu, Du, Cheng & Chu, in CasADi.
 
-from .params import (ControllerConfig, Gains, ParameterError, Params, Scenario,  # noqa: F401
-                     Vehicle)
-from .controller import Controller  # noqa: F401
-from .simulation import SimulationError, Trajectory, simulate  # noqa: F401
+The names below are loaded on first use (PEP 562), so that ``import quadsym.cli`` stays
+cheap and the command has its interrupt handling in place before numpy and CasADi load.
+"""
+from importlib import import_module
 
-try:                        # one home: pyproject.toml's [project] version, via the install
-    __version__ = _version("quadsym")
-except PackageNotFoundError:    # a source tree that was never installed
-    __version__ = "0+unknown"
+#: Public name -> the module that defines it.
+_EXPORTS = {"ControllerConfig": "params", "Gains": "params", "ParameterError": "params",
+            "Params": "params", "Scenario": "params", "Vehicle": "params",
+            "Controller": "controller", "SimulationError": "simulation",
+            "Trajectory": "simulation", "simulate": "simulation"}
+__all__ = sorted(_EXPORTS) + ["__version__"]
+
+
+
+def _package_version():
+    """One home: pyproject.toml's [project] version, via the install metadata."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("quadsym")
+    except PackageNotFoundError:    # a source tree that was never installed
+        return "0+unknown"
+
+
+def __getattr__(name):
+    if name == "__version__":
+        globals()[name] = v = _package_version()
+        return v
+    if name in _EXPORTS:
+        value = getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'quadsym' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(list(globals()) + __all__)

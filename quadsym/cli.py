@@ -10,18 +10,31 @@ an unknown flag, command or choice names the nearest one (difflib).  Flags that 
 parameter take their default, unit and meaning from the dataclass field
 (:func:`param_help`), so the help and the API cannot disagree.
 """
-import argparse
-import difflib
-import re
+import os
+import signal
 import sys
-from importlib.metadata import entry_points
-from pathlib import Path
 
-from . import __version__
-from .integrators import INTEGRATORS
-from .params import (ATTITUDE_LAWS, CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES,
-                     OMEGA_D_MODES, ControllerConfig, ParameterError, Params, Scenario, describe)
-from .simulation import SimulationError
+
+def _interrupted_while_starting(signum, frame):
+    """Ctrl-C before :func:`main` has its own handling in place: one line, exit 130."""
+    os.write(2, b"quadsym: interrupted while starting; nothing was written\n")
+    os._exit(130)
+
+
+if __name__ == "__main__" or os.path.basename(sys.argv[0]) == "quadsym":   # the command itself
+    signal.signal(signal.SIGINT, _interrupted_while_starting)
+
+import argparse  # noqa: E402  (after the handler: the rest of the start-up is interruptible)
+import difflib  # noqa: E402
+import re  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+
+def _p():
+    """quadsym.params, imported when first needed: importing this module stays cheap, so
+    :func:`main` has its interrupt handling in place before numpy and CasADi load."""
+    from . import params
+    return params
 
 
 class UsageError(Exception):
@@ -36,7 +49,7 @@ def _format_default(value):
 
 def param_default(cls, name):
     """The default of field ``name`` of a parameter dataclass (its one home, quadsym.params)."""
-    return describe(cls, name)[0]
+    return _p().describe(cls, name)[0]
 
 
 def param_help(cls, name, text=None):
@@ -45,7 +58,7 @@ def param_help(cls, name, text=None):
     ``"controller sample rate (zero-order hold), Hz (default 1000)"``; ``text`` replaces
     the field's own description.
     """
-    default, unit, doc = describe(cls, name)
+    default, unit, doc = _p().describe(cls, name)
     unit = "dimensionless" if unit == "1" else unit
     shown = "Theorem 1's rule" if default is None else _format_default(default)
     return f"{text or doc}{', ' + unit if unit else ''} (default {shown})".replace("%", "%%")
@@ -117,29 +130,35 @@ def integer_at_least(minimum):
 
 
 def add_controller_flag(p, text="finite-time (16)+(32) or the PD baseline of Remark 3"):
-    p.add_argument("--controller", choices=CONTROLLERS, default=DEFAULT_CONTROLLER,
-                   help=f"{text} (default {DEFAULT_CONTROLLER})")
+    P = _p()
+    p.add_argument("--controller", choices=P.CONTROLLERS, default=P.DEFAULT_CONTROLLER,
+                   help=f"{text} (default {P.DEFAULT_CONTROLLER})")
 
 
 def add_omega_d_flag(p):
-    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=param_default(ControllerConfig, "omega_d"),
-                   help=param_help(ControllerConfig, "omega_d"))
+    P = _p()
+    p.add_argument("--omega-d", choices=P.OMEGA_D_MODES,
+                   default=param_default(P.ControllerConfig, "omega_d"),
+                   help=param_help(P.ControllerConfig, "omega_d"))
 
 
 def add_rate_flag(p):
-    p.add_argument("--rate", type=positive_float, default=param_default(ControllerConfig, "rate_hz"),
-                   help=param_help(ControllerConfig, "rate_hz"))
+    C = _p().ControllerConfig
+    p.add_argument("--rate", type=positive_float, default=param_default(C, "rate_hz"),
+                   help=param_help(C, "rate_hz"))
 
 
 def add_duration_flag(p, text=None):
-    p.add_argument("--duration", type=positive_float, default=param_default(Scenario, "duration"),
-                   help=param_help(Scenario, "duration", text))
+    S = _p().Scenario
+    p.add_argument("--duration", type=positive_float, default=param_default(S, "duration"),
+                   help=param_help(S, "duration", text))
 
 
 def add_disturbance_flag(p):
-    p.add_argument("--disturbance", choices=DISTURBANCE_MODES,
-                   default=param_default(Scenario, "disturbance"),
-                   help=param_help(Scenario, "disturbance"))
+    P = _p()
+    p.add_argument("--disturbance", choices=P.DISTURBANCE_MODES,
+                   default=param_default(P.Scenario, "disturbance"),
+                   help=param_help(P.Scenario, "disturbance"))
 
 
 def add_common_flags(p):
@@ -151,6 +170,7 @@ def add_common_flags(p):
 
 def _simulate(args):
     from .outputs import atomic_file, check_file_destination
+    from .params import ControllerConfig, Params
     from .simulation import simulate
     check_file_destination(args.out)          # before any work: exit 2, one line
     params = Params(config=ControllerConfig(attitude_law=args.attitude_law))
@@ -174,6 +194,11 @@ def _reproduce(args):
 
 
 def build_parser():
+    from importlib.metadata import entry_points
+
+    from . import __version__
+    from .integrators import INTEGRATORS
+    from .params import ATTITUDE_LAWS, ControllerConfig
     parser = _Parser(prog="quadsym", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}",
                         help="print the package version and exit")
@@ -233,15 +258,19 @@ def main(argv=None):
     the output set being built is removed (quadsym.outputs), one line says what was kept,
     no traceback.
     """
-    from .interrupts import Watchdog
-    args = None
+    args = watchdog = None
 
     def line():
         return (_interrupted_line(args) if args is not None and hasattr(args, "command")
                 else "quadsym: interrupted")
 
-    watchdog = Watchdog(line).start()   # exits even if the main thread is inside C code
     try:
+        from .interrupts import Watchdog
+        watchdog = Watchdog(line).start()   # exits even if the main thread is inside C code
+        if signal.getsignal(signal.SIGINT) is _interrupted_while_starting:
+            signal.signal(signal.SIGINT, signal.default_int_handler)   # now KeyboardInterrupt
+        from .params import ParameterError      # numpy and CasADi load here, interruptibly
+        from .simulation import SimulationError
         parser = build_parser()
         args = parser.parse_args(argv)
         try:
@@ -254,13 +283,17 @@ def main(argv=None):
             print(f"quadsym {args.command}: simulation failed: {exc}", file=sys.stderr)
             return 1
     except KeyboardInterrupt:
+        if watchdog is None:
+            print("quadsym: interrupted while starting; nothing was written", file=sys.stderr)
+            return 130
         return _interrupted(watchdog, line)
     except SystemError as exc:          # a KeyboardInterrupt raised inside a C extension
-        if not _caused_by_interrupt(exc):
+        if not _caused_by_interrupt(exc) or watchdog is None:
             raise
         return _interrupted(watchdog, line)
     finally:
-        watchdog.finish()
+        if watchdog is not None:
+            watchdog.finish()
 
 
 def _caused_by_interrupt(exc):

@@ -62,3 +62,17 @@ def test_interrupt_before_any_output_says_nothing_was_written(tmp_path):
     assert err.strip().splitlines()[-1] == (
         f"quadsym lyapunov: interrupted; nothing was written ({tmp_path / 'new'} does not exist)")
     assert not (tmp_path / "new").exists() and leftovers(tmp_path) == []
+
+
+def test_the_command_loads_no_heavy_module_before_its_interrupt_handling():
+    """``quadsym.cli`` imports neither numpy nor CasADi at import time (the package's names
+    load on first use), so from the first line of quadsym that runs, a Ctrl-C is handled:
+    the window left is the interpreter's own start-up (site, .pth files)."""
+    import subprocess
+    import sys
+    code = ("import sys, signal, quadsym.cli\n"
+            "heavy = [m for m in ('numpy', 'casadi', 'matplotlib', 'scipy') if m in sys.modules]\n"
+            "print(heavy)\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[]"
