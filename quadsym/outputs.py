@@ -192,7 +192,11 @@ class OutputSet:
         return self
 
     def __enter__(self):
-        return self.open()
+        try:
+            return self.open()
+        except BaseException:     # a Ctrl-C deferred during open() is raised as it ends,
+            self.abort()          # where __exit__ will not run: remove the folder here
+            raise
 
     def __exit__(self, exc_type, exc, tb):
         if exc_type is None:
