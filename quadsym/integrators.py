@@ -6,7 +6,9 @@ inside the integrator's right-hand side (it is sampled, eq. 32 is not Lipschitz)
 the right-hand side is smooth; a CVODES failure raises rather than returning a wrong
 trajectory (see ``simulation.SimulationError``).
 
-Quaternion policy: after every period q is re-normalised (projection onto |q| = 1).
+Quaternion policy: after every period q is re-normalised (projection onto |q| = 1), in
+:func:`renormalise` alone.  The RK4 period (:func:`rk4_period`) takes the input as a
+function of time, so the zero-order hold and the campaign's motor lag share it.
 """
 import casadi as ca
 
@@ -17,16 +19,50 @@ from .params import PLANT_THETA_NAMES, ParameterError, Theta
 INTEGRATORS = ("rk4", "cvodes")
 
 
-def _renormalise(x):
+def renormalise(x):
+    """The state ``x`` with its quaternion projected onto |q| = 1 (the one renormalisation,
+    applied once at the end of every period)."""
     return ca.vertcat(x[0:6], x[layout.Q] / ca.norm_2(x[layout.Q]), x[layout.OMEGA])
+
+
+def zero_order_hold(w):
+    """The input of a period as a function of time: ``u(frac) = w`` (the rotor speeds held
+    constant, rad/s); ``frac`` in [0, 1] is the fraction of the period elapsed."""
+    return lambda frac: w
+
+
+def rk4_period(x, u, t, h, th, substeps=1, disturbance=True):
+    """One period of the plant (3), (7)-(10) by classical RK4, then :func:`renormalise`.
+
+    ``x`` (13) the state at time ``t`` (s); ``u(frac)`` the rotor speeds (4, rad/s) at
+    time t + frac h (``frac`` a Python float in [0, 1]: the input as a function of time,
+    e.g. :func:`zero_order_hold` or the exact first-order motor response of
+    :func:`quadsym.closed_loop.motor_lag_input`); ``h`` the period (s); ``th`` a
+    :class:`quadsym.params.Theta` over PLANT_THETA_NAMES; ``substeps`` RK4 steps of h /
+    substeps, their stages at fractions (i + j/2) / substeps, j = 0, 1, 2.  Returns the
+    renormalised state at t + h.
+    """
+    dt = h / substeps
+    xk = x
+    for i in range(substeps):
+        tk = t + i * dt
+        u0, um, u1 = (u((i + j / 2) / substeps) for j in (0, 1, 2))
+        k1 = plant_rhs(xk, u0, tk, th, disturbance)
+        k2 = plant_rhs(xk + dt / 2 * k1, um, tk + dt / 2, th, disturbance)
+        k3 = plant_rhs(xk + dt / 2 * k2, um, tk + dt / 2, th, disturbance)
+        k4 = plant_rhs(xk + dt * k3, u1, tk + dt, th, disturbance)
+        xk = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return renormalise(xk)
 
 
 def plant_step_function(integrator="rk4", substeps=1, h=None, disturbance=True):
     """``plant_step(x[13], w[4], t, h, theta_p) -> x_next``: one ZOH period of length h (s).
 
-    For ``"cvodes"`` the period is fixed at build time (``h`` must be given) and the
-    ``h`` input must equal it.  ``disturbance=False`` builds the plant without the
-    section 4.2 disturbance terms (their parameters are then ignored).
+    ``"rk4"``: :func:`rk4_period` with :func:`zero_order_hold` (the plant period of the
+    closed loop, :mod:`quadsym.closed_loop`).  For ``"cvodes"`` the period is fixed at
+    build time (``h`` must be given) and the ``h`` input must equal it.
+    ``disturbance=False`` builds the plant without the section 4.2 disturbance terms
+    (their parameters are then ignored).
     """
     if integrator not in INTEGRATORS:
         raise ParameterError(f"integrator = {integrator!r} must be one of {INTEGRATORS}")
@@ -39,16 +75,8 @@ def plant_step_function(integrator="rk4", substeps=1, h=None, disturbance=True):
     thp = ca.SX.sym("theta_p", len(PLANT_THETA_NAMES))
     th = Theta(thp, PLANT_THETA_NAMES)
     if integrator == "rk4":
-        dt = hs / substeps
-        xk = x
-        for i in range(substeps):
-            tk = t + i * dt
-            k1 = plant_rhs(xk, w, tk, th, disturbance)
-            k2 = plant_rhs(xk + dt / 2 * k1, w, tk + dt / 2, th, disturbance)
-            k3 = plant_rhs(xk + dt / 2 * k2, w, tk + dt / 2, th, disturbance)
-            k4 = plant_rhs(xk + dt * k3, w, tk + dt, th, disturbance)
-            xk = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        return ca.Function("plant_step", [x, w, t, hs, thp], [_renormalise(xk)],
+        x_next = rk4_period(x, zero_order_hold(w), t, hs, th, substeps, disturbance)
+        return ca.Function("plant_step", [x, w, t, hs, thp], [x_next],
                            ["x", "w", "t", "h", "theta_p"], ["x_next"])
     if h is None or not h > 0:
         raise ParameterError(f"h = {h!r} must be given (> 0) for the cvodes integrator")
@@ -63,7 +91,6 @@ def plant_step_function(integrator="rk4", substeps=1, h=None, disturbance=True):
     tm = ca.MX.sym("t")
     hm = ca.MX.sym("h")
     pm = ca.MX.sym("theta_p", len(PLANT_THETA_NAMES))
-    xf = I(x0=xm, p=ca.vertcat(wm, tm, pm))["xf"]
-    xf = ca.vertcat(xf[0:6], xf[6:10] / ca.norm_2(xf[6:10]), xf[10:13])
+    xf = renormalise(I(x0=xm, p=ca.vertcat(wm, tm, pm))["xf"])
     return ca.Function("plant_step", [xm, wm, tm, hm, pm], [xf],
                        ["x", "w", "t", "h", "theta_p"], ["x_next"])

@@ -16,8 +16,9 @@ from . import layout
 from . import native
 from .native import NativeFunction
 from .controller import controller_function, hoist_parameters
-from .integrators import INTEGRATORS, plant_step_function
-from .params import (CONTROLLER_THETA_NAMES, CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES,
+from .closed_loop import closed_loop_period
+from .integrators import INTEGRATORS
+from .params import (CONTROLLER_THETA_NAMES, CONTROLLERS, PLANT_THETA_NAMES, DEFAULT_CONTROLLER, DISTURBANCE_MODES,
                      OMEGA_D_MODES, ControllerConfig, ParameterError, Params, Vehicle, controller_theta, plant_theta)
 from .validation import show, to_float
 from .quaternion_numpy import quaternion_to_euler as _euler_np
@@ -108,22 +109,21 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
     """
     ctrl = controller_function(exponents, omega_d_mode, exact_floor, attitude_law=attitude_law,
                                **({} if hysteresis_band is None else {"hysteresis_band": hysteresis_band}))
-    plant = plant_step_function(integrator, substeps, h_cvodes, with_disturbance)
     Sym = ca.SX if integrator == "rk4" else ca.MX
     x = Sym.sym("x", layout.NX)
     mem = Sym.sym("mem", layout.NMEM)
     t = Sym.sym("t")
     ref = Sym.sym("ref", layout.NREF)
-    nc, npl = ctrl.size1_in(3), plant.size1_in(4)
+    nc, npl = len(CONTROLLER_THETA_NAMES), len(PLANT_THETA_NAMES)
     thc, thp = Sym.sym("theta_c", nc), Sym.sym("theta_p", npl)
     if Sym is ca.MX:   # the integrator is a black box: phi = [theta_c; theta_p]
         phi = Sym.sym("phi", nc + npl)
         phi_expr, thc_in, thp_in = ca.vertcat(thc, thp), phi[:nc], phi[nc:]
     else:
         thc_in, thp_in = thc, thp
-    w, mem_next, aux = ctrl(x, ref, mem, thc_in)
-    h = thc_in[CONTROLLER_THETA_NAMES.index("h")]
-    outs = [plant(x, w, t, h, thp_in), mem_next, ca.vertcat(w, aux)]
+    cl = closed_loop_period(ctrl, x, ref, mem, thc_in, thp_in, t, integrator, substeps, h_cvodes,
+                            with_disturbance)
+    outs = [cl.x_next, cl.mem_next, ca.vertcat(cl.w_cmd, cl.aux)]
     if Sym is ca.SX:
         # common subexpressions across the four RK4 stages and the controller, then the
         # parameter-only ones out of the sample loop

@@ -42,11 +42,9 @@ import numpy as np
 
 from .. import layout
 from ..native import NativeFunction
+from ..closed_loop import closed_loop_period
 from ..controller import controller_function
-from ..integrators import plant_step_function
-from ..model import plant_rhs
 from ..params import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, ControllerConfig, Theta
-from ..quaternion import E
 from ..simulation import COMPILE_FLAGS
 
 ROTOR_STATE_NAMES = ("wm1", "wm2", "wm3", "wm4")       # motor speeds (lag state), rad/s
@@ -75,7 +73,8 @@ _I = {n: i for i, n in enumerate(ACC_NAMES)}
 _M0 = _I["stop"]
 
 FAULT_NAMES = ("omega_min_p", "omega_max_p", "lag_on", "lag_a_half", "lag_a", "delay",
-               "noise_p", "noise_v", "noise_att", "noise_rate")
+               "noise_p", "noise_v", "noise_att", "noise_rate",
+               "t_flip")   # s, the measured quaternion's sign flips from then on (flip "reset")
 #: Per-run parameter vector: true plant, set-point, faults.
 RUN_PARAM_NAMES = PLANT_THETA_NAMES + layout.REF_NAMES + FAULT_NAMES
 NRUN = len(RUN_PARAM_NAMES)
@@ -91,13 +90,22 @@ NNOISE = len(NOISE_NAMES)
 FINITE_BOUND = 1e300
 
 
+#: Sign patterns of the measured quaternion fed to the controller (issue 13; the same as
+#: analysis/attitude_law_flips.py): ``none``; ``alternate`` (-q on odd samples, the worst
+#: case); ``reset`` (-q from a per-run time ``t_flip`` on, like an estimator reset);
+#: ``canonical`` (the representative with q0 >= 0, as many estimators output).
+FLIPS = ("none", "alternate", "reset", "canonical")
+
+
 @dataclass(frozen=True)
 class LoopSpec:
     """Structure of a campaign loop (everything that changes the compiled code).
 
     ``with_disturbance``/``with_noise``/``with_lag`` leave the corresponding terms out
     of the expression when a campaign does not use them (faster, and then the nominal
-    loop is the simulator's expression exactly).
+    loop is the simulator's expression exactly).  ``attitude_law`` and
+    ``hysteresis_band`` are the controller's (:class:`quadsym.params.ControllerConfig`),
+    ``flip`` one of :data:`FLIPS`.
     """
 
     exponents: tuple
@@ -107,6 +115,9 @@ class LoopSpec:
     with_noise: bool = False
     with_lag: bool = False
     substeps: int = 1
+    attitude_law: str = ControllerConfig.attitude_law
+    hysteresis_band: float = ControllerConfig.hysteresis_band
+    flip: str = FLIPS[0]
     segment: int = 1000
     batch: int = 16
     kernel: str = "scalar"   # "scalar" (CasADi's C) or a SIMD kernel (quadsym.campaign.kernel)
@@ -114,27 +125,6 @@ class LoopSpec:
     def key(self):
         import hashlib
         return hashlib.sha1(repr(self).encode()).hexdigest()[:10]
-
-
-def _rk4_lagged(x, w_tgt, w_m, lag_on, a_half, a, t, h, th, substeps, with_disturbance):
-    """RK4 over one period with the exact first-order motor response as the input."""
-    def w_at(c):
-        return w_tgt + (w_m - w_tgt) * c
-    dt = h / substeps
-    xk = x
-    for i in range(substeps):
-        tk = t + i * dt
-        # motor factor exp(-s/tau) at s = i dt, (i + 1/2) dt, (i + 1) dt
-        c0 = lag_on * a ** (i / substeps)
-        cm = lag_on * a ** ((i + 0.5) / substeps) if substeps > 1 else a_half
-        c1 = lag_on * a ** ((i + 1) / substeps) if substeps > 1 else a
-        k1 = plant_rhs(xk, w_at(c0), tk, th, with_disturbance)
-        k2 = plant_rhs(xk + dt / 2 * k1, w_at(cm), tk + dt / 2, th, with_disturbance)
-        k3 = plant_rhs(xk + dt / 2 * k2, w_at(cm), tk + dt / 2, th, with_disturbance)
-        k4 = plant_rhs(xk + dt * k3, w_at(c1), tk + dt, th, with_disturbance)
-        xk = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    xk = ca.vertcat(xk[0:6], xk[layout.Q] / ca.norm_2(xk[layout.Q]), xk[layout.OMEGA])
-    return xk, w_at(a)
 
 
 def _any(v):
@@ -148,7 +138,8 @@ def campaign_step(spec):
     ``y`` = [x_k (13), rotor speeds reaching the plant over the period's end (4)].
     Without ``spec.with_noise`` the ``noise`` input is absent.
     """
-    ctrl = controller_function(tuple(spec.exponents), spec.omega_d_mode, spec.exact_floor)
+    ctrl = controller_function(tuple(spec.exponents), spec.omega_d_mode, spec.exact_floor,
+                               attitude_law=spec.attitude_law, hysteresis_band=spec.hysteresis_band)
     acc = ca.SX.sym("acc", NACC)
     run = ca.SX.sym("run", NRUN)
     thc = ca.SX.sym("theta_c", len(CONTROLLER_THETA_NAMES))
@@ -167,24 +158,23 @@ def campaign_step(spec):
     ref = ca.vertcat(R.xd, R.yd, R.zd)
 
     ins = [acc, run, thc, crit]
-    x_meas = x
+    noise = None
     if spec.with_noise:
         nz = ca.SX.sym("noise", NNOISE)
         ins.append(nz)
-        q = x[layout.Q]
-        x_meas = ca.vertcat(x[layout.P] + R.noise_p * nz[0:3], x[layout.V] + R.noise_v * nz[3:6],
-                            q + 0.5 * E(q) @ (R.noise_att * nz[6:9]),
-                            x[layout.OMEGA] + R.noise_rate * nz[9:12])
-    w_cmd, mem_next, aux = ctrl(x_meas, ref, mem, thc)
-    w_del = w_cmd + R.delay * (w_prev - w_cmd)
-    w_tgt = ca.fmin(ca.fmax(w_del, R.omega_min_p), R.omega_max_p)
-    if spec.with_lag:
-        x_next, w_end = _rk4_lagged(x, w_tgt, w_m, R.lag_on, R.lag_a_half, R.lag_a, t, h,
-                                    Theta(thp, PLANT_THETA_NAMES), spec.substeps,
-                                    spec.with_disturbance)
-    else:
-        plant = plant_step_function("rk4", spec.substeps, None, spec.with_disturbance)
-        x_next, w_end = plant(x, w_tgt, t, h, thp), w_tgt
+        noise = (R.noise_p, R.noise_v, R.noise_att, R.noise_rate, nz)
+    q_sign = None
+    if spec.flip == "alternate":      # -q on odd samples
+        q_sign = 1 - 2 * ca.fmod(k, 2)
+    elif spec.flip == "reset":        # -q from the run's t_flip on
+        q_sign = ca.if_else(t >= R.t_flip, -1.0, 1.0)
+    lag = (R.lag_on, R.lag_a_half, R.lag_a, w_m) if spec.with_lag else None
+    cl = closed_loop_period(ctrl, x, ref, mem, thc, thp, t, substeps=spec.substeps,
+                            disturbance=spec.with_disturbance, noise=noise, q_sign=q_sign,
+                            canonical=spec.flip == "canonical", delay=(R.delay, w_prev),
+                            limits=(R.omega_min_p, R.omega_max_p), lag=lag)
+    w_cmd, mem_next, aux, w_del = cl.w_cmd, cl.mem_next, cl.aux, cl.w_delayed
+    x_next, w_end = cl.x_next, cl.w_end
 
     # metrics on the true state x_k
     e = x[layout.P] - ref
