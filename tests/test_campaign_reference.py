@@ -1,5 +1,6 @@
 """The campaign subpackage writes what the one-module campaign wrote: runs.csv byte for
-byte (and summary.json but for wall time and backend) against tests/data/campaign_reference,
+byte (and summary.json but for wall time, backend and the spec's later options
+attitude_law/flip, which must be at their defaults) against tests/data/campaign_reference,
 produced by the code before the refactor (see its README.md), through the command line."""
 import json
 import subprocess
@@ -33,6 +34,8 @@ def assert_same_as_reference(out_dir, kernel="avx2"):
     assert (Path(out_dir) / "runs.csv").read_bytes() == (REF / "runs.csv").read_bytes()
     got = json.loads((Path(out_dir) / "summary.json").read_text())
     want = json.loads((REF / "summary.json").read_text())
+    # options added after the reference was written: present in the spec, at their defaults
+    assert (got["spec"].pop("attitude_law"), got["spec"].pop("flip")) == ("paper", "none")
     assert got["spec"]["kernel"] == kernel and got["kernel"] == resolve_kernel(kernel)
     for d in (got, want):
         d.pop("wall_s")

@@ -11,8 +11,9 @@ import signal
 import sys
 
 from ..cli import integer_at_least, positive_float
-from ..params import DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig
+from ..params import ATTITUDE_LAWS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig
 from . import kernel as campaign_kernel
+from .loop import FLIPS
 from .backends import DaskBackend, LocalBackend
 from .memory import check_fits
 from .progress import Progress
@@ -38,6 +39,13 @@ def register(sub):
                         "is required; names: " + ", ".join(KNOBS))
     p.add_argument("--disturbance", choices=DISTURBANCE_MODES, default=CampaignSpec.disturbance)
     p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=ControllerConfig.omega_d)
+    p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, default=CampaignSpec.attitude_law,
+                   help="quaternion error fed to (32): 'paper' = (29) as printed, 'hybrid' = "
+                        "sign-invariant (docs/attitude_law.md); default %(default)s")
+    p.add_argument("--flip", choices=FLIPS, default=CampaignSpec.flip,
+                   help="sign of the measured quaternion fed to the controller: as measured, -q on "
+                        "odd samples, -q from a random time t_flip ~ U(0, duration) on, or the "
+                        "q0 >= 0 representative; default %(default)s")
     p.add_argument("--controllers", default=",".join(CampaignSpec.controllers),
                    help="comma-separated subset of ft,pd")
     p.add_argument("--band", type=positive_float, default=Criteria.band, help="convergence band, m")
@@ -65,7 +73,8 @@ def _spec(args):
     return CampaignSpec(n=args.n, seed=args.seed, duration=args.duration, rate_hz=args.rate,
                         knobs=knobs, disturbance=args.disturbance, omega_d=args.omega_d,
                         controllers=tuple(c.strip() for c in args.controllers.split(",") if c.strip()),
-                        criteria=crit, batch=args.batch, kernel=args.kernel)
+                        criteria=crit, batch=args.batch, kernel=args.kernel,
+                        attitude_law=args.attitude_law, flip=args.flip)
 
 
 def _main(args):

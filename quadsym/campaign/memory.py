@@ -8,12 +8,12 @@ inputs and accumulators exist only for the batches in flight.  Each local worker
 adds its own interpreter, CasADi and kernel (:data:`WORKER_BYTES`).
 """
 from .outcomes import OUTCOME_NAMES
-from .sampling import DRAW_NAMES
+from .sampling import DRAW_NAMES, draw_names
 
 #: B per draw per controller: 15 float64 outcome columns, 1 bool, 2 object pointers,
 #: final_pos (3 float64), and about 12 float64 temporaries of summarize() and plot().
 BYTES_PER_FLIGHT = (len(OUTCOME_NAMES) - 3) * 8 + 1 + 2 * 8 + 3 * 8 + 12 * 8
-#: B per draw for the draws themselves.
+#: B per draw for the draws themselves (one float64 more with flip "reset": draw_names).
 BYTES_PER_DRAW = len(DRAW_NAMES) * 8
 #: B of private memory per local worker process (measured about 150 MB with the kernel loaded).
 WORKER_BYTES = 250 * 2 ** 20
@@ -23,8 +23,12 @@ def estimate_bytes(spec, workers=1):
     """Bytes a campaign ``spec`` adds to this process, plus ``workers`` local worker
     processes when ``workers`` > 1 (workers = 1 flies in this process)."""
     n = int(spec.n)
-    per_draw = BYTES_PER_DRAW + len(spec.controllers) * BYTES_PER_FLIGHT
+    per_draw = _per_draw(spec)
     return n * per_draw + (workers * WORKER_BYTES if workers > 1 else 0)
+
+
+def _per_draw(spec):
+    return len(draw_names(spec)) * 8 + len(spec.controllers) * BYTES_PER_FLIGHT
 
 
 def available_bytes(meminfo="/proc/meminfo"):
@@ -50,7 +54,7 @@ def check_fits(spec, workers=1, meminfo="/proc/meminfo"):
     need = estimate_bytes(spec, workers)
     have = available_bytes(meminfo)
     if have is not None and need > have:
-        per = BYTES_PER_DRAW + len(spec.controllers) * BYTES_PER_FLIGHT
+        per = _per_draw(spec)
         fit = max(0, (have - (workers * WORKER_BYTES if workers > 1 else 0)) // per)
         raise CampaignError(f"-n {spec.n}: the campaign needs about {_gb(need)} of memory and the "
                             f"machine has {_gb(have)} available (MemAvailable); at most about "

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..params import Params
 from .outcomes import FAILURE_CLASSES, OUTCOME_NAMES
-from .sampling import DRAW_NAMES
+from .sampling import draw_names
 from .spec import KNOBS
 from .statistics import summarize
 
@@ -51,12 +51,13 @@ def write_outputs(out_dir, result, plots=True):
 
 def rows(result):
     """Per-run table: the header and an iterator over the rows (one per draw and controller)."""
-    header = ["draw", "controller", *DRAW_NAMES, *OUTCOME_NAMES, "final_x", "final_y", "final_z"]
+    names = draw_names(result.spec)
+    header = ["draw", "controller", *names, *OUTCOME_NAMES, "final_x", "final_y", "final_z"]
 
     def each():
         for c, t in result.table.items():
             for i in range(result.spec.n):
-                r = [i, c, *(result.draws[k][i] for k in DRAW_NAMES)]
+                r = [i, c, *(result.draws[k][i] for k in names)]
                 r += [t[n][i] for n in OUTCOME_NAMES]
                 r += list(t["final_pos"][i])
                 yield r
@@ -163,7 +164,9 @@ def markdown(s):
     spec = s["spec"]
     lines = [f"# Campaign: {spec['n']} draws, seed {spec['seed']}, {spec['duration']:g} s at {spec['rate_hz']:g} Hz",
              "", f"Knobs: {', '.join(f'{k}={v:g}' for k, v in spec['knobs'].items()) or 'none (paper scenario)'}; "
-             f"disturbance: {spec['disturbance']}; backend: {s['backend']}; run wall time {s['wall_s']:.2f} s.", "",
+             f"disturbance: {spec['disturbance']}; attitude law: {spec['attitude_law']}; "
+             f"measured quaternion sign: {spec['flip']}; backend: {s['backend']}; "
+             f"run wall time {s['wall_s']:.2f} s.", "",
              f"Converged: every axis error within {spec['criteria']['band']:g} m from t_conv on, "
              f"t_conv <= T - {spec['criteria']['hold']:g} s; residual = max |p - p_d| over the last "
              f"{spec['criteria']['window']:g} s. Failure classes in order of precedence "

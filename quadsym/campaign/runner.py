@@ -23,7 +23,7 @@ from . import kernel as campaign_kernel
 from . import loop
 from .outcomes import classify
 from .progress import Progress
-from .sampling import DRAW_NAMES, criteria_vector, run_vectors, sample_draws
+from .sampling import criteria_vector, draw_names, run_vectors, sample_draws
 from .spec import CampaignError, CampaignSpec
 
 
@@ -121,7 +121,7 @@ class CampaignResult:
     """What a campaign produced (its outputs are written by :func:`quadsym.campaign.report.write_outputs`)."""
 
     spec: CampaignSpec
-    draws: dict          # DRAW_NAMES -> (N,)
+    draws: dict          # sampling.draw_names(spec) -> (N,)
     table: dict          # controller -> outcome columns (OUTCOME_NAMES, final_pos (N, 3))
     wall: float          # s, wall time of sampling and flying (outputs excluded)
     backend: str
@@ -145,10 +145,10 @@ def tasks(spec, draws=None):
 
 
 def _constructed(spec, draws):
-    missing = [k for k in DRAW_NAMES if k not in draws]
+    missing = [k for k in draw_names(spec) if k not in draws]
     if missing:
         raise CampaignError(f"draws lack {missing}")
-    draws = {k: np.asarray(draws[k], dtype=float).reshape(-1) for k in DRAW_NAMES}
+    draws = {k: np.asarray(draws[k], dtype=float).reshape(-1) for k in draw_names(spec)}
     if any(v.size != spec.n for v in draws.values()):
         raise CampaignError(f"every draw column must have N = {spec.n} values")
     return draws
@@ -168,7 +168,7 @@ def run_campaign(spec, backend=None, progress=True, draws=None):
         Draw a progress bar on stderr (or update this
         :class:`quadsym.campaign.progress.Progress` of N x controllers runs).
     draws : dict, optional
-        Arrays (N,) over :data:`quadsym.campaign.sampling.DRAW_NAMES` that replace the
+        Arrays (N,) over :func:`quadsym.campaign.sampling.draw_names` that replace the
         sampled draws (constructed cases); noise and lag terms are built in if a draw asks
         for them.
 
@@ -185,7 +185,7 @@ def run_campaign(spec, backend=None, progress=True, draws=None):
         from .backends import LocalBackend
         backend = LocalBackend()
     if draws is None:
-        sampled = {k: np.empty(spec.n) for k in DRAW_NAMES}   # filled as batches return
+        sampled = {k: np.empty(spec.n) for k in draw_names(spec)}   # filled as batches return
         source = tasks(spec)
     else:
         sampled = _constructed(spec, draws)
@@ -201,7 +201,7 @@ def run_campaign(spec, backend=None, progress=True, draws=None):
         if draws is None:
             if batch_draws is None:  # a batch that could not be flown: its draws from here
                 batch_draws = sample_draws(spec, start, end)
-            for k in DRAW_NAMES:
+            for k in draw_names(spec):
                 sampled[k][start:end] = batch_draws[k]
         for c, (acc, err) in zip(spec.controllers, results):
             errors = np.full(end - start, err or "", dtype=object)

@@ -23,7 +23,17 @@ DRAW_NAMES = (
     "tau_m", "loe_rotor", "loe", "omega_max_p", "omega_min_p",
     "noise_pos", "noise_vel", "noise_att", "noise_rate", "delay",
 )
+#: Drawn only by a campaign with ``flip="reset"`` (from a spare uniform of the stream, so
+#: the other draws do not change): t_flip (s), when the measured quaternion's sign flips.
+FLIP_DRAW_NAMES = ("t_flip",)
 _NUNIFORM = 40  # uniforms drawn per run (some spare, so the stream layout can grow)
+_U_FLIP = 35    # the uniform of t_flip = duration u[35]
+
+
+def draw_names(spec):
+    """The drawn quantities of ``spec``: :data:`DRAW_NAMES`, plus :data:`FLIP_DRAW_NAMES`
+    when its flip pattern is ``"reset"`` (the columns of runs.csv, in order)."""
+    return DRAW_NAMES + (FLIP_DRAW_NAMES if spec.flip == "reset" else ())
 
 
 def _random_rotation(u3, max_angle):
@@ -48,7 +58,7 @@ def _qmul(a, b):
 
 def sample_draws(spec, start=0, stop=None):
     """Draws ``start .. stop - 1`` of a campaign (default: all N): a dict of arrays
-    (stop - start,) keyed by :data:`DRAW_NAMES`."""
+    (stop - start,) keyed by :func:`draw_names`."""
     stop = spec.n if stop is None else stop
     if not (0 <= start <= stop <= spec.n):
         raise ValueError(f"draws [{start!r}, {stop!r}) must lie in [0, N = {spec.n}]")
@@ -58,7 +68,8 @@ def sample_draws(spec, start=0, stop=None):
     J = v.J_matrix
     amp0 = np.array(sc.disturbance_amplitude) if spec.disturbance != "none" else np.zeros(3)
     freq0 = np.array(sc.disturbance_frequency)
-    out = np.empty((stop - start, len(DRAW_NAMES)))
+    names = draw_names(spec)
+    out = np.empty((stop - start, len(names)))
     for i in range(start, stop):
         rng = np.random.default_rng(np.random.SeedSequence([spec.seed, i]))
         u = rng.random(_NUNIFORM)
@@ -84,14 +95,16 @@ def sample_draws(spec, start=0, stop=None):
                 max(v.omega_min, k("omega_min") * u[29])]
         row += [k("noise_pos") * u[30], k("noise_vel") * u[31], k("noise_att") * u[32],
                 k("noise_rate") * u[33], float(u[34] < k("delay"))]
+        if spec.flip == "reset":
+            row.append(spec.duration * u[_U_FLIP])
         out[i - start] = row
-    return {name: out[:, j] for j, name in enumerate(DRAW_NAMES)}
+    return {name: out[:, j] for j, name in enumerate(names)}
 
 
 def run_vectors(spec, draws):
     """Per-run inputs of the campaign loop for ``draws`` (arrays of any length n):
     (acc0 (n, NACC), run (n, NRUN)).  The controller's theta_c is nominal
-    (:func:`quadsym.params.controller_theta`)."""
+    (:func:`quadsym.params.controller_theta`); t_flip is 0 (unused) without a ``t_flip`` draw."""
     p = spec.params()
     v, sc = p.vehicle, p.scenario
     n = len(draws[DRAW_NAMES[0]])
@@ -114,7 +127,8 @@ def run_vectors(spec, draws):
         run[i] = np.concatenate([thp, [d["xd"], d["yd"], d["zd"]],
                                  [d["omega_min_p"], d["omega_max_p"]], lag,
                                  [d["delay"], d["noise_pos"], d["noise_vel"], d["noise_att"],
-                                  d["noise_rate"]]])
+                                  d["noise_rate"]],
+                                 [float(draws["t_flip"][i]) if "t_flip" in draws else 0.0]])
         x0 = np.array([d["px0"], d["py0"], d["pz0"], d["vx0"], d["vy0"], d["vz0"],
                        d["q0"], d["q1"], d["q2"], d["q3"], *sc.omega0])
         acc0[i] = loop.initial_accumulator(x0, v.hover_rotor_speed)

@@ -9,8 +9,8 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from ..params import (CONTROLLERS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig, Params,
-                      Scenario)
+from ..params import (ATTITUDE_LAWS, CONTROLLERS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig,
+                      Params, Scenario)
 from ..simulation import MAX_SAMPLES
 from . import kernel as campaign_kernel
 from . import loop
@@ -147,6 +147,14 @@ class CampaignSpec:
         Samples per native call.
     kernel : "auto", "avx512", "avx2" or "scalar"
         The compiled loop (:mod:`quadsym.campaign.kernel`).
+    attitude_law : str
+        The controller's attitude law (:data:`quadsym.params.ATTITUDE_LAWS`:
+        ``"paper"``, (29) + (32) as printed, or the sign-invariant ``"hybrid"``).
+    flip : "none", "alternate", "reset" or "canonical"
+        Sign pattern of the measured quaternion fed to the controller
+        (:data:`quadsym.campaign.loop.FLIPS`): as measured, -q on odd samples, -q from a
+        per-run time t_flip ~ U(0, duration) on (draw ``t_flip``), or the q0 >= 0
+        representative.
     """
 
     n: int = 100
@@ -161,6 +169,8 @@ class CampaignSpec:
     batch: int = 16                 # runs per native call
     segment: int = 1000             # samples per native call
     kernel: str = "auto"            # campaign_kernel.KERNELS
+    attitude_law: str = ControllerConfig.attitude_law   # ATTITUDE_LAWS
+    flip: str = loop.FLIPS[0]       # loop.FLIPS: sign pattern of the measured quaternion
 
     def __post_init__(self):
         if isinstance(self.knobs, dict):
@@ -184,6 +194,10 @@ class CampaignSpec:
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):
                 raise CampaignError(f"{name} = {v!r} must be an integer >= 1")
+        if self.attitude_law not in ATTITUDE_LAWS:
+            raise CampaignError(f"attitude_law = {self.attitude_law!r} must be one of {ATTITUDE_LAWS}")
+        if self.flip not in loop.FLIPS:
+            raise CampaignError(f"flip = {self.flip!r} must be one of {loop.FLIPS}")
         if self.kernel not in campaign_kernel.KERNELS:
             raise CampaignError(f"kernel = {self.kernel!r} must be one of {campaign_kernel.KERNELS}")
         samples = self.duration * self.rate_hz
@@ -197,7 +211,7 @@ class CampaignSpec:
         d = dict(self.knobs)
         if self.disturbance == "none" and (d.get("dist_amp", 0) or d.get("dist_freq", 0)):
             raise CampaignError("knobs dist_amp/dist_freq need --disturbance torque or accel")
-        Params(config=replace(Params().config, rate_hz=float(self.rate_hz), omega_d=self.omega_d))
+        self.params()   # the controller's configuration is valid
 
     @property
     def n_samples(self):
@@ -212,7 +226,8 @@ class CampaignSpec:
 
     def params(self):
         p = Params()
-        return replace(p, config=replace(p.config, rate_hz=float(self.rate_hz), omega_d=self.omega_d))
+        return replace(p, config=replace(p.config, rate_hz=float(self.rate_hz), omega_d=self.omega_d,
+                                         attitude_law=self.attitude_law))
 
     def loop_spec(self, controller, draws=None):
         """The loop structure for ``controller``; noise and lag terms are built in when a
@@ -225,7 +240,9 @@ class CampaignSpec:
             exponents=p.gains_for(controller).exponents(), omega_d_mode=self.omega_d,
             exact_floor=p.config.exact_floor, with_disturbance=self.disturbance != "none",
             with_noise=any(k(n) > 0 or drawn(n) for n in noise),
-            with_lag=k("motor_lag") > 0 or drawn("tau_m"), segment=min(self.segment, self.n_samples), batch=self.batch,
+            with_lag=k("motor_lag") > 0 or drawn("tau_m"), attitude_law=p.config.attitude_law,
+            hysteresis_band=p.config.hysteresis_band, flip=self.flip,
+            segment=min(self.segment, self.n_samples), batch=self.batch,
             kernel=campaign_kernel.resolve_kernel(self.kernel))
 
 
