@@ -30,15 +30,18 @@ def register(sub):
     _pos_int = integer_at_least(1)
     p = sub.add_parser("campaign", help="Monte Carlo robustness campaign, FT vs PD (paired)",
                        description=__doc__.splitlines()[0])
-    p.add_argument("-n", "--n", type=_pos_int, required=True, help="number of draws (each flown by FT and PD)")
-    p.add_argument("--seed", type=int, default=CampaignSpec.seed)
-    p.add_argument("--duration", type=positive_float, default=CampaignSpec.duration, help="seconds per run")
-    p.add_argument("--rate", type=positive_float, default=CampaignSpec.rate_hz, help="controller rate, Hz")
-    p.add_argument("--knob", action="append", default=[], metavar="NAME=VALUE",
+    p.add_argument("-n", "--n", type=_pos_int, required=True, help="number of draws, each flown by every controller (required)")
+    p.add_argument("--seed", type=int, default=CampaignSpec.seed,
+                   help="draw i comes from SeedSequence([seed, i]) (default %(default)s)")
+    p.add_argument("--duration", type=positive_float, default=CampaignSpec.duration, help="flight time per run, s (default %(default)g)")
+    p.add_argument("--rate", type=positive_float, default=CampaignSpec.rate_hz, help="controller rate, Hz (default %(default)g)")
+    p.add_argument("--knob", action="append", default=None, metavar="NAME=VALUE",
                    help="spread or fault maximum, repeatable or comma-separated; at least one > 0 "
-                        "is required; names: " + ", ".join(KNOBS))
-    p.add_argument("--disturbance", choices=DISTURBANCE_MODES, default=CampaignSpec.disturbance)
-    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=ControllerConfig.omega_d)
+                        "is required (default: none given); names: " + ", ".join(KNOBS))
+    p.add_argument("--disturbance", choices=DISTURBANCE_MODES, default=CampaignSpec.disturbance,
+                   help="section 4.2's d(t) in the plant (default %(default)s)")
+    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=ControllerConfig.omega_d,
+                   help="how the controller obtains Omega_d (default %(default)s)")
     p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, default=CampaignSpec.attitude_law,
                    help="quaternion error fed to (32): 'paper' = (29) as printed, 'hybrid' = "
                         "sign-invariant (docs/attitude_law.md); default %(default)s")
@@ -47,17 +50,17 @@ def register(sub):
                         "odd samples, -q from a random time t_flip ~ U(0, duration) on, or the "
                         "q0 >= 0 representative; default %(default)s")
     p.add_argument("--controllers", default=",".join(CampaignSpec.controllers),
-                   help="comma-separated subset of ft,pd")
-    p.add_argument("--band", type=positive_float, default=Criteria.band, help="convergence band, m")
-    p.add_argument("--hold", type=positive_float, default=Criteria.hold, help="s in the band at the end")
+                   help="comma-separated subset of ft,pd (default %(default)s)")
+    p.add_argument("--band", type=positive_float, default=Criteria.band, help="convergence band on each axis error, m (default %(default)g)")
+    p.add_argument("--hold", type=positive_float, default=Criteria.hold, help="time in the band at the end, s (default %(default)g)")
     p.add_argument("--workers", type=_pos_int, default=None, help="local worker processes (default: all cores)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler, e.g. tcp://host:8786")
-    p.add_argument("--batch", type=_pos_int, default=CampaignSpec.batch, help="runs per native call")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler, e.g. tcp://host:8786 (default: none, local workers)")
+    p.add_argument("--batch", type=_pos_int, default=CampaignSpec.batch, help="runs per native call (default %(default)s)")
     p.add_argument("--kernel", choices=campaign_kernel.KERNELS, default=CampaignSpec.kernel,
-                   help="compiled loop: SIMD over runs (avx512/avx2) or CasADi's scalar C")
-    p.add_argument("--out-dir", required=True)
-    p.add_argument("--no-plots", action="store_true")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+                   help="compiled loop: SIMD over runs (avx512/avx2) or CasADi's scalar C (default %(default)s)")
+    p.add_argument("--out-dir", required=True, help="folder of the outputs (required)")
+    p.add_argument("--no-plots", action="store_true", help="no PNG figures (default: plots on)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (default off)")
     p.set_defaults(func=_main)
 
 
