@@ -9,7 +9,7 @@ module             concept
 =================  ======================================================================
 ``spec``           knobs, criteria and :class:`CampaignSpec`
 ``sampling``       the seeded draws and the loop's per-run inputs built from them
-``loop``           the campaign's closed loop with fault knobs and in-loop metrics (CasADi)
+``loop``           quadsym.closed_loop with the fault knobs fed per run, and in-loop metrics
 ``kernel``         the SIMD batch kernel (4 or 8 runs per instruction) of that loop
 ``runner``         the batch runner :func:`run_campaign` and :class:`CampaignResult`
 ``backends``       where batches run: :class:`LocalBackend`, :class:`DaskBackend`

@@ -1,8 +1,10 @@
-"""The campaign closed loop (the campaign's fault loop): the paper's controller on a plant with fault knobs.
+"""The campaign closed loop: the paper's controller on a plant with fault knobs, plus metrics.
 
-One sample of this loop is the closed loop of :mod:`quadsym.simulation` (controller of
-section 3, ZOH, RK4 plant (3), (7)-(10)) with five plant-side additions, all off by
-default so that the paper's scenario is unchanged:
+One sample of this loop is :func:`quadsym.closed_loop.closed_loop_period` -- the closed
+loop of the simulator (controller of section 3, ZOH, RK4 plant (3), (7)-(10)) -- with its
+plant-side fault options fed from the per-run parameters (all off by default, so that
+the paper's scenario is unchanged), the attitude law and the measured quaternion's sign
+pattern of :class:`LoopSpec` (:data:`FLIPS`).  The fault terms, as a run's parameters set them:
 
 * **sensor noise** -- the controller sees ``x + noise`` (position, velocity, a small
   rotation ``dq = 1/2 E(q) delta`` of the quaternion, body rate); the noise is a per-step
@@ -23,7 +25,7 @@ default so that the paper's scenario is unchanged:
   PLANT_THETA_NAMES); the true vehicle (m, J, b, kappa) and the disturbance are the plant
   parameters too.  The controller keeps the nominal theta_c.
 
-The loop also accumulates, at every sample t_k = k h on the *true* state, the metrics a
+What this module adds on top: it accumulates, at every sample t_k = k h on the *true* state, the metrics a
 campaign classifies runs with (:data:`METRIC_NAMES`); a run whose state turns non-finite
 ("numerical") or leaves the divergence bounds ("diverged") is frozen from that sample on
 and its cause and time are latched.  Orders of every vector are the constants below.
