@@ -101,6 +101,12 @@ def test_bad_flip_or_law_is_refused_naming_it(kw, needle):
         C.CampaignSpec(**kw)
 
 
+def test_a_loop_spec_with_an_unknown_flip_is_refused():
+    ls = F.LoopSpec(exponents=(1.0, 1.0, 1.0, 1.0), flip="often")
+    with pytest.raises(ValueError, match=r"LoopSpec.flip = 'often' must be one of \('none'"):
+        F.campaign_step(ls)
+
+
 def _cli(*args):
     p = subprocess.run([sys.executable, "-m", "quadsym.cli", "campaign", *args], capture_output=True,
                        text=True, timeout=600)

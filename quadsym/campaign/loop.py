@@ -140,6 +140,8 @@ def campaign_step(spec):
     ``y`` = [x_k (13), rotor speeds reaching the plant over the period's end (4)].
     Without ``spec.with_noise`` the ``noise`` input is absent.
     """
+    if spec.flip not in FLIPS:
+        raise ValueError(f"LoopSpec.flip = {spec.flip!r} must be one of {FLIPS}")
     ctrl = controller_function(tuple(spec.exponents), spec.omega_d_mode, spec.exact_floor,
                                attitude_law=spec.attitude_law, hysteresis_band=spec.hysteresis_band)
     acc = ca.SX.sym("acc", NACC)
