@@ -37,6 +37,7 @@ def test_ends_that_do_not_bracket_are_rejected_by_name():
         bs.holds(6.0, -1.0, -2 / 7, **KW)
 
 
+@pytest.mark.slow
 def test_cli_lyapunov_beta_2_scan_block(tmp_path):
     import json
     import os

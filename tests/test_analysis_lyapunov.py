@@ -256,6 +256,7 @@ def test_ev_zero_constant_matches_the_sampled_threshold():
     assert np.all(eq48 <= 0)
 
 
+@pytest.mark.slow
 def test_cli_lyapunov_end_to_end(tmp_path, capsys):
     import json
     from quadsym.cli import main

@@ -44,6 +44,7 @@ def test_filter_bandwidth_exponent_is_reproducible_over_two_ranges(filter_scan):
     assert -10.0 < p_lo < -6.5 and -10.0 < p_hi < -6.5
 
 
+@pytest.mark.slow
 def test_rate_does_not_set_the_position_residual():
     """The finding: at filter_wn = 15 rad/s the x residual is the same from 500 Hz to 4 kHz."""
     from quadsym.simulation import prebuild, simulate
@@ -55,6 +56,7 @@ def test_rate_does_not_set_the_position_residual():
     assert abs(np.log(b[1] / b[0])) < np.log(1.3)        # eightfold rate, < 30 % change
 
 
+@pytest.mark.slow
 def test_cli_precision_writes_the_documented_keys(tmp_path):
     import json
     import subprocess

@@ -168,6 +168,7 @@ def table():
     return {(r["controller"], r["law"], r["pattern"]): r for r in af.campaign()}
 
 
+@pytest.mark.slow
 def test_hybrid_law_converges_from_every_attitude_under_every_flip_pattern(table):
     labels, _ = af.initial_attitudes()
     assert len(labels) == 25 and sum("180" in lab for lab in labels) == 4   # inverted, half-yaw

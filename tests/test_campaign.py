@@ -110,6 +110,7 @@ def _same(a, b):
                 np.testing.assert_array_equal(v, v2, err_msg=f"{c} {k}")
 
 
+@pytest.mark.slow
 def test_same_seed_same_results_on_1_and_2_local_workers(tmp_path):
     """Every knob on (7 draws in batches of 3, so a padded batch): bit-identical tables
     on 1 and 2 local worker processes, also through the command line (--workers).  The
@@ -138,6 +139,7 @@ def test_same_seed_same_results_on_1_and_2_local_workers(tmp_path):
     assert s["controllers"]["ft"]["n"] == 7 and "success_diff_ci95" in s["paired"]
 
 
+@pytest.mark.slow
 def test_simd_kernels_agree_with_the_scalar_kernel():
     """Every knob on: the SIMD kernels (fast-math, FMA, libmvec) give the scalar kernel's
     classes and convergence samples, and its numbers to rounding."""
@@ -184,6 +186,7 @@ def _constructed():
     return spec, d
 
 
+@pytest.mark.slow
 def test_failure_classes_from_constructed_cases():
     spec, d = _constructed()
     r = C.run_campaign(spec, C.LocalBackend(1), progress=False, draws=d)

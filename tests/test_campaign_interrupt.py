@@ -82,6 +82,7 @@ def _peak_rss_kib(n, tmp_path):
     return int(p.stdout.split()[-1])
 
 
+@pytest.mark.slow
 def test_memory_estimate_matches_the_measured_growth(tmp_path):
     """The estimate of the N-dependent memory is within 20 % above / 50 % below the
     growth of the real peak RSS from N = 500 to N = 10,500."""

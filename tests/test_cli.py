@@ -46,6 +46,7 @@ def test_bad_flags_give_one_line_and_exit_2(args, needle, tmp_path):
     assert needle in last, res.stderr
 
 
+@pytest.mark.slow
 def test_reproduce_writes_tables_figures_and_json(tmp_path):
     res = run("reproduce", "--out-dir", str(tmp_path), "--duration", "22")
     assert res.returncode == 0, res.stderr

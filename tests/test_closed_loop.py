@@ -16,6 +16,7 @@ def runs():
     return {c: simulate(controller=c) for c in ("ft", "pd")}
 
 
+@pytest.mark.slow
 def test_casadi_closed_loop_matches_plain_numpy_over_the_whole_scenario(runs):
     sc = Scenario()
     xs, ws = Reference(omega_d="filter", wn=15.0).simulate(

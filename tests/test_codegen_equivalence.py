@@ -66,6 +66,7 @@ def test_random_inputs_cover_the_regimes(inputs):
     assert n.min() < 0.96 and n.max() > 1.04 and np.all(np.abs(n - 1) < QUATERNION_NORM_TOLERANCE)
 
 
+@pytest.mark.slow
 def test_double_equals_reference_on_100k_inputs(exports, inputs):
     X, R = inputs
     py = quadsym.Controller()
@@ -81,6 +82,7 @@ def test_double_equals_reference_on_100k_inputs(exports, inputs):
     assert np.any(w == 0.0) and np.any(w == OMEGA_MAX) and np.any((w > 1) & (w < OMEGA_MAX - 1))
 
 
+@pytest.mark.slow
 def test_float_within_stated_tolerance_on_100k_inputs(exports, inputs):
     X, R = inputs
     Xf, Rf = representable(X, "float"), representable(R, "float")

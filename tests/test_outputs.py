@@ -24,7 +24,7 @@ def run(args, cwd, **kw):
 def band_002_run(tmp_path_factory):
     """One earlier ``reproduce --band 0.02`` output set (copied by each test)."""
     out = tmp_path_factory.mktemp("earlier") / "section4"
-    first = run(["reproduce", "--band", "0.02", "--duration", "12", "--out-dir", str(out)],
+    first = run(["reproduce", "--band", "0.02", "--duration", "22", "--out-dir", str(out)],
                 out.parent)
     assert first.returncode == 0, first.stderr[-2000:]
     return out
@@ -37,7 +37,7 @@ def test_interrupted_reproduce_leaves_the_earlier_band_run_whole(tmp_path, band_
     shutil.copytree(band_002_run, out)
     before = snapshot(out)
     assert json.loads((out / "manifest.json").read_text())["arguments"]["band"] == 0.02
-    proc = start(["reproduce", "--band", "0.05", "--duration", "12", "--out-dir", str(out)],
+    proc = start(["reproduce", "--band", "0.05", "--duration", "22", "--out-dir", str(out)],
                  cwd=tmp_path)
     # interrupt once the new table1, omega_d_modes, disturbance, filter_scan .md/.json are written
     # (into the set being built): the moment issue 9 saw them mixed with the old set

@@ -136,7 +136,7 @@ def test_json_policy_non_finite_is_null_and_numpy_is_python():
 # ---- every Markdown report every command writes -----------------------------------------
 
 COMMANDS = {
-    "reproduce": ["reproduce", "--duration", "12"],
+    "reproduce": ["reproduce", "--duration", "22"],
     "lyapunov_ft": ["lyapunov", "--samples", "2000", "--starts", "2", "--duration", "3",
                     "--lemma2-duration", "4"],
     "lyapunov_pd": ["lyapunov", "--controller", "pd", "--samples", "2000", "--starts", "2",
@@ -167,6 +167,7 @@ def reports(tmp_path_factory):
 
 
 @pytest.mark.parametrize("name", list(COMMANDS))
+@pytest.mark.slow
 def test_every_markdown_report_renders_every_table_whole(reports, name):
     mds = sorted(Path(reports[name]).glob("*.md"))
     assert mds, name
