@@ -62,9 +62,11 @@ def _sil(args):
     from .sil import POSITION_TOLERANCE, check_csv_destination, sil, write_csv
     if args.out:
         check_csv_destination(args.out)       # before any work: exit 2, one line
+    from quadsym.params import ControllerConfig, Params
+    params = Params(config=ControllerConfig(attitude_law=args.attitude_law))
     res = sil(controller=args.controller, omega_d=args.omega_d, precision=args.precision,
               disturbance=args.disturbance, duration=args.duration, rate_hz=args.rate,
-              same_loop=args.same_loop)
+              same_loop=args.same_loop, params=params)
     tol = POSITION_TOLERANCE[args.precision] if args.tolerance is None else args.tolerance
     ok = res.ok(tol)
     print(f"sil {args.controller}/{args.omega_d}/{args.precision}, disturbance "
@@ -111,4 +113,6 @@ def register_sil(sub):
     p.add_argument("--same-loop", action="store_true",
                    help="also fly quadsym.Controller in the same plant loop (separates "
                         "controller differences from plant evaluation order; default off)")
+    p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, default=ControllerConfig.attitude_law,
+                   help=param_help(ControllerConfig, "attitude_law"))
     p.set_defaults(func=_sil)

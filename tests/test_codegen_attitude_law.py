@@ -82,3 +82,28 @@ def test_exported_hybrid_law_equals_python_under_sign_flips(tmp_path, controller
     paper = CController(export_c(tmp_path / "p", controller=controller, vectors=False),
                         build_dir=tmp_path / "pb")
     assert np.max(np.abs(paper.run(X, R)[0] - w)) > 1.0
+
+
+def test_sil_flies_the_exported_hybrid_law_like_the_python_loop():
+    """SIL: the exported hybrid C controller against the CasADi plant equals the all-Python
+    closed loop of the same law (section 4, double)."""
+    from quadsym_codegen.sil import POSITION_TOLERANCE, sil
+    p = Params(config=ControllerConfig(attitude_law="hybrid"))
+    res = sil(precision="double", duration=20.0, params=p)
+    assert np.all(res.rc == 0) and res.position_error <= POSITION_TOLERANCE["double"]
+    assert res.position_error < 1e-9
+
+
+@pytest.mark.parametrize("prec", ["float", "double"])
+def test_the_hybrid_export_runs_on_an_emulated_cortex_m4f_and_matches_python(tmp_path, prec):
+    """The M4F image of the hybrid export in QEMU, compared on the target with the Python
+    reference of the hybrid law (random states of both quaternion signs, memory carried)."""
+    from quadsym_codegen import cross
+    from quadsym_codegen.export import export_c
+    if not cross.emulator_available():
+        pytest.fail("qemu-system-arm is not installed (.ci/run installs it)")
+    e = export_c(tmp_path / "e", precision=prec, vectors=False, attitude_law="hybrid")
+    assert e.options.attitude_law == "hybrid"
+    r = cross.run_on_emulator(e, tmp_path / "b", n=600)
+    assert r["steps"] == 600 and r["rc_bad"] == 0, r
+    assert r["passed"] and r["max_err"] <= cross.EMULATOR_TOLERANCE[prec], r
