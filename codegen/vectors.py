@@ -60,12 +60,14 @@ def _errors(rng, n, outside):
 
 
 def euler_to_quaternion(phi, theta, psi):
-    """Z-Y-X Euler angles -> scalar-first quaternion (numpy; same convention as quadsym)."""
-    cf, sf = np.cos(phi / 2), np.sin(phi / 2)
-    ct, st = np.cos(theta / 2), np.sin(theta / 2)
-    cp, sp = np.cos(psi / 2), np.sin(psi / 2)
-    return np.stack([cf * ct * cp + sf * st * sp, sf * ct * cp - cf * st * sp,
-                     cf * st * cp + sf * ct * sp, cf * ct * sp - sf * st * cp], axis=-1)
+    """Z-Y-X Euler angles (arrays (n,), rad) -> (n, 4) quaternions, by quadsym's own builder
+    (:func:`quadsym.quaternion.euler_to_quaternion`, the exact inverse of eq. (6))."""
+    import casadi as ca
+    from quadsym import quaternion as quat
+    e = ca.SX.sym("e", 3)
+    f = ca.Function("e2q", [e], [quat.euler_to_quaternion(e[0], e[1], e[2])])
+    phi, theta, psi = (np.atleast_1d(np.asarray(a, float)) for a in (phi, theta, psi))
+    return np.array(f.map(phi.size)(np.vstack([phi, theta, psi]))).T
 
 
 def random_inputs(n, seed=0, antipodal_fraction=0.1, hover_fraction=0.15):

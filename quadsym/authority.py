@@ -8,12 +8,8 @@ other two torques stay 0 (a linear programme in the squared rotor speeds).
 import numpy as np
 from scipy.optimize import linprog
 
+from .model import mixer_matrix
 from .params import Vehicle
-
-
-def _mixer_matrix(v):
-    b, k, d = v.b, v.kappa, v.d
-    return np.array([[b, b, b, b], [0, d * b, 0, -d * b], [d * b, 0, -d * b, 0], [k, -k, k, -k]])
 
 
 def torque_authority(vehicle=None, thrust=None):
@@ -22,7 +18,7 @@ def torque_authority(vehicle=None, thrust=None):
     T = v.m * v.g if thrust is None else float(thrust)
     if not (np.isfinite(T) and T > 0):
         raise ValueError(f"thrust = {thrust!r} must be a finite number > 0")
-    M = _mixer_matrix(v)
+    M = np.array(mixer_matrix(v.b, v.kappa, v.d))     # eq. (10), the plant's own
     bounds = [(v.omega_min ** 2, v.omega_max ** 2)] * 4
     out = []
     for i in (1, 2, 3):
