@@ -79,18 +79,19 @@ def toolchain_id():
 
 
 @lru_cache(maxsize=None)
-def source_version(*packages):
-    """SHA-256 of the ``.py`` files of the named packages (default ``quadsym``).
+def source_version(*modules):
+    """SHA-256 of the source files of the named modules (a package: all its ``.py`` files).
 
-    The builders' version: any edit of the code that builds the expressions changes the
+    The builders' version: an edit of the code that builds the expressions changes the
     keys of :func:`build`, so a cached object never outlives the code that made it.
     """
     import importlib
     h = hashlib.sha256()
-    for name in packages or ("quadsym",):
-        root = Path(importlib.import_module(name).__file__).parent
-        for p in sorted(root.rglob("*.py")):
-            h.update(str(p.relative_to(root)).encode() + b"\0" + p.read_bytes() + b"\0")
+    for name in modules or ("quadsym",):
+        path = Path(importlib.import_module(name).__file__)
+        files = sorted(path.parent.rglob("*.py")) if path.name == "__init__.py" else [path]
+        for p in files:
+            h.update(name.encode() + b"\0" + p.name.encode() + b"\0" + p.read_bytes() + b"\0")
     return h.hexdigest()
 
 

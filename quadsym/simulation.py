@@ -38,6 +38,17 @@ MAX_SAMPLES = 5_000_000
 MAPACCUM_BASE = 40
 
 
+#: The modules whose code shapes the compiled closed loop (their source is part of the
+#: cache key: an edit of any of them rebuilds; an edit elsewhere, e.g. a report, does not).
+#: tests/test_native_cache.py checks that building the loop loads no other quadsym module.
+BUILDER_MODULES = ("quadsym.layout", "quadsym.params", "quadsym.validation", "quadsym.powers",
+                   "quadsym.quaternion", "quadsym.model", "quadsym.position_control",
+                   "quadsym.desired_attitude", "quadsym.attitude_control", "quadsym.attitude_law",
+                   "quadsym.omega_d", "quadsym.controller", "quadsym.integrators",
+                   "quadsym.closed_loop", "quadsym.simulation", "quadsym.native",
+                   "quadsym.quaternion_numpy")
+
+
 class SimulationError(RuntimeError):
     """The simulation produced non-finite numbers or the integrator failed."""
 
@@ -142,7 +153,7 @@ def horizon_key(n, exponents, omega_d_mode, exact_floor, integrator="rk4", subst
                 substeps=int(substeps), with_disturbance=bool(with_disturbance),
                 attitude_law=attitude_law,
                 hysteresis_band=None if hysteresis_band is None else float(hysteresis_band),
-                mapaccum_base=MAPACCUM_BASE, builders=native.source_version("quadsym"))
+                mapaccum_base=MAPACCUM_BASE, builders=native.source_version(*BUILDER_MODULES))
 
 
 def horizon_job(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,

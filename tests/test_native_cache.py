@@ -167,3 +167,22 @@ def test_nothing_changes_the_working_directory():
     offenders = [str(p.relative_to(ROOT)) for pkg in ("quadsym", "codegen", "analysis")
                  for p in (ROOT / pkg).rglob("*.py") if "chdir(" in p.read_text()]
     assert offenders == []
+
+
+def test_the_cache_key_covers_every_module_that_builds_the_loop():
+    """Building the closed loop loads only quadsym modules listed in BUILDER_MODULES (whose
+    source is in the cache key), so an edit that changes the generated code rebuilds."""
+    code = ("import sys\n"
+            "from quadsym.simulation import BUILDER_MODULES, closed_loop_step, horizon_job\n"
+            "from quadsym.params import Params\n"
+            "g = Params().gains\n"
+            "for law in ('paper', 'hybrid'):\n"
+            "    closed_loop_step(g.exponents(), 'filter', 1e-4, 'rk4', 1, None, True, law, 0.1)\n"
+            "horizon_job(10, g.exponents(), 'filter', 1e-4)\n"
+            "extra = sorted(m for m in sys.modules if m.startswith('quadsym') and m != 'quadsym'\n"
+            "               and m not in BUILDER_MODULES)\n"
+            "print(extra)\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=_env(ROOT / "unused-cache"), timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[]"

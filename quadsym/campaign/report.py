@@ -3,12 +3,12 @@
 :func:`write_outputs`.
 """
 import csv
-import json
 import os
 
 import numpy as np
 
 from ..params import Params
+from ..report import figure, save_figure, write_json, write_text
 from .outcomes import FAILURE_CLASSES, OUTCOME_NAMES
 from .sampling import draw_names
 from .spec import KNOBS
@@ -39,10 +39,8 @@ def write_outputs(out_dir, result, plots=True):
     os.makedirs(out_dir, exist_ok=True)
     write_csv(os.path.join(out_dir, "runs.csv"), result)
     s = summarize(result)
-    with open(os.path.join(out_dir, "summary.json"), "w") as fh:
-        json.dump(s, fh, indent=2)
-    with open(os.path.join(out_dir, "summary.md"), "w") as fh:
-        fh.write(markdown(s))
+    write_json(os.path.join(out_dir, "summary.json"), s, indent=2)   # non-finite -> null
+    write_text(os.path.join(out_dir, "summary.md"), markdown(s))
     files = list(TABLE_FILES)
     if plots:
         files += plot(out_dir, result)
@@ -76,12 +74,9 @@ def write_csv(path, result):
 
 def plot(out_dir, result):
     """Histograms of the outcomes and success rate against each active knob (PNG); the file names."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     written = []
     colors = {"ft": "C0", "pd": "C1"}
-    fig, axs = plt.subplots(1, 4, figsize=(16, 3.6))
+    fig, axs = figure(1, 4, figsize=(16, 3.6), layout="constrained")
     for ax, (col, lab) in zip(axs, (("t_conv", "convergence time (s)"),
                                      ("res_norm", "residual |p - p_d| (m), last window"),
                                      ("peak_tilt_deg", "peak tilt (deg)"),
@@ -100,9 +95,7 @@ def plot(out_dir, result):
         if ax.get_legend_handles_labels()[0]:
             ax.legend()
     axs[0].set_ylabel("runs")
-    fig.tight_layout()
-    fig.savefig(os.path.join(out_dir, "histograms.png"), dpi=110)
-    plt.close(fig)
+    save_figure(fig, os.path.join(out_dir, "histograms.png"))
     written.append("histograms.png")
     active = [k for k, v in result.spec.knobs if v > 0]
     if active:
@@ -114,7 +107,8 @@ def plot(out_dir, result):
                "delay": "delay"}
         ncol = min(4, len(active))
         nrow = -(-len(active) // ncol)
-        fig, axs = plt.subplots(nrow, ncol, figsize=(4 * ncol, 3.2 * nrow), squeeze=False)
+        fig, axs = figure(nrow, ncol, figsize=(4 * ncol, 3.2 * nrow), layout="constrained",
+                          squeeze=False)
         for ax, k in zip(axs.flat, active):
             x = _knob_value(result, k, var[k])
             edges = np.unique(np.quantile(x, np.linspace(0, 1, 9)))
@@ -132,9 +126,7 @@ def plot(out_dir, result):
             ax.legend()
         for ax in list(axs.flat)[len(active):]:
             ax.axis("off")
-        fig.tight_layout()
-        fig.savefig(os.path.join(out_dir, "success_vs_knobs.png"), dpi=110)
-        plt.close(fig)
+        save_figure(fig, os.path.join(out_dir, "success_vs_knobs.png"))
         written.append("success_vs_knobs.png")
     return written
 
