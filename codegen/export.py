@@ -40,7 +40,7 @@ from quadsym import layout
 from quadsym.controller import (DEFAULT_BAND, QUATERNION_NORM_TOLERANCE, controller_function,
                                 controller_split)
 from quadsym.params import (ATTITUDE_LAWS, CONTROLLER_THETA_NAMES, CONTROLLERS, DEFAULT_CONTROLLER,
-                            FILTER_WN_H_MAX, OMEGA_D_MODES, ControllerConfig, Params,
+                            FILTER_WN_H_MAX, OMEGA_D_MODES, ControllerConfig, Params, Vehicle,
                             controller_theta)
 
 from . import postprocess
@@ -171,6 +171,25 @@ def _generate_casadi(functions, precision, name):
     return raw_c, c_src, raw_h_f
 
 
+def _reject_unexported_readings(params):
+    """The C export carries the default actuator and start-up readings only: ideal rotors
+    (``Vehicle.rotor_limits``) and the ``"zero_prev"`` backward start-up
+    (``ControllerConfig.backward_start``) are rejected rather than exported silently
+    as the defaults."""
+    if not isinstance(params, Params):
+        return      # None: the defaults; anything else is rejected by _params_of
+    default_rotors = Vehicle.rotor_limits
+    if params.vehicle.rotor_limits != default_rotors:
+        raise ExportError(f"params.vehicle.rotor_limits = {params.vehicle.rotor_limits!r} is not "
+                          f"exported: the C controller clips the rotor speeds (rotor_limits = "
+                          f"{default_rotors!r}); ideal actuators are a simulation reading only")
+    default_start = ControllerConfig.backward_start
+    if params.config.backward_start != default_start:
+        raise ExportError(f"params.config.backward_start = {params.config.backward_start!r} is not "
+                          f"exported: the C controller's backward differences start with "
+                          f"backward_start = {default_start!r}")
+
+
 def _params_of(params, controller, omega_d, attitude_law):
     params = Params() if params is None else params
     if not isinstance(params, Params):
@@ -215,6 +234,7 @@ def export_c(out_dir, controller=DEFAULT_CONTROLLER, precision="double", omega_d
     if attitude_law is None:
         attitude_law = config0.attitude_law
     opts = ExportOptions(controller, precision, omega_d, prefix, attitude_law)
+    _reject_unexported_readings(params)
     gains, config, theta = _params_of(params, opts.controller, opts.omega_d, opts.attitude_law)
     exponents = gains.exponents()
     cname = f"{opts.prefix}_ctrl_casadi"

@@ -2,7 +2,8 @@
 
 position (16) -> desired thrust and attitude (26)-(27) -> Omega_d (omega_d.py) ->
 quaternion error (29) (or the sign-invariant hybrid error, quadsym.attitude_law) ->
-attitude torque (32) -> rotor speeds from (10), clipped.
+attitude torque (32) -> rotor speeds from (10), clipped (or, with ideal actuators,
+``Vehicle.rotor_limits == "ideal"``, the signed speeds of the unclipped inverse of (10)).
 
 The function ``quadsym_ctrl_step(x[13], ref[3], mem[12], theta[25]) -> (w[4], mem[12],
 aux[30])`` is what the simulator, the C export and the analysis all call; orders are in
@@ -22,8 +23,8 @@ from .attitude_control import attitude_control
 from .attitude_law import attitude_error
 from .desired_attitude import desired_quaternion
 from .model import mixer, mixer_inverse, position_dynamics, quaternion_kinematics
-from .params import (CONTROLLER_THETA_NAMES, DEFAULT_CONTROLLER, OMEGA_D_MODES, ControllerConfig,
-                     ParameterError, Params, Theta, controller_theta)
+from .params import (CONTROLLER_THETA_NAMES, DEFAULT_CONTROLLER, OMEGA_D_MODES, ROTOR_LIMITS,
+                     ControllerConfig, ParameterError, Params, Theta, Vehicle, controller_theta)
 from .position_control import position_control
 from .powers import sig_floored
 from .quaternion import normalize
@@ -38,16 +39,39 @@ OUTPUT_NAMES = ("w", "mem_next", "aux")
 
 #: The hybrid law's band when none is given: ControllerConfig's default (one place).
 DEFAULT_BAND = ControllerConfig.hysteresis_band
+#: The rotors and the backward-difference start-up when none are given (params' defaults).
+DEFAULT_ROTOR_LIMITS = Vehicle.rotor_limits
+DEFAULT_BACKWARD_START = ControllerConfig.backward_start
+
+
+def rotor_command(w_sq, th, rotor_limits=DEFAULT_ROTOR_LIMITS):
+    """Rotor speeds (rad/s) for the squared speeds ``w_sq`` of the inverse of (10).
+
+    Returns ``(w, w_sq_applied, n_clipped)``.  ``"clipped"``: w^2 clipped to
+    [omega_min^2, omega_max^2], w = sqrt(w^2), and the number of clipped rotors;
+    ``"ideal"``: no limits, the signed speed w = sign(w^2) sqrt(|w^2|) (a negative w^2
+    is a reversed rotor, whose thrust b w|w| is negative), w^2 used as is, 0 clipped.
+    """
+    if rotor_limits == "clipped":
+        lo, hi = th.omega_min ** 2, th.omega_max ** 2
+        w_sq_c = ca.fmin(ca.fmax(w_sq, lo), hi)
+        n_clipped = ca.sum1((w_sq < lo) + (w_sq > hi))
+        return ca.sqrt(w_sq_c), w_sq_c, n_clipped
+    if rotor_limits == "ideal":
+        return ca.sign(w_sq) * ca.sqrt(ca.fabs(w_sq)), w_sq, ca.DM(0.0)
+    raise ParameterError(f"rotor_limits = {rotor_limits!r} must be one of {ROTOR_LIMITS}")
 
 
 def controller_expressions(x, ref, mem, th, exponents, omega_d_mode,
                            exact_floor=ControllerConfig.exact_floor,
-                           attitude_law=ControllerConfig.attitude_law, hysteresis_band=DEFAULT_BAND):
+                           attitude_law=ControllerConfig.attitude_law, hysteresis_band=DEFAULT_BAND,
+                           rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START):
     """Symbolic controller step; returns ``(w, mem_next, aux)`` expressions.
 
     ``th`` is a :class:`Theta` over CONTROLLER_THETA_NAMES; ``exponents`` =
-    (alpha_1, alpha_2, r_2, r_3) as Python numbers; ``attitude_law`` and
-    ``hysteresis_band`` as :class:`quadsym.params.ControllerConfig` (structural).
+    (alpha_1, alpha_2, r_2, r_3) as Python numbers; ``attitude_law``,
+    ``hysteresis_band`` and ``backward_start`` as :class:`quadsym.params.ControllerConfig`,
+    ``rotor_limits`` as :class:`quadsym.params.Vehicle` (all structural).
     """
     mem_zeta = mem[layout.MEM_NAMES.index("zq0"):layout.MEM_NAMES.index("zq3") + 1]
     mem = mem[0:layout.MEM_NAMES.index("zq0")]
@@ -58,7 +82,7 @@ def controller_expressions(x, ref, mem, th, exponents, omega_d_mode,
     T_d, q_d = desired_quaternion(mu, th.m, th.g, th.psi_d)
 
     if omega_d_mode == "backward":
-        q_trk, W_d, dW_d, mem_next = omd.backward(q_d, mem, th.h)
+        q_trk, W_d, dW_d, mem_next = omd.backward(q_d, mem, th.h, backward_start)
     elif omega_d_mode == "filter":
         q_trk, W_d, dW_d, mem_next = omd.command_filter(q_d, mem, th.h, th.filter_wn, th.filter_zeta)
     elif omega_d_mode == "zero":
@@ -83,10 +107,7 @@ def controller_expressions(x, ref, mem, th, exponents, omega_d_mode,
     mem_next = ca.vertcat(mem_next, zeta_next)
     tau = attitude_control(e, Om, W_d, dW_d, th.J, th.beta_1, th.beta_2, r2, r3)
     w_sq = mixer_inverse(T_d, tau, th.b, th.kappa, th.d)
-    lo, hi = th.omega_min ** 2, th.omega_max ** 2
-    w_sq_c = ca.fmin(ca.fmax(w_sq, lo), hi)
-    n_clipped = ca.sum1((w_sq < lo) + (w_sq > hi))
-    w = ca.sqrt(w_sq_c)
+    w, w_sq_c, n_clipped = rotor_command(w_sq, th, rotor_limits)
     produced = mixer(w_sq_c, th.b, th.kappa, th.d)
     aux = ca.vertcat(mu, T_d, q_d, q_trk, W_d, dW_d, e, tau, produced, n_clipped)
     return w, mem_next, aux
@@ -120,20 +141,21 @@ def _step_symbols():
 @lru_cache(maxsize=None)
 def controller_split(exponents, omega_d_mode=ControllerConfig.omega_d,
                      exact_floor=ControllerConfig.exact_floor, name="quadsym_ctrl_step",
-                     attitude_law=ControllerConfig.attitude_law, hysteresis_band=DEFAULT_BAND):
+                     attitude_law=ControllerConfig.attitude_law, hysteresis_band=DEFAULT_BAND,
+                     rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START):
     """The step as ``(params_fn, step_fn)`` (cached per structure).
 
     ``params_fn(theta[25]) -> phi[P]``: the parameter-only subexpressions of the step
     (:func:`hoist_parameters`), evaluated when the parameters change;
     ``step_fn(x, ref, mem, phi) -> (w, mem_next, aux)``: the rest, evaluated every
     sample.  :func:`controller_function` is ``step_fn(x, ref, mem, params_fn(theta))``.
-    Names: ``name`` and ``name + "_params"``.  ``attitude_law``, ``hysteresis_band``: see
-    :func:`controller_expressions`.
+    Names: ``name`` and ``name + "_params"``.  ``attitude_law``, ``hysteresis_band``,
+    ``rotor_limits``, ``backward_start``: see :func:`controller_expressions`.
     """
     x, ref, mem, theta = _step_symbols()
     outs = controller_expressions(
         x, ref, mem, Theta(theta, CONTROLLER_THETA_NAMES), tuple(exponents), omega_d_mode,
-        exact_floor, attitude_law, float(hysteresis_band))
+        exact_floor, attitude_law, float(hysteresis_band), rotor_limits, backward_start)
     phi, phi_expr, outs_phi = hoist_parameters(outs, theta)
     params_fn = ca.Function(name + "_params", [theta], [phi_expr], ["theta"], ["phi"])
     step_fn = ca.Function(name, [x, ref, mem, phi], outs_phi,
@@ -144,7 +166,8 @@ def controller_split(exponents, omega_d_mode=ControllerConfig.omega_d,
 @lru_cache(maxsize=None)
 def controller_function(exponents, omega_d_mode=ControllerConfig.omega_d,
                         exact_floor=ControllerConfig.exact_floor, name="quadsym_ctrl_step",
-                        attitude_law=ControllerConfig.attitude_law, hysteresis_band=DEFAULT_BAND):
+                        attitude_law=ControllerConfig.attitude_law, hysteresis_band=DEFAULT_BAND,
+                        rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START):
     """The CasADi ``Function`` of one controller step (cached per structure).
 
     ``(x[13], ref[3], mem[NMEM], theta[25]) -> (w[4], mem_next[NMEM], aux[NAUX])``: the
@@ -152,7 +175,8 @@ def controller_function(exponents, omega_d_mode=ControllerConfig.omega_d,
     (one graph, so the C export and this function compute the same operations).
     """
     params_fn, step_fn = controller_split(tuple(exponents), omega_d_mode, exact_floor, name,
-                                          attitude_law, float(hysteresis_band))
+                                          attitude_law, float(hysteresis_band), rotor_limits,
+                                          backward_start)
     x, ref, mem, theta = _step_symbols()
     return ca.Function(name, [x, ref, mem, theta], step_fn(x, ref, mem, params_fn(theta)),
                        list(INPUT_NAMES), list(OUTPUT_NAMES))
@@ -185,9 +209,12 @@ class Controller:
 
     ``controller`` is ``"ft"`` (finite-time, eqs. 16 and 32) or ``"pd"`` (Remark 3);
     ``omega_d`` overrides ``params.config.omega_d``; the attitude law is
-    ``params.config.attitude_law`` (quadsym.attitude_law).  ``step(state, ref)`` takes the
+    ``params.config.attitude_law`` (quadsym.attitude_law), the rotors
+    ``params.vehicle.rotor_limits`` and the backward-difference start-up
+    ``params.config.backward_start``.  ``step(state, ref)`` takes the
     13-state (layout.STATE_NAMES, SI units, NED) and the desired position (m) and returns
-    the 4 rotor speeds (rad/s), after clipping to the vehicle's limits.  ``aux`` holds the
+    the 4 rotor speeds (rad/s), after clipping to the vehicle's limits (signed and
+    unclipped with ideal actuators).  ``aux`` holds the
     last step's diagnostics (layout.AUX_NAMES).
     """
 
@@ -202,7 +229,9 @@ class Controller:
         self.function = controller_function(self.gains.exponents(), self.config.omega_d,
                                             self.config.exact_floor,
                                             attitude_law=self.config.attitude_law,
-                                            hysteresis_band=self.config.hysteresis_band)
+                                            hysteresis_band=self.config.hysteresis_band,
+                                            rotor_limits=params.vehicle.rotor_limits,
+                                            backward_start=self.config.backward_start)
         self.theta = controller_theta(params.vehicle, self.gains, self.config)
         self.reset()
 

@@ -7,8 +7,12 @@ quaternion the attitude loop tracks; memory layout is ``quadsym.layout.MEM_NAMES
 
 ``"backward"``
     What an embedded controller does: Omega_d = (2/h) vec(conj(q_d,k-1) (x) q_d,k)
-    (shortest arc), dOmega_d = (Omega_d,k - Omega_d,k-1)/h; zero until two (resp.
-    three) samples exist.  A step of the reference makes q_d jump, and these
+    (shortest arc), dOmega_d = (Omega_d,k - Omega_d,k-1)/h.  Omega_d is 0 at the first
+    sample (no previous q_d).  The first samples of dOmega_d follow ``start``
+    (``ControllerConfig.backward_start``): ``"hold"`` (the default) holds it at 0 until
+    two differences exist (samples 0 and 1), ``"zero_prev"`` takes the previous Omega_d
+    as 0 at the first difference, so dOmega_d,1 = Omega_d,1 / h; from sample 2 on both
+    are the same formula.  A step of the reference makes q_d jump, and these
     differences then spike.
 ``"filter"``
     A second-order attitude command filter: a quaternion q_f with rate w_f driven towards
@@ -31,18 +35,30 @@ quaternion the attitude loop tracks; memory layout is ``quadsym.layout.MEM_NAMES
 import casadi as ca
 
 from . import quaternion as quat
+from .params import BACKWARD_STARTS, ControllerConfig, ParameterError
 
 
 def _shortest(dq):
     return ca.if_else(dq[0] >= 0, 1.0, -1.0) * dq[1:4]
 
 
-def backward(q_d, mem, h):
-    """The ``"backward"`` mode: finite differences of q_d at period ``h`` (s)."""
+#: ``start`` of :func:`backward` -> the memory flag from which dOmega_d is differenced
+#: (the flag is 0 at the first sample, 1 at the second, then 2).
+_BACKWARD_FIRST_DIFFERENCE = {"hold": 2, "zero_prev": 1}
+
+
+def backward(q_d, mem, h, start=ControllerConfig.backward_start):
+    """The ``"backward"`` mode: finite differences of q_d at period ``h`` (s).
+
+    ``start``: one of :data:`quadsym.params.BACKWARD_STARTS` (see the module docstring).
+    """
+    if start not in _BACKWARD_FIRST_DIFFERENCE:
+        raise ParameterError(f"backward_start = {start!r} must be one of {BACKWARD_STARTS}")
     init, q_prev, w_prev = mem[0], mem[1:5], mem[5:8]
     Omega_d = ca.if_else(init >= 1, (2.0 / h) * _shortest(quat.multiply(quat.conjugate(q_prev), q_d)),
                          ca.DM.zeros(3))
-    dOmega_d = ca.if_else(init >= 2, (Omega_d - w_prev) / h, ca.DM.zeros(3))
+    dOmega_d = ca.if_else(init >= _BACKWARD_FIRST_DIFFERENCE[start], (Omega_d - w_prev) / h,
+                          ca.DM.zeros(3))
     mem_next = ca.vertcat(ca.fmin(init + 1, 2), q_d, Omega_d)
     return q_d, Omega_d, dOmega_d, mem_next
 

@@ -38,6 +38,13 @@ ATTITUDE_LAWS = ("paper", "hybrid")
 DISTURBANCE_MODES = ("none", "torque", "accel")
 #: The undisturbed plant (what linearizations and the precision study's baseline fly).
 NO_DISTURBANCE = DISTURBANCE_MODES[0]
+#: The rotors: speeds clipped to [omega_min, omega_max] (the default), or ideal actuators
+#: (no limits: signed speed per rotor, thrust b w|w|, the mixer (10) used as is).
+ROTOR_LIMITS = ("clipped", "ideal")
+#: First samples of the backward-difference Omega_d (quadsym.omega_d.backward): dOmega_d
+#: held at 0 until two differences exist (the default), or taken from a zero previous
+#: Omega_d as soon as one difference exists.
+BACKWARD_STARTS = ("hold", "zero_prev")
 #: Largest filter_wn * h (rad) for which the discrete command filter is accurate.
 FILTER_WN_H_MAX = 0.2
 
@@ -78,7 +85,11 @@ class Vehicle:
     """Quadrotor of section 4 (values "as in [29]").
 
     The rotor-speed limits are not in the paper; ``omega_max`` = 400 rad/s (thrust to
-    weight 4) does not bind on the paper's position manoeuvre.
+    weight 4) does not bind on the paper's position manoeuvre.  ``rotor_limits="ideal"``
+    removes them (the paper's reading of a negative omega_i^2 as a reversed rotor): the
+    controller commands the signed speed sign(w^2) sqrt(|w^2|) of the unclipped inverse
+    of (10) and the rotor makes b w|w| and kappa w|w|; ``omega_min``/``omega_max`` are
+    then not used.  The option is structural (it changes the controller's expression).
     """
 
     m: float = _field(0.468, "kg", "mass")
@@ -90,6 +101,9 @@ class Vehicle:
     d: float = _field(0.225, "m", "rotor arm")
     omega_min: float = _field(0.0, "rad/s", "lowest rotor speed (negative w^2 is clipped here)")
     omega_max: float = _field(400.0, "rad/s", "highest rotor speed (not in the paper)")
+    rotor_limits: str = _field("clipped", "", "'clipped' = rotor speeds clipped to [omega_min, "
+                                              "omega_max]; 'ideal' = no limits, signed speeds "
+                                              "(thrust b w|w|), the mixer (10) used as is")
 
     def __post_init__(self):
         c = "Vehicle"
@@ -97,6 +111,8 @@ class Vehicle:
                                    kappa=V.positive, d=V.positive, omega_min=V.real,
                                    omega_max=V.positive))
         m, g, b, kappa, d = self.m, self.g, self.b, self.kappa, self.d
+        object.__setattr__(self, "rotor_limits",
+                           V.choice(c, "rotor_limits", self.rotor_limits, ROTOR_LIMITS))
         lo, hi = self.omega_min, self.omega_max
         show = {k: V.show(v) for k, v in raw.items()}
         if lo < 0:
@@ -250,6 +266,10 @@ class ControllerConfig:
                                             "printed, 'hybrid' = invariant to the sign of the "
                                             "measured quaternion (docs/attitude_law.md)")
     hysteresis_band: float = _field(0.1, "1", "band delta on e0 of the hybrid law, in (0, 1)")
+    backward_start: str = _field("hold", "", "first samples of the backward-difference Omega_d: "
+                                             "'hold' = dOmega_d = 0 until two differences "
+                                             "exist, 'zero_prev' = from a zero previous Omega_d "
+                                             "at the first difference")
 
     def __post_init__(self):
         c = "ControllerConfig"
@@ -259,6 +279,8 @@ class ControllerConfig:
         object.__setattr__(self, "omega_d", V.choice(c, "omega_d", self.omega_d, OMEGA_D_MODES))
         object.__setattr__(self, "attitude_law",
                            V.choice(c, "attitude_law", self.attitude_law, ATTITUDE_LAWS))
+        object.__setattr__(self, "backward_start",
+                           V.choice(c, "backward_start", self.backward_start, BACKWARD_STARTS))
         V.finite_result(c, f"rate_hz = {V.show(raw['rate_hz'])}: the period h = 1/rate_hz",
                         1 / self.rate_hz)
         if not self.filter_wn / self.rate_hz <= FILTER_WN_H_MAX:
@@ -509,6 +531,7 @@ class Theta:
 __all__ = [
     "ParameterError", "Vehicle", "Gains", "ControllerConfig", "Scenario", "Params",
     "CONTROLLERS", "DEFAULT_CONTROLLER", "OMEGA_D_MODES", "ATTITUDE_LAWS", "DISTURBANCE_MODES",
+    "ROTOR_LIMITS", "BACKWARD_STARTS",
     "FILTER_WN_H_MAX", "CONTROLLER_THETA_NAMES", "PLANT_THETA_NAMES", "controller_theta",
     "plant_theta", "Theta", "describe",
 ]

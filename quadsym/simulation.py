@@ -15,7 +15,8 @@ import numpy as np
 from . import layout
 from . import native
 from .native import NativeFunction
-from .controller import controller_function, hoist_parameters
+from .controller import (DEFAULT_BACKWARD_START, DEFAULT_ROTOR_LIMITS, controller_function,
+                         hoist_parameters)
 from .integrators import INTEGRATORS, plant_step_function
 from .params import (CONTROLLER_THETA_NAMES, CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES,
                      OMEGA_D_MODES, ControllerConfig, ParameterError, Params, Vehicle, controller_theta, plant_theta)
@@ -96,7 +97,8 @@ class Trajectory:
 
 @lru_cache(maxsize=None)
 def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
-                     with_disturbance=True, attitude_law=ControllerConfig.attitude_law, hysteresis_band=None):
+                     with_disturbance=True, attitude_law=ControllerConfig.attitude_law, hysteresis_band=None,
+                     rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START):
     """``(cl_step, cl_params)``: one closed-loop period split at the parameters.
 
     ``cl_params(theta_c, theta_p) -> phi`` holds every parameter-only subexpression of the
@@ -104,9 +106,11 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
     ``cl_step(x, mem, t, ref, phi) -> (x_next, mem_next, y)``, y = [w; aux], the rest,
     so a run evaluates cos(psi_d/2), beta_1^(1/r_2), J^-1 ... once, not every sample.
     (With CVODES the plant is an MX integrator: phi is then just [theta_c; theta_p].)
-    ``attitude_law``, ``hysteresis_band``: see :func:`quadsym.controller.controller_function`.
+    ``attitude_law``, ``hysteresis_band``, ``rotor_limits``, ``backward_start``: see
+    :func:`quadsym.controller.controller_function`.
     """
     ctrl = controller_function(exponents, omega_d_mode, exact_floor, attitude_law=attitude_law,
+                               rotor_limits=rotor_limits, backward_start=backward_start,
                                **({} if hysteresis_band is None else {"hysteresis_band": hysteresis_band}))
     plant = plant_step_function(integrator, substeps, h_cvodes, with_disturbance)
     Sym = ca.SX if integrator == "rk4" else ca.MX
@@ -135,26 +139,30 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
 
 
 def horizon_key(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
-                with_disturbance=True, attitude_law=ControllerConfig.attitude_law, hysteresis_band=None):
+                with_disturbance=True, attitude_law=ControllerConfig.attitude_law, hysteresis_band=None,
+                rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START):
     """What determines the generated code of a compiled horizon (the cache key of its build)."""
     return dict(kind="closed_loop_horizon", n=int(n), exponents=list(exponents),
                 omega_d=omega_d_mode, exact_floor=float(exact_floor), integrator=integrator,
                 substeps=int(substeps), with_disturbance=bool(with_disturbance),
                 attitude_law=attitude_law,
                 hysteresis_band=None if hysteresis_band is None else float(hysteresis_band),
+                rotor_limits=rotor_limits, backward_start=backward_start,
                 mapaccum_base=MAPACCUM_BASE, builders=native.source_version("quadsym"))
 
 
 def horizon_job(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
-                with_disturbance=True, attitude_law=ControllerConfig.attitude_law, hysteresis_band=None):
+                with_disturbance=True, attitude_law=ControllerConfig.attitude_law, hysteresis_band=None,
+                rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START):
     """The :func:`quadsym.native.build` job of a compiled horizon; the mapaccum graph and its
     C are made only if the build is not cached."""
     key = horizon_key(n, exponents, omega_d_mode, exact_floor, integrator, substeps,
-                      with_disturbance, attitude_law, hysteresis_band)
+                      with_disturbance, attitude_law, hysteresis_band, rotor_limits, backward_start)
 
     def make():
         step, _ = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
-                                   None, with_disturbance, attitude_law, hysteresis_band)
+                                   None, with_disturbance, attitude_law, hysteresis_band,
+                                   rotor_limits, backward_start)
         return step.mapaccum("closed_loop", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
     return dict(stem="closed_loop", key=key,
                 **NativeFunction.job("closed_loop", key, make, flags=COMPILE_FLAGS))
@@ -163,7 +171,8 @@ def horizon_job(n, exponents, omega_d_mode, exact_floor, integrator="rk4", subst
 @lru_cache(maxsize=16)   # each entry holds a loaded library and n-sized parameter tiles
 def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
                      h_cvodes=None, compiled=True, with_disturbance=True, attitude_law=ControllerConfig.attitude_law,
-                     hysteresis_band=None):
+                     hysteresis_band=None, rotor_limits=DEFAULT_ROTOR_LIMITS,
+                     backward_start=DEFAULT_BACKWARD_START):
     """The closed loop over ``n`` samples as one CasADi Function (mapaccum).
 
     Returns ``run(x0, mem0, t (n,), ref (n, 3), theta_c, theta_p, X) -> Y`` that writes
@@ -175,10 +184,12 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
     the same Function.
     """
     step, params = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
-                                    h_cvodes, with_disturbance, attitude_law, hysteresis_band)
+                                    h_cvodes, with_disturbance, attitude_law, hysteresis_band,
+                                    rotor_limits, backward_start)
     if compiled and integrator == "rk4":
         job = horizon_job(n, exponents, omega_d_mode, exact_floor, integrator, substeps,
-                          with_disturbance, attitude_law, hysteresis_band)
+                          with_disturbance, attitude_law, hysteresis_band, rotor_limits,
+                          backward_start)
         native_fn = NativeFunction(None, _build=native.build(**job))
         tiled = threading.local()   # phi repeated n times (mapaccum maps it)
 
@@ -248,6 +259,10 @@ def _plan(controller, disturbance, duration, rate_hz, omega_d, params, integrato
     plant_vehicle = params.vehicle if plant_vehicle is None else plant_vehicle
     if not isinstance(plant_vehicle, Vehicle):
         raise ParameterError(f"plant_vehicle = {show(plant_vehicle)} must be a quadsym.Vehicle")
+    if plant_vehicle.rotor_limits != params.vehicle.rotor_limits:
+        raise ParameterError(f"plant_vehicle.rotor_limits = {plant_vehicle.rotor_limits!r} must equal "
+                             f"params.vehicle.rotor_limits = {params.vehicle.rotor_limits!r} (one "
+                             "actuator model drives both the controller and the plant)")
     samples = duration * config.rate_hz
     if not samples <= MAX_SAMPLES + 0.5:
         raise ParameterError(f"duration * rate_hz = {samples:.6g} samples must be <= {MAX_SAMPLES:,} "
@@ -262,9 +277,10 @@ def _plan(controller, disturbance, duration, rate_hz, omega_d, params, integrato
     thp = plant_theta(plant_vehicle, scenario, effectiveness)
     horizon = (n, gains.exponents(), config.omega_d, config.exact_floor, integrator, substeps,
                h if integrator == "cvodes" else None, compiled, scenario.disturbance != "none",
-               config.attitude_law, config.hysteresis_band)
+               config.attitude_law, config.hysteresis_band, params.vehicle.rotor_limits,
+               config.backward_start)
     return dict(n=n, t=t, ref=ref, thc=thc, thp=thp, config=config, scenario=scenario,
-                duration=duration, horizon=horizon)
+                duration=duration, horizon=horizon, rotor_limits=params.vehicle.rotor_limits)
 
 
 def prebuild(runs, workers=None):
@@ -282,13 +298,14 @@ def prebuild(runs, workers=None):
         unknown = set(kw) - set(defaults)
         if unknown:
             raise ParameterError(f"prebuild: unknown simulate() arguments {sorted(unknown)}")
-        n, exponents, mode, floor, integrator, substeps, _, compiled, dist, law, band = _plan(
-            **dict(defaults, **kw))["horizon"]
+        (n, exponents, mode, floor, integrator, substeps, _, compiled, dist, law, band, rotors,
+         start) = _plan(**dict(defaults, **kw))["horizon"]
         if compiled and integrator == "rk4":
             spec = ("quadsym.simulation:horizon_job",
                     dict(n=n, exponents=tuple(exponents), omega_d_mode=mode, exact_floor=floor,
                          integrator=integrator, substeps=substeps, with_disturbance=dist,
-                         attitude_law=law, hysteresis_band=band))
+                         attitude_law=law, hysteresis_band=band, rotor_limits=rotors,
+                         backward_start=start))
             if spec not in specs:
                 specs.append(spec)
     return native.build_parallel(specs, workers)
@@ -321,7 +338,9 @@ def simulate(controller=DEFAULT_CONTROLLER, disturbance=None, duration=None, rat
         ``params.config.omega_d``.
     params : quadsym.Params, optional
         The attitude law (the paper's, or the sign-invariant hybrid one) is
-        ``params.config.attitude_law`` (quadsym.attitude_law).
+        ``params.config.attitude_law`` (quadsym.attitude_law); clipped or ideal rotors
+        ``params.vehicle.rotor_limits``; the backward-difference start-up
+        ``params.config.backward_start``.
     integrator : "rk4" or "cvodes"
     substeps : int
         RK4 steps per controller period.
@@ -365,5 +384,6 @@ def simulate(controller=DEFAULT_CONTROLLER, disturbance=None, duration=None, rat
         meta=dict(controller=controller, disturbance=scenario.disturbance,
                   duration=duration, rate_hz=config.rate_hz, omega_d=config.omega_d,
                   attitude_law=config.attitude_law,
+                  rotor_limits=plan["rotor_limits"], backward_start=config.backward_start,
                   integrator=integrator,
                   substeps=substeps, x_final=x_all[-1].copy()))
