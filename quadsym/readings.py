@@ -1,0 +1,162 @@
+"""The readings the paper points to (issue 11, section 2), flown on section 4.
+
+* **Ideal actuators** (:func:`ideal_actuators`): the paper reads a negative omega_i^2 as
+  a reversed rotor and gives no speed limit; ``Vehicle.rotor_limits = "ideal"`` flies
+  that (signed rotor speeds, thrust b w|w|, the mixer (10) used as is) beside today's
+  clipped rotors, in every Omega_d mode.
+* **Finite-difference start-up** (:func:`backward_start`): the two first-sample
+  conventions of the backward-difference Omega_d (``ControllerConfig.backward_start``),
+  with what they ask of the actuators at the first samples.
+
+Settling times are under the headline definition of Table 1
+(:data:`quadsym.band_study.HEADLINE`, 1 mm absolute) on both reference segments of (53);
+``None`` in a returned structure means "not settled" (JSON has no infinity).
+Run ``python -m quadsym.readings`` for the tables in docs/paper_notes.md.
+"""
+import argparse
+import json
+import sys
+from dataclasses import replace
+
+import numpy as np
+
+from . import layout
+from .band_study import HEADLINE
+from .metrics import convergence_times
+from .params import BACKWARD_STARTS, CONTROLLERS, OMEGA_D_MODES, ROTOR_LIMITS, ParameterError, Params
+from .simulation import prebuild, simulate
+
+#: Samples at the start whose commands :func:`backward_start` reports one by one.
+FIRST_SAMPLES = 4
+
+
+def with_readings(params=None, rotor_limits=None, backward_start=None):
+    """``params`` (default the paper's) with the rotors and/or the backward start-up replaced."""
+    params = Params() if params is None else params
+    if not isinstance(params, Params):
+        raise ParameterError(f"params = {params!r} must be a quadsym.Params")
+    vehicle, config = params.vehicle, params.config
+    if rotor_limits is not None:
+        vehicle = replace(vehicle, rotor_limits=rotor_limits)
+    if backward_start is not None:
+        config = replace(config, backward_start=backward_start)
+    return replace(params, vehicle=vehicle, config=config)
+
+
+def headline_times(tr):
+    """Settling times (s) under HEADLINE: ``[[x, y, z] of segment 1, [x, y, z] of segment 2]``
+    (``inf``: not settled)."""
+    return [seg["times"] for seg in convergence_times(tr, HEADLINE["band"],
+                                                      absolute=HEADLINE["kind"] == "absolute")]
+
+
+def _json_times(times):
+    return [[float(t) if np.isfinite(t) else None for t in seg] for seg in times]
+
+
+def rotor_summary(tr):
+    """Peak rotor commands of a run: largest speed, lowest (negative: reversed) speed,
+    largest |w| (rad/s), samples with a reversed rotor, samples with a clipped rotor."""
+    w = tr.w
+    return dict(w_max=float(w.max()), w_min=float(w.min()), abs_w_max=float(np.abs(w).max()),
+                reversed_samples=int(np.any(w < 0, axis=1).sum()),
+                clipped_samples=int(np.count_nonzero(tr.n_clipped)))
+
+
+def peak_attitude_after_start_deg(tr, t_after=1.0):
+    """Largest tilt from level (deg) after ``t_after`` s (the start is the given q0's)."""
+    q = tr.q[tr.t >= t_after]
+    tilt = 2.0 * np.arcsin(np.clip(np.hypot(q[:, 1], q[:, 2]), 0.0, 1.0))
+    return float(np.degrees(tilt.max()))
+
+
+def _runs(controllers, modes, rotor_options, params):
+    return [dict(controller=c, omega_d=m, params=with_readings(params, rotor_limits=r))
+            for r in rotor_options for m in modes for c in controllers]
+
+
+def ideal_actuators(controllers=CONTROLLERS, modes=OMEGA_D_MODES, params=None, workers=None):
+    """Section 4 (no disturbance) with clipped and with ideal rotors in every Omega_d mode.
+
+    Returns ``{mode: {controller: {rotor_limits: {"settle": [[seg 1 x, y, z], [seg 2]],
+    "rotors": rotor_summary, "peak_tilt_after_1s_deg": float}}}}`` with ``None`` for a
+    time that does not settle.
+    """
+    runs = _runs(controllers, modes, ROTOR_LIMITS, params)
+    prebuild(runs, workers)
+    out = {}
+    for kw in runs:
+        tr = simulate(**kw)
+        out.setdefault(kw["omega_d"], {}).setdefault(kw["controller"], {})[
+            kw["params"].vehicle.rotor_limits] = dict(
+                settle=_json_times(headline_times(tr)), rotors=rotor_summary(tr),
+                peak_tilt_after_1s_deg=peak_attitude_after_start_deg(tr))
+    return out
+
+
+def first_samples(tr, n=FIRST_SAMPLES):
+    """dOmega_d (rad/s^2), Omega_d (rad/s), commanded torque (32) (N m) and rotor speeds
+    (rad/s) at the first ``n`` samples, as lists (one entry a sample)."""
+    ai = layout.aux_index
+    a = tr.aux[:n]
+    return dict(t=tr.t[:n].tolist(),
+                Omega_d=a[:, ai("Wd1"):ai("Wd3") + 1].tolist(),
+                dOmega_d=a[:, ai("dWd1"):ai("dWd3") + 1].tolist(),
+                tau_cmd=tr.tau_cmd[:n].tolist(), w=tr.w[:n].tolist(),
+                n_clipped=tr.n_clipped[:n].astype(int).tolist())
+
+
+def backward_start(controllers=CONTROLLERS, params=None, workers=None, n_first=FIRST_SAMPLES):
+    """The backward-difference Omega_d under both start-up conventions (section 4, no
+    disturbance).
+
+    Returns ``{controller: {start: {"settle": ..., "first": first_samples(...),
+    "peak_abs_tau_cmd_first_10": [3 floats], "rotors": rotor_summary}}}``.
+    """
+    runs = [dict(controller=c, omega_d="backward", params=with_readings(params, backward_start=s))
+            for s in BACKWARD_STARTS for c in controllers]
+    prebuild(runs, workers)
+    out = {}
+    for kw in runs:
+        tr = simulate(**kw)
+        out.setdefault(kw["controller"], {})[kw["params"].config.backward_start] = dict(
+            settle=_json_times(headline_times(tr)), first=first_samples(tr, n_first),
+            peak_abs_tau_cmd_first_10=np.abs(tr.tau_cmd[:10]).max(axis=0).tolist(),
+            rotors=rotor_summary(tr))
+    return out
+
+
+def _fmt(times):
+    return "; ".join(", ".join("n.s." if t is None else f"{t:.3f}" for t in seg) for seg in times)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m quadsym.readings", description=__doc__.split("\n")[0])
+    ap.add_argument("--out", help="write the results as JSON to this file")
+    args = ap.parse_args(argv)
+    res = dict(headline=HEADLINE, ideal_actuators=ideal_actuators(), backward_start=backward_start())
+    print("Ideal actuators (settle seg. 1; seg. 2 under 1 mm, s | max w, min w rad/s | reversed/"
+          "clipped samples | peak tilt after 1 s, deg)")
+    for mode, by_c in res["ideal_actuators"].items():
+        for c, by_r in by_c.items():
+            for r, v in by_r.items():
+                ro = v["rotors"]
+                print(f"| {mode} | {c} | {r} | {_fmt(v['settle'])} | {ro['w_max']:.1f}, "
+                      f"{ro['w_min']:.1f} | {ro['reversed_samples']}/{ro['clipped_samples']} | "
+                      f"{v['peak_tilt_after_1s_deg']:.1f} |")
+    print("Backward start-up (settle | sample 1: dOmega_d, tau_cmd, w | peak |tau_cmd| 10 samples)")
+    for c, by_s in res["backward_start"].items():
+        for s, v in by_s.items():
+            f1 = v["first"]
+            print(f"| {c} | {s} | {_fmt(v['settle'])} | "
+                  f"{np.round(f1['dOmega_d'][1], 3).tolist()}, {np.round(f1['tau_cmd'][1], 4).tolist()}, "
+                  f"{np.round(f1['w'][1], 1).tolist()} | "
+                  f"{np.round(v['peak_abs_tau_cmd_first_10'], 4).tolist()} |")
+    if args.out:
+        with open(args.out, "w") as fh:
+            json.dump(res, fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
