@@ -197,14 +197,15 @@ def _cell(s):
 
 def table(results):
     """Markdown table of :func:`readings`' results (segment 1: median [min-max] % settled)."""
-    lines = ["| rotors | mode | start | ctrl | x seg. 1 | y seg. 1 | z seg. 1 | settle all seg. 2 "
-             "| max D (m) | max G | chaotic |", "|" + "---|" * 11]
+    lines = ["| rotors | mode | start | ctrl | x seg. 1 | y seg. 1 | z seg. 1 | seg. 2: settled, "
+             "widest IQR (s) | max D (m) | max G | chaotic |", "|" + "---|" * 11]
     for r in results:
         seg2 = min(s["fraction_settled"] for s in r["stats"][1])
+        iqr2 = max(s["iqr"] for s in r["stats"][1])
         start = r["backward_start"] if r["omega_d"] == "backward" else ""
         lines.append(f"| {r['rotor_limits']} | {r['omega_d']} | {start} | {r['controller']} | "
                      + " | ".join(_cell(s) for s in r["stats"][0])
-                     + f" | {100 * seg2:.0f}% | {r['divergence_m']['max']:.2g} | "
+                     + f" | {100 * seg2:.0f}%, {iqr2:.2f} | {r['divergence_m']['max']:.2g} | "
                      f"{r['growth']['max']:.2g} | {'yes' if r['chaotic'] else 'no'} |")
     return "\n".join(lines)
 
@@ -214,9 +215,16 @@ def main(argv=None):
                                  description=__doc__.split("\n")[0])
     ap.add_argument("-n", type=int, default=ENSEMBLE_SIZE, help="members per ensemble")
     ap.add_argument("--seed", type=int, default=0, help="seed of the perturbation patterns")
+    ap.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS),
+                    help="controllers flown (default: all)")
+    ap.add_argument("--modes", nargs="+", choices=OMEGA_D_MODES, default=list(OMEGA_D_MODES),
+                    help="Omega_d modes flown (default: all)")
+    ap.add_argument("--rotors", nargs="+", choices=ROTOR_LIMITS, default=list(ROTOR_LIMITS),
+                    help="rotor options flown (Vehicle.rotor_limits; default: all)")
     ap.add_argument("--out", help="write the results as JSON to this file")
     args = ap.parse_args(argv)
-    res = readings(n=args.n, seed=args.seed)
+    res = readings(n=args.n, seed=args.seed, controllers=tuple(args.controllers),
+                   modes=tuple(args.modes), rotor_options=tuple(args.rotors))
     print(table(res))
     if args.out:
         with open(args.out, "w") as fh:

@@ -43,11 +43,17 @@ def with_readings(params=None, rotor_limits=None, backward_start=None):
     return replace(params, vehicle=vehicle, config=config)
 
 
+#: Decimals (s) settling times are rounded to: far below the sample period, far above the
+#: rounding of t_k - t_start (so 4.818 is not printed 4.8180000000000005).
+TIME_DECIMALS = 6
+
+
 def headline_times(tr):
     """Settling times (s) under HEADLINE: ``[[x, y, z] of segment 1, [x, y, z] of segment 2]``
-    (``inf``: not settled)."""
-    return [seg["times"] for seg in convergence_times(tr, HEADLINE["band"],
-                                                      absolute=HEADLINE["kind"] == "absolute")]
+    (``inf``: not settled), rounded to :data:`TIME_DECIMALS`."""
+    return [[round(t, TIME_DECIMALS) if np.isfinite(t) else t for t in seg["times"]]
+            for seg in convergence_times(tr, HEADLINE["band"],
+                                         absolute=HEADLINE["kind"] == "absolute")]
 
 
 def _json_times(times):
@@ -132,9 +138,15 @@ def _fmt(times):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m quadsym.readings", description=__doc__.split("\n")[0])
+    ap.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS),
+                    help="controllers flown (default: all)")
+    ap.add_argument("--modes", nargs="+", choices=OMEGA_D_MODES, default=list(OMEGA_D_MODES),
+                    help="Omega_d modes of the ideal-actuator reading (default: all)")
     ap.add_argument("--out", help="write the results as JSON to this file")
     args = ap.parse_args(argv)
-    res = dict(headline=HEADLINE, ideal_actuators=ideal_actuators(), backward_start=backward_start())
+    controllers = tuple(args.controllers)
+    res = dict(headline=HEADLINE, ideal_actuators=ideal_actuators(controllers, tuple(args.modes)),
+               backward_start=backward_start(controllers))
     print("Ideal actuators (settle seg. 1; seg. 2 under 1 mm, s | max w, min w rad/s | reversed/"
           "clipped samples | peak tilt after 1 s, deg)")
     for mode, by_c in res["ideal_actuators"].items():
