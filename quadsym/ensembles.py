@@ -17,10 +17,12 @@ delta, delta the member's initial perturbation (one ulp, ~1e-16).  The run is fl
 **chaotic** when some member's D reaches :data:`CHAOS_DIVERGENCE_M` = the headline band,
 1 mm (G ~ 1e13): a one-ulp change of the initial state then moves the trajectory by as
 much as the tolerance that defines "settled", so its settling times are not a property
-of the nominal initial state.  A contracting loop keeps D at the level of accumulated
-rounding (measured: ~1e-12-1e-10 m, G ~ 1e4-1e6, in the filter and zero modes), eight
-or more decades below the threshold, so the flag does not depend on where in that gap
-the threshold sits.
+of the nominal initial state.  Measured on section 4 (20 members, docs/paper_notes.md):
+the runs not flagged keep D between 2e-15 m and 6e-10 m (G 20 to 1e7; rounding carried
+along a contracting loop), except FT in plant mode with clipped rotors, 1.2e-4 m
+(G 2e12: sensitive, yet a tenth of the band); the flagged ones reach 5 m to 1.1 km
+(G 1e17 to 2e19).  The threshold sits in a gap of more than four decades, so the flag
+does not depend on where in that gap it is put.
 
 ``python -m quadsym.ensembles`` flies every Omega_d mode, FT and PD, with clipped and
 with ideal rotors (and the backward mode's other start-up) and prints the table of

@@ -136,6 +136,33 @@ def _fmt(times):
     return "; ".join(", ".join("n.s." if t is None else f"{t:.3f}" for t in seg) for seg in times)
 
 
+def tables(res):
+    """The two Markdown tables of docs/paper_notes.md from ``ideal_actuators()`` and
+    ``backward_start()`` results."""
+    lines = ["| mode | ctrl | rotors | settle seg. 1; seg. 2 (s) | w max, min (rad/s) | "
+             "reversed / clipped samples | peak tilt after 1 s (deg) |", "|" + "---|" * 7]
+    for mode, by_c in res["ideal_actuators"].items():
+        for c, by_r in by_c.items():
+            for r, v in by_r.items():
+                ro = v["rotors"]
+                lines.append(f"| {mode} | {c} | {r} | {_fmt(v['settle'])} | {ro['w_max']:.0f}, "
+                             f"{ro['w_min']:.0f} | {ro['reversed_samples']} / "
+                             f"{ro['clipped_samples']} | {v['peak_tilt_after_1s_deg']:.1f} |")
+    lines += ["", "| ctrl | backward_start | settle seg. 1; seg. 2 (s) | sample 1: dOmega_d "
+              "(rad/s^2) | sample 1: tau_cmd (N m) | sample 1: w (rad/s) | max abs(tau_cmd), "
+              "samples 0-9 (N m) |", "|" + "---|" * 7]
+    for c, by_s in res["backward_start"].items():
+        for s, v in by_s.items():
+            f1 = v["first"]
+
+            def vec(x, fmt):
+                return ", ".join(format(e, fmt) for e in x)
+            lines.append(f"| {c} | {s} | {_fmt(v['settle'])} | {vec(f1['dOmega_d'][1], '.0f')} | "
+                         f"{vec(f1['tau_cmd'][1], '.3g')} | {vec(f1['w'][1], '.0f')} | "
+                         f"{vec(v['peak_abs_tau_cmd_first_10'], '.3g')} |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m quadsym.readings", description=__doc__.split("\n")[0])
     ap.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS),
@@ -147,23 +174,7 @@ def main(argv=None):
     controllers = tuple(args.controllers)
     res = dict(headline=HEADLINE, ideal_actuators=ideal_actuators(controllers, tuple(args.modes)),
                backward_start=backward_start(controllers))
-    print("Ideal actuators (settle seg. 1; seg. 2 under 1 mm, s | max w, min w rad/s | reversed/"
-          "clipped samples | peak tilt after 1 s, deg)")
-    for mode, by_c in res["ideal_actuators"].items():
-        for c, by_r in by_c.items():
-            for r, v in by_r.items():
-                ro = v["rotors"]
-                print(f"| {mode} | {c} | {r} | {_fmt(v['settle'])} | {ro['w_max']:.1f}, "
-                      f"{ro['w_min']:.1f} | {ro['reversed_samples']}/{ro['clipped_samples']} | "
-                      f"{v['peak_tilt_after_1s_deg']:.1f} |")
-    print("Backward start-up (settle | sample 1: dOmega_d, tau_cmd, w | peak |tau_cmd| 10 samples)")
-    for c, by_s in res["backward_start"].items():
-        for s, v in by_s.items():
-            f1 = v["first"]
-            print(f"| {c} | {s} | {_fmt(v['settle'])} | "
-                  f"{np.round(f1['dOmega_d'][1], 3).tolist()}, {np.round(f1['tau_cmd'][1], 4).tolist()}, "
-                  f"{np.round(f1['w'][1], 1).tolist()} | "
-                  f"{np.round(v['peak_abs_tau_cmd_first_10'], 4).tolist()} |")
+    print(tables(res))
     if args.out:
         with open(args.out, "w") as fh:
             json.dump(res, fh, indent=1)
