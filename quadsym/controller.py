@@ -49,8 +49,9 @@ def rotor_command(w_sq, th, rotor_limits=DEFAULT_ROTOR_LIMITS):
 
     Returns ``(w, w_sq_applied, n_clipped)``.  ``"clipped"``: w^2 clipped to
     [omega_min^2, omega_max^2], w = sqrt(w^2), and the number of clipped rotors;
-    ``"ideal"``: no limits, the signed speed w = sign(w^2) sqrt(|w^2|) (a negative w^2
-    is a reversed rotor, whose thrust b w|w| is negative), w^2 used as is, 0 clipped.
+    ``"ideal"``: no limits, the signed speed ``w = sign(w^2) sqrt(abs(w^2))`` (a negative
+    w^2 is a reversed rotor, whose thrust ``b w abs(w)`` is negative), w^2 used as is, 0
+    clipped.
     """
     if rotor_limits == "clipped":
         lo, hi = th.omega_min ** 2, th.omega_max ** 2

@@ -12,7 +12,7 @@ median, min, max, quartiles and IQR over all members, a member that does not set
 counting as +inf (so a median of inf means most do not settle).
 
 Chaos flag: each member's divergence from the unperturbed run,
-D = max over t of max_i |p_i(t) - p_nominal,i(t)| (m), and its growth factor G = D /
+D = max over t of max_i ``abs(p_i(t) - p_nominal,i(t))`` (m), and its growth factor G = D /
 delta, delta the member's initial perturbation (one ulp, ~1e-16).  The run is flagged
 **chaotic** when some member's D reaches :data:`CHAOS_DIVERGENCE_M` = the headline band,
 1 mm (G ~ 1e13): a one-ulp change of the initial state then moves the trajectory by as

@@ -74,9 +74,10 @@ def plant_rhs(x, w, t, th, with_disturbance=True):
     """dx/dt of the plant (3), (7) driven by rotor speeds ``w`` (rad/s) at time ``t`` (s).
 
     ``th`` is a :class:`quadsym.params.Theta` over PLANT_THETA_NAMES.  A rotor turning at
-    the signed speed w makes the lift b w|w| and the drag torque kappa w|w| of (10) (a
+    the signed speed w makes the lift ``b w abs(w)`` and the drag torque ``kappa w abs(w)``
+    of (10) (a
     reversed rotor, ``Vehicle.rotor_limits == "ideal"``, pushes the other way; for the
-    clipped rotors w >= 0 and w|w| is w^2 to the last bit).  Each rotor's lift
+    clipped rotors w >= 0 and ``w abs(w)`` is w^2 to the last bit).  Each rotor's lift
     and drag torque are scaled by its effectiveness (1 = healthy).  The section 4.2
     disturbance enters as a torque (N m, added to tau) and/or as an angular
     acceleration (rad/s^2, added to dOmega/dt), as the parameter vector says;

@@ -39,7 +39,7 @@ DISTURBANCE_MODES = ("none", "torque", "accel")
 #: The undisturbed plant (what linearizations and the precision study's baseline fly).
 NO_DISTURBANCE = DISTURBANCE_MODES[0]
 #: The rotors: speeds clipped to [omega_min, omega_max] (the default), or ideal actuators
-#: (no limits: signed speed per rotor, thrust b w|w|, the mixer (10) used as is).
+#: (no limits: signed speed per rotor, thrust ``b w abs(w)``, the mixer (10) used as is).
 ROTOR_LIMITS = ("clipped", "ideal")
 #: First samples of the backward-difference Omega_d (quadsym.omega_d.backward): dOmega_d
 #: held at 0 until two differences exist (the default), or taken from a zero previous
@@ -87,8 +87,9 @@ class Vehicle:
     The rotor-speed limits are not in the paper; ``omega_max`` = 400 rad/s (thrust to
     weight 4) does not bind on the paper's position manoeuvre.  ``rotor_limits="ideal"``
     removes them (the paper's reading of a negative omega_i^2 as a reversed rotor): the
-    controller commands the signed speed sign(w^2) sqrt(|w^2|) of the unclipped inverse
-    of (10) and the rotor makes b w|w| and kappa w|w|; ``omega_min``/``omega_max`` are
+    controller commands the signed speed ``sign(w^2) sqrt(abs(w^2))`` of the unclipped
+    inverse of (10) and the rotor makes ``b w abs(w)`` and ``kappa w abs(w)``;
+    ``omega_min``/``omega_max`` are
     then not used.  The option is structural (it changes the controller's expression).
     """
 
@@ -103,7 +104,7 @@ class Vehicle:
     omega_max: float = _field(400.0, "rad/s", "highest rotor speed (not in the paper)")
     rotor_limits: str = _field("clipped", "", "'clipped' = rotor speeds clipped to [omega_min, "
                                               "omega_max]; 'ideal' = no limits, signed speeds "
-                                              "(thrust b w|w|), the mixer (10) used as is")
+                                              "(thrust b w abs(w)), the mixer (10) used as is")
 
     def __post_init__(self):
         c = "Vehicle"

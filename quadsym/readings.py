@@ -2,7 +2,7 @@
 
 * **Ideal actuators** (:func:`ideal_actuators`): the paper reads a negative omega_i^2 as
   a reversed rotor and gives no speed limit; ``Vehicle.rotor_limits = "ideal"`` flies
-  that (signed rotor speeds, thrust b w|w|, the mixer (10) used as is) beside today's
+  that (signed rotor speeds, thrust ``b w abs(w)``, the mixer (10) used as is) beside today's
   clipped rotors, in every Omega_d mode.
 * **Finite-difference start-up** (:func:`backward_start`): the two first-sample
   conventions of the backward-difference Omega_d (``ControllerConfig.backward_start``),
@@ -62,7 +62,7 @@ def _json_times(times):
 
 def rotor_summary(tr):
     """Peak rotor commands of a run: largest speed, lowest (negative: reversed) speed,
-    largest |w| (rad/s), samples with a reversed rotor, samples with a clipped rotor."""
+    largest ``abs(w)`` (rad/s), samples with a reversed rotor, samples with a clipped rotor."""
     w = tr.w
     return dict(w_max=float(w.max()), w_min=float(w.min()), abs_w_max=float(np.abs(w).max()),
                 reversed_samples=int(np.any(w < 0, axis=1).sum()),
@@ -103,6 +103,8 @@ def ideal_actuators(controllers=CONTROLLERS, modes=OMEGA_D_MODES, params=None, w
 def first_samples(tr, n=FIRST_SAMPLES):
     """dOmega_d (rad/s^2), Omega_d (rad/s), commanded torque (32) (N m) and rotor speeds
     (rad/s) at the first ``n`` samples, as lists (one entry a sample)."""
+    if not (isinstance(n, (int, np.integer)) and not isinstance(n, bool) and 1 <= n <= tr.t.size):
+        raise ParameterError(f"n = {n!r} must be an integer in [1, {tr.t.size}] (the run's samples)")
     ai = layout.aux_index
     a = tr.aux[:n]
     return dict(t=tr.t[:n].tolist(),
