@@ -180,12 +180,12 @@ def readings(n=ENSEMBLE_SIZE, seed=0, controllers=CONTROLLERS, modes=OMEGA_D_MOD
     return [ensemble(params=params, n=n, seed=seed, build=False, **k) for k in cases]
 
 
-def _json(obj):
+def to_json(obj):
     """``obj`` with inf as None (JSON has no infinity)."""
     if isinstance(obj, dict):
-        return {k: _json(v) for k, v in obj.items()}
+        return {k: to_json(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_json(v) for v in obj]
+        return [to_json(v) for v in obj]
     if isinstance(obj, (float, np.floating)):
         return float(obj) if np.isfinite(obj) else None
     return obj
@@ -230,7 +230,7 @@ def main(argv=None):
     print(table(res))
     if args.out:
         with open(args.out, "w") as fh:
-            json.dump(_json(res), fh, indent=1)
+            json.dump(to_json(res), fh, indent=1)
     return 0
 
 
