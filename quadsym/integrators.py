@@ -21,12 +21,14 @@ def _renormalise(x):
     return ca.vertcat(x[0:6], x[layout.Q] / ca.norm_2(x[layout.Q]), x[layout.OMEGA])
 
 
-def plant_step_function(integrator="rk4", substeps=1, h=None, disturbance=True):
+def plant_step_function(integrator="rk4", substeps=1, h=None, disturbance=True, reversible=False):
     """``plant_step(x[13], w[4], t, h, theta_p) -> x_next``: one ZOH period of length h (s).
 
     For ``"cvodes"`` the period is fixed at build time (``h`` must be given) and the
     ``h`` input must equal it.  ``disturbance=False`` builds the plant without the
     section 4.2 disturbance terms (their parameters are then ignored).
+    ``reversible=True``: signed rotor speeds, thrust ``b w abs(w)`` (ideal actuators,
+    :func:`quadsym.model.plant_rhs`).
     """
     if integrator not in INTEGRATORS:
         raise ParameterError(f"integrator = {integrator!r} must be one of {INTEGRATORS}")
@@ -43,10 +45,10 @@ def plant_step_function(integrator="rk4", substeps=1, h=None, disturbance=True):
         xk = x
         for i in range(substeps):
             tk = t + i * dt
-            k1 = plant_rhs(xk, w, tk, th, disturbance)
-            k2 = plant_rhs(xk + dt / 2 * k1, w, tk + dt / 2, th, disturbance)
-            k3 = plant_rhs(xk + dt / 2 * k2, w, tk + dt / 2, th, disturbance)
-            k4 = plant_rhs(xk + dt * k3, w, tk + dt, th, disturbance)
+            k1 = plant_rhs(xk, w, tk, th, disturbance, reversible)
+            k2 = plant_rhs(xk + dt / 2 * k1, w, tk + dt / 2, th, disturbance, reversible)
+            k3 = plant_rhs(xk + dt / 2 * k2, w, tk + dt / 2, th, disturbance, reversible)
+            k4 = plant_rhs(xk + dt * k3, w, tk + dt, th, disturbance, reversible)
             xk = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         return ca.Function("plant_step", [x, w, t, hs, thp], [_renormalise(xk)],
                            ["x", "w", "t", "h", "theta_p"], ["x_next"])
@@ -55,7 +57,7 @@ def plant_step_function(integrator="rk4", substeps=1, h=None, disturbance=True):
     tau = ca.SX.sym("tau")
     t0 = ca.SX.sym("t0")
     pars = ca.vertcat(w, t0, thp)
-    dae = {"x": x, "p": pars, "t": tau, "ode": plant_rhs(x, w, t0 + tau, th, disturbance)}
+    dae = {"x": x, "p": pars, "t": tau, "ode": plant_rhs(x, w, t0 + tau, th, disturbance, reversible)}
     I = ca.integrator("plant_cvodes", "cvodes", dae, 0.0, float(h),
                       {"abstol": 1e-10, "reltol": 1e-10, "error_on_fail": True})
     xm = ca.MX.sym("x", layout.NX)

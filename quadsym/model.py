@@ -70,15 +70,14 @@ def disturbance(t, amplitude, frequency):
     return amplitude * ca.sin(frequency * t)
 
 
-def plant_rhs(x, w, t, th, with_disturbance=True):
+def plant_rhs(x, w, t, th, with_disturbance=True, reversible=False):
     """dx/dt of the plant (3), (7) driven by rotor speeds ``w`` (rad/s) at time ``t`` (s).
 
     ``th`` is a :class:`quadsym.params.Theta` over PLANT_THETA_NAMES.  A rotor turning at
-    the signed speed w makes the lift ``b w abs(w)`` and the drag torque ``kappa w abs(w)``
-    of (10) (a
-    reversed rotor, ``Vehicle.rotor_limits == "ideal"``, pushes the other way; for the
-    clipped rotors w >= 0 and ``w abs(w)`` is w^2 to the last bit).  Each rotor's lift
-    and drag torque are scaled by its effectiveness (1 = healthy).  The section 4.2
+    w makes the lift b w^2 and the drag torque kappa w^2 of (10); with ``reversible=True``
+    (ideal actuators, ``Vehicle.rotor_limits == "ideal"``) w is signed and they are
+    ``b w abs(w)`` and ``kappa w abs(w)``: a reversed rotor pushes the other way.  Each
+    rotor's lift and drag torque are scaled by its effectiveness (1 = healthy).  The section 4.2
     disturbance enters as a torque (N m, added to tau) and/or as an angular
     acceleration (rad/s^2, added to dOmega/dt), as the parameter vector says;
     ``with_disturbance=False`` leaves it out of the expression (a faster plant for
@@ -86,7 +85,7 @@ def plant_rhs(x, w, t, th, with_disturbance=True):
     """
     v, q, Om = x[layout.V], x[layout.Q], x[layout.OMEGA]
     eff = ca.vertcat(th.eff_1, th.eff_2, th.eff_3, th.eff_4)
-    Tt = mixer(eff * (w * ca.fabs(w)), th.b, th.kappa, th.d)
+    Tt = mixer(eff * (w * ca.fabs(w) if reversible else w ** 2), th.b, th.kappa, th.d)
     d_tau, d_acc = 0, 0
     if with_disturbance:
         freq = ca.vertcat(th.dist_freq_1, th.dist_freq_2, th.dist_freq_3)

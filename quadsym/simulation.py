@@ -112,7 +112,8 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
     ctrl = controller_function(exponents, omega_d_mode, exact_floor, attitude_law=attitude_law,
                                rotor_limits=rotor_limits, backward_start=backward_start,
                                **({} if hysteresis_band is None else {"hysteresis_band": hysteresis_band}))
-    plant = plant_step_function(integrator, substeps, h_cvodes, with_disturbance)
+    plant = plant_step_function(integrator, substeps, h_cvodes, with_disturbance,
+                                reversible=rotor_limits == "ideal")
     Sym = ca.SX if integrator == "rk4" else ca.MX
     x = Sym.sym("x", layout.NX)
     mem = Sym.sym("mem", layout.NMEM)
