@@ -101,8 +101,8 @@ GENTLE = Scenario(q0=(1.0, 0.0, 0.0, 0.0), references=((0.0, (0.3, -0.2, -0.4)),
 @pytest.mark.parametrize("controller", ["ft", "pd"])
 def test_ideal_equals_clipped_when_no_rotor_saturates(controller):
     """Positions to 1e-12 m (both controllers), and every state and rotor speed to 1e-12 for
-    PD.  Not bit for bit: in the clipped loop CasADi cancels the plant's
-    sqrt(w^2) |sqrt(w^2)| to w^2 symbolically, the ideal rotor's b w|w| is rounded once
+    PD.  Not bit for bit: in the clipped loop CasADi simplifies the plant's
+    sqrt(w^2)^2 to w^2 symbolically, the ideal rotor's ``b w abs(w)`` is rounded once
     (1e-17 rad/s in Omega after one sample).  The finite-time law's slope near e_v = 0
     amplifies that: at t = 0.63 s the FT rotor speeds differ by 1e-3 rad/s while the
     positions agree to 7e-15 m (the SIL's phenomenon, issue 11 section 3)."""
