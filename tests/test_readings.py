@@ -3,6 +3,7 @@ independent oracles: the numpy reference's closed loop, a numpy inverse of (10),
 Omega_d differences computed by hand from the controller's own q_d."""
 import json
 import math
+import os
 import subprocess
 import sys
 from dataclasses import replace
@@ -242,3 +243,21 @@ def test_readings_command_writes_what_it_prints(tmp_path):
     assert ideal["clipped"]["rotors"]["clipped_samples"] == int(np.count_nonzero(simulate(controller="pd").n_clipped))
     assert "| filter | pd | ideal |" in res.stdout and "| pd | zero_prev |" in res.stdout
     assert data["backward_start"]["pd"]["hold"]["first"]["dOmega_d"][1] == [0.0, 0.0, 0.0]
+
+
+def test_prebuild_compiles_one_horizon_per_reading_in_a_fresh_cache(tmp_path):
+    """Through a real process with its own cache: the four combinations of the two options
+    are four builds (none shares another's compiled code), and a second prebuild, like
+    simulate(), finds them all."""
+    code = (
+        "from quadsym.simulation import prebuild, simulate\n"
+        "from quadsym.readings import with_readings\n"
+        "runs = [dict(omega_d='backward', duration=0.01, params=with_readings(None, r, s))\n"
+        "        for r in ('clipped', 'ideal') for s in ('hold', 'zero_prev')]\n"
+        "print(prebuild(runs, workers=1), prebuild(runs, workers=1))\n"
+        "print(simulate(**runs[3]).meta['rotor_limits'], simulate(**runs[3]).meta['backward_start'])\n")
+    env = {**os.environ, "QUADSYM_CACHE": str(tmp_path / "cache")}
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                         timeout=600)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["4", "0", "ideal", "zero_prev"]
