@@ -87,7 +87,7 @@ def motor_lag_input(w_cmd, w_motor, on, a_half, a, substeps):
 
 def closed_loop_period(controller, x, ref, mem, theta_c, theta_p, t, integrator="rk4", substeps=1,
                        h_cvodes=None, disturbance=True, noise=None, q_sign=None, canonical=False,
-                       delay=None, limits=None, lag=None):
+                       delay=None, limits=None, lag=None, reversible=False):
     """One closed-loop period as expressions (SX, or MX with ``integrator="cvodes"``).
 
     Parameters
@@ -111,6 +111,8 @@ def closed_loop_period(controller, x, ref, mem, theta_c, theta_p, t, integrator=
         ``(lo, hi)``: true rotor-speed limits (rad/s).
     lag : tuple, optional
         ``(on, a_half, a, w_motor)``: first-order motor lag (rk4 only).
+    reversible : bool
+        Ideal actuators: signed rotor speeds, thrust b w|w| (``Vehicle.rotor_limits``).
 
     Returns
     -------
@@ -123,13 +125,14 @@ def closed_loop_period(controller, x, ref, mem, theta_c, theta_p, t, integrator=
     w_tgt = w_del if limits is None else ca.fmin(ca.fmax(w_del, limits[0]), limits[1])
     h = theta_c[CONTROLLER_THETA_NAMES.index("h")]
     if lag is None:
-        plant = plant_step_function(integrator, substeps, h_cvodes, disturbance)
+        plant = plant_step_function(integrator, substeps, h_cvodes, disturbance, reversible)
         x_next, w_end = plant(x, w_tgt, t, h, theta_p), w_tgt
     else:
         if integrator != "rk4":
             raise ValueError(f"integrator = {integrator!r}: the motor lag needs 'rk4'")
         on, a_half, a, w_motor = lag
         u = motor_lag_input(w_tgt, w_motor, on, a_half, a, substeps)
-        x_next = rk4_period(x, u, t, h, Theta(theta_p, PLANT_THETA_NAMES), substeps, disturbance)
+        x_next = rk4_period(x, u, t, h, Theta(theta_p, PLANT_THETA_NAMES), substeps, disturbance,
+                            reversible)
         w_end = w_tgt + (w_motor - w_tgt) * a    # the response at frac = 1, c = a
     return Period(x_meas, w_cmd, mem_next, aux, w_del, w_tgt, x_next, w_end)

@@ -31,7 +31,7 @@ def zero_order_hold(w):
     return lambda frac: w
 
 
-def rk4_period(x, u, t, h, th, substeps=1, disturbance=True):
+def rk4_period(x, u, t, h, th, substeps=1, disturbance=True, reversible=False):
     """One period of the plant (3), (7)-(10) by classical RK4, then :func:`renormalise`.
 
     ``x`` (13) the state at time ``t`` (s); ``u(frac)`` the rotor speeds (4, rad/s) at
@@ -40,29 +40,31 @@ def rk4_period(x, u, t, h, th, substeps=1, disturbance=True):
     :func:`quadsym.closed_loop.motor_lag_input`); ``h`` the period (s); ``th`` a
     :class:`quadsym.params.Theta` over PLANT_THETA_NAMES; ``substeps`` RK4 steps of h /
     substeps, their stages at fractions (i + j/2) / substeps, j = 0, 1, 2.  Returns the
-    renormalised state at t + h.
+    renormalised state at t + h.  ``reversible``: signed rotor speeds, thrust b w|w| (ideal
+    actuators, :func:`quadsym.model.plant_rhs`).
     """
     dt = h / substeps
     xk = x
     for i in range(substeps):
         tk = t + i * dt
         u0, um, u1 = (u((i + j / 2) / substeps) for j in (0, 1, 2))
-        k1 = plant_rhs(xk, u0, tk, th, disturbance)
-        k2 = plant_rhs(xk + dt / 2 * k1, um, tk + dt / 2, th, disturbance)
-        k3 = plant_rhs(xk + dt / 2 * k2, um, tk + dt / 2, th, disturbance)
-        k4 = plant_rhs(xk + dt * k3, u1, tk + dt, th, disturbance)
+        k1 = plant_rhs(xk, u0, tk, th, disturbance, reversible)
+        k2 = plant_rhs(xk + dt / 2 * k1, um, tk + dt / 2, th, disturbance, reversible)
+        k3 = plant_rhs(xk + dt / 2 * k2, um, tk + dt / 2, th, disturbance, reversible)
+        k4 = plant_rhs(xk + dt * k3, u1, tk + dt, th, disturbance, reversible)
         xk = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     return renormalise(xk)
 
 
-def plant_step_function(integrator="rk4", substeps=1, h=None, disturbance=True):
+def plant_step_function(integrator="rk4", substeps=1, h=None, disturbance=True, reversible=False):
     """``plant_step(x[13], w[4], t, h, theta_p) -> x_next``: one ZOH period of length h (s).
 
     ``"rk4"``: :func:`rk4_period` with :func:`zero_order_hold` (the plant period of the
     closed loop, :mod:`quadsym.closed_loop`).  For ``"cvodes"`` the period is fixed at
     build time (``h`` must be given) and the ``h`` input must equal it.
     ``disturbance=False`` builds the plant without the section 4.2 disturbance terms
-    (their parameters are then ignored).
+    (their parameters are then ignored).  ``reversible=True``: signed rotor speeds, thrust
+    ``b w abs(w)`` (ideal actuators, :func:`quadsym.model.plant_rhs`).
     """
     if integrator not in INTEGRATORS:
         raise ParameterError(f"integrator = {integrator!r} must be one of {INTEGRATORS}")
@@ -75,7 +77,7 @@ def plant_step_function(integrator="rk4", substeps=1, h=None, disturbance=True):
     thp = ca.SX.sym("theta_p", len(PLANT_THETA_NAMES))
     th = Theta(thp, PLANT_THETA_NAMES)
     if integrator == "rk4":
-        x_next = rk4_period(x, zero_order_hold(w), t, hs, th, substeps, disturbance)
+        x_next = rk4_period(x, zero_order_hold(w), t, hs, th, substeps, disturbance, reversible)
         return ca.Function("plant_step", [x, w, t, hs, thp], [x_next],
                            ["x", "w", "t", "h", "theta_p"], ["x_next"])
     if h is None or not h > 0:
@@ -83,7 +85,7 @@ def plant_step_function(integrator="rk4", substeps=1, h=None, disturbance=True):
     tau = ca.SX.sym("tau")
     t0 = ca.SX.sym("t0")
     pars = ca.vertcat(w, t0, thp)
-    dae = {"x": x, "p": pars, "t": tau, "ode": plant_rhs(x, w, t0 + tau, th, disturbance)}
+    dae = {"x": x, "p": pars, "t": tau, "ode": plant_rhs(x, w, t0 + tau, th, disturbance, reversible)}
     I = ca.integrator("plant_cvodes", "cvodes", dae, 0.0, float(h),
                       {"abstol": 1e-10, "reltol": 1e-10, "error_on_fail": True})
     xm = ca.MX.sym("x", layout.NX)
