@@ -189,7 +189,7 @@ def _simulate(args):
 def _reproduce(args):
     from .reproduce import reproduce
     reproduce(args.out_dir, band=args.band, duration=args.duration, rate_hz=args.rate,
-              animation=args.animation)
+              animation=args.animation, readings=args.readings)
     return 0
 
 
@@ -228,6 +228,10 @@ def build_parser():
     p.add_argument("--animation", action="store_true",
                    help="also write flight.gif, FT and PD side by side in 3D (about a minute; "
                         "default off)")
+    p.add_argument("--readings", action="store_true",
+                   help="also fly the readings the paper points to: ideal actuators, the "
+                        "backward-difference start-up, every mode as an ensemble of one-ulp "
+                        "perturbations (about 2 minutes; default off)")
     p.set_defaults(func=_reproduce)
 
     for ep in sorted(entry_points(group="quadsym.commands"), key=lambda e: e.name):

@@ -327,6 +327,50 @@ def _filter_scan(params, duration, rate_hz, band):
     return scan, "\n".join(md)
 
 
+def _readings(out, params, n_ensemble=20):
+    """The readings the paper points to (quadsym.readings, quadsym.ensembles): ideal
+    actuators, the backward-difference start-up, and every mode as an ensemble of one-ulp
+    perturbations; readings.json, readings.md and ensembles.png."""
+    from . import ensembles, readings
+    _progress("readings: ideal actuators, backward start-up")
+    res = dict(headline=HEADLINE, ideal_actuators=readings.ideal_actuators(params=params),
+               backward_start=readings.backward_start(params=params))
+    _progress(f"readings: ensembles of {n_ensemble} one-ulp perturbations per mode")
+    ens = ensembles.readings(n=n_ensemble)
+    res["ensembles"] = ensembles.to_json(ens)
+    fig, axs = figure(1, 2, figsize=(12, 4.5), layout="constrained", sharey=True)
+    for ax, c in zip(axs, CONTROLLERS):
+        rows = [r for r in ens if r["controller"] == c]
+        data = [np.where(np.isfinite(np.array([m["times"][0][0] for m in r["members"]], float)),
+                         np.array([m["times"][0][0] for m in r["members"]], float), np.nan)
+                for r in rows]
+        labels = [f"{r['omega_d']}\n{r['rotor_limits']}"
+                  + ("\n" + r["backward_start"] if r["omega_d"] == "backward" else "")
+                  + ("\nCHAOTIC" if r["chaotic"] else "") for r in rows]
+        pos = np.arange(len(rows))
+        for k, d in enumerate(data):
+            ok = d[np.isfinite(d)]
+            ax.plot(np.full(ok.size, pos[k]), ok, "o", ms=3, alpha=0.6, color="C3" if rows[k]["chaotic"] else "C0")
+            ax.text(pos[k], 1.01, f"{100 * ok.size / max(1, d.size):.0f}%", ha="center", fontsize=7,
+                    transform=ax.get_xaxis_transform())
+        ax.set_xticks(pos, labels, fontsize=6)
+        ax.set_title(f"{c.upper()}: settling time of x, segment 1, per member (above: % settled)",
+                     pad=14)
+        ax.grid(alpha=0.3)
+    axs[0].set_ylabel("settling time (s), 1 mm band")
+    save_figure(fig, out / "ensembles.png")
+    md = ["## Readings the paper points to", "",
+          "Ideal actuators (signed thrust per rotor, no limits) and the clipped rotors, every "
+          "Omega_d mode; settle = headline definition, segment 1; segment 2; 'n.s.' = not settled.",
+          "", readings.tables(res), "",
+          f"Every mode as an ensemble of {n_ensemble} runs one ulp apart in the initial state: "
+          "median [min-max] of the settling time and the fraction that settle; D = largest "
+          "distance between a member and the unperturbed run, G = D over the one-ulp offset; "
+          "'chaotic' when D reaches the 1 mm band.", "", ensembles.table(ens), "",
+          "![ensembles](ensembles.png)"]
+    return res, "\n".join(md)
+
+
 def check_arguments(band, duration, rate_hz):
     """Raise ParameterError (naming the argument, value and rule) on a bad argument."""
     if not 0 < band < 1:
@@ -340,13 +384,15 @@ def check_arguments(band, duration, rate_hz):
                              "needs filter_wn < 0.2 rate_hz)")
 
 
-def reproduce(out_dir, band=0.02, duration=None, rate_hz=None, params=None, animation=False):
+def reproduce(out_dir, band=0.02, duration=None, rate_hz=None, params=None, animation=False,
+              readings=False):
     """Run section 4 and write tables, figures and JSON into ``out_dir`` (see module doc).
 
     ``band`` is the relative band (fraction of each step) of the secondary settling table;
     the headline uses :data:`quadsym.band_study.HEADLINE`.  ``duration`` (s) and ``rate_hz``
     default to ``params.scenario.duration`` and ``params.config.rate_hz``; ``animation``
-    also writes ``flight.gif`` (FT and PD side by side, about a minute).
+    also writes ``flight.gif`` (FT and PD side by side, about a minute); ``readings`` the
+    readings the paper points to (ideal actuators, start-up, ensembles; about 2 minutes).
 
     ``out_dir`` receives one complete output set or is left as it was
     (:class:`quadsym.outputs.OutputSet`: an earlier set there is replaced whole).
@@ -356,8 +402,10 @@ def reproduce(out_dir, band=0.02, duration=None, rate_hz=None, params=None, anim
     rate_hz = params.config.rate_hz if rate_hz is None else rate_hz
     check_arguments(band, duration, rate_hz)
     with OutputSet(out_dir, "reproduce", dict(band=band, duration=duration, rate_hz=rate_hz,
-                                              animation=bool(animation))) as outset:
-        summary, table1_md = _run(outset.path, band, duration, rate_hz, params, animation)
+                                              animation=bool(animation),
+                                              readings=bool(readings))) as outset:
+        summary, table1_md = _run(outset.path, band, duration, rate_hz, params, animation,
+                                  readings)
         dest = outset.dest
     _progress(f"wrote {dest}/ (report.md, table1.md, summary.json, PNGs) in "
               f"{summary['elapsed_s']:.1f} s")
@@ -365,7 +413,7 @@ def reproduce(out_dir, band=0.02, duration=None, rate_hz=None, params=None, anim
     return summary
 
 
-def _run(out, band, duration, rate_hz, params, animation=False):
+def _run(out, band, duration, rate_hz, params, animation=False, readings=False):
     t0 = time.perf_counter()
     runs = {}
     mode0 = params.config.omega_d
@@ -403,8 +451,14 @@ def _run(out, band, duration, rate_hz, params, animation=False):
         FlightAnimation({"FT (16)+(32)": runs[("ft", "none", mode0)],
                          "PD (Remark 3)": runs[("pd", "none", mode0)]}).save(out / "flight.gif")
 
+    readings_md = ""
     summary = dict(table1=table1, band_study=bands, omega_d_modes=modes, disturbance=dist,
-                   filter_scan=scan, runs=summ, elapsed_s=time.perf_counter() - t0)
+                   filter_scan=scan, runs=summ)
+    if readings:
+        summary["readings"], readings_md = _readings(out, params)
+        write_text(out / "readings.md", readings_md)
+        write_json(out / "readings.json", summary["readings"], indent=1)
+    summary["elapsed_s"] = time.perf_counter() - t0
     write_json(out / "summary.json", summary, indent=2)
     conventions = (
         "Conventions: inertial frame NED (x north, y east, z down: z = -3 m is 3 m up); "
@@ -420,6 +474,7 @@ def _run(out, band, duration, rate_hz, params, animation=False):
     if animation:
         fig_md += ["", "![flight.gif: FT and PD side by side](flight.gif)"]
     write_text(out / "report.md", "# quadsym reproduce: section 4\n\n" + conventions + "\n\n" + "\n".join(
-        md.rstrip("\n") + "\n" for md in (table1_md, bands_md, modes_md, dist_md, scan_md))
+        md.rstrip("\n") + "\n" for md in (table1_md, bands_md, modes_md, dist_md, scan_md,
+                                             readings_md) if md)
         + "\n" + "\n".join(fig_md) + "\n")
     return summary, table1_md

@@ -2,6 +2,7 @@
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from quadsym import band_study as bs
 
@@ -48,3 +49,26 @@ def test_a_run_that_never_settles_is_inf_not_a_number():
     h = bs.headline(runs, "m")
     assert all(np.isinf(h["ft"])) and h["improve_percent"] == [None] * 3
     assert h["ft_beats_pd_on_every_axis"] is False
+
+
+@pytest.mark.slow
+def test_reproduce_readings_flag_writes_the_readings(tmp_path):
+    """`quadsym reproduce --readings` (a subprocess): readings.json/md, ensembles.png, and the
+    section in report.md."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    res = subprocess.run([sys.executable, "-m", "quadsym.cli", "reproduce", "--out-dir",
+                          str(tmp_path / "o"), "--readings"], capture_output=True, text=True,
+                         timeout=1800, env=dict(os.environ, PYTHONPATH=str(root)))
+    assert res.returncode == 0, res.stderr[-3000:]
+    out = tmp_path / "o"
+    r = json.loads((out / "readings.json").read_text())
+    assert set(r) >= {"ideal_actuators", "backward_start", "ensembles"}
+    assert (out / "ensembles.png").stat().st_size > 1000
+    assert "## Readings the paper points to" in (out / "report.md").read_text()
+    chaotic = {(e["controller"], e["omega_d"], e["rotor_limits"]) for e in r["ensembles"] if e["chaotic"]}
+    assert ("pd", "backward", "clipped") in chaotic and ("ft", "filter", "clipped") not in chaotic
