@@ -20,7 +20,7 @@ attitude alone (issue 13; docs/attitude_law.md has the measured consequences).
     2. *hysteretic sign* ("Quaternion-based hybrid control for robust global attitude
        tracking", IEEE TAC 56(11), 2011): h in {-1, +1} with h e0 >= -delta on the flow
        set and a jump h -> -h when h e0 < -delta; e = h e(q_track, xi), so the torque
-       turns the short way round (no unwinding) except inside the band |e0| <= delta,
+       turns the short way round (no unwinding) except inside the band ``|e0| <= delta``,
        where it keeps its previous direction (no chattering under noise).
 
     The two memories are one: zeta = h xi (4 numbers, ``zq0..zq3``), since h e(q_t, xi) =
@@ -40,14 +40,14 @@ import casadi as ca
 from .params import ATTITUDE_LAWS, ParameterError
 from .quaternion import quaternion_error
 
-#: |zeta|^2 above this means the memory holds a previous sample (it is 0 or 1).
+#: ``|zeta|^2`` above this means the memory holds a previous sample (it is 0 or 1).
 MEMORY_SET = 0.5
 
 
 def path_lift(q, zeta_prev):
     """``(xi, have_prev)``: the sign of ``q`` closest to ``zeta_prev`` (xi = +-q).
 
-    ``have_prev`` is 1 when ``zeta_prev`` holds a quaternion (|zeta_prev|^2 > 1/2), else
+    ``have_prev`` is 1 when ``zeta_prev`` holds a quaternion (``|zeta_prev|^2 > 1/2``), else
     0 and xi = q.  A tie (zeta_prev.q = 0) keeps q.
     """
     have = ca.dot(zeta_prev, zeta_prev) > MEMORY_SET

@@ -1,8 +1,8 @@
 """Table 1 against the definition of "convergence time" (the paper never states one).
 
 The settling time of each axis on the first reference segment of (53) is computed for
-absolute bands |p_i - p_d,i| <= b (b from 1e-4 m to 1e-1 m) and for relative bands
-b x |step| (0.5 % to 5 %), for every flown (controller, Omega_d mode), and set beside the
+absolute bands ``|p_i - p_d,i| <= b`` (b from 1e-4 m to 1e-1 m) and for relative bands
+``b |step|`` (0.5 % to 5 %), for every flown (controller, Omega_d mode), and set beside the
 paper's six numbers.
 
 Headline definition (:data:`HEADLINE`): an absolute band of 1 mm.  Reasons, from the
@@ -75,7 +75,7 @@ def headline(runs, mode):
 
 
 def plot(res, mode, path):
-    """One figure: the six settling times against the band (absolute | relative), the paper's
+    """One figure: the six settling times against the band (absolute, relative), the paper's
     six as horizontal lines.  Not-settled points are left out (and counted in the titles)."""
     from .report import figure, save_figure
     fig, axes = figure(1, 2, figsize=(11, 4.2), layout="constrained", sharey=True)

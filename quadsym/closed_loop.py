@@ -112,7 +112,7 @@ def closed_loop_period(controller, x, ref, mem, theta_c, theta_p, t, integrator=
     lag : tuple, optional
         ``(on, a_half, a, w_motor)``: first-order motor lag (rk4 only).
     reversible : bool
-        Ideal actuators: signed rotor speeds, thrust b w|w| (``Vehicle.rotor_limits``).
+        Ideal actuators: signed rotor speeds, thrust ``b w |w|`` (``Vehicle.rotor_limits``).
 
     Returns
     -------

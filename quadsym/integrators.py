@@ -6,7 +6,7 @@ inside the integrator's right-hand side (it is sampled, eq. 32 is not Lipschitz)
 the right-hand side is smooth; a CVODES failure raises rather than returning a wrong
 trajectory (see ``simulation.SimulationError``).
 
-Quaternion policy: after every period q is re-normalised (projection onto |q| = 1), in
+Quaternion policy: after every period q is re-normalised (projection onto ``|q| = 1``), in
 :func:`renormalise` alone.  The RK4 period (:func:`rk4_period`) takes the input as a
 function of time, so the zero-order hold and the campaign's motor lag share it.
 """
@@ -20,7 +20,7 @@ INTEGRATORS = ("rk4", "cvodes")
 
 
 def renormalise(x):
-    """The state ``x`` with its quaternion projected onto |q| = 1 (the one renormalisation,
+    """The state ``x`` with its quaternion projected onto ``|q| = 1`` (the one renormalisation,
     applied once at the end of every period)."""
     return ca.vertcat(x[0:6], x[layout.Q] / ca.norm_2(x[layout.Q]), x[layout.OMEGA])
 
@@ -40,7 +40,7 @@ def rk4_period(x, u, t, h, th, substeps=1, disturbance=True, reversible=False):
     :func:`quadsym.closed_loop.motor_lag_input`); ``h`` the period (s); ``th`` a
     :class:`quadsym.params.Theta` over PLANT_THETA_NAMES; ``substeps`` RK4 steps of h /
     substeps, their stages at fractions (i + j/2) / substeps, j = 0, 1, 2.  Returns the
-    renormalised state at t + h.  ``reversible``: signed rotor speeds, thrust b w|w| (ideal
+    renormalised state at t + h.  ``reversible``: signed rotor speeds, thrust ``b w |w|`` (ideal
     actuators, :func:`quadsym.model.plant_rhs`).
     """
     dt = h / substeps
