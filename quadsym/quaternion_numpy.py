@@ -1,5 +1,14 @@
-"""Numpy helpers for post-processing arrays of quaternions (N, 4), scalar first."""
+"""Numpy helpers for quaternions, scalar first: the one numpy home of the quaternion maths
+that the CasADi builders (quadsym.quaternion) do not serve, i.e. post-processing arrays of
+logged quaternions (N, 4) and drawing random initial attitudes in the campaign.  Each is
+tested against the builders (tests/test_quaternion.py)."""
 import numpy as np
+
+
+def multiply(a, b):
+    """Hamilton product a (x) b of two quaternions (4,) (numpy; = quadsym.quaternion.multiply)."""
+    a0, av, b0, bv = a[0], a[1:], b[0], b[1:]
+    return np.concatenate([[a0 * b0 - av @ bv], a0 * bv + b0 * av + np.cross(av, bv)])
 
 
 def quaternion_to_euler(q):

@@ -108,3 +108,21 @@ def test_position_dynamics_quaternion_form_equals_equation_3(a, T):
     f_e = ca.Function("fe", [T_s, a_s], [position_dynamics_euler(T_s, 0.468, 9.81, a_s[0], a_s[1], a_s[2])])
     q = np.array(e2q(a)).ravel()
     assert np.array(f_q(T, q)).ravel() == pytest.approx(np.array(f_e(T, a)).ravel(), abs=1e-12)
+
+
+def test_numpy_helpers_agree_with_the_builders():
+    """quadsym.quaternion_numpy (the one numpy home) against the CasADi builders."""
+    import casadi as ca
+    from quadsym import quaternion_numpy as qn
+    a_, b_ = ca.SX.sym("a", 4), ca.SX.sym("b", 4)
+    mul = ca.Function("m", [a_, b_], [Q.multiply(a_, b_)])
+    rot = ca.Function("R", [a_], [Q.rotation_matrix(a_)])
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        a, b = rng.standard_normal(4), rng.standard_normal(4)
+        assert np.allclose(qn.multiply(a, b), np.array(mul(a, b)).ravel(), rtol=0, atol=1e-14)
+        q = b / np.linalg.norm(b)
+        assert abs(qn.tilt_cosine(q)[0] - float(rot(q)[2, 2])) < 1e-15
+        e = qn.quaternion_to_euler(q)[0]
+        back = np.array(e2q(e)).ravel()
+        assert np.allclose(back * np.sign(back[0]), q * np.sign(q[0]), atol=1e-12)

@@ -11,6 +11,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..params import plant_theta
+from ..quaternion_numpy import multiply, tilt_deg
 from . import loop
 
 #: Drawn quantities, in the order they are drawn from each run's generator (fixed, so
@@ -51,11 +52,6 @@ def _random_rotation(u3, max_angle):
     return np.concatenate([[math.cos(a / 2)], math.sin(a / 2) * axis])
 
 
-def _qmul(a, b):
-    a0, av, b0, bv = a[0], a[1:], b[0], b[1:]
-    return np.concatenate([[a0 * b0 - av @ bv], a0 * bv + b0 * av + np.cross(av, bv)])
-
-
 def sample_draws(spec, start=0, stop=None):
     """Draws ``start .. stop - 1`` of a campaign (default: all N): a dict of arrays
     (stop - start,) keyed by :func:`draw_names`."""
@@ -81,10 +77,9 @@ def sample_draws(spec, start=0, stop=None):
         q = np.array(sc.q0)
         if k("attitude") > 0:
             r = _random_rotation(u[6:9], math.radians(k("attitude")))
-            q = _qmul(r, q)
+            q = multiply(r, q)
             q = q / np.linalg.norm(q) * (1.0 if u[9] < 0.5 else -1.0)
-        r33 = q[0] ** 2 - q[1] ** 2 - q[2] ** 2 + q[3] ** 2
-        row += list(q) + [math.degrees(math.acos(min(1.0, max(-1.0, r33))))]
+        row += list(q) + [float(tilt_deg(q)[0])]
         row += list(np.array(sc.p0) + k("position") * s[10:13])
         row += list(np.array(sc.v0) + k("velocity") * s[13:16])
         row += list(np.array(sc.references[0][1]) + k("target") * s[16:19])
