@@ -1,25 +1,16 @@
 """``quadsym precision``: precision.json, log-log figures and precision.md (quadsym_analysis.precision)."""
-import json
 from pathlib import Path
 
 import numpy as np
 
+from quadsym.outputs import OutputSet
 from quadsym.params import CONTROLLERS, NO_DISTURBANCE, Params
+from quadsym.report import figure, md_table, save_figure, write_json, write_text
 
 from . import precision as pr
 
 QUANTITY_LABELS = {"pos_x": "|x - x_d| (m)", "pos_y": "|y - y_d| (m)", "pos_z": "|z - z_d| (m)",
                    "att": "|e_v|", "rate": "|Omega_e| (rad/s)"}
-
-
-def _clean(v):
-    if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    if isinstance(v, float) and not np.isfinite(v):
-        return None
-    return v
 
 
 def _g(v, digits=2):
@@ -47,11 +38,8 @@ def practitioner(factors):
 
 
 def _plot(out_dir, entry, pred):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     qs = list(pr.QUANTITIES)
-    fig, axes = plt.subplots(1, len(qs), figsize=(4 * len(qs), 3.4), layout="constrained")
+    fig, axes = figure(1, len(qs), figsize=(4 * len(qs), 3.4), layout="constrained")
     x = np.array(entry["values"], float)
     for ax, q in zip(axes, qs):
         for c, style in (("ft", "o-"), ("pd", "s--")):
@@ -67,8 +55,7 @@ def _plot(out_dir, entry, pred):
         ax.legend(fontsize=7)
     fig.suptitle(f"Ultimate bound against {entry['factor']}, disturbance {entry['disturbance']}")
     name = f"precision_{entry['factor']}_{entry['disturbance']}.png"
-    fig.savefig(Path(out_dir) / name, dpi=90)
-    plt.close(fig)
+    save_figure(fig, Path(out_dir) / name)
     return name
 
 
@@ -78,9 +65,8 @@ def markdown(res):
              "first reference segment of (53); each factor varied alone (others at their defaults: "
              f"{res['defaults']['rate_hz']:g} Hz, filter_wn {res['defaults']['filter_wn']:g} rad/s, "
              f"Omega_d {res['defaults']['omega_d']}).", "",
-             "## Fitted exponents p of bound ~ x^p (FT; r^2 in brackets) against homogeneity", "",
-             "| factor | disturbance | quantity | measured p | predicted p (loop alone) | predicted p (cascade) |",
-             "|---|---|---|---|---|---|"]
+             "## Fitted exponents p of bound ~ x^p (FT; r^2 in brackets) against homogeneity", ""]
+    rows = []
     for e in res["factors"]:
         if e["kind"] == "categorical":
             continue
@@ -88,18 +74,21 @@ def markdown(res):
         pc = e["predicted_exponent"].get("ft_cascade") or {}
         for q in pr.QUANTITIES:
             f = e["fit"]["ft"][q]
-            lines.append(f"| {e['factor']} | {e['disturbance']} | {q} | {_g(f['exponent'])} "
-                         f"({_g(f['r2'], 3)}) | {_g(pe.get(q))} | {_g(pc.get(q))} |")
-    lines += ["", "## Bounds", ""]
+            rows.append([e["factor"], e["disturbance"], q, f"{_g(f['exponent'])} ({_g(f['r2'], 3)})",
+                         _g(pe.get(q)), _g(pc.get(q))])
+    lines += [md_table(["factor", "disturbance", "quantity", "measured p",
+                        "predicted p (loop alone)", "predicted p (cascade)"], rows),
+              "", "## Bounds", ""]
     for e in res["factors"]:
-        lines += [f"### {e['factor']} ({e['unit']}), disturbance {e['disturbance']}", "",
-                  "| value | " + " | ".join(f"FT {q}" for q in pr.QUANTITIES) + " | " +
-                  " | ".join(f"PD {q}" for q in pr.QUANTITIES) + " | FT peak tilt (deg) | FT clipped |",
-                  "|---" * (2 * len(pr.QUANTITIES) + 3) + "|"]
+        header = (["value"] + [f"{c.upper()} {q}" for c in CONTROLLERS for q in pr.QUANTITIES]
+                  + ["FT peak tilt (deg)", "FT clipped"])
+        rows = []
         for i, v in enumerate(e["values"]):
             row = [str(v)] + [_g(e["bounds"][c][q][i]) for c in CONTROLLERS for q in pr.QUANTITIES]
             row += [_g(e["bounds"]["ft"]["peak_tilt_deg"][i], 3), str(e["bounds"]["ft"]["clipped_samples"][i])]
-            lines.append("| " + " | ".join(row) + " |")
+            rows.append(row)
+        lines += [f"### {e['factor']} ({e['unit']}), disturbance {e['disturbance']}", "",
+                  md_table(header, rows)]
         if e.get("figure"):
             lines += ["", f"![{e['factor']}]({e['figure']})"]
         lines.append("")
@@ -120,8 +109,11 @@ def markdown(res):
 
 def run_precision(out_dir, params=None, factors=tuple(pr.FACTORS), disturbances=(NO_DISTURBANCE, "accel"),
                   plots=True, progress=None):
-    """Measure, fit, and write precision.json, precision.md and the PNGs into ``out_dir``."""
+    """Measure, fit, and write precision.json, precision.md and the PNGs into ``out_dir``
+    (one output set, quadsym.outputs: whole or not at all; checked before any work)."""
     params = Params() if params is None else params
+    outset = OutputSet(out_dir, "precision", dict(factors=list(factors),
+                                                  disturbances=list(disturbances), plots=plots))
     res = dict(command="precision", duration_s=pr.DURATION_S, t_window_s=pr.T_WINDOW_S,
                defaults=dict(rate_hz=params.config.rate_hz, filter_wn=params.config.filter_wn,
                              omega_d=params.config.omega_d),
@@ -129,12 +121,11 @@ def run_precision(out_dir, params=None, factors=tuple(pr.FACTORS), disturbances=
                factors=pr.measure(params, factors, disturbances=disturbances, progress=progress),
                homogeneity=pr.predicted_exponents(params.gains))
     res["practitioner"] = practitioner(res["factors"])
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    if plots:
-        for e in res["factors"]:
-            if e["kind"] != "categorical":
-                e["figure"] = _plot(out, e, e["predicted_exponent"].get("ft"))
-    (out / "precision.json").write_text(json.dumps(_clean(res), indent=1))
-    (out / "precision.md").write_text(markdown(res))
+    with outset as o:
+        if plots:
+            for e in res["factors"]:
+                if e["kind"] != "categorical":
+                    e["figure"] = _plot(o.path, e, e["predicted_exponent"].get("ft"))
+        write_json(o.path / "precision.json", res)
+        write_text(o.path / "precision.md", markdown(res))
     return res

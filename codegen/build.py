@@ -10,15 +10,13 @@ from the same field list, and the harness reports ``sizeof``/``offsetof`` so the
 mirror is checked at load time.
 """
 import ctypes
-import os
-import shutil
-import subprocess
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from quadsym import layout
+from quadsym import layout, native
+from quadsym.native import CompileError
 from quadsym.params import CONTROLLER_THETA_NAMES
 
 from .export import Export, load_export
@@ -31,15 +29,16 @@ OPT_FLAGS = ("-O2", "-fno-semantic-interposition")
 HARNESS = Path(__file__).with_name("c") / "harness.c"
 
 
-class BuildError(RuntimeError):
-    pass
+class BuildError(CompileError):
+    """The export's build failed (a :class:`quadsym.native.CompileError`)."""
 
 
 def compiler():
-    cc = os.environ.get("CC", "cc")
-    if shutil.which(cc) is None:
-        raise BuildError(f"C compiler CC = {cc!r} not found")
-    return cc
+    """The C compiler of :mod:`quadsym.native` (``$CC``, default ``cc``)."""
+    try:
+        return native.compiler()
+    except CompileError as exc:
+        raise BuildError(str(exc)) from None
 
 
 def compile_flags(export, opt=OPT_FLAGS):
@@ -47,10 +46,11 @@ def compile_flags(export, opt=OPT_FLAGS):
 
 
 def _run(cmd):
-    res = subprocess.run([str(c) for c in cmd], capture_output=True, text=True)
-    if res.returncode != 0:
-        raise BuildError(f"{' '.join(map(str, cmd))} failed:\n{res.stderr[-4000:]}")
-    return res
+    """One compiler, linker or nm command through :func:`quadsym.native.run_compiler`."""
+    try:
+        return native.run_compiler(cmd)
+    except CompileError as exc:
+        raise BuildError(str(exc)) from None
 
 
 def harness_defines(prefix):
