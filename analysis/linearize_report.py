@@ -155,22 +155,40 @@ def _plot_pd(out, pd):
     save_figure(fig, out / "poles_pd.png")
     fig, axs = figure(2, 1, figsize=(8, 7), sharex=True)
     w = np.logspace(-2, 3, 500)
-    for L in pd["loops"]:
+    for k, L in enumerate(pd["loops"]):
         resp = control.frequency_response(L["tf"], w)
-        axs[0].loglog(w, np.ravel(resp.magnitude), label=L["channel"])
-        axs[1].semilogx(w, np.degrees(np.unwrap(np.ravel(resp.phase))), label=L["channel"])
+        color = f"C{k}"
+        wc, pm = L["gain_crossover_rad_s"], L["phase_margin_deg"]
+        phase = np.degrees(np.unwrap(np.ravel(resp.phase)))
+        if np.isfinite(wc) and np.isfinite(pm):     # the branch on which margin() read PM
+            at_wc = np.interp(np.log(wc), np.log(w), phase)
+            phase -= 360.0 * np.round((at_wc - (pm - 180.0)) / 360.0)
+        axs[0].loglog(w, np.ravel(resp.magnitude), color=color, label=L["channel"])
+        axs[1].semilogx(w, phase, color=color, label=L["channel"])
+        # the margins, marked where python-control's margin() found them
+        if np.isfinite(wc) and np.isfinite(pm):
+            axs[0].plot(wc, 1.0, "o", color=color, ms=5)
+            axs[1].vlines(wc, -180, pm - 180, color=color, lw=2)
+            axs[1].annotate(f"PM {pm:.0f} deg", (wc, pm - 180), textcoords="offset points",
+                            xytext=(4, 2 + 9 * k), fontsize=7, color=color)
+        wg, gm = L["phase_crossover_rad_s"], L["gain_margin"]
+        if np.isfinite(wg) and np.isfinite(gm):
+            axs[0].vlines(wg, 1.0 / gm, 1.0, color=color, lw=2, ls=":")
+            axs[0].annotate(f"GM {gm:.2g}", (wg, 1.0 / gm), textcoords="offset points",
+                            xytext=(4, -10 - 9 * k), fontsize=7, color=color)
     axs[0].axhline(1, color="k", lw=0.5)
     axs[1].axhline(-180, color="k", lw=0.5)
-    axs[0].set_ylabel("|L(jw)|")
+    axs[0].set_ylabel("|L(jw)| (dimensionless)")
     axs[1].set_ylabel("phase (deg)")
     axs[1].set_xlabel("w (rad/s)")
     axs[0].legend(fontsize=8)
-    axs[0].set_title("Loop transfer functions, broken at each generalised input")
+    axs[0].set_title("Loop transfer functions, broken at each generalised input "
+                     "(bars: gain and phase margins)")
     save_figure(fig, out / "bode_pd.png")
     fig, ax = figure(figsize=(8, 4.5))
-    for i, nm in enumerate("xyz"):
-        ax.plot(pd["t"], pd["y_nl"][:, i], label=f"{nm} nonlinear simulation")
-        ax.plot(pd["t"], pd["y_lin"][:, i], "--", label=f"{nm} linear model")
+    for i, nm in enumerate("xyz"):      # one colour per axis: solid nonlinear, dashed linear
+        ax.plot(pd["t"], pd["y_nl"][:, i], color=f"C{i}", lw=1.5, label=f"{nm} nonlinear simulation")
+        ax.plot(pd["t"], pd["y_lin"][:, i], "--", color=f"C{i}", lw=1.0, label=f"{nm} linear model")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("position (m)")
     ax.set_title(f"PD step of {fmt(pd['step']['step_m'])} m: max difference "
