@@ -163,19 +163,18 @@ def _plot_pd(out, pd):
         if np.isfinite(wc) and np.isfinite(pm):     # the branch on which margin() read PM
             at_wc = np.interp(np.log(wc), np.log(w), phase)
             phase -= 360.0 * np.round((at_wc - (pm - 180.0)) / 360.0)
-        axs[0].loglog(w, np.ravel(resp.magnitude), color=color, label=L["channel"])
-        axs[1].semilogx(w, phase, color=color, label=L["channel"])
+        gm_ = L["gain_margin"]
+        label = (f"{L['channel']}: PM {pm:.0f} deg" if np.isfinite(pm) else L["channel"]) + (
+            f", GM {gm_:.2g}" if np.isfinite(gm_) else ", GM inf")
+        axs[0].loglog(w, np.ravel(resp.magnitude), color=color, label=label)
+        axs[1].semilogx(w, phase, color=color, label=label)
         # the margins, marked where python-control's margin() found them
         if np.isfinite(wc) and np.isfinite(pm):
             axs[0].plot(wc, 1.0, "o", color=color, ms=5)
             axs[1].vlines(wc, -180, pm - 180, color=color, lw=2)
-            axs[1].annotate(f"PM {pm:.0f} deg", (wc, pm - 180), textcoords="offset points",
-                            xytext=(4, 2 + 9 * k), fontsize=7, color=color)
         wg, gm = L["phase_crossover_rad_s"], L["gain_margin"]
         if np.isfinite(wg) and np.isfinite(gm):
             axs[0].vlines(wg, 1.0 / gm, 1.0, color=color, lw=2, ls=":")
-            axs[0].annotate(f"GM {gm:.2g}", (wg, 1.0 / gm), textcoords="offset points",
-                            xytext=(4, -10 - 9 * k), fontsize=7, color=color)
     axs[0].axhline(1, color="k", lw=0.5)
     axs[1].axhline(-180, color="k", lw=0.5)
     axs[0].set_ylabel("|L(jw)| (dimensionless)")
