@@ -18,19 +18,10 @@ from . import lyapunov_checks as lc
 from quadsym.params import CONTROLLERS, Gains
 
 from .constants import proof_constants
+from .lyapunov import local_attitude_samples
 
 #: (check, on the hemisphere e_0 >= 0 only)
 CHECKS = (("eq37", False), ("dV2", False), ("eq48", False), ("eq51", True), ("eq52", True))
-
-
-def local_samples(n, rng, eps, omega_scale, r):
-    """|e_v| <= eps uniform in the ball, e_0 >= 0, Omega_e in [-1, 1]^3 omega_scale eps^r_2."""
-    r2, _ = al.exponents(r)
-    ev = rng.standard_normal((n, 3))
-    ev *= (eps * rng.uniform(0, 1, (n, 1)) ** (1 / 3)) / np.linalg.norm(ev, axis=1, keepdims=True)
-    e0 = np.sqrt(1 - np.sum(ev ** 2, 1))
-    We = rng.uniform(-1, 1, (n, 3)) * omega_scale * eps ** r2
-    return np.column_stack([e0, ev, We])
 
 
 def holds(beta_1, beta_2, r, samples=50_000, seed=0, omega_box=5.0, local_eps=1e-3, starts=6):
@@ -45,7 +36,7 @@ def holds(beta_1, beta_2, r, samples=50_000, seed=0, omega_box=5.0, local_eps=1e
     f = al.check_function(r)
     P = al.params_vector(beta_1, beta_2)
     Xs = lc.sample_attitude(int(samples), rng, omega_box)
-    Xl = local_samples(int(samples), rng, local_eps, omega_box, r)
+    Xl = local_attitude_samples(int(samples), rng, local_eps, omega_box, r)
     o_s, o_l = lc.evaluate(f, Xs, P), lc.evaluate(f, Xl, P)
     lb, ub = [-1.0] * 4 + [-omega_box] * 3, [1.0] * 4 + [omega_box] * 3
     worst, ok = {}, True
