@@ -85,6 +85,8 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
                 beta_2=g.beta_2, r=g.r)
         write_json(out.path / "lyapunov.json", result)
         names = _plots(out.path, data) if plots else []
+        if plots and "beta_2_scan" in result:
+            names.append(_plot_beta_2_scan(out.path, result["beta_2_scan"]))
         write_text(out.path / "lyapunov.md", markdown(result, names))
     return result
 
@@ -103,6 +105,28 @@ def _violation_panels(path, x, y, outcomes, k, xlabel, ylabel, where):
         ax.legend(loc="upper right", markerscale=5)
     save_figure(fig, path)
     return path.name
+
+
+def _plot_beta_2_scan(out, b):
+    """beta2_scan.png: the worst residual of each attitude inequality at every bisected beta_2
+    (symmetric log scale: > 0 is a violation), the bracket shaded, the proof's bound named."""
+    from . import lyapunov_checks as lc
+    steps = sorted(b["steps"], key=lambda st: st["beta_2"])
+    fig, ax = figure(figsize=(8, 4.5))
+    x = [st["beta_2"] for st in steps]
+    for name in steps[0]["worst"]:
+        y = [st["worst"][name]["value"] for st in steps]
+        ax.plot(x, y, "o-", ms=4, label=name)
+    ax.set_yscale("symlog", linthresh=1e-6)
+    ax.axhline(lc.TOLERANCE, color="k", lw=0.6)
+    ax.axvspan(*b["bracket"], color="0.85", label="final bracket [fails, holds]")
+    ax.set_xlabel("beta_2 of (32), 1/s (beta_1 = %g, r = %.4g)" % (b["beta_1"], b["r"]))
+    ax.set_ylabel("worst residual (> 0: violated)")
+    ax.set_title(f"Attitude inequalities hold from beta_2 = {b['beta_2_min_empirical']:.3g}; "
+                 f"the proof's (47) needs {b['beta_2_min_proof']:.4g}")
+    ax.legend(fontsize=8, loc="upper right")
+    save_figure(fig, out / "beta2_scan.png")
+    return "beta2_scan.png"
 
 
 def _plots(out, data):
