@@ -57,3 +57,14 @@ def test_cli_lyapunov_beta_2_scan_block(tmp_path):
     assert lo < hi == b["beta_2_min_empirical"] and b["beta_2_min_proof"] > 1000
     assert [f["beta_2"] for f in b["flight"]] == [5.0, hi]
     assert "smallest beta_2" in (tmp_path / "o" / "lyapunov.md").read_text()
+
+
+def test_beta_2_scan_figure_is_drawn_from_the_block(tmp_path):
+    from quadsym_analysis.lyapunov_report import _plot_beta_2_scan
+    steps = [dict(beta_2=b, holds=b >= 10, worst={"eq48": dict(value=100.0 / b - 9.0, source="s"),
+                                                 "eq52": dict(value=50.0 / b - 4.5, source="s")})
+             for b in (5.0, 9.0, 12.0, 20.0)]
+    block = dict(beta_1=6.0, r=-2 / 7, beta_2_min_empirical=12.0, bracket=[9.0, 12.0],
+                 beta_2_min_proof=3557.0, steps=steps)
+    name = _plot_beta_2_scan(tmp_path, block)
+    assert name == "beta2_scan.png" and (tmp_path / name).stat().st_size > 5000
