@@ -160,10 +160,12 @@ def _precision(args):
 
 def register_precision(sub):
     p = sub.add_parser("precision", help="where finite-time precision is lost: ultimate bound vs "
-                                          "rate, filter bandwidth, Omega_d mode")
+                                          "rate, filter bandwidth, Omega_d mode, motor lag, "
+                                          "delay, noise")
     p.add_argument("--out-dir", required=True, help="directory for precision.json, .md and PNGs "
                                                      "(required)")
     p.add_argument("--factors", default=None,
-                   help="comma-separated factors (default: all: rate_hz, filter_wn, omega_d)")
+                   help="comma-separated factors (default: all: rate_hz, filter_wn, omega_d, "
+                        "motor_lag, delay, noise_pos)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (default: plots on)")
     p.set_defaults(func=_precision)

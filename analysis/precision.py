@@ -36,6 +36,18 @@ FACTORS = {
     "omega_d": dict(unit="mode", values=OMEGA_D_MODES,
                     kind="categorical"),
 }
+#: Plant-side fault factors, flown through the campaign's fault loop (quadsym.campaign.loop):
+#: factor -> (draw column, campaign knob, values).  Only the position residuals are
+#: measured there (the campaign accumulates max |p_i - p_d,i| over the window).
+FAULT_FACTORS = {
+    "motor_lag": dict(unit="s", values=(0.001, 0.002, 0.005, 0.01, 0.02, 0.05),
+                      kind="parasitic", column="tau_m", knob="motor_lag"),
+    "delay": dict(unit="samples", values=(0.0, 1.0), kind="categorical", column="delay",
+                  knob="delay"),
+    "noise_pos": dict(unit="m", values=(1e-6, 1e-5, 1e-4, 1e-3), kind="noise",
+                      column="noise_pos", knob="noise_pos"),
+}
+FACTORS.update({k: {kk: v[kk] for kk in ("unit", "values", "kind")} for k, v in FAULT_FACTORS.items()})
 DURATION_S = 20.0
 T_WINDOW_S = 12.0
 
@@ -79,7 +91,8 @@ def ultimate_bound(tr, t_window=T_WINDOW_S):
 def fit_power_law(x, y, floor=1e-14):
     """``(p, r2)`` of ``y ~ x^p`` by least squares in log-log; points with y <= floor are
     left out (a PD loop decays below any floor; such a fit is None)."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
+    x = np.asarray(x, float)
+    y = np.array([np.nan if v is None else v for v in y], float)
     keep = np.isfinite(y) & (y > floor)
     if keep.sum() < 3:
         return None, None
@@ -121,12 +134,52 @@ def predicted_exponents(gains):
     for f, spec in FACTORS.items():
         if spec["kind"] == "categorical":
             continue
-        sign = -1.0   # tau = 1/rate, tau = 1/wn: exponent in the factor is -exponent in tau
+        if spec["kind"] == "noise":     # a measurement error eps of the position: |e| ~ eps
+            out[f] = dict(ft=dict(pos_x=1.0, pos_y=1.0, pos_z=1.0), ft_cascade=None, pd=None)
+            continue
+        # tau = 1/rate, tau = 1/wn: the exponent in the factor is minus that in tau; a
+        # motor lag is the time constant tau itself
+        sign = 1.0 if f == "motor_lag" else -1.0
         out[f] = dict(ft={q: sign * v for q, v in per_tau.items()},
                       ft_cascade=dict(pos_x=sign * cascade, pos_y=sign * cascade),
                       pd=None)
     return dict(exponents=out, weights=dict(position=[w_e, w_de], attitude=[1.0, r2]),
                 degrees=dict(position=kp, attitude=ka))
+
+
+def fault_bounds(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed=0):
+    """Position bounds against a plant-side fault factor, through the campaign's fault loop.
+
+    One campaign of N = len(values) constructed draws (everything nominal but the factor's
+    column), flown by every controller; returns ``{controller: {quantity: [...]}}`` with
+    the position residuals over the last ``DURATION_S - T_WINDOW_S`` s and None for the
+    attitude and rate (which that loop does not accumulate).
+    """
+    from quadsym.campaign.backends import LocalBackend
+    from quadsym.campaign.runner import run_campaign
+    from quadsym.campaign.sampling import sample_draws
+    from quadsym.campaign.spec import CampaignSpec, Criteria
+    spec_f = FAULT_FACTORS[factor]
+    values = np.array(spec_f["values"], float)
+    knob_max = float(values.max()) if spec_f["knob"] != "delay" else 1.0
+    spec = CampaignSpec(n=values.size, seed=seed, duration=DURATION_S, disturbance=disturbance,
+                        knobs={spec_f["knob"]: knob_max}, controllers=tuple(controllers),
+                        criteria=Criteria(window=DURATION_S - T_WINDOW_S))
+    nominal = CampaignSpec(n=1, seed=seed, duration=DURATION_S, disturbance=disturbance,
+                           knobs={spec_f["knob"]: knob_max})
+    base = {k: np.repeat(np.asarray(v, float), values.size)
+            for k, v in sample_draws(nominal).items()}
+    for k in ("tau_m", "delay", "noise_pos", "noise_vel", "noise_att", "noise_rate"):
+        base[k] = np.zeros(values.size)      # only the factor's own column is non-zero
+    base[spec_f["column"]] = values
+    res = run_campaign(spec, LocalBackend(1), progress=False, draws=base)
+    out = {}
+    for c, t in res.table.items():
+        out[c] = {q: ([float(v) for v in t[f"res_{q[-1]}"]] if q.startswith("pos") else
+                      [None] * values.size) for q in QUANTITIES}
+        out[c]["peak_tilt_deg"] = [float(v) for v in t["peak_tilt_deg"]]
+        out[c]["clipped_samples"] = [None] * values.size
+    return out
 
 
 def measure(params=None, factors=tuple(FACTORS), controllers=CONTROLLERS,
@@ -135,7 +188,8 @@ def measure(params=None, factors=tuple(FACTORS), controllers=CONTROLLERS,
     precision.json (see :mod:`quadsym_analysis.precision_report`)."""
     from quadsym.simulation import prebuild, simulate
     params = Params() if params is None else params
-    runs = [(f, v, c, d) for f in factors for v in FACTORS[f]["values"]
+    sim_factors = [f for f in factors if f not in FAULT_FACTORS]
+    runs = [(f, v, c, d) for f in sim_factors for v in FACTORS[f]["values"]
             for c in controllers for d in disturbances]
     kws = [_run_kwargs(params, *r) for r in runs]
     prebuild(kws)
@@ -150,6 +204,12 @@ def measure(params=None, factors=tuple(FACTORS), controllers=CONTROLLERS,
             c, {q: [] for q in (*QUANTITIES, "peak_tilt_deg", "clipped_samples")})
         for q in b:
             bounds[f][d][c][q].append(b[q])
+    for f in factors:
+        if f in FAULT_FACTORS:
+            for d in disturbances:
+                if progress:
+                    progress(f"precision {f} (campaign fault loop) disturbance={d}")
+                bounds.setdefault(f, {})[d] = fault_bounds(f, controllers, d)
     pred = predicted_exponents(params.gains)["exponents"]
     out = []
     for f in factors:
@@ -168,5 +228,7 @@ def measure(params=None, factors=tuple(FACTORS), controllers=CONTROLLERS,
                     "ft": pred[f]["ft"] if d == "none" else None,
                     "ft_cascade": pred[f]["ft_cascade"] if d == "none" else None,
                     "pd": None if d == "none" else {q: 0.0 for q in QUANTITIES}}
+                if spec["kind"] == "noise":   # noise enters PD linearly too
+                    entry["predicted_exponent"]["pd"] = dict(pos_x=1.0, pos_y=1.0, pos_z=1.0)
             out.append(entry)
     return out

@@ -85,7 +85,9 @@ def markdown(res):
         rows = []
         for i, v in enumerate(e["values"]):
             row = [str(v)] + [_g(e["bounds"][c][q][i]) for c in CONTROLLERS for q in pr.QUANTITIES]
-            row += [_g(e["bounds"]["ft"]["peak_tilt_deg"][i], 3), str(e["bounds"]["ft"]["clipped_samples"][i])]
+            clipped = e["bounds"]["ft"]["clipped_samples"][i]
+            row += [_g(e["bounds"]["ft"]["peak_tilt_deg"][i], 3),
+                    "n/a" if clipped is None else str(clipped)]
             rows.append(row)
         lines += [f"### {e['factor']} ({e['unit']}), disturbance {e['disturbance']}", "",
                   md_table(header, rows)]
@@ -102,6 +104,13 @@ def markdown(res):
                              f"{f} = {a['smallest_value_ft_beats_pd_x']:g} ({_g(a['ft_x_residual_m'])} m "
                              f"vs {_g(a['pd_x_residual_m'])} m), at a peak tilt of "
                              f"{_g(a['ft_peak_tilt_deg'], 3)} deg and {a['ft_clipped_samples']} clipped rotor-samples.")
+    lines += ["", "Reading the fits: a prediction holds only where its factor dominates. The command "
+              "filter's time constant (1/15 s at the default bandwidth) is far longer than the "
+              "sampling period, the motor lags (up to 20 ms) and the delay tried, so FT's residual "
+              "sits on the filter's floor (about 5e-5 m) until a factor exceeds it: the fits "
+              "against those factors are flat with a low r^2, which is the finding, not a "
+              "failure of homogeneity. Motor lag, delay and noise are flown through the "
+              "campaign's fault loop, which records the position residuals only.", ""]
     lines += ["", "Derivation of the predictions: " + " ".join(
         pr.predicted_exponents.__doc__.split("\n\n")[1].split())]
     return "\n".join(lines) + "\n"

@@ -79,3 +79,15 @@ def test_cli_precision_writes_the_documented_keys(tmp_path):
                           str(tmp_path), "--factors", "wind"], capture_output=True, text=True,
                          env={**__import__("os").environ, "PYTHONPATH": str(root)})
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_fault_factors_through_the_campaign_loop():
+    """PD's position residual grows linearly with position noise (exponent 1, as for any
+    linear loop); FT's stays at the command filter's residual for motor lags up to 10 ms."""
+    pd = pr.fault_bounds("noise_pos", controllers=("pd",))["pd"]["pos_x"]
+    p, r2 = pr.fit_power_law(pr.FAULT_FACTORS["noise_pos"]["values"], pd)
+    assert abs(p - 1.0) < 0.15 and r2 > 0.99
+    ft = pr.fault_bounds("motor_lag", controllers=("ft",))["ft"]["pos_x"]
+    lags = pr.FAULT_FACTORS["motor_lag"]["values"]
+    small = [b for lag, b in zip(lags, ft) if lag <= 0.01]
+    assert max(small) / min(small) < 1.1 and 1e-5 < min(small) < 1e-4
