@@ -29,12 +29,11 @@ import numpy as np
 
 from quadsym import layout
 from quadsym import quaternion as quat
-from quadsym.params import CONTROLLER_THETA_NAMES, FILTER_WN_H_MAX, NO_DISTURBANCE, OMEGA_D_MODES, ParameterError, Params, controller_theta, plant_theta
+from quadsym.params import FILTER_MODE, FILTER_WN_H_MAX, NO_DISTURBANCE, ParameterError, Params, controller_theta, plant_theta
 from quadsym.simulation import closed_loop_step
 
 PLANT_STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "q1", "q2", "q3", "wx", "wy", "wz")
 MEMORY_STATE_NAMES = ("mq1", "mq2", "mq3", "mw1", "mw2", "mw3")
-FILTER_MODE = OMEGA_D_MODES[0]   # "filter": the mode with the command filter
 #: The Omega_d modes whose memory feeds back into the next sample.
 MODES_WITH_MEMORY = ("filter", "backward")
 #: Default rate scan (Hz) of :func:`rate_scan`.
@@ -304,7 +303,3 @@ def discrete_report(params=None, controller="pd", omega_d=None, rate_hz=None,
         loops=[{k: v for k, v in lp.items() if k not in ("ss", "frd")} for lp in loops])
     return block, dict(closed_loop=loop.state_space(), plant=cont, plant_zoh=disc, loops=loops,
                        loop=loop)
-
-
-__all__ = ["SampledLoop", "plant_at_hover", "loop_margins", "rate_scan", "discrete_report",
-           "damping", "MODES_WITH_MEMORY", "CONTROLLER_THETA_NAMES"]

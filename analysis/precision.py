@@ -20,10 +20,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from quadsym.params import CONTROLLERS, NO_DISTURBANCE, OMEGA_D_MODES, Params
-
-#: The Omega_d mode that has the command filter whose bandwidth is scanned.
-FILTER_MODE = OMEGA_D_MODES[0]
+from quadsym.params import CONTROLLERS, FILTER_MODE, NO_DISTURBANCE, OMEGA_D_MODES, Params
 
 #: Measured quantities, in order, with units.
 QUANTITIES = {"pos_x": "m", "pos_y": "m", "pos_z": "m", "att": "1", "rate": "rad/s"}

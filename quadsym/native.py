@@ -377,8 +377,8 @@ class NativeFunction:
     """Call a compiled CasADi Function through ctypes with numpy buffers (no copies).
 
     ``NativeFunction(f, flags)`` keys the cache on ``f``'s generated C;
-    :meth:`from_key` keys it on a description of the build and makes the Function only
-    on a miss.  The standard CasADi C API (``name(arg, res, iw, w, mem)``) is called with
+    ``NativeFunction(None, _build=build(stem, key, **NativeFunction.job(...)))`` on a
+    description of the build, making the Function only on a miss (the simulator's horizons).  The standard CasADi C API (``name(arg, res, iw, w, mem)``) is called with
     preallocated work vectors, one set per calling thread (so threads may share the
     object).  Inputs and outputs are dense; a (rows x cols) CasADi matrix is column-major,
     i.e. a numpy array of shape (cols, rows) in C order, which :meth:`__call__` takes and
@@ -401,11 +401,6 @@ class NativeFunction:
         self._local = threading.local()
         self._in_shapes = [tuple(s) for s in sig["shapes_in"]]
         self._out_shapes = [tuple(s) for s in sig["shapes_out"]]
-
-    @classmethod
-    def from_key(cls, stem, key, make, flags=DEFAULT_FLAGS):
-        """The compiled ``make()`` for the build described by ``key``; ``make`` runs on a miss."""
-        return cls(None, flags, _build=build(stem, key, **cls.job(stem, key, make, flags)))
 
     @staticmethod
     def job(stem, key, make, flags=DEFAULT_FLAGS):

@@ -32,6 +32,8 @@ CONTROLLERS = ("ft", "pd")
 DEFAULT_CONTROLLER = CONTROLLERS[0]
 #: How Omega_d and its derivative are obtained (quadsym.omega_d).
 OMEGA_D_MODES = ("filter", "backward", "exact", "plant", "zero")
+#: The mode with the attitude command filter (the one filter_wn and filter_zeta act in).
+FILTER_MODE = OMEGA_D_MODES[0]
 #: Quaternion errors fed to (32) (quadsym.attitude_law): (29) as printed, or sign-invariant.
 ATTITUDE_LAWS = ("paper", "hybrid")
 #: Section 4.2's d(t): absent, as a torque (N m), or as an angular acceleration (rad/s^2).

@@ -32,10 +32,7 @@ from . import band_study, layout
 from .band_study import HEADLINE, PAPER_TABLE1
 from .metrics import convergence_times
 from .outputs import OutputSet
-from .params import CONTROLLERS, NO_DISTURBANCE, OMEGA_D_MODES, ParameterError, Params
-
-#: The Omega_d mode with the command filter whose bandwidth is scanned.
-FILTER_MODE = OMEGA_D_MODES[0]
+from .params import CONTROLLERS, FILTER_MODE, NO_DISTURBANCE, OMEGA_D_MODES, ParameterError, Params
 from .report import figure, fmt, md_table, save_figure, write_json, write_text
 from .simulation import prebuild, simulate
 
@@ -230,7 +227,6 @@ def _table1(summ, mode0, band, rate_hz):
 def _band_study(out, runs, mode0):
     res = band_study.study({(c, m): tr for (c, case, m), tr in runs.items() if case == "none"})
     band_study.plot(res, mode0, out / "band_study.png")
-    hl = res["absolute"]["times"][mode0]
     rows = []
     for kind, bands, label in (("absolute", res["absolute"]["bands_m"], lambda b: f"{fmt(b)} m"),
                                ("relative", res["relative"]["bands"], lambda b: f"{fmt(100 * b)} %")):
@@ -239,7 +235,6 @@ def _band_study(out, runs, mode0):
             rows.append([label(b), _ts(t["ft"][k]), _ts(t["pd"][k]),
                          "yes" if all(np.isfinite(f) and f < p for f, p in zip(t["ft"][k], t["pd"][k]))
                          else "no"])
-    del hl
     md = ["## Table 1 against the settling definition", "",
           f"Settling times (s, x, y, z) of the first segment for absolute and relative bands, "
           f"Omega_d mode `{mode0}` (every mode: band_study.json). The paper's: FT "

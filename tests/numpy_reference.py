@@ -53,13 +53,18 @@ def mixer_matrix(b, kappa, d):  # eq. (10)
 
 
 class Reference:
-    """Controller (16), (26), (29), (32) + mixer (10) and the plant (3), (7), RK4 with ZOH."""
+    """Controller (16), (26), (29), (32) + mixer (10) and the plant (3), (7), RK4 with ZOH.
+
+    ``rotors="ideal"``: the rotor speeds are sign(w^2) sqrt(|w^2|) of the unclipped inverse
+    of (10) and the rotors make M (w|w|) (Vehicle.rotor_limits = "ideal").
+    """
 
     def __init__(self, m=0.468, g=9.81, J=np.diag([0.0049, 0.0049, 0.0088]), b=2.9e-5,
                  kappa=1.1e-6, d=0.225, K_p=(4.2, 4.5, 4.5), K_d=(3.8, 3.8, 3.8),
                  alpha_1=0.75, alpha_2=6 / 7, beta_1=6.0, beta_2=5.0, r=-2 / 7, psi_d=0.0,
                  omega_min=0.0, omega_max=400.0, h=1e-3, omega_d="filter", wn=20.0, zeta=1.0,
-                 dist_torque=(0, 0, 0), dist_accel=(0, 0, 0), dist_freq=(1.5, 2.0, 2.0)):
+                 dist_torque=(0, 0, 0), dist_accel=(0, 0, 0), dist_freq=(1.5, 2.0, 2.0),
+                 rotors="clipped"):
         self.__dict__.update(locals())
         self.J = np.asarray(J, float)
         self.Ji = np.linalg.inv(self.J)
@@ -116,12 +121,14 @@ class Reference:
         tau = -self.beta_2 * J @ sig(xi, self.r3) + np.cross(Om, J @ Om) \
             - J @ (skew(Oe) @ C @ Wd - C @ dWd)
         w_sq = np.linalg.solve(self.M, np.concatenate([[T_d], tau]))  # (10)
+        if self.rotors == "ideal":                                     # signed, not clipped
+            return np.sign(w_sq) * np.sqrt(np.abs(w_sq))
         w_sq = np.clip(w_sq, self.omega_min ** 2, self.omega_max ** 2)
         return np.sqrt(w_sq)
 
     def rhs(self, x, w, t):
         v, q, Om = x[3:6], x[6:10], x[10:13]
-        Tt = self.M @ (w ** 2)
+        Tt = self.M @ (w * np.abs(w) if self.rotors == "ideal" else w ** 2)
         phi, theta, psi = euler_from_q(q / np.linalg.norm(q))
         T, m, g = Tt[0], self.m, self.g
         acc = np.array([  # eq. (3)

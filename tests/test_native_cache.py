@@ -44,9 +44,10 @@ def reference(tmp_path_factory):
     return (d / "ref.csv").read_text()
 
 
-@pytest.mark.skipif(not TMPFS.is_dir(), reason="needs /dev/shm (a RAM filesystem)")
 def test_concurrent_cold_runs_with_tmpdir_on_another_filesystem(tmp_path, reference):
     """Six `quadsym simulate` at once on an empty cache, TMPDIR on tmpfs, cache on disk."""
+    if not TMPFS.is_dir():
+        pytest.fail("needs /dev/shm (a RAM filesystem) for TMPDIR on another filesystem")
     cache = tmp_path / "cache"
     tmpdir = Path(os.environ.get("QUADSYM_TEST_TMPFS", TMPFS)) / f"qs-{os.getpid()}-{tmp_path.name}"
     tmpdir.mkdir()

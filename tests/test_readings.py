@@ -2,7 +2,6 @@
 independent oracles: the numpy reference's closed loop, a numpy inverse of (10), and
 Omega_d differences computed by hand from the controller's own q_d."""
 import json
-import math
 import os
 import subprocess
 import sys
@@ -11,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from numpy_reference import Emat, Reference, euler_from_q, mixer_matrix, q_from_euler, qmul, sat, sig, skew
+from numpy_reference import Reference, mixer_matrix, qmul
 from quadsym import Params, Scenario, Vehicle
 from quadsym.controller import Controller
 from quadsym.layout import aux_index
@@ -20,56 +19,6 @@ from quadsym.readings import first_samples, with_readings
 from quadsym.simulation import horizon_key, simulate
 
 V0 = Vehicle()
-
-
-class IdealReference(Reference):
-    """The numpy oracle with ideal actuators (filter mode): the rotor speeds are
-    sign(w^2) sqrt(|w^2|) of the unclipped inverse of (10), the rotors make M (w|w|).
-    ``control`` is the oracle's own with the clip replaced; ``rhs`` its own with w^2
-    replaced by w|w|."""
-
-    def control(self, x, ref):
-        assert self.omega_d == "filter"
-        p, v, q, Om = x[0:3], x[3:6], x[6:10] / np.linalg.norm(x[6:10]), x[10:13]
-        mu = self.K_p * sat(ref - p, self.alpha_1) + self.K_d * sat(-v, self.alpha_2)  # (16)
-        m, g, ps = self.m, self.g, self.psi_d
-        T_d = m * math.sqrt(mu[0] ** 2 + mu[1] ** 2 + (g - mu[2]) ** 2)  # (26)
-        phi_d = math.asin(max(-1, min(1, -m * (mu[0] * math.sin(ps) - mu[1] * math.cos(ps)) / T_d)))
-        theta_d = math.atan(-(mu[0] * math.cos(ps) + mu[1] * math.sin(ps)) / (g - mu[2]))
-        qd = q_from_euler(phi_d, theta_d, ps)
-        h = self.h
-        if self.qf is None:
-            self.qf, self.wf = qd.copy(), np.zeros(3)
-        dq = qmul(self.qf * np.array([1, -1, -1, -1]), qd)
-        dw = self.wn ** 2 * 2 * np.sign(dq[0] if dq[0] != 0 else 1) * dq[1:] \
-            - 2 * self.zeta * self.wn * self.wf
-        q_trk, Wd, dWd = self.qf, self.wf, dw
-        w_next = self.wf + h * dw
-        qn = self.qf + 0.5 * h * Emat(self.qf) @ w_next
-        self.qf, self.wf = qn / np.linalg.norm(qn), w_next
-        qt0, qtv = q_trk[0], q_trk[1:]
-        e0 = qt0 * q[0] + qtv @ q[1:]  # (29)
-        ev = qt0 * q[1:] - skew(qtv) @ q[1:] - q[0] * qtv
-        C = (1 - 2 * ev @ ev) * np.eye(3) + 2 * np.outer(ev, ev) - 2 * e0 * skew(ev)
-        Oe = Om - C @ Wd
-        xi = sig(Oe, 1 / self.r2) + self.beta_1 ** (1 / self.r2) * ev  # (32)
-        J = self.J
-        tau = -self.beta_2 * J @ sig(xi, self.r3) + np.cross(Om, J @ Om) \
-            - J @ (skew(Oe) @ C @ Wd - C @ dWd)
-        w_sq = np.linalg.solve(self.M, np.concatenate([[T_d], tau]))  # (10), not clipped
-        return np.sign(w_sq) * np.sqrt(np.abs(w_sq))
-
-    def rhs(self, x, w, t):
-        v, q, Om = x[3:6], x[6:10], x[10:13]
-        Tt = self.M @ (w * np.abs(w))
-        phi, theta, psi = euler_from_q(q / np.linalg.norm(q))
-        T, m, g = Tt[0], self.m, self.g
-        acc = np.array([  # eq. (3)
-            -T / m * (math.cos(phi) * math.sin(theta) * math.cos(psi) + math.sin(phi) * math.sin(psi)),
-            -T / m * (math.cos(phi) * math.sin(theta) * math.sin(psi) - math.sin(phi) * math.cos(psi)),
-            -T / m * math.cos(phi) * math.cos(theta) + g])
-        dOm = self.Ji @ (-np.cross(Om, self.J @ Om) + Tt[1:])  # eq. (7), no disturbance
-        return np.concatenate([v, acc, 0.5 * Emat(q) @ Om, dOm])
 
 
 def test_rotor_limits_and_backward_start_are_validated_fields():
@@ -154,7 +103,7 @@ def test_ideal_closed_loop_matches_the_numpy_oracle_through_rotor_reversals():
     reference with signed rotor speeds and thrust b w|w|."""
     sc = Scenario()
     n = 20500
-    xs, ws = IdealReference(omega_d="filter", wn=15.0).simulate(
+    xs, ws = Reference(omega_d="filter", wn=15.0, rotors="ideal").simulate(
         sc.initial_state(), lambda t: sc.reference_at(t)[0], n)
     tr = simulate(duration=n * ControllerConfig().h, params=with_readings(None, "ideal"))
     assert ws.min() < -300 and tr.w.min() < -300       # rotors reversed, far past zero
