@@ -149,10 +149,18 @@ class Reference:
             t = k * h
             w = self.control(x, ref_fn(t))
             xs[k], ws[k] = x, w
-            k1 = self.rhs(x, w, t)
-            k2 = self.rhs(x + h / 2 * k1, w, t + h / 2)
-            k3 = self.rhs(x + h / 2 * k2, w, t + h / 2)
-            k4 = self.rhs(x + h * k3, w, t + h)
-            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            x[6:10] /= np.linalg.norm(x[6:10])
+            x = self.period(x, w, t, h)
         return xs, ws
+
+    def period(self, x, w, t, h, substeps=1):
+        """One ZOH period of the plant: RK4 in ``substeps`` steps, then |q| = 1."""
+        dt, xk = h / substeps, np.array(x, float)
+        for i in range(substeps):
+            tk = t + i * dt
+            k1 = self.rhs(xk, w, tk)
+            k2 = self.rhs(xk + dt / 2 * k1, w, tk + dt / 2)
+            k3 = self.rhs(xk + dt / 2 * k2, w, tk + dt / 2)
+            k4 = self.rhs(xk + dt * k3, w, tk + dt)
+            xk = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        xk[6:10] /= np.linalg.norm(xk[6:10])
+        return xk

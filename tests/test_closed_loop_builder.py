@@ -38,15 +38,7 @@ def test_zoh_period_is_classical_rk4_of_the_plant_in_numpy(substeps):
     thp = plant_theta(P.vehicle, sc)
     x, w, t, h = _state(), np.array([300.0, 320.0, 310.0, 290.0]), 0.37, 2e-3
     got = np.array(plant_step_function("rk4", substeps, None, True)(x, w, t, h, thp)).ravel()
-    dt, xk = h / substeps, x.copy()
-    for i in range(substeps):
-        tk = t + i * dt
-        k1 = ref.rhs(xk, w, tk)
-        k2 = ref.rhs(xk + dt / 2 * k1, w, tk + dt / 2)
-        k3 = ref.rhs(xk + dt / 2 * k2, w, tk + dt / 2)
-        k4 = ref.rhs(xk + dt * k3, w, tk + dt)
-        xk = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    xk[6:10] /= np.linalg.norm(xk[6:10])
+    xk = ref.period(x, w, t, h, substeps)
     # the oracle's rotation is built from q / |q| (Euler angles), the plant's from q as
     # integrated: RK4's inner stages leave |q| = 1 by O((|Omega| dt)^2), 2e-12 in v here
     np.testing.assert_allclose(got, xk, rtol=0, atol=1e-11)
