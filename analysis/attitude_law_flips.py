@@ -32,8 +32,8 @@ from quadsym import layout
 from quadsym.native import compile_function
 from quadsym.controller import controller_function
 from quadsym.integrators import plant_step_function
-from quadsym.params import (ATTITUDE_LAWS, CONTROLLERS, CONTROLLER_THETA_NAMES, ControllerConfig, Params,
-                            controller_theta, plant_theta)
+from quadsym.params import ATTITUDE_LAWS, CONTROLLERS, ControllerConfig, Params
+from quadsym.theta import CONTROLLER_THETA_NAMES, controller_theta, plant_theta
 
 PATTERNS = ("none", "alternate", "resets", "random", "canonical")
 #: Sign toggles of the "resets" pattern per flight.

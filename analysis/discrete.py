@@ -29,7 +29,8 @@ import numpy as np
 
 from quadsym import layout
 from quadsym import quaternion as quat
-from quadsym.params import FILTER_MODE, FILTER_WN_H_MAX, NO_DISTURBANCE, ParameterError, Params, controller_theta, plant_theta
+from quadsym.params import FILTER_MODE, FILTER_WN_H_MAX, NO_DISTURBANCE, ParameterError, Params
+from quadsym.theta import controller_theta, plant_theta
 from quadsym.simulation import closed_loop_step
 
 PLANT_STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "q1", "q2", "q3", "wx", "wy", "wz")

@@ -24,8 +24,8 @@ import numpy as np
 from quadsym import layout
 from quadsym.controller import controller_function
 from quadsym.model import mixer, mixer_inverse, plant_rhs
-from quadsym.params import (NO_DISTURBANCE, PLANT_THETA_NAMES, ControllerConfig, Gains, Params, Scenario, Theta,
-                            controller_theta, plant_theta)
+from quadsym.params import NO_DISTURBANCE, ControllerConfig, Gains, Params, Scenario
+from quadsym.theta import PLANT_THETA_NAMES, Theta, controller_theta, plant_theta
 
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "q1", "q2", "q3", "wx", "wy", "wz")
 INPUT_NAMES = layout.ROTOR_NAMES

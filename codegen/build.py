@@ -17,7 +17,7 @@ import numpy as np
 
 from quadsym import layout, native
 from quadsym.native import CompileError
-from quadsym.params import CONTROLLER_THETA_NAMES
+from quadsym.theta import CONTROLLER_THETA_NAMES
 
 from .export import Export, load_export
 

@@ -115,7 +115,7 @@ def emulator_available():
 
 def _vectors_header(export, n, seed, tol):
     """C arrays of n inputs and the Python reference's rotor speeds (memory carried)."""
-    from quadsym.params import CONTROLLER_THETA_NAMES
+    from quadsym.theta import CONTROLLER_THETA_NAMES
     from .vectors import random_inputs, reference_run, representable
     prec = export.options.precision
     X, R = random_inputs(n, seed=seed)

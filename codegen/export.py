@@ -39,9 +39,9 @@ import quadsym
 from quadsym import layout
 from quadsym.controller import (DEFAULT_BAND, QUATERNION_NORM_TOLERANCE, controller_function,
                                 controller_split)
-from quadsym.params import (ATTITUDE_LAWS, CONTROLLER_THETA_NAMES, CONTROLLERS, DEFAULT_CONTROLLER,
-                            FILTER_WN_H_MAX, OMEGA_D_MODES, ControllerConfig, Params, Vehicle,
-                            controller_theta)
+from quadsym.params import (ATTITUDE_LAWS, CONTROLLERS, DEFAULT_CONTROLLER, FILTER_WN_H_MAX,
+                            OMEGA_D_MODES, ControllerConfig, Params, Vehicle)
+from quadsym.theta import CONTROLLER_THETA_NAMES, controller_theta
 
 from . import postprocess
 

@@ -18,7 +18,8 @@ from quadsym import layout
 from quadsym.native import NativeFunction
 from quadsym.integrators import plant_step_function
 from quadsym.outputs import atomic_file, check_file_destination
-from quadsym.params import DEFAULT_CONTROLLER, NO_DISTURBANCE, Params, plant_theta
+from quadsym.params import DEFAULT_CONTROLLER, NO_DISTURBANCE, Params
+from quadsym.theta import plant_theta
 from quadsym.simulation import COMPILE_FLAGS, simulate
 
 from .build import CController

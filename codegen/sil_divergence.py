@@ -33,7 +33,8 @@ import quadsym
 from quadsym import layout
 from quadsym.attitude_control import angular_velocity_error
 from quadsym.model import mixer_matrix
-from quadsym.params import CONTROLLER_THETA_NAMES, CONTROLLERS, DEFAULT_CONTROLLER, Params
+from quadsym.params import CONTROLLERS, DEFAULT_CONTROLLER, Params
+from quadsym.theta import CONTROLLER_THETA_NAMES
 from quadsym.powers import sig
 
 from .vectors import reference_run

@@ -28,7 +28,8 @@ import numpy as np
 
 from quadsym import layout
 from quadsym.controller import Controller
-from quadsym.params import CONTROLLER_THETA_NAMES, Params
+from quadsym.params import Params
+from quadsym.theta import CONTROLLER_THETA_NAMES
 
 #: Stated tolerances of the C export against the Python reference, on rotor speeds:
 #: |w_C^2 - w_py^2| <= TOL omega_max^2 (the error in each rotor's thrust as a fraction of

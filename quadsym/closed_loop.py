@@ -25,7 +25,7 @@ The plant-side fault terms are options, all off by default (the paper's loop):
   ``a_half = exp(-h/(2 tau_m))``, ``a = exp(-h/tau_m)`` and ``w_motor`` the motor
   speeds at t_k; without it the input is held (zero-order hold);
 * loss of rotor effectiveness, the true vehicle and the disturbance are plant parameters
-  (``theta_p``, :data:`quadsym.params.PLANT_THETA_NAMES`).
+  (``theta_p``, :data:`quadsym.theta.PLANT_THETA_NAMES`).
 """
 from collections import namedtuple
 
@@ -33,7 +33,7 @@ import casadi as ca
 
 from . import layout
 from .integrators import plant_step_function, rk4_period
-from .params import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, Theta
+from .theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, Theta
 from .quaternion import E
 
 #: What :func:`closed_loop_period` returns (expressions): the state the controller saw,

@@ -7,7 +7,7 @@ attitude torque (32) -> rotor speeds from (10), clipped (or, with ideal actuator
 
 The function ``quadsym_ctrl_step(x[13], ref[3], mem[12], theta[25]) -> (w[4], mem[12],
 aux[30])`` is what the simulator, the C export and the analysis all call; orders are in
-:mod:`quadsym.layout` and :data:`quadsym.params.CONTROLLER_THETA_NAMES`.  It is built in
+:mod:`quadsym.layout` and :data:`quadsym.theta.CONTROLLER_THETA_NAMES`.  It is built in
 two halves (:func:`controller_split`): the parameter-only terms ``phi = params_fn(theta)``
 and the per-sample rest ``step_fn(x, ref, mem, phi)``, which the C export and the
 simulator evaluate separately (once per parameter change / every sample).
@@ -23,8 +23,9 @@ from .attitude_control import attitude_control
 from .attitude_law import attitude_error
 from .desired_attitude import desired_quaternion
 from .model import mixer, mixer_inverse, position_dynamics, quaternion_kinematics
-from .params import (CONTROLLER_THETA_NAMES, DEFAULT_CONTROLLER, OMEGA_D_MODES, ROTOR_LIMITS,
-                     ControllerConfig, ParameterError, Params, Theta, Vehicle, controller_theta)
+from .params import (DEFAULT_CONTROLLER, OMEGA_D_MODES, ROTOR_LIMITS, ControllerConfig,
+                     ParameterError, Params, Vehicle)
+from .theta import CONTROLLER_THETA_NAMES, Theta, controller_theta
 from .position_control import position_control
 from .powers import sig_floored
 from .quaternion import normalize

@@ -14,7 +14,8 @@ import casadi as ca
 
 from . import layout
 from .model import plant_rhs
-from .params import PLANT_THETA_NAMES, ParameterError, Theta
+from .params import ParameterError
+from .theta import PLANT_THETA_NAMES, Theta
 
 INTEGRATORS = ("rk4", "cvodes")
 
@@ -38,7 +39,7 @@ def rk4_period(x, u, t, h, th, substeps=1, disturbance=True, reversible=False):
     time t + frac h (``frac`` a Python float in [0, 1]: the input as a function of time,
     e.g. :func:`zero_order_hold` or the exact first-order motor response of
     :func:`quadsym.closed_loop.motor_lag_input`); ``h`` the period (s); ``th`` a
-    :class:`quadsym.params.Theta` over PLANT_THETA_NAMES; ``substeps`` RK4 steps of h /
+    :class:`quadsym.theta.Theta` over PLANT_THETA_NAMES; ``substeps`` RK4 steps of h /
     substeps, their stages at fractions (i + j/2) / substeps, j = 0, 1, 2.  Returns the
     renormalised state at t + h.  ``reversible``: signed rotor speeds, thrust ``b w |w|`` (ideal
     actuators, :func:`quadsym.model.plant_rhs`).

@@ -73,7 +73,7 @@ def disturbance(t, amplitude, frequency):
 def plant_rhs(x, w, t, th, with_disturbance=True, reversible=False):
     """dx/dt of the plant (3), (7) driven by rotor speeds ``w`` (rad/s) at time ``t`` (s).
 
-    ``th`` is a :class:`quadsym.params.Theta` over PLANT_THETA_NAMES.  A rotor turning at
+    ``th`` is a :class:`quadsym.theta.Theta` over PLANT_THETA_NAMES.  A rotor turning at
     w makes the lift b w^2 and the drag torque kappa w^2 of (10); with ``reversible=True``
     (ideal actuators, ``Vehicle.rotor_limits == "ideal"``) w is signed and they are
     ``b w abs(w)`` and ``kappa w abs(w)``: a reversed rotor pushes the other way.  Each

@@ -19,8 +19,9 @@ from .controller import (DEFAULT_BACKWARD_START, DEFAULT_ROTOR_LIMITS, controlle
                          hoist_parameters)
 from .closed_loop import closed_loop_period
 from .integrators import INTEGRATORS
-from .params import (CONTROLLER_THETA_NAMES, CONTROLLERS, PLANT_THETA_NAMES, DEFAULT_CONTROLLER, DISTURBANCE_MODES,
-                     OMEGA_D_MODES, ControllerConfig, ParameterError, Params, Vehicle, controller_theta, plant_theta)
+from .params import (CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES, OMEGA_D_MODES,
+                     ControllerConfig, ParameterError, Params, Vehicle)
+from .theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, controller_theta, plant_theta
 from .validation import show, to_float
 from .quaternion_numpy import quaternion_to_euler as _euler_np
 
@@ -42,8 +43,8 @@ MAPACCUM_BASE = 40
 #: The modules whose code shapes the compiled closed loop (their source is part of the
 #: cache key: an edit of any of them rebuilds; an edit elsewhere, e.g. a report, does not).
 #: tests/test_native_cache.py checks that building the loop loads no other quadsym module.
-BUILDER_MODULES = ("quadsym.layout", "quadsym.params", "quadsym.validation", "quadsym.powers",
-                   "quadsym.quaternion", "quadsym.model", "quadsym.position_control",
+BUILDER_MODULES = ("quadsym.layout", "quadsym.params", "quadsym.theta", "quadsym.validation",
+                   "quadsym.powers", "quadsym.quaternion", "quadsym.model", "quadsym.position_control",
                    "quadsym.desired_attitude", "quadsym.attitude_control", "quadsym.attitude_law",
                    "quadsym.omega_d", "quadsym.controller", "quadsym.integrators",
                    "quadsym.closed_loop", "quadsym.simulation", "quadsym.native",

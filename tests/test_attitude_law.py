@@ -199,7 +199,7 @@ def test_hybrid_flights_are_bitwise_identical_under_every_pattern(controller):
     n = int(af.DURATION * af.RATE_HZ)
     F = af.flip_horizon(controller, "hybrid", n)
     p = Params(config=ControllerConfig(attitude_law="hybrid"))
-    from quadsym.params import controller_theta, plant_theta
+    from quadsym.theta import controller_theta, plant_theta
     thc = controller_theta(p.vehicle, p.gains_for(controller), p.config)
     thp = plant_theta(p.vehicle, p.scenario)
     t = np.arange(n)[None, :] / af.RATE_HZ

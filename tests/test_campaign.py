@@ -17,7 +17,8 @@ from quadsym import layout
 from quadsym.cli import main
 from quadsym.controller import controller_function
 from quadsym.model import plant_rhs
-from quadsym.params import PLANT_THETA_NAMES, Params, Theta, Vehicle, controller_theta
+from quadsym.params import Params, Vehicle
+from quadsym.theta import PLANT_THETA_NAMES, Theta, controller_theta
 from quadsym.simulation import simulate
 
 BAND = C.Criteria().band

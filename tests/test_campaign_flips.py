@@ -15,7 +15,7 @@ from quadsym import layout
 from quadsym.campaign import loop as F
 from quadsym.campaign import sampling
 from quadsym.controller import Controller
-from quadsym.params import controller_theta
+from quadsym.theta import controller_theta
 from quadsym.simulation import simulate
 
 

@@ -15,8 +15,9 @@ from quadsym.closed_loop import (closed_loop_period, motor_lag_input, noisy_meas
                                  signed_measurement)
 from quadsym.controller import controller_function
 from quadsym.integrators import plant_step_function, rk4_period, zero_order_hold
-from quadsym.params import (CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, Params, Theta,
-                            controller_theta, plant_theta)
+from quadsym.params import Params
+from quadsym.theta import (CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, Theta, controller_theta,
+                           plant_theta)
 
 ROOT = Path(__file__).resolve().parent.parent
 P = Params()

@@ -12,7 +12,7 @@ import pytest
 from quadsym import ControllerConfig, Params, layout
 from quadsym.native import compile_function
 from quadsym.controller import controller_function
-from quadsym.params import controller_theta
+from quadsym.theta import controller_theta
 
 STRICT = ("-O2", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter")
 ZQ = slice(layout.MEM_NAMES.index("zq0"), layout.MEM_NAMES.index("zq3") + 1)

@@ -14,7 +14,8 @@ import pytest
 import quadsym
 from quadsym import layout
 from quadsym.controller import QUATERNION_NORM_TOLERANCE
-from quadsym.params import CONTROLLER_THETA_NAMES, Params
+from quadsym.params import Params
+from quadsym.theta import CONTROLLER_THETA_NAMES
 
 from quadsym_codegen import build
 from quadsym_codegen.build import CController, defined_symbols, undefined_symbols

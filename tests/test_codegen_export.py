@@ -9,7 +9,7 @@ import pytest
 
 import quadsym
 from quadsym.cli import main as quadsym_main
-from quadsym.params import CONTROLLER_THETA_NAMES
+from quadsym.theta import CONTROLLER_THETA_NAMES
 
 from quadsym_codegen import postprocess
 from quadsym_codegen.export import PARAM_DOC, ExportError, export_c, load_export

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from quadsym import layout
-from quadsym.params import CONTROLLER_THETA_NAMES
+from quadsym.theta import CONTROLLER_THETA_NAMES
 
 from quadsym_codegen import build
 from quadsym_codegen.build import CController

@@ -5,7 +5,8 @@ import pytest
 from numpy_reference import Reference
 from quadsym import Controller, Params, layout
 from quadsym.controller import controller_function
-from quadsym.params import CONTROLLER_THETA_NAMES, OMEGA_D_MODES, Gains
+from quadsym.params import OMEGA_D_MODES, Gains
+from quadsym.theta import CONTROLLER_THETA_NAMES
 from quadsym.simulation import simulate
 
 

@@ -9,7 +9,8 @@ from hypothesis import given, settings, strategies as st
 from quadsym.authority import torque_authority
 from quadsym.desired_attitude import desired_thrust_attitude
 from quadsym.model import mixer, mixer_inverse, mixer_matrix, plant_rhs, position_dynamics_euler
-from quadsym.params import PLANT_THETA_NAMES, Scenario, Theta, Vehicle, plant_theta
+from quadsym.params import Scenario, Vehicle
+from quadsym.theta import PLANT_THETA_NAMES, Theta, plant_theta
 
 b, kappa, d = 2.9e-5, 1.1e-6, 0.225
 

@@ -166,7 +166,7 @@ def test_alpha_2_has_one_rule_in_gains():
 
 
 def test_theta_builders_reject_what_is_not_their_dataclass():
-    from quadsym.params import controller_theta, plant_theta
+    from quadsym.theta import controller_theta, plant_theta
     with pytest.raises(ParameterError, match=r"^controller_theta.gains = None must be a quadsym.Gains$"):
         controller_theta(Vehicle(), None, ControllerConfig())
     with pytest.raises(ParameterError, match=r"^plant_theta.scenario = 'section 4' must be a quadsym.Scenario$"):

@@ -28,7 +28,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from hypothesis.extra import numpy as npst
 
 from quadsym import ControllerConfig, Gains, ParameterError, Params, Scenario, Vehicle
-from quadsym.params import controller_theta, plant_theta
+from quadsym.theta import controller_theta, plant_theta
 
 PARTS = {Vehicle: "vehicle", Gains: "gains", ControllerConfig: "config", Scenario: "scenario"}
 FIELDS = [(cls, f.name) for cls in PARTS for f in dataclasses.fields(cls)]

@@ -46,7 +46,8 @@ from .. import layout
 from ..native import NativeFunction
 from ..closed_loop import closed_loop_period
 from ..controller import controller_function
-from ..params import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, ControllerConfig, Theta
+from ..params import ControllerConfig
+from ..theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, Theta
 from ..simulation import COMPILE_FLAGS
 
 ROTOR_STATE_NAMES = ("wm1", "wm2", "wm3", "wm4")       # motor speeds (lag state), rad/s

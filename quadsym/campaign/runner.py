@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import controller_theta
+from ..theta import controller_theta
 from . import kernel as campaign_kernel
 from . import loop
 from .outcomes import classify

@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..params import plant_theta
+from ..theta import plant_theta
 from ..quaternion_numpy import multiply, tilt_deg
 from . import loop
 
@@ -99,7 +99,7 @@ def sample_draws(spec, start=0, stop=None):
 def run_vectors(spec, draws):
     """Per-run inputs of the campaign loop for ``draws`` (arrays of any length n):
     (acc0 (n, NACC), run (n, NRUN)).  The controller's theta_c is nominal
-    (:func:`quadsym.params.controller_theta`); t_flip is 0 (unused) without a ``t_flip`` draw."""
+    (:func:`quadsym.theta.controller_theta`); t_flip is 0 (unused) without a ``t_flip`` draw."""
     p = spec.params()
     v, sc = p.vehicle, p.scenario
     n = len(draws[DRAW_NAMES[0]])
