@@ -5,7 +5,7 @@ memory (the command filter's q_f, w_f in the default ``"filter"`` mode; the prev
 and Omega_d in ``"backward"``), the rotor speeds held over the period (ZOH) and the plant
 integrated by RK4.  One period is the map
 
-    (x_k, mem_k) -> (x_{k+1}, mem_{k+1})      (:func:`quadsym.simulation.closed_loop_step`)
+    (x_k, mem_k) -> (x_{k+1}, mem_{k+1})      (:func:`quadsym.horizon.closed_loop_step`)
 
 whose Jacobian at hover (CasADi AD of the very expression the simulator compiles) is the
 discrete-time closed loop ``s_{k+1} = A_d s_k``, dt = h = 1/rate_hz.
@@ -31,7 +31,7 @@ from quadsym import layout
 from quadsym import quaternion as quat
 from quadsym.params import FILTER_MODE, FILTER_WN_H_MAX, NO_DISTURBANCE, ParameterError, Params
 from quadsym.theta import controller_theta, plant_theta
-from quadsym.simulation import closed_loop_step
+from quadsym.horizon import closed_loop_step
 
 PLANT_STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "q1", "q2", "q3", "wx", "wy", "wz")
 MEMORY_STATE_NAMES = ("mq1", "mq2", "mq3", "mw1", "mw2", "mw3")

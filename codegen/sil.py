@@ -20,7 +20,8 @@ from quadsym.integrators import plant_step_function
 from quadsym.outputs import atomic_file, check_file_destination
 from quadsym.params import DEFAULT_CONTROLLER, NO_DISTURBANCE, Params
 from quadsym.theta import plant_theta
-from quadsym.simulation import COMPILE_FLAGS, simulate
+from quadsym.horizon import COMPILE_FLAGS
+from quadsym.simulation import simulate
 
 from .build import CController
 from .export import export_c

@@ -4,7 +4,7 @@ At t_k = k h the controller of section 3 (:func:`quadsym.controller.controller_f
 sees the measured state and commands rotor speeds; the plant (3), (7)-(10) is then
 integrated over [t_k, t_k + h] by the one RK4 period (:func:`quadsym.integrators.
 rk4_period`, the quaternion renormalised once at its end).  This is the loop of the
-simulator (:func:`quadsym.simulation.closed_loop_step`), of the Monte Carlo campaign
+simulator (:func:`quadsym.horizon.closed_loop_step`), of the Monte Carlo campaign
 (:func:`quadsym.campaign.loop.campaign_step`, which adds its metrics on top) and of the
 SIL (its plant period is :func:`quadsym.integrators.plant_step_function`, the plant
 period used here).

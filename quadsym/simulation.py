@@ -1,54 +1,30 @@
 """Sampled-data closed loop of section 4: controller at a fixed rate, ZOH, CasADi plant.
 
-The whole horizon is one CasADi call: the closed-loop step (controller then one plant
-period) is ``mapaccum``-ed over N samples and, by default, compiled to native code once
-(cached).  Time k h: the controller sees x_k, commands w_k, held for [k h, (k+1) h).
+:func:`simulate` validates a run against its :class:`quadsym.Params`, flies the whole
+horizon in one call (:func:`quadsym.horizon.horizon_function`: by default compiled
+native code, built once and cached) and returns a :class:`Trajectory`.  Time k h: the
+controller sees x_k, commands w_k, held for [k h, (k+1) h).
 """
 import math
-import threading
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
 
-import casadi as ca
 import numpy as np
 
 from . import layout
 from . import native
-from .native import NativeFunction
-from .controller import (DEFAULT_BACKWARD_START, DEFAULT_ROTOR_LIMITS, controller_function,
-                         hoist_parameters)
-from .closed_loop import closed_loop_period
+from .horizon import horizon_function
 from .integrators import INTEGRATORS
 from .params import (CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES, OMEGA_D_MODES,
-                     ControllerConfig, ParameterError, Params, Vehicle)
-from .theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, controller_theta, plant_theta
+                     ParameterError, Params, Vehicle)
+from .theta import controller_theta, plant_theta
 from .validation import show, to_float
 from .quaternion_numpy import quaternion_to_euler as _euler_np
 
 CSV_COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "q0", "q1", "q2", "q3", "wx", "wy", "wz",
                "phi", "theta", "psi", "T", "tau1", "tau2", "tau3", "w1", "w2", "w3", "w4",
                "xd", "yd", "zd")
-
-
-COMPILE_FLAGS = ("-O3", "-fno-math-errno", "-fno-semantic-interposition")
 #: Largest run simulate() accepts (states, commands and diagnostics take ~900 bytes a sample).
 MAX_SAMPLES = 5_000_000
-#: Unrolled iterations per level of the mapaccum tower.  CasADi's default (10) gives
-#: five levels for 40,000 samples, and every level copies its block of results once
-#: more; 40 gives three levels and was measured ~20% faster (tests/benchmarks/
-#: bench_simulate.py; 200, 400 and 2000 no faster, and slower to compile).
-MAPACCUM_BASE = 40
-
-
-#: The modules whose code shapes the compiled closed loop (their source is part of the
-#: cache key: an edit of any of them rebuilds; an edit elsewhere, e.g. a report, does not).
-#: tests/test_native_cache.py checks that building the loop loads no other quadsym module.
-BUILDER_MODULES = ("quadsym.layout", "quadsym.params", "quadsym.theta", "quadsym.validation",
-                   "quadsym.powers", "quadsym.quaternion", "quadsym.model", "quadsym.position_control",
-                   "quadsym.desired_attitude", "quadsym.attitude_control", "quadsym.attitude_law",
-                   "quadsym.omega_d", "quadsym.controller", "quadsym.integrators",
-                   "quadsym.closed_loop", "quadsym.simulation", "quadsym.native",
-                   "quadsym.quaternion_numpy")
 
 
 class SimulationError(RuntimeError):
@@ -106,122 +82,6 @@ class Trajectory:
         """Write :data:`CSV_COLUMNS` (SI units, rad) with a header row."""
         np.savetxt(path, self.table(), delimiter=",", header=",".join(CSV_COLUMNS),
                    comments="", fmt="%.10g")
-
-
-@lru_cache(maxsize=None)
-def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
-                     with_disturbance=True, attitude_law=ControllerConfig.attitude_law, hysteresis_band=None,
-                     rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START):
-    """``(cl_step, cl_params)``: one closed-loop period split at the parameters.
-
-    ``cl_params(theta_c, theta_p) -> phi`` holds every parameter-only subexpression of the
-    controller and the plant period (:func:`quadsym.controller.hoist_parameters`);
-    ``cl_step(x, mem, t, ref, phi) -> (x_next, mem_next, y)``, y = [w; aux], the rest,
-    so a run evaluates cos(psi_d/2), beta_1^(1/r_2), J^-1 ... once, not every sample.
-    (With CVODES the plant is an MX integrator: phi is then just [theta_c; theta_p].)
-    ``attitude_law``, ``hysteresis_band``, ``rotor_limits``, ``backward_start``: see
-    :func:`quadsym.controller.controller_function`.
-    """
-    ctrl = controller_function(exponents, omega_d_mode, exact_floor, attitude_law=attitude_law,
-                               rotor_limits=rotor_limits, backward_start=backward_start,
-                               **({} if hysteresis_band is None else {"hysteresis_band": hysteresis_band}))
-    Sym = ca.SX if integrator == "rk4" else ca.MX
-    x = Sym.sym("x", layout.NX)
-    mem = Sym.sym("mem", layout.NMEM)
-    t = Sym.sym("t")
-    ref = Sym.sym("ref", layout.NREF)
-    nc, npl = len(CONTROLLER_THETA_NAMES), len(PLANT_THETA_NAMES)
-    thc, thp = Sym.sym("theta_c", nc), Sym.sym("theta_p", npl)
-    if Sym is ca.MX:   # the integrator is a black box: phi = [theta_c; theta_p]
-        phi = Sym.sym("phi", nc + npl)
-        phi_expr, thc_in, thp_in = ca.vertcat(thc, thp), phi[:nc], phi[nc:]
-    else:
-        thc_in, thp_in = thc, thp
-    cl = closed_loop_period(ctrl, x, ref, mem, thc_in, thp_in, t, integrator, substeps, h_cvodes,
-                            with_disturbance, reversible=rotor_limits == "ideal")
-    outs = [cl.x_next, cl.mem_next, ca.vertcat(cl.w_cmd, cl.aux)]
-    if Sym is ca.SX:
-        # common subexpressions across the four RK4 stages and the controller, then the
-        # parameter-only ones out of the sample loop
-        phi, phi_expr, outs = hoist_parameters(outs, ca.vertcat(thc, thp))
-    cl_params = ca.Function("cl_params", [thc, thp], [phi_expr], ["theta_c", "theta_p"], ["phi"])
-    cl_step = ca.Function("cl_step", [x, mem, t, ref, phi], outs,
-                          ["x", "mem", "t", "ref", "phi"], ["x_next", "mem_next", "y"])
-    return cl_step, cl_params
-
-
-def horizon_key(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
-                with_disturbance=True, attitude_law=ControllerConfig.attitude_law, hysteresis_band=None,
-                rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START):
-    """What determines the generated code of a compiled horizon (the cache key of its build)."""
-    return dict(kind="closed_loop_horizon", n=int(n), exponents=list(exponents),
-                omega_d=omega_d_mode, exact_floor=float(exact_floor), integrator=integrator,
-                substeps=int(substeps), with_disturbance=bool(with_disturbance),
-                attitude_law=attitude_law,
-                hysteresis_band=None if hysteresis_band is None else float(hysteresis_band),
-                rotor_limits=rotor_limits, backward_start=backward_start,
-                mapaccum_base=MAPACCUM_BASE, builders=native.source_version(*BUILDER_MODULES))
-
-
-def horizon_job(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
-                with_disturbance=True, attitude_law=ControllerConfig.attitude_law, hysteresis_band=None,
-                rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START):
-    """The :func:`quadsym.native.build` job of a compiled horizon; the mapaccum graph and its
-    C are made only if the build is not cached."""
-    key = horizon_key(n, exponents, omega_d_mode, exact_floor, integrator, substeps,
-                      with_disturbance, attitude_law, hysteresis_band, rotor_limits, backward_start)
-
-    def make():
-        step, _ = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
-                                   None, with_disturbance, attitude_law, hysteresis_band,
-                                   rotor_limits, backward_start)
-        return step.mapaccum("closed_loop", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
-    return dict(stem="closed_loop", key=key,
-                **NativeFunction.job("closed_loop", key, make, flags=COMPILE_FLAGS))
-
-
-@lru_cache(maxsize=16)   # each entry holds a loaded library and n-sized parameter tiles
-def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
-                     h_cvodes=None, compiled=True, with_disturbance=True, attitude_law=ControllerConfig.attitude_law,
-                     hysteresis_band=None, rotor_limits=DEFAULT_ROTOR_LIMITS,
-                     backward_start=DEFAULT_BACKWARD_START):
-    """The closed loop over ``n`` samples as one CasADi Function (mapaccum).
-
-    Returns ``run(x0, mem0, t (n,), ref (n, 3), theta_c, theta_p, X) -> Y`` that writes
-    X (n, 13) = x_1 .. x_n into the given array and returns Y (n, 4 + NAUX); the memory
-    history is not kept.  The parameter-only part ``phi`` is evaluated once per run.
-    Compiled: the generated C of the mapaccum is called through ctypes on numpy buffers
-    (:class:`quadsym.native.NativeFunction`), built only if the cache (keyed on
-    :func:`horizon_key`) does not hold it; otherwise CasADi's virtual machine evaluates
-    the same Function.
-    """
-    step, params = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
-                                    h_cvodes, with_disturbance, attitude_law, hysteresis_band,
-                                    rotor_limits, backward_start)
-    if compiled and integrator == "rk4":
-        job = horizon_job(n, exponents, omega_d_mode, exact_floor, integrator, substeps,
-                          with_disturbance, attitude_law, hysteresis_band, rotor_limits,
-                          backward_start)
-        native_fn = NativeFunction(None, _build=native.build(**job))
-        tiled = threading.local()   # phi repeated n times (mapaccum maps it)
-
-        def run(x0, mem0, t, ref, thc, thp, X):
-            th = np.concatenate([thc, thp])
-            if not (hasattr(tiled, "th") and np.array_equal(tiled.th, th)):
-                phi = np.array(params(thc, thp)).reshape(-1)
-                if not hasattr(tiled, "phi"):   # allocated once: refilling beats page faults
-                    tiled.phi = np.empty((n, phi.size))
-                    tiled.mem = np.empty((n, layout.NMEM))   # memory history, discarded
-                tiled.phi[:], tiled.th = phi, th
-            return native_fn(x0, mem0, t, ref, tiled.phi, out=[X, tiled.mem, None])[2]
-    else:
-        F = step.mapaccum("closed_loop", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
-
-        def run(x0, mem0, t, ref, thc, thp, X):
-            Xc, _, Y = F(x0, mem0, t[None, :], ref.T, params(thc, thp))
-            X[:] = np.array(Xc).T
-            return np.array(Y).T
-    return run
 
 
 def _check_positive(name, value):
@@ -313,8 +173,8 @@ def prebuild(runs, workers=None):
         (n, exponents, mode, floor, integrator, substeps, _, compiled, dist, law, band, rotors,
          start) = _plan(**dict(defaults, **kw))["horizon"]
         if compiled and integrator == "rk4":
-            spec = ("quadsym.simulation:horizon_job",
-                    dict(n=n, exponents=tuple(exponents), omega_d_mode=mode, exact_floor=floor,
+            spec = ("quadsym.horizon:horizon_job",
+                    dict(exponents=tuple(exponents), omega_d_mode=mode, exact_floor=floor,
                          integrator=integrator, substeps=substeps, with_disturbance=dist,
                          attitude_law=law, hysteresis_band=band, rotor_limits=rotors,
                          backward_start=start))

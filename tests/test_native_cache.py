@@ -32,7 +32,7 @@ def _run(cmd, env, prefix=()):
 
 
 def _entries(cache):
-    return sorted(p for p in Path(cache).iterdir() if p.name.startswith("closed_loop_"))
+    return sorted(p for p in Path(cache).iterdir() if p.name.startswith("horizon_"))
 
 
 @pytest.fixture(scope="module")
@@ -174,12 +174,12 @@ def test_the_cache_key_covers_every_module_that_builds_the_loop():
     """Building the closed loop loads only quadsym modules listed in BUILDER_MODULES (whose
     source is in the cache key), so an edit that changes the generated code rebuilds."""
     code = ("import sys\n"
-            "from quadsym.simulation import BUILDER_MODULES, closed_loop_step, horizon_job\n"
+            "from quadsym.horizon import BUILDER_MODULES, closed_loop_step, horizon_job\n"
             "from quadsym.params import Params\n"
             "g = Params().gains\n"
             "for law in ('paper', 'hybrid'):\n"
             "    closed_loop_step(g.exponents(), 'filter', 1e-4, 'rk4', 1, None, True, law, 0.1)\n"
-            "horizon_job(10, g.exponents(), 'filter', 1e-4)\n"
+            "horizon_job(g.exponents(), 'filter', 1e-4)['source']()\n"
             "extra = sorted(m for m in sys.modules if m.startswith('quadsym') and m != 'quadsym'\n"
             "               and m not in BUILDER_MODULES)\n"
             "print(extra)\n")

@@ -16,7 +16,8 @@ from quadsym.controller import Controller
 from quadsym.layout import aux_index
 from quadsym.params import ControllerConfig, ParameterError
 from quadsym.readings import first_samples, with_readings
-from quadsym.simulation import horizon_key, simulate
+from quadsym.horizon import horizon_key
+from quadsym.simulation import simulate
 
 V0 = Vehicle()
 
@@ -32,10 +33,10 @@ def test_rotor_limits_and_backward_start_are_validated_fields():
 
 
 def test_both_options_reach_the_compiled_horizons_cache_key():
-    base = horizon_key(100, (1.0, 1.0, 1.0, 1.0), "backward", 1e-4)
+    base = horizon_key((1.0, 1.0, 1.0, 1.0), "backward", 1e-4)
     assert base["rotor_limits"] == "clipped" and base["backward_start"] == "hold"
-    assert horizon_key(100, (1.0, 1.0, 1.0, 1.0), "backward", 1e-4, rotor_limits="ideal") != base
-    assert horizon_key(100, (1.0, 1.0, 1.0, 1.0), "backward", 1e-4,
+    assert horizon_key((1.0, 1.0, 1.0, 1.0), "backward", 1e-4, rotor_limits="ideal") != base
+    assert horizon_key((1.0, 1.0, 1.0, 1.0), "backward", 1e-4,
                        backward_start="zero_prev") != base
 
 

@@ -48,7 +48,7 @@ from ..closed_loop import closed_loop_period
 from ..controller import controller_function
 from ..params import ControllerConfig
 from ..theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, Theta
-from ..simulation import COMPILE_FLAGS
+from ..horizon import COMPILE_FLAGS
 
 ROTOR_STATE_NAMES = ("wm1", "wm2", "wm3", "wm4")       # motor speeds (lag state), rad/s
 DELAY_NAMES = ("wp1", "wp2", "wp3", "wp4")             # delay buffer: previous command, rad/s

@@ -21,7 +21,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from numpy_reference import Reference  # noqa: E402
 from quadsym import Params, layout  # noqa: E402
 from quadsym.theta import controller_theta, plant_theta  # noqa: E402
-from quadsym.simulation import horizon_function, simulate  # noqa: E402
+from quadsym.horizon import horizon_function  # noqa: E402
+from quadsym.simulation import simulate  # noqa: E402
 
 
 def timeit(fn, repeat):
