@@ -227,3 +227,93 @@ def save_figure(fig, path, dpi=DPI):
     fig.savefig(path, dpi=dpi)
     fig.clear()
     return path
+
+
+class BackgroundFigures:
+    """Draw figures in a forked child process while the caller goes on with other work.
+
+    ``BackgroundFigures(tasks)`` starts one child (``os.fork``: it shares the caller's
+    trajectories without copying them) that calls every task (a callable that draws and
+    saves its figures) in order; :meth:`wait` returns once it has ended, and raises
+    :class:`RuntimeError` with the child's traceback if a task failed.  Where fork is
+    missing or the machine has one CPU, the tasks run at :meth:`wait` instead.  Use it as
+    a context manager: leaving the block early (an error, Ctrl-C) ends the child, so no
+    process outlives the command and no figure is half-written after it.  The child
+    ignores nothing and prints nothing: on SIGINT it ends at once (the default action),
+    and the caller's interrupt handling does the rest.
+    """
+
+    def __init__(self, tasks):
+        import os
+        self._tasks, self._pid, self._read = list(tasks), None, None
+        if not (self._tasks and hasattr(os, "fork") and (os.cpu_count() or 1) > 1):
+            return
+        import signal
+        import sys
+        sys.stdout.flush()
+        sys.stderr.flush()
+        r, w = os.pipe()
+        pid = os.fork()
+        if pid == 0:                                      # the child: draw, report, exit
+            code = 1
+            try:
+                os.close(r)
+                signal.signal(signal.SIGINT, signal.SIG_DFL)
+                signal.set_wakeup_fd(-1)
+                for task in self._tasks:
+                    task()
+                code = 0
+            except BaseException:                         # noqa: BLE001 - sent to the parent
+                import traceback
+                try:
+                    os.write(w, traceback.format_exc().encode()[-8000:])
+                except OSError:
+                    pass
+            finally:
+                os._exit(code)
+        os.close(w)
+        self._pid, self._read = pid, r
+
+    def wait(self):
+        """Block until every figure is drawn (here, if there is no child)."""
+        import os
+        if self._pid is None:
+            tasks, self._tasks = self._tasks, []
+            for task in tasks:
+                task()
+            return
+        chunks = []
+        while True:
+            data = os.read(self._read, 65536)
+            if not data:
+                break
+            chunks.append(data)
+        os.close(self._read)
+        _, status = os.waitpid(self._pid, 0)
+        self._pid = self._read = None
+        if status != 0:
+            detail = b"".join(chunks).decode(errors="replace").strip() or f"wait status {status}"
+            raise RuntimeError(f"drawing figures in the background failed:\n{detail}")
+
+    def close(self):
+        """End the child if it is still drawing (after an error or an interrupt)."""
+        import os
+        import signal
+        if self._pid is not None:
+            try:
+                os.kill(self._pid, signal.SIGKILL)
+                os.waitpid(self._pid, 0)
+            except (ProcessLookupError, ChildProcessError):
+                pass
+            os.close(self._read)
+            self._pid = self._read = None
+        self._tasks = []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.wait()
+        self.close()
+        return False

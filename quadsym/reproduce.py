@@ -25,6 +25,7 @@ JSON and figures are written by quadsym.report (non-finite JSON numbers are null
 import sys
 import time
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 
@@ -33,7 +34,7 @@ from .band_study import HEADLINE, PAPER_TABLE1
 from .metrics import convergence_times
 from .outputs import OutputSet
 from .params import CONTROLLERS, FILTER_MODE, NO_DISTURBANCE, OMEGA_D_MODES, ParameterError, Params
-from .report import figure, fmt, md_table, save_figure, write_json, write_text
+from .report import BackgroundFigures, figure, fmt, md_table, save_figure, write_json, write_text
 from .simulation import prebuild, simulate
 
 #: Section 4.2 disturbance cases flown, in report order (no disturbance first).
@@ -106,6 +107,14 @@ def _attitude_until_lost(tr):
     return e
 
 
+#: The figures of one disturbance case: Figs 3, 4 and 5 of the paper.
+CASE_FIGURES = ("fig3_position", "fig4_attitude", "fig5_torque")
+
+
+def _case_figure_names(case):
+    return [f"{stem}_{case}.png" for stem in CASE_FIGURES]
+
+
 def _plot_case(out, trs, case):
     """Figs 3-5 for one disturbance case: position (m) with the reference, attitude (deg)
     with the desired attitude of (26), and the torque the clipped rotors produce (N m)."""
@@ -113,11 +122,11 @@ def _plot_case(out, trs, case):
               "pd": dict(color="C0", ls="--", label="PD (Remark 3)")}
     title = {"none": "no disturbance", "accel": "disturbance as angular acceleration",
              "torque": "disturbance as printed (torque, N m)"}[case]
-    specs = [("fig3_position", "position (m, NED: z down)", lambda tr: tr.p,
+    specs = [(CASE_FIGURES[0], "position (m, NED: z down)", lambda tr: tr.p,
               ("x (m)", "y (m)", "z (m)")),
-             ("fig4_attitude", "attitude (deg), dotted: desired (26)", _attitude_until_lost,
+             (CASE_FIGURES[1], "attitude (deg), dotted: desired (26)", _attitude_until_lost,
               ("roll phi (deg)", "pitch theta (deg)", "yaw psi (deg)")),
-             ("fig5_torque", "torque produced by the clipped rotors (N m)", lambda tr: tr.tau,
+             (CASE_FIGURES[2], "torque produced by the clipped rotors (N m)", lambda tr: tr.tau,
               ("tau1 (N m)", "tau2 (N m)", "tau3 (N m)"))]
     names = []
     for stem, ylabel, get, labels in specs:
@@ -422,8 +431,43 @@ def _run(out, band, duration, rate_hz, params, animation=False, readings=False):
         _progress(f"[{i}/{len(jobs)}] simulate controller={c} disturbance={case} omega_d={mode}")
         runs[(c, case, mode)] = simulate(controller=c, disturbance=case, duration=duration,
                                          rate_hz=rate_hz, omega_d=mode, params=params)
-    summ = {f"{c}/{case}/{mode}": run_summary(tr, band) for (c, case, mode), tr in runs.items()}
+    # Figs 3-5 and the convergence plot are drawn on the other core while the summaries,
+    # the tables, the band study and the filter scan are made here.
+    _progress("drawing Figs 3-5 in the background")
+    tasks = [partial(_plot_case, out, {c: runs[(c, case, mode0)] for c in CONTROLLERS}, case)
+             for case in CASES]
+    tasks.append(partial(_plot_log, out, {c: runs[(c, "none", mode0)] for c in CONTROLLERS}))
+    with BackgroundFigures(tasks):
+        summary, tables_md = _tables(out, runs, mode0, band, duration, rate_hz, params,
+                                     animation, readings)
+        _progress("plotting: tables written, waiting for Figs 3-5")
+    summary["elapsed_s"] = time.perf_counter() - t0
 
+    write_json(out / "summary.json", summary, indent=2)
+    conventions = (
+        "Conventions: inertial frame NED (x north, y east, z down: z = -3 m is 3 m up); "
+        "quaternion scalar first, body to inertial, Hamilton product; Euler angles Z-Y-X "
+        "(roll phi, pitch theta, yaw psi); SI units (m, s, rad/s, N, N m), angles in the "
+        "tables in degrees. Omega_d mode of the main runs: "
+        f"`{mode0}`; controller rate {fmt(rate_hz)} Hz; settling (headline): within "
+        f"{fmt(HEADLINE['band'])} m for the rest of the segment; 'not settled': never within it.")
+    fig_md = ["## Figures", ""]
+    for case in CASES:
+        fig_md += [f"![{n}]({n})" for n in _case_figure_names(case)]
+    fig_md += ["![convergence_log.png](convergence_log.png)"]
+    if animation:
+        fig_md += ["", "![flight.gif: FT and PD side by side](flight.gif)"]
+    write_text(out / "report.md", "# quadsym reproduce: section 4\n\n" + conventions + "\n\n" + "\n".join(
+        md.rstrip("\n") + "\n" for md in tables_md if md)
+        + "\n" + "\n".join(fig_md) + "\n")
+    return summary, tables_md[0]
+
+
+def _tables(out, runs, mode0, band, duration, rate_hz, params, animation, readings):
+    """Table 1, the band study, the Omega_d modes, the disturbance table and the filter
+    scan (JSON and Markdown each), the animation and the readings if asked; returns the
+    summary and the Markdown sections of report.md in order."""
+    summ = {f"{c}/{case}/{mode}": run_summary(tr, band) for (c, case, mode), tr in runs.items()}
     table1, table1_md = _table1(summ, mode0, band, rate_hz)
     bands, bands_md = _band_study(out, runs, mode0)
     modes, modes_md = _modes_table(summ, mode0)
@@ -434,12 +478,6 @@ def _run(out, band, duration, rate_hz, params, animation=False, readings=False):
                            ("disturbance", dist, dist_md), ("filter_scan", scan, scan_md)):
         write_text(out / f"{stem}.md", md)
         write_json(out / f"{stem}.json", data, indent=2)
-
-    _progress("plotting")
-    figs = {}
-    for case in CASES:
-        figs[case] = _plot_case(out, {c: runs[(c, case, mode0)] for c in CONTROLLERS}, case)
-    _plot_log(out, {c: runs[(c, "none", mode0)] for c in CONTROLLERS})
     if animation:
         from .animation import FlightAnimation
         _progress("animation: flight.gif")
@@ -453,23 +491,4 @@ def _run(out, band, duration, rate_hz, params, animation=False, readings=False):
         summary["readings"], readings_md = _readings(out, params)
         write_text(out / "readings.md", readings_md)
         write_json(out / "readings.json", summary["readings"], indent=1)
-    summary["elapsed_s"] = time.perf_counter() - t0
-    write_json(out / "summary.json", summary, indent=2)
-    conventions = (
-        "Conventions: inertial frame NED (x north, y east, z down: z = -3 m is 3 m up); "
-        "quaternion scalar first, body to inertial, Hamilton product; Euler angles Z-Y-X "
-        "(roll phi, pitch theta, yaw psi); SI units (m, s, rad/s, N, N m), angles in the "
-        "tables in degrees. Omega_d mode of the main runs: "
-        f"`{mode0}`; controller rate {fmt(rate_hz)} Hz; settling (headline): within "
-        f"{fmt(HEADLINE['band'])} m for the rest of the segment; 'not settled': never within it.")
-    fig_md = ["## Figures", ""]
-    for case in CASES:
-        fig_md += [f"![{n}]({n})" for n in figs[case]]
-    fig_md += ["![convergence_log.png](convergence_log.png)"]
-    if animation:
-        fig_md += ["", "![flight.gif: FT and PD side by side](flight.gif)"]
-    write_text(out / "report.md", "# quadsym reproduce: section 4\n\n" + conventions + "\n\n" + "\n".join(
-        md.rstrip("\n") + "\n" for md in (table1_md, bands_md, modes_md, dist_md, scan_md,
-                                             readings_md) if md)
-        + "\n" + "\n".join(fig_md) + "\n")
-    return summary, table1_md
+    return summary, (table1_md, bands_md, modes_md, dist_md, scan_md, readings_md)

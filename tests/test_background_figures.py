@@ -1,0 +1,48 @@
+"""report.BackgroundFigures: figures drawn in a forked child, errors and early exits handled."""
+import os
+import time
+
+import pytest
+
+from quadsym.interrupts import leftover_processes
+from quadsym.report import BackgroundFigures, figure, save_figure
+
+
+def _draw(path):
+    fig, ax = figure()
+    ax.plot([0, 1, 2], [1, 0, 1])
+    save_figure(fig, path)
+
+
+def test_the_child_draws_every_figure_and_the_parent_goes_on(tmp_path):
+    paths = [tmp_path / f"f{i}.png" for i in range(3)]
+    with BackgroundFigures([lambda p=p: _draw(p) for p in paths]) as bg:
+        assert bg._pid is not None and bg._pid != os.getpid()   # a real child process
+        parent = tmp_path / "parent.png"
+        _draw(parent)
+    for p in paths + [parent]:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert leftover_processes() == []
+
+
+def test_a_failing_task_raises_with_the_childs_traceback(tmp_path):
+    def bad():
+        raise ValueError("no such column 'zz'")
+    with pytest.raises(RuntimeError, match=r"(?s)drawing figures in the background failed:.*"
+                                           r"ValueError: no such column 'zz'"):
+        with BackgroundFigures([lambda: _draw(tmp_path / "a.png"), bad]):
+            pass
+    assert (tmp_path / "a.png").exists() and leftover_processes() == []
+
+
+def test_leaving_the_block_early_ends_the_child(tmp_path):
+    marker = tmp_path / "late.png"
+
+    def slow():
+        time.sleep(30)
+        _draw(marker)
+    t0 = time.monotonic()
+    with pytest.raises(KeyError):
+        with BackgroundFigures([slow]):
+            raise KeyError("the caller failed")
+    assert time.monotonic() - t0 < 5 and leftover_processes() == [] and not marker.exists()
