@@ -22,8 +22,10 @@ The folder receives the whole set or is left as it was (quadsym.outputs); number
 JSON and figures are written by quadsym.report (non-finite JSON numbers are null:
 "not settled").
 """
+import os
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from functools import partial
 
@@ -417,9 +419,29 @@ def reproduce(out_dir, band=0.02, duration=None, rate_hz=None, params=None, anim
     return summary
 
 
+def _fly(jobs, duration, rate_hz, params):
+    """The flights of ``jobs`` ((controller, case, mode) each), two at a time: the compiled
+    loop runs without the GIL (ctypes), so two threads use both cores; every CasADi and
+    numpy step in between is the same as one after the other, and so are the results."""
+    def fly(job):
+        c, case, mode = job
+        return simulate(controller=c, disturbance=case, duration=duration, rate_hz=rate_hz,
+                        omega_d=mode, params=params)
+    runs = {}
+    pool = ThreadPoolExecutor(max_workers=max(1, min(2, os.cpu_count() or 1)))
+    try:
+        futures = [pool.submit(fly, job) for job in jobs]
+        for i, (job, fut) in enumerate(zip(jobs, futures), 1):
+            runs[job] = fut.result()
+            c, case, mode = job
+            _progress(f"[{i}/{len(jobs)}] simulated controller={c} disturbance={case} omega_d={mode}")
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    return runs
+
+
 def _run(out, band, duration, rate_hz, params, animation=False, readings=False):
     t0 = time.perf_counter()
-    runs = {}
     mode0 = params.config.omega_d
     jobs = [(c, case, mode0) for case in CASES for c in CONTROLLERS]
     jobs += [(c, "none", m) for m in OMEGA_D_MODES if m != mode0 for c in CONTROLLERS]
@@ -427,10 +449,7 @@ def _run(out, band, duration, rate_hz, params, animation=False, readings=False):
                              omega_d=mode, params=params) for c, case, mode in jobs])
     if n_built:
         _progress(f"compiled {n_built} closed loops in {time.perf_counter() - t0:.1f} s")
-    for i, (c, case, mode) in enumerate(jobs, 1):
-        _progress(f"[{i}/{len(jobs)}] simulate controller={c} disturbance={case} omega_d={mode}")
-        runs[(c, case, mode)] = simulate(controller=c, disturbance=case, duration=duration,
-                                         rate_hz=rate_hz, omega_d=mode, params=params)
+    runs = _fly(jobs, duration, rate_hz, params)
     # Figs 3-5 and the convergence plot are drawn on the other core while the summaries,
     # the tables, the band study and the filter scan are made here.
     _progress("drawing Figs 3-5 in the background")
