@@ -31,12 +31,13 @@ from functools import partial
 
 import numpy as np
 
-from . import band_study, layout
+from . import band_study
 from .band_study import HEADLINE, PAPER_TABLE1
 from .metrics import convergence_times
 from .outputs import OutputSet
 from .params import CONTROLLERS, FILTER_MODE, NO_DISTURBANCE, OMEGA_D_MODES, ParameterError, Params
-from .report import BackgroundFigures, figure, fmt, md_table, save_figure, write_json, write_text
+from .report import BackgroundFigures, fmt, md_table, write_json, write_text
+from .section4_figures import case_figure_names, plot_case, plot_convergence_log, plot_ensembles
 from .simulation import prebuild, simulate
 
 #: Section 4.2 disturbance cases flown, in report order (no disturbance first).
@@ -90,106 +91,6 @@ def run_summary(tr, band):
         residual_position_10_20s=np.abs(tr.p[late] - tr.ref[late]).max(axis=0).tolist(),
         residual_attitude_deg_10_20s=np.degrees(np.abs(tr.euler[late]).max(axis=0)).tolist(),
         final_position_error=(tr.p[-1] - tr.ref[-1]).tolist())
-
-
-def _lost_index(tr):
-    """First sample with the tilt beyond 90 deg (outside Assumption 1), or None."""
-    from .quaternion_numpy import tilt_cosine
-    bad = np.nonzero(tilt_cosine(tr.q) <= 0)[0]
-    return int(bad[0]) if bad.size else None
-
-
-def _attitude_until_lost(tr):
-    """Euler angles (deg) up to the first sample outside Assumption 1 (NaN after it: a
-    tumbling vehicle's Euler angles wrap and mean nothing), unwrapped before it."""
-    e = np.degrees(np.unwrap(tr.euler, axis=0))
-    k = _lost_index(tr)
-    if k is not None:
-        e[k:] = np.nan
-    return e
-
-
-#: The figures of one disturbance case: Figs 3, 4 and 5 of the paper.
-CASE_FIGURES = ("fig3_position", "fig4_attitude", "fig5_torque")
-
-
-def _case_figure_names(case):
-    return [f"{stem}_{case}.png" for stem in CASE_FIGURES]
-
-
-def _plot_case(out, trs, case):
-    """Figs 3-5 for one disturbance case: position (m) with the reference, attitude (deg)
-    with the desired attitude of (26), and the torque the clipped rotors produce (N m)."""
-    styles = {"ft": dict(color="C3", label="FT (16)+(32)"),
-              "pd": dict(color="C0", ls="--", label="PD (Remark 3)")}
-    title = {"none": "no disturbance", "accel": "disturbance as angular acceleration",
-             "torque": "disturbance as printed (torque, N m)"}[case]
-    specs = [(CASE_FIGURES[0], "position (m, NED: z down)", lambda tr: tr.p,
-              ("x (m)", "y (m)", "z (m)")),
-             (CASE_FIGURES[1], "attitude (deg), dotted: desired (26)", _attitude_until_lost,
-              ("roll phi (deg)", "pitch theta (deg)", "yaw psi (deg)")),
-             (CASE_FIGURES[2], "torque produced by the clipped rotors (N m)", lambda tr: tr.tau,
-              ("tau1 (N m)", "tau2 (N m)", "tau3 (N m)"))]
-    names = []
-    for stem, ylabel, get, labels in specs:
-        fig, axs = figure(3, 1, figsize=(8, 7.5), sharex=True)
-        for c, tr in trs.items():
-            y = get(tr)
-            for i, ax in enumerate(axs):
-                ax.plot(tr.t, y[:, i], lw=1.0, **styles[c])
-                if stem == "fig4_attitude":
-                    yd = np.degrees(np.unwrap(tr.desired_euler, axis=0))
-                    ax.plot(tr.t, yd[:, i], lw=0.8, ls=":", color=styles[c]["color"])
-                    k = _lost_index(tr)
-                    if k is not None:
-                        ax.axvline(tr.t[k], color=styles[c]["color"], lw=0.8)
-                        if i == 0:
-                            ax.text(tr.t[k], 0.9 if c == "ft" else 0.78, f" {c.upper()} lost (tilt > 90 deg) at "
-                                    f"{tr.t[k]:.2f} s: Euler angles end here",
-                                    transform=ax.get_xaxis_transform(), fontsize=7,
-                                    color=styles[c]["color"])
-        if stem == "fig3_position":
-            for i, ax in enumerate(axs):
-                ax.plot(trs["ft"].t, trs["ft"].ref[:, i], color="k", lw=0.6, ls=":",
-                        label="reference (53)")
-        if stem == "fig5_torque":
-            # scale by the bulk of the signal, not by one start-up spike (and say so)
-            for i, ax in enumerate(axs):
-                vals = np.concatenate([np.abs(get(tr)[:, i]) for tr in trs.values()])
-                lim = float(np.quantile(vals, 0.995)) * 1.2
-                if 0 < lim < vals.max():
-                    ax.set_ylim(-lim, lim)
-                    ax.text(0.99, 0.03, f"clipped at +-{lim:.2g} (peak {vals.max():.2g})",
-                            transform=ax.transAxes, ha="right", fontsize=7)
-        for i, ax in enumerate(axs):
-            ax.set_ylabel(labels[i])
-            ax.grid(alpha=0.3)
-        axs[0].legend(loc="upper right", fontsize=8)
-        axs[0].set_title(f"{ylabel}: {title}")
-        axs[-1].set_xlabel("t (s)")
-        save_figure(fig, out / f"{stem}_{case}.png")
-        names.append(f"{stem}_{case}.png")
-    return names
-
-
-def _plot_log(out, trs):
-    fig, axs = figure(2, 1, figsize=(8, 6), sharex=True)
-    for c, tr in trs.items():
-        sel = tr.t <= 20
-        ep = np.linalg.norm(tr.p[sel] - tr.ref[sel], axis=1)
-        ev = np.linalg.norm(tr.aux[sel, layout.aux_index("e1"):layout.aux_index("e3") + 1], axis=1)
-        kw = dict(color="C3") if c == "ft" else dict(color="C0", ls="--")
-        axs[0].semilogy(tr.t[sel], np.maximum(ep, 1e-16), label=c.upper(), **kw)
-        axs[1].semilogy(tr.t[sel], np.maximum(ev, 1e-16), label=c.upper(), **kw)
-    axs[0].set_ylabel("|p - p_d| (m)")
-    axs[1].set_ylabel("|e_v| of (29) (dimensionless)")
-    axs[1].set_xlabel("t (s)")
-    axs[0].set_title("Finite-time (FT) vs exponential (PD) convergence, first segment of (53)\n"
-                     "(exponential = straight line; FT bends down to the command filter's residual)")
-    for ax in axs:
-        ax.grid(alpha=0.3, which="both")
-        ax.legend(loc="upper right")
-    save_figure(fig, out / "convergence_log.png")
 
 
 def _table1(summ, mode0, band, rate_hz):
@@ -344,27 +245,7 @@ def _readings(out, params, n_ensemble=20):
     _progress(f"readings: ensembles of {n_ensemble} one-ulp perturbations per mode")
     ens = ensembles.readings(n=n_ensemble)
     res["ensembles"] = ensembles.to_json(ens)
-    fig, axs = figure(1, 2, figsize=(12, 4.5), layout="constrained", sharey=True)
-    for ax, c in zip(axs, CONTROLLERS):
-        rows = [r for r in ens if r["controller"] == c]
-        data = [np.where(np.isfinite(np.array([m["times"][0][0] for m in r["members"]], float)),
-                         np.array([m["times"][0][0] for m in r["members"]], float), np.nan)
-                for r in rows]
-        labels = [f"{r['omega_d']}\n{r['rotor_limits']}"
-                  + ("\n" + r["backward_start"] if r["omega_d"] == "backward" else "")
-                  + ("\nCHAOTIC" if r["chaotic"] else "") for r in rows]
-        pos = np.arange(len(rows))
-        for k, d in enumerate(data):
-            ok = d[np.isfinite(d)]
-            ax.plot(np.full(ok.size, pos[k]), ok, "o", ms=3, alpha=0.6, color="C3" if rows[k]["chaotic"] else "C0")
-            ax.text(pos[k], 1.01, f"{100 * ok.size / max(1, d.size):.0f}%", ha="center", fontsize=7,
-                    transform=ax.get_xaxis_transform())
-        ax.set_xticks(pos, labels, fontsize=6)
-        ax.set_title(f"{c.upper()}: settling time of x, segment 1, per member (above: % settled)",
-                     pad=14)
-        ax.grid(alpha=0.3)
-    axs[0].set_ylabel("settling time (s), 1 mm band")
-    save_figure(fig, out / "ensembles.png")
+    plot_ensembles(out / "ensembles.png", ens)
     md = ["## Readings the paper points to", "",
           "Ideal actuators (signed thrust per rotor, no limits) and the clipped rotors, every "
           "Omega_d mode; settle = headline definition, segment 1; segment 2; 'n.s.' = not settled.",
@@ -453,9 +334,9 @@ def _run(out, band, duration, rate_hz, params, animation=False, readings=False):
     # Figs 3-5 and the convergence plot are drawn on the other core while the summaries,
     # the tables, the band study and the filter scan are made here.
     _progress("drawing Figs 3-5 in the background")
-    tasks = [partial(_plot_case, out, {c: runs[(c, case, mode0)] for c in CONTROLLERS}, case)
+    tasks = [partial(plot_case, out, {c: runs[(c, case, mode0)] for c in CONTROLLERS}, case)
              for case in CASES]
-    tasks.append(partial(_plot_log, out, {c: runs[(c, "none", mode0)] for c in CONTROLLERS}))
+    tasks.append(partial(plot_convergence_log, out, {c: runs[(c, "none", mode0)] for c in CONTROLLERS}))
     with BackgroundFigures(tasks):
         summary, tables_md = _tables(out, runs, mode0, band, duration, rate_hz, params,
                                      animation, readings)
@@ -472,7 +353,7 @@ def _run(out, band, duration, rate_hz, params, animation=False, readings=False):
         f"{fmt(HEADLINE['band'])} m for the rest of the segment; 'not settled': never within it.")
     fig_md = ["## Figures", ""]
     for case in CASES:
-        fig_md += [f"![{n}]({n})" for n in _case_figure_names(case)]
+        fig_md += [f"![{n}]({n})" for n in case_figure_names(case)]
     fig_md += ["![convergence_log.png](convergence_log.png)"]
     if animation:
         fig_md += ["", "![flight.gif: FT and PD side by side](flight.gif)"]

@@ -16,7 +16,8 @@ GUIDE_PAGES = ("paper_notes", "simulation", "c_export", "analysis", "campaigns",
 #: Modules of the public API that the reference must document (docs/api.rst).
 API_MODULES = ("quadsym.params", "quadsym.simulation", "quadsym.controller", "quadsym.model",
                "quadsym.quaternion", "quadsym.position_control", "quadsym.desired_attitude",
-               "quadsym.attitude_control", "quadsym.omega_d", "quadsym.metrics")
+               "quadsym.attitude_control", "quadsym.omega_d", "quadsym.metrics", "quadsym.theta",
+               "quadsym.horizon")
 #: The set-up commands of the README, word for word (CI runs the last one).
 SETUP_COMMANDS = ("python3 -m pip install -e '.[test]'", "quadsym reproduce --out-dir out/",
                   "python3 -m pytest -q")

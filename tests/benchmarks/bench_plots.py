@@ -9,7 +9,7 @@ timed the same way in the same process, and the ratio.
     OPENBLAS_NUM_THREADS=1 python tests/benchmarks/bench_plots.py [--repeat R]
 
 Run it against another tree (e.g. main before a change) with PYTHONPATH=/that/tree: it
-uses only ``quadsym.reproduce._plot_case`` and ``_plot_log``, whose signatures are stable.
+uses only ``quadsym.section4_figures.plot_case`` and ``plot_convergence_log``.
 """
 import argparse
 import statistics
@@ -21,6 +21,7 @@ import numpy as np
 
 import quadsym
 from quadsym import reproduce as rp
+from quadsym import section4_figures as sf
 from quadsym.simulation import simulate
 from quadsym.params import CONTROLLERS
 
@@ -47,8 +48,8 @@ def main():
             ref.append(numpy_workload())
             t0 = time.process_time()
             for case in rp.CASES:
-                rp._plot_case(out, runs[case], case)
-            rp._plot_log(out, runs["none"])
+                sf.plot_case(out, runs[case], case)
+            sf.plot_convergence_log(out, runs["none"])
             times.append(time.process_time() - t0)
             n = len(list(out.glob("*.png")))
     best, med, nref = min(times), statistics.median(times), min(ref)
