@@ -62,3 +62,19 @@ def test_codegen_and_analysis_are_installed_under_names_that_cannot_collide(tmp_
                          env={k: v for k, v in __import__("os").environ.items() if k != "PYTHONPATH"})
     assert res.returncode == 0, res.stderr
     assert res.stdout.split() == ["codegen", "analysis"]      # the folders, under the new names
+
+
+#: Modules over about 400 lines, each one concept (the issue's rule); any other is a failure.
+LONG_MODULES = {
+    "quadsym/params.py": "the parameter dataclasses, each with its validation",
+    "quadsym/native.py": "native builds: compiler, hash, atomic verified cache, parallel builds, load",
+}
+
+
+def test_no_module_is_over_about_400_lines_unless_it_is_one_concept():
+    packages = [ROOT / "quadsym", ROOT / "quadsym" / "campaign", ROOT / "codegen", ROOT / "analysis"]
+    long = {p.relative_to(ROOT).as_posix(): len(p.read_text().splitlines())
+            for d in packages for p in d.glob("*.py")}
+    over = {k: n for k, n in long.items() if n > 420}
+    assert set(over) <= set(LONG_MODULES), over
+    assert all(n <= 500 for n in over.values()), over
