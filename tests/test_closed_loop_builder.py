@@ -165,4 +165,4 @@ def test_one_rk4_one_renormalisation_one_closed_loop():
                      for line in f.read_text().splitlines())}
     assert renorm == {"quadsym/integrators.py"}
     users = {f.relative_to(ROOT).as_posix() for f in files if _calls(f, "closed_loop_period")}
-    assert users == {"quadsym/simulation.py", "quadsym/campaign/loop.py"}
+    assert users == {"quadsym/horizon.py", "quadsym/campaign/loop.py"}
