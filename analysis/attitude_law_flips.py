@@ -30,7 +30,7 @@ import numpy as np
 
 from quadsym import layout
 from quadsym.native import compile_function
-from quadsym.controller import controller_function
+from quadsym.controller import controller_function, hoist_parameters
 from quadsym.integrators import plant_step_function
 from quadsym.params import ATTITUDE_LAWS, CONTROLLERS, ControllerConfig, Params
 from quadsym.theta import CONTROLLER_THETA_NAMES, controller_theta, plant_theta
@@ -121,9 +121,16 @@ def flip_horizon(controller, law, n, hysteresis_band=ControllerConfig.hysteresis
     angle = 2 * ca.acos(ca.fmin(ca.fabs(ca.dot(qd, q)), 1.0))
     y = ca.vertcat(ca.norm_2(x[layout.P] - ref), angle)
     x_next = plant(x, w, t, thc[CONTROLLER_THETA_NAMES.index("h")], thp)
-    step = ca.Function("flip_step", [x, mem, t, s, ref, canon, thc, thp], [x_next, mem_next, y])
+    # parameter-only subexpressions out of the sample loop (evaluated once per flight)
+    phi, phi_expr, outs = hoist_parameters([x_next, mem_next, y], ca.vertcat(thc, thp))
+    step = ca.Function("flip_step", [x, mem, t, s, ref, canon, phi], outs)
     F = step.mapaccum(f"flip_{controller}_{law}_{n}", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
-    return compile_function(F, flags=("-O2", "-fno-math-errno"))
+    F = compile_function(F, flags=("-O2", "-fno-math-errno"))
+    params_fn = ca.Function("flip_params", [thc, thp], [phi_expr])
+
+    def run(x0, mem0, t, s, ref, canonical, theta_c, theta_p):
+        return F(x0, mem0, t, s, ref, canonical, params_fn(theta_c, theta_p))
+    return run
 
 
 def fly(controller, law, q0, pattern, seed=0, duration=DURATION, rate_hz=RATE_HZ,
