@@ -1,15 +1,18 @@
 """The campaign subpackage writes what the one-module campaign wrote: runs.csv byte for
 byte (and summary.json but for wall time, backend and the spec's later options
-attitude_law/flip, which must be at their defaults) against tests/data/campaign_reference,
+attitude_law/flip/gains and its theta_c, which must be at their defaults) against tests/data/campaign_reference,
 produced by the code before the refactor (see its README.md), through the command line."""
 import json
 import subprocess
 import sys
+from dataclasses import asdict
 from pathlib import Path
 
 import pytest
 
 from quadsym.campaign.kernel import resolve_kernel
+from quadsym.params import ControllerConfig, Gains, Params, Vehicle
+from quadsym.theta import CONTROLLER_THETA_NAMES, controller_theta
 
 REF = Path(__file__).parent / "data" / "campaign_reference"
 KNOBS = ("mass=0.1,inertia=0.1,attitude=30,position=0.5,motor_lag=0.005,loe=0.05,"
@@ -36,6 +39,13 @@ def assert_same_as_reference(out_dir, kernel="avx2"):
     want = json.loads((REF / "summary.json").read_text())
     # options added after the reference was written: present in the spec, at their defaults
     assert (got["spec"].pop("attitude_law"), got["spec"].pop("flip")) == ("paper", "none")
+    # the gains flown (added later): the paper's, in the spec and in each controller's theta_c
+    assert got["spec"].pop("gains") == json.loads(json.dumps(asdict(Gains())))
+    theta = got.pop("theta_c")
+    for c, gains in (("ft", Gains()), ("pd", Params().gains_for("pd"))):
+        want_theta = controller_theta(Vehicle(), gains, ControllerConfig())
+        assert list(theta[c]) == list(CONTROLLER_THETA_NAMES)
+        assert list(theta[c].values()) == want_theta.tolist()
     assert got["spec"]["kernel"] == kernel and got["kernel"] == resolve_kernel(kernel)
     for d in (got, want):
         d.pop("wall_s")

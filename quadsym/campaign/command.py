@@ -10,8 +10,8 @@ stops the workers (local pool terminated, Dask futures cancelled) and exits with
 import signal
 import sys
 
-from ..cli import integer_at_least, positive_float
-from ..params import ATTITUDE_LAWS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig
+from ..cli import integer_at_least, param_help, positive_float
+from ..params import ATTITUDE_LAWS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig, Gains, ParameterError
 from . import kernel as campaign_kernel
 from .loop import FLIPS
 from .backends import DaskBackend, LocalBackend
@@ -24,6 +24,9 @@ from .spec import KNOBS, CampaignError, CampaignSpec, Criteria, parse_knobs
 
 #: Exit code of a command stopped by SIGINT (128 + 2, the shell's convention).
 EXIT_INTERRUPTED = 130
+#: The gains of :class:`quadsym.Gains` a flag sets (``--beta-1``, ``--beta-2``); the others
+#: stay the paper's.
+GAIN_FLAGS = ("beta_1", "beta_2")
 
 
 def register(sub):
@@ -50,6 +53,9 @@ def register(sub):
                    help="sign of the measured quaternion fed to the controller: as measured, -q on "
                         "odd samples, -q from a random time t_flip ~ U(0, duration) on, or the "
                         "q0 >= 0 representative; default %(default)s")
+    for name in GAIN_FLAGS:
+        p.add_argument("--" + name.replace("_", "-"), type=float, default=None,
+                       help=param_help(Gains, name) + "; flown by FT, and by PD (Remark 3)")
     p.add_argument("--controllers", default=",".join(CampaignSpec.controllers),
                    help="comma-separated subset of ft,pd (default %(default)s)")
     p.add_argument("--band", type=positive_float, default=Criteria.band, help="convergence band on each axis error, m (default %(default)g)")
@@ -65,6 +71,16 @@ def register(sub):
     p.set_defaults(func=_main)
 
 
+def _gains(args):
+    """The :class:`quadsym.Gains` the flags ask for (a flag not given: the dataclass's default)."""
+    kw = {name: getattr(args, name) for name in GAIN_FLAGS if getattr(args, name) is not None}
+    try:
+        return Gains(**kw)
+    except ParameterError as exc:
+        bad = next((n for n in kw if f".{n} " in str(exc)), next(iter(kw)))
+        raise CampaignError(f"--{bad.replace('_', '-')}: {exc}") from None
+
+
 def _spec(args):
     if args.scheduler and args.workers:
         raise CampaignError("give --workers (local) or --scheduler (Dask), not both")
@@ -78,12 +94,13 @@ def _spec(args):
                         knobs=knobs, disturbance=args.disturbance, omega_d=args.omega_d,
                         controllers=tuple(c.strip() for c in args.controllers.split(",") if c.strip()),
                         criteria=crit, batch=args.batch, kernel=args.kernel,
-                        attitude_law=args.attitude_law, flip=args.flip)
+                        attitude_law=args.attitude_law, flip=args.flip, gains=_gains(args))
 
 
 def _main(args):
     spec = _spec(args)
-    outset = OutputSet(args.out_dir, "campaign", vars(args), seed=args.seed)   # checked now
+    flown = {name: getattr(spec.gains, name) for name in GAIN_FLAGS}   # the gains that fly, not None
+    outset = OutputSet(args.out_dir, "campaign", {**vars(args), **flown}, seed=args.seed)   # checked now
     workers = 1 if args.scheduler else (args.workers or LocalBackend().workers)
     check_fits(spec, workers)
     backend = bar = None

@@ -151,6 +151,12 @@ def _fmt(v):
 
 
 
+def _gains_text(th):
+    """The gains of a named theta_c (:func:`quadsym.campaign.spec.theta_c_json`) as text."""
+    vec = lambda k: "(" + ", ".join(f"{th[k + a]:g}" for a in "xyz") + ")"
+    return f"K_p = {vec('K_p')}, K_d = {vec('K_d')}, beta_1 = {th['beta_1']:g}, beta_2 = {th['beta_2']:g}"
+
+
 def markdown(s):
     """summary.md from the summary dict ``s`` of :func:`quadsym.campaign.statistics.summarize`."""
     spec = s["spec"]
@@ -159,6 +165,9 @@ def markdown(s):
              f"disturbance: {spec['disturbance']}; attitude law: {spec['attitude_law']}; "
              f"measured quaternion sign: {spec['flip']}; backend: {s['backend']}; "
              f"run wall time {s['wall_s']:.2f} s.", "",
+             f"Gains flown (theta_c; FT's exponents alpha_1 = {spec['gains']['alpha_1']:.4g}, "
+             f"r = {spec['gains']['r']:.4g}; PD's 1 and 0, Remark 3): "
+             + "; ".join(f"{c.upper()} {_gains_text(th)}" for c, th in s["theta_c"].items()) + ".", "",
              f"Converged: every axis error within {spec['criteria']['band']:g} m from t_conv on, "
              f"t_conv <= T - {spec['criteria']['hold']:g} s; residual = max |p - p_d| over the last "
              f"{spec['criteria']['window']:g} s. Failure classes in order of precedence "

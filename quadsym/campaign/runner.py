@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..theta import controller_theta
 from . import kernel as campaign_kernel
 from . import loop
 from .outcomes import classify
@@ -133,10 +132,9 @@ def tasks(spec, draws=None):
     ``draws`` is None (each batch is sampled by its task) or the constructed draws (N,).
     The loop structures are decided here, once for the whole campaign.
     """
-    p = spec.params()
     n_seg = -(-spec.n_samples // min(spec.segment, spec.n_samples))
     specs = tuple(spec.loop_spec(c, draws) for c in spec.controllers)
-    thcs = tuple(controller_theta(p.vehicle, p.gains_for(c), p.config) for c in spec.controllers)
+    thcs = tuple(spec.theta_c(c) for c in spec.controllers)
     crit = criteria_vector(spec)
     for start in range(0, spec.n, spec.batch):
         end = min(spec.n, start + spec.batch)

@@ -10,8 +10,9 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from ..params import (ATTITUDE_LAWS, CONTROLLERS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig,
-                      Params, Scenario)
+                      Gains, ParameterError, Params, Scenario)
 from ..simulation import MAX_SAMPLES
+from ..theta import CONTROLLER_THETA_NAMES, controller_theta
 from . import kernel as campaign_kernel
 from . import loop
 
@@ -155,6 +156,12 @@ class CampaignSpec:
         (:data:`quadsym.campaign.loop.FLIPS`): as measured, -q on odd samples, -q from a
         per-run time t_flip ~ U(0, duration) on (draw ``t_flip``), or the q0 >= 0
         representative.
+    gains : quadsym.Gains, optional
+        The finite-time gains of (16) and (32) the controllers fly: ``"ft"`` flies them,
+        ``"pd"`` the PD of Remark 3 with the same K_p, K_d, beta_1, beta_2 and psi_d
+        (:meth:`quadsym.Params.gains_for`).  They enter each controller's theta_c
+        (:func:`quadsym.theta.controller_theta`); their exponents are structural (the
+        compiled loop).  None (default): the paper's section 4 gains, ``Gains()``.
     """
 
     n: int = 100
@@ -171,8 +178,14 @@ class CampaignSpec:
     kernel: str = "auto"            # campaign_kernel.KERNELS
     attitude_law: str = ControllerConfig.attitude_law   # ATTITUDE_LAWS
     flip: str = loop.FLIPS[0]       # loop.FLIPS: sign pattern of the measured quaternion
+    gains: Gains = None             # None: Gains(), the paper's; "pd" flies Params.gains_for("pd")
 
     def __post_init__(self):
+        if self.gains is None:
+            object.__setattr__(self, "gains", Gains())
+        elif not isinstance(self.gains, Gains):
+            raise CampaignError(f"gains = {self.gains!r} must be a quadsym.Gains (or None for the "
+                                "paper's section 4 gains)")
         if isinstance(self.knobs, dict):
             object.__setattr__(self, "knobs", tuple(sorted(self.knobs.items())))
         check_knobs(dict(self.knobs))
@@ -211,7 +224,12 @@ class CampaignSpec:
         d = dict(self.knobs)
         if self.disturbance == "none" and (d.get("dist_amp", 0) or d.get("dist_freq", 0)):
             raise CampaignError("knobs dist_amp/dist_freq need --disturbance torque or accel")
-        self.params()   # the controller's configuration is valid
+        try:
+            p = self.params()   # the controller's configuration is valid (Remark 2 on the gains)
+            for c in self.controllers:
+                p.gains_for(c)
+        except ParameterError as exc:
+            raise CampaignError(f"gains: {exc}") from None
 
     @property
     def n_samples(self):
@@ -225,9 +243,16 @@ class CampaignSpec:
         return dict(self.knobs).get(name, 0.0)
 
     def params(self):
-        p = Params()
+        p = Params(gains=self.gains)
         return replace(p, config=replace(p.config, rate_hz=float(self.rate_hz), omega_d=self.omega_d,
                                          attitude_law=self.attitude_law))
+
+    def theta_c(self, controller):
+        """The run-time controller parameters ``controller`` flies in every run
+        (:data:`quadsym.theta.CONTROLLER_THETA_NAMES`): the nominal vehicle, its gains
+        (``gains``, or Remark 3's PD of them) and the configuration."""
+        p = self.params()
+        return controller_theta(p.vehicle, p.gains_for(controller), p.config)
 
     def loop_spec(self, controller, draws=None):
         """The loop structure for ``controller``; noise and lag terms are built in when a
@@ -254,3 +279,8 @@ def spec_json(spec):
     d["controllers"] = list(spec.controllers)
     d["n_samples"] = spec.n_samples
     return d
+
+
+def theta_c_json(spec):
+    """Each controller's theta_c (:meth:`CampaignSpec.theta_c`) as {controller: {name: value}}."""
+    return {c: dict(zip(CONTROLLER_THETA_NAMES, map(float, spec.theta_c(c)))) for c in spec.controllers}

@@ -7,7 +7,7 @@ import numpy as np
 
 from . import kernel as campaign_kernel
 from .outcomes import FAILURE_CLASSES
-from .spec import spec_json
+from .spec import spec_json, theta_c_json
 
 
 def wilson(k, n, z=1.959963984540054):
@@ -60,7 +60,8 @@ def summarize(result):
     from scipy import stats
     spec, tab = result.spec, result.table
     out = {"spec": spec_json(spec), "kernel": campaign_kernel.resolve_kernel(spec.kernel),
-           "backend": result.backend, "wall_s": result.wall, "controllers": {}}
+           "backend": result.backend, "wall_s": result.wall, "theta_c": theta_c_json(spec),
+           "controllers": {}}
     for c, t in tab.items():
         k = int(t["converged"].sum())
         cls = {f: int((t["failure"] == f).sum()) for f in FAILURE_CLASSES}
