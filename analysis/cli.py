@@ -51,7 +51,8 @@ def _lyapunov(args):
                        seed=args.seed, omega_box=args.omega_box, local_eps=args.local_eps,
                        starts=args.starts, duration=args.duration, rate_hz=args.rate,
                        lemma2_duration=args.lemma2_duration, plots=not args.no_plots,
-                       beta_2_scan=args.beta_2_scan, attitude_law=args.attitude_law == "hybrid")
+                       beta_2_scan=args.beta_2_scan, attitude_law=args.attitude_law == "hybrid",
+                       robustness_n=args.robustness_n)
     for c in res["checks"]:
         w = c["worst"]["value"] if c["worst"] else float("nan")
         print(f"{c['name']:>16}: {c['points']:>8} points, holds {c['holds_fraction']:.4f}, "
@@ -65,6 +66,10 @@ def _lyapunov(args):
               f"holds from beta_2 = {b['beta_2_min_empirical']:.3g} (bracket {b['bracket'][0]:.3g} "
               f"fails, {b['bracket'][1]:.3g} holds); the proof's (47) needs "
               f"{b['beta_2_min_proof']:.4g}")
+        for camp in b.get("robustness", {}).get("campaigns", ()):
+            rates = ", ".join(f"{r['controllers']['ft']['success_rate']:.3f} (beta_2 = {r['beta_2']:.4g})"
+                              for r in camp["runs"])
+            print(f"robustness [{camp['name']}]: FT success {rates}")
     if "attitude_law_hybrid" in res:
         print("hybrid attitude law: checks in lyapunov.json (attitude_law_hybrid)")
     print(f"wrote {args.out_dir}/lyapunov.md, lyapunov.json")
@@ -90,6 +95,10 @@ def register_lyapunov(sub):
     p.add_argument("--beta-2-scan", action="store_true",
                    help="also bisect the smallest beta_2 at which every attitude inequality holds "
                         "(adds beta_2_scan to lyapunov.json; default off)")
+    from .beta2_scan import ROBUSTNESS_N     # light: the scan's maths load when it runs
+    p.add_argument("--robustness-n", type=_nonneg_int, default=ROBUSTNESS_N,
+                   help="draws per robustness campaign of --beta-2-scan (motor lag, faults; FT and "
+                        "PD for each compared beta_2); 0: none (default %(default)s)")
     p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, default=ControllerConfig.attitude_law,
                    help="'hybrid' also checks the sign-invariant attitude law (adds "
                         "attitude_law_hybrid; default %(default)s)")

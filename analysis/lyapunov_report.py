@@ -16,7 +16,7 @@ from quadsym.report import figure, fmt, md_table, save_figure, write_json, write
 def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200_000, seed=0, omega_box=5.0,
                  e_box=5.0, de_box=5.0, local_eps=1e-3, starts=20, duration=20.0, rate_hz=ControllerConfig.rate_hz,
                  lemma2_duration=10.0, settle_threshold=1e-6, lemma2_gains=None,
-                 plots=True, beta_2_scan=False, attitude_law=False):
+                 plots=True, beta_2_scan=False, attitude_law=False, robustness_n=None):
     """Run every check and write ``lyapunov.json``, ``lyapunov.md`` and PNGs into ``out_dir``.
 
     Parameters
@@ -48,6 +48,10 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
         Also check the sign-invariant hybrid attitude law
         (:func:`quadsym_analysis.attitude_law_lyapunov.run_attitude_law_lyapunov`): the
         ``attitude_law_hybrid`` block.
+    robustness_n : int, optional
+        Draws per robustness campaign of the beta_2 scan
+        (:func:`quadsym_analysis.beta2_scan.robustness_comparison`, its ``robustness`` block);
+        default :data:`quadsym_analysis.beta2_scan.ROBUSTNESS_N`; 0 leaves the block out.
 
     Returns
     -------
@@ -76,8 +80,12 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
                                          upper=max(20.0, 4 * g.beta_2), tol=0.05,
                                          samples=min(int(samples), 50_000), seed=seed)
             from .beta2_scan import flight_comparison
-            result["beta_2_scan"]["flight"] = flight_comparison(
-                (g.beta_2, result["beta_2_scan"]["beta_2_min_empirical"]), params)
+            compared = (g.beta_2, result["beta_2_scan"]["beta_2_min_empirical"])
+            result["beta_2_scan"]["flight"] = flight_comparison(compared, params)
+            from .beta2_scan import ROBUSTNESS_N, robustness_comparison
+            n_rob = ROBUSTNESS_N if robustness_n is None else int(robustness_n)
+            if n_rob > 0:
+                result["beta_2_scan"]["robustness"] = robustness_comparison(compared, params, n=n_rob)
         if attitude_law:
             from .attitude_law_lyapunov import run_attitude_law_lyapunov
             result["attitude_law_hybrid"] = run_attitude_law_lyapunov(
@@ -87,6 +95,8 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
         names = _plots(out.path, data) if plots else []
         if plots and "beta_2_scan" in result:
             names.append(_plot_beta_2_scan(out.path, result["beta_2_scan"]))
+            if "robustness" in result["beta_2_scan"]:
+                names.append(_plot_beta_2_robustness(out.path, result["beta_2_scan"]["robustness"]))
         write_text(out.path / "lyapunov.md", markdown(result, names))
     return result
 
@@ -127,6 +137,48 @@ def _plot_beta_2_scan(out, b):
     ax.legend(fontsize=8, loc="upper right")
     save_figure(fig, out / "beta2_scan.png")
     return "beta2_scan.png"
+
+
+def _plot_beta_2_robustness(out, rob):
+    """beta2_robustness.png: per robustness campaign, the outcome fractions of FT and PD for
+    each beta_2 (stacked bars) and the success rate per octile of the motor-lag draw."""
+    classes = [k for k in rob["campaigns"][0]["runs"][0]["controllers"]["ft"]["fractions"]]
+    ncamp = len(rob["campaigns"])
+    fig, axs = figure(ncamp, 2, figsize=(12, 3.8 * ncamp), layout="constrained", squeeze=False)
+    for (ax_bar, ax_tau), camp in zip(axs, rob["campaigns"]):
+        bars = [(f"{c.upper()}\nbeta_2 = {fmt(run['beta_2'], sig=4)}", run["controllers"][c]["fractions"])
+                for c in _run_controllers(camp) for run in camp["runs"]]
+        bottoms = np.zeros(len(bars))
+        for j, k in enumerate(classes):
+            h = np.array([fr[k] for _, fr in bars])
+            if np.any(h > 0):
+                ax_bar.bar(range(len(bars)), h, bottom=bottoms, color=f"C{j}", label=k)
+            bottoms += h
+        ax_bar.set_xticks(range(len(bars)), [lab for lab, _ in bars], fontsize=8)
+        ax_bar.set_ylabel("fraction of runs")
+        ax_bar.set_ylim(0, 1)
+        knobs = ", ".join(f"{k}={fmt(v)}" for k, v in camp["knobs"].items())
+        ax_bar.set_title(f"{camp['name']} ({knobs}): outcomes", fontsize=9)
+        ax_bar.legend(fontsize=7, loc="upper right")
+        e = np.array(camp["tau_m_edges_s"])
+        mids = 0.5 * (e[1:] + e[:-1])
+        for c, ls in zip(_run_controllers(camp), ("-", "--")):
+            for i, run in enumerate(camp["runs"]):
+                y = [np.nan if v is None else v for v in run["success_by_tau_m"][c]]
+                ax_tau.plot(mids * 1e3, y, "o" + ls, color=f"C{i}", ms=4,
+                            label=f"{c.upper()}, beta_2 = {fmt(run['beta_2'], sig=4)}")
+        ax_tau.set_ylim(-0.05, 1.05)
+        ax_tau.set_xlabel("motor time constant tau_m drawn (ms), octiles")
+        ax_tau.set_ylabel("success rate")
+        ax_tau.set_title(f"{camp['name']}: success against motor lag", fontsize=9)
+        ax_tau.legend(fontsize=7)
+    save_figure(fig, out / "beta2_robustness.png")
+    return "beta2_robustness.png"
+
+
+def _run_controllers(camp):
+    """The controllers a robustness campaign flew, in order."""
+    return list(camp["runs"][0]["controllers"])
 
 
 def _plots(out, data):
@@ -246,6 +298,8 @@ def markdown(res, plots=()):
                              ", ".join(fmt(v, sig=3) for v in f["disturbed_residual_m"]),
                              fmt(f["peak_rotor_speed_rad_s"], decimals=1), fmt(f["clipped_samples"])]
                             for f in b["flight"]], align=("r", "l", "l", "r", "r"))]
+        if b.get("robustness"):
+            L += _robustness_markdown(b["robustness"])
     if "attitude_law_hybrid" in res:
         L += ["", "## The sign-invariant hybrid attitude law", "",
               "Checks of the hybrid law (docs/attitude_law.md) are in lyapunov.json under "
@@ -253,3 +307,52 @@ def markdown(res, plots=()):
               "writes their own report."]
     L += ["", ("Plots: " + ", ".join(plots) + ".") if plots else "Plots: not written (--no-plots).", ""]
     return "\n".join(L)
+
+
+def _robustness_markdown(rob):
+    """The robustness part of the beta_2 section: outcome fractions and statistics per
+    campaign, beta_2 and controller, and the paired comparison of the beta_2 values."""
+    ref = rob["beta_2"][0]
+    crit = rob["criteria"]
+    L = ["", "### Robustness: the same campaigns for each beta_2", "",
+         f"The campaign's motor-lag and fault campaigns ({rob['n']} draws, seed {rob['seed']}, "
+         f"{fmt(rob['duration_s'])} s, band {fmt(crit['band'])} m), flown by FT and PD for beta_2 = "
+         + ", ".join(fmt(b, sig=4) for b in rob["beta_2"]) + " (the other gains unchanged; PD is "
+         "Remark 3's with the same beta), the same draws and noise for every beta_2; "
+         f"{fmt(rob['wall_s'], decimals=1)} s of flying. Fractions of the runs per outcome "
+         "class; medians over the runs where defined; 'flipped' = left Assumption 1 in flight.", ""]
+    classes = list(rob["campaigns"][0]["runs"][0]["controllers"]["ft"]["fractions"])
+    rows = []
+    for camp in rob["campaigns"]:
+        for run in camp["runs"]:
+            for c, r in run["controllers"].items():
+                lo, hi = r["success_ci95"]
+                rows.append([camp["name"], fmt(run["beta_2"], sig=4), c.upper(),
+                             fmt(run["theta_c_beta_2"][c], sig=4)]
+                            + [fmt(r["fractions"][k], decimals=3) for k in classes]
+                            + [f"[{fmt(lo, decimals=3)}, {fmt(hi, decimals=3)}]",
+                               fmt(r["t_conv_median_s"], sig=3), fmt(r["res_norm_median_m"], sig=3),
+                               fmt(r["peak_tilt_median_deg"], sig=3), fmt(r["left_a1_in_flight"])])
+    L.append(md_table(["campaign", "beta_2", "controller", "beta_2 in theta_c"] + classes
+                      + ["success 95 % CI", "median t_conv (s)", "median residual (m)",
+                         "median peak tilt (deg)", "flipped"], rows,
+                      align=("l", "r", "l", "r") + ("r",) * (len(classes) + 5)))
+    L += [f"Paired by draw against beta_2 = {fmt(ref, sig=4)} (the same draw converges with this "
+          "beta_2 only / with the reference only; Newcombe 95 % interval; exact McNemar test; "
+          "'runs differing': draws whose final position differs, i.e. the gains reached the loop):", ""]
+    rows = []
+    for camp in rob["campaigns"]:
+        for pair in camp["paired_beta_2"]:
+            for c in _run_controllers(camp):
+                p = pair[c]
+                lo, hi = p["success_diff_ci95"]
+                rows.append([camp["name"], fmt(pair["beta_2"], sig=4), c.upper(), fmt(p["this_only"]),
+                             fmt(p["reference_only"]), fmt(p["both"]), fmt(p["neither"]),
+                             f"{p['success_diff']:+.3f}", f"[{lo:+.3f}, {hi:+.3f}]",
+                             fmt(p["mcnemar_exact_p"], sig=3), fmt(p["runs_differing"])])
+    L.append(md_table(["campaign", "beta_2", "controller", "this only", "reference only", "both",
+                       "neither", "success difference", "95 % CI", "McNemar p", "runs differing"],
+                      rows, align=("l", "r", "l") + ("r",) * 8))
+    L += ["Each campaign again: " + "; ".join(f"`{cmd}`" for camp in rob["campaigns"]
+                                               for cmd in camp["commands"]) + "."]
+    return L
