@@ -47,7 +47,8 @@ def test_cli_lyapunov_beta_2_scan_block(tmp_path):
     root = Path(__file__).resolve().parents[1]
     res = subprocess.run([sys.executable, "-m", "quadsym.cli", "lyapunov", "--out-dir",
                           str(tmp_path / "o"), "--samples", "4000", "--starts", "2",
-                          "--lemma2-duration", "2", "--duration", "4", "--beta-2-scan", "--no-plots"],
+                          "--lemma2-duration", "2", "--duration", "4", "--beta-2-scan", "--no-plots",
+                          "--robustness-n", "16"],
                          capture_output=True, text=True, timeout=900,
                          env=dict(os.environ, PYTHONPATH=str(root)))
     assert res.returncode == 0, res.stderr
@@ -57,6 +58,14 @@ def test_cli_lyapunov_beta_2_scan_block(tmp_path):
     assert lo < hi == b["beta_2_min_empirical"] and b["beta_2_min_proof"] > 1000
     assert [f["beta_2"] for f in b["flight"]] == [5.0, hi]
     assert "smallest beta_2" in (tmp_path / "o" / "lyapunov.md").read_text()
+    rob = b["robustness"]
+    assert rob["beta_2"] == [5.0, hi] and rob["n"] == 16
+    assert [c["name"] for c in rob["campaigns"]] == [name for name, _ in bs.ROBUSTNESS_CAMPAIGNS]
+    for camp in rob["campaigns"]:
+        assert [r["theta_c_beta_2"] for r in camp["runs"]] == [{"ft": 5.0, "pd": 5.0}, {"ft": hi, "pd": hi}]
+        assert all(camp["paired_beta_2"][0][c]["runs_differing"] > 0 for c in ("ft", "pd"))
+    assert "### Robustness" in (tmp_path / "o" / "lyapunov.md").read_text()
+    assert "robustness [motor_lag]: FT success" in res.stdout
 
 
 def test_beta_2_scan_figure_is_drawn_from_the_block(tmp_path):
@@ -68,3 +77,73 @@ def test_beta_2_scan_figure_is_drawn_from_the_block(tmp_path):
                  beta_2_min_proof=3557.0, steps=steps)
     name = _plot_beta_2_scan(tmp_path, block)
     assert name == "beta2_scan.png" and (tmp_path / name).stat().st_size > 5000
+
+
+#: A small robustness comparison: one motor-lag campaign, 24 draws of 8 s.
+ROB = dict(n=24, seed=2, duration=8.0, campaigns=(("lag", (("motor_lag", 0.15),)),), workers=1)
+
+
+@pytest.fixture(scope="module")
+def robustness():
+    return bs.robustness_comparison((5.0, 9.6875), **ROB)
+
+
+def test_robustness_flies_both_gain_sets_on_the_same_draws(robustness):
+    rob = robustness
+    assert rob["beta_2"] == [5.0, 9.6875] and (rob["n"], rob["seed"], rob["duration_s"]) == (24, 2, 8.0)
+    camp, = rob["campaigns"]
+    assert camp["knobs"] == {"motor_lag": 0.15} and len(camp["tau_m_edges_s"]) == 9
+    assert [r["theta_c_beta_2"] for r in camp["runs"]] == [{"ft": 5.0, "pd": 5.0}, {"ft": 9.6875, "pd": 9.6875}]
+    for run in camp["runs"]:
+        for c, r in run["controllers"].items():
+            assert sum(r["fractions"].values()) == pytest.approx(1.0, abs=1e-12)
+            assert r["fractions"]["converged"] == r["success_rate"] == r["converged"] / 24
+    pair, = camp["paired_beta_2"]
+    for c in ("ft", "pd"):
+        p = pair[c]
+        assert p["both"] + p["this_only"] + p["reference_only"] + p["neither"] == 24
+        conv = [run["controllers"][c]["converged"] for run in camp["runs"]]
+        assert p["both"] + p["reference_only"] == conv[0] and p["both"] + p["this_only"] == conv[1]
+        assert p["success_diff"] == pytest.approx((conv[1] - conv[0]) / 24)
+        assert p["runs_differing"] == 24       # another beta_2 in theta_c moves every flight
+
+
+def test_robustness_block_is_the_campaign_its_command_runs(robustness, tmp_path):
+    """The recorded ``quadsym campaign`` command of the second beta_2, run as a user runs it,
+    gives the block's outcome counts and statistics: the comparison is that campaign."""
+    import json
+    import subprocess
+    import sys
+    camp = robustness["campaigns"][0]
+    cmd = camp["commands"][1].split()
+    assert cmd[:2] == ["quadsym", "campaign"] and "--beta-2" in cmd and cmd[-1] == "OUT"
+    argv = [sys.executable, "-m", "quadsym.cli"] + cmd[1:-1] + [str(tmp_path / "c"), "--workers", "1",
+                                                                "--no-plots", "--quiet"]
+    res = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    s = json.loads((tmp_path / "c" / "summary.json").read_text())
+    assert s["spec"]["gains"]["beta_2"] == 9.6875
+    for c, r in camp["runs"][1]["controllers"].items():
+        for k in ("converged", "failures", "t_conv_median_s", "res_norm_median_m", "peak_tilt_median_deg"):
+            assert s["controllers"][c][k] == r[k], (c, k)
+
+
+def test_robustness_report_and_figure_are_drawn_from_the_block(robustness, tmp_path):
+    from quadsym_analysis.lyapunov_report import _plot_beta_2_robustness, _robustness_markdown
+    text = "\n".join(_robustness_markdown(robustness))
+    rows = [ln for ln in text.splitlines() if ln.startswith("| lag |")]
+    assert len(rows) == 2 * 2 + 2      # (beta_2, controller) rows, then (controller) paired rows
+    r = robustness["campaigns"][0]["runs"][1]["controllers"]["ft"]
+    assert f"| lag | 9.688 | FT | 9.688 | {r['fractions']['converged']:.3f} |" in text
+    assert "--beta-2 9.6875" in text
+    name = _plot_beta_2_robustness(tmp_path, robustness)
+    assert name == "beta2_robustness.png" and (tmp_path / name).stat().st_size > 5000
+
+
+def test_robustness_rejects_bad_input_by_name():
+    with pytest.raises(ValueError, match="beta_2_values = \\(\\) must hold at least one"):
+        bs.robustness_comparison((), **ROB)
+    with pytest.raises(ValueError, match="Gains.beta_2 = -1.0 must be > 0"):
+        bs.robustness_comparison((5.0, -1.0), **ROB)
+    with pytest.raises(ValueError, match="N = 0 must be an integer >= 1"):
+        bs.robustness_comparison((5.0,), **dict(ROB, n=0))
