@@ -70,7 +70,8 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
                          settle_threshold=settle_threshold, lemma2_gains=tuple(lemma2_gains))
     params = Params() if gains is None else Params(gains=gains)
     args = {k: v for k, v in vars(s).items() if k != "seed"}
-    args.update(controller=controller, plots=bool(plots), gains=vars(params.gains))
+    args.update(controller=controller, plots=bool(plots), gains=vars(params.gains),
+                beta_2_scan=bool(beta_2_scan), robustness_n=robustness_n)
     with OutputSet(out_dir, "lyapunov", args, seed=seed) as out:
         result, data = lyapunov_results(controller, params, s)
         g = params.gains_for("ft")
@@ -315,7 +316,9 @@ def _robustness_markdown(rob):
     ref = rob["beta_2"][0]
     crit = rob["criteria"]
     L = ["", "### Robustness: the same campaigns for each beta_2", "",
-         f"The campaign's motor-lag and fault campaigns ({rob['n']} draws, seed {rob['seed']}, "
+         "The campaigns " + "; ".join(f"{c['name']} ({', '.join(f'{k}={fmt(v)}' for k, v in c['knobs'].items())})"
+                                      for c in rob["campaigns"])
+         + f" ({rob['n']} draws, seed {rob['seed']}, "
          f"{fmt(rob['duration_s'])} s, band {fmt(crit['band'])} m), flown by FT and PD for beta_2 = "
          + ", ".join(fmt(b, sig=4) for b in rob["beta_2"]) + " (the other gains unchanged; PD is "
          "Remark 3's with the same beta), the same draws and noise for every beta_2; "
