@@ -23,9 +23,15 @@ def skew(v):
     return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
 
 
+def cross(a, b):
+    """a x b of 3-vectors (numpy's formula, without np.cross's per-call overhead)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def qmul(a, b):
     return np.concatenate([[a[0] * b[0] - a[1:] @ b[1:]],
-                           a[0] * b[1:] + b[0] * a[1:] + np.cross(a[1:], b[1:])])
+                           a[0] * b[1:] + b[0] * a[1:] + cross(a[1:], b[1:])])
 
 
 def euler_from_q(q):  # eq. (6)
@@ -118,7 +124,7 @@ class Reference:
         Oe = Om - C @ Wd
         xi = sig(Oe, 1 / self.r2) + self.beta_1 ** (1 / self.r2) * ev  # (32)
         J = self.J
-        tau = -self.beta_2 * J @ sig(xi, self.r3) + np.cross(Om, J @ Om) \
+        tau = -self.beta_2 * J @ sig(xi, self.r3) + cross(Om, J @ Om) \
             - J @ (skew(Oe) @ C @ Wd - C @ dWd)
         w_sq = np.linalg.solve(self.M, np.concatenate([[T_d], tau]))  # (10)
         if self.rotors == "ideal":                                     # signed, not clipped
@@ -136,7 +142,7 @@ class Reference:
             -T / m * (math.cos(phi) * math.sin(theta) * math.sin(psi) - math.sin(phi) * math.cos(psi)),
             -T / m * math.cos(phi) * math.cos(theta) + g])
         s = np.sin(self.dist_freq * t)
-        dOm = self.Ji @ (-np.cross(Om, self.J @ Om) + Tt[1:] + self.dist_torque * s) \
+        dOm = self.Ji @ (-cross(Om, self.J @ Om) + Tt[1:] + self.dist_torque * s) \
             + self.dist_accel * s  # eq. (7)
         return np.concatenate([v, acc, 0.5 * Emat(q) @ Om, dOm])
 
