@@ -26,7 +26,9 @@ pattern of :class:`LoopSpec` (:data:`FLIPS`).  The fault terms, as a run's param
   parameters too.  The controller keeps the nominal theta_c.
 
 What this module adds on top: it accumulates, at every sample t_k = k h on the *true* state, the metrics a
-campaign classifies runs with (:data:`METRIC_NAMES`); a run whose state turns non-finite
+campaign classifies runs with (:data:`METRIC_NAMES`; ``res_att`` and ``res_rate`` are
+computed from the controller's diagnostics, as ``quadsym_analysis.precision`` measures
+them, and are read from the accumulator, not written to runs.csv); a run whose state turns non-finite
 ("numerical") or leaves the divergence bounds ("diverged") is frozen from that sample on
 and its cause and time are latched.  Orders of every vector are the constants below.
 
@@ -44,6 +46,7 @@ import numpy as np
 
 from .. import layout
 from ..native import NativeFunction
+from ..attitude_control import angular_velocity_error
 from ..closed_loop import closed_loop_period
 from ..controller import controller_function
 from ..params import ControllerConfig
@@ -69,6 +72,8 @@ METRIC_NAMES = (
     "res_x", "res_y", "res_z",         # m, max |p_i - p_d,i| over samples t_k >= t_window
     "res_norm",      # m, max |p - p_d| (2-norm) over samples t_k >= t_window
     "peak_rate",     # rad/s, max |Omega| (2-norm)
+    "res_att",       # max |e_v| of the controller's quaternion error (29) over t_k >= t_window
+    "res_rate",      # rad/s, max |Omega_e| = |Omega - C Omega_d| (30) over t_k >= t_window
 )
 ACC_NAMES = layout.STATE_NAMES + layout.MEM_NAMES + ROTOR_STATE_NAMES + DELAY_NAMES + ("k",) + METRIC_NAMES
 NACC = len(ACC_NAMES)
@@ -203,6 +208,14 @@ def campaign_step(spec):
     new["peak_w"] = ca.fmax(M["peak_w"], ca.mmax(w_end))
     new["n_sat"] = M["n_sat"] + sat
     new["peak_rate"] = ca.fmax(M["peak_rate"], ca.norm_2(Om))
+    # attitude residuals as quadsym_analysis.precision.ultimate_bound defines them: the
+    # error e the controller used (aux e0..e3) and Omega_e of the true rate and its Omega_d
+    e_q = aux[layout.aux_index("e0"):layout.aux_index("e3") + 1]
+    w_d = aux[layout.aux_index("Wd1"):layout.aux_index("Wd3") + 1]
+    new["res_att"] = ca.if_else(in_win, ca.fmax(M["res_att"], ca.norm_2(e_q[1:4])), M["res_att"])
+    new["res_rate"] = ca.if_else(in_win, ca.fmax(M["res_rate"],
+                                                 ca.norm_2(angular_velocity_error(e_q, Om, w_d))),
+                                 M["res_rate"])
     # freezing: non-finite (x_k or the command) or beyond the divergence bounds
     total = ca.sum1(x) + ca.sum1(w_cmd)
     bad_now = ca.logic_not(ca.fabs(total) <= FINITE_BOUND)
