@@ -9,11 +9,17 @@ measured on the window ``[t_window, duration)`` of the first reference segment o
 * ``att``: max |e_v| of the quaternion error (29) the controller used (dimensionless);
 * ``rate``: max |Omega_e| = |Omega - C Omega_d| (30) (rad/s).
 
-Factors (:data:`FACTORS`): the controller rate, the command-filter bandwidth, the Omega_d
-mode, and -- through the plant-side fault terms of the closed loop -- first-order motor
-lag, a one-sample actuation delay and measurement noise, where the simulator offers them.
-Each continuous factor's bounds are fitted by ``bound ~ x^p`` (least squares in log-log;
-r^2 given) and set beside the exponent that homogeneity predicts
+Factors (:data:`FACTORS`): the controller rate, the command-filter bandwidth and the
+Omega_d mode, flown by :func:`quadsym.simulation.simulate`; and first-order motor lag, a
+one-sample actuation delay and position noise (:data:`FAULT_FACTORS`), flown through the
+campaign's fault loop (:mod:`quadsym.campaign.loop`, the same closed-loop period with
+its fault options), whose accumulator holds the same five quantities over the same
+window (``res_x .. res_z``, ``res_att``, ``res_rate``; tests/test_analysis_precision.py
+checks them against :func:`ultimate_bound` of a recorded trajectory).  Each continuous
+factor's bounds are fitted by ``bound ~ x^p`` (least squares in log-log; r^2 given),
+over all values (``fit``) and, for the fault factors, over the stated ``regime`` where
+the factor dominates (``fit_regime``), with the slopes between neighbouring values
+(``local_exponent``), and set beside the exponent that homogeneity predicts
 (:func:`predicted_exponents`).
 """
 from dataclasses import replace
@@ -34,17 +40,21 @@ FACTORS = {
                     kind="categorical"),
 }
 #: Plant-side fault factors, flown through the campaign's fault loop (quadsym.campaign.loop):
-#: factor -> (draw column, campaign knob, values).  Only the position residuals are
-#: measured there (the campaign accumulates max |p_i - p_d,i| over the window).
+#: factor -> (draw column, campaign knob, values).  Every quantity is measured there: the
+#: loop accumulates max |p_i - p_d,i|, max |e_v| and max |Omega_e| over the window.
 FAULT_FACTORS = {
-    "motor_lag": dict(unit="s", values=(0.001, 0.002, 0.005, 0.01, 0.02, 0.05),
-                      kind="parasitic", column="tau_m", knob="motor_lag"),
+    "motor_lag": dict(unit="s", values=(0.001, 0.002, 0.005, 0.01, 0.015, 0.02, 0.03, 0.05),
+                      kind="parasitic", column="tau_m", knob="motor_lag", regime=(0.005, 0.03)),
     "delay": dict(unit="samples", values=(0.0, 1.0), kind="categorical", column="delay",
                   knob="delay"),
-    "noise_pos": dict(unit="m", values=(1e-6, 1e-5, 1e-4, 1e-3), kind="noise",
-                      column="noise_pos", knob="noise_pos"),
+    "noise_pos": dict(unit="m", values=(1e-6, 1e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2), kind="noise",
+                      column="noise_pos", knob="noise_pos", regime=(1e-4, 1e-2)),
 }
-FACTORS.update({k: {kk: v[kk] for kk in ("unit", "values", "kind")} for k, v in FAULT_FACTORS.items()})
+FACTORS.update({k: {kk: v[kk] for kk in ("unit", "values", "kind", "regime") if kk in v}
+                for k, v in FAULT_FACTORS.items()})
+#: ``regime`` (above): the values, chosen from the measurement and stated in the report,
+#: over which the factor sets FT's attitude residual (above the sampling and filter
+#: floors, below the loop's degradation); ``fit_regime`` is the fit over them.
 DURATION_S = 20.0
 T_WINDOW_S = 12.0
 
@@ -102,7 +112,7 @@ def fit_power_law(x, y, floor=1e-14):
 
 
 def predicted_exponents(gains):
-    """Exponents of ``bound ~ x^p`` that homogeneity predicts, per factor and quantity (FT).
+    """Exponents of ``bound ~ x^p`` that homogeneity predicts, per factor and quantity.
 
     The position loop (16) in its error coordinates, e'' = -K_p sig^a1(e) - K_d sig^a2(e'),
     is homogeneous of degree kappa_p = alpha_1 - 1 with weights (2, 1 + alpha_1) for
@@ -112,13 +122,22 @@ def predicted_exponents(gains):
     time constant such as the command filter's 1/wn or a motor lag) has an ultimate bound
     |x_i| ~ tau^(w_i / -kappa) (Levant 2005; Bernuau et al. 2014): the time has weight
     -kappa.  For the rate (tau = 1/rate) and the filter (tau = 1/wn) the exponent in the
-    factor itself is therefore -w_i/-kappa.  Assumptions: each loop is taken alone (the
-    cascade couples them: an attitude residual tilts the thrust and acts on the position
-    loop as a disturbance of size ~ 2 g |e_v|, giving |e| ~ |e_v|^(w_e / (w_e + 2 kappa_p))
-    -- the ``cascade`` entries); the perturbation is the only one (all others vanish).
-    PD (degree 0, linear) has no finite-time limit cycle: its undisturbed residual decays
-    below any floor (no exponent); disturbed, its bound is set by the disturbance, to first
-    order independent of the time scale (exponent 0).
+    factor itself is therefore -w_i/-kappa; a motor lag is tau itself.  A measurement error
+    of amplitude eps on a coordinate of weight w_m leaves |x_i| ~ eps^(w_i / w_m): position
+    noise (w_m = 2) gives |e| ~ eps.  Assumptions: each loop is taken alone (the cascade
+    couples them: an attitude residual tilts the thrust and acts on the position loop as a
+    disturbance of size ~ 2 g |e_v|, giving |e| ~ |e_v|^(w_e / (w_e + 2 kappa_p)) -- the
+    ``ft_cascade`` entries of the time-scale factors); the perturbation is the only one (all
+    others vanish).  Position noise reaches the attitude loop only through the cascade:
+    the tilt command is mu/g with mu = e'' of weight w_e + 2 kappa_p = 2 alpha_1, so it
+    moves by ~ eps^alpha_1, which perturbs the attitude loop's e_v coordinate (weight 1):
+    |e_v| ~ eps^alpha_1, |Omega_e| ~ eps^(alpha_1 r_2) (the ``ft_cascade`` entries of
+    noise_pos).  PD (degree 0, linear) has no finite-time limit cycle: its undisturbed
+    residual against a time scale decays below any floor (no exponent); every signal of a
+    linear loop is proportional to a measurement noise (exponent 1); disturbed, its bound
+    is set by the disturbance, to first order independent of the factor (exponent 0).
+    A one-sample delay (values 0 and 1) and the Omega_d mode are categorical: no power law
+    (``notes``).
     """
     a1, r, r2 = gains.alpha_1, gains.r, gains.r_2
     kp, ka = a1 - 1.0, r
@@ -132,7 +151,9 @@ def predicted_exponents(gains):
         if spec["kind"] == "categorical":
             continue
         if spec["kind"] == "noise":     # a measurement error eps of the position: |e| ~ eps
-            out[f] = dict(ft=dict(pos_x=1.0, pos_y=1.0, pos_z=1.0), ft_cascade=None, pd=None)
+            out[f] = dict(ft=dict(pos_x=1.0, pos_y=1.0, pos_z=1.0),
+                          ft_cascade=dict(att=a1, rate=a1 * r2),
+                          pd={q: 1.0 for q in QUANTITIES})
             continue
         # tau = 1/rate, tau = 1/wn: the exponent in the factor is minus that in tau; a
         # motor lag is the time constant tau itself
@@ -140,42 +161,94 @@ def predicted_exponents(gains):
         out[f] = dict(ft={q: sign * v for q, v in per_tau.items()},
                       ft_cascade=dict(pos_x=sign * cascade, pos_y=sign * cascade),
                       pd=None)
+    notes = dict(
+        delay="two values, 0 and 1 sample (h = 1/rate): no power law to fit or predict; as a "
+              "time scale a one-sample delay is the period h itself, whose law is the rate "
+              "factor's (the bounds' ratio delay 1 / delay 0 is reported instead)",
+        omega_d="a choice of how Omega_d is obtained, not a size: no power law",
+        noise_pos="FT attitude and rate: no law of the attitude loop alone (the noise does not "
+                  "enter it); the cascade entries follow the tilt command's eps^alpha_1")
     return dict(exponents=out, weights=dict(position=[w_e, w_de], attitude=[1.0, r2]),
-                degrees=dict(position=kp, attitude=ka))
+                degrees=dict(position=kp, attitude=ka), notes=notes)
 
 
-def fault_bounds(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed=0):
-    """Position bounds against a plant-side fault factor, through the campaign's fault loop.
-
-    One campaign of N = len(values) constructed draws (everything nominal but the factor's
-    column), flown by every controller; returns ``{controller: {quantity: [...]}}`` with
-    the position residuals over the last ``DURATION_S - T_WINDOW_S`` s and None for the
-    attitude and rate (which that loop does not accumulate).
-    """
+def fly_constructed(spec, draws):
+    """Fly constructed ``draws`` (N,) of the campaign ``spec`` in this process, through the
+    campaign's own path (:func:`quadsym.campaign.runner.tasks` on a one-worker
+    :class:`~quadsym.campaign.backends.LocalBackend`), and return the final accumulators
+    ``{controller: (acc (N, NACC), errors (N,))}`` (:data:`quadsym.campaign.loop.ACC_NAMES`):
+    the window metrics ``res_att`` and ``res_rate`` are there, not in the campaign's table."""
+    from quadsym.campaign import loop
     from quadsym.campaign.backends import LocalBackend
-    from quadsym.campaign.runner import run_campaign
+    from quadsym.campaign.runner import tasks
+    out = {c: (np.full((spec.n, loop.NACC), np.nan), np.full(spec.n, "", dtype=object))
+           for c in spec.controllers}
+
+    def on_done(key, res):
+        start, end = key
+        for c, (acc, err) in zip(spec.controllers, res[1]):
+            out[c][0][start:end] = acc
+            out[c][1][start:end] = err or ""
+    LocalBackend(1).map(spec, tasks(spec, draws), on_done, draws)
+    return out
+
+
+def window_bounds(acc, errors=None):
+    """The quantities of :data:`QUANTITIES` from campaign accumulators ``acc`` (N, NACC):
+    ``res_x .. res_z``, ``res_att``, ``res_rate`` (None for a run that was frozen or
+    raised: its window was not flown)."""
+    from quadsym.campaign import loop
+    I = loop.acc_index
+    acc = np.asarray(acc, float)
+    errors = np.full(acc.shape[0], "", dtype=object) if errors is None else np.asarray(errors)
+    ok = np.isfinite(acc[:, I("stop"):]).all(axis=1) & (acc[:, I("stop")] == 0) & (errors == "")
+    col = dict(pos_x="res_x", pos_y="res_y", pos_z="res_z", att="res_att", rate="res_rate")
+    out = {q: [float(v) if k else None for v, k in zip(acc[:, I(col[q])], ok)] for q in QUANTITIES}
+    return out
+
+
+def fault_spec(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed=0, values=None):
+    """``(spec, draws)``: one campaign of N = len(values) constructed draws, everything
+    nominal but the factor's column (all other fault columns 0), over ``DURATION_S`` s
+    with the residual window ``[T_WINDOW_S, DURATION_S)``."""
     from quadsym.campaign.sampling import sample_draws
     from quadsym.campaign.spec import CampaignSpec, Criteria
+    if factor not in FAULT_FACTORS:
+        raise ValueError(f"factor = {factor!r} must be one of {tuple(FAULT_FACTORS)}")
     spec_f = FAULT_FACTORS[factor]
-    values = np.array(spec_f["values"], float)
+    values = np.array(spec_f["values"] if values is None else values, float)
     knob_max = float(values.max()) if spec_f["knob"] != "delay" else 1.0
     spec = CampaignSpec(n=values.size, seed=seed, duration=DURATION_S, disturbance=disturbance,
                         knobs={spec_f["knob"]: knob_max}, controllers=tuple(controllers),
                         criteria=Criteria(window=DURATION_S - T_WINDOW_S))
     nominal = CampaignSpec(n=1, seed=seed, duration=DURATION_S, disturbance=disturbance,
                            knobs={spec_f["knob"]: knob_max})
-    base = {k: np.repeat(np.asarray(v, float), values.size)
-            for k, v in sample_draws(nominal).items()}
+    draws = {k: np.repeat(np.asarray(v, float), values.size)
+             for k, v in sample_draws(nominal).items()}
     for k in ("tau_m", "delay", "noise_pos", "noise_vel", "noise_att", "noise_rate"):
-        base[k] = np.zeros(values.size)      # only the factor's own column is non-zero
-    base[spec_f["column"]] = values
-    res = run_campaign(spec, LocalBackend(1), progress=False, draws=base)
+        draws[k] = np.zeros(values.size)      # only the factor's own column is non-zero
+    draws[spec_f["column"]] = values
+    return spec, draws
+
+
+def fault_bounds(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed=0, values=None):
+    """Bounds against a plant-side fault factor, through the campaign's fault loop.
+
+    One campaign of constructed draws (:func:`fault_spec`), flown by every controller;
+    returns ``{controller: {quantity: [...]}}`` with every quantity of :data:`QUANTITIES`
+    over the last ``DURATION_S - T_WINDOW_S`` s (the loop's window metrics res_x .. res_z,
+    res_att, res_rate; :func:`window_bounds`), and None for the flight costs of
+    :func:`flight_cost`: the loop's peak tilt covers the whole run (so it is the initial
+    attitude's 42 deg for every value) and it counts samples with a clipped rotor, not
+    rotor-samples.
+    ``seed`` sets the sensor-noise sequence; ``values`` overrides the factor's values.
+    """
+    spec, draws = fault_spec(factor, controllers, disturbance, seed, values)
     out = {}
-    for c, t in res.table.items():
-        out[c] = {q: ([float(v) for v in t[f"res_{q[-1]}"]] if q.startswith("pos") else
-                      [None] * values.size) for q in QUANTITIES}
-        out[c]["peak_tilt_deg"] = [float(v) for v in t["peak_tilt_deg"]]
-        out[c]["clipped_samples"] = [None] * values.size
+    for c, (acc, errors) in fly_constructed(spec, draws).items():
+        out[c] = window_bounds(acc, errors)
+        out[c]["peak_tilt_deg"] = [None] * spec.n
+        out[c]["clipped_samples"] = [None] * spec.n
     return out
 
 
@@ -185,6 +258,13 @@ def measure(params=None, factors=tuple(FACTORS), controllers=CONTROLLERS,
     precision.json (see :mod:`quadsym_analysis.precision_report`)."""
     from quadsym.simulation import prebuild, simulate
     params = Params() if params is None else params
+    if any(f in FAULT_FACTORS for f in factors) and params != Params():
+        raise ValueError(f"params = {params!r}: the fault factors {tuple(FAULT_FACTORS)} fly the "
+                         "campaign's nominal vehicle and gains (the paper's), so params must be "
+                         "the default Params() when one of them is measured")
+    unknown = [f for f in factors if f not in FACTORS]
+    if unknown:
+        raise ValueError(f"factors = {unknown!r} must be among {tuple(FACTORS)}")
     sim_factors = [f for f in factors if f not in FAULT_FACTORS]
     runs = [(f, v, c, d) for f in sim_factors for v in FACTORS[f]["values"]
             for c in controllers for d in disturbances]
@@ -207,25 +287,62 @@ def measure(params=None, factors=tuple(FACTORS), controllers=CONTROLLERS,
                 if progress:
                     progress(f"precision {f} (campaign fault loop) disturbance={d}")
                 bounds.setdefault(f, {})[d] = fault_bounds(f, controllers, d)
-    pred = predicted_exponents(params.gains)["exponents"]
+    homog = predicted_exponents(params.gains)
+    pred = homog["exponents"]
     out = []
     for f in factors:
         spec = FACTORS[f]
         for d in disturbances:
+            b = bounds[f][d]
             entry = dict(factor=f, unit=spec["unit"], kind=spec["kind"], disturbance=d,
-                         values=list(spec["values"]), bounds=bounds[f][d], fit={},
+                         values=list(spec["values"]), bounds=b, fit={},
                          predicted_exponent={})
-            if spec["kind"] != "categorical":
-                for c in controllers:
-                    entry["fit"][c] = {}
-                    for q in QUANTITIES:
-                        p, r2 = fit_power_law(spec["values"], bounds[f][d][c][q])
-                        entry["fit"][c][q] = dict(exponent=p, r2=r2)
-                entry["predicted_exponent"] = {
-                    "ft": pred[f]["ft"] if d == "none" else None,
-                    "ft_cascade": pred[f]["ft_cascade"] if d == "none" else None,
-                    "pd": None if d == "none" else {q: 0.0 for q in QUANTITIES}}
-                if spec["kind"] == "noise":   # noise enters PD linearly too
-                    entry["predicted_exponent"]["pd"] = dict(pos_x=1.0, pos_y=1.0, pos_z=1.0)
+            if spec["kind"] == "categorical":
+                entry["fit"] = {c: {q: dict(exponent=None, r2=None) for q in QUANTITIES}
+                                for c in controllers}
+                entry["predicted_exponent"] = dict(ft=None, ft_cascade=None, pd=None)
+                entry["relative_to_first"] = {c: {q: _ratios(b[c][q]) for q in QUANTITIES}
+                                              for c in controllers}
+                entry["note"] = homog["notes"][f]
+                out.append(entry)
+                continue
+            x = np.array(spec["values"], float)
+            entry["local_exponent"] = {}
+            if spec.get("regime"):
+                lo, hi = spec["regime"]
+                sel = (x >= lo * (1 - 1e-12)) & (x <= hi * (1 + 1e-12))
+                entry["regime"] = [lo, hi]
+                entry["fit_regime"] = {}
+            for c in controllers:
+                entry["fit"][c], entry["local_exponent"][c] = {}, {}
+                for q in QUANTITIES:
+                    p, r2 = fit_power_law(x, b[c][q])
+                    entry["fit"][c][q] = dict(exponent=p, r2=r2)
+                    entry["local_exponent"][c][q] = local_exponents(x, b[c][q])
+                    if spec.get("regime"):
+                        p, r2 = fit_power_law(x[sel], [b[c][q][i] for i in np.nonzero(sel)[0]])
+                        entry["fit_regime"].setdefault(c, {})[q] = dict(exponent=p, r2=r2)
+            entry["predicted_exponent"] = {
+                "ft": pred[f]["ft"] if d == "none" else None,
+                "ft_cascade": pred[f]["ft_cascade"] if d == "none" else None,
+                "pd": pred[f]["pd"] if d == "none" else {q: 0.0 for q in QUANTITIES}}
+            if f in homog["notes"]:
+                entry["note"] = homog["notes"][f]
             out.append(entry)
+    return out
+
+
+def _ratios(v):
+    """``v[i] / v[0]`` (None where either is None or v[0] is 0)."""
+    return [None if (a is None or v[0] is None or v[0] == 0) else float(a / v[0]) for a in v]
+
+
+def local_exponents(x, y, floor=1e-14):
+    """Slopes of log y against log x between consecutive values (None where a bound is
+    missing or below ``floor``): where a factor dominates they settle at its exponent."""
+    out = []
+    for i in range(len(x) - 1):
+        a, b = y[i], y[i + 1]
+        ok = a is not None and b is not None and a > floor and b > floor
+        out.append(float(np.log(b / a) / np.log(x[i + 1] / x[i])) if ok else None)
     return out

@@ -37,26 +37,116 @@ def practitioner(factors):
     return out
 
 
-def _plot(out_dir, entry, pred):
+def _plot(out_dir, entry):
     qs = list(pr.QUANTITIES)
     fig, axes = figure(1, len(qs), figsize=(4 * len(qs), 3.4), layout="constrained")
     x = np.array(entry["values"], float)
+    k = int(np.argmin(np.abs(np.log(x) - np.log(x).mean())))
+    pe = entry["predicted_exponent"]
     for ax, q in zip(axes, qs):
         for c, style in (("ft", "o-"), ("pd", "s--")):
-            y = np.array(entry["bounds"][c][q], float)
+            y = np.array([np.nan if v is None else v for v in entry["bounds"][c][q]], float)
             ax.loglog(x, np.where(y > 0, y, np.nan), style, label=c.upper())
-        p = (pred or {}).get(q) if pred else None
-        if p is not None:
-            y0 = np.array(entry["bounds"]["ft"][q], float)
-            k = int(np.argmin(np.abs(np.log(x) - np.log(x).mean())))
-            ax.loglog(x, y0[k] * (x / x[k]) ** p, ":", color="0.4", label=f"predicted x^{p:.2g}")
+            for key, ls in ((c, ":"), (c + "_cascade", "-.")):
+                p = (pe.get(key) or {}).get(q)
+                if p is not None and np.isfinite(y[k]) and y[k] > 0:
+                    ax.loglog(x, y[k] * (x / x[k]) ** p, ls, color="0.4" if c == "ft" else "0.7",
+                              label=f"{key.upper()} predicted x^{p:.2g}")
+        if entry.get("regime"):
+            ax.axvspan(*entry["regime"], color="0.9", zorder=0, label="fit regime")
         ax.set_xlabel(f"{entry['factor']} ({entry['unit']})")
         ax.set_ylabel(QUANTITY_LABELS[q])
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=6)
     fig.suptitle(f"Ultimate bound against {entry['factor']}, disturbance {entry['disturbance']}")
     name = f"precision_{entry['factor']}_{entry['disturbance']}.png"
     save_figure(fig, Path(out_dir) / name)
     return name
+
+
+def _entry(res, factor, disturbance):
+    for e in res["factors"]:
+        if e["factor"] == factor and e["disturbance"] == disturbance:
+            return e
+    return None
+
+
+def _span(v):
+    v = [a for a in v if a is not None]
+    return f"{_g(min(v))} to {_g(max(v))}" if v else "n/a"
+
+
+def reading(res):
+    """The report's reading of the fits, as bullets, with the numbers of ``res``.
+
+    The sentences say what the measurements of the default configuration showed
+    (docs/paper_notes.md, note 13); the numbers are this run's.
+    """
+    out = ["A prediction holds only where its factor dominates. The command filter's time "
+           "constant (1/15 s at the default bandwidth) is far longer than the sampling period, "
+           "the motor lags and the delay tried, so FT's lateral (x) residual sits on the "
+           "filter's floor (about 5e-5 m) until a factor exceeds it: flat fits with a low r^2 "
+           "there are the finding, not a failure of homogeneity."]
+    e = _entry(res, "motor_lag", "none")
+    if e:
+        fr, ft = e["fit_regime"]["ft"], e["bounds"]["ft"]
+        lo, hi = e["regime"]
+        inside = [i for i, v in enumerate(e["values"]) if v <= hi]
+        out.append(
+            f"- Motor lag, undisturbed: FT's attitude residual grows as tau_m^{_g(fr['att']['exponent'])} "
+            f"and its rate error as tau_m^{_g(fr['rate']['exponent'])} over {lo:g}-{hi:g} s (r^2 "
+            f"{_g(fr['att']['r2'], 3)}, {_g(fr['rate']['r2'], 3)}), near the attitude loop's "
+            f"homogeneity prediction ({_g(e['predicted_exponent']['ft']['att'])}, "
+            f"{_g(e['predicted_exponent']['ft']['rate'])}) and below it; the slopes between "
+            f"neighbouring lags are {', '.join(_g(v) for v in e['local_exponent']['ft']['att'])} "
+            "(the sampling floor at the shortest lags, the loop's degradation at the longest). "
+            f"The x residual stays at {_span([ft['pos_x'][i] for i in inside])} m up to {hi:g} s "
+            f"(the filter's floor: no law of the lag) and reaches {_g(ft['pos_x'][-1])} m at "
+            f"{e['values'][-1]:g} s. z, which the filter does not touch, follows the lag as "
+            f"tau_m^{_g(fr['pos_z']['exponent'])}: far from the z loop's own 8, close to the cascade "
+            f"law 4/3 x (attitude exponent) = {_g(4 / 3 * fr['att']['exponent'])}, i.e. the "
+            "attitude residual's rotor activity, lagged, reaches the thrust. PD's undisturbed "
+            "bounds against a time scale are the decaying transient's value over the window "
+            f"(x {_span(e['bounds']['pd']['pos_x'])} m), not an ultimate bound: their fits read no law.")
+    e = _entry(res, "delay", "none")
+    if e:
+        r = e["relative_to_first"]["ft"]
+        out.append(
+            f"- One-sample delay, undisturbed: FT's |e_v| x{_g(r['att'][1], 3)}, |Omega_e| "
+            f"x{_g(r['rate'][1], 3)}, x residual x{_g(r['pos_x'][1], 3)}: a delay of one period "
+            "(1 ms) is a small time scale beside the filter's; no exponent can be read from two values.")
+    e = _entry(res, "noise_pos", "none")
+    if e:
+        fr, pe = e["fit_regime"], e["predicted_exponent"]
+        out.append(
+            f"- Position noise, undisturbed: PD's residuals grow linearly, every quantity (p = "
+            f"{', '.join(_g(e['fit']['pd'][q]['exponent']) for q in pr.QUANTITIES)} for "
+            f"{', '.join(pr.QUANTITIES)}), as in any linear loop. FT's z residual grows as "
+            f"noise^{_g(e['fit']['ft']['pos_z']['exponent'])} (r^2 {_g(e['fit']['ft']['pos_z']['r2'], 3)}; "
+            "predicted 1 for a bounded measurement error: the sampled white noise is partly "
+            "averaged by the loop). FT's x residual stays on the filter floor "
+            "until the noise exceeds it (it even drops to "
+            f"{_g(min(v for v in e['bounds']['ft']['pos_x'] if v is not None))} m at intermediate "
+            f"noise) and then grows as noise^{_g(e['local_exponent']['ft']['pos_x'][-1])} between the two "
+            f"largest values. Its attitude and rate errors grow as noise^{_g(fr['ft']['att']['exponent'])} "
+            f"and noise^{_g(fr['ft']['rate']['exponent'])} over {e['regime'][0]:g}-{e['regime'][1]:g} m, "
+            f"beside the cascade's alpha_1 = {_g(pe['ft_cascade']['att'])} and alpha_1 r_2 = "
+            f"{_g(pe['ft_cascade']['rate'])}: the noise reaches the attitude loop through the tilt "
+            "command, sig^alpha_1 of the measured position, which amplifies small errors.")
+    dist = [e for e in res["factors"] if e["disturbance"] != "none" and e["factor"] in pr.FAULT_FACTORS]
+    if dist:
+        fx = [v for e in dist for v in e["bounds"]["ft"]["pos_x"][:-1] if v is not None]
+        px = [v for e in dist for v in e["bounds"]["pd"]["pos_x"] if v is not None]
+        fa = [v for e in dist for v in e["bounds"]["ft"]["att"][:-1] if v is not None]
+        out.append(
+            "- With the disturbance, the disturbance sets the lateral and attitude bounds of every "
+            f"fault factor over the ranges flown (FT x {_span(fx)} m and |e_v| {_span(fa)} without "
+            f"the largest value of each factor; PD x {_span(px)} m): flat fits (p near 0, as "
+            "predicted for PD), up to the largest motor lags, where FT's bounds grow again. FT's "
+            "z residual, which the disturbance (an angular acceleration) barely reaches, still "
+            "follows the position noise"
+            + (f" (p = {_g(_entry(res, 'noise_pos', 'accel')['fit']['ft']['pos_z']['exponent'])})"
+               if _entry(res, "noise_pos", "accel") else "") + ".")
+    return out
 
 
 def markdown(res):
@@ -65,20 +155,45 @@ def markdown(res):
              "first reference segment of (53); each factor varied alone (others at their defaults: "
              f"{res['defaults']['rate_hz']:g} Hz, filter_wn {res['defaults']['filter_wn']:g} rad/s, "
              f"Omega_d {res['defaults']['omega_d']}).", "",
-             "## Fitted exponents p of bound ~ x^p (FT; r^2 in brackets) against homogeneity", ""]
+             "## Fitted exponents p of bound ~ x^p against homogeneity", "",
+             "Measured p over all values (r^2 in brackets) and over the fault factors' stated "
+             "regime, where the factor dominates; predicted p for the loop alone and through the "
+             "cascade (pos: position loop (16), att/rate: attitude loop (32)); n/a where no law "
+             "applies (see the derivation below).", ""]
     rows = []
     for e in res["factors"]:
         if e["kind"] == "categorical":
             continue
-        pe = e["predicted_exponent"].get("ft") or {}
-        pc = e["predicted_exponent"].get("ft_cascade") or {}
+        pe = e["predicted_exponent"]
         for q in pr.QUANTITIES:
-            f = e["fit"]["ft"][q]
-            rows.append([e["factor"], e["disturbance"], q, f"{_g(f['exponent'])} ({_g(f['r2'], 3)})",
-                         _g(pe.get(q)), _g(pc.get(q))])
-    lines += [md_table(["factor", "disturbance", "quantity", "measured p",
-                        "predicted p (loop alone)", "predicted p (cascade)"], rows),
-              "", "## Bounds", ""]
+            row = [e["factor"], e["disturbance"], q]
+            for c in CONTROLLERS:
+                f = e["fit"][c][q]
+                fr = (e.get("fit_regime") or {}).get(c, {}).get(q) or {}
+                row += [f"{_g(f['exponent'])} ({_g(f['r2'], 3)})",
+                        f"{_g(fr.get('exponent'))} ({_g(fr.get('r2'), 3)})" if fr else "-",
+                        _g((pe.get(c) or {}).get(q))]
+                if c == "ft":
+                    row.append(_g((pe.get("ft_cascade") or {}).get(q)))
+            rows.append(row)
+    lines += [md_table(["factor", "disturbance", "quantity", "FT p", "FT p in regime",
+                        "FT predicted (loop alone)", "FT predicted (cascade)", "PD p",
+                        "PD p in regime", "PD predicted"], rows), ""]
+    cats = [e for e in res["factors"] if e["kind"] == "categorical" and "relative_to_first" in e]
+    if cats:
+        lines += ["Categorical factors: bound relative to the first value "
+                  "(no power law; the note of each says why).", ""]
+        rows = []
+        for e in cats:
+            for i, v in enumerate(e["values"][1:], 1):
+                rows.append([e["factor"], e["disturbance"], f"{v} / {e['values'][0]}"] +
+                            [_g(e["relative_to_first"][c][q][i], 3) for c in CONTROLLERS
+                             for q in pr.QUANTITIES])
+        lines += [md_table(["factor", "disturbance", "values"] +
+                           [f"{c.upper()} {q}" for c in CONTROLLERS for q in pr.QUANTITIES], rows),
+                  ""]
+        lines += [f"- {e['factor']}: {e['note']}." for e in cats if e["disturbance"] == "none"]
+    lines += ["", "## Bounds", ""]
     for e in res["factors"]:
         header = (["value"] + [f"{c.upper()} {q}" for c in CONTROLLERS for q in pr.QUANTITIES]
                   + ["FT peak tilt (deg)", "FT clipped"])
@@ -100,17 +215,15 @@ def markdown(res):
             if a["smallest_value_ft_beats_pd_x"] is None:
                 lines.append(f"- {f}, disturbance {d}: {a['note']}.")
             else:
+                cost = ("flight cost not measured (the campaign loop's peak tilt covers the "
+                        "initial attitude, and it counts clipped samples, not rotor-samples)"
+                        if a["ft_peak_tilt_deg"] is None else
+                        f"at a peak tilt of {_g(a['ft_peak_tilt_deg'], 3)} deg and "
+                        f"{a['ft_clipped_samples']} clipped rotor-samples")
                 lines.append(f"- {f}, disturbance {d}: FT's x residual is below PD's from "
                              f"{f} = {a['smallest_value_ft_beats_pd_x']:g} ({_g(a['ft_x_residual_m'])} m "
-                             f"vs {_g(a['pd_x_residual_m'])} m), at a peak tilt of "
-                             f"{_g(a['ft_peak_tilt_deg'], 3)} deg and {a['ft_clipped_samples']} clipped rotor-samples.")
-    lines += ["", "Reading the fits: a prediction holds only where its factor dominates. The command "
-              "filter's time constant (1/15 s at the default bandwidth) is far longer than the "
-              "sampling period, the motor lags (up to 20 ms) and the delay tried, so FT's residual "
-              "sits on the filter's floor (about 5e-5 m) until a factor exceeds it: the fits "
-              "against those factors are flat with a low r^2, which is the finding, not a "
-              "failure of homogeneity. Motor lag, delay and noise are flown through the "
-              "campaign's fault loop, which records the position residuals only.", ""]
+                             f"vs {_g(a['pd_x_residual_m'])} m), {cost}.")
+    lines += ["", "## Reading the fits", ""] + reading(res) + [""]
     lines += ["", "Derivation of the predictions: " + " ".join(
         pr.predicted_exponents.__doc__.split("\n\n")[1].split())]
     return "\n".join(lines) + "\n"
@@ -134,7 +247,7 @@ def run_precision(out_dir, params=None, factors=tuple(pr.FACTORS), disturbances=
         if plots:
             for e in res["factors"]:
                 if e["kind"] != "categorical":
-                    e["figure"] = _plot(o.path, e, e["predicted_exponent"].get("ft"))
+                    e["figure"] = _plot(o.path, e)
         write_json(o.path / "precision.json", res)
         write_text(o.path / "precision.md", markdown(res))
     return res
