@@ -216,7 +216,12 @@ def fault_spec(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed
     if factor not in FAULT_FACTORS:
         raise ValueError(f"factor = {factor!r} must be one of {tuple(FAULT_FACTORS)}")
     spec_f = FAULT_FACTORS[factor]
-    values = np.array(spec_f["values"] if values is None else values, float)
+    values = np.array(spec_f["values"] if values is None else values, float).reshape(-1)
+    if values.size == 0 or not np.all(np.isfinite(values) & (values >= 0)):
+        raise ValueError(f"values = {values.tolist()!r} for {factor} must be finite numbers >= 0 "
+                         "(at least one)")
+    if factor == "delay" and not np.all(np.isin(values, (0.0, 1.0))):
+        raise ValueError(f"values = {values.tolist()!r} for delay must be 0 or 1 (samples)")
     knob_max = float(values.max()) if spec_f["knob"] != "delay" else 1.0
     spec = CampaignSpec(n=values.size, seed=seed, duration=DURATION_S, disturbance=disturbance,
                         knobs={spec_f["knob"]: knob_max}, controllers=tuple(controllers),

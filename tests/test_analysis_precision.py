@@ -243,3 +243,20 @@ def test_cli_precision_fault_factors_carry_every_quantity(tmp_path):
     assert (tmp_path / "precision_noise_pos_none.png").stat().st_size > 1000
     md = (tmp_path / "precision.md").read_text()
     assert "Position noise, undisturbed" in md and "One-sample delay" in md
+
+
+def test_fault_factor_bad_input_names_the_argument():
+    with pytest.raises(ValueError, match=r"factor = 'wind' must be one of"):
+        pr.fault_spec("wind")
+    with pytest.raises(ValueError, match=r"values = \[-0.001\] for motor_lag must be finite"):
+        pr.fault_spec("motor_lag", values=(-0.001,))
+    with pytest.raises(ValueError, match=r"values = \[nan\] for noise_pos"):
+        pr.fault_spec("noise_pos", values=(float("nan"),))
+    with pytest.raises(ValueError, match=r"values = \[2.0\] for delay must be 0 or 1"):
+        pr.fault_spec("delay", values=(2.0,))
+    with pytest.raises(ValueError, match=r"factors = \['wind'\] must be among"):
+        pr.measure(factors=("wind",))
+    from dataclasses import replace
+    p = Params()
+    with pytest.raises(ValueError, match=r"fly the campaign's nominal vehicle and gains"):
+        pr.measure(replace(p, config=replace(p.config, filter_wn=20.0)), factors=("delay",))
