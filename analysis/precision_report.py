@@ -102,9 +102,10 @@ def reading(res):
             f"The x residual stays at {_span([ft['pos_x'][i] for i in inside])} m up to {hi:g} s "
             f"(the filter's floor: no law of the lag) and reaches {_g(ft['pos_x'][-1])} m at "
             f"{e['values'][-1]:g} s. z, which the filter does not touch, follows the lag as "
-            f"tau_m^{_g(fr['pos_z']['exponent'])}: far from the z loop's own 8, close to the cascade "
-            f"law 4/3 x (attitude exponent) = {_g(4 / 3 * fr['att']['exponent'])}, i.e. the "
-            "attitude residual's rotor activity, lagged, reaches the thrust. PD's undisturbed "
+            f"tau_m^{_g(fr['pos_z']['exponent'])}: far from the z loop's own 8, nearer the cascade "
+            f"law 4/3 x (attitude exponent) = {_g(4 / 3 * fr['att']['exponent'])}, as if the "
+            "attitude residual's rotor activity, lagged, reached the thrust (a reading, not "
+            "a derivation). PD's undisturbed "
             "bounds against a time scale are the decaying transient's value over the window "
             f"(x {_span(e['bounds']['pd']['pos_x'])} m), not an ultimate bound: their fits read no law.")
     e = _entry(res, "delay", "none")
