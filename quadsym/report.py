@@ -229,6 +229,16 @@ def save_figure(fig, path, dpi=DPI):
     return path
 
 
+def _warm_up():
+    """Draw one tiny log-scale figure in memory: matplotlib's first draw loads the fonts and
+    the mathtext parser of log-tick labels (~0.4 s), which a forked child then inherits."""
+    import io
+    fig, ax = figure(figsize=(2.5, 2.5))
+    ax.semilogy([1.0, 2.0], [1e-3, 1.0])
+    ax.set_title("t (s)")
+    fig.savefig(io.BytesIO(), format="png", dpi=20)
+
+
 class BackgroundFigures:
     """Draw figures in a forked child process while the caller goes on with other work.
 
@@ -250,6 +260,7 @@ class BackgroundFigures:
             return
         import signal
         import sys
+        _warm_up()          # fonts and the mathtext parser loaded once, before the fork
         sys.stdout.flush()
         sys.stderr.flush()
         r, w = os.pipe()

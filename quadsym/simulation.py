@@ -7,6 +7,7 @@ controller sees x_k, commands w_k, held for [k h, (k+1) h).
 """
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -54,9 +55,10 @@ class Trajectory:
     aux: np.ndarray
     meta: dict = field(default_factory=dict)
 
-    @property
+    @cached_property
     def euler(self):
-        """(N, 3) roll, pitch, yaw (rad) by eq. (6)."""
+        """(N, 3) roll, pitch, yaw (rad) by eq. (6) (computed once: a trajectory is a
+        result, its arrays are not meant to be changed)."""
         return _euler_np(self.q)
 
     @property
