@@ -52,20 +52,11 @@ def test_a_run_that_never_settles_is_inf_not_a_number():
 
 
 @pytest.mark.slow
-def test_reproduce_readings_flag_writes_the_readings(tmp_path):
-    """`quadsym reproduce --readings` (a subprocess): readings.json/md, ensembles.png, and the
-    section in report.md."""
+def test_reproduce_readings_flag_writes_the_readings(shared_reproduce):
+    """`quadsym reproduce --readings` (the session's shared run, a subprocess):
+    readings.json/md, ensembles.png, and the section in report.md."""
     import json
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
-    root = Path(__file__).resolve().parents[1]
-    res = subprocess.run([sys.executable, "-m", "quadsym.cli", "reproduce", "--out-dir",
-                          str(tmp_path / "o"), "--readings"], capture_output=True, text=True,
-                         timeout=1800, env=dict(os.environ, PYTHONPATH=str(root)))
-    assert res.returncode == 0, res.stderr[-3000:]
-    out = tmp_path / "o"
+    out = shared_reproduce[0]
     r = json.loads((out / "readings.json").read_text())
     assert set(r) >= {"ideal_actuators", "backward_start", "ensembles"}
     assert (out / "ensembles.png").stat().st_size > 1000

@@ -47,9 +47,8 @@ def test_bad_flags_give_one_line_and_exit_2(args, needle, tmp_path):
 
 
 @pytest.mark.slow
-def test_reproduce_writes_tables_figures_and_json(tmp_path):
-    res = run("reproduce", "--out-dir", str(tmp_path), "--duration", "22")
-    assert res.returncode == 0, res.stderr
+def test_reproduce_writes_tables_figures_and_json(shared_reproduce):
+    tmp_path, stderr = shared_reproduce       # `quadsym reproduce --duration 22`, a subprocess
     for name in ("table1.md", "table1.json", "omega_d_modes.md", "disturbance.json", "summary.json",
                  "filter_scan.md", "report.md", "convergence_log.png"):
         assert (tmp_path / name).stat().st_size > 0
@@ -60,4 +59,4 @@ def test_reproduce_writes_tables_figures_and_json(tmp_path):
     assert t1["paper"]["ft"] == [3.524, 3.931, 4.519]
     ft, pd = np.array(t1["measured"]["ft"]), np.array(t1["measured"]["pd"])
     assert np.all(ft < pd) and np.all(ft > 1.0) and np.all(pd < 6.0)
-    assert re.search(r"\[(\d+)/\1\] simulate", res.stderr)   # progress lines, to the last run
+    assert re.search(r"\[(\d+)/\1\] simulate", stderr)   # progress lines, to the last run

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from interrupt_helpers import (CLI, drop_root_override, earlier_set, interrupt, leftovers,
-                               snapshot, start, wait_until_main_runs)
+                               snapshot, start)
 from quadsym.outputs import OutputError, OutputSet, atomic_file
 
 
@@ -21,13 +21,10 @@ def run(args, cwd, **kw):
 
 
 @pytest.fixture(scope="module")
-def band_002_run(tmp_path_factory):
-    """One earlier ``reproduce --band 0.02`` output set (copied by each test)."""
-    out = tmp_path_factory.mktemp("earlier") / "section4"
-    first = run(["reproduce", "--band", "0.02", "--duration", "22", "--out-dir", str(out)],
-                out.parent)
-    assert first.returncode == 0, first.stderr[-2000:]
-    return out
+def band_002_run(shared_reproduce):
+    """One earlier ``reproduce --band 0.02`` output set (the session's shared run, copied by
+    each test)."""
+    return shared_reproduce[0]
 
 
 @pytest.mark.parametrize("to_group", [True, False], ids=["process-group", "main-pid-only"])

@@ -148,12 +148,13 @@ COMMANDS = {
 
 
 @pytest.fixture(scope="module")
-def reports(tmp_path_factory):
-    """Run every report-writing command (two at a time) and return {name: out_dir}."""
+def reports(tmp_path_factory, shared_reproduce):
+    """Run every report-writing command (two at a time) and return {name: out_dir};
+    reproduce's is the session's shared run (conftest.shared_reproduce, the same command)."""
     root = tmp_path_factory.mktemp("reports")
     env = dict(os.environ, MPLBACKEND="Agg")
-    procs, dirs = {}, {}
-    names = list(COMMANDS)
+    procs, dirs = {}, {"reproduce": shared_reproduce[0]}
+    names = [n for n in COMMANDS if n != "reproduce"]
     for k in range(0, len(names), 2):
         for name in names[k:k + 2]:
             dirs[name] = root / name
