@@ -18,7 +18,7 @@ from interrupt_helpers import (earlier_set, group_alive, interrupt, leftovers, s
 LONG = {
     "reproduce": (["reproduce"], "--out-dir", True),
     "lyapunov": (["lyapunov", "--samples", "200000"], "--out-dir", True),
-    "linearize": (["linearize", "--controller", "ft", "--samples", "1500", "--duration", "30"],
+    "linearize": (["linearize", "--controller", "ft", "--samples", "20000", "--duration", "60"],
                   "--out-dir", True),
     "sil": (["sil", "--duration", "100"], "--out", False),
     "simulate": (["simulate", "--integrator", "cvodes", "--duration", "100"], "--out", False),
