@@ -103,13 +103,28 @@ def random_inputs(n, seed=0, antipodal_fraction=0.1, hover_fraction=0.15):
     return x, ref
 
 
+#: Samples per CasADi mapaccum of :func:`reference_run` (building one mapaccum over 10^5
+#: samples takes ~8 s, evaluating it 0.5 s; chunks of this size cost a few ms to build).
+REFERENCE_CHUNK = 2000
+
+
 def reference_run(function, X, R, theta):
     """The reference ``function`` (x, ref, mem, theta) over (n, 13) / (n, 3) inputs with
-    the memory carried from zero, as one CasADi mapaccum: (w, mem, aux) as (n, .) arrays."""
+    the memory carried from zero, evaluated by CasADi's virtual machine as mapaccums of
+    :data:`REFERENCE_CHUNK` samples (the memory carried from one to the next, so the same
+    operations as one mapaccum over all n): (w, mem, aux) as (n, .) arrays."""
     n = X.shape[0]
-    F = function.mapaccum("reference_run", n, [2], [1], {})
-    W, M, A = F(X.T, R.T, np.zeros(layout.NMEM), theta)
-    return np.array(W).T, np.array(M).T, np.array(A).T
+    mem = np.zeros(layout.NMEM)
+    outs, maps = ([], [], []), {}
+    for k in range(0, n, REFERENCE_CHUNK):
+        m = min(REFERENCE_CHUNK, n - k)
+        if m not in maps:
+            maps[m] = function.mapaccum("reference_run", m, [2], [1], {})
+        W, M, A = maps[m](X[k:k + m].T, R[k:k + m].T, mem, theta)
+        for acc, val in zip(outs, (W, M, A)):
+            acc.append(np.array(val).T)
+        mem = outs[1][-1][-1]
+    return tuple(np.concatenate(acc) for acc in outs)
 
 
 def _hex(v):
