@@ -51,7 +51,8 @@ def _lyapunov(args):
                        seed=args.seed, omega_box=args.omega_box, local_eps=args.local_eps,
                        starts=args.starts, duration=args.duration, rate_hz=args.rate,
                        lemma2_duration=args.lemma2_duration, plots=not args.no_plots,
-                       beta_2_scan=args.beta_2_scan, attitude_law=args.attitude_law == "hybrid")
+                       beta_2_scan=args.beta_2_scan, attitude_law=args.attitude_law == "hybrid",
+                       interval=_interval_settings(args))
     for c in res["checks"]:
         w = c["worst"]["value"] if c["worst"] else float("nan")
         print(f"{c['name']:>16}: {c['points']:>8} points, holds {c['holds_fraction']:.4f}, "
@@ -67,8 +68,30 @@ def _lyapunov(args):
               f"{b['beta_2_min_proof']:.4g}")
     if "attitude_law_hybrid" in res:
         print("hybrid attitude law: checks in lyapunov.json (attitude_law_hybrid)")
+    if "interval_check" in res:
+        print(_interval_line(res["interval_check"]))
     print(f"wrote {args.out_dir}/lyapunov.md, lyapunov.json")
     return 0
+
+
+def _interval_settings(args):
+    """The settings of the interval check (None without --interval); rejects PD gains by name."""
+    if not args.interval:
+        return None
+    import sys
+    return dict(check=args.interval_check, budget_s=args.interval_budget,
+                progress=lambda m: print(m, file=sys.stderr, flush=True))
+
+
+def _interval_line(b):
+    head = (f"interval check ({b['check']}, beta_1 = {b['beta_1']:g}, beta_2 = {b['beta_2']:g}, "
+            f"r = {b['r']:.4g}): ")
+    if b["proved"]:
+        return head + (f"PROVED on the whole state space ({b['boxes_proved']} boxes, depth "
+                       f"{b['max_depth']}, {b['seconds']:.0f} s)")
+    tail = (f"; counterexample at {b['counterexample']['state']}" if b["counterexample"] else "")
+    return head + (f"not proved: coverage {b['coverage']:.6f} of the sphere, {b['boxes_undecided']} "
+                   f"boxes undecided after {b['seconds']:.0f} s" + tail)
 
 
 def register_lyapunov(sub):
@@ -93,6 +116,14 @@ def register_lyapunov(sub):
     p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, default=ControllerConfig.attitude_law,
                    help="'hybrid' also checks the sign-invariant attitude law (adds "
                         "attitude_law_hybrid; default %(default)s)")
+    p.add_argument("--interval", action="store_true",
+                   help="also prove the attitude inequality --interval-check for these gains on the "
+                        "whole state space by interval branch and bound (adds interval_check to "
+                        "lyapunov.json; default off)")
+    p.add_argument("--interval-check", choices=("dV2", "eq48"), default="dV2",
+                   help="what --interval proves: dV2/dt < 0, or (48) (default %(default)s)")
+    p.add_argument("--interval-budget", type=positive_float, default=120.0,
+                   help="wall-clock budget of --interval, seconds (default %(default)s)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (default: plots on)")
     p.set_defaults(func=_lyapunov)
 

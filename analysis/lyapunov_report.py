@@ -16,7 +16,7 @@ from quadsym.report import figure, fmt, md_table, save_figure, write_json, write
 def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200_000, seed=0, omega_box=5.0,
                  e_box=5.0, de_box=5.0, local_eps=1e-3, starts=20, duration=20.0, rate_hz=ControllerConfig.rate_hz,
                  lemma2_duration=10.0, settle_threshold=1e-6, lemma2_gains=None,
-                 plots=True, beta_2_scan=False, attitude_law=False):
+                 plots=True, beta_2_scan=False, attitude_law=False, interval=None):
     """Run every check and write ``lyapunov.json``, ``lyapunov.md`` and PNGs into ``out_dir``.
 
     Parameters
@@ -48,6 +48,10 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
         Also check the sign-invariant hybrid attitude law
         (:func:`quadsym_analysis.attitude_law_lyapunov.run_attitude_law_lyapunov`): the
         ``attitude_law_hybrid`` block.
+    interval : dict, optional
+        Settings (check, budget_s, progress) of the rigorous interval check of the attitude
+        inequality for these gains (:func:`quadsym_analysis.attitude_interval.interval_check`):
+        the ``interval_check`` block.  None (default): not run.
 
     Returns
     -------
@@ -67,6 +71,8 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
     params = Params() if gains is None else Params(gains=gains)
     args = {k: v for k, v in vars(s).items() if k != "seed"}
     args.update(controller=controller, plots=bool(plots), gains=vars(params.gains))
+    if interval:
+        args.update(interval={k: v for k, v in interval.items() if k != "progress"})
     with OutputSet(out_dir, "lyapunov", args, seed=seed) as out:
         result, data = lyapunov_results(controller, params, s)
         g = params.gains_for("ft")
@@ -83,6 +89,10 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
             result["attitude_law_hybrid"] = run_attitude_law_lyapunov(
                 None, samples=min(int(samples), 100_000), seed=seed, beta_1=g.beta_1,
                 beta_2=g.beta_2, r=g.r)
+        if interval:
+            from .attitude_interval import interval_check
+            g = params.gains_for("ft")
+            result["interval_check"] = interval_check(g.beta_1, g.beta_2, g.r, **interval)
         write_json(out.path / "lyapunov.json", result)
         names = _plots(out.path, data) if plots else []
         if plots and "beta_2_scan" in result:
@@ -251,5 +261,35 @@ def markdown(res, plots=()):
               "Checks of the hybrid law (docs/attitude_law.md) are in lyapunov.json under "
               "`attitude_law_hybrid`; `python -m quadsym_analysis.attitude_law_lyapunov --out-dir DIR` "
               "writes their own report."]
+    L += interval_markdown(res)
     L += ["", ("Plots: " + ", ".join(plots) + ".") if plots else "Plots: not written (--no-plots).", ""]
     return "\n".join(L)
+
+
+def interval_markdown(res):
+    """Lines of the report section of the ``interval_check`` block (none without it)."""
+    b = res.get("interval_check")
+    if not b:
+        return []
+    L = ["", "## Rigorous interval check of the attitude inequality", "",
+         f"Gains beta_1 = {fmt(b['beta_1'])}, beta_2 = {fmt(b['beta_2'])}, r = {fmt(b['r'])}; statement: "
+         f"{b['statement']}.", "",
+         f"Domain: the homogeneous sphere {b['domain']['sphere']}; {b['domain']['faces']}; "
+         f"{b['domain']['theta']}; excluded: {b['domain']['excluded']}.", ""]
+    verdict = ("**Proved**: every box decided" if b["proved"] else
+               "**Not proved**" + (" (counterexample found)" if b["counterexample"] else
+                                   " within the budget"))
+    L.append(md_table(["result", "coverage of the sphere", "boxes proved", "boxes undecided",
+                       "boxes evaluated", "max depth", "seconds"],
+                      [[verdict, fmt(b["coverage"], sig=6), fmt(b["boxes_proved"]),
+                        fmt(b["boxes_undecided"]), fmt(b["boxes_evaluated"]), fmt(b["max_depth"]),
+                        fmt(b["seconds"], sig=3)]], align=("l",) + ("r",) * 6))
+    if b["counterexample"]:
+        c = b["counterexample"]
+        st = ", ".join(f"{k}={fmt(v, sig=4)}" for k, v in c["state"].items())
+        L += [f"Counterexample: the interval lower bound of sup_theta G at a sphere point is "
+              f"{fmt(c['lower_bound'], sig=4)} > 0; a state there: ({st}).", ""]
+    if b["max_centre_value"] is not None:
+        L += [f"Largest value of sup_theta G seen at a box centre: {fmt(b['max_centre_value'], sig=4)}.", ""]
+    L.append(f"Arithmetic: {b['arithmetic']}.")
+    return L

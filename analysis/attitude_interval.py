@@ -1,0 +1,523 @@
+"""A rigorous check that dV2/dt < 0 (V2 of (39)) along (30) under (32): interval branch and bound.
+
+The closed loop.  Under (32) the feed-forward cancels J, Omega_d and dOmega_d/dt from (30):
+de/dt = E(e) Omega_e / 2 (31), dOmega_e/dt = -beta_2 sig^(r_3)(xi), xi of (38).  Along it,
+with a_j = -c e_j (c = beta_1^(1/r_2)), b_j = sig^(1/r_2)(Omega_e,j), xi = b - a, p = 2 - r_2
+and the chain rule of :func:`quadsym_analysis.attitude_lyapunov.fast_check_expressions`,
+
+    dV2/dt = e_v.Omega_e - beta_2 sum_j |xi_j|^(1+r_2)
+             + (p c / 2) sum_j M_j (e0 Omega_e,j + (e_v x Omega_e)_j),             (*)
+    M(a, b) = r_2 int_a^b |u - a|^(1-r_2) |u|^(r_2-1) du                          (the derivative of
+                                                                                  (39)'s integral in a).
+
+(V2 is C^1: dW/df = sig^p(xi), dW/da = -p M, both continuous, so (*) is the classical
+derivative along every solution.)  dV1/dt = e_v.Omega_e holds off the unit sphere too.
+
+Homogeneity.  (a, b) -> (lam a, lam b), i.e. e_v -> lam e_v, Omega_e -> lam^(r_2) Omega_e,
+scales every term of (*) by lam^(1+r_2) except through e0 and e_v x Omega_e.  Write a state
+with y = (a, xi) != 0 as lam y^ with y^ on the "sphere" S = {max(|a|_inf, |xi|_inf) = 1},
+t = |e_v| = sin(theta), e0 = cos(theta), theta in [0, pi], and n = e_v/|e_v| = -a/|a|.  Then
+
+    dV2/dt = lam^(1+r_2) (A(y^) + B(y^) cos(theta) + C_n(y^) t/sin... ) = lam^(1+r_2) G,
+    G = A + B cos(theta) + C_n sin(theta),
+    A = e^.W^ - beta_2 sum|xi^_j|^(1+r_2),  B = (p c/2) sum M^_j W^_j,  C_n = (p c/2) n.(W^ x M^),
+
+(e^ = -a^/c, W^ = sig^(r_2)(b^), M^ = M(a^, b^)).  For every y^ on S every theta in (0, pi)
+is a state (lam = t/|e^| is free), so dV2/dt < 0 at every state other than the two
+equilibria (e_v, Omega_e) = 0 iff sup_theta G = A + sqrt(B^2 + max(C_n, 0)^2) < 0 on S.  The
+unbounded domain becomes the compact 5-dimensional S (12 faces of a 6-cube) with no
+neighbourhood of the origin cut out.  Where a box of S contains a = 0 the direction n is
+unknown and n.v is bounded by |v| (the limit Omega_e -> infinity, where e_v is arbitrary).
+G is invariant under the 24 rotations among the signed permutations of the axes (sig and M
+are odd, a x b is equivariant under rotations; tested), so two faces suffice: a_1 = 1 with
+(a_2, a_3) in [0, 1]^2 and xi_1 = 1 with (xi_2, xi_3) in [0, 1]^2.  ``check="eq48"`` proves
+the residual of (48) instead: A gets + sum|e^_j|^(1+r_2) + sum|xi^_j|^(1+r_2).
+
+Soundness.  Interval arithmetic on numpy arrays, rounded outward (``np.nextafter``) after
+every operation; +, -, *, /, sqrt are IEEE correctly rounded.  Powers |x|^k (k fixed) use
+libm's pow, widened by a relative 1e-13 and an absolute 1e-100 (glibc documents <= 1 ulp;
+the widening also covers the rounding of the exponent to a double for |ln x| < 400).  M has
+no elementary form: M(a, b) = a m1(b/a) = b m2(a/b) with m1(x) = M(1, x) increasing and
+m2(y) = M(y, 1) decreasing on [-1, 1] (dM/db >= 0, dM/da <= 0), tabulated at 2^k + 1 nodes
+with arb balls (python-flint: hypergeometric 2F1 and incomplete beta, closed forms of
+:func:`m_arb`), so every enclosure of M is a pair of table entries.  The enclosures are
+tested against arb and mpmath-free float values at random points; the prover decides a box
+only on an upper bound < 0 (proved) or on a lower bound > 0 at its centre (a counterexample).
+"""
+import time
+from functools import lru_cache
+
+import numpy as np
+
+from .attitude_lyapunov import exponents
+
+#: Relative and absolute widening of every libm power (see the module docstring).
+POW_REL, POW_ABS = 1e-13, 1e-100
+#: Bits of the arb precision used for the tables and constants.
+ARB_PREC = 96
+_DN, _UP = -np.inf, np.inf
+
+
+class Iv:
+    """Arrays of closed intervals [lo, hi], every operation rounded outward."""
+
+    __slots__ = ("lo", "hi")
+
+    def __init__(self, lo, hi=None):
+        self.lo = np.asarray(lo, float)
+        self.hi = self.lo if hi is None else np.asarray(hi, float)
+
+    @staticmethod
+    def out(lo, hi):
+        return Iv(np.nextafter(lo, _DN), np.nextafter(hi, _UP))
+
+    def __getitem__(self, k):
+        return Iv(self.lo[k], self.hi[k])
+
+    def __add__(self, o):
+        o = _iv(o)
+        return Iv.out(self.lo + o.lo, self.hi + o.hi)
+
+    __radd__ = __add__
+
+    def __neg__(self):
+        return Iv(-self.hi, -self.lo)
+
+    def __sub__(self, o):
+        return self + (-_iv(o))
+
+    def __rsub__(self, o):
+        return _iv(o) + (-self)
+
+    def __mul__(self, o):
+        o = _iv(o)
+        p = np.stack([self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi])
+        return Iv.out(p.min(0), p.max(0))
+
+    __rmul__ = __mul__
+
+    def recip_positive(self):
+        if np.any(self.lo <= 0):
+            raise ValueError("recip_positive: the interval must lie in (0, inf)")
+        return Iv.out(1.0 / self.hi, 1.0 / self.lo)
+
+    def mag(self):
+        """max |x| (exact)."""
+        return np.maximum(np.abs(self.lo), np.abs(self.hi))
+
+    def mig(self):
+        """min |x| (exact; 0 if the interval contains 0)."""
+        return np.where((self.lo <= 0) & (self.hi >= 0), 0.0, np.minimum(np.abs(self.lo), np.abs(self.hi)))
+
+    def sqr(self):
+        return Iv(np.maximum(np.nextafter(self.mig() ** 2, _DN), 0.0), np.nextafter(self.mag() ** 2, _UP))
+
+    def sqrt(self):
+        if np.any(self.lo < 0):
+            raise ValueError("sqrt: the interval must lie in [0, inf)")
+        return Iv.out(np.sqrt(self.lo), np.sqrt(self.hi))
+
+    def abs_pow(self, k):
+        """|x|^k for a fixed k > 0 (increasing in |x|)."""
+        return _pow_out(self.mig(), self.mag(), k)
+
+    def sig_pow(self, k):
+        """sig^k(x) = sign(x) |x|^k, k > 0 (odd and increasing)."""
+        L, H = np.abs(self.lo), np.abs(self.hi)
+        pl, ph = _pow_out(L, L, k), _pow_out(H, H, k)
+        return Iv(np.where(self.lo >= 0, pl.lo, -pl.hi), np.where(self.hi >= 0, ph.hi, -ph.lo))
+
+    def nonneg(self):
+        """The same interval with lo clamped at 0: only for quantities known to be >= 0."""
+        return Iv(np.maximum(self.lo, 0.0), self.hi)
+
+    def pos(self):
+        """max(x, 0)."""
+        return Iv(np.maximum(self.lo, 0.0), np.maximum(self.hi, 0.0))
+
+
+def _iv(x):
+    return x if isinstance(x, Iv) else Iv(x)
+
+
+def _pow_out(lo, hi, k):
+    """[lo^k, hi^k] for 0 <= lo <= hi, widened (libm pow; see POW_REL)."""
+    with np.errstate(divide="ignore"):
+        pl, ph = np.power(lo, k), np.power(hi, k)
+    return Iv(np.maximum(pl * (1 - POW_REL) - POW_ABS, 0.0), ph * (1 + POW_REL) + POW_ABS)
+
+
+# ---- M(a, b): closed forms in arb, monotone tables -------------------------------------
+
+def m_arb(a, b, r):
+    """M(a, b) = r_2 int_a^b |u - a|^(1-r_2) |u|^(r_2-1) du as an arb ball (a, b floats, exact).
+
+    With b >= a (else M(a, b) = -M(-a, -b)), L = b - a, p' = 1 - r_2, q = r_2 - 1:
+    a > 0: r_2 a^q L^(p'+1)/(p'+1) 2F1(-q, p'+1; p'+2; -L/a);  a = 0: r_2 b;
+    a < 0 <= ... b <= 0: r_2 |a| B(L/|a|; p'+1, q+1);
+    a < 0 < b: r_2 (|a| B(p'+1, q+1) + |a|^p' b^(q+1)/(q+1) 2F1(-p', q+1; q+2; -b/|a|)).
+    """
+    from flint import arb, ctx
+    old, ctx.prec = ctx.prec, ARB_PREC
+    try:
+        a, b = float(a), float(b)
+        if b < a:
+            return -m_arb(-a, -b, r)
+        r2 = 1 + arb(float(r))
+        pp, q = 1 - r2, r2 - 1
+        A, B, L = arb(a), arb(b), arb(b) - arb(a)
+        if a > 0:
+            return r2 * A ** q * L ** (pp + 1) / (pp + 1) * (-L / A).hypgeom_2f1(-q, pp + 1, pp + 2)
+        if a == 0:
+            return r2 * B
+        Aa = -A
+        if b <= 0:
+            return r2 * Aa * (L / Aa).beta_lower(pp + 1, q + 1)
+        full = arb(1).beta_lower(pp + 1, q + 1)
+        return r2 * (Aa * full + Aa ** pp * B ** (q + 1) / (q + 1) * (-B / Aa).hypgeom_2f1(-pp, q + 1, q + 2))
+    finally:
+        ctx.prec = old
+
+
+def _bounds(x):
+    """Floats lo <= x <= hi of an arb ball."""
+    lo = np.nextafter(np.nextafter(float(x.lower()), _DN), _DN)
+    hi = np.nextafter(np.nextafter(float(x.upper()), _UP), _UP)
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        raise ArithmeticError(f"arb ball {x} has no finite bounds")
+    return lo, hi
+
+
+@lru_cache(maxsize=8)
+def m_tables(r, bits=12):
+    """Nodes x_k = -1 + 2k/2^bits and bounds of m1(x_k) = M(1, x_k), m2(x_k) = M(x_k, 1).
+
+    Returns (nodes, m1_lo, m1_hi, m2_lo, m2_hi), numpy arrays of length 2^bits + 1.
+    """
+    n = 2 ** int(bits)
+    x = -1.0 + 2.0 * np.arange(n + 1) / n          # exact: n is a power of 2
+    m1 = np.array([_bounds(m_arb(1.0, xk, r)) for xk in x])
+    m2 = np.array([_bounds(m_arb(xk, 1.0, r)) for xk in x])
+    return x, m1[:, 0], m1[:, 1], m2[:, 0], m2[:, 1]
+
+
+def m_point(a, b, tables):
+    """Bounds (lo, hi) of M(a, b) at float points (arrays) from :func:`m_tables`."""
+    x, m1l, m1h, m2l, m2h = tables
+    n = x.size - 1
+    a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
+    lo, hi = np.zeros(a.shape), np.zeros(a.shape)
+    use1 = (np.abs(b) <= np.abs(a)) & (a != 0)
+    use2 = ~use1 & (b != 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for use, num, den, tl, th, inc in ((use1, b, a, m1l, m1h, True), (use2, a, b, m2l, m2h, False)):
+            ratio = np.where(use, num / np.where(use, den, 1.0), 0.0)   # |ratio| <= 1
+            rl, rh = np.nextafter(ratio, _DN), np.nextafter(ratio, _UP)  # the true ratio is between
+            k_lo = np.clip(np.floor((rl + 1.0) * (n / 2)).astype(int), 0, n)
+            k_lo = np.where(x[k_lo] > rl, np.maximum(k_lo - 1, 0), k_lo)   # now x[k_lo] <= ratio
+            k_hi = np.clip(np.ceil((rh + 1.0) * (n / 2)).astype(int), 0, n)
+            k_hi = np.where(x[k_hi] < rh, np.minimum(k_hi + 1, n), k_hi)   # now x[k_hi] >= ratio
+            m_lo, m_hi = (tl[k_lo], th[k_hi]) if inc else (tl[k_hi], th[k_lo])
+            v = Iv(den) * Iv(m_lo, m_hi)                            # M = den * m(ratio)
+            lo, hi = np.where(use, v.lo, lo), np.where(use, v.hi, hi)
+    return lo, hi
+
+
+def m_box(a, b, xi, tables):
+    """Enclosure of M(a, a + xi) over a box of (a, xi) (b = a + xi its exact range).
+
+    Always: M increases in b and decreases in a, and sign(M) = sign(xi).  Sharper, with
+    M = r_2 int_0^xi (|v| / |a + v|)^(1-r_2) dv: for xi >= 0 it decreases in a on a >= 0 and
+    increases in a on a <= -xi; for xi <= 0 the mirror images (M(-a, -xi) = -M(a, xi)).
+    """
+    lo = m_point(a.hi, b.lo, tables)[0]
+    hi = m_point(a.lo, b.hi, tables)[1]
+    cases = (  # (where, a for the lower end, xi for the lower end, a for the upper, xi for the upper)
+        ((xi.lo >= 0) & (a.lo >= 0), a.hi, xi.lo, a.lo, xi.hi),
+        ((xi.lo >= 0) & (a.hi <= -xi.hi), a.lo, xi.lo, a.hi, xi.hi),
+        ((xi.hi <= 0) & (a.hi <= 0), a.hi, xi.lo, a.lo, xi.hi),
+        ((xi.hi <= 0) & (a.lo >= -xi.lo), a.lo, xi.lo, a.hi, xi.hi),
+    )
+    for where, al, xl, ah, xh in cases:
+        if where.any():
+            # b = a + xi at the corner, enclosed; M is monotone in b, so take the safe end
+            bl, bh = Iv(al) + Iv(xl), Iv(ah) + Iv(xh)
+            lo = np.where(where, np.maximum(lo, m_point(al, bl.lo, tables)[0]), lo)
+            hi = np.where(where, np.minimum(hi, m_point(ah, bh.hi, tables)[1]), hi)
+    lo = np.where(xi.lo >= 0, np.maximum(lo, 0.0), lo)
+    hi = np.where(xi.hi <= 0, np.minimum(hi, 0.0), hi)
+    return Iv(lo, hi)
+
+
+# ---- sup over theta of G on boxes of the sphere ----------------------------------------
+
+@lru_cache(maxsize=32)
+def constants(beta_1, beta_2, r, check):
+    """Interval constants (1/c, p c/2, beta_2 - k, k) with c = beta_1^(1/r_2), k = 1 for eq48."""
+    from flint import arb, ctx
+    old, ctx.prec = ctx.prec, ARB_PREC
+    try:
+        r2 = 1 + arb(float(r))
+        c = arb(float(beta_1)) ** (1 / r2)
+        k = 1.0 if check == "eq48" else 0.0
+        return dict(inv_c=Iv(*_bounds(1 / c)), half_pc=Iv(*_bounds((2 - r2) * c / 2)),
+                    beta_2_k=Iv(*_bounds(arb(float(beta_2)) - k)), k=k)
+    finally:
+        ctx.prec = old
+
+
+def sup_g(lo, hi, beta_1, beta_2, r, check="dV2", tables=None, parts=False):
+    """Interval of sup_theta G over boxes [lo, hi] of (a_1..3, xi_1..3) (arrays (N, 6)).
+
+    G is dV2/dt / lam^(1+r_2) (module docstring); with ``check="eq48"`` the residual of (48)
+    the same way.  Returns an :class:`Iv` of shape (N,).
+    """
+    r2, _ = exponents(r)
+    tables = m_tables(float(r)) if tables is None else tables
+    k = constants(float(beta_1), float(beta_2), float(r), check)
+    lo, hi = np.atleast_2d(lo), np.atleast_2d(hi)
+    a, xi = Iv(lo[:, :3], hi[:, :3]), Iv(lo[:, 3:], hi[:, 3:])
+    b = a + xi
+    e = -(a * k["inv_c"])
+    W = b.sig_pow(r2)
+    M = m_box(a, b, xi, tables)
+    ew, mw = e * W, M * W
+    A = ew[:, 0] + ew[:, 1] + ew[:, 2]
+    px = xi.abs_pow(1 + r2)
+    A = A - k["beta_2_k"] * (px[:, 0] + px[:, 1] + px[:, 2])
+    if k["k"]:
+        pe = e.abs_pow(1 + r2)
+        A = A + (pe[:, 0] + pe[:, 1] + pe[:, 2])
+    B = k["half_pc"] * (mw[:, 0] + mw[:, 1] + mw[:, 2])
+    v = [W[:, 1] * M[:, 2] - W[:, 2] * M[:, 1], W[:, 2] * M[:, 0] - W[:, 0] * M[:, 2],
+         W[:, 0] * M[:, 1] - W[:, 1] * M[:, 0]]                                 # W x M
+    vn = (v[0].sqr() + v[1].sqr() + v[2].sqr()).nonneg().sqrt().hi                       # >= |W x M|
+    na = (a[:, 0].sqr() + a[:, 1].sqr() + a[:, 2].sqr())
+    known = na.lo > 0                                                            # 0 not in a
+    na = Iv(np.where(known, na.lo, 1.0), np.where(known, na.hi, 1.0)).nonneg().sqrt().recip_positive()
+    nv = -(na * (a[:, 0] * v[0] + a[:, 1] * v[1] + a[:, 2] * v[2]))              # n.(W x M)
+    cn = Iv(np.where(known, np.maximum(nv.lo, -vn), -vn), np.where(known, np.minimum(nv.hi, vn), vn))
+    C = k["half_pc"] * cn
+    S = (B.sqr() + C.pos().sqr()).nonneg().sqrt()
+    if parts:
+        return dict(A=A, B=B, C=C, M=M, W=W, e=e)
+    return A + S
+
+
+# ---- the branch and bound -----------------------------------------------------------------
+
+def sphere_faces(symmetric=True):
+    """Root boxes (lo, hi) of S = {max(|a|_inf, |xi|_inf) = 1}: 2 faces reduced by symmetry, or 12."""
+    boxes = []
+    for axis in range(6) if not symmetric else (0, 3):
+        for sign in (1.0,) if symmetric else (-1.0, 1.0):
+            lo, hi = -np.ones(6), np.ones(6)
+            lo[axis] = hi[axis] = sign
+            if symmetric:
+                rest = (1, 2) if axis == 0 else (4, 5)
+                lo[list(rest)] = 0.0
+            boxes.append((lo, hi))
+    return np.array([b[0] for b in boxes]), np.array([b[1] for b in boxes])
+
+
+def _split_axis(enclose, l, h, split):
+    """The side of each box to bisect: the widest, or (``"best"``) the side whose collapse to its
+    midpoint lowers the upper bound most (the side the enclosure's overestimation comes from)."""
+    w = h - l
+    if split == "widest":
+        return np.argmax(w, axis=1)
+    score = np.full(w.shape, np.inf)
+    for i in range(w.shape[1]):
+        live = w[:, i] > 0
+        if live.any():
+            li, hi_ = l[live].copy(), h[live].copy()
+            li[:, i] = hi_[:, i] = 0.5 * (l[live, i] + h[live, i])
+            g = enclose(li, hi_).hi
+            score[live, i] = np.where(np.isfinite(g), g, np.inf)
+    return np.argmin(score, axis=1)
+
+
+def branch_and_bound(enclose, lo, hi, budget_s=60.0, max_boxes=10 ** 7, max_depth=60, batch=8192,
+                     stop_on_counterexample=True, progress=None, split="best"):
+    """Decide the sign of a function on boxes: prove ``upper < 0`` or find a point with ``lower > 0``.
+
+    ``enclose(lo, hi)`` returns an :class:`Iv` enclosing the function on each box (rows of
+    (N, d) arrays).  A box is proved when its upper bound is < 0; a counterexample when the
+    lower bound at its centre is > 0; otherwise it is bisected along its widest side (up to
+    ``max_depth`` bisections), until the queue is empty, ``budget_s`` seconds or
+    ``max_boxes`` evaluated boxes.  Non-finite bounds never prove a box.  Returns a dict.
+    """
+    t0 = time.perf_counter()
+    lo, hi = np.atleast_2d(np.asarray(lo, float)), np.atleast_2d(np.asarray(hi, float))
+
+    def measure(l, h):          # the fixed coordinate of a face has width 0
+        return np.prod(np.where(h > l, h - l, 1.0), axis=1)
+
+    total = float(measure(lo, hi).sum())
+    stack = [(lo, hi, np.zeros(len(lo), int))]
+    st = dict(boxes_evaluated=0, boxes_proved=0, proved_measure=0.0, max_depth=0, non_finite=0,
+              counterexamples=[], max_centre_value=-np.inf, at_max_depth=0)
+    given_up = []
+    last = t0
+    while stack:
+        if time.perf_counter() - t0 > budget_s or st["boxes_evaluated"] >= max_boxes:
+            break
+        l, h, d = stack.pop()
+        if len(l) > batch:
+            stack.append((l[batch:], h[batch:], d[batch:]))
+            l, h, d = l[:batch], h[:batch], d[:batch]
+        g = enclose(l, h)
+        st["boxes_evaluated"] += len(l)
+        st["max_depth"] = max(st["max_depth"], int(d.max()))
+        finite = np.isfinite(g.hi) & np.isfinite(g.lo)
+        st["non_finite"] += int((~finite).sum())
+        ok = finite & (g.hi < 0)
+        st["boxes_proved"] += int(ok.sum())
+        st["proved_measure"] += float(measure(l[ok], h[ok]).sum())
+        rest = ~ok
+        l, h, d = l[rest], h[rest], d[rest]
+        if len(l):
+            c = 0.5 * (l + h)
+            gc = enclose(c, c)
+            bad = np.isfinite(gc.lo) & (gc.lo > 0)
+            fin = np.isfinite(gc.hi)
+            if fin.any():
+                st["max_centre_value"] = max(st["max_centre_value"], float(gc.hi[fin].max()))
+            for i in np.nonzero(bad)[0][:5]:
+                st["counterexamples"].append(dict(point=c[i].tolist(), lower_bound=float(gc.lo[i]),
+                                                  depth=int(d[i])))
+            if bad.any() and stop_on_counterexample:
+                given_up.append((l, h))
+                break
+            deep = d >= max_depth
+            st["at_max_depth"] += int(deep.sum())
+            if deep.any():
+                given_up.append((l[deep], h[deep]))
+            l, h, d = l[~deep], h[~deep], d[~deep]
+            if len(l):
+                k = _split_axis(enclose, l, h, split)
+                mid = 0.5 * (l[np.arange(len(l)), k] + h[np.arange(len(l)), k])
+                h1, l2 = h.copy(), l.copy()
+                h1[np.arange(len(l)), k] = mid
+                l2[np.arange(len(l)), k] = mid
+                stack.append((np.vstack([l, l2]), np.vstack([h1, h]), np.concatenate([d, d]) + 1))
+        if progress is not None and time.perf_counter() - last > 2.0:
+            last = time.perf_counter()
+            progress(f"interval check: {st['boxes_evaluated']} boxes, {st['boxes_proved']} proved, "
+                     f"coverage {st['proved_measure'] / total:.6f}, queue "
+                     f"{sum(len(s[0]) for s in stack)}, {last - t0:.0f} s")
+    left = given_up + [(s[0], s[1]) for s in stack]
+    undecided = sum(len(g[0]) for g in left)
+    if left:
+        ul, uh = np.vstack([g[0] for g in left]), np.vstack([g[1] for g in left])
+        st["undecided_hull"] = dict(lo=ul.min(0).tolist(), hi=uh.max(0).tolist())
+        st["undecided_sample"] = [dict(lo=l.tolist(), hi=h.tolist()) for l, h in zip(ul[:20], uh[:20])]
+    st.update(boxes_undecided=int(undecided), total_measure=total,
+              coverage=st["proved_measure"] / total if total else 0.0,
+              proved=bool(undecided == 0 and not st["counterexamples"] and st["non_finite"] == 0),
+              seconds=time.perf_counter() - t0)
+    if not np.isfinite(st["max_centre_value"]):
+        st["max_centre_value"] = None
+    return st
+
+
+# ---- the check of the attitude proof ---------------------------------------------------------
+
+CHECKS = ("dV2", "eq48")
+
+
+def sphere_to_state(y, theta, beta_1, r):
+    """The state X = (e0, e_v, Omega_e) (rad/s) of a point y = (a, xi) of S and theta in [0, pi].
+
+    e_v = sin(theta) n with n = -a/|a|, e0 = cos(theta), lam = |e_v|/|e^|, Omega_e =
+    lam^(r_2) sig^(r_2)(a + xi).  With a = 0 (e_v = 0), lam = 1.
+    """
+    r2, _ = exponents(r)
+    y = np.asarray(y, float)
+    a, xi = y[:3], y[3:]
+    c = float(beta_1) ** (1.0 / r2)
+    na = np.linalg.norm(a)
+    t = np.sin(theta)
+    ev = -t * a / na if na > 0 else np.zeros(3)
+    lam = t / (na / c) if na > 0 and t > 0 else 1.0
+    b = lam * (a + xi)
+    return np.concatenate([[np.cos(theta)], ev, np.sign(b) * np.abs(b) ** r2])
+
+
+def _witness(point, beta_1, beta_2, r, check, tables):
+    """A concrete state where the checked quantity is > 0, from a counterexample point of S."""
+    y = np.asarray(point, float)
+    P = sup_g(y, y, beta_1, beta_2, r, check, tables, parts=True)
+    B, C = 0.5 * (P["B"].lo + P["B"].hi)[0], 0.5 * (P["C"].lo + P["C"].hi)[0]
+    theta = float(np.arctan2(max(C, 0.0), B))
+    theta = min(max(theta, 1e-6), np.pi - 1e-6)        # a state with e_v != 0 nearby
+    return dict(sphere_point=y.tolist(), theta=theta,
+                state=dict(zip(("e0", "e1", "e2", "e3", "We1", "We2", "We3"),
+                               map(float, sphere_to_state(y, theta, beta_1, r)))))
+
+
+def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 ** 8, max_depth=60,
+                   table_bits=12, progress=None):
+    """Prove dV2/dt < 0 (``check="dV2"``) or (48) (``"eq48"``) on the whole state space, or say how far it got.
+
+    Parameters
+    ----------
+    beta_1, beta_2 : float
+        Gains of (32), 1/s (for r = 0); beta_1 > 0, beta_2 > 0.
+    r : float
+        Exponent of (32), in (-1/2, 0).
+    check : "dV2" or "eq48"
+        dV2/dt < 0, or the residual of (48) < 0, at every state except the equilibria.
+    budget_s : float
+        Wall-clock budget of the branch and bound, seconds (> 0).
+    max_boxes : int
+        Budget in evaluated boxes (>= 1).
+    max_depth : int
+        Bisections of a root box after which a box is given up (undecided), >= 1.
+    table_bits : int
+        The tables of M have 2^table_bits + 1 nodes (6..18).
+    progress : callable, optional
+        Receives a progress line about every 2 s.
+
+    Returns
+    -------
+    dict
+        The ``interval_check`` block of lyapunov.json (docs/analysis.md).
+    """
+    for name, v in (("beta_1", beta_1), ("beta_2", beta_2), ("budget_s", budget_s)):
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{name} = {v!r} must be a finite number > 0")
+    if not -0.5 < float(r) < 0.0:
+        raise ValueError(f"r = {r!r} must be in (-1/2, 0): the finite-time exponents of Theorem 2")
+    if check not in CHECKS:
+        raise ValueError(f"check = {check!r} must be one of {CHECKS}")
+    if int(max_boxes) < 1 or int(max_depth) < 1:
+        raise ValueError(f"max_boxes = {max_boxes!r} and max_depth = {max_depth!r} must be >= 1")
+    if not 6 <= int(table_bits) <= 18:
+        raise ValueError(f"table_bits = {table_bits!r} must be in 6..18")
+    t0 = time.perf_counter()
+    tables = m_tables(float(r), int(table_bits))
+    b1, b2, r = float(beta_1), float(beta_2), float(r)
+    lo, hi = sphere_faces()
+    res = branch_and_bound(lambda l, h: sup_g(l, h, b1, b2, r, check, tables), lo, hi,
+                           budget_s=budget_s, max_boxes=int(max_boxes), max_depth=int(max_depth),
+                           progress=progress)
+    cex = [_witness(c["point"], b1, b2, r, check, tables) | dict(lower_bound=c["lower_bound"])
+           for c in res["counterexamples"][:3]]
+    return dict(
+        beta_1=b1, beta_2=b2, r=r, check=check,
+        statement=("dV2/dt < 0" if check == "dV2" else "dV2/dt + sum|e_j|^(1+r_2) + sum|xi_j|^(1+r_2) < 0 (48)")
+        + " at every state (e in S^3, Omega_e in R^3) except the equilibria e_v = 0, Omega_e = 0",
+        domain=dict(sphere="max(|a|_inf, |xi|_inf) = 1, a = -beta_1^(1/r_2) e_v, xi of (38)",
+                    faces="a_1 = 1, (a_2, a_3) in [0, 1]^2; xi_1 = 1, (xi_2, xi_3) in [0, 1]^2 "
+                          "(the 12 faces up to the 24 rotations of the axes)",
+                    theta="e0 = cos(theta), |e_v| = sin(theta), sup over theta in [0, pi] in closed form",
+                    excluded="nothing but the equilibria (homogeneity: dV2/dt = lam^(1+r_2) G on rays)"),
+        proved=res["proved"], coverage=res["coverage"], boxes_proved=res["boxes_proved"],
+        boxes_undecided=res["boxes_undecided"], boxes_evaluated=res["boxes_evaluated"],
+        max_depth=res["max_depth"], boxes_at_max_depth=res["at_max_depth"],
+        non_finite=res["non_finite"], max_centre_value=res["max_centre_value"],
+        counterexample=cex[0] if cex else None, undecided_hull=res.get("undecided_hull"),
+        budget_s=float(budget_s), seconds=time.perf_counter() - t0, table_bits=int(table_bits),
+        arithmetic=("numpy intervals rounded outward by nextafter; libm pow widened by "
+                    f"{POW_REL:g} relative; M from arb (python-flint) tables by monotonicity"))
