@@ -337,6 +337,12 @@ def _split_axis(enclose, l, h, split):
     return np.argmin(score, axis=1)
 
 
+def _progress_line(st, total, stack, seconds):
+    return (f"interval check: {st['boxes_evaluated']} boxes, {st['boxes_proved']} proved, "
+            f"coverage {st['proved_measure'] / total:.6f}, queue {sum(len(s[0]) for s in stack)}, "
+            f"{seconds:.0f} s")
+
+
 def branch_and_bound(enclose, lo, hi, budget_s=60.0, max_boxes=10 ** 7, max_depth=60, batch=8192,
                      stop_on_counterexample=True, progress=None, split="best"):
     """Decide the sign of a function on boxes: prove ``upper < 0`` or find a point with ``lower > 0``.
@@ -401,11 +407,11 @@ def branch_and_bound(enclose, lo, hi, budget_s=60.0, max_boxes=10 ** 7, max_dept
                 h1[np.arange(len(l)), k] = mid
                 l2[np.arange(len(l)), k] = mid
                 stack.append((np.vstack([l, l2]), np.vstack([h1, h]), np.concatenate([d, d]) + 1))
-        if progress is not None and time.perf_counter() - last > 2.0:
+        if progress is not None and (time.perf_counter() - last > 2.0 or not stack):
             last = time.perf_counter()
-            progress(f"interval check: {st['boxes_evaluated']} boxes, {st['boxes_proved']} proved, "
-                     f"coverage {st['proved_measure'] / total:.6f}, queue "
-                     f"{sum(len(s[0]) for s in stack)}, {last - t0:.0f} s")
+            progress(_progress_line(st, total, stack, last - t0))
+    if progress is not None:
+        progress(_progress_line(st, total, stack, time.perf_counter() - t0))
     left = given_up + [(s[0], s[1]) for s in stack]
     undecided = sum(len(g[0]) for g in left)
     if left:

@@ -47,12 +47,13 @@ def _lyapunov(args):
     from .lyapunov_report import run_lyapunov
     g = gains_from_args(args)
     Params(gains=g)  # Remark 2 check: K_pz + K_dz < g
+    interval = _interval_settings(args)
     res = run_lyapunov(args.out_dir, controller=args.controller, gains=g, samples=args.samples,
                        seed=args.seed, omega_box=args.omega_box, local_eps=args.local_eps,
                        starts=args.starts, duration=args.duration, rate_hz=args.rate,
                        lemma2_duration=args.lemma2_duration, plots=not args.no_plots,
                        beta_2_scan=args.beta_2_scan, attitude_law=args.attitude_law == "hybrid",
-                       interval=_interval_settings(args))
+                       interval=interval)
     for c in res["checks"]:
         w = c["worst"]["value"] if c["worst"] else float("nan")
         print(f"{c['name']:>16}: {c['points']:>8} points, holds {c['holds_fraction']:.4f}, "
@@ -79,6 +80,10 @@ def _interval_settings(args):
     if not args.interval:
         return None
     import sys
+    g = gains_from_args(args)
+    if not -0.5 < g.r < 0:
+        raise ValueError(f"--interval: r = {g.r!r} must be in (-1/2, 0): the interval check is of "
+                         "the finite-time proof (Theorem 2), for the run's finite-time gains")
     return dict(check=args.interval_check, budget_s=args.interval_budget,
                 progress=lambda m: print(m, file=sys.stderr, flush=True))
 
