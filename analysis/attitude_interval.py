@@ -41,7 +41,7 @@ no elementary form: M(a, b) = a m1(b/a) = b m2(a/b) with m1(x) = M(1, x) increas
 m2(y) = M(y, 1) decreasing on [-1, 1] (dM/db >= 0, dM/da <= 0), tabulated at 2^k + 1 nodes
 with arb balls (python-flint: hypergeometric 2F1 and incomplete beta, closed forms of
 :func:`m_arb`), so every enclosure of M is a pair of table entries.  The enclosures are
-tested against arb and mpmath-free float values at random points; the prover decides a box
+tested against arb at random points (tests/test_analysis_interval.py); the prover decides a box
 only on an upper bound < 0 (proved) or on a lower bound > 0 at its centre (a counterexample).
 """
 import time
@@ -362,7 +362,7 @@ def branch_and_bound(enclose, lo, hi, budget_s=60.0, max_boxes=10 ** 7, max_dept
     total = float(measure(lo, hi).sum())
     stack = [(lo, hi, np.zeros(len(lo), int))]
     st = dict(boxes_evaluated=0, boxes_proved=0, proved_measure=0.0, max_depth=0, non_finite=0,
-              counterexamples=[], max_centre_value=-np.inf, at_max_depth=0)
+              counterexamples=[], max_centre_value=-np.inf, certified_sup=-np.inf, at_max_depth=0)
     given_up = []
     last = t0
     while stack:
@@ -380,6 +380,8 @@ def branch_and_bound(enclose, lo, hi, budget_s=60.0, max_boxes=10 ** 7, max_dept
         ok = finite & (g.hi < 0)
         st["boxes_proved"] += int(ok.sum())
         st["proved_measure"] += float(measure(l[ok], h[ok]).sum())
+        if ok.any():
+            st["certified_sup"] = max(st["certified_sup"], float(g.hi[ok].max()))
         rest = ~ok
         l, h, d = l[rest], h[rest], d[rest]
         if len(l):
@@ -422,8 +424,9 @@ def branch_and_bound(enclose, lo, hi, budget_s=60.0, max_boxes=10 ** 7, max_dept
               coverage=st["proved_measure"] / total if total else 0.0,
               proved=bool(undecided == 0 and not st["counterexamples"] and st["non_finite"] == 0),
               seconds=time.perf_counter() - t0)
-    if not np.isfinite(st["max_centre_value"]):
-        st["max_centre_value"] = None
+    for key in ("max_centre_value", "certified_sup"):
+        if not np.isfinite(st[key]):
+            st[key] = None
     return st
 
 
@@ -463,7 +466,7 @@ def _witness(point, beta_1, beta_2, r, check, tables):
 
 
 def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 ** 8, max_depth=60,
-                   table_bits=12, progress=None):
+                   table_bits=12, margin=0.0, progress=None):
     """Prove dV2/dt < 0 (``check="dV2"``) or (48) (``"eq48"``) on the whole state space, or say how far it got.
 
     Parameters
@@ -482,6 +485,9 @@ def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 
         Bisections of a root box after which a box is given up (undecided), >= 1.
     table_bits : int
         The tables of M have 2^table_bits + 1 nodes (6..18).
+    margin : float
+        Prove sup_theta G <= -margin on S (>= 0; dimensionless), i.e. dV2/dt <= -margin
+        N^(1+r_2) with N = max(|a|_inf, |xi|_inf) the homogeneous norm; 0: strict negativity.
     progress : callable, optional
         Receives a progress line about every 2 s.
 
@@ -499,13 +505,15 @@ def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 
         raise ValueError(f"check = {check!r} must be one of {CHECKS}")
     if int(max_boxes) < 1 or int(max_depth) < 1:
         raise ValueError(f"max_boxes = {max_boxes!r} and max_depth = {max_depth!r} must be >= 1")
+    if not (np.isfinite(margin) and margin >= 0):
+        raise ValueError(f"margin = {margin!r} must be a finite number >= 0")
     if not 6 <= int(table_bits) <= 18:
         raise ValueError(f"table_bits = {table_bits!r} must be in 6..18")
     t0 = time.perf_counter()
     tables = m_tables(float(r), int(table_bits))
     b1, b2, r = float(beta_1), float(beta_2), float(r)
     lo, hi = sphere_faces()
-    res = branch_and_bound(lambda l, h: sup_g(l, h, b1, b2, r, check, tables), lo, hi,
+    res = branch_and_bound(lambda l, h: sup_g(l, h, b1, b2, r, check, tables) + float(margin), lo, hi,
                            budget_s=budget_s, max_boxes=int(max_boxes), max_depth=int(max_depth),
                            progress=progress)
     cex = [_witness(c["point"], b1, b2, r, check, tables) | dict(lower_bound=c["lower_bound"])
@@ -522,7 +530,9 @@ def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 
         proved=res["proved"], coverage=res["coverage"], boxes_proved=res["boxes_proved"],
         boxes_undecided=res["boxes_undecided"], boxes_evaluated=res["boxes_evaluated"],
         max_depth=res["max_depth"], boxes_at_max_depth=res["at_max_depth"],
-        non_finite=res["non_finite"], max_centre_value=res["max_centre_value"],
+        non_finite=res["non_finite"], margin=float(margin),
+        certified_sup=(None if res["certified_sup"] is None else res["certified_sup"] - float(margin)),
+        max_centre_value=(None if res["max_centre_value"] is None else res["max_centre_value"] - float(margin)),
         counterexample=cex[0] if cex else None, undecided_hull=res.get("undecided_hull"),
         budget_s=float(budget_s), seconds=time.perf_counter() - t0, table_bits=int(table_bits),
         arithmetic=("numpy intervals rounded outward by nextafter; libm pow widened by "

@@ -80,6 +80,9 @@ def _interval_settings(args):
     if not args.interval:
         return None
     import sys
+    from importlib.util import find_spec
+    if find_spec("flint") is None:
+        raise ValueError("--interval needs python-flint (arb balls): pip install 'quadsym[rigorous]'")
     g = gains_from_args(args)
     if not -0.5 < g.r < 0:
         raise ValueError(f"--interval: r = {g.r!r} must be in (-1/2, 0): the interval check is of "

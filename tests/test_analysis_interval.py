@@ -1,6 +1,6 @@
 """The interval check of dV2/dt < 0 (analysis/attitude_interval.py).
 
-Oracles: arb (python-flint) and mpmath at random points for the interval arithmetic; scipy
+Oracles: arb (python-flint, 200 bits) at random points for the numpy interval arithmetic; scipy
 quadrature for M; the chain-rule dV2/dt of attitude_lyapunov with 128 quadrature nodes for
 the homogeneous reduction G; a linear system with a quadratic V (stable: proved, unstable:
 counterexample) for the branch and bound; the closed-form counterexample on e_v = 0 for the
@@ -13,9 +13,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-import mpmath
 import numpy as np
 import pytest
+from flint import arb, ctx
 from scipy import integrate
 
 from quadsym_analysis import attitude_interval as ai
@@ -32,30 +32,45 @@ def _random_intervals(rng, n, scale=2.0):
     return np.sort(x, axis=0)
 
 
-def test_interval_operations_contain_the_mpmath_values_at_inner_points():
+def test_interval_operations_contain_the_arb_values_at_inner_points():
     rng = np.random.default_rng(0)
     (al_, ah), (bl, bh) = _random_intervals(rng, 400), _random_intervals(rng, 400)
     A, B = ai.Iv(al_, ah), ai.Iv(bl, bh)
     t, s = rng.uniform(0, 1, 400), rng.uniform(0, 1, 400)
     x, y = al_ + t * (ah - al_), bl + s * (bh - bl)
     k = 5 / 7
-    mpmath.mp.prec = 200
+    ctx.prec = 200
+    K = arb(5) / 7                      # the exact exponent; numpy's is the nearest double
     ops = {
-        "add": (A + B, lambda u, v: mpmath.mpf(u) + mpmath.mpf(v)),
-        "sub": (A - B, lambda u, v: mpmath.mpf(u) - mpmath.mpf(v)),
-        "mul": (A * B, lambda u, v: mpmath.mpf(u) * mpmath.mpf(v)),
-        "sqr": (A.sqr(), lambda u, v: mpmath.mpf(u) ** 2),
-        "abs_pow": (A.abs_pow(1 + k), lambda u, v: abs(mpmath.mpf(u)) ** (1 + mpmath.mpf(5) / 7)),
-        "sig_pow": (A.sig_pow(k), lambda u, v: mpmath.sign(u) * abs(mpmath.mpf(u)) ** (mpmath.mpf(5) / 7)),
-        "sqrt": (A.sqr().sqrt(), lambda u, v: abs(mpmath.mpf(u))),
+        "add": (A + B, lambda u, v: arb(u) + arb(v)),
+        "sub": (A - B, lambda u, v: arb(u) - arb(v)),
+        "mul": (A * B, lambda u, v: arb(u) * arb(v)),
+        "sqr": (A.sqr(), lambda u, v: arb(u) ** 2),
+        "abs_pow": (A.abs_pow(1 + k), lambda u, v: abs(arb(u)) ** (1 + K)),
+        "sig_pow": (A.sig_pow(k), lambda u, v: (abs(arb(u)) ** K) * (1 if u >= 0 else -1)),
+        "sqrt": (A.sqr().sqrt(), lambda u, v: abs(arb(u))),
     }
     for name, (iv, f) in ops.items():
         for i in range(400):
             v = f(x[i], y[i])
-            assert iv.lo[i] <= v <= iv.hi[i], (name, x[i], y[i], iv.lo[i], iv.hi[i])
+            assert arb(iv.lo[i]) <= v <= arb(iv.hi[i]), (name, x[i], y[i], iv.lo[i], iv.hi[i])
+    ctx.prec = 53
     # degenerate intervals stay a few ulp wide
     P = ai.Iv(x).abs_pow(1 + k)
     assert np.all(P.hi - P.lo <= 1e-12 * np.abs(P.hi) + 1e-99)
+
+
+def test_libm_pow_is_far_more_accurate_than_the_widening_assumes():
+    """The enclosures of |x|^k trust numpy's pow to POW_REL = 1e-13 relative: check it against arb."""
+    rng = np.random.default_rng(6)
+    x = 10.0 ** rng.uniform(-30, 3, 3000)
+    ctx.prec = 200
+    for k, K in ((5 / 7, arb(5) / 7), (12 / 7, arb(12) / 7), (7 / 5, arb(7) / 5)):
+        y = np.power(x, k)
+        worst = max(abs(float((arb(float(yi)) - arb(float(xi)) ** K) / arb(float(xi)) ** K))
+                    for xi, yi in zip(x, y))
+        assert worst < 1e-14 < ai.POW_REL, (k, worst)
+    ctx.prec = 53
 
 
 def test_m_tables_enclose_the_quadrature_value_and_are_monotone():
