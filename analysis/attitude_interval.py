@@ -33,10 +33,8 @@ are odd, a x b is equivariant under rotations; tested), so two faces suffice: a_
 (a_2, a_3) in [0, 1]^2 and xi_1 = 1 with (xi_2, xi_3) in [0, 1]^2.  ``check="eq48"`` proves
 the residual of (48) instead: A gets + sum|e^_j|^(1+r_2) + sum|xi^_j|^(1+r_2).
 
-Soundness.  Interval arithmetic on numpy arrays, rounded outward (``np.nextafter``) after
-every operation; +, -, *, /, sqrt are IEEE correctly rounded.  Powers |x|^k (k fixed) use
-libm's pow, widened by a relative 1e-13 and an absolute 1e-100 (glibc documents <= 1 ulp;
-the widening also covers the rounding of the exponent to a double for |ln x| < 400).  M has
+Soundness.  The arithmetic is :mod:`quadsym_analysis.interval` (numpy intervals rounded
+outward after every operation; libm powers widened by 1e-13 relative).  M has
 no elementary form: M(a, b) = a m1(b/a) = b m2(a/b) with m1(x) = M(1, x) increasing and
 m2(y) = M(y, 1) decreasing on [-1, 1] (dM/db >= 0, dM/da <= 0), tabulated at 2^k + 1 nodes
 with arb balls (python-flint: hypergeometric 2F1 and incomplete beta, closed forms of
@@ -50,101 +48,11 @@ from functools import lru_cache
 import numpy as np
 
 from .attitude_lyapunov import exponents
+from .interval import POW_REL, Iv, branch_and_bound
 
-#: Relative and absolute widening of every libm power (see the module docstring).
-POW_REL, POW_ABS = 1e-13, 1e-100
 #: Bits of the arb precision used for the tables and constants.
 ARB_PREC = 96
 _DN, _UP = -np.inf, np.inf
-
-
-class Iv:
-    """Arrays of closed intervals [lo, hi], every operation rounded outward."""
-
-    __slots__ = ("lo", "hi")
-
-    def __init__(self, lo, hi=None):
-        self.lo = np.asarray(lo, float)
-        self.hi = self.lo if hi is None else np.asarray(hi, float)
-
-    @staticmethod
-    def out(lo, hi):
-        return Iv(np.nextafter(lo, _DN), np.nextafter(hi, _UP))
-
-    def __getitem__(self, k):
-        return Iv(self.lo[k], self.hi[k])
-
-    def __add__(self, o):
-        o = _iv(o)
-        return Iv.out(self.lo + o.lo, self.hi + o.hi)
-
-    __radd__ = __add__
-
-    def __neg__(self):
-        return Iv(-self.hi, -self.lo)
-
-    def __sub__(self, o):
-        return self + (-_iv(o))
-
-    def __rsub__(self, o):
-        return _iv(o) + (-self)
-
-    def __mul__(self, o):
-        o = _iv(o)
-        p = np.stack([self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi])
-        return Iv.out(p.min(0), p.max(0))
-
-    __rmul__ = __mul__
-
-    def recip_positive(self):
-        if np.any(self.lo <= 0):
-            raise ValueError("recip_positive: the interval must lie in (0, inf)")
-        return Iv.out(1.0 / self.hi, 1.0 / self.lo)
-
-    def mag(self):
-        """max |x| (exact)."""
-        return np.maximum(np.abs(self.lo), np.abs(self.hi))
-
-    def mig(self):
-        """min |x| (exact; 0 if the interval contains 0)."""
-        return np.where((self.lo <= 0) & (self.hi >= 0), 0.0, np.minimum(np.abs(self.lo), np.abs(self.hi)))
-
-    def sqr(self):
-        return Iv(np.maximum(np.nextafter(self.mig() ** 2, _DN), 0.0), np.nextafter(self.mag() ** 2, _UP))
-
-    def sqrt(self):
-        if np.any(self.lo < 0):
-            raise ValueError("sqrt: the interval must lie in [0, inf)")
-        return Iv.out(np.sqrt(self.lo), np.sqrt(self.hi))
-
-    def abs_pow(self, k):
-        """|x|^k for a fixed k > 0 (increasing in |x|)."""
-        return _pow_out(self.mig(), self.mag(), k)
-
-    def sig_pow(self, k):
-        """sig^k(x) = sign(x) |x|^k, k > 0 (odd and increasing)."""
-        L, H = np.abs(self.lo), np.abs(self.hi)
-        pl, ph = _pow_out(L, L, k), _pow_out(H, H, k)
-        return Iv(np.where(self.lo >= 0, pl.lo, -pl.hi), np.where(self.hi >= 0, ph.hi, -ph.lo))
-
-    def nonneg(self):
-        """The same interval with lo clamped at 0: only for quantities known to be >= 0."""
-        return Iv(np.maximum(self.lo, 0.0), self.hi)
-
-    def pos(self):
-        """max(x, 0)."""
-        return Iv(np.maximum(self.lo, 0.0), np.maximum(self.hi, 0.0))
-
-
-def _iv(x):
-    return x if isinstance(x, Iv) else Iv(x)
-
-
-def _pow_out(lo, hi, k):
-    """[lo^k, hi^k] for 0 <= lo <= hi, widened (libm pow; see POW_REL)."""
-    with np.errstate(divide="ignore"):
-        pl, ph = np.power(lo, k), np.power(hi, k)
-    return Iv(np.maximum(pl * (1 - POW_REL) - POW_ABS, 0.0), ph * (1 + POW_REL) + POW_ABS)
 
 
 # ---- M(a, b): closed forms in arb, monotone tables -------------------------------------
@@ -154,7 +62,7 @@ def m_arb(a, b, r):
 
     With b >= a (else M(a, b) = -M(-a, -b)), L = b - a, p' = 1 - r_2, q = r_2 - 1:
     a > 0: r_2 a^q L^(p'+1)/(p'+1) 2F1(-q, p'+1; p'+2; -L/a);  a = 0: r_2 b;
-    a < 0 <= ... b <= 0: r_2 |a| B(L/|a|; p'+1, q+1);
+    a < 0, b <= 0: r_2 |a| B(L/|a|; p'+1, q+1);
     a < 0 < b: r_2 (|a| B(p'+1, q+1) + |a|^p' b^(q+1)/(q+1) 2F1(-p', q+1; q+2; -b/|a|)).
     """
     from flint import arb, ctx
@@ -304,7 +212,7 @@ def sup_g(lo, hi, beta_1, beta_2, r, check="dV2", tables=None, parts=False):
     return A + S
 
 
-# ---- the branch and bound -----------------------------------------------------------------
+# ---- the sphere --------------------------------------------------------------------------
 
 def sphere_faces(symmetric=True):
     """Root boxes (lo, hi) of S = {max(|a|_inf, |xi|_inf) = 1}: 2 faces reduced by symmetry, or 12."""
@@ -318,117 +226,6 @@ def sphere_faces(symmetric=True):
                 lo[list(rest)] = 0.0
             boxes.append((lo, hi))
     return np.array([b[0] for b in boxes]), np.array([b[1] for b in boxes])
-
-
-def _split_axis(enclose, l, h, split):
-    """The side of each box to bisect: the widest, or (``"best"``) the side whose collapse to its
-    midpoint lowers the upper bound most (the side the enclosure's overestimation comes from)."""
-    w = h - l
-    if split == "widest":
-        return np.argmax(w, axis=1)
-    score = np.full(w.shape, np.inf)
-    for i in range(w.shape[1]):
-        live = w[:, i] > 0
-        if live.any():
-            li, hi_ = l[live].copy(), h[live].copy()
-            li[:, i] = hi_[:, i] = 0.5 * (l[live, i] + h[live, i])
-            g = enclose(li, hi_).hi
-            score[live, i] = np.where(np.isfinite(g), g, np.inf)
-    return np.argmin(score, axis=1)
-
-
-def _progress_line(st, total, stack, seconds):
-    return (f"interval check: {st['boxes_evaluated']} boxes, {st['boxes_proved']} proved, "
-            f"coverage {st['proved_measure'] / total:.6f}, queue {sum(len(s[0]) for s in stack)}, "
-            f"{seconds:.0f} s")
-
-
-def branch_and_bound(enclose, lo, hi, budget_s=60.0, max_boxes=10 ** 7, max_depth=60, batch=8192,
-                     stop_on_counterexample=True, progress=None, split="best"):
-    """Decide the sign of a function on boxes: prove ``upper < 0`` or find a point with ``lower > 0``.
-
-    ``enclose(lo, hi)`` returns an :class:`Iv` enclosing the function on each box (rows of
-    (N, d) arrays).  A box is proved when its upper bound is < 0; a counterexample when the
-    lower bound at its centre is > 0; otherwise it is bisected along its widest side (up to
-    ``max_depth`` bisections), until the queue is empty, ``budget_s`` seconds or
-    ``max_boxes`` evaluated boxes.  Non-finite bounds never prove a box.  Returns a dict.
-    """
-    t0 = time.perf_counter()
-    lo, hi = np.atleast_2d(np.asarray(lo, float)), np.atleast_2d(np.asarray(hi, float))
-
-    def measure(l, h):          # the fixed coordinate of a face has width 0
-        return np.prod(np.where(h > l, h - l, 1.0), axis=1)
-
-    total = float(measure(lo, hi).sum())
-    stack = [(lo, hi, np.zeros(len(lo), int))]
-    st = dict(boxes_evaluated=0, boxes_proved=0, proved_measure=0.0, max_depth=0, non_finite=0,
-              counterexamples=[], max_centre_value=-np.inf, certified_sup=-np.inf, at_max_depth=0)
-    given_up = []
-    last = t0
-    while stack:
-        if time.perf_counter() - t0 > budget_s or st["boxes_evaluated"] >= max_boxes:
-            break
-        l, h, d = stack.pop()
-        if len(l) > batch:
-            stack.append((l[batch:], h[batch:], d[batch:]))
-            l, h, d = l[:batch], h[:batch], d[:batch]
-        g = enclose(l, h)
-        st["boxes_evaluated"] += len(l)
-        st["max_depth"] = max(st["max_depth"], int(d.max()))
-        finite = np.isfinite(g.hi) & np.isfinite(g.lo)
-        st["non_finite"] += int((~finite).sum())
-        ok = finite & (g.hi < 0)
-        st["boxes_proved"] += int(ok.sum())
-        st["proved_measure"] += float(measure(l[ok], h[ok]).sum())
-        if ok.any():
-            st["certified_sup"] = max(st["certified_sup"], float(g.hi[ok].max()))
-        rest = ~ok
-        l, h, d = l[rest], h[rest], d[rest]
-        if len(l):
-            c = 0.5 * (l + h)
-            gc = enclose(c, c)
-            bad = np.isfinite(gc.lo) & (gc.lo > 0)
-            fin = np.isfinite(gc.hi)
-            if fin.any():
-                st["max_centre_value"] = max(st["max_centre_value"], float(gc.hi[fin].max()))
-            for i in np.nonzero(bad)[0][:5]:
-                st["counterexamples"].append(dict(point=c[i].tolist(), lower_bound=float(gc.lo[i]),
-                                                  depth=int(d[i])))
-            if bad.any() and stop_on_counterexample:
-                given_up.append((l, h))
-                break
-            deep = d >= max_depth
-            st["at_max_depth"] += int(deep.sum())
-            if deep.any():
-                given_up.append((l[deep], h[deep]))
-            l, h, d = l[~deep], h[~deep], d[~deep]
-            if len(l):
-                k = _split_axis(enclose, l, h, split)
-                mid = 0.5 * (l[np.arange(len(l)), k] + h[np.arange(len(l)), k])
-                h1, l2 = h.copy(), l.copy()
-                h1[np.arange(len(l)), k] = mid
-                l2[np.arange(len(l)), k] = mid
-                stack.append((np.vstack([l, l2]), np.vstack([h1, h]), np.concatenate([d, d]) + 1))
-        if progress is not None and (time.perf_counter() - last > 2.0 or not stack):
-            last = time.perf_counter()
-            progress(_progress_line(st, total, stack, last - t0))
-    if progress is not None:
-        progress(_progress_line(st, total, stack, time.perf_counter() - t0))
-    left = given_up + [(s[0], s[1]) for s in stack]
-    undecided = sum(len(g[0]) for g in left)
-    if left:
-        ul, uh = np.vstack([g[0] for g in left]), np.vstack([g[1] for g in left])
-        st["undecided_hull"] = dict(lo=ul.min(0).tolist(), hi=uh.max(0).tolist())
-        st["undecided_sample"] = [dict(lo=l.tolist(), hi=h.tolist()) for l, h in zip(ul[:20], uh[:20])]
-    st.update(boxes_undecided=int(undecided), total_measure=total,
-              coverage=st["proved_measure"] / total if total else 0.0,
-              proved=bool(undecided == 0 and not st["counterexamples"] and st["non_finite"] == 0),
-              seconds=time.perf_counter() - t0)
-    for key in ("max_centre_value", "certified_sup"):
-        if not np.isfinite(st[key]):
-            st[key] = None
-    return st
-
 
 # ---- the check of the attitude proof ---------------------------------------------------------
 

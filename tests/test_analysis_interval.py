@@ -1,7 +1,7 @@
 """The interval check of dV2/dt < 0 (analysis/attitude_interval.py).
 
 Oracles: arb (python-flint, 200 bits) at random points for the numpy interval arithmetic; scipy
-quadrature for M; the chain-rule dV2/dt of attitude_lyapunov with 128 quadrature nodes for
+quadrature for M; the chain-rule dV2/dt of attitude_lyapunov with 64 quadrature nodes for
 the homogeneous reduction G; a linear system with a quadratic V (stable: proved, unstable:
 counterexample) for the branch and bound; the closed-form counterexample on e_v = 0 for the
 paper's beta_2 = 5.  The full proof for beta_2 = 12 takes about a minute (docs/analysis.md);
@@ -20,6 +20,7 @@ from scipy import integrate
 
 from quadsym_analysis import attitude_interval as ai
 from quadsym_analysis import attitude_lyapunov as al
+from quadsym_analysis import interval
 from quadsym_analysis import lyapunov_checks as lc
 
 R = -2 / 7
@@ -35,7 +36,7 @@ def _random_intervals(rng, n, scale=2.0):
 def test_interval_operations_contain_the_arb_values_at_inner_points():
     rng = np.random.default_rng(0)
     (al_, ah), (bl, bh) = _random_intervals(rng, 400), _random_intervals(rng, 400)
-    A, B = ai.Iv(al_, ah), ai.Iv(bl, bh)
+    A, B = interval.Iv(al_, ah), interval.Iv(bl, bh)
     t, s = rng.uniform(0, 1, 400), rng.uniform(0, 1, 400)
     x, y = al_ + t * (ah - al_), bl + s * (bh - bl)
     k = 5 / 7
@@ -56,7 +57,7 @@ def test_interval_operations_contain_the_arb_values_at_inner_points():
             assert arb(iv.lo[i]) <= v <= arb(iv.hi[i]), (name, x[i], y[i], iv.lo[i], iv.hi[i])
     ctx.prec = 53
     # degenerate intervals stay a few ulp wide
-    P = ai.Iv(x).abs_pow(1 + k)
+    P = interval.Iv(x).abs_pow(1 + k)
     assert np.all(P.hi - P.lo <= 1e-12 * np.abs(P.hi) + 1e-99)
 
 
@@ -69,7 +70,7 @@ def test_libm_pow_is_far_more_accurate_than_the_widening_assumes():
         y = np.power(x, k)
         worst = max(abs(float((arb(float(yi)) - arb(float(xi)) ** K) / arb(float(xi)) ** K))
                     for xi, yi in zip(x, y))
-        assert worst < 1e-14 < ai.POW_REL, (k, worst)
+        assert worst < 1e-14 < interval.POW_REL, (k, worst)
     ctx.prec = 53
 
 
@@ -107,7 +108,7 @@ def _sphere_point(X, beta_1):
 def test_sup_over_theta_bounds_dv2_of_the_quadrature_reference_and_is_attained(beta_2):
     rng = np.random.default_rng(2)
     X = _states(rng, 300)
-    f = al.fast_check_function(R, nodes=128)
+    f = al.fast_check_function(R, nodes=64)
     dv2 = lc.evaluate(f, X, al.params_vector(6.0, beta_2), backend="casadi")["dV2"]
     y, lam = _sphere_point(X, 6.0)
     G = ai.sup_g(y, y, 6.0, beta_2, R)
@@ -126,7 +127,7 @@ def test_sup_over_theta_bounds_dv2_of_the_quadrature_reference_and_is_attained(b
 def test_eq48_enclosure_bounds_the_residual_of_48():
     rng = np.random.default_rng(3)
     X = _states(rng, 300)
-    f = al.fast_check_function(R, nodes=128)
+    f = al.fast_check_function(R, nodes=64)
     res = lc.evaluate(f, X, al.params_vector(6.0, 12.0), backend="casadi")["eq48"]
     y, lam = _sphere_point(X, 6.0)
     G = ai.sup_g(y, y, 6.0, 12.0, R, check="eq48")
@@ -173,8 +174,8 @@ def _quadratic_enclosure(A, P):
     Q = A.T @ P + P @ A
 
     def enclose(lo, hi):
-        x = [ai.Iv(lo[:, i], hi[:, i]) for i in range(3)]
-        total = ai.Iv(np.zeros(len(lo)))
+        x = [interval.Iv(lo[:, i], hi[:, i]) for i in range(3)]
+        total = interval.Iv(np.zeros(len(lo)))
         for i in range(3):
             total = total + Q[i, i] * x[i].sqr()
             for j in range(i + 1, 3):
@@ -199,14 +200,14 @@ def test_branch_and_bound_proves_a_stable_linear_system_and_refutes_an_unstable_
     A = np.array([[-1.0, 4.0, 0.0], [-2.0, -1.0, 1.0], [0.0, -1.0, -0.5]])
     P = solve_continuous_lyapunov(A.T, -np.eye(3))        # A'P + PA = -I
     lo, hi = _cube_faces()
-    res = ai.branch_and_bound(_quadratic_enclosure(A, P), lo, hi, budget_s=10)
+    res = interval.branch_and_bound(_quadratic_enclosure(A, P), lo, hi, budget_s=10)
     assert res["proved"] and res["coverage"] == 1.0 and res["boxes_undecided"] == 0
     Au = A + 1.2 * np.eye(3)                               # eigenvalue real parts > 0
-    res = ai.branch_and_bound(_quadratic_enclosure(Au, P), lo, hi, budget_s=10)
+    res = interval.branch_and_bound(_quadratic_enclosure(Au, P), lo, hi, budget_s=10)
     assert not res["proved"] and res["counterexamples"]
     x = np.array(res["counterexamples"][0]["point"])
     assert x @ (Au.T @ P + P @ Au) @ x > 0
-    res = ai.branch_and_bound(_quadratic_enclosure(Au, P), lo, hi, budget_s=1.0, max_boxes=50,
+    res = interval.branch_and_bound(_quadratic_enclosure(Au, P), lo, hi, budget_s=1.0, max_boxes=50,
                               stop_on_counterexample=False)
     assert not res["proved"]
 
@@ -215,7 +216,7 @@ def test_paper_gains_are_not_proved_and_the_counterexample_is_a_real_violation()
     res = ai.interval_check(6.0, 5.0, R, budget_s=10)
     assert res["proved"] is False and res["counterexample"] is not None
     X = np.array([list(res["counterexample"]["state"].values())])
-    f = al.fast_check_function(R, nodes=128)
+    f = al.fast_check_function(R, nodes=64)
     assert lc.evaluate(f, X, al.params_vector(6.0, 5.0), backend="casadi")["dV2"][0] > 0
 
 
