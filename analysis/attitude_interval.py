@@ -251,13 +251,28 @@ def sphere_to_state(y, theta, beta_1, r):
 
 
 def _witness(point, beta_1, beta_2, r, check, tables):
-    """A concrete state where the checked quantity is > 0, from a counterexample point of S."""
+    """A concrete state where the checked quantity is > 0, from a counterexample point of S.
+
+    G(theta) = A + B cos(theta) + C sin(theta) at the point's midpoint values; theta is its
+    maximiser on a grid of (0, pi), or, when that is at an end (a limit state with e_v = 0),
+    the largest theta with G(theta) >= G_max / 2 (a state with |e_v| = sin(theta) > 0).  At
+    a = 0 the state has e_v = 0, so theta is 0 or pi.
+    """
     y = np.asarray(point, float)
     P = sup_g(y, y, beta_1, beta_2, r, check, tables, parts=True)
-    B, C = 0.5 * (P["B"].lo + P["B"].hi)[0], 0.5 * (P["C"].lo + P["C"].hi)[0]
-    theta = float(np.arctan2(max(C, 0.0), B))
-    theta = min(max(theta, 1e-6), np.pi - 1e-6)        # a state with e_v != 0 nearby
-    return dict(sphere_point=y.tolist(), theta=theta,
+    A, B, C = (0.5 * (P[k].lo + P[k].hi)[0] for k in ("A", "B", "C"))
+    if not np.any(y[:3]):                           # a = 0: e_v = 0, only theta = 0 or pi
+        th = np.array([0.0 if B >= 0 else np.pi])
+        C = 0.0
+    else:
+        th = np.linspace(0.0, np.pi, 2001)[1:-1]
+    g = A + B * np.cos(th) + C * np.sin(th)
+    k = int(np.argmax(g))
+    if th.size > 1 and k in (0, th.size - 1) and g[k] > 0:
+        good = np.nonzero(g >= 0.5 * g[k])[0]
+        k = int(good.max() if k == 0 else good.min())
+    theta = float(th[k])
+    return dict(sphere_point=y.tolist(), theta=theta, G_at_theta=float(g[k]),
                 state=dict(zip(("e0", "e1", "e2", "e3", "We1", "We2", "We3"),
                                map(float, sphere_to_state(y, theta, beta_1, r)))))
 

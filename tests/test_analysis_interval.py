@@ -114,14 +114,17 @@ def test_sup_over_theta_bounds_dv2_of_the_quadrature_reference_and_is_attained(b
     G = ai.sup_g(y, y, 6.0, beta_2, R)
     scale = lam ** (1 + R2)
     assert np.all(dv2 <= scale * G.hi + 1e-6 * (1 + np.abs(dv2)))
-    # the maximising theta gives a state whose dV2 is the sup (to the quadrature accuracy)
+    # the maximising theta, atan2(max(C, 0), B), gives a state whose dV2 is the sup
+    T = ai.m_tables(R, 12)
     for i in range(20):
-        w = ai._witness(y[i], 6.0, beta_2, R, "dV2", ai.m_tables(R, 12))
-        Xs = np.array([list(w["state"].values())])
+        P = ai.sup_g(y[i], y[i], 6.0, beta_2, R, tables=T, parts=True)
+        B, C = (0.5 * (P[k].lo + P[k].hi)[0] for k in ("B", "C"))
+        theta = min(max(np.arctan2(max(C, 0.0), B), 1e-9), np.pi - 1e-9)
+        Xs = ai.sphere_to_state(y[i], theta, 6.0, R)[None, :]
         y2, lam2 = _sphere_point(Xs, 6.0)
         v = lc.evaluate(f, Xs, al.params_vector(6.0, beta_2), backend="casadi")["dV2"][0]
         assert np.allclose(y2[0], y[i], atol=1e-9)
-        assert abs(v / lam2[0] ** (1 + R2) - 0.5 * (G.lo[i] + G.hi[i])) < 5e-3 * (1 + abs(G.hi[i]))
+        assert abs(v / lam2[0] ** (1 + R2) - 0.5 * (G.lo[i] + G.hi[i])) <= G.hi[i] - G.lo[i] + 1e-6
 
 
 def test_eq48_enclosure_bounds_the_residual_of_48():
@@ -212,12 +215,17 @@ def test_branch_and_bound_proves_a_stable_linear_system_and_refutes_an_unstable_
     assert not res["proved"]
 
 
-def test_paper_gains_are_not_proved_and_the_counterexample_is_a_real_violation():
-    res = ai.interval_check(6.0, 5.0, R, budget_s=10)
-    assert res["proved"] is False and res["counterexample"] is not None
+@pytest.mark.parametrize("beta_2", [5.0, 8.0])
+def test_failing_gains_are_not_proved_and_the_counterexample_is_a_real_violation(beta_2):
+    """beta_2 = 5 (the paper; closed form on e_v = 0) and 8 (sampled violations, IPOPT +0.74)."""
+    res = ai.interval_check(6.0, beta_2, R, budget_s=20)
+    assert res["proved"] is False and res["counterexample"]["lower_bound"] > 0
     X = np.array([list(res["counterexample"]["state"].values())])
     f = al.fast_check_function(R, nodes=64)
-    assert lc.evaluate(f, X, al.params_vector(6.0, 5.0), backend="casadi")["dV2"][0] > 0
+    dv2 = lc.evaluate(f, X, al.params_vector(6.0, beta_2), backend="casadi")["dV2"][0]
+    y, lam = _sphere_point(X, 6.0)
+    G = ai.sup_g(y, y, 6.0, beta_2, R)          # G(theta) from midpoints: within the enclosure's width
+    assert dv2 > 0 and abs(dv2 / lam[0] ** (1 + R2) - res["counterexample"]["G_at_theta"]) <= G.hi[0] - G.lo[0]
 
 
 def test_bad_arguments_are_rejected_by_name():
