@@ -18,13 +18,13 @@ scales every term of (*) by lam^(1+r_2) except through e0 and e_v x Omega_e.  Wr
 with y = (a, xi) != 0 as lam y^ with y^ on the "sphere" S = {max(|a|_inf, |xi|_inf) = 1},
 t = |e_v| = sin(theta), e0 = cos(theta), theta in [0, pi], and n = e_v/|e_v| = -a/|a|.  Then
 
-    dV2/dt = lam^(1+r_2) (A(y^) + B(y^) cos(theta) + C_n(y^) t/sin... ) = lam^(1+r_2) G,
-    G = A + B cos(theta) + C_n sin(theta),
+    dV2/dt = lam^(1+r_2) G,   G = A + B cos(theta) + C_n sin(theta),
     A = e^.W^ - beta_2 sum|xi^_j|^(1+r_2),  B = (p c/2) sum M^_j W^_j,  C_n = (p c/2) n.(W^ x M^),
 
 (e^ = -a^/c, W^ = sig^(r_2)(b^), M^ = M(a^, b^)).  For every y^ on S every theta in (0, pi)
-is a state (lam = t/|e^| is free), so dV2/dt < 0 at every state other than the two
-equilibria (e_v, Omega_e) = 0 iff sup_theta G = A + sqrt(B^2 + max(C_n, 0)^2) < 0 on S.  The
+is a state (lam = t/|e^| is free) and every state but the two equilibria (e_v, Omega_e) = 0
+is one of these, so dV2/dt < 0 off the equilibria if (and, up to the closure in theta, only
+if) sup_theta G = A + sqrt(B^2 + max(C_n, 0)^2) < 0 on S.  The
 unbounded domain becomes the compact 5-dimensional S (12 faces of a 6-cube) with no
 neighbourhood of the origin cut out.  Where a box of S contains a = 0 the direction n is
 unknown and n.v is bounded by |v| (the limit Omega_e -> infinity, where e_v is arbitrary).
@@ -38,7 +38,8 @@ outward after every operation; libm powers widened by 1e-13 relative).  M has
 no elementary form: M(a, b) = a m1(b/a) = b m2(a/b) with m1(x) = M(1, x) increasing and
 m2(y) = M(y, 1) decreasing on [-1, 1] (dM/db >= 0, dM/da <= 0), tabulated at 2^k + 1 nodes
 with arb balls (python-flint: hypergeometric 2F1 and incomplete beta, closed forms of
-:func:`m_arb`), so every enclosure of M is a pair of table entries.  The enclosures are
+:func:`m_arb`), so every enclosure of M is a pair of table entries at corners chosen by
+monotonicity (:func:`m_box`).  The enclosures are
 tested against arb at random points (tests/test_analysis_interval.py); the prover decides a box
 only on an upper bound < 0 (proved) or on a lower bound > 0 at its centre (a counterexample).
 """
@@ -214,18 +215,20 @@ def sup_g(lo, hi, beta_1, beta_2, r, check="dV2", tables=None, parts=False):
 
 # ---- the sphere --------------------------------------------------------------------------
 
-def sphere_faces(symmetric=True):
-    """Root boxes (lo, hi) of S = {max(|a|_inf, |xi|_inf) = 1}: 2 faces reduced by symmetry, or 12."""
-    boxes = []
-    for axis in range(6) if not symmetric else (0, 3):
-        for sign in (1.0,) if symmetric else (-1.0, 1.0):
-            lo, hi = -np.ones(6), np.ones(6)
-            lo[axis] = hi[axis] = sign
-            if symmetric:
-                rest = (1, 2) if axis == 0 else (4, 5)
-                lo[list(rest)] = 0.0
-            boxes.append((lo, hi))
-    return np.array([b[0] for b in boxes]), np.array([b[1] for b in boxes])
+def sphere_faces():
+    """Root boxes (lo, hi) of S = {max(|a|_inf, |xi|_inf) = 1} up to the 24 rotations of the axes.
+
+    a_1 = 1 with (a_2, a_3) in [0, 1]^2 and xi_1 = 1 with (xi_2, xi_3) in [0, 1]^2: a rotation
+    takes any face to a_1 = 1 or xi_1 = 1, and the quarter turns about axis 1 take (a_2, a_3)
+    (resp. (xi_2, xi_3)) into the quadrant [0, 1]^2.
+    """
+    lo, hi = -np.ones((2, 6)), np.ones((2, 6))
+    lo[0, 0] = 1.0
+    lo[0, 1:3] = 0.0
+    lo[1, 3] = 1.0
+    lo[1, 4:6] = 0.0
+    return lo, hi
+
 
 # ---- the check of the attitude proof ---------------------------------------------------------
 

@@ -137,23 +137,33 @@ def test_eq48_enclosure_bounds_the_residual_of_48():
     assert np.all(res <= lam ** (1 + R2) * G.hi + 1e-6 * (1 + np.abs(res)))
 
 
-def test_g_is_invariant_under_the_rotations_of_the_axes():
+def _rotations():
     import itertools
-    rng = np.random.default_rng(4)
-    y = rng.uniform(-1, 1, (200, 6))
-    base = ai.sup_g(y, y, 6.0, 12.0, R)
-    n = 0
     for perm in itertools.permutations(range(3)):
         for signs in itertools.product((-1.0, 1.0), repeat=3):
             Rm = np.zeros((3, 3))
             Rm[range(3), perm] = signs
-            if np.linalg.det(Rm) < 0:
-                continue
-            n += 1
-            z = np.hstack([y[:, :3] @ Rm.T, y[:, 3:] @ Rm.T])
-            g = ai.sup_g(z, z, 6.0, 12.0, R)
-            assert np.all((g.lo <= base.hi + 1e-9) & (base.lo <= g.hi + 1e-9))
-    assert n == 24
+            if np.linalg.det(Rm) > 0:
+                yield Rm
+
+
+def test_g_is_invariant_under_the_rotations_of_the_axes_and_two_faces_cover_the_sphere():
+    rng = np.random.default_rng(4)
+    y = rng.uniform(-1, 1, (200, 6))
+    base = ai.sup_g(y, y, 6.0, 12.0, R)
+    rots = list(_rotations())
+    assert len(rots) == 24
+    for Rm in rots:
+        z = np.hstack([y[:, :3] @ Rm.T, y[:, 3:] @ Rm.T])
+        g = ai.sup_g(z, z, 6.0, 12.0, R)
+        assert np.all((g.lo <= base.hi + 1e-9) & (base.lo <= g.hi + 1e-9))
+    # every point of S is a rotation of a point of the two root boxes
+    k = rng.integers(0, 6, 200)
+    y[np.arange(200), k] = rng.choice([-1.0, 1.0], 200)
+    lo, hi = ai.sphere_faces()
+    for p in y:
+        images = [np.concatenate([Rm @ p[:3], Rm @ p[3:]]) for Rm in rots]
+        assert any(np.all((lo[f] - 1e-12 <= q) & (q <= hi[f] + 1e-12)) for q in images for f in (0, 1))
 
 
 def test_enclosures_contain_point_values_and_shrink_with_the_box():
