@@ -49,8 +49,10 @@ from functools import lru_cache
 import numpy as np
 
 from .attitude_lyapunov import exponents
-from .interval import POW_REL, Iv, branch_and_bound
+from .interval import POW_REL, Iv, branch_and_bound, check_boxes
 
+#: What :func:`interval_check` can prove: dV2/dt < 0, or the residual of (48) < 0.
+CHECKS = ("dV2", "eq48")
 #: Bits of the arb precision used for the tables and constants.
 ARB_PREC = 96
 _DN, _UP = -np.inf, np.inf
@@ -183,8 +185,10 @@ def sup_g(lo, hi, beta_1, beta_2, r, check="dV2", tables=None, parts=False):
     """
     r2, _ = exponents(r)
     tables = m_tables(float(r)) if tables is None else tables
+    if check not in CHECKS:
+        raise ValueError(f"check = {check!r} must be one of {CHECKS}")
     k = constants(float(beta_1), float(beta_2), float(r), check)
-    lo, hi = np.atleast_2d(lo), np.atleast_2d(hi)
+    lo, hi = check_boxes(lo, hi, 6)
     a, xi = Iv(lo[:, :3], hi[:, :3]), Iv(lo[:, 3:], hi[:, 3:])
     b = a + xi
     e = -(a * k["inv_c"])
@@ -231,8 +235,6 @@ def sphere_faces():
 
 
 # ---- the check of the attitude proof ---------------------------------------------------------
-
-CHECKS = ("dV2", "eq48")
 
 
 def sphere_to_state(y, theta, beta_1, r):

@@ -99,6 +99,19 @@ class Iv:
         return Iv(np.maximum(self.lo, 0.0), np.maximum(self.hi, 0.0))
 
 
+def check_boxes(lo, hi, ncols=None):
+    """(lo, hi) as 2-d float arrays; ValueError naming the rule if a box is empty, NaN or infinite."""
+    lo, hi = np.atleast_2d(np.asarray(lo, float)), np.atleast_2d(np.asarray(hi, float))
+    if lo.shape != hi.shape or (ncols is not None and lo.shape[1] != ncols):
+        raise ValueError(f"lo, hi of shapes {lo.shape}, {hi.shape} must be equal (N, {ncols or 'd'}) arrays")
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        raise ValueError("lo, hi must be finite (a box with NaN or Inf bounds)")
+    if np.any(lo > hi):
+        i = int(np.nonzero(np.any(lo > hi, axis=1))[0][0])
+        raise ValueError(f"box {i}: lo = {lo[i].tolist()} must be <= hi = {hi[i].tolist()}")
+    return lo, hi
+
+
 def _iv(x):
     return x if isinstance(x, Iv) else Iv(x)
 
@@ -146,7 +159,9 @@ def branch_and_bound(enclose, lo, hi, budget_s=60.0, max_boxes=10 ** 7, max_dept
     ``max_boxes`` evaluated boxes.  Non-finite bounds never prove a box.  Returns a dict.
     """
     t0 = time.perf_counter()
-    lo, hi = np.atleast_2d(np.asarray(lo, float)), np.atleast_2d(np.asarray(hi, float))
+    lo, hi = check_boxes(lo, hi)
+    if split not in ("best", "widest"):
+        raise ValueError(f"split = {split!r} must be 'best' or 'widest'")
 
     def measure(l, h):          # the fixed coordinate of a face has width 0
         return np.prod(np.where(h > l, h - l, 1.0), axis=1)

@@ -245,6 +245,10 @@ def test_bad_arguments_are_rejected_by_name():
         args = dict(beta_1=6.0, beta_2=12.0, r=R) | kw
         with pytest.raises(ValueError, match=msg):
             ai.interval_check(**args)
+    with pytest.raises(ValueError, match="box 0: lo"):
+        ai.sup_g(np.ones((1, 6)), np.zeros((1, 6)), 6.0, 12.0, R)
+    with pytest.raises(ValueError, match="must be finite"):
+        interval.branch_and_bound(lambda l, h: interval.Iv(l[:, 0]), [[np.nan]], [[1.0]])
 
 
 def _cli(tmp_path, *extra):
