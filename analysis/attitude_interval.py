@@ -177,11 +177,45 @@ def constants(beta_1, beta_2, r, check):
         ctx.prec = old
 
 
-def sup_g(lo, hi, beta_1, beta_2, r, check="dV2", tables=None, parts=False):
+def _axis_terms(a, xi, k, r2, tables, s):
+    """Per-axis A_j + s B_j (s = +-1) on boxes of (a_j, xi_j): W (e + s K M) - (beta_2 - k)|xi|^(1+r_2) + k|e|^(1+r_2)."""
+    b = a + xi
+    e = -(a * k["inv_c"])
+    f = b.sig_pow(r2) * (e + (s * k["half_pc"]) * m_box(a, b, xi, tables)) - k["beta_2_k"] * xi.abs_pow(1 + r2)
+    return f + e.abs_pow(1 + r2) if k["k"] else f
+
+
+def _refined_sum(lo, hi, k, r2, tables, s, m):
+    """Upper bound of sum_j (A_j + s B_j) over boxes, each (a_j, xi_j) split into m x m sub-boxes.
+
+    The sum is separable, so refining each axis's 2-d box costs 3 m^2 small evaluations
+    instead of the m^5 boxes the branch and bound would need; adjacent sub-boxes share their
+    float end points, so they cover the box.
+    """
+    total = 0.0
+    for j in range(3):
+        ga = [lo[:, j] + (hi[:, j] - lo[:, j]) * (i / m) for i in range(m)] + [hi[:, j]]
+        gx = [lo[:, 3 + j] + (hi[:, 3 + j] - lo[:, 3 + j]) * (i / m) for i in range(m)] + [hi[:, 3 + j]]
+        A = Iv(np.concatenate(ga[:-1]), np.concatenate(ga[1:]))
+        X = Iv(np.concatenate(gx[:-1]), np.concatenate(gx[1:]))
+        n = len(lo)
+        ia, ix = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
+        rows = (ia.reshape(-1, 1) * n + np.arange(n)).reshape(-1)
+        cols = (ix.reshape(-1, 1) * n + np.arange(n)).reshape(-1)
+        f = _axis_terms(A[rows], X[cols], k, r2, tables, s).hi.reshape(m * m, n)
+        total = np.nextafter(total + f.max(axis=0), _UP)
+    return total
+
+
+def sup_g(lo, hi, beta_1, beta_2, r, check="dV2", tables=None, parts=False, refine=3):
     """Interval of sup_theta G over boxes [lo, hi] of (a_1..3, xi_1..3) (arrays (N, 6)).
 
     G is dV2/dt / lam^(1+r_2) (module docstring); with ``check="eq48"`` the residual of (48)
-    the same way.  Returns an :class:`Iv` of shape (N,).
+    the same way.  Returns an :class:`Iv` of shape (N,).  Where the plain enclosure
+    A + sqrt(B^2 + max(C, 0)^2) does not decide the sign and B keeps one sign s, the upper
+    bound is also taken as sum_j (A_j + s B_j) (each axis refined ``refine`` x ``refine``,
+    :func:`_refined_sum`) + C+^2 / (sqrt(B_min^2 + C+^2) + B_min), B_min = min |B|: the same
+    sup written as (A + |B|) + (sqrt(B^2 + C+^2) - |B|); 0 or 1 turns this off.
     """
     r2, _ = exponents(r)
     tables = m_tables(float(r)) if tables is None else tables
@@ -214,7 +248,20 @@ def sup_g(lo, hi, beta_1, beta_2, r, check="dV2", tables=None, parts=False):
     S = (B.sqr() + C.pos().sqr()).nonneg().sqrt()
     if parts:
         return dict(A=A, B=B, C=C, M=M, W=W, e=e)
-    return A + S
+    G = A + S
+    if refine and int(refine) > 1:
+        cp = np.maximum(C.hi, 0.0)
+        for sgn, bmin, ok in ((1.0, B.lo, B.lo >= 0), (-1.0, -B.hi, B.hi <= 0)):
+            rows = np.nonzero(ok & ~(G.hi < 0))[0]
+            if rows.size:
+                ref = _refined_sum(lo[rows], hi[rows], k, r2, tables, sgn, int(refine))
+                # C+^2 / (sqrt(B_min^2 + C+^2) + B_min): a few roundings, covered by 1e-14 relative
+                den = (np.sqrt(bmin[rows] ** 2 + cp[rows] ** 2) + bmin[rows]) * (1 - 1e-14)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    extra = np.where(den > 0, cp[rows] ** 2 * (1 + 1e-14) / den, cp[rows])
+                up = np.nextafter(ref + np.nextafter(extra, _UP), _UP)
+                G.hi[rows] = np.minimum(G.hi[rows], up)
+    return G
 
 
 # ---- the sphere --------------------------------------------------------------------------
@@ -283,7 +330,7 @@ def _witness(point, beta_1, beta_2, r, check, tables):
 
 
 def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 ** 8, max_depth=60,
-                   table_bits=12, margin=0.0, progress=None):
+                   table_bits=12, margin=0.0, refine=3, progress=None):
     """Prove dV2/dt < 0 (``check="dV2"``) or (48) (``"eq48"``) on the whole state space, or say how far it got.
 
     Parameters
@@ -302,6 +349,8 @@ def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 
         Bisections of a root box after which a box is given up (undecided), >= 1.
     table_bits : int
         The tables of M have 2^table_bits + 1 nodes (6..18).
+    refine : int
+        Sub-boxes per side of each axis's (a_j, xi_j) box in the separable bound (1..8; 1: off).
     margin : float
         Prove sup_theta G <= -margin on S (>= 0; dimensionless), i.e. dV2/dt <= -margin
         N^(1+r_2) with N = max(|a|_inf, |xi|_inf) the homogeneous norm; 0: strict negativity.
@@ -324,13 +373,15 @@ def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 
         raise ValueError(f"max_boxes = {max_boxes!r} and max_depth = {max_depth!r} must be >= 1")
     if not (np.isfinite(margin) and margin >= 0):
         raise ValueError(f"margin = {margin!r} must be a finite number >= 0")
+    if not 1 <= int(refine) <= 8:
+        raise ValueError(f"refine = {refine!r} must be in 1..8")
     if not 6 <= int(table_bits) <= 18:
         raise ValueError(f"table_bits = {table_bits!r} must be in 6..18")
     t0 = time.perf_counter()
     tables = m_tables(float(r), int(table_bits))
     b1, b2, r = float(beta_1), float(beta_2), float(r)
     lo, hi = sphere_faces()
-    res = branch_and_bound(lambda l, h: sup_g(l, h, b1, b2, r, check, tables) + float(margin), lo, hi,
+    res = branch_and_bound(lambda l, h: sup_g(l, h, b1, b2, r, check, tables, refine=int(refine)) + float(margin), lo, hi,
                            budget_s=budget_s, max_boxes=int(max_boxes), max_depth=int(max_depth),
                            progress=progress)
     cex = [_witness(c["point"], b1, b2, r, check, tables) | dict(lower_bound=c["lower_bound"])
@@ -352,5 +403,6 @@ def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 
         max_centre_value=(None if res["max_centre_value"] is None else res["max_centre_value"] - float(margin)),
         counterexample=cex[0] if cex else None, undecided_hull=res.get("undecided_hull"),
         budget_s=float(budget_s), seconds=time.perf_counter() - t0, table_bits=int(table_bits),
+        refine=int(refine),
         arithmetic=("numpy intervals rounded outward by nextafter; libm pow widened by "
                     f"{POW_REL:g} relative; M from arb (python-flint) tables by monotonicity"))

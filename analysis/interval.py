@@ -127,19 +127,23 @@ def _pow_out(lo, hi, k):
 
 def _split_axis(enclose, l, h, split):
     """The side of each box to bisect: the widest, or (``"best"``) the side whose collapse to its
-    midpoint lowers the upper bound most (the side the enclosure's overestimation comes from)."""
+    midpoint lowers the upper bound most (the side the enclosure's overestimation comes from),
+    among the sides at least 1/64 of the widest (so that no side is split without end)."""
     w = h - l
     if split == "widest":
         return np.argmax(w, axis=1)
     score = np.full(w.shape, np.inf)
+    wide = w >= w.max(axis=1, keepdims=True) / 64
     for i in range(w.shape[1]):
-        live = w[:, i] > 0
+        live = wide[:, i] & (w[:, i] > 0)
         if live.any():
             li, hi_ = l[live].copy(), h[live].copy()
             li[:, i] = hi_[:, i] = 0.5 * (l[live, i] + h[live, i])
             g = enclose(li, hi_).hi
             score[live, i] = np.where(np.isfinite(g), g, np.inf)
-    return np.argmin(score, axis=1)
+    k = np.argmin(score, axis=1)
+    none = ~np.isfinite(score.min(axis=1))
+    return np.where(none, np.argmax(w, axis=1), k)
 
 
 def _progress_line(st, total, stack, seconds):

@@ -170,14 +170,21 @@ def test_enclosures_contain_point_values_and_shrink_with_the_box():
     rng = np.random.default_rng(5)
     c = rng.uniform(-1, 1, (500, 6))
     c[:, 0] = 1.0
+    c[250:, 3:] *= 0.05                                  # near xi = 0, where the margin is smallest
     widths = []
     for w in (0.04, 0.02, 0.01):
         lo, hi = c - w, c + w
         lo[:, 0] = hi[:, 0] = 1.0
-        G = ai.sup_g(lo, hi, 6.0, 12.0, R)
+        G = ai.sup_g(lo, hi, 6.0, 12.0, R, refine=1)
         inner = lo + rng.uniform(0, 1, lo.shape) * (hi - lo)
         p = ai.sup_g(inner, inner, 6.0, 12.0, R)
         assert np.all((G.lo <= p.lo) & (p.hi <= G.hi))
+        for check in ai.CHECKS:                         # the refined upper bound, both checks
+            Gr = ai.sup_g(lo, hi, 6.0, 12.0, R, check=check, refine=3)
+            pts = [lo + rng.uniform(0, 1, lo.shape) * (hi - lo) for _ in range(4)]
+            top = np.max([ai.sup_g(q, q, 6.0, 12.0, R, check=check).lo for q in pts], axis=0)
+            plain = ai.sup_g(lo, hi, 6.0, 12.0, R, check=check, refine=1).hi
+            assert np.all(top <= Gr.hi) and np.all(Gr.hi <= plain) and np.any(Gr.hi < plain - 1e-3)
         widths.append(np.median(G.hi - G.lo))
     assert widths[0] > 1.6 * widths[1] > 1.6 ** 2 * widths[2]
 
@@ -241,7 +248,7 @@ def test_failing_gains_are_not_proved_and_the_counterexample_is_a_real_violation
 def test_bad_arguments_are_rejected_by_name():
     for kw, msg in ((dict(beta_2=-1.0), "beta_2 = -1.0"), (dict(r=0.0), "r = 0.0"),
                     (dict(check="eq52"), "check = 'eq52'"), (dict(budget_s=0.0), "budget_s = 0.0"),
-                    (dict(table_bits=30), "table_bits = 30")):
+                    (dict(table_bits=30), "table_bits = 30"), (dict(refine=0), "refine = 0")):
         args = dict(beta_1=6.0, beta_2=12.0, r=R) | kw
         with pytest.raises(ValueError, match=msg):
             ai.interval_check(**args)
