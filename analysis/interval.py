@@ -158,9 +158,14 @@ def branch_and_bound(enclose, lo, hi, budget_s=60.0, max_boxes=10 ** 7, max_dept
 
     ``enclose(lo, hi)`` returns an :class:`Iv` enclosing the function on each box (rows of
     (N, d) arrays).  A box is proved when its upper bound is < 0; a counterexample when the
-    lower bound at its centre is > 0; otherwise it is bisected along its widest side (up to
-    ``max_depth`` bisections), until the queue is empty, ``budget_s`` seconds or
-    ``max_boxes`` evaluated boxes.  Non-finite bounds never prove a box.  Returns a dict.
+    lower bound at its centre is > 0 (the search stops there if ``stop_on_counterexample``);
+    otherwise it is bisected along the side :func:`_split_axis` picks (``split``), up to
+    ``max_depth`` bisections, until the queue is empty, ``budget_s`` seconds or ``max_boxes``
+    evaluated boxes.  Boxes are taken in batches of ``batch`` (numpy-vectorised), newest first.
+    Non-finite bounds never prove a box.  ``proved`` in the result is True only if every box
+    was decided, with no counterexample and no non-finite enclosure on the way; ``coverage``
+    is the proved fraction of the roots' measure (product of the non-zero side lengths).
+    ``progress`` (callable) receives a line about every 2 s.
     """
     t0 = time.perf_counter()
     lo, hi = check_boxes(lo, hi)
