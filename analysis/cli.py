@@ -95,8 +95,8 @@ def _interval_line(b):
     head = (f"interval check ({b['check']}, beta_1 = {b['beta_1']:g}, beta_2 = {b['beta_2']:g}, "
             f"r = {b['r']:.4g}): ")
     if b["proved"]:
-        return head + (f"PROVED on the whole state space ({b['boxes_proved']} boxes, depth "
-                       f"{b['max_depth']}, {b['seconds']:.0f} s)")
+        return head + (f"PROVED on the whole state space ({b['boxes_proved']} boxes proved of "
+                       f"{b['boxes_evaluated']} evaluated, depth {b['max_depth']}, {b['seconds']:.0f} s)")
     tail = (f"; counterexample at {b['counterexample']['state']}" if b["counterexample"] else "")
     return head + (f"not proved: coverage {b['coverage']:.6f} of the sphere, {b['boxes_undecided']} "
                    f"boxes undecided after {b['seconds']:.0f} s" + tail)

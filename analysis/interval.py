@@ -225,10 +225,10 @@ def branch_and_bound(enclose, lo, hi, budget_s=60.0, max_boxes=10 ** 7, max_dept
                 h1[np.arange(len(l)), k] = mid
                 l2[np.arange(len(l)), k] = mid
                 stack.append((np.vstack([l, l2]), np.vstack([h1, h]), np.concatenate([d, d]) + 1))
-        if progress is not None and (time.perf_counter() - last > 2.0 or not stack):
+        if progress is not None and time.perf_counter() - last > 2.0:
             last = time.perf_counter()
             progress(_progress_line(st, total, stack, last - t0))
-    if progress is not None:
+    if progress is not None:                        # the final line
         progress(_progress_line(st, total, stack, time.perf_counter() - t0))
     left = given_up + [(s[0], s[1]) for s in stack]
     undecided = sum(len(g[0]) for g in left)
