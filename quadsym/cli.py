@@ -281,9 +281,13 @@ def main(argv=None):
             return args.func(args)
         except (ParameterError, UsageError, ValueError, FileExistsError, FileNotFoundError,
                 NotADirectoryError, IsADirectoryError, PermissionError) as exc:
+            if watchdog.interrupt_seen(0.05):
+                raise KeyboardInterrupt from exc
             print(f"quadsym {args.command}: error: {exc}", file=sys.stderr)
             return 2
         except SimulationError as exc:      # a run that failed, not a usage error
+            if watchdog.interrupt_seen(0.05):
+                raise KeyboardInterrupt from exc
             print(f"quadsym {args.command}: simulation failed: {exc}", file=sys.stderr)
             return 1
     except KeyboardInterrupt:
@@ -291,8 +295,11 @@ def main(argv=None):
             print("quadsym: interrupted while starting; nothing was written", file=sys.stderr)
             return 130
         return _interrupted(watchdog, line)
-    except SystemError as exc:          # a KeyboardInterrupt raised inside a C extension
-        if not _caused_by_interrupt(exc) or watchdog is None:
+    except Exception as exc:
+        # A KeyboardInterrupt raised inside a C extension comes back as a SystemError, or,
+        # from SWIG's argument conversion (CasADi), as another error with no trace of it:
+        # if a SIGINT has arrived, it is the interrupt.
+        if watchdog is None or not (_caused_by_interrupt(exc) or watchdog.interrupt_seen()):
             raise
         return _interrupted(watchdog, line)
     finally:

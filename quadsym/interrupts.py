@@ -101,6 +101,7 @@ class Watchdog:
         self.line = line
         self.grace = grace
         self.finished = threading.Event()
+        self.interrupted = threading.Event()    # a SIGINT has arrived
         self._claim = threading.Lock()      # whoever holds it ends the command
         self._old_fd = None
         self._pipe = None
@@ -129,12 +130,20 @@ class Watchdog:
                 data = os.read(r, 64)
                 if not data:
                     return
-                if signal.SIGINT in data and not self.finished.wait(self.grace):
-                    self._exit_now()
+                if signal.SIGINT in data:
+                    self.interrupted.set()
+                    if not self.finished.wait(self.grace):
+                        self._exit_now()
         except OSError:
             return
         finally:
             os.close(r)
+
+    def interrupt_seen(self, timeout=0.25):
+        """Whether a SIGINT has arrived (waiting up to ``timeout`` s for the watchdog to read
+        it): an exception that a C extension raised in place of the KeyboardInterrupt it
+        swallowed (SWIG's "wrong number or type of arguments") is then the interrupt."""
+        return self._pipe is not None and self.interrupted.wait(timeout)
 
     def _exit_now(self):
         if not self._claim.acquire(blocking=False):

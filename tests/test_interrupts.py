@@ -76,3 +76,39 @@ def test_the_command_loads_no_heavy_module_before_its_interrupt_handling():
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "[]"
+
+
+SWALLOWED = """
+import argparse, os, signal, sys, time
+import quadsym.cli as cli
+
+def swallowing_call(args):
+    # what SWIG's argument conversion does with a Ctrl-C inside a CasADi call: the
+    # KeyboardInterrupt is cleared and another error raised in its place
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(2.0)
+    except KeyboardInterrupt:
+        raise {error}("Wrong number or type of arguments for function 'Function_call'.")
+    return 0
+
+class Parser:
+    def parse_args(self, argv):
+        return argparse.Namespace(command="linearize", out_dir={out!r}, func=swallowing_call)
+
+cli.build_parser = Parser
+sys.exit(cli.main([]))
+"""
+
+
+@pytest.mark.parametrize("error", ["NotImplementedError", "ValueError", "TypeError"])
+def test_an_interrupt_a_c_extension_turned_into_another_error_is_still_an_interrupt(tmp_path,
+                                                                                   error):
+    import subprocess
+    import sys
+    code = SWALLOWED.format(error=error, out=str(tmp_path / "new"))
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 130, res.stderr
+    assert "Traceback" not in res.stderr
+    assert res.stderr.strip().splitlines() == [
+        f"quadsym linearize: interrupted; nothing was written ({tmp_path / 'new'} does not exist)"]

@@ -68,7 +68,7 @@ def main():
     print("|---|---|")
     print(f"| one-time build (generate C + gcc, or load from cache) | {build * 1e3:.0f} ms |")
     print(f"| quadsym.simulate(), compiled, best / median of {args.repeat} | {best * 1e3:.1f} / {med * 1e3:.1f} ms |")
-    print(f"| bare horizon call (generated mapaccum), best / median | {call_best * 1e3:.1f} / {call_med * 1e3:.1f} ms |")
+    print(f"| bare horizon call (the C loop of quadsym.horizon), best / median | {call_best * 1e3:.1f} / {call_med * 1e3:.1f} ms |")
     print(f"| per sample (bare call) | {call_best / n * 1e9:.0f} ns |")
     print(f"| same Function on the CasADi VM (compiled=False), best of 3 | {vm_best * 1e3:.0f} ms |")
     print(f"| plain numpy per-step loop | {np_time * 1e3:.0f} ms |")
