@@ -81,6 +81,7 @@ def test_the_command_loads_no_heavy_module_before_its_interrupt_handling():
 SWALLOWED = """
 import argparse, os, signal, sys, time
 import quadsym.cli as cli
+signal.signal(signal.SIGINT, cli._interrupted_while_starting)   # as the command itself does
 
 def swallowing_call(args):
     # what SWIG's argument conversion does with a Ctrl-C inside a CasADi call: the
