@@ -31,6 +31,7 @@ import numpy as np
 from quadsym import layout
 from quadsym.native import compile_function
 from quadsym.controller import controller_function, hoist_parameters
+from quadsym.horizon import MAPACCUM_BASE
 from quadsym.integrators import plant_step_function
 from quadsym.params import ATTITUDE_LAWS, CONTROLLERS, ControllerConfig, Params
 from quadsym.theta import CONTROLLER_THETA_NAMES, controller_theta, plant_theta
@@ -45,7 +46,6 @@ ANGLE_TOL = 0.05
 LOST_DISTANCE = 50.0
 DURATION = 12.0      # s
 RATE_HZ = 1000.0     # Hz
-MAPACCUM_BASE = 40
 
 
 def _axis_angle(axis, angle):

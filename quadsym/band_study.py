@@ -79,7 +79,6 @@ def plot(res, mode, path):
     six as horizontal lines.  Not-settled points are left out (and counted in the titles)."""
     from .report import figure, save_figure
     fig, axes = figure(1, 2, figsize=(11, 4.2), sharey=True)
-    fig.subplots_adjust(top=1 - 0.6 / 4.2, right=1 - 0.15 / 11, wspace=0.06)  # suptitle + titles
     colors = dict(x="C0", y="C1", z="C2")
     for ax, kind, xs, xlabel in ((axes[0], "absolute", res["absolute"]["bands_m"], "absolute band (m)"),
                                  (axes[1], "relative", [100 * b for b in res["relative"]["bands"]],

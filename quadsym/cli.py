@@ -280,16 +280,14 @@ def main(argv=None):
         try:
             return args.func(args)
         except (ParameterError, UsageError, ValueError, FileExistsError, FileNotFoundError,
-                NotADirectoryError, IsADirectoryError, PermissionError) as exc:
-            if watchdog.interrupt_seen(0.05):
+                NotADirectoryError, IsADirectoryError, PermissionError, SimulationError) as exc:
+            if watchdog.interrupt_seen(0.05):       # the interrupt, in another error's guise
                 raise KeyboardInterrupt from exc
+            if isinstance(exc, SimulationError):    # a run that failed, not a usage error
+                print(f"quadsym {args.command}: simulation failed: {exc}", file=sys.stderr)
+                return 1
             print(f"quadsym {args.command}: error: {exc}", file=sys.stderr)
             return 2
-        except SimulationError as exc:      # a run that failed, not a usage error
-            if watchdog.interrupt_seen(0.05):
-                raise KeyboardInterrupt from exc
-            print(f"quadsym {args.command}: simulation failed: {exc}", file=sys.stderr)
-            return 1
     except KeyboardInterrupt:
         if watchdog is None:
             print("quadsym: interrupted while starting; nothing was written", file=sys.stderr)

@@ -197,7 +197,6 @@ class CompiledHorizon:
             raise RuntimeError(f"quadsym_horizon returned {flag}")
 
 
-@lru_cache(maxsize=64)
 def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
                      h_cvodes=None, compiled=True, with_disturbance=True,
                      attitude_law=ControllerConfig.attitude_law, hysteresis_band=None,
@@ -208,26 +207,40 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
     X (n, 13) = x_1 .. x_n into the given array and returns Y (n, 4 + NAUX); the memory
     history is not kept.  The parameter-only part ``phi`` is evaluated once per run.
     Compiled (RK4): :class:`CompiledHorizon`, built only if the cache (keyed on
-    :func:`horizon_key`) does not hold it; otherwise CasADi's virtual machine evaluates
-    the step ``mapaccum``-ed over the horizon.
+    :func:`horizon_key`) does not hold it, and loaded once per structure whatever ``n``;
+    otherwise CasADi's virtual machine evaluates the step ``mapaccum``-ed over the horizon.
     """
+    structure = (exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
+                 with_disturbance, attitude_law, hysteresis_band, rotor_limits, backward_start)
     if compiled and integrator == "rk4":
-        b = native.build(**horizon_job(exponents, omega_d_mode, exact_floor, integrator,
-                                       substeps, with_disturbance, attitude_law,
-                                       hysteresis_band, rotor_limits, backward_start))
-        loop = CompiledHorizon(b)
-        _, params = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
-                                     h_cvodes, with_disturbance, attitude_law, hysteresis_band,
-                                     rotor_limits, backward_start)
+        return _compiled_run(*structure)
+    return _vm_run(n, *structure)
 
-        def run(x0, mem0, t, ref, thc, thp, X):
-            phi = np.ascontiguousarray(np.array(params(thc, thp), dtype=float).reshape(-1))
-            Y = np.empty((t.shape[0], NY))
-            loop(np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(mem0, dtype=float),
-                 np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(ref, dtype=float),
-                 phi, X, Y)
-            return Y
-        return run
+
+@lru_cache(maxsize=64)
+def _compiled_run(exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
+                  with_disturbance, attitude_law, hysteresis_band, rotor_limits, backward_start):
+    b = native.build(**horizon_job(exponents, omega_d_mode, exact_floor, integrator,
+                                   substeps, with_disturbance, attitude_law,
+                                   hysteresis_band, rotor_limits, backward_start))
+    loop = CompiledHorizon(b)
+    _, params = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
+                                 h_cvodes, with_disturbance, attitude_law, hysteresis_band,
+                                 rotor_limits, backward_start)
+
+    def run(x0, mem0, t, ref, thc, thp, X):
+        phi = np.ascontiguousarray(np.array(params(thc, thp), dtype=float).reshape(-1))
+        Y = np.empty((t.shape[0], NY))
+        loop(np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(mem0, dtype=float),
+             np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(ref, dtype=float),
+             phi, X, Y)
+        return Y
+    return run
+
+
+@lru_cache(maxsize=16)
+def _vm_run(n, exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
+            with_disturbance, attitude_law, hysteresis_band, rotor_limits, backward_start):
     step, params = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
                                     h_cvodes, with_disturbance, attitude_law, hysteresis_band,
                                     rotor_limits, backward_start)

@@ -376,20 +376,18 @@ def compile_function(f, flags=DEFAULT_FLAGS):
 class NativeFunction:
     """Call a compiled CasADi Function through ctypes with numpy buffers (no copies).
 
-    ``NativeFunction(f, flags)`` keys the cache on ``f``'s generated C;
-    ``NativeFunction(None, _build=build(stem, key, **NativeFunction.job(...)))`` on a
-    description of the build, making the Function only on a miss (the simulator's horizons).  The standard CasADi C API (``name(arg, res, iw, w, mem)``) is called with
+    ``NativeFunction(f, flags)`` keys the cache on ``f``'s generated C.  The standard CasADi
+    C API (``name(arg, res, iw, w, mem)``) is called with
     preallocated work vectors, one set per calling thread (so threads may share the
     object).  Inputs and outputs are dense; a (rows x cols) CasADi matrix is column-major,
     i.e. a numpy array of shape (cols, rows) in C order, which :meth:`__call__` takes and
     returns.
     """
 
-    def __init__(self, f, flags=DEFAULT_FLAGS, _build=None):
-        if _build is None:
-            code = casadi_source(f)
-            _build = build(f.name(), {"source_sha256": hashlib.sha256(code.encode()).hexdigest()},
-                           code, flags, meta={"signature": signature(f)})
+    def __init__(self, f, flags=DEFAULT_FLAGS):
+        code = casadi_source(f)
+        _build = build(f.name(), {"source_sha256": hashlib.sha256(code.encode()).hexdigest()},
+                       code, flags, meta={"signature": signature(f)})
         sig = _build.meta["signature"]
         self.name = sig["name"]
         self.path = str(_build.path)
@@ -401,18 +399,6 @@ class NativeFunction:
         self._local = threading.local()
         self._in_shapes = [tuple(s) for s in sig["shapes_in"]]
         self._out_shapes = [tuple(s) for s in sig["shapes_out"]]
-
-    @staticmethod
-    def job(stem, key, make, flags=DEFAULT_FLAGS):
-        """Keyword arguments of :func:`build` (without stem/key) for ``make()``'s code."""
-        made = []
-
-        def function():
-            if not made:
-                made.append(make())
-            return made[0]
-        return dict(source=lambda: casadi_source(function()), flags=flags,
-                    meta=lambda: {"signature": signature(function())})
 
     def _buffers(self):
         loc = self._local

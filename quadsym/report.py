@@ -25,6 +25,10 @@ campaign):
 """
 import json
 import math
+import os
+import signal
+import sys
+import traceback
 from numbers import Integral, Real
 from pathlib import Path
 
@@ -254,12 +258,9 @@ class BackgroundFigures:
     """
 
     def __init__(self, tasks):
-        import os
         self._tasks, self._pid, self._read = list(tasks), None, None
         if not (self._tasks and hasattr(os, "fork") and (os.cpu_count() or 1) > 1):
             return
-        import signal
-        import sys
         _warm_up()          # fonts and the mathtext parser loaded once, before the fork
         sys.stdout.flush()
         sys.stderr.flush()
@@ -275,7 +276,6 @@ class BackgroundFigures:
                     task()
                 code = 0
             except BaseException:                         # noqa: BLE001 - sent to the parent
-                import traceback
                 try:
                     os.write(w, traceback.format_exc().encode()[-8000:])
                 except OSError:
@@ -287,7 +287,6 @@ class BackgroundFigures:
 
     def wait(self):
         """Block until every figure is drawn (here, if there is no child)."""
-        import os
         if self._pid is None:
             tasks, self._tasks = self._tasks, []
             for task in tasks:
@@ -308,8 +307,6 @@ class BackgroundFigures:
 
     def close(self):
         """End the child if it is still drawing (after an error or an interrupt)."""
-        import os
-        import signal
         if self._pid is not None:
             try:
                 os.kill(self._pid, signal.SIGKILL)

@@ -6,6 +6,7 @@ runs and saves PNGs through :mod:`quadsym.report` (one draw, no layout pass).
 import numpy as np
 
 from . import layout
+from .params import CONTROLLERS
 from .report import figure, save_figure
 
 
@@ -112,7 +113,6 @@ def plot_convergence_log(out, trs):
 def plot_ensembles(path, ens):
     """ensembles.png: per Omega_d mode and actuator model, every ensemble member's settling
     time of x on the first segment (quadsym.ensembles.readings), FT and PD side by side."""
-    from .params import CONTROLLERS
     fig, axs = figure(1, 2, figsize=(12, 4.5), layout="constrained", sharey=True)
     for ax, c in zip(axs, CONTROLLERS):
         rows = [r for r in ens if r["controller"] == c]
