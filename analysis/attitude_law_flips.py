@@ -18,8 +18,9 @@ reference.  A flight *converges* when over its last second the position error st
 ``POSITION_TOL`` m and the tilt/yaw error 2 acos|q_d . q| below ``ANGLE_TOL`` rad.
 
 ``python -m quadsym_analysis.attitude_law_flips`` prints the table of docs/attitude_law.md.
-The horizon is one ``mapaccum`` compiled once per (controller, law) into the
-``$QUADSYM_CACHE`` (quadsym.native).
+The flights run in the compiled C loop of :mod:`quadsym.horizon` around one step
+(:func:`flip_step`), built once per (controller, law) into the ``$QUADSYM_CACHE``
+(quadsym.native).
 """
 import argparse
 import math
@@ -28,10 +29,9 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from quadsym import layout
-from quadsym.native import compile_function
+from quadsym import layout, native
 from quadsym.controller import controller_function, hoist_parameters
-from quadsym.horizon import MAPACCUM_BASE
+from quadsym.horizon import BUILDER_MODULES, CompiledHorizon, loop_job
 from quadsym.integrators import plant_step_function
 from quadsym.params import ATTITUDE_LAWS, CONTROLLERS, ControllerConfig, Params
 from quadsym.theta import CONTROLLER_THETA_NAMES, controller_theta, plant_theta
@@ -96,13 +96,21 @@ def measured_quaternion(q, s, canonical):
     return s * c * q
 
 
-@lru_cache(maxsize=None)
-def flip_horizon(controller, law, n, hysteresis_band=ControllerConfig.hysteresis_band):
-    """``run(x0, mem0, t (1, n), s (1, n), ref, canonical, theta_c, theta_p) -> (xN, memN, y (2, n))``.
+def flip_key(controller, law, hysteresis_band):
+    """What determines the generated code of a flip harness's compiled loop."""
+    return dict(kind="flip_horizon", controller=controller, law=law,
+                hysteresis_band=float(hysteresis_band),
+                builders=native.source_version(*BUILDER_MODULES, __name__))
 
-    y_k = (|p_k - ref| (m), 2 acos|q_d,k . q_k| (rad)) at the controller instants, with
-    q_d the controller's desired quaternion (26)-(27) and q_k the plant's attitude.
-    Compiled (cached) external Function.
+
+@lru_cache(maxsize=None)
+def flip_step(controller, law, hysteresis_band=ControllerConfig.hysteresis_band):
+    """``(cl_step, flip_params)``: one flip-harness period split at the parameters.
+
+    ``cl_step(x, mem, t, s, phi) -> (x_next, mem_next, y)`` with y = (|p - ref| (m),
+    2 acos|q_d . q| (rad)) at the controller instant, q_d the controller's desired
+    quaternion (26)-(27) and q the plant's attitude; ``phi = flip_params(theta_c, theta_p,
+    ref, canonical)``: the parameter-only subexpressions, the reference and the flag.
     """
     params = Params(config=ControllerConfig(attitude_law=law, hysteresis_band=hysteresis_band))
     gains, cfg = params.gains_for(controller), params.config
@@ -123,13 +131,32 @@ def flip_horizon(controller, law, n, hysteresis_band=ControllerConfig.hysteresis
     x_next = plant(x, w, t, thc[CONTROLLER_THETA_NAMES.index("h")], thp)
     # parameter-only subexpressions out of the sample loop (evaluated once per flight)
     phi, phi_expr, outs = hoist_parameters([x_next, mem_next, y], ca.vertcat(thc, thp))
-    step = ca.Function("flip_step", [x, mem, t, s, ref, canon, phi], outs)
-    F = step.mapaccum(f"flip_{controller}_{law}_{n}", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
-    F = compile_function(F, flags=("-O2", "-fno-math-errno"))
-    params_fn = ca.Function("flip_params", [thc, thp], [phi_expr])
+    phi_all = ca.vertcat(phi, ref, canon)
+    step = ca.Function("cl_step", [x, mem, t, s, phi_all], outs)
+    params_fn = ca.Function("flip_params", [thc, thp, ref, canon],
+                            [ca.vertcat(phi_expr, ref, canon)])
+    return step, params_fn
 
-    def run(x0, mem0, t, s, ref, canonical, theta_c, theta_p):
-        return F(x0, mem0, t, s, ref, canonical, params_fn(theta_c, theta_p))
+
+@lru_cache(maxsize=None)
+def flip_horizon(controller, law, hysteresis_band=ControllerConfig.hysteresis_band):
+    """``run(x0, t (n,), s (n,), ref, canonical, theta_c, theta_p) -> y (n, 2)`` from
+    mem = 0 (y of :func:`flip_step`): the step's generated C in the C loop of
+    :mod:`quadsym.horizon`, one build per (controller, law, band), any n, cached in
+    ``$QUADSYM_CACHE`` (quadsym.native); the step is built only on a miss."""
+    job = loop_job("flip", flip_key(controller, law, hysteresis_band),
+                   lambda: flip_step(controller, law, hysteresis_band)[0])
+    loop = CompiledHorizon(native.build(**job))
+
+    def run(x0, t, s, ref, canonical, theta_c, theta_p):
+        _, params_fn = flip_step(controller, law, hysteresis_band)
+        phi = np.array(params_fn(theta_c, theta_p, ref, canonical), dtype=float).reshape(-1)
+        n = len(t)
+        X, Y = np.empty((n, layout.NX)), np.empty((n, 2))
+        loop(np.ascontiguousarray(x0, dtype=float), np.zeros(layout.NMEM),
+             np.ascontiguousarray(t, dtype=float),
+             np.ascontiguousarray(np.reshape(s, (n, 1)), dtype=float), phi, X, Y)
+        return Y
     return run
 
 
@@ -151,10 +178,8 @@ def fly(controller, law, q0, pattern, seed=0, duration=DURATION, rate_hz=RATE_HZ
     q0 = np.asarray(q0, float) / np.linalg.norm(q0)
     x0 = np.r_[np.zeros(6), q0, np.zeros(3)]
     t = np.arange(n) / rate_hz
-    F = flip_horizon(controller, law, n, hysteresis_band)
-    _, _, y = F(x0, np.zeros(layout.NMEM), t[None, :], s[None, :], np.zeros(3), canon, thc, thp)
-    y = np.array(y)
-    dist, ang = y[0], y[1]
+    y = flip_horizon(controller, law, hysteresis_band)(x0, t, s, np.zeros(3), canon, thc, thp)
+    dist, ang = y[:, 0], y[:, 1]
     finite = bool(np.all(np.isfinite(y)))
     ok = (dist < POSITION_TOL) & (ang < ANGLE_TOL)
     last = int(round(rate_hz))

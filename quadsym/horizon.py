@@ -148,17 +148,26 @@ def horizon_job(exponents, omega_d_mode, exact_floor, integrator="rk4", substeps
                                 None, with_disturbance, attitude_law, hysteresis_band,
                                 rotor_limits, backward_start)[0]
 
+    return loop_job("horizon", key, step)
+
+
+def loop_job(stem, key, step):
+    """The :func:`quadsym.native.build` job of :data:`DRIVER` around ``step()``, a CasADi
+    Function ``cl_step(x, mem, t, seq_k, phi) -> (x_next, mem_next, y_k)`` (made only on a
+    miss); the widths of ``seq_k`` (per-sample input) and ``y_k`` are the step's own."""
     def source():
         f = step()
         sizes = dict(CL_SZ_ARG=f.sz_arg(), CL_SZ_RES=f.sz_res(), CL_SZ_W=f.sz_w(),
-                     CL_NX=layout.NX, CL_NMEM=layout.NMEM, CL_NREF=layout.NREF, CL_NY=NY)
+                     CL_NX=layout.NX, CL_NMEM=layout.NMEM, CL_NREF=f.size1_in(3),
+                     CL_NY=f.size1_out(2))
         defs = "".join(f"#define {k} {v}\n" for k, v in sizes.items())
         return native.casadi_source(f) + "\n" + defs + DRIVER
 
     def meta():
         f = step()
-        return {"sizes": dict(sz_w=f.sz_w(), sz_iw=f.sz_iw(), n_phi=f.size1_in(4))}
-    return dict(stem="horizon", key=key, source=source, flags=COMPILE_FLAGS, meta=meta)
+        return {"sizes": dict(sz_w=f.sz_w(), sz_iw=f.sz_iw(), n_phi=f.size1_in(4),
+                              n_seq=f.size1_in(3), n_y=f.size1_out(2))}
+    return dict(stem=stem, key=key, source=source, flags=COMPILE_FLAGS, meta=meta)
 
 
 class CompiledHorizon:
@@ -169,6 +178,7 @@ class CompiledHorizon:
         self.path = str(build.path)
         sizes = build.meta["sizes"]
         self._sz_w, self._sz_iw, self.n_phi = sizes["sz_w"], sizes["sz_iw"], sizes["n_phi"]
+        self.n_seq, self.n_y = sizes["n_seq"], sizes["n_y"]
         self._lib = build.load()
         self._fn = self._lib.quadsym_horizon
         self._fn.restype = ctypes.c_int
@@ -177,11 +187,12 @@ class CompiledHorizon:
 
     def __call__(self, x0, mem0, t, ref, phi, X, Y):
         """Run ``n = len(t)`` samples from (x0, mem0): X (n, NX) <- x_1 .. x_n,
-        Y (n, NY) <- y_0 .. y_(n-1); every array float64 and C-contiguous."""
+        Y (n, n_y) <- y_0 .. y_(n-1), with ``ref`` (n, n_seq) the per-sample input (the
+        reference, for :func:`closed_loop_step`); every array float64 and C-contiguous."""
         n = t.shape[0]
         arrays = dict(x0=(x0, (layout.NX,)), mem0=(mem0, (layout.NMEM,)), t=(t, (n,)),
-                      ref=(ref, (n, layout.NREF)), phi=(phi, (self.n_phi,)),
-                      X=(X, (n, layout.NX)), Y=(Y, (n, NY)))
+                      ref=(ref, (n, self.n_seq)), phi=(phi, (self.n_phi,)),
+                      X=(X, (n, layout.NX)), Y=(Y, (n, self.n_y)))
         for name, (a, shape) in arrays.items():
             if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == shape
                     and a.flags.c_contiguous):

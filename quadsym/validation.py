@@ -50,6 +50,8 @@ def _kind(value):
 
 def to_float(value):
     """``value`` as a Python float, or None if it is not a real number (no bools)."""
+    if type(value) is float:        # the common case, first (numpy's float64 is a subclass)
+        return value
     if isinstance(value, np.ndarray) and value.ndim == 0:
         value = value[()]
     if isinstance(value, (bool, np.bool_, np.timedelta64, np.datetime64)):
@@ -155,6 +157,12 @@ def finite_result(owner, what, value, nonzero=False):
     ``"omega_max = 1e+200: omega_max^2"``; the message is ``"owner.what = ... overflows
     a float"``.
     """
+    if type(value) is float:        # the common case, without numpy's machinery
+        if not math.isfinite(value):
+            raise ParameterError(f"{owner}.{what} overflows a float (it must be finite)")
+        if nonzero and value == 0:
+            raise ParameterError(f"{owner}.{what} underflows to 0 (it must be > 0)")
+        return
     with np.errstate(all="ignore"):
         arr = np.asarray(value, dtype=float)
         if not np.all(np.isfinite(arr)):

@@ -197,19 +197,18 @@ def test_hybrid_flights_are_bitwise_identical_under_every_pattern(controller):
     follows -- is the same number whatever sign the estimator hands out."""
     _, qs = af.initial_attitudes()
     n = int(af.DURATION * af.RATE_HZ)
-    F = af.flip_horizon(controller, "hybrid", n)
+    F = af.flip_horizon(controller, "hybrid")
     p = Params(config=ControllerConfig(attitude_law="hybrid"))
     from quadsym.theta import controller_theta, plant_theta
     thc = controller_theta(p.vehicle, p.gains_for(controller), p.config)
     thp = plant_theta(p.vehicle, p.scenario)
-    t = np.arange(n)[None, :] / af.RATE_HZ
+    t = np.arange(n) / af.RATE_HZ
     for i in (4, 16, 24):   # 180 deg about x, yaw 180 deg, a random attitude
         x0 = np.r_[np.zeros(6), qs[i], np.zeros(3)]
         ys = []
         for pat in af.PATTERNS:
             s, canon = af.flip_signs(pat, n, np.random.default_rng(i))
-            ys.append(np.array(F(x0, np.zeros(layout.NMEM), t, s[None, :], np.zeros(3), canon,
-                                 thc, thp)[2]))
+            ys.append(F(x0, t, s, np.zeros(3), canon, thc, thp))
         for y in ys[1:]:
             np.testing.assert_array_equal(y, ys[0])
 

@@ -19,6 +19,7 @@ default (int, numpy float, list, array, Fraction ...) is stored equal to the def
 import dataclasses
 import decimal
 import fractions
+import functools
 import math
 import warnings
 
@@ -61,7 +62,13 @@ anything = st.recursive(
 
 
 def near(default):
-    """Values shaped like ``default`` (same nesting), with arbitrary numbers in them."""
+    """Values shaped like ``default`` (same nesting), with arbitrary numbers in them (one
+    strategy object per default, so Hypothesis validates it once, not once per example)."""
+    return _near(repr(default), default)
+
+
+@functools.lru_cache(maxsize=None)
+def _near(_key, default):
     num = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
                     st.floats(min_value=-10, max_value=10),
                     st.floats(min_value=-1e308, max_value=1e308),
