@@ -50,8 +50,10 @@ def _kind(value):
 
 def to_float(value):
     """``value`` as a Python float, or None if it is not a real number (no bools)."""
-    if type(value) is float:        # the common case, first (numpy's float64 is a subclass)
+    if type(value) is float:        # the common cases first (numpy's float64 is a subclass)
         return value
+    if type(value) is np.float64:
+        return float(value)
     if isinstance(value, np.ndarray) and value.ndim == 0:
         value = value[()]
     if isinstance(value, (bool, np.bool_, np.timedelta64, np.datetime64)):

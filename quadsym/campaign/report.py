@@ -3,6 +3,7 @@
 :func:`write_outputs`.
 """
 import csv
+import math
 import os
 
 import numpy as np
@@ -143,10 +144,12 @@ def _knob_value(result, k, col):
 
 
 def _fmt(v):
+    if type(v) is float or type(v) is np.float64:      # most cells, first
+        return f"{v:.10g}" if math.isfinite(v) else ""
     if isinstance(v, (bool, np.bool_)):
         return int(v)
     if isinstance(v, (float, np.floating)):
-        return "" if not np.isfinite(v) else f"{v:.10g}"
+        return "" if not math.isfinite(v) else f"{v:.10g}"
     return v
 
 
