@@ -31,7 +31,8 @@ def test_ctrl_c_exits_130_with_one_line_and_leaves_no_process(tmp_path, group, w
 
 def test_ten_million_draws_show_progress_at_once_and_stop_on_ctrl_c(tmp_path):
     """-n 10000000 (about 8 GB, checked against MemAvailable first): a progress line at
-    once, one with flown runs within the progress period (10 s), then Ctrl-C."""
+    once, one with flown runs within the progress period (``--progress-every``, 2 s here;
+    10 s by default), then Ctrl-C."""
     need = estimate_bytes(CampaignSpec(n=10_000_000, knobs={"mass": 0.1}), 2)
     if available_bytes() is not None and need > available_bytes():
         # the machine cannot hold it: then the refusal is what the user must see
@@ -46,11 +47,12 @@ def test_ten_million_draws_show_progress_at_once_and_stop_on_ctrl_c(tmp_path):
                           capture_output=True, text=True, timeout=600)
     assert warm.returncode == 0, warm.stderr
     p = start_cli("campaign", "-n", "10000000", "--knob", "mass=0.1", "--workers", "2",
-                  "--no-plots", "--out-dir", str(tmp_path / "o"))
+                  "--no-plots", "--progress-every", "2", "--out-dir", str(tmp_path / "o"))
     first, took = wait_for_progress(p, 1, timeout=30)
     assert took < 15, f"first progress line after {took:.1f} s"   # interpreter start-up included
     second, took2 = wait_for_progress(p, 1, timeout=40)
     assert " 0/20000000" not in second[0]
+    assert took2 < 2.0 + 5.0, f"second progress line {took2:.1f} s after the first"
     interrupt_and_check(p, group=True)
 
 
@@ -99,3 +101,24 @@ def test_available_memory_reads_meminfo(tmp_path):
     f.write_text("MemTotal: 1 kB\n")
     assert available_bytes(str(f)) is None
     assert available_bytes(str(tmp_path / "missing")) is None
+
+
+def test_progress_lines_in_a_log_come_per_tenth_and_per_period():
+    """Not a terminal: a line at 0, at every tenth of the work, and after ``every`` seconds
+    without one; the default period is 10 s; a period that is not > 0 is refused by name."""
+    import io
+    import time
+    from quadsym.campaign.progress import EVERY, Progress
+    assert EVERY == 10.0 and Progress(1, stream=io.StringIO()).every == EVERY
+    out = io.StringIO()
+    bar = Progress(1000, stream=out, every=0.05)
+    bar.update(1)                     # neither a tenth nor a period: no line
+    assert len(out.getvalue().splitlines()) == 1 and " 0/1000 runs" in out.getvalue()
+    bar.update(100)                   # a tenth
+    time.sleep(0.06)
+    bar.update(1)                     # a period
+    lines = out.getvalue().splitlines()
+    assert [ln.split("] ")[1].split()[0] for ln in lines] == ["0/1000", "101/1000", "102/1000"], lines
+    for bad in (0, -1.0, True, "10"):
+        with pytest.raises(ValueError, match=f"every = {bad!r} must be a number of seconds > 0"):
+            Progress(1, stream=io.StringIO(), every=bad)

@@ -16,6 +16,7 @@ from . import kernel as campaign_kernel
 from .loop import FLIPS
 from .backends import DaskBackend, LocalBackend
 from .memory import check_fits
+from . import progress
 from .progress import Progress
 from ..outputs import OutputSet
 from .report import write_outputs
@@ -68,6 +69,9 @@ def register(sub):
     p.add_argument("--out-dir", required=True, help="folder of the outputs (required)")
     p.add_argument("--no-plots", action="store_true", help="no PNG figures (default: plots on)")
     p.add_argument("--quiet", action="store_true", help="no progress bar (default off)")
+    p.add_argument("--progress-every", type=positive_float, default=progress.EVERY, metavar="S",
+                   help="seconds between progress lines when stderr is not a terminal "
+                        "(besides one per tenth of the work; default %(default)g)")
     p.set_defaults(func=_main)
 
 
@@ -111,7 +115,8 @@ def _main(args):
             prebuild(spec)  # a loop that does not compile is reported before any run
         except Exception as exc:
             raise CampaignError(f"building the campaign loop failed: {str(exc).splitlines()[0]}") from None
-        bar = Progress(spec.n * len(spec.controllers), enabled=not args.quiet)
+        bar = Progress(spec.n * len(spec.controllers), enabled=not args.quiet,
+                       every=args.progress_every)
         res = run_campaign(spec, backend, progress=bar)
         stage = "writing"
         with outset as out:                 # the set appears whole, or not at all

@@ -2,6 +2,9 @@
 import sys
 import time
 
+#: Seconds between progress lines in a log (not a terminal), besides one per tenth of the work.
+EVERY = 10.0
+
 
 class Progress:
     """Progress of ``total`` runs on stderr, shown from the start (0/total at creation).
@@ -11,7 +14,9 @@ class Progress:
     long campaign is alive.
     """
 
-    def __init__(self, total, label="campaign", stream=None, enabled=True, every=10.0):
+    def __init__(self, total, label="campaign", stream=None, enabled=True, every=EVERY):
+        if not (isinstance(every, (int, float)) and not isinstance(every, bool) and every > 0):
+            raise ValueError(f"every = {every!r} must be a number of seconds > 0")
         self.total, self.label, self.done = total, label, 0
         self.stream = sys.stderr if stream is None else stream
         self.enabled = enabled
