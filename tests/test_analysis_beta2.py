@@ -12,6 +12,7 @@ def scan():
     return bs.scan(beta_1=6.0, r=-2 / 7, lower=5.0, upper=20.0, tol=0.15, **KW)
 
 
+@pytest.mark.slow
 def test_bracket_is_verified_at_both_ends(scan):
     lo, hi = scan["bracket"]
     assert 5.0 <= lo < hi <= 20.0 and (hi - lo) <= 0.15 * hi

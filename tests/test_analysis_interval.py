@@ -266,6 +266,7 @@ def _cli(tmp_path, *extra):
                           env=dict(os.environ, PYTHONPATH=str(ROOT)))
 
 
+@pytest.mark.slow
 def test_cli_interval_writes_the_block_the_progress_and_the_report(tmp_path):
     res = _cli(tmp_path, "--beta-2", "12", "--interval", "--interval-budget", "2")
     assert res.returncode == 0, res.stderr

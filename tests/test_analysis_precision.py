@@ -209,6 +209,7 @@ def test_fault_attitude_exponents_are_reproducible():
     assert abs(p1 - p2) < 0.5 and 2.7 < p1 < 3.8 and 2.7 < p2 < 3.8, (p1, p2)
 
 
+@pytest.mark.slow
 def test_cli_precision_fault_factors_carry_every_quantity(tmp_path):
     """``quadsym precision --factors delay,noise_pos`` in a subprocess: the fault entries
     have bounds, fits and predictions for position, attitude and rate, the delay a note

@@ -38,6 +38,7 @@ def test_drawn_body_axes_and_rotors_are_R_of_the_simulated_quaternion(anim):
     assert np.allclose(line.get_data_3d()[2], -axes[2][:, 2])
 
 
+@pytest.mark.slow
 def test_gif_is_written_and_other_suffixes_are_refused(anim, tmp_path):
     a, _ = anim
     with pytest.raises(ValueError, match="must end in .gif or .mp4"):

@@ -94,6 +94,7 @@ def test_cluster_writes_the_local_runs_csv_byte_for_byte(cluster, tmp_path):
 
 
 @pytest.mark.parametrize("group", [True, False], ids=["process-group", "main-pid-only"])
+@pytest.mark.slow
 def test_ctrl_c_cancels_the_cluster_tasks(cluster, tmp_path, group):
     out = tmp_path / "out"
     p = start_cli("campaign", "-n", "4000", "--duration", "20", "--knob", "mass=0.1,attitude=20",

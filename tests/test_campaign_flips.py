@@ -119,6 +119,7 @@ def test_cli_refuses_a_bad_flip_or_law_with_exit_2(tmp_path, flag, value):
     assert rc == 2 and flag in err and "bogus" in err and not any(tmp_path.iterdir())
 
 
+@pytest.mark.slow
 def test_cli_hybrid_law_ignores_alternate_flips_that_defeat_the_paper_law(tmp_path):
     """Issue 13 at small scale through the command line, from uniformly random attitudes:
     with -q fed on odd samples the hybrid law's runs end as they do unflipped (the same

@@ -15,7 +15,7 @@ LONG = ["campaign", "-n", "4000", "--duration", "20", "--knob", "mass=0.1,attitu
 
 
 @pytest.mark.parametrize("group", [True, False], ids=["process-group", "main-pid-only"])
-@pytest.mark.parametrize("workers", ["2", "1"])
+@pytest.mark.parametrize("workers", [pytest.param("2", marks=pytest.mark.slow), "1"])
 def test_ctrl_c_exits_130_with_one_line_and_leaves_no_process(tmp_path, group, workers):
     out = tmp_path / "out"
     p = start_cli(*LONG, "--workers", workers, "--out-dir", str(out))
@@ -29,6 +29,7 @@ def test_ctrl_c_exits_130_with_one_line_and_leaves_no_process(tmp_path, group, w
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_ten_million_draws_show_progress_at_once_and_stop_on_ctrl_c(tmp_path):
     """-n 10000000 (about 8 GB, checked against MemAvailable first): a progress line at
     once, one with flown runs within the progress period (``--progress-every``, 2 s here;

@@ -140,6 +140,7 @@ def test_nothing_refers_to_the_removed_notes_files():
     assert hits == []
 
 
+@pytest.mark.slow
 def test_sphinx_builds_the_guide_and_api_reference_without_warnings(tmp_path):
     """``sphinx-build -W``, run as CI runs it (a subprocess of this interpreter)."""
     out = tmp_path / "html"

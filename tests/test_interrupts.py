@@ -23,10 +23,13 @@ LONG = {
     "sil": (["sil", "--duration", "100"], "--out", False),
     "simulate": (["simulate", "--integrator", "cvodes", "--duration", "100"], "--out", False),
 }
+#: the commands whose interrupt takes over 2.5 s (more set-up before the work): -m slow
+SLOW = ("simulate", "lyapunov")
 
 
 @pytest.mark.parametrize("to_group", [True, False], ids=["process-group", "main-pid-only"])
-@pytest.mark.parametrize("command", list(LONG))
+@pytest.mark.parametrize("command", [pytest.param(c, marks=pytest.mark.slow) if c in SLOW else c
+                                     for c in LONG])
 def test_interrupt_exits_130_with_one_line_and_keeps_the_earlier_output(tmp_path, command,
                                                                         to_group):
     args, flag, is_dir = LONG[command]

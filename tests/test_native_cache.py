@@ -44,6 +44,7 @@ def reference(tmp_path_factory):
     return (d / "ref.csv").read_text()
 
 
+@pytest.mark.slow
 def test_concurrent_cold_runs_with_tmpdir_on_another_filesystem(tmp_path, reference):
     """Six `quadsym simulate` at once on an empty cache, TMPDIR on tmpfs, cache on disk."""
     if not TMPFS.is_dir():

@@ -27,6 +27,7 @@ def band_002_run(shared_reproduce):
     return shared_reproduce[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("to_group", [True, False], ids=["process-group", "main-pid-only"])
 def test_interrupted_reproduce_leaves_the_earlier_band_run_whole(tmp_path, band_002_run, to_group):
     import shutil
@@ -114,6 +115,7 @@ def test_a_folder_of_user_files_is_refused_and_kept(tmp_path):
     assert [p.name for p in out.iterdir()] == ["notes.txt"]
 
 
+@pytest.mark.slow
 def test_pd_then_ft_into_one_folder_leaves_only_the_ft_set(tmp_path):
     out = tmp_path / "lin"
     assert run(["linearize", "--controller", "pd", "--duration", "3", "--out-dir", str(out)],
@@ -131,6 +133,7 @@ def test_pd_then_ft_into_one_folder_leaves_only_the_ft_set(tmp_path):
     assert leftovers(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_two_commands_at_once_into_one_folder_never_mix(tmp_path):
     out = tmp_path / "lin"
     procs = [start(["linearize", "--controller", c, "--duration", "3", "--samples", "20",
@@ -224,6 +227,7 @@ def test_atomic_file_replaces_whole_or_keeps_the_old(tmp_path):
             pass
 
 
+@pytest.mark.slow
 def test_sigint_at_any_moment_of_a_swap_leaves_one_whole_set(tmp_path):
     """20 SIGINTs at random moments into a process that replaces a 300-file set in a loop
     (so many land inside a swap and the deletion of the old set): afterwards the folder

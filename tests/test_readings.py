@@ -98,6 +98,7 @@ def test_ideal_controller_uses_the_mixer_as_is_with_signed_speeds():
     assert clip.aux[aux_index("n_clipped")] == np.sum(w_sq < 0) + np.sum(w_sq > V0.omega_max ** 2)
 
 
+@pytest.mark.slow
 def test_ideal_closed_loop_matches_the_numpy_oracle_through_rotor_reversals():
     """Section 4, filter mode, FT, to 20.5 s (the rotors reverse just after the t = 20 s
     reference step, down to -325 rad/s): the compiled ideal loop against the numpy
