@@ -43,6 +43,15 @@ def numpy_workload():
     return dt
 
 
+def selected(ap, only, choices):
+    """The names of the comma-separated ``--only`` value (an argparse error if one is unknown)."""
+    names = [n for n in only.split(",") if n]
+    for n in names:
+        if n not in choices:
+            ap.error(f"--only: unknown name {n!r}; choose from {', '.join(choices)}")
+    return names
+
+
 def run(name, out, cache):
     cmd = [sys.executable, "-m", "quadsym.cli"] + [c.format(out=out) for c in COMMANDS[name]]
     env = dict(os.environ, QUADSYM_CACHE=str(cache), PYTHONPATH=str(ROOT))
@@ -60,10 +69,7 @@ def main(argv=None):
     ap.add_argument("--only", default=",".join(COMMANDS), help="comma-separated command names")
     ap.add_argument("--json", help="write the figures to this JSON file")
     args = ap.parse_args(argv)
-    names = [n for n in args.only.split(",") if n]
-    for n in names:
-        if n not in COMMANDS:
-            ap.error(f"--only: unknown command {n!r}; choose from {', '.join(COMMANDS)}")
+    names = selected(ap, args.only, COMMANDS)
     base = [numpy_workload()]
     rows = []
     with tempfile.TemporaryDirectory(prefix="qs-bench-") as tmp:

@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_commands import ROOT, numpy_workload  # noqa: E402
+from bench_commands import ROOT, numpy_workload, selected  # noqa: E402
 
 SUITES = {
     "quick": ["-m", "not slow"],
@@ -48,10 +48,7 @@ def main(argv=None):
     ap.add_argument("--only", default=",".join(SUITES), help="comma-separated: quick, full")
     ap.add_argument("--json", help="write the figures to this JSON file")
     args = ap.parse_args(argv)
-    names = [n for n in args.only.split(",") if n]
-    for n in names:
-        if n not in SUITES:
-            ap.error(f"--only: unknown suite {n!r}; choose from {', '.join(SUITES)}")
+    names = selected(ap, args.only, SUITES)
     base = [numpy_workload()]
     rows = []
     for n in names:
