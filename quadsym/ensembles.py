@@ -39,7 +39,7 @@ import numpy as np
 from .band_study import HEADLINE
 from .params import CONTROLLERS, OMEGA_D_MODES, ROTOR_LIMITS, ParameterError, Params
 from .readings import headline_times, with_readings
-from .simulation import SimulationError, prebuild, simulate
+from .simulation import SimulationError, fly_many, prebuild, simulate
 
 #: Members of an ensemble by default.
 ENSEMBLE_SIZE = 20
@@ -140,8 +140,10 @@ def ensemble(controller, omega_d, params=None, n=ENSEMBLE_SIZE, seed=0, rotor_li
         raise SimulationError(f"the nominal {controller}/{omega_d} run failed")
     base = _state_vector(params.scenario)
     rows, failed = [], 0
-    for pattern, scenario in members:
-        tr = _fly(controller, omega_d, replace(params, scenario=scenario))
+    flights = fly_many(lambda member: _fly(controller, omega_d, replace(params, scenario=member[1])),
+                       members)
+    for i, tr in enumerate(flights):      # in order, each dropped once summarised
+        pattern, scenario = members[i]
         delta = float(np.abs(_state_vector(scenario) - base).max())
         if tr is None:
             failed += 1

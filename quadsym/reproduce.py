@@ -22,10 +22,8 @@ The folder receives the whole set or is left as it was (quadsym.outputs); number
 JSON and figures are written by quadsym.report (non-finite JSON numbers are null:
 "not settled").
 """
-import os
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from functools import partial
 
@@ -38,7 +36,7 @@ from .outputs import OutputSet
 from .params import CONTROLLERS, FILTER_MODE, NO_DISTURBANCE, OMEGA_D_MODES, ParameterError, Params
 from .report import BackgroundFigures, fmt, md_table, write_json, write_text
 from .section4_figures import case_figure_names, plot_case, plot_convergence_log, plot_ensembles
-from .simulation import prebuild, simulate
+from .simulation import fly_many, prebuild, simulate
 
 #: Section 4.2 disturbance cases flown, in report order (no disturbance first).
 CASES = (NO_DISTURBANCE, "accel", "torque")
@@ -301,23 +299,17 @@ def reproduce(out_dir, band=0.02, duration=None, rate_hz=None, params=None, anim
 
 
 def _fly(jobs, duration, rate_hz, params):
-    """The flights of ``jobs`` ((controller, case, mode) each), two at a time: the compiled
-    loop runs without the GIL (ctypes), so two threads use both cores; every CasADi and
-    numpy step in between is the same as one after the other, and so are the results."""
+    """The flights of ``jobs`` ((controller, case, mode) each), two at a time
+    (:func:`quadsym.simulation.fly_many`)."""
     def fly(job):
         c, case, mode = job
         return simulate(controller=c, disturbance=case, duration=duration, rate_hz=rate_hz,
                         omega_d=mode, params=params)
     runs = {}
-    pool = ThreadPoolExecutor(max_workers=max(1, min(2, os.cpu_count() or 1)))
-    try:
-        futures = [pool.submit(fly, job) for job in jobs]
-        for i, (job, fut) in enumerate(zip(jobs, futures), 1):
-            runs[job] = fut.result()
-            c, case, mode = job
-            _progress(f"[{i}/{len(jobs)}] simulated controller={c} disturbance={case} omega_d={mode}")
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    for i, tr in enumerate(fly_many(fly, jobs), 1):
+        runs[jobs[i - 1]] = tr
+        c, case, mode = jobs[i - 1]
+        _progress(f"[{i}/{len(jobs)}] simulated controller={c} disturbance={case} omega_d={mode}")
     return runs
 
 

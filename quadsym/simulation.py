@@ -26,6 +26,8 @@ CSV_COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "q0", "q1", "q2", "q3", "wx
                "xd", "yd", "zd")
 #: Largest run simulate() accepts (states, commands and diagnostics take ~900 bytes a sample).
 MAX_SAMPLES = 5_000_000
+#: Flights :func:`fly_many` runs side by side (the cores of this project's 2-core machine).
+FLIGHT_THREADS = 2
 
 
 class SimulationError(RuntimeError):
@@ -183,6 +185,29 @@ def prebuild(runs, workers=None):
             if spec not in specs:
                 specs.append(spec)
     return native.build_parallel(specs, workers)
+
+
+def fly_many(fly, items, threads=None):
+    """``fly(item)`` for every item, in order, two at a time (a generator).
+
+    ``fly`` calls :func:`simulate`, whose compiled loop runs without the GIL (ctypes), so
+    ``threads`` threads (default :data:`FLIGHT_THREADS`, at most the CPU count) use the
+    cores; every CasADi and numpy step in between is the one it would be in a plain loop,
+    and so are the results.  Flights not yet started are cancelled when the caller stops
+    early (an exception or an interrupt).
+    """
+    from concurrent.futures import ThreadPoolExecutor
+    import os
+    n = FLIGHT_THREADS if threads is None else threads
+    if not (isinstance(n, int) and not isinstance(n, bool) and n >= 1):
+        raise ParameterError(f"threads = {show(threads)} must be an integer >= 1")
+    pool = ThreadPoolExecutor(max_workers=max(1, min(n, os.cpu_count() or 1)))
+    try:
+        futures = [pool.submit(fly, item) for item in items]
+        for fut in futures:
+            yield fut.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def simulate(controller=DEFAULT_CONTROLLER, disturbance=None, duration=None, rate_hz=None,

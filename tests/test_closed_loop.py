@@ -166,3 +166,24 @@ def test_desired_euler_are_the_angles_of_26():
     assert np.abs(eul[:, 0] - phi_d).max() < 1e-12 and np.abs(eul[:, 1] - theta_d).max() < 1e-12
     assert np.abs(eul[:, 2]).max() < 1e-12                 # psi_d = 0
     assert np.abs(tr.T_cmd - T_d).max() < 1e-12
+
+
+def test_fly_many_keeps_the_order_and_the_plain_loop_results():
+    from quadsym.simulation import fly_many
+    durations = [0.5, 0.2, 0.3, 0.1]
+    got = list(fly_many(lambda d: simulate(duration=d), durations))
+    assert [tr.t.size for tr in got] == [500, 200, 300, 100]
+    for d, tr in zip(durations, got):
+        ref = simulate(duration=d)
+        np.testing.assert_array_equal(tr.p, ref.p)
+        np.testing.assert_array_equal(tr.aux, ref.aux)
+
+    def fly(d):
+        if d == 0.2:
+            raise ValueError("flight 0.2 failed")
+        return simulate(duration=d)
+    with pytest.raises(ValueError, match="flight 0.2 failed"):
+        list(fly_many(fly, durations))
+    for bad in (0, True, 1.5):
+        with pytest.raises(ParameterError, match=f"threads = {bad!r} must be an integer >= 1"):
+            list(fly_many(fly, durations, threads=bad))
