@@ -100,7 +100,7 @@ def flip_key(controller, law, hysteresis_band):
     """What determines the generated code of a flip harness's compiled loop."""
     return dict(kind="flip_horizon", controller=controller, law=law,
                 hysteresis_band=float(hysteresis_band),
-                builders=native.source_version(*BUILDER_MODULES, __name__))
+                builders=native.source_version(*BUILDER_MODULES, "quadsym_analysis.attitude_law_flips"))
 
 
 @lru_cache(maxsize=None)

@@ -249,3 +249,13 @@ def test_cli_simulate_attitude_law(tmp_path):
     bad = _cli("simulate", "--attitude-law", "unwound", "--out", str(tmp_path / "x.csv"))
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
     assert "--attitude-law" in bad.stderr and "'unwound'" in bad.stderr
+
+
+
+def test_flip_key_does_not_depend_on_how_the_module_was_run(monkeypatch):
+    """Run as ``python -m quadsym_analysis.attitude_law_flips`` the module's ``__name__`` is
+    ``"__main__"``; the build key still names the installed module, so the command loads
+    the loop the tests built instead of making a second one."""
+    key = af.flip_key("ft", "hybrid", 0.1)
+    monkeypatch.setattr(af, "__name__", "__main__")
+    assert af.flip_key("ft", "hybrid", 0.1) == key
