@@ -204,7 +204,8 @@ def fly_many(fly, items, threads=None):
     pool = ThreadPoolExecutor(max_workers=max(1, min(n, os.cpu_count() or 1)))
     try:
         futures = [pool.submit(fly, item) for item in items]
-        for fut in futures:
+        for i in range(len(futures)):
+            fut, futures[i] = futures[i], None      # a result is the caller's once yielded
             yield fut.result()
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
