@@ -241,7 +241,7 @@ def _compiled_run(exponents, omega_d_mode, exact_floor, integrator, substeps, h_
 
     def run(x0, mem0, t, ref, thc, thp, X):
         phi = np.ascontiguousarray(np.array(params(thc, thp), dtype=float).reshape(-1))
-        Y = np.empty((t.shape[0], NY))
+        Y = np.empty((t.shape[0], loop.n_y))
         loop(np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(mem0, dtype=float),
              np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(ref, dtype=float),
              phi, X, Y)

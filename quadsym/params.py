@@ -73,18 +73,6 @@ def _pow(x, a):
         return math.inf
 
 
-class _Shown(dict):
-    """``{field: V.show(raw value)}``, each made when a message first needs it."""
-
-    def __init__(self, raw):
-        super().__init__()
-        self._raw = raw
-
-    def __missing__(self, name):
-        self[name] = text = V.show(self._raw[name])
-        return text
-
-
 def _validate(obj, checks):
     """Normalise each field ``name`` with ``check(owner, name, value)``; returns the raw values."""
     owner, raw = type(obj).__name__, {}
@@ -129,14 +117,14 @@ class Vehicle:
         object.__setattr__(self, "rotor_limits",
                            V.choice(c, "rotor_limits", self.rotor_limits, ROTOR_LIMITS))
         lo, hi = self.omega_min, self.omega_max
-        show = _Shown(raw)
+        show = lambda name: V.show(raw[name])        # noqa: E731 - for messages only
         if lo < 0:
             V.fail(c, "omega_min", raw["omega_min"], "must be >= 0")
         if lo >= hi:
-            V.fail(c, "omega_min", raw["omega_min"], f"must be < omega_max = {show['omega_max']}")
+            V.fail(c, "omega_min", raw["omega_min"], f"must be < omega_max = {show('omega_max')}")
 
         def values(*names):
-            return ", ".join(f"{n} = {show[n]}" for n in names)
+            return ", ".join(f"{n} = {show(n)}" for n in names)
 
         weight, w2_max = m * g, hi * hi
         for names, what, value in (
@@ -151,8 +139,8 @@ class Vehicle:
                 (("m", "b", "omega_max"), "the largest acceleration 4 b omega_max^2 / m",
                  4 * b * w2_max / m),
                 (("m", "g", "b"), "the hover speed^2 m g / 4 b", weight / (4 * b))):
-            if not (math.isfinite(value) and value != 0):   # the message only when it fails
-                V.finite_result(c, f"{values(*names)}: {what}", value, nonzero=True)
+            V.finite_result(c, lambda names=names, what=what: f"{values(*names)}: {what}", value,
+                            nonzero=True)
         if not 4 * b * w2_max > weight:
             V.fail(c, "omega_max", raw["omega_max"],
                    f"rad/s must exceed the hover speed sqrt(m g / 4 b) = "
@@ -173,11 +161,10 @@ class Vehicle:
                                          f"{eig.min():.3g})")
             J_inv = np.linalg.inv(J)
             torque = 2 * (d * b + kappa) * w2_max      # >= the largest |tau_i| of (10)
-            alpha_max = float(np.abs(J_inv).sum() * torque)
-            if not (np.all(np.isfinite(J_inv)) and math.isfinite(alpha_max)):
-                V.finite_result(c, f"{values('J')}: J^-1", J_inv)
-                V.finite_result(c, f"{values('J', 'b', 'kappa', 'd', 'omega_max')}: the largest "
-                                   "angular acceleration |J^-1| tau_max", alpha_max)
+            V.finite_result(c, lambda: f"{values('J')}: J^-1", J_inv)
+            V.finite_result(c, lambda: f"{values('J', 'b', 'kappa', 'd', 'omega_max')}: the "
+                                       "largest angular acceleration |J^-1| tau_max",
+                            float(np.abs(J_inv).sum() * torque))
 
     @property
     def J_matrix(self):
@@ -385,11 +372,10 @@ class Scenario:
                                    "normalised)")
         object.__setattr__(self, "q0", tuple(float(x) for x in q / n))
         for i, (_, pos) in enumerate(self.references):
-            error = [a - b for a, b in zip(pos, self.p0)]
-            if not all(math.isfinite(e) for e in error):      # the message only when it fails
-                V.finite_result(c, f"p0 = {V.show(raw['p0'])}, references[{i}].position = "
-                                   f"{V.show(raw['references'][i][1])}: the position error "
-                                   "p_d - p0", error)
+            V.finite_result(c, lambda i=i: f"p0 = {V.show(raw['p0'])}, references[{i}].position "
+                                           f"= {V.show(raw['references'][i][1])}: the position "
+                                           "error p_d - p0",
+                            [a - b for a, b in zip(pos, self.p0)])
 
     def reference_at(self, t):
         """Desired position (N, 3) at times ``t`` (s): eq. (53) by default."""

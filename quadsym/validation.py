@@ -156,18 +156,18 @@ def finite_result(owner, what, value, nonzero=False):
     (or, with ``nonzero``, is 0: a positive quantity that underflowed).
 
     ``what`` names the fields, their values and the quantity, e.g.
-    ``"omega_max = 1e+200: omega_max^2"``; the message is ``"owner.what = ... overflows
-    a float"``.
+    ``"omega_max = 1e+200: omega_max^2"``, or is a function returning that text (made
+    only when the check fails); the message is ``"owner.what = ... overflows a float"``.
     """
     if type(value) is float:        # the common case, without numpy's machinery
-        if not math.isfinite(value):
-            raise ParameterError(f"{owner}.{what} overflows a float (it must be finite)")
-        if nonzero and value == 0:
-            raise ParameterError(f"{owner}.{what} underflows to 0 (it must be > 0)")
+        finite, zero = math.isfinite(value), value == 0
+    else:
+        with np.errstate(all="ignore"):
+            arr = np.asarray(value, dtype=float)
+            finite, zero = bool(np.all(np.isfinite(arr))), not np.all(arr != 0)
+    if finite and not (nonzero and zero):
         return
-    with np.errstate(all="ignore"):
-        arr = np.asarray(value, dtype=float)
-        if not np.all(np.isfinite(arr)):
-            raise ParameterError(f"{owner}.{what} overflows a float (it must be finite)")
-        if nonzero and not np.all(arr != 0):
-            raise ParameterError(f"{owner}.{what} underflows to 0 (it must be > 0)")
+    text = what() if callable(what) else what
+    if not finite:
+        raise ParameterError(f"{owner}.{text} overflows a float (it must be finite)")
+    raise ParameterError(f"{owner}.{text} underflows to 0 (it must be > 0)")

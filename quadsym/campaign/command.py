@@ -16,8 +16,7 @@ from . import kernel as campaign_kernel
 from .loop import FLIPS
 from .backends import DaskBackend, LocalBackend
 from .memory import check_fits
-from . import progress
-from .progress import Progress
+from .progress import EVERY, Progress
 from ..outputs import OutputSet
 from .report import write_outputs
 from .runner import prebuild, run_campaign
@@ -69,7 +68,7 @@ def register(sub):
     p.add_argument("--out-dir", required=True, help="folder of the outputs (required)")
     p.add_argument("--no-plots", action="store_true", help="no PNG figures (default: plots on)")
     p.add_argument("--quiet", action="store_true", help="no progress bar (default off)")
-    p.add_argument("--progress-every", type=positive_float, default=progress.EVERY, metavar="S",
+    p.add_argument("--progress-every", type=positive_float, default=EVERY, metavar="S",
                    help="seconds between progress lines when stderr is not a terminal "
                         "(besides one per tenth of the work; default %(default)g)")
     p.set_defaults(func=_main)
