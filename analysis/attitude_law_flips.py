@@ -1,10 +1,10 @@
 """Flights with the sign of the measured quaternion flipped: the paper's law vs the hybrid law.
 
 q and -q are the same attitude; an estimator may hand out either (issue 13).  This module
-flies the closed loop -- :func:`quadsym.controller.controller_function` (the one builder,
-with ``attitude_law``) and :func:`quadsym.integrators.plant_step_function` (RK4, one step
-per period, no disturbance) -- with the controller fed ``s_k c_k q_k`` instead of the
-plant's q_k, where
+flies the closed loop -- :func:`quadsym.closed_loop.closed_loop_period` with the one
+controller builder (``attitude_law``), RK4, one step per period, no disturbance -- with
+the controller fed ``s_k c_k q_k`` instead of the plant's q_k
+(:func:`quadsym.closed_loop.signed_measurement`), where
 
 * ``s_k`` in {-1, +1} is a flip pattern (:data:`PATTERNS`):
   ``"none"`` (+1), ``"alternate"`` ((-1)^k, the worst case flight-stack attitude tests use),
@@ -32,9 +32,9 @@ import numpy as np
 from quadsym import layout, native
 from quadsym.controller import controller_function, hoist_parameters
 from quadsym.horizon import BUILDER_MODULES, CompiledHorizon, loop_job
-from quadsym.integrators import plant_step_function
+from quadsym.closed_loop import closed_loop_period
 from quadsym.params import ATTITUDE_LAWS, CONTROLLERS, ControllerConfig, Params
-from quadsym.theta import CONTROLLER_THETA_NAMES, controller_theta, plant_theta
+from quadsym.theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, controller_theta, plant_theta
 
 PATTERNS = ("none", "alternate", "resets", "random", "canonical")
 #: Sign toggles of the "resets" pattern per flight.
@@ -90,12 +90,6 @@ def flip_signs(pattern, n, rng):
     return s, float(pattern == "canonical")
 
 
-def measured_quaternion(q, s, canonical):
-    """The quaternion the controller is fed: s c q with c = sign(q0) (+1 at 0) if canonical."""
-    c = ca.if_else(ca.logic_and(canonical > 0.5, q[0] < 0), -1.0, 1.0)
-    return s * c * q
-
-
 def flip_key(controller, law, hysteresis_band):
     """What determines the generated code of a flip harness's compiled loop."""
     return dict(kind="flip_horizon", controller=controller, law=law,
@@ -116,21 +110,19 @@ def flip_step(controller, law, hysteresis_band=ControllerConfig.hysteresis_band)
     gains, cfg = params.gains_for(controller), params.config
     ctrl = controller_function(gains.exponents(), cfg.omega_d, cfg.exact_floor,
                                attitude_law=law, hysteresis_band=cfg.hysteresis_band)
-    plant = plant_step_function("rk4", 1, None, False)
     x, mem = ca.SX.sym("x", layout.NX), ca.SX.sym("mem", layout.NMEM)
     t, s, canon = ca.SX.sym("t"), ca.SX.sym("s"), ca.SX.sym("canonical")
     ref = ca.SX.sym("ref", layout.NREF)
     thc = ca.SX.sym("theta_c", len(CONTROLLER_THETA_NAMES))
-    thp = ca.SX.sym("theta_p", plant.size1_in(4))
-    q = x[layout.Q]
-    x_meas = ca.vertcat(x[0:6], measured_quaternion(q, s, canon), x[layout.OMEGA])
-    w, mem_next, aux = ctrl(x_meas, ref, mem, thc)
-    qd = aux[layout.aux_index("qd0"):layout.aux_index("qd3") + 1]
-    angle = 2 * ca.acos(ca.fmin(ca.fabs(ca.dot(qd, q)), 1.0))
+    thp = ca.SX.sym("theta_p", len(PLANT_THETA_NAMES))
+    # the one closed-loop period, the controller fed s c q (no disturbance)
+    cl = closed_loop_period(ctrl, x, ref, mem, thc, thp, t, disturbance=False, q_sign=s,
+                            canonical=canon)
+    qd = cl.aux[layout.aux_index("qd0"):layout.aux_index("qd3") + 1]
+    angle = 2 * ca.acos(ca.fmin(ca.fabs(ca.dot(qd, x[layout.Q])), 1.0))
     y = ca.vertcat(ca.norm_2(x[layout.P] - ref), angle)
-    x_next = plant(x, w, t, thc[CONTROLLER_THETA_NAMES.index("h")], thp)
     # parameter-only subexpressions out of the sample loop (evaluated once per flight)
-    phi, phi_expr, outs = hoist_parameters([x_next, mem_next, y], ca.vertcat(thc, thp))
+    phi, phi_expr, outs = hoist_parameters([cl.x_next, cl.mem_next, y], ca.vertcat(thc, thp))
     phi_all = ca.vertcat(phi, ref, canon)
     step = ca.Function("cl_step", [x, mem, t, s, phi_all], outs)
     params_fn = ca.Function("flip_params", [thc, thp, ref, canon],

@@ -56,11 +56,15 @@ def noisy_measurement(x, std_p, std_v, std_att, std_rate, nz):
 def signed_measurement(x, q_sign=None, canonical=False):
     """``x`` with its quaternion q replaced by ``s c q``: ``s = q_sign`` (an expression in
     {-1, +1}; None for +1) and, when ``canonical``, c = sign(q0) (+1 at q0 = 0), the
-    representative with q0 >= 0 that many estimators output."""
-    if q_sign is None and not canonical:
+    representative with q0 >= 0 that many estimators output.  ``canonical`` is a bool
+    (fixed in the expression) or an expression, a flag > 0.5 at run time."""
+    symbolic = isinstance(canonical, (ca.SX, ca.MX))
+    if q_sign is None and not symbolic and not canonical:
         return x
     q = x[layout.Q]
-    if canonical:
+    if symbolic:
+        q = ca.if_else(ca.logic_and(canonical > 0.5, q[0] < 0), -1.0, 1.0) * q
+    elif canonical:
         q = ca.if_else(q[0] < 0, -1.0, 1.0) * q
     if q_sign is not None:
         q = q_sign * q
