@@ -166,3 +166,20 @@ def test_one_rk4_one_renormalisation_one_closed_loop():
     assert renorm == {"quadsym/integrators.py"}
     users = {f.relative_to(ROOT).as_posix() for f in files if _calls(f, "closed_loop_period")}
     assert users == {"quadsym/horizon.py", "quadsym/campaign/loop.py"}
+
+
+def test_signed_measurement_run_time_canonical_flag_equals_the_fixed_one():
+    from quadsym.closed_loop import signed_measurement
+    x, s, flag = ca.SX.sym("x", layout.NX), ca.SX.sym("s"), ca.SX.sym("canonical")
+    run_time = ca.Function("m", [x, s, flag], [signed_measurement(x, s, flag)])
+    fixed = {c: ca.Function("f", [x, s], [signed_measurement(x, s, c)]) for c in (False, True)}
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        xv = rng.standard_normal(layout.NX)
+        xv[layout.Q] *= rng.choice([-1.0, 1.0])
+        for sv in (-1.0, 1.0):
+            for c, fv in ((False, 0.0), (True, 1.0)):
+                np.testing.assert_array_equal(np.array(run_time(xv, sv, fv)),
+                                              np.array(fixed[c](xv, sv)))
+    q = np.array(run_time(np.r_[np.zeros(6), -0.5, 0.5, 0.5, 0.5, np.zeros(3)], 1.0, 1.0))
+    assert q[6, 0] == 0.5 and q[7, 0] == -0.5          # q0 < 0 -> the q0 >= 0 representative
