@@ -34,7 +34,12 @@ ROBUSTNESS_SEED = 1
 ROBUSTNESS_DURATION = 20.0
 
 
-def holds(beta_1, beta_2, r, samples=50_000, seed=0, omega_box=5.0, local_eps=1e-3, starts=6):
+#: IPOPT starts per check and scan step (at most: ``lyapunov --starts`` lowers it).
+SCAN_STARTS = 6
+
+
+def holds(beta_1, beta_2, r, samples=50_000, seed=0, omega_box=5.0, local_eps=1e-3,
+          starts=SCAN_STARTS):
     """Whether every attitude inequality holds for (beta_1, beta_2, r); and the worst residuals.
 
     Returns ``(ok, worst)`` with ``worst[check] = (largest residual, source)``; a residual

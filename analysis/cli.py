@@ -116,8 +116,10 @@ def register_lyapunov(sub):
     p.add_argument("--local-eps", type=positive_float, default=1e-3,
                    help="|e_v| radius of the near-equilibrium samples, dimensionless "
                         "(default %(default)s)")
+    from .beta2_scan import ROBUSTNESS_N, SCAN_STARTS   # light: the scan's maths load when it runs
     p.add_argument("--starts", type=_nonneg_int, default=20,
-                   help="IPOPT starts per inequality (default %(default)s)")
+                   help=f"IPOPT starts per inequality (default %(default)s; --beta-2-scan uses "
+                        f"at most {SCAN_STARTS} per check and step)")
     p.add_argument("--duration", type=positive_float, default=20.0,
                    help="simulated time of the run whose states are checked, s (default %(default)s)")
     p.add_argument("--lemma2-duration", type=positive_float, default=10.0,
@@ -125,7 +127,6 @@ def register_lyapunov(sub):
     p.add_argument("--beta-2-scan", action="store_true",
                    help="also bisect the smallest beta_2 at which every attitude inequality holds "
                         "(adds beta_2_scan to lyapunov.json; default off)")
-    from .beta2_scan import ROBUSTNESS_N     # light: the scan's maths load when it runs
     p.add_argument("--robustness-n", type=_nonneg_int, default=ROBUSTNESS_N,
                    help="draws per robustness campaign of --beta-2-scan (motor lag, faults; FT and "
                         "PD for each compared beta_2); 0: none (default %(default)s)")

@@ -83,10 +83,11 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
         result, data = lyapunov_results(controller, params, s)
         g = params.gains_for("ft")
         if beta_2_scan:
-            from .beta2_scan import scan
+            from .beta2_scan import SCAN_STARTS, scan
             result["beta_2_scan"] = scan(beta_1=g.beta_1, r=g.r, lower=g.beta_2,
                                          upper=max(20.0, 4 * g.beta_2), tol=0.05,
-                                         samples=min(int(samples), 50_000), seed=seed)
+                                         samples=min(int(samples), 50_000), seed=seed,
+                                         starts=min(int(starts), SCAN_STARTS))
             from .beta2_scan import flight_comparison
             compared = (g.beta_2, result["beta_2_scan"]["beta_2_min_empirical"])
             result["beta_2_scan"]["flight"] = flight_comparison(compared, params)
