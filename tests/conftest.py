@@ -31,3 +31,32 @@ def shared_reproduce(tmp_path_factory, worker_id):
             assert res.returncode == 0, res.stderr[-3000:]
             err_file.write_text(res.stderr)
     return out, err_file.read_text()
+
+
+import tools  # noqa: E402 - tests/ is on sys.path above
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "needs(tool): the test needs an external tool of "
+                                       "tests/tools.py (skipped without it, failed under CI=true)")
+    config.addinivalue_line("markers", "quadsym_missing_tool(tool): set by conftest under CI=true")
+
+
+def pytest_collection_modifyitems(config, items):
+    """A ``needs`` test whose tool is not installed: skipped (reported at the test, with the
+    tool and its install command), or under CI=true failed in its set-up, before any of
+    its fixtures run."""
+    for item in items:
+        gone = [t for mark in item.iter_markers("needs") for t in mark.args if tools.missing(t)]
+        if not gone:
+            continue
+        if tools.in_ci():
+            item.add_marker(pytest.mark.quadsym_missing_tool(gone[0]))
+        else:
+            item.add_marker(pytest.mark.skip(reason=tools.reason(gone[0])))
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_setup(item):
+    for mark in item.iter_markers("quadsym_missing_tool"):
+        pytest.fail(f"CI=true and {tools.reason(mark.args[0])}", pytrace=False)

@@ -50,6 +50,32 @@ def wait_until_main_runs(proc, timeout=60.0):
     raise AssertionError("the command's main() did not start")
 
 
+def cpu_seconds(pid):
+    """User + system CPU time (s) that process ``pid`` has used (0 if it is gone)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_bytes()
+    except OSError:
+        return 0.0
+    fields = stat[stat.rfind(b")") + 2:].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def wait_until_working(proc, cpu_s=1.0, timeout=300.0):
+    """Block until the command's main process has used ``cpu_s`` seconds of CPU: past its
+    start-up and parsing, into the work, however loaded the machine is (CPU time, not wall
+    time).  Fails if the command ends first, or after ``timeout`` wall seconds."""
+    wait_until_main_runs(proc, timeout)
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if proc.poll() is not None:
+            raise AssertionError(f"the command ended (rc {proc.returncode}) before it was "
+                                 f"interrupted: {proc.stderr.read()[-2000:]}")
+        if cpu_seconds(proc.pid) >= cpu_s:
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"the command did not use {cpu_s} s of CPU in {timeout} s")
+
+
 def interrupt(proc, to_group, timeout=30.0):
     """SIGINT to the process group (Ctrl-C in a shell) or to the main pid only.
 

@@ -113,7 +113,11 @@ def test_run_linearize_writes_documented_keys(tmp_path):
     assert all(len(p) == 2 for p in data["closed_loop_eigenvalues"])
     for png in ("poles_pd.png", "bode_pd.png", "step_pd.png"):
         assert (tmp_path / png).stat().st_size > 1000
-    assert "Gain margin" not in (tmp_path / "linearize.md").read_text() or True
+    md = (tmp_path / "linearize.md").read_text()
+    for loop in data["loops"]:          # every loop's row of margins in the report is the JSON's
+        gm = "inf" if loop["gain_margin"] is None else f"{loop['gain_margin']:.4g}"
+        row = f"| {loop['channel']} | {gm} | {loop['phase_margin_deg']:.4g} |"
+        assert row in md, row
     assert res["closed_loop_eigenvalues"] == data["closed_loop_eigenvalues"]
 
 

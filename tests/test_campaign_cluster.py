@@ -7,6 +7,7 @@ for byte, Ctrl-C cancels the cluster's tasks, an unreachable address is one line
 import os
 import signal
 import socket
+import json
 import subprocess
 import sys
 import time
@@ -14,7 +15,7 @@ import time
 import pytest
 
 from campaign_processes import interrupt_and_check, start_cli, wait_for_progress
-from test_campaign_reference import ARGS, assert_same_as_reference
+from test_campaign_reference import ARGS, _comparable, assert_same_as_reference
 
 
 
@@ -91,6 +92,13 @@ def test_cluster_writes_the_local_runs_csv_byte_for_byte(cluster, tmp_path):
     assert p.returncode == 0, p.stderr
     assert f"dask {cluster}, 1 worker(s)" in p.stdout
     assert_same_as_reference(tmp_path / "dask")     # = the local backend's (test_campaign_reference)
+    # on this machine, the same bits as the local backend's summary
+    p = subprocess.run([sys.executable, "-m", "quadsym.cli", *ARGS, "--kernel", "avx2", "--workers", "1",
+                        "--out-dir", str(tmp_path / "local")], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    read = lambda d: json.loads((tmp_path / d / "summary.json").read_text())   # noqa: E731
+    assert (tmp_path / "dask" / "runs.csv").read_bytes() == (tmp_path / "local" / "runs.csv").read_bytes()
+    assert _comparable(read("dask")) == _comparable(read("local"))
 
 
 @pytest.mark.parametrize("group", [True, False], ids=["process-group", "main-pid-only"])

@@ -57,18 +57,21 @@ def test_ten_million_draws_show_progress_at_once_and_stop_on_ctrl_c(tmp_path):
     interrupt_and_check(p, group=True)
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["-n", "1000000000", "--knob", "mass=0.1"], "of memory and the machine has"),
-    (["-n", "100"], "no --knob > 0 given"),
-    (["-n", "100", "--knob", "mass=0.1", "--scheduler", "tcp://127.0.0.1:9"], "unreachable"),
+@pytest.mark.parametrize("argv, needle, remedy", [
+    (["-n", "1000000000", "--knob", "mass=0.1"], "of memory and the machine has",
+     "draws fit, or split the campaign by seed"),
+    (["-n", "100"], "no --knob > 0 given", "give at least one --knob NAME=VALUE, e.g. --knob mass=0.1"),
+    (["-n", "100", "--knob", "mass=0.1", "--scheduler", "tcp://127.0.0.1:9"], "unreachable",
+     "tcp://127.0.0.1:9"),
 ])
-def test_refusals_are_one_line_and_exit_2_before_any_work(tmp_path, argv, needle):
+def test_refusals_are_one_line_and_exit_2_before_any_work(tmp_path, argv, needle, remedy):
+    """Each refusal says what is wrong (needle) and what to do or which value (remedy)."""
     out = tmp_path / "out"
     p = subprocess.run([sys.executable, "-m", "quadsym.cli", "campaign", *argv, "--out-dir", str(out)],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 2, p.stderr
     assert needle in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
-    assert "--knob" in p.stderr or needle != "no --knob > 0 given"
+    assert remedy in p.stderr, p.stderr
     assert not out.exists()
 
 
@@ -108,15 +111,17 @@ def test_progress_lines_in_a_log_come_per_tenth_and_per_period():
     """Not a terminal: a line at 0, at every tenth of the work, and after ``every`` seconds
     without one; the default period is 10 s; a period that is not > 0 is refused by name."""
     import io
-    import time
     from quadsym.campaign.progress import EVERY, Progress
     assert EVERY == 10.0 and Progress(1, stream=io.StringIO()).every == EVERY
-    out = io.StringIO()
-    bar = Progress(1000, stream=out, every=0.05)
+    out, now = io.StringIO(), [100.0]
+    bar = Progress(1000, stream=out, every=0.05, clock=lambda: now[0])    # time as the test says
+    now[0] += 0.04
     bar.update(1)                     # neither a tenth nor a period: no line
     assert len(out.getvalue().splitlines()) == 1 and " 0/1000 runs" in out.getvalue()
     bar.update(100)                   # a tenth
-    time.sleep(0.06)
+    now[0] += 0.049
+    bar.update(0)                     # not yet a period after the last line
+    now[0] += 0.002
     bar.update(1)                     # a period
     lines = out.getvalue().splitlines()
     assert [ln.split("] ")[1].split()[0] for ln in lines] == ["0/1000", "101/1000", "102/1000"], lines

@@ -29,11 +29,29 @@ def run_cli(*args, timeout=600):
     return p.returncode, p.stdout, p.stderr
 
 
+#: What the project promises across CPUs (docs/campaigns.md, "Determinism"): runs.csv
+#: (10 significant digits) byte for byte; summary.json's floats to this relative tolerance.
+#: The flights are float64 with fast-math SIMD and glibc's libm/libmvec, whose last bits
+#: may differ from one CPU model (or glibc) to another: 2e-15 relative has been seen
+#: between two x86-64 machines with AVX-512 running the same avx2 kernel.
+CROSS_CPU_RTOL = 1e-9
+
+
+def _comparable(summary):
+    """summary.json less what differs between runs by design (wall time, backend, kernel name)."""
+    d = json.loads(json.dumps(summary))
+    for k in ("wall_s", "backend", "kernel", "machine"):
+        d.pop(k, None)
+    d["spec"].pop("kernel")
+    return d
+
+
 def assert_same_as_reference(out_dir, kernel="avx2"):
-    """runs.csv byte for byte; summary.json equal but for wall time and backend (another
-    kernel than the reference's avx2: the kernel's name differs and the summary's full
-    precision floats agree to 1e-9, as the kernels do; runs.csv rounds to 10 digits, and
-    the reference machine's avx512 ("auto" there) and scalar kernels wrote the same bytes)."""
+    """runs.csv byte for byte; summary.json equal to :data:`CROSS_CPU_RTOL` but for wall
+    time and backend.  The reference was written on another machine (its CPU is recorded
+    in ``cpu.json`` beside it), so the full-precision floats of the summary are compared
+    with the cross-CPU tolerance, whatever the kernel; bit identity on one machine is
+    :func:`test_one_machine_writes_the_same_summary_bit_for_bit`'s."""
     assert (Path(out_dir) / "runs.csv").read_bytes() == (REF / "runs.csv").read_bytes()
     got = json.loads((Path(out_dir) / "summary.json").read_text())
     want = json.loads((REF / "summary.json").read_text())
@@ -47,12 +65,7 @@ def assert_same_as_reference(out_dir, kernel="avx2"):
         assert list(theta[c]) == list(CONTROLLER_THETA_NAMES)
         assert list(theta[c].values()) == want_theta.tolist()
     assert got["spec"]["kernel"] == kernel and got["kernel"] == resolve_kernel(kernel)
-    for d in (got, want):
-        d.pop("wall_s")
-        d.pop("backend")
-        d.pop("kernel")
-        d["spec"].pop("kernel")
-    assert got == (want if resolve_kernel(kernel) == "avx2" else _approx(want))
+    assert _comparable(got) == _approx(_comparable(want))
 
 
 def _approx(x):
@@ -61,8 +74,24 @@ def _approx(x):
     if isinstance(x, list):
         return [_approx(v) for v in x]
     if isinstance(x, float):
-        return pytest.approx(x, rel=1e-9, abs=1e-12)
+        return pytest.approx(x, rel=CROSS_CPU_RTOL, abs=1e-12)
     return x
+
+
+def test_the_tolerance_sees_a_real_difference():
+    """The comparison can fail: a summary float moved by 1e-6 relative is not the reference."""
+    want = json.loads((REF / "summary.json").read_text())
+    got = json.loads(json.dumps(want))
+    assert _comparable(got) == _approx(_comparable(want))
+    got["controllers"]["ft"]["res_norm_p90_m"] *= 1 + 1e-6
+    assert _comparable(got) != _approx(_comparable(want))
+    got["controllers"]["ft"]["res_norm_p90_m"] = want["controllers"]["ft"]["res_norm_p90_m"] * (1 + 2e-15)
+    assert _comparable(got) == _approx(_comparable(want))    # the AVX-512 vs AVX2 difference
+
+
+def test_the_reference_records_its_cpu():
+    cpu = json.loads((REF / "cpu.json").read_text())
+    assert cpu["arch"] == "x86_64" and "avx512f" in cpu["features"] and cpu["kernel"] == "avx2"
 
 
 @pytest.mark.parametrize("workers, kernel", [("1", "avx2"), ("2", "avx2"), ("1", "scalar"), ("2", "auto")])
@@ -70,6 +99,21 @@ def test_runs_csv_is_the_reference_byte_for_byte(tmp_path, workers, kernel):
     rc, out, err = run_cli(*ARGS, "--workers", workers, "--kernel", kernel, "--out-dir", str(tmp_path))
     assert rc == 0, err
     assert_same_as_reference(tmp_path, kernel)
+
+
+def test_one_machine_writes_the_same_summary_bit_for_bit(tmp_path):
+    """On one machine and one kernel, the worker count changes nothing: summary.json's
+    floats are the same bits (wall time and backend aside), and it names the machine."""
+    got = {}
+    for workers in ("1", "2"):
+        rc, out, err = run_cli(*ARGS, "--workers", workers, "--kernel", "avx2",
+                               "--out-dir", str(tmp_path / workers))
+        assert rc == 0, err
+        got[workers] = json.loads((tmp_path / workers / "summary.json").read_text())
+    assert got["1"]["backend"] != got["2"]["backend"]
+    assert _comparable(got["1"]) == _comparable(got["2"])       # exact, not approx
+    from quadsym.campaign.statistics import machine_json
+    assert got["1"]["machine"] == machine_json() and "arch" in got["1"]["machine"]
 
 
 def test_the_reference_is_not_trivial():

@@ -94,14 +94,13 @@ def test_sil_flies_the_exported_hybrid_law_like_the_python_loop():
     assert res.position_error < 1e-9
 
 
+@pytest.mark.needs("qemu-system-arm")
 @pytest.mark.parametrize("prec", ["float", "double"])
 def test_the_hybrid_export_runs_on_an_emulated_cortex_m4f_and_matches_python(tmp_path, prec):
     """The M4F image of the hybrid export in QEMU, compared on the target with the Python
     reference of the hybrid law (random states of both quaternion signs, memory carried)."""
     from quadsym_codegen import cross
     from quadsym_codegen.export import export_c
-    if not cross.emulator_available():
-        pytest.fail("qemu-system-arm is not installed (.ci/run installs it)")
     e = export_c(tmp_path / "e", precision=prec, vectors=False, attitude_law="hybrid")
     assert e.options.attitude_law == "hybrid"
     r = cross.run_on_emulator(e, tmp_path / "b", n=600)

@@ -15,7 +15,10 @@ import pytest
 from quadsym_codegen import lint, postprocess
 from quadsym_codegen.export import export_c
 
+pytestmark = pytest.mark.needs("clang")
 
+
+@pytest.mark.needs("arm-none-eabi")      # the M4F units include newlib's headers
 @pytest.mark.parametrize("controller,precision,omega_d", [
     ("ft", "double", "filter"), ("ft", "float", "filter"), ("pd", "float", "backward"),
     ("ft", "double", "exact")])

@@ -4,10 +4,7 @@ import pytest
 from quadsym_codegen import cross
 from quadsym_codegen.export import export_c
 
-pytestmark = pytest.mark.skipif(
-    not cross.available(),
-    reason="arm-none-eabi-gcc/size/nm not installed (apt-get install gcc-arm-none-eabi "
-           "libnewlib-arm-none-eabi; .ci/run installs them)")
+pytestmark = pytest.mark.needs("arm-none-eabi")
 
 
 @pytest.fixture(scope="module")
@@ -42,9 +39,7 @@ def test_sizes_fit_a_small_microcontroller(sizes):
     assert sizes["float"]["objects_flash"] < sizes["double"]["objects_flash"]
 
 
-@pytest.mark.skipif(not cross.emulator_available(),
-                    reason="qemu-system-arm not installed (apt-get install qemu-system-arm; "
-                           ".ci/run installs it)")
+@pytest.mark.needs("qemu-system-arm")
 @pytest.mark.parametrize("prec", ["float", "double"])
 def test_the_export_runs_on_an_emulated_cortex_m4f_and_matches_python(tmp_path, prec):
     """The M4F image executed in QEMU (mps2-an386): 1000 steps with memory carried, compared
@@ -60,7 +55,7 @@ def test_the_export_runs_on_an_emulated_cortex_m4f_and_matches_python(tmp_path, 
         assert not r2["passed"], r2
 
 
-@pytest.mark.skipif(not cross.emulator_available(), reason="qemu-system-arm not installed")
+@pytest.mark.needs("qemu-system-arm")
 def test_the_emulator_check_uses_the_exports_own_parameters(tmp_path):
     """An export with other defaults (params=) is compared with the reference of those."""
     from quadsym import Params

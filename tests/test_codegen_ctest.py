@@ -1,5 +1,4 @@
 """The standalone C test program (codegen/ctest) on fixed vectors from Python, under valgrind."""
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -9,6 +8,8 @@ from quadsym_codegen.export import export_c
 
 ROOT = Path(__file__).resolve().parents[1]
 CTEST = ROOT / "codegen" / "ctest"
+
+pytestmark = pytest.mark.needs("make")
 
 
 def make(target, export, prefix, build):
@@ -33,7 +34,7 @@ def test_c_program_passes_on_python_vectors(export, tmp_path):
     assert "0 failures" in res.stdout and "rejected as bad input" in res.stdout
 
 
-@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
+@pytest.mark.needs("valgrind")
 def test_c_program_is_clean_under_valgrind(export, tmp_path):
     d, prefix = export
     res = make("valgrind", d, prefix, tmp_path)

@@ -7,12 +7,11 @@ within a few seconds, one line on stderr that says it was interrupted and what w
 no traceback, no process of the group left, the earlier output byte for byte as it was,
 and no temporary file or folder left beside it.
 """
-import time
 
 import pytest
 
 from interrupt_helpers import (earlier_set, group_alive, interrupt, leftovers, snapshot, start,
-                               wait_until_main_runs)
+                               wait_until_working)
 
 #: command -> (arguments, output flag, output is a folder); each runs for many seconds
 LONG = {
@@ -40,9 +39,7 @@ def test_interrupt_exits_130_with_one_line_and_keeps_the_earlier_output(tmp_path
         out.write_text("t,x\n0,1\n")
         before = snapshot(out)
     proc = start(args + [flag, str(out)], cwd=tmp_path)
-    wait_until_main_runs(proc)
-    time.sleep(1.5)                       # into the work (parsing is done in ms)
-    assert proc.poll() is None, f"{command} ended before the interrupt"
+    wait_until_working(proc, cpu_s=1.5)   # into the work (parsing is done in ms)
     rc, seconds, err = interrupt(proc, to_group)
     lines = err.strip().splitlines()
     assert rc == 130, err[-3000:]
@@ -58,8 +55,7 @@ def test_interrupt_exits_130_with_one_line_and_keeps_the_earlier_output(tmp_path
 
 def test_interrupt_before_any_output_says_nothing_was_written(tmp_path):
     proc = start(["lyapunov", "--out-dir", str(tmp_path / "new")], cwd=tmp_path)
-    wait_until_main_runs(proc)
-    time.sleep(1.0)
+    wait_until_working(proc, cpu_s=1.0)
     rc, seconds, err = interrupt(proc, to_group=True)
     assert rc == 130 and seconds < 5.0 and "Traceback" not in err
     assert err.strip().splitlines()[-1] == (

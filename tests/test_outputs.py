@@ -175,6 +175,7 @@ def test_many_processes_replacing_one_set_never_mix(tmp_path):
             m = json.loads((dest / "manifest.json").read_text())
             names = sorted(os.listdir(dest))
         except FileNotFoundError:
+            time.sleep(0.001)
             continue          # between two renames (no exchange syscall): nothing, not a mix
         who = m["arguments"]["who"]
         if names != sorted(m["files"] + ["manifest.json"]):
@@ -184,6 +185,7 @@ def test_many_processes_replacing_one_set_never_mix(tmp_path):
             continue
         assert all(n.startswith(who + "_") for n in m["files"])
         checked += 1
+        time.sleep(0.001)     # poll, do not spin: the writers need the two cores
     for p in procs:
         assert p.returncode == 0, p.stderr.read()
     m = json.loads((dest / "manifest.json").read_text())
@@ -235,12 +237,14 @@ def test_sigint_at_any_moment_of_a_swap_leaves_one_whole_set(tmp_path):
     import random
     import signal
     dest = tmp_path / "set"
-    script = WRITER.replace("range(20)", "range(300)").replace("time.sleep(0.001)", "pass")
+    script = (WRITER.replace("range(20)", "range(300)").replace("time.sleep(0.001)", "pass")
+              .replace("for r in range(rounds):", "print('ready', flush=True)\nfor r in range(rounds):"))
     rng = random.Random(4)
     for k in range(20):
         p = subprocess.Popen([sys.executable, "-c", script, f"w{k}", str(dest), "1000"],
-                             stderr=subprocess.PIPE, text=True)
-        time.sleep(0.3 + rng.uniform(0, 0.7))
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert p.stdout.readline() == "ready\n"       # imported and about to write sets
+        time.sleep(rng.uniform(0, 0.7))               # a random moment of its work
         p.send_signal(signal.SIGINT)
         _, err = p.communicate(timeout=60)
         assert p.returncode != 0 and "KeyboardInterrupt" in err

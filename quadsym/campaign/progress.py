@@ -11,17 +11,20 @@ class Progress:
 
     On a terminal the line is redrawn in place (``\\r``); otherwise a line is printed at
     every tenth of the work and at least every ``every`` seconds, so a log shows that a
-    long campaign is alive.
+    long campaign is alive.  ``clock`` (seconds, ``time.perf_counter`` by default) is what
+    the elapsed time is read from.
     """
 
-    def __init__(self, total, label="campaign", stream=None, enabled=True, every=EVERY):
+    def __init__(self, total, label="campaign", stream=None, enabled=True, every=EVERY,
+                 clock=time.perf_counter):
         if not (isinstance(every, (int, float)) and not isinstance(every, bool) and every > 0):
             raise ValueError(f"every = {every!r} must be a number of seconds > 0")
         self.total, self.label, self.done = total, label, 0
         self.stream = sys.stderr if stream is None else stream
         self.enabled = enabled
         self.every = every
-        self.t0 = time.perf_counter()
+        self.clock = clock
+        self.t0 = clock()
         self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
         self._last_decile = -1
         self._last_print = -float("inf")
@@ -32,7 +35,7 @@ class Progress:
         if not self.enabled:
             return
         frac = self.done / self.total
-        el = time.perf_counter() - self.t0
+        el = self.clock() - self.t0
         eta = f"{el / frac - el:5.1f} s" if frac > 0 else "    - s"
         bar = "#" * int(30 * frac)
         line = f"{self.label} [{bar:<30}] {self.done}/{self.total} runs {el:6.1f} s, eta {eta}"

@@ -55,13 +55,24 @@ def _mean_ci(x):
     return dict(n=int(x.size), mean=m, median=float(np.median(x)), ci95=ci)
 
 
+def machine_json():
+    """The machine the flights ran on, as far as it decides their last bits: architecture
+    and the SIMD features of :data:`quadsym.simd.CPU_FLAGS` it has.  summary.json's floats
+    are bit-identical on one machine (any worker count or backend) and agree to 1e-9
+    relative across machines (docs/campaigns.md, "Determinism")."""
+    import platform
+    from .. import simd
+    known = set().union(*simd.CPU_FLAGS.values())
+    return {"arch": platform.machine(), "cpu_features": sorted(simd.cpu_flags() & known)}
+
+
 def summarize(result):
     """The JSON summary : per controller the success rate with its Wilson 95 % interval, failure counts and medians; with FT and PD the paired comparison (Newcombe interval, exact McNemar test)."""
     from scipy import stats
     spec, tab = result.spec, result.table
     out = {"spec": spec_json(spec), "kernel": campaign_kernel.resolve_kernel(spec.kernel),
-           "backend": result.backend, "wall_s": result.wall, "theta_c": theta_c_json(spec),
-           "controllers": {}}
+           "backend": result.backend, "wall_s": result.wall, "machine": machine_json(),
+           "theta_c": theta_c_json(spec), "controllers": {}}
     for c, t in tab.items():
         k = int(t["converged"].sum())
         cls = {f: int((t["failure"] == f).sum()) for f in FAILURE_CLASSES}

@@ -1,0 +1,49 @@
+"""The external tools some tests need, beyond Python and gcc: one home, one rule.
+
+``@pytest.mark.needs("clang")`` (or ``pytestmark = pytest.mark.needs(...)``) marks a test
+that needs one of :data:`TOOLS`.  On a machine without it the test is skipped with one
+line naming the tool and how to install it; under ``CI=true`` a missing tool is a failure,
+so CI (whose ``.ci/run`` installs them all) still proves every check.  The hook lives in
+``conftest.py``.  A plain ``python3 -m pytest -q`` with only Python and gcc still runs
+everything else: the model, both controllers, the simulator, the analysis, the C export
+compiled and run with gcc against the Python reference.
+"""
+import os
+import shutil
+
+#: newlib's headers (Debian's libnewlib-arm-none-eabi), which the M4F builds include
+NEWLIB_MATH_H = "/usr/lib/arm-none-eabi/include/math.h"
+#: tool -> (programs (or absolute paths of files) it needs on PATH, what the tests use it for, how to install it)
+TOOLS = {
+    "clang": (("clang",), "the C export's conversion-warning lint",
+              "apt-get install clang"),
+    "arm-none-eabi": (("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-nm",
+                       NEWLIB_MATH_H),
+                      "the Cortex-M4F cross-compilation and its flash/RAM figures",
+                      "apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi"),
+    "qemu-system-arm": (("qemu-system-arm", "arm-none-eabi-gcc"),
+                        "running the exported controller on an emulated Cortex-M4F",
+                        "apt-get install qemu-system-arm gcc-arm-none-eabi libnewlib-arm-none-eabi"),
+    "make": (("make",), "the C test program's Makefile (codegen/ctest)", "apt-get install make"),
+    "valgrind": (("valgrind",), "the C test program under valgrind's memcheck",
+                 "apt-get install valgrind"),
+}
+
+
+def in_ci():
+    """True when the environment says CI (``CI=true``, as the CI runner sets it)."""
+    return os.environ.get("CI", "").strip().lower() in ("1", "true", "yes")
+
+
+def missing(tool):
+    """The programs of ``tool`` that are not on PATH (empty when it is usable)."""
+    if tool not in TOOLS:
+        raise KeyError(f"tool = {tool!r} is not one of {sorted(TOOLS)} (tests/tools.py)")
+    return [p for p in TOOLS[tool][0]
+            if (not os.path.exists(p) if os.path.isabs(p) else shutil.which(p) is None)]
+
+
+def reason(tool):
+    """One line: what is missing, what it is for, how to install it."""
+    progs, use, hint = TOOLS[tool]
+    return f"{', '.join(missing(tool)) or tool} not installed ({use}; {hint}; .ci/run installs it)"
