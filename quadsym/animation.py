@@ -27,7 +27,18 @@ def _rotation_function():
 
 
 def rotation_matrices(q):
-    """R(q) (body -> inertial) of (N, 4) quaternions as (N, 3, 3), from the CasADi builder."""
+    """R(q) (body -> inertial) of (N, 4) quaternions as (N, 3, 3), from the CasADi builder.
+
+    Parameters
+    ----------
+    q : array_like
+        (N, 4) or (4,) unit quaternions, scalar first.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, 3, 3) rotation matrices R(q).
+    """
     q = np.atleast_2d(np.asarray(q, float))
     f = _rotation_function()
     return np.array([np.array(f(qk)) for qk in q])
@@ -41,7 +52,24 @@ def _to_plot(v):
 
 def frame_geometry(p, q, arm):
     """Segments drawn for one sample: body axes (3 x [start, end]) and rotor centres (4 x 3),
-    in NED."""
+    in NED.
+
+    Parameters
+    ----------
+    p : numpy.ndarray
+        (3,) position in NED, m.
+    q : numpy.ndarray
+        (4,) attitude quaternion, scalar first.
+    arm : float
+        Drawn arm length, m.
+
+    Returns
+    -------
+    axes : numpy.ndarray
+        (3, 2, 3) start and end points of the body axes b_x, b_y, b_z, NED, m.
+    rotors : numpy.ndarray
+        (4, 3) rotor centres, NED, m.
+    """
     R = rotation_matrices(q)[0]
     axes = np.array([[p, p + arm * R[:, i]] for i in range(3)])
     rotors = p + arm * ROTOR_BODY @ R.T
@@ -97,7 +125,18 @@ class FlightAnimation:
 
     def draw(self, frame):
         """Draw frame ``frame`` (index into :attr:`frames`); returns the drawn segments per
-        panel: ``[(body_axes (3, 2, 3) NED, rotors (4, 3) NED)]`` for the tests."""
+        panel: ``[(body_axes (3, 2, 3) NED, rotors (4, 3) NED)]`` for the tests.
+
+        Parameters
+        ----------
+        frame : int
+            Index into :attr:`frames`.
+
+        Returns
+        -------
+        list of tuple
+            Per panel, ``(body_axes, rotors)`` in NED, m.
+        """
         k = int(self.frames[frame])
         drawn = []
         for a in self.artists:
@@ -116,7 +155,23 @@ class FlightAnimation:
         return drawn
 
     def save(self, path):
-        """Write the animation to ``path`` (.gif with Pillow, .mp4 with ffmpeg)."""
+        """Write the animation to ``path`` (.gif with Pillow, .mp4 with ffmpeg).
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            Output file, ending in ``.gif`` or ``.mp4``.
+
+        Returns
+        -------
+        str
+            ``path``.
+
+        Raises
+        ------
+        ValueError
+            For another suffix, or ``.mp4`` without ffmpeg.
+        """
         import matplotlib.animation as anim
         import shutil
         path = str(path)

@@ -6,7 +6,22 @@ from .quaternion import E, error_rotation, skew
 
 
 def angular_velocity_error(e, Omega, Omega_d):
-    """Omega_e = Omega - C Omega_d of eq. (30) (rad/s), with C = R(e)^T."""
+    """Omega_e = Omega - C Omega_d of eq. (30) (rad/s), with C = R(e)^T.
+
+    Parameters
+    ----------
+    e : casadi.SX
+        (4,) quaternion error of eq. (29), scalar first.
+    Omega : casadi.SX
+        (3,) body angular velocity, rad/s.
+    Omega_d : casadi.SX
+        (3,) desired angular velocity of eq. (28), rad/s.
+
+    Returns
+    -------
+    casadi.SX
+        (3,) angular velocity error Omega_e, rad/s.
+    """
     return Omega - error_rotation(e) @ Omega_d
 
 
@@ -21,6 +36,35 @@ def attitude_control(e, Omega, Omega_d, dOmega_d, J, beta_1, beta_2, r_2, r_3, s
     with the fractional powers taken elementwise as sig^a (Definition 1): for
     r = -2/7 they are ratios of odd integers (7/5, 3/7), where sig^a(x) = x^a.
     r_2 = r_3 = 1 is the PD of Remark 3: tau = -beta_2 J (Omega_e + beta_1 e_v) + ...
+
+    Parameters
+    ----------
+    e : casadi.SX
+        (4,) quaternion error of eq. (29), scalar first.
+    Omega : casadi.SX
+        (3,) body angular velocity, rad/s.
+    Omega_d : casadi.SX
+        (3,) desired angular velocity of eq. (28), rad/s.
+    dOmega_d : casadi.SX
+        (3,) its time derivative dOmega_d/dt, rad/s^2.
+    J : casadi.SX or casadi.DM
+        (3, 3) inertia matrix, kg m^2.
+    beta_1 : float or casadi.SX
+        Attitude gain beta_1 > 0 of eqs. (32), (36) (1/s for r = 0).
+    beta_2 : float or casadi.SX
+        Attitude gain beta_2 of eqs. (32), (47) (1/s for r = 0).
+    r_2 : float
+        Exponent r_2 = 1 + r of eq. (36), dimensionless (structural).
+    r_3 : float
+        Exponent r_3 = 1 + 2 r of eq. (47), dimensionless (structural).
+    signed_power : callable
+        ``signed_power(x, a)``, the elementwise sig^a of eq. (11) (default
+        :func:`quadsym.powers.sig`; a floored variant where derivatives are needed).
+
+    Returns
+    -------
+    casadi.SX
+        (3,) control torque tau, N m.
     """
     C = error_rotation(e)
     Omega_e = Omega - C @ Omega_d
@@ -34,6 +78,30 @@ def error_dynamics(e, Omega_e, Omega_d, dOmega_d, J, tau, disturbance=0):
 
     J dOmega_e/dt = -Omega x J Omega + J (Omega_e^x C Omega_d - C dOmega_d) + tau,
     de/dt = 1/2 E(e) Omega_e, with Omega = Omega_e + C Omega_d.
+
+    Parameters
+    ----------
+    e : casadi.SX
+        (4,) quaternion error of eq. (29), scalar first.
+    Omega_e : casadi.SX
+        (3,) angular velocity error, rad/s.
+    Omega_d : casadi.SX
+        (3,) desired angular velocity, rad/s.
+    dOmega_d : casadi.SX
+        (3,) its time derivative, rad/s^2.
+    J : casadi.SX or casadi.DM
+        (3, 3) inertia matrix, kg m^2.
+    tau : casadi.SX
+        (3,) control torque, N m.
+    disturbance : float or casadi.SX
+        (3,) torque disturbance added to tau, N m (default 0).
+
+    Returns
+    -------
+    de : casadi.SX
+        (4,) quaternion error rate de/dt, 1/s.
+    dOmega_e : casadi.SX
+        (3,) angular velocity error rate dOmega_e/dt, rad/s^2.
     """
     C = error_rotation(e)
     Omega = Omega_e + C @ Omega_d

@@ -5,7 +5,8 @@ q and -q are the same attitude, but (29) is linear in q: fed -q, (32) gets -e_v 
 pushes the other way round.  A flight stack's estimator may hand out either sign (a
 canonical q0 >= 0 output flips when the attitude passes half a turn from the identity;
 a filter reset can flip it at any time), so the paper's law is not a function of the
-attitude alone (issue 13; docs/attitude_law.md has the measured consequences).
+attitude alone (the quaternion sign ambiguity; docs/attitude_law.md has the measured
+consequences).
 
 ``"paper"``
     e = e(q_track, q) of (29); the memory slots ``zq0..zq3`` stay 0.
@@ -49,6 +50,20 @@ def path_lift(q, zeta_prev):
 
     ``have_prev`` is 1 when ``zeta_prev`` holds a quaternion (``|zeta_prev|^2 > 1/2``), else
     0 and xi = q.  A tie (zeta_prev.q = 0) keeps q.
+
+    Parameters
+    ----------
+    q : casadi.SX
+        (4,) measured attitude quaternion, scalar first (either sign).
+    zeta_prev : casadi.SX
+        (4,) previous lifted, signed quaternion (memory ``zq0..zq3``; zeros = none).
+
+    Returns
+    -------
+    xi : casadi.SX
+        (4,) ``q`` or ``-q``, whichever is closer to ``zeta_prev``.
+    have_prev : casadi.SX
+        1 if ``zeta_prev`` holds a previous sample, else 0.
     """
     have = ca.dot(zeta_prev, zeta_prev) > MEMORY_SET
     flip = ca.logic_and(have, ca.dot(zeta_prev, q) < 0)
@@ -61,6 +76,21 @@ def hysteresis_sign(e0, band, have_prev):
     The lifted quaternion already carries the previous h, so the flow set is e0 >= -delta
     and the jump is h = -1 when e0 < -delta; with no previous sample the band is 0 and
     h = sign(e0), +1 at 0.
+
+    Parameters
+    ----------
+    e0 : casadi.SX
+        Scalar part of the quaternion error of eq. (29) for the lifted quaternion,
+        dimensionless.
+    band : float
+        Hysteresis half-width delta, dimensionless, in (0, 1).
+    have_prev : casadi.SX
+        1 if the memory holds a previous sample, else 0 (then the band is 0).
+
+    Returns
+    -------
+    casadi.SX
+        h, -1 or +1.
     """
     return ca.if_else(e0 < -ca.if_else(have_prev, band, 0.0), -1.0, 1.0)
 
@@ -71,6 +101,31 @@ def attitude_error(law, q_track, q, zeta_prev, band):
     ``law`` is ``"paper"`` or ``"hybrid"`` (see the module docstring); ``band`` is the
     hysteresis half-width delta (dimensionless, in (0, 1); a Python number: it is built
     into the expression).
+
+    Parameters
+    ----------
+    law : {"paper", "hybrid"}
+        The attitude law (``ControllerConfig.attitude_law``).
+    q_track : casadi.SX
+        (4,) quaternion the attitude loop tracks (q_d of eq. (27), or the command filter's).
+    q : casadi.SX
+        (4,) measured attitude quaternion, scalar first (either sign).
+    zeta_prev : casadi.SX
+        (4,) previous memory ``zq0..zq3`` (zeros = no previous sample).
+    band : float
+        Hysteresis half-width delta, dimensionless, in (0, 1) (used by ``"hybrid"`` only).
+
+    Returns
+    -------
+    e : casadi.SX
+        (4,) quaternion error of eq. (29) fed to eq. (32).
+    zeta_next : casadi.SX
+        (4,) next memory ``zq0..zq3`` (zeros under ``"paper"``).
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        For an unknown ``law`` or a ``band`` outside (0, 1).
     """
     if law == "paper":
         return quaternion_error(q_track, q), ca.DM.zeros(4)

@@ -13,7 +13,27 @@ from .params import Vehicle
 
 
 def torque_authority(vehicle=None, thrust=None):
-    """Max |tau_i| (N m) for i = 1, 2, 3 at ``thrust`` (default m g), others held at 0."""
+    """Max |tau_i| (N m) for i = 1, 2, 3 at ``thrust`` (default m g), others held at 0.
+
+    Parameters
+    ----------
+    vehicle : quadsym.Vehicle, optional
+        The vehicle (mass, mixer of eq. (10), rotor speed limits in rad/s); default the
+        paper's.
+    thrust : float, optional
+        Total thrust held during the manoeuvre, N; default m g (hover).
+
+    Returns
+    -------
+    numpy.ndarray
+        (3,) largest achievable ``abs(tau_i)`` about each body axis, N m.
+
+    Raises
+    ------
+    ValueError
+        If ``thrust`` is not a finite positive number or cannot be produced within the rotor
+        limits.
+    """
     v = Vehicle() if vehicle is None else vehicle
     T = v.m * v.g if thrust is None else float(thrust)
     if not (np.isfinite(T) and T > 0):

@@ -30,12 +30,40 @@ HEADLINE = dict(kind="absolute", band=1e-3)
 
 
 def segment_times(tr, band, absolute):
-    """Settling times (s) of x, y, z on the first reference segment (inf: not settled)."""
+    """Settling times (s) of x, y, z on the first reference segment (inf: not settled).
+
+    Parameters
+    ----------
+    tr : quadsym.simulation.Trajectory
+        A simulated run.
+    band : float
+        Settling band: in m if ``absolute``, else a fraction of the step.
+    absolute : bool
+        ``band`` is absolute (m) rather than relative to the step.
+
+    Returns
+    -------
+    list of float
+        (3,) settling times of x, y, z, s.
+    """
     return convergence_times(tr, band, absolute=absolute)[0]["times"]
 
 
 def improve(ft, pd):
-    """100 (PD - FT) / PD per axis (None where either did not settle)."""
+    """100 (PD - FT) / PD per axis (None where either did not settle).
+
+    Parameters
+    ----------
+    ft : sequence of float
+        (3,) settling times of the finite-time controller, s.
+    pd : sequence of float
+        (3,) settling times of the PD baseline, s.
+
+    Returns
+    -------
+    list of float or None
+        (3,) improvement per axis, percent.
+    """
     return [float(100 * (p - f) / p) if np.isfinite(f) and np.isfinite(p) and p > 0 else None
             for f, p in zip(ft, pd)]
 
@@ -47,6 +75,17 @@ def study(runs):
     ``{"absolute": {"bands_m": [...], "times": {mode: {controller: [[x, y, z], ...]}}},
     "relative": {"bands": [...], "times": ...}, "paper": PAPER_TABLE1, "headline": HEADLINE}``
     with ``inf`` for a run that does not settle in that band.
+
+    Parameters
+    ----------
+    runs : dict
+        ``{(controller, omega_d_mode): Trajectory}`` of undisturbed runs.
+
+    Returns
+    -------
+    dict
+        Settling times (s) per band, mode and controller, with the paper's Table 1 and the
+        headline definition (layout above).
     """
     out = dict(absolute=dict(bands_m=list(ABSOLUTE_BANDS_M), times={}),
                relative=dict(bands=list(RELATIVE_BANDS), times={}),
@@ -61,7 +100,22 @@ def study(runs):
 
 def headline(runs, mode):
     """Table 1 under :data:`HEADLINE` for ``mode``: FT, PD, improvement, the paper's, the
-    relative differences to the paper, and whether FT beats PD on every axis."""
+    relative differences to the paper, and whether FT beats PD on every axis.
+
+    Parameters
+    ----------
+    runs : dict
+        ``{(controller, omega_d_mode): Trajectory}``; must hold ``("ft", mode)`` and
+        ``("pd", mode)``.
+    mode : str
+        Omega_d mode of the runs compared.
+
+    Returns
+    -------
+    dict
+        The definition, band (m), FT and PD settling times (s), improvement (percent), the
+        paper's Table 1, the relative differences to it and ``ft_beats_pd_on_every_axis``.
+    """
     absolute = HEADLINE["kind"] == "absolute"
     ft = segment_times(runs[("ft", mode)], HEADLINE["band"], absolute)
     pd = segment_times(runs[("pd", mode)], HEADLINE["band"], absolute)
@@ -76,7 +130,17 @@ def headline(runs, mode):
 
 def plot(res, mode, path):
     """One figure: the six settling times against the band (absolute, relative), the paper's
-    six as horizontal lines.  Not-settled points are left out (and counted in the titles)."""
+    six as horizontal lines.  Not-settled points are left out (and counted in the titles).
+
+    Parameters
+    ----------
+    res : dict
+        The result of :func:`study`.
+    mode : str
+        Omega_d mode whose runs are plotted.
+    path : str or pathlib.Path
+        Output file of the figure.
+    """
     from .report import figure, save_figure
     fig, axes = figure(1, 2, figsize=(11, 4.2), sharey=True)
     colors = dict(x="C0", y="C1", z="C2")

@@ -48,7 +48,20 @@ def _format_default(value):
 
 
 def param_default(cls, name):
-    """The default of field ``name`` of a parameter dataclass (its one home, quadsym.params)."""
+    """The default of field ``name`` of a parameter dataclass (its one home, quadsym.params).
+
+    Parameters
+    ----------
+    cls : type
+        A parameter dataclass of :mod:`quadsym.params` (e.g. ``ControllerConfig``).
+    name : str
+        Name of one of its fields.
+
+    Returns
+    -------
+    object
+        The field's default value (in the field's unit).
+    """
     return _p().describe(cls, name)[0]
 
 
@@ -57,6 +70,20 @@ def param_help(cls, name, text=None):
 
     ``"controller sample rate (zero-order hold), Hz (default 1000)"``; ``text`` replaces
     the field's own description.
+
+    Parameters
+    ----------
+    cls : type
+        A parameter dataclass of :mod:`quadsym.params`.
+    name : str
+        Name of one of its fields.
+    text : str, optional
+        Description replacing the field's own.
+
+    Returns
+    -------
+    str
+        The help text (``%`` escaped for argparse).
     """
     default, unit, doc = _p().describe(cls, name)
     unit = "dimensionless" if unit == "1" else unit
@@ -107,6 +134,23 @@ class _Parser(argparse.ArgumentParser):
 
 
 def positive_float(text):
+    """An argparse type: a finite float > 0 (the message names the value and the rule).
+
+    Parameters
+    ----------
+    text : str
+        The command-line value.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        If ``text`` is not a number, or not finite and > 0.
+    """
     try:
         val = float(text)
     except ValueError:
@@ -117,7 +161,18 @@ def positive_float(text):
 
 
 def integer_at_least(minimum):
-    """An argparse type: an integer >= ``minimum`` (the message names the value and the rule)."""
+    """An argparse type: an integer >= ``minimum`` (the message names the value and the rule).
+
+    Parameters
+    ----------
+    minimum : int
+        Smallest accepted value.
+
+    Returns
+    -------
+    callable
+        ``parse(text) -> int``, raising ``argparse.ArgumentTypeError`` for a bad value.
+    """
     def parse(text):
         try:
             v = int(text)
@@ -130,12 +185,28 @@ def integer_at_least(minimum):
 
 
 def add_controller_flag(p, text="finite-time (16)+(32) or the PD baseline of Remark 3"):
+    """Add ``--controller`` (``ft`` or ``pd``, default the finite-time controller).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The (sub)command's parser the flag is added to.
+    text : str
+        Help text of the flag (the default is appended).
+    """
     P = _p()
     p.add_argument("--controller", choices=P.CONTROLLERS, default=P.DEFAULT_CONTROLLER,
                    help=f"{text} (default {P.DEFAULT_CONTROLLER})")
 
 
 def add_omega_d_flag(p):
+    """Add ``--omega-d``: how Omega_d and dOmega_d/dt are obtained (``ControllerConfig.omega_d``).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The (sub)command's parser the flag is added to.
+    """
     P = _p()
     p.add_argument("--omega-d", choices=P.OMEGA_D_MODES,
                    default=param_default(P.ControllerConfig, "omega_d"),
@@ -143,18 +214,41 @@ def add_omega_d_flag(p):
 
 
 def add_rate_flag(p):
+    """Add ``--rate``: the controller sample rate in Hz (``ControllerConfig.rate_hz``).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The (sub)command's parser the flag is added to.
+    """
     C = _p().ControllerConfig
     p.add_argument("--rate", type=positive_float, default=param_default(C, "rate_hz"),
                    help=param_help(C, "rate_hz"))
 
 
 def add_duration_flag(p, text=None):
+    """Add ``--duration``: the simulated time in s (``Scenario.duration``).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The (sub)command's parser the flag is added to.
+    text : str, optional
+        Help text replacing the field's own description.
+    """
     S = _p().Scenario
     p.add_argument("--duration", type=positive_float, default=param_default(S, "duration"),
                    help=param_help(S, "duration", text))
 
 
 def add_disturbance_flag(p):
+    """Add ``--disturbance``: section 4.2's d(t) (``Scenario.disturbance``).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The (sub)command's parser the flag is added to.
+    """
     P = _p()
     p.add_argument("--disturbance", choices=P.DISTURBANCE_MODES,
                    default=param_default(P.Scenario, "disturbance"),
@@ -162,7 +256,13 @@ def add_disturbance_flag(p):
 
 
 def add_common_flags(p):
-    """Flags shared by commands that fly the paper's controllers."""
+    """Flags shared by commands that fly the paper's controllers.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The (sub)command's parser the flag is added to.
+    """
     add_controller_flag(p)
     add_omega_d_flag(p)
     add_rate_flag(p)
@@ -194,6 +294,13 @@ def _reproduce(args):
 
 
 def build_parser():
+    """The ``quadsym`` parser: ``simulate``, ``reproduce`` and the entry-point subcommands.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser (one-line errors with the nearest flag, command or choice).
+    """
     from importlib.metadata import entry_points
 
     from . import __version__
@@ -261,6 +368,16 @@ def main(argv=None):
     An interrupt (SIGINT to the process or its group) ends every command the same way:
     the output set being built is removed (quadsym.outputs), one line says what was kept,
     no traceback.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments without the program name; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit code.
     """
     args = watchdog = None
 

@@ -13,9 +13,9 @@ The plant-side fault terms are options, all off by default (the paper's loop):
 
 * ``noise`` -- the controller sees ``x + noise`` (:func:`noisy_measurement`);
 * ``q_sign`` / ``canonical`` -- the controller is fed ``s c q`` instead of the measured
-  quaternion q (q and -q are one attitude; issue 13): ``s`` an expression in {-1, +1}
-  (alternate samples, a reset at some time), ``c = sign(q0)`` (+1 at 0) when
-  ``canonical`` (an estimator's q0 >= 0 output);
+  quaternion q (q and -q are one attitude: the quaternion sign ambiguity): ``s`` an
+  expression in {-1, +1} (alternate samples, a reset at some time), ``c = sign(q0)``
+  (+1 at 0) when ``canonical`` (an estimator's q0 >= 0 output);
 * ``delay`` -- ``(on, w_prev)``: with ``on = 1`` the command of t_k reaches the motors at
   t_(k+1) (``w_prev`` is the previous command, rad/s);
 * ``limits`` -- ``(lo, hi)``: the true rotor-speed limits (rad/s), possibly tighter than
@@ -46,7 +46,28 @@ Period = namedtuple("Period", "x_meas w_cmd mem_next aux w_delayed w_target x_ne
 def noisy_measurement(x, std_p, std_v, std_att, std_rate, nz):
     """The state as a noisy sensor gives it: position + std_p n[0:3] (m), velocity +
     std_v n[3:6] (m/s), the quaternion turned by a small rotation dq = 1/2 E(q) std_att
-    n[6:9] (rad), body rate + std_rate n[9:12] (rad/s); ``nz`` (12) standard normal."""
+    n[6:9] (rad), body rate + std_rate n[9:12] (rad/s); ``nz`` (12) standard normal.
+
+    Parameters
+    ----------
+    x : casadi.SX
+        (13,) true state (layout.STATE_NAMES: m, m/s, quaternion, rad/s).
+    std_p : float or casadi.SX
+        Position noise standard deviation, m.
+    std_v : float or casadi.SX
+        Velocity noise standard deviation, m/s.
+    std_att : float or casadi.SX
+        Attitude noise standard deviation (small rotation angle), rad.
+    std_rate : float or casadi.SX
+        Body-rate noise standard deviation, rad/s.
+    nz : casadi.SX
+        (12,) standard normal samples, dimensionless.
+
+    Returns
+    -------
+    casadi.SX
+        (13,) measured state (its quaternion not renormalised).
+    """
     q = x[layout.Q]
     return ca.vertcat(x[layout.P] + std_p * nz[0:3], x[layout.V] + std_v * nz[3:6],
                       q + 0.5 * E(q) @ (std_att * nz[6:9]),
@@ -57,7 +78,22 @@ def signed_measurement(x, q_sign=None, canonical=False):
     """``x`` with its quaternion q replaced by ``s c q``: ``s = q_sign`` (an expression in
     {-1, +1}; None for +1) and, when ``canonical``, c = sign(q0) (+1 at q0 = 0), the
     representative with q0 >= 0 that many estimators output.  ``canonical`` is a bool
-    (fixed in the expression) or an expression, a flag > 0.5 at run time."""
+    (fixed in the expression) or an expression, a flag > 0.5 at run time.
+
+    Parameters
+    ----------
+    x : casadi.SX
+        (13,) state (layout.STATE_NAMES: m, m/s, quaternion, rad/s).
+    q_sign : casadi.SX or float, optional
+        Sign s in {-1, +1} applied to the quaternion; None for +1.
+    canonical : bool or casadi.SX
+        Also make q0 >= 0 (fixed as a bool, or a run-time flag > 0.5).
+
+    Returns
+    -------
+    casadi.SX
+        (13,) the state with its quaternion replaced by ``s c q``.
+    """
     symbolic = isinstance(canonical, (ca.SX, ca.MX))
     if q_sign is None and not symbolic and not canonical:
         return x
@@ -77,6 +113,27 @@ def motor_lag_input(w_cmd, w_motor, on, a_half, a, substeps):
 
     c is ``on * a^frac``, except that with one RK4 step per period the stage points
     frac = 1/2 and 1 take the per-run ``a_half`` and ``a`` (no power evaluated).
+
+    Parameters
+    ----------
+    w_cmd : casadi.SX
+        (4,) rotor speed command over the period, rad/s.
+    w_motor : casadi.SX
+        (4,) motor speeds at the start of the period, rad/s.
+    on : float or casadi.SX
+        1 with the motor lag, 0 without (the command is then applied at once).
+    a_half : float or casadi.SX
+        exp(-h/(2 tau_m)), dimensionless.
+    a : float or casadi.SX
+        exp(-h/tau_m), dimensionless.
+    substeps : int
+        RK4 steps per period (with 1, the stage points use ``a_half`` and ``a``).
+
+    Returns
+    -------
+    callable
+        ``u(frac)`` -> (4,) rotor speeds, rad/s, at the fraction ``frac`` in [0, 1] of the
+        period.
     """
     def u(frac):
         if substeps == 1 and frac == 0.5:
@@ -99,28 +156,56 @@ def closed_loop_period(controller, x, ref, mem, theta_c, theta_p, t, integrator=
     controller : casadi.Function
         ``(x, ref, mem, theta_c) -> (w, mem_next, aux)``
         (:func:`quadsym.controller.controller_function`).
-    x, ref, mem, theta_c, theta_p, t
-        State (13) at t_k, set-point (3, m), controller memory, controller and plant
-        parameters (CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES), t_k (s).  The period h
-        is ``theta_c``'s ``h``.
-    integrator, substeps, h_cvodes, disturbance
-        The plant period (:func:`quadsym.integrators.plant_step_function`).
+    x : casadi.SX or casadi.MX
+        (13,) state at t_k (layout.STATE_NAMES: m, m/s, quaternion, rad/s).
+    ref : casadi.SX or casadi.MX
+        (3,) set-point, m.
+    mem : casadi.SX or casadi.MX
+        (NMEM,) controller memory (layout.MEM_NAMES).
+    theta_c : casadi.SX or casadi.MX
+        Controller parameters (CONTROLLER_THETA_NAMES, SI units); the period h (s) is
+        ``theta_c``'s ``h``.
+    theta_p : casadi.SX or casadi.MX
+        Plant parameters (PLANT_THETA_NAMES, SI units).
+    t : casadi.SX or casadi.MX
+        Time t_k, s.
+    integrator : {"rk4", "cvodes"}
+        Plant integrator (:func:`quadsym.integrators.plant_step_function`).
+    substeps : int
+        RK4 steps per period (>= 1).
+    h_cvodes : float, optional
+        Period fixed in the CVODES integrator, s (``"cvodes"`` only).
+    disturbance : bool
+        Include the section 4.2 disturbance terms in the plant.
     noise : tuple, optional
         ``(std_p, std_v, std_att, std_rate, nz)`` of :func:`noisy_measurement`.
-    q_sign, canonical
-        The measured quaternion's sign (:func:`signed_measurement`), after the noise.
+    q_sign : casadi.SX, optional
+        Sign in {-1, +1} given to the measured quaternion (:func:`signed_measurement`),
+        after the noise; None for +1.
+    canonical : bool or casadi.SX
+        Feed the controller the representative with q0 >= 0 (:func:`signed_measurement`).
     delay : tuple, optional
-        ``(on, w_prev)``: one-sample actuation delay when ``on`` is 1.
+        ``(on, w_prev)``: one-sample actuation delay when ``on`` is 1 (``w_prev`` the
+        previous command, rad/s).
     limits : tuple, optional
         ``(lo, hi)``: true rotor-speed limits (rad/s).
     lag : tuple, optional
-        ``(on, a_half, a, w_motor)``: first-order motor lag (rk4 only).
+        ``(on, a_half, a, w_motor)``: first-order motor lag (rk4 only; ``w_motor`` the
+        motor speeds at t_k, rad/s).
     reversible : bool
         Ideal actuators: signed rotor speeds, thrust ``b w |w|`` (``Vehicle.rotor_limits``).
 
     Returns
     -------
     Period
+        The period's expressions: measured state, command (rad/s), next memory,
+        diagnostics, delayed and limited commands (rad/s), next state and the motor
+        speeds at the period's end (rad/s).
+
+    Raises
+    ------
+    ValueError
+        If ``lag`` is given with an integrator other than ``"rk4"``.
     """
     x_meas = x if noise is None else noisy_measurement(x, *noise)
     x_meas = signed_measurement(x_meas, q_sign, canonical)

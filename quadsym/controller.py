@@ -53,6 +53,30 @@ def rotor_command(w_sq, th, rotor_limits=DEFAULT_ROTOR_LIMITS):
     ``"ideal"``: no limits, the signed speed ``w = sign(w^2) sqrt(abs(w^2))`` (a negative
     w^2 is a reversed rotor, whose thrust ``b w abs(w)`` is negative), w^2 used as is, 0
     clipped.
+
+    Parameters
+    ----------
+    w_sq : casadi.SX
+        (4,) squared rotor speeds from the inverse of eq. (10), rad^2/s^2.
+    th : quadsym.theta.Theta
+        Controller parameters over CONTROLLER_THETA_NAMES (``omega_min``, ``omega_max``
+        in rad/s).
+    rotor_limits : {"clipped", "ideal"}
+        Clipped rotors or ideal (signed, unlimited) actuators.
+
+    Returns
+    -------
+    w : casadi.SX
+        (4,) rotor speed commands, rad/s.
+    w_sq_applied : casadi.SX
+        (4,) squared speeds actually applied, rad^2/s^2.
+    n_clipped : casadi.SX
+        Number of rotors whose squared speed was clipped.
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        For an unknown ``rotor_limits``.
     """
     if rotor_limits == "clipped":
         lo, hi = th.omega_min ** 2, th.omega_max ** 2
@@ -74,6 +98,47 @@ def controller_expressions(x, ref, mem, th, exponents, omega_d_mode,
     (alpha_1, alpha_2, r_2, r_3) as Python numbers; ``attitude_law``,
     ``hysteresis_band`` and ``backward_start`` as :class:`quadsym.params.ControllerConfig`,
     ``rotor_limits`` as :class:`quadsym.params.Vehicle` (all structural).
+
+    Parameters
+    ----------
+    x : casadi.SX
+        (13,) measured state (layout.STATE_NAMES: m, m/s, quaternion, rad/s).
+    ref : casadi.SX
+        (3,) desired position, m.
+    mem : casadi.SX
+        (NMEM,) controller memory (layout.MEM_NAMES).
+    th : quadsym.theta.Theta
+        Controller parameters over CONTROLLER_THETA_NAMES (SI units).
+    exponents : tuple of float
+        (alpha_1, alpha_2, r_2, r_3) of eqs. (16) and (32), dimensionless (structural).
+    omega_d_mode : str
+        How Omega_d and its derivative are obtained, one of ``OMEGA_D_MODES``
+        (:mod:`quadsym.omega_d`).
+    exact_floor : float
+        Floor on ``abs(x)`` inside sig^a where its derivative is taken (Omega_d modes
+        ``"exact"``, ``"plant"``), m or m/s.
+    attitude_law : {"paper", "hybrid"}
+        Quaternion error fed to eq. (32) (:mod:`quadsym.attitude_law`).
+    hysteresis_band : float
+        Hysteresis half-width delta of the hybrid law, dimensionless, in (0, 1).
+    rotor_limits : {"clipped", "ideal"}
+        Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
+    backward_start : {"hold", "zero_prev"}
+        First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
+
+    Returns
+    -------
+    w : casadi.SX
+        (4,) rotor speed commands, rad/s.
+    mem_next : casadi.SX
+        (NMEM,) next controller memory.
+    aux : casadi.SX
+        (NAUX,) diagnostics in the order of layout.AUX_NAMES.
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        For an unknown Omega_d mode, attitude law or rotor model.
     """
     mem_zeta = mem[layout.MEM_NAMES.index("zq0"):layout.MEM_NAMES.index("zq3") + 1]
     mem = mem[0:layout.MEM_NAMES.index("zq0")]
@@ -124,6 +189,29 @@ def hoist_parameters(outputs, theta, phi_name="phi"):
     ``(phi_sym, phi_expr, outputs_of_phi)``: ``outputs == substitute(outputs_of_phi,
     phi_sym, phi_expr)`` operation for operation, so evaluating ``phi_expr`` once per
     parameter change and ``outputs_of_phi`` every sample gives bit-identical results.
+
+    Parameters
+    ----------
+    outputs : sequence of casadi.SX
+        Expressions in the step's symbols and ``theta``.
+    theta : casadi.SX
+        The parameter symbols (CONTROLLER_THETA_NAMES).
+    phi_name : str
+        Name prefix of the hoisted parameter-only symbols.
+
+    Returns
+    -------
+    phi_sym : casadi.SX
+        Symbols standing for the parameter-only subexpressions.
+    phi_expr : casadi.SX
+        Those subexpressions as functions of ``theta``.
+    outputs_of_phi : list of casadi.SX
+        ``outputs`` written in ``phi_sym`` instead of ``theta``.
+
+    Raises
+    ------
+    RuntimeError
+        If an output still depends on ``theta`` after the extraction.
     """
     outs = ca.cse(list(outputs))
     ret, syms, par = ca.extract_parametric(outs, theta, {"extract_trivial": True,
@@ -153,6 +241,34 @@ def controller_split(exponents, omega_d_mode=ControllerConfig.omega_d,
     sample.  :func:`controller_function` is ``step_fn(x, ref, mem, params_fn(theta))``.
     Names: ``name`` and ``name + "_params"``.  ``attitude_law``, ``hysteresis_band``,
     ``rotor_limits``, ``backward_start``: see :func:`controller_expressions`.
+
+    Parameters
+    ----------
+    exponents : tuple of float
+        (alpha_1, alpha_2, r_2, r_3) of eqs. (16) and (32), dimensionless (structural).
+    omega_d_mode : str
+        How Omega_d and its derivative are obtained, one of ``OMEGA_D_MODES``
+        (:mod:`quadsym.omega_d`).
+    exact_floor : float
+        Floor on ``abs(x)`` inside sig^a where its derivative is taken (Omega_d modes
+        ``"exact"``, ``"plant"``), m or m/s.
+    name : str
+        Name of the CasADi function (the C symbol of the export).
+    attitude_law : {"paper", "hybrid"}
+        Quaternion error fed to eq. (32) (:mod:`quadsym.attitude_law`).
+    hysteresis_band : float
+        Hysteresis half-width delta of the hybrid law, dimensionless, in (0, 1).
+    rotor_limits : {"clipped", "ideal"}
+        Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
+    backward_start : {"hold", "zero_prev"}
+        First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
+
+    Returns
+    -------
+    params_fn : casadi.Function
+        ``theta[25] -> phi``, the parameter-only subexpressions.
+    step_fn : casadi.Function
+        ``(x, ref, mem, phi) -> (w, mem_next, aux)``, rotor speeds in rad/s.
     """
     x, ref, mem, theta = _step_symbols()
     outs = controller_expressions(
@@ -175,6 +291,32 @@ def controller_function(exponents, omega_d_mode=ControllerConfig.omega_d,
     ``(x[13], ref[3], mem[NMEM], theta[25]) -> (w[4], mem_next[NMEM], aux[NAUX])``: the
     composition ``step_fn(x, ref, mem, params_fn(theta))`` of :func:`controller_split`
     (one graph, so the C export and this function compute the same operations).
+
+    Parameters
+    ----------
+    exponents : tuple of float
+        (alpha_1, alpha_2, r_2, r_3) of eqs. (16) and (32), dimensionless (structural).
+    omega_d_mode : str
+        How Omega_d and its derivative are obtained, one of ``OMEGA_D_MODES``
+        (:mod:`quadsym.omega_d`).
+    exact_floor : float
+        Floor on ``abs(x)`` inside sig^a where its derivative is taken (Omega_d modes
+        ``"exact"``, ``"plant"``), m or m/s.
+    name : str
+        Name of the CasADi function (the C symbol of the export).
+    attitude_law : {"paper", "hybrid"}
+        Quaternion error fed to eq. (32) (:mod:`quadsym.attitude_law`).
+    hysteresis_band : float
+        Hysteresis half-width delta of the hybrid law, dimensionless, in (0, 1).
+    rotor_limits : {"clipped", "ideal"}
+        Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
+    backward_start : {"hold", "zero_prev"}
+        First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
+
+    Returns
+    -------
+    casadi.Function
+        ``(x, ref, mem, theta) -> (w, mem_next, aux)``, rotor speeds in rad/s.
     """
     params_fn, step_fn = controller_split(tuple(exponents), omega_d_mode, exact_floor, name,
                                           attitude_law, float(hysteresis_band), rotor_limits,
@@ -185,7 +327,27 @@ def controller_function(exponents, omega_d_mode=ControllerConfig.omega_d,
 
 
 def check_vector(name, value, size):
-    """``value`` as a float vector of ``size``; raises ValueError naming it if not finite."""
+    """``value`` as a float vector of ``size``; raises ValueError naming it if not finite.
+
+    Parameters
+    ----------
+    name : str
+        Name used in the error message.
+    value : array_like
+        The values to check.
+    size : int
+        Expected number of elements.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``value`` flattened to a float vector of ``size``.
+
+    Raises
+    ------
+    ValueError
+        If the size is wrong or an element is not finite.
+    """
     arr = np.asarray(value, dtype=float).reshape(-1)
     if arr.size != size:
         raise ValueError(f"{name} has {arr.size} elements, expected {size}")
@@ -197,7 +359,23 @@ def check_vector(name, value, size):
 
 def check_state(state):
     """``state`` as a finite float 13-vector whose quaternion has norm within
-    ``QUATERNION_NORM_TOLERANCE`` of 1; raises ValueError naming what is wrong."""
+    ``QUATERNION_NORM_TOLERANCE`` of 1; raises ValueError naming what is wrong.
+
+    Parameters
+    ----------
+    state : array_like
+        (13,) state (layout.STATE_NAMES: m, m/s, quaternion, rad/s).
+
+    Returns
+    -------
+    numpy.ndarray
+        The state as a float 13-vector.
+
+    Raises
+    ------
+    ValueError
+        If the state is wrongly sized, not finite, or its quaternion is not unit.
+    """
     x = check_vector("state", state, layout.NX)
     n = float(np.linalg.norm(x[layout.Q]))
     if abs(n - 1.0) > QUATERNION_NORM_TOLERANCE:
@@ -218,6 +396,20 @@ class Controller:
     the 4 rotor speeds (rad/s), after clipping to the vehicle's limits (signed and
     unclipped with ideal actuators).  ``aux`` holds the
     last step's diagnostics (layout.AUX_NAMES).
+
+    Parameters
+    ----------
+    controller : {"ft", "pd"}
+        Finite-time controller (16), (32) or the PD baseline of Remark 3.
+    omega_d : str, optional
+        Omega_d mode (``OMEGA_D_MODES``); default ``params.config.omega_d``.
+    params : quadsym.Params, optional
+        Vehicle, gains and configuration; default the paper's.
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        If ``params`` is not a :class:`quadsym.Params`.
     """
 
     def __init__(self, controller=DEFAULT_CONTROLLER, omega_d=None, params=None):
@@ -247,6 +439,23 @@ class Controller:
 
         Updates the memory and :attr:`aux`; raises ValueError naming a non-finite or
         wrongly sized input or a quaternion that is not unit.
+
+        Parameters
+        ----------
+        state : array_like
+            (13,) measured state (layout.STATE_NAMES: m, m/s, quaternion, rad/s; NED).
+        ref : array_like
+            (3,) desired position, m.
+
+        Returns
+        -------
+        numpy.ndarray
+            (4,) rotor speed commands, rad/s.
+
+        Raises
+        ------
+        ValueError
+            For a non-finite or wrongly sized input or a quaternion that is not unit.
         """
         x = check_state(state)
         r = check_vector("ref", ref, layout.NREF)

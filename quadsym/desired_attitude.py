@@ -20,6 +20,26 @@ def desired_thrust_attitude(mu, m, g, psi_d):
     exactly) and the arctan is taken as atan2(., g - mu_z), equal to it while
     g - mu_z > 0, which Remark 2 guarantees.  The controller uses
     :func:`desired_quaternion`, which needs no angles; this is its oracle.
+
+    Parameters
+    ----------
+    mu : casadi.SX
+        (3,) virtual inputs (mu_x, mu_y, mu_z) of eq. (16), m/s^2.
+    m : float or casadi.SX
+        Mass, kg.
+    g : float or casadi.SX
+        Gravitational acceleration, m/s^2.
+    psi_d : float or casadi.SX
+        Desired yaw angle, rad.
+
+    Returns
+    -------
+    T_d : casadi.SX
+        Desired thrust, N.
+    phi_d : casadi.SX
+        Desired roll angle, rad.
+    theta_d : casadi.SX
+        Desired pitch angle, rad.
     """
     mux, muy, muz = mu[0], mu[1], mu[2]
     _, _, cp, sp = _psi_half(psi_d)
@@ -43,6 +63,24 @@ def desired_quaternion(mu, m, g, psi_d):
     (tested to rounding); four square roots and divisions instead of asin, atan2 and
     two sin/cos pairs, with derivatives bounded everywhere (b > 0), so AD through it
     (the exact Omega_d modes) is safe.
+
+    Parameters
+    ----------
+    mu : casadi.SX
+        (3,) virtual inputs (mu_x, mu_y, mu_z) of eq. (16), m/s^2.
+    m : float or casadi.SX
+        Mass, kg.
+    g : float or casadi.SX
+        Gravitational acceleration, m/s^2.
+    psi_d : float or casadi.SX
+        Desired yaw angle, rad.
+
+    Returns
+    -------
+    T_d : casadi.SX
+        Desired thrust, N.
+    q_d : casadi.SX
+        (4,) desired attitude quaternion of eq. (27), scalar first.
     """
     mux, muy, muz = mu[0], mu[1], mu[2]
     ch, sh, cp, sp = _psi_half(psi_d)
@@ -67,6 +105,25 @@ def desired_quaternion(mu, m, g, psi_d):
 
 
 def desired_quaternion_from_angles(mu, m, g, psi_d):
-    """(26) then (27) literally: ``(T_d, q_d)`` via the angles (the test oracle)."""
+    """(26) then (27) literally: ``(T_d, q_d)`` via the angles (the test oracle).
+
+    Parameters
+    ----------
+    mu : casadi.SX
+        (3,) virtual inputs (mu_x, mu_y, mu_z) of eq. (16), m/s^2.
+    m : float or casadi.SX
+        Mass, kg.
+    g : float or casadi.SX
+        Gravitational acceleration, m/s^2.
+    psi_d : float or casadi.SX
+        Desired yaw angle, rad.
+
+    Returns
+    -------
+    T_d : casadi.SX
+        Desired thrust, N.
+    q_d : casadi.SX
+        (4,) desired attitude quaternion of eq. (27), scalar first.
+    """
     T_d, phi_d, theta_d = desired_thrust_attitude(mu, m, g, psi_d)
     return T_d, euler_to_quaternion(phi_d, theta_d, psi_d)

@@ -66,6 +66,25 @@ def perturbations(scenario, n=ENSEMBLE_SIZE, seed=0):
     in a random order fixed by ``seed``; one whose perturbed q0 Scenario would renormalise
     to other numbers is skipped, so each returned Scenario holds exactly the perturbed
     values.  Raises ParameterError if fewer than ``n`` such patterns exist.
+
+    Parameters
+    ----------
+    scenario : quadsym.Scenario
+        The scenario whose initial position p0 (m) and quaternion q0 are perturbed.
+    n : int
+        Number of perturbations (>= 1).
+    seed : int
+        Seed of the order of the patterns (>= 0).
+
+    Returns
+    -------
+    list of tuple
+        ``(pattern, Scenario)`` pairs, ``n`` of them.
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        If ``n`` or ``seed`` is invalid or fewer than ``n`` patterns exist.
     """
     if not (isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 1):
         raise ParameterError(f"n = {n!r} must be an integer >= 1")
@@ -96,6 +115,21 @@ def spread(times):
     ``fraction_settled``; ``median``, ``min``, ``max`` over all of them; ``q25``, ``q75``
     the order statistics of numpy's ``"inverted_cdf"`` percentiles (no interpolation, so an
     inf never meets an inf); ``iqr = q75 - q25`` (inf when q75 is). Values are floats.
+
+    Parameters
+    ----------
+    times : array_like
+        1-d settling times, s (``inf`` = not settled; no NaN).
+
+    Returns
+    -------
+    dict
+        ``fraction_settled`` and ``median``, ``min``, ``max``, ``q25``, ``q75``, ``iqr`` (s).
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        If ``times`` is empty, not 1-d, or holds NaN.
     """
     t = np.asarray(times, dtype=float)
     if t.ndim != 1 or t.size == 0 or np.isnan(t).any():
@@ -126,6 +160,38 @@ def ensemble(controller, omega_d, params=None, n=ENSEMBLE_SIZE, seed=0, rotor_li
     :func:`spread`), ``divergence_m`` (median and max of D), ``growth`` (median and max of
     G), ``chaotic`` (max D >= CHAOS_DIVERGENCE_M), ``failed`` (members whose simulation
     raised SimulationError: counted as not settled, D = inf).
+
+    Parameters
+    ----------
+    controller : {"ft", "pd"}
+        Finite-time controller (16), (32) or the PD baseline of Remark 3.
+    omega_d : str
+        Omega_d mode, one of ``quadsym.params.OMEGA_D_MODES``.
+    params : quadsym.Params, optional
+        Base parameters; default the paper's.
+    n : int
+        Number of members (>= 1).
+    seed : int
+        Seed of the perturbation patterns (>= 0).
+    rotor_limits : {"clipped", "ideal"}, optional
+        Overrides ``params.vehicle.rotor_limits``.
+    backward_start : {"hold", "zero_prev"}, optional
+        Overrides ``params.config.backward_start``.
+    build : bool
+        Compile the horizon first (:func:`quadsym.simulation.prebuild`); False if the caller
+        already has.
+
+    Returns
+    -------
+    dict
+        The summary described above (times in s, divergences in m).
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        For an unknown controller or Omega_d mode, or bad ``n`` / ``seed``.
+    quadsym.simulation.SimulationError
+        If the nominal run fails.
     """
     params = with_readings(params, rotor_limits, backward_start)
     if controller not in CONTROLLERS:
@@ -169,7 +235,30 @@ def readings(n=ENSEMBLE_SIZE, seed=0, controllers=CONTROLLERS, modes=OMEGA_D_MOD
              rotor_options=ROTOR_LIMITS, params=None, workers=None):
     """:func:`ensemble` of every (rotor option, mode, controller), plus the backward
     mode's non-default start-up with clipped rotors; the horizons are compiled first, in
-    parallel (:func:`quadsym.simulation.prebuild`).  Returns a list of ensemble dicts."""
+    parallel (:func:`quadsym.simulation.prebuild`).  Returns a list of ensemble dicts.
+
+    Parameters
+    ----------
+    n : int
+        Members per ensemble (>= 1).
+    seed : int
+        Seed of the perturbation patterns (>= 0).
+    controllers : tuple of str
+        Controllers flown (``"ft"``, ``"pd"``).
+    modes : tuple of str
+        Omega_d modes flown.
+    rotor_options : tuple of str
+        Rotor options flown (``Vehicle.rotor_limits``).
+    params : quadsym.Params, optional
+        Base parameters; default the paper's.
+    workers : int, optional
+        Build processes of the prebuild; default the CPU count.
+
+    Returns
+    -------
+    list of dict
+        One :func:`ensemble` result per case.
+    """
     params = Params() if params is None else params
     cases = [dict(controller=c, omega_d=m, rotor_limits=r)
              for r in rotor_options for m in modes for c in controllers]
@@ -183,7 +272,18 @@ def readings(n=ENSEMBLE_SIZE, seed=0, controllers=CONTROLLERS, modes=OMEGA_D_MOD
 
 
 def to_json(obj):
-    """``obj`` with inf as None (JSON has no infinity)."""
+    """``obj`` with inf as None (JSON has no infinity).
+
+    Parameters
+    ----------
+    obj : object
+        Nested dicts, lists, tuples and numbers (e.g. an :func:`ensemble` result).
+
+    Returns
+    -------
+    object
+        The same structure with tuples as lists and non-finite floats as None.
+    """
     if isinstance(obj, dict):
         return {k: to_json(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -200,7 +300,18 @@ def _cell(s):
 
 
 def table(results):
-    """Markdown table of :func:`readings`' results (segment 1: median [min-max] % settled)."""
+    """Markdown table of :func:`readings`' results (segment 1: median [min-max] % settled).
+
+    Parameters
+    ----------
+    results : list of dict
+        Ensemble dicts of :func:`readings` (or :func:`ensemble`).
+
+    Returns
+    -------
+    str
+        The Markdown table, one row per ensemble (times in s, D in m).
+    """
     lines = ["| rotors | mode | start | ctrl | x seg. 1 | y seg. 1 | z seg. 1 | seg. 2: settled, "
              "widest IQR (s) | max D (m) | max G | chaotic |", "|" + "---|" * 11]
     for r in results:
@@ -215,6 +326,18 @@ def table(results):
 
 
 def main(argv=None):
+    """Run ``python -m quadsym.ensembles``: fly the ensembles and print their table.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments without the program name; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit code (0).
+    """
     ap = argparse.ArgumentParser(prog="python -m quadsym.ensembles",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("-n", type=int, default=ENSEMBLE_SIZE, help="members per ensemble")

@@ -86,6 +86,42 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
     (With CVODES the plant is an MX integrator: phi is then just [theta_c; theta_p].)
     ``attitude_law``, ``hysteresis_band``, ``rotor_limits``, ``backward_start``: see
     :func:`quadsym.controller.controller_function`.
+
+    Parameters
+    ----------
+    exponents : tuple of float
+        (alpha_1, alpha_2, r_2, r_3) of eqs. (16) and (32), dimensionless (structural).
+    omega_d_mode : str
+        How Omega_d and its derivative are obtained, one of ``OMEGA_D_MODES``
+        (:mod:`quadsym.omega_d`).
+    exact_floor : float
+        Floor on ``abs(x)`` inside sig^a where its derivative is taken (Omega_d modes
+        ``"exact"``, ``"plant"``), m or m/s.
+    integrator : {"rk4", "cvodes"}
+        Plant integrator (:func:`quadsym.integrators.plant_step_function`).
+    substeps : int
+        RK4 steps per controller period (>= 1).
+    h_cvodes : float, optional
+        Controller period fixed in the CVODES integrator, s (``"cvodes"`` only).
+    with_disturbance : bool
+        Include the section 4.2 disturbance terms in the plant.
+    attitude_law : {"paper", "hybrid"}
+        Quaternion error fed to eq. (32) (:mod:`quadsym.attitude_law`).
+    hysteresis_band : float, optional
+        Hysteresis half-width delta of the hybrid law, dimensionless, in (0, 1); None for
+        the ``ControllerConfig`` default.
+    rotor_limits : {"clipped", "ideal"}
+        Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
+    backward_start : {"hold", "zero_prev"}
+        First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
+
+    Returns
+    -------
+    cl_step : casadi.Function
+        ``(x, mem, t, ref, phi) -> (x_next, mem_next, y)``: one period (t in s, ref in m;
+        y = [w (rad/s); aux]).
+    cl_params : casadi.Function
+        ``(theta_c, theta_p) -> phi``: the parameter-only subexpressions.
     """
     ctrl = controller_function(exponents, omega_d_mode, exact_floor, attitude_law=attitude_law,
                                rotor_limits=rotor_limits, backward_start=backward_start,
@@ -121,7 +157,39 @@ def horizon_key(exponents, omega_d_mode, exact_floor, integrator="rk4", substeps
                 hysteresis_band=None, rotor_limits=DEFAULT_ROTOR_LIMITS,
                 backward_start=DEFAULT_BACKWARD_START):
     """What determines the generated code of a compiled horizon (the cache key of its
-    build); the number of samples is an argument of the compiled loop, not part of it."""
+    build); the number of samples is an argument of the compiled loop, not part of it.
+
+    Parameters
+    ----------
+    exponents : tuple of float
+        (alpha_1, alpha_2, r_2, r_3) of eqs. (16) and (32), dimensionless (structural).
+    omega_d_mode : str
+        How Omega_d and its derivative are obtained, one of ``OMEGA_D_MODES``
+        (:mod:`quadsym.omega_d`).
+    exact_floor : float
+        Floor on ``abs(x)`` inside sig^a where its derivative is taken (Omega_d modes
+        ``"exact"``, ``"plant"``), m or m/s.
+    integrator : {"rk4", "cvodes"}
+        Plant integrator (:func:`quadsym.integrators.plant_step_function`).
+    substeps : int
+        RK4 steps per controller period (>= 1).
+    with_disturbance : bool
+        Include the section 4.2 disturbance terms in the plant.
+    attitude_law : {"paper", "hybrid"}
+        Quaternion error fed to eq. (32) (:mod:`quadsym.attitude_law`).
+    hysteresis_band : float, optional
+        Hysteresis half-width delta of the hybrid law, dimensionless, in (0, 1); None for
+        the ``ControllerConfig`` default.
+    rotor_limits : {"clipped", "ideal"}
+        Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
+    backward_start : {"hold", "zero_prev"}
+        First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
+
+    Returns
+    -------
+    dict
+        JSON-serialisable cache key (the structure and the builder modules' source version).
+    """
     return dict(kind="closed_loop_horizon", exponents=list(exponents),
                 omega_d=omega_d_mode, exact_floor=float(exact_floor), integrator=integrator,
                 substeps=int(substeps), with_disturbance=bool(with_disturbance),
@@ -136,7 +204,44 @@ def horizon_job(exponents, omega_d_mode, exact_floor, integrator="rk4", substeps
                 hysteresis_band=None, rotor_limits=DEFAULT_ROTOR_LIMITS,
                 backward_start=DEFAULT_BACKWARD_START):
     """The :func:`quadsym.native.build` job of a compiled horizon; the step's graph and its
-    C are made only if the build is not cached."""
+    C are made only if the build is not cached.
+
+    Parameters
+    ----------
+    exponents : tuple of float
+        (alpha_1, alpha_2, r_2, r_3) of eqs. (16) and (32), dimensionless (structural).
+    omega_d_mode : str
+        How Omega_d and its derivative are obtained, one of ``OMEGA_D_MODES``
+        (:mod:`quadsym.omega_d`).
+    exact_floor : float
+        Floor on ``abs(x)`` inside sig^a where its derivative is taken (Omega_d modes
+        ``"exact"``, ``"plant"``), m or m/s.
+    integrator : {"rk4", "cvodes"}
+        Plant integrator (:func:`quadsym.integrators.plant_step_function`).
+    substeps : int
+        RK4 steps per controller period (>= 1).
+    with_disturbance : bool
+        Include the section 4.2 disturbance terms in the plant.
+    attitude_law : {"paper", "hybrid"}
+        Quaternion error fed to eq. (32) (:mod:`quadsym.attitude_law`).
+    hysteresis_band : float, optional
+        Hysteresis half-width delta of the hybrid law, dimensionless, in (0, 1); None for
+        the ``ControllerConfig`` default.
+    rotor_limits : {"clipped", "ideal"}
+        Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
+    backward_start : {"hold", "zero_prev"}
+        First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
+
+    Returns
+    -------
+    dict
+        Keyword arguments of :func:`quadsym.native.build` (see :func:`loop_job`).
+
+    Raises
+    ------
+    ValueError
+        If ``integrator`` is not ``"rk4"``.
+    """
     if integrator != "rk4":
         raise ValueError(f"integrator = {integrator!r}: only 'rk4' horizons are compiled")
     key = horizon_key(exponents, omega_d_mode, exact_floor, integrator, substeps,
@@ -154,7 +259,23 @@ def horizon_job(exponents, omega_d_mode, exact_floor, integrator="rk4", substeps
 def loop_job(stem, key, step):
     """The :func:`quadsym.native.build` job of :data:`DRIVER` around ``step()``, a CasADi
     Function ``cl_step(x, mem, t, seq_k, phi) -> (x_next, mem_next, y_k)`` (made only on a
-    miss); the widths of ``seq_k`` (per-sample input) and ``y_k`` are the step's own."""
+    miss); the widths of ``seq_k`` (per-sample input) and ``y_k`` are the step's own.
+
+    Parameters
+    ----------
+    stem : str
+        File-name stem of the shared object in the build cache.
+    key : dict
+        Cache key of the build (e.g. :func:`horizon_key`).
+    step : callable
+        ``step()`` -> the CasADi step Function wrapped by the C loop (called only on a miss).
+
+    Returns
+    -------
+    dict
+        Keyword arguments of :func:`quadsym.native.build`: ``stem``, ``key``, ``source``,
+        ``flags`` and ``meta``.
+    """
     def source():
         f = step()
         sizes = dict(CL_SZ_ARG=f.sz_arg(), CL_SZ_RES=f.sz_res(), CL_SZ_W=f.sz_w(),
@@ -172,7 +293,13 @@ def loop_job(stem, key, step):
 
 class CompiledHorizon:
     """The compiled loop of a :func:`horizon_job` build, called through ctypes on numpy
-    buffers (work vectors preallocated once per calling thread, so threads may share it)."""
+    buffers (work vectors preallocated once per calling thread, so threads may share it).
+
+    Parameters
+    ----------
+    build : quadsym.native.Build
+        A build of :func:`horizon_job` or :func:`loop_job` (its path, its ``meta["sizes"]``).
+    """
 
     def __init__(self, build):
         self.path = str(build.path)
@@ -220,6 +347,44 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
     Compiled (RK4): :class:`CompiledHorizon`, built only if the cache (keyed on
     :func:`horizon_key`) does not hold it, and loaded once per structure whatever ``n``;
     otherwise CasADi's virtual machine evaluates the step ``mapaccum``-ed over the horizon.
+
+    Parameters
+    ----------
+    n : int
+        Number of samples of the horizon (used by the virtual-machine path only).
+    exponents : tuple of float
+        (alpha_1, alpha_2, r_2, r_3) of eqs. (16) and (32), dimensionless (structural).
+    omega_d_mode : str
+        How Omega_d and its derivative are obtained, one of ``OMEGA_D_MODES``
+        (:mod:`quadsym.omega_d`).
+    exact_floor : float
+        Floor on ``abs(x)`` inside sig^a where its derivative is taken (Omega_d modes
+        ``"exact"``, ``"plant"``), m or m/s.
+    integrator : {"rk4", "cvodes"}
+        Plant integrator (:func:`quadsym.integrators.plant_step_function`).
+    substeps : int
+        RK4 steps per controller period (>= 1).
+    h_cvodes : float, optional
+        Controller period fixed in the CVODES integrator, s (``"cvodes"`` only).
+    compiled : bool
+        Use the compiled C loop (RK4 only; needs a C compiler).
+    with_disturbance : bool
+        Include the section 4.2 disturbance terms in the plant.
+    attitude_law : {"paper", "hybrid"}
+        Quaternion error fed to eq. (32) (:mod:`quadsym.attitude_law`).
+    hysteresis_band : float, optional
+        Hysteresis half-width delta of the hybrid law, dimensionless, in (0, 1); None for
+        the ``ControllerConfig`` default.
+    rotor_limits : {"clipped", "ideal"}
+        Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
+    backward_start : {"hold", "zero_prev"}
+        First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
+
+    Returns
+    -------
+    callable
+        ``run(x0, mem0, t, ref, theta_c, theta_p, X) -> Y`` (t in s, ref in m; X the states,
+        Y the rotor commands in rad/s and diagnostics per sample).
     """
     structure = (exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
                  with_disturbance, attitude_law, hysteresis_band, rotor_limits, backward_start)

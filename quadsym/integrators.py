@@ -22,13 +22,35 @@ INTEGRATORS = ("rk4", "cvodes")
 
 def renormalise(x):
     """The state ``x`` with its quaternion projected onto ``|q| = 1`` (the one renormalisation,
-    applied once at the end of every period)."""
+    applied once at the end of every period).
+
+    Parameters
+    ----------
+    x : casadi.SX or casadi.MX
+        (13,) state in the order of :data:`quadsym.layout.STATE_NAMES`.
+
+    Returns
+    -------
+    casadi.SX or casadi.MX
+        (13,) the same state with a unit quaternion.
+    """
     return ca.vertcat(x[0:6], x[layout.Q] / ca.norm_2(x[layout.Q]), x[layout.OMEGA])
 
 
 def zero_order_hold(w):
     """The input of a period as a function of time: ``u(frac) = w`` (the rotor speeds held
-    constant, rad/s); ``frac`` in [0, 1] is the fraction of the period elapsed."""
+    constant, rad/s); ``frac`` in [0, 1] is the fraction of the period elapsed.
+
+    Parameters
+    ----------
+    w : casadi.SX
+        (4,) rotor speeds held over the period, rad/s.
+
+    Returns
+    -------
+    callable
+        ``u(frac) -> w`` for ``frac`` in [0, 1].
+    """
     return lambda frac: w
 
 
@@ -43,6 +65,30 @@ def rk4_period(x, u, t, h, th, substeps=1, disturbance=True, reversible=False):
     substeps, their stages at fractions (i + j/2) / substeps, j = 0, 1, 2.  Returns the
     renormalised state at t + h.  ``reversible``: signed rotor speeds, thrust ``b w |w|`` (ideal
     actuators, :func:`quadsym.model.plant_rhs`).
+
+    Parameters
+    ----------
+    x : casadi.SX
+        (13,) state at time ``t`` (m, m/s, quaternion, rad/s).
+    u : callable
+        ``u(frac)`` -> (4,) rotor speeds, rad/s, at time t + frac h.
+    t : casadi.SX or float
+        Start time of the period, s.
+    h : casadi.SX or float
+        Period length, s.
+    th : quadsym.theta.Theta
+        Plant parameters over PLANT_THETA_NAMES (SI units).
+    substeps : int
+        Number of RK4 steps per period (>= 1).
+    disturbance : bool
+        Include the section 4.2 disturbance terms.
+    reversible : bool
+        Signed rotor speeds (ideal actuators).
+
+    Returns
+    -------
+    casadi.SX
+        (13,) renormalised state at time t + h.
     """
     dt = h / substeps
     xk = x
@@ -66,6 +112,30 @@ def plant_step_function(integrator="rk4", substeps=1, h=None, disturbance=True, 
     ``disturbance=False`` builds the plant without the section 4.2 disturbance terms
     (their parameters are then ignored).  ``reversible=True``: signed rotor speeds, thrust
     ``b w abs(w)`` (ideal actuators, :func:`quadsym.model.plant_rhs`).
+
+    Parameters
+    ----------
+    integrator : {"rk4", "cvodes"}
+        Integration method.
+    substeps : int
+        RK4 steps per period (>= 1; ignored by ``"cvodes"``).
+    h : float, optional
+        Period fixed at build time, s (required for ``"cvodes"``).
+    disturbance : bool
+        Include the section 4.2 disturbance terms.
+    reversible : bool
+        Signed rotor speeds (ideal actuators).
+
+    Returns
+    -------
+    casadi.Function
+        ``plant_step(x, w, t, h, theta_p) -> x_next`` (state 13, rotor speeds 4 in rad/s,
+        time and period in s).
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        For an unknown integrator, a bad ``substeps``, or a missing ``h`` with ``"cvodes"``.
     """
     if integrator not in INTEGRATORS:
         raise ParameterError(f"integrator = {integrator!r} must be one of {INTEGRATORS}")

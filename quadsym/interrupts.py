@@ -44,7 +44,13 @@ def _processes():
 
 def leftover_processes():
     """Live processes this one would leave behind: its children and, when it leads its
-    process group (a shell job), the other members of the group (compilers' children)."""
+    process group (a shell job), the other members of the group (compilers' children).
+
+    Returns
+    -------
+    list of int
+        Their pids, sorted.
+    """
     me, pg = os.getpid(), os.getpgrp()
     return sorted(pid for pid, ppid, pgrp in _processes()
                   if pid != me and (ppid == me or (pg == me and pgrp == pg)))
@@ -62,7 +68,18 @@ def _reap():
 
 def end_children(timeout=2.0):
     """End the processes :func:`leftover_processes` lists: SIGTERM, then SIGKILL after
-    ``timeout`` s; reaps its own children.  Returns the pids that were signalled."""
+    ``timeout`` s; reaps its own children.  Returns the pids that were signalled.
+
+    Parameters
+    ----------
+    timeout : float
+        Seconds to wait after SIGTERM (and again after SIGKILL) for the processes to end, s.
+
+    Returns
+    -------
+    list of int
+        The pids that were signalled.
+    """
     import multiprocessing
     import time
     for p in multiprocessing.active_children():
@@ -107,7 +124,13 @@ class Watchdog:
         self._pipe = None
 
     def start(self):
-        """Install the wakeup pipe; a no-op outside the main thread.  Returns self."""
+        """Install the wakeup pipe; a no-op outside the main thread.  Returns self.
+
+        Returns
+        -------
+        Watchdog
+            This watchdog.
+        """
         if threading.current_thread() is not threading.main_thread():
             return self
         r, w = os.pipe()
@@ -142,7 +165,18 @@ class Watchdog:
     def interrupt_seen(self, timeout=0.25):
         """Whether a SIGINT has arrived (waiting up to ``timeout`` s for the watchdog to read
         it): an exception that a C extension raised in place of the KeyboardInterrupt it
-        swallowed (SWIG's "wrong number or type of arguments") is then the interrupt."""
+        swallowed (SWIG's "wrong number or type of arguments") is then the interrupt.
+
+        Parameters
+        ----------
+        timeout : float
+            Longest wait for the watchdog thread to read the signal, s.
+
+        Returns
+        -------
+        bool
+            True if a SIGINT has arrived.
+        """
         return self._pipe is not None and self.interrupted.wait(timeout)
 
     def _exit_now(self):

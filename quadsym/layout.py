@@ -47,7 +47,18 @@ NAUX = len(AUX_NAMES)
 
 
 def aux_index(name):
-    """Index of ``name`` in :data:`AUX_NAMES` (raises ``KeyError`` naming it)."""
+    """Index of ``name`` in :data:`AUX_NAMES` (raises ``KeyError`` naming it).
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`AUX_NAMES`.
+
+    Returns
+    -------
+    int
+        Position of ``name`` in the controller's diagnostic output ``aux``.
+    """
     try:
         return AUX_NAMES.index(name)
     except ValueError:

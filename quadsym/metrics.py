@@ -14,6 +14,29 @@ def settling_time(t, y, target, band, t_start=None, t_end=None, absolute=False):
     Returns ``inf`` if the signal is outside the band at ``t_end`` (never settles),
     0 if it never leaves the band, and NaN for a relative band on a zero-size step
     (undefined: use ``absolute=True``).
+
+    Parameters
+    ----------
+    t : array_like
+        Sample times, s.
+    y : array_like
+        Signal samples (e.g. a position coordinate, m), one per time.
+    target : float
+        Value the signal settles to, in the unit of ``y``.
+    band : float
+        Tolerance (> 0): a fraction of the step size ``abs(target - y(t_start))``, or,
+        with ``absolute=True``, an absolute tolerance in the unit of ``y``.
+    t_start : float, optional
+        Start of the window, s; default the first sample time.
+    t_end : float, optional
+        End of the window, s; default the last sample time.
+    absolute : bool
+        ``band`` is absolute instead of relative to the step.
+
+    Returns
+    -------
+    float
+        Settling time measured from ``t_start``, s (``inf``, 0 or NaN as above).
     """
     t = np.asarray(t, float)
     y = np.asarray(y, float)
@@ -41,6 +64,22 @@ def convergence_times(traj, band=0.02, absolute=False):
     """Per reference segment, per axis settling times: list of dicts.
 
     Each dict: ``t_start``, ``t_end``, ``target`` (3,), ``times`` (3,) in s.
+
+    Parameters
+    ----------
+    traj : quadsym.simulation.Trajectory
+        A simulated run (its ``t`` in s, ``p`` and ``ref`` in m).
+    band : float
+        Settling band: a fraction of each segment's step (0.02 = 2 %), or in m with
+        ``absolute=True``.
+    absolute : bool
+        ``band`` is an absolute tolerance in m.
+
+    Returns
+    -------
+    list of dict
+        One dict per reference segment: ``t_start``, ``t_end`` (s), ``target`` (3, m) and
+        ``times`` (3, s; see :func:`settling_time`).
     """
     t, ref = traj.t, traj.ref
     change = np.nonzero(np.any(np.diff(ref, axis=0) != 0, axis=1))[0] + 1

@@ -10,7 +10,24 @@ from .quaternion import E, rotation_matrix
 
 
 def position_dynamics_euler(T, m, g, phi, theta, psi):
-    """Eq. (3) as printed: (x'', y'', z'') from thrust T (N) and Z-Y-X Euler angles (rad)."""
+    """Eq. (3) as printed: (x'', y'', z'') from thrust T (N) and Z-Y-X Euler angles (rad).
+
+    Parameters
+    ----------
+    T : float or casadi.SX
+        Total thrust, N.
+    m : float or casadi.SX
+        Mass, kg.
+    g : float or casadi.SX
+        Gravitational acceleration, m/s^2.
+    phi, theta, psi : float or casadi.SX
+        Roll, pitch and yaw angles (Z-Y-X Euler angles), rad.
+
+    Returns
+    -------
+    casadi.SX
+        (3,) acceleration (x'', y'', z'') in the inertial NED frame, m/s^2.
+    """
     return ca.vertcat(
         -T / m * (ca.cos(phi) * ca.sin(theta) * ca.cos(psi) + ca.sin(phi) * ca.sin(psi)),
         -T / m * (ca.cos(phi) * ca.sin(theta) * ca.sin(psi) - ca.sin(phi) * ca.cos(psi)),
@@ -21,6 +38,22 @@ def position_dynamics(T, m, g, q):
     """Eq. (3) written with the quaternion: p'' = g e3 - (T/m) R(q) e3 (m/s^2).
 
     Identical to :func:`position_dynamics_euler` with the Euler angles of eq. (6).
+
+    Parameters
+    ----------
+    T : float or casadi.SX
+        Total thrust, N.
+    m : float or casadi.SX
+        Mass, kg.
+    g : float or casadi.SX
+        Gravitational acceleration, m/s^2.
+    q : casadi.SX
+        (4,) unit attitude quaternion, scalar first, body -> inertial (eq. 4).
+
+    Returns
+    -------
+    casadi.SX
+        (3,) acceleration p'' in the inertial NED frame, m/s^2.
     """
     return ca.vertcat(0, 0, g) - (T / m) * rotation_matrix(q)[:, 2]
 
@@ -29,18 +62,62 @@ def attitude_dynamics(J, Omega, tau, J_inv=None):
     """Eq. (7), first line: dOmega/dt = J^-1 (-Omega x J Omega + tau) (rad/s^2).
 
     ``J_inv``, if given, is used instead of solving with J (the simulator passes it).
+
+    Parameters
+    ----------
+    J : casadi.SX or casadi.DM
+        (3, 3) inertia matrix, kg m^2.
+    Omega : casadi.SX
+        (3,) body angular velocity, rad/s.
+    tau : casadi.SX
+        (3,) torque acting on the body, N m.
+    J_inv : casadi.SX or casadi.DM, optional
+        (3, 3) inverse of ``J``, 1/(kg m^2); None solves with ``J``.
+
+    Returns
+    -------
+    casadi.SX
+        (3,) angular acceleration dOmega/dt, rad/s^2.
     """
     rhs = -ca.cross(Omega, J @ Omega) + tau
     return ca.solve(J, rhs) if J_inv is None else J_inv @ rhs
 
 
 def quaternion_kinematics(q, Omega):
-    """Eq. (7), second line: dq/dt = 1/2 E(q) Omega."""
+    """Eq. (7), second line: dq/dt = 1/2 E(q) Omega.
+
+    Parameters
+    ----------
+    q : casadi.SX
+        (4,) attitude quaternion, scalar first (eq. 4).
+    Omega : casadi.SX
+        (3,) body angular velocity, rad/s.
+
+    Returns
+    -------
+    casadi.SX
+        (4,) quaternion rate dq/dt, 1/s.
+    """
     return 0.5 * E(q) @ Omega
 
 
 def mixer_matrix(b, kappa, d):
-    """The 4x4 matrix of eq. (10): [T, tau1, tau2, tau3] = M [w1^2, w2^2, w3^2, w4^2]."""
+    """The 4x4 matrix of eq. (10): [T, tau1, tau2, tau3] = M [w1^2, w2^2, w3^2, w4^2].
+
+    Parameters
+    ----------
+    b : float or casadi.SX
+        Rotor lift coefficient, N s^2/rad^2.
+    kappa : float or casadi.SX
+        Rotor drag-torque coefficient, N m s^2/rad^2.
+    d : float or casadi.SX
+        Distance from each rotor to the centre of mass, m.
+
+    Returns
+    -------
+    casadi.SX
+        (4, 4) mixer matrix M of eq. (10).
+    """
     return ca.vertcat(
         ca.horzcat(b, b, b, b),
         ca.horzcat(0, d * b, 0, -d * b),
@@ -49,7 +126,24 @@ def mixer_matrix(b, kappa, d):
 
 
 def mixer(w_sq, b, kappa, d):
-    """Eq. (10): thrust (N) and torques (N m) from squared rotor speeds (rad^2/s^2)."""
+    """Eq. (10): thrust (N) and torques (N m) from squared rotor speeds (rad^2/s^2).
+
+    Parameters
+    ----------
+    w_sq : casadi.SX
+        (4,) squared rotor speeds w_i^2, rad^2/s^2.
+    b : float or casadi.SX
+        Rotor lift coefficient, N s^2/rad^2.
+    kappa : float or casadi.SX
+        Rotor drag-torque coefficient, N m s^2/rad^2.
+    d : float or casadi.SX
+        Distance from each rotor to the centre of mass, m.
+
+    Returns
+    -------
+    casadi.SX
+        (4,) [T (N), tau1, tau2, tau3 (N m)].
+    """
     return mixer_matrix(b, kappa, d) @ w_sq
 
 
@@ -59,6 +153,24 @@ def mixer_inverse(T, tau, b, kappa, d):
     w1^2 = T/4b + tau2/2db + tau3/4k,  w2^2 = T/4b + tau1/2db - tau3/4k,
     w3^2 = T/4b - tau2/2db + tau3/4k,  w4^2 = T/4b - tau1/2db - tau3/4k.
     May be negative (end of section 3); clipping is the caller's decision.
+
+    Parameters
+    ----------
+    T : float or casadi.SX
+        Total thrust, N.
+    tau : casadi.SX
+        (3,) body torque, N m.
+    b : float or casadi.SX
+        Rotor lift coefficient, N s^2/rad^2.
+    kappa : float or casadi.SX
+        Rotor drag-torque coefficient, N m s^2/rad^2.
+    d : float or casadi.SX
+        Distance from each rotor to the centre of mass, m.
+
+    Returns
+    -------
+    casadi.SX
+        (4,) squared rotor speeds w_i^2, rad^2/s^2 (possibly negative).
     """
     a, c, k = T / (4 * b), 1 / (2 * d * b), 1 / (4 * kappa)
     return ca.vertcat(a + c * tau[1] + k * tau[2], a + c * tau[0] - k * tau[2],
@@ -66,7 +178,22 @@ def mixer_inverse(T, tau, b, kappa, d):
 
 
 def disturbance(t, amplitude, frequency):
-    """Section 4.2: d_i(t) = A_i sin(w_i t) (paper: A = 0.8, 0.5, 0.2; w = 1.5, 2, 2)."""
+    """Section 4.2: d_i(t) = A_i sin(w_i t) (paper: A = 0.8, 0.5, 0.2; w = 1.5, 2, 2).
+
+    Parameters
+    ----------
+    t : float or casadi.SX
+        Time, s.
+    amplitude : float or casadi.SX
+        (3,) amplitudes A_i, N m (as a torque) or rad/s^2 (as an angular acceleration).
+    frequency : float or casadi.SX
+        (3,) angular frequencies w_i, rad/s.
+
+    Returns
+    -------
+    casadi.SX
+        (3,) disturbance d(t), in the unit of ``amplitude``.
+    """
     return amplitude * ca.sin(frequency * t)
 
 
@@ -82,6 +209,27 @@ def plant_rhs(x, w, t, th, with_disturbance=True, reversible=False):
     acceleration (rad/s^2, added to dOmega/dt), as the parameter vector says;
     ``with_disturbance=False`` leaves it out of the expression (a faster plant for
     undisturbed runs).
+
+    Parameters
+    ----------
+    x : casadi.SX
+        (13,) state in the order of :data:`quadsym.layout.STATE_NAMES` (m, m/s, quaternion,
+        rad/s).
+    w : casadi.SX
+        (4,) rotor speeds, rad/s (signed if ``reversible``).
+    t : float or casadi.SX
+        Time, s.
+    th : quadsym.theta.Theta
+        Plant parameters over PLANT_THETA_NAMES (SI units).
+    with_disturbance : bool
+        Include the section 4.2 disturbance terms.
+    reversible : bool
+        Signed rotor speeds (ideal actuators): lift ``b w abs(w)``.
+
+    Returns
+    -------
+    casadi.SX
+        (13,) state derivative dx/dt (m/s, m/s^2, 1/s, rad/s^2).
     """
     v, q, Om = x[layout.V], x[layout.Q], x[layout.OMEGA]
     eff = ca.vertcat(th.eff_1, th.eff_2, th.eff_3, th.eff_4)
