@@ -55,7 +55,13 @@ class CompileError(RuntimeError):
 # --------------------------------------------------------------------------- toolchain
 
 def compiler():
-    """The C compiler: ``$CC`` (default ``cc``); :class:`CompileError` if it is not found."""
+    """The C compiler: ``$CC`` (default ``cc``); :class:`CompileError` if it is not found.
+
+    Returns
+    -------
+    str
+        The compiler command (``$CC`` or ``"cc"``).
+    """
     cc = os.environ.get("CC", "cc")
     if shutil.which(cc) is None:
         raise CompileError(f"C compiler CC = {cc!r} not found; install gcc (or set CC), "
@@ -74,7 +80,13 @@ def _compiler_identity(cc):
 
 
 def toolchain_id():
-    """What besides the source decides the object: compiler path and version, CasADi version."""
+    """What besides the source decides the object: compiler path and version, CasADi version.
+
+    Returns
+    -------
+    str
+        ``"<compiler path> <its first --version line>; casadi <version>; format <n>"``.
+    """
     return f"{_compiler_identity(compiler())}; casadi {ca.__version__}; format {CACHE_FORMAT}"
 
 
@@ -84,6 +96,16 @@ def source_version(*modules):
 
     The builders' version: an edit of the code that builds the expressions changes the
     keys of :func:`build`, so a cached object never outlives the code that made it.
+
+    Parameters
+    ----------
+    *modules : str
+        Importable module names (default: ``"quadsym"``, the whole package).
+
+    Returns
+    -------
+    str
+        The hex SHA-256 of the names and contents of their source files.
     """
     import importlib
     h = hashlib.sha256()
@@ -96,7 +118,23 @@ def source_version(*modules):
 
 
 def run_compiler(cmd):
-    """Run one compiler/linker command; :class:`CompileError` with its stderr on failure."""
+    """Run one compiler/linker command; :class:`CompileError` with its stderr on failure.
+
+    Parameters
+    ----------
+    cmd : sequence of str or Path
+        The command and its arguments (converted to ``str``).
+
+    Returns
+    -------
+    subprocess.CompletedProcess
+        The finished process (text output captured).
+
+    Raises
+    ------
+    CompileError
+        If the command exits with a nonzero status (the message has its stderr's tail).
+    """
     res = subprocess.run([str(c) for c in cmd], capture_output=True, text=True)
     if res.returncode != 0:
         raise CompileError(f"{' '.join(map(str, cmd))} failed:\n{res.stderr[-4000:]}")
@@ -104,7 +142,18 @@ def run_compiler(cmd):
 
 
 def casadi_source(*functions):
-    """The generated C of ``functions`` (one file, no header), produced in memory."""
+    """The generated C of ``functions`` (one file, no header), produced in memory.
+
+    Parameters
+    ----------
+    *functions : casadi.Function
+        The functions to generate, in order.
+
+    Returns
+    -------
+    str
+        The C source.
+    """
     cg = ca.CodeGenerator("quadsym_native.c", {"with_header": False})
     for f in functions:
         cg.add(f)
@@ -127,7 +176,13 @@ def _warn(msg):
 
 
 def primary_cache():
-    """The configured cache directory (``$QUADSYM_CACHE`` or ``~/.cache/quadsym``)."""
+    """The configured cache directory (``$QUADSYM_CACHE`` or ``~/.cache/quadsym``).
+
+    Returns
+    -------
+    pathlib.Path
+        The directory (not created, not checked).
+    """
     env = os.environ.get("QUADSYM_CACHE")
     return Path(env) if env else Path.home() / ".cache" / "quadsym"
 
@@ -152,7 +207,14 @@ def _usable(d):
 
 
 def cache_dir():
-    """The directory new builds go to: the configured cache, or a private fallback."""
+    """The directory new builds go to: the configured cache, or a private fallback.
+
+    Returns
+    -------
+    pathlib.Path
+        A writable directory (the fallback, with a one-line warning, if the configured
+        one is not usable).
+    """
     d = primary_cache()
     ok, why = _usable(d)
     if ok:
@@ -190,12 +252,27 @@ def _verified_meta(entry):
 
 
 class Build:
-    """A verified cache entry: ``path`` (the shared object) and its ``meta`` record."""
+    """A verified cache entry: ``path`` (the shared object) and its ``meta`` record.
+
+    Parameters
+    ----------
+    entry : pathlib.Path
+        The entry's directory (``<stem>_<key>/`` holding ``lib.so``).
+    meta : dict
+        Its verified ``meta.json`` record.
+    """
 
     def __init__(self, entry, meta):
         self.entry, self.meta, self.path = entry, meta, entry / "lib.so"
 
     def load(self):
+        """Load the shared object into the process.
+
+        Returns
+        -------
+        ctypes.CDLL
+            The loaded library.
+        """
         return ctypes.CDLL(str(self.path))
 
 
@@ -206,7 +283,24 @@ def _key(stem, key, flags, libs):
 
 
 def lookup(stem, key, flags=DEFAULT_FLAGS, libs=("-lm",)):
-    """The verified entry for this build, or None (a corrupt entry is reported and skipped)."""
+    """The verified entry for this build, or None (a corrupt entry is reported and skipped).
+
+    Parameters
+    ----------
+    stem : str
+        File name stem of the entry (e.g. the CasADi Function's name).
+    key : object
+        JSON-able description of what determines the code (as given to :func:`build`).
+    flags : sequence of str
+        Compiler flags of the build.
+    libs : sequence of str
+        Linker libraries of the build.
+
+    Returns
+    -------
+    Build or None
+        The entry in the configured or fallback cache, or None if there is none intact.
+    """
     name = f"{stem}_{_key(stem, key, flags, libs)}"
     for d in [primary_cache()] + list(_fallback):
         meta = _verified_meta(d / name)
@@ -240,7 +334,29 @@ def _publish(tmp, final):
 
 
 def compile_source(source, flags, libs, out_dir):
-    """Compile C ``source`` into ``out_dir/lib.so`` (object and link apart)."""
+    """Compile C ``source`` into ``out_dir/lib.so`` (object and link apart).
+
+    Parameters
+    ----------
+    source : str or bytes
+        The C source, written to ``out_dir/source.c``.
+    flags : sequence of str
+        Compiler flags (``-fPIC -c`` is added).
+    libs : sequence of str
+        Linker libraries (e.g. ``("-lm",)``).
+    out_dir : str or Path
+        An existing directory for ``source.c`` and ``lib.so``.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out_dir/lib.so``.
+
+    Raises
+    ------
+    CompileError
+        If there is no compiler, or compiling or linking fails.
+    """
     cc = compiler()
     out_dir = Path(out_dir)
     c, obj, lib = out_dir / "source.c", out_dir / "object.o", out_dir / "lib.so"
@@ -258,6 +374,32 @@ def build(stem, key, source, flags=DEFAULT_FLAGS, libs=("-lm",), meta=None):
     the flags and the toolchain; ``source`` is the C text, or a callable returning it
     (called only on a miss, so a cached build costs a load); ``meta`` (a dict, or a
     callable returning one, also only on a miss) is recorded in the entry.
+
+    Parameters
+    ----------
+    stem : str
+        File name stem of the entry (e.g. the CasADi Function's name).
+    key : object
+        JSON-able description of what determines the code besides flags and toolchain.
+    source : str or bytes or callable
+        The C source, or a callable returning it (called only on a miss).
+    flags : sequence of str
+        Compiler flags.
+    libs : sequence of str
+        Linker libraries.
+    meta : dict or callable, optional
+        Extra fields for the entry's ``meta.json``, or a callable returning them (only on
+        a miss).
+
+    Returns
+    -------
+    Build
+        The verified entry.
+
+    Raises
+    ------
+    CompileError
+        If compiling fails, or the entry cannot be published or verified.
     """
     hit = lookup(stem, key, flags, libs)
     if hit is not None:
@@ -303,6 +445,24 @@ def build_parallel(specs, workers=None):
     only in separate processes (:func:`_worker`, run with this process's
     ``sys.path``).  Builds already cached cost a lookup.  Returns the number that were
     missing.  On an interrupt or a failure the worker processes are ended.
+
+    Parameters
+    ----------
+    specs : sequence of tuple
+        ``("module:function", kwargs)`` pairs, each naming a function that returns the
+        keyword arguments of :func:`build`.
+    workers : int, optional
+        Number of worker processes (default: the CPU count; at most the number missing).
+
+    Returns
+    -------
+    int
+        The number of builds that were missing (and were made).
+
+    Raises
+    ------
+    CompileError
+        If a worker's build fails.
     """
     missing = []
     for spec in specs:
@@ -356,7 +516,24 @@ def _worker():
 # --------------------------------------------------------------------------- loading
 
 def signature(f):
-    """What :class:`NativeFunction` needs of a CasADi Function to call its compiled code."""
+    """What :class:`NativeFunction` needs of a CasADi Function to call its compiled code.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        A function with dense inputs.
+
+    Returns
+    -------
+    dict
+        ``name``, the work-vector sizes (``sz_arg``, ``sz_res``, ``sz_iw``, ``sz_w``), the
+        input and output names, and their shapes as ``[cols, rows]``.
+
+    Raises
+    ------
+    CompileError
+        If an input is not dense.
+    """
     for i in range(f.n_in()):
         if not f.sparsity_in(i).is_dense():
             raise CompileError(f"input {f.name_in(i)} of {f.name()} is not dense")
@@ -367,7 +544,20 @@ def signature(f):
 
 
 def compile_function(f, flags=DEFAULT_FLAGS):
-    """A ``casadi.external`` Function equivalent to ``f``, compiled with ``flags`` (cached)."""
+    """A ``casadi.external`` Function equivalent to ``f``, compiled with ``flags`` (cached).
+
+    Parameters
+    ----------
+    f : casadi.Function
+        The function to compile (keyed on its generated C).
+    flags : sequence of str
+        Compiler flags.
+
+    Returns
+    -------
+    casadi.Function
+        The compiled equivalent, loaded with ``casadi.external``.
+    """
     code = casadi_source(f)
     b = build(f.name(), {"source_sha256": hashlib.sha256(code.encode()).hexdigest()}, code, flags)
     return ca.external(f.name(), str(b.path))
@@ -382,6 +572,13 @@ class NativeFunction:
     object).  Inputs and outputs are dense; a (rows x cols) CasADi matrix is column-major,
     i.e. a numpy array of shape (cols, rows) in C order, which :meth:`__call__` takes and
     returns.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        The function to compile and call (dense inputs).
+    flags : sequence of str
+        Compiler flags (default :data:`DEFAULT_FLAGS`).
     """
 
     def __init__(self, f, flags=DEFAULT_FLAGS):
@@ -412,7 +609,20 @@ class NativeFunction:
 
     def __call__(self, *args, out=None):
         """Evaluate; ``out`` may give, per output, a preallocated C-contiguous float64 array
-        of the output's shape to write into (None: allocate)."""
+        of the output's shape to write into (None: allocate).
+
+        Parameters
+        ----------
+        *args : array_like
+            One value per input, of the input's size (shape (cols, rows) in C order).
+        out : sequence of numpy.ndarray or None, optional
+            Per output, a preallocated C-contiguous float64 array of its shape, or None.
+
+        Returns
+        -------
+        list of numpy.ndarray
+            The outputs, shape (cols, rows) each.
+        """
         if len(args) != len(self._in_shapes):
             raise ValueError(f"{self.name} takes {len(self._in_shapes)} inputs, got {len(args)}")
         buf = self._buffers()

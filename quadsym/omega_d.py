@@ -51,6 +51,36 @@ def backward(q_d, mem, h, start=ControllerConfig.backward_start):
     """The ``"backward"`` mode: finite differences of q_d at period ``h`` (s).
 
     ``start``: one of :data:`quadsym.params.BACKWARD_STARTS` (see the module docstring).
+
+    Parameters
+    ----------
+    q_d : casadi.SX or casadi.MX
+        Desired quaternion q_d,k (4,) of this sample (eq. 27).
+    mem : casadi.SX or casadi.MX
+        Controller memory, at least ``(init, mq0..mq3, mw1..mw3)`` (8,): the sample flag
+        (0, 1, then 2), the previous q_d (4,) and the previous Omega_d (3,, rad/s).
+    h : casadi.SX or casadi.MX or float
+        Controller period (s).
+    start : str
+        How the first samples of dOmega_d start, ``"hold"`` or ``"zero_prev"``
+        (``ControllerConfig.backward_start``).
+
+    Returns
+    -------
+    q_track : casadi.SX or casadi.MX
+        The quaternion (4,) the attitude loop tracks.
+    Omega_d : casadi.SX or casadi.MX
+        Desired angular velocity (3,) (rad/s), body frame of q_track (eq. 28).
+    dOmega_d : casadi.SX or casadi.MX
+        Its time derivative (3,) (rad/s^2).
+    mem_next : casadi.SX or casadi.MX
+        The next memory ``(init, mq0..mq3, mw1..mw3)`` (8,), the first 8 entries of
+        :data:`quadsym.layout.MEM_NAMES`.
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        If ``start`` is not one of :data:`quadsym.params.BACKWARD_STARTS`.
     """
     if start not in _BACKWARD_FIRST_DIFFERENCE:
         raise ParameterError(f"backward_start = {start!r} must be one of {BACKWARD_STARTS}")
@@ -64,7 +94,34 @@ def backward(q_d, mem, h, start=ControllerConfig.backward_start):
 
 
 def command_filter(q_d, mem, h, wn, zeta):
-    """The ``"filter"`` mode: the attitude command filter (``wn`` rad/s, damping ``zeta``)."""
+    """The ``"filter"`` mode: the attitude command filter (``wn`` rad/s, damping ``zeta``).
+
+    Parameters
+    ----------
+    q_d : casadi.SX or casadi.MX
+        Desired quaternion q_d (4,) of this sample (eq. 27).
+    mem : casadi.SX or casadi.MX
+        Controller memory, at least ``(init, mq0..mq3, mw1..mw3)`` (8,): the flag (0 at
+        the first sample), the filter quaternion q_f (4,) and its rate w_f (3,, rad/s).
+    h : casadi.SX or casadi.MX or float
+        Controller period (s), the semi-implicit Euler step.
+    wn : casadi.SX or casadi.MX or float
+        Natural frequency of the filter (rad/s).
+    zeta : casadi.SX or casadi.MX or float
+        Damping ratio of the filter (dimensionless).
+
+    Returns
+    -------
+    q_track : casadi.SX or casadi.MX
+        The filter quaternion q_f (4,), which the attitude loop tracks.
+    Omega_d : casadi.SX or casadi.MX
+        The filter rate w_f (3,) (rad/s), consistent with eq. (28).
+    dOmega_d : casadi.SX or casadi.MX
+        Its time derivative (3,) (rad/s^2).
+    mem_next : casadi.SX or casadi.MX
+        The next memory ``(init, mq0..mq3, mw1..mw3)`` (8,), the first 8 entries of
+        :data:`quadsym.layout.MEM_NAMES`.
+    """
     init = mem[0]
     q_f = ca.if_else(init >= 1, mem[1:5], q_d)
     w_f = ca.if_else(init >= 1, mem[5:8], ca.DM.zeros(3))
@@ -75,7 +132,30 @@ def command_filter(q_d, mem, h, wn, zeta):
 
 
 def exact(q_d, z, field):
-    """``q_d`` an expression of the symbols ``z`` (p, v) built with floored powers; ``field`` dz/dt."""
+    """``q_d`` an expression of the symbols ``z`` (p, v) built with floored powers; ``field`` dz/dt.
+
+    The ``"exact"`` and ``"plant"`` modes: Omega_d = 2 E(q_d)^T dq_d/dt (eq. 28) and its
+    derivative, by forward AD (``jtimes``) along ``field``.
+
+    Parameters
+    ----------
+    q_d : casadi.SX or casadi.MX
+        Desired quaternion (4,) as an expression of ``z`` (eqs. 16, 26, 27), built with
+        floored powers (:func:`quadsym.powers.sig_floored`).
+    z : casadi.SX or casadi.MX
+        The state symbols q_d depends on: (p, v) (6,, m and m/s) for ``"exact"``, or
+        (p, v, q) (10,) for ``"plant"``.
+    field : casadi.SX or casadi.MX
+        dz/dt, the shape of ``z``: (v, mu) (m/s, m/s^2) along eq. (15), or the plant's
+        (v, dv/dt, dq/dt) of eqs. (3), (7).
+
+    Returns
+    -------
+    Omega_d : casadi.SX or casadi.MX
+        Desired angular velocity (3,) (rad/s).
+    dOmega_d : casadi.SX or casadi.MX
+        Its time derivative along ``field`` (3,) (rad/s^2).
+    """
     dq_d = ca.jtimes(q_d, z, field)
     Omega_d = 2.0 * quat.E(q_d).T @ dq_d
     dOmega_d = ca.jtimes(Omega_d, z, field)
@@ -83,5 +163,23 @@ def exact(q_d, z, field):
 
 
 def zero(q_d):
-    """The ``"zero"`` mode: Omega_d = dOmega_d = 0, q_d tracked directly."""
+    """The ``"zero"`` mode: Omega_d = dOmega_d = 0, q_d tracked directly.
+
+    Parameters
+    ----------
+    q_d : casadi.SX or casadi.MX
+        Desired quaternion q_d (4,) of this sample (eq. 27).
+
+    Returns
+    -------
+    q_track : casadi.SX or casadi.MX
+        ``q_d`` itself (4,).
+    Omega_d : casadi.SX or casadi.MX
+        Zeros (3,) (rad/s).
+    dOmega_d : casadi.SX or casadi.MX
+        Zeros (3,) (rad/s^2).
+    mem_next : casadi.SX or casadi.MX
+        The next memory ``(init, mq0..mq3, mw1..mw3)`` (8,), the first 8 entries of
+        :data:`quadsym.layout.MEM_NAMES`.
+    """
     return q_d, ca.DM.zeros(3), ca.DM.zeros(3), ca.vertcat(1.0, q_d, ca.DM.zeros(3))

@@ -64,6 +64,11 @@ def abort_open():
 
     Called on an interrupt (quadsym.interrupts) from any thread; destinations are left as
     they were.  Returns the number of temporary outputs removed.
+
+    Returns
+    -------
+    int
+        The number of temporary folders and files removed.
     """
     with _LOCK:
         items = list(_OPEN.items())
@@ -85,6 +90,25 @@ def check_destination(dest, manifest=MANIFEST):
     """Raise :class:`OutputError` unless an output set can be moved to ``dest`` (module doc).
 
     Returns the absolute destination path.  Creates missing parent folders.
+
+    Parameters
+    ----------
+    dest : str or Path
+        The destination folder (``--out-dir``).
+    manifest : str
+        File name of the manifest that marks an earlier quadsym output set (besides
+        ``manifest.json``).
+
+    Returns
+    -------
+    pathlib.Path
+        The absolute destination path.
+
+    Raises
+    ------
+    OutputError
+        If ``dest`` is a file, read-only, a non-empty folder without a manifest, or its
+        parent cannot be created or written.
     """
     dest = Path(dest).expanduser().absolute()
     if dest.exists() or dest.is_symlink():
@@ -180,6 +204,18 @@ class OutputSet:
         HISTORY.append((str(self.dest), state))
 
     def open(self):
+        """Create the temporary folder beside the destination (``self.path``).
+
+        Returns
+        -------
+        OutputSet
+            This set, open.
+
+        Raises
+        ------
+        OutputError
+            If no folder can be created beside the destination.
+        """
         with _signals_deferred():       # created and registered, or neither
             try:
                 self.path = Path(tempfile.mkdtemp(prefix=_TMP_PREFIX + self.dest.name + "-",
@@ -219,6 +255,14 @@ class OutputSet:
                 self._set_state("aborted")
 
     def manifest(self):
+        """The manifest record of the set as it is now.
+
+        Returns
+        -------
+        dict
+            ``command``, ``arguments``, ``version``, ``seed``, ``time`` (ISO 8601) and
+            ``files`` (the paths relative to the set, sorted, without the manifest).
+        """
         files = sorted(str(p.relative_to(self.path)) for p in self.path.rglob("*")
                        if p.is_file() and p.name != self.manifest_name)
         return dict(command=self.command, arguments=self.arguments, version=__version__,
@@ -226,7 +270,13 @@ class OutputSet:
                     files=files)
 
     def commit(self):
-        """Write the manifest and move the set into place (replacing an earlier set whole)."""
+        """Write the manifest and move the set into place (replacing an earlier set whole).
+
+        Returns
+        -------
+        pathlib.Path
+            The destination folder.
+        """
         from .report import json_text
         (self.path / self.manifest_name).write_text(json_text(self.manifest()))
         os.chmod(self.path, 0o777 & ~_umask())
@@ -268,7 +318,23 @@ def _umask():
 
 
 def check_file_destination(path):
-    """Raise :class:`OutputError` unless ``path`` can be written (parent exists, writable)."""
+    """Raise :class:`OutputError` unless ``path`` can be written (parent exists, writable).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to be written.
+
+    Returns
+    -------
+    pathlib.Path
+        The absolute path.
+
+    Raises
+    ------
+    OutputError
+        If ``path`` is a folder or a read-only file, or its folder is missing or read-only.
+    """
     path = Path(path).expanduser().absolute()
     if path.is_dir():
         raise OutputError(f"{path}: is a folder, not a file")
@@ -288,6 +354,16 @@ def atomic_file(path):
 
     On an exception (or an interrupt) the temporary file is removed and ``path`` is left
     as it was.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to be written (checked by :func:`check_file_destination`).
+
+    Yields
+    ------
+    pathlib.Path
+        The temporary file to write, beside ``path``.
     """
     path = check_file_destination(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)

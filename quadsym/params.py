@@ -57,7 +57,30 @@ def _field(default, unit, doc):
 
 
 def describe(cls, name):
-    """``(default, unit, doc)`` of field ``name`` of the parameter dataclass ``cls``."""
+    """``(default, unit, doc)`` of field ``name`` of the parameter dataclass ``cls``.
+
+    Parameters
+    ----------
+    cls : type
+        A parameter dataclass (:class:`Vehicle`, :class:`Gains`, :class:`ControllerConfig`,
+        :class:`Scenario`).
+    name : str
+        The name of one of its fields.
+
+    Returns
+    -------
+    default : object
+        The field's default value (SI units).
+    unit : str
+        Its unit (``""`` if none, ``"1"`` if dimensionless).
+    doc : str
+        Its one-line meaning (the field name if it has none).
+
+    Raises
+    ------
+    ParameterError
+        If ``cls`` is not a dataclass or has no field ``name``.
+    """
     if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
         raise ParameterError(f"describe: cls = {V.show(cls)} must be a parameter dataclass")
     f = {f.name: f for f in dataclasses.fields(cls)}.get(name)
@@ -200,7 +223,23 @@ class Gains:
 
     @staticmethod
     def theorem1_alpha_2(alpha_1):
-        """Theorem 1's ``alpha_2 = 2 alpha_1 / (1 + alpha_1)`` (1 for the PD's alpha_1 = 1)."""
+        """Theorem 1's ``alpha_2 = 2 alpha_1 / (1 + alpha_1)`` (1 for the PD's alpha_1 = 1).
+
+        Parameters
+        ----------
+        alpha_1 : float
+            The exponent alpha_1 of eq. (16), in (0, 1), or exactly 1 (dimensionless).
+
+        Returns
+        -------
+        float
+            alpha_2 (dimensionless), in (0, 1].
+
+        Raises
+        ------
+        ParameterError
+            If ``alpha_1`` is not a real number in (0, 1].
+        """
         a1 = V.real("Gains", "alpha_1", alpha_1)
         if not 0.0 < a1 <= 1.0:
             V.fail("Gains", "alpha_1", alpha_1, "must be in (0, 1) (Theorem 1), "
@@ -236,7 +275,19 @@ class Gains:
 
     @classmethod
     def pd(cls, **overrides):
-        """The PD baseline of Remark 3: the same gains with alpha_1 = alpha_2 = 1, r = 0."""
+        """The PD baseline of Remark 3: the same gains with alpha_1 = alpha_2 = 1, r = 0.
+
+        Parameters
+        ----------
+        **overrides : object
+            Fields of :class:`Gains` to set (e.g. ``K_p``, m/s^2; ``beta_1``); they may
+            also override the exponents.
+
+        Returns
+        -------
+        Gains
+            The PD gains.
+        """
         return cls(**{**dict(alpha_1=1.0, alpha_2=1.0, r=0.0), **overrides})
 
     @property
@@ -252,7 +303,14 @@ class Gains:
         return self.alpha_1 == 1.0 and self.alpha_2 == 1.0 and self.r == 0.0
 
     def exponents(self):
-        """The structural exponents (alpha_1, alpha_2, r_2, r_3)."""
+        """The structural exponents (alpha_1, alpha_2, r_2, r_3).
+
+        Returns
+        -------
+        tuple of float
+            alpha_1, alpha_2 of eq. (16) and r_2 = 1 + r, r_3 = 1 + 2 r of eq. (32)
+            (dimensionless).
+        """
         return (float(self.alpha_1), float(self.alpha_2), self.r_2, self.r_3)
 
 
@@ -378,7 +436,19 @@ class Scenario:
                             [a - b for a, b in zip(pos, self.p0)])
 
     def reference_at(self, t):
-        """Desired position (N, 3) at times ``t`` (s): eq. (53) by default."""
+        """Desired position (N, 3) at times ``t`` (s): eq. (53) by default.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time or times (s), N of them.
+
+        Returns
+        -------
+        numpy.ndarray
+            The set-point p_d (N, 3) (m, NED), the entry of ``references`` that holds at
+            each time.
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         starts = np.array([t0 for t0, _ in self.references[1:]])
         positions = np.array([pos for _, pos in self.references])
@@ -392,6 +462,13 @@ class Scenario:
         return positions[np.searchsorted(starts, t, side="left")]   # starts strictly before t
 
     def initial_state(self):
+        """The initial state x(0) = (p0, v0, q0, omega0).
+
+        Returns
+        -------
+        numpy.ndarray
+            The state (13,): position (m), velocity (m/s), unit quaternion, body rate (rad/s).
+        """
         return np.concatenate([self.p0, self.v0, self.q0, self.omega0])
 
 
@@ -401,6 +478,23 @@ class Params:
 
     Checks across its parts: Remark 2 (K_pz + K_dz < g keeps g - mu_z > 0 in (26)) and
     that the largest thrust (26) can ask for, m sqrt(sum (K_pi + K_di)^2 + ...), is finite.
+
+    Parameters
+    ----------
+    vehicle : Vehicle, optional
+        The quadrotor (mass kg, inertia kg m^2, rotor coefficients); None: the paper's.
+    gains : Gains, optional
+        The gains of eqs. (16) and (32); None: the paper's.
+    config : ControllerConfig, optional
+        Controller rate (Hz) and Omega_d mode; None: the defaults.
+    scenario : Scenario, optional
+        Initial state, reference (53) (m), disturbance and duration (s); None: the paper's.
+
+    Raises
+    ------
+    ParameterError
+        If a part has the wrong class, K_pz + K_dz >= g (Remark 2), or a derived bound
+        overflows.
     """
 
     vehicle: Vehicle = None
@@ -436,7 +530,24 @@ class Params:
                                           "floored sig^a", _pow(floor, a - 2))
 
     def gains_for(self, controller):
-        """The finite-time gains (``"ft"``) or the PD baseline of Remark 3 (``"pd"``)."""
+        """The finite-time gains (``"ft"``) or the PD baseline of Remark 3 (``"pd"``).
+
+        Parameters
+        ----------
+        controller : str
+            One of :data:`CONTROLLERS`: ``"ft"`` (eqs. 16, 32) or ``"pd"`` (Remark 3).
+
+        Returns
+        -------
+        Gains
+            ``self.gains`` for ``"ft"``; for ``"pd"`` the same K_p, K_d (m/s^2), beta_1,
+            beta_2 and psi_d (rad) with the PD exponents.
+
+        Raises
+        ------
+        ParameterError
+            If ``controller`` is unknown, or is ``"ft"`` while the gains are the PD's.
+        """
         if not (isinstance(controller, str) and controller in CONTROLLERS):
             raise ParameterError(f"controller = {V.show(controller)} must be one of {CONTROLLERS}")
         if controller == "ft":

@@ -21,6 +21,23 @@ def sig(x, a):
     The value at 0 is 0 for every a >= 0 except a = 0, where it is sign(0) = 0.  For
     0 < a < 1 the derivative at 0 is unbounded (CasADi returns NaN there); use
     :func:`sig_floored` where a derivative is needed.
+
+    Parameters
+    ----------
+    x : casadi.SX or casadi.MX
+        The argument (scalar or vector, in the unit of the quantity it is applied to).
+    a : float
+        The exponent alpha >= 0 (dimensionless), fixed when the expression is built.
+
+    Returns
+    -------
+    casadi.SX or casadi.MX
+        ``sign(x) |x|^a``, elementwise, the shape of ``x`` (``x`` itself for a = 1).
+
+    Raises
+    ------
+    ValueError
+        If ``a`` is not a finite number >= 0.
     """
     a = _check_exponent(a)
     if a == 1.0:
@@ -40,6 +57,18 @@ def abs_power(y, a):
     cost of exp/log).  Any other exponent as exp(a log y): a third cheaper than pow() in
     the generated C, equal to it within a few ulp for the y <= ~1e3 that occur here, and
     exactly 0 at y = 0 (log 0 = -inf, exp(-inf) = 0).
+
+    Parameters
+    ----------
+    y : casadi.SX or casadi.MX
+        The base, >= 0 (elementwise; typically ``|x|`` of :func:`sig`).
+    a : float
+        The exponent > 0 (dimensionless), fixed when the expression is built.
+
+    Returns
+    -------
+    casadi.SX or casadi.MX
+        ``y^a``, elementwise, the shape of ``y``.
     """
     if a == 0.25:
         return ca.sqrt(ca.sqrt(y))
@@ -58,6 +87,25 @@ def sig_floored(x, a, floor):
     derivatives are bounded (by ``a floor^(a-1)`` and ``|a-1| floor^(a-2)`` ...), so AD through
     it never yields NaN or Inf.  Used only where the paper's controller must be
     differentiated (exact Omega_d, analysis).
+
+    Parameters
+    ----------
+    x : casadi.SX or casadi.MX
+        The argument (scalar or vector, in the unit of the quantity it is applied to).
+    a : float
+        The exponent alpha >= 0 (dimensionless), fixed when the expression is built.
+    floor : float
+        The floor of ``|x|`` inside the power, > 0 (the unit of ``x``); unused for a = 1.
+
+    Returns
+    -------
+    casadi.SX or casadi.MX
+        ``x max(|x|, floor)^(a-1)``, elementwise, the shape of ``x``.
+
+    Raises
+    ------
+    ValueError
+        If ``a`` is not a finite number >= 0, or ``floor`` is not > 0.
     """
     a = _check_exponent(a)
     if a == 1.0:
@@ -71,6 +119,27 @@ def sat(x, a, signed_power=sig):
     """``sat_a(x) = sign(x)`` for ``|x| > 1``, ``sig^a(x)`` for ``|x| <= 1`` (Definition 2, eq. 12).
 
     Written branch-free as sig^a(clip(x, -1, 1)), which is the same function.
+
+    Parameters
+    ----------
+    x : casadi.SX or casadi.MX
+        The argument (scalar or vector; e.g. a position error in m or a velocity in m/s).
+    a : float
+        The exponent alpha in [0, 1] (dimensionless), fixed when the expression is built.
+    signed_power : callable
+        ``(x, a) -> sig^a(x)`` applied to the clipped argument: :func:`sig` (the paper's
+        function), or a floored variant such as ``lambda x, a: sig_floored(x, a, floor)``
+        for differentiation.
+
+    Returns
+    -------
+    casadi.SX or casadi.MX
+        ``sat_a(x)``, elementwise, the shape of ``x``, within [-1, 1].
+
+    Raises
+    ------
+    ValueError
+        If ``a`` is not a finite number in [0, 1].
     """
     a = _check_exponent(a)
     if not a <= 1.0:

@@ -1,4 +1,4 @@
-"""The readings the paper points to (issue 11, section 2), flown on section 4.
+"""The readings the paper points to (its rotor model (10) and Omega_d, docs/paper_notes.md), flown on section 4.
 
 * **Ideal actuators** (:func:`ideal_actuators`): the paper reads a negative omega_i^2 as
   a reversed rotor and gives no speed limit; ``Vehicle.rotor_limits = "ideal"`` flies
@@ -31,7 +31,28 @@ FIRST_SAMPLES = 4
 
 
 def with_readings(params=None, rotor_limits=None, backward_start=None):
-    """``params`` (default the paper's) with the rotors and/or the backward start-up replaced."""
+    """``params`` (default the paper's) with the rotors and/or the backward start-up replaced.
+
+    Parameters
+    ----------
+    params : quadsym.Params, optional
+        The parameters to start from (default: the paper's).
+    rotor_limits : str, optional
+        ``Vehicle.rotor_limits``, one of :data:`quadsym.params.ROTOR_LIMITS` (None: kept).
+    backward_start : str, optional
+        ``ControllerConfig.backward_start``, one of :data:`quadsym.params.BACKWARD_STARTS`
+        (None: kept).
+
+    Returns
+    -------
+    quadsym.Params
+        The parameters with those fields replaced.
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        If ``params`` is not a Params or a replaced value is invalid.
+    """
     params = Params() if params is None else params
     if not isinstance(params, Params):
         raise ParameterError(f"params = {params!r} must be a quadsym.Params")
@@ -50,7 +71,18 @@ TIME_DECIMALS = 6
 
 def headline_times(tr):
     """Settling times (s) under HEADLINE: ``[[x, y, z] of segment 1, [x, y, z] of segment 2]``
-    (``inf``: not settled), rounded to :data:`TIME_DECIMALS`."""
+    (``inf``: not settled), rounded to :data:`TIME_DECIMALS`.
+
+    Parameters
+    ----------
+    tr : quadsym.simulation.Trajectory
+        A run (SI units).
+
+    Returns
+    -------
+    list of list of float
+        Per reference segment of (53), the x, y, z settling times (s) within 1 mm.
+    """
     return [[round(t, TIME_DECIMALS) if np.isfinite(t) else t for t in seg["times"]]
             for seg in convergence_times(tr, HEADLINE["band"],
                                          absolute=HEADLINE["kind"] == "absolute")]
@@ -62,7 +94,19 @@ def _json_times(times):
 
 def rotor_summary(tr):
     """Peak rotor commands of a run: largest speed, lowest (negative: reversed) speed,
-    largest ``abs(w)`` (rad/s), samples with a reversed rotor, samples with a clipped rotor."""
+    largest ``abs(w)`` (rad/s), samples with a reversed rotor, samples with a clipped rotor.
+
+    Parameters
+    ----------
+    tr : quadsym.simulation.Trajectory
+        A run (SI units).
+
+    Returns
+    -------
+    dict
+        ``w_max``, ``w_min``, ``abs_w_max`` (rad/s), ``reversed_samples`` and
+        ``clipped_samples`` (counts of samples).
+    """
     w = tr.w
     return dict(w_max=float(w.max()), w_min=float(w.min()), abs_w_max=float(np.abs(w).max()),
                 reversed_samples=int(np.any(w < 0, axis=1).sum()),
@@ -70,7 +114,20 @@ def rotor_summary(tr):
 
 
 def peak_attitude_after_start_deg(tr, t_after=1.0):
-    """Largest tilt from level (deg) after ``t_after`` s (the start is the given q0's)."""
+    """Largest tilt from level (deg) after ``t_after`` s (the start is the given q0's).
+
+    Parameters
+    ----------
+    tr : quadsym.simulation.Trajectory
+        A run (SI units).
+    t_after : float
+        Start of the window (s).
+
+    Returns
+    -------
+    float
+        The largest tilt 2 arcsin(hypot(q1, q2)) at t >= ``t_after`` (deg).
+    """
     q = tr.q[tr.t >= t_after]
     tilt = 2.0 * np.arcsin(np.clip(np.hypot(q[:, 1], q[:, 2]), 0.0, 1.0))
     return float(np.degrees(tilt.max()))
@@ -87,6 +144,22 @@ def ideal_actuators(controllers=CONTROLLERS, modes=OMEGA_D_MODES, params=None, w
     Returns ``{mode: {controller: {rotor_limits: {"settle": [[seg 1 x, y, z], [seg 2]],
     "rotors": rotor_summary, "peak_tilt_after_1s_deg": float}}}}`` with ``None`` for a
     time that does not settle.
+
+    Parameters
+    ----------
+    controllers : sequence of str
+        Controllers flown (:data:`quadsym.params.CONTROLLERS`).
+    modes : sequence of str
+        Omega_d modes flown (:data:`quadsym.params.OMEGA_D_MODES`).
+    params : quadsym.Params, optional
+        The parameters (default: the paper's); the rotor limits are replaced.
+    workers : int, optional
+        Processes that build the compiled horizons (default: the CPU count).
+
+    Returns
+    -------
+    dict
+        The nested results described above (times in s, speeds in rad/s, tilt in deg).
     """
     runs = _runs(controllers, modes, ROTOR_LIMITS, params)
     prebuild(runs, workers)
@@ -102,7 +175,26 @@ def ideal_actuators(controllers=CONTROLLERS, modes=OMEGA_D_MODES, params=None, w
 
 def first_samples(tr, n=FIRST_SAMPLES):
     """dOmega_d (rad/s^2), Omega_d (rad/s), commanded torque (32) (N m) and rotor speeds
-    (rad/s) at the first ``n`` samples, as lists (one entry a sample)."""
+    (rad/s) at the first ``n`` samples, as lists (one entry a sample).
+
+    Parameters
+    ----------
+    tr : quadsym.simulation.Trajectory
+        A run (SI units).
+    n : int
+        Number of samples, in [1, N].
+
+    Returns
+    -------
+    dict
+        ``t`` (s), ``Omega_d`` (rad/s), ``dOmega_d`` (rad/s^2), ``tau_cmd`` (N m), ``w``
+        (rad/s) and ``n_clipped`` (rotors), each a list of ``n`` entries.
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        If ``n`` is not an integer in [1, N].
+    """
     if not (isinstance(n, (int, np.integer)) and not isinstance(n, bool) and 1 <= n <= tr.t.size):
         raise ParameterError(f"n = {n!r} must be an integer in [1, {tr.t.size}] (the run's samples)")
     ai = layout.aux_index
@@ -120,6 +212,22 @@ def backward_start(controllers=CONTROLLERS, params=None, workers=None, n_first=F
 
     Returns ``{controller: {start: {"settle": ..., "first": first_samples(...),
     "peak_abs_tau_cmd_first_10": [3 floats], "rotors": rotor_summary}}}``.
+
+    Parameters
+    ----------
+    controllers : sequence of str
+        Controllers flown (:data:`quadsym.params.CONTROLLERS`).
+    params : quadsym.Params, optional
+        The parameters (default: the paper's); ``backward_start`` is replaced.
+    workers : int, optional
+        Processes that build the compiled horizons (default: the CPU count).
+    n_first : int
+        Samples reported one by one by :func:`first_samples`.
+
+    Returns
+    -------
+    dict
+        The nested results described above (times in s, torques in N m, speeds in rad/s).
     """
     runs = [dict(controller=c, omega_d="backward", params=with_readings(params, backward_start=s))
             for s in BACKWARD_STARTS for c in controllers]
@@ -140,7 +248,18 @@ def _fmt(times):
 
 def tables(res):
     """The two Markdown tables of docs/paper_notes.md from ``ideal_actuators()`` and
-    ``backward_start()`` results."""
+    ``backward_start()`` results.
+
+    Parameters
+    ----------
+    res : dict
+        ``{"ideal_actuators": ideal_actuators(), "backward_start": backward_start()}``.
+
+    Returns
+    -------
+    str
+        The two tables, separated by a blank line.
+    """
     lines = ["| mode | ctrl | rotors | settle seg. 1; seg. 2 (s) | w max, min (rad/s) | "
              "reversed / clipped samples | peak tilt after 1 s (deg) |", "|" + "---|" * 7]
     for mode, by_c in res["ideal_actuators"].items():
@@ -166,6 +285,19 @@ def tables(res):
 
 
 def main(argv=None):
+    """``python -m quadsym.readings``: fly both readings and print their tables.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments (default ``sys.argv[1:]``): ``--controllers``, ``--modes``,
+        ``--out FILE`` (the results as JSON).
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     ap = argparse.ArgumentParser(prog="python -m quadsym.readings", description=__doc__.split("\n")[0])
     ap.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS),
                     help="controllers flown (default: all)")

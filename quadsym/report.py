@@ -60,6 +60,13 @@ def fmt(value, sig=4, decimals=None, unit=None):
     Returns
     -------
     str
+        The text (``"-"`` for None, ``"yes"``/``"no"`` for a bool).
+
+    Raises
+    ------
+    ValueError
+        If ``value`` is not a number, None or a sequence of them, or ``sig``,
+        ``decimals`` or ``unit`` is invalid.
     """
     _check_int("sig", sig, 1)
     if decimals is not None:
@@ -98,7 +105,18 @@ def fmt(value, sig=4, decimals=None, unit=None):
 
 
 def escape_cell(text):
-    """A table cell's text with ``|`` escaped and newlines as spaces (one physical row)."""
+    """A table cell's text with ``|`` escaped and newlines as spaces (one physical row).
+
+    Parameters
+    ----------
+    text : object
+        The cell (converted with ``str``); an already escaped ``|`` is not escaped twice.
+
+    Returns
+    -------
+    str
+        The escaped text, on one line.
+    """
     text = str(text)
     return text.replace("\\|", "|").replace("|", "\\|").replace("\r\n", " ").replace("\n", " ")
 
@@ -142,7 +160,25 @@ def md_table(header, rows, align=None):
 
 
 def to_jsonable(obj):
-    """``obj`` with numpy types as Python ones and every non-finite float as None (module doc)."""
+    """``obj`` with numpy types as Python ones and every non-finite float as None (module doc).
+
+    Parameters
+    ----------
+    obj : object
+        Numbers, strings, bools, None, paths, numpy scalars and arrays, and lists, tuples
+        and dicts of these (nested).
+
+    Returns
+    -------
+    object
+        The same structure of Python numbers, strings, bools, None, lists and dicts (dict
+        keys as ``str``, complex numbers as ``[re, im]``, paths as ``str``).
+
+    Raises
+    ------
+    ValueError
+        If ``obj`` holds anything else.
+    """
     if isinstance(obj, dict):
         return {str(k): to_jsonable(v) for k, v in obj.items()}
     if isinstance(obj, np.ndarray):
@@ -167,19 +203,60 @@ def to_jsonable(obj):
 
 
 def json_text(obj, indent=1):
-    """JSON text of :func:`to_jsonable` (obj); never a NaN/Infinity token."""
+    """JSON text of :func:`to_jsonable` (obj); never a NaN/Infinity token.
+
+    Parameters
+    ----------
+    obj : object
+        What :func:`to_jsonable` accepts.
+    indent : int or None
+        Indentation of :func:`json.dumps`.
+
+    Returns
+    -------
+    str
+        The JSON text, ending in a newline.
+    """
     return json.dumps(to_jsonable(obj), indent=indent, allow_nan=False) + "\n"
 
 
 def write_json(path, obj, indent=1):
-    """Write :func:`json_text` (obj) to ``path``; returns the path."""
+    """Write :func:`json_text` (obj) to ``path``; returns the path.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write (overwritten).
+    obj : object
+        What :func:`to_jsonable` accepts.
+    indent : int or None
+        Indentation of :func:`json.dumps`.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     path = Path(path)
     path.write_text(json_text(obj, indent))
     return path
 
 
 def write_text(path, text):
-    """Write a Markdown (or other text) report, ending in one newline; returns the path."""
+    """Write a Markdown (or other text) report, ending in one newline; returns the path.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write (overwritten).
+    text : str
+        The report (trailing newlines are replaced by one).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     path = Path(path)
     path.write_text(text.rstrip("\n") + "\n")
     return path
@@ -205,8 +282,20 @@ def figure(nrows=1, ncols=1, figsize=(8, 5), layout="fixed", **subplot_kw):
         with one tight_layout each, tests/benchmarks/bench_plots.py).  ``"constrained"``:
         matplotlib's constrained layout, solved once in the one draw of :func:`save_figure`,
         for figures whose decorations vary (colour bars, many panels).
-    **subplot_kw
+    **subplot_kw : object
         Passed to :meth:`matplotlib.figure.Figure.subplots` (``sharex`` ...).
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        The figure.
+    axes : matplotlib.axes.Axes or numpy.ndarray
+        Its subplot, or an array of them (``nrows`` x ``ncols``).
+
+    Raises
+    ------
+    ValueError
+        If ``layout`` is unknown or ``figsize`` is not larger than 2 x 2 inches.
     """
     from matplotlib.figure import Figure
     if layout not in ("fixed", "constrained"):
@@ -226,7 +315,24 @@ def figure(nrows=1, ncols=1, figsize=(8, 5), layout="fixed", **subplot_kw):
 
 
 def save_figure(fig, path, dpi=DPI):
-    """Draw ``fig`` once into a PNG at ``path`` (the layout is solved in this one draw)."""
+    """Draw ``fig`` once into a PNG at ``path`` (the layout is solved in this one draw).
+
+    The figure is cleared afterwards.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure to draw.
+    path : str or Path
+        The PNG file to write (overwritten).
+    dpi : float
+        Resolution, dots per inch (default :data:`DPI`).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     path = Path(path)
     fig.savefig(path, dpi=dpi)
     fig.clear()
@@ -255,6 +361,11 @@ class BackgroundFigures:
     process outlives the command and no figure is half-written after it.  The child
     ignores nothing and prints nothing: on SIGINT it ends at once (the default action),
     and the caller's interrupt handling does the rest.
+
+    Parameters
+    ----------
+    tasks : iterable of callable
+        Callables without arguments, each drawing and saving its figures, called in order.
     """
 
     def __init__(self, tasks):
@@ -286,7 +397,13 @@ class BackgroundFigures:
         self._pid, self._read = pid, r
 
     def wait(self):
-        """Block until every figure is drawn (here, if there is no child)."""
+        """Block until every figure is drawn (here, if there is no child).
+
+        Raises
+        ------
+        RuntimeError
+            If a task failed in the child (the message has its traceback).
+        """
         if self._pid is None:
             tasks, self._tasks = self._tasks, []
             for task in tasks:

@@ -71,7 +71,24 @@ PEAK_AFTER_S = 1.0
 
 def run_summary(tr, band):
     """Numbers of one run: settling per segment under the headline definition
-    (band_study.HEADLINE) and under the relative ``band``, clipping, peaks, residuals."""
+    (band_study.HEADLINE) and under the relative ``band``, clipping, peaks, residuals.
+
+    Parameters
+    ----------
+    tr : quadsym.simulation.Trajectory
+        One run (SI units).
+    band : float
+        Relative settling band, a fraction of each step of the reference, in (0, 1).
+
+    Returns
+    -------
+    dict
+        ``convergence`` and ``convergence_relative_band`` (per segment: ``t_start`` and
+        x, y, z ``times``, s), ``initial_attitude_deg``, ``peak_attitude_after_start_deg``,
+        ``peak_attitude_deg`` (deg), ``clipped_samples``, ``peak_rotor_speed`` (rad/s),
+        ``peak_abs_torque`` (N m), ``residual_position_10_20s`` (m),
+        ``residual_attitude_deg_10_20s`` (deg) and ``final_position_error`` (m).
+    """
     absolute = HEADLINE["kind"] == "absolute"
     ct = convergence_times(tr, HEADLINE["band"], absolute=absolute)
     rel = convergence_times(tr, band)
@@ -257,7 +274,22 @@ def _readings(out, params, n_ensemble=20):
 
 
 def check_arguments(band, duration, rate_hz):
-    """Raise ParameterError (naming the argument, value and rule) on a bad argument."""
+    """Raise ParameterError (naming the argument, value and rule) on a bad argument.
+
+    Parameters
+    ----------
+    band : float
+        Relative settling band, in (0, 1) (a fraction of the step size).
+    duration : float
+        Simulated time (s), > 10 s plus two periods (the residuals are taken over 10-20 s).
+    rate_hz : float
+        Controller rate (Hz), at least 5 times the largest filter_wn of the scan (rad/s).
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        If an argument breaks its rule.
+    """
     if not 0 < band < 1:
         raise ParameterError(f"band = {band!r} must be in (0, 1) (a fraction of the step size)")
     if not duration >= 10.0 + 2.0 / rate_hz:
@@ -281,6 +313,35 @@ def reproduce(out_dir, band=0.02, duration=None, rate_hz=None, params=None, anim
 
     ``out_dir`` receives one complete output set or is left as it was
     (:class:`quadsym.outputs.OutputSet`: an earlier set there is replaced whole).
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The output folder (missing, empty, or holding an earlier output set).
+    band : float
+        Relative settling band of the secondary table, in (0, 1) (fraction of each step).
+    duration : float, optional
+        Simulated time of each run (s); default ``params.scenario.duration``.
+    rate_hz : float, optional
+        Controller rate (Hz); default ``params.config.rate_hz``.
+    params : quadsym.Params, optional
+        The parameters (default: the paper's).
+    animation : bool
+        Also write ``flight.gif``.
+    readings : bool
+        Also fly the readings (``readings.md``, ``readings.json``, ``ensembles.png``).
+
+    Returns
+    -------
+    dict
+        The summary written to ``summary.json`` (times in s, SI units, ``elapsed_s``).
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        If an argument is invalid (before any work).
+    quadsym.outputs.OutputError
+        If ``out_dir`` cannot receive an output set (before any work).
     """
     params = Params() if params is None else params
     duration = params.scenario.duration if duration is None else duration

@@ -11,7 +11,18 @@ from .report import figure, save_figure
 
 
 def lost_index(tr):
-    """First sample with the tilt beyond 90 deg (outside Assumption 1), or None."""
+    """First sample with the tilt beyond 90 deg (outside Assumption 1), or None.
+
+    Parameters
+    ----------
+    tr : quadsym.simulation.Trajectory
+        A run (SI units).
+
+    Returns
+    -------
+    int or None
+        The index of the first sample with cos(tilt) <= 0, or None if there is none.
+    """
     from .quaternion_numpy import tilt_cosine
     bad = np.nonzero(tilt_cosine(tr.q) <= 0)[0]
     return int(bad[0]) if bad.size else None
@@ -19,7 +30,18 @@ def lost_index(tr):
 
 def attitude_until_lost(tr):
     """Euler angles (deg) up to the first sample outside Assumption 1 (NaN after it: a
-    tumbling vehicle's Euler angles wrap and mean nothing), unwrapped before it."""
+    tumbling vehicle's Euler angles wrap and mean nothing), unwrapped before it.
+
+    Parameters
+    ----------
+    tr : quadsym.simulation.Trajectory
+        A run (SI units).
+
+    Returns
+    -------
+    numpy.ndarray
+        Roll, pitch, yaw (N, 3) (deg) by eq. (6), NaN from :func:`lost_index` on.
+    """
     e = np.degrees(np.unwrap(tr.euler, axis=0))
     k = lost_index(tr)
     if k is not None:
@@ -32,12 +54,39 @@ CASE_FIGURES = ("fig3_position", "fig4_attitude", "fig5_torque")
 
 
 def case_figure_names(case):
+    """The PNG file names of Figs 3-5 for one disturbance case.
+
+    Parameters
+    ----------
+    case : str
+        The disturbance case (``"none"``, ``"accel"`` or ``"torque"``).
+
+    Returns
+    -------
+    list of str
+        ``<stem>_<case>.png`` for each stem of :data:`CASE_FIGURES`.
+    """
     return [f"{stem}_{case}.png" for stem in CASE_FIGURES]
 
 
 def plot_case(out, trs, case):
     """Figs 3-5 for one disturbance case: position (m) with the reference, attitude (deg)
-    with the desired attitude of (26), and the torque the clipped rotors produce (N m)."""
+    with the desired attitude of (26), and the torque the clipped rotors produce (N m).
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The folder the PNGs are written to.
+    trs : dict
+        Controller (``"ft"``, ``"pd"``) -> its :class:`quadsym.simulation.Trajectory`.
+    case : str
+        The disturbance case (``"none"``, ``"accel"`` or ``"torque"``), in titles and names.
+
+    Returns
+    -------
+    list of str
+        The file names written (:func:`case_figure_names`).
+    """
     styles = {"ft": dict(color="C3", label="FT (16)+(32)"),
               "pd": dict(color="C0", ls="--", label="PD (Remark 3)")}
     title = {"none": "no disturbance", "accel": "disturbance as angular acceleration",
@@ -91,6 +140,17 @@ def plot_case(out, trs, case):
 
 
 def plot_convergence_log(out, trs):
+    """``convergence_log.png``: log |p - p_d| (m) and log |e_v| of (29) on the first segment.
+
+    Finite-time (FT) against exponential (PD) convergence, for t <= 20 s.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The folder the PNG is written to.
+    trs : dict
+        Controller (``"ft"``, ``"pd"``) -> its :class:`quadsym.simulation.Trajectory`.
+    """
     fig, axs = figure(2, 1, figsize=(8, 6), sharex=True)
     for c, tr in trs.items():
         sel = tr.t <= 20
@@ -112,7 +172,17 @@ def plot_convergence_log(out, trs):
 
 def plot_ensembles(path, ens):
     """ensembles.png: per Omega_d mode and actuator model, every ensemble member's settling
-    time of x on the first segment (quadsym.ensembles.readings), FT and PD side by side."""
+    time of x on the first segment (quadsym.ensembles.readings), FT and PD side by side.
+
+    Parameters
+    ----------
+    path : str or Path
+        The PNG file to write.
+    ens : list of dict
+        The ensembles of :func:`quadsym.ensembles.readings` (``controller``, ``omega_d``,
+        ``rotor_limits``, ``backward_start``, ``chaotic``, ``members`` with their settling
+        ``times`` in s).
+    """
     fig, axs = figure(1, 2, figsize=(12, 4.5), layout="constrained", sharey=True)
     for ax, c in zip(axs, CONTROLLERS):
         rows = [r for r in ens if r["controller"] == c]

@@ -80,7 +80,25 @@ static inline double casadi_fmin(double x, double y) { return x < y ? x : y; }
 
 
 def casadi_body(f):
-    """The statements of casadi_f0 of ``f``'s generated C, inputs/outputs as macros."""
+    """The statements of casadi_f0 of ``f``'s generated C, inputs/outputs as macros.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        A function whose generated body is straight-line code (SX, no calls or work
+        vectors); its first output is kept, the others are dropped.
+
+    Returns
+    -------
+    str
+        The C statements, with ``IN<i>(<k>)`` for input i element k, ``OUT0(<k>) = ...;``
+        for the first output, and all logic in the double domain (``QS_B``).
+
+    Raises
+    ------
+    quadsym.native.CompileError
+        If the generated code has logic or constructs that cannot be placed in a SIMD loop.
+    """
     src = native.casadi_source(f)
     start = src.index("static int casadi_f0(")
     body = src[src.index("{", start) + 1: src.index("  return 0;\n}", start)]
@@ -103,7 +121,24 @@ def casadi_body(f):
 
 
 def build_library(code, kernel, stem, flags=None):
-    """Compile C ``code`` (bytes) for ``kernel`` into a cached shared object; returns its path."""
+    """Compile C ``code`` (bytes) for ``kernel`` into a cached shared object; returns its path.
+
+    Parameters
+    ----------
+    code : bytes
+        The complete C source (its SHA-256 is the cache key).
+    kernel : str
+        ``"avx2"`` or ``"avx512"`` (the ``-march`` of :data:`KERNEL_MARCH`).
+    stem : str
+        File name stem of the cached object.
+    flags : sequence of str, optional
+        Compiler flags instead of :data:`SIMD_FLAGS` plus the kernel's ``-march``.
+
+    Returns
+    -------
+    pathlib.Path
+        The shared object, linked with libmvec and libm.
+    """
     flags = SIMD_FLAGS + (f"-march={KERNEL_MARCH[kernel]}",) if flags is None else tuple(flags)
     key = {"source_sha256": hashlib.sha256(code).hexdigest()}
     return native.build(stem, key, code, flags, libs=("-lmvec", "-lm")).path

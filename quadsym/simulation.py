@@ -41,6 +41,37 @@ class Trajectory:
     ``T``/``tau`` are what the clipped rotors produce (applied to the plant, before the
     disturbance); ``T_cmd``/``tau_cmd`` what (26)/(32) asked for; ``aux`` all
     diagnostics (layout.AUX_NAMES).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times t_k = k h (N,) (s).
+    p : numpy.ndarray
+        Position (N, 3) in the inertial NED frame (m).
+    v : numpy.ndarray
+        Velocity (N, 3) in the inertial NED frame (m/s).
+    q : numpy.ndarray
+        Attitude quaternion (N, 4), scalar first, body -> inertial (eq. 4).
+    omega : numpy.ndarray
+        Body angular velocity Omega (N, 3) (rad/s).
+    w : numpy.ndarray
+        Commanded rotor speeds omega_1..omega_4 (N, 4) (rad/s), held over each period.
+    T : numpy.ndarray
+        Total thrust the rotors produce (N,) (N), eq. (10).
+    tau : numpy.ndarray
+        Torques the rotors produce (N, 3) (N m), eq. (10).
+    T_cmd : numpy.ndarray
+        Desired thrust T_d of eq. (26) (N,) (N).
+    tau_cmd : numpy.ndarray
+        Torque tau asked for by eq. (32) (N, 3) (N m).
+    ref : numpy.ndarray
+        Set-point p_d (N, 3) (m), eq. (53) by default.
+    aux : numpy.ndarray
+        All controller diagnostics (N, len(AUX_NAMES)), columns in the order of
+        :data:`quadsym.layout.AUX_NAMES` (SI units).
+    meta : dict
+        How the run was made (controller, disturbance, duration in s, rate_hz in Hz,
+        Omega_d mode, ..., ``x_final`` the state after the last period).
     """
 
     t: np.ndarray
@@ -74,16 +105,40 @@ class Trajectory:
         return self.aux[:, layout.aux_index("n_clipped")]
 
     def aux_column(self, name):
-        """(N,) the diagnostic ``name`` of :data:`quadsym.layout.AUX_NAMES`."""
+        """(N,) the diagnostic ``name`` of :data:`quadsym.layout.AUX_NAMES`.
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`quadsym.layout.AUX_NAMES` (e.g. ``"T_d"``, N; ``"mux"``, m/s^2).
+
+        Returns
+        -------
+        numpy.ndarray
+            That column of ``aux`` (N,), in the diagnostic's unit.
+        """
         return self.aux[:, layout.aux_index(name)]
 
     def table(self):
-        """(N, len(CSV_COLUMNS)) array in the order of :data:`CSV_COLUMNS`."""
+        """(N, len(CSV_COLUMNS)) array in the order of :data:`CSV_COLUMNS`.
+
+        Returns
+        -------
+        numpy.ndarray
+            t (s), p (m), v (m/s), q, omega (rad/s), Euler angles (rad), T (N), tau (N m),
+            w (rad/s) and the set-point (m), one row per sample.
+        """
         return np.column_stack([self.t, self.p, self.v, self.q, self.omega, self.euler,
                                 self.T, self.tau, self.w, self.ref])
 
     def to_csv(self, path):
-        """Write :data:`CSV_COLUMNS` (SI units, rad) with a header row."""
+        """Write :data:`CSV_COLUMNS` (SI units, rad) with a header row.
+
+        Parameters
+        ----------
+        path : str or Path or file-like
+            The CSV file to write (overwritten).
+        """
         np.savetxt(path, self.table(), delimiter=",", header=",".join(CSV_COLUMNS),
                    comments="", fmt="%.10g")
 
@@ -166,6 +221,23 @@ def prebuild(runs, workers=None):
     cached cost a lookup; the missing ones are made on ``workers`` processes (default: the
     CPU count), so a command that flies many configurations compiles them side by side.
     Returns the number of builds that were missing.
+
+    Parameters
+    ----------
+    runs : list of dict
+        Keyword arguments of :func:`simulate`, one dict per run (validated as it would).
+    workers : int, optional
+        Number of build processes (default: the CPU count).
+
+    Returns
+    -------
+    int
+        The number of compiled horizons that were missing (and were built).
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        If a run has an unknown or invalid argument.
     """
     import inspect
     defaults = {k: v.default for k, v in inspect.signature(simulate).parameters.items()}
@@ -195,6 +267,26 @@ def fly_many(fly, items, threads=None):
     cores; every CasADi and numpy step in between is the one it would be in a plain loop,
     and so are the results.  Flights not yet started are cancelled when the caller stops
     early (an exception or an interrupt).
+
+    Parameters
+    ----------
+    fly : callable
+        ``fly(item)``, typically a call of :func:`simulate`; its result is yielded.
+    items : iterable
+        The items to fly, in order.
+    threads : int, optional
+        Number of flights side by side, >= 1 (default :data:`FLIGHT_THREADS`; at most
+        the CPU count).
+
+    Yields
+    ------
+    object
+        ``fly(item)`` for each item, in the order of ``items``.
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        If ``threads`` is not an integer >= 1.
     """
     from concurrent.futures import ThreadPoolExecutor
     import os
@@ -242,6 +334,7 @@ def simulate(controller=DEFAULT_CONTROLLER, disturbance=None, duration=None, rat
         ``params.vehicle.rotor_limits``; the backward-difference start-up
         ``params.config.backward_start``.
     integrator : "rk4" or "cvodes"
+        The plant integrator over each controller period (quadsym.integrators).
     substeps : int
         RK4 steps per controller period.
     compiled : bool
@@ -254,6 +347,14 @@ def simulate(controller=DEFAULT_CONTROLLER, disturbance=None, duration=None, rat
     Returns
     -------
     Trajectory
+        The run sampled at the controller instants t_k = k h (SI units).
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        If an argument is invalid.
+    SimulationError
+        If the integrator fails or a state or command is not finite.
     """
     plan = _plan(controller, disturbance, duration, rate_hz, omega_d, params, integrator,
                  substeps, compiled, plant_vehicle, effectiveness)

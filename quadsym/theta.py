@@ -46,7 +46,27 @@ def _vehicle_vector(v: Vehicle):
 
 
 def controller_theta(vehicle: Vehicle, gains: Gains, config: ControllerConfig):
-    """Run-time controller parameters in the order of :data:`CONTROLLER_THETA_NAMES`."""
+    """Run-time controller parameters in the order of :data:`CONTROLLER_THETA_NAMES`.
+
+    Parameters
+    ----------
+    vehicle : quadsym.params.Vehicle
+        Mass (kg), g (m/s^2), inertia (kg m^2), b, kappa, arm d (m), rotor limits (rad/s).
+    gains : quadsym.params.Gains
+        K_p, K_d (m/s^2), beta_1, beta_2 and psi_d (rad).
+    config : quadsym.params.ControllerConfig
+        The period h (s) and the command filter's wn (rad/s) and zeta.
+
+    Returns
+    -------
+    numpy.ndarray
+        theta_c, float (len(CONTROLLER_THETA_NAMES),), SI units.
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        If an argument is not an instance of its class.
+    """
     _require("controller_theta", vehicle=(vehicle, Vehicle), gains=(gains, Gains),
              config=(config, ControllerConfig))
     vals = _vehicle_vector(vehicle) + [vehicle.omega_min, vehicle.omega_max]
@@ -56,7 +76,29 @@ def controller_theta(vehicle: Vehicle, gains: Gains, config: ControllerConfig):
 
 
 def plant_theta(vehicle: Vehicle, scenario: Scenario, effectiveness=(1.0, 1.0, 1.0, 1.0)):
-    """Plant parameters in the order of :data:`PLANT_THETA_NAMES`."""
+    """Plant parameters in the order of :data:`PLANT_THETA_NAMES`.
+
+    Parameters
+    ----------
+    vehicle : quadsym.params.Vehicle
+        Mass (kg), g (m/s^2), inertia J (kg m^2; J^-1 is precomputed), b, kappa, arm d (m).
+    scenario : quadsym.params.Scenario
+        The disturbance of section 4.2: kind (``"torque"``, N m, or ``"accel"``, m/s^2),
+        amplitude per axis and frequency per axis (rad/s).
+    effectiveness : sequence of float
+        Effectiveness of rotors 1-4, each in [0, 1] (1 = healthy; scales the rotor's
+        thrust and torque, dimensionless).
+
+    Returns
+    -------
+    numpy.ndarray
+        theta_p, float (len(PLANT_THETA_NAMES),), SI units.
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        If an argument has the wrong class or ``effectiveness`` is not 4 values in [0, 1].
+    """
     _require("plant_theta", vehicle=(vehicle, Vehicle), scenario=(scenario, Scenario))
     amp = np.array(scenario.disturbance_amplitude)
     torque = amp if scenario.disturbance == "torque" else np.zeros(3)
@@ -76,6 +118,19 @@ class Theta:
 
     ``Theta(vec, CONTROLLER_THETA_NAMES).K_p`` gives the 3-vector (K_px, K_py, K_pz);
     ``.J`` the symmetric 3x3 inertia (``.J_inv`` its inverse, plant only); any name in the list gives that entry.
+
+    Parameters
+    ----------
+    vec : numpy.ndarray or casadi.SX or casadi.MX
+        The flattened vector (theta_c or theta_p), SI units, one entry per name.
+    names : tuple of str
+        The names of its entries in order (:data:`CONTROLLER_THETA_NAMES` or
+        :data:`PLANT_THETA_NAMES`).
+
+    Raises
+    ------
+    ValueError
+        If ``vec`` does not have one entry per name.
     """
 
     def __init__(self, vec, names):

@@ -24,7 +24,18 @@ class ParameterError(ValueError):
 
 
 def show(value):
-    """``repr(value)``, cut to :data:`MAX_SHOWN` characters; never raises."""
+    """``repr(value)``, cut to :data:`MAX_SHOWN` characters; never raises.
+
+    Parameters
+    ----------
+    value : object
+        Any value.
+
+    Returns
+    -------
+    str
+        Its one-line repr, at most about :data:`MAX_SHOWN` characters.
+    """
     try:
         text = repr(value)
     except ValueError:          # an int beyond sys.get_int_max_str_digits()
@@ -38,7 +49,24 @@ def show(value):
 
 
 def fail(owner, name, value, rule):
-    """Raise :class:`ParameterError` ``"owner.name = value rule"``."""
+    """Raise :class:`ParameterError` ``"owner.name = value rule"``.
+
+    Parameters
+    ----------
+    owner : str
+        The owner named in a message (e.g. ``"Vehicle"``).
+    name : str
+        The field named in a message (e.g. ``"m"``).
+    value : object
+        The offending value (shown with :func:`show`).
+    rule : str
+        The rule it breaks (e.g. ``"must be > 0"``).
+
+    Raises
+    ------
+    ParameterError
+        Always.
+    """
     raise ParameterError(f"{owner}.{name} = {show(value)} {rule}")
 
 
@@ -49,7 +77,18 @@ def _kind(value):
 
 
 def to_float(value):
-    """``value`` as a Python float, or None if it is not a real number (no bools)."""
+    """``value`` as a Python float, or None if it is not a real number (no bools).
+
+    Parameters
+    ----------
+    value : object
+        Any value (int, float, numpy scalar or 0-d array, Fraction ... count as real).
+
+    Returns
+    -------
+    float or None
+        The float (``inf`` for an int too large for a float), or None.
+    """
     if type(value) is float:        # the common cases first (numpy's float64 is a subclass)
         return value
     if type(value) is np.float64:
@@ -70,7 +109,27 @@ def to_float(value):
 
 
 def real(owner, name, value):
-    """A finite real number (int, float, numpy integer or float, Fraction) as a float."""
+    """A finite real number (int, float, numpy integer or float, Fraction) as a float.
+
+    Parameters
+    ----------
+    owner : str
+        The owner named in a message (e.g. ``"Vehicle"``).
+    name : str
+        The field named in a message (e.g. ``"m"``).
+    value : object
+        The value to check (in the field's unit).
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    ParameterError
+        If it is not a finite real number.
+    """
     f = to_float(value)
     if f is None:
         fail(owner, name, value, f"must be a real number (int or float), not {_kind(value)}")
@@ -80,7 +139,27 @@ def real(owner, name, value):
 
 
 def positive(owner, name, value):
-    """A finite real number > 0."""
+    """A finite real number > 0.
+
+    Parameters
+    ----------
+    owner : str
+        The owner named in a message (e.g. ``"Vehicle"``).
+    name : str
+        The field named in a message (e.g. ``"m"``).
+    value : object
+        The value to check (in the field's unit).
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    ParameterError
+        If it is not a finite real number > 0.
+    """
     f = real(owner, name, value)
     if not f > 0:
         fail(owner, name, value, "must be > 0")
@@ -101,7 +180,31 @@ def _elements(owner, name, value, n, what):
 
 
 def vector(owner, name, value, n=3, what="x, y, z"):
-    """A tuple of ``n`` finite floats from a tuple, list or 1-d array."""
+    """A tuple of ``n`` finite floats from a tuple, list or 1-d array.
+
+    Parameters
+    ----------
+    owner : str
+        The owner named in a message (e.g. ``"Vehicle"``).
+    name : str
+        The field named in a message (e.g. ``"m"``).
+    value : object
+        The value to check (in the field's unit).
+    n : int
+        Number of elements required.
+    what : str
+        What the elements are, for a message (e.g. ``"x, y, z"``).
+
+    Returns
+    -------
+    tuple of float
+        The ``n`` elements.
+
+    Raises
+    ------
+    ParameterError
+        If it is not a sequence of ``n`` finite real numbers.
+    """
     out = []
     for i, v in enumerate(_elements(owner, name, value, n, what)):
         f = to_float(v)
@@ -115,6 +218,31 @@ def vector(owner, name, value, n=3, what="x, y, z"):
 
 
 def positive_vector(owner, name, value, n=3, what="x, y, z"):
+    """A tuple of ``n`` finite floats > 0 (:func:`vector`, every element positive).
+
+    Parameters
+    ----------
+    owner : str
+        The owner named in a message (e.g. ``"Vehicle"``).
+    name : str
+        The field named in a message (e.g. ``"m"``).
+    value : object
+        The value to check (in the field's unit).
+    n : int
+        Number of elements required.
+    what : str
+        What the elements are, for a message (e.g. ``"x, y, z"``).
+
+    Returns
+    -------
+    tuple of float
+        The ``n`` elements.
+
+    Raises
+    ------
+    ParameterError
+        If it is not a sequence of ``n`` finite real numbers > 0.
+    """
     out = vector(owner, name, value, n, what)
     if not all(x > 0 for x in out):
         fail(owner, name, value, "must be > 0 in every element")
@@ -122,7 +250,27 @@ def positive_vector(owner, name, value, n=3, what="x, y, z"):
 
 
 def matrix3(owner, name, value):
-    """A 3x3 matrix of finite floats (nested tuples/lists or a (3, 3) array) as tuples."""
+    """A 3x3 matrix of finite floats (nested tuples/lists or a (3, 3) array) as tuples.
+
+    Parameters
+    ----------
+    owner : str
+        The owner named in a message (e.g. ``"Vehicle"``).
+    name : str
+        The field named in a message (e.g. ``"m"``).
+    value : object
+        The value to check (in the field's unit, e.g. kg m^2 for an inertia).
+
+    Returns
+    -------
+    tuple of tuple of float
+        The three rows.
+
+    Raises
+    ------
+    ParameterError
+        If it is not a 3x3 matrix of finite real numbers.
+    """
     if isinstance(value, np.ndarray):
         if value.shape != (3, 3):
             fail(owner, name, value, f"must be a 3x3 matrix; its shape is {value.shape}")
@@ -138,14 +286,56 @@ def matrix3(owner, name, value):
 
 
 def choice(owner, name, value, choices):
-    """One of the strings ``choices``."""
+    """One of the strings ``choices``.
+
+    Parameters
+    ----------
+    owner : str
+        The owner named in a message (e.g. ``"Vehicle"``).
+    name : str
+        The field named in a message (e.g. ``"m"``).
+    value : object
+        The value to check.
+    choices : sequence of str
+        The allowed strings.
+
+    Returns
+    -------
+    str
+        The value.
+
+    Raises
+    ------
+    ParameterError
+        If it is not one of ``choices``.
+    """
     if not (isinstance(value, str) and value in choices):
         fail(owner, name, value, f"must be one of {choices}")
     return str(value)
 
 
 def flag(owner, name, value):
-    """True or False (a bool or numpy bool; numbers are not flags)."""
+    """True or False (a bool or numpy bool; numbers are not flags).
+
+    Parameters
+    ----------
+    owner : str
+        The owner named in a message (e.g. ``"Vehicle"``).
+    name : str
+        The field named in a message (e.g. ``"m"``).
+    value : object
+        The value to check.
+
+    Returns
+    -------
+    bool
+        The value.
+
+    Raises
+    ------
+    ParameterError
+        If it is not a bool or numpy bool.
+    """
     if not isinstance(value, (bool, np.bool_)):
         fail(owner, name, value, f"must be True or False, not {_kind(value)}")
     return bool(value)
@@ -158,6 +348,22 @@ def finite_result(owner, what, value, nonzero=False):
     ``what`` names the fields, their values and the quantity, e.g.
     ``"omega_max = 1e+200: omega_max^2"``, or is a function returning that text (made
     only when the check fails); the message is ``"owner.what = ... overflows a float"``.
+
+    Parameters
+    ----------
+    owner : str
+        The owner named in a message (e.g. ``"Vehicle"``).
+    what : str or callable
+        The fields, their values and the quantity, or a function returning that text.
+    value : float or array_like
+        The derived quantity (in its own unit).
+    nonzero : bool
+        Also reject a value (or an element) equal to 0.
+
+    Raises
+    ------
+    ParameterError
+        If ``value`` is not finite, or is 0 with ``nonzero``.
     """
     if type(value) is float:        # the common case, without numpy's machinery
         finite, zero = math.isfinite(value), value == 0
