@@ -28,7 +28,13 @@ SIMD_FLAGS = ("-O3", "-ffast-math", "-fno-finite-math-only", "-fopenmp-simd", "-
 
 
 def cpu_flags():
-    """The CPU's feature flags from /proc/cpuinfo (empty if unreadable)."""
+    """The CPU's feature flags from /proc/cpuinfo (empty if unreadable).
+
+    Returns
+    -------
+    set of str
+        The flags of the first ``flags`` line (e.g. ``"avx2"``, ``"fma"``).
+    """
     try:
         with open("/proc/cpuinfo") as fh:
             for line in fh:
@@ -40,7 +46,13 @@ def cpu_flags():
 
 
 def widest_kernel():
-    """"avx512", "avx2" or None: the widest SIMD kernel this machine runs (x86-64, a C compiler)."""
+    """"avx512", "avx2" or None: the widest SIMD kernel this machine runs (x86-64, a C compiler).
+
+    Returns
+    -------
+    str or None
+        A key of :data:`KERNEL_MARCH` whose :data:`CPU_FLAGS` the CPU has, or None.
+    """
     import platform
     if platform.machine() not in ("x86_64", "AMD64") or shutil.which(os.environ.get("CC", "cc")) is None:
         return None
