@@ -1,4 +1,4 @@
-"""C export of the quadsym controller (issue 3): model -> generate -> build -> prove.
+"""C export of the quadsym controller: model -> generate -> build -> prove.
 
 ``export_c`` (quadsym_codegen.export) writes the CasADi-generated step plus the C API;
 quadsym_codegen.build compiles it with the strict flags and loads it (ctypes);

@@ -65,6 +65,18 @@ def _breakdown_builds(tmp):
 
 
 def main(argv=None):
+    """Run the benchmark and print ns per controller step (``python -m quadsym_codegen.bench``).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments (default ``sys.argv[1:]``): ``--steps``, ``--python-steps``, ``--repeat``, ``--breakdown``.
+
+    Returns
+    -------
+    int
+        Exit code: 0.
+    """
     ap = argparse.ArgumentParser(prog="python -m quadsym_codegen.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=2_000_000, help="C steps per run")
     ap.add_argument("--python-steps", type=int, default=20_000, help="Python calls per run")

@@ -1,8 +1,8 @@
 """Build an export with the strict flags, inspect its symbols, load it from Python.
 
 :data:`STRICT_FLAGS` (and :data:`FLOAT_FLAGS` for every build: they are harmless for
-double; ``-Wconversion`` since issue 9, which :mod:`quadsym_codegen.lint` also checks under
-clang) are the flags the issues require; :func:`build_library` compiles the export's
+double; ``-Wconversion`` included, which :mod:`quadsym_codegen.lint` also checks under
+clang) are the warning flags every export must compile cleanly under; :func:`build_library` compiles the export's
 two sources (plus, optionally, ``codegen/c/harness.c``) into a shared library, keeping
 the objects so :func:`undefined_symbols` can run ``nm`` on them.  :class:`CController`
 is the ctypes binding of the C API; its ``ctypes.Structure`` mirrors the header built
@@ -42,6 +42,20 @@ def compiler():
 
 
 def compile_flags(export, opt=OPT_FLAGS):
+    """The gcc flags an export is built with: the strict and float warnings plus ``opt``.
+
+    Parameters
+    ----------
+    export : Export
+        The export to build (the flags do not depend on it at present).
+    opt : sequence of str
+        Optimisation flags appended last (default :data:`OPT_FLAGS`).
+
+    Returns
+    -------
+    list of str
+        :data:`STRICT_FLAGS`, :data:`FLOAT_FLAGS` and ``opt``, in that order.
+    """
     return [*STRICT_FLAGS, *FLOAT_FLAGS, *opt]
 
 
@@ -54,6 +68,18 @@ def _run(cmd):
 
 
 def harness_defines(prefix):
+    """The ``-D`` flags that tell the hand-written C (harness, test, M4 programs) the prefix.
+
+    Parameters
+    ----------
+    prefix : str
+        The export's C identifier prefix (:attr:`ExportOptions.prefix`).
+
+    Returns
+    -------
+    list of str
+        ``-DQS_PREFIX``, ``-DQS_PREFIX_UPPER``, ``-DQS_HEADER`` and ``-DQS_CASADI_HEADER``.
+    """
     return [f"-DQS_PREFIX={prefix}", f"-DQS_PREFIX_UPPER={prefix.upper()}",
             f'-DQS_HEADER="{prefix}_ctrl.h"', f'-DQS_CASADI_HEADER="{prefix}_ctrl_casadi.h"']
 
@@ -63,6 +89,30 @@ def build_library(export, build_dir=None, harness=True, opt=OPT_FLAGS):
 
     Returns ``(library_path, objects)``; objects are the export's own objects only
     (not the harness), for :func:`undefined_symbols`.
+
+    Parameters
+    ----------
+    export : Export or path
+        The export, or the directory :func:`quadsym_codegen.export.export_c` wrote.
+    build_dir : path, optional
+        Where the objects and the library go (a new temporary directory if omitted;
+        never the export directory).
+    harness : bool
+        Also compile and link ``codegen/c/harness.c`` (needed by :class:`CController`).
+    opt : sequence of str
+        Optimisation flags (default :data:`OPT_FLAGS`).
+
+    Returns
+    -------
+    library_path : pathlib.Path
+        The shared library ``lib<prefix>_ctrl.so``.
+    objects : list of pathlib.Path
+        The export's own object files (harness excluded).
+
+    Raises
+    ------
+    BuildError
+        A compiler or linker command failed.
     """
     if not isinstance(export, Export):
         export = load_export(export)
@@ -89,14 +139,36 @@ def build_library(export, build_dir=None, harness=True, opt=OPT_FLAGS):
 
 
 def undefined_symbols(objects):
-    """Sorted names the objects reference but do not define (``nm -u``)."""
+    """Sorted names the objects reference but do not define (``nm -u``).
+
+    Parameters
+    ----------
+    objects : sequence of path
+        Object files (e.g. the second result of :func:`build_library`).
+
+    Returns
+    -------
+    list of str
+        The undefined symbol names, sorted, without duplicates.
+    """
     out = _run(["nm", "-u", *objects]).stdout
     return sorted({line.split()[-1] for line in out.splitlines()
                    if line.strip() and not line.endswith(":")})
 
 
 def defined_symbols(objects):
-    """Sorted external (global) symbols the objects define (``nm -g --defined-only``)."""
+    """Sorted external (global) symbols the objects define (``nm -g --defined-only``).
+
+    Parameters
+    ----------
+    objects : sequence of path
+        Object files (e.g. the second result of :func:`build_library`).
+
+    Returns
+    -------
+    list of str
+        The defined global symbol names, sorted, without duplicates.
+    """
     out = _run(["nm", "-g", "--defined-only", *objects]).stdout
     return sorted({line.split()[-1] for line in out.splitlines()
                    if line.strip() and not line.endswith(":") and len(line.split()) == 3})
@@ -127,6 +199,22 @@ class CController:
     returns ``(rc, rotor_speed)``; ``run(states, refs)`` steps through (N, 13) / (N, 3)
     arrays in C (memory carried) and returns ``(w, mem, aux, rc)``; ``params`` is the
     live struct (``c.params.K_px = 4.0`` takes effect at the next step).
+
+    Parameters
+    ----------
+    export : Export or path
+        The export to build and load, or the directory
+        :func:`quadsym_codegen.export.export_c` wrote.
+    build_dir : path, optional
+        Where to build (a new temporary directory if omitted).
+    opt : sequence of str
+        Optimisation flags (default :data:`OPT_FLAGS`).
+
+    Raises
+    ------
+    BuildError
+        The build failed, or the ctypes mirror of ``<prefix>_ctrl_t`` does not match the
+        C layout the harness reports.
     """
 
     def __init__(self, export, build_dir=None, opt=OPT_FLAGS):
@@ -189,6 +277,14 @@ class CController:
         return np.array([getattr(self.ctrl.params, n) for n in CONTROLLER_THETA_NAMES])
 
     def set_theta(self, theta):
+        """Set every run-time parameter of the struct (takes effect at the next step).
+
+        Parameters
+        ----------
+        theta : array_like, shape (25,)
+            Controller parameters in CONTROLLER_THETA_NAMES order, each in its own SI
+            unit (kg, m/s^2, kg m^2, rad/s, s, ...; ``quadsym_codegen.export.PARAM_DOC``).
+        """
         for n, v in zip(CONTROLLER_THETA_NAMES, np.asarray(theta, dtype=float)):
             setattr(self.ctrl.params, n, float(v))
 
@@ -207,6 +303,23 @@ class CController:
         self._reset(ctypes.byref(self.ctrl))
 
     def step(self, state, ref):
+        """One ``<prefix>_ctrl_step`` through the public C API (memory carried in the struct).
+
+        Parameters
+        ----------
+        state : array_like, shape (13,)
+            Position (m), velocity (m/s), attitude quaternion (scalar first) and body
+            rate (rad/s), in :data:`quadsym.layout.STATE_NAMES` order.
+        ref : array_like, shape (3,)
+            Position set-point p_d (m).
+
+        Returns
+        -------
+        rc : int
+            The C return code (0 = OK; see ``OK`` .. ``ERR_INTERNAL``).
+        rotor_speed : numpy.ndarray, shape (4,)
+            Rotor speeds (rad/s); the safe output when ``rc`` rejects the step.
+        """
         x = np.ascontiguousarray(state, dtype=self.dtype).reshape(layout.NX)
         r = np.ascontiguousarray(ref, dtype=self.dtype).reshape(layout.NREF)
         w = np.zeros(layout.NU, dtype=self.dtype)
@@ -214,10 +327,45 @@ class CController:
         return rc, w.astype(float)
 
     def raw_step(self, state_ptr, ref_ptr, w_ptr):
-        """The C function with raw pointers (None for NULL), for the NULL-argument tests."""
+        """The C function with raw pointers (None for NULL), for the NULL-argument tests.
+
+        Parameters
+        ----------
+        state_ptr : int or None
+            Address of 13 reals (state: m, m/s, quaternion, rad/s), or None for NULL.
+        ref_ptr : int or None
+            Address of 3 reals (set-point, m), or None for NULL.
+        w_ptr : int or None
+            Address of 4 writable reals (rotor speeds out, rad/s), or None for NULL.
+
+        Returns
+        -------
+        int
+            The C return code.
+        """
         return self._step(ctypes.byref(self.ctrl), state_ptr, ref_ptr, w_ptr)
 
     def run(self, states, refs):
+        """Step through a sequence of inputs in C (``qs_harness_run``), memory carried.
+
+        Parameters
+        ----------
+        states : array_like, shape (N, 13)
+            States: position (m), velocity (m/s), quaternion, body rate (rad/s).
+        refs : array_like, shape (N, 3)
+            Position set-points (m), one per state.
+
+        Returns
+        -------
+        w : numpy.ndarray, shape (N, 4)
+            Rotor speeds (rad/s).
+        mem : numpy.ndarray, shape (N, 12)
+            Controller memory after each step (:data:`quadsym.layout.MEM_NAMES`).
+        aux : numpy.ndarray, shape (N, NAUX)
+            Diagnostics of each step (:data:`quadsym.layout.AUX_NAMES`, SI units).
+        rc : numpy.ndarray of int, shape (N,)
+            Return code of each step.
+        """
         X = np.ascontiguousarray(states, dtype=self.dtype).reshape(-1, layout.NX)
         R = np.ascontiguousarray(refs, dtype=self.dtype).reshape(-1, layout.NREF)
         if X.shape[0] != R.shape[0]:
@@ -232,7 +380,22 @@ class CController:
         return w.astype(float), mem.astype(float), aux.astype(float), rc
 
     def bench(self, states, refs, n_steps):
-        """Nanoseconds per ``_ctrl_step`` measured inside C over ``n_steps`` calls."""
+        """Nanoseconds per ``_ctrl_step`` measured inside C over ``n_steps`` calls.
+
+        Parameters
+        ----------
+        states : array_like, shape (N, 13)
+            States cycled through (m, m/s, quaternion, rad/s).
+        refs : array_like, shape (N, 3)
+            Position set-points (m), one per state.
+        n_steps : int
+            Number of timed calls (the N inputs are cycled).
+
+        Returns
+        -------
+        float
+            Time per call (ns), from CLOCK_MONOTONIC in the harness.
+        """
         X = np.ascontiguousarray(states, dtype=self.dtype).reshape(-1, layout.NX)
         R = np.ascontiguousarray(refs, dtype=self.dtype).reshape(-1, layout.NREF)
         w = np.zeros(layout.NU, dtype=self.dtype)
@@ -240,7 +403,22 @@ class CController:
                            int(n_steps), w.ctypes.data)
 
     def bench_raw(self, states, refs, n_steps):
-        """Nanoseconds per call of the generated CasADi function alone (no API wrapper)."""
+        """Nanoseconds per call of the generated CasADi function alone (no API wrapper).
+
+        Parameters
+        ----------
+        states : array_like, shape (N, 13)
+            States cycled through (m, m/s, quaternion, rad/s).
+        refs : array_like, shape (N, 3)
+            Position set-points (m), one per state.
+        n_steps : int
+            Number of timed calls (the N inputs are cycled).
+
+        Returns
+        -------
+        float
+            Time per call (ns), from CLOCK_MONOTONIC in the harness.
+        """
         X = np.ascontiguousarray(states, dtype=self.dtype).reshape(-1, layout.NX)
         R = np.ascontiguousarray(refs, dtype=self.dtype).reshape(-1, layout.NREF)
         th = np.ascontiguousarray(self.theta, dtype=self.dtype)

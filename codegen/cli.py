@@ -43,6 +43,13 @@ def _export_c(args):
 
 
 def register_export_c(sub):
+    """Add ``quadsym export-c`` to the ``quadsym`` subparsers (entry point ``quadsym.commands``).
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The subparsers of the ``quadsym`` command line (``add_subparsers()``).
+    """
     p = sub.add_parser("export-c", help="export the controller step as embedded C",
                        description="Export one controller step as C99 (CasADi-generated "
                                    "mathematics plus a struct/init/reset/step API).")
@@ -96,6 +103,13 @@ def _sil(args):
 
 
 def register_sil(sub):
+    """Add ``quadsym sil`` to the ``quadsym`` subparsers (entry point ``quadsym.commands``).
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The subparsers of the ``quadsym`` command line (``add_subparsers()``).
+    """
     p = sub.add_parser("sil", help="software in the loop with the compiled C controller",
                        description="Fly the section 4 scenario with the compiled C controller "
                                    "against the CasADi plant; compare with the Python closed loop.")

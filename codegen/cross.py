@@ -63,7 +63,29 @@ def _size(paths):
 
 
 def cortex_m4(export, build_dir):
-    """Build ``export`` for the M4F; returns a dict of sizes (bytes) and symbol facts."""
+    """Build ``export`` for the M4F; returns a dict of sizes (bytes) and symbol facts.
+
+    Parameters
+    ----------
+    export : Export or path
+        The export, or the directory :func:`quadsym_codegen.export.export_c` wrote.
+    build_dir : path
+        Where the objects, ``.su`` stack reports and the linked image go (created).
+
+    Returns
+    -------
+    dict
+        ``objects_flash``, ``objects_ram`` (the export's objects), ``image_flash``,
+        ``image_ram``, ``image_text``, ``image_data``, ``image_bss`` (the linked image),
+        ``step_stack`` and ``stack_frames`` (all in bytes); ``precision``,
+        ``undefined`` (symbols the objects need), ``soft_double`` (``__aeabi_d*``
+        helpers in the image) and ``double_libm`` (double libm functions called).
+
+    Raises
+    ------
+    BuildError
+        A cross-compiler, linker, size or nm command failed.
+    """
     if not isinstance(export, Export):
         export = load_export(export)
     build_dir = Path(build_dir)
@@ -110,6 +132,7 @@ def cortex_m4(export, build_dir):
 
 
 def emulator_available():
+    """True if the cross tools (:func:`available`) and ``qemu-system-arm`` are on PATH."""
     return available() and shutil.which(QEMU) is not None
 
 
@@ -140,6 +163,34 @@ def run_on_emulator(export, build_dir, n=300, seed=7, timeout=300, tolerance=Non
 
     Returns ``{"steps", "rc_bad", "max_err", "tolerance", "passed", "output"}``; max_err
     is max |w_C^2 - w_py^2| / omega_max^2 over the n steps, computed on the target.
+
+    Parameters
+    ----------
+    export : Export or path
+        The export, or the directory :func:`quadsym_codegen.export.export_c` wrote.
+    build_dir : path
+        Where the vector header, objects and ``m4_run.elf`` go (created).
+    n : int
+        Number of steps (random inputs of :func:`quadsym_codegen.vectors.random_inputs`).
+    seed : int
+        Seed of those inputs.
+    timeout : float
+        Seconds QEMU may run before the run is a :class:`BuildError` (s).
+    tolerance : float, optional
+        Largest accepted |w_C^2 - w_py^2| / omega_max^2 (dimensionless); default
+        :data:`EMULATOR_TOLERANCE` of the export's precision.
+
+    Returns
+    -------
+    dict
+        ``steps`` (int), ``rc_bad`` (steps with an unexpected return code), ``max_err``
+        (dimensionless, NaN if non-finite), ``tolerance``, ``passed`` (bool: QEMU's exit
+        code 0) and ``output`` (the result line).
+
+    Raises
+    ------
+    BuildError
+        The build failed, QEMU timed out, or it printed no result line.
     """
     if not isinstance(export, Export):
         export = load_export(export)
@@ -180,10 +231,35 @@ DOUBLE_LIBM = {"pow", "sqrt", "sin", "cos", "sincos", "asin", "atan2", "fmin", "
 
 
 def soft_double_calls(result):
+    """The software double-precision helpers (``__aeabi_d*``) an M4F image links.
+
+    Parameters
+    ----------
+    result : dict
+        What :func:`cortex_m4` returned.
+
+    Returns
+    -------
+    list of str
+        Sorted ``__aeabi_d*`` symbols of the linked image (empty for a float export
+        that needs no soft double).
+    """
     return result["soft_double"]
 
 
 def main(argv=None):
+    """Print the Cortex-M4F size table and the emulator runs (``python -m quadsym_codegen.cross``).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments (default ``sys.argv[1:]``): an optional export directory, else a double and a float export are made.
+
+    Returns
+    -------
+    int
+        Exit code: 1 if the cross compiler is missing, else 0.
+    """
     argv = sys.argv[1:] if argv is None else argv
     if not available():
         print(f"{ARM_CC} not found (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)")

@@ -87,6 +87,29 @@ class ExportError(ValueError):
 
 @dataclass(frozen=True)
 class ExportOptions:
+    """The options of one export (checked on construction; they are fixed in the C).
+
+    Parameters
+    ----------
+    controller : "ft" or "pd"
+        Finite-time controller (16), (32) or the PD baseline of Remark 3.
+    precision : "double" or "float"
+        Arithmetic type ``<prefix>_real`` (:data:`PRECISIONS`).
+    omega_d : str
+        How the controller obtains Omega_d (one of :data:`quadsym.params.OMEGA_D_MODES`).
+    prefix : str
+        C identifier ([A-Za-z][A-Za-z0-9_]*, at most 40 characters) prefixed to every
+        exported symbol and file name.
+    attitude_law : str
+        "paper" ((29) + (32) as printed) or "hybrid" (sign-invariant;
+        :data:`quadsym.params.ATTITUDE_LAWS`).
+
+    Raises
+    ------
+    ExportError
+        An option is not one of its accepted values.
+    """
+
     controller: str = DEFAULT_CONTROLLER
     precision: str = "double"
     omega_d: str = ControllerConfig.omega_d
@@ -110,7 +133,23 @@ class ExportOptions:
 
 @dataclass
 class Export:
-    """What :func:`export_c` wrote."""
+    """What :func:`export_c` wrote.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        The export directory.
+    options : ExportOptions
+        The options it was generated with.
+    manifest : dict
+        The provenance manifest (contents of ``manifest.json``).
+    theta : numpy.ndarray, shape (25,)
+        Default run-time parameters of the struct, in CONTROLLER_THETA_NAMES order, each
+        in its SI unit (:data:`PARAM_DOC`).
+    function : casadi.Function
+        The reference controller step ``(x, ref, mem, theta) -> (w, mem_next, aux)`` the
+        C was generated from (:func:`quadsym.controller.controller_function`).
+    """
 
     out_dir: Path
     options: ExportOptions
@@ -123,7 +162,18 @@ class Export:
         return self.options.prefix
 
     def path(self, suffix):
-        """``path("_ctrl.c")`` -> out_dir / "<prefix>_ctrl.c"."""
+        """``path("_ctrl.c")`` -> out_dir / "<prefix>_ctrl.c".
+
+        Parameters
+        ----------
+        suffix : str
+            File name after the prefix, e.g. ``"_ctrl.h"`` or ``"_ctrl_casadi.c"``.
+
+        Returns
+        -------
+        pathlib.Path
+            ``out_dir / (prefix + suffix)``.
+        """
         return self.out_dir / f"{self.prefix}{suffix}"
 
     @property
@@ -136,7 +186,18 @@ def _sha256(data):
 
 
 def codegen_options(precision):
-    """CasADi CodeGenerator options of the export (documented options of CasADi 3.8)."""
+    """CasADi CodeGenerator options of the export (documented options of CasADi 3.8).
+
+    Parameters
+    ----------
+    precision : "double" or "float"
+        Sets ``casadi_real``.
+
+    Returns
+    -------
+    dict
+        Options for :class:`casadi.CodeGenerator` (also recorded in the manifest).
+    """
     return {"casadi_real": "float" if precision == "float" else "double",
             "casadi_int": "int", "with_header": True, "with_export": False,
             "verbose": False}
@@ -303,7 +364,19 @@ def export_c(out_dir, controller=DEFAULT_CONTROLLER, precision="double", omega_d
 
 
 def load_export(out_dir):
-    """An :class:`Export` for a directory written by :func:`export_c` (reads the manifest)."""
+    """An :class:`Export` for a directory written by :func:`export_c` (reads the manifest).
+
+    Parameters
+    ----------
+    out_dir : path
+        A directory holding the ``manifest.json`` of an export.
+
+    Returns
+    -------
+    Export
+        Its options, manifest and parameters, and the reference CasADi function rebuilt
+        from the recorded exponents, Omega_d mode and attitude law.
+    """
     out_dir = Path(out_dir)
     man = json.loads((out_dir / "manifest.json").read_text())
     opts = ExportOptions(**man["inputs"]["options"])

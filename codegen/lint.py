@@ -1,7 +1,7 @@
 """Compile an export and the hand-written C around it with clang's conversion warnings.
 
 :data:`CONVERSION_FLAGS` (``-Wall -Wextra -Wconversion -Wdouble-promotion``, on top of
-``-std=c99 -pedantic``) are the warnings of issue 9; :func:`clang_units` lists every C
+``-std=c99 -pedantic``) are the conversion warnings every unit must be free of; :func:`clang_units` lists every C
 translation unit quadsym writes or ships, each with the defines and target it is built
 with:
 
@@ -43,7 +43,18 @@ CTEST = Path(__file__).with_name("ctest") / "ctrl_test.c"
 
 @dataclass(frozen=True)
 class Unit:
-    """One translation unit: its source, where it runs ("host" or "m4f") and its flags."""
+    """One translation unit: its source, where it runs ("host" or "m4f") and its flags.
+
+    Parameters
+    ----------
+    source : pathlib.Path
+        The C file.
+    target : "host" or "m4f"
+        Built for this machine, or for the Cortex-M4F (:data:`M4_FLAGS`).
+    flags : tuple of str
+        Include paths, defines, target and optimisation flags of this unit (the warning
+        flags are added by :func:`compile_unit`).
+    """
 
     source: Path
     target: str
@@ -55,6 +66,7 @@ class Unit:
 
 
 def clang():
+    """The clang executable's name; raises :class:`BuildError` when it is not on PATH."""
     if shutil.which(CLANG) is None:
         raise BuildError(f"{CLANG} not found (apt-get install clang; .ci/run installs it)")
     return CLANG
@@ -69,7 +81,21 @@ def _m4_vectors(export, build_dir):
 
 
 def clang_units(export, build_dir):
-    """Every C unit of ``export`` and of the hand-written programs, with its flags."""
+    """Every C unit of ``export`` and of the hand-written programs, with its flags.
+
+    Parameters
+    ----------
+    export : Export
+        The export whose two sources are listed (host and M4F) with the hand-written C.
+    build_dir : path
+        Where the small ``m4_vectors.h`` that ``m4_run.c`` includes is written.
+
+    Returns
+    -------
+    list of Unit
+        The export's sources for both targets, then harness.c, ctrl_test.c (host),
+        m4_main.c and m4_run.c (M4F).
+    """
     inc = ("-I", str(export.out_dir))
     defs = tuple(harness_defines(export.prefix))
     m4 = (*M4_FLAGS, f"--sysroot={NEWLIB_SYSROOT}", "-Os")
@@ -93,6 +119,22 @@ def compile_unit(unit, build_dir, warnings=CONVERSION_FLAGS, werror=True):
 
     Raises :class:`BuildError` when it does not compile for another reason than a
     warning made an error (a missing header, a syntax error).
+
+    Parameters
+    ----------
+    unit : Unit
+        The translation unit.
+    build_dir : path
+        Where the object file goes.
+    warnings : sequence of str
+        Warning flags (default :data:`CONVERSION_FLAGS`).
+    werror : bool
+        Add ``-Werror`` (warnings fail the compilation).
+
+    Returns
+    -------
+    str
+        clang's diagnostics, empty when the unit is clean.
     """
     obj = Path(build_dir) / f"{unit.source.stem}_{unit.target}.o"
     cmd = [clang(), *BASE_FLAGS, *REPORT_FLAGS, *warnings, *(["-Werror"] if werror else []),
@@ -104,7 +146,22 @@ def compile_unit(unit, build_dir, warnings=CONVERSION_FLAGS, werror=True):
 
 
 def clang_warnings(export, build_dir=None, warnings=CONVERSION_FLAGS):
-    """``{unit name: diagnostics}`` for every unit of :func:`clang_units` (-Werror)."""
+    """``{unit name: diagnostics}`` for every unit of :func:`clang_units` (-Werror).
+
+    Parameters
+    ----------
+    export : Export or path
+        The export, or the directory :func:`quadsym_codegen.export.export_c` wrote.
+    build_dir : path, optional
+        Where the objects go (a new temporary directory if omitted).
+    warnings : sequence of str
+        Warning flags (default :data:`CONVERSION_FLAGS`).
+
+    Returns
+    -------
+    dict of str to str
+        :attr:`Unit.name` -> clang's diagnostics (empty when clean).
+    """
     if not isinstance(export, Export):
         export = load_export(export)
     build_dir = Path(build_dir) if build_dir is not None else Path(
@@ -114,6 +171,19 @@ def clang_warnings(export, build_dir=None, warnings=CONVERSION_FLAGS):
 
 
 def main(argv=None):
+    """Print clang's verdict per unit (``python -m quadsym_codegen.lint [EXPORT_DIR]``).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments (default ``sys.argv[1:]``): an optional export directory,
+        else a double and a float export are made.
+
+    Returns
+    -------
+    int
+        Exit code: 1 if any unit has warnings, else 0.
+    """
     argv = sys.argv[1:] if argv is None else argv
     flags = " ".join((*BASE_FLAGS, *CONVERSION_FLAGS, "-Werror"))
     bad = 0

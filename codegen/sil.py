@@ -35,6 +35,28 @@ POSITION_TOLERANCE = {"double": 1e-6, "float": 1e-3}
 
 @dataclass
 class SilResult:
+    """What :func:`sil` flew: the C-controlled trajectory and the all-Python reference.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (N,)
+        Sample times t_k (s).
+    x : numpy.ndarray, shape (N, 13)
+        States under the C controller at t_k: position (m), velocity (m/s), quaternion,
+        body rate (rad/s).
+    w : numpy.ndarray, shape (N, 4)
+        Rotor speeds the C controller commanded (rad/s).
+    rc : numpy.ndarray of int, shape (N,)
+        C return codes (0 = step accepted).
+    reference : quadsym.simulation.Trajectory
+        The all-Python closed loop (:func:`quadsym.simulation.simulate`).
+    precision : "double" or "float"
+        The C export's arithmetic type.
+    x_same_loop : numpy.ndarray, shape (N, 13), optional
+        States under :class:`quadsym.Controller` in this same plant loop (m, m/s,
+        quaternion, rad/s), if asked for (``same_loop``); else None.
+    """
+
     t: np.ndarray
     x: np.ndarray            # (N, 13) states under the C controller, at t_k
     w: np.ndarray            # (N, 4) C rotor speeds
@@ -72,6 +94,19 @@ class SilResult:
         return float(np.max(4 * np.arcsin(np.clip(chord / 2, 0, 1))))
 
     def ok(self, tolerance=None):
+        """Whether every step was accepted and the positions agree within ``tolerance``.
+
+        Parameters
+        ----------
+        tolerance : float, optional
+            Largest accepted :attr:`position_error` (m); default
+            :data:`POSITION_TOLERANCE` of the precision.
+
+        Returns
+        -------
+        bool
+            True if all return codes are 0 and max |p_C - p_python| <= tolerance.
+        """
         tol = POSITION_TOLERANCE[self.precision] if tolerance is None else tolerance
         return bool(np.all(self.rc == 0)) and self.position_error <= tol
 
@@ -83,17 +118,20 @@ def sil(controller=DEFAULT_CONTROLLER, omega_d=None, precision="double", disturb
     Parameters
     ----------
     controller : "ft" or "pd"
+        Finite-time controller (16), (32) or the PD baseline of Remark 3.
     omega_d : str, optional
         Omega_d mode (default ``params.config.omega_d``), fixed in the export.
     precision : "double" or "float"
+        Arithmetic type of the compiled controller.
     disturbance : "none", "torque" or "accel", optional
-        Default ``params.scenario.disturbance``.
+        Section 4.2's d(t) in the plant; default ``params.scenario.disturbance``.
     duration : float, optional
         Seconds (default ``params.scenario.duration``).
     rate_hz : float, optional
         Controller rate (Hz; default ``params.config.rate_hz``); written into the struct's
         ``h`` at run time.
     params : quadsym.Params, optional
+        Vehicle, gains, scenario and configuration (the paper's section 4 if omitted).
     export_dir : path, optional
         Where to export and build (a temporary directory if omitted).
     same_loop : bool
@@ -149,7 +187,24 @@ def sil(controller=DEFAULT_CONTROLLER, omega_d=None, precision="double", disturb
 
 def check_csv_destination(path):
     """Raise quadsym.outputs.OutputError (exit 2) unless ``path`` can be written: call it
-    before :func:`sil`, so a bad ``--out`` is found before the work."""
+    before :func:`sil`, so a bad ``--out`` is found before the work.
+
+    Parameters
+    ----------
+    path : str or path
+        The CSV file :func:`write_csv` will write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path`` made absolute (``~`` expanded).
+
+    Raises
+    ------
+    quadsym.outputs.OutputError
+        ``path`` is a folder, its directory is missing or not writable, or the file is
+        read-only.
+    """
     return check_file_destination(path)
 
 
@@ -158,6 +213,19 @@ def write_csv(res, path):
 
     The rows go to a temporary file beside ``path`` that replaces it only when complete
     (quadsym.outputs.atomic_file); an interrupt leaves an earlier file untouched.
+
+    Parameters
+    ----------
+    res : SilResult
+        The run to write: time (s), C and Python positions (m), C rotor speeds (rad/s)
+        and return codes.
+    path : str or path
+        The CSV file (replaced when complete).
+
+    Returns
+    -------
+    str or path
+        ``path``.
     """
     data = np.column_stack([res.t, res.x[:, :3], res.reference.p, res.w, res.rc])
     with atomic_file(path) as tmp:

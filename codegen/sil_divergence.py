@@ -1,6 +1,7 @@
 """Why the SIL's rotor speeds differ by ~2e-2 rad/s while its positions agree to 4e-11 m.
 
-A measurement of a :class:`quadsym_codegen.sil.SilResult` (issue 11, section 3):
+A measurement of a :class:`quadsym_codegen.sil.SilResult` (the software-in-the-loop
+comparison of docs/c_export.md):
 
 1. the C controller is not the cause: the Python reference evaluated on the very states
    the C controller saw (``vectors.reference_run``, memory carried) gives the C rotor
@@ -52,7 +53,29 @@ def _aux(A, names):
 
 
 def divergence(res, controller=DEFAULT_CONTROLLER, omega_d=None, params=None):
-    """Figures 1-4 of the module doc for ``res = sil(controller, omega_d, params=params)``."""
+    """Figures 1-4 of the module doc for ``res = sil(controller, omega_d, params=params)``.
+
+    Parameters
+    ----------
+    res : quadsym_codegen.sil.SilResult
+        A double-precision SIL run (at least two samples: the rate is read from ``t``).
+    controller : "ft" or "pd"
+        The controller ``res`` was flown with.
+    omega_d : str, optional
+        Its Omega_d mode (default ``params.config.omega_d``).
+    params : quadsym.Params, optional
+        Its parameters (the paper's section 4 if omitted).
+
+    Returns
+    -------
+    dict
+        ``c_vs_python_same_states`` and ``dw_max`` (rad/s), ``t_worst`` (s), ``w_worst``
+        (rad/s), the state differences ``dp`` (m), ``dq`` (quaternion, dimensionless) and
+        ``dOmega`` (rad/s), ``channels`` / ``channels_worst`` ([dT in N, dtau1..3 in N m],
+        over the run / at ``t_worst``), ``xi_c`` and ``xi_python`` (xi of (32) at
+        ``t_worst``), ``slope`` (r_3 |xi|^(r_3 - 1)), ``dtau3_predicted`` (N m),
+        ``chatter_dw`` (rad/s, within +-50 ms of ``t_worst``) and ``xi3_sign_changes``.
+    """
     params = Params() if params is None else params
     omega_d = params.config.omega_d if omega_d is None else omega_d
     rate = 1.0 / (res.t[1] - res.t[0])
@@ -95,6 +118,19 @@ def divergence(res, controller=DEFAULT_CONTROLLER, omega_d=None, params=None):
 
 
 def main(argv=None):
+    """Print :func:`divergence` for FT and PD (``python -m quadsym_codegen.sil_divergence [DURATION]``).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments (default ``sys.argv[1:]``): ``[DURATION]``, the flight
+        duration of each SIL run (s); an empty list flies 40 s.
+
+    Returns
+    -------
+    int
+        Exit code 0.
+    """
     from .sil import sil
     duration = float((sys.argv[1:] if argv is None else argv or ["40"])[0])
     for controller in CONTROLLERS:

@@ -42,7 +42,20 @@ TOLERANCES = {"double": 1e-12, "float": 1e-5}
 
 
 def representable(a, precision):
-    """``a`` rounded to what a ``precision`` controller receives (float32 for float)."""
+    """``a`` rounded to what a ``precision`` controller receives (float32 for float).
+
+    Parameters
+    ----------
+    a : array_like
+        Values of any shape (in their own units; rounding keeps the unit).
+    precision : "double" or "float"
+        The controller's arithmetic type.
+
+    Returns
+    -------
+    numpy.ndarray of float64
+        ``a`` unchanged for double, rounded to the nearest float32 for float.
+    """
     a = np.asarray(a, dtype=float)
     return a.astype(np.float32).astype(float) if precision == "float" else a
 
@@ -62,7 +75,18 @@ def _errors(rng, n, outside):
 
 def euler_to_quaternion(phi, theta, psi):
     """Z-Y-X Euler angles (arrays (n,), rad) -> (n, 4) quaternions, by quadsym's own builder
-    (:func:`quadsym.quaternion.euler_to_quaternion`, the exact inverse of eq. (6))."""
+    (:func:`quadsym.quaternion.euler_to_quaternion`, the exact inverse of eq. (6)).
+
+    Parameters
+    ----------
+    phi, theta, psi : array_like, shape (n,)
+        Roll, pitch and yaw angles (rad).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 4)
+        Unit quaternions, scalar first, body -> inertial.
+    """
     import casadi as ca
     from quadsym import quaternion as quat
     e = ca.SX.sym("e", 3)
@@ -72,7 +96,26 @@ def euler_to_quaternion(phi, theta, psi):
 
 
 def random_inputs(n, seed=0, antipodal_fraction=0.1, hover_fraction=0.15):
-    """``(states (n, 13), refs (n, 3))`` covering the regimes listed in the module doc."""
+    """``(states (n, 13), refs (n, 3))`` covering the regimes listed in the module doc.
+
+    Parameters
+    ----------
+    n : int
+        Number of samples.
+    seed : int
+        Seed of :func:`numpy.random.default_rng`.
+    antipodal_fraction : float
+        Probability (0 to 1) that a sample is the previous one with -q.
+    hover_fraction : float
+        Probability (0 to 1) that a sample is in the near-hover regime.
+
+    Returns
+    -------
+    states : numpy.ndarray, shape (n, 13)
+        Position (m), velocity (m/s), slightly non-unit quaternion, body rate (rad/s).
+    refs : numpy.ndarray, shape (n, 3)
+        Position set-points (m).
+    """
     rng = np.random.default_rng(seed)
     ref = rng.uniform(-5, 5, (n, 3))
     p = ref - _errors(rng, n, 20.0)
@@ -112,7 +155,29 @@ def reference_run(function, X, R, theta):
     """The reference ``function`` (x, ref, mem, theta) over (n, 13) / (n, 3) inputs with
     the memory carried from zero, evaluated by CasADi's virtual machine as mapaccums of
     :data:`REFERENCE_CHUNK` samples (the memory carried from one to the next, so the same
-    operations as one mapaccum over all n): (w, mem, aux) as (n, .) arrays."""
+    operations as one mapaccum over all n): (w, mem, aux) as (n, .) arrays.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        The controller step ``(x, ref, mem, theta) -> (w, mem_next, aux)``
+        (:func:`quadsym.controller.controller_function`).
+    X : numpy.ndarray, shape (n, 13)
+        States: position (m), velocity (m/s), quaternion, body rate (rad/s).
+    R : numpy.ndarray, shape (n, 3)
+        Position set-points (m).
+    theta : array_like, shape (25,)
+        Controller parameters in CONTROLLER_THETA_NAMES order (SI units).
+
+    Returns
+    -------
+    w : numpy.ndarray, shape (n, 4)
+        Rotor speeds (rad/s).
+    mem : numpy.ndarray, shape (n, 12)
+        Controller memory after each step.
+    aux : numpy.ndarray, shape (n, NAUX)
+        Diagnostics of each step (:data:`quadsym.layout.AUX_NAMES`, SI units).
+    """
     n = X.shape[0]
     mem = np.zeros(layout.NMEM)
     outs, maps = ([], [], []), {}
@@ -132,7 +197,33 @@ def _hex(v):
 
 
 def vector_script(export, params=None, n_random=120, seed=7):
-    """The fixed script: list of records, expected values from the Python reference."""
+    """The fixed script: list of records, expected values from the Python reference.
+
+    Parameters
+    ----------
+    export : quadsym_codegen.export.Export
+        The export the script tests (its controller, Omega_d mode, precision, theta).
+    params : quadsym.Params, optional
+        The parameters the export was made with (the paper's section 4 if omitted);
+        their theta must equal ``export.theta``.
+    n_random : int
+        Number of random input samples (:func:`random_inputs`), half before and half
+        after the bad-input and parameter records.
+    seed : int
+        Seed of those inputs.
+
+    Returns
+    -------
+    list of tuple
+        ``("init",)``, ``("reset",)``, ``("param", name, value)`` and
+        ``("step", rc, x (13,), ref (3,), w (4,))`` records (x in m, m/s, quaternion,
+        rad/s; ref in m; expected rotor speeds w in rad/s).
+
+    Raises
+    ------
+    ValueError
+        ``export.theta`` differs from the Python reference's theta.
+    """
     opts = export.options
     params = Params() if params is None else params
     py = Controller(opts.controller, omega_d=opts.omega_d, params=params)
@@ -252,7 +343,26 @@ def vector_script(export, params=None, n_random=120, seed=7):
 
 
 def write_vectors(path, export, params=None, n_random=120, seed=7):
-    """Write the script of :func:`vector_script` for the export's precision."""
+    """Write the script of :func:`vector_script` for the export's precision.
+
+    Parameters
+    ----------
+    path : str or path
+        The file to write (``test_vectors.txt``; the format of the module doc).
+    export : quadsym_codegen.export.Export
+        The export the vectors test.
+    params : quadsym.Params, optional
+        The parameters the export was made with (the paper's section 4 if omitted).
+    n_random : int
+        Number of random input samples.
+    seed : int
+        Seed of those inputs.
+
+    Returns
+    -------
+    str
+        The text written.
+    """
     tol = TOLERANCES[export.options.precision]
     lines = [f"# quadsym C test vectors: controller {export.options.controller}, omega_d "
              f"{export.options.omega_d}; expected values from quadsym.Controller",
