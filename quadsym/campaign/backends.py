@@ -110,9 +110,35 @@ class LocalBackend:
         self.start_method = start_method
 
     def describe(self):
+        """One line naming this backend (``"local, W worker(s)"``), for the summary."""
         return f"local, {self.workers} worker(s)"
 
     def map(self, spec, tasks, on_done, draws=None):
+        """Run every task on this machine and report each through ``on_done``.
+
+        The compiled loops are built first (:func:`quadsym.campaign.runner.prebuild`) in
+        this process, so the workers load them from the cache.
+
+        Parameters
+        ----------
+        spec : CampaignSpec
+            The campaign (its controllers, for the results of a failed batch).
+        tasks : iterable of (tuple, tuple)
+            ``((start, end), args of fly_batch)`` per batch
+            (:func:`quadsym.campaign.runner.tasks`); consumed lazily.
+        on_done : callable
+            ``on_done(key, result)``, called in this process for every task, in any
+            order, with ``result`` as :func:`quadsym.campaign.runner.fly_batch` returns it
+            (or :func:`quadsym.campaign.runner.failed` for a batch that could not run).
+        draws : dict, optional
+            Constructed draws (arrays (N,)), so that the loops built beforehand include
+            the noise and lag terms they ask for; None for sampled draws.
+
+        Raises
+        ------
+        KeyboardInterrupt
+            On Ctrl-C, after the worker processes are terminated.
+        """
         prebuild(spec, draws)  # compile once here; workers load the cached shared object
         if self.workers == 1:
             with _DeferredInterrupt() as guard:
@@ -220,10 +246,36 @@ class DaskBackend:
         self.address = self.client.scheduler.address
 
     def describe(self):
+        """One line naming this backend (``"dask ADDRESS, W worker(s)"``), for the summary."""
         n = len(self.client.scheduler_info().get("workers", {}))
         return f"dask {self.address}, {n} worker(s)"
 
     def map(self, spec, tasks, on_done, draws=None):
+        """Run every task on the Dask cluster and report each through ``on_done``.
+
+        A task that fails on the cluster (a lost worker, an exception) is reported as
+        :func:`quadsym.campaign.runner.failed` with the message.
+
+        Parameters
+        ----------
+        spec : CampaignSpec
+            The campaign (its controllers, for the results of a failed batch).
+        tasks : iterable of (tuple, tuple)
+            ``((start, end), args of fly_batch)`` per batch
+            (:func:`quadsym.campaign.runner.tasks`); consumed lazily.
+        on_done : callable
+            ``on_done(key, result)``, called in this process for every task, in any
+            order, with ``result`` as :func:`quadsym.campaign.runner.fly_batch` returns it
+            (or :func:`quadsym.campaign.runner.failed` for a batch that could not run).
+        draws : dict, optional
+            Constructed draws (arrays (N,)), so that the loops built beforehand include
+            the noise and lag terms they ask for; None for sampled draws.
+
+        Raises
+        ------
+        KeyboardInterrupt
+            On Ctrl-C, after the futures in flight are cancelled.
+        """
         from distributed import as_completed
         source = iter(tasks)
         limit = IN_FLIGHT_PER_WORKER * max(1, len(self.client.scheduler_info().get("workers", {})))

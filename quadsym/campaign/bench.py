@@ -26,6 +26,20 @@ def _run(spec, workers):
 
 
 def main(argv=None):
+    """Run the campaign speed benchmark and print its figures (``python -m quadsym.campaign.bench``).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments (default ``sys.argv[1:]``): ``--flights``, ``--duration``
+        (s), ``--rate`` (Hz), ``--knob``, ``--disturbance``, ``--scaling-flights``,
+        ``--workers``, ``--target`` (s), ``--kernel``.
+
+    Returns
+    -------
+    int
+        Exit code 0.
+    """
     ap = argparse.ArgumentParser(prog="python -m quadsym.campaign.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--flights", type=int, default=10000, help="flights in the full run (2 per draw)")
     ap.add_argument("--duration", type=float, default=20.0)

@@ -30,7 +30,13 @@ GAIN_FLAGS = ("beta_1", "beta_2")
 
 
 def register(sub):
-    """Add ``quadsym campaign`` to the ``quadsym`` subparsers (entry point ``quadsym.commands``)."""
+    """Add ``quadsym campaign`` to the ``quadsym`` subparsers (entry point ``quadsym.commands``).
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The subparsers of the ``quadsym`` command line (``add_subparsers()``).
+    """
     _pos_int = integer_at_least(1)
     p = sub.add_parser("campaign", help="Monte Carlo robustness campaign, FT vs PD (paired)",
                        description=__doc__.splitlines()[0])

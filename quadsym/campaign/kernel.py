@@ -31,7 +31,24 @@ KERNELS = ("auto", "avx512", "avx2", "scalar")
 
 
 def resolve_kernel(name):
-    """``auto`` -> the widest SIMD kernel this machine runs (else ``scalar``)."""
+    """``auto`` -> the widest SIMD kernel this machine runs (else ``scalar``).
+
+    Parameters
+    ----------
+    name : "auto", "avx512", "avx2" or "scalar"
+        A kernel of :data:`KERNELS`.
+
+    Returns
+    -------
+    str
+        ``name`` itself unless it is ``auto``; then ``"avx512"``, ``"avx2"`` or
+        ``"scalar"``.
+
+    Raises
+    ------
+    ValueError
+        ``name`` is not one of :data:`KERNELS`.
+    """
     if name not in KERNELS:
         raise ValueError(f"kernel = {name!r} must be one of {KERNELS}")
     if name != "auto":
@@ -40,6 +57,20 @@ def resolve_kernel(name):
 
 
 def kernel_source(spec):
+    """The C source of the SIMD kernel ``campaign_kernel`` for the loop ``spec``.
+
+    Parameters
+    ----------
+    spec : quadsym.campaign.loop.LoopSpec
+        The loop structure (its :func:`quadsym.campaign.loop.campaign_step` is the body).
+
+    Returns
+    -------
+    str
+        C: the prelude, the input/output macros (run-minor layout) and
+        ``campaign_kernel(acc, tmp, run, thc, crit, noise, B, L)``, which advances B runs
+        by L samples.
+    """
     f = loop.campaign_step(spec)
     body = simd.casadi_body(f)
     noise = "IN4(i) (nz[(i) * B + j])" if spec.with_noise else "IN4(i) 0"
@@ -83,7 +114,26 @@ _local = threading.local()
 
 
 def batch_callable(spec):
-    """The per-thread batch function of ``spec.kernel`` (see :func:`quadsym.campaign.loop.batch_function`)."""
+    """The per-thread batch function of ``spec.kernel`` (see :func:`quadsym.campaign.loop.batch_function`).
+
+    Parameters
+    ----------
+    spec : quadsym.campaign.loop.LoopSpec
+        The loop structure, with a resolved kernel (``"scalar"``, ``"avx2"`` or
+        ``"avx512"``; :func:`resolve_kernel`).
+
+    Returns
+    -------
+    callable
+        ``(acc0 (B, NACC), run (B, NRUN), theta_c, crit[, noise (B, L, 12)]) -> [acc (B, NACC)]``:
+        a :class:`quadsym.native.NativeFunction` for ``scalar``, else a
+        :class:`SimdBatch` (one per thread).
+
+    Raises
+    ------
+    ValueError
+        ``spec.kernel`` is ``auto`` or unknown.
+    """
     if spec.kernel == "scalar":
         return loop.batch_function(spec)
     if spec.kernel not in simd.KERNEL_MARCH:
@@ -99,7 +149,14 @@ def batch_callable(spec):
 
 class SimdBatch:
     """Same call as :func:`quadsym.campaign.loop.batch_function`'s result:
-    ``(acc0 (B, NACC), run (B, NRUN), theta_c, crit[, noise (B, L, 12)]) -> [acc (B, NACC)]``."""
+    ``(acc0 (B, NACC), run (B, NRUN), theta_c, crit[, noise (B, L, 12)]) -> [acc (B, NACC)]``.
+
+    Parameters
+    ----------
+    spec : quadsym.campaign.loop.LoopSpec
+        The loop structure; ``spec.kernel`` is ``"avx2"`` or ``"avx512"`` (the kernel is
+        built, or loaded from the cache, on construction).
+    """
 
     def __init__(self, spec):
         self.spec = spec

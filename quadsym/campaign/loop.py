@@ -98,8 +98,8 @@ NNOISE = len(NOISE_NAMES)
 FINITE_BOUND = 1e300
 
 
-#: Sign patterns of the measured quaternion fed to the controller (issue 13; the same as
-#: analysis/attitude_law_flips.py): ``none``; ``alternate`` (-q on odd samples, the worst
+#: Sign patterns of the measured quaternion fed to the controller (q and -q are one
+#: attitude, so an estimator may output either; the same as analysis/attitude_law_flips.py): ``none``; ``alternate`` (-q on odd samples, the worst
 #: case); ``reset`` (-q from a per-run time ``t_flip`` on, like an estimator reset);
 #: ``canonical`` (the representative with q0 >= 0, as many estimators output).
 FLIPS = ("none", "alternate", "reset", "canonical")
@@ -114,6 +114,39 @@ class LoopSpec:
     loop is the simulator's expression exactly).  ``attitude_law`` and
     ``hysteresis_band`` are the controller's (:class:`quadsym.params.ControllerConfig`),
     ``flip`` one of :data:`FLIPS`.
+
+    Parameters
+    ----------
+    exponents : tuple of float
+        ``(alpha_1, alpha_2, r_2, r_3)`` of (16) and (32) (dimensionless; all 1 for the
+        PD of Remark 3), from :meth:`quadsym.Gains.exponents`.
+    omega_d_mode : str
+        How the controller obtains Omega_d (:data:`quadsym.params.OMEGA_D_MODES`).
+    exact_floor : float
+        |x| floor inside sig^a where its derivative is taken (m, m/s;
+        :class:`quadsym.params.ControllerConfig`).
+    with_disturbance : bool
+        Include section 4.2's disturbance d(t) in the plant.
+    with_noise : bool
+        Include the sensor-noise input (12 standard normals per sample).
+    with_lag : bool
+        Include the first-order motor lag.
+    substeps : int
+        RK4 steps of the plant per controller period.
+    attitude_law : str
+        "paper" or "hybrid" (:data:`quadsym.params.ATTITUDE_LAWS`).
+    hysteresis_band : float
+        Band delta on e0 of the hybrid law, in (0, 1) (dimensionless;
+        :class:`quadsym.params.ControllerConfig`).
+    flip : str
+        Sign pattern of the measured quaternion, one of :data:`FLIPS`.
+    segment : int
+        Samples per native call (L).
+    batch : int
+        Runs per native call (B).
+    kernel : str
+        ``"scalar"`` (CasADi's C) or a SIMD kernel, ``"avx2"`` / ``"avx512"``
+        (:mod:`quadsym.campaign.kernel`; resolved, never ``"auto"``).
     """
 
     exponents: tuple
@@ -131,6 +164,7 @@ class LoopSpec:
     kernel: str = "scalar"   # "scalar" (CasADi's C) or a SIMD kernel (quadsym.campaign.kernel)
 
     def key(self):
+        """A 10-hex-digit hash of this structure, in the compiled functions' names."""
         import hashlib
         return hashlib.sha1(repr(self).encode()).hexdigest()[:10]
 
@@ -145,6 +179,23 @@ def campaign_step(spec):
 
     ``y`` = [x_k (13), rotor speeds reaching the plant over the period's end (4)].
     Without ``spec.with_noise`` the ``noise`` input is absent.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop structure (exponents, modes, terms included, segment and batch sizes).
+
+    Returns
+    -------
+    casadi.Function
+        ``cstep_<key>``: inputs ``acc``, ``run``, ``theta_c``, ``crit`` [, ``noise``],
+        outputs ``acc_next`` (NACC) and ``y`` (17: state in m, m/s, quaternion, rad/s,
+        then rotor speeds in rad/s).
+
+    Raises
+    ------
+    ValueError
+        ``spec.flip`` is not one of :data:`FLIPS`.
     """
     if spec.flip not in FLIPS:
         raise ValueError(f"LoopSpec.flip = {spec.flip!r} must be one of {FLIPS}")
@@ -239,7 +290,20 @@ def campaign_step(spec):
 
 def initial_accumulator(x0, w0):
     """Accumulator at k = 0: state ``x0`` (13), zero controller memory, motors and the
-    delay buffer at ``w0`` (rad/s, the nominal hover speed), metrics at their neutral values."""
+    delay buffer at ``w0`` (rad/s, the nominal hover speed), metrics at their neutral values.
+
+    Parameters
+    ----------
+    x0 : array_like, shape (13,)
+        Initial state: position (m), velocity (m/s), quaternion, body rate (rad/s).
+    w0 : float or array_like, shape (4,)
+        Initial motor speeds and delay-buffer content (rad/s).
+
+    Returns
+    -------
+    numpy.ndarray, shape (NACC,)
+        The accumulator, in :data:`ACC_NAMES` order.
+    """
     a = np.zeros(NACC)
     a[0:layout.NX] = x0
     a[_I["wm1"]:_I["wm4"] + 1] = w0
@@ -251,6 +315,18 @@ def initial_accumulator(x0, w0):
 
 
 def acc_index(name):
+    """Index of ``name`` in the accumulator.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`ACC_NAMES`.
+
+    Returns
+    -------
+    int
+        Its position (raises ``KeyError`` for another name).
+    """
     return _I[name]
 
 
@@ -284,6 +360,16 @@ def batch_function(spec):
 
     One native instance per thread (the work vectors are not shared); the shared object
     is built once per machine (cached on disk by :mod:`quadsym.native`).
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop structure (exponents, modes, terms included, segment and batch sizes).
+
+    Returns
+    -------
+    quadsym.native.NativeFunction
+        The compiled batch function of this thread.
     """
     cache = getattr(_local, "cache", None)
     if cache is None:
@@ -297,6 +383,19 @@ def batch_function(spec):
 @lru_cache(maxsize=None)
 def trajectory_function(spec, n):
     """One run over ``n`` samples, with per-sample output (CasADi VM, for tests and plots):
-    ``traj(acc0, run, theta_c, crit[, noise (12, n)]) -> (acc (NACC, n), y (17, n))``."""
+    ``traj(acc0, run, theta_c, crit[, noise (12, n)]) -> (acc (NACC, n), y (17, n))``.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop structure (exponents, modes, terms included, segment and batch sizes).
+    n : int
+        Number of samples.
+
+    Returns
+    -------
+    casadi.Function
+        A ``mapaccum`` of :func:`campaign_step` over ``n`` samples.
+    """
     step = campaign_step(spec)
     return step.mapaccum("traj", n, [0], [0])

@@ -21,7 +21,20 @@ WORKER_BYTES = 250 * 2 ** 20
 
 def estimate_bytes(spec, workers=1):
     """Bytes a campaign ``spec`` adds to this process, plus ``workers`` local worker
-    processes when ``workers`` > 1 (workers = 1 flies in this process)."""
+    processes when ``workers`` > 1 (workers = 1 flies in this process).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign (its N, controllers and flip pattern set the size).
+    workers : int
+        Local worker processes (1: the campaign flies in this process).
+
+    Returns
+    -------
+    int
+        Estimated bytes (B).
+    """
     n = int(spec.n)
     per_draw = _per_draw(spec)
     return n * per_draw + (workers * WORKER_BYTES if workers > 1 else 0)
@@ -32,7 +45,18 @@ def _per_draw(spec):
 
 
 def available_bytes(meminfo="/proc/meminfo"):
-    """``MemAvailable`` of ``meminfo`` in bytes, or None where the file or the field is missing."""
+    """``MemAvailable`` of ``meminfo`` in bytes, or None where the file or the field is missing.
+
+    Parameters
+    ----------
+    meminfo : str or path
+        A file in the format of /proc/meminfo.
+
+    Returns
+    -------
+    int or None
+        Available memory (B), or None if it cannot be read.
+    """
     try:
         with open(meminfo) as fh:
             for line in fh:
@@ -49,7 +73,27 @@ def _gb(b):
 
 def check_fits(spec, workers=1, meminfo="/proc/meminfo"):
     """Raise :class:`quadsym.campaign.spec.CampaignError` (one line) when the estimate
-    exceeds what the machine has available; return the estimate in bytes otherwise."""
+    exceeds what the machine has available; return the estimate in bytes otherwise.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign to check.
+    workers : int
+        Local worker processes (1: the campaign flies in this process).
+    meminfo : str or path
+        Where ``MemAvailable`` is read (no check when it cannot be read).
+
+    Returns
+    -------
+    int
+        The estimate of :func:`estimate_bytes` (B).
+
+    Raises
+    ------
+    quadsym.campaign.spec.CampaignError
+        The estimate exceeds the available memory (the message says how many draws fit).
+    """
     from .spec import CampaignError
     need = estimate_bytes(spec, workers)
     have = available_bytes(meminfo)

@@ -33,7 +33,25 @@ OUTCOME_NAMES = ("converged", "failure", "t_conv_x", "t_conv_y", "t_conv_z", "t_
 
 
 def classify(spec, acc, errors):
-    """Outcome columns (dict of arrays) from the final accumulators ``acc`` (n, NACC) of n runs and their error messages (n,)."""
+    """Outcome columns (dict of arrays) from the final accumulators ``acc`` (n, NACC) of n runs and their error messages (n,).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign (its period h in s, number of samples and :class:`Criteria`).
+    acc : numpy.ndarray, shape (n, NACC)
+        Final accumulators (:data:`quadsym.campaign.loop.ACC_NAMES`); NaN rows for runs
+        that could not be flown.
+    errors : array_like of str, shape (n,)
+        One-line error message per run, ``""`` when it flew.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        The columns of :data:`OUTCOME_NAMES` (times in s, tilt in deg, rotor speed and
+        body rate in rad/s, residuals in m, fractions dimensionless; NaN where not
+        defined) plus ``final_pos`` (n, 3) in m.
+    """
     I = loop.acc_index
     h, n, T = spec.h, spec.n_samples, spec.n_samples * spec.h
     crit = spec.criteria

@@ -12,6 +12,24 @@ class Progress:
     On a terminal the line is redrawn in place (``\\r``); otherwise a line is printed at
     every tenth of the work and at least every ``every`` seconds, so a log shows that a
     long campaign is alive.
+
+    Parameters
+    ----------
+    total : int
+        Number of runs the work consists of (> 0).
+    label : str
+        Text at the start of the line.
+    stream : file-like, optional
+        Where the line goes (default ``sys.stderr``).
+    enabled : bool
+        False: count, but print nothing.
+    every : float
+        Largest time between two lines when ``stream`` is not a terminal (s, > 0).
+
+    Raises
+    ------
+    ValueError
+        ``every`` is not a number > 0.
     """
 
     def __init__(self, total, label="campaign", stream=None, enabled=True, every=EVERY):
@@ -28,6 +46,13 @@ class Progress:
         self.update(0)
 
     def update(self, k):
+        """Count ``k`` more runs done and redraw (or print) the line when due.
+
+        Parameters
+        ----------
+        k : int
+            Runs finished since the last update (0 to just redraw).
+        """
         self.done += k
         if not self.enabled:
             return

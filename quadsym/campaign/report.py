@@ -49,7 +49,21 @@ def write_outputs(out_dir, result, plots=True):
 
 
 def rows(result):
-    """Per-run table: the header and an iterator over the rows (one per draw and controller)."""
+    """Per-run table: the header and an iterator over the rows (one per draw and controller).
+
+    Parameters
+    ----------
+    result : CampaignResult
+        What :func:`quadsym.campaign.runner.run_campaign` returned.
+
+    Returns
+    -------
+    header : list of str
+        ``draw``, ``controller``, the draw names, :data:`OUTCOME_NAMES` and
+        ``final_x``, ``final_y``, ``final_z`` (m).
+    rows : iterator of list
+        One row per controller and draw, in that order.
+    """
     names = draw_names(result.spec)
     header = ["draw", "controller", *names, *OUTCOME_NAMES, "final_x", "final_y", "final_z"]
 
@@ -64,7 +78,15 @@ def rows(result):
 
 
 def write_csv(path, result):
-    """The per-run table as CSV (floats with 10 significant digits, NaN as empty, bools as 0/1)."""
+    """The per-run table as CSV (floats with 10 significant digits, NaN as empty, bools as 0/1).
+
+    Parameters
+    ----------
+    path : str or path
+        The file to write (runs.csv; replaced).
+    result : CampaignResult
+        What :func:`quadsym.campaign.runner.run_campaign` returned.
+    """
     header, body = rows(result)
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
@@ -74,7 +96,20 @@ def write_csv(path, result):
 
 
 def plot(out_dir, result):
-    """Histograms of the outcomes and success rate against each active knob (PNG); the file names."""
+    """Histograms of the outcomes and success rate against each active knob (PNG); the file names.
+
+    Parameters
+    ----------
+    out_dir : str or path
+        Existing folder the figures are written to.
+    result : CampaignResult
+        What :func:`quadsym.campaign.runner.run_campaign` returned.
+
+    Returns
+    -------
+    list of str
+        ``histograms.png`` and, when a knob is > 0, ``success_vs_knobs.png``.
+    """
     written = []
     colors = {"ft": "C0", "pd": "C1"}
     fig, axs = figure(1, 4, figsize=(16, 3.6), layout="constrained")
@@ -161,7 +196,19 @@ def _gains_text(th):
 
 
 def markdown(s):
-    """summary.md from the summary dict ``s`` of :func:`quadsym.campaign.statistics.summarize`."""
+    """summary.md from the summary dict ``s`` of :func:`quadsym.campaign.statistics.summarize`.
+
+    Parameters
+    ----------
+    s : dict
+        The summary (as in summary.json).
+
+    Returns
+    -------
+    str
+        The Markdown text: the campaign, the gains flown, a table per controller and,
+        with FT and PD, the paired comparison.
+    """
     spec = s["spec"]
     lines = [f"# Campaign: {spec['n']} draws, seed {spec['seed']}, {spec['duration']:g} s at {spec['rate_hz']:g} Hz",
              "", f"Knobs: {', '.join(f'{k}={v:g}' for k, v in spec['knobs'].items()) or 'none (paper scenario)'}; "

@@ -27,7 +27,18 @@ from .spec import CampaignError, CampaignSpec
 
 
 def message(exc):
-    """``exc`` as one line: its type and the last line of its text."""
+    """``exc`` as one line: its type and the last line of its text.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The exception.
+
+    Returns
+    -------
+    str
+        ``"TypeName: last line"``.
+    """
     text = str(exc).strip()
     return f"{type(exc).__name__}: {text.splitlines()[-1] if text else ''}"
 
@@ -41,6 +52,31 @@ def run_draws(loop_specs, thcs, crit, acc0, run, noise_keys, n_segments):
     call, once for all controllers.  Returns one ``(acc (b, NACC), error)`` per loop; on
     an exception ``acc`` is NaN and ``error`` its one-line message (the campaign records
     those runs as numerical).  Never raises.
+
+    Parameters
+    ----------
+    loop_specs : sequence of LoopSpec
+        One loop structure per controller (same ``batch`` B and ``segment`` L).
+    thcs : sequence of numpy.ndarray, shape (25,)
+        Each controller's theta_c (CONTROLLER_THETA_NAMES order, SI units).
+    crit : numpy.ndarray, shape (5,)
+        The criteria vector (:func:`quadsym.campaign.sampling.criteria_vector`: m, m,
+        rad/s, s, samples).
+    acc0 : numpy.ndarray, shape (b, NACC)
+        Initial accumulators of the b <= B runs
+        (:func:`quadsym.campaign.loop.initial_accumulator`).
+    run : numpy.ndarray, shape (b, NRUN)
+        Per-run parameters (:data:`quadsym.campaign.loop.RUN_PARAM_NAMES`: true plant,
+        set-point in m, faults).
+    noise_keys : list of (int, int)
+        ``(seed, run index)`` of each run, for its noise stream.
+    n_segments : int
+        Native calls of ``segment`` samples each (ceil(n_samples / segment)).
+
+    Returns
+    -------
+    list of (numpy.ndarray, str or None)
+        Per loop, the final accumulators (b, NACC) and None, or NaN and the error message.
     """
     b = acc0.shape[0]
     B, L = loop_specs[0].batch, loop_specs[0].segment
@@ -83,13 +119,53 @@ def run_draws(loop_specs, thcs, crit, acc0, run, noise_keys, n_segments):
 
 
 def run_batch(loop_spec, thc, crit, acc0, run, noise_keys, n_segments):
-    """:func:`run_draws` for one controller: returns ``(acc (b, NACC), error)``."""
+    """:func:`run_draws` for one controller: returns ``(acc (b, NACC), error)``.
+
+    Parameters
+    ----------
+    loop_spec : LoopSpec
+        The controller's loop structure.
+    thc : numpy.ndarray, shape (25,)
+        Its theta_c (CONTROLLER_THETA_NAMES order, SI units).
+    crit : numpy.ndarray, shape (5,)
+        The criteria vector (:func:`quadsym.campaign.sampling.criteria_vector`).
+    acc0 : numpy.ndarray, shape (b, NACC)
+        Initial accumulators of the b <= B runs
+        (:func:`quadsym.campaign.loop.initial_accumulator`).
+    run : numpy.ndarray, shape (b, NRUN)
+        Per-run parameters (:data:`quadsym.campaign.loop.RUN_PARAM_NAMES`: true plant,
+        set-point in m, faults).
+    noise_keys : list of (int, int)
+        ``(seed, run index)`` of each run, for its noise stream.
+    n_segments : int
+        Native calls of ``segment`` samples each (ceil(n_samples / segment)).
+
+    Returns
+    -------
+    (numpy.ndarray, str or None)
+        The final accumulators (b, NACC) and None, or NaN and the error message.
+    """
     return run_draws((loop_spec,), (thc,), crit, acc0, run, noise_keys, n_segments)[0]
 
 
 def failed(key, n_loops, msg):
     """What :func:`fly_batch` would return for a batch ``key = (start, end)`` that could
-    not be flown: no draws (the caller samples them) and NaN accumulators with ``msg``."""
+    not be flown: no draws (the caller samples them) and NaN accumulators with ``msg``.
+
+    Parameters
+    ----------
+    key : (int, int)
+        ``(start, end)`` of the batch's draws.
+    n_loops : int
+        Number of controllers (one result each).
+    msg : str
+        Why the batch failed (recorded as the runs' error).
+
+    Returns
+    -------
+    (None, list of (numpy.ndarray, str))
+        No draws, and per loop NaN accumulators (end - start, NACC) with ``msg``.
+    """
     return None, [(np.full((key[1] - key[0], loop.NACC), np.nan), msg)] * n_loops
 
 
@@ -100,6 +176,31 @@ def fly_batch(spec, start, end, loop_specs, thcs, crit, n_segments, draws=None):
     is flown keeps the main process from being the bottleneck of a large cluster.
 
     Returns ``(draws of the batch, [(acc (b, NACC), error)] per loop)``.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    start, end : int
+        The batch's draws are ``start .. end - 1`` (end - start <= ``spec.batch``).
+    loop_specs : sequence of LoopSpec
+        One loop structure per controller (same ``batch`` B and ``segment`` L).
+    thcs : sequence of numpy.ndarray, shape (25,)
+        Each controller's theta_c (CONTROLLER_THETA_NAMES order, SI units).
+    crit : numpy.ndarray, shape (5,)
+        The criteria vector (:func:`quadsym.campaign.sampling.criteria_vector`: m, m,
+        rad/s, s, samples).
+    n_segments : int
+        Native calls of ``segment`` samples each.
+    draws : dict, optional
+        Constructed draws of this batch (arrays (end - start,)); sampled if None.
+
+    Returns
+    -------
+    draws : dict of str to numpy.ndarray
+        The batch's draws (:func:`quadsym.campaign.sampling.draw_names`).
+    results : list of (numpy.ndarray, str or None)
+        Per loop, as :func:`run_draws`.
     """
     if draws is None:
         draws = sample_draws(spec, start, end)
@@ -109,7 +210,15 @@ def fly_batch(spec, start, end, loop_specs, thcs, crit, n_segments, draws=None):
 
 
 def prebuild(spec, draws=None):
-    """Build (or load from the cache) every controller's compiled loop of ``spec``."""
+    """Build (or load from the cache) every controller's compiled loop of ``spec``.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    draws : dict, optional
+        Constructed draws (arrays (N,)): their noise and lag terms are built in.
+    """
     for c in spec.controllers:
         campaign_kernel.batch_callable(spec.loop_spec(c, draws))
 
@@ -117,7 +226,23 @@ def prebuild(spec, draws=None):
 
 @dataclass
 class CampaignResult:
-    """What a campaign produced (its outputs are written by :func:`quadsym.campaign.report.write_outputs`)."""
+    """What a campaign produced (its outputs are written by :func:`quadsym.campaign.report.write_outputs`).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign flown.
+    draws : dict of str to numpy.ndarray
+        :func:`quadsym.campaign.sampling.draw_names` -> (N,) (each in its unit, e.g.
+        kg, kg m^2, m, m/s, s, rad/s).
+    table : dict
+        Controller -> outcome columns (:data:`quadsym.campaign.outcomes.OUTCOME_NAMES`,
+        and ``final_pos`` (N, 3) in m).
+    wall : float
+        Wall time of sampling and flying (s; writing the outputs excluded).
+    backend : str
+        The backend's description (``describe()``).
+    """
 
     spec: CampaignSpec
     draws: dict          # sampling.draw_names(spec) -> (N,)
@@ -131,6 +256,20 @@ def tasks(spec, draws=None):
 
     ``draws`` is None (each batch is sampled by its task) or the constructed draws (N,).
     The loop structures are decided here, once for the whole campaign.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    draws : dict, optional
+        Constructed draws (arrays (N,)); None: each task samples its own.
+
+    Yields
+    ------
+    key : (int, int)
+        ``(start, end)`` of the batch's draws.
+    args : tuple
+        The arguments of :func:`fly_batch`.
     """
     n_seg = -(-spec.n_samples // min(spec.segment, spec.n_samples))
     specs = tuple(spec.loop_spec(c, draws) for c in spec.controllers)

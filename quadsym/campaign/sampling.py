@@ -33,7 +33,18 @@ _U_FLIP = 35    # the uniform of t_flip = duration u[35]
 
 def draw_names(spec):
     """The drawn quantities of ``spec``: :data:`DRAW_NAMES`, plus :data:`FLIP_DRAW_NAMES`
-    when its flip pattern is ``"reset"`` (the columns of runs.csv, in order)."""
+    when its flip pattern is ``"reset"`` (the columns of runs.csv, in order).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+
+    Returns
+    -------
+    tuple of str
+        The draw names.
+    """
     return DRAW_NAMES + (FLIP_DRAW_NAMES if spec.flip == "reset" else ())
 
 
@@ -54,7 +65,32 @@ def _random_rotation(u3, max_angle):
 
 def sample_draws(spec, start=0, stop=None):
     """Draws ``start .. stop - 1`` of a campaign (default: all N): a dict of arrays
-    (stop - start,) keyed by :func:`draw_names`."""
+    (stop - start,) keyed by :func:`draw_names`.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    start : int
+        First draw index (0 <= start <= stop).
+    stop : int, optional
+        One past the last draw index (<= N; default N).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Each draw, shape (stop - start,), in its unit: m (kg), J (kg m^2), b
+        (N/(rad/s)^2), kappa (N m/(rad/s)^2), q0..q3 (unit quaternion), tilt0_deg
+        (deg), positions and set-point (m), velocities (m/s), disturbance amplitudes
+        (as ``Scenario.disturbance_amplitude``) and frequencies (rad/s), tau_m (s),
+        loe_rotor (index 0-3), loe (fraction), rotor limits (rad/s), noise standard
+        deviations (m, m/s, rad, rad/s), delay (0 or 1), t_flip (s).
+
+    Raises
+    ------
+    ValueError
+        ``[start, stop)`` does not lie in ``[0, N]``.
+    """
     stop = spec.n if stop is None else stop
     if not (0 <= start <= stop <= spec.n):
         raise ValueError(f"draws [{start!r}, {stop!r}) must lie in [0, N = {spec.n}]")
@@ -99,7 +135,22 @@ def sample_draws(spec, start=0, stop=None):
 def run_vectors(spec, draws):
     """Per-run inputs of the campaign loop for ``draws`` (arrays of any length n):
     (acc0 (n, NACC), run (n, NRUN)).  The controller's theta_c is nominal
-    (:func:`quadsym.theta.controller_theta`); t_flip is 0 (unused) without a ``t_flip`` draw."""
+    (:func:`quadsym.theta.controller_theta`); t_flip is 0 (unused) without a ``t_flip`` draw.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    draws : dict of str to numpy.ndarray
+        Draws keyed by :func:`draw_names` (as :func:`sample_draws` returns), length n.
+
+    Returns
+    -------
+    acc0 : numpy.ndarray, shape (n, NACC)
+        Initial accumulators (:func:`quadsym.campaign.loop.initial_accumulator`).
+    run : numpy.ndarray, shape (n, NRUN)
+        Per-run parameters (:data:`quadsym.campaign.loop.RUN_PARAM_NAMES`).
+    """
     p = spec.params()
     v, sc = p.vehicle, p.scenario
     n = len(draws[DRAW_NAMES[0]])
@@ -131,7 +182,19 @@ def run_vectors(spec, draws):
 
 
 def criteria_vector(spec):
-    """The loop's shared criteria input (:data:`quadsym.campaign.loop.CRITERIA_NAMES`)."""
+    """The loop's shared criteria input (:data:`quadsym.campaign.loop.CRITERIA_NAMES`).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+
+    Returns
+    -------
+    numpy.ndarray, shape (5,)
+        band (m), div_pos (m), div_rate (rad/s), t_window (s: start of the residual
+        window, 0 if the window covers the run) and n_samples.
+    """
     c = spec.criteria
     return np.array([c.band, c.div_pos, c.div_rate, spec.duration - c.window if c.window < spec.duration else 0.0,
                      spec.n_samples], dtype=float)

@@ -49,7 +49,25 @@ class CampaignError(ValueError):
 
 
 def parse_knobs(items):
-    """``["mass=0.1", "attitude=180,loe=0.5"]`` -> {"mass": 0.1, ...}; checks names and ranges."""
+    """``["mass=0.1", "attitude=180,loe=0.5"]`` -> {"mass": 0.1, ...}; checks names and ranges.
+
+    Parameters
+    ----------
+    items : iterable of str, optional
+        ``NAME=VALUE`` items, each possibly comma-separated; values in the knob's unit
+        (:data:`KNOBS`).  None: no knobs.
+
+    Returns
+    -------
+    dict of str to float
+        Knob name -> value.
+
+    Raises
+    ------
+    CampaignError
+        An item is not ``NAME=VALUE``, a value is not a number, or :func:`check_knobs`
+        rejects a knob.
+    """
     out = {}
     for item in items or ():
         for part in str(item).split(","):
@@ -69,6 +87,20 @@ def parse_knobs(items):
 
 
 def check_knobs(knobs):
+    """Check knob names and values against :data:`KNOBS`.
+
+    Parameters
+    ----------
+    knobs : dict of str to float
+        Knob name -> spread or fault maximum, in the knob's unit (relative, deg, m, m/s,
+        s, fraction, rad/s, rad or probability; :data:`KNOBS`).
+
+    Raises
+    ------
+    CampaignError
+        An unknown name, or a value that is not finite, negative or above the knob's
+        bound.
+    """
     for name, s in knobs.items():
         if name not in KNOBS:
             raise CampaignError(f"unknown knob {name!r}; known: {', '.join(KNOBS)}")
@@ -240,9 +272,22 @@ class CampaignSpec:
         return 1.0 / self.rate_hz
 
     def knob(self, name):
+        """The value of knob ``name`` (0.0 when not given).
+
+        Parameters
+        ----------
+        name : str
+            A knob of :data:`KNOBS`.
+
+        Returns
+        -------
+        float
+            Its spread or maximum, in the knob's unit (:data:`KNOBS`).
+        """
         return dict(self.knobs).get(name, 0.0)
 
     def params(self):
+        """The nominal :class:`quadsym.Params`: the gains, rate, Omega_d mode and attitude law of this campaign."""
         p = Params(gains=self.gains)
         return replace(p, config=replace(p.config, rate_hz=float(self.rate_hz), omega_d=self.omega_d,
                                          attitude_law=self.attitude_law))
@@ -250,13 +295,38 @@ class CampaignSpec:
     def theta_c(self, controller):
         """The run-time controller parameters ``controller`` flies in every run
         (:data:`quadsym.theta.CONTROLLER_THETA_NAMES`): the nominal vehicle, its gains
-        (``gains``, or Remark 3's PD of them) and the configuration."""
+        (``gains``, or Remark 3's PD of them) and the configuration.
+
+        Parameters
+        ----------
+        controller : "ft" or "pd"
+            The controller.
+
+        Returns
+        -------
+        numpy.ndarray, shape (25,)
+            theta_c, each entry in its SI unit (kg, m/s^2, kg m^2, rad/s, s, ...).
+        """
         p = self.params()
         return controller_theta(p.vehicle, p.gains_for(controller), p.config)
 
     def loop_spec(self, controller, draws=None):
         """The loop structure for ``controller``; noise and lag terms are built in when a
-        knob asks for them or (constructed ``draws``) a draw has them."""
+        knob asks for them or (constructed ``draws``) a draw has them.
+
+        Parameters
+        ----------
+        controller : "ft" or "pd"
+            The controller (its exponents are structural).
+        draws : dict, optional
+            Constructed draws (arrays keyed by draw name); a nonzero noise or ``tau_m``
+            draw builds that term in.
+
+        Returns
+        -------
+        quadsym.campaign.loop.LoopSpec
+            The loop structure, with the kernel resolved.
+        """
         p = self.params()
         k = self.knob
         noise = ("noise_pos", "noise_vel", "noise_att", "noise_rate")
@@ -273,7 +343,19 @@ class CampaignSpec:
 
 
 def spec_json(spec):
-    """``spec`` as a JSON-ready dict (knobs as a mapping, plus ``n_samples``)."""
+    """``spec`` as a JSON-ready dict (knobs as a mapping, plus ``n_samples``).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+
+    Returns
+    -------
+    dict
+        Its fields (duration in s, rate_hz in Hz, criteria in m, s, rad/s), ``knobs`` a
+        dict, ``controllers`` a list, and ``n_samples``.
+    """
     d = asdict(spec)
     d["knobs"] = dict(spec.knobs)
     d["controllers"] = list(spec.controllers)
@@ -282,5 +364,16 @@ def spec_json(spec):
 
 
 def theta_c_json(spec):
-    """Each controller's theta_c (:meth:`CampaignSpec.theta_c`) as {controller: {name: value}}."""
+    """Each controller's theta_c (:meth:`CampaignSpec.theta_c`) as {controller: {name: value}}.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+
+    Returns
+    -------
+    dict of str to dict of str to float
+        Controller -> parameter name -> value (SI units, CONTROLLER_THETA_NAMES).
+    """
     return {c: dict(zip(CONTROLLER_THETA_NAMES, map(float, spec.theta_c(c)))) for c in spec.controllers}

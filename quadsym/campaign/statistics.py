@@ -11,7 +11,22 @@ from .spec import spec_json, theta_c_json
 
 
 def wilson(k, n, z=1.959963984540054):
-    """Wilson score interval (95 %) for a binomial proportion k/n."""
+    """Wilson score interval (95 %) for a binomial proportion k/n.
+
+    Parameters
+    ----------
+    k : int
+        Successes.
+    n : int
+        Trials (>= 0; n = 0 gives NaN bounds).
+    z : float
+        Standard-normal quantile of the confidence level (default: 95 %, two-sided).
+
+    Returns
+    -------
+    (float, float)
+        Lower and upper bound of the proportion, in [0, 1].
+    """
     if n == 0:
         return (float("nan"), float("nan"))
     p = k / n
@@ -25,6 +40,18 @@ def newcombe_paired(a, b, c, d, z=1.959963984540054):
     """95 % CI of p1 - p2 for paired proportions (Newcombe 1998, method 10).
 
     a: both succeed, b: only 1, c: only 2, d: neither.
+
+    Parameters
+    ----------
+    a, b, c, d : int
+        Pair counts: both succeed, only the first, only the second, neither (a + b + c + d > 0).
+    z : float
+        Standard-normal quantile of the confidence level (default: 95 %, two-sided).
+
+    Returns
+    -------
+    (float, float)
+        Lower and upper bound of p1 - p2, in [-1, 1].
     """
     n = a + b + c + d
     p1, p2 = (a + b) / n, (a + c) / n
@@ -56,7 +83,20 @@ def _mean_ci(x):
 
 
 def summarize(result):
-    """The JSON summary : per controller the success rate with its Wilson 95 % interval, failure counts and medians; with FT and PD the paired comparison (Newcombe interval, exact McNemar test)."""
+    """The JSON summary : per controller the success rate with its Wilson 95 % interval, failure counts and medians; with FT and PD the paired comparison (Newcombe interval, exact McNemar test).
+
+    Parameters
+    ----------
+    result : CampaignResult
+        What :func:`quadsym.campaign.runner.run_campaign` returned.
+
+    Returns
+    -------
+    dict
+        ``spec``, ``kernel``, ``backend``, ``wall_s`` (s), ``theta_c``, ``controllers``
+        (per controller: counts, rates, medians and 90th percentiles with their unit in
+        the key, ``_s``, ``_m``, ``_deg``) and, with FT and PD, ``paired``; JSON-ready.
+    """
     from scipy import stats
     spec, tab = result.spec, result.table
     out = {"spec": spec_json(spec), "kernel": campaign_kernel.resolve_kernel(spec.kernel),
