@@ -67,6 +67,20 @@ def m_arb(a, b, r):
     a > 0: r_2 a^q L^(p'+1)/(p'+1) 2F1(-q, p'+1; p'+2; -L/a);  a = 0: r_2 b;
     a < 0, b <= 0: r_2 |a| B(L/|a|; p'+1, q+1);
     a < 0 < b: r_2 (|a| B(p'+1, q+1) + |a|^p' b^(q+1)/(q+1) 2F1(-p', q+1; q+2; -b/|a|)).
+
+    Parameters
+    ----------
+    a : float
+        Lower limit a = sig^(1/r_2)(f*) of the integral ((rad/s)^(1/r_2)).
+    b : float
+        Upper limit b = sig^(1/r_2)(Omega_e,j) ((rad/s)^(1/r_2)).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0) (dimensionless).
+
+    Returns
+    -------
+    flint.arb
+        A ball containing M(a, b), at :data:`ARB_PREC` bits.
     """
     from flint import arb, ctx
     old, ctx.prec = ctx.prec, ARB_PREC
@@ -104,6 +118,18 @@ def m_tables(r, bits=12):
     """Nodes x_k = -1 + 2k/2^bits and bounds of m1(x_k) = M(1, x_k), m2(x_k) = M(x_k, 1).
 
     Returns (nodes, m1_lo, m1_hi, m2_lo, m2_hi), numpy arrays of length 2^bits + 1.
+
+    Parameters
+    ----------
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0) (dimensionless).
+    bits : int
+        The tables have 2^bits + 1 nodes on [-1, 1].
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (nodes, m1_lo, m1_hi, m2_lo, m2_hi).
     """
     n = 2 ** int(bits)
     x = -1.0 + 2.0 * np.arange(n + 1) / n          # exact: n is a power of 2
@@ -113,7 +139,20 @@ def m_tables(r, bits=12):
 
 
 def m_point(a, b, tables):
-    """Bounds (lo, hi) of M(a, b) at float points (arrays) from :func:`m_tables`."""
+    """Bounds (lo, hi) of M(a, b) at float points (arrays) from :func:`m_tables`.
+
+    Parameters
+    ----------
+    a, b : array_like
+        Limits of M(a, b) (dimensionless, scaled to S), broadcast together.
+    tables : tuple of numpy.ndarray
+        The tables of :func:`m_tables` for the same r.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (lo, hi) with lo <= M(a, b) <= hi.
+    """
     x, m1l, m1h, m2l, m2h = tables
     n = x.size - 1
     a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
@@ -140,6 +179,22 @@ def m_box(a, b, xi, tables):
     Always: M increases in b and decreases in a, and sign(M) = sign(xi).  Sharper, with
     M = r_2 int_0^xi (|v| / |a + v|)^(1-r_2) dv: for xi >= 0 it decreases in a on a >= 0 and
     increases in a on a <= -xi; for xi <= 0 the mirror images (M(-a, -xi) = -M(a, xi)).
+
+    Parameters
+    ----------
+    a : Iv
+        Ranges of a = -beta_1^(1/r_2) e_j on the boxes (dimensionless, scaled to S).
+    b : Iv
+        An enclosure of b = a + xi on the same boxes.
+    xi : Iv
+        Ranges of xi_j of eq. (38) on the boxes (dimensionless, scaled to S).
+    tables : tuple of numpy.ndarray
+        The tables of :func:`m_tables` for the same r.
+
+    Returns
+    -------
+    Iv
+        An enclosure of M(a, a + xi) on each box.
     """
     lo = m_point(a.hi, b.lo, tables)[0]
     hi = m_point(a.lo, b.hi, tables)[1]
@@ -164,7 +219,24 @@ def m_box(a, b, xi, tables):
 
 @lru_cache(maxsize=32)
 def constants(beta_1, beta_2, r, check):
-    """Interval constants (1/c, p c/2, beta_2 - k, k) with c = beta_1^(1/r_2), k = 1 for eq48."""
+    """Interval constants (1/c, p c/2, beta_2 - k, k) with c = beta_1^(1/r_2), k = 1 for eq48.
+
+    Parameters
+    ----------
+    beta_1 : float
+        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+    beta_2 : float
+        Attitude gain beta_2 of eqs. (32), (47) ((rad/s^2)/(rad/s)^(r_3/r_2)).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0) (dimensionless).
+    check : {"dV2", "eq48"}
+        The checked quantity: dV2/dt (k = 0) or the residual of (48) (k = 1).
+
+    Returns
+    -------
+    dict
+        ``inv_c``, ``half_pc``, ``beta_2_k`` (:class:`Iv`) and ``k`` (float).
+    """
     from flint import arb, ctx
     old, ctx.prec = ctx.prec, ARB_PREC
     try:
@@ -216,6 +288,36 @@ def sup_g(lo, hi, beta_1, beta_2, r, check="dV2", tables=None, parts=False, refi
     bound is also taken as sum_j (A_j + s B_j) (each axis refined ``refine`` x ``refine``,
     :func:`_refined_sum`) + C+^2 / (sqrt(B_min^2 + C+^2) + B_min), B_min = min |B|: the same
     sup written as (A + |B|) + (sqrt(B^2 + C+^2) - |B|); 0 or 1 turns this off.
+
+    Parameters
+    ----------
+    lo, hi : array_like
+        Corners of the boxes of (a_1..3, xi_1..3) on S, (N, 6) (dimensionless).
+    beta_1 : float
+        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+    beta_2 : float
+        Attitude gain beta_2 of eqs. (32), (47) ((rad/s^2)/(rad/s)^(r_3/r_2)).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0) (dimensionless).
+    check : {"dV2", "eq48"}
+        Enclose dV2/dt, or the residual of (48).
+    tables : tuple of numpy.ndarray or None
+        The tables of :func:`m_tables`; None builds them at 12 bits.
+    parts : bool
+        Return the parts A, B, C, M, W, e instead of the enclosure of the sup.
+    refine : int
+        Sub-boxes per side in the separable bound; 0 or 1 turns it off.
+
+    Returns
+    -------
+    Iv or dict
+        The enclosure of sup_theta G, shape (N,); with ``parts`` a dict of :class:`Iv`
+        ``A``, ``B``, ``C``, ``M``, ``W``, ``e``.
+
+    Raises
+    ------
+    ValueError
+        If ``check`` is unknown or the boxes are invalid.
     """
     r2, _ = exponents(r)
     tables = m_tables(float(r)) if tables is None else tables
@@ -272,6 +374,11 @@ def sphere_faces():
     a_1 = 1 with (a_2, a_3) in [0, 1]^2 and xi_1 = 1 with (xi_2, xi_3) in [0, 1]^2: a rotation
     takes any face to a_1 = 1 or xi_1 = 1, and the quarter turns about axis 1 take (a_2, a_3)
     (resp. (xi_2, xi_3)) into the quadrant [0, 1]^2.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (lo, hi), each (2, 6): the two root boxes.
     """
     lo, hi = -np.ones((2, 6)), np.ones((2, 6))
     lo[0, 0] = 1.0
@@ -289,6 +396,22 @@ def sphere_to_state(y, theta, beta_1, r):
 
     e_v = sin(theta) n with n = -a/|a|, e0 = cos(theta), lam = |e_v|/|e^|, Omega_e =
     lam^(r_2) sig^(r_2)(a + xi).  With a = 0 (e_v = 0), lam = 1.
+
+    Parameters
+    ----------
+    y : array_like
+        Point (a_1..3, xi_1..3) of S (dimensionless).
+    theta : float
+        Angle with e0 = cos(theta), |e_v| = sin(theta), in [0, pi] (rad).
+    beta_1 : float
+        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0) (dimensionless).
+
+    Returns
+    -------
+    numpy.ndarray
+        The 7-vector (e0, e1, e2, e3, Omega_e1, Omega_e2, Omega_e3), Omega_e in rad/s.
     """
     r2, _ = exponents(r)
     y = np.asarray(y, float)

@@ -47,7 +47,23 @@ GL_NODES = 8
 
 
 def exponents(r):
-    """(r_2, r_3) = (1 + r, 1 + 2 r) of Theorem 2, with r in (-1/2, 0]."""
+    """(r_2, r_3) = (1 + r, 1 + 2 r) of Theorem 2, with r in (-1/2, 0].
+
+    Parameters
+    ----------
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless; r = 0 is the PD of Remark 3).
+
+    Returns
+    -------
+    tuple of float
+        (r_2, r_3) = (1 + r, 1 + 2 r) (dimensionless).
+
+    Raises
+    ------
+    ValueError
+        If r is outside (-1/2, 0].
+    """
     r = float(r)
     if not -0.5 < r <= 0.0:
         raise ValueError(f"r = {r!r} must be in (-1/2, 0] (Theorem 2; r = 0 is the PD of Remark 3)")
@@ -55,7 +71,18 @@ def exponents(r):
 
 
 def rho(r):
-    """rho = max{2, 2^(1 - r_2)} of eq. (51) (dimensionless); 2 for every r in (-1/2, 0]."""
+    """rho = max{2, 2^(1 - r_2)} of eq. (51) (dimensionless); 2 for every r in (-1/2, 0].
+
+    Parameters
+    ----------
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+
+    Returns
+    -------
+    float
+        rho of eq. (51) (dimensionless).
+    """
     r2, _ = exponents(r)
     return max(2.0, 2.0 ** (1.0 - r2))
 
@@ -73,6 +100,20 @@ def w_closed_form(f, f_star, r):
     * a = 0:         r_2 b^2 / 2
     * a < 0, b <= 0: r_2 |a|^2 B(L/|a|; p+1, q+1)
     * a < 0 < b:     r_2 (|a|^2 B(p+1, q+1) + |a|^p b^(q+1)/(q+1) 2F1(-p, q+1; q+2; -b/|a|))
+
+    Parameters
+    ----------
+    f : array_like
+        Upper limit f = Omega_e,j of the integral (rad/s).
+    f_star : array_like
+        Lower limit f*_j = -beta_1 sig^(r_2)(e_j) of eq. (36) (rad/s).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+
+    Returns
+    -------
+    numpy.ndarray
+        W(f, f*), broadcast over ``f`` and ``f_star``.
     """
     r2, _ = exponents(r)
     p, q = 2.0 - r2, r2 - 1.0
@@ -105,7 +146,24 @@ def w_closed_form(f, f_star, r):
 
 
 def w_quadrature(f, f_star, r, epsrel=1e-12):
-    """W(f, f*) of eq. (39) by adaptive quadrature of the integrand as printed (scalars)."""
+    """W(f, f*) of eq. (39) by adaptive quadrature of the integrand as printed (scalars).
+
+    Parameters
+    ----------
+    f : float
+        Upper limit f = Omega_e,j of the integral (rad/s).
+    f_star : float
+        Lower limit f*_j of eq. (36) (rad/s).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+    epsrel : float
+        Relative tolerance of ``scipy.integrate.quad`` (dimensionless).
+
+    Returns
+    -------
+    float
+        W(f, f*).
+    """
     r2, _ = exponents(r)
     a = np.sign(f_star) * abs(f_star) ** (1.0 / r2)
 
@@ -148,6 +206,24 @@ def w_gauss_legendre(f, f_star, r, a=None, nodes=GL_NODES):
     ``a`` = sig^(1/r_2)(f*) may be passed as an expression of its own (it is smooth in
     e_v).  With the default 8 + 8 nodes the relative error against :func:`w_closed_form`
     is below 1e-5 over seven decades of (f, f*) (tested).
+
+    Parameters
+    ----------
+    f : casadi.SX
+        Upper limit f = Omega_e,j of the integral (rad/s).
+    f_star : casadi.SX
+        Lower limit f*_j of eq. (36) (rad/s).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+    a : casadi.SX or None
+        sig^(1/r_2)(f*) ((rad/s)^(1/r_2)); None computes it from ``f_star``.
+    nodes : int or tuple of int
+        Quadrature nodes per piece (Gauss-Jacobi, Gauss-Legendre); one int for both.
+
+    Returns
+    -------
+    casadi.SX
+        W(f, f*) by the split quadrature rule.
     """
     r2, _ = exponents(r)
     if a is None:
@@ -165,7 +241,26 @@ def w_gauss_legendre(f, f_star, r, a=None, nodes=GL_NODES):
 # ---- the closed loop and the Lyapunov functions --------------------------------------
 
 def closed_loop_field(X, P, r, J=None):
-    """d X/dt of (30) under (32): (de/dt, dOmega_e/dt) in (1/s, rad/s^2)."""
+    """d X/dt of (30) under (32): (de/dt, dOmega_e/dt) in (1/s, rad/s^2).
+
+    Parameters
+    ----------
+    X : casadi.SX
+        State (e0, e1, e2, e3, Omega_e1, Omega_e2, Omega_e3): unit error quaternion (29)
+        and angular-velocity error (rad/s).
+    P : casadi.SX
+        Parameters (beta_1, beta_2, Omega_d (3), dOmega_d (3)): gains of (32), desired
+        angular velocity (rad/s) and its derivative (rad/s^2).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+    J : array_like or None
+        Inertia matrix (3, 3) (kg m^2); None uses :class:`quadsym.params.Vehicle`'s.
+
+    Returns
+    -------
+    casadi.SX
+        The 7-vector (de/dt, dOmega_e/dt).
+    """
     r2, r3 = exponents(r)
     J = ca.DM(Vehicle().J_matrix if J is None else J)
     e, We = X[0:4], X[4:7]
@@ -178,12 +273,38 @@ def closed_loop_field(X, P, r, J=None):
 
 
 def v1_expression(X):
-    """V1 = (e0 - 1)^2 + e_v.e_v of eq. (34) (= 2 - 2 e0 on the unit sphere)."""
+    """V1 = (e0 - 1)^2 + e_v.e_v of eq. (34) (= 2 - 2 e0 on the unit sphere).
+
+    Parameters
+    ----------
+    X : casadi.SX
+        State (e0, e_v (3), Omega_e (3)): error quaternion and angular-velocity error (rad/s).
+
+    Returns
+    -------
+    casadi.SX
+        V1 of eq. (34) (dimensionless).
+    """
     return (X[0] - 1.0) ** 2 + ca.dot(X[1:4], X[1:4])
 
 
 def xi_expression(X, P, r):
-    """xi = sig^(1/r_2)(Omega_e) + beta_1^(1/r_2) e_v of eq. (38) ((rad/s)^(1/r_2))."""
+    """xi = sig^(1/r_2)(Omega_e) + beta_1^(1/r_2) e_v of eq. (38) ((rad/s)^(1/r_2)).
+
+    Parameters
+    ----------
+    X : casadi.SX
+        State (e0, e_v (3), Omega_e (3)): error quaternion and angular-velocity error (rad/s).
+    P : casadi.SX
+        Parameters (beta_1, beta_2, Omega_d, dOmega_d); only beta_1 (rad/s) is used.
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+
+    Returns
+    -------
+    casadi.SX
+        The 3-vector xi of eq. (38).
+    """
     r2, _ = exponents(r)
     return sig(X[4:7], 1.0 / r2) + P[0] ** (1.0 / r2) * X[1:4]
 
@@ -198,6 +319,22 @@ def v2_expression(X, P, r, f_star=None):
     vanishes at s = f*, so dW/df* = 0 (fundamental theorem of calculus); it also keeps
     the unbounded derivative of sig^(r_2) at e_j = 0 out of the AD graph.  The parameter
     a = sig^(1/r_2)(f*) = -beta_1^(1/r_2) e_j is used in this smooth form.
+
+    Parameters
+    ----------
+    X : casadi.SX
+        State (e0, e_v (3), Omega_e (3)): error quaternion and angular-velocity error (rad/s).
+    P : casadi.SX
+        Parameters (beta_1, beta_2, Omega_d, dOmega_d); only beta_1 (rad/s) is used.
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+    f_star : casadi.SX or None
+        The lower limits f* of eq. (36), 3-vector (rad/s); None computes them from e_v.
+
+    Returns
+    -------
+    casadi.SX
+        V2 of eq. (39).
     """
     r2, _ = exponents(r)
     b1 = P[0]
@@ -220,6 +357,23 @@ def check_expressions(X, P, r, J=None):
     * ``eq48`` = dV2/dt + sum|e_j|^(1+r_2) + sum|xi_j|^(1+r_2)
     * ``eq51`` = V2 - rho (sum e_j^2 + sum xi_j^2)
     * ``eq52`` = dV2/dt + rho^(-(1+r_2)/2) V2^((1+r_2)/2)   (the paper's "2 + tau" is 1 + r_2)
+
+    Parameters
+    ----------
+    X : casadi.SX
+        State (e0, e_v (3), Omega_e (3)): error quaternion and angular-velocity error (rad/s).
+    P : casadi.SX
+        Parameters (beta_1, beta_2, Omega_d (3) in rad/s, dOmega_d (3) in rad/s^2).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+    J : array_like or None
+        Inertia matrix (3, 3) (kg m^2); None uses the default vehicle's.
+
+    Returns
+    -------
+    dict
+        CasADi expressions ``V1``, ``V2``, ``dV1``, ``dV2``, ``field`` and the residuals
+        ``eq37``, ``eq48``, ``eq51``, ``eq52``.
     """
     r2, _ = exponents(r)
     F = closed_loop_field(X, P, r, J)
@@ -250,7 +404,22 @@ OUTPUT_NAMES = ("V1", "V2", "dV1", "dV2") + CHECK_NAMES
 
 @lru_cache(maxsize=None)
 def check_function(r, J=None):
-    """CasADi Function ``attitude_checks(X[7], P[8]) -> (V1, V2, dV1, dV2, eq37, eq48, eq51, eq52)``."""
+    """CasADi Function ``attitude_checks(X[7], P[8]) -> (V1, V2, dV1, dV2, eq37, eq48, eq51, eq52)``.
+
+    Parameters
+    ----------
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+    J : tuple or None
+        Inertia matrix (3, 3) as a hashable nested tuple (kg m^2); None uses the default
+        vehicle's.
+
+    Returns
+    -------
+    casadi.Function
+        ``attitude_checks`` with inputs ``X`` (7), ``P`` (8) and the outputs
+        :data:`OUTPUT_NAMES`.
+    """
     X = ca.SX.sym("X", 7)
     P = ca.SX.sym("P", 8)
     ex = check_expressions(X, P, r, None if J is None else np.array(J))
@@ -259,13 +428,45 @@ def check_function(r, J=None):
 
 
 def params_vector(beta_1, beta_2, Omega_d=(0.0, 0.0, 0.0), dOmega_d=(0.0, 0.0, 0.0)):
-    """P in the order of :data:`PARAM_NAMES`."""
+    """P in the order of :data:`PARAM_NAMES`.
+
+    Parameters
+    ----------
+    beta_1 : float
+        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+    beta_2 : float
+        Attitude gain beta_2 of eqs. (32), (47) ((rad/s^2)/(rad/s)^(r_3/r_2)).
+    Omega_d : array_like
+        Desired angular velocity, 3-vector (rad/s).
+    dOmega_d : array_like
+        Its time derivative, 3-vector (rad/s^2).
+
+    Returns
+    -------
+    numpy.ndarray
+        The 8-vector P.
+    """
     return np.concatenate([[float(beta_1), float(beta_2)], np.asarray(Omega_d, float),
                            np.asarray(dOmega_d, float)])
 
 
 def v2_numpy(X, beta_1, r):
-    """V2 (39) of states X (N, 7) with the integral in closed form (:func:`w_closed_form`)."""
+    """V2 (39) of states X (N, 7) with the integral in closed form (:func:`w_closed_form`).
+
+    Parameters
+    ----------
+    X : array_like
+        States (N, 7): error quaternion (e0, e_v) and angular-velocity error (rad/s).
+    beta_1 : float
+        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+
+    Returns
+    -------
+    numpy.ndarray
+        V2 of each state, shape (N,).
+    """
     X = np.atleast_2d(np.asarray(X, float))
     r2, _ = exponents(r)
     ev, We = X[:, 1:4], X[:, 4:7]
@@ -283,6 +484,25 @@ def fast_check_expressions(X, P, r, J=None, nodes=GL_NODES):
     same Gauss-Legendre nodes as W_j, so every node costs two powers, sig^(1/r_2)(s) and
     |d|^(1-r_2), with sig^(2-r_2)(d) = d |d|^(1-r_2) (no AD of the quadrature).  Agrees with the AD reference to the quadrature accuracy (tested); it is
     what the throughput benchmark times.
+
+    Parameters
+    ----------
+    X : casadi.SX
+        State (e0, e_v (3), Omega_e (3)): error quaternion and angular-velocity error (rad/s).
+    P : casadi.SX
+        Parameters (beta_1, beta_2, Omega_d (3) in rad/s, dOmega_d (3) in rad/s^2).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+    J : array_like or None
+        Inertia matrix (3, 3) (kg m^2); None uses the default vehicle's.
+    nodes : int or tuple of int
+        Quadrature nodes per piece of the rule of :func:`w_gauss_legendre`.
+
+    Returns
+    -------
+    dict
+        CasADi expressions ``V1``, ``V2``, ``dV1``, ``dV2`` and the residuals ``eq37``,
+        ``eq48``, ``eq51``, ``eq52``.
     """
     r2, _ = exponents(r)
     p = 2.0 - r2
@@ -324,6 +544,24 @@ def fast_check_function(r, J=None, nodes=GL_NODES, omega_d_zero=False):
     P[2:8] are then ignored): the closed loop does not depend on them (tested), and the
     constant zeros let CasADi drop the feed-forward terms (416 -> 116 operations in the
     field), which is what the throughput benchmark uses.
+
+    Parameters
+    ----------
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+    J : tuple or None
+        Inertia matrix (3, 3) as a hashable nested tuple (kg m^2); None uses the default
+        vehicle's.
+    nodes : int or tuple of int
+        Quadrature nodes per piece of the rule of :func:`w_gauss_legendre`.
+    omega_d_zero : bool
+        Build with Omega_d = dOmega_d = 0 (P[2:8] ignored).
+
+    Returns
+    -------
+    casadi.Function
+        ``attitude_checks_fast`` with inputs ``X`` (7), ``P`` (8) and the outputs
+        :data:`OUTPUT_NAMES`.
     """
     X = ca.SX.sym("X", 7)
     P = ca.SX.sym("P", 8)

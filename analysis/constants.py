@@ -19,7 +19,18 @@ from .attitude_lyapunov import exponents, rho
 
 
 def c1(r):
-    """c_1 of (41) (dimensionless)."""
+    """c_1 of (41) (dimensionless).
+
+    Parameters
+    ----------
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless; r_2 = 1 + r).
+
+    Returns
+    -------
+    float
+        The constant c_1 of eq. (41) (dimensionless).
+    """
     r2, _ = exponents(r)
     k = 2.0 ** (1.0 - r2)
     gamma = (1.0 + r2) / (2.0 * k)
@@ -27,7 +38,23 @@ def c1(r):
 
 
 def c2(beta_1, r, corrected=True):
-    """c_2 of (45) for gain beta_1 (dimensionless); see the module docstring."""
+    """c_2 of (45) for gain beta_1 (dimensionless); see the module docstring.
+
+    Parameters
+    ----------
+    beta_1 : float
+        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+    corrected : bool
+        Whether to include the factor (2 - r_2) that (40) omits (k = 2 - r_2); False
+        follows (40) as printed (k = 1).
+
+    Returns
+    -------
+    float
+        The constant c_2 of eq. (45) (dimensionless).
+    """
     r2, _ = exponents(r)
     k = (2.0 - r2) if corrected else 1.0
     K = k * beta_1 ** (1.0 / r2) / 2.0 * 2.0 ** (1.0 - r2)
@@ -41,6 +68,18 @@ def ev_zero_coefficient(beta_1, r):
     There f* = 0, M_j = int_0^f |s|^((1-r_2)/r_2) ds = r_2 sig^(1/r_2)(f_j) and
     de_j/dt = Omega_e,j / 2, so the chain rule of (39) gives k = (2 - r_2) r_2 beta_1^(1/r_2) / 2.
     V2 increases on e_v = 0 whenever beta_2 < k, and (48) needs beta_2 >= k + 1 there.
+
+    Parameters
+    ----------
+    beta_1 : float
+        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+
+    Returns
+    -------
+    float
+        The coefficient k = (2 - r_2) r_2 beta_1^(1/r_2) / 2 of sum_j |Omega_e,j|^(1 + 1/r_2).
     """
     r2, _ = exponents(r)
     return (2.0 - r2) * r2 * beta_1 ** (1.0 / r2) / 2.0
@@ -48,7 +87,25 @@ def ev_zero_coefficient(beta_1, r):
 
 def proof_constants(beta_1, beta_2, r):
     """Dict of rho, c_1, c_2 (printed and corrected), the bound on beta_2 and whether the
-    gains meet the proof's conditions beta_1 >= 2 (46-48) and beta_2 >= 1 + c_1 + c_2 (47)."""
+    gains meet the proof's conditions beta_1 >= 2 (46-48) and beta_2 >= 1 + c_1 + c_2 (47).
+
+    Parameters
+    ----------
+    beta_1 : float
+        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+    beta_2 : float
+        Attitude gain beta_2 of eqs. (32), (47) ((rad/s^2)/(rad/s)^(r_3/r_2); 1/s at r = 0).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+
+    Returns
+    -------
+    dict
+        ``rho`` (51), ``c1`` (41), ``c2_as_printed`` and ``c2_corrected`` (45), the lower
+        bounds ``beta_2_min_as_printed`` / ``beta_2_min_corrected`` of (47), the gains, the
+        flags ``meets_beta_1_condition`` and ``meets_beta_2_condition``, the e_v = 0
+        coefficient ``ev_zero_k`` and the bounds it implies, and a ``method`` note.
+    """
     a, b = c1(r), c2(beta_1, r, corrected=False)
     bc = c2(beta_1, r, corrected=True)
     return dict(

@@ -22,7 +22,15 @@ _DN, _UP = -np.inf, np.inf
 
 
 class Iv:
-    """Arrays of closed intervals [lo, hi], every operation rounded outward."""
+    """Arrays of closed intervals [lo, hi], every operation rounded outward.
+
+    Parameters
+    ----------
+    lo : array_like
+        Lower end points (units of the enclosed quantity).
+    hi : array_like or None
+        Upper end points, same shape as ``lo``; None makes point intervals [lo, lo].
+    """
 
     __slots__ = ("lo", "hi")
 
@@ -32,6 +40,18 @@ class Iv:
 
     @staticmethod
     def out(lo, hi):
+        """The interval [lo, hi] rounded outward by one ulp at each end.
+
+        Parameters
+        ----------
+        lo, hi : numpy.ndarray
+            End points computed in floating point (units of the enclosed quantity).
+
+        Returns
+        -------
+        Iv
+            [lo, hi] widened by one ulp on each side.
+        """
         return Iv(np.nextafter(lo, _DN), np.nextafter(hi, _UP))
 
     def __getitem__(self, k):
@@ -60,47 +80,142 @@ class Iv:
     __rmul__ = __mul__
 
     def recip_positive(self):
+        """1/x for intervals in (0, inf), rounded outward.
+
+        Returns
+        -------
+        Iv
+            Enclosure of 1/x.
+
+        Raises
+        ------
+        ValueError
+            If an interval does not lie in (0, inf).
+        """
         if np.any(self.lo <= 0):
             raise ValueError("recip_positive: the interval must lie in (0, inf)")
         return Iv.out(1.0 / self.hi, 1.0 / self.lo)
 
     def mag(self):
-        """max |x| (exact)."""
+        """max |x| (exact).
+
+        Returns
+        -------
+        numpy.ndarray
+            max |x| of each interval.
+        """
         return np.maximum(np.abs(self.lo), np.abs(self.hi))
 
     def mig(self):
-        """min |x| (exact; 0 if the interval contains 0)."""
+        """min |x| (exact; 0 if the interval contains 0).
+
+        Returns
+        -------
+        numpy.ndarray
+            min |x| of each interval.
+        """
         return np.where((self.lo <= 0) & (self.hi >= 0), 0.0, np.minimum(np.abs(self.lo), np.abs(self.hi)))
 
     def sqr(self):
+        """x^2, rounded outward (its lower end from min |x|).
+
+        Returns
+        -------
+        Iv
+            Enclosure of x^2.
+        """
         return Iv(np.maximum(np.nextafter(self.mig() ** 2, _DN), 0.0), np.nextafter(self.mag() ** 2, _UP))
 
     def sqrt(self):
+        """sqrt(x) for intervals in [0, inf), rounded outward.
+
+        Returns
+        -------
+        Iv
+            Enclosure of sqrt(x).
+
+        Raises
+        ------
+        ValueError
+            If an interval reaches below 0.
+        """
         if np.any(self.lo < 0):
             raise ValueError("sqrt: the interval must lie in [0, inf)")
         return Iv.out(np.sqrt(self.lo), np.sqrt(self.hi))
 
     def abs_pow(self, k):
-        """|x|^k for a fixed k > 0 (increasing in |x|)."""
+        """|x|^k for a fixed k > 0 (increasing in |x|).
+
+        Parameters
+        ----------
+        k : float
+            Exponent, > 0 (dimensionless).
+
+        Returns
+        -------
+        Iv
+            Enclosure of |x|^k, widened by :data:`POW_REL` and :data:`POW_ABS`.
+        """
         return _pow_out(self.mig(), self.mag(), k)
 
     def sig_pow(self, k):
-        """sig^k(x) = sign(x) |x|^k, k > 0 (odd and increasing)."""
+        """sig^k(x) = sign(x) |x|^k, k > 0 (odd and increasing).
+
+        Parameters
+        ----------
+        k : float
+            Exponent, > 0 (dimensionless).
+
+        Returns
+        -------
+        Iv
+            Enclosure of sig^k(x), widened by :data:`POW_REL` and :data:`POW_ABS`.
+        """
         L, H = np.abs(self.lo), np.abs(self.hi)
         pl, ph = _pow_out(L, L, k), _pow_out(H, H, k)
         return Iv(np.where(self.lo >= 0, pl.lo, -pl.hi), np.where(self.hi >= 0, ph.hi, -ph.lo))
 
     def nonneg(self):
-        """The same interval with lo clamped at 0: only for quantities known to be >= 0."""
+        """The same interval with lo clamped at 0: only for quantities known to be >= 0.
+
+        Returns
+        -------
+        Iv
+            [max(lo, 0), hi].
+        """
         return Iv(np.maximum(self.lo, 0.0), self.hi)
 
     def pos(self):
-        """max(x, 0)."""
+        """max(x, 0).
+
+        Returns
+        -------
+        Iv
+            Enclosure of max(x, 0).
+        """
         return Iv(np.maximum(self.lo, 0.0), np.maximum(self.hi, 0.0))
 
 
 def check_boxes(lo, hi, ncols=None):
-    """(lo, hi) as 2-d float arrays; ValueError naming the rule if a box is empty, NaN or infinite."""
+    """(lo, hi) as 2-d float arrays; ValueError naming the rule if a box is empty, NaN or infinite.
+
+    Parameters
+    ----------
+    lo, hi : array_like
+        Lower and upper corners of the boxes, (N, d) or (d,) (units of the coordinates).
+    ncols : int or None
+        Required number of coordinates d; None accepts any.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (lo, hi) as (N, d) float arrays.
+
+    Raises
+    ------
+    ValueError
+        If the shapes differ, a bound is not finite, or lo > hi somewhere.
+    """
     lo, hi = np.atleast_2d(np.asarray(lo, float)), np.atleast_2d(np.asarray(hi, float))
     if lo.shape != hi.shape or (ncols is not None and lo.shape[1] != ncols):
         raise ValueError(f"lo, hi of shapes {lo.shape}, {hi.shape} must be equal (N, {ncols or 'd'}) arrays")
@@ -166,6 +281,39 @@ def branch_and_bound(enclose, lo, hi, budget_s=60.0, max_boxes=10 ** 7, max_dept
     was decided, with no counterexample and no non-finite enclosure on the way; ``coverage``
     is the proved fraction of the roots' measure (product of the non-zero side lengths).
     ``progress`` (callable) receives a line about every 2 s.
+
+    Parameters
+    ----------
+    enclose : callable
+        ``enclose(lo, hi) -> Iv`` of shape (N,): an enclosure of the function on each box.
+    lo, hi : array_like
+        Corners of the root boxes, (N, d).
+    budget_s : float
+        Wall-clock budget (s).
+    max_boxes : int
+        Budget in evaluated boxes.
+    max_depth : int
+        Bisections of a root box after which a box is given up (undecided).
+    batch : int
+        Boxes per call of ``enclose``.
+    stop_on_counterexample : bool
+        Stop at the first box whose centre has a lower bound > 0.
+    progress : callable or None
+        Receives a progress line (str) about every 2 s, and a final one.
+    split : {"best", "widest"}
+        Rule choosing the side to bisect (:func:`_split_axis`).
+
+    Returns
+    -------
+    dict
+        Counters (``boxes_evaluated``, ``boxes_proved``, ``boxes_undecided``, ...),
+        ``coverage``, ``proved``, ``counterexamples`` (points and lower bounds),
+        ``certified_sup``, ``max_centre_value``, the undecided hull and ``seconds``.
+
+    Raises
+    ------
+    ValueError
+        If the boxes are invalid (:func:`check_boxes`) or ``split`` is unknown.
     """
     t0 = time.perf_counter()
     lo, hi = check_boxes(lo, hi)

@@ -74,7 +74,26 @@ def _falsify_summary(res, names):
 
 def local_attitude_samples(n, rng, eps, omega_scale=5.0, r=Gains.r):
     """States near the equilibrium in homogeneous coordinates: |e_v| <= eps (uniform in the
-    ball), e0 = +sqrt(1 - |e_v|^2), Omega_e uniform in [-1, 1]^3 * omega_scale eps^(r_2)."""
+    ball), e0 = +sqrt(1 - |e_v|^2), Omega_e uniform in [-1, 1]^3 * omega_scale eps^(r_2).
+
+    Parameters
+    ----------
+    n : int
+        Number of states.
+    rng : numpy.random.Generator
+        Random generator.
+    eps : float
+        Radius of the ball of e_v, in (0, 1) (dimensionless).
+    omega_scale : float
+        Scale of the box of Omega_e (rad/s at eps = 1).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, 7) states (e0, e_v, Omega_e).
+    """
     r2, _ = al.exponents(r)
     ev = rng.standard_normal((n, 3))
     ev *= (eps * rng.uniform(0, 1, (n, 1)) ** (1 / 3)) / np.linalg.norm(ev, axis=1, keepdims=True)
@@ -84,7 +103,22 @@ def local_attitude_samples(n, rng, eps, omega_scale=5.0, r=Gains.r):
 
 
 def settling_time(t, v, threshold):
-    """First time after which v stays <= threshold (s); None if it never does."""
+    """First time after which v stays <= threshold (s); None if it never does.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times (s).
+    v : numpy.ndarray
+        Values at those times (e.g. V2).
+    threshold : float
+        Level below which ``v`` counts as settled (units of ``v``).
+
+    Returns
+    -------
+    float or None
+        The settling time (s), or None.
+    """
     above = np.nonzero(v > threshold)[0]
     if above.size == 0:
         return float(t[0])
@@ -98,6 +132,31 @@ def lemma2(params, label, beta_1, beta_2, r, duration, threshold, rate_hz):
     a = (1 + r_2)/2 and c = rho^(-a) are those of (52).  ``c_empirical`` is the largest c
     with dV2/dt + c V2^a <= 0 along the run (while V2 > threshold); it is None (no valid
     c) if dV2/dt > 0 somewhere on the run.
+
+    Parameters
+    ----------
+    params : quadsym.params.Params
+        Simulation parameters; their gains are replaced by ``beta_1``, ``beta_2``, ``r``.
+    label : str
+        Name of the gain set.
+    beta_1 : float
+        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+    beta_2 : float
+        Attitude gain beta_2 of eqs. (32), (47).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0) (dimensionless).
+    duration : float
+        Length of the simulation (s).
+    threshold : float
+        V2 level below which the run counts as settled (dimensionless).
+    rate_hz : float
+        Controller rate (Hz).
+
+    Returns
+    -------
+    tuple
+        (result dict with the bound ``bound_paper_s`` (s), ``settling_time_s`` (s),
+        ``c_empirical`` ..., (t, V2) of the run).
     """
     from quadsym.simulation import simulate
     g = replace(params.gains, beta_1=beta_1, beta_2=beta_2, r=r)
@@ -181,6 +240,22 @@ def position_checks(g, s, rng, Xp_traj):
     """Theorem 1's inequalities per axis: sampled box, trajectory, IPOPT falsification.
 
     Returns (checks, (states, dV) of the x axis for the plot).
+
+    Parameters
+    ----------
+    g : quadsym.params.Gains
+        Gains of the controller (K_p, K_d, alpha_1, alpha_2 of (16)).
+    s : LyapunovSettings
+        Sample sizes, boxes and IPOPT starts.
+    rng : numpy.random.Generator
+        Random generator.
+    Xp_traj : numpy.ndarray
+        Position states (N, 3, 2) along the run (e in m, de in m/s).
+
+    Returns
+    -------
+    tuple
+        (list of check dicts, (states, dV) of the x axis or None).
     """
     n, starts = int(s.samples), s.starts
     pfun = pl.check_function(g.alpha_1, g.alpha_2)
@@ -216,6 +291,22 @@ def attitude_checks(g, s, rng, Xa_traj):
     """Theorem 2's inequalities on the sphere x box, near e = 1, along the run, by IPOPT.
 
     Returns (checks, samples) with samples = dict(Xs, o_s, Xl, o_l) for the plots.
+
+    Parameters
+    ----------
+    g : quadsym.params.Gains
+        Gains of the controller (beta_1, beta_2, r of (32)).
+    s : LyapunovSettings
+        Sample sizes, boxes and IPOPT starts.
+    rng : numpy.random.Generator
+        Random generator.
+    Xa_traj : numpy.ndarray
+        Attitude states (N, 7) along the run (e, Omega_e in rad/s).
+
+    Returns
+    -------
+    tuple
+        (list of check dicts, dict of the sampled states and outputs).
     """
     n, starts, r = int(s.samples), s.starts, g.r
     afun = al.check_function(r)
@@ -262,6 +353,20 @@ def lyapunov_results(controller, params, s):
 
     Returns (result, plot_data): ``result`` is the content of ``lyapunov.json``;
     ``plot_data`` holds the sampled states and curves the plots need.
+
+    Parameters
+    ----------
+    controller : str
+        Controller name ("ft" or "pd").
+    params : quadsym.params.Params
+        Simulation parameters.
+    s : LyapunovSettings
+        What to sample and simulate.
+
+    Returns
+    -------
+    tuple
+        (result dict, plot data dict).
     """
     from quadsym.simulation import simulate
     g = params.gains_for(controller)

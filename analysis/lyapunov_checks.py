@@ -26,18 +26,63 @@ TOLERANCE = 1e-6
 
 
 def unit_quaternions(n, rng):
-    """n quaternions uniform on S^3 (normalised standard Gaussians)."""
+    """n quaternions uniform on S^3 (normalised standard Gaussians).
+
+    Parameters
+    ----------
+    n : int
+        Number of quaternions.
+    rng : numpy.random.Generator
+        Random generator.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, 4) unit quaternions.
+    """
     q = rng.standard_normal((n, 4))
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
 def sample_attitude(n, rng, omega_box=5.0):
-    """(n, 7) states (e, Omega_e): e uniform on S^3, Omega_e uniform in the box (rad/s)."""
+    """(n, 7) states (e, Omega_e): e uniform on S^3, Omega_e uniform in the box (rad/s).
+
+    Parameters
+    ----------
+    n : int
+        Number of states.
+    rng : numpy.random.Generator
+        Random generator.
+    omega_box : float
+        Half-width of the box of Omega_e (rad/s).
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, 7) states (e0, e1, e2, e3, Omega_e1, Omega_e2, Omega_e3).
+    """
     return np.hstack([unit_quaternions(n, rng), rng.uniform(-omega_box, omega_box, (n, 3))])
 
 
 def sample_position(n, rng, e_box=5.0, de_box=5.0):
-    """(n, 2) states (e, de) uniform in the box (m, m/s)."""
+    """(n, 2) states (e, de) uniform in the box (m, m/s).
+
+    Parameters
+    ----------
+    n : int
+        Number of states.
+    rng : numpy.random.Generator
+        Random generator.
+    e_box : float
+        Half-width of the box of the position error e (m).
+    de_box : float
+        Half-width of the box of its rate de (m/s).
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, 2) states (e, de).
+    """
     return np.column_stack([rng.uniform(-e_box, e_box, n), rng.uniform(-de_box, de_box, n)])
 
 
@@ -66,6 +111,32 @@ def evaluate(function, X, P, chunk=200_000, backend="auto"):
     :mod:`quadsym_analysis.simd_eval`; needs a C compiler and AVX2), "casadi" (``map`` in CasADi's
     virtual machine, 2 threads), or "auto" (simd when available).  The two agree to
     rounding (tested).
+
+    Parameters
+    ----------
+    function : casadi.Function
+        A checks Function with inputs (X, P) and scalar outputs, e.g.
+        :func:`quadsym_analysis.attitude_lyapunov.check_function`.
+    X : array_like
+        States, one per row (N, nx) (units of the Function's state).
+    P : array_like
+        Parameter vector shared by all states.
+    chunk : int
+        States per ``map`` call of the CasADi backend.
+    backend : {"auto", "simd", "casadi"}
+        Evaluation backend.
+
+    Returns
+    -------
+    dict
+        Output name -> (N,) numpy array.
+
+    Raises
+    ------
+    ValueError
+        If ``backend`` is unknown.
+    RuntimeError
+        If ``backend="simd"`` and SIMD is not available.
     """
     X = np.atleast_2d(np.asarray(X, float))
     if backend not in ("auto", "simd", "casadi"):
@@ -92,6 +163,25 @@ def summarise(residual, X, state_names, mask=None, tolerance=TOLERANCE):
 
     Non-finite residuals (none are expected: the floored f* keeps AD bounded) are
     counted in ``non_finite`` and excluded from the other figures, never dropped silently.
+
+    Parameters
+    ----------
+    residual : array_like
+        Residual per state, (N,); <= ``tolerance`` means the inequality holds.
+    X : numpy.ndarray
+        The states, (N, nx).
+    state_names : sequence of str
+        Names of the state entries, for the worst state.
+    mask : numpy.ndarray of bool or None
+        Rows to keep; None keeps all.
+    tolerance : float
+        Residual up to which the inequality counts as holding (units of the residual).
+
+    Returns
+    -------
+    dict
+        ``points``, ``non_finite``, ``tolerance``, ``holds_fraction``, ``violations`` and
+        ``worst`` (value and state).
     """
     residual = np.asarray(residual, float)
     if mask is not None:
@@ -117,6 +207,24 @@ def attitude_concentration(residual, X, P, r, tolerance=TOLERANCE):
     Angle error = 2 arccos|e0| (rad); the fractions of violations with e0 < 0, with
     |xi| < |e_v| (near the sliding manifold xi = 0), and the quartiles of |e_v| and
     |Omega_e| among the violations.
+
+    Parameters
+    ----------
+    residual : numpy.ndarray
+        Residual of an attitude inequality per state, (N,).
+    X : numpy.ndarray
+        Attitude states (N, 7): error quaternion and Omega_e (rad/s).
+    P : array_like
+        Parameter vector (beta_1 (rad/s), beta_2, ...); only beta_1 is used.
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+    tolerance : float
+        Residual above which a state is a violation.
+
+    Returns
+    -------
+    dict
+        ``violations`` and, if any, the fractions and quartiles described above.
     """
     bad = np.isfinite(residual) & (residual > tolerance)
     n = int(bad.sum())
@@ -144,6 +252,17 @@ def trajectory_states(tr):
     e is the quaternion error the controller used (aux e0..e3); Omega_e is
     :func:`quadsym.attitude_control.angular_velocity_error` of the body rate and the
     controller's Omega_d; position errors are e = x_d - x, de = -v per axis.
+
+    Parameters
+    ----------
+    tr : quadsym.simulation.Trajectory
+        A closed-loop run whose aux columns hold e0..e3 and Wd1..Wd3.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Attitude states (N, 7) (e, Omega_e in rad/s) and position states (N, 3, 2)
+        (e in m, de in m/s per axis).
     """
     e = np.column_stack([tr.aux_column(f"e{i}") for i in range(4)])
     Wd = np.column_stack([tr.aux_column(f"Wd{i}") for i in range(1, 4)])
@@ -163,6 +282,28 @@ def falsify(function, output, P, starts, lbx, ubx, unit_quaternion=True, max_ite
     where a gradient is NaN, and CasADi prints a warning).  Returns a dict: starts, solved
     (IPOPT success), failed (exception or non-finite final value; counted, not hidden),
     the best value and state, and the final values of the other solves.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        A checks Function with inputs named ``X`` and ``P``.
+    output : str
+        Name of the residual to maximise.
+    P : array_like
+        Parameter vector.
+    starts : sequence of array_like
+        Initial states of the IPOPT solves.
+    lbx, ubx : array_like
+        Lower and upper bounds of X (units of the state).
+    unit_quaternion : bool
+        Constrain |X[0:4]|^2 = 1 (attitude checks).
+    max_iter : int
+        IPOPT iteration limit per start.
+
+    Returns
+    -------
+    dict
+        ``starts``, ``solved``, ``failed``, ``values``, ``best_value``, ``best_state``.
     """
     nx = function.size1_in(0)
     X = ca.MX.sym("X", nx)

@@ -24,14 +24,43 @@ OUTPUT_NAMES = ("V", "dV") + CHECK_NAMES
 
 
 def sat_integral(e, alpha_1):
-    """int_0^e sat_alpha1(s) ds in closed form (m^(1+alpha_1) inside, m beyond |e| = 1)."""
+    """int_0^e sat_alpha1(s) ds in closed form (m^(1+alpha_1) inside, m beyond |e| = 1).
+
+    Parameters
+    ----------
+    e : casadi.SX or float
+        Position error e = x_d - x of one axis (m).
+    alpha_1 : float
+        Exponent alpha_1 of the saturation sat_alpha1 in (16), in (0, 1) (dimensionless).
+
+    Returns
+    -------
+    casadi.SX
+        The integral of (18), int_0^e sat_alpha1(s) ds.
+    """
     a = float(alpha_1)
     ae = ca.fabs(e)
     return ca.if_else(ae <= 1.0, ae ** (1.0 + a) / (1.0 + a), 1.0 / (1.0 + a) + ae - 1.0)
 
 
 def closed_loop_field(X, P, alpha_1, alpha_2):
-    """(de/dt, d^2e/dt^2) of (17) from the controller (16) with x = x_d - e, v = -de."""
+    """(de/dt, d^2e/dt^2) of (17) from the controller (16) with x = x_d - e, v = -de.
+
+    Parameters
+    ----------
+    X : casadi.SX
+        State (e, de): position error (m) and its rate (m/s).
+    P : casadi.SX
+        Gains (K_p, K_d) of (16) (m/s^2 per unit of sat).
+    alpha_1, alpha_2 : float
+        Exponents of the saturations in (16), alpha_2 = 2 alpha_1 / (1 + alpha_1)
+        (dimensionless).
+
+    Returns
+    -------
+    casadi.SX
+        (de/dt, d^2e/dt^2) of (17) (m/s, m/s^2).
+    """
     e, de = X[0], X[1]
     x_d = 0.0
     mu = position_control(x_d - e, -de, x_d, P[0], P[1], alpha_1, alpha_2)
@@ -41,7 +70,24 @@ def closed_loop_field(X, P, alpha_1, alpha_2):
 def check_expressions(X, P, alpha_1, alpha_2):
     """V (18), dV/dt by AD, and residuals (<= 0 holds): ``eq18`` = -V (V > 0 off 0),
     ``eq20`` = dV/dt (eq. 22: dV/dt <= 0), ``eq20_identity`` = |dV/dt - rhs(20)|
-    (should be 0 up to rounding)."""
+    (should be 0 up to rounding).
+
+    Parameters
+    ----------
+    X : casadi.SX
+        State (e, de): position error (m) and its rate (m/s).
+    P : casadi.SX
+        Gains (K_p, K_d) of (16) (m/s^2 per unit of sat).
+    alpha_1, alpha_2 : float
+        Exponents of the saturations in (16) (dimensionless).
+
+    Returns
+    -------
+    dict
+        CasADi expressions ``V`` (18), ``dV`` (its AD time derivative along (17)),
+        ``field`` (the closed loop (17)) and the residuals ``eq18``, ``eq20``,
+        ``eq20_identity``.
+    """
     V = P[0] * sat_integral(X[0], alpha_1) + 0.5 * X[1] ** 2
     F = closed_loop_field(X, P, alpha_1, alpha_2)
     dV = ca.jtimes(V, X, F)
@@ -51,7 +97,19 @@ def check_expressions(X, P, alpha_1, alpha_2):
 
 @lru_cache(maxsize=None)
 def check_function(alpha_1, alpha_2):
-    """``position_checks(X[2], P[2]) -> (V, dV, eq18, eq20, eq20_identity)``."""
+    """``position_checks(X[2], P[2]) -> (V, dV, eq18, eq20, eq20_identity)``.
+
+    Parameters
+    ----------
+    alpha_1, alpha_2 : float
+        Exponents of the saturations in (16) (dimensionless).
+
+    Returns
+    -------
+    casadi.Function
+        ``position_checks`` with inputs ``X`` (2), ``P`` (2) and the outputs
+        :data:`OUTPUT_NAMES`.
+    """
     X = ca.SX.sym("X", 2)
     P = ca.SX.sym("P", 2)
     ex = check_expressions(X, P, alpha_1, alpha_2)
@@ -60,7 +118,24 @@ def check_function(alpha_1, alpha_2):
 
 
 def v_numpy(e, de, K_p, alpha_1):
-    """V of (18) with the integral in closed form, in numpy (test oracle)."""
+    """V of (18) with the integral in closed form, in numpy (test oracle).
+
+    Parameters
+    ----------
+    e : array_like
+        Position error e = x_d - x of one axis (m).
+    de : array_like
+        Its time derivative (m/s).
+    K_p : float
+        Proportional gain K_p of (16) (m/s^2 per unit of sat).
+    alpha_1 : float
+        Exponent alpha_1 of (16), in (0, 1) (dimensionless).
+
+    Returns
+    -------
+    numpy.ndarray
+        V of (18), elementwise (m^2/s^2, sat taken as dimensionless).
+    """
     e, de = np.asarray(e, float), np.asarray(de, float)
     a = float(alpha_1)
     ae = np.abs(e)

@@ -30,6 +30,25 @@ def simd_function(f, kernel=None):
     """Return ``call(X (N, nx), P (np,)) -> (N, nout)`` evaluating ``f`` with SIMD.
 
     ``kernel`` is "avx2" or "avx512" (default: the widest this machine has).
+
+    Parameters
+    ----------
+    f : casadi.Function
+        Function with two dense column-vector inputs (X, P) and one dense column-vector
+        output.
+    kernel : str or None
+        "avx2" or "avx512"; None picks the widest this machine supports.
+
+    Returns
+    -------
+    callable
+        ``call(X, P)``: X of shape (N, nx) and P of shape (np,) to an array (N, nout);
+        its attribute ``kernel`` names the instruction set used.
+
+    Raises
+    ------
+    CompileError
+        If there is no AVX2/AVX-512, or ``f`` does not have the supported shape.
     """
     kernel = kernel or isa()
     if kernel not in ("avx2", "avx512"):
