@@ -224,9 +224,9 @@ def constants(beta_1, beta_2, r, check):
     Parameters
     ----------
     beta_1 : float
-        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+        Attitude gain beta_1 of eqs. (32), (36) (1/s).
     beta_2 : float
-        Attitude gain beta_2 of eqs. (32), (47) ((rad/s^2)/(rad/s)^(r_3/r_2)).
+        Attitude gain beta_2 of eqs. (32), (47) (1/s for r = 0).
     r : float
         Exponent r of Theorem 2, in (-1/2, 0) (dimensionless).
     check : {"dV2", "eq48"}
@@ -294,9 +294,9 @@ def sup_g(lo, hi, beta_1, beta_2, r, check="dV2", tables=None, parts=False, refi
     lo, hi : array_like
         Corners of the boxes of (a_1..3, xi_1..3) on S, (N, 6) (dimensionless).
     beta_1 : float
-        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+        Attitude gain beta_1 of eqs. (32), (36) (1/s).
     beta_2 : float
-        Attitude gain beta_2 of eqs. (32), (47) ((rad/s^2)/(rad/s)^(r_3/r_2)).
+        Attitude gain beta_2 of eqs. (32), (47) (1/s for r = 0).
     r : float
         Exponent r of Theorem 2, in (-1/2, 0) (dimensionless).
     check : {"dV2", "eq48"}
@@ -404,7 +404,7 @@ def sphere_to_state(y, theta, beta_1, r):
     theta : float
         Angle with e0 = cos(theta), |e_v| = sin(theta), in [0, pi] (rad).
     beta_1 : float
-        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+        Attitude gain beta_1 of eqs. (32), (36) (1/s).
     r : float
         Exponent r of Theorem 2, in (-1/2, 0) (dimensionless).
 

@@ -296,7 +296,7 @@ def xi_expression(X, P, r):
     X : casadi.SX
         State (e0, e_v (3), Omega_e (3)): error quaternion and angular-velocity error (rad/s).
     P : casadi.SX
-        Parameters (beta_1, beta_2, Omega_d, dOmega_d); only beta_1 (rad/s) is used.
+        Parameters (beta_1, beta_2, Omega_d, dOmega_d); only beta_1 (1/s) is used.
     r : float
         Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
 
@@ -325,7 +325,7 @@ def v2_expression(X, P, r, f_star=None):
     X : casadi.SX
         State (e0, e_v (3), Omega_e (3)): error quaternion and angular-velocity error (rad/s).
     P : casadi.SX
-        Parameters (beta_1, beta_2, Omega_d, dOmega_d); only beta_1 (rad/s) is used.
+        Parameters (beta_1, beta_2, Omega_d, dOmega_d); only beta_1 (1/s) is used.
     r : float
         Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
     f_star : casadi.SX or None
@@ -433,9 +433,9 @@ def params_vector(beta_1, beta_2, Omega_d=(0.0, 0.0, 0.0), dOmega_d=(0.0, 0.0, 0
     Parameters
     ----------
     beta_1 : float
-        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+        Attitude gain beta_1 of eqs. (32), (36) (1/s).
     beta_2 : float
-        Attitude gain beta_2 of eqs. (32), (47) ((rad/s^2)/(rad/s)^(r_3/r_2)).
+        Attitude gain beta_2 of eqs. (32), (47) (1/s for r = 0).
     Omega_d : array_like
         Desired angular velocity, 3-vector (rad/s).
     dOmega_d : array_like
@@ -458,7 +458,7 @@ def v2_numpy(X, beta_1, r):
     X : array_like
         States (N, 7): error quaternion (e0, e_v) and angular-velocity error (rad/s).
     beta_1 : float
-        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+        Attitude gain beta_1 of eqs. (32), (36) (1/s).
     r : float
         Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
 

@@ -43,7 +43,7 @@ def c2(beta_1, r, corrected=True):
     Parameters
     ----------
     beta_1 : float
-        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+        Attitude gain beta_1 of eqs. (32), (36) (1/s).
     r : float
         Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
     corrected : bool
@@ -72,7 +72,7 @@ def ev_zero_coefficient(beta_1, r):
     Parameters
     ----------
     beta_1 : float
-        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+        Attitude gain beta_1 of eqs. (32), (36) (1/s).
     r : float
         Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
 
@@ -92,9 +92,9 @@ def proof_constants(beta_1, beta_2, r):
     Parameters
     ----------
     beta_1 : float
-        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+        Attitude gain beta_1 of eqs. (32), (36) (1/s).
     beta_2 : float
-        Attitude gain beta_2 of eqs. (32), (47) ((rad/s^2)/(rad/s)^(r_3/r_2); 1/s at r = 0).
+        Attitude gain beta_2 of eqs. (32), (47) (1/s for r = 0).
     r : float
         Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
 

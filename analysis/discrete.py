@@ -71,7 +71,9 @@ class SampledLoop:
     Parameters
     ----------
     params : quadsym.Params, optional
+        Vehicle, gains, configuration and scenario (default ``Params()``).
     controller : "pd" (default) or "ft"
+        The controller whose gains are flown (only "pd" has a Jacobian at hover).
     omega_d : str, optional
         Omega_d mode (default ``params.config.omega_d``, the simulator's default).
     rate_hz : float, optional
@@ -111,7 +113,19 @@ class SampledLoop:
 
     # -- coordinates ---------------------------------------------------------------
     def full(self, s):
-        """(x, mem) from minimal coordinates ``s`` (an SX/DM column)."""
+        """(x, mem) from minimal coordinates ``s`` (an SX/DM column).
+
+        Parameters
+        ----------
+        s : casadi.SX or casadi.DM
+            Minimal coordinates (12, or 18 with memory): p (m), v (m/s), dq_v, Omega (rad/s)
+            and the memory's dq_v and rates (rad/s).
+
+        Returns
+        -------
+        tuple
+            (x, mem): the simulator's full state and memory.
+        """
         qh = self.x_hover[layout.Q]
         x = ca.vertcat(s[0:6], _chart(qh, s[6:9]), s[9:12])
         if not self.has_memory:
@@ -123,7 +137,20 @@ class SampledLoop:
         return x, mem
 
     def minimal(self, x, mem):
-        """Minimal coordinates of (x, mem)."""
+        """Minimal coordinates of (x, mem).
+
+        Parameters
+        ----------
+        x : casadi.SX or casadi.DM
+            Full 13-state (p in m, v in m/s, q, Omega in rad/s).
+        mem : casadi.SX or casadi.DM
+            The controller memory (layout.NMEM entries).
+
+        Returns
+        -------
+        casadi.SX or casadi.DM
+            The minimal coordinates s.
+        """
         qh = self.x_hover[layout.Q]
         parts = [x[0:6], _unchart(qh, x[6:10]), x[10:13]]
         if self.has_memory:
@@ -153,7 +180,18 @@ class SampledLoop:
 
     # -- results -------------------------------------------------------------------
     def matrices(self):
-        """(A_d, K): ds_{k+1}/ds_k and dw_k/ds_k at hover (numpy)."""
+        """(A_d, K): ds_{k+1}/ds_k and dw_k/ds_k at hover (numpy).
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            (A_d, K): the one-period Jacobian and the rotor-speed gain (rad/s per unit of s).
+
+        Raises
+        ------
+        quadsym.params.ParameterError
+            If the Jacobian at hover is not finite (finite-time controller).
+        """
         A, K = self.jacobian(np.zeros(len(self.state_names)))
         A, K = np.array(A), np.array(K)
         if not (np.all(np.isfinite(A)) and np.all(np.isfinite(K))):
@@ -164,7 +202,13 @@ class SampledLoop:
 
     def state_space(self):
         """The closed loop ``s_{k+1} = A_d s_k`` as a discrete ``control.StateSpace`` (dt = h)
-        with named states; its outputs are the states."""
+        with named states; its outputs are the states.
+
+        Returns
+        -------
+        control.StateSpace
+            Discrete closed loop with dt = h (s).
+        """
         A, _ = self.matrices()
         n = A.shape[0]
         return control.ss(A, np.zeros((n, 0)), np.eye(n), np.zeros((n, 0)), dt=self.h,
@@ -172,6 +216,13 @@ class SampledLoop:
                           name=f"{self.controller}_{self.omega_d}_closed_loop")
 
     def eigenvalues(self):
+        """Eigenvalues of A_d, the discrete closed loop at hover.
+
+        Returns
+        -------
+        numpy.ndarray
+            The eigenvalues z (complex; stable iff all |z| < 1).
+        """
         return np.linalg.eigvals(self.matrices()[0])
 
 
@@ -180,6 +231,19 @@ def plant_at_hover(params=None, rate_hz=None):
 
     Returns ``(continuous, discrete)``: the continuous linearization (3), (7) and the map
     of one RK4 period with the rotor speeds held (ZOH), dt = h, as the simulator integrates.
+
+    Parameters
+    ----------
+    params : quadsym.Params or None
+        Vehicle and scenario (default ``Params()``).
+    rate_hz : float or None
+        Controller rate fixing the ZOH period h = 1/rate_hz (Hz); None uses
+        ``params.config.rate_hz``.
+
+    Returns
+    -------
+    tuple of control.StateSpace
+        (continuous, discrete) plant, rotor speeds (rad/s) in, minimal state out.
     """
     from .linearize import hover_linearization
     params = Params() if params is None else params
@@ -204,7 +268,21 @@ def plant_at_hover(params=None, rate_hz=None):
 
 
 def damping(z, h):
-    """Natural frequency (rad/s) and damping of discrete eigenvalues ``z`` (s = log(z)/h)."""
+    """Natural frequency (rad/s) and damping of discrete eigenvalues ``z`` (s = log(z)/h).
+
+    Parameters
+    ----------
+    z : array_like
+        Discrete-time eigenvalues (complex).
+    h : float
+        Sampling period (s).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (s, wn, zeta): continuous equivalents s = log(z)/h (1/s), natural frequencies
+        (rad/s) and damping ratios (dimensionless).
+    """
     s = np.log(np.asarray(z, complex)) / h
     wn = np.abs(s)
     zeta = np.where(wn > 0, -s.real / np.where(wn > 0, wn, 1.0), 1.0)
@@ -219,6 +297,18 @@ def loop_margins(loop):
     the other three channels closed, A_d,j the open-at-j loop.  Returns a list of dicts
     with the loop as a discrete ``control.StateSpace`` (``ss``, dt = h), its frequency
     response (``frd``) and python-control's ``margin`` figures.
+
+    Parameters
+    ----------
+    loop : SampledLoop
+        The sampled loop (PD controller) at hover.
+
+    Returns
+    -------
+    list of dict
+        Per channel: ``channel``, ``input``, ``ss``, ``frd``, ``gain_margin``,
+        ``phase_margin_deg`` (deg), ``gain_crossover_rad_s`` and ``phase_crossover_rad_s``
+        (rad/s).
     """
     from .linearize import CHANNELS, GENERALISED_INPUT_NAMES, input_map
     A, K = loop.matrices()
@@ -257,6 +347,22 @@ def rate_scan(params=None, controller="pd", omega_d=None, rates_hz=SCAN_RATES_HZ
     and the lowest scanned rate from which every higher scanned rate is stable (None if
     the highest is not).  A rate the configuration does not allow (the command filter
     needs filter_wn h <= 0.2) has ``spectral_radius`` None and the rule in ``"skipped"``.
+
+    Parameters
+    ----------
+    params : quadsym.Params or None
+        Vehicle, gains and configuration (default ``Params()``).
+    controller : str
+        "pd" or "ft".
+    omega_d : str or None
+        Omega_d mode; None uses the configuration's.
+    rates_hz : sequence of float
+        Controller rates to scan (Hz).
+
+    Returns
+    -------
+    tuple
+        (rows, lowest_stable_rate_hz), the rate in Hz or None.
     """
     rows = []
     for r in sorted(rates_hz):
@@ -285,6 +391,24 @@ def discrete_report(params=None, controller="pd", omega_d=None, rate_hz=None,
 
     Returns ``(block, objects)``; ``objects`` holds ``closed_loop`` (discrete StateSpace),
     ``plant`` / ``plant_zoh`` and ``loops`` (margins, with transfer functions).
+
+    Parameters
+    ----------
+    params : quadsym.Params or None
+        Vehicle, gains and configuration (default ``Params()``).
+    controller : str
+        "pd" or "ft".
+    omega_d : str or None
+        Omega_d mode; None uses the configuration's.
+    rate_hz : float or None
+        Controller rate (Hz); None uses the configuration's.
+    rates_hz : sequence of float
+        Controller rates of the rate scan (Hz).
+
+    Returns
+    -------
+    tuple
+        (block dict, objects dict).
     """
     loop = SampledLoop(params, controller, omega_d, rate_hz)
     z = loop.eigenvalues()

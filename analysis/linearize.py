@@ -36,13 +36,35 @@ CHANNELS = (("thrust (z)", 0), ("roll tau1 (y, phi)", 1), ("pitch tau2 (x, theta
 
 
 def full_state(z):
-    """The 13-state of layout.STATE_NAMES from the minimal 12-state (q0 = +sqrt(1 - |q_v|^2))."""
+    """The 13-state of layout.STATE_NAMES from the minimal 12-state (q0 = +sqrt(1 - |q_v|^2)).
+
+    Parameters
+    ----------
+    z : casadi.SX
+        Minimal 12-state: p (m), v (m/s), q_v, Omega (rad/s).
+
+    Returns
+    -------
+    casadi.SX
+        The 13-state (p, v, q, Omega).
+    """
     qv = z[6:9]
     return ca.vertcat(z[0:6], ca.sqrt(1.0 - ca.dot(qv, qv)), qv, z[9:12])
 
 
 def minimal_state(x):
-    """Drop q0 from 13-states (N, 13) -> (N, 12), with the sign chosen so q0 >= 0."""
+    """Drop q0 from 13-states (N, 13) -> (N, 12), with the sign chosen so q0 >= 0.
+
+    Parameters
+    ----------
+    x : array_like
+        Full states (N, 13): p (m), v (m/s), q, Omega (rad/s).
+
+    Returns
+    -------
+    numpy.ndarray
+        Minimal states (N, 12).
+    """
     x = np.atleast_2d(np.asarray(x, float)).copy()
     s = np.where(x[:, 6:7] < 0, -1.0, 1.0)
     x[:, 6:10] *= s
@@ -55,7 +77,22 @@ def _plant_theta(params):
 
 
 def plant_minimal(z, w, params):
-    """dz/dt of the plant (3), (7) in the minimal state (12 x 1 expression)."""
+    """dz/dt of the plant (3), (7) in the minimal state (12 x 1 expression).
+
+    Parameters
+    ----------
+    z : casadi.SX
+        Minimal 12-state: p (m), v (m/s), q_v, Omega (rad/s).
+    w : casadi.SX
+        Rotor speeds w1..w4 (rad/s).
+    params : quadsym.Params
+        Vehicle and scenario (the disturbance is switched off).
+
+    Returns
+    -------
+    casadi.SX
+        dz/dt (12 x 1).
+    """
     f = plant_rhs(full_state(z), w, 0.0, _plant_theta(params), with_disturbance=False)
     return ca.vertcat(f[0:6], f[7:13])
 
@@ -64,6 +101,21 @@ def hover_linearization(params=None):
     """A (12x12), B (12x4) of the plant at hover: z = 0, w_i = sqrt(m g / 4 b) (rad/s).
 
     Returns (A, B, w_hover) as numpy arrays; A in 1/s (mixed units), B per rad/s.
+
+    Parameters
+    ----------
+    params : quadsym.Params or None
+        Vehicle and scenario (default ``Params()``).
+
+    Returns
+    -------
+    tuple
+        (A, B, w_hover): A (12, 12), B (12, 4) and the hover rotor speed (rad/s).
+
+    Raises
+    ------
+    RuntimeError
+        If hover is not an equilibrium of the plant.
     """
     params = Params() if params is None else params
     z, w = ca.SX.sym("z", 12), ca.SX.sym("w", 4)
@@ -77,7 +129,20 @@ def hover_linearization(params=None):
 
 
 def controllability(A, B):
-    """(controllable, rank) of the pair (A, B) (python-control ``ctrb``)."""
+    """(controllable, rank) of the pair (A, B) (python-control ``ctrb``).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        State matrix (n, n).
+    B : numpy.ndarray
+        Input matrix (n, m).
+
+    Returns
+    -------
+    tuple
+        (controllable : bool, rank : int) of the controllability matrix.
+    """
     rank = int(np.linalg.matrix_rank(control.ctrb(A, B)))
     return rank == A.shape[0], rank
 
@@ -87,6 +152,21 @@ def closed_loop_functions(params, gains, config=None):
 
     Returns ``cl(z, ref) -> (f, A_cl, B_ref, u, K_u)`` where f = dz/dt, A_cl = df/dz,
     B_ref = df/dref, u = (T, tau) produced by the rotors, K_u = du/dz.
+
+    Parameters
+    ----------
+    params : quadsym.Params
+        Vehicle and scenario.
+    gains : quadsym.params.Gains
+        Controller gains.
+    config : quadsym.params.ControllerConfig or None
+        Controller configuration (its Omega_d mode is replaced by ``"exact"``); None uses
+        the default.
+
+    Returns
+    -------
+    casadi.Function
+        ``closed_loop(z, ref) -> (f, A_cl, B_ref, u, K_u)``, ref the position reference (m).
     """
     config = ControllerConfig() if config is None else config
     config = replace(config, omega_d=OMEGA_D_MODE)
@@ -103,7 +183,18 @@ def closed_loop_functions(params, gains, config=None):
 
 
 def input_map(params):
-    """d w / d (T, tau) at hover (4x4): rotor speeds from the inverse of eq. (10)."""
+    """d w / d (T, tau) at hover (4x4): rotor speeds from the inverse of eq. (10).
+
+    Parameters
+    ----------
+    params : quadsym.Params
+        Vehicle (mass m (kg), g (m/s^2), b, kappa, d of eq. (10)).
+
+    Returns
+    -------
+    numpy.ndarray
+        (4, 4) Jacobian d w / d (T, tau), rad/s per N and per N m.
+    """
     v = params.vehicle
     T, tau = ca.SX.sym("T"), ca.SX.sym("tau", 3)
     w = ca.sqrt(mixer_inverse(T, tau, v.b, v.kappa, v.d))
@@ -119,6 +210,16 @@ def ideal_cascade_roots(gains):
     the *designed* position loop p'' = mu, which differs from the actual p'' by the tilt
     of the attitude error, -2 g e2 (x) and +2 g e1 (y) (the hand-derived blocks of
     tests/linearize_oracle.py reproduce the actual poles).
+
+    Parameters
+    ----------
+    gains : quadsym.params.Gains
+        PD gains K_p, K_d (m/s^2 per unit of sat) and beta_1, beta_2 (1/s).
+
+    Returns
+    -------
+    numpy.ndarray
+        The 12 roots (1/s, complex), sorted.
     """
     roots = []
     for kp, kd in zip(gains.K_p, gains.K_d):
@@ -137,6 +238,21 @@ def loop_transfer_functions(A, Bu, K):
 
     Breaking the loop at input j with the other three closed; negative-feedback
     convention, so margins are those of python-control ``margin(L_j)``.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Plant state matrix at hover (12, 12).
+    Bu : numpy.ndarray
+        Input matrix for the generalised inputs (T (N), tau (N m)), (12, 4).
+    K : numpy.ndarray
+        Feedback gain du/dz of the controller, (4, 12).
+
+    Returns
+    -------
+    list of dict
+        Per channel: ``channel``, ``input``, ``tf``, ``gain_margin``, ``phase_margin_deg``
+        (deg), ``gain_crossover_rad_s`` and ``phase_crossover_rad_s`` (rad/s).
     """
     out = []
     for name, j in CHANNELS:
@@ -152,7 +268,26 @@ def loop_transfer_functions(A, Bu, K):
 
 
 def pd_analysis(params, rate_hz=ControllerConfig.rate_hz, step=0.2, duration=10.0):
-    """Closed-loop linearization of the PD baseline at hover and its comparison with simulation."""
+    """Closed-loop linearization of the PD baseline at hover and its comparison with simulation.
+
+    Parameters
+    ----------
+    params : quadsym.Params
+        Vehicle, gains and configuration.
+    rate_hz : float
+        Controller rate of the simulations (Hz).
+    step : float
+        Reference step on x, y and z (m).
+    duration : float
+        Length of the step responses (s).
+
+    Returns
+    -------
+    dict
+        Gains, poles ``eig`` (1/s), ``wn`` (rad/s), ``zeta``, the closed-loop matrices, the
+        loops of :func:`loop_transfer_functions`, the ideal cascade roots and the linear
+        vs nonlinear step responses (m) with their differences.
+    """
     from quadsym.simulation import simulate
     g = params.gains_for("pd")
     cl = closed_loop_functions(params, g)
@@ -205,6 +340,16 @@ def homogeneity(gains=None):
     degree r with weights (1, r_2) for (e_v, Omega_e).  A Jacobian at the dilated state
     delta_lambda(x) has eigenvalues lambda^kappa times those at x: they grow without bound
     as lambda -> 0 because kappa < 0.
+
+    Parameters
+    ----------
+    gains : quadsym.params.Gains or None
+        Gains (alpha_1, r); None uses the defaults.
+
+    Returns
+    -------
+    dict
+        ``position`` and ``attitude``: degree, weights and eigenvalue scaling (text and values).
     """
     g = Gains() if gains is None else gains
     return dict(
@@ -229,6 +374,24 @@ def position_axis_jacobian_eigs(e, de, K_p, K_d, alpha_1, alpha_2):
 
     Where e or de is exactly 0 (with an exponent < 1) the Jacobian is infinite: NaNs are
     returned (and counted by the callers), never passed on silently.
+
+    Parameters
+    ----------
+    e : float
+        Position error e = x_d - x (m).
+    de : float
+        Its rate (m/s).
+    K_p : float
+        Proportional gain of (16) (m/s^2 per unit of sat).
+    K_d : float
+        Derivative gain of (16) (m/s^2 per unit of sat).
+    alpha_1, alpha_2 : float
+        Exponents of (16) (dimensionless).
+
+    Returns
+    -------
+    numpy.ndarray
+        The two eigenvalues (1/s), or NaNs where the Jacobian is infinite.
     """
     J = np.array(_position_jacobian(alpha_1, alpha_2)([e, de], [K_p, K_d]))
     if not np.all(np.isfinite(J)):
@@ -237,7 +400,19 @@ def position_axis_jacobian_eigs(e, de, K_p, K_d, alpha_1, alpha_2):
 
 
 def attitude_error_jacobian_function(r):
-    """Function (e_v[3], Omega_e[3], P[8]) -> 6x6 Jacobian of (30) under (32), e0 = +sqrt(1-|e_v|^2)."""
+    """Function (e_v[3], Omega_e[3], P[8]) -> 6x6 Jacobian of (30) under (32), e0 = +sqrt(1-|e_v|^2).
+
+    Parameters
+    ----------
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+
+    Returns
+    -------
+    casadi.Function
+        ``Jatt(y, P)`` with y = (e_v, Omega_e (rad/s)) and P of
+        :func:`quadsym_analysis.attitude_lyapunov.params_vector`.
+    """
     from .attitude_lyapunov import closed_loop_field
     y, P = ca.SX.sym("y", 6), ca.SX.sym("P", 8)
     ev = y[0:3]
@@ -253,6 +428,18 @@ def dilation_slopes(gains, lambdas=(1e-1, 1e-2, 1e-3, 1e-4)):
     Position: states (lambda^2 e1, lambda^(1+alpha_1) de1) with (e1, de1) = (0.5, -0.3), slope
     per log lambda, expected alpha_1 - 1.  Attitude: (lambda e_v1, lambda^r_2 Omega_e1),
     expected r (approximately: (30) is only approximately homogeneous).
+
+    Parameters
+    ----------
+    gains : quadsym.params.Gains
+        Finite-time gains (K_p, K_d, alpha_1, alpha_2, beta_1, beta_2, r).
+    lambdas : sequence of float
+        Dilation factors lambda in (0, 1) (dimensionless).
+
+    Returns
+    -------
+    dict
+        Spectral radii (1/s) per lambda, the fitted and expected slopes.
     """
     from .attitude_lyapunov import params_vector
     a1, a2 = gains.alpha_1, gains.alpha_2
@@ -275,7 +462,25 @@ def dilation_slopes(gains, lambdas=(1e-1, 1e-2, 1e-3, 1e-4)):
 
 
 def ft_analysis(params, rate_hz=ControllerConfig.rate_hz, duration=10.0, samples=200):
-    """Jacobians of the FT closed loop at operating points along a simulated run."""
+    """Jacobians of the FT closed loop at operating points along a simulated run.
+
+    Parameters
+    ----------
+    params : quadsym.Params
+        Vehicle, gains and configuration.
+    rate_hz : float
+        Controller rate of the simulation (Hz).
+    duration : float
+        Length of the simulation (s).
+    samples : int
+        Number of operating points (log-spaced in time).
+
+    Returns
+    -------
+    dict
+        ``rows`` (per operating point: time (s), errors (m), spectral radii (1/s)),
+        ``dilation`` (:func:`dilation_slopes`) and ``gains``.
+    """
     from quadsym.simulation import simulate
     from .attitude_lyapunov import params_vector
     from .lyapunov_checks import trajectory_states

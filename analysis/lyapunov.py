@@ -140,7 +140,7 @@ def lemma2(params, label, beta_1, beta_2, r, duration, threshold, rate_hz):
     label : str
         Name of the gain set.
     beta_1 : float
-        Attitude gain beta_1 of eqs. (32), (36) (rad/s).
+        Attitude gain beta_1 of eqs. (32), (36) (1/s).
     beta_2 : float
         Attitude gain beta_2 of eqs. (32), (47).
     r : float

@@ -215,7 +215,7 @@ def attitude_concentration(residual, X, P, r, tolerance=TOLERANCE):
     X : numpy.ndarray
         Attitude states (N, 7): error quaternion and Omega_e (rad/s).
     P : array_like
-        Parameter vector (beta_1 (rad/s), beta_2, ...); only beta_1 is used.
+        Parameter vector (beta_1 (1/s), beta_2, ...); only beta_1 is used.
     r : float
         Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
     tolerance : float
