@@ -1,6 +1,7 @@
 """Flights with the sign of the measured quaternion flipped: the paper's law vs the hybrid law.
 
-q and -q are the same attitude; an estimator may hand out either (issue 13).  This module
+q and -q are the same attitude; an estimator may hand out either, and the
+paper's law (32) does not treat them alike (it steers e0 to +1, never -1).  This module
 flies the closed loop -- :func:`quadsym.closed_loop.closed_loop_period` with the one
 controller builder (``attitude_law``), RK4, one step per period, no disturbance -- with
 the controller fed ``s_k c_k q_k`` instead of the plant's q_k
@@ -56,7 +57,20 @@ def _axis_angle(axis, angle):
 
 def initial_attitudes(n_random=8, seed=0):
     """(labels, (N, 4) unit quaternions): tilts of 45, 90, 135, 170 and 180 deg about x, y
-    and (1, 1, 0), yaw 90 and 180 deg (upright), and ``n_random`` uniform on S^3."""
+    and (1, 1, 0), yaw 90 and 180 deg (upright), and ``n_random`` uniform on S^3.
+
+    Parameters
+    ----------
+    n_random : int
+        Number of random attitudes, uniform on S^3.
+    seed : int
+        Seed of numpy's default_rng for the random attitudes.
+
+    Returns
+    -------
+    tuple
+        (labels : list of str, quaternions : numpy.ndarray (N, 4)).
+    """
     labels, qs = [], []
     for name, axis in (("x", (1, 0, 0)), ("y", (0, 1, 0)), ("xy", (1, 1, 0))):
         for deg in (45, 90, 135, 170, 180):
@@ -74,7 +88,27 @@ def initial_attitudes(n_random=8, seed=0):
 
 
 def flip_signs(pattern, n, rng):
-    """(s (n,), canonical flag) of a flip pattern over n samples (see the module docstring)."""
+    """(s (n,), canonical flag) of a flip pattern over n samples (see the module docstring).
+
+    Parameters
+    ----------
+    pattern : str
+        One of :data:`PATTERNS`.
+    n : int
+        Number of samples, >= 1.
+    rng : numpy.random.Generator
+        Random generator (patterns "resets" and "random").
+
+    Returns
+    -------
+    tuple
+        (s : numpy.ndarray (n,) of +-1, canonical : float, 1.0 for "canonical" else 0.0).
+
+    Raises
+    ------
+    ValueError
+        If ``pattern`` is unknown or ``n`` is not an integer >= 1.
+    """
     if pattern not in PATTERNS:
         raise ValueError(f"pattern = {pattern!r} must be one of {PATTERNS}")
     if not (isinstance(n, (int, np.integer)) and n >= 1):
@@ -91,7 +125,22 @@ def flip_signs(pattern, n, rng):
 
 
 def flip_key(controller, law, hysteresis_band):
-    """What determines the generated code of a flip harness's compiled loop."""
+    """What determines the generated code of a flip harness's compiled loop.
+
+    Parameters
+    ----------
+    controller : str
+        "pd" or "ft".
+    law : str
+        Attitude law, one of ``quadsym.params.ATTITUDE_LAWS``.
+    hysteresis_band : float
+        Hysteresis band delta of the hybrid law, in (0, 1) (dimensionless, on e0).
+
+    Returns
+    -------
+    dict
+        The cache key of the compiled loop.
+    """
     return dict(kind="flip_horizon", controller=controller, law=law,
                 hysteresis_band=float(hysteresis_band),
                 builders=native.source_version(*BUILDER_MODULES, "quadsym_analysis.attitude_law_flips"))
@@ -105,6 +154,20 @@ def flip_step(controller, law, hysteresis_band=ControllerConfig.hysteresis_band)
     2 acos|q_d . q| (rad)) at the controller instant, q_d the controller's desired
     quaternion (26)-(27) and q the plant's attitude; ``phi = flip_params(theta_c, theta_p,
     ref, canonical)``: the parameter-only subexpressions, the reference and the flag.
+
+    Parameters
+    ----------
+    controller : str
+        "pd" or "ft".
+    law : str
+        Attitude law, one of ``quadsym.params.ATTITUDE_LAWS``.
+    hysteresis_band : float
+        Hysteresis band delta of the hybrid law, in (0, 1) (dimensionless, on e0).
+
+    Returns
+    -------
+    tuple of casadi.Function
+        (cl_step, flip_params).
     """
     params = Params(config=ControllerConfig(attitude_law=law, hysteresis_band=hysteresis_band))
     gains, cfg = params.gains_for(controller), params.config
@@ -135,7 +198,23 @@ def flip_horizon(controller, law, hysteresis_band=ControllerConfig.hysteresis_ba
     """``run(x0, t (n,), s (n,), ref, canonical, theta_c, theta_p) -> y (n, 2)`` from
     mem = 0 (y of :func:`flip_step`): the step's generated C in the C loop of
     :mod:`quadsym.horizon`, one build per (controller, law, band), any n, cached in
-    ``$QUADSYM_CACHE`` (quadsym.native); the step is built only on a miss."""
+    ``$QUADSYM_CACHE`` (quadsym.native); the step is built only on a miss.
+
+    Parameters
+    ----------
+    controller : str
+        "pd" or "ft".
+    law : str
+        Attitude law, one of ``quadsym.params.ATTITUDE_LAWS``.
+    hysteresis_band : float
+        Hysteresis band delta of the hybrid law, in (0, 1) (dimensionless, on e0).
+
+    Returns
+    -------
+    callable
+        ``run(x0, t, s, ref, canonical, theta_c, theta_p)``: t in s, ref in m; returns
+        y (n, 2), position error (m) and attitude error (rad) per sample.
+    """
     job = loop_job("flip", flip_key(controller, law, hysteresis_band),
                    lambda: flip_step(controller, law, hysteresis_band)[0])
     loop = CompiledHorizon(native.build(**job))
@@ -159,6 +238,30 @@ def fly(controller, law, q0, pattern, seed=0, duration=DURATION, rate_hz=RATE_HZ
     ``converged`` (bool), ``lost`` (max position error > LOST_DISTANCE), ``max_distance_m``,
     ``final_distance_m``, ``final_angle_rad``, ``settle_s`` (first time after which the
     convergence tolerances hold to the end; None if never).
+
+    Parameters
+    ----------
+    controller : str
+        "pd" or "ft".
+    law : str
+        Attitude law, one of ``quadsym.params.ATTITUDE_LAWS``.
+    q0 : array_like
+        Initial attitude quaternion (normalised here).
+    pattern : str
+        Flip pattern, one of :data:`PATTERNS`.
+    seed : int
+        Seed of the flip pattern's random generator.
+    duration : float
+        Length of the flight (s).
+    rate_hz : float
+        Controller rate, one RK4 step per period (Hz).
+    hysteresis_band : float
+        Hysteresis band delta of the hybrid law, in (0, 1) (dimensionless, on e0).
+
+    Returns
+    -------
+    dict
+        The outcomes listed above (distances in m, angle in rad, time in s).
     """
     n = int(round(duration * rate_hz))
     params = Params(config=ControllerConfig(rate_hz=rate_hz, attitude_law=law,
@@ -187,7 +290,29 @@ def fly(controller, law, q0, pattern, seed=0, duration=DURATION, rate_hz=RATE_HZ
 
 def campaign(controllers=CONTROLLERS, laws=ATTITUDE_LAWS, patterns=PATTERNS, n_random=8, seed=0,
              duration=DURATION):
-    """Every (controller, law, pattern) over :func:`initial_attitudes`; list of row dicts."""
+    """Every (controller, law, pattern) over :func:`initial_attitudes`; list of row dicts.
+
+    Parameters
+    ----------
+    controllers : sequence of str
+        Controllers to fly.
+    laws : sequence of str
+        Attitude laws to fly.
+    patterns : sequence of str
+        Flip patterns, from :data:`PATTERNS`.
+    n_random : int
+        Number of random initial attitudes (:func:`initial_attitudes`).
+    seed : int
+        Seed of the random attitudes and (plus the flight index) of the flip patterns.
+    duration : float
+        Length of each flight (s).
+
+    Returns
+    -------
+    list of dict
+        One row per (controller, law, pattern): flights, converged, lost, worst max
+        distance (m), worst settle time (s) and the failed initial attitudes.
+    """
     labels, qs = initial_attitudes(n_random, seed)
     rows = []
     for c in controllers:
@@ -205,6 +330,18 @@ def campaign(controllers=CONTROLLERS, laws=ATTITUDE_LAWS, patterns=PATTERNS, n_r
 
 
 def markdown_table(rows):
+    """The rows of :func:`campaign` as the Markdown table of docs/attitude_law.md.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows of :func:`campaign`.
+
+    Returns
+    -------
+    str
+        The table.
+    """
     lines = ["| controller | law | pattern | converged | lost (> 50 m) | worst max distance (m) "
              "| worst settle (s) |", "|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -216,6 +353,18 @@ def markdown_table(rows):
 
 
 def main(argv=None):
+    """Command line: print the flip-test table (``python -m quadsym_analysis.attitude_law_flips``).
+
+    Parameters
+    ----------
+    argv : list of str or None
+        Command-line arguments; None reads ``sys.argv``.
+
+    Returns
+    -------
+    int
+        Exit status 0.
+    """
     p = argparse.ArgumentParser(prog="python -m quadsym_analysis.attitude_law_flips",
                                 description="flip-test table of docs/attitude_law.md")
     p.add_argument("--duration", type=float, default=DURATION, help="seconds per flight")

@@ -53,7 +53,25 @@ IDENTITY = ca.DM([1.0, 0.0, 0.0, 0.0])
 
 
 def rho_delta(r, delta):
-    """rho of (51') for the hybrid law: max{2/(1 - delta), 2^(1 - r_2)} (dimensionless)."""
+    """rho of (51') for the hybrid law: max{2/(1 - delta), 2^(1 - r_2)} (dimensionless).
+
+    Parameters
+    ----------
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+    delta : float
+        Hysteresis band delta, in (0, 1) (dimensionless, on e0).
+
+    Returns
+    -------
+    float
+        rho_delta of (51') (dimensionless).
+
+    Raises
+    ------
+    ValueError
+        If delta is not in (0, 1).
+    """
     r2, _ = al.exponents(r)
     if not 0.0 < delta < 1.0:
         raise ValueError(f"delta = {delta!r} must be in (0, 1)")
@@ -66,6 +84,20 @@ def used_error(e, h, delta):
     Through :func:`quadsym.attitude_law.attitude_error` with q_track = identity (so the
     measured quaternion is e) and the previous memory zeta = h e (a consistent state):
     h e on F, -h e on D.
+
+    Parameters
+    ----------
+    e : casadi.SX
+        Raw error quaternion (29), 4-vector.
+    h : casadi.SX or float
+        Sign memory h in {-1, +1}.
+    delta : float
+        Hysteresis band delta, in (0, 1) (dimensionless, on e0).
+
+    Returns
+    -------
+    casadi.SX
+        The error e~ fed to (32), 4-vector.
     """
     e_used, _ = attitude_error("hybrid", IDENTITY, e, h * e, delta)
     return e_used
@@ -78,6 +110,26 @@ def check_expressions(X, P, r, delta, J=None):
     eq37, eq48 as in :func:`quadsym_analysis.attitude_lyapunov.check_expressions` with e~;
     ``eq49`` = V1 - 2/(1 - delta) e~_v.e~_v; ``eq51`` = V2 - rho_delta (e~_v.e~_v + xi.xi);
     ``eq52`` = dV2/dt + rho_delta^(-k) V2^k, k = (1 + r_2)/2.  Meaningful on F only.
+
+    Parameters
+    ----------
+    X : casadi.SX
+        State (e (4), Omega_e (3)): raw error quaternion and angular-velocity error (rad/s).
+    P : casadi.SX
+        Parameters :data:`PARAM_NAMES`: beta_1, beta_2 (1/s for r = 0), Omega_d (rad/s),
+        dOmega_d (rad/s^2), h.
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+    delta : float
+        Hysteresis band delta, in (0, 1) (dimensionless, on e0).
+    J : array_like or None
+        Inertia matrix (3, 3) (kg m^2); None uses the default vehicle's.
+
+    Returns
+    -------
+    dict
+        CasADi expressions ``V1``, ``V2``, ``dV1``, ``dV2``, ``e_used0`` and the residuals
+        ``eq37``, ``eq48``, ``eq49``, ``eq51``, ``eq52``.
     """
     r2, r3 = al.exponents(r)
     J = ca.DM(Vehicle().J_matrix if J is None else J)
@@ -112,7 +164,21 @@ def check_expressions(X, P, r, delta, J=None):
 
 @lru_cache(maxsize=None)
 def check_function(r, delta=DELTA):
-    """``hybrid_checks(X[7], P[9]) -> (V1, V2, dV1, dV2, e_used0, eq37, eq48, eq49, eq51, eq52)``."""
+    """``hybrid_checks(X[7], P[9]) -> (V1, V2, dV1, dV2, e_used0, eq37, eq48, eq49, eq51, eq52)``.
+
+    Parameters
+    ----------
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+    delta : float
+        Hysteresis band delta, in (0, 1) (dimensionless, on e0).
+
+    Returns
+    -------
+    casadi.Function
+        ``hybrid_attitude_checks`` with inputs ``X`` (7), ``P`` (9) and the outputs
+        :data:`OUTPUT_NAMES`.
+    """
     X, P = ca.SX.sym("X", 7), ca.SX.sym("P", len(PARAM_NAMES))
     ex = check_expressions(X, P, r, float(delta))
     return ca.Function("hybrid_attitude_checks", [X, P], ca.cse([ex[k] for k in OUTPUT_NAMES]),
@@ -121,7 +187,26 @@ def check_function(r, delta=DELTA):
 
 def sample_flow_set(n, rng, delta, omega_box=5.0, h=1.0):
     """(n, 7) states (e, Omega_e) with e uniform on S^3 restricted to h e0 > -delta
-    (strictly inside F, where the law is smooth), Omega_e uniform in the box (rad/s)."""
+    (strictly inside F, where the law is smooth), Omega_e uniform in the box (rad/s).
+
+    Parameters
+    ----------
+    n : int
+        Number of states.
+    rng : numpy.random.Generator
+        Random generator.
+    delta : float
+        Hysteresis band delta, in (0, 1) (dimensionless, on e0).
+    omega_box : float
+        Half-width of the box of Omega_e (rad/s).
+    h : float
+        Sign memory h in {-1, +1} defining F.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, 7) states (e, Omega_e).
+    """
     out = np.empty((0, 7))
     while out.shape[0] < n:
         X = lc.sample_attitude(2 * n, rng, omega_box)
@@ -131,7 +216,29 @@ def sample_flow_set(n, rng, delta, omega_box=5.0, h=1.0):
 
 def jump_changes(n, rng, beta_1, r, delta, omega_box=5.0):
     """Delta V1 and Delta V2 (closed form of (39)) at n states of the jump boundary
-    e~0 = -delta (e~_v uniform on its sphere, Omega_e in the box): e~ -> -e~."""
+    e~0 = -delta (e~_v uniform on its sphere, Omega_e in the box): e~ -> -e~.
+
+    Parameters
+    ----------
+    n : int
+        Number of states on the jump boundary.
+    rng : numpy.random.Generator
+        Random generator.
+    beta_1 : float
+        Attitude gain beta_1 of eqs. (32), (36) (1/s).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0) (dimensionless).
+    delta : float
+        Hysteresis band delta, in (0, 1) (dimensionless, on e0).
+    omega_box : float
+        Half-width of the box of Omega_e (rad/s).
+
+    Returns
+    -------
+    dict
+        ``points``, ``delta_V1``, ``delta_V2_max``, ``delta_V2_min``,
+        ``fraction_V2_increases``, ``omega_box_rad_s``.
+    """
     ev = rng.standard_normal((n, 3))
     ev *= np.sqrt(1.0 - delta ** 2) / np.linalg.norm(ev, axis=1, keepdims=True)
     before = np.column_stack([np.full(n, -delta), ev, rng.uniform(-omega_box, omega_box, (n, 3))])
@@ -150,7 +257,39 @@ def lemma2_hybrid(label, q0, law, beta_1=Gains.beta_1, beta_2=Gains.beta_2, r=Ga
                   omega0=Scenario.omega0):
     """Lemma 2's bound vs the settling time of V2 along a simulated flight (section 4's
     references) from attitude ``q0`` and body rate ``omega0`` (rad/s), for ``law`` ("paper": c = rho^(-a) with rho = 2 of
-    (51); "hybrid": rho_delta, and the bound counted from the last jump of h)."""
+    (51); "hybrid": rho_delta, and the bound counted from the last jump of h).
+
+    Parameters
+    ----------
+    label : str
+        Name of the start.
+    q0 : array_like
+        Initial attitude quaternion.
+    law : {"paper", "hybrid"}
+        Attitude law flown.
+    beta_1 : float
+        Attitude gain beta_1 of eqs. (32), (36) (1/s).
+    beta_2 : float
+        Attitude gain beta_2 of eqs. (32), (47) (1/s for r = 0).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0) (dimensionless).
+    duration : float
+        Length of the simulation (s).
+    threshold : float
+        V2 level below which the run counts as settled (dimensionless).
+    rate_hz : float
+        Controller rate (Hz).
+    delta : float
+        Hysteresis band delta, in (0, 1) (dimensionless, on e0).
+    omega0 : array_like
+        Initial body rate (rad/s).
+
+    Returns
+    -------
+    dict
+        rho, c, alpha of (52), the number of jumps, ``bound_s`` and ``settling_time_s``
+        (s), ``within_bound`` and the e0 figures.
+    """
     from quadsym.simulation import simulate
     g = replace(Params().gains, beta_1=beta_1, beta_2=beta_2, r=r)
     p = Params(gains=g, config=ControllerConfig(rate_hz=rate_hz, attitude_law=law,
@@ -205,6 +344,39 @@ def run_attitude_law_lyapunov(out_dir=None, samples=100_000, seed=0, omega_box=5
     Sampled: ``samples`` states on F for h = +1 and h = -1 (the two must agree: the law is
     invariant to (e, h) -> (-e, -h)), the paper's checks on all of S^3 and on e0 >= 0,
     the jump boundary, and (``lemma2``) :data:`LEMMA2_STARTS` for both laws.
+
+    Parameters
+    ----------
+    out_dir : str or None
+        Directory of the JSON and Markdown reports; None writes nothing.
+    samples : int
+        Sampled states per set, >= 10.
+    seed : int
+        Seed of numpy's default_rng.
+    omega_box : float
+        Half-width of the box of Omega_e (rad/s).
+    beta_1 : float
+        Attitude gain beta_1 of eqs. (32), (36) (1/s).
+    beta_2 : float
+        Attitude gain beta_2 of eqs. (32), (47) (1/s for r = 0).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0) (dimensionless).
+    delta : float
+        Hysteresis band delta, in (0, 1) (dimensionless, on e0).
+    lemma2_duration : float
+        Length of each Lemma 2 simulation (s).
+    lemma2 : bool
+        Whether to run the Lemma 2 flights.
+
+    Returns
+    -------
+    dict
+        The report (checks, jumps, lemma2, invariance figures).
+
+    Raises
+    ------
+    ValueError
+        If ``samples`` < 10.
     """
     if int(samples) < 10:
         raise ValueError(f"samples = {samples!r} must be >= 10")
@@ -250,6 +422,18 @@ def run_attitude_law_lyapunov(out_dir=None, samples=100_000, seed=0, omega_box=5
 
 
 def markdown(res):
+    """The Markdown report of :func:`run_attitude_law_lyapunov`.
+
+    Parameters
+    ----------
+    res : dict
+        Result of :func:`run_attitude_law_lyapunov`.
+
+    Returns
+    -------
+    str
+        The report.
+    """
     lines = [f"# Lyapunov checks of the hybrid attitude law (delta = {res['delta']})", "",
              f"beta_1 = {res['beta_1']}, beta_2 = {res['beta_2']}, r = {res['r']:.6g}; "
              f"{res['samples']} sampled states per set, |Omega_e| box {res['omega_box_rad_s']} rad/s; "
@@ -276,6 +460,18 @@ def markdown(res):
 
 
 def main(argv=None):
+    """Command line: run the checks and print the report (``python -m quadsym_analysis.attitude_law_lyapunov``).
+
+    Parameters
+    ----------
+    argv : list of str or None
+        Command-line arguments; None reads ``sys.argv``.
+
+    Returns
+    -------
+    int
+        Exit status 0.
+    """
     p = argparse.ArgumentParser(prog="python -m quadsym_analysis.attitude_law_lyapunov")
     p.add_argument("--out-dir", default=None)
     p.add_argument("--samples", type=int, default=100_000)

@@ -45,7 +45,20 @@ def _single_output(fn, name):
 
 
 def scalar_caller(fn, chunk=CHUNK):
-    """``call(X (chunk, 7), P) -> (chunk, 8)`` through a compiled ``map`` (one state per call)."""
+    """``call(X (chunk, 7), P) -> (chunk, 8)`` through a compiled ``map`` (one state per call).
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        A checks Function ``(X[7], P[8]) -> 8 outputs``.
+    chunk : int
+        States per call.
+
+    Returns
+    -------
+    callable
+        ``call(Xc, P)`` -> (chunk, 8) array.
+    """
     X = ca.MX.sym("X", 7, chunk)
     P = ca.MX.sym("P", 8)
     F = ca.Function(fn.name() + "_batch", [X, P], [ca.vertcat(*fn.map(chunk)(X, P))])
@@ -54,7 +67,28 @@ def scalar_caller(fn, chunk=CHUNK):
 
 
 def throughput(make_caller, states, P, threads=2, repeats=3, chunk=CHUNK):
-    """Best-of-``repeats`` states per second; ``make_caller()`` gives one caller per thread."""
+    """Best-of-``repeats`` states per second; ``make_caller()`` gives one caller per thread.
+
+    Parameters
+    ----------
+    make_caller : callable
+        ``make_caller()`` returns a caller ``call(X chunk, P)``; called once per thread.
+    states : numpy.ndarray
+        States (N, 7); only whole chunks are timed.
+    P : numpy.ndarray
+        Parameter vector (8,).
+    threads : int
+        Python threads calling in parallel.
+    repeats : int
+        Timed repetitions; the best is kept.
+    chunk : int
+        States per call.
+
+    Returns
+    -------
+    tuple
+        (states per second (1/s), outputs of the last repetition (n, nout)).
+    """
     callers = [make_caller() for _ in range(threads)]
     n = states.shape[0] - states.shape[0] % chunk
     chunks = [np.ascontiguousarray(states[i:i + chunk]) for i in range(0, n, chunk)]
@@ -77,6 +111,18 @@ def throughput(make_caller, states, P, threads=2, repeats=3, chunk=CHUNK):
 
 
 def main(argv=None):
+    """Command line: time the attitude check and print states per second.
+
+    Parameters
+    ----------
+    argv : list of str or None
+        Command-line arguments; None reads ``sys.argv``.
+
+    Returns
+    -------
+    int
+        Exit status 0.
+    """
     ap = argparse.ArgumentParser(prog="python -m quadsym_analysis.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--states", type=int, default=2_000_000)
     ap.add_argument("--threads", type=int, default=2)

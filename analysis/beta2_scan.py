@@ -44,6 +44,35 @@ def holds(beta_1, beta_2, r, samples=50_000, seed=0, omega_box=5.0, local_eps=1e
 
     Returns ``(ok, worst)`` with ``worst[check] = (largest residual, source)``; a residual
     above :data:`quadsym_analysis.lyapunov_checks.TOLERANCE` is a violation.
+
+    Parameters
+    ----------
+    beta_1 : float
+        Attitude gain beta_1 of eqs. (32), (36) (1/s).
+    beta_2 : float
+        Attitude gain beta_2 of eqs. (32), (47) (1/s for r = 0), finite and > 0.
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+    samples : int
+        Sampled states per domain (sphere x box, local).
+    seed : int
+        Seed of numpy's default_rng.
+    omega_box : float
+        Half-width of the box of Omega_e (rad/s).
+    local_eps : float
+        Radius of |e_v| of the local samples, in (0, 1) (dimensionless).
+    starts : int
+        IPOPT starts per check; 0 skips falsification.
+
+    Returns
+    -------
+    tuple
+        (ok : bool, worst : dict check -> (largest residual, source)).
+
+    Raises
+    ------
+    ValueError
+        If ``beta_2`` is not a finite number > 0.
     """
     if not (np.isfinite(beta_2) and beta_2 > 0):
         raise ValueError(f"beta_2 = {beta_2!r} must be a finite number > 0")
@@ -86,6 +115,31 @@ def scan(beta_1=Gains.beta_1, r=Gains.r, lower=Gains.beta_2, upper=20.0, tol=0.0
     the ``beta_2_scan`` block of lyapunov.json: ``beta_1``, ``r``,
     ``beta_2_min_empirical`` (the upper end of the final bracket), ``bracket``
     [fails, holds], ``beta_2_min_proof`` ((47) with the corrected c_2) and the steps.
+
+    Parameters
+    ----------
+    beta_1 : float
+        Attitude gain beta_1 of eqs. (32), (36) (1/s).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0) (dimensionless).
+    lower : float
+        Lower end of the bracket of beta_2 (1/s for r = 0); must fail.
+    upper : float
+        Upper end of the bracket of beta_2 (1/s for r = 0); must hold.
+    tol : float
+        Relative width of the bracket at which bisection stops (dimensionless).
+    **kw : dict
+        Further keyword arguments of :func:`holds` (samples, seed, omega_box, ...).
+
+    Returns
+    -------
+    dict
+        The ``beta_2_scan`` block described above.
+
+    Raises
+    ------
+    ValueError
+        If ``lower`` already holds or ``upper`` still fails.
     """
     from .constants import proof_constants
     steps = []
@@ -119,7 +173,22 @@ def scan(beta_1=Gains.beta_1, r=Gains.r, lower=Gains.beta_2, upper=20.0, tol=0.0
 def flight_comparison(beta_2_values, params=None):
     """What a beta_2 costs or buys in flight (FT, section 4): Table 1 under the headline
     settling definition (quadsym.band_study.HEADLINE) and the residual under section 4.2's
-    disturbance as an angular acceleration, per beta_2 (the other gains the paper's)."""
+    disturbance as an angular acceleration, per beta_2 (the other gains the paper's).
+
+    Parameters
+    ----------
+    beta_2_values : sequence of float
+        Values of beta_2 of (32) to fly (1/s for r = 0).
+    params : quadsym.Params or None
+        Whose other gains are flown (default: the paper's).
+
+    Returns
+    -------
+    list of dict
+        Per beta_2: ``beta_2``, ``table1_ft_s`` (settling times, s),
+        ``disturbed_residual_m`` (m, per axis), ``peak_rotor_speed_rad_s`` (rad/s),
+        ``clipped_samples``.
+    """
     from dataclasses import replace
 
     from quadsym import band_study
@@ -161,7 +230,7 @@ def robustness_comparison(beta_2_values, params=None, n=ROBUSTNESS_N, seed=ROBUS
         against (the paper's 5, then the smallest passing one).
     params : quadsym.Params, optional
         Whose gains are flown with beta_2 replaced (default: the paper's).
-    n, seed, duration :
+    n, seed, duration : int, int, float
         Draws per campaign (int >= 1), their seed (int >= 0) and the flight time (s).
     campaigns : sequence of (name, knobs)
         The campaigns, knobs as (name, value) pairs of :data:`quadsym.campaign.spec.KNOBS`.

@@ -32,7 +32,24 @@ def _add_gain_flags(p):
 
 
 def gains_from_args(args):
-    """A validated :class:`quadsym.params.Gains` from the flags (the dataclass's defaults)."""
+    """A validated :class:`quadsym.params.Gains` from the flags (the dataclass's defaults).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed flags (``--K-p``, ``--K-d``, ``--alpha-1``, ``--beta-1``, ``--beta-2``,
+        ``--r``, ``--controller``).
+
+    Returns
+    -------
+    quadsym.params.Gains
+        The gains, unset flags taking the dataclass defaults.
+
+    Raises
+    ------
+    ValueError
+        If ``--alpha-1`` or ``--r`` is given with ``--controller pd``.
+    """
     if getattr(args, "controller", None) == "pd" and (args.alpha_1 is not None or args.r is not None):
         raise ValueError("--alpha-1 and --r are exponents of the finite-time controller; "
                          "--controller pd fixes alpha_1 = alpha_2 = 1, r = 0 (Remark 3)")
@@ -107,6 +124,13 @@ def _interval_line(b):
 
 
 def register_lyapunov(sub):
+    """Add the ``quadsym lyapunov`` subcommand.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The subparsers of the ``quadsym`` command line.
+    """
     p = sub.add_parser("lyapunov", help="numerical checks of the Lyapunov arguments (18)-(23), (34)-(52) and Lemma 2")
     _add_gain_flags(p)
     p.add_argument("--samples", type=_nonneg_int, default=200_000,
@@ -169,6 +193,13 @@ def _linearize(args):
 
 
 def register_linearize(sub):
+    """Add the ``quadsym linearize`` subcommand.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The subparsers of the ``quadsym`` command line.
+    """
     p = sub.add_parser("linearize", help="hover linearization, PD poles and margins, FT Jacobian growth")
     _add_gain_flags(p)
     p.add_argument("--samples", type=_nonneg_int, default=200,
@@ -207,6 +238,13 @@ def _precision(args):
 
 
 def register_precision(sub):
+    """Add the ``quadsym precision`` subcommand.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The subparsers of the ``quadsym`` command line.
+    """
     p = sub.add_parser("precision", help="where finite-time precision is lost: ultimate bound vs "
                                           "rate, filter bandwidth, Omega_d mode, motor lag, "
                                           "delay, noise")
