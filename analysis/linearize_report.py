@@ -34,6 +34,20 @@ def discrete_block(params, rate_hz, omega_d):
     ``omega_d`` (the simulator's default unless given), compared with the continuous-time
     exact-mode eigenvalues above.  The finite-time loop has no Jacobian at hover: for FT the
     block is the PD baseline's (``controller`` says so).
+
+    Parameters
+    ----------
+    params : quadsym.Params
+        Vehicle, gains and configuration.
+    rate_hz : float
+        Controller rate of the sampled loop (Hz).
+    omega_d : str or None
+        Omega_d mode; None uses the configuration's.
+
+    Returns
+    -------
+    dict
+        The ``discrete`` block (:func:`quadsym_analysis.discrete.discrete_report`).
     """
     from .discrete import discrete_report
     block, _ = discrete_report(params, "pd", omega_d, rate_hz)
@@ -41,7 +55,30 @@ def discrete_block(params, rate_hz, omega_d):
 
 
 def linearize_results(params, controller, rate_hz, step, duration, samples, omega_d=None):
-    """``(res, pd, ft)``: the content of ``linearize.json`` and the raw analyses for plots."""
+    """``(res, pd, ft)``: the content of ``linearize.json`` and the raw analyses for plots.
+
+    Parameters
+    ----------
+    params : quadsym.Params
+        Vehicle, gains and configuration.
+    controller : {"pd", "ft"}
+        Which analysis to run.
+    rate_hz : float
+        Controller rate of the simulations (Hz).
+    step : float
+        Reference step of the linear-vs-nonlinear comparison (m).
+    duration : float
+        Length of the simulations (s).
+    samples : int
+        Operating points along the run (FT).
+    omega_d : str or None
+        Omega_d mode of the ``discrete`` block; None uses the configuration's.
+
+    Returns
+    -------
+    tuple
+        (res dict, pd analysis or None, ft analysis or None).
+    """
     from . import linearize as lz      # imports python-control (1-3 s): only when needed
     A, B, wh = lz.hover_linearization(params)
     ctr, rank = lz.controllability(A, B)
@@ -104,6 +141,7 @@ def run_linearize(out_dir, controller="pd", gains=None, rate_hz=None, step=0.2, 
         "ft": the Jacobian at hover is unbounded; Jacobians along the simulated run and
         under dilation instead.  The plant linearization (A, B) is written for both.
     gains : quadsym.params.Gains, optional
+        Default: the paper's section 4 gains.
     rate_hz : float
         Controller rate of the simulations, Hz.
     step : float
@@ -116,6 +154,7 @@ def run_linearize(out_dir, controller="pd", gains=None, rate_hz=None, step=0.2, 
     seed : int
         Unused (the analysis is deterministic); accepted for a uniform command line.
     plots : bool
+        Write the PNG plots.
     omega_d : str, optional
         Omega_d mode of the discrete-time linearization of the loop as flown (``discrete``
         block); default ``ControllerConfig.omega_d``, the simulator's.
@@ -263,7 +302,20 @@ def _discrete_md(d):
 
 def markdown(res, plots=()):
     """The Markdown report of :func:`run_linearize` (from its JSON content; ``plots``: the
-    PNG names written, or empty when none were)."""
+    PNG names written, or empty when none were).
+
+    Parameters
+    ----------
+    res : dict
+        Result of :func:`run_linearize` (the content of linearize.json).
+    plots : sequence of str
+        Names of the PNG files written.
+
+    Returns
+    -------
+    str
+        The report.
+    """
     names = res["state_names"]
     plot_line = ("Plots: " + ", ".join(plots) + ".") if plots else "Plots: not written (--no-plots)."
     L = [f"# Linearized stability ({res['controller']})", "",

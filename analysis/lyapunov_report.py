@@ -29,7 +29,7 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
         Finite-time gains or the PD of Remark 3 (exponents 1).
     gains : quadsym.params.Gains, optional
         Default: the paper's section 4 gains.
-    samples, seed, omega_box, e_box, de_box, local_eps, starts, duration, rate_hz :
+    samples, seed, omega_box, e_box, de_box, local_eps, starts, duration, rate_hz : int, int, float, float, float, float, int, float, float
         See :class:`quadsym_analysis.lyapunov.LyapunovSettings` (samples : int, seed : int,
         omega_box : float rad/s, e_box, de_box : float m and m/s, local_eps : float,
         starts : int, duration : float s, rate_hz : float Hz).
@@ -235,7 +235,20 @@ def _plots(out, data):
 
 def markdown(res, plots=()):
     """The Markdown report of :func:`run_lyapunov` (from its JSON content; ``plots``: the
-    PNG names written, empty when none were)."""
+    PNG names written, empty when none were).
+
+    Parameters
+    ----------
+    res : dict
+        Result of :func:`run_lyapunov` (the content of lyapunov.json).
+    plots : sequence of str
+        Names of the PNG files written.
+
+    Returns
+    -------
+    str
+        The report.
+    """
     L = [f"# Lyapunov checks ({res['controller']})", ""]
     g = res["gains"]
     L.append(f"Gains: K_p = ({fmt(g['K_p'])}), K_d = ({fmt(g['K_d'])}), alpha_1 = {fmt(g['alpha_1'])}, "
@@ -375,7 +388,18 @@ def _robustness_markdown(rob):
 
 
 def interval_markdown(res):
-    """Lines of the report section of the ``interval_check`` block (none without it)."""
+    """Lines of the report section of the ``interval_check`` block (none without it).
+
+    Parameters
+    ----------
+    res : dict
+        Result of :func:`run_lyapunov`.
+
+    Returns
+    -------
+    list of str
+        Markdown lines; empty without an ``interval_check`` block.
+    """
     b = res.get("interval_check")
     if not b:
         return []

@@ -76,14 +76,43 @@ def _run_kwargs(params, factor, value, controller, disturbance):
 
 
 def flight_cost(tr):
-    """What a run costs: peak tilt after the first second (deg) and clipped rotor-samples."""
+    """What a run costs: peak tilt after the first second (deg) and clipped rotor-samples.
+
+    Parameters
+    ----------
+    tr : quadsym.simulation.Trajectory
+        A simulated run.
+
+    Returns
+    -------
+    dict
+        ``peak_tilt_deg`` (deg) and ``clipped_samples``.
+    """
     from quadsym.quaternion_numpy import tilt_deg
     return dict(peak_tilt_deg=float(tilt_deg(tr.q[tr.t >= 1.0]).max()),
                 clipped_samples=int(tr.n_clipped.sum()))
 
 
 def ultimate_bound(tr, t_window=T_WINDOW_S):
-    """The quantities of :data:`QUANTITIES` over the samples t >= ``t_window`` of ``tr``."""
+    """The quantities of :data:`QUANTITIES` over the samples t >= ``t_window`` of ``tr``.
+
+    Parameters
+    ----------
+    tr : quadsym.simulation.Trajectory
+        A simulated run.
+    t_window : float
+        Start of the window (s).
+
+    Returns
+    -------
+    dict
+        ``pos_x``, ``pos_y``, ``pos_z`` (m), ``att`` (dimensionless), ``rate`` (rad/s).
+
+    Raises
+    ------
+    ValueError
+        If ``t_window`` is after the last sample.
+    """
     from quadsym_analysis.lyapunov_checks import trajectory_states
     sel = tr.t >= t_window
     if not sel.any():
@@ -97,7 +126,23 @@ def ultimate_bound(tr, t_window=T_WINDOW_S):
 
 def fit_power_law(x, y, floor=1e-14):
     """``(p, r2)`` of ``y ~ x^p`` by least squares in log-log; points with y <= floor are
-    left out (a PD loop decays below any floor; such a fit is None)."""
+    left out (a PD loop decays below any floor; such a fit is None).
+
+    Parameters
+    ----------
+    x : array_like
+        Factor values (unit of the factor).
+    y : sequence of float or None
+        Bounds at those values (unit of the quantity); None entries are left out.
+    floor : float
+        Bounds at or below it are left out (unit of the quantity).
+
+    Returns
+    -------
+    tuple
+        (p, r2): the exponent and the coefficient of determination, or (None, None) with
+        fewer than 3 points kept.
+    """
     x = np.asarray(x, float)
     y = np.array([np.nan if v is None else v for v in y], float)
     keep = np.isfinite(y) & (y > floor)
@@ -138,6 +183,16 @@ def predicted_exponents(gains):
     is set by the disturbance, to first order independent of the factor (exponent 0).
     A one-sample delay (values 0 and 1) and the Omega_d mode are categorical: no power law
     (``notes``).
+
+    Parameters
+    ----------
+    gains : quadsym.params.Gains
+        Gains (alpha_1, r, r_2 used).
+
+    Returns
+    -------
+    dict
+        ``exponents`` {factor: {ft, ft_cascade, pd}}, ``weights``, ``degrees`` and ``notes``.
     """
     a1, r, r2 = gains.alpha_1, gains.r, gains.r_2
     kp, ka = a1 - 1.0, r
@@ -177,7 +232,20 @@ def fly_constructed(spec, draws):
     campaign's own path (:func:`quadsym.campaign.runner.tasks` on a one-worker
     :class:`~quadsym.campaign.backends.LocalBackend`), and return the final accumulators
     ``{controller: (acc (N, NACC), errors (N,))}`` (:data:`quadsym.campaign.loop.ACC_NAMES`):
-    the window metrics ``res_att`` and ``res_rate`` are there, not in the campaign's table."""
+    the window metrics ``res_att`` and ``res_rate`` are there, not in the campaign's table.
+
+    Parameters
+    ----------
+    spec : quadsym.campaign.CampaignSpec
+        The campaign.
+    draws : dict
+        Draw columns, each (N,) (units of :mod:`quadsym.campaign.sampling`).
+
+    Returns
+    -------
+    dict
+        ``{controller: (acc (N, NACC), errors (N,))}``.
+    """
     from quadsym.campaign import loop
     from quadsym.campaign.backends import LocalBackend
     from quadsym.campaign.runner import tasks
@@ -196,7 +264,20 @@ def fly_constructed(spec, draws):
 def window_bounds(acc, errors=None):
     """The quantities of :data:`QUANTITIES` from campaign accumulators ``acc`` (N, NACC):
     ``res_x .. res_z``, ``res_att``, ``res_rate`` (None for a run that was frozen or
-    raised: its window was not flown)."""
+    raised: its window was not flown).
+
+    Parameters
+    ----------
+    acc : array_like
+        Final campaign accumulators (N, NACC).
+    errors : array_like or None
+        Error message per run ("" when none); None means no errors.
+
+    Returns
+    -------
+    dict
+        ``{quantity: [bound or None, ...]}`` (m, dimensionless, rad/s as in :data:`QUANTITIES`).
+    """
     from quadsym.campaign import loop
     I = loop.acc_index
     acc = np.asarray(acc, float)
@@ -210,7 +291,32 @@ def window_bounds(acc, errors=None):
 def fault_spec(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed=0, values=None):
     """``(spec, draws)``: one campaign of N = len(values) constructed draws, everything
     nominal but the factor's column (all other fault columns 0), over ``DURATION_S`` s
-    with the residual window ``[T_WINDOW_S, DURATION_S)``."""
+    with the residual window ``[T_WINDOW_S, DURATION_S)``.
+
+    Parameters
+    ----------
+    factor : str
+        One of :data:`FAULT_FACTORS`.
+    controllers : sequence of str
+        Controllers to fly.
+    disturbance : str
+        Disturbance of the scenario (e.g. "none", "accel").
+    seed : int
+        Campaign seed (sensor-noise sequence).
+    values : array_like or None
+        Factor values (unit of the factor: s, samples or m), finite and >= 0; None uses
+        the factor's own.
+
+    Returns
+    -------
+    tuple
+        (spec : CampaignSpec, draws : dict of (N,) arrays).
+
+    Raises
+    ------
+    ValueError
+        If the factor is unknown or the values are invalid.
+    """
     from quadsym.campaign.sampling import sample_draws
     from quadsym.campaign.spec import CampaignSpec, Criteria
     if factor not in FAULT_FACTORS:
@@ -247,6 +353,24 @@ def fault_bounds(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, se
     attitude's 42 deg for every value) and it counts samples with a clipped rotor, not
     rotor-samples.
     ``seed`` sets the sensor-noise sequence; ``values`` overrides the factor's values.
+
+    Parameters
+    ----------
+    factor : str
+        One of :data:`FAULT_FACTORS`.
+    controllers : sequence of str
+        Controllers to fly.
+    disturbance : str
+        Disturbance of the scenario (e.g. "none", "accel").
+    seed : int
+        Campaign seed (sensor-noise sequence).
+    values : array_like or None
+        Factor values (unit of the factor: s, samples or m); None uses the factor's own.
+
+    Returns
+    -------
+    dict
+        ``{controller: {quantity: [...]}}``.
     """
     spec, draws = fault_spec(factor, controllers, disturbance, seed, values)
     out = {}
@@ -260,7 +384,33 @@ def fault_bounds(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, se
 def measure(params=None, factors=tuple(FACTORS), controllers=CONTROLLERS,
             disturbances=(NO_DISTURBANCE, "accel"), progress=None):
     """Fly every (factor value, controller, disturbance) and return the ``factors`` list of
-    precision.json (see :mod:`quadsym_analysis.precision_report`)."""
+    precision.json (see :mod:`quadsym_analysis.precision_report`).
+
+    Parameters
+    ----------
+    params : quadsym.Params or None
+        Vehicle, gains and configuration (default ``Params()``; must be the default when a
+        fault factor is measured).
+    factors : sequence of str
+        Factors from :data:`FACTORS`.
+    controllers : sequence of str
+        Controllers to fly.
+    disturbances : sequence of str
+        Disturbances to fly (e.g. "none", "accel").
+    progress : callable or None
+        Receives a progress line (str) per run.
+
+    Returns
+    -------
+    list of dict
+        One entry per (factor, disturbance): values, bounds, fits, local exponents and the
+        predicted exponents.
+
+    Raises
+    ------
+    ValueError
+        If a factor is unknown or ``params`` is not the default with a fault factor.
+    """
     from quadsym.simulation import prebuild, simulate
     params = Params() if params is None else params
     if any(f in FAULT_FACTORS for f in factors) and params != Params():
@@ -344,7 +494,22 @@ def _ratios(v):
 
 def local_exponents(x, y, floor=1e-14):
     """Slopes of log y against log x between consecutive values (None where a bound is
-    missing or below ``floor``): where a factor dominates they settle at its exponent."""
+    missing or below ``floor``): where a factor dominates they settle at its exponent.
+
+    Parameters
+    ----------
+    x : sequence of float
+        Factor values (unit of the factor).
+    y : sequence of float or None
+        Bounds at those values (unit of the quantity).
+    floor : float
+        Bounds at or below it give None (unit of the quantity).
+
+    Returns
+    -------
+    list of float or None
+        len(x) - 1 slopes.
+    """
     out = []
     for i in range(len(x) - 1):
         a, b = y[i], y[i + 1]

@@ -19,7 +19,19 @@ def _g(v, digits=2):
 
 def practitioner(factors):
     """Answers from the measured bounds: the smallest filter bandwidth and rate (among the
-    values flown) at which FT's x residual is below PD's, and what that costs."""
+    values flown) at which FT's x residual is below PD's, and what that costs.
+
+    Parameters
+    ----------
+    factors : list of dict
+        The ``factors`` entries of :func:`quadsym_analysis.precision.measure`.
+
+    Returns
+    -------
+    dict
+        ``{factor: {disturbance: {...}}}`` with the smallest value (unit of the factor), the
+        x residuals (m), FT's peak tilt (deg) and clipped samples.
+    """
     out = {}
     for e in factors:
         if e["kind"] == "categorical":
@@ -80,6 +92,16 @@ def reading(res):
 
     The sentences say what the measurements of the default configuration showed
     (docs/paper_notes.md, note 13); the numbers are this run's.
+
+    Parameters
+    ----------
+    res : dict
+        Result of :func:`run_precision`.
+
+    Returns
+    -------
+    list of str
+        Markdown bullet lines.
     """
     out = ["A prediction holds only where its factor dominates. The command filter's time "
            "constant (1/15 s at the default bandwidth) is far longer than the sampling period, "
@@ -151,6 +173,18 @@ def reading(res):
 
 
 def markdown(res):
+    """The Markdown report of :func:`run_precision`.
+
+    Parameters
+    ----------
+    res : dict
+        Result of :func:`run_precision` (the content of precision.json).
+
+    Returns
+    -------
+    str
+        The report.
+    """
     lines = ["# Where finite-time precision is lost", "",
              f"Ultimate bound = max over t in [{res['t_window_s']:g}, {res['duration_s']:g}) s of the "
              "first reference segment of (53); each factor varied alone (others at their defaults: "
@@ -233,7 +267,28 @@ def markdown(res):
 def run_precision(out_dir, params=None, factors=tuple(pr.FACTORS), disturbances=(NO_DISTURBANCE, "accel"),
                   plots=True, progress=None):
     """Measure, fit, and write precision.json, precision.md and the PNGs into ``out_dir``
-    (one output set, quadsym.outputs: whole or not at all; checked before any work)."""
+    (one output set, quadsym.outputs: whole or not at all; checked before any work).
+
+    Parameters
+    ----------
+    out_dir : str
+        Destination folder of the output set.
+    params : quadsym.Params or None
+        Vehicle, gains and configuration (default ``Params()``).
+    factors : sequence of str
+        Factors from :data:`quadsym_analysis.precision.FACTORS`.
+    disturbances : sequence of str
+        Disturbances to fly (e.g. "none", "accel").
+    plots : bool
+        Write the PNG plots.
+    progress : callable or None
+        Receives a progress line (str) per run.
+
+    Returns
+    -------
+    dict
+        The content of ``precision.json``.
+    """
     params = Params() if params is None else params
     outset = OutputSet(out_dir, "precision", dict(factors=list(factors),
                                                   disturbances=list(disturbances), plots=plots))
