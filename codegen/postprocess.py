@@ -58,7 +58,19 @@ def _on_code(src, fn):
 
 
 def mark_parameters_used(src):
-    """Insert ``(void)p;`` for each parameter after every multi-line function header."""
+    """Insert ``(void)p;`` for each parameter after every multi-line function header.
+
+    Parameters
+    ----------
+    src : str
+        C source as CasADi generated it.
+
+    Returns
+    -------
+    str
+        ``src`` with every parameter of every function definition marked as used, so
+        ``-Wunused-parameter`` is silent.
+    """
     def repl(m):
         params = m.group(1).strip()
         if params in ("", "void"):
@@ -69,7 +81,18 @@ def mark_parameters_used(src):
 
 
 def to_single_precision(src):
-    """``pow(`` -> ``powf(`` ..., ``0.75`` -> ``0.75f``, outside comments."""
+    """``pow(`` -> ``powf(`` ..., ``0.75`` -> ``0.75f``, outside comments.
+
+    Parameters
+    ----------
+    src : str
+        C source whose reals are ``casadi_real`` = float.
+
+    Returns
+    -------
+    str
+        ``src`` with double-precision math calls and literals made single precision.
+    """
     def code(s):
         s = _CALL.sub(lambda m: m.group(1) + "f(", s)
         return _LITERAL.sub(lambda m: m.group(1) + "f", s)
@@ -81,7 +104,20 @@ _RES_IF_SET = re.compile(r"if \(res\[(\d+)\]!=0\) (res\[\1\]\[\d+\]=)")
 
 
 def assume_nonnull_io(src):
-    """Remove the NULL tests of every input/output element; returns ``(src, n_rewrites)``."""
+    """Remove the NULL tests of every input/output element; returns ``(src, n_rewrites)``.
+
+    Parameters
+    ----------
+    src : str
+        C source as CasADi generated it (``arg[i] ? arg[i][j] : 0``, ``if (res[i]!=0)``).
+
+    Returns
+    -------
+    src : str
+        The source with the tests removed (the caller passes every buffer).
+    n_rewrites : int
+        Number of tests removed.
+    """
     n = 0
 
     def code(s):
@@ -94,7 +130,18 @@ def assume_nonnull_io(src):
 
 
 def double_math_calls(src):
-    """Names of double-precision math functions still called in ``src`` (code only)."""
+    """Names of double-precision math functions still called in ``src`` (code only).
+
+    Parameters
+    ----------
+    src : str
+        C source; text inside ``/* */`` comments is ignored.
+
+    Returns
+    -------
+    list of str
+        Sorted names (e.g. ``["pow", "sqrt"]``); empty when the source is single precision.
+    """
     found = set()
     _on_code(src, lambda s: found.update(_CALL.findall(s)) or s)
     return sorted(found)
@@ -108,7 +155,20 @@ _AND_OR = re.compile(r"\((" + _OPERAND + r")(&&|\|\|)(" + _OPERAND + r")\)")
 
 
 def explicit_truth_tests(src):
-    """Truth tests of reals as explicit comparisons with 0; returns ``(src, n_rewrites)``."""
+    """Truth tests of reals as explicit comparisons with 0; returns ``(src, n_rewrites)``.
+
+    Parameters
+    ----------
+    src : str
+        C source as CasADi generated it (``(a?``, ``(!a)``, ``(a&&b)`` on reals).
+
+    Returns
+    -------
+    src : str
+        The source with every such test written ``a!=0`` / ``a==0`` (MISRA-style).
+    n_rewrites : int
+        Number of tests rewritten.
+    """
     n = 0
 
     def code(s):
