@@ -221,6 +221,6 @@ def normalize(q):
     Returns
     -------
     casadi.SX or casadi.MX
-        The unit quaternion q / |q| (4,).
+        The unit quaternion ``q / |q|`` (4,).
     """
     return q / ca.norm_2(q)

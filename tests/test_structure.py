@@ -13,17 +13,39 @@ from quadsym import layout
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _imported_packages(path):
+    """Top-level package names imported by one module (absolute imports only)."""
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names.update(a.name.split(".")[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            names.add((node.module or "").split(".")[0])
+    return names
+
+
+# the layers, lowest first: each may import only the ones before it
+LAYERS = (("quadsym", ("quadsym_codegen", "quadsym_analysis", "codegen", "analysis")),
+          ("codegen", ("quadsym_analysis", "analysis")),
+          ("analysis", ()))
+
+
+@pytest.mark.parametrize("package, forbidden", LAYERS, ids=[p for p, _ in LAYERS])
+def test_layers_point_one_way(package, forbidden):
+    paths = sorted((ROOT / package).rglob("*.py"))
+    assert paths, f"no modules found under {package}/"
+    for path in paths:
+        bad = _imported_packages(path) & set(forbidden)
+        assert not bad, f"{path.relative_to(ROOT)} imports {sorted(bad)} (a higher layer)"
+
+
+def test_the_layer_scan_sees_a_higher_import(tmp_path):
+    mod = tmp_path / "m.py"
+    mod.write_text("def f():\n    from quadsym_analysis import lyapunov\n")
+    assert "quadsym_analysis" in _imported_packages(mod)
+
+
 def test_quadsym_imports_neither_codegen_nor_analysis():
-    for path in (ROOT / "quadsym").glob("*.py"):
-        tree = ast.parse(path.read_text())
-        for node in ast.walk(tree):
-            names = []
-            if isinstance(node, ast.Import):
-                names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.level == 0:
-                names = [node.module or ""]
-            for n in names:
-                assert n.split(".")[0] not in ("quadsym_codegen", "quadsym_analysis", "codegen", "analysis"), f"{path.name} imports {n}"
     code = ("import sys, quadsym, quadsym.simulation, quadsym.reproduce, quadsym.cli; "
             "print([m for m in sys.modules if m.split('.')[0] in ('quadsym_codegen', 'quadsym_analysis', 'codegen', 'analysis')])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -64,6 +86,31 @@ def test_codegen_and_analysis_are_installed_under_names_that_cannot_collide(tmp_
     assert res.stdout.split() == ["codegen", "analysis"]      # the folders, under the new names
 
 
+def docstring_lines(tree):
+    """Line numbers taken by the docstrings of a module, its classes and functions."""
+    lines = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) \
+                    and isinstance(body[0].value.value, str):
+                lines.update(range(body[0].lineno, body[0].end_lineno + 1))
+    return lines
+
+
+def code_lines(path):
+    """Lines of a module that are not docstrings (numpydoc sections do not make a module long)."""
+    text = path.read_text()
+    return len(text.splitlines()) - len(docstring_lines(ast.parse(text)))
+
+
+def test_code_lines_leave_out_docstrings_only(tmp_path):
+    mod = tmp_path / "m.py"
+    mod.write_text('"""Module.\n\nMore.\n"""\nX = 1\n\n\ndef f(a):\n    """One.\n\n    Two.\n    """\n'
+                   '    s = """not a docstring\n    """\n    return a\n')
+    assert code_lines(mod) == 15 - 4 - 4
+
+
 #: Modules over about 400 lines, each one concept (the issue's rule); any other is a failure.
 LONG_MODULES = {
     "quadsym/params.py": "the parameter dataclasses, each with its validation",
@@ -73,7 +120,7 @@ LONG_MODULES = {
 
 def test_no_module_is_over_about_400_lines_unless_it_is_one_concept():
     packages = [ROOT / "quadsym", ROOT / "quadsym" / "campaign", ROOT / "codegen", ROOT / "analysis"]
-    long = {p.relative_to(ROOT).as_posix(): len(p.read_text().splitlines())
+    long = {p.relative_to(ROOT).as_posix(): code_lines(p)
             for d in packages for p in d.glob("*.py")}
     over = {k: n for k, n in long.items() if n > 420}
     assert set(over) <= set(LONG_MODULES), over
