@@ -29,6 +29,8 @@ import difflib  # noqa: E402
 import re  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+from .params_flags import add_params_flags, explicit, override_line, resolve  # noqa: E402
+
 
 def _p():
     """quadsym.params, imported when first needed: importing this module stays cheap, so
@@ -208,7 +210,7 @@ def add_omega_d_flag(p):
         The (sub)command's parser the flag is added to.
     """
     P = _p()
-    p.add_argument("--omega-d", choices=P.OMEGA_D_MODES,
+    p.add_argument("--omega-d", choices=P.OMEGA_D_MODES, action=explicit(),
                    default=param_default(P.ControllerConfig, "omega_d"),
                    help=param_help(P.ControllerConfig, "omega_d"))
 
@@ -222,7 +224,7 @@ def add_rate_flag(p):
         The (sub)command's parser the flag is added to.
     """
     C = _p().ControllerConfig
-    p.add_argument("--rate", type=positive_float, default=param_default(C, "rate_hz"),
+    p.add_argument("--rate", type=positive_float, default=param_default(C, "rate_hz"), action=explicit(),
                    help=param_help(C, "rate_hz"))
 
 
@@ -238,6 +240,7 @@ def add_duration_flag(p, text=None):
     """
     S = _p().Scenario
     p.add_argument("--duration", type=positive_float, default=param_default(S, "duration"),
+                   action=explicit(),
                    help=param_help(S, "duration", text))
 
 
@@ -250,7 +253,7 @@ def add_disturbance_flag(p):
         The (sub)command's parser the flag is added to.
     """
     P = _p()
-    p.add_argument("--disturbance", choices=P.DISTURBANCE_MODES,
+    p.add_argument("--disturbance", choices=P.DISTURBANCE_MODES, action=explicit(),
                    default=param_default(P.Scenario, "disturbance"),
                    help=param_help(P.Scenario, "disturbance"))
 
@@ -270,13 +273,12 @@ def add_common_flags(p):
 
 def _simulate(args):
     from .outputs import atomic_file, check_file_destination
-    from .params import ControllerConfig, Params
     from .simulation import simulate
     check_file_destination(args.out)          # before any work: exit 2, one line
-    params = Params(config=ControllerConfig(attitude_law=args.attitude_law))
-    tr = simulate(controller=args.controller, disturbance=args.disturbance,
-                  duration=args.duration, rate_hz=args.rate, omega_d=args.omega_d,
-                  integrator=args.integrator, params=params)
+    params, record = resolve(args)
+    if override_line(record):
+        print(override_line(record))
+    tr = simulate(controller=args.controller, integrator=args.integrator, params=params)
     with atomic_file(args.out) as tmp:        # the CSV appears whole or not at all
         tr.to_csv(tmp)
     e = tr.p[-1] - tr.ref[-1]
@@ -288,8 +290,12 @@ def _simulate(args):
 
 def _reproduce(args):
     from .reproduce import reproduce
-    reproduce(args.out_dir, band=args.band, duration=args.duration, rate_hz=args.rate,
-              animation=args.animation, readings=args.readings)
+    params, record = resolve(args)
+    if override_line(record):
+        print(override_line(record))
+    reproduce(args.out_dir, band=args.band, duration=params.scenario.duration,
+              rate_hz=params.config.rate_hz, animation=args.animation, readings=args.readings,
+              params=params, params_record=record)
     return 0
 
 
@@ -317,10 +323,11 @@ def build_parser():
     add_duration_flag(p)
     p.add_argument("--integrator", choices=INTEGRATORS, default=INTEGRATORS[0],
                    help="plant integrator over each controller period (default %(default)s)")
-    p.add_argument("--attitude-law", choices=ATTITUDE_LAWS,
+    p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, action=explicit(),
                    default=param_default(ControllerConfig, "attitude_law"),
                    help=param_help(ControllerConfig, "attitude_law"))
     p.add_argument("--out", required=True, help="CSV file to write (required)")
+    add_params_flags(p)
     p.set_defaults(func=_simulate)
 
     p = sub.add_parser("reproduce", help="reproduce section 4: Table 1, Figs 3-5")
@@ -339,6 +346,7 @@ def build_parser():
                    help="also fly the readings the paper points to: ideal actuators, the "
                         "backward-difference start-up, every mode as an ensemble of one-ulp "
                         "perturbations (about 2 minutes; default off)")
+    add_params_flags(p)
     p.set_defaults(func=_reproduce)
 
     for ep in sorted(entry_points(group="quadsym.commands"), key=lambda e: e.name):

@@ -529,6 +529,45 @@ class Params:
                                           f"the derivative bound exact_floor^({name} - 2) of the "
                                           "floored sig^a", _pow(floor, a - 2))
 
+    @classmethod
+    def from_toml(cls, path):
+        """Read a parameter file (:mod:`quadsym.params_file`).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            A TOML file with the tables ``[vehicle]``, ``[gains]``, ``[config]``,
+            ``[scenario]`` (SI units; a missing key takes the default).
+
+        Returns
+        -------
+        Params
+            The validated parameters.
+
+        Raises
+        ------
+        ParameterError
+            One line naming the file, the table, the key, the value and the rule.
+        """
+        from .params_file import load
+        return load(path)[0]
+
+    def to_toml(self, path):
+        """Write these parameters as a complete, commented TOML file.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file to write (atomically); :meth:`from_toml` reads it back unchanged.
+
+        Returns
+        -------
+        pathlib.Path
+            The file written.
+        """
+        from .params_file import write
+        return write(self, path)
+
     def gains_for(self, controller):
         """The finite-time gains (``"ft"``) or the PD baseline of Remark 3 (``"pd"``).
 

@@ -302,7 +302,7 @@ def check_arguments(band, duration, rate_hz):
 
 
 def reproduce(out_dir, band=0.02, duration=None, rate_hz=None, params=None, animation=False,
-              readings=False):
+              readings=False, params_record=None):
     """Run section 4 and write tables, figures and JSON into ``out_dir`` (see module doc).
 
     ``band`` is the relative band (fraction of each step) of the secondary settling table;
@@ -330,6 +330,9 @@ def reproduce(out_dir, band=0.02, duration=None, rate_hz=None, params=None, anim
         Also write ``flight.gif``.
     readings : bool
         Also fly the readings (``readings.md``, ``readings.json``, ``ensembles.png``).
+    params_record : dict, optional
+        Where ``params`` came from (:func:`quadsym.params_flags.resolve`: file, SHA-256,
+        preset, overrides, resolved values), recorded in ``manifest.json``.
 
     Returns
     -------
@@ -347,9 +350,11 @@ def reproduce(out_dir, band=0.02, duration=None, rate_hz=None, params=None, anim
     duration = params.scenario.duration if duration is None else duration
     rate_hz = params.config.rate_hz if rate_hz is None else rate_hz
     check_arguments(band, duration, rate_hz)
-    with OutputSet(out_dir, "reproduce", dict(band=band, duration=duration, rate_hz=rate_hz,
-                                              animation=bool(animation),
-                                              readings=bool(readings))) as outset:
+    arguments = dict(band=band, duration=duration, rate_hz=rate_hz, animation=bool(animation),
+                     readings=bool(readings))
+    if params_record is not None:
+        arguments["params"] = params_record
+    with OutputSet(out_dir, "reproduce", arguments) as outset:
         summary, table1_md = _run(outset.path, band, duration, rate_hz, params, animation,
                                   readings)
         dest = outset.dest

@@ -1,0 +1,137 @@
+"""The ``--params FILE`` / ``--preset NAME`` flags every flying, checking or exporting command has.
+
+:func:`add_params_flags` adds them; :func:`explicit` is the argparse action that the flags
+setting one value (``--rate``, ``--duration``, ...) use so that a value typed on the
+command line is known to be typed; :func:`resolve` builds the run's
+:class:`quadsym.Params` from the file or preset, then applies those typed flags over it
+(:data:`OVERRIDES` says which flag sets which field), and returns a record of it all for
+the output manifest (file, its SHA-256, preset, overrides, resolved values).
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+#: Flag destination -> (table, field) of :class:`quadsym.Params` it overrides.
+OVERRIDES = {"rate": ("config", "rate_hz"), "omega_d": ("config", "omega_d"),
+             "attitude_law": ("config", "attitude_law"), "duration": ("scenario", "duration"),
+             "disturbance": ("scenario", "disturbance")}
+
+#: Namespace attribute holding the destinations set on the command line.
+TYPED = "_typed_flags"
+
+
+class _Typed(argparse.Action):
+    """``store``, and remember that the flag was typed."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        typed = set(getattr(namespace, TYPED, ()))
+        typed.add(self.dest)
+        setattr(namespace, TYPED, typed)
+
+
+def explicit():
+    """The argparse ``action`` of a flag that overrides a parameter file's value.
+
+    Returns
+    -------
+    type
+        An :class:`argparse.Action` that stores the value and records the flag as typed.
+    """
+    return _Typed
+
+
+def add_params_flags(p):
+    """Add ``--params FILE`` and ``--preset NAME`` (mutually exclusive) to a command.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The (sub)command's parser.
+    """
+    from .presets import names
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--params", metavar="FILE", default=None,
+                   help="parameter file (TOML: [vehicle], [gains], [config], [scenario]; "
+                        "`quadsym params write FILE` makes one); flags typed here override it")
+    g.add_argument("--preset", metavar="NAME", default=None,
+                   help=f"a shipped vehicle: {', '.join(names())} (`quadsym params list`)")
+
+
+def resolve(args, base=None):
+    """The run's parameters: file or preset (or ``base``), then the typed flags over it.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments with ``params`` and ``preset`` (:func:`add_params_flags`) and
+        any of the :data:`OVERRIDES` destinations.
+    base : Params, optional
+        The parameters when neither ``--params`` nor ``--preset`` is given (default
+        the paper's).
+
+    Returns
+    -------
+    params : Params
+        The validated parameters of the run.
+    record : dict
+        ``file``, ``sha256``, ``preset``, ``overrides`` ({flag: value}) and ``resolved``
+        (every value), for the output manifest.
+
+    Raises
+    ------
+    ParameterError
+        For a bad file, an unknown preset or an override the parameters reject.
+    """
+    from . import presets
+    from .params import Params
+    from .validation import ParameterError
+    from .params_file import load, resolved
+    file, preset, sha = getattr(args, "params", None), getattr(args, "preset", None), None
+    if file is not None:
+        params, sha = load(file)
+    elif preset is not None:
+        params, sha = load(presets.path(preset))
+    else:
+        params = Params() if base is None else base
+    typed = sorted(getattr(args, TYPED, ()))
+    overrides = {}
+    for dest in typed:
+        if dest not in OVERRIDES:
+            continue
+        table, field = OVERRIDES[dest]
+        value = getattr(args, dest)
+        overrides[f"{table}.{field}"] = value
+        part = getattr(params, table)
+        try:
+            params = dataclasses.replace(params, **{table: dataclasses.replace(part, **{field: value})})
+        except ParameterError as exc:
+            raise ParameterError(f"--{dest.replace('_', '-')} {value!r} with "
+                                 f"{file or preset or 'the defaults'}: {exc}") from None
+    record = dict(file=None if file is None else str(file), preset=preset, sha256=sha,
+                  overrides=overrides, resolved=resolved(params))
+    return params, record
+
+
+def override_line(record):
+    """One line saying which typed flags overrode the file (empty if none or no file).
+
+    Parameters
+    ----------
+    record : dict
+        :func:`resolve`'s record.
+
+    Returns
+    -------
+    str
+        E.g. ``"config.rate_hz = 500.0 from the command line overrides vehicle.toml"``.
+    """
+    source = record["file"] or (record["preset"] and f"preset {record['preset']}")
+    if not (source and record["overrides"]):
+        return ""
+    return (", ".join(f"{k} = {v!r}" for k, v in record["overrides"].items())
+            + f" from the command line override {source}")
+
+
+__all__ = ["OVERRIDES", "explicit", "add_params_flags", "resolve", "override_line"]
