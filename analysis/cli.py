@@ -8,6 +8,7 @@ which ``quadsym.cli.main`` turns into a one-line error and exit code 2.
 from quadsym.cli import (add_controller_flag, add_omega_d_flag, add_rate_flag, integer_at_least, param_help,
                          positive_float)
 from quadsym.params import ATTITUDE_LAWS, ControllerConfig, Gains
+from quadsym.params_flags import add_params_flags, override_line, resolve
 
 
 _nonneg_int = integer_at_least(0)
@@ -25,25 +26,28 @@ def _add_gain_flags(p):
     p.add_argument("--beta-2", type=float, default=None, help=param_help(Gains, "beta_2"))
     p.add_argument("--r", type=float, default=None, help=param_help(Gains, "r"))
     add_rate_flag(p)
+    add_params_flags(p)
     p.add_argument("--seed", type=_nonneg_int, default=0,
                    help="seed of the random samples (default %(default)s)")
     p.add_argument("--out-dir", required=True, help="directory for the report, JSON and PNGs "
                                                      "(required)")
 
 
-def gains_from_args(args):
-    """A validated :class:`quadsym.params.Gains` from the flags (the dataclass's defaults).
+def gains_from_args(args, base=None):
+    """A validated :class:`quadsym.params.Gains` from the flags over ``base``.
 
     Parameters
     ----------
     args : argparse.Namespace
         Parsed flags (``--K-p``, ``--K-d``, ``--alpha-1``, ``--beta-1``, ``--beta-2``,
         ``--r``, ``--controller``).
+    base : quadsym.params.Gains, optional
+        The gains unset flags keep (a parameter file's); default the dataclass defaults.
 
     Returns
     -------
     quadsym.params.Gains
-        The gains, unset flags taking the dataclass defaults.
+        The gains, unset flags taking ``base``'s values.
 
     Raises
     ------
@@ -56,21 +60,56 @@ def gains_from_args(args):
     kw = {name: tuple(getattr(args, name)) for name in ("K_p", "K_d") if getattr(args, name) is not None}
     kw.update({name: getattr(args, name) for name in ("alpha_1", "beta_1", "beta_2", "r")
                if getattr(args, name) is not None})
-    return Gains(**kw)      # alpha_2 from alpha_1 by Theorem 1 (Gains.theorem1_alpha_2)
+    if base is None:
+        return Gains(**kw)      # alpha_2 from alpha_1 by Theorem 1 (Gains.theorem1_alpha_2)
+    if "alpha_1" in kw and not base.free_alpha_2:
+        kw["alpha_2"] = None    # Theorem 1's alpha_2 of the new alpha_1
+    from dataclasses import replace
+    return replace(base, **kw)
+
+
+def params_from_args(args):
+    """The run's :class:`quadsym.Params`: ``--params``/``--preset``, then the typed flags.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed flags (:func:`quadsym.params_flags.add_params_flags` and the gain flags).
+
+    Returns
+    -------
+    params : quadsym.Params
+        The file's (or the paper's) values with the gain flags and ``--rate`` over them.
+    record : dict
+        Where they came from, for the output manifest (:func:`quadsym.params_flags.resolve`),
+        with the gain flags typed in ``overrides``.
+    """
+    from dataclasses import replace
+    params, record = resolve(args)
+    gains = gains_from_args(args, params.gains)
+    for name in ("K_p", "K_d", "alpha_1", "beta_1", "beta_2", "r"):
+        if getattr(args, name, None) is not None:
+            record["overrides"][f"gains.{name}"] = getattr(args, name)
+    params = replace(params, gains=gains)          # Remark 2 checked here
+    from quadsym.params_file import resolved
+    record["resolved"] = resolved(params)
+    if override_line(record):
+        print(override_line(record))
+    return params, record
 
 
 def _lyapunov(args):
-    from quadsym.params import Params
     from .lyapunov_report import run_lyapunov
-    g = gains_from_args(args)
-    Params(gains=g)  # Remark 2 check: K_pz + K_dz < g
+    params, record = params_from_args(args)
+    g = params.gains
     interval = _interval_settings(args)
     res = run_lyapunov(args.out_dir, controller=args.controller, gains=g, samples=args.samples,
                        seed=args.seed, omega_box=args.omega_box, local_eps=args.local_eps,
                        starts=args.starts, duration=args.duration, rate_hz=args.rate,
                        lemma2_duration=args.lemma2_duration, plots=not args.no_plots,
                        beta_2_scan=args.beta_2_scan, attitude_law=args.attitude_law == "hybrid",
-                       robustness_n=args.robustness_n, interval=interval)
+                       robustness_n=args.robustness_n, interval=interval, params=params,
+                       params_record=record)
     for c in res["checks"]:
         w = c["worst"]["value"] if c["worst"] else float("nan")
         print(f"{c['name']:>16}: {c['points']:>8} points, holds {c['holds_fraction']:.4f}, "
@@ -170,13 +209,12 @@ def register_lyapunov(sub):
 
 
 def _linearize(args):
-    from quadsym.params import Params
     from .linearize_report import run_linearize
-    g = gains_from_args(args)
-    Params(gains=g)
-    res = run_linearize(args.out_dir, controller=args.controller, gains=g, rate_hz=args.rate,
-                        step=args.step, duration=args.duration, samples=args.samples,
-                        seed=args.seed, plots=not args.no_plots, omega_d=args.omega_d)
+    params, record = params_from_args(args)
+    res = run_linearize(args.out_dir, controller=args.controller, gains=params.gains,
+                        rate_hz=params.config.rate_hz, step=args.step, duration=args.duration,
+                        samples=args.samples, seed=args.seed, plots=not args.no_plots,
+                        omega_d=params.config.omega_d, params=params, params_record=record)
     print(f"hover linearization: {len(res['state_names'])} states, {len(res['input_names'])} "
           f"inputs, controllable = {res['controllable']} (rank {res['controllability_rank']})")
     if "closed_loop_eigenvalues" in res:

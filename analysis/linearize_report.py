@@ -7,6 +7,8 @@
 through quadsym.report (one policy each; non-finite JSON numbers are null, e.g. an
 infinite gain margin).
 """
+from dataclasses import replace
+
 import numpy as np
 
 from quadsym.outputs import OutputSet
@@ -128,7 +130,7 @@ def linearize_results(params, controller, rate_hz, step, duration, samples, omeg
 
 
 def run_linearize(out_dir, controller="pd", gains=None, rate_hz=None, step=0.2, duration=10.0,
-                  samples=200, seed=0, plots=True, omega_d=None):
+                  samples=200, seed=0, plots=True, omega_d=None, params=None, params_record=None):
     """Write ``linearize.json``, ``linearize.md`` and PNG plots into ``out_dir``.
 
     Parameters
@@ -158,6 +160,12 @@ def run_linearize(out_dir, controller="pd", gains=None, rate_hz=None, step=0.2, 
     omega_d : str, optional
         Omega_d mode of the discrete-time linearization of the loop as flown (``discrete``
         block); default ``ControllerConfig.omega_d``, the simulator's.
+    params : quadsym.Params, optional
+        The vehicle (mass kg, inertia kg m^2, rotor coefficients) and configuration
+        linearized; default the paper's.  ``gains``, when given, replace its gains.
+    params_record : dict, optional
+        Where ``params`` came from (:func:`quadsym.params_flags.resolve`), recorded in the
+        output manifest.
 
     Returns
     -------
@@ -167,11 +175,15 @@ def run_linearize(out_dir, controller="pd", gains=None, rate_hz=None, step=0.2, 
     _check(controller, step, samples)
     from quadsym.outputs import check_destination
     check_destination(out_dir)          # before the maths' imports (python-control) and work
-    params = Params() if gains is None else Params(gains=gains)
+    params = Params() if params is None else params
+    if gains is not None:
+        params = replace(params, gains=gains)
     rate_hz = params.config.rate_hz if rate_hz is None else rate_hz
     omega_d = params.config.omega_d if omega_d is None else omega_d
     args = dict(controller=controller, rate_hz=rate_hz, step=step, duration=duration,
                 samples=int(samples), plots=bool(plots), gains=vars(params.gains), omega_d=omega_d)
+    if params_record is not None:
+        args["params"] = params_record
     with OutputSet(out_dir, "linearize", args, seed=seed) as out:
         res, pd, ft = linearize_results(params, controller, rate_hz, step, duration, samples,
                                         omega_d)

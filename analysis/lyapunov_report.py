@@ -5,6 +5,8 @@ set (quadsym.outputs: all of it or nothing) into ``out_dir``: ``lyapunov.json``,
 ``lyapunov.md``, ``manifest.json`` and the PNG plots.  Numbers, tables, JSON and figures
 go through quadsym.report (non-finite JSON numbers are null).
 """
+from dataclasses import replace
+
 import numpy as np
 
 from quadsym.outputs import OutputSet
@@ -17,7 +19,7 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
                  e_box=5.0, de_box=5.0, local_eps=1e-3, starts=20, duration=20.0, rate_hz=ControllerConfig.rate_hz,
                  lemma2_duration=10.0, settle_threshold=1e-6, lemma2_gains=None,
                  plots=True, beta_2_scan=False, attitude_law=False, robustness_n=None,
-                 interval=None):
+                 interval=None, params=None, params_record=None):
     """Run every check and write ``lyapunov.json``, ``lyapunov.md`` and PNGs into ``out_dir``.
 
     Parameters
@@ -57,6 +59,12 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
         Settings (check, budget_s, progress) of the rigorous interval check of the attitude
         inequality for these gains (:func:`quadsym_analysis.attitude_interval.interval_check`):
         the ``interval_check`` block.  None (default): not run.
+    params : quadsym.Params, optional
+        The vehicle and configuration the simulations fly (default the paper's);
+        ``gains``, when given, replace its gains.
+    params_record : dict, optional
+        Where ``params`` came from (:func:`quadsym.params_flags.resolve`), recorded in the
+        output manifest.
 
     Returns
     -------
@@ -73,8 +81,12 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
                          de_box=de_box, local_eps=local_eps, starts=starts, duration=duration,
                          rate_hz=rate_hz, lemma2_duration=lemma2_duration,
                          settle_threshold=settle_threshold, lemma2_gains=tuple(lemma2_gains))
-    params = Params() if gains is None else Params(gains=gains)
+    params = Params() if params is None else params
+    if gains is not None:
+        params = replace(params, gains=gains)
     args = {k: v for k, v in vars(s).items() if k != "seed"}
+    if params_record is not None:
+        args["params"] = params_record
     args.update(controller=controller, plots=bool(plots), gains=vars(params.gains),
                 beta_2_scan=bool(beta_2_scan), robustness_n=robustness_n)
     if interval:

@@ -15,6 +15,7 @@ import numpy as np
 
 from quadsym.cli import (add_controller_flag, add_disturbance_flag, add_duration_flag,
                          add_omega_d_flag, add_rate_flag, param_help, positive_float as _positive)
+from quadsym.params_flags import add_params_flags, explicit, override_line, resolve
 from quadsym.params import ATTITUDE_LAWS, ControllerConfig
 
 from .export import PRECISIONS, ExportOptions
@@ -32,10 +33,15 @@ def _prefix(text):
 def _export_c(args):
     from quadsym.outputs import OutputSet
     from .export import export_c
+    params, record = resolve(args)
+    if override_line(record):
+        print(override_line(record))
     # the export writes its own provenance manifest.json; the output set's is outputs.json
-    with OutputSet(args.out_dir, "export-c", vars(args), manifest="outputs.json") as out:
+    with OutputSet(args.out_dir, "export-c", {**vars(args), "params": record},
+                   manifest="outputs.json") as out:
         exp = export_c(out.path, controller=args.controller, precision=args.precision,
-                       omega_d=args.omega_d, prefix=args.prefix, attitude_law=args.attitude_law)
+                       omega_d=params.config.omega_d, prefix=args.prefix,
+                       attitude_law=args.attitude_law, params=params)
     names = sorted(exp.manifest["files"]) + ["test_vectors.txt", "manifest.json"]
     print(f"wrote {len(names)} files to {out.dest}: {', '.join(names)}")
     print(f"inputs sha256 {exp.manifest['inputs_sha256']}")
@@ -62,6 +68,7 @@ def register_export_c(sub):
                    help=param_help(ControllerConfig, "attitude_law"))
     p.add_argument("--prefix", type=_prefix, default=ExportOptions.prefix,
                    help="C identifier prefixed to all symbols and files (default %(default)s)")
+    add_params_flags(p)
     p.set_defaults(func=_export_c)
 
 
@@ -69,10 +76,12 @@ def _sil(args):
     from .sil import POSITION_TOLERANCE, check_csv_destination, sil, write_csv
     if args.out:
         check_csv_destination(args.out)       # before any work: exit 2, one line
-    from quadsym.params import ControllerConfig, Params
-    params = Params(config=ControllerConfig(attitude_law=args.attitude_law))
-    res = sil(controller=args.controller, omega_d=args.omega_d, precision=args.precision,
-              disturbance=args.disturbance, duration=args.duration, rate_hz=args.rate,
+    params, record = resolve(args)
+    if override_line(record):
+        print(override_line(record))
+    c, s = params.config, params.scenario
+    res = sil(controller=args.controller, omega_d=c.omega_d, precision=args.precision,
+              disturbance=s.disturbance, duration=s.duration, rate_hz=c.rate_hz,
               same_loop=args.same_loop, params=params)
     tol = POSITION_TOLERANCE[args.precision] if args.tolerance is None else args.tolerance
     ok = res.ok(tol)
@@ -128,5 +137,6 @@ def register_sil(sub):
                    help="also fly quadsym.Controller in the same plant loop (separates "
                         "controller differences from plant evaluation order; default off)")
     p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, default=ControllerConfig.attitude_law,
-                   help=param_help(ControllerConfig, "attitude_law"))
+                   action=explicit(), help=param_help(ControllerConfig, "attitude_law"))
+    add_params_flags(p)
     p.set_defaults(func=_sil)

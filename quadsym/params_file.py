@@ -220,7 +220,7 @@ def write(params, path, **kwargs):
         The values to write.
     path : str or os.PathLike
         The file to write; its directory must exist.
-    **kwargs
+    **kwargs : dict
         ``name``, ``description``, ``sources`` as :func:`to_text`.
 
     Returns

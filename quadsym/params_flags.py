@@ -28,7 +28,7 @@ class _Typed(argparse.Action):
         setattr(namespace, self.dest, values)
         typed = set(getattr(namespace, TYPED, ()))
         typed.add(self.dest)
-        setattr(namespace, TYPED, typed)
+        setattr(namespace, TYPED, sorted(typed))      # a list: JSON-able in a manifest
 
 
 def explicit():
@@ -54,9 +54,11 @@ def add_params_flags(p):
     g = p.add_mutually_exclusive_group()
     g.add_argument("--params", metavar="FILE", default=None,
                    help="parameter file (TOML: [vehicle], [gains], [config], [scenario]; "
-                        "`quadsym params write FILE` makes one); flags typed here override it")
+                        "`quadsym params write FILE` makes one); flags typed here override it "
+                        "(default: the paper's values, preset paper)")
     g.add_argument("--preset", metavar="NAME", default=None,
-                   help=f"a shipped vehicle: {', '.join(names())} (`quadsym params list`)")
+                   help=f"a shipped vehicle: {', '.join(names())} (`quadsym params list`; "
+                        "default: none, the paper's values)")
 
 
 def resolve(args, base=None):
