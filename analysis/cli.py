@@ -255,14 +255,14 @@ def register_linearize(sub):
 
 def _precision(args):
     import sys
-    from quadsym.params import Params
     from .precision import FACTORS
     from .precision_report import run_precision
     factors = tuple(args.factors.split(",")) if args.factors else tuple(FACTORS)
     for f in factors:
         if f not in FACTORS:
             raise ValueError(f"--factors: {f!r} must be one of {', '.join(FACTORS)}")
-    res = run_precision(args.out_dir, Params(), factors=factors, plots=not args.no_plots,
+    params, _ = resolve(args)
+    res = run_precision(args.out_dir, params, factors=factors, plots=not args.no_plots,
                         progress=lambda m: print(m, file=sys.stderr, flush=True))
     for e in res["factors"]:
         if e["kind"] == "categorical" or e["disturbance"] != "none":
@@ -292,4 +292,5 @@ def register_precision(sub):
                    help="comma-separated factors (default: all: rate_hz, filter_wn, omega_d, "
                         "motor_lag, delay, noise_pos)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (default: plots on)")
+    add_params_flags(p)
     p.set_defaults(func=_precision)

@@ -10,7 +10,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from ..params import (ATTITUDE_LAWS, CONTROLLERS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig,
-                      Gains, ParameterError, Params, Scenario)
+                      Gains, ParameterError, Params, Scenario, Vehicle)
 from ..simulation import MAX_SAMPLES
 from ..theta import CONTROLLER_THETA_NAMES, controller_theta
 from . import kernel as campaign_kernel
@@ -194,6 +194,9 @@ class CampaignSpec:
         (:meth:`quadsym.Params.gains_for`).  They enter each controller's theta_c
         (:func:`quadsym.theta.controller_theta`); their exponents are structural (the
         compiled loop).  None (default): the paper's section 4 gains, ``Gains()``.
+    vehicle : quadsym.Vehicle, optional
+        The nominal vehicle the knobs perturb and the controllers are tuned for (mass kg,
+        inertia kg m^2, rotor coefficients and limits); None (default): the paper's.
     """
 
     n: int = 100
@@ -211,8 +214,14 @@ class CampaignSpec:
     attitude_law: str = ControllerConfig.attitude_law   # ATTITUDE_LAWS
     flip: str = loop.FLIPS[0]       # loop.FLIPS: sign pattern of the measured quaternion
     gains: Gains = None             # None: Gains(), the paper's; "pd" flies Params.gains_for("pd")
+    vehicle: Vehicle = None         # None: Vehicle(), the paper's
 
     def __post_init__(self):
+        if self.vehicle is None:
+            object.__setattr__(self, "vehicle", Vehicle())
+        elif not isinstance(self.vehicle, Vehicle):
+            raise CampaignError(f"vehicle = {self.vehicle!r} must be a quadsym.Vehicle (or None for "
+                                "the paper's)")
         if self.gains is None:
             object.__setattr__(self, "gains", Gains())
         elif not isinstance(self.gains, Gains):
@@ -288,7 +297,7 @@ class CampaignSpec:
 
     def params(self):
         """The nominal :class:`quadsym.Params`: the gains, rate, Omega_d mode and attitude law of this campaign."""
-        p = Params(gains=self.gains)
+        p = Params(gains=self.gains, vehicle=self.vehicle)
         return replace(p, config=replace(p.config, rate_hz=float(self.rate_hz), omega_d=self.omega_d,
                                          attitude_law=self.attitude_law))
 
@@ -354,9 +363,12 @@ def spec_json(spec):
     -------
     dict
         Its fields (duration in s, rate_hz in Hz, criteria in m, s, rad/s), ``knobs`` a
-        dict, ``controllers`` a list, and ``n_samples``.
+        dict, ``controllers`` a list, and ``n_samples``; ``vehicle`` only when it is not
+        the paper's.
     """
     d = asdict(spec)
+    if spec.vehicle == Vehicle():
+        del d["vehicle"]        # the paper's: today's summaries unchanged (theta_c lists it)
     d["knobs"] = dict(spec.knobs)
     d["controllers"] = list(spec.controllers)
     d["n_samples"] = spec.n_samples
