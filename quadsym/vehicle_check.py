@@ -42,8 +42,8 @@ def derived(params):
     dict
         ``hover_speed`` (rad/s), ``hover_fraction`` (of omega_max), ``thrust_to_weight``,
         ``max_thrust`` (N), ``torque_authority`` (3, N m at hover), ``accel_authority``
-        (3, rad/s^2: (J^-1)_ii tau_i), ``max_thrust_asked`` (N: the largest m |(mu_x,
-        mu_y, g - mu_z)| of (26)), ``max_tilt_asked`` (deg, from (16)'s bounds),
+        (3, rad/s^2: (J^-1)_ii tau_i), ``max_thrust_asked`` (N: the largest
+        ``m |(mu_x, mu_y, g - mu_z)|`` of (26)), ``max_tilt_asked`` (deg, from (16)'s bounds),
         ``remark2`` (K_pz + K_dz, g), ``filter_wn_h`` (filter_wn / rate_hz and its limit).
     """
     if not isinstance(params, Params):
