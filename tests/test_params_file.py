@@ -222,3 +222,31 @@ def test_without_a_file_simulate_writes_todays_csv_byte_for_byte(tmp_path):
     from quadsym.simulation import simulate
     simulate(duration=2.0).to_csv(tmp_path / "api.csv")
     assert a.read_bytes() == b.read_bytes() == (tmp_path / "api.csv").read_bytes()
+
+
+@pytest.mark.slow
+def test_a_campaign_flies_the_presets_vehicle(tmp_path):
+    rc, out, err = run_cli("campaign", "-n", "4", "--knob", "mass=0.1", "--preset", "crazyflie2",
+                           "--duration", "4", "--hold", "1", "--workers", "1", "--no-plots", "--quiet",
+                           "--out-dir", tmp_path / "c")
+    assert rc == 0, err
+    summary = json.loads((tmp_path / "c" / "summary.json").read_text())
+    cf = presets.load("crazyflie2")
+    assert summary["spec"]["vehicle"]["m"] == cf.vehicle.m
+    assert summary["spec"]["gains"]["K_p"] == list(cf.gains.K_p)
+    manifest = json.loads((tmp_path / "c" / "manifest.json").read_text())
+    assert manifest["arguments"]["params_record"]["preset"] == "crazyflie2"
+
+
+@pytest.mark.slow
+def test_lyapunov_checks_the_files_gains_and_a_flag_overrides_one(tmp_path):
+    (tmp_path / "g.toml").write_text("[gains]\nbeta_1 = 7.0\nbeta_2 = 9.69\n")
+    rc, out, err = run_cli("lyapunov", "--params", tmp_path / "g.toml", "--beta-1", "6.5",
+                           "--samples", "2000", "--starts", "2", "--lemma2-duration", "2",
+                           "--duration", "4", "--no-plots", "--out-dir", tmp_path / "o")
+    assert rc == 0, err
+    assert f"gains.beta_1 = 6.5 from the command line override {tmp_path / 'g.toml'}" in out
+    manifest = json.loads((tmp_path / "o" / "manifest.json").read_text())
+    assert manifest["arguments"]["gains"]["beta_2"] == 9.69
+    assert manifest["arguments"]["gains"]["beta_1"] == 6.5
+    assert manifest["arguments"]["params"]["resolved"]["gains"]["beta_1"] == 6.5
