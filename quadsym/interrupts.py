@@ -101,6 +101,30 @@ def end_children(timeout=2.0):
     return kids
 
 
+#: The running :class:`Watchdog` of this process (None before one starts).
+_CURRENT = None
+
+
+def handling_interrupt():
+    """The main thread has caught the KeyboardInterrupt and ends the command itself.
+
+    A command whose own clean-up after Ctrl-C may take longer than the watchdog's grace
+    (stopping a pool of worker processes on a loaded machine) calls this first: the
+    watchdog then stands down instead of ending the process with the generic line.
+
+    Returns
+    -------
+    bool
+        True if the main thread now ends the command; False if there is no watchdog, or
+        it has already begun to end the process (it then exits shortly).
+    """
+    w = _CURRENT
+    if w is None or w.finished.is_set() or not w._claim.acquire(blocking=False):
+        return False
+    w._main_claimed = True
+    return True
+
+
 class Watchdog:
     """Exit with :data:`EXIT_INTERRUPTED` ``grace`` s after SIGINT unless :meth:`finish`\\ ed.
 
@@ -120,6 +144,7 @@ class Watchdog:
         self.finished = threading.Event()
         self.interrupted = threading.Event()    # a SIGINT has arrived
         self._claim = threading.Lock()      # whoever holds it ends the command
+        self._main_claimed = False          # the main thread holds it (handling_interrupt)
         self._old_fd = None
         self._pipe = None
 
@@ -142,6 +167,8 @@ class Watchdog:
             os.close(w)
             return self
         self._pipe = (r, w)
+        global _CURRENT
+        _CURRENT = self
         threading.Thread(target=self._watch, name="quadsym-interrupt-watchdog",
                          daemon=True).start()
         return self
@@ -196,7 +223,8 @@ class Watchdog:
 
         If the watchdog has already begun to end the process, wait for it to do so.
         """
-        if not self.finished.is_set() and not self._claim.acquire(timeout=10.0):
+        if not self.finished.is_set() and not self._main_claimed \
+                and not self._claim.acquire(timeout=10.0):
             threading.Event().wait(10.0)    # the watchdog calls os._exit meanwhile
         self.finished.set()
         if self._pipe is not None:

@@ -150,6 +150,8 @@ def _main(args):
             files, s = write_outputs(out.path, res, plots=not args.no_plots)
     except KeyboardInterrupt:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean-up
+        from ..interrupts import handling_interrupt
+        handling_interrupt()    # stopping the workers may outlast the watchdog's grace
         if bar is not None:
             bar.close()
         _close(backend)
