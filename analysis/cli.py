@@ -8,7 +8,7 @@ which ``quadsym.cli.main`` turns into a one-line error and exit code 2.
 from quadsym.cli import (add_controller_flag, add_omega_d_flag, add_rate_flag, integer_at_least, param_help,
                          positive_float)
 from quadsym.params import ATTITUDE_LAWS, ControllerConfig, Gains
-from quadsym.params_flags import add_params_flags, override_line, resolve
+from quadsym.params_flags import add_params_flags, announce, resolve
 
 
 _nonneg_int = integer_at_least(0)
@@ -33,21 +33,22 @@ def _add_gain_flags(p):
                                                      "(required)")
 
 
-def gains_from_args(args, base=None):
-    """A validated :class:`quadsym.params.Gains` from the flags over ``base``.
+def params_from_args(args):
+    """The run's :class:`quadsym.Params`: ``--params``/``--preset``, then the typed flags
+    and the gain flags over it (:func:`quadsym.params_flags.resolve`).
 
     Parameters
     ----------
     args : argparse.Namespace
-        Parsed flags (``--K-p``, ``--K-d``, ``--alpha-1``, ``--beta-1``, ``--beta-2``,
-        ``--r``, ``--controller``).
-    base : quadsym.params.Gains, optional
-        The gains unset flags keep (a parameter file's); default the dataclass defaults.
+        Parsed flags (:func:`quadsym.params_flags.add_params_flags`, ``--K-p``, ``--K-d``,
+        ``--alpha-1``, ``--beta-1``, ``--beta-2``, ``--r``, ``--controller``).
 
     Returns
     -------
-    quadsym.params.Gains
-        The gains, unset flags taking ``base``'s values.
+    params : quadsym.Params
+        The file's (or the paper's) values with the flags over them.
+    record : dict
+        Where they came from, for the output manifest.
 
     Raises
     ------
@@ -57,55 +58,18 @@ def gains_from_args(args, base=None):
     if getattr(args, "controller", None) == "pd" and (args.alpha_1 is not None or args.r is not None):
         raise ValueError("--alpha-1 and --r are exponents of the finite-time controller; "
                          "--controller pd fixes alpha_1 = alpha_2 = 1, r = 0 (Remark 3)")
-    kw = {name: tuple(getattr(args, name)) for name in ("K_p", "K_d") if getattr(args, name) is not None}
-    kw.update({name: getattr(args, name) for name in ("alpha_1", "beta_1", "beta_2", "r")
-               if getattr(args, name) is not None})
-    if base is None:
-        return Gains(**kw)      # alpha_2 from alpha_1 by Theorem 1 (Gains.theorem1_alpha_2)
-    if "alpha_1" in kw and not base.free_alpha_2:
-        kw["alpha_2"] = None    # Theorem 1's alpha_2 of the new alpha_1
-    from dataclasses import replace
-    return replace(base, **kw)
-
-
-def params_from_args(args):
-    """The run's :class:`quadsym.Params`: ``--params``/``--preset``, then the typed flags.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed flags (:func:`quadsym.params_flags.add_params_flags` and the gain flags).
-
-    Returns
-    -------
-    params : quadsym.Params
-        The file's (or the paper's) values with the gain flags and ``--rate`` over them.
-    record : dict
-        Where they came from, for the output manifest (:func:`quadsym.params_flags.resolve`),
-        with the gain flags typed in ``overrides``.
-    """
-    from dataclasses import replace
     params, record = resolve(args)
-    gains = gains_from_args(args, params.gains)
-    for name in ("K_p", "K_d", "alpha_1", "beta_1", "beta_2", "r"):
-        if getattr(args, name, None) is not None:
-            record["overrides"][f"gains.{name}"] = getattr(args, name)
-    params = replace(params, gains=gains)          # Remark 2 checked here
-    from quadsym.params_file import resolved
-    record["resolved"] = resolved(params)
-    if override_line(record):
-        print(override_line(record))
+    announce(record)
     return params, record
 
 
 def _lyapunov(args):
     from .lyapunov_report import run_lyapunov
     params, record = params_from_args(args)
-    g = params.gains
-    interval = _interval_settings(args)
-    res = run_lyapunov(args.out_dir, controller=args.controller, gains=g, samples=args.samples,
+    interval = _interval_settings(args, params.gains)
+    res = run_lyapunov(args.out_dir, controller=args.controller, samples=args.samples,
                        seed=args.seed, omega_box=args.omega_box, local_eps=args.local_eps,
-                       starts=args.starts, duration=args.duration, rate_hz=args.rate,
+                       starts=args.starts, duration=args.duration, rate_hz=params.config.rate_hz,
                        lemma2_duration=args.lemma2_duration, plots=not args.no_plots,
                        beta_2_scan=args.beta_2_scan, attitude_law=args.attitude_law == "hybrid",
                        robustness_n=args.robustness_n, interval=interval, params=params,
@@ -135,15 +99,15 @@ def _lyapunov(args):
     return 0
 
 
-def _interval_settings(args):
-    """The settings of the interval check (None without --interval); rejects PD gains by name."""
+def _interval_settings(args, g):
+    """The settings of the interval check (None without --interval) for the run's gains
+    ``g``; rejects PD gains by name."""
     if not args.interval:
         return None
     import sys
     from importlib.util import find_spec
     if find_spec("flint") is None:
         raise ValueError("--interval needs python-flint (arb balls): pip install 'quadsym[rigorous]'")
-    g = gains_from_args(args)
     if not -0.5 < g.r < 0:
         raise ValueError(f"--interval: r = {g.r!r} must be in (-1/2, 0): the interval check is of "
                          "the finite-time proof (Theorem 2), for the run's finite-time gains")
@@ -211,10 +175,9 @@ def register_lyapunov(sub):
 def _linearize(args):
     from .linearize_report import run_linearize
     params, record = params_from_args(args)
-    res = run_linearize(args.out_dir, controller=args.controller, gains=params.gains,
-                        rate_hz=params.config.rate_hz, step=args.step, duration=args.duration,
-                        samples=args.samples, seed=args.seed, plots=not args.no_plots,
-                        omega_d=params.config.omega_d, params=params, params_record=record)
+    res = run_linearize(args.out_dir, controller=args.controller, step=args.step,
+                        duration=args.duration, samples=args.samples, seed=args.seed,
+                        plots=not args.no_plots, params=params, params_record=record)
     print(f"hover linearization: {len(res['state_names'])} states, {len(res['input_names'])} "
           f"inputs, controllable = {res['controllable']} (rank {res['controllability_rank']})")
     if "closed_loop_eigenvalues" in res:

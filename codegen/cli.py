@@ -15,7 +15,7 @@ import numpy as np
 
 from quadsym.cli import (add_controller_flag, add_disturbance_flag, add_duration_flag,
                          add_omega_d_flag, add_rate_flag, param_help, positive_float as _positive)
-from quadsym.params_flags import add_params_flags, explicit, override_line, resolve
+from quadsym.params_flags import TypedValue, add_params_flags, announce, resolve
 from quadsym.params import ATTITUDE_LAWS, ControllerConfig
 
 from .export import PRECISIONS, ExportOptions
@@ -34,14 +34,12 @@ def _export_c(args):
     from quadsym.outputs import OutputSet
     from .export import export_c
     params, record = resolve(args)
-    if override_line(record):
-        print(override_line(record))
+    announce(record)
     # the export writes its own provenance manifest.json; the output set's is outputs.json
     with OutputSet(args.out_dir, "export-c", {**vars(args), "params": record},
                    manifest="outputs.json") as out:
         exp = export_c(out.path, controller=args.controller, precision=args.precision,
-                       omega_d=params.config.omega_d, prefix=args.prefix,
-                       attitude_law=args.attitude_law, params=params)
+                       prefix=args.prefix, attitude_law=args.attitude_law, params=params)
     names = sorted(exp.manifest["files"]) + ["test_vectors.txt", "manifest.json"]
     print(f"wrote {len(names)} files to {out.dest}: {', '.join(names)}")
     print(f"inputs sha256 {exp.manifest['inputs_sha256']}")
@@ -77,16 +75,13 @@ def _sil(args):
     if args.out:
         check_csv_destination(args.out)       # before any work: exit 2, one line
     params, record = resolve(args)
-    if override_line(record):
-        print(override_line(record))
-    c, s = params.config, params.scenario
-    res = sil(controller=args.controller, omega_d=c.omega_d, precision=args.precision,
-              disturbance=s.disturbance, duration=s.duration, rate_hz=c.rate_hz,
-              same_loop=args.same_loop, params=params)
+    announce(record)
+    res = sil(controller=args.controller, precision=args.precision, same_loop=args.same_loop,
+              params=params)
     tol = POSITION_TOLERANCE[args.precision] if args.tolerance is None else args.tolerance
     ok = res.ok(tol)
-    print(f"sil {args.controller}/{args.omega_d}/{args.precision}, disturbance "
-          f"{args.disturbance}: {res.t.size} samples, rejected steps {int((res.rc != 0).sum())}")
+    print(f"sil {args.controller}/{params.config.omega_d}/{args.precision}, disturbance "
+          f"{params.scenario.disturbance}: {res.t.size} samples, rejected steps {int((res.rc != 0).sum())}")
     print(f"  max |p_C - p_python| = {res.position_error:.3e} m (tolerance {tol:.1e}), "
           f"max attitude difference {res.attitude_error:.3e} rad, "
           f"max |w_C - w_python| = {res.rotor_speed_error:.3e} rad/s")
@@ -97,7 +92,7 @@ def _sil(args):
           f"{'PASS' if ok else 'FAIL'}")
     if res.rotor_speed_error > 1e3 * max(res.position_error, 1e-300) and args.controller == "ft":
         from .sil_divergence import divergence
-        d = divergence(res, args.controller, args.omega_d)
+        d = divergence(res, args.controller, params.config.omega_d)
         j = int(np.argmax(d["channels_worst"][1:]))
         print(f"  why the rotor speeds differ more than the positions: the two loops' states "
               f"differ by {d['dq']:.1e} in q and {d['dOmega']:.1e} rad/s in Omega (last-bit "
@@ -137,6 +132,6 @@ def register_sil(sub):
                    help="also fly quadsym.Controller in the same plant loop (separates "
                         "controller differences from plant evaluation order; default off)")
     p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, default=ControllerConfig.attitude_law,
-                   action=explicit(), help=param_help(ControllerConfig, "attitude_law"))
+                   action=TypedValue, help=param_help(ControllerConfig, "attitude_law"))
     add_params_flags(p)
     p.set_defaults(func=_sil)

@@ -29,7 +29,7 @@ import difflib  # noqa: E402
 import re  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from .params_flags import add_params_flags, explicit, override_line, resolve  # noqa: E402
+from .params_flags import TypedValue, add_params_flags, announce, resolve  # noqa: E402
 
 
 def _p():
@@ -210,7 +210,7 @@ def add_omega_d_flag(p):
         The (sub)command's parser the flag is added to.
     """
     P = _p()
-    p.add_argument("--omega-d", choices=P.OMEGA_D_MODES, action=explicit(),
+    p.add_argument("--omega-d", choices=P.OMEGA_D_MODES, action=TypedValue,
                    default=param_default(P.ControllerConfig, "omega_d"),
                    help=param_help(P.ControllerConfig, "omega_d"))
 
@@ -224,7 +224,7 @@ def add_rate_flag(p):
         The (sub)command's parser the flag is added to.
     """
     C = _p().ControllerConfig
-    p.add_argument("--rate", type=positive_float, default=param_default(C, "rate_hz"), action=explicit(),
+    p.add_argument("--rate", type=positive_float, default=param_default(C, "rate_hz"), action=TypedValue,
                    help=param_help(C, "rate_hz"))
 
 
@@ -240,7 +240,7 @@ def add_duration_flag(p, text=None):
     """
     S = _p().Scenario
     p.add_argument("--duration", type=positive_float, default=param_default(S, "duration"),
-                   action=explicit(),
+                   action=TypedValue,
                    help=param_help(S, "duration", text))
 
 
@@ -253,7 +253,7 @@ def add_disturbance_flag(p):
         The (sub)command's parser the flag is added to.
     """
     P = _p()
-    p.add_argument("--disturbance", choices=P.DISTURBANCE_MODES, action=explicit(),
+    p.add_argument("--disturbance", choices=P.DISTURBANCE_MODES, action=TypedValue,
                    default=param_default(P.Scenario, "disturbance"),
                    help=param_help(P.Scenario, "disturbance"))
 
@@ -276,8 +276,7 @@ def _simulate(args):
     from .simulation import simulate
     check_file_destination(args.out)          # before any work: exit 2, one line
     params, record = resolve(args)
-    if override_line(record):
-        print(override_line(record))
+    announce(record)
     tr = simulate(controller=args.controller, integrator=args.integrator, params=params)
     with atomic_file(args.out) as tmp:        # the CSV appears whole or not at all
         tr.to_csv(tmp)
@@ -291,10 +290,8 @@ def _simulate(args):
 def _reproduce(args):
     from .reproduce import reproduce
     params, record = resolve(args)
-    if override_line(record):
-        print(override_line(record))
-    reproduce(args.out_dir, band=args.band, duration=params.scenario.duration,
-              rate_hz=params.config.rate_hz, animation=args.animation, readings=args.readings,
+    announce(record)
+    reproduce(args.out_dir, band=args.band, animation=args.animation, readings=args.readings,
               params=params, params_record=record)
     return 0
 
@@ -323,7 +320,7 @@ def build_parser():
     add_duration_flag(p)
     p.add_argument("--integrator", choices=INTEGRATORS, default=INTEGRATORS[0],
                    help="plant integrator over each controller period (default %(default)s)")
-    p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, action=explicit(),
+    p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, action=TypedValue,
                    default=param_default(ControllerConfig, "attitude_law"),
                    help=param_help(ControllerConfig, "attitude_law"))
     p.add_argument("--out", required=True, help="CSV file to write (required)")

@@ -15,18 +15,17 @@ EXIT_CANNOT_FLY = 1
 
 
 def _source(args):
-    """The parameters named by FILE or --preset (the paper's when neither)."""
-    from . import presets
-    from .params import Params
-    from .params_file import load
-    if getattr(args, "file", None) is not None and getattr(args, "preset", None) is not None:
+    """The parameters named by FILE or --preset (the paper's when neither), and their name."""
+    import argparse
+    from .params_flags import resolve
+    from .presets import DEFAULT_PRESET
+    if args.file is not None and args.preset is not None:
         from .validation import ParameterError
         raise ParameterError(f"give FILE ({args.file}) or --preset ({args.preset}), not both")
-    if getattr(args, "file", None) is not None:
-        return load(args.file)[0], args.file
-    if getattr(args, "preset", None) is not None:
-        return presets.load(args.preset), f"preset {args.preset}"
-    return Params(), f"preset {presets.DEFAULT_PRESET} (the defaults)"
+    params, _ = resolve(argparse.Namespace(params=args.file, preset=args.preset))
+    name = (args.file if args.file is not None else
+            f"preset {args.preset}" if args.preset is not None else f"preset {DEFAULT_PRESET} (the defaults)")
+    return params, name
 
 
 def _list(args):

@@ -248,10 +248,8 @@ def resolved(params):
     dict
         ``{table: {key: value}}`` with tuples as lists.
     """
-    def plain(v):
-        return [plain(x) for x in v] if isinstance(v, (tuple, list)) else v
-    return {table: {f.name: plain(getattr(getattr(params, table), f.name))
-                    for f in dataclasses.fields(cls)} for table, cls in TABLES.items()}
+    from .report import to_jsonable
+    return to_jsonable(dataclasses.asdict(params))
 
 
 __all__ = ["TABLES", "load", "write", "to_text", "params_from_mapping", "resolved"]

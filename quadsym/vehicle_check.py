@@ -80,7 +80,8 @@ def manoeuvre(params, controllers=CONTROLLERS):
         int (rotor-samples), "saturated_s": s with a rotor clipped, "final_error_m": m,
         "converged": bool}}``.
     """
-    from .simulation import simulate
+    from .simulation import prebuild, simulate
+    prebuild([dict(controller=c, params=params) for c in controllers])   # side by side
     out = {}
     for ctrl in controllers:
         tr = simulate(controller=ctrl, params=params)

@@ -11,7 +11,7 @@ import signal
 import sys
 
 from ..cli import integer_at_least, param_help, positive_float
-from ..params_flags import add_params_flags, explicit, override_line, resolve
+from ..params_flags import TypedValue, add_params_flags, announce, resolve
 from ..params import ATTITUDE_LAWS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig, Gains, ParameterError
 from . import kernel as campaign_kernel
 from .loop import FLIPS
@@ -45,16 +45,16 @@ def register(sub):
     p.add_argument("--seed", type=integer_at_least(0), default=CampaignSpec.seed,
                    help="draw i comes from SeedSequence([seed, i]) (default %(default)s)")
     p.add_argument("--duration", type=positive_float, default=CampaignSpec.duration, help="flight time per run, s (default %(default)g)")
-    p.add_argument("--rate", type=positive_float, default=CampaignSpec.rate_hz, action=explicit(), help="controller rate, Hz (default %(default)g)")
+    p.add_argument("--rate", type=positive_float, default=CampaignSpec.rate_hz, action=TypedValue, help="controller rate, Hz (default %(default)g)")
     p.add_argument("--knob", action="append", default=None, metavar="NAME=VALUE",
                    help="spread or fault maximum, repeatable or comma-separated; at least one > 0 "
                         "is required (default: none given); names: " + ", ".join(KNOBS))
     p.add_argument("--disturbance", choices=DISTURBANCE_MODES, default=CampaignSpec.disturbance,
                    help="section 4.2's d(t) in the plant (default %(default)s)")
-    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=ControllerConfig.omega_d, action=explicit(),
+    p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=ControllerConfig.omega_d, action=TypedValue,
                    help="how the controller obtains Omega_d (default %(default)s)")
     p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, default=CampaignSpec.attitude_law,
-                   action=explicit(),
+                   action=TypedValue,
                    help="quaternion error fed to (32): 'paper' = (29) as printed, 'hybrid' = "
                         "sign-invariant (docs/attitude_law.md); default %(default)s")
     p.add_argument("--flip", choices=FLIPS, default=CampaignSpec.flip,
@@ -83,20 +83,6 @@ def register(sub):
     p.set_defaults(func=_main)
 
 
-def _gains(args, base=None):
-    """The :class:`quadsym.Gains` the flags ask for over ``base`` (a parameter file's; default
-    the dataclass's)."""
-    kw = {name: getattr(args, name) for name in GAIN_FLAGS if getattr(args, name) is not None}
-    try:
-        if base is not None:
-            from dataclasses import replace
-            return replace(base, **kw)
-        return Gains(**kw)
-    except ParameterError as exc:
-        bad = next((n for n in kw if f".{n} " in str(exc)), next(iter(kw)))
-        raise CampaignError(f"--{bad.replace('_', '-')}: {exc}") from None
-
-
 def _spec(args):
     if args.scheduler and args.workers:
         raise CampaignError("give --workers (local) or --scheduler (Dask), not both")
@@ -106,31 +92,29 @@ def _spec(args):
                             "runs with confidence intervals of zero width; give at least one --knob "
                             "NAME=VALUE, e.g. --knob mass=0.1,attitude=30 (one flight: quadsym simulate)")
     crit = Criteria(band=args.band, hold=args.hold)
-    vehicle = base = None
-    if args.params is not None or args.preset is not None:
-        # the file's vehicle, gains and controller configuration (typed flags over them);
-        # the campaign's own duration, disturbance and knobs stay its flags
-        try:
-            params, record = resolve(args)
-        except ParameterError as exc:
-            raise CampaignError(str(exc)) from None
-        if override_line(record):
-            print(override_line(record))
-        vehicle, base = params.vehicle, params.gains
-        args.rate, args.omega_d = params.config.rate_hz, params.config.omega_d
-        args.attitude_law = params.config.attitude_law
-        args.params_record = record
-    return CampaignSpec(n=args.n, seed=args.seed, duration=args.duration, rate_hz=args.rate,
-                        vehicle=vehicle,
-                        knobs=knobs, disturbance=args.disturbance, omega_d=args.omega_d,
+    # the file's (or the paper's) vehicle, gains and controller configuration, with the
+    # typed --rate/--omega-d/--attitude-law and the gain flags over them; the campaign's
+    # own duration, disturbance and knobs stay its flags
+    try:
+        params, record = resolve(args)
+    except ParameterError as exc:
+        raise CampaignError(str(exc)) from None
+    announce(record)
+    cfg = params.config
+    spec = CampaignSpec(n=args.n, seed=args.seed, duration=args.duration, rate_hz=cfg.rate_hz,
+                        vehicle=params.vehicle,
+                        knobs=knobs, disturbance=args.disturbance, omega_d=cfg.omega_d,
                         controllers=tuple(c.strip() for c in args.controllers.split(",") if c.strip()),
                         criteria=crit, batch=args.batch, kernel=args.kernel,
-                        attitude_law=args.attitude_law, flip=args.flip, gains=_gains(args, base))
+                        attitude_law=cfg.attitude_law, flip=args.flip, gains=params.gains)
+    return spec, record
 
 
 def _main(args):
-    spec = _spec(args)
+    spec, record = _spec(args)
     flown = {name: getattr(spec.gains, name) for name in GAIN_FLAGS}   # the gains that fly, not None
+    flown.update(rate=spec.rate_hz, omega_d=spec.omega_d, attitude_law=spec.attitude_law,
+                 params_record=record)                  # as flown, a parameter file's included
     outset = OutputSet(args.out_dir, "campaign", {**vars(args), **flown}, seed=args.seed)   # checked now
     workers = 1 if args.scheduler else (args.workers or LocalBackend().workers)
     check_fits(spec, workers)
