@@ -35,6 +35,8 @@ from quadsym.horizon import closed_loop_step
 
 PLANT_STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "q1", "q2", "q3", "wx", "wy", "wz")
 MEMORY_STATE_NAMES = ("mq1", "mq2", "mq3", "mw1", "mw2", "mw3")
+#: The motor speeds (offsets from hover, rad/s), states when ``Vehicle.motor_tau > 0``.
+MOTOR_STATE_NAMES = ("wm1", "wm2", "wm3", "wm4")
 #: The Omega_d modes whose memory feeds back into the next sample.
 MODES_WITH_MEMORY = ("filter", "backward")
 #: Default rate scan (Hz) of :func:`rate_scan`.
@@ -91,17 +93,22 @@ class SampledLoop:
         self.omega_d = self.config.omega_d
         self.has_memory = self.omega_d in MODES_WITH_MEMORY
         scen = replace(self.params.scenario, disturbance=NO_DISTURBANCE)
+        #: the motor lag of Vehicle.motor_tau: 4 more plant states (the motor speeds)
+        self.motor_lag = self.params.vehicle.motor_tau > 0
+        self.nx = layout.NX + (layout.NU if self.motor_lag else 0)
         step, cl_params = closed_loop_step(self.gains.exponents(), self.omega_d,
-                                           self.config.exact_floor, "rk4", 1, None, False)
+                                           self.config.exact_floor, "rk4", 1, None, False,
+                                           **({"motor_lag": True} if self.motor_lag else {}))
         thc = controller_theta(self.params.vehicle, self.gains, self.config)
         phi = np.array(cl_params(thc, plant_theta(self.params.vehicle, scen))).ravel()
-        x, mem = ca.SX.sym("x", layout.NX), ca.SX.sym("mem", layout.NMEM)
+        x, mem = ca.SX.sym("x", self.nx), ca.SX.sym("mem", layout.NMEM)
         x_next, mem_next, y = step(x, mem, 0.0, ca.DM.zeros(layout.NREF), phi)
         #: the full map (x, mem) -> (x_next, mem_next, w) at reference 0 (hover at the origin)
         self.step = ca.Function("one_period", [x, mem], [x_next, mem_next, y[:layout.NU]],
                                 ["x", "mem"], ["x_next", "mem_next", "w"])
         self.x_hover, self.mem_hover = self._equilibrium()
-        self.state_names = PLANT_STATE_NAMES + (MEMORY_STATE_NAMES if self.has_memory else ())
+        self.state_names = (PLANT_STATE_NAMES + (MOTOR_STATE_NAMES if self.motor_lag else ())
+                            + (MEMORY_STATE_NAMES if self.has_memory else ()))
         s = ca.SX.sym("s", len(self.state_names))
         xs, ms = self.full(s)
         xn, mn, w = self.step(xs, ms)
@@ -119,7 +126,8 @@ class SampledLoop:
         ----------
         s : casadi.SX or casadi.DM
             Minimal coordinates (12, or 18 with memory): p (m), v (m/s), dq_v, Omega (rad/s)
-            and the memory's dq_v and rates (rad/s).
+            [, the motor speeds' offsets from hover (rad/s) with a motor lag] and the
+            memory's dq_v and rates (rad/s).
 
         Returns
         -------
@@ -128,12 +136,16 @@ class SampledLoop:
         """
         qh = self.x_hover[layout.Q]
         x = ca.vertcat(s[0:6], _chart(qh, s[6:9]), s[9:12])
+        i = 12
+        if self.motor_lag:
+            x = ca.vertcat(x, ca.DM(self.x_hover[layout.NX:]) + s[i:i + layout.NU])
+            i += layout.NU
         if not self.has_memory:
             return x, ca.DM(self.mem_hover)
         m = self.mem_hover
         # the memory past the filter's (the hybrid law's lifted quaternion) is held at its
         # hover value: it only selects between q and -q, a choice constant near hover
-        mem = ca.vertcat(m[0], _chart(m[1:5], s[12:15]), s[15:18], ca.DM(m[8:]))
+        mem = ca.vertcat(m[0], _chart(m[1:5], s[i:i + 3]), s[i + 3:i + 6], ca.DM(m[8:]))
         return x, mem
 
     def minimal(self, x, mem):
@@ -153,6 +165,8 @@ class SampledLoop:
         """
         qh = self.x_hover[layout.Q]
         parts = [x[0:6], _unchart(qh, x[6:10]), x[10:13]]
+        if self.motor_lag:
+            parts.append(x[layout.NX:] - ca.DM(self.x_hover[layout.NX:]))
         if self.has_memory:
             parts += [_unchart(self.mem_hover[1:5], mem[1:5]), mem[5:8]]
         return ca.vertcat(*parts)
@@ -162,6 +176,8 @@ class SampledLoop:
         psi = self.gains.psi_d
         qh = np.array([np.cos(psi / 2), 0.0, 0.0, np.sin(psi / 2)])
         x = np.concatenate([np.zeros(6), qh, np.zeros(3)])
+        if self.motor_lag:       # the motors at the hover speed
+            x = np.concatenate([x, np.full(layout.NU, self.params.vehicle.hover_rotor_speed)])
         mem = np.zeros(layout.NMEM)
         # the memory's fixed point with the vehicle held at hover (a stable filter or a
         # two-sample difference: it converges), then checked as a fixed point of the map

@@ -24,7 +24,7 @@ import numpy as np
 from quadsym import layout
 from quadsym.controller import controller_function
 from quadsym.model import mixer, mixer_inverse, plant_rhs
-from quadsym.params import NO_DISTURBANCE, ControllerConfig, Gains, Params, Scenario
+from quadsym.params import NO_DISTURBANCE, ControllerConfig, Gains, Params, Scenario, Vehicle
 from quadsym.theta import PLANT_THETA_NAMES, Theta, controller_theta, plant_theta
 
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "q1", "q2", "q3", "wx", "wy", "wz")
@@ -151,7 +151,9 @@ def closed_loop_functions(params, gains, config=None):
     """CasADi Functions of the continuous closed loop in the minimal state.
 
     Returns ``cl(z, ref) -> (f, A_cl, B_ref, u, K_u)`` where f = dz/dt, A_cl = df/dz,
-    B_ref = df/dref, u = (T, tau) produced by the rotors, K_u = du/dz.
+    B_ref = df/dref, u = (T, tau) produced by the rotors, K_u = du/dz.  With a motor lag
+    (``Vehicle.motor_tau > 0``) z has 16 entries: the 12 of the plant, then the motor
+    speeds' offsets from hover (rad/s), d w_m/dt = (w_cmd - w_m)/motor_tau.
 
     Parameters
     ----------
@@ -172,11 +174,18 @@ def closed_loop_functions(params, gains, config=None):
     config = replace(config, omega_d=OMEGA_D_MODE)
     ctrl = controller_function(gains.exponents(), OMEGA_D_MODE, config.exact_floor)
     thc = controller_theta(params.vehicle, gains, config)
-    z, ref = ca.SX.sym("z", 12), ca.SX.sym("ref", 3)
-    w, _, _ = ctrl(full_state(z), ref, np.zeros(layout.NMEM), thc)
-    f = plant_minimal(z, w, params)
     v = params.vehicle
-    u = mixer(w ** 2, v.b, v.kappa, v.d)
+    n = 12 + (layout.NU if v.motor_tau > 0 else 0)
+    z, ref = ca.SX.sym("z", n), ca.SX.sym("ref", 3)
+    w, _, _ = ctrl(full_state(z[:12]), ref, np.zeros(layout.NMEM), thc)
+    if v.motor_tau > 0:     # the motor speeds are 4 more states: d w_m/dt = (w - w_m)/tau_m
+        w_hover = v.hover_rotor_speed
+        w_m = w_hover + z[12:]
+        f = ca.vertcat(plant_minimal(z[:12], w_m, params), (w - w_m) / v.motor_tau)
+        w = w_m
+    else:
+        f = plant_minimal(z, w, params)
+    u = mixer(w ** 2, v.b, v.kappa, v.d, v.arm)
     return ca.Function("closed_loop", [z, ref],
                        [f, ca.jacobian(f, z), ca.jacobian(f, ref), u, ca.jacobian(u, z)],
                        ["z", "ref"], ["f", "A_cl", "B_ref", "u", "K_u"])
@@ -197,7 +206,7 @@ def input_map(params):
     """
     v = params.vehicle
     T, tau = ca.SX.sym("T"), ca.SX.sym("tau", 3)
-    w = ca.sqrt(mixer_inverse(T, tau, v.b, v.kappa, v.d))
+    w = ca.sqrt(mixer_inverse(T, tau, v.b, v.kappa, v.d, v.arm))
     F = ca.Function("dw", [T, tau], [ca.jacobian(w, ca.vertcat(T, tau))])
     return np.array(F(v.m * v.g, np.zeros(3)))
 
@@ -231,6 +240,32 @@ def ideal_cascade_roots(gains):
 
 def _sorted(roots):
     return np.array(sorted(roots, key=lambda c: (round(c.real, 7), round(c.imag, 7))))
+
+
+def with_motor_lag(A, Bu, tau):
+    """The plant at hover with each generalised input behind the motor lag 1/(tau s + 1).
+
+    All four rotors lag alike, so near hover the produced (T, tau) lag the commanded ones
+    by the same first-order response: states (z, u), du/dt = (u_cmd - u)/tau.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Plant state matrix at hover (12, 12).
+    Bu : numpy.ndarray
+        Input matrix for the generalised inputs (12, 4).
+    tau : float
+        Motor time constant, s (> 0).
+
+    Returns
+    -------
+    tuple
+        (A_aug (16, 16), B_aug (16, 4)) with the command u_cmd as the input.
+    """
+    n, m = A.shape[0], Bu.shape[1]
+    A_aug = np.block([[A, Bu], [np.zeros((m, n)), -np.eye(m) / tau]])
+    B_aug = np.vstack([np.zeros((n, m)), np.eye(m) / tau])
+    return A_aug, B_aug
 
 
 def loop_transfer_functions(A, Bu, K):
@@ -291,13 +326,20 @@ def pd_analysis(params, rate_hz=ControllerConfig.rate_hz, step=0.2, duration=10.
     from quadsym.simulation import simulate
     g = params.gains_for("pd")
     cl = closed_loop_functions(params, g)
-    f0, Acl, Bref, u0, Ku = (np.array(a) for a in cl(np.zeros(12), np.zeros(3)))
+    n_z = 12 + (layout.NU if params.vehicle.motor_tau > 0 else 0)
+    f0, Acl, Bref, u0, Ku = (np.array(a) for a in cl(np.zeros(n_z), np.zeros(3)))
     eig = _sorted(np.linalg.eigvals(Acl))
     A, B, wh = hover_linearization(params)
     Bu = B @ input_map(params)
+    tau_m = params.vehicle.motor_tau
+    if tau_m > 0:     # the loop is broken at the command, before the motors' lag
+        no_lag = replace(params, vehicle=replace(params.vehicle, motor_tau=Vehicle.motor_tau))
+        K_cmd = np.array(closed_loop_functions(no_lag, g)(np.zeros(12), np.zeros(3))[4])
+        A, Bu = with_motor_lag(A, Bu, tau_m)
+        Ku = np.hstack([K_cmd, np.zeros((4, 4))])
     loops = loop_transfer_functions(A, Bu, Ku)
     # step response of the linear model (reference step of `step` m on x, y, z) vs simulation
-    C = np.hstack([np.eye(3), np.zeros((3, 9))])
+    C = np.hstack([np.eye(3), np.zeros((3, Acl.shape[0] - 3))])
     sys = control.ss(Acl, Bref, C, 0)
     t = np.arange(int(round(duration * rate_hz))) / rate_hz
     ref = np.full((3, t.size), step)

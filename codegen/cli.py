@@ -1,7 +1,7 @@
 """Subcommands contributed by codegen (entry-point group ``quadsym.commands``).
 
 ``quadsym export-c --out-dir DIR [--controller ft|pd] [--precision double|float]
-[--omega-d MODE] [--attitude-law LAW] [--prefix NAME]`` writes the C export (:func:`quadsym_codegen.export.export_c`).
+[--omega-d MODE] [--attitude-law LAW] [--prefix NAME] [--motor-order ORDER]`` writes the C export (:func:`quadsym_codegen.export.export_c`).
 
 ``quadsym sil [--controller ft|pd] [--precision double|float] [--omega-d MODE]
 [--disturbance none|torque|accel] [--duration S] [--rate HZ] [--out CSV]
@@ -18,7 +18,7 @@ from quadsym.cli import (add_controller_flag, add_disturbance_flag, add_duration
 from quadsym.params_flags import TypedValue, add_params_flags, announce, resolve
 from quadsym.params import ATTITUDE_LAWS, ControllerConfig
 
-from .export import PRECISIONS, ExportOptions
+from .export import MOTOR_ORDERS, PRECISIONS, ExportOptions
 
 
 def _prefix(text):
@@ -39,7 +39,8 @@ def _export_c(args):
     with OutputSet(args.out_dir, "export-c", {**vars(args), "params": record},
                    manifest="outputs.json") as out:
         exp = export_c(out.path, controller=args.controller, precision=args.precision,
-                       prefix=args.prefix, attitude_law=args.attitude_law, params=params)
+                       prefix=args.prefix, attitude_law=args.attitude_law, params=params,
+                       motor_order=args.motor_order)
     names = sorted(exp.manifest["files"]) + ["test_vectors.txt", "manifest.json"]
     print(f"wrote {len(names)} files to {out.dest}: {', '.join(names)}")
     print(f"inputs sha256 {exp.manifest['inputs_sha256']}")
@@ -66,6 +67,10 @@ def register_export_c(sub):
                    help=param_help(ControllerConfig, "attitude_law"))
     p.add_argument("--prefix", type=_prefix, default=ExportOptions.prefix,
                    help="C identifier prefixed to all symbols and files (default %(default)s)")
+    p.add_argument("--motor-order", choices=tuple(MOTOR_ORDERS), default=ExportOptions.motor_order,
+                   help="order of the rotor_speed outputs: quadsym's rotors 1-4, PX4's quad-X "
+                        "order or the Crazyflie's M1-M4 (the last two for an X-frame vehicle; "
+                        "the header lists which output is which rotor; default %(default)s)")
     add_params_flags(p)
     p.set_defaults(func=_export_c)
 

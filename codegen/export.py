@@ -76,7 +76,18 @@ PARAM_DOC = {
     "h": ("s", "sample period 1/rate (Omega_d differences / command filter)"),
     "filter_wn": ("rad/s", "attitude command filter natural frequency (filter mode)"),
     "filter_zeta": ("-", "attitude command filter damping (filter mode)"),
+    "arm_cos": ("-", "cos of rotor 1's arm angle: 1 on the + frame, sqrt(1/2) on the X frame"),
+    "arm_sin": ("-", "sin of rotor 1's arm angle: 0 on the + frame, sqrt(1/2) on the X frame"),
 }
+
+#: Orders of the exported rotor_speed[] outputs: output j is quadsym's rotor map[j] + 1.
+#: "quadsym": rotors 1-4 as Vehicle.rotor_table() lists them; "px4": PX4's quad-X order
+#: (1 front right CCW, 2 back left CCW, 3 front left CW, 4 back right CW); "crazyflie":
+#: the Crazyflie's M1-M4 (front right CCW, back right CW, back left CCW, front left CW).
+#: The flight-stack orders name X-frame positions, so they need ``Vehicle.frame == "x"``.
+MOTOR_ORDERS = {"quadsym": (0, 1, 2, 3), "px4": (0, 2, 1, 3), "crazyflie": (0, 3, 2, 1)}
+#: The frame each motor order belongs to (None: any).
+MOTOR_ORDER_FRAME = {"quadsym": None, "px4": "x", "crazyflie": "x"}
 
 _C_IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
@@ -103,6 +114,9 @@ class ExportOptions:
     attitude_law : str
         "paper" ((29) + (32) as printed) or "hybrid" (sign-invariant;
         :data:`quadsym.params.ATTITUDE_LAWS`).
+    motor_order : str
+        Order of the ``rotor_speed`` outputs, one of :data:`MOTOR_ORDERS` ("quadsym",
+        "px4", "crazyflie"; the last two need an X-frame vehicle).
 
     Raises
     ------
@@ -115,6 +129,7 @@ class ExportOptions:
     omega_d: str = ControllerConfig.omega_d
     prefix: str = "quadsym"
     attitude_law: str = ControllerConfig.attitude_law
+    motor_order: str = "quadsym"
 
     def __post_init__(self):
         if self.controller not in CONTROLLERS:
@@ -125,6 +140,8 @@ class ExportOptions:
             raise ExportError(f"omega_d = {self.omega_d!r} must be one of {OMEGA_D_MODES}")
         if self.attitude_law not in ATTITUDE_LAWS:
             raise ExportError(f"attitude_law = {self.attitude_law!r} must be one of {ATTITUDE_LAWS}")
+        if self.motor_order not in MOTOR_ORDERS:
+            raise ExportError(f"motor_order = {self.motor_order!r} must be one of {tuple(MOTOR_ORDERS)}")
         if not (isinstance(self.prefix, str) and _C_IDENT.match(self.prefix)
                 and len(self.prefix) <= 40):
             raise ExportError(f"prefix = {self.prefix!r} must be a C identifier "
@@ -160,6 +177,11 @@ class Export:
     @property
     def prefix(self):
         return self.options.prefix
+
+    @property
+    def motor_map(self):
+        """Output j of ``rotor_speed`` is quadsym's rotor ``motor_map[j]`` (0-based)."""
+        return MOTOR_ORDERS[self.options.motor_order]
 
     def path(self, suffix):
         """``path("_ctrl.c")`` -> out_dir / "<prefix>_ctrl.c".
@@ -261,7 +283,7 @@ def _params_of(params, controller, omega_d, attitude_law):
 
 
 def export_c(out_dir, controller=DEFAULT_CONTROLLER, precision="double", omega_d=None,
-             prefix="quadsym", params=None, vectors=True, attitude_law=None):
+             prefix="quadsym", params=None, vectors=True, attitude_law=None, motor_order="quadsym"):
     """Generate the C export of one controller step into ``out_dir`` (created).
 
     Parameters
@@ -284,6 +306,10 @@ def export_c(out_dir, controller=DEFAULT_CONTROLLER, precision="double", omega_d
     attitude_law : str, optional
         "paper" ((29) + (32) as printed) or "hybrid" (invariant to the sign of the measured
         quaternion, quadsym.attitude_law); default ``params.config.attitude_law``.
+    motor_order : str
+        Order of the ``rotor_speed`` outputs (:data:`MOTOR_ORDERS`): "quadsym" (rotors 1-4
+        of ``Vehicle.rotor_table()``), "px4" (PX4 quad-X) or "crazyflie" (M1-M4); the
+        last two need ``params.vehicle.frame == "x"``.
 
     Returns
     -------
@@ -294,8 +320,13 @@ def export_c(out_dir, controller=DEFAULT_CONTROLLER, precision="double", omega_d
         omega_d = config0.omega_d
     if attitude_law is None:
         attitude_law = config0.attitude_law
-    opts = ExportOptions(controller, precision, omega_d, prefix, attitude_law)
+    opts = ExportOptions(controller, precision, omega_d, prefix, attitude_law, motor_order)
     _reject_unexported_readings(params)
+    vehicle = params.vehicle if isinstance(params, Params) else Params().vehicle
+    need = MOTOR_ORDER_FRAME[opts.motor_order]
+    if need is not None and vehicle.frame != need:
+        raise ExportError(f"motor_order = {opts.motor_order!r} is an order of the {need!r} frame's "
+                          f"rotors; the vehicle's frame is {vehicle.frame!r}")
     gains, config, theta = _params_of(params, opts.controller, opts.omega_d, opts.attitude_law)
     exponents = gains.exponents()
     cname = f"{opts.prefix}_ctrl_casadi"
@@ -312,7 +343,7 @@ def export_c(out_dir, controller=DEFAULT_CONTROLLER, precision="double", omega_d
         raise ExportError(f"float export still calls double functions {leftover}")
 
     model_sha = _sha256(step_fn.serialize() + params_fn.serialize())
-    subs = _substitutions(opts, step_fn, params_fn, theta, exponents, model_sha)
+    subs = _substitutions(opts, step_fn, params_fn, theta, exponents, model_sha, vehicle)
     files = {
         f"{cname}.c": c_src,
         f"{cname}.h": c_hdr,
@@ -388,7 +419,32 @@ def load_export(out_dir):
     return Export(out_dir, opts, man, theta, f)
 
 
-def _substitutions(opts, f, params_fn, theta, exponents, model_sha):
+def rotor_doc(vehicle, motor_order):
+    """The header's table of which output is which rotor (position, spin, quadsym index).
+
+    Parameters
+    ----------
+    vehicle : quadsym.Vehicle
+        The vehicle (its frame and arm d).
+    motor_order : str
+        One of :data:`MOTOR_ORDERS`.
+
+    Returns
+    -------
+    str
+        Comment lines (`` *  ...``), one per output.
+    """
+    rows = vehicle.rotor_table()
+    lines = [f" * Rotors ({vehicle.frame!r} frame, arm d = {vehicle.d:.6g} m; body x forward, "
+             f"y right, z down;", f" * output order {motor_order!r}; spin seen from above):"]
+    for j, i in enumerate(MOTOR_ORDERS[motor_order]):
+        r = rows[i]
+        lines.append(f" *   rotor_speed[{j}] = quadsym rotor {r['index']}: {r['position']:<11} "
+                     f"(x = {r['x']:+.4f} m, y = {r['y']:+.4f} m), {r['spin']}")
+    return "\n".join(lines)
+
+
+def _substitutions(opts, f, params_fn, theta, exponents, model_sha, vehicle):
     P, pre, prec = opts.prefix.upper(), opts.prefix, opts.precision
     real = "float" if prec == "float" else "double"
     width = max(len(n) for n in CONTROLLER_THETA_NAMES)
@@ -421,4 +477,6 @@ def _substitutions(opts, f, params_fn, theta, exponents, model_sha):
         exp_lsb="UINT32_C(0x00800000)" if prec == "float" else "UINT64_C(0x0010000000000000)",
         sign_bit="UINT32_C(0x80000000)" if prec == "float" else "UINT64_C(0x8000000000000000)",
         iq=iq, iq1=iq + 1, iq2=iq + 2, iq3=iq + 3,
+        rotor_doc=rotor_doc(vehicle, opts.motor_order), motor_order=opts.motor_order,
+        motor_map=", ".join(str(i) for i in MOTOR_ORDERS[opts.motor_order]),
     )

@@ -19,6 +19,7 @@ from quadsym.native import NativeFunction
 from quadsym.integrators import plant_step_function
 from quadsym.outputs import atomic_file, check_file_destination
 from quadsym.params import DEFAULT_CONTROLLER, NO_DISTURBANCE, Params
+from quadsym.closed_loop import lagged_plant_step_function
 from quadsym.theta import plant_theta
 from quadsym.horizon import COMPILE_FLAGS
 from quadsym.simulation import simulate
@@ -159,8 +160,20 @@ def sil(controller=DEFAULT_CONTROLLER, omega_d=None, precision="double", disturb
         ctrl = CController(exp)
     ctrl.params.h = 1.0 / rate_hz
     scenario = replace(params.scenario, disturbance=disturbance)
-    plant = NativeFunction(plant_step_function("rk4", 1, None, disturbance != NO_DISTURBANCE),
-                           flags=COMPILE_FLAGS)
+    lagged = params.vehicle.motor_tau > 0
+    if lagged:    # the motors lag the command (Vehicle.motor_tau), from the hover speed
+        lag_step = NativeFunction(lagged_plant_step_function(disturbance != NO_DISTURBANCE),
+                                  flags=COMPILE_FLAGS)
+        w_motor = {"c": np.full(layout.NU, params.vehicle.hover_rotor_speed)}
+        w_motor["py"] = w_motor["c"].copy()
+
+        def plant(x, w, t, h, thp, who="c"):
+            x_next, w_end = lag_step(x, w_motor[who], w, t, h, thp)
+            w_motor[who] = np.asarray(w_end, dtype=float).reshape(-1)
+            return (x_next,)
+    else:
+        plant = NativeFunction(plant_step_function("rk4", 1, None, disturbance != NO_DISTURBANCE),
+                               flags=COMPILE_FLAGS)
     thp = plant_theta(params.vehicle, scenario)
     n = ref_traj.t.size
     h = 1.0 / rate_hz
@@ -171,7 +184,8 @@ def sil(controller=DEFAULT_CONTROLLER, omega_d=None, precision="double", disturb
     refs = ref_traj.ref
     for k in range(n):
         X[k] = x
-        rc[k], W[k] = ctrl.step(x, refs[k])
+        rc[k], w_out = ctrl.step(x, refs[k])
+        W[k, list(exp.motor_map)] = w_out        # the export's motor order -> quadsym's
         x = plant(x, W[k], k * h, h, thp)[0].reshape(-1)
     XS = None
     if same_loop:
@@ -181,7 +195,8 @@ def sil(controller=DEFAULT_CONTROLLER, omega_d=None, precision="double", disturb
         x = scenario.initial_state()
         for k in range(n):
             XS[k] = x
-            x = plant(x, py.step(x, refs[k]), k * h, h, thp)[0].reshape(-1)
+            x = plant(x, py.step(x, refs[k]), k * h, h, thp,
+                      **({"who": "py"} if lagged else {}))[0].reshape(-1)
     return SilResult(ref_traj.t, X, W, rc, ref_traj, precision, XS)
 
 

@@ -87,7 +87,7 @@ def divergence(res, controller=DEFAULT_CONTROLLER, omega_d=None, params=None):
                              res.reference.omega])
     _, _, A_r = reference_run(py.function, x_ref, R, py.theta)
     th = dict(zip(CONTROLLER_THETA_NAMES, py.theta))
-    M = np.array(mixer_matrix(th["b"], th["kappa"], th["d"]))
+    M = np.array(mixer_matrix(th["b"], th["kappa"], th["d"], (th["arm_cos"], th["arm_sin"])))
     dw = np.max(np.abs(res.w - res.reference.w), axis=1)
     k = int(np.argmax(dw))
     channels = np.max(np.abs((res.w ** 2 - res.reference.w ** 2) @ M.T), axis=0)

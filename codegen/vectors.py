@@ -247,7 +247,7 @@ def vector_script(export, params=None, n_random=120, seed=7):
         if expect_rc in (0, 6):
             accepted["omega_min"] = float(py.theta[i_omega_min])
         if expect_rc == 0:
-            w = py.step(x, r)
+            w = py.step(x, r)[list(export.motor_map)]    # in the export's motor order
         else:
             w = np.full(layout.NU, accepted["omega_min"])
         recs.append(("step", expect_rc, np.asarray(x, float), np.asarray(r, float), w))

@@ -62,6 +62,8 @@ static const quadsym_ctrl_params_t quadsym_ctrl_defaults = {
   .h           = 0.001,
   .filter_wn   = 15.0,
   .filter_zeta = 1.0,
+  .arm_cos     = 1.0,
+  .arm_sin     = 0.0,
 };
 
 /* 1 if no element is NaN or +-Inf, by the exponent bits, which are all ones only for
@@ -115,6 +117,8 @@ static void quadsym_ctrl_pack(const quadsym_ctrl_params_t *p, quadsym_real theta
   theta[22] = p->h;
   theta[23] = p->filter_wn;
   theta[24] = p->filter_zeta;
+  theta[25] = p->arm_cos;
+  theta[26] = p->arm_sin;
 }
 
 /* The ranges the arithmetic needs (divisions, the clip) and the rules quadsym.params
@@ -139,6 +143,9 @@ static int quadsym_ctrl_params_in_range(const quadsym_ctrl_params_t *p) {
    accepted parameter set (its omega_min) write, so it never depends on values the step
    has rejected; 0 without a struct.  The range test guards against a caller that wrote
    the internal field: anything but a finite value >= 0 gives 0. */
+/* rotor_speed[j] = quadsym rotor quadsym_ctrl_motor_map[j] + 1 (motor order quadsym) */
+static const int quadsym_ctrl_motor_map[4] = {0, 1, 2, 3};
+
 static void quadsym_ctrl_safe_output(const quadsym_ctrl_t *c, quadsym_real rotor_speed[4]) {
   quadsym_real w = 0.0;
   int i;
@@ -260,7 +267,7 @@ int quadsym_ctrl_step(quadsym_ctrl_t *c, const quadsym_real state[13],
     c->n_rejected++;
     return status;
   }
-  for (i = 0; i < QUADSYM_CTRL_NU; ++i) rotor_speed[i] = w[i];
+  for (i = 0; i < QUADSYM_CTRL_NU; ++i) rotor_speed[i] = w[quadsym_ctrl_motor_map[i]];
   for (i = 0; i < QUADSYM_CTRL_NMEM; ++i) c->mem[i] = mem_next[i];
   for (i = 0; i < QUADSYM_CTRL_NAUX; ++i) c->aux[i] = aux[i];
   c->n_steps++;

@@ -4,7 +4,7 @@
  * Controller: finite-time (16), (32); Omega_d mode: filter; precision: double.
  * Exponents (structural, fixed at export): alpha_1 = 0.75, alpha_2 = 0.8571428571428571,
  * r_2 = 0.7142857142857143, r_3 = 0.4285714285714286.  Model hash (sha256 of the serialized CasADi function):
- * 62ea1f6679ca93b794e9e89d25ec7e697a8a5a860e28a581dd9f8f8d5e0118b0
+ * 43b95f129f74757dd7ef43a27b097c9c438b497b3e1958030a0500f1e741d365
  *
  * Zhu, Du, Cheng & Chu, "Hovering control for quadrotor aircraft based on finite-time
  * control algorithm": position controller (16) -> desired thrust and attitude (26)-(27)
@@ -20,6 +20,13 @@
  *
  * state = [p (3, m), v (3, m/s), q (4, scalar first, body -> inertial), Omega (3, rad/s)]
  * in the inertial NED frame; ref = desired position (3, m); rotor_speed (4, rad/s).
+ *
+ * Rotors ('plus' frame, arm d = 0.225 m; body x forward, y right, z down;
+ * output order 'quadsym'; spin seen from above):
+ *   rotor_speed[0] = quadsym rotor 1: front       (x = +0.2250 m, y = +0.0000 m), CCW
+ *   rotor_speed[1] = quadsym rotor 2: left        (x = +0.0000 m, y = -0.2250 m), CW
+ *   rotor_speed[2] = quadsym rotor 3: back        (x = -0.2250 m, y = -0.0000 m), CCW
+ *   rotor_speed[3] = quadsym rotor 4: right       (x = -0.0000 m, y = +0.2250 m), CW
  *
  * Bad input.  The step checks, before any arithmetic: every element of state and ref
  * is finite (NaN and +-Inf are rejected), every parameter is finite and within the
@@ -81,8 +88,8 @@ typedef double quadsym_real;
 #define QUADSYM_CTRL_NU 4      /* rotor speeds */
 #define QUADSYM_CTRL_NMEM 12    /* memory: init, mq0, mq1, mq2, mq3, mw1, mw2, mw3, zq0, zq1, zq2, zq3 */
 #define QUADSYM_CTRL_NAUX 30   /* diagnostics, see aux below */
-#define QUADSYM_CTRL_NPARAMS 25
-#define QUADSYM_CTRL_NDERIVED 32  /* parameter-only terms of the step (internal) */
+#define QUADSYM_CTRL_NPARAMS 27
+#define QUADSYM_CTRL_NDERIVED 35  /* parameter-only terms of the step (internal) */
 #define QUADSYM_CTRL_QUATERNION_NORM_TOLERANCE 0.1
 
 /* Return codes of quadsym_ctrl_step. */
@@ -122,10 +129,12 @@ typedef struct quadsym_ctrl_params {
   quadsym_real h;            /* s: sample period 1/rate (Omega_d differences / command filter) */
   quadsym_real filter_wn;    /* rad/s: attitude command filter natural frequency (filter mode) */
   quadsym_real filter_zeta;  /* -: attitude command filter damping (filter mode) */
+  quadsym_real arm_cos;      /* -: cos of rotor 1's arm angle: 1 on the + frame, sqrt(1/2) on the X frame */
+  quadsym_real arm_sin;      /* -: sin of rotor 1's arm angle: 0 on the + frame, sqrt(1/2) on the X frame */
 } quadsym_ctrl_params_t;
 
 /** X-macro over the parameter names, in struct order (for parameter tables, logging). */
-#define QUADSYM_CTRL_PARAMS(X) X(m) X(g) X(Jxx) X(Jxy) X(Jxz) X(Jyy) X(Jyz) X(Jzz) X(b) X(kappa) X(d) X(omega_min) X(omega_max) X(K_px) X(K_py) X(K_pz) X(K_dx) X(K_dy) X(K_dz) X(beta_1) X(beta_2) X(psi_d) X(h) X(filter_wn) X(filter_zeta)
+#define QUADSYM_CTRL_PARAMS(X) X(m) X(g) X(Jxx) X(Jxy) X(Jxz) X(Jyy) X(Jyz) X(Jzz) X(b) X(kappa) X(d) X(omega_min) X(omega_max) X(K_px) X(K_py) X(K_pz) X(K_dx) X(K_dy) X(K_dz) X(beta_1) X(beta_2) X(psi_d) X(h) X(filter_wn) X(filter_zeta) X(arm_cos) X(arm_sin)
 
 typedef struct quadsym_ctrl quadsym_ctrl_t;   /* parameters + memory, no pointers to heap */
 

@@ -38,7 +38,7 @@ def torque_authority(vehicle=None, thrust=None):
     T = v.m * v.g if thrust is None else float(thrust)
     if not (np.isfinite(T) and T > 0):
         raise ValueError(f"thrust = {thrust!r} must be a finite number > 0")
-    M = np.array(mixer_matrix(v.b, v.kappa, v.d))     # eq. (10), the plant's own
+    M = np.array(mixer_matrix(v.b, v.kappa, v.d, v.arm))     # eq. (10), the plant's own
     bounds = [(v.omega_min ** 2, v.omega_max ** 2)] * 4
     out = []
     for i in (1, 2, 3):

@@ -225,3 +225,37 @@ def closed_loop_period(controller, x, ref, mem, theta_c, theta_p, t, integrator=
                             reversible)
         w_end = w_tgt + (w_motor - w_tgt) * a    # the response at frac = 1, c = a
     return Period(x_meas, w_cmd, mem_next, aux, w_del, w_tgt, x_next, w_end)
+
+
+def lagged_plant_step_function(disturbance=True, reversible=False):
+    """One RK4 plant period driven through the first-order motor lag of ``Vehicle.motor_tau``.
+
+    The plant period of :func:`closed_loop_period` with a lag, as a Function of its own (the
+    SIL flies it around the C controller): the motors at ``w_motor`` respond to the held
+    command ``w`` as ``w + (w_motor - w) exp(-s/motor_tau)`` over the period.
+
+    Parameters
+    ----------
+    disturbance : bool
+        Include the section 4.2 disturbance terms.
+    reversible : bool
+        Signed rotor speeds (ideal actuators).
+
+    Returns
+    -------
+    casadi.Function
+        ``lagged_plant_step(x, w_motor, w, t, h, theta_p) -> (x_next, w_end)`` (state 13,
+        motor speeds and command 4 in rad/s, time and period in s; theta_p's ``motor_tau``
+        > 0 in s).
+    """
+    x = ca.SX.sym("x", layout.NX)
+    w_m = ca.SX.sym("w_motor", layout.NU)
+    w = ca.SX.sym("w", layout.NU)
+    t, h = ca.SX.sym("t"), ca.SX.sym("h")
+    thp = ca.SX.sym("theta_p", len(PLANT_THETA_NAMES))
+    th = Theta(thp, PLANT_THETA_NAMES)
+    a_half, a = ca.exp(-h / (2 * th.motor_tau)), ca.exp(-h / th.motor_tau)
+    u = motor_lag_input(w, w_m, 1.0, a_half, a, 1)
+    x_next = rk4_period(x, u, t, h, th, 1, disturbance, reversible)
+    return ca.Function("lagged_plant_step", [x, w_m, w, t, h, thp], [x_next, w + (w_m - w) * a],
+                       ["x", "w_motor", "w", "t", "h", "theta_p"], ["x_next", "w_end"])

@@ -173,9 +173,9 @@ def controller_expressions(x, ref, mem, th, exponents, omega_d_mode,
     e, zeta_next = attitude_error(attitude_law, q_trk, q, mem_zeta, hysteresis_band)
     mem_next = ca.vertcat(mem_next, zeta_next)
     tau = attitude_control(e, Om, W_d, dW_d, th.J, th.beta_1, th.beta_2, r2, r3)
-    w_sq = mixer_inverse(T_d, tau, th.b, th.kappa, th.d)
+    w_sq = mixer_inverse(T_d, tau, th.b, th.kappa, th.d, (th.arm_cos, th.arm_sin))
     w, w_sq_c, n_clipped = rotor_command(w_sq, th, rotor_limits)
-    produced = mixer(w_sq_c, th.b, th.kappa, th.d)
+    produced = mixer(w_sq_c, th.b, th.kappa, th.d, (th.arm_cos, th.arm_sin))
     aux = ca.vertcat(mu, T_d, q_d, q_trk, W_d, dW_d, e, tau, produced, n_clipped)
     return w, mem_next, aux
 

@@ -76,7 +76,8 @@ CASADI_SYMBOL_EXPORT int quadsym_horizon(long long n, const casadi_real* x0,
 @lru_cache(maxsize=None)
 def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
                      with_disturbance=True, attitude_law=ControllerConfig.attitude_law, hysteresis_band=None,
-                     rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START):
+                     rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START,
+                     motor_lag=False):
     """``(cl_step, cl_params)``: one closed-loop period split at the parameters.
 
     ``cl_params(theta_c, theta_p) -> phi`` holds every parameter-only subexpression of the
@@ -114,6 +115,9 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
         Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
     backward_start : {"hold", "zero_prev"}
         First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
+    motor_lag : bool
+        Fly the first-order rotor lag of ``Vehicle.motor_tau`` (theta_p's ``motor_tau``):
+        the motor speeds are 4 more states after the 13 of the plant (rk4 only).
 
     Returns
     -------
@@ -126,8 +130,10 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
     ctrl = controller_function(exponents, omega_d_mode, exact_floor, attitude_law=attitude_law,
                                rotor_limits=rotor_limits, backward_start=backward_start,
                                **({} if hysteresis_band is None else {"hysteresis_band": hysteresis_band}))
+    if motor_lag and integrator != "rk4":
+        raise ValueError(f"integrator = {integrator!r}: the motor lag needs 'rk4'")
     Sym = ca.SX if integrator == "rk4" else ca.MX
-    x = Sym.sym("x", layout.NX)
+    x = Sym.sym("x", layout.NX + (layout.NU if motor_lag else 0))
     mem = Sym.sym("mem", layout.NMEM)
     t = Sym.sym("t")
     ref = Sym.sym("ref", layout.NREF)
@@ -138,9 +144,16 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
         phi_expr, thc_in, thp_in = ca.vertcat(thc, thp), phi[:nc], phi[nc:]
     else:
         thc_in, thp_in = thc, thp
-    cl = closed_loop_period(ctrl, x, ref, mem, thc_in, thp_in, t, integrator, substeps, h_cvodes,
-                            with_disturbance, reversible=rotor_limits == "ideal")
-    outs = [cl.x_next, cl.mem_next, ca.vertcat(cl.w_cmd, cl.aux)]
+    lag = None
+    if motor_lag:    # x = [plant state; motor speeds], d w/dt = (w_cmd - w)/motor_tau
+        h = thc_in[CONTROLLER_THETA_NAMES.index("h")]
+        tau_m = thp_in[PLANT_THETA_NAMES.index("motor_tau")]
+        lag = (1.0, ca.exp(-h / (2 * tau_m)), ca.exp(-h / tau_m), x[layout.NX:])
+    cl = closed_loop_period(ctrl, x[:layout.NX], ref, mem, thc_in, thp_in, t, integrator,
+                            substeps, h_cvodes, with_disturbance, lag=lag,
+                            reversible=rotor_limits == "ideal")
+    x_next = ca.vertcat(cl.x_next, cl.w_end) if motor_lag else cl.x_next
+    outs = [x_next, cl.mem_next, ca.vertcat(cl.w_cmd, cl.aux)]
     if Sym is ca.SX:
         # common subexpressions across the four RK4 stages and the controller, then the
         # parameter-only ones out of the sample loop
@@ -155,7 +168,7 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
 def horizon_key(exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
                 with_disturbance=True, attitude_law=ControllerConfig.attitude_law,
                 hysteresis_band=None, rotor_limits=DEFAULT_ROTOR_LIMITS,
-                backward_start=DEFAULT_BACKWARD_START):
+                backward_start=DEFAULT_BACKWARD_START, motor_lag=False):
     """What determines the generated code of a compiled horizon (the cache key of its
     build); the number of samples is an argument of the compiled loop, not part of it.
 
@@ -184,6 +197,9 @@ def horizon_key(exponents, omega_d_mode, exact_floor, integrator="rk4", substeps
         Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
     backward_start : {"hold", "zero_prev"}
         First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
+    motor_lag : bool
+        Fly the first-order rotor lag of ``Vehicle.motor_tau`` (theta_p's ``motor_tau``):
+        the motor speeds are 4 more states after the 13 of the plant (rk4 only).
 
     Returns
     -------
@@ -196,13 +212,14 @@ def horizon_key(exponents, omega_d_mode, exact_floor, integrator="rk4", substeps
                 attitude_law=attitude_law,
                 hysteresis_band=None if hysteresis_band is None else float(hysteresis_band),
                 rotor_limits=rotor_limits, backward_start=backward_start,
+                **({"motor_lag": True} if motor_lag else {}),
                 builders=native.source_version(*BUILDER_MODULES))
 
 
 def horizon_job(exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
                 with_disturbance=True, attitude_law=ControllerConfig.attitude_law,
                 hysteresis_band=None, rotor_limits=DEFAULT_ROTOR_LIMITS,
-                backward_start=DEFAULT_BACKWARD_START):
+                backward_start=DEFAULT_BACKWARD_START, motor_lag=False):
     """The :func:`quadsym.native.build` job of a compiled horizon; the step's graph and its
     C are made only if the build is not cached.
 
@@ -231,6 +248,9 @@ def horizon_job(exponents, omega_d_mode, exact_floor, integrator="rk4", substeps
         Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
     backward_start : {"hold", "zero_prev"}
         First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
+    motor_lag : bool
+        Fly the first-order rotor lag of ``Vehicle.motor_tau`` (theta_p's ``motor_tau``):
+        the motor speeds are 4 more states after the 13 of the plant (rk4 only).
 
     Returns
     -------
@@ -246,12 +266,12 @@ def horizon_job(exponents, omega_d_mode, exact_floor, integrator="rk4", substeps
         raise ValueError(f"integrator = {integrator!r}: only 'rk4' horizons are compiled")
     key = horizon_key(exponents, omega_d_mode, exact_floor, integrator, substeps,
                       with_disturbance, attitude_law, hysteresis_band, rotor_limits,
-                      backward_start)
+                      backward_start, motor_lag)
 
     def step():
         return closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
                                 None, with_disturbance, attitude_law, hysteresis_band,
-                                rotor_limits, backward_start)[0]
+                                rotor_limits, backward_start, motor_lag)[0]
 
     return loop_job("horizon", key, step)
 
@@ -279,14 +299,14 @@ def loop_job(stem, key, step):
     def source():
         f = step()
         sizes = dict(CL_SZ_ARG=f.sz_arg(), CL_SZ_RES=f.sz_res(), CL_SZ_W=f.sz_w(),
-                     CL_NX=layout.NX, CL_NMEM=layout.NMEM, CL_NREF=f.size1_in(3),
+                     CL_NX=f.size1_in(0), CL_NMEM=layout.NMEM, CL_NREF=f.size1_in(3),
                      CL_NY=f.size1_out(2))
         defs = "".join(f"#define {k} {v}\n" for k, v in sizes.items())
         return native.casadi_source(f) + "\n" + defs + DRIVER
 
     def meta():
         f = step()
-        return {"sizes": dict(sz_w=f.sz_w(), sz_iw=f.sz_iw(), n_phi=f.size1_in(4),
+        return {"sizes": dict(sz_w=f.sz_w(), sz_iw=f.sz_iw(), n_phi=f.size1_in(4), n_x=f.size1_in(0),
                               n_seq=f.size1_in(3), n_y=f.size1_out(2))}
     return dict(stem=stem, key=key, source=source, flags=COMPILE_FLAGS, meta=meta)
 
@@ -306,6 +326,7 @@ class CompiledHorizon:
         sizes = build.meta["sizes"]
         self._sz_w, self._sz_iw, self.n_phi = sizes["sz_w"], sizes["sz_iw"], sizes["n_phi"]
         self.n_seq, self.n_y = sizes["n_seq"], sizes["n_y"]
+        self.n_x = sizes.get("n_x", layout.NX)
         self._lib = build.load()
         self._fn = self._lib.quadsym_horizon
         self._fn.restype = ctypes.c_int
@@ -317,9 +338,9 @@ class CompiledHorizon:
         Y (n, n_y) <- y_0 .. y_(n-1), with ``ref`` (n, n_seq) the per-sample input (the
         reference, for :func:`closed_loop_step`); every array float64 and C-contiguous."""
         n = t.shape[0]
-        arrays = dict(x0=(x0, (layout.NX,)), mem0=(mem0, (layout.NMEM,)), t=(t, (n,)),
+        arrays = dict(x0=(x0, (self.n_x,)), mem0=(mem0, (layout.NMEM,)), t=(t, (n,)),
                       ref=(ref, (n, self.n_seq)), phi=(phi, (self.n_phi,)),
-                      X=(X, (n, layout.NX)), Y=(Y, (n, self.n_y)))
+                      X=(X, (n, self.n_x)), Y=(Y, (n, self.n_y)))
         for name, (a, shape) in arrays.items():
             if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == shape
                     and a.flags.c_contiguous):
@@ -338,11 +359,12 @@ class CompiledHorizon:
 def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
                      h_cvodes=None, compiled=True, with_disturbance=True,
                      attitude_law=ControllerConfig.attitude_law, hysteresis_band=None,
-                     rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START):
+                     rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START,
+                     motor_lag=False):
     """The closed loop over ``n`` samples.
 
     Returns ``run(x0, mem0, t (n,), ref (n, 3), theta_c, theta_p, X) -> Y`` that writes
-    X (n, 13) = x_1 .. x_n into the given array and returns Y (n, 4 + NAUX); the memory
+    X (n, 13) = x_1 .. x_n (n, 17 with ``motor_lag``: the motor speeds last) into the given array and returns Y (n, 4 + NAUX); the memory
     history is not kept.  The parameter-only part ``phi`` is evaluated once per run.
     Compiled (RK4): :class:`CompiledHorizon`, built only if the cache (keyed on
     :func:`horizon_key`) does not hold it, and loaded once per structure whatever ``n``;
@@ -379,6 +401,9 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
         Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
     backward_start : {"hold", "zero_prev"}
         First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
+    motor_lag : bool
+        Fly the first-order rotor lag of ``Vehicle.motor_tau`` (theta_p's ``motor_tau``):
+        the motor speeds are 4 more states after the 13 of the plant (rk4 only).
 
     Returns
     -------
@@ -387,7 +412,8 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
         Y the rotor commands in rad/s and diagnostics per sample).
     """
     structure = (exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
-                 with_disturbance, attitude_law, hysteresis_band, rotor_limits, backward_start)
+                 with_disturbance, attitude_law, hysteresis_band, rotor_limits, backward_start,
+                 motor_lag)
     if compiled and integrator == "rk4":
         return _compiled_run(*structure)
     return _vm_run(n, *structure)
@@ -395,14 +421,15 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
 
 @lru_cache(maxsize=64)
 def _compiled_run(exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
-                  with_disturbance, attitude_law, hysteresis_band, rotor_limits, backward_start):
+                  with_disturbance, attitude_law, hysteresis_band, rotor_limits, backward_start,
+                  motor_lag):
     b = native.build(**horizon_job(exponents, omega_d_mode, exact_floor, integrator,
                                    substeps, with_disturbance, attitude_law,
-                                   hysteresis_band, rotor_limits, backward_start))
+                                   hysteresis_band, rotor_limits, backward_start, motor_lag))
     loop = CompiledHorizon(b)
     _, params = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
                                  h_cvodes, with_disturbance, attitude_law, hysteresis_band,
-                                 rotor_limits, backward_start)
+                                 rotor_limits, backward_start, motor_lag)
 
     def run(x0, mem0, t, ref, thc, thp, X):
         phi = np.ascontiguousarray(np.array(params(thc, thp), dtype=float).reshape(-1))
@@ -416,10 +443,11 @@ def _compiled_run(exponents, omega_d_mode, exact_floor, integrator, substeps, h_
 
 @lru_cache(maxsize=16)
 def _vm_run(n, exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
-            with_disturbance, attitude_law, hysteresis_band, rotor_limits, backward_start):
+            with_disturbance, attitude_law, hysteresis_band, rotor_limits, backward_start,
+            motor_lag):
     step, params = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
                                     h_cvodes, with_disturbance, attitude_law, hysteresis_band,
-                                    rotor_limits, backward_start)
+                                    rotor_limits, backward_start, motor_lag)
     F = step.mapaccum("closed_loop", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
 
     def run(x0, mem0, t, ref, thc, thp, X):

@@ -101,8 +101,39 @@ def quaternion_kinematics(q, Omega):
     return 0.5 * E(q) @ Omega
 
 
-def mixer_matrix(b, kappa, d):
+#: Rotor 1's arm direction (cos, sin) on the paper's "+" frame (quadsym.params.FRAME_ARM).
+PLUS_ARM = (1.0, 0.0)
+
+
+def arm_coefficients(arm=PLUS_ARM):
+    """Roll and pitch lever coefficients of rotors 1-4, in units of d: (cr, cp).
+
+    Rotor i sits at d (cos a_i, sin a_i) in the body frame (x forward, y right), with
+    a_1 the arm angle of ``arm = (cos a_1, sin a_1)`` and a_(i+1) = a_i - 90 deg.  Its
+    lift b w_i^2 along -z makes the torque r x F = b w_i^2 (-y_i, x_i, 0), so
+    cr_i = -sin a_i and cp_i = cos a_i: ``cr = (-s, c, s, -c)``, ``cp = (c, s, -c, -s)``.
+    The "+" frame (c, s) = (1, 0) gives (10)'s rows (0, 1, 0, -1) and (1, 0, -1, 0); the
+    "x" frame (c, s) = (1, 1)/sqrt(2).
+
+    Parameters
+    ----------
+    arm : tuple of (float or casadi.SX)
+        (cos a_1, sin a_1) of rotor 1's arm angle (dimensionless).
+
+    Returns
+    -------
+    cr, cp : tuple of 4
+        The roll and pitch coefficients of rotors 1-4 (dimensionless).
+    """
+    c, s = arm
+    return (-s, c, s, -c), (c, s, -c, -s)
+
+
+def mixer_matrix(b, kappa, d, arm=PLUS_ARM):
     """The 4x4 matrix of eq. (10): [T, tau1, tau2, tau3] = M [w1^2, w2^2, w3^2, w4^2].
+
+    With the default ``arm`` it is (10) as printed ("+" frame); another arm direction
+    turns the rotors about the body z axis (:func:`arm_coefficients`; the "x" frame).
 
     Parameters
     ----------
@@ -112,20 +143,35 @@ def mixer_matrix(b, kappa, d):
         Rotor drag-torque coefficient, N m s^2/rad^2.
     d : float or casadi.SX
         Distance from each rotor to the centre of mass, m.
+    arm : tuple of (float or casadi.SX)
+        (cos, sin) of rotor 1's arm angle (:data:`quadsym.params.FRAME_ARM`).
 
     Returns
     -------
     casadi.SX
         (4, 4) mixer matrix M of eq. (10).
     """
+    if _is_plus(arm):
+        return ca.vertcat(
+            ca.horzcat(b, b, b, b),
+            ca.horzcat(0, d * b, 0, -d * b),
+            ca.horzcat(d * b, 0, -d * b, 0),
+            ca.horzcat(kappa, -kappa, kappa, -kappa))
+    db = d * b
+    cr, cp = arm_coefficients(arm)
     return ca.vertcat(
         ca.horzcat(b, b, b, b),
-        ca.horzcat(0, d * b, 0, -d * b),
-        ca.horzcat(d * b, 0, -d * b, 0),
+        ca.horzcat(*(c * db for c in cr)),
+        ca.horzcat(*(c * db for c in cp)),
         ca.horzcat(kappa, -kappa, kappa, -kappa))
 
 
-def mixer(w_sq, b, kappa, d):
+def _is_plus(arm):
+    """``arm`` is the "+" frame as numbers (then (10) keeps its structural zeros)."""
+    return all(isinstance(a, (int, float)) for a in arm) and tuple(map(float, arm)) == PLUS_ARM
+
+
+def mixer(w_sq, b, kappa, d, arm=PLUS_ARM):
     """Eq. (10): thrust (N) and torques (N m) from squared rotor speeds (rad^2/s^2).
 
     Parameters
@@ -138,18 +184,23 @@ def mixer(w_sq, b, kappa, d):
         Rotor drag-torque coefficient, N m s^2/rad^2.
     d : float or casadi.SX
         Distance from each rotor to the centre of mass, m.
+    arm : tuple of (float or casadi.SX)
+        (cos, sin) of rotor 1's arm angle (:func:`mixer_matrix`).
 
     Returns
     -------
     casadi.SX
         (4,) [T (N), tau1, tau2, tau3 (N m)].
     """
-    return mixer_matrix(b, kappa, d) @ w_sq
+    return mixer_matrix(b, kappa, d, arm) @ w_sq
 
 
-def mixer_inverse(T, tau, b, kappa, d):
+def mixer_inverse(T, tau, b, kappa, d, arm=PLUS_ARM):
     """Inverse of eq. (10) in closed form: squared rotor speeds for a thrust and torque.
 
+    w_i^2 = T/4b + (cr_i tau1 + cp_i tau2)/2db + s_i tau3/4k, with the lever coefficients
+    of :func:`arm_coefficients` (their rows are orthogonal with squared norm 2 on either
+    frame) and s = (1, -1, 1, -1).  On the "+" frame:
     w1^2 = T/4b + tau2/2db + tau3/4k,  w2^2 = T/4b + tau1/2db - tau3/4k,
     w3^2 = T/4b - tau2/2db + tau3/4k,  w4^2 = T/4b - tau1/2db - tau3/4k.
     May be negative (end of section 3); clipping is the caller's decision.
@@ -166,6 +217,8 @@ def mixer_inverse(T, tau, b, kappa, d):
         Rotor drag-torque coefficient, N m s^2/rad^2.
     d : float or casadi.SX
         Distance from each rotor to the centre of mass, m.
+    arm : tuple of (float or casadi.SX)
+        (cos, sin) of rotor 1's arm angle (:func:`mixer_matrix`).
 
     Returns
     -------
@@ -173,8 +226,13 @@ def mixer_inverse(T, tau, b, kappa, d):
         (4,) squared rotor speeds w_i^2, rad^2/s^2 (possibly negative).
     """
     a, c, k = T / (4 * b), 1 / (2 * d * b), 1 / (4 * kappa)
-    return ca.vertcat(a + c * tau[1] + k * tau[2], a + c * tau[0] - k * tau[2],
-                      a - c * tau[1] + k * tau[2], a - c * tau[0] - k * tau[2])
+    if _is_plus(arm):
+        return ca.vertcat(a + c * tau[1] + k * tau[2], a + c * tau[0] - k * tau[2],
+                          a - c * tau[1] + k * tau[2], a - c * tau[0] - k * tau[2])
+    cr, cp = arm_coefficients(arm)
+    lever = [c * (cr[i] * tau[0] + cp[i] * tau[1]) for i in range(4)]
+    return ca.vertcat(a + lever[0] + k * tau[2], a + lever[1] - k * tau[2],
+                      a + lever[2] + k * tau[2], a + lever[3] - k * tau[2])
 
 
 def disturbance(t, amplitude, frequency):
@@ -233,7 +291,8 @@ def plant_rhs(x, w, t, th, with_disturbance=True, reversible=False):
     """
     v, q, Om = x[layout.V], x[layout.Q], x[layout.OMEGA]
     eff = ca.vertcat(th.eff_1, th.eff_2, th.eff_3, th.eff_4)
-    Tt = mixer(eff * (w * ca.fabs(w) if reversible else w ** 2), th.b, th.kappa, th.d)
+    Tt = mixer(eff * (w * ca.fabs(w) if reversible else w ** 2), th.b, th.kappa, th.d,
+               (th.arm_cos, th.arm_sin))
     d_tau, d_acc = 0, 0
     if with_disturbance:
         freq = ca.vertcat(th.dist_freq_1, th.dist_freq_2, th.dist_freq_3)

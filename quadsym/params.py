@@ -43,6 +43,17 @@ NO_DISTURBANCE = DISTURBANCE_MODES[0]
 #: The rotors: speeds clipped to [omega_min, omega_max] (the default), or ideal actuators
 #: (no limits: signed speed per rotor, thrust ``b w abs(w)``, the mixer (10) used as is).
 ROTOR_LIMITS = ("clipped", "ideal")
+#: The airframes: the paper's "+" layout of (10) (rotor 1 on the body x axis, the
+#: default), and the "x" layout (the same rotors turned 45 degrees: rotor 1 front right).
+#: The frame is a run-time parameter (theta's arm_cos, arm_sin), not a structural one.
+FRAMES = ("plus", "x")
+#: Rotor 1's arm angle from the body x axis (rad, positive towards +y, right) per frame,
+#: as its exact (cos, sin): the other rotors follow at -90 degree steps (2 left, 3 back,
+#: 4 right on the "+" frame).
+FRAME_ARM = {"plus": (1.0, 0.0), "x": (math.sqrt(0.5), math.sqrt(0.5))}
+#: Spin of rotors 1-4 seen from above: +1 counter-clockwise (drag torque +kappa w^2 about
+#: the body z axis, which points down), -1 clockwise; the sign pattern of (10)'s last row.
+ROTOR_SPIN = (1, -1, 1, -1)
 #: First samples of the backward-difference Omega_d (quadsym.omega_d.backward): dOmega_d
 #: held at 0 until two differences exist (the default), or taken from a zero previous
 #: Omega_d as soon as one difference exists.
@@ -130,15 +141,23 @@ class Vehicle:
     rotor_limits: str = _field("clipped", "", "'clipped' = rotor speeds clipped to [omega_min, "
                                               "omega_max]; 'ideal' = no limits, signed speeds "
                                               "(thrust b w abs(w)), the mixer (10) used as is")
+    frame: str = _field("plus", "", "'plus' = rotor 1 on the body x axis (the paper's (10)); "
+                                    "'x' = rotor 1 front right, the rotors 45 degrees off "
+                                    "the axes (docs/vehicles.md)")
+    motor_tau: float = _field(0.0, "s", "first-order rotor-speed lag d w/dt = (w_cmd - w)/motor_tau; "
+                                        "0 = the paper's instantaneous rotors")
 
     def __post_init__(self):
         c = "Vehicle"
         raw = _validate(self, dict(m=V.positive, g=V.positive, J=V.matrix3, b=V.positive,
                                    kappa=V.positive, d=V.positive, omega_min=V.real,
-                                   omega_max=V.positive))
+                                   omega_max=V.positive, motor_tau=V.real))
         m, g, b, kappa, d = self.m, self.g, self.b, self.kappa, self.d
         object.__setattr__(self, "rotor_limits",
                            V.choice(c, "rotor_limits", self.rotor_limits, ROTOR_LIMITS))
+        object.__setattr__(self, "frame", V.choice(c, "frame", self.frame, FRAMES))
+        if self.motor_tau < 0:
+            V.fail(c, "motor_tau", raw["motor_tau"], "s must be >= 0 (0 = no motor lag)")
         lo, hi = self.omega_min, self.omega_max
         show = lambda name: V.show(raw[name])        # noqa: E731 - for messages only
         if lo < 0:
@@ -192,6 +211,33 @@ class Vehicle:
     @property
     def J_matrix(self):
         return np.array(self.J)
+
+    @property
+    def arm(self):
+        """(cos, sin) of rotor 1's arm angle from the body x axis (:data:`FRAME_ARM`)."""
+        return FRAME_ARM[self.frame]
+
+    def rotor_table(self):
+        """Which rotor is which: one row per rotor, in quadsym's order 1-4.
+
+        Returns
+        -------
+        list of dict
+            ``index`` (1-4), ``x``, ``y`` (m, body frame: x forward, y right), ``position``
+            (``"front"``, ``"front right"``, ...), ``spin`` (``"CCW"`` or ``"CW"`` seen from
+            above) of each rotor, for this vehicle's frame and arm ``d``.
+        """
+        c, s = self.arm
+        rows = []
+        for i in range(4):
+            # rotor i+1 at angle a1 - i * 90 deg: (cos, sin) turned by -90 deg i times
+            ci, si = [(c, s), (s, -c), (-c, -s), (-s, c)][i]
+            x, y = self.d * ci, self.d * si
+            name = " ".join(w for w, v in (("front", ci > 1e-9), ("back", ci < -1e-9),
+                                           ("right", si > 1e-9), ("left", si < -1e-9)) if v)
+            rows.append(dict(index=i + 1, x=x, y=y, position=name,
+                             spin="CCW" if ROTOR_SPIN[i] > 0 else "CW"))
+        return rows
 
     @property
     def hover_rotor_speed(self):

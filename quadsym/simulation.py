@@ -17,7 +17,7 @@ from .horizon import horizon_function
 from .integrators import INTEGRATORS
 from .params import (CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES, OMEGA_D_MODES,
                      ParameterError, Params, Vehicle)
-from .theta import controller_theta, plant_theta
+from .theta import PLANT_THETA_NAMES, controller_theta, plant_theta
 from .validation import show, to_float
 from .quaternion_numpy import quaternion_to_euler as _euler_np
 
@@ -72,6 +72,10 @@ class Trajectory:
     meta : dict
         How the run was made (controller, disturbance, duration in s, rate_hz in Hz,
         Omega_d mode, ..., ``x_final`` the state after the last period).
+    w_motor : numpy.ndarray or None
+        With a motor lag (``Vehicle.motor_tau > 0``): the speeds the motors turn at t_k
+        (N, 4) (rad/s), which lag ``w``; ``T`` and ``tau`` are then those of the command.
+        None without a lag (the motors turn at ``w``).
     """
 
     t: np.ndarray
@@ -87,6 +91,7 @@ class Trajectory:
     ref: np.ndarray
     aux: np.ndarray
     meta: dict = field(default_factory=dict)
+    w_motor: np.ndarray = None
 
     @cached_property
     def euler(self):
@@ -194,6 +199,10 @@ def _plan(controller, disturbance, duration, rate_hz, omega_d, params, integrato
         raise ParameterError(f"plant_vehicle.rotor_limits = {plant_vehicle.rotor_limits!r} must equal "
                              f"params.vehicle.rotor_limits = {params.vehicle.rotor_limits!r} (one "
                              "actuator model drives both the controller and the plant)")
+    motor_lag = plant_vehicle.motor_tau > 0
+    if motor_lag and integrator != "rk4":
+        raise ParameterError(f"integrator = {integrator!r}: a motor lag (Vehicle.motor_tau = "
+                             f"{plant_vehicle.motor_tau!r} s) is flown with 'rk4' only")
     samples = duration * config.rate_hz
     if not samples <= MAX_SAMPLES + 0.5:
         raise ParameterError(f"duration * rate_hz = {samples:.6g} samples must be <= {MAX_SAMPLES:,} "
@@ -209,9 +218,14 @@ def _plan(controller, disturbance, duration, rate_hz, omega_d, params, integrato
     horizon = (n, gains.exponents(), config.omega_d, config.exact_floor, integrator, substeps,
                h if integrator == "cvodes" else None, compiled, scenario.disturbance != "none",
                config.attitude_law, config.hysteresis_band, params.vehicle.rotor_limits,
-               config.backward_start)
+               config.backward_start, motor_lag)
+    # with a lag the motors start at the nominal hover speed (as in a campaign)
+    x0 = scenario.initial_state()
+    if motor_lag:
+        x0 = np.concatenate([x0, np.full(layout.NU, params.vehicle.hover_rotor_speed)])
     return dict(n=n, t=t, ref=ref, thc=thc, thp=thp, config=config, scenario=scenario,
-                duration=duration, horizon=horizon, rotor_limits=params.vehicle.rotor_limits)
+                duration=duration, horizon=horizon, rotor_limits=params.vehicle.rotor_limits,
+                x0=x0, motor_lag=motor_lag)
 
 
 def prebuild(runs, workers=None):
@@ -247,13 +261,13 @@ def prebuild(runs, workers=None):
         if unknown:
             raise ParameterError(f"prebuild: unknown simulate() arguments {sorted(unknown)}")
         (n, exponents, mode, floor, integrator, substeps, _, compiled, dist, law, band, rotors,
-         start) = _plan(**dict(defaults, **kw))["horizon"]
+         start, lag) = _plan(**dict(defaults, **kw))["horizon"]
         if compiled and integrator == "rk4":
             spec = ("quadsym.horizon:horizon_job",
                     dict(exponents=tuple(exponents), omega_d_mode=mode, exact_floor=floor,
                          integrator=integrator, substeps=substeps, with_disturbance=dist,
                          attitude_law=law, hysteresis_band=band, rotor_limits=rotors,
-                         backward_start=start))
+                         backward_start=start, **({"motor_lag": True} if lag else {})))
             if spec not in specs:
                 specs.append(spec)
     return native.build_parallel(specs, workers)
@@ -361,18 +375,19 @@ def simulate(controller=DEFAULT_CONTROLLER, disturbance=None, duration=None, rat
     n, t, ref, thc, thp = (plan[k] for k in ("n", "t", "ref", "thc", "thp"))
     config, scenario, duration = plan["config"], plan["scenario"], plan["duration"]
     F = horizon_function(*plan["horizon"])
-    x_all = np.empty((n + 1, layout.NX))      # x_0 .. x_n; the run writes x_1 .. x_n
-    x_all[0] = scenario.initial_state()
+    x_all = np.empty((n + 1, plan["x0"].size))   # x_0 .. x_n; the run writes x_1 .. x_n
+    x_all[0] = plan["x0"]
     try:
         Y = F(x_all[0], np.zeros(layout.NMEM), t, ref, thc, thp, x_all[1:])
     except RuntimeError as exc:
         raise SimulationError(f"{integrator} integration failed: {str(exc).splitlines()[-1]}") from exc
-    xs = x_all[:-1]
+    xs = x_all[:-1, :layout.NX]
+    w_motor = x_all[:-1, layout.NX:] if plan["motor_lag"] else None
     # A non-finite state stays non-finite through the plant (no clipping there), so the
     # final state and one sum over the commands detect any NaN/Inf; an overflowing sum
     # only sends us to the exact check.
     if not (np.all(np.isfinite(x_all[-1])) and np.isfinite(Y.sum())):
-        bad = ~np.all(np.isfinite(np.column_stack([xs, Y])), axis=1)
+        bad = ~np.all(np.isfinite(np.column_stack([x_all[:-1], Y])), axis=1)
         if bad.any() or not np.all(np.isfinite(x_all[-1])):
             k = int(np.argmax(bad)) if bad.any() else n - 1
             raise SimulationError(f"non-finite state or command at t = {t[k]:.6g} s (sample {k})")
@@ -386,5 +401,6 @@ def simulate(controller=DEFAULT_CONTROLLER, disturbance=None, duration=None, rat
                   duration=duration, rate_hz=config.rate_hz, omega_d=config.omega_d,
                   attitude_law=config.attitude_law,
                   rotor_limits=plan["rotor_limits"], backward_start=config.backward_start,
-                  integrator=integrator,
-                  substeps=substeps, x_final=x_all[-1].copy()))
+                  integrator=integrator, motor_tau=plan["thp"][PLANT_THETA_NAMES.index("motor_tau")],
+                  substeps=substeps, x_final=x_all[-1, :layout.NX].copy()),
+        w_motor=w_motor)

@@ -1,7 +1,8 @@
 """The run-time parameter vectors theta_c (controller) and theta_p (plant).
 
 The numeric parameters that may change at run time (masses, inertia, gains, limits, the
-period h, the disturbance of section 4.2, rotor effectiveness) are flattened into two
+period h, the disturbance of section 4.2, rotor effectiveness, the airframe's arm
+direction ``arm_cos``, ``arm_sin`` of :data:`quadsym.params.FRAME_ARM`) are flattened into two
 vectors, so that one compiled controller or closed loop serves every parameter set of the
 same structure.  Their orders are :data:`CONTROLLER_THETA_NAMES` and
 :data:`PLANT_THETA_NAMES`; :func:`controller_theta` and :func:`plant_theta` fill them from
@@ -21,6 +22,7 @@ CONTROLLER_THETA_NAMES = (
     "omega_min", "omega_max",
     "K_px", "K_py", "K_pz", "K_dx", "K_dy", "K_dz", "beta_1", "beta_2", "psi_d",
     "h", "filter_wn", "filter_zeta",
+    "arm_cos", "arm_sin",
 )
 
 PLANT_THETA_NAMES = (
@@ -30,6 +32,7 @@ PLANT_THETA_NAMES = (
     "dist_accel_1", "dist_accel_2", "dist_accel_3",
     "dist_freq_1", "dist_freq_2", "dist_freq_3",
     "eff_1", "eff_2", "eff_3", "eff_4",
+    "arm_cos", "arm_sin", "motor_tau",
 )
 
 
@@ -72,6 +75,7 @@ def controller_theta(vehicle: Vehicle, gains: Gains, config: ControllerConfig):
     vals = _vehicle_vector(vehicle) + [vehicle.omega_min, vehicle.omega_max]
     vals += list(gains.K_p) + list(gains.K_d) + [gains.beta_1, gains.beta_2, gains.psi_d]
     vals += [config.h, config.filter_wn, config.filter_zeta]
+    vals += list(vehicle.arm)
     return np.array(vals, dtype=float)
 
 
@@ -110,6 +114,7 @@ def plant_theta(vehicle: Vehicle, scenario: Scenario, effectiveness=(1.0, 1.0, 1
     vals = _vehicle_vector(vehicle) + [Ji[0, 0], Ji[0, 1], Ji[0, 2], Ji[1, 1], Ji[1, 2], Ji[2, 2]]
     vals += list(torque) + list(accel)
     vals += list(scenario.disturbance_frequency) + list(eff)
+    vals += list(vehicle.arm) + [vehicle.motor_tau]
     return np.array(vals, dtype=float)
 
 

@@ -115,7 +115,7 @@ def test_cli_export_c_writes_the_export(tmp_path, capsys):
     man = json.loads((tmp_path / "manifest.json").read_text())
     assert man["inputs"]["options"] == {"controller": "pd", "precision": "float",
                                         "omega_d": "backward", "prefix": "fc",
-                                        "attitude_law": "paper"}
+                                        "attitude_law": "paper", "motor_order": "quadsym"}
     assert "wrote 6 files" in capsys.readouterr().out
 
 

@@ -143,16 +143,17 @@ def test_an_underpowered_vehicle_fails_params_check_naming_axis_and_numbers(tmp_
 
 
 def _edited_file(tmp_path):
-    """The paper's file with a new mass, inertia and lift coefficient."""
+    """The paper's file with a new mass, inertia, lift coefficient and frame (X)."""
     rc, out, err = run_cli("params", "write", tmp_path / "v.toml")
     assert rc == 0, err
     text = (tmp_path / "v.toml").read_text()
     text = text.replace("\nm = 0.468 ", "\nm = 0.9 ").replace("\nb = 2.9e-05 ", "\nb = 4e-05 ")
+    text = text.replace('\nframe = "plus" ', '\nframe = "x" ')
     text = text.replace("J = [[0.0049, 0.0, 0.0], [0.0, 0.0049, 0.0], [0.0, 0.0, 0.0088]]",
                         "J = [[0.0098, 0.0, 0.0], [0.0, 0.007, 0.0], [0.0, 0.0, 0.0176]]")
     (tmp_path / "v.toml").write_text(text)
     p = Params.from_toml(tmp_path / "v.toml")
-    assert (p.vehicle.m, p.vehicle.b, p.vehicle.J[1][1]) == (0.9, 4e-05, 0.007)
+    assert (p.vehicle.m, p.vehicle.b, p.vehicle.J[1][1], p.vehicle.frame) == (0.9, 4e-05, 0.007, "x")
     return tmp_path / "v.toml", p
 
 
@@ -177,10 +178,12 @@ def test_simulate_linearize_and_export_fly_the_files_vehicle(tmp_path):
     names = lin["state_names"]
     Jd = np.diag(np.array(v.J))
     np.testing.assert_allclose(B[names.index("vz")], -2 * v.b * hover / v.m, rtol=1e-12)
-    np.testing.assert_allclose(B[names.index("wx")], [0, 2 * v.d * v.b * hover / Jd[0], 0,
-                                                      -2 * v.d * v.b * hover / Jd[0]], rtol=1e-12)
-    np.testing.assert_allclose(B[names.index("wy")], [2 * v.d * v.b * hover / Jd[1], 0,
-                                                      -2 * v.d * v.b * hover / Jd[1], 0], rtol=1e-12)
+    # X frame: rotors 1-4 front right, front left, back left, back right at d/sqrt(2)
+    a = v.d / math.sqrt(2)
+    np.testing.assert_allclose(B[names.index("wx")], 2 * a * v.b * hover / Jd[0] * np.array([-1, 1, 1, -1]),
+                               rtol=1e-12)
+    np.testing.assert_allclose(B[names.index("wy")], 2 * a * v.b * hover / Jd[1] * np.array([1, 1, -1, -1]),
+                               rtol=1e-12)
     k = 2 * v.kappa * hover / Jd[2]
     np.testing.assert_allclose(B[names.index("wz")], [k, -k, k, -k], rtol=1e-12)
     manifest = json.loads((tmp_path / "lin" / "manifest.json").read_text())

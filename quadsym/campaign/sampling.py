@@ -121,7 +121,7 @@ def sample_draws(spec, start=0, stop=None):
         row += list(np.array(sc.references[0][1]) + k("target") * s[16:19])
         row += list(amp0 * (1 + k("dist_amp") * s[19:22]))
         row += list(freq0 * (1 + k("dist_freq") * s[22:25]))
-        row += [k("motor_lag") * u[25], float(min(3, int(u[26] * 4))), k("loe") * u[27],
+        row += [v.motor_tau + k("motor_lag") * u[25], float(min(3, int(u[26] * 4))), k("loe") * u[27],
                 v.omega_max * (1 - k("omega_max") * u[28]),
                 max(v.omega_min, k("omega_min") * u[29])]
         row += [k("noise_pos") * u[30], k("noise_vel") * u[31], k("noise_att") * u[32],

@@ -31,7 +31,7 @@ KNOBS = {
     "target": ("m", math.inf, "set-point p_d = (2, 2, -3) + s u (per axis)"),
     "dist_amp": ("relative", 1.0, "disturbance amplitudes A_i (1 + s u_i) (needs --disturbance)"),
     "dist_freq": ("relative", 1.0, "disturbance frequencies w_i (1 + s u_i) (needs --disturbance)"),
-    "motor_lag": ("s", math.inf, "first-order motor time constant tau_m = s v"),
+    "motor_lag": ("s", math.inf, "first-order motor time constant tau_m = Vehicle.motor_tau + s v"),
     "loe": ("fraction", 1.0, "one rotor (uniform among 4) loses s v of its effectiveness"),
     "omega_max": ("relative", 1.0, "true top rotor speed omega_max (1 - s v)"),
     "omega_min": ("rad/s", math.inf, "true idle rotor speed s v (>= the nominal omega_min)"),
@@ -344,7 +344,7 @@ class CampaignSpec:
             exponents=p.gains_for(controller).exponents(), omega_d_mode=self.omega_d,
             exact_floor=p.config.exact_floor, with_disturbance=self.disturbance != "none",
             with_noise=any(k(n) > 0 or drawn(n) for n in noise),
-            with_lag=k("motor_lag") > 0 or drawn("tau_m"), attitude_law=p.config.attitude_law,
+            with_lag=k("motor_lag") > 0 or p.vehicle.motor_tau > 0 or drawn("tau_m"), attitude_law=p.config.attitude_law,
             hysteresis_band=p.config.hysteresis_band, flip=self.flip,
             segment=min(self.segment, self.n_samples), batch=self.batch,
             kernel=campaign_kernel.resolve_kernel(self.kernel))
