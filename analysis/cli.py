@@ -180,6 +180,9 @@ def _linearize(args):
                         plots=not args.no_plots, params=params, params_record=record)
     print(f"hover linearization: {len(res['state_names'])} states, {len(res['input_names'])} "
           f"inputs, controllable = {res['controllable']} (rank {res['controllability_rank']})")
+    if params.vehicle.motor_tau > 0:
+        print(f"motor lag {params.vehicle.motor_tau:g} s: the closed loops below add the 4 motor "
+              "speeds as states")
     if "closed_loop_eigenvalues" in res:
         eig = ", ".join(f"{a:+.4g}{b:+.4g}j" for a, b in res["closed_loop_eigenvalues"])
         print(f"PD closed-loop eigenvalues: {eig}")

@@ -288,7 +288,24 @@ def window_bounds(acc, errors=None):
     return out
 
 
-def fault_spec(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed=0, values=None):
+def _campaign_nominal(params):
+    """CampaignSpec keywords that fly ``params`` (vehicle, gains, rate, Omega_d, law);
+    ValueError if ``params`` sets what a campaign does not carry (other config or scenario)."""
+    params = Params() if params is None else params
+    default = Params()
+    carried = ("rate_hz", "omega_d", "attitude_law")
+    config = replace(params.config, **{k: getattr(default.config, k) for k in carried})
+    if config != default.config or params.scenario != default.scenario:
+        raise ValueError("params: the fault factors fly the campaign's fault loop, which takes "
+                         "the vehicle, the gains, the rate, the Omega_d mode and the attitude "
+                         "law from params; its other [config] and [scenario] values must be "
+                         "the defaults")
+    return dict(vehicle=params.vehicle, gains=params.gains, rate_hz=params.config.rate_hz,
+                omega_d=params.config.omega_d, attitude_law=params.config.attitude_law)
+
+
+def fault_spec(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed=0, values=None,
+               params=None):
     """``(spec, draws)``: one campaign of N = len(values) constructed draws, everything
     nominal but the factor's column (all other fault columns 0), over ``DURATION_S`` s
     with the residual window ``[T_WINDOW_S, DURATION_S)``.
@@ -306,6 +323,10 @@ def fault_spec(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed
     values : array_like or None
         Factor values (unit of the factor: s, samples or m), finite and >= 0; None uses
         the factor's own.
+    params : quadsym.Params, optional
+        The vehicle, gains, rate, Omega_d mode and attitude law to fly (default the
+        paper's); its other config and scenario values must be the defaults.  The motor
+        lag factor's values replace the vehicle's ``motor_tau``; the other factors fly it.
 
     Returns
     -------
@@ -329,20 +350,23 @@ def fault_spec(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed
     if factor == "delay" and not np.all(np.isin(values, (0.0, 1.0))):
         raise ValueError(f"values = {values.tolist()!r} for delay must be 0 or 1 (samples)")
     knob_max = float(values.max()) if spec_f["knob"] != "delay" else 1.0
+    fly = {} if params is None else _campaign_nominal(params)
     spec = CampaignSpec(n=values.size, seed=seed, duration=DURATION_S, disturbance=disturbance,
                         knobs={spec_f["knob"]: knob_max}, controllers=tuple(controllers),
-                        criteria=Criteria(window=DURATION_S - T_WINDOW_S))
+                        criteria=Criteria(window=DURATION_S - T_WINDOW_S), **fly)
     nominal = CampaignSpec(n=1, seed=seed, duration=DURATION_S, disturbance=disturbance,
-                           knobs={spec_f["knob"]: knob_max})
+                           knobs={spec_f["knob"]: knob_max}, **fly)
     draws = {k: np.repeat(np.asarray(v, float), values.size)
              for k, v in sample_draws(nominal).items()}
     for k in ("tau_m", "delay", "noise_pos", "noise_vel", "noise_att", "noise_rate"):
         draws[k] = np.zeros(values.size)      # only the factor's own column is non-zero
+    draws["tau_m"][:] = spec.params().vehicle.motor_tau     # the vehicle's own lag (0: none)
     draws[spec_f["column"]] = values
     return spec, draws
 
 
-def fault_bounds(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed=0, values=None):
+def fault_bounds(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed=0, values=None,
+                 params=None):
     """Bounds against a plant-side fault factor, through the campaign's fault loop.
 
     One campaign of constructed draws (:func:`fault_spec`), flown by every controller;
@@ -366,13 +390,15 @@ def fault_bounds(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, se
         Campaign seed (sensor-noise sequence).
     values : array_like or None
         Factor values (unit of the factor: s, samples or m); None uses the factor's own.
+    params : quadsym.Params, optional
+        What to fly (:func:`fault_spec`); default the paper's.
 
     Returns
     -------
     dict
         ``{controller: {quantity: [...]}}``.
     """
-    spec, draws = fault_spec(factor, controllers, disturbance, seed, values)
+    spec, draws = fault_spec(factor, controllers, disturbance, seed, values, params)
     out = {}
     for c, (acc, errors) in fly_constructed(spec, draws).items():
         out[c] = window_bounds(acc, errors)
@@ -389,8 +415,8 @@ def measure(params=None, factors=tuple(FACTORS), controllers=CONTROLLERS,
     Parameters
     ----------
     params : quadsym.Params or None
-        Vehicle, gains and configuration (default ``Params()``; must be the default when a
-        fault factor is measured).
+        Vehicle, gains and configuration (default ``Params()``; with a fault factor, only
+        the vehicle, gains, rate, Omega_d mode and attitude law may differ from it).
     factors : sequence of str
         Factors from :data:`FACTORS`.
     controllers : sequence of str
@@ -409,14 +435,13 @@ def measure(params=None, factors=tuple(FACTORS), controllers=CONTROLLERS,
     Raises
     ------
     ValueError
-        If a factor is unknown or ``params`` is not the default with a fault factor.
+        If a factor is unknown, or a fault factor is asked with ``params`` that set what the
+        campaign's fault loop does not carry.
     """
     from quadsym.simulation import prebuild, simulate
     params = Params() if params is None else params
-    if any(f in FAULT_FACTORS for f in factors) and params != Params():
-        raise ValueError(f"params = {params!r}: the fault factors {tuple(FAULT_FACTORS)} fly the "
-                         "campaign's nominal vehicle and gains (the paper's), so params must be "
-                         "the default Params() when one of them is measured")
+    if any(f in FAULT_FACTORS for f in factors):
+        _campaign_nominal(params)      # what the fault loop can fly, checked before any run
     unknown = [f for f in factors if f not in FACTORS]
     if unknown:
         raise ValueError(f"factors = {unknown!r} must be among {tuple(FACTORS)}")
@@ -441,7 +466,8 @@ def measure(params=None, factors=tuple(FACTORS), controllers=CONTROLLERS,
             for d in disturbances:
                 if progress:
                     progress(f"precision {f} (campaign fault loop) disturbance={d}")
-                bounds.setdefault(f, {})[d] = fault_bounds(f, controllers, d)
+                bounds.setdefault(f, {})[d] = fault_bounds(f, controllers, d,
+                                                           params=None if params == Params() else params)
     homog = predicted_exponents(params.gains)
     pred = homog["exponents"]
     out = []

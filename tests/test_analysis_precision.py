@@ -259,5 +259,17 @@ def test_fault_factor_bad_input_names_the_argument():
         pr.measure(factors=("wind",))
     from dataclasses import replace
     p = Params()
-    with pytest.raises(ValueError, match=r"fly the campaign's nominal vehicle and gains"):
+    with pytest.raises(ValueError, match=r"its other \[config\] and \[scenario\] values must be the defaults"):
         pr.measure(replace(p, config=replace(p.config, filter_wn=20.0)), factors=("delay",))
+
+
+def test_fault_factors_fly_the_users_vehicle_and_gains():
+    """A preset's vehicle, gains and motor lag reach the campaign's fault loop."""
+    from quadsym import presets
+    x500 = presets.load("x500")
+    spec, draws = pr.fault_spec("noise_pos", values=(1e-4,), params=x500)
+    assert spec.params().vehicle == x500.vehicle and spec.params().gains == x500.gains
+    assert draws["tau_m"][0] == x500.vehicle.motor_tau and spec.loop_spec("ft").with_lag
+    spec, draws = pr.fault_spec("motor_lag", values=(0.0, 0.02), params=x500)
+    assert list(draws["tau_m"]) == [0.0, 0.02]      # the factor's values replace the vehicle's
+    assert list(draws["m"]) == [x500.vehicle.m] * 2

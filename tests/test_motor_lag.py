@@ -102,3 +102,16 @@ def test_sil_flies_the_lagged_vehicle_through_the_c_controller(tmp_path):
                           "--duration", "3"], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     assert "rejected steps 0" in res.stdout and "PASS" in res.stdout
+
+
+@pytest.mark.slow
+def test_linearize_command_flies_the_presets_lag(tmp_path):
+    import json
+    res = subprocess.run([sys.executable, "-m", "quadsym.cli", "linearize", "--preset", "crazyflie2",
+                          "--controller", "pd", "--no-plots", "--out-dir", str(tmp_path / "lin")],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert "motor lag 0.072 s: the closed loops below add the 4 motor speeds as states" in res.stdout
+    lin = json.loads((tmp_path / "lin" / "linearize.json").read_text())
+    assert len(lin["closed_loop_eigenvalues"]) == 16
+    assert lin["discrete"]["stable"]
