@@ -14,6 +14,18 @@ from quadsym.params_flags import add_params_flags, announce, resolve
 _nonneg_int = integer_at_least(0)
 
 
+def _nonneg_float(text):
+    """An argparse type: a finite float >= 0 (0 switches the rigorous budget off)."""
+    import argparse
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (0 <= val < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
+    return val
+
+
 def _add_gain_flags(p):
     add_controller_flag(p, "finite-time (16)+(32) or the PD baseline of Remark 3 (exponents 1)")
     p.add_argument("--K-p", type=float, nargs=3, metavar=("KX", "KY", "KZ"), default=None,
@@ -67,17 +79,26 @@ def _lyapunov(args):
     from .lyapunov_report import run_lyapunov
     params, record = params_from_args(args)
     interval = _interval_settings(args, params.gains)
+    import sys
+    from .verdicts import exit_code, verdict_counts
     res = run_lyapunov(args.out_dir, controller=args.controller, samples=args.samples,
                        seed=args.seed, omega_box=args.omega_box, local_eps=args.local_eps,
                        starts=args.starts, duration=args.duration, rate_hz=params.config.rate_hz,
                        lemma2_duration=args.lemma2_duration, plots=not args.no_plots,
                        beta_2_scan=args.beta_2_scan, attitude_law=args.attitude_law == "hybrid",
                        robustness_n=args.robustness_n, interval=interval, params=params,
-                       params_record=record)
-    for c in res["checks"]:
-        w = c["worst"]["value"] if c["worst"] else float("nan")
-        print(f"{c['name']:>16}: {c['points']:>8} points, holds {c['holds_fraction']:.4f}, "
-              f"worst {w:+.4g} ({c['worst']['source'] if c['worst'] else '-'})")
+                       params_record=record, verdict_budget=args.verdict_budget,
+                       progress=lambda m: print(m, file=sys.stderr, flush=True))
+    for name, v in res["verdicts"].items():
+        if v["verdict"] == "refuted":
+            w = v["witness"]
+            how = (f"residual >= {w['value'][0]:.6g} at "
+                   + ", ".join(f"{k}={x:.6g}" for k, x in w["state"].items()))
+        elif v["verdict"] == "proved":
+            how = v["domain"]
+        else:
+            how = v.get("reason", "")
+        print(f"{name:>16}: {v['verdict']:<11} {how}")
     for e in res["lemma2"]:
         print(f"lemma 2 [{e['label']}]: bound {e['bound_paper_s']:.3g} s, settled "
               f"{'never' if e['settling_time_s'] is None else format(e['settling_time_s'], '.3f')} s")
@@ -96,7 +117,12 @@ def _lyapunov(args):
     if "interval_check" in res:
         print(_interval_line(res["interval_check"]))
     print(f"wrote {args.out_dir}/lyapunov.md, lyapunov.json")
-    return 0
+    counts = verdict_counts(res["verdicts"])
+    code = exit_code(res["verdicts"], args.require, args.ignore)
+    print("verdicts: " + ", ".join(f"{n} {k}" for k, n in counts.items())
+          + f"; exit code {code} (--require {args.require}"
+          + (f", ignoring {', '.join(args.ignore)})" if args.ignore else ")"))
+    return code
 
 
 def _interval_settings(args, g):
@@ -107,7 +133,7 @@ def _interval_settings(args, g):
     import sys
     from importlib.util import find_spec
     if find_spec("flint") is None:
-        raise ValueError("--interval needs python-flint (arb balls): pip install 'quadsym[rigorous]'")
+        raise ValueError("--interval needs python-flint (arb balls), a dependency of quadsym: pip install python-flint")
     if not -0.5 < g.r < 0:
         raise ValueError(f"--interval: r = {g.r!r} must be in (-1/2, 0): the interval check is of "
                          "the finite-time proof (Theorem 2), for the run's finite-time gains")
@@ -168,6 +194,16 @@ def register_lyapunov(sub):
                    help="what --interval proves: dV2/dt < 0, or (48) (default %(default)s)")
     p.add_argument("--interval-budget", type=positive_float, default=120.0,
                    help="wall-clock budget of --interval, seconds (default %(default)s)")
+    from .verdicts import INTERVAL_BUDGET_S, REQUIREMENTS, VERDICT_NAMES
+    p.add_argument("--verdict-budget", type=_nonneg_float, default=INTERVAL_BUDGET_S,
+                   help="wall-clock budget of each rigorous interval check behind the verdicts "
+                        "(dV2/dt, (48)), seconds; 0: none (default %(default)s)")
+    p.add_argument("--require", choices=REQUIREMENTS, default=REQUIREMENTS[0],
+                   help="exit code 1 when an inequality is refuted ('not-refuted'), or also when "
+                        "one is only 'not refuted' or 'undecided' ('proved'); default %(default)s")
+    p.add_argument("--ignore", nargs="+", default=(), metavar="INEQUALITY", choices=VERDICT_NAMES,
+                   help="inequalities left out of the exit code (still reported), e.g. eq51, "
+                        "which fails at e0 = -1 whatever the gains (docs/analysis.md); default: none")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (default: plots on)")
     p.set_defaults(func=_lyapunov)
 

@@ -19,7 +19,7 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
                  e_box=5.0, de_box=5.0, local_eps=1e-3, starts=20, duration=20.0, rate_hz=ControllerConfig.rate_hz,
                  lemma2_duration=10.0, settle_threshold=1e-6, lemma2_gains=None,
                  plots=True, beta_2_scan=False, attitude_law=False, robustness_n=None,
-                 interval=None, params=None, params_record=None):
+                 interval=None, params=None, params_record=None, verdict_budget=None, progress=None):
     """Run every check and write ``lyapunov.json``, ``lyapunov.md`` and PNGs into ``out_dir``.
 
     Parameters
@@ -65,11 +65,17 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
     params_record : dict, optional
         Where ``params`` came from (:func:`quadsym.params_flags.resolve`), recorded in the
         output manifest.
+    verdict_budget : float, optional
+        Wall-clock budget (s) of each rigorous interval check of the verdicts
+        (:func:`quadsym_analysis.verdicts.verdicts`); default
+        :data:`quadsym_analysis.verdicts.INTERVAL_BUDGET_S`; 0: no interval check.
+    progress : callable, optional
+        Receives progress lines of the rigorous checks.
 
     Returns
     -------
     dict
-        The content of ``lyapunov.json``.
+        The content of ``lyapunov.json`` (its ``verdicts`` block first among the results).
     """
     if controller not in CONTROLLERS:
         raise ValueError(f"controller = {controller!r} must be one of {CONTROLLERS}")
@@ -91,8 +97,19 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
                 beta_2_scan=bool(beta_2_scan), robustness_n=robustness_n)
     if interval:
         args.update(interval={k: v for k, v in interval.items() if k != "progress"})
+    from .verdicts import INTERVAL_BUDGET_S, verdicts
+    verdict_budget = INTERVAL_BUDGET_S if verdict_budget is None else float(verdict_budget)
+    args.update(verdict_budget=verdict_budget)
     with OutputSet(out_dir, "lyapunov", args, seed=seed) as out:
         result, data = lyapunov_results(controller, params, s)
+        known = {}
+        if interval:        # --interval's own check first, then reused by the verdicts
+            from .attitude_interval import interval_check
+            g = params.gains_for("ft")
+            result["interval_check"] = interval_check(g.beta_1, g.beta_2, g.r, **interval)
+            if controller == "ft":
+                known[interval.get("check", "dV2")] = result["interval_check"]
+        result = dict(verdicts=verdicts(result, verdict_budget, progress, known), **result)
         g = params.gains_for("ft")
         if beta_2_scan:
             from .beta2_scan import SCAN_STARTS, scan
@@ -112,10 +129,6 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
             result["attitude_law_hybrid"] = run_attitude_law_lyapunov(
                 None, samples=min(int(samples), 100_000), seed=seed, beta_1=g.beta_1,
                 beta_2=g.beta_2, r=g.r)
-        if interval:
-            from .attitude_interval import interval_check
-            g = params.gains_for("ft")
-            result["interval_check"] = interval_check(g.beta_1, g.beta_2, g.r, **interval)
         write_json(out.path / "lyapunov.json", result)
         names = _plots(out.path, data) if plots else []
         if plots and "beta_2_scan" in result:
@@ -262,6 +275,8 @@ def markdown(res, plots=()):
         The report.
     """
     L = [f"# Lyapunov checks ({res['controller']})", ""]
+    if "verdicts" in res:
+        L += verdict_markdown(res["verdicts"])
     g = res["gains"]
     L.append(f"Gains: K_p = ({fmt(g['K_p'])}), K_d = ({fmt(g['K_d'])}), alpha_1 = {fmt(g['alpha_1'])}, "
              f"alpha_2 = {fmt(g['alpha_2'])}, beta_1 = {fmt(g['beta_1'])}, beta_2 = {fmt(g['beta_2'])}, "
@@ -279,10 +294,10 @@ def markdown(res, plots=()):
     rows = []
     for c in res["checks"]:
         w = c["worst"] or {}
-        rows.append([c["name"], c["description"], fmt(c["points"]), fmt(c["holds_fraction"]),
+        rows.append([c["name"], c["description"], _per_domain(c["by_source"]),
                      fmt(c["violations"]), fmt(w.get("value")), w.get("source", "-")])
-    L.append(md_table(["check", "inequality", "points", "holds", "violations", "worst value",
-                       "worst found by"], rows, align=("l", "l", "r", "r", "r", "r", "l")))
+    L.append(md_table(["check", "inequality", "holds per domain (fraction of count)", "violations",
+                       "worst value", "worst found by"], rows, align=("l", "l", "l", "r", "r", "l")))
     L += ["Worst states (attitude: e0..e3, Omega_e rad/s; position: e m, de m/s):", ""]
     for c in res["checks"]:
         w = c["worst"]
@@ -346,6 +361,54 @@ def markdown(res, plots=()):
     L += interval_markdown(res)
     L += ["", ("Plots: " + ", ".join(plots) + ".") if plots else "Plots: not written (--no-plots).", ""]
     return "\n".join(L)
+
+
+def _per_domain(parts):
+    """'0.9642 of 200000 sampled_sphere_box; ...': each domain's own fraction and count."""
+    return "; ".join(f"{fmt(p['holds_fraction'], decimals=4)} of {p['points']} {k}"
+                     for k, p in parts.items() if p and p.get("holds_fraction") is not None)
+
+
+def verdict_markdown(block):
+    """The verdict table that opens the report (:mod:`quadsym_analysis.verdicts`).
+
+    Parameters
+    ----------
+    block : dict
+        The ``verdicts`` block of lyapunov.json.
+
+    Returns
+    -------
+    list of str
+        Markdown lines.
+    """
+    from .verdicts import verdict_counts
+    n = verdict_counts(block)
+    L = ["## Verdicts", "",
+         "proved: a rigorous enclosure shows it on the stated domain; refuted: a certified "
+         "counterexample (the residual's interval enclosure at the state is > 0); not refuted: "
+         "no counterexample in the samples and IPOPT searches; undecided: the rigorous check ran "
+         "out of budget, or violations no certifier confirms.  Exit code 1 when anything is "
+         "refuted (docs/analysis.md).", "",
+         "Summary: " + ", ".join(f"{v} {k}" for k, v in n.items()) + ".", ""]
+    rows = []
+    for name, v in block.items():
+        if v["verdict"] == "refuted":
+            w = v["witness"]
+            st = ", ".join(f"{k}={fmt(x)}" for k, x in w["state"].items())
+            lo = w["value"][0]
+            ev = f"residual >= {fmt(lo, sig=6)} at ({st})"
+        elif v["verdict"] == "proved":
+            ev = v["domain"]
+        else:
+            ev = v.get("reason", "")
+            if v.get("coverage") is not None:
+                ev += f" (coverage {fmt(v['coverage'], decimals=6)})"
+        rows.append([name, f"**{v['verdict']}**", v["method"], ev, fmt(v["seconds"], decimals=2)])
+    L.append(md_table(["inequality", "verdict", "method", "evidence", "seconds"], rows,
+                      align=("l", "l", "l", "l", "r")))
+    L.append("")
+    return L
 
 
 def _robustness_markdown(rob):

@@ -52,7 +52,7 @@ def test_cli_lyapunov_beta_2_scan_block(tmp_path):
                           "--robustness-n", "16"],
                          capture_output=True, text=True, timeout=900,
                          env=dict(os.environ, PYTHONPATH=str(root)))
-    assert res.returncode == 0, res.stderr
+    assert res.returncode == 1, res.stderr        # the paper's gains refute dV2/dt (verdicts)
     b = json.loads((tmp_path / "o" / "lyapunov.json").read_text())["beta_2_scan"]
     assert set(b) >= {"beta_1", "r", "beta_2_min_empirical", "bracket", "beta_2_min_proof"}
     lo, hi = b["bracket"]

@@ -268,8 +268,13 @@ def _cli(tmp_path, *extra):
 
 @pytest.mark.slow
 def test_cli_interval_writes_the_block_the_progress_and_the_report(tmp_path):
-    res = _cli(tmp_path, "--beta-2", "12", "--interval", "--interval-budget", "2")
+    res = _cli(tmp_path, "--beta-2", "12", "--interval", "--interval-budget", "2",
+               "--verdict-budget", "2", "--ignore", "eq51", "eq52", "eq52_e0_nonneg")
     assert res.returncode == 0, res.stderr
+    v = json.loads((tmp_path / "o" / "lyapunov.json").read_text())["verdicts"]
+    assert v["dV2"]["verdict"] == "undecided"      # --interval's 2 s run, reused
+    assert v["dV2"]["coverage"] == json.loads((tmp_path / "o" / "lyapunov.json").read_text())[
+        "interval_check"]["coverage"]
     b = json.loads((tmp_path / "o" / "lyapunov.json").read_text())["interval_check"]
     assert set(b) >= {"beta_1", "beta_2", "r", "domain", "boxes_proved", "boxes_undecided",
                       "max_depth", "proved", "coverage", "seconds"}

@@ -262,7 +262,7 @@ def test_cli_lyapunov_end_to_end(tmp_path, capsys):
     from quadsym.cli import main
     rc = main(["lyapunov", "--out-dir", str(tmp_path), "--samples", "2000", "--starts", "2",
                "--duration", "3", "--lemma2-duration", "4", "--seed", "3"])
-    assert rc == 0
+    assert rc == 1          # refuted: dV2/dt, (48), (51), (52) (tests/test_analysis_verdicts.py)
     data = json.loads((tmp_path / "lyapunov.json").read_text())
     names = [c["name"] for c in data["checks"]]
     for n in ("eq18", "eq20", "eq37", "eq48", "eq51", "eq52"):

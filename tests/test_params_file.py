@@ -247,7 +247,8 @@ def test_lyapunov_checks_the_files_gains_and_a_flag_overrides_one(tmp_path):
     rc, out, err = run_cli("lyapunov", "--params", tmp_path / "g.toml", "--beta-1", "6.5",
                            "--samples", "2000", "--starts", "2", "--lemma2-duration", "2",
                            "--duration", "4", "--no-plots", "--out-dir", tmp_path / "o")
-    assert rc == 0, err
+    assert rc == 1, err            # (51) is refuted at e0 = -1 for any gains
+    assert "verdicts:" in out
     assert f"gains.beta_1 = 6.5 from the command line override {tmp_path / 'g.toml'}" in out
     manifest = json.loads((tmp_path / "o" / "manifest.json").read_text())
     assert manifest["arguments"]["gains"]["beta_2"] == 9.69

@@ -163,7 +163,9 @@ def reports(tmp_path_factory, shared_reproduce):
                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         for name in names[k:k + 2]:
             out, err = procs[name].communicate(timeout=900)
-            assert procs[name].returncode == 0, (name, err[-3000:])
+            # lyapunov exits 1: the paper's gains (and any gains, at e0 = -1 for (51)) refute
+            # an inequality (tests/test_analysis_verdicts.py)
+            assert procs[name].returncode == (1 if name.startswith("lyapunov") else 0), (name, err[-3000:])
     return dirs
 
 
