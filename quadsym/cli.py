@@ -16,13 +16,18 @@ import sys
 
 
 def _interrupted_while_starting(signum, frame):
-    """Ctrl-C before :func:`main` has its own handling in place: one line, exit 130."""
-    os.write(2, b"quadsym: interrupted while starting; nothing was written\n")
-    os._exit(130)
+    """Ctrl-C, SIGTERM or SIGHUP before :func:`main` has its own handling in place: one
+    line, exit 128 + the signal's number."""
+    word = {signal.SIGTERM: "terminated (SIGTERM)", signal.SIGHUP: "hung up (SIGHUP)"}.get(
+        signum, "interrupted")
+    os.write(2, f"quadsym: {word} while starting; nothing was written\n".encode())
+    os._exit(128 + int(signum))
 
 
 if __name__ == "__main__" or os.path.basename(sys.argv[0]) == "quadsym":   # the command itself
-    signal.signal(signal.SIGINT, _interrupted_while_starting)
+    for _sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        if signal.getsignal(_sig) is not signal.SIG_IGN:       # nohup's SIGHUP stays ignored
+            signal.signal(_sig, _interrupted_while_starting)
 
 import argparse  # noqa: E402  (after the handler: the rest of the start-up is interruptible)
 import difflib  # noqa: E402
@@ -364,13 +369,16 @@ def _interrupted_line(args):
         kept = f"nothing was written ({target} does not exist)"
     else:
         kept = "nothing was written"
-    return f"quadsym {args.command}: interrupted; {kept}"
+    from .interrupts import what_happened
+    return f"quadsym {args.command}: {what_happened()}; {kept}"
 
 
 def main(argv=None):
-    """Run the command; exit codes: 0 ok, 1 run failed, 2 usage, 130 interrupted (Ctrl-C).
+    """Run the command; exit codes: 0 ok, 1 run failed, 2 usage, 130 interrupted (Ctrl-C),
+    143 terminated (SIGTERM), 129 hung up (SIGHUP).
 
-    An interrupt (SIGINT to the process or its group) ends every command the same way:
+    An interrupt (SIGINT, SIGTERM or SIGHUP to the process or its group) ends every
+    command the same way:
     the output set being built is removed (quadsym.outputs), one line says what was kept,
     no traceback.
 
@@ -393,8 +401,10 @@ def main(argv=None):
     try:
         from .interrupts import Watchdog
         watchdog = Watchdog(line).start()   # exits even if the main thread is inside C code
-        if signal.getsignal(signal.SIGINT) is _interrupted_while_starting:
-            signal.signal(signal.SIGINT, signal.default_int_handler)   # now KeyboardInterrupt
+        if any(signal.getsignal(sig) is _interrupted_while_starting
+               for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)):
+            from .interrupts import install_handlers
+            install_handlers()      # now SIGINT, SIGTERM and SIGHUP raise KeyboardInterrupt
         from .params import ParameterError      # numpy and CasADi load here, interruptibly
         from .simulation import SimulationError
         parser = build_parser()
@@ -412,8 +422,9 @@ def main(argv=None):
             return 2
     except KeyboardInterrupt:
         if watchdog is None:
-            print("quadsym: interrupted while starting; nothing was written", file=sys.stderr)
-            return 130
+            from .interrupts import exit_code, what_happened
+            print(f"quadsym: {what_happened()} while starting; nothing was written", file=sys.stderr)
+            return exit_code()
         return _interrupted(watchdog, line)
     except Exception as exc:
         # A KeyboardInterrupt raised inside a C extension comes back as a SystemError, or,
@@ -436,12 +447,14 @@ def _caused_by_interrupt(exc):
 
 
 def _interrupted(watchdog, line):
-    """After Ctrl-C: remove what was being built, end children, print one line, exit 130."""
+    """After Ctrl-C (or SIGTERM, SIGHUP): remove what was being built, end children, print
+    one line, exit 128 + the signal's number."""
     import os
     import signal
-    from .interrupts import EXIT_INTERRUPTED, end_children
+    from .interrupts import ENDING_SIGNALS, end_children, exit_code
     from .outputs import abort_open
-    signal.signal(signal.SIGINT, signal.SIG_IGN)     # a second Ctrl-C cannot break the exit
+    for sig in ENDING_SIGNALS:                       # a second signal cannot break the exit
+        signal.signal(sig, signal.SIG_IGN)
     watchdog.finish()
     abort_open()
     end_children()
@@ -453,8 +466,8 @@ def _interrupted(watchdog, line):
         # saw first can leave CPython's "unhandled KeyboardInterrupt" flag set, which would
         # turn a normal exit into a death by SIGINT, status -2.)
         sys.stdout.flush()
-        os._exit(EXIT_INTERRUPTED)
-    return EXIT_INTERRUPTED
+        os._exit(exit_code())
+    return exit_code()
 
 
 if __name__ == "__main__":

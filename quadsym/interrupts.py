@@ -19,6 +19,111 @@ import threading
 
 #: Exit code of an interrupted command (128 + SIGINT, as a shell reports it).
 EXIT_INTERRUPTED = 130
+#: The signals that end a command the way Ctrl-C does: SIGINT (Ctrl-C), SIGTERM (``kill``,
+#: systemd, a batch scheduler, a CI timeout) and SIGHUP (the terminal closed).  Each gives
+#: the one line, the clean-up and the exit code 128 + its number.
+ENDING_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+#: What the one line says for each.
+SIGNAL_WORDS = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated (SIGTERM)",
+                signal.SIGHUP: "hung up (SIGHUP)"}
+#: The first ending signal this process received (None: none yet).
+_RECEIVED = [None]
+
+
+def note_signal(signum):
+    """Record the first ending signal (later ones do not change the exit code).
+
+    Parameters
+    ----------
+    signum : int
+        One of :data:`ENDING_SIGNALS`.
+    """
+    if _RECEIVED[0] is None:
+        _RECEIVED[0] = int(signum)
+
+
+def received_signal():
+    """The first ending signal received (SIGINT if none was recorded).
+
+    Returns
+    -------
+    int
+        The signal number.
+    """
+    return signal.SIGINT if _RECEIVED[0] is None else _RECEIVED[0]
+
+
+def exit_code():
+    """128 + the ending signal's number: 130 for SIGINT, 143 for SIGTERM, 129 for SIGHUP.
+
+    Returns
+    -------
+    int
+        The exit code of an ended command.
+    """
+    return 128 + int(received_signal())
+
+
+def what_happened():
+    """The word of the one line: "interrupted", "terminated (SIGTERM)" or "hung up (SIGHUP)".
+
+    Returns
+    -------
+    str
+        The word for :func:`received_signal`.
+    """
+    return SIGNAL_WORDS.get(signal.Signals(received_signal()), "interrupted")
+
+
+def raise_interrupt(signum, frame):
+    """Signal handler: record ``signum`` and raise KeyboardInterrupt (the Ctrl-C path).
+
+    Parameters
+    ----------
+    signum : int
+        The signal received.
+    frame : frame or None
+        The interrupted frame (unused).
+    """
+    note_signal(signum)
+    raise KeyboardInterrupt
+
+
+def install_handlers():
+    """Make SIGINT, SIGTERM and SIGHUP raise KeyboardInterrupt in the main thread
+    (:func:`raise_interrupt`); a no-op outside the main thread.  Signals set to be ignored
+    (``nohup``) stay ignored."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for sig in ENDING_SIGNALS:
+        if signal.getsignal(sig) is not signal.SIG_IGN:
+            signal.signal(sig, raise_interrupt)
+
+
+#: prctl option of Linux: the signal a process gets when its parent thread exits.
+_PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent(parent_pid):
+    """End this process when ``parent_pid`` dies, even by ``kill -9`` (worker processes).
+
+    On Linux the kernel sends SIGKILL when the parent exits (``prctl(PR_SET_PDEATHSIG)``);
+    then, since the parent may have died before that call, this process exits at once if
+    its parent is no longer ``parent_pid``.  Elsewhere only the second check is made.
+
+    Parameters
+    ----------
+    parent_pid : int
+        The pid of the process that started this one (read before the fork or spawn).
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent_pid:
+        os._exit(1)
 
 
 def _processes():
@@ -126,7 +231,7 @@ def handling_interrupt():
 
 
 class Watchdog:
-    """Exit with :data:`EXIT_INTERRUPTED` ``grace`` s after SIGINT unless :meth:`finish`\\ ed.
+    """Exit with :func:`exit_code` ``grace`` s after an ending signal unless :meth:`finish`\\ ed.
 
     Parameters
     ----------
@@ -180,7 +285,9 @@ class Watchdog:
                 data = os.read(r, 64)
                 if not data:
                     return
-                if signal.SIGINT in data:
+                got = [sig for sig in ENDING_SIGNALS if sig in data]
+                if got:
+                    note_signal(got[0])
                     self.interrupted.set()
                     if not self.finished.wait(self.grace):
                         self._exit_now()
@@ -216,7 +323,7 @@ class Watchdog:
             sys.stderr.write(self.line() + "\n")
             sys.stderr.flush()
         finally:
-            os._exit(EXIT_INTERRUPTED)
+            os._exit(exit_code())
 
     def finish(self):
         """The main thread is done (normally or after handling the interrupt itself).

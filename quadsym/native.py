@@ -324,7 +324,8 @@ def _publish(tmp, final):
                 return final
             if meta is None:                    # vanished meanwhile: try again
                 continue
-            trash = Path(tempfile.mkdtemp(dir=final.parent, prefix=".trash-"))
+            from .leftovers import owner_tag
+            trash = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".trash-{owner_tag()}-"))
             try:                                # corrupt: move it aside, then retry
                 os.rename(final, trash / "old")
             except OSError:
@@ -408,7 +409,9 @@ def build(stem, key, source, flags=DEFAULT_FLAGS, libs=("-lm",), meta=None):
     extra = meta() if callable(meta) else (meta or {})
     cache = cache_dir()
     final = cache / f"{stem}_{_key(stem, key, flags, libs)}"
-    tmp = Path(tempfile.mkdtemp(dir=cache, prefix=f".build-{stem}-"))
+    from .leftovers import clear_dead, owner_tag
+    clear_dead(cache, (".build-", ".trash-"))       # of builds killed by kill -9
+    tmp = Path(tempfile.mkdtemp(dir=cache, prefix=f".build-{stem}-{owner_tag()}-"))
     os.chmod(tmp, 0o755)
     try:
         lib = compile_source(src, flags, libs, tmp)
@@ -475,7 +478,8 @@ def build_parallel(specs, workers=None):
         for spec in missing:
             build(**_job_of(spec))
         return len(missing)
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p),
+               QUADSYM_PARENT_PID=str(os.getpid()))
     chunks = [missing[i::workers] for i in range(workers)]
     cmd = [sys.executable, "-c", "from quadsym.native import _worker; _worker()"]
     procs = [subprocess.Popen(cmd, stdin=subprocess.PIPE,
@@ -509,6 +513,10 @@ def _worker():
     """The worker of :func:`build_parallel`: build the specs (a JSON list) read from stdin."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_DFL)      # the parent reports an interrupt
+    parent = os.environ.get("QUADSYM_PARENT_PID")
+    if parent:                                        # and it dies with the parent (kill -9)
+        from .interrupts import die_with_parent
+        die_with_parent(int(parent))
     for spec in json.loads(sys.stdin.read()):
         build(**_job_of(spec))
 

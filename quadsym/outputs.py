@@ -217,9 +217,11 @@ class OutputSet:
             If no folder can be created beside the destination.
         """
         with _signals_deferred():       # created and registered, or neither
+            from .leftovers import clear_dead, owner_tag
+            clear_dead(self.dest.parent, (_TMP_PREFIX,))     # of runs killed by kill -9
             try:
-                self.path = Path(tempfile.mkdtemp(prefix=_TMP_PREFIX + self.dest.name + "-",
-                                                  dir=self.dest.parent))
+                self.path = Path(tempfile.mkdtemp(
+                    prefix=f"{_TMP_PREFIX}{self.dest.name}-{owner_tag()}-", dir=self.dest.parent))
             except OSError as exc:
                 raise OutputError(f"out-dir {self.dest}: cannot create a folder beside it "
                                   f"({exc.strerror})") from None
@@ -304,7 +306,8 @@ class OutputSet:
             return None
         if _exchange(self.path, self.dest):
             return self.path          # the old set is now at the temporary name
-        old = Path(tempfile.mkdtemp(prefix=_TMP_PREFIX + "old-", dir=self.dest.parent))
+        from .leftovers import owner_tag
+        old = Path(tempfile.mkdtemp(prefix=f"{_TMP_PREFIX}old-{owner_tag()}-", dir=self.dest.parent))
         os.rmdir(old)
         os.rename(self.dest, old)
         os.rename(self.path, self.dest)

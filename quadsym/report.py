@@ -376,13 +376,17 @@ class BackgroundFigures:
         sys.stdout.flush()
         sys.stderr.flush()
         r, w = os.pipe()
+        parent = os.getpid()
         pid = os.fork()
         if pid == 0:                                      # the child: draw, report, exit
             code = 1
             try:
                 os.close(r)
-                signal.signal(signal.SIGINT, signal.SIG_DFL)
+                for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+                    signal.signal(sig, signal.SIG_DFL)
                 signal.set_wakeup_fd(-1)
+                from .interrupts import die_with_parent
+                die_with_parent(parent)                   # no figures after the parent died
                 for task in self._tasks:
                     task()
                 code = 0

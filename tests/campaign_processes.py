@@ -75,16 +75,17 @@ def alive(pids):
     return left
 
 
-def interrupt_and_check(p, group, timeout=15):
-    """Send SIGINT to ``p``'s process group (``group``) or to ``p`` alone; require exit 130
-    within ``timeout`` s, one line on stderr after the progress lines, naming the interrupt
-    and what was kept, no traceback, and no process of its tree left.  Returns that line."""
+def interrupt_and_check(p, group, timeout=15, sig=signal.SIGINT, word="interrupted"):
+    """Send ``sig`` (SIGINT) to ``p``'s process group (``group``) or to ``p`` alone; require
+    exit 128 + sig within ``timeout`` s, one line on stderr after the progress lines, naming
+    the signal (``word``) and what was kept, no traceback, and no process of its tree left.
+    Returns that line."""
     tree = process_tree(p.pid) - {p.pid}
     t0 = time.monotonic()
     if group:
-        os.killpg(p.pid, signal.SIGINT)
+        os.killpg(p.pid, sig)
     else:
-        os.kill(p.pid, signal.SIGINT)
+        os.kill(p.pid, sig)
     try:
         out, err = p.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -97,11 +98,11 @@ def interrupt_and_check(p, group, timeout=15):
         p.communicate()
         raise AssertionError(f"still running {timeout} s after SIGINT; stacks:\n{err[-6000:]}")
     took = time.monotonic() - t0
-    assert p.returncode == 130, (p.returncode, err)
+    assert p.returncode == 128 + sig, (p.returncode, err)
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith(PROGRESS_PREFIX)]
     assert len(lines) == 1, err
-    assert "interrupted" in lines[0] and "nothing was written" in lines[0], lines[0]
+    assert word in lines[0] and "nothing was written" in lines[0], lines[0]
     deadline = time.monotonic() + 5
     while alive(tree) and time.monotonic() < deadline:
         time.sleep(0.1)

@@ -76,16 +76,16 @@ def wait_until_working(proc, cpu_s=1.0, timeout=300.0):
     raise AssertionError(f"the command did not use {cpu_s} s of CPU in {timeout} s")
 
 
-def interrupt(proc, to_group, timeout=30.0):
-    """SIGINT to the process group (Ctrl-C in a shell) or to the main pid only.
+def interrupt(proc, to_group, timeout=30.0, sig=signal.SIGINT):
+    """``sig`` (SIGINT: Ctrl-C in a shell) to the process group or to the main pid only.
 
     Returns (returncode, seconds from the signal to the exit, stderr).
     """
     t0 = time.monotonic()
     if to_group:
-        os.killpg(proc.pid, signal.SIGINT)
+        os.killpg(proc.pid, sig)
     else:
-        os.kill(proc.pid, signal.SIGINT)
+        os.kill(proc.pid, sig)
     _, err = proc.communicate(timeout=timeout)
     return proc.returncode, time.monotonic() - t0, err
 

@@ -2,6 +2,7 @@
 (or to the main process alone), a campaign too large for the machine, a huge campaign that
 must show progress at once, and a campaign without any knob -- all through the command
 line in a subprocess."""
+import signal
 import subprocess
 import sys
 
@@ -27,6 +28,20 @@ def test_ctrl_c_exits_130_with_one_line_and_leaves_no_process(tmp_path, group, w
     assert took < 10
     assert f"nothing was written to {out}" in line and "/8000 flights" in line
     assert not out.exists()
+
+
+@pytest.mark.parametrize("sig, word", [(signal.SIGTERM, "terminated (SIGTERM)"),
+                                       (signal.SIGHUP, "hung up (SIGHUP)")], ids=["TERM", "HUP"])
+def test_sigterm_or_sighup_to_the_main_process_stops_the_workers(tmp_path, sig, word):
+    """Only the main process gets the signal (kill PID, a batch scheduler): the pool's
+    workers must not outlive it."""
+    out = tmp_path / "out"
+    p = start_cli(*LONG, "--workers", "2", "--out-dir", str(out))
+    wait_for_progress(p, 2)
+    assert len(process_tree(p.pid) - {p.pid}) >= 2
+    line, took, _ = interrupt_and_check(p, False, sig=sig, word=word)
+    assert took < 10
+    assert line.startswith(f"quadsym campaign: {word} after ") and not out.exists()
 
 
 @pytest.mark.slow
@@ -128,3 +143,21 @@ def test_progress_lines_in_a_log_come_per_tenth_and_per_period():
     for bad in (0, -1.0, True, "10"):
         with pytest.raises(ValueError, match=f"every = {bad!r} must be a number of seconds > 0"):
             Progress(1, stream=io.StringIO(), every=bad)
+
+
+def test_kill_9_of_the_main_process_leaves_no_worker(tmp_path):
+    """SIGKILL cannot be handled: the workers must notice their parent is gone and exit
+    (Linux: the parent-death signal) instead of running on, re-parented to pid 1."""
+    import os
+    import time
+    from campaign_processes import alive
+    p = start_cli(*LONG, "--workers", "2", "--out-dir", str(tmp_path / "out"))
+    wait_for_progress(p, 2)
+    tree = process_tree(p.pid) - {p.pid}
+    assert len(tree) >= 2
+    os.kill(p.pid, signal.SIGKILL)
+    p.communicate(timeout=10)
+    deadline = time.monotonic() + 5
+    while alive(tree) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not alive(tree), f"left behind after kill -9: {alive(tree)}"

@@ -8,6 +8,8 @@ no traceback, no process of the group left, the earlier output byte for byte as 
 and no temporary file or folder left beside it.
 """
 
+import signal
+
 import pytest
 
 from interrupt_helpers import (earlier_set, group_alive, interrupt, leftovers, snapshot, start,
@@ -48,6 +50,33 @@ def test_interrupt_exits_130_with_one_line_and_keeps_the_earlier_output(tmp_path
     assert lines[-1].startswith(f"quadsym {command}: interrupted; "), lines[-1]
     assert f"the previous contents of {out} are untouched" in lines[-1]
     assert sum("interrupted" in ln for ln in lines) == 1
+    assert group_alive(proc.pid) == []
+    assert snapshot(out) == before
+    assert leftovers(tmp_path) == []
+
+
+@pytest.mark.parametrize("sig, word", [(signal.SIGTERM, "terminated (SIGTERM)"),
+                                       (signal.SIGHUP, "hung up (SIGHUP)")], ids=["TERM", "HUP"])
+@pytest.mark.parametrize("to_group", [True, False], ids=["process-group", "main-pid-only"])
+@pytest.mark.parametrize("command", ["reproduce", "sil", "linearize"])
+def test_sigterm_and_sighup_end_a_command_like_ctrl_c(tmp_path, command, to_group, sig, word):
+    """kill, systemd, a batch scheduler or a closed terminal: exit 128 + the signal, one
+    line naming it, the earlier output kept, no process and no temporary folder left."""
+    args, flag, is_dir = LONG[command]
+    out = tmp_path / ("out" if is_dir else "out.csv")
+    if is_dir:
+        before = earlier_set(out)
+    else:
+        out.write_text("t,x\n0,1\n")
+        before = snapshot(out)
+    proc = start(args + [flag, str(out)], cwd=tmp_path)
+    wait_until_working(proc, cpu_s=1.5)
+    rc, seconds, err = interrupt(proc, to_group, sig=sig)
+    lines = err.strip().splitlines()
+    assert rc == 128 + sig, err[-3000:]
+    assert seconds < 5.0, seconds
+    assert "Traceback" not in err, err[-3000:]
+    assert lines[-1].startswith(f"quadsym {command}: {word}; "), lines[-1]
     assert group_alive(proc.pid) == []
     assert snapshot(out) == before
     assert leftovers(tmp_path) == []

@@ -22,9 +22,15 @@ from .spec import CampaignError
 IN_FLIGHT_PER_WORKER = 4
 
 
-def _ignore_sigint():
-    """Pool worker initializer: Ctrl-C is the main process's to handle (it stops the pool)."""
+def _ignore_sigint(parent_pid=None):
+    """Pool worker initializer: Ctrl-C is the main process's to handle (it stops the pool),
+    SIGTERM/SIGHUP end the worker, and the worker dies with the main process (``kill -9``)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
+    if parent_pid is not None:
+        from ..interrupts import die_with_parent
+        die_with_parent(parent_pid)
 
 
 class _DeferredInterrupt:
@@ -158,7 +164,8 @@ class LocalBackend:
         def fly(source, workers):
             """Run the tasks of the iterator ``source`` in a pool; when the pool breaks,
             return the tasks not done (the ones in flight, then the rest of ``source``)."""
-            ex = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_ignore_sigint)
+            ex = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_ignore_sigint,
+                                     initargs=(os.getpid(),))
             pending = {}
             try:
                 with _DeferredInterrupt() as guard:

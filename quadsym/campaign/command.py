@@ -3,9 +3,9 @@
 Registered through the entry-point group ``quadsym.commands`` (pyproject.toml), as the
 commands of codegen and analysis are.  Bad input, a campaign that does not fit in memory,
 a campaign without any ``--knob`` and an unreachable scheduler exit with code 2 and one
-line before any work.  Ctrl-C (SIGINT to the process group or to this process alone)
+line before any work.  Ctrl-C (SIGINT to the process group or to this process alone), SIGTERM or SIGHUP
 stops the workers (local pool terminated, Dask futures cancelled) and exits with code
-130 and one line saying what was kept: nothing is written before every run is done.
+128 + the signal's number (130, 143, 129) and one line saying what was kept: nothing is written before every run is done.
 """
 import signal
 import sys
@@ -23,8 +23,6 @@ from .report import write_outputs
 from .runner import prebuild, run_campaign
 from .spec import KNOBS, CampaignError, CampaignSpec, Criteria, parse_knobs
 
-#: Exit code of a command stopped by SIGINT (128 + 2, the shell's convention).
-EXIT_INTERRUPTED = 130
 #: The gains of :class:`quadsym.Gains` a flag sets (``--beta-1``, ``--beta-2``); the others
 #: stay the paper's.
 GAIN_FLAGS = ("beta_1", "beta_2")
@@ -133,18 +131,19 @@ def _main(args):
         with outset as out:                 # the set appears whole, or not at all
             files, s = write_outputs(out.path, res, plots=not args.no_plots)
     except KeyboardInterrupt:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean-up
-        from ..interrupts import handling_interrupt
+        from ..interrupts import ENDING_SIGNALS, exit_code, handling_interrupt, what_happened
+        for sig in ENDING_SIGNALS:          # a second signal must not cut the clean-up
+            signal.signal(sig, signal.SIG_IGN)
         handling_interrupt()    # stopping the workers may outlast the watchdog's grace
         if bar is not None:
             bar.close()
         _close(backend)
         done = 0 if bar is None else bar.done
         kept = f"nothing was written to {args.out_dir} (an earlier set there is kept as it was)"
-        print(f"quadsym campaign: interrupted {stage if stage == 'writing' else 'after'}"
+        print(f"quadsym campaign: {what_happened()} {stage if stage == 'writing' else 'after'}"
               f"{'' if stage == 'writing' else f' {done}/{spec.n * len(spec.controllers)} flights'}; "
               f"{kept} (workers stopped)", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return exit_code()
     finally:
         _close(backend)
     parts = [f"{c.upper()} {r['success_rate']:.3f} [{r['success_ci95'][0]:.3f}, {r['success_ci95'][1]:.3f}]"
