@@ -35,6 +35,7 @@ from quadsym.controller import controller_function, hoist_parameters
 from quadsym.horizon import BUILDER_MODULES, CompiledHorizon, loop_job
 from quadsym.closed_loop import closed_loop_period
 from quadsym.params import ATTITUDE_LAWS, CONTROLLERS, ControllerConfig, Params
+from quadsym.structure import LoopStructure
 from quadsym.theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, controller_theta, plant_theta
 
 PATTERNS = ("none", "alternate", "resets", "random", "canonical")
@@ -170,9 +171,7 @@ def flip_step(controller, law, hysteresis_band=ControllerConfig.hysteresis_band)
         (cl_step, flip_params).
     """
     params = Params(config=ControllerConfig(attitude_law=law, hysteresis_band=hysteresis_band))
-    gains, cfg = params.gains_for(controller), params.config
-    ctrl = controller_function(gains.exponents(), cfg.omega_d, cfg.exact_floor,
-                               attitude_law=law, hysteresis_band=cfg.hysteresis_band)
+    ctrl = controller_function(LoopStructure.of(params, controller, disturbance=False))
     x, mem = ca.SX.sym("x", layout.NX), ca.SX.sym("mem", layout.NMEM)
     t, s, canon = ca.SX.sym("t"), ca.SX.sym("s"), ca.SX.sym("canonical")
     ref = ca.SX.sym("ref", layout.NREF)

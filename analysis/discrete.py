@@ -32,6 +32,7 @@ from quadsym import quaternion as quat
 from quadsym.params import FILTER_MODE, FILTER_WN_H_MAX, NO_DISTURBANCE, ParameterError, Params
 from quadsym.theta import controller_theta, plant_theta
 from quadsym.horizon import closed_loop_step
+from quadsym.structure import LoopStructure
 
 PLANT_STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "q1", "q2", "q3", "wx", "wy", "wz")
 MEMORY_STATE_NAMES = ("mq1", "mq2", "mq3", "mw1", "mw2", "mw3")
@@ -96,9 +97,9 @@ class SampledLoop:
         #: the motor lag of Vehicle.motor_tau: 4 more plant states (the motor speeds)
         self.motor_lag = self.params.vehicle.motor_tau > 0
         self.nx = layout.NX + (layout.NU if self.motor_lag else 0)
-        step, cl_params = closed_loop_step(self.gains.exponents(), self.omega_d,
-                                           self.config.exact_floor, "rk4", 1, None, False,
-                                           **({"motor_lag": True} if self.motor_lag else {}))
+        self.structure = LoopStructure.of(replace(self.params, config=self.config), controller,
+                                          disturbance=False, motor_lag=self.motor_lag)
+        step, cl_params = closed_loop_step(self.structure)
         thc = controller_theta(self.params.vehicle, self.gains, self.config)
         phi = np.array(cl_params(thc, plant_theta(self.params.vehicle, scen))).ravel()
         x, mem = ca.SX.sym("x", self.nx), ca.SX.sym("mem", layout.NMEM)

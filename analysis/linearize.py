@@ -25,6 +25,7 @@ from quadsym import layout
 from quadsym.controller import controller_function
 from quadsym.model import mixer, mixer_inverse, plant_rhs
 from quadsym.params import NO_DISTURBANCE, ControllerConfig, Gains, Params, Scenario, Vehicle
+from quadsym.structure import LoopStructure
 from quadsym.theta import PLANT_THETA_NAMES, Theta, controller_theta, plant_theta
 
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "q1", "q2", "q3", "wx", "wy", "wz")
@@ -172,7 +173,7 @@ def closed_loop_functions(params, gains, config=None):
     """
     config = ControllerConfig() if config is None else config
     config = replace(config, omega_d=OMEGA_D_MODE)
-    ctrl = controller_function(gains.exponents(), OMEGA_D_MODE, config.exact_floor)
+    ctrl = controller_function(LoopStructure(gains.exponents(), OMEGA_D_MODE, config.exact_floor))
     thc = controller_theta(params.vehicle, gains, config)
     v = params.vehicle
     n = 12 + (layout.NU if v.motor_tau > 0 else 0)

@@ -37,7 +37,8 @@ import numpy as np
 
 import quadsym
 from quadsym import layout
-from quadsym.controller import (DEFAULT_BAND, QUATERNION_NORM_TOLERANCE, controller_function,
+from quadsym.structure import LoopStructure
+from quadsym.controller import (QUATERNION_NORM_TOLERANCE, controller_function,
                                 controller_split)
 from quadsym.params import (ATTITUDE_LAWS, CONTROLLERS, DEFAULT_CONTROLLER, FILTER_WN_H_MAX,
                             OMEGA_D_MODES, ControllerConfig, Params, Vehicle)
@@ -330,10 +331,10 @@ def export_c(out_dir, controller=DEFAULT_CONTROLLER, precision="double", omega_d
     gains, config, theta = _params_of(params, opts.controller, opts.omega_d, opts.attitude_law)
     exponents = gains.exponents()
     cname = f"{opts.prefix}_ctrl_casadi"
-    law = dict(attitude_law=opts.attitude_law, hysteresis_band=config.hysteresis_band)
-    f = controller_function(exponents, opts.omega_d, config.exact_floor, name=cname, **law)
-    params_fn, step_fn = controller_split(exponents, opts.omega_d, config.exact_floor, name=cname,
-                                          **law)
+    structure = LoopStructure.of(replace(params if isinstance(params, Params) else Params(),
+                                         config=config), opts.controller)
+    f = controller_function(structure, name=cname)
+    params_fn, step_fn = controller_split(structure, name=cname)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
 
@@ -413,9 +414,11 @@ def load_export(out_dir):
     opts = ExportOptions(**man["inputs"]["options"])
     inputs = man["inputs"]
     theta = np.array([inputs["theta"][n] for n in CONTROLLER_THETA_NAMES])
-    f = controller_function(tuple(inputs["exponents"]), opts.omega_d, inputs["exact_floor"],
-                            name=man["function"]["name"], attitude_law=opts.attitude_law,
-                            hysteresis_band=inputs.get("hysteresis_band", DEFAULT_BAND))
+    structure = LoopStructure(tuple(inputs["exponents"]), opts.omega_d, inputs["exact_floor"],
+                              attitude_law=opts.attitude_law,
+                              hysteresis_band=inputs.get("hysteresis_band",
+                                                         ControllerConfig.hysteresis_band))
+    f = controller_function(structure, name=man["function"]["name"])
     return Export(out_dir, opts, man, theta, f)
 
 

@@ -25,6 +25,7 @@ from .desired_attitude import desired_quaternion
 from .model import mixer, mixer_inverse, position_dynamics, quaternion_kinematics
 from .params import (DEFAULT_CONTROLLER, OMEGA_D_MODES, ROTOR_LIMITS, ControllerConfig,
                      ParameterError, Params, Vehicle)
+from .structure import LoopStructure, as_structure
 from .theta import CONTROLLER_THETA_NAMES, Theta, controller_theta
 from .position_control import position_control
 from .powers import sig_floored
@@ -38,11 +39,8 @@ INPUT_NAMES = ("x", "ref", "mem", "theta")
 OUTPUT_NAMES = ("w", "mem_next", "aux")
 
 
-#: The hybrid law's band when none is given: ControllerConfig's default (one place).
-DEFAULT_BAND = ControllerConfig.hysteresis_band
-#: The rotors and the backward-difference start-up when none are given (params' defaults).
+#: The rotors when none are given (params' default).
 DEFAULT_ROTOR_LIMITS = Vehicle.rotor_limits
-DEFAULT_BACKWARD_START = ControllerConfig.backward_start
 
 
 def rotor_command(w_sq, th, rotor_limits=DEFAULT_ROTOR_LIMITS):
@@ -88,16 +86,12 @@ def rotor_command(w_sq, th, rotor_limits=DEFAULT_ROTOR_LIMITS):
     raise ParameterError(f"rotor_limits = {rotor_limits!r} must be one of {ROTOR_LIMITS}")
 
 
-def controller_expressions(x, ref, mem, th, exponents, omega_d_mode,
-                           exact_floor=ControllerConfig.exact_floor,
-                           attitude_law=ControllerConfig.attitude_law, hysteresis_band=DEFAULT_BAND,
-                           rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START):
+def controller_expressions(x, ref, mem, th, structure):
     """Symbolic controller step; returns ``(w, mem_next, aux)`` expressions.
 
-    ``th`` is a :class:`Theta` over CONTROLLER_THETA_NAMES; ``exponents`` =
-    (alpha_1, alpha_2, r_2, r_3) as Python numbers; ``attitude_law``,
-    ``hysteresis_band`` and ``backward_start`` as :class:`quadsym.params.ControllerConfig`,
-    ``rotor_limits`` as :class:`quadsym.params.Vehicle` (all structural).
+    ``th`` is a :class:`Theta` over CONTROLLER_THETA_NAMES; ``structure`` the
+    :class:`quadsym.structure.LoopStructure` (exponents, Omega_d mode, attitude law and
+    band, rotor limits, backward start; its plant fields are not used).
 
     Parameters
     ----------
@@ -109,22 +103,8 @@ def controller_expressions(x, ref, mem, th, exponents, omega_d_mode,
         (NMEM,) controller memory (layout.MEM_NAMES).
     th : quadsym.theta.Theta
         Controller parameters over CONTROLLER_THETA_NAMES (SI units).
-    exponents : tuple of float
-        (alpha_1, alpha_2, r_2, r_3) of eqs. (16) and (32), dimensionless (structural).
-    omega_d_mode : str
-        How Omega_d and its derivative are obtained, one of ``OMEGA_D_MODES``
-        (:mod:`quadsym.omega_d`).
-    exact_floor : float
-        Floor on ``abs(x)`` inside sig^a where its derivative is taken (Omega_d modes
-        ``"exact"``, ``"plant"``), m or m/s.
-    attitude_law : {"paper", "hybrid"}
-        Quaternion error fed to eq. (32) (:mod:`quadsym.attitude_law`).
-    hysteresis_band : float
-        Hysteresis half-width delta of the hybrid law, dimensionless, in (0, 1).
-    rotor_limits : {"clipped", "ideal"}
-        Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
-    backward_start : {"hold", "zero_prev"}
-        First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
+    structure : quadsym.structure.LoopStructure
+        The structural settings.
 
     Returns
     -------
@@ -140,16 +120,18 @@ def controller_expressions(x, ref, mem, th, exponents, omega_d_mode,
     quadsym.params.ParameterError
         For an unknown Omega_d mode, attitude law or rotor model.
     """
+    st = structure
+    omega_d_mode, exact_floor = st.omega_d, st.exact_floor
     mem_zeta = mem[layout.MEM_NAMES.index("zq0"):layout.MEM_NAMES.index("zq3") + 1]
     mem = mem[0:layout.MEM_NAMES.index("zq0")]
-    a1, a2, r2, r3 = exponents
+    a1, a2, r2, r3 = st.exponents
     p, v, Om = x[layout.P], x[layout.V], x[layout.OMEGA]
     q = normalize(x[layout.Q])
     mu = position_control(p, v, ref, th.K_p, th.K_d, a1, a2)
     T_d, q_d = desired_quaternion(mu, th.m, th.g, th.psi_d)
 
     if omega_d_mode == "backward":
-        q_trk, W_d, dW_d, mem_next = omd.backward(q_d, mem, th.h, backward_start)
+        q_trk, W_d, dW_d, mem_next = omd.backward(q_d, mem, th.h, st.backward_start)
     elif omega_d_mode == "filter":
         q_trk, W_d, dW_d, mem_next = omd.command_filter(q_d, mem, th.h, th.filter_wn, th.filter_zeta)
     elif omega_d_mode == "zero":
@@ -170,11 +152,11 @@ def controller_expressions(x, ref, mem, th, exponents, omega_d_mode,
         raise ParameterError(f"omega_d = {omega_d_mode!r} must be one of {OMEGA_D_MODES} "
                              f"({omd.__name__})")
 
-    e, zeta_next = attitude_error(attitude_law, q_trk, q, mem_zeta, hysteresis_band)
+    e, zeta_next = attitude_error(st.attitude_law, q_trk, q, mem_zeta, st.hysteresis_band)
     mem_next = ca.vertcat(mem_next, zeta_next)
     tau = attitude_control(e, Om, W_d, dW_d, th.J, th.beta_1, th.beta_2, r2, r3)
     w_sq = mixer_inverse(T_d, tau, th.b, th.kappa, th.d, (th.arm_cos, th.arm_sin))
-    w, w_sq_c, n_clipped = rotor_command(w_sq, th, rotor_limits)
+    w, w_sq_c, n_clipped = rotor_command(w_sq, th, st.rotor_limits)
     produced = mixer(w_sq_c, th.b, th.kappa, th.d, (th.arm_cos, th.arm_sin))
     aux = ca.vertcat(mu, T_d, q_d, q_trk, W_d, dW_d, e, tau, produced, n_clipped)
     return w, mem_next, aux
@@ -228,52 +210,36 @@ def _step_symbols():
             ca.SX.sym("mem", layout.NMEM), ca.SX.sym("theta", len(CONTROLLER_THETA_NAMES)))
 
 
-@lru_cache(maxsize=None)
-def controller_split(exponents, omega_d_mode=ControllerConfig.omega_d,
-                     exact_floor=ControllerConfig.exact_floor, name="quadsym_ctrl_step",
-                     attitude_law=ControllerConfig.attitude_law, hysteresis_band=DEFAULT_BAND,
-                     rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START):
+def controller_split(structure, name="quadsym_ctrl_step"):
     """The step as ``(params_fn, step_fn)`` (cached per structure).
 
-    ``params_fn(theta[25]) -> phi[P]``: the parameter-only subexpressions of the step
+    ``params_fn(theta[27]) -> phi[P]``: the parameter-only subexpressions of the step
     (:func:`hoist_parameters`), evaluated when the parameters change;
     ``step_fn(x, ref, mem, phi) -> (w, mem_next, aux)``: the rest, evaluated every
     sample.  :func:`controller_function` is ``step_fn(x, ref, mem, params_fn(theta))``.
-    Names: ``name`` and ``name + "_params"``.  ``attitude_law``, ``hysteresis_band``,
-    ``rotor_limits``, ``backward_start``: see :func:`controller_expressions`.
+    Names: ``name`` and ``name + "_params"``.
 
     Parameters
     ----------
-    exponents : tuple of float
-        (alpha_1, alpha_2, r_2, r_3) of eqs. (16) and (32), dimensionless (structural).
-    omega_d_mode : str
-        How Omega_d and its derivative are obtained, one of ``OMEGA_D_MODES``
-        (:mod:`quadsym.omega_d`).
-    exact_floor : float
-        Floor on ``abs(x)`` inside sig^a where its derivative is taken (Omega_d modes
-        ``"exact"``, ``"plant"``), m or m/s.
+    structure : quadsym.structure.LoopStructure
+        The structural settings (only the controller's part is used).
     name : str
         Name of the CasADi function (the C symbol of the export).
-    attitude_law : {"paper", "hybrid"}
-        Quaternion error fed to eq. (32) (:mod:`quadsym.attitude_law`).
-    hysteresis_band : float
-        Hysteresis half-width delta of the hybrid law, dimensionless, in (0, 1).
-    rotor_limits : {"clipped", "ideal"}
-        Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
-    backward_start : {"hold", "zero_prev"}
-        First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
 
     Returns
     -------
     params_fn : casadi.Function
-        ``theta[25] -> phi``, the parameter-only subexpressions.
+        ``theta -> phi``, the parameter-only subexpressions.
     step_fn : casadi.Function
         ``(x, ref, mem, phi) -> (w, mem_next, aux)``, rotor speeds in rad/s.
     """
+    return _controller_split(as_structure(structure).controller(), name)
+
+
+@lru_cache(maxsize=None)
+def _controller_split(structure, name):
     x, ref, mem, theta = _step_symbols()
-    outs = controller_expressions(
-        x, ref, mem, Theta(theta, CONTROLLER_THETA_NAMES), tuple(exponents), omega_d_mode,
-        exact_floor, attitude_law, float(hysteresis_band), rotor_limits, backward_start)
+    outs = controller_expressions(x, ref, mem, Theta(theta, CONTROLLER_THETA_NAMES), structure)
     phi, phi_expr, outs_phi = hoist_parameters(outs, theta)
     params_fn = ca.Function(name + "_params", [theta], [phi_expr], ["theta"], ["phi"])
     step_fn = ca.Function(name, [x, ref, mem, phi], outs_phi,
@@ -281,46 +247,31 @@ def controller_split(exponents, omega_d_mode=ControllerConfig.omega_d,
     return params_fn, step_fn
 
 
-@lru_cache(maxsize=None)
-def controller_function(exponents, omega_d_mode=ControllerConfig.omega_d,
-                        exact_floor=ControllerConfig.exact_floor, name="quadsym_ctrl_step",
-                        attitude_law=ControllerConfig.attitude_law, hysteresis_band=DEFAULT_BAND,
-                        rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START):
+def controller_function(structure, name="quadsym_ctrl_step"):
     """The CasADi ``Function`` of one controller step (cached per structure).
 
-    ``(x[13], ref[3], mem[NMEM], theta[25]) -> (w[4], mem_next[NMEM], aux[NAUX])``: the
+    ``(x[13], ref[3], mem[NMEM], theta) -> (w[4], mem_next[NMEM], aux[NAUX])``: the
     composition ``step_fn(x, ref, mem, params_fn(theta))`` of :func:`controller_split`
     (one graph, so the C export and this function compute the same operations).
 
     Parameters
     ----------
-    exponents : tuple of float
-        (alpha_1, alpha_2, r_2, r_3) of eqs. (16) and (32), dimensionless (structural).
-    omega_d_mode : str
-        How Omega_d and its derivative are obtained, one of ``OMEGA_D_MODES``
-        (:mod:`quadsym.omega_d`).
-    exact_floor : float
-        Floor on ``abs(x)`` inside sig^a where its derivative is taken (Omega_d modes
-        ``"exact"``, ``"plant"``), m or m/s.
+    structure : quadsym.structure.LoopStructure
+        The structural settings (only the controller's part is used).
     name : str
         Name of the CasADi function (the C symbol of the export).
-    attitude_law : {"paper", "hybrid"}
-        Quaternion error fed to eq. (32) (:mod:`quadsym.attitude_law`).
-    hysteresis_band : float
-        Hysteresis half-width delta of the hybrid law, dimensionless, in (0, 1).
-    rotor_limits : {"clipped", "ideal"}
-        Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
-    backward_start : {"hold", "zero_prev"}
-        First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
 
     Returns
     -------
     casadi.Function
         ``(x, ref, mem, theta) -> (w, mem_next, aux)``, rotor speeds in rad/s.
     """
-    params_fn, step_fn = controller_split(tuple(exponents), omega_d_mode, exact_floor, name,
-                                          attitude_law, float(hysteresis_band), rotor_limits,
-                                          backward_start)
+    return _controller_function(as_structure(structure).controller(), name)
+
+
+@lru_cache(maxsize=None)
+def _controller_function(structure, name):
+    params_fn, step_fn = _controller_split(structure, name)
     x, ref, mem, theta = _step_symbols()
     return ca.Function(name, [x, ref, mem, theta], step_fn(x, ref, mem, params_fn(theta)),
                        list(INPUT_NAMES), list(OUTPUT_NAMES))
@@ -420,12 +371,8 @@ class Controller:
         self.kind = controller
         self.gains = params.gains_for(controller)
         self.config = params.config if omega_d is None else replace(params.config, omega_d=omega_d)
-        self.function = controller_function(self.gains.exponents(), self.config.omega_d,
-                                            self.config.exact_floor,
-                                            attitude_law=self.config.attitude_law,
-                                            hysteresis_band=self.config.hysteresis_band,
-                                            rotor_limits=params.vehicle.rotor_limits,
-                                            backward_start=self.config.backward_start)
+        self.structure = LoopStructure.of(replace(params, config=self.config), controller)
+        self.function = controller_function(self.structure)
         self.theta = controller_theta(params.vehicle, self.gains, self.config)
         self.reset()
 

@@ -25,9 +25,8 @@ import numpy as np
 from . import layout
 from . import native
 from .closed_loop import closed_loop_period
-from .controller import (DEFAULT_BACKWARD_START, DEFAULT_ROTOR_LIMITS, controller_function,
-                         hoist_parameters)
-from .params import ControllerConfig
+from .controller import controller_function, hoist_parameters
+from .structure import as_structure
 from .theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES
 
 COMPILE_FLAGS = ("-O3", "-fno-math-errno", "-fno-semantic-interposition")
@@ -38,6 +37,7 @@ MAPACCUM_BASE = 40
 #: simulate(), does not).  tests/test_native_cache.py checks that building the loop loads
 #: no other quadsym module.
 BUILDER_MODULES = ("quadsym.layout", "quadsym.params", "quadsym.theta", "quadsym.validation",
+                   "quadsym.structure",
                    "quadsym.powers", "quadsym.quaternion", "quadsym.model",
                    "quadsym.position_control", "quadsym.desired_attitude",
                    "quadsym.attitude_control", "quadsym.attitude_law", "quadsym.omega_d",
@@ -73,11 +73,7 @@ CASADI_SYMBOL_EXPORT int quadsym_horizon(long long n, const casadi_real* x0,
 """
 
 
-@lru_cache(maxsize=None)
-def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
-                     with_disturbance=True, attitude_law=ControllerConfig.attitude_law, hysteresis_band=None,
-                     rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START,
-                     motor_lag=False):
+def closed_loop_step(structure, h_cvodes=None):
     """``(cl_step, cl_params)``: one closed-loop period split at the parameters.
 
     ``cl_params(theta_c, theta_p) -> phi`` holds every parameter-only subexpression of the
@@ -85,39 +81,14 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
     ``cl_step(x, mem, t, ref, phi) -> (x_next, mem_next, y)``, y = [w; aux], the rest,
     so a run evaluates cos(psi_d/2), beta_1^(1/r_2), J^-1 ... once, not every sample.
     (With CVODES the plant is an MX integrator: phi is then just [theta_c; theta_p].)
-    ``attitude_law``, ``hysteresis_band``, ``rotor_limits``, ``backward_start``: see
-    :func:`quadsym.controller.controller_function`.
+    With ``structure.motor_lag`` x has 17 entries: the plant's 13, then the motor speeds.
 
     Parameters
     ----------
-    exponents : tuple of float
-        (alpha_1, alpha_2, r_2, r_3) of eqs. (16) and (32), dimensionless (structural).
-    omega_d_mode : str
-        How Omega_d and its derivative are obtained, one of ``OMEGA_D_MODES``
-        (:mod:`quadsym.omega_d`).
-    exact_floor : float
-        Floor on ``abs(x)`` inside sig^a where its derivative is taken (Omega_d modes
-        ``"exact"``, ``"plant"``), m or m/s.
-    integrator : {"rk4", "cvodes"}
-        Plant integrator (:func:`quadsym.integrators.plant_step_function`).
-    substeps : int
-        RK4 steps per controller period (>= 1).
+    structure : quadsym.structure.LoopStructure
+        The structure of the loop (controller, integrator, substeps, disturbance, lag).
     h_cvodes : float, optional
         Controller period fixed in the CVODES integrator, s (``"cvodes"`` only).
-    with_disturbance : bool
-        Include the section 4.2 disturbance terms in the plant.
-    attitude_law : {"paper", "hybrid"}
-        Quaternion error fed to eq. (32) (:mod:`quadsym.attitude_law`).
-    hysteresis_band : float, optional
-        Hysteresis half-width delta of the hybrid law, dimensionless, in (0, 1); None for
-        the ``ControllerConfig`` default.
-    rotor_limits : {"clipped", "ideal"}
-        Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
-    backward_start : {"hold", "zero_prev"}
-        First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
-    motor_lag : bool
-        Fly the first-order rotor lag of ``Vehicle.motor_tau`` (theta_p's ``motor_tau``):
-        the motor speeds are 4 more states after the 13 of the plant (rk4 only).
 
     Returns
     -------
@@ -127,13 +98,14 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
     cl_params : casadi.Function
         ``(theta_c, theta_p) -> phi``: the parameter-only subexpressions.
     """
-    ctrl = controller_function(exponents, omega_d_mode, exact_floor, attitude_law=attitude_law,
-                               rotor_limits=rotor_limits, backward_start=backward_start,
-                               **({} if hysteresis_band is None else {"hysteresis_band": hysteresis_band}))
-    if motor_lag and integrator != "rk4":
-        raise ValueError(f"integrator = {integrator!r}: the motor lag needs 'rk4'")
-    Sym = ca.SX if integrator == "rk4" else ca.MX
-    x = Sym.sym("x", layout.NX + (layout.NU if motor_lag else 0))
+    return _closed_loop_step(as_structure(structure), h_cvodes)
+
+
+@lru_cache(maxsize=None)
+def _closed_loop_step(st, h_cvodes):
+    ctrl = controller_function(st)
+    Sym = ca.SX if st.integrator == "rk4" else ca.MX
+    x = Sym.sym("x", layout.NX + (layout.NU if st.motor_lag else 0))
     mem = Sym.sym("mem", layout.NMEM)
     t = Sym.sym("t")
     ref = Sym.sym("ref", layout.NREF)
@@ -145,14 +117,14 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
     else:
         thc_in, thp_in = thc, thp
     lag = None
-    if motor_lag:    # x = [plant state; motor speeds], d w/dt = (w_cmd - w)/motor_tau
+    if st.motor_lag:    # x = [plant state; motor speeds], d w/dt = (w_cmd - w)/motor_tau
         h = thc_in[CONTROLLER_THETA_NAMES.index("h")]
         tau_m = thp_in[PLANT_THETA_NAMES.index("motor_tau")]
         lag = (1.0, ca.exp(-h / (2 * tau_m)), ca.exp(-h / tau_m), x[layout.NX:])
-    cl = closed_loop_period(ctrl, x[:layout.NX], ref, mem, thc_in, thp_in, t, integrator,
-                            substeps, h_cvodes, with_disturbance, lag=lag,
-                            reversible=rotor_limits == "ideal")
-    x_next = ca.vertcat(cl.x_next, cl.w_end) if motor_lag else cl.x_next
+    cl = closed_loop_period(ctrl, x[:layout.NX], ref, mem, thc_in, thp_in, t, st.integrator,
+                            st.substeps, h_cvodes, st.disturbance, lag=lag,
+                            reversible=st.rotor_limits == "ideal")
+    x_next = ca.vertcat(cl.x_next, cl.w_end) if st.motor_lag else cl.x_next
     outs = [x_next, cl.mem_next, ca.vertcat(cl.w_cmd, cl.aux)]
     if Sym is ca.SX:
         # common subexpressions across the four RK4 stages and the controller, then the
@@ -164,93 +136,33 @@ def closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
     return cl_step, cl_params
 
 
-
-def horizon_key(exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
-                with_disturbance=True, attitude_law=ControllerConfig.attitude_law,
-                hysteresis_band=None, rotor_limits=DEFAULT_ROTOR_LIMITS,
-                backward_start=DEFAULT_BACKWARD_START, motor_lag=False):
+def horizon_key(structure):
     """What determines the generated code of a compiled horizon (the cache key of its
     build); the number of samples is an argument of the compiled loop, not part of it.
 
     Parameters
     ----------
-    exponents : tuple of float
-        (alpha_1, alpha_2, r_2, r_3) of eqs. (16) and (32), dimensionless (structural).
-    omega_d_mode : str
-        How Omega_d and its derivative are obtained, one of ``OMEGA_D_MODES``
-        (:mod:`quadsym.omega_d`).
-    exact_floor : float
-        Floor on ``abs(x)`` inside sig^a where its derivative is taken (Omega_d modes
-        ``"exact"``, ``"plant"``), m or m/s.
-    integrator : {"rk4", "cvodes"}
-        Plant integrator (:func:`quadsym.integrators.plant_step_function`).
-    substeps : int
-        RK4 steps per controller period (>= 1).
-    with_disturbance : bool
-        Include the section 4.2 disturbance terms in the plant.
-    attitude_law : {"paper", "hybrid"}
-        Quaternion error fed to eq. (32) (:mod:`quadsym.attitude_law`).
-    hysteresis_band : float, optional
-        Hysteresis half-width delta of the hybrid law, dimensionless, in (0, 1); None for
-        the ``ControllerConfig`` default.
-    rotor_limits : {"clipped", "ideal"}
-        Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
-    backward_start : {"hold", "zero_prev"}
-        First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
-    motor_lag : bool
-        Fly the first-order rotor lag of ``Vehicle.motor_tau`` (theta_p's ``motor_tau``):
-        the motor speeds are 4 more states after the 13 of the plant (rk4 only).
+    structure : quadsym.structure.LoopStructure
+        The structure of the loop.
 
     Returns
     -------
     dict
         JSON-serialisable cache key (the structure and the builder modules' source version).
     """
-    return dict(kind="closed_loop_horizon", exponents=list(exponents),
-                omega_d=omega_d_mode, exact_floor=float(exact_floor), integrator=integrator,
-                substeps=int(substeps), with_disturbance=bool(with_disturbance),
-                attitude_law=attitude_law,
-                hysteresis_band=None if hysteresis_band is None else float(hysteresis_band),
-                rotor_limits=rotor_limits, backward_start=backward_start,
-                **({"motor_lag": True} if motor_lag else {}),
+    return dict(kind="closed_loop_horizon", structure=as_structure(structure).to_dict(),
                 builders=native.source_version(*BUILDER_MODULES))
 
 
-def horizon_job(exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
-                with_disturbance=True, attitude_law=ControllerConfig.attitude_law,
-                hysteresis_band=None, rotor_limits=DEFAULT_ROTOR_LIMITS,
-                backward_start=DEFAULT_BACKWARD_START, motor_lag=False):
+def horizon_job(structure):
     """The :func:`quadsym.native.build` job of a compiled horizon; the step's graph and its
     C are made only if the build is not cached.
 
     Parameters
     ----------
-    exponents : tuple of float
-        (alpha_1, alpha_2, r_2, r_3) of eqs. (16) and (32), dimensionless (structural).
-    omega_d_mode : str
-        How Omega_d and its derivative are obtained, one of ``OMEGA_D_MODES``
-        (:mod:`quadsym.omega_d`).
-    exact_floor : float
-        Floor on ``abs(x)`` inside sig^a where its derivative is taken (Omega_d modes
-        ``"exact"``, ``"plant"``), m or m/s.
-    integrator : {"rk4", "cvodes"}
-        Plant integrator (:func:`quadsym.integrators.plant_step_function`).
-    substeps : int
-        RK4 steps per controller period (>= 1).
-    with_disturbance : bool
-        Include the section 4.2 disturbance terms in the plant.
-    attitude_law : {"paper", "hybrid"}
-        Quaternion error fed to eq. (32) (:mod:`quadsym.attitude_law`).
-    hysteresis_band : float, optional
-        Hysteresis half-width delta of the hybrid law, dimensionless, in (0, 1); None for
-        the ``ControllerConfig`` default.
-    rotor_limits : {"clipped", "ideal"}
-        Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
-    backward_start : {"hold", "zero_prev"}
-        First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
-    motor_lag : bool
-        Fly the first-order rotor lag of ``Vehicle.motor_tau`` (theta_p's ``motor_tau``):
-        the motor speeds are 4 more states after the 13 of the plant (rk4 only).
+    structure : quadsym.structure.LoopStructure or dict
+        The structure of the loop (or its :meth:`~quadsym.structure.LoopStructure.to_dict`,
+        as a parallel build passes it).
 
     Returns
     -------
@@ -260,20 +172,15 @@ def horizon_job(exponents, omega_d_mode, exact_floor, integrator="rk4", substeps
     Raises
     ------
     ValueError
-        If ``integrator`` is not ``"rk4"``.
+        If the structure's integrator is not ``"rk4"``.
     """
-    if integrator != "rk4":
-        raise ValueError(f"integrator = {integrator!r}: only 'rk4' horizons are compiled")
-    key = horizon_key(exponents, omega_d_mode, exact_floor, integrator, substeps,
-                      with_disturbance, attitude_law, hysteresis_band, rotor_limits,
-                      backward_start, motor_lag)
+    st = as_structure(structure)
+    if st.integrator != "rk4":
+        raise ValueError(f"integrator = {st.integrator!r}: only 'rk4' horizons are compiled")
 
     def step():
-        return closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
-                                None, with_disturbance, attitude_law, hysteresis_band,
-                                rotor_limits, backward_start, motor_lag)[0]
-
-    return loop_job("horizon", key, step)
+        return closed_loop_step(st)[0]
+    return loop_job("horizon", horizon_key(st), step)
 
 
 def loop_job(stem, key, step):
@@ -356,54 +263,27 @@ class CompiledHorizon:
             raise RuntimeError(f"quadsym_horizon returned {flag}")
 
 
-def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", substeps=1,
-                     h_cvodes=None, compiled=True, with_disturbance=True,
-                     attitude_law=ControllerConfig.attitude_law, hysteresis_band=None,
-                     rotor_limits=DEFAULT_ROTOR_LIMITS, backward_start=DEFAULT_BACKWARD_START,
-                     motor_lag=False):
+def horizon_function(n, structure, compiled=True, h_cvodes=None):
     """The closed loop over ``n`` samples.
 
     Returns ``run(x0, mem0, t (n,), ref (n, 3), theta_c, theta_p, X) -> Y`` that writes
-    X (n, 13) = x_1 .. x_n (n, 17 with ``motor_lag``: the motor speeds last) into the given array and returns Y (n, 4 + NAUX); the memory
-    history is not kept.  The parameter-only part ``phi`` is evaluated once per run.
-    Compiled (RK4): :class:`CompiledHorizon`, built only if the cache (keyed on
-    :func:`horizon_key`) does not hold it, and loaded once per structure whatever ``n``;
-    otherwise CasADi's virtual machine evaluates the step ``mapaccum``-ed over the horizon.
+    X (n, 13) = x_1 .. x_n (n, 17 with ``structure.motor_lag``: the motor speeds last) into
+    the given array and returns Y (n, 4 + NAUX); the memory history is not kept.  The
+    parameter-only part ``phi`` is evaluated once per run.  Compiled (RK4):
+    :class:`CompiledHorizon`, built only if the cache (keyed on :func:`horizon_key`) does
+    not hold it, and loaded once per structure whatever ``n``; otherwise CasADi's virtual
+    machine evaluates the step ``mapaccum``-ed over the horizon.
 
     Parameters
     ----------
     n : int
         Number of samples of the horizon (used by the virtual-machine path only).
-    exponents : tuple of float
-        (alpha_1, alpha_2, r_2, r_3) of eqs. (16) and (32), dimensionless (structural).
-    omega_d_mode : str
-        How Omega_d and its derivative are obtained, one of ``OMEGA_D_MODES``
-        (:mod:`quadsym.omega_d`).
-    exact_floor : float
-        Floor on ``abs(x)`` inside sig^a where its derivative is taken (Omega_d modes
-        ``"exact"``, ``"plant"``), m or m/s.
-    integrator : {"rk4", "cvodes"}
-        Plant integrator (:func:`quadsym.integrators.plant_step_function`).
-    substeps : int
-        RK4 steps per controller period (>= 1).
-    h_cvodes : float, optional
-        Controller period fixed in the CVODES integrator, s (``"cvodes"`` only).
+    structure : quadsym.structure.LoopStructure
+        The structure of the loop.
     compiled : bool
         Use the compiled C loop (RK4 only; needs a C compiler).
-    with_disturbance : bool
-        Include the section 4.2 disturbance terms in the plant.
-    attitude_law : {"paper", "hybrid"}
-        Quaternion error fed to eq. (32) (:mod:`quadsym.attitude_law`).
-    hysteresis_band : float, optional
-        Hysteresis half-width delta of the hybrid law, dimensionless, in (0, 1); None for
-        the ``ControllerConfig`` default.
-    rotor_limits : {"clipped", "ideal"}
-        Rotor speeds clipped to [omega_min, omega_max], or ideal signed actuators.
-    backward_start : {"hold", "zero_prev"}
-        First samples of the backward-difference Omega_d (``ControllerConfig.backward_start``).
-    motor_lag : bool
-        Fly the first-order rotor lag of ``Vehicle.motor_tau`` (theta_p's ``motor_tau``):
-        the motor speeds are 4 more states after the 13 of the plant (rk4 only).
+    h_cvodes : float, optional
+        Controller period fixed in the CVODES integrator, s (``"cvodes"`` only).
 
     Returns
     -------
@@ -411,25 +291,17 @@ def horizon_function(n, exponents, omega_d_mode, exact_floor, integrator="rk4", 
         ``run(x0, mem0, t, ref, theta_c, theta_p, X) -> Y`` (t in s, ref in m; X the states,
         Y the rotor commands in rad/s and diagnostics per sample).
     """
-    structure = (exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
-                 with_disturbance, attitude_law, hysteresis_band, rotor_limits, backward_start,
-                 motor_lag)
-    if compiled and integrator == "rk4":
-        return _compiled_run(*structure)
-    return _vm_run(n, *structure)
+    st = as_structure(structure)
+    if compiled and st.integrator == "rk4":
+        return _compiled_run(st)
+    return _vm_run(n, st, h_cvodes)
 
 
 @lru_cache(maxsize=64)
-def _compiled_run(exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
-                  with_disturbance, attitude_law, hysteresis_band, rotor_limits, backward_start,
-                  motor_lag):
-    b = native.build(**horizon_job(exponents, omega_d_mode, exact_floor, integrator,
-                                   substeps, with_disturbance, attitude_law,
-                                   hysteresis_band, rotor_limits, backward_start, motor_lag))
+def _compiled_run(st):
+    b = native.build(**horizon_job(st))
     loop = CompiledHorizon(b)
-    _, params = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
-                                 h_cvodes, with_disturbance, attitude_law, hysteresis_band,
-                                 rotor_limits, backward_start, motor_lag)
+    _, params = closed_loop_step(st)
 
     def run(x0, mem0, t, ref, thc, thp, X):
         phi = np.ascontiguousarray(np.array(params(thc, thp), dtype=float).reshape(-1))
@@ -442,12 +314,8 @@ def _compiled_run(exponents, omega_d_mode, exact_floor, integrator, substeps, h_
 
 
 @lru_cache(maxsize=16)
-def _vm_run(n, exponents, omega_d_mode, exact_floor, integrator, substeps, h_cvodes,
-            with_disturbance, attitude_law, hysteresis_band, rotor_limits, backward_start,
-            motor_lag):
-    step, params = closed_loop_step(exponents, omega_d_mode, exact_floor, integrator, substeps,
-                                    h_cvodes, with_disturbance, attitude_law, hysteresis_band,
-                                    rotor_limits, backward_start, motor_lag)
+def _vm_run(n, st, h_cvodes):
+    step, params = closed_loop_step(st, h_cvodes)
     F = step.mapaccum("closed_loop", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE})
 
     def run(x0, mem0, t, ref, thc, thp, X):

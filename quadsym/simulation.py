@@ -14,6 +14,7 @@ import numpy as np
 from . import layout
 from . import native
 from .horizon import horizon_function
+from .structure import LoopStructure
 from .integrators import INTEGRATORS
 from .params import (CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES, OMEGA_D_MODES,
                      ParameterError, Params, Vehicle)
@@ -215,10 +216,10 @@ def _plan(controller, disturbance, duration, rate_hz, omega_d, params, integrato
     ref = scenario.reference_at(t)
     thc = controller_theta(params.vehicle, gains, config)
     thp = plant_theta(plant_vehicle, scenario, effectiveness)
-    horizon = (n, gains.exponents(), config.omega_d, config.exact_floor, integrator, substeps,
-               h if integrator == "cvodes" else None, compiled, scenario.disturbance != "none",
-               config.attitude_law, config.hysteresis_band, params.vehicle.rotor_limits,
-               config.backward_start, motor_lag)
+    structure = LoopStructure.of(replace(params, config=config, scenario=scenario), controller,
+                                 integrator=integrator, substeps=int(substeps), motor_lag=motor_lag)
+    horizon = dict(n=n, structure=structure, compiled=bool(compiled),
+                   h_cvodes=h if integrator == "cvodes" else None)
     # with a lag the motors start at the nominal hover speed (as in a campaign)
     x0 = scenario.initial_state()
     if motor_lag:
@@ -260,14 +261,10 @@ def prebuild(runs, workers=None):
         unknown = set(kw) - set(defaults)
         if unknown:
             raise ParameterError(f"prebuild: unknown simulate() arguments {sorted(unknown)}")
-        (n, exponents, mode, floor, integrator, substeps, _, compiled, dist, law, band, rotors,
-         start, lag) = _plan(**dict(defaults, **kw))["horizon"]
-        if compiled and integrator == "rk4":
-            spec = ("quadsym.horizon:horizon_job",
-                    dict(exponents=tuple(exponents), omega_d_mode=mode, exact_floor=floor,
-                         integrator=integrator, substeps=substeps, with_disturbance=dist,
-                         attitude_law=law, hysteresis_band=band, rotor_limits=rotors,
-                         backward_start=start, **({"motor_lag": True} if lag else {})))
+        hz = _plan(**dict(defaults, **kw))["horizon"]
+        st = hz["structure"]
+        if hz["compiled"] and st.integrator == "rk4":
+            spec = ("quadsym.horizon:horizon_job", dict(structure=st.to_dict()))
             if spec not in specs:
                 specs.append(spec)
     return native.build_parallel(specs, workers)
@@ -374,7 +371,7 @@ def simulate(controller=DEFAULT_CONTROLLER, disturbance=None, duration=None, rat
                  substeps, compiled, plant_vehicle, effectiveness)
     n, t, ref, thc, thp = (plan[k] for k in ("n", "t", "ref", "thc", "thp"))
     config, scenario, duration = plan["config"], plan["scenario"], plan["duration"]
-    F = horizon_function(*plan["horizon"])
+    F = horizon_function(**plan["horizon"])
     x_all = np.empty((n + 1, plan["x0"].size))   # x_0 .. x_n; the run writes x_1 .. x_n
     x_all[0] = plan["x0"]
     try:

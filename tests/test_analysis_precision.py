@@ -160,7 +160,7 @@ def test_fault_loop_window_metrics_are_the_max_over_the_recorded_trajectory():
                           q + 0.5 * np.einsum("nij,nj->ni", np.array([Emat(qq) for qq in q]),
                                               R.noise_att * noise[:, 6:9]),
                           X[:, 10:13] + R.noise_rate * noise[:, 9:12]])
-    ctrl = controller_function(ls.exponents, ls.omega_d_mode, ls.exact_floor)
+    ctrl = controller_function(ls.structure)
     ref = np.array([R.xd, R.yd, R.zd])
     _, _, aux = ctrl.map(n)(Xm.T, np.tile(ref[:, None], n), mem.T, np.tile(thc[:, None], n))
     aux = np.array(aux).T

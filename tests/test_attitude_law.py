@@ -84,7 +84,8 @@ def test_the_builder_rejects_a_bad_law_or_band(kwargs, msg):
     from quadsym.controller import controller_function
     from quadsym.params import Gains
     with pytest.raises(ParameterError) as exc:
-        controller_function(Gains().exponents(), "filter", 1e-4, **kwargs)
+        from quadsym.structure import LoopStructure
+        controller_function(LoopStructure(Gains().exponents(), "filter", 1e-4, **kwargs))
     assert msg in str(exc.value)
 
 

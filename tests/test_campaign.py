@@ -307,7 +307,7 @@ def test_delay_noise_and_motor_lag_against_the_controller_and_an_ode_solver():
     A, Y = F.trajectory_function(ls, n)(acc0[0], run[0], thc, crit, noise.T)
     A = np.column_stack([acc0[0], np.array(A)])  # acc_0 .. acc_n
     R = Theta(run[0], F.RUN_PARAM_NAMES)
-    ctrl = controller_function(ls.exponents)
+    ctrl = controller_function(ls.structure)
     I = F.acc_index
     h = spec.h
     tau = draws["tau_m"][0]
@@ -337,7 +337,7 @@ def test_delay_noise_and_motor_lag_against_the_controller_and_an_ode_solver():
         xe[6:10] /= np.linalg.norm(xe[6:10])
         err = []
         for ss in (1, 2):  # RK4 with the exact motor response: error / 2^4 per halving
-            A1, _ = F.trajectory_function(replace(ls, substeps=ss), 1)(A[:, k], run[0], thc, crit, noise[k])
+            A1, _ = F.trajectory_function(replace(ls, structure=replace(ls.structure, substeps=ss)), 1)(A[:, k], run[0], thc, crit, noise[k])
             err.append(np.abs(np.array(A1).ravel()[0:13] - xe).max())
             if ss == 1:
                 assert np.array(A1).ravel().tolist() == A[:, k + 1].tolist()

@@ -83,8 +83,8 @@ def test_the_attitude_law_is_flown_and_the_nominal_hybrid_run_is_simulate():
     to the paper's when e0 > 0) is shown under flips above."""
     spec = C.CampaignSpec(n=1, duration=3.0, attitude_law="hybrid", kernel="scalar",
                           criteria=C.Criteria(hold=0.5))
-    assert spec.loop_spec("ft").attitude_law == "hybrid"
-    assert spec.loop_spec("ft").hysteresis_band == spec.params().config.hysteresis_band
+    assert spec.loop_spec("ft").structure.attitude_law == "hybrid"
+    assert spec.loop_spec("ft").structure.hysteresis_band == spec.params().config.hysteresis_band
     res = C.run_campaign(spec, C.LocalBackend(1), progress=False)
     for c in ("ft", "pd"):
         tr = simulate(controller=c, duration=3.0, params=spec.params())
@@ -102,7 +102,8 @@ def test_bad_flip_or_law_is_refused_naming_it(kw, needle):
 
 
 def test_a_loop_spec_with_an_unknown_flip_is_refused():
-    ls = F.LoopSpec(exponents=(1.0, 1.0, 1.0, 1.0), flip="often")
+    from quadsym.structure import LoopStructure
+    ls = F.LoopSpec(LoopStructure((1.0, 1.0, 1.0, 1.0)), flip="often")
     with pytest.raises(ValueError, match=r"LoopSpec.flip = 'often' must be one of \('none'"):
         F.campaign_step(ls)
 

@@ -97,7 +97,8 @@ def test_signed_and_noisy_measurements():
 
 def _numeric_period(**opts):
     ex = P.gains_for("ft").exponents()
-    ctrl = controller_function(ex, P.config.omega_d, P.config.exact_floor)
+    from quadsym.structure import LoopStructure
+    ctrl = controller_function(LoopStructure(ex, P.config.omega_d, P.config.exact_floor))
     x, ref, mem = ca.SX.sym("x", 13), ca.SX.sym("ref", 3), ca.SX.sym("mem", layout.NMEM)
     thc, thp, t = ca.SX.sym("thc", len(CONTROLLER_THETA_NAMES)), ca.SX.sym("thp", len(PLANT_THETA_NAMES)), ca.SX.sym("t")
     cl = closed_loop_period(ctrl, x, ref, mem, thc, thp, t, disturbance=False, **opts)

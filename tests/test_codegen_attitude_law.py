@@ -23,8 +23,8 @@ ZQ = slice(layout.MEM_NAMES.index("zq0"), layout.MEM_NAMES.index("zq3") + 1)
 def test_compiled_hybrid_step_equals_the_python_function(controller, omega_d):
     p = Params(config=ControllerConfig(attitude_law="hybrid", omega_d=omega_d))
     gains = p.gains_for(controller)
-    f = controller_function(gains.exponents(), omega_d, p.config.exact_floor,
-                            attitude_law="hybrid", hysteresis_band=p.config.hysteresis_band)
+    from quadsym.structure import LoopStructure
+    f = controller_function(LoopStructure.of(p, controller))
     c = compile_function(f, flags=STRICT)
     theta = controller_theta(p.vehicle, gains, p.config)
     rng = np.random.default_rng(11)
@@ -69,8 +69,8 @@ def test_exported_hybrid_law_equals_python_under_sign_flips(tmp_path, controller
         X[k] = np.r_[rng.normal(0, 1, 6), rng.choice([-1.0, 1.0]) * q, rng.normal(0, 2, 3)]
     R = rng.normal(0, 1, (n, 3))
     gains = p.gains_for(controller)
-    f = controller_function(gains.exponents(), "filter", p.config.exact_floor,
-                            attitude_law="hybrid", hysteresis_band=p.config.hysteresis_band)
+    from quadsym.structure import LoopStructure
+    f = controller_function(LoopStructure.of(p, controller, omega_d="filter"))
     W, M, A = reference_run(f, X, R, controller_theta(p.vehicle, gains, p.config))
     w, m, a, rc = c.run(X, R)
     assert np.all(rc == 0)

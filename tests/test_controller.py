@@ -13,7 +13,8 @@ from quadsym.simulation import simulate
 @pytest.mark.parametrize("mode", OMEGA_D_MODES)
 @pytest.mark.parametrize("gains", [Gains(), Gains.pd()])
 def test_fixed_signature(mode, gains):
-    f = controller_function(gains.exponents(), mode)
+    from quadsym.structure import LoopStructure
+    f = controller_function(LoopStructure(gains.exponents(), mode))
     assert [f.name_in(i) for i in range(f.n_in())] == ["x", "ref", "mem", "theta"]
     assert [f.size_in(i) for i in range(f.n_in())] == [
         (layout.NX, 1), (layout.NREF, 1), (layout.NMEM, 1), (len(CONTROLLER_THETA_NAMES), 1)]
@@ -135,8 +136,9 @@ def test_split_step_is_the_controller_bit_for_bit(mode):
     from quadsym.controller import controller_function, controller_split
     from quadsym.params import Gains
     ex = Gains().exponents()
-    params_fn, step_fn = controller_split(ex, mode)
-    f = controller_function(ex, mode)
+    from quadsym.structure import LoopStructure
+    params_fn, step_fn = controller_split(LoopStructure(ex, mode))
+    f = controller_function(LoopStructure(ex, mode))
     assert step_fn.name_in() == ["x", "ref", "mem", "phi"]
     c = Controller("ft", omega_d=mode)
     rng = np.random.default_rng(5)

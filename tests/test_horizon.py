@@ -31,15 +31,16 @@ def test_c_loop_equals_compiled_mapaccum_bit_for_bit(controller, mode):
     simulator ran before the C loop)."""
     n = 160
     gains, t, ref, thc, thp = _inputs(controller, n)
-    args = (gains.exponents(), mode, P.config.exact_floor, "rk4", 1, None, True)
-    step, params = closed_loop_step(*args)
+    from quadsym.structure import LoopStructure
+    st = LoopStructure(gains.exponents(), mode, P.config.exact_floor)
+    step, params = closed_loop_step(st)
     F = NativeFunction(step.mapaccum("closed_loop", n, [0, 1], [0, 1], {"base": MAPACCUM_BASE}),
                        flags=COMPILE_FLAGS)
     x0, m0 = P.scenario.initial_state(), np.zeros(layout.NMEM)
     phi = np.array(params(thc, thp)).reshape(-1)
     X_ref, _, Y_ref = F(x0, m0, t, ref, np.tile(phi, (n, 1)))
     X = np.empty((n, layout.NX))
-    Y = horizon_function(n, *args[:5], None, True, True)(x0, m0, t, ref, thc, thp, X)
+    Y = horizon_function(n, st)(x0, m0, t, ref, thc, thp, X)
     assert Y.shape == (n, NY)
     assert np.array_equal(X, X_ref) and np.array_equal(Y, Y_ref)
 
@@ -62,8 +63,10 @@ def test_one_build_serves_every_duration_and_rate(tmp_path):
 def test_a_longer_run_continues_a_shorter_one_exactly():
     """The loop carries x and the memory: the first samples of a long run are the short run."""
     gains, t, ref, thc, thp = _inputs("ft", 300)
-    run = horizon_function(300, gains.exponents(), "filter", P.config.exact_floor)
-    run_short = horizon_function(120, gains.exponents(), "filter", P.config.exact_floor)
+    from quadsym.structure import LoopStructure
+    st = LoopStructure(gains.exponents(), "filter", P.config.exact_floor)
+    run = horizon_function(300, st)
+    run_short = horizon_function(120, st)
     x0, m0 = P.scenario.initial_state(), np.zeros(layout.NMEM)
     X, Xs = np.empty((300, layout.NX)), np.empty((120, layout.NX))
     Y = run(x0, m0, t, ref, thc, thp, X)
@@ -73,7 +76,8 @@ def test_a_longer_run_continues_a_shorter_one_exactly():
 
 def test_buffers_of_the_wrong_shape_are_refused():
     gains, t, ref, thc, thp = _inputs("ft", 10)
-    run = horizon_function(10, gains.exponents(), "filter", P.config.exact_floor)
+    from quadsym.structure import LoopStructure
+    run = horizon_function(10, LoopStructure(gains.exponents(), "filter", P.config.exact_floor))
     x0, m0 = P.scenario.initial_state(), np.zeros(layout.NMEM)
     with pytest.raises(ValueError, match=r"^X must be a C-contiguous float64 array of shape \(10, 13\)$"):
         run(x0, m0, t, ref, thc, thp, np.empty((9, layout.NX)))

@@ -108,7 +108,8 @@ def test_desired_quaternion_has_no_trigonometry_of_the_state():
     """The per-sample part of the step calls no sin/cos/asin/atan2 (only psi_d's pair, hoisted)."""
     from quadsym.controller import controller_split
     from quadsym.params import Gains
-    params_fn, step_fn = controller_split(Gains().exponents(), "filter")
+    from quadsym.structure import LoopStructure
+    params_fn, step_fn = controller_split(LoopStructure(Gains().exponents(), "filter"))
     ops = {step_fn.instruction_id(k) for k in range(step_fn.n_instructions())}
     trig = {ca.OP_SIN, ca.OP_COS, ca.OP_ASIN, ca.OP_ATAN2, ca.OP_ATAN, ca.OP_ACOS, ca.OP_TAN}
     assert not ops & trig

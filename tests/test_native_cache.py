@@ -178,9 +178,10 @@ def test_the_cache_key_covers_every_module_that_builds_the_loop():
             "from quadsym.horizon import BUILDER_MODULES, closed_loop_step, horizon_job\n"
             "from quadsym.params import Params\n"
             "g = Params().gains\n"
+            "from quadsym.structure import LoopStructure\n"
             "for law in ('paper', 'hybrid'):\n"
-            "    closed_loop_step(g.exponents(), 'filter', 1e-4, 'rk4', 1, None, True, law, 0.1)\n"
-            "horizon_job(g.exponents(), 'filter', 1e-4)['source']()\n"
+            "    closed_loop_step(LoopStructure(g.exponents(), 'filter', 1e-4, law, 0.1))\n"
+            "horizon_job(LoopStructure(g.exponents(), 'filter', 1e-4))['source']()\n"
             "extra = sorted(m for m in sys.modules if m.startswith('quadsym') and m != 'quadsym'\n"
             "               and m not in BUILDER_MODULES)\n"
             "print(extra)\n")

@@ -33,11 +33,13 @@ def test_rotor_limits_and_backward_start_are_validated_fields():
 
 
 def test_both_options_reach_the_compiled_horizons_cache_key():
-    base = horizon_key((1.0, 1.0, 1.0, 1.0), "backward", 1e-4)
-    assert base["rotor_limits"] == "clipped" and base["backward_start"] == "hold"
-    assert horizon_key((1.0, 1.0, 1.0, 1.0), "backward", 1e-4, rotor_limits="ideal") != base
-    assert horizon_key((1.0, 1.0, 1.0, 1.0), "backward", 1e-4,
-                       backward_start="zero_prev") != base
+    from quadsym.structure import LoopStructure
+    st = LoopStructure((1.0, 1.0, 1.0, 1.0), "backward", 1e-4)
+    base = horizon_key(st)
+    assert base["structure"]["rotor_limits"] == "clipped"
+    assert base["structure"]["backward_start"] == "hold"
+    assert horizon_key(replace(st, rotor_limits="ideal")) != base
+    assert horizon_key(replace(st, backward_start="zero_prev")) != base
 
 
 def test_plant_vehicle_with_other_rotor_limits_is_refused():

@@ -49,7 +49,7 @@ from ..native import NativeFunction
 from ..attitude_control import angular_velocity_error
 from ..closed_loop import closed_loop_period
 from ..controller import controller_function
-from ..params import ControllerConfig
+from ..structure import LoopStructure
 from ..theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, Theta
 from ..horizon import COMPILE_FLAGS
 
@@ -109,35 +109,22 @@ FLIPS = ("none", "alternate", "reset", "canonical")
 class LoopSpec:
     """Structure of a campaign loop (everything that changes the compiled code).
 
-    ``with_disturbance``/``with_noise``/``with_lag`` leave the corresponding terms out
-    of the expression when a campaign does not use them (faster, and then the nominal
-    loop is the simulator's expression exactly).  ``attitude_law`` and
-    ``hysteresis_band`` are the controller's (:class:`quadsym.params.ControllerConfig`),
-    ``flip`` one of :data:`FLIPS`.
+    ``structure`` is the loop's :class:`quadsym.structure.LoopStructure` (the controller's
+    exponents, Omega_d mode, attitude law, rotors, backward start; the plant's substeps and
+    whether section 4.2's disturbance is in it); the campaign's own terms come on top:
+    ``with_noise``/``with_lag`` leave the sensor noise and the per-run motor lag out of the
+    expression when a campaign does not use them (faster, and then the nominal loop is the
+    simulator's expression exactly), ``flip`` is one of :data:`FLIPS`.
 
     Parameters
     ----------
-    exponents : tuple of float
-        ``(alpha_1, alpha_2, r_2, r_3)`` of (16) and (32) (dimensionless; all 1 for the
-        PD of Remark 3), from :meth:`quadsym.Gains.exponents`.
-    omega_d_mode : str
-        How the controller obtains Omega_d (:data:`quadsym.params.OMEGA_D_MODES`).
-    exact_floor : float
-        |x| floor inside sig^a where its derivative is taken (m, m/s;
-        :class:`quadsym.params.ControllerConfig`).
-    with_disturbance : bool
-        Include section 4.2's disturbance d(t) in the plant.
+    structure : quadsym.structure.LoopStructure
+        The structure of the controller and the plant (its ``motor_lag`` is False: the
+        campaign flies each run's own lag, ``with_lag``).
     with_noise : bool
         Include the sensor-noise input (12 standard normals per sample).
     with_lag : bool
-        Include the first-order motor lag.
-    substeps : int
-        RK4 steps of the plant per controller period.
-    attitude_law : str
-        "paper" or "hybrid" (:data:`quadsym.params.ATTITUDE_LAWS`).
-    hysteresis_band : float
-        Band delta on e0 of the hybrid law, in (0, 1) (dimensionless;
-        :class:`quadsym.params.ControllerConfig`).
+        Include the first-order motor lag (per run: ``lag_on``, ``lag_a``).
     flip : str
         Sign pattern of the measured quaternion, one of :data:`FLIPS`.
     segment : int
@@ -149,15 +136,9 @@ class LoopSpec:
         (:mod:`quadsym.campaign.kernel`; resolved, never ``"auto"``).
     """
 
-    exponents: tuple
-    omega_d_mode: str = ControllerConfig.omega_d
-    exact_floor: float = ControllerConfig.exact_floor
-    with_disturbance: bool = False
+    structure: LoopStructure
     with_noise: bool = False
     with_lag: bool = False
-    substeps: int = 1
-    attitude_law: str = ControllerConfig.attitude_law
-    hysteresis_band: float = ControllerConfig.hysteresis_band
     flip: str = FLIPS[0]
     segment: int = 1000
     batch: int = 16
@@ -199,8 +180,11 @@ def campaign_step(spec):
     """
     if spec.flip not in FLIPS:
         raise ValueError(f"LoopSpec.flip = {spec.flip!r} must be one of {FLIPS}")
-    ctrl = controller_function(tuple(spec.exponents), spec.omega_d_mode, spec.exact_floor,
-                               attitude_law=spec.attitude_law, hysteresis_band=spec.hysteresis_band)
+    st = spec.structure
+    if st.motor_lag:
+        raise ValueError("LoopSpec.structure.motor_lag must be False: a campaign flies each "
+                         "run's own motor lag (with_lag)")
+    ctrl = controller_function(st)
     acc = ca.SX.sym("acc", NACC)
     run = ca.SX.sym("run", NRUN)
     thc = ca.SX.sym("theta_c", len(CONTROLLER_THETA_NAMES))
@@ -230,10 +214,11 @@ def campaign_step(spec):
     elif spec.flip == "reset":        # -q from the run's t_flip on
         q_sign = ca.if_else(t >= R.t_flip, -1.0, 1.0)
     lag = (R.lag_on, R.lag_a_half, R.lag_a, w_m) if spec.with_lag else None
-    cl = closed_loop_period(ctrl, x, ref, mem, thc, thp, t, substeps=spec.substeps,
-                            disturbance=spec.with_disturbance, noise=noise, q_sign=q_sign,
+    cl = closed_loop_period(ctrl, x, ref, mem, thc, thp, t, substeps=st.substeps,
+                            disturbance=st.disturbance, noise=noise, q_sign=q_sign,
                             canonical=spec.flip == "canonical", delay=(R.delay, w_prev),
-                            limits=(R.omega_min_p, R.omega_max_p), lag=lag)
+                            limits=(R.omega_min_p, R.omega_max_p), lag=lag,
+                            reversible=st.rotor_limits == "ideal")
     w_cmd, mem_next, aux, w_del = cl.w_cmd, cl.mem_next, cl.aux, cl.w_delayed
     x_next, w_end = cl.x_next, cl.w_end
 

@@ -12,6 +12,7 @@ import numpy as np
 from ..params import (ATTITUDE_LAWS, CONTROLLERS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig,
                       Gains, ParameterError, Params, Scenario, Vehicle)
 from ..simulation import MAX_SAMPLES
+from ..structure import LoopStructure
 from ..theta import CONTROLLER_THETA_NAMES, controller_theta
 from . import kernel as campaign_kernel
 from . import loop
@@ -340,13 +341,12 @@ class CampaignSpec:
         k = self.knob
         noise = ("noise_pos", "noise_vel", "noise_att", "noise_rate")
         drawn = (lambda n: bool(np.any(np.asarray(draws[n]) != 0))) if draws is not None else (lambda n: False)
+        structure = LoopStructure.of(p, controller, disturbance=self.disturbance != "none",
+                                     motor_lag=False)
         return loop.LoopSpec(
-            exponents=p.gains_for(controller).exponents(), omega_d_mode=self.omega_d,
-            exact_floor=p.config.exact_floor, with_disturbance=self.disturbance != "none",
-            with_noise=any(k(n) > 0 or drawn(n) for n in noise),
-            with_lag=k("motor_lag") > 0 or p.vehicle.motor_tau > 0 or drawn("tau_m"), attitude_law=p.config.attitude_law,
-            hysteresis_band=p.config.hysteresis_band, flip=self.flip,
-            segment=min(self.segment, self.n_samples), batch=self.batch,
+            structure, with_noise=any(k(n) > 0 or drawn(n) for n in noise),
+            with_lag=k("motor_lag") > 0 or p.vehicle.motor_tau > 0 or drawn("tau_m"),
+            flip=self.flip, segment=min(self.segment, self.n_samples), batch=self.batch,
             kernel=campaign_kernel.resolve_kernel(self.kernel))
 
 
