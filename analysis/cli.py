@@ -225,9 +225,11 @@ def _linearize(args):
     else:
         print(res["finite_time"]["equilibrium_jacobian"])
     d = res["discrete"]
+    from .linearize_report import boundary_line
     print(f"PD loop as flown ({d['omega_d_mode']}, {d['rate_hz']:g} Hz): spectral radius "
-          f"{d['spectral_radius']:.6f} ({'stable' if d['stable'] else 'unstable'}); lowest stable "
-          f"scanned rate {d['lowest_stable_rate_hz']} Hz")
+          f"{d['spectral_radius']:.6f} ({'stable' if d['stable'] else 'unstable'}); "
+          + (lambda t: t[0].lower() + t[1:])(boundary_line(d["stability_boundary"],
+                                                           d["rate_scan"][-1]["rate_hz"])))
     print(f"wrote {args.out_dir}/linearize.md, linearize.json")
     return 0
 

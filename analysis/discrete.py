@@ -244,7 +244,8 @@ class SampledLoop:
 
 
 def plant_at_hover(params=None, rate_hz=None):
-    """The plant at hover, rotor speeds in, minimal state out, as ``control.StateSpace``.
+    """The plant at hover, rotor speeds in, minimal state out, as ``control.StateSpace``
+    (with ``Vehicle.motor_tau > 0`` the motor speeds' offsets from hover are 4 more states).
 
     Returns ``(continuous, discrete)``: the continuous linearization (3), (7) and the map
     of one RK4 period with the rotor speeds held (ZOH), dt = h, as the simulator integrates.
@@ -262,25 +263,35 @@ def plant_at_hover(params=None, rate_hz=None):
     tuple of control.StateSpace
         (continuous, discrete) plant, rotor speeds (rad/s) in, minimal state out.
     """
-    from .linearize import hover_linearization
+    from .linearize import hover_linearization, with_motor_lag
     params = Params() if params is None else params
     cfg = _config(params, None, rate_hz)
     A, B, wh = hover_linearization(params)
-    cont = control.ss(A, B, np.eye(12), np.zeros((12, 4)), states=list(PLANT_STATE_NAMES),
-                      inputs=list(layout.ROTOR_NAMES), outputs=list(PLANT_STATE_NAMES),
-                      name="plant")
-    from quadsym.integrators import plant_step_function
-    ps = plant_step_function("rk4", 1, None, False)
-    z, w = ca.SX.sym("z", 12), ca.SX.sym("w", 4)
+    tau = params.vehicle.motor_tau
+    names = list(PLANT_STATE_NAMES) + (list(MOTOR_STATE_NAMES) if tau > 0 else [])
+    n = len(names)
+    if tau > 0:      # the motor speeds are states: d w_m/dt = (w_cmd - w_m)/tau
+        A, B = with_motor_lag(A, B, tau)
+    cont = control.ss(A, B, np.eye(n), np.zeros((n, 4)), states=names,
+                      inputs=list(layout.ROTOR_NAMES), outputs=names, name="plant")
+    thp = plant_theta(params.vehicle, replace(params.scenario, disturbance=NO_DISTURBANCE))
+    z, w = ca.SX.sym("z", n), ca.SX.sym("w", 4)
     qh = np.array([1.0, 0.0, 0.0, 0.0])
     x = ca.vertcat(z[0:6], _chart(qh, z[6:9]), z[9:12])
-    xn = ps(x, w, 0.0, cfg.h, plant_theta(params.vehicle, replace(params.scenario, disturbance=NO_DISTURBANCE)))
+    if tau > 0:
+        from quadsym.closed_loop import lagged_plant_step_function
+        xn, w_end = lagged_plant_step_function(False)(x, wh + z[12:16], w, 0.0, cfg.h, thp)
+    else:
+        from quadsym.integrators import plant_step_function
+        xn = plant_step_function("rk4", 1, None, False)(x, w, 0.0, cfg.h, thp)
     zn = ca.vertcat(xn[0:6], _unchart(qh, xn[6:10]), xn[10:13])
+    if tau > 0:
+        zn = ca.vertcat(zn, w_end - wh)
     Ad, Bd = ca.Function("plant_period", [z, w], [ca.jacobian(zn, z), ca.jacobian(zn, w)])(
-        np.zeros(12), np.full(4, wh))
-    disc = control.ss(np.array(Ad), np.array(Bd), np.eye(12), np.zeros((12, 4)), dt=cfg.h,
-                      states=list(PLANT_STATE_NAMES), inputs=list(layout.ROTOR_NAMES),
-                      outputs=list(PLANT_STATE_NAMES), name="plant_zoh")
+        np.zeros(n), np.full(4, wh))
+    disc = control.ss(np.array(Ad), np.array(Bd), np.eye(n), np.zeros((n, 4)), dt=cfg.h,
+                      states=names, inputs=list(layout.ROTOR_NAMES), outputs=names,
+                      name="plant_zoh")
     return cont, disc
 
 
@@ -325,9 +336,9 @@ def loop_margins(loop):
     list of dict
         Per channel: ``channel``, ``input``, ``ss``, ``frd``, ``gain_margin``,
         ``phase_margin_deg`` (deg), ``gain_crossover_rad_s`` and ``phase_crossover_rad_s``
-        (rad/s).
+        (rad/s), and the figures of :func:`quadsym_analysis.linearize.margin_figures`.
     """
-    from .linearize import CHANNELS, GENERALISED_INPUT_NAMES, input_map
+    from .linearize import CHANNELS, GENERALISED_INPUT_NAMES, input_map, margin_figures
     A, K = loop.matrices()
     _, disc = plant_at_hover(loop.params, loop.config.rate_hz)
     n = A.shape[0]
@@ -335,7 +346,7 @@ def loop_margins(loop):
     Winv = np.linalg.inv(input_map(loop.params))            # d(T, tau)/dw
     Ku = Winv @ K                                           # du/ds
     Bw = np.zeros((n, 4))
-    Bw[:12] = disc.B                                        # the plant's response to dw
+    Bw[:disc.nstates] = disc.B          # the plant's (and its motors') response to dw
     Bu = Bw @ input_map(loop.params)                        # ... to du
     A_open = A - Bu @ Ku
     # frequency response evaluated from the state space (a 12th-order polynomial in z near
@@ -353,7 +364,8 @@ def loop_margins(loop):
         gm, pm, wcg, wcp = control.margin(frd)
         out.append(dict(channel=name, input=GENERALISED_INPUT_NAMES[j], ss=sys, frd=frd,
                         gain_margin=float(gm), phase_margin_deg=float(pm),
-                        gain_crossover_rad_s=float(wcp), phase_crossover_rad_s=float(wcg)))
+                        gain_crossover_rad_s=float(wcp), phase_crossover_rad_s=float(wcg),
+                        **margin_figures(resp, omega, float(gm), float(pm), float(wcp))))
     return out
 
 
@@ -396,6 +408,86 @@ def rate_scan(params=None, controller="pd", omega_d=None, rates_hz=SCAN_RATES_HZ
         else:
             break
     return rows, lowest
+
+
+#: Tolerance of :func:`stability_boundary`'s bisection on the rate, Hz.
+BOUNDARY_TOL_HZ = 0.1
+
+
+def stability_boundary(params=None, controller="pd", omega_d=None, rows=None,
+                       tol_hz=BOUNDARY_TOL_HZ):
+    """The lowest rate from which the sampled loop at hover is stable, and what binds there.
+
+    The rate scan (:func:`rate_scan`, or ``rows``) brackets it: the lowest stable scanned
+    rate above the highest scanned rate that is not.  In the command-filter mode a rate
+    below filter_wn / FILTER_WN_H_MAX is not allowed at all (the filter's validity rule
+    filter_wn h <= 0.2); if the loop is stable at that rate, the rule binds and it is the
+    answer.  Otherwise the bracket is bisected on the rate to ``tol_hz``.
+
+    Parameters
+    ----------
+    params : quadsym.Params or None
+        Vehicle, gains and configuration (default ``Params()``).
+    controller : str
+        "pd" or "ft".
+    omega_d : str or None
+        Omega_d mode; None uses the configuration's.
+    rows : list of dict, optional
+        Rows of :func:`rate_scan` already computed.
+    tol_hz : float
+        Width of the final bracket, Hz (> 0).
+
+    Returns
+    -------
+    dict
+        ``rate_hz`` (the lowest stable rate found, Hz; None when even the highest scanned
+        rate is unstable), ``binds`` ("loop stability", "filter validity rule filter_wn h
+        <= 0.2" or None), ``spectral_radius`` there, ``unstable_below_hz`` (the bracket's
+        lower end, Hz, None when the filter rule binds) and ``tolerance_hz``.
+    """
+    params = Params() if params is None else params
+    if rows is None:
+        rows, _ = rate_scan(params, controller, omega_d)
+    mode = params.config.omega_d if omega_d is None else omega_d
+
+    def radius(r):
+        try:
+            return float(np.max(np.abs(SampledLoop(params, controller, mode, rate_hz=r).eigenvalues())))
+        except ParameterError:
+            return None                         # the rate is not allowed
+
+    ok = [r["spectral_radius"] is not None and r["spectral_radius"] < 1.0 for r in rows]
+    if not rows or not ok[-1]:
+        return dict(rate_hz=None, binds=None, spectral_radius=None, unstable_below_hz=None,
+                    tolerance_hz=tol_hz)
+    k = len(ok) - 1
+    while k > 0 and ok[k - 1]:
+        k -= 1
+    hi, rho_hi = rows[k]["rate_hz"], rows[k]["spectral_radius"]
+    if k == 0:                                  # stable over the whole scan
+        return dict(rate_hz=hi, binds=None, spectral_radius=rho_hi,
+                    unstable_below_hz=None, tolerance_hz=tol_hz)
+    lo = rows[k - 1]["rate_hz"]
+    if mode == FILTER_MODE:
+        r_min = params.config.filter_wn / FILTER_WN_H_MAX
+        if lo < r_min <= hi:
+            rho = radius(r_min)
+            if rho is None:                     # rounding at the edge: just above it
+                r_min = float(np.nextafter(r_min, np.inf))
+                rho = radius(r_min)
+            if rho is not None and rho < 1.0:
+                return dict(rate_hz=r_min, binds="filter validity rule filter_wn h <= 0.2",
+                            spectral_radius=rho, unstable_below_hz=None, tolerance_hz=tol_hz)
+            lo = r_min
+    while hi - lo > tol_hz:
+        mid = 0.5 * (lo + hi)
+        rho = radius(mid)
+        if rho is not None and rho < 1.0:
+            hi, rho_hi = mid, rho
+        else:
+            lo = mid
+    return dict(rate_hz=hi, binds="loop stability", spectral_radius=rho_hi,
+                unstable_below_hz=lo, tolerance_hz=tol_hz)
 
 
 def _pairs(z):
@@ -442,6 +534,7 @@ def discrete_report(params=None, controller="pd", omega_d=None, rate_hz=None,
         continuous_equivalent=_pairs(s), natural_frequency_rad_s=[float(v) for v in wn],
         damping=[float(v) for v in zeta], stable=bool(np.max(np.abs(z)) < 1.0),
         rate_scan=rows, lowest_stable_rate_hz=lowest,
+        stability_boundary=stability_boundary(loop.params, controller, loop.omega_d, rows),
         loops=[{k: v for k, v in lp.items() if k not in ("ss", "frd")} for lp in loops])
     return block, dict(closed_loop=loop.state_space(), plant=cont, plant_zoh=disc, loops=loops,
                        loop=loop)

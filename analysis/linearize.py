@@ -269,6 +269,52 @@ def with_motor_lag(A, Bu, tau):
     return A_aug, B_aug
 
 
+def margin_figures(L, omega, gm, pm_deg, wc):
+    """Margins as engineers read them, from the loop's frequency response ``L`` on ``omega``.
+
+    Parameters
+    ----------
+    L : array_like
+        L(j omega) (continuous) or L(e^(j omega h)) (discrete), complex, on ``omega``.
+    omega : array_like
+        Frequencies, rad/s (a fine log grid up to the loop's bandwidth and beyond).
+    gm : float
+        Gain margin (ratio; inf if the phase never crosses -180 deg).
+    pm_deg : float
+        Phase margin, deg.
+    wc : float
+        Gain-crossover frequency, rad/s.
+
+    Returns
+    -------
+    dict
+        ``gain_margin_db`` (20 log10 gm; None when infinite), ``gain_margin_kind``
+        ("gain increase" when the loop goes unstable as its gain grows by gm > 1, "gain
+        reduction" when it does as its gain shrinks to gm < 1, None when infinite),
+        ``delay_margin_s`` (pm / wc: the extra loop delay that uses the phase margin up),
+        ``sensitivity_peak`` Ms = max |1/(1 + L)|, ``complementary_peak`` Mt =
+        max |L/(1 + L)| and their frequencies (rad/s).
+    """
+    L, omega = np.asarray(L, complex), np.asarray(omega, float)
+    S, T = 1.0 / (1.0 + L), L / (1.0 + L)
+    ks, kt = int(np.argmax(np.abs(S))), int(np.argmax(np.abs(T)))
+    finite = np.isfinite(gm) and gm > 0
+    return dict(
+        gain_margin_db=float(20 * np.log10(gm)) if finite else None,
+        gain_margin_kind=(None if not finite else "gain increase" if gm > 1 else "gain reduction"),
+        delay_margin_s=(float(np.radians(pm_deg) / wc) if np.isfinite(pm_deg) and np.isfinite(wc)
+                        and wc > 0 else None),
+        sensitivity_peak=float(np.abs(S[ks])), sensitivity_peak_rad_s=float(omega[ks]),
+        complementary_peak=float(np.abs(T[kt])), complementary_peak_rad_s=float(omega[kt]))
+
+
+#: The keys :func:`margin_figures` adds to a loop entry.
+MARGIN_KEYS = ("gain_margin_db", "gain_margin_kind", "delay_margin_s", "sensitivity_peak",
+               "sensitivity_peak_rad_s", "complementary_peak", "complementary_peak_rad_s")
+#: Frequencies (rad/s) on which the continuous loops' Ms, Mt are evaluated.
+FIGURE_OMEGA = np.logspace(-3, 4, 6000)
+
+
 def loop_transfer_functions(A, Bu, K):
     """L_j(s) = -K_j (sI - A - sum_{k != j} B_k K_k)^-1 B_j for each generalised input j.
 
@@ -288,7 +334,8 @@ def loop_transfer_functions(A, Bu, K):
     -------
     list of dict
         Per channel: ``channel``, ``input``, ``tf``, ``gain_margin``, ``phase_margin_deg``
-        (deg), ``gain_crossover_rad_s`` and ``phase_crossover_rad_s`` (rad/s).
+        (deg), ``gain_crossover_rad_s`` and ``phase_crossover_rad_s`` (rad/s), and the
+        figures of :func:`margin_figures`.
     """
     out = []
     for name, j in CHANNELS:
@@ -297,9 +344,11 @@ def loop_transfer_functions(A, Bu, K):
         sys = control.ss(Aj, Bu[:, [j]], -K[[j], :], 0)
         tf = control.minreal(control.ss2tf(sys), tol=1e-4, verbose=False)
         gm, pm, wcg, wcp = control.margin(tf)
+        resp = np.array([complex(tf(1j * w)) for w in FIGURE_OMEGA])
         out.append(dict(channel=name, input=GENERALISED_INPUT_NAMES[j], tf=tf,
                         gain_margin=float(gm), phase_margin_deg=float(pm),
-                        gain_crossover_rad_s=float(wcp), phase_crossover_rad_s=float(wcg)))
+                        gain_crossover_rad_s=float(wcp), phase_crossover_rad_s=float(wcg),
+                        **margin_figures(resp, FIGURE_OMEGA, float(gm), float(pm), float(wcp))))
     return out
 
 

@@ -105,7 +105,8 @@ def linearize_results(params, controller, rate_hz, step, duration, samples, omeg
                              den=[float(c) for c in np.ravel(L["tf"].den[0][0])],
                              gain_margin=L["gain_margin"], phase_margin_deg=L["phase_margin_deg"],
                              gain_crossover_rad_s=L["gain_crossover_rad_s"],
-                             phase_crossover_rad_s=L["phase_crossover_rad_s"])
+                             phase_crossover_rad_s=L["phase_crossover_rad_s"],
+                             **{k: L[k] for k in lz.MARGIN_KEYS})
                         for L in pd["loops"]]
         res["step_comparison"] = pd["step"]
     else:
@@ -284,32 +285,95 @@ def _c(pair, sig=6):
 def _z(pair):
     """A discrete eigenvalue near 1: 6 significant digits of each part, as 1 - a +- b j."""
     re_, im = pair
-    return f"1 - {fmt(1.0 - re_, sig=4)} {'+' if im >= 0 else '-'} {fmt(abs(im), sig=4)}j"
+    d = 1.0 - re_
+    return (f"1 {'-' if d >= 0 else '+'} {fmt(abs(d), sig=4)} {'+' if im >= 0 else '-'} "
+            f"{fmt(abs(im), sig=4)}j")
 
 
-def _discrete_md(d):
+def _discrete_md(d, asked="pd"):
     rows = [[_z(z), fmt(1.0 - a, sig=4), _c(s, sig=4), fmt(wn), fmt(zeta)] for z, a, s, wn, zeta in zip(
         d["eigenvalues_z"], d["abs_z"], d["continuous_equivalent"],
         d["natural_frequency_rad_s"], d["damping"])]
     scan = [[fmt(r["rate_hz"]), "not allowed (filter_wn h > 0.2)" if r["spectral_radius"] is None
              else fmt(r["spectral_radius"], sig=6)] for r in d["rate_scan"]]
-    loops = [[l["channel"], fmt(l["gain_margin"]), fmt(l["phase_margin_deg"]),
-              fmt(l["gain_crossover_rad_s"])] for l in d["loops"]]
-    low = d["lowest_stable_rate_hz"]
+    loops = margin_table(d["loops"])
+    b = d["stability_boundary"]
+    why = ("" if asked == "pd" else
+           "The finite-time loop has no Jacobian at hover (sig^a with a < 1 has an unbounded "
+           "slope at 0), so the loop as flown is linearized for the PD baseline with the same "
+           "gains (Remark 3). ")
     return ["", f"## The PD loop as flown: discrete time, Omega_d {d['omega_d_mode']}, "
-                f"{fmt(d['rate_hz'])} Hz", "",
+                f"{fmt(d['rate_hz'])} Hz", "", why +
             "One period of the sampled loop (controller with its memory, ZOH, RK4 plant) "
             f"linearized at hover; states {', '.join(d['state_names'])}. Spectral radius "
             f"{fmt(d['spectral_radius'], sig=6)}: {'stable' if d['stable'] else 'UNSTABLE'}. "
             "Continuous equivalents s = log(z)/h.", "",
             md_table(["z", "1 - abs z", "s = log(z)/h (1/s)", "natural frequency (rad/s)", "damping"],
                      rows, align=("l", "r", "l", "r", "r")), "",
-            md_table(["loop broken at", "gain margin", "phase margin (deg)", "crossover (rad/s)"],
-                     loops, align=("l", "r", "r", "r")), "",
+            *loops,
             md_table(["rate (Hz)", "spectral radius"], scan, align=("r", "r")), "",
-            ("Lowest scanned rate from which the PD loop at hover is stable: "
-             f"{fmt(low)} Hz." if low is not None else
-             "The PD loop at hover is not stable at the highest scanned rate.")]
+            boundary_line(b, d["rate_scan"][-1]["rate_hz"]) + "."]
+
+
+def margin_table(loops):
+    """The margins table of loops broken one at a time, as engineers read them.
+
+    Parameters
+    ----------
+    loops : list of dict
+        Loop entries with the margins and the figures of
+        :func:`quadsym_analysis.linearize.margin_figures`.
+
+    Returns
+    -------
+    list of str
+        The table and a line on how to read it.
+    """
+    def gain(l):
+        if l["gain_margin_db"] is None:
+            return "inf"
+        return (f"{fmt(l['gain_margin'], sig=4)} ({fmt(l['gain_margin_db'], decimals=1)} dB, "
+                f"{l['gain_margin_kind']})")
+    rows = [[l["channel"], gain(l), fmt(l["phase_margin_deg"], decimals=1),
+             fmt(l["gain_crossover_rad_s"], sig=4),
+             "-" if l["delay_margin_s"] is None else fmt(1e3 * l["delay_margin_s"], sig=3),
+             f"{fmt(l['sensitivity_peak'], sig=3)} at {fmt(l['sensitivity_peak_rad_s'], sig=3)}",
+             f"{fmt(l['complementary_peak'], sig=3)} at {fmt(l['complementary_peak_rad_s'], sig=3)}"]
+            for l in loops]
+    return [md_table(["loop broken at", "gain margin", "phase margin (deg)", "crossover (rad/s)",
+                      "delay margin (ms)", "Ms at rad/s", "Mt at rad/s"], rows,
+                     align=("l", "l", "r", "r", "r", "r", "r")),
+            "A \"gain reduction\" margin g < 1: the loop goes unstable when its gain falls to g "
+            "times (it is conditionally stable); Ms = max |1/(1 + L)|, Mt = max |L/(1 + L)|; "
+            "delay margin = phase margin / crossover.", ""]
+
+
+def boundary_line(b, highest_hz):
+    """One sentence on the stability boundary of the sampled loop (:func:`quadsym_analysis.
+    discrete.stability_boundary`).
+
+    Parameters
+    ----------
+    b : dict
+        The ``stability_boundary`` block.
+    highest_hz : float
+        The highest scanned rate, Hz.
+
+    Returns
+    -------
+    str
+        The sentence, without its final full stop.
+    """
+    if b["rate_hz"] is None:
+        return f"The PD loop at hover is not stable at any scanned rate up to {fmt(highest_hz)} Hz"
+    if b["binds"] is None:
+        return f"The PD loop at hover is stable at every scanned rate, from {fmt(b['rate_hz'])} Hz"
+    if b["binds"].startswith("filter"):
+        return (f"The PD loop at hover is stable down to {fmt(b['rate_hz'])} Hz, the lowest rate "
+                f"the command filter allows ({b['binds']} binds; spectral radius "
+                f"{fmt(b['spectral_radius'], sig=4)} there)")
+    return (f"The PD loop at hover is stable from {fmt(b['rate_hz'])} Hz and unstable at "
+            f"{fmt(b['unstable_below_hz'])} Hz (bisection to {fmt(b['tolerance_hz'])} Hz)")
 
 
 def markdown(res, plots=()):
@@ -346,6 +410,9 @@ def markdown(res, plots=()):
         rows = [[_c(e), fmt(wn), fmt(z)] for e, wn, z in zip(
             res["closed_loop_eigenvalues"], res["natural_frequencies_rad_s"], res["damping_ratios"])]
         L += ["", "## PD baseline at hover (Omega_d exact)", "",
+              "The continuous linearization needs Omega_d as a function of the state: the exact "
+              "mode is that function (the filter and backward modes carry memory, which only the "
+              "discrete loop as flown below has; it follows --omega-d).", "",
               md_table(["eigenvalue (CasADi Jacobian, 1/s)", "natural frequency (rad/s)", "damping"],
                        rows, align=("l", "r", "r"))]
         ideal = ", ".join(_c(e, 4) for e in res["ideal_cascade_eigenvalues"])
@@ -353,10 +420,7 @@ def markdown(res, plots=()):
               "and pitch poles differ because the exact Omega_d of quadsym differentiates q_d along "
               "the designed p'' = mu (the trace rises by K_dx + K_dy: damping is lost; with K_d > "
               "beta_2 hover is unstable).", ""]
-        rows = [[l["channel"], fmt(l["gain_margin"]), fmt(l["phase_margin_deg"]),
-                 fmt(l["gain_crossover_rad_s"])] for l in res["loops"]]
-        L += [md_table(["loop broken at", "gain margin", "phase margin (deg)", "crossover (rad/s)"],
-                       rows, align=("l", "r", "r", "r"))]
+        L += margin_table(res["loops"])
         s = res["step_comparison"]
         L += [f"Step of {fmt(s['step_m'])} m on x, y, z from hover: the linear model and the nonlinear "
               f"simulation ({fmt(s['rate_hz'])} Hz) differ by at most "
@@ -368,7 +432,8 @@ def markdown(res, plots=()):
     if "finite_time" in res:
         f = res["finite_time"]
         d = f["dilation"]
-        L += ["", "## Finite-time controller", "", f"Jacobian at the equilibrium: {f['equilibrium_jacobian']}.", "",
+        L += ["", f"## Finite-time controller (Omega_d {f.get('omega_d_mode', 'exact')})", "",
+              f"Jacobian at the equilibrium: {f['equilibrium_jacobian']}.", "",
               f"Under exact dilation the Jacobian spectral radius scales with slope {fmt(d['position_slope'])} "
               f"(position, expected alpha_1 - 1 = {fmt(d['position_expected'])}) and "
               f"{fmt(d['attitude_slope'])} (attitude, expected r = {fmt(d['attitude_expected'])}).", ""]
@@ -393,5 +458,5 @@ def markdown(res, plots=()):
           f"weights {h['attitude']['weights']} = ({fmt(h['attitude']['weights_value'])}); "
           f"{h['attitude']['eigenvalue_scaling']}", ""]
     if "discrete" in res:
-        L += _discrete_md(res["discrete"]) + [""]
+        L += _discrete_md(res["discrete"], res.get("controller", "pd")) + [""]
     return "\n".join(L)

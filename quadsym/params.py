@@ -394,7 +394,7 @@ class ControllerConfig:
                         1 / self.rate_hz)
         if not self.filter_wn / self.rate_hz <= FILTER_WN_H_MAX:
             V.fail(c, "filter_wn", raw["filter_wn"],
-                   f"rad/s must be < {FILTER_WN_H_MAX} rate_hz = {FILTER_WN_H_MAX * self.rate_hz!r} "
+                   f"rad/s must be <= {FILTER_WN_H_MAX} rate_hz = {FILTER_WN_H_MAX * self.rate_hz!r} "
                    f"(rate_hz = {V.show(raw['rate_hz'])}) for the discrete command filter to be "
                    "accurate")
         wn, zeta = self.filter_wn, self.filter_zeta

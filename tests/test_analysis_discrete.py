@@ -153,3 +153,26 @@ def test_cli_linearize_writes_the_discrete_block_for_the_chosen_mode(tmp_path):
     assert all(set(r) >= {"rate_hz", "spectral_radius"} for r in d["rate_scan"])
     assert d["stable"] and 2.0 < d["lowest_stable_rate_hz"] <= 50.0
     assert "The PD loop as flown: discrete time" in (tmp_path / "o" / "linearize.md").read_text()
+
+
+def test_the_stability_boundary_is_bisected_and_says_what_binds():
+    """Filter mode: the rule filter_wn h <= 0.2 binds at 75 Hz (stable there: it is accepted,
+    0.2 exactly); backward: the loop's own boundary, radius >= 1 below and < 1 above."""
+    import numpy as np
+    from quadsym import ControllerConfig
+    assert ControllerConfig(rate_hz=75.0).filter_wn / 75.0 == 0.2        # accepted at 0.2
+    b = dl.stability_boundary(None, "pd", "filter")
+    assert b["rate_hz"] == 75.0 and b["binds"].startswith("filter validity rule")
+    assert b["spectral_radius"] < 1
+    b = dl.stability_boundary(None, "pd", "backward")
+    assert b["binds"] == "loop stability" and b["rate_hz"] - b["unstable_below_hz"] <= 0.1
+    rho = lambda r: np.abs(dl.SampledLoop(None, "pd", "backward", rate_hz=r).eigenvalues()).max()  # noqa: E731
+    assert rho(b["unstable_below_hz"]) >= 1 > rho(b["rate_hz"])
+    none = dl.stability_boundary(None, "pd", "zero", rows=[dict(rate_hz=1000.0, spectral_radius=1.0002)])
+    assert none["rate_hz"] is None
+
+
+def test_discrete_eigenvalues_print_with_one_sign():
+    from quadsym_analysis.linearize_report import _z
+    assert _z([1.0001937, 0.003315]) == "1 + 0.0001937 + 0.003315j"
+    assert _z([0.99, -0.5]) == "1 - 0.01 - 0.5j"

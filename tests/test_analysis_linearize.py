@@ -114,9 +114,12 @@ def test_run_linearize_writes_documented_keys(tmp_path):
     for png in ("poles_pd.png", "bode_pd.png", "step_pd.png"):
         assert (tmp_path / png).stat().st_size > 1000
     md = (tmp_path / "linearize.md").read_text()
+    import math
     for loop in data["loops"]:          # every loop's row of margins in the report is the JSON's
-        gm = "inf" if loop["gain_margin"] is None else f"{loop['gain_margin']:.4g}"
-        row = f"| {loop['channel']} | {gm} | {loop['phase_margin_deg']:.4g} |"
+        g = loop["gain_margin"]
+        gm = "inf" if g is None else (f"{g:.4g} ({20 * math.log10(g):.1f} dB, "
+                                      f"{'gain increase' if g > 1 else 'gain reduction'})")
+        row = f"| {loop['channel']} | {gm} | {loop['phase_margin_deg']:.1f} |"
         assert row in md, row
     assert res["closed_loop_eigenvalues"] == data["closed_loop_eigenvalues"]
 
@@ -163,3 +166,27 @@ def test_public_arguments_are_documented():
         doc = fn.__doc__
         for name in inspect.signature(fn).parameters:
             assert f"{name} :" in doc or f", {name} :" in doc or f"{name}," in doc, (fn.__name__, name)
+
+
+def test_margin_figures_against_closed_forms():
+    """L = 1/s: phase margin 90 deg at 1 rad/s, so the delay margin is pi/2 s, Ms -> 1
+    (high frequency) and Mt -> 1 (low); L = 2/(s+1)^3: phase crossover at sqrt(3), |L| = 1/4
+    there, a gain-increase margin of 4 (12.04 dB)."""
+    import numpy as np
+    import control
+    from quadsym_analysis.linearize import margin_figures
+    w = np.logspace(-4, 4, 20001)
+    f = margin_figures(1 / (1j * w), w, np.inf, 90.0, 1.0)
+    assert f["gain_margin_db"] is None and f["gain_margin_kind"] is None
+    np.testing.assert_allclose(f["delay_margin_s"], np.pi / 2, rtol=1e-12)
+    np.testing.assert_allclose([f["sensitivity_peak"], f["complementary_peak"]], 1.0, atol=1e-3)
+    L = control.tf([2.0], [1.0, 3.0, 3.0, 1.0])
+    gm, pm, wcg, wcp = control.margin(L)
+    np.testing.assert_allclose([gm, wcg], [4.0, np.sqrt(3.0)], rtol=1e-6)
+    f = margin_figures(np.array([complex(L(1j * x)) for x in w]), w, gm, pm, wcp)
+    np.testing.assert_allclose(f["gain_margin_db"], 20 * np.log10(4.0), rtol=1e-6)
+    assert f["gain_margin_kind"] == "gain increase"
+    # the delay margin is the delay that puts the loop on the stability boundary
+    tau = f["delay_margin_s"]
+    np.testing.assert_allclose(np.angle(complex(L(1j * wcp))) - wcp * tau, -np.pi, atol=1e-9)
+    assert margin_figures(np.ones(3), np.ones(3), 0.5, 30.0, 1.0)["gain_margin_kind"] == "gain reduction"

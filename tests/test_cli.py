@@ -30,7 +30,7 @@ def test_simulate_writes_csv(tmp_path):
     (["simulate", "--duration", "-3", "--out", "x.csv"], "'-3' must be a finite number > 0"),
     (["simulate", "--rate", "abc", "--out", "x.csv"], "'abc' is not a number"),
     (["simulate"], "the following arguments are required: --out"),
-    (["simulate", "--rate", "20", "--out", "x.csv"], "filter_wn = 15.0 rad/s must be < 0.2 rate_hz"),
+    (["simulate", "--rate", "20", "--out", "x.csv"], "filter_wn = 15.0 rad/s must be <= 0.2 rate_hz"),
     (["reproduce", "--out-dir", "d", "--band", "0"], "'0' must be a finite number > 0"),
     (["reproduce", "--out-dir", "d", "--band", "1"], "band = 1.0 must be in (0, 1)"),
     (["reproduce", "--out-dir", "d", "--duration", "10"], "must be > 10 s"),

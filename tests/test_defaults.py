@@ -282,7 +282,7 @@ def test_params_disturbance_is_flown_and_a_keyword_overrides_it():
     (dict(disturbance=1), r"disturbance = 1 must be one of \('none', 'torque', 'accel'\)"),
     (dict(omega_d=None, integrator="euler"), r"integrator = 'euler' must be one of"),
     (dict(substeps=True), r"substeps = True must be an integer >= 1"),
-    (dict(rate_hz=20.0), r"ControllerConfig.filter_wn = 15.0 rad/s must be < 0.2 rate_hz"),
+    (dict(rate_hz=20.0), r"ControllerConfig.filter_wn = 15.0 rad/s must be <= 0.2 rate_hz"),
 ])
 def test_simulate_rejects_bad_keywords_by_name(kw, match):
     from quadsym import ParameterError

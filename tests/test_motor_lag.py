@@ -115,3 +115,15 @@ def test_linearize_command_flies_the_presets_lag(tmp_path):
     lin = json.loads((tmp_path / "lin" / "linearize.json").read_text())
     assert len(lin["closed_loop_eigenvalues"]) == 16
     assert lin["discrete"]["stable"]
+
+
+def test_the_discrete_margins_include_the_motors_and_tend_to_the_lag_free_ones():
+    """loop_margins breaks the loop at the command, before the motors (their lag is in the
+    plant's response): a 0.1 ms lag changes the margins by under 0.1 deg, 30 ms by 8-12 deg."""
+    from quadsym_analysis.discrete import SampledLoop, loop_margins
+    m0 = loop_margins(SampledLoop(Params(), "pd"))
+    m1 = loop_margins(SampledLoop(_lagged(1e-4), "pd"))
+    m30 = loop_margins(SampledLoop(_lagged(0.03), "pd"))
+    for a, b, c in zip(m0, m1, m30):
+        assert abs(a["phase_margin_deg"] - b["phase_margin_deg"]) < 0.1
+        assert 6 < a["phase_margin_deg"] - c["phase_margin_deg"] < 13
