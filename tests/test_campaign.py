@@ -454,3 +454,28 @@ def test_campaign_comes_in_through_the_entry_point_group_and_no_cycle():
                      [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
             for n in names:
                 assert n.split(".")[0] not in ("quadsym_codegen", "quadsym_analysis", "codegen", "analysis"), f"{path.name} imports {n}"
+
+
+def test_the_summary_statistics_without_scipy_equal_scipys():
+    """The t quantile and the exact McNemar test are computed without scipy (a campaign
+    then loads no scipy.stats): oracle scipy.stats, to 1e-11 and 1e-13 relative."""
+    from scipy import stats
+    from quadsym.campaign.statistics import binomial_test_half, student_t_quantile
+    for df in (1, 2, 3, 5, 10, 31, 100, 1000, 100000):
+        np.testing.assert_allclose(student_t_quantile(0.975, df), stats.t.ppf(0.975, df), rtol=1e-11)
+    for n in (1, 2, 7, 40, 333):
+        for b in range(0, n + 1, max(1, n // 9)):
+            np.testing.assert_allclose(binomial_test_half(b, n), stats.binomtest(b, n, 0.5).pvalue,
+                                       rtol=1e-13)
+
+
+def test_a_campaign_loads_no_scipy(tmp_path):
+    import subprocess
+    import sys
+    code = ("import sys\nfrom quadsym.cli import main\n"
+            f"main(['campaign', '-n', '2', '--knob', 'mass=0.1', '--duration', '1', '--workers', '1',"
+            f" '--no-plots', '--quiet', '--out-dir', {str(tmp_path / 'c')!r}])\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'))\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip().splitlines()[-1] == "[]"

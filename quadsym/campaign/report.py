@@ -112,21 +112,23 @@ def plot(out_dir, result):
     """
     written = []
     colors = {"ft": "C0", "pd": "C1"}
-    fig, axs = figure(1, 4, figsize=(16, 3.6), layout="constrained")
+    fig, axs = figure(1, 4, figsize=(16, 3.6))
     for ax, (col, lab) in zip(axs, (("t_conv", "convergence time (s)"),
-                                     ("res_norm", "residual |p - p_d| (m), last window"),
+                                     ("res_norm", "log10 residual |p - p_d| (m), last window"),
                                      ("peak_tilt_deg", "peak tilt (deg)"),
                                      ("sat_frac", "fraction of samples saturated"))):
-        vals = {c: t[col][np.isfinite(t[col])] for c, t in result.table.items()}
+        # the residual spans decades: its log10 on a linear axis (a log axis's minor tick
+        # labels cost more than the rest of the figure)
+        tr = (lambda x: np.log10(x[x > 0])) if col == "res_norm" else (lambda x: x)
+        vals = {c: tr(t[col][np.isfinite(t[col])]) for c, t in result.table.items()}
         allv = np.concatenate(list(vals.values())) if vals else np.array([])
+        if not allv.size:
+            ax.text(0.5, 0.5, "no run", ha="center", va="center", transform=ax.transAxes)
         if allv.size:
-            if col == "res_norm" and np.all(allv > 0):
-                bins = np.logspace(np.log10(allv.min()), np.log10(allv.max() * 1.0001), 30)
-                ax.set_xscale("log")
-            else:
-                bins = np.linspace(allv.min(), allv.max() + 1e-12, 30)
-            for c, v in vals.items():
-                ax.hist(v, bins=bins, alpha=0.55, color=colors.get(c), label=c.upper())
+            bins = np.linspace(allv.min(), allv.max() + 1e-12, 30)
+            for c, v in vals.items():    # one artist per histogram (not one per bar)
+                counts, _ = np.histogram(v, bins=bins)
+                ax.stairs(counts, bins, fill=True, alpha=0.55, color=colors.get(c), label=c.upper())
         ax.set_xlabel(lab)
         if ax.get_legend_handles_labels()[0]:
             ax.legend()
@@ -143,7 +145,7 @@ def plot(out_dir, result):
                "delay": "delay"}
         ncol = min(4, len(active))
         nrow = -(-len(active) // ncol)
-        fig, axs = figure(nrow, ncol, figsize=(4 * ncol, 3.2 * nrow), layout="constrained",
+        fig, axs = figure(nrow, ncol, figsize=(4 * ncol, 3.2 * nrow),
                           squeeze=False)
         for ax, k in zip(axs.flat, active):
             x = _knob_value(result, k, var[k])

@@ -1,6 +1,7 @@
 """Statistics of a campaign: Wilson and Newcombe intervals, paired FT vs PD comparisons,
 and the JSON summary :func:`summarize` of a :class:`quadsym.campaign.runner.CampaignResult`.
 """
+import fractions
 import math
 
 import numpy as np
@@ -67,15 +68,120 @@ def newcombe_paired(a, b, c, d, z=1.959963984540054):
     return (max(-1.0, lo), min(1.0, hi))
 
 
+def _betacf(a, b, x):
+    """Continued fraction of the regularized incomplete beta function (modified Lentz)."""
+    tiny = 1e-300
+    qab, qap, qam = a + b, a + 1.0, a - 1.0
+    c, d = 1.0, 1.0 - qab * x / qap
+    d = 1.0 / (d if abs(d) > tiny else tiny)
+    h = d
+    for m in range(1, 400):
+        m2 = 2 * m
+        for aa in (m * (b - m) * x / ((qam + m2) * (a + m2)),
+                   -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2))):
+            d = 1.0 + aa * d
+            d = 1.0 / (d if abs(d) > tiny else tiny)
+            c = 1.0 + aa / c
+            c = c if abs(c) > tiny else tiny
+            h *= d * c
+        if abs(d * c - 1.0) < 1e-16:
+            break
+    return h
+
+
+def betainc(a, b, x):
+    """The regularized incomplete beta function I_x(a, b), a, b > 0, x in [0, 1].
+
+    Parameters
+    ----------
+    a, b : float
+        Shape parameters, > 0.
+    x : float
+        Point in [0, 1].
+
+    Returns
+    -------
+    float
+        I_x(a, b) (about 1e-15 absolute).
+    """
+    if x <= 0.0:
+        return 0.0
+    if x >= 1.0:
+        return 1.0
+    lbt = math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b) + a * math.log(x) + b * math.log1p(-x)
+    if x < (a + 1.0) / (a + b + 2.0):
+        return math.exp(lbt) * _betacf(a, b, x) / a
+    return 1.0 - math.exp(lbt) * _betacf(b, a, 1.0 - x) / b
+
+
+def student_t_quantile(p, df):
+    """The p quantile of Student's t with ``df`` degrees of freedom, p in (0.5, 1).
+
+    Solves 1 - I_(df/(df + t^2))(df/2, 1/2) / 2 = p by bisection to the last bits (no
+    scipy: a campaign's summary then loads no scipy.stats, 1.6 s of imports).
+
+    Parameters
+    ----------
+    p : float
+        Probability, in (0.5, 1) (0.975 for a two-sided 95 % interval).
+    df : int or float
+        Degrees of freedom, > 0.
+
+    Returns
+    -------
+    float
+        t_p, > 0.
+    """
+    if not (0.5 < p < 1.0 and df > 0):
+        raise ValueError(f"p = {p!r} must be in (0.5, 1) and df = {df!r} > 0")
+    target = 2.0 * (1.0 - p)
+    lo, hi = 0.0, 1.0
+    while betainc(df / 2.0, 0.5, df / (df + hi * hi)) > target:
+        hi *= 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        if betainc(df / 2.0, 0.5, df / (df + mid * mid)) > target:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def binomial_test_half(b, n):
+    """Two-sided exact binomial test of b successes in n trials against p = 1/2 (McNemar).
+
+    With p = 1/2 the distribution is symmetric, so the p-value is
+    min(1, 2 P(X <= min(b, n - b))), computed in exact integer arithmetic.
+
+    Parameters
+    ----------
+    b : int
+        Successes, 0 <= b <= n.
+    n : int
+        Trials, >= 1.
+
+    Returns
+    -------
+    float
+        The p-value, in (0, 1].
+    """
+    m = min(b, n - b)
+    if 2 * m == n:
+        return 1.0
+    tail = sum(math.comb(n, k) for k in range(m + 1))
+    return min(1.0, float(fractions.Fraction(2 * tail, 2 ** n)))
+
+
 def _mean_ci(x):
-    from scipy import stats
     x = np.asarray(x, dtype=float)
     x = x[np.isfinite(x)]
     if x.size == 0:
         return dict(n=0, mean=None, median=None, ci95=None)
     m = float(x.mean())
     if x.size > 1:
-        hw = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+        hw = float(student_t_quantile(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
         ci = [m - hw, m + hw]
     else:
         ci = None
@@ -108,7 +214,6 @@ def summarize(result):
         (per controller: counts, rates, medians and 90th percentiles with their unit in
         the key, ``_s``, ``_m``, ``_deg``) and, with FT and PD, ``paired``; JSON-ready.
     """
-    from scipy import stats
     spec, tab = result.spec, result.table
     out = {"spec": spec_json(spec), "kernel": campaign_kernel.resolve_kernel(spec.kernel),
            "backend": result.backend, "wall_s": result.wall, "machine": machine_json(),
@@ -132,7 +237,7 @@ def summarize(result):
     if "ft" in tab and "pd" in tab:
         f, p = tab["ft"]["converged"], tab["pd"]["converged"]
         a, b, c, d = (int(np.sum(f & p)), int(np.sum(f & ~p)), int(np.sum(~f & p)), int(np.sum(~f & ~p)))
-        pval = float(stats.binomtest(b, b + c, 0.5).pvalue) if b + c > 0 else 1.0
+        pval = binomial_test_half(b, b + c) if b + c > 0 else 1.0
         both = f & p
         out["paired"] = {
             "both_converged": a, "ft_only": b, "pd_only": c, "neither": d,
