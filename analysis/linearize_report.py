@@ -259,7 +259,7 @@ def _plot_ft(out, ft):
     axs[0].set_xlabel("|e_v| along the run")
     axs[0].set_ylabel("spectral radius of the Jacobian (1/s)")
     axs[0].legend(fontsize=8)
-    axs[0].set_title("FT: Jacobian eigenvalues grow as the error shrinks")
+    axs[0].set_title("FT: Jacobian spectral radius against the error along the run")
     d = ft["dilation"]
     axs[1].loglog(d["lambdas"], d["position_spectral_radius"], "o-",
                   label=f"position, slope {fmt(d['position_slope'])} "
@@ -267,6 +267,7 @@ def _plot_ft(out, ft):
     axs[1].loglog(d["lambdas"], d["attitude_spectral_radius"], "s-",
                   label=f"attitude, slope {fmt(d['attitude_slope'])} (r = {fmt(d['attitude_expected'])})")
     axs[1].set_xlabel("dilation lambda")
+    axs[1].set_ylabel("spectral radius of the Jacobian (1/s)")
     axs[1].legend(fontsize=8)
     axs[1].set_title("Under exact dilation")
     save_figure(fig, out / "poles_ft.png")

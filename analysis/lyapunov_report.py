@@ -139,8 +139,37 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
     return result
 
 
-def _violation_panels(path, x, y, outcomes, k, xlabel, ylabel, where):
-    """Three panels (dV2, eq48, eq52): states that hold in grey, violations in red."""
+def panel_title(name, residual, domain, shown):
+    """The title of a violations panel: the fraction that holds over the whole domain's
+    sample, its count, the domain and how many points are drawn -- the same fraction and
+    count as the report's per-domain column (:func:`quadsym_analysis.lyapunov_checks.summarise`).
+
+    Parameters
+    ----------
+    name : str
+        The inequality.
+    residual : numpy.ndarray
+        Its residual at every sampled state of the domain.
+    domain : str
+        The domain's name (``sampled_sphere_box``, ...).
+    shown : int
+        Points drawn.
+
+    Returns
+    -------
+    str
+        Two lines.
+    """
+    from . import lyapunov_checks as lc
+    s = lc.summarise(residual, np.zeros((np.size(residual), 1)), ("x",))
+    return (f"{name}: {fmt(s['holds_fraction'], decimals=4)} of {s['points']} hold\n"
+            f"{domain}, {shown} shown")
+
+
+def _violation_panels(path, x, y, outcomes, k, xlabel, ylabel, domain):
+    """Three panels (dV2, eq48, eq52): states that hold in grey, violations in red.  Each
+    title names the sampling domain (the ``sampled_*`` source of the report's table) and the
+    count it shows and holds over; the table's per-domain fraction is the same number."""
     from . import lyapunov_checks as lc
     fig, axs = figure(1, 3, figsize=(15, 4.5), layout="constrained")
     for ax, name in zip(axs, ("dV2", "eq48", "eq52")):
@@ -149,7 +178,7 @@ def _violation_panels(path, x, y, outcomes, k, xlabel, ylabel, where):
         ax.scatter(x[~ok], y[~ok], s=2, c="r", label="violated")
         ax.set_xlabel(xlabel)
         ax.set_ylabel(ylabel)
-        ax.set_title(f"{name}{where}: {fmt(100 * np.mean(outcomes[name] <= lc.TOLERANCE), decimals=2)}% hold")
+        ax.set_title(panel_title(name, outcomes[name], domain, k), fontsize=10)
         ax.legend(loc="upper right", markerscale=5)
     save_figure(fig, path)
     return path.name
@@ -227,13 +256,14 @@ def _plots(out, data):
     wn = np.linalg.norm(Xs[:, 4:7], axis=1)
     k = min(Xs.shape[0], 30000)
     names.append(_violation_panels(out / "violations_attitude.png", ang[:k], wn[:k], o_s, k,
-                                   "angle error 2 arccos|e0| (rad)", "|Omega_e| (rad/s)", ""))
+                                   "angle error 2 arccos|e0| (rad)", "|Omega_e| (rad/s)",
+                                   "sampled_sphere_box"))
     # near the equilibrium, in homogeneous coordinates: |e_v| against |sig^(1/r_2)(Omega_e)|
     k = min(Xl.shape[0], 30000)
     x = np.linalg.norm(Xl[:k, 1:4], axis=1)
     y = np.linalg.norm(np.abs(Xl[:k, 4:7]) ** (1.0 / g.r_2), axis=1)
     names.append(_violation_panels(out / "violations_attitude_local.png", x, y, o_l, k,
-                                   "|e_v|", "|sig^(1/r_2)(Omega_e)|", " near e = 1"))
+                                   "|e_v|", "|sig^(1/r_2)(Omega_e)|", "sampled_local (near e = 1)"))
     if data["pos_plot"] is not None:
         X, dV = data["pos_plot"]
         fig, ax = figure(figsize=(6, 5), layout="constrained")     # room for the colour bar
@@ -246,14 +276,19 @@ def _plots(out, data):
     curves = data["curves"]
     if curves:
         fig, ax = figure(figsize=(8, 5))
-        for label, (t, V2), res in curves:
+        styles = ("--", ":", "-.", (0, (5, 1, 1, 1)))
+        for i, (label, (t, V2), res) in enumerate(curves):
             line, = ax.semilogy(t, np.maximum(V2, 1e-16), label=f"{label}")
-            ax.axvline(res["bound_paper_s"], color=line.get_color(), ls="--", lw=0.8)
-        ax.axhline(curves[0][2]["settling_threshold_V2"], color="k", lw=0.5)
+            # bounds that coincide (the paper's gains and beta_2 = 10 both give 17.83 s: the
+            # bound does not depend on beta_2) are told apart by their dash pattern
+            ax.axvline(res["bound_paper_s"], color=line.get_color(), ls=styles[i % len(styles)],
+                       lw=1.2, label=f"{label}: bound {fmt(res['bound_paper_s'], sig=4)} s")
+        thr = curves[0][2]["settling_threshold_V2"]
+        ax.axhline(thr, color="k", lw=0.5, label=f"settling threshold V2 = {fmt(thr)}")
         ax.set_xlabel("t (s)")
         ax.set_ylabel("V2 (39)")
-        ax.set_title("V2 along the simulated run; dashed: Lemma 2 bound with c of (52)")
-        ax.legend(loc="upper right")
+        ax.set_title("V2 along the simulated run; vertical: Lemma 2 bound with c of (52)")
+        ax.legend(loc="upper right", fontsize=7)
         names.append(save_figure(fig, out / "lemma2.png").name)
     return names
 

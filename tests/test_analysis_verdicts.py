@@ -150,3 +150,13 @@ def test_gains_the_interval_check_proves_and_require_proved(tmp_path):
     assert strict.returncode == 1                     # eq37 etc. are only "not refuted"
     bad = _cli(tmp_path, "--ignore", "eq99")
     assert bad.returncode == 2 and "invalid choice: 'eq99'" in bad.stderr
+
+
+def test_violation_panel_titles_state_the_domain_and_agree_with_the_table():
+    from quadsym.report import fmt
+    from quadsym_analysis.lyapunov_report import _per_domain, panel_title
+    res = np.array([-1.0, 0.5, -2.0, -0.1, np.nan])
+    part = lc.summarise(res, np.zeros((5, 1)), ("x",))
+    title = panel_title("dV2", res, "sampled_sphere_box", 3)
+    assert title == f"dV2: {fmt(0.75, decimals=4)} of 4 hold\nsampled_sphere_box, 3 shown"
+    assert f"{fmt(0.75, decimals=4)} of 4 sampled_sphere_box" == _per_domain({"sampled_sphere_box": part})
