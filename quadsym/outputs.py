@@ -107,10 +107,18 @@ def check_destination(dest, manifest=MANIFEST):
     Raises
     ------
     OutputError
-        If ``dest`` is a file, read-only, a non-empty folder without a manifest, or its
-        parent cannot be created or written.
+        If ``dest`` is a file, read-only, a non-empty folder without a manifest, the
+        current folder or one that contains it, or its parent cannot be created or written.
     """
-    dest = Path(dest).expanduser().absolute()
+    given = dest
+    # resolved once, before any work: ".." and symlinks are followed, so a link to a folder
+    # is written through (the set lands in its target, the link stays a link)
+    dest = Path(os.path.realpath(Path(dest).expanduser()))
+    cwd = Path(os.path.realpath(os.getcwd()))
+    if dest == cwd or dest in cwd.parents:
+        raise OutputError(f"out-dir {given}: is {'the current folder' if dest == cwd else 'a folder that contains the current folder'} "
+                          f"({dest}); a new set replaces its destination whole, so choose "
+                          "another folder")
     if dest.exists() or dest.is_symlink():
         if not dest.is_dir():
             raise OutputError(f"out-dir {dest}: exists and is not a folder")
@@ -338,10 +346,12 @@ def check_file_destination(path):
     OutputError
         If ``path`` is a folder or a read-only file, or its folder is missing or read-only.
     """
-    path = Path(path).expanduser().absolute()
+    path = Path(os.path.realpath(Path(path).expanduser()))    # a link is written through
     if path.is_dir():
         raise OutputError(f"{path}: is a folder, not a file")
     parent = path.parent
+    if parent.exists() and not parent.is_dir():
+        raise OutputError(f"{path}: {parent} is a file, not a directory")
     if not parent.is_dir():
         raise OutputError(f"{path}: directory {parent} does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):
