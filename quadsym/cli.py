@@ -373,6 +373,25 @@ def _interrupted_line(args):
     return f"quadsym {args.command}: {what_happened()}; {kept}"
 
 
+#: Values argparse would take for an option (they start with "-" but are not a number it
+#: knows): glued to their flag, so the flag's own type names the value and its rule.
+_NEGATIVE_WORDS = {"-inf", "-infinity", "-nan"}
+
+
+def _glue_negative_words(argv):
+    """``["--rate", "-inf"]`` -> ``["--rate=-inf"]``: argparse reads "-inf" as an unknown
+    option ("expected one argument"); glued, the flag's type says "-inf" is not allowed."""
+    out = []
+    for tok in argv:
+        tok = str(tok)
+        if (tok.lower() in _NEGATIVE_WORDS and out and out[-1].startswith("--")
+                and "=" not in out[-1]):
+            out[-1] = f"{out[-1]}={tok}"
+        else:
+            out.append(tok)
+    return out
+
+
 def main(argv=None):
     """Run the command; exit codes: 0 ok, 1 run failed, 2 usage, 130 interrupted (Ctrl-C),
     143 terminated (SIGTERM), 129 hung up (SIGHUP).
@@ -408,7 +427,7 @@ def main(argv=None):
         from .params import ParameterError      # numpy and CasADi load here, interruptibly
         from .simulation import SimulationError
         parser = build_parser()
-        args = parser.parse_args(argv)
+        args = parser.parse_args(_glue_negative_words(sys.argv[1:] if argv is None else argv))
         try:
             return args.func(args)
         except (ParameterError, UsageError, ValueError, FileExistsError, FileNotFoundError,

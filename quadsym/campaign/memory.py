@@ -7,6 +7,8 @@ the final position) plus the few N-sized temporaries of the summary and figures;
 inputs and accumulators exist only for the batches in flight.  Each local worker process
 adds its own interpreter, CasADi and kernel (:data:`WORKER_BYTES`).
 """
+import os
+
 from .outcomes import OUTCOME_NAMES
 from .sampling import DRAW_NAMES, draw_names
 
@@ -97,6 +99,12 @@ def check_fits(spec, workers=1, meminfo="/proc/meminfo"):
     from .spec import CampaignError
     need = estimate_bytes(spec, workers)
     have = available_bytes(meminfo)
+    if have is not None and workers > 1 and workers * WORKER_BYTES > have:
+        raise CampaignError(f"--workers {workers}: {workers} worker processes need about "
+                            f"{_gb(workers * WORKER_BYTES)} of memory ({_gb(WORKER_BYTES)} each) "
+                            f"and the machine has {_gb(have)} available (MemAvailable); at most "
+                            f"about {have // WORKER_BYTES} workers fit (this machine has "
+                            f"{os.cpu_count() or 1} CPUs)")
     if have is not None and need > have:
         per = _per_draw(spec)
         fit = max(0, (have - (workers * WORKER_BYTES if workers > 1 else 0)) // per)
