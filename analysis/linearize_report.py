@@ -218,8 +218,10 @@ def _plot_pd(out, pd):
         gm_ = L["gain_margin"]
         label = (f"{L['channel']}: PM {pm:.0f} deg" if np.isfinite(pm) else L["channel"]) + (
             f", GM {gm_:.2g}" if np.isfinite(gm_) else ", GM inf")
-        axs[0].loglog(w, np.ravel(resp.magnitude), color=color, label=label)
-        axs[1].semilogx(w, phase, color=color, label=label)
+        # roll and pitch nearly coincide (J_xx = J_yy): distinct dash patterns keep both visible
+        ls = ("-", "--", ":", "-.")[k % 4]
+        axs[0].loglog(w, np.ravel(resp.magnitude), color=color, ls=ls, label=label)
+        axs[1].semilogx(w, phase, color=color, ls=ls, label=label)
         # the margins, marked where python-control's margin() found them
         if np.isfinite(wc) and np.isfinite(pm):
             axs[0].plot(wc, 1.0, "o", color=color, ms=5)
@@ -234,7 +236,8 @@ def _plot_pd(out, pd):
     axs[1].set_xlabel("w (rad/s)")
     axs[0].legend(fontsize=8)
     axs[0].set_title("Loop transfer functions, broken at each generalised input "
-                     "(bars: gain and phase margins)")
+                     "(bars: gain and phase margins;\nroll and pitch nearly coincide: "
+                     "J_xx = J_yy)", fontsize=10)
     save_figure(fig, out / "bode_pd.png")
     fig, ax = figure(figsize=(8, 4.5))
     for i, nm in enumerate("xyz"):      # one colour per axis: solid nonlinear, dashed linear
