@@ -269,6 +269,61 @@ def with_motor_lag(A, Bu, tau):
     return A_aug, B_aug
 
 
+def disturbance_response(Acl, J, omega=None, scenario=None):
+    """Frequency response from a body torque disturbance (N m) to the position (m), PD at hover.
+
+    The torque enters dOmega/dt through J^-1 (rows wx, wy, wz of the minimal state), and
+    G(jw) = C (jw I - A_cl)^-1 B_d with C the position rows.
+
+    Parameters
+    ----------
+    Acl : numpy.ndarray
+        Closed-loop state matrix at hover (12, 12; 16 with the motor states).
+    J : numpy.ndarray
+        Inertia matrix (3, 3), kg m^2.
+    omega : array_like, optional
+        Frequencies, rad/s (default 1e-2 .. 1e2, 400 points).
+    scenario : quadsym.Scenario, optional
+        Its section 4.2 amplitudes and frequencies (rad/s) give the predicted position
+        amplitudes; default ``Scenario()``.
+
+    Returns
+    -------
+    dict
+        ``omega_rad_s``; per torque axis ``gain_m_per_N_m`` (the 2-norm of the position
+        response, (3, len(omega))); ``static_gain_m_per_N_m`` and ``peak_gain_m_per_N_m``
+        with ``peak_rad_s`` per axis; ``section_4_2`` {amplitude, frequency_rad_s,
+        predicted_position_amplitude_m {torque, accel}}: the linear loop's steady position
+        amplitude (m) for each axis of d(t) alone, read as a torque (N m) or as an angular
+        acceleration (rad/s^2).
+    """
+    from quadsym.params import Scenario
+    omega = np.logspace(-2, 2, 400) if omega is None else np.asarray(omega, float)
+    sc = Scenario() if scenario is None else scenario
+    n = Acl.shape[0]
+    Bd = np.zeros((n, 3))
+    Bd[9:12] = np.linalg.inv(np.asarray(J, float))
+    C = np.zeros((3, n))
+    C[:, 0:3] = np.eye(3)
+
+    def G(w):
+        return C @ np.linalg.solve(1j * w * np.eye(n) - Acl, Bd)
+    gain = np.array([np.linalg.norm(G(w), axis=0) for w in omega]).T        # (3, len(omega))
+    k = np.argmax(gain, axis=1)
+    amp, freq = np.array(sc.disturbance_amplitude), np.array(sc.disturbance_frequency)
+    Jm = np.asarray(J, float)
+    # axis j of d(t) = A_j sin(w_j t) alone: as a torque (N m), or as an angular acceleration
+    # (rad/s^2, the torque J A_j e_j)
+    pred = [float(np.linalg.norm(G(freq[j])[:, j]) * amp[j]) for j in range(3)]
+    pred_acc = [float(np.linalg.norm(G(freq[j]) @ (Jm[:, j] * amp[j]))) for j in range(3)]
+    return dict(omega_rad_s=omega.tolist(), gain_m_per_N_m=gain.tolist(),
+                static_gain_m_per_N_m=[float(v) for v in np.linalg.norm(C @ np.linalg.solve(-Acl, Bd), axis=0)],
+                peak_gain_m_per_N_m=[float(gain[j, k[j]]) for j in range(3)],
+                peak_rad_s=[float(omega[k[j]]) for j in range(3)],
+                section_4_2=dict(amplitude=amp.tolist(), frequency_rad_s=freq.tolist(),
+                                 predicted_position_amplitude_m=dict(torque=pred, accel=pred_acc)))
+
+
 def margin_figures(L, omega, gm, pm_deg, wc):
     """Margins as engineers read them, from the loop's frequency response ``L`` on ``omega``.
 
@@ -409,6 +464,7 @@ def pd_analysis(params, rate_hz=ControllerConfig.rate_hz, step=0.2, duration=10.
         wn.append(abs(lam))
         zeta.append(-lam.real / abs(lam))
     return dict(
+        disturbance=disturbance_response(Acl, params.vehicle.J_matrix, scenario=params.scenario),
         gains=g, eig=eig, wn=np.array(wn), zeta=np.array(zeta), Acl=Acl, Bref=Bref, loops=loops,
         ideal=ideal_cascade_roots(g), t=t, y_lin=y_lin, y_nl=tr.p,
         step=dict(step_m=step, duration_s=duration, rate_hz=rate_hz,

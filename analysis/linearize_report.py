@@ -3,7 +3,7 @@
 :func:`run_linearize` computes (quadsym_analysis.linearize), then writes one output set
 (quadsym.outputs: all of it or nothing) into ``out_dir``: ``linearize.json``,
 ``linearize.md``, ``manifest.json`` and the PNG plots (``poles_pd.png``, ``bode_pd.png``,
-``step_pd.png`` for PD; ``poles_ft.png`` for FT).  Numbers, tables, JSON and figures go
+``step_pd.png``, ``disturbance_pd.png`` for PD; ``poles_ft.png`` for FT).  Numbers, tables, JSON and figures go
 through quadsym.report (one policy each; non-finite JSON numbers are null, e.g. an
 infinite gain margin).
 """
@@ -109,6 +109,7 @@ def linearize_results(params, controller, rate_hz, step, duration, samples, omeg
                              **{k: L[k] for k in lz.MARGIN_KEYS})
                         for L in pd["loops"]]
         res["step_comparison"] = pd["step"]
+        res["disturbance_response"] = pd["disturbance"]
     else:
         ft = lz.ft_analysis(params, rate_hz, duration, samples)
         rows = ft["rows"]
@@ -249,7 +250,21 @@ def _plot_pd(out, pd):
                  f"{fmt(pd['step']['max_abs_difference_m'], sig=3)} m")
     ax.legend(fontsize=8, ncol=2)
     save_figure(fig, out / "step_pd.png")
-    return ["poles_pd.png", "bode_pd.png", "step_pd.png"]
+    d = pd["disturbance"]
+    fig, ax = figure(figsize=(8, 4.5))
+    for j, nm in enumerate(("roll torque tau1", "pitch torque tau2", "yaw torque tau3")):
+        g = np.asarray(d["gain_m_per_N_m"][j])
+        if np.any(g > 0):
+            ax.loglog(d["omega_rad_s"], g, color=f"C{j}", ls=("-", "--", ":")[j], label=nm)
+    for j, w in enumerate(d["section_4_2"]["frequency_rad_s"][:2]):
+        ax.axvline(w, color=f"C{j}", lw=0.6)
+    ax.set_xlabel("w (rad/s)")
+    ax.set_ylabel("|p(jw)| / |d| (m per N m)")
+    ax.set_title("PD at hover: body torque disturbance to position (2-norm); vertical: the "
+                 "section 4.2 frequencies", fontsize=10)
+    ax.legend(fontsize=8)
+    save_figure(fig, out / "disturbance_pd.png")
+    return ["poles_pd.png", "bode_pd.png", "step_pd.png", "disturbance_pd.png"]
 
 
 def _plot_ft(out, ft):
@@ -425,6 +440,17 @@ def markdown(res, plots=()):
               "the designed p'' = mu (the trace rises by K_dx + K_dy: damping is lost; with K_d > "
               "beta_2 hover is unstable).", ""]
         L += margin_table(res["loops"])
+        dr = res["disturbance_response"]
+        pa = dr["section_4_2"]["predicted_position_amplitude_m"]
+        L += ["Disturbance to position (a body torque, the linear loop; `disturbance_pd.png`): "
+              "static gain " + ", ".join(fmt(v, sig=3) for v in dr["static_gain_m_per_N_m"])
+              + " m per N m for tau1, tau2, tau3; peak "
+              + ", ".join(f"{fmt(v, sig=3)} at {fmt(w, sig=3)} rad/s" for v, w in
+                          zip(dr["peak_gain_m_per_N_m"][:2], dr["peak_rad_s"][:2]))
+              + ". Section 4.2's d(t), one axis at a time, predicts position amplitudes of "
+              + ", ".join(fmt(v, sig=3) for v in pa["accel"]) + " m read as an angular "
+              "acceleration, and " + ", ".join(fmt(v, sig=3) for v in pa["torque"])
+              + " m read as a torque (N m, as printed).", ""]
         s = res["step_comparison"]
         L += [f"Step of {fmt(s['step_m'])} m on x, y, z from hover: the linear model and the nonlinear "
               f"simulation ({fmt(s['rate_hz'])} Hz) differ by at most "

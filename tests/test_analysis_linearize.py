@@ -111,7 +111,7 @@ def test_run_linearize_writes_documented_keys(tmp_path):
     assert data["state_names"] == list(lz.STATE_NAMES) and len(data["A"]) == 12
     assert data["controllable"] is True
     assert all(len(p) == 2 for p in data["closed_loop_eigenvalues"])
-    for png in ("poles_pd.png", "bode_pd.png", "step_pd.png"):
+    for png in ("poles_pd.png", "bode_pd.png", "step_pd.png", "disturbance_pd.png"):
         assert (tmp_path / png).stat().st_size > 1000
     md = (tmp_path / "linearize.md").read_text()
     import math
@@ -190,3 +190,22 @@ def test_margin_figures_against_closed_forms():
     tau = f["delay_margin_s"]
     np.testing.assert_allclose(np.angle(complex(L(1j * wcp))) - wcp * tau, -np.pi, atol=1e-9)
     assert margin_figures(np.ones(3), np.ones(3), 0.5, 30.0, 1.0)["gain_margin_kind"] == "gain reduction"
+
+
+def test_the_disturbance_response_predicts_the_simulated_amplitude():
+    """Oracle: the nonlinear simulation (PD, exact Omega_d, at hover) under one axis of
+    section 4.2's disturbance as a small angular acceleration; its steady position amplitude
+    is the linear prediction |G(j w)| |J A| to 0.5 %."""
+    from dataclasses import replace
+    import numpy as np
+    from quadsym import Params, simulate
+    from quadsym_analysis import linearize as lz
+    p = Params()
+    sc = replace(p.scenario, q0=(1.0, 0.0, 0.0, 0.0), references=((0.0, (0.0, 0.0, 0.0)),),
+                 disturbance="accel", disturbance_amplitude=(0.008, 0.0, 0.0))
+    q = replace(p, scenario=sc)
+    pred = lz.pd_analysis(q, duration=0.5)["disturbance"]["section_4_2"][
+        "predicted_position_amplitude_m"]["accel"][0]
+    tr = simulate("pd", params=q, duration=30.0, omega_d="exact")
+    sim = np.max(np.linalg.norm(tr.p[-8000:], axis=1))
+    np.testing.assert_allclose(sim, pred, rtol=5e-3)

@@ -147,7 +147,7 @@ def test_two_commands_at_once_into_one_folder_never_mix(tmp_path):
     c = m["arguments"]["controller"]
     assert json.loads((out / "linearize.json").read_text())["controller"] == c
     assert set(present) == ({"linearize.json", "linearize.md"}
-                            | ({"poles_pd.png", "bode_pd.png", "step_pd.png"} if c == "pd"
+                            | ({"poles_pd.png", "bode_pd.png", "step_pd.png", "disturbance_pd.png"} if c == "pd"
                                else {"poles_ft.png"}))
     assert leftovers(tmp_path) == []
 

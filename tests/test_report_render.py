@@ -193,7 +193,7 @@ def test_reports_say_when_plots_were_not_written(reports):
     assert "Plots: not written (--no-plots)." in (reports["linearize_ft"] / "linearize.md").read_text()
     assert not list(reports["linearize_ft"].glob("*.png"))
     text = (reports["linearize_pd"] / "linearize.md").read_text()
-    assert "Plots: poles_pd.png, bode_pd.png, step_pd.png." in text
+    assert "Plots: poles_pd.png, bode_pd.png, step_pd.png, disturbance_pd.png." in text
     assert "Plots: not written (--no-plots)." in (reports["lyapunov_pd"] / "lyapunov.md").read_text()
 
 
