@@ -16,7 +16,10 @@ import os
 import signal
 import sys
 import threading
+import time
 
+#: Seconds the watchdog waits for a command stopping its pool of workers (extend_grace).
+STOP_POOL_GRACE_S = 6.0
 #: Exit code of an interrupted command (128 + SIGINT, as a shell reports it).
 EXIT_INTERRUPTED = 130
 #: The signals that end a command the way Ctrl-C does: SIGINT (Ctrl-C), SIGTERM (``kill``,
@@ -210,6 +213,21 @@ def end_children(timeout=2.0):
 _CURRENT = None
 
 
+def extend_grace(seconds):
+    """Give the main thread ``seconds`` more, from now, to end the command itself after an
+    ending signal (a pool of workers being stopped on a loaded machine).  The watchdog
+    still ends the process if that runs out, so a stuck clean-up never hangs the command.
+
+    Parameters
+    ----------
+    seconds : float
+        Seconds from now, > 0.
+    """
+    w = _CURRENT
+    if w is not None and not w.finished.is_set():
+        w._deadline = max(w._deadline, time.monotonic() + float(seconds))
+
+
 def handling_interrupt():
     """The main thread has caught the KeyboardInterrupt and ends the command itself.
 
@@ -252,6 +270,7 @@ class Watchdog:
         self._main_claimed = False          # the main thread holds it (handling_interrupt)
         self._old_fd = None
         self._pipe = None
+        self._deadline = float("inf")
 
     def start(self):
         """Install the wakeup pipe; a no-op outside the main thread.  Returns self.
@@ -288,9 +307,12 @@ class Watchdog:
                 got = [sig for sig in ENDING_SIGNALS if sig in data]
                 if got:
                     note_signal(got[0])
+                    self._deadline = time.monotonic() + self.grace
                     self.interrupted.set()
-                    if not self.finished.wait(self.grace):
-                        self._exit_now()
+                    while not self.finished.wait(0.05):
+                        if time.monotonic() >= self._deadline:    # extend_grace may move it
+                            self._exit_now()
+                            break
         except OSError:
             return
         finally:

@@ -187,7 +187,12 @@ class LocalBackend:
                             on_done(key, result)
                             for key2, args2 in itertools.islice(source, 1):
                                 pending[ex.submit(fly_batch, *args2)] = (key2, args2)
-            except BaseException:   # KeyboardInterrupt included: stop the workers first
+            except BaseException as exc:   # KeyboardInterrupt included: stop the workers first
+                if isinstance(exc, KeyboardInterrupt):
+                    # stopping the pool on a loaded machine may outlast the watchdog's grace;
+                    # it still ends the process if the stop itself hangs
+                    from ..interrupts import STOP_POOL_GRACE_S, extend_grace
+                    extend_grace(STOP_POOL_GRACE_S)
                 _stop_pool(ex)
                 raise
             ex.shutdown(wait=True)
