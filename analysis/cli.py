@@ -5,25 +5,14 @@ parser and sets ``func``.  Bad values raise ValueError/ParameterError in the han
 which ``quadsym.cli.main`` turns into a one-line error and exit code 2.
 """
 
-from quadsym.cli import (add_controller_flag, add_omega_d_flag, add_rate_flag, integer_at_least, param_help,
-                         positive_float)
+from quadsym.cli import (add_controller_flag, add_omega_d_flag, add_rate_flag, integer_at_least,
+                         nonnegative_float, param_help, positive_float)
 from quadsym.params import ATTITUDE_LAWS, ControllerConfig, Gains
 from quadsym.params_flags import add_params_flags, announce, resolve
 
 
 _nonneg_int = integer_at_least(0)
 
-
-def _nonneg_float(text):
-    """An argparse type: a finite float >= 0 (0 switches the rigorous budget off)."""
-    import argparse
-    try:
-        val = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (0 <= val < float("inf")):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
-    return val
 
 
 def _add_gain_flags(p):
@@ -195,7 +184,7 @@ def register_lyapunov(sub):
     p.add_argument("--interval-budget", type=positive_float, default=120.0,
                    help="wall-clock budget of --interval, seconds (default %(default)s)")
     from .verdicts import INTERVAL_BUDGET_S, REQUIREMENTS, VERDICT_NAMES
-    p.add_argument("--verdict-budget", type=_nonneg_float, default=INTERVAL_BUDGET_S,
+    p.add_argument("--verdict-budget", type=nonnegative_float, default=INTERVAL_BUDGET_S,
                    help="wall-clock budget of each rigorous interval check behind the verdicts "
                         "(dV2/dt, (48)), seconds; 0: none (default %(default)s)")
     p.add_argument("--require", choices=REQUIREMENTS, default=REQUIREMENTS[0],

@@ -14,12 +14,13 @@ import os
 import signal
 import sys
 
+from .interrupts import SIGNAL_WORDS  # light: os, signal, sys, threading, time
+
 
 def _interrupted_while_starting(signum, frame):
     """Ctrl-C, SIGTERM or SIGHUP before :func:`main` has its own handling in place: one
     line, exit 128 + the signal's number."""
-    word = {signal.SIGTERM: "terminated (SIGTERM)", signal.SIGHUP: "hung up (SIGHUP)"}.get(
-        signum, "interrupted")
+    word = SIGNAL_WORDS.get(signal.Signals(signum), "interrupted")
     os.write(2, f"quadsym: {word} while starting; nothing was written\n".encode())
     os._exit(128 + int(signum))
 
@@ -138,6 +139,33 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message):
         message = " ".join(message.split())
         self.exit(2, f"{self.prog}: error: {message}{self._suggestion(message)}\n")
+
+
+def nonnegative_float(text):
+    """An argparse type: a finite float >= 0 (the message names the value and the rule).
+
+    Parameters
+    ----------
+    text : str
+        The command-line value.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        If ``text`` is not a number, or not finite and >= 0.
+    """
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (0 <= val < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
+    return val
 
 
 def positive_float(text):

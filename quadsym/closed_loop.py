@@ -107,6 +107,24 @@ def signed_measurement(x, q_sign=None, canonical=False):
     return ca.vertcat(x[0:6], q, x[layout.OMEGA])
 
 
+def lag_factors(h, tau):
+    """``(a_half, a) = (exp(-h/(2 tau)), exp(-h/tau))`` of :func:`motor_lag_input`.
+
+    Parameters
+    ----------
+    h : float or casadi.SX
+        Controller period, s.
+    tau : float or casadi.SX
+        Motor time constant, s (> 0).
+
+    Returns
+    -------
+    tuple
+        The lag's decay over half a period and over a period (dimensionless).
+    """
+    return ca.exp(-h / (2 * tau)), ca.exp(-h / tau)
+
+
 def motor_lag_input(w_cmd, w_motor, on, a_half, a, substeps):
     """The exact first-order motor response over a period as an input function of time:
     ``u(frac) = w_cmd + (w_motor - w_cmd) c(frac)``, c = exp(-frac h/tau_m) (rad/s).
@@ -254,7 +272,7 @@ def lagged_plant_step_function(disturbance=True, reversible=False):
     t, h = ca.SX.sym("t"), ca.SX.sym("h")
     thp = ca.SX.sym("theta_p", len(PLANT_THETA_NAMES))
     th = Theta(thp, PLANT_THETA_NAMES)
-    a_half, a = ca.exp(-h / (2 * th.motor_tau)), ca.exp(-h / th.motor_tau)
+    a_half, a = lag_factors(h, th.motor_tau)
     u = motor_lag_input(w, w_m, 1.0, a_half, a, 1)
     x_next = rk4_period(x, u, t, h, th, 1, disturbance, reversible)
     return ca.Function("lagged_plant_step", [x, w_m, w, t, h, thp], [x_next, w + (w_m - w) * a],

@@ -24,7 +24,7 @@ import numpy as np
 
 from . import layout
 from . import native
-from .closed_loop import closed_loop_period
+from .closed_loop import closed_loop_period, lag_factors
 from .controller import controller_function, hoist_parameters
 from .structure import as_structure
 from .theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES
@@ -120,7 +120,7 @@ def _closed_loop_step(st, h_cvodes):
     if st.motor_lag:    # x = [plant state; motor speeds], d w/dt = (w_cmd - w)/motor_tau
         h = thc_in[CONTROLLER_THETA_NAMES.index("h")]
         tau_m = thp_in[PLANT_THETA_NAMES.index("motor_tau")]
-        lag = (1.0, ca.exp(-h / (2 * tau_m)), ca.exp(-h / tau_m), x[layout.NX:])
+        lag = (1.0, *lag_factors(h, tau_m), x[layout.NX:])
     cl = closed_loop_period(ctrl, x[:layout.NX], ref, mem, thc_in, thp_in, t, st.integrator,
                             st.substeps, h_cvodes, st.disturbance, lag=lag,
                             reversible=st.rotor_limits == "ideal")
