@@ -86,7 +86,18 @@ class OutputError(ValueError):
     """A destination that cannot receive an output set (the CLI exits with code 2)."""
 
 
-def check_destination(dest, manifest=MANIFEST):
+@contextlib.contextmanager
+def _swap_lock(folder):
+    """Hold the lock that serialises swaps into ``folder`` (an flock on the folder itself)."""
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)          # closing the descriptor releases the lock
+
+
+def check_destination(dest, manifest=MANIFEST, _locked=False):
     """Raise :class:`OutputError` unless an output set can be moved to ``dest`` (module doc).
 
     Returns the absolute destination path.  Creates missing parent folders.
@@ -124,7 +135,13 @@ def check_destination(dest, manifest=MANIFEST):
             raise OutputError(f"out-dir {dest}: exists and is not a folder")
         if not os.access(dest, os.W_OK | os.X_OK):
             raise OutputError(f"out-dir {dest}: folder is not writable (read-only)")
-        entries = os.listdir(dest)
+        if _locked or not os.access(dest.parent, os.R_OK):
+            entries = os.listdir(dest)
+        else:
+            # another process may be swapping a set in: read the folder under the swap lock,
+            # or the listing may catch the previous set while it is being deleted
+            with _swap_lock(dest.parent):
+                entries = os.listdir(dest)
         if entries and not {manifest, MANIFEST} & set(entries):
             raise OutputError(f"out-dir {dest}: folder is not empty and holds no quadsym output "
                               f"set ({manifest} missing); choose a new or empty folder")
@@ -293,13 +310,9 @@ class OutputSet:
         with _signals_deferred(), _LOCK:
             if id(self) not in _OPEN:     # removed by an interrupt meanwhile
                 raise KeyboardInterrupt
-            lock = os.open(self.dest.parent, os.O_RDONLY)
-            try:
-                fcntl.flock(lock, fcntl.LOCK_EX)
-                check_destination(self.dest, self.manifest_name)   # still ours to replace?
+            with _swap_lock(self.dest.parent):
+                check_destination(self.dest, self.manifest_name, _locked=True)   # still ours?
                 old = self._swap_in()
-            finally:
-                os.close(lock)
             if old is not None:
                 shutil.rmtree(old, ignore_errors=True)
             _OPEN.pop(id(self), None)
