@@ -180,7 +180,7 @@ def _struct_class(prefix, real, n_derived):
     ctrl = type(f"{prefix}_ctrl", (ctypes.Structure,), {"_fields_": [
         ("params", params), ("mem", real * layout.NMEM), ("aux", real * layout.NAUX),
         ("n_steps", ctypes.c_uint32), ("n_rejected", ctypes.c_uint32),
-        ("last_status", ctypes.c_int),
+        ("n_mem_resets", ctypes.c_uint32), ("last_status", ctypes.c_int),
         ("params_accepted", params),
         ("derived", real * n_derived), ("derived_valid", ctypes.c_int),
         ("omega_stop", real)]})

@@ -40,11 +40,11 @@ from quadsym import layout
 from quadsym.structure import LoopStructure
 from quadsym.controller import (QUATERNION_NORM_TOLERANCE, controller_function,
                                 controller_split)
-from quadsym.params import (ATTITUDE_LAWS, CONTROLLERS, DEFAULT_CONTROLLER, FILTER_WN_H_MAX,
+from quadsym.params import (ATTITUDE_LAWS, CONTROLLERS, DEFAULT_CONTROLLER,
                             OMEGA_D_MODES, ControllerConfig, Params, Vehicle)
 from quadsym.theta import CONTROLLER_THETA_NAMES, controller_theta
 
-from . import postprocess
+from . import plausible_c, postprocess
 
 PRECISIONS = ("double", "float")
 TEMPLATES = Path(__file__).with_name("templates")
@@ -369,6 +369,8 @@ def export_c(out_dir, controller=DEFAULT_CONTROLLER, precision="double", omega_d
         "casadi_c_sha256": _sha256(raw_c),
         "templates_sha256": {p.name: _sha256(p.read_bytes()) for p in sorted(TEMPLATES.iterdir())},
         "postprocess_sha256": _sha256(Path(postprocess.__file__).read_bytes()),
+        "plausible_sha256": {Path(m.__file__).name: _sha256(Path(m.__file__).read_bytes())
+                             for m in (quadsym.plausible, plausible_c)},
     }
     manifest = {
         "generator": "quadsym export-c",
@@ -460,6 +462,7 @@ def _substitutions(opts, f, params_fn, theta, exponents, model_sha, vehicle):
     aux_doc = "".join(f"   *   [{i}] {n}\n" for i, n in enumerate(layout.AUX_NAMES))
     tol = QUATERNION_NORM_TOLERANCE
     iq = layout.Q.start
+    lit = lambda v: _literal(v, prec)        # noqa: E731
     return dict(
         prefix=pre, PREFIX=P, precision=prec, real=real, omega_d=opts.omega_d,
         controller_long={"ft": "finite-time (16), (32)", "pd": "PD baseline (Remark 3)"}[opts.controller],
@@ -472,7 +475,9 @@ def _substitutions(opts, f, params_fn, theta, exponents, model_sha, vehicle):
         qnorm2_max=_literal((1 + tol) ** 2, prec),
         param_fields="\n".join(fields), param_defaults="\n".join(defaults),
         param_pack="\n".join(pack), param_xmacro=" ".join(f"X({n})" for n in CONTROLLER_THETA_NAMES), aux_doc=aux_doc, zero=_literal(0.0, prec),
-        half_pi=_literal(math.pi / 2, prec), filter_wn_h_max=_literal(FILTER_WN_H_MAX, prec),
+        range_checks=plausible_c.range_checks(lit), range_doc=plausible_c.range_doc(),
+        mem_checks=plausible_c.memory_checks(lit), mem_doc=plausible_c.memory_doc(),
+        mem_rate_bound=plausible_c.memory_rate_bound(lit),
         sz_arg=f.sz_arg(), sz_res=f.sz_res(), sz_iw=f.sz_iw(), sz_w=f.sz_w(),
         nderived=params_fn.size1_out(0),
         uint="uint32_t" if prec == "float" else "uint64_t",

@@ -250,6 +250,8 @@ def vector_script(export, params=None, n_random=120, seed=7):
             w = py.step(x, r)[list(export.motor_map)]    # in the export's motor order
         else:
             w = np.full(layout.NU, accepted["omega_min"])
+        if expect_rc == 6:
+            py.reset()            # the header's recovery: rc 6 re-initialises the memory
         recs.append(("step", expect_rc, np.asarray(x, float), np.asarray(r, float), w))
 
     def bad_state(x, r, rc):

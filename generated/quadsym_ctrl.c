@@ -121,22 +121,78 @@ static void quadsym_ctrl_pack(const quadsym_ctrl_params_t *p, quadsym_real theta
   theta[26] = p->arm_sin;
 }
 
-/* The ranges the arithmetic needs (divisions, the clip) and the rules quadsym.params
-   enforces in Python (Vehicle, Gains, ControllerConfig, Params); see the header. */
+/* The plausible ranges and the rules across parameters (quadsym.plausible, the same
+   bounds Python's validation enforces: Vehicle, Gains, ControllerConfig, Params); they
+   also keep every division and the clip away from 0, subnormals and overflow.  See the
+   header. */
 static int quadsym_ctrl_params_in_range(const quadsym_ctrl_params_t *p) {
   const quadsym_real det = p->Jxx * (p->Jyy * p->Jzz - p->Jyz * p->Jyz)
                            - p->Jxy * (p->Jxy * p->Jzz - p->Jyz * p->Jxz)
                            + p->Jxz * (p->Jxy * p->Jyz - p->Jyy * p->Jxz);
-  return p->m > 0.0 && p->g > 0.0 && p->b > 0.0 && p->kappa > 0.0 && p->d > 0.0
-      && p->h > 0.0 && p->filter_wn > 0.0 && p->filter_zeta > 0.0
-      && p->filter_wn * p->h <= 0.2                  /* ControllerConfig */
-      && p->omega_min >= 0.0 && p->omega_min < p->omega_max
-      && p->K_px > 0.0 && p->K_py > 0.0 && p->K_pz > 0.0
-      && p->K_dx > 0.0 && p->K_dy > 0.0 && p->K_dz > 0.0
-      && p->K_pz + p->K_dz < p->g                                   /* Remark 2 */
-      && p->beta_1 > 0.0 && p->beta_2 > 0.0
-      && p->psi_d > -1.5707963267948966 && p->psi_d < 1.5707963267948966             /* Assumption 1 */
-      && p->Jxx > 0.0 && p->Jxx * p->Jyy - p->Jxy * p->Jxy > 0.0 && det > 0.0;  /* J > 0 */
+  const quadsym_real a = p->filter_wn * p->h;
+  const quadsym_real arm2 = p->arm_cos * p->arm_cos + p->arm_sin * p->arm_sin;
+  return p->m >= 0.001 && p->m <= 1000.0
+      && p->g >= 0.1 && p->g <= 100.0
+      && p->Jxx >= 1e-09 && p->Jxx <= 10000.0
+      && p->Jxy >= -10000.0 && p->Jxy <= 10000.0
+      && p->Jxz >= -10000.0 && p->Jxz <= 10000.0
+      && p->Jyy >= 1e-09 && p->Jyy <= 10000.0
+      && p->Jyz >= -10000.0 && p->Jyz <= 10000.0
+      && p->Jzz >= 1e-09 && p->Jzz <= 10000.0
+      && p->b >= 1e-12 && p->b <= 1.0
+      && p->kappa >= 1e-14 && p->kappa <= 1.0
+      && p->d >= 0.001 && p->d <= 10.0
+      && p->omega_min >= 0.0 && p->omega_min <= 100000.0
+      && p->omega_max >= 1.0 && p->omega_max <= 100000.0
+      && p->K_px >= 1e-06 && p->K_px <= 1000.0
+      && p->K_py >= 1e-06 && p->K_py <= 1000.0
+      && p->K_pz >= 1e-06 && p->K_pz <= 1000.0
+      && p->K_dx >= 1e-06 && p->K_dx <= 1000.0
+      && p->K_dy >= 1e-06 && p->K_dy <= 1000.0
+      && p->K_dz >= 1e-06 && p->K_dz <= 1000.0
+      && p->beta_1 >= 1e-06 && p->beta_1 <= 10000.0
+      && p->beta_2 >= 1e-06 && p->beta_2 <= 10000.0
+      && p->psi_d > -1.5707963267948966 && p->psi_d < 1.5707963267948966
+      && p->h >= 1e-06 && p->h <= 1.0
+      && p->filter_wn >= 0.001 && p->filter_wn <= 100000.0
+      && p->filter_zeta >= 0.001 && p->filter_zeta <= 100.0
+      && p->arm_cos >= -1.0 && p->arm_cos <= 1.0
+      && p->arm_sin >= -1.0 && p->arm_sin <= 1.0
+      && !signbit(p->omega_min)
+      && p->omega_min < p->omega_max
+      && p->K_pz + p->K_dz < p->g
+      && a <= 0.2
+      && 4.0 * p->filter_zeta * a + a * a < 4.0
+      && arm2 >= 1.0 - 1e-06 && arm2 <= 1.0 + 1e-06
+      && p->Jxx > 0.0 && p->Jxx * p->Jyy - p->Jxy * p->Jxy > 0.0 && det > 0.0;
+}
+
+/* The memory a correct step leaves (quadsym.plausible.MEMORY_BOUNDS): every value
+   finite and within its bound.  A memory outside them (a step with parameters that are
+   no longer accepted, a stray write) is re-initialised, not carried on. */
+static int quadsym_ctrl_mem_plausible(const quadsym_real mem[12], quadsym_real h) {
+  const quadsym_real rate_max = 8.0 / h;
+  return quadsym_ctrl_all_finite(mem, QUADSYM_CTRL_NMEM)
+      && mem[0] >= -2.0 && mem[0] <= 2.0
+      && mem[1] >= -2.0 && mem[1] <= 2.0
+      && mem[2] >= -2.0 && mem[2] <= 2.0
+      && mem[3] >= -2.0 && mem[3] <= 2.0
+      && mem[4] >= -2.0 && mem[4] <= 2.0
+      && mem[5] >= -rate_max && mem[5] <= rate_max
+      && mem[6] >= -rate_max && mem[6] <= rate_max
+      && mem[7] >= -rate_max && mem[7] <= rate_max
+      && mem[8] >= -2.0 && mem[8] <= 2.0
+      && mem[9] >= -2.0 && mem[9] <= 2.0
+      && mem[10] >= -2.0 && mem[10] <= 2.0
+      && mem[11] >= -2.0 && mem[11] <= 2.0;
+}
+
+/* Re-initialise the memory: the next step starts from the current measurement, as
+   after reset (the filter from q_d, no previous sample); counted in n_mem_resets. */
+static void quadsym_ctrl_mem_reinit(quadsym_ctrl_t *c) {
+  int i;
+  for (i = 0; i < QUADSYM_CTRL_NMEM; ++i) c->mem[i] = 0.0;
+  c->n_mem_resets++;
 }
 
 /* The SAFE OUTPUT of a rejected step: c->omega_stop, which only init (0) and an
@@ -149,7 +205,7 @@ static const int quadsym_ctrl_motor_map[4] = {0, 1, 2, 3};
 static void quadsym_ctrl_safe_output(const quadsym_ctrl_t *c, quadsym_real rotor_speed[4]) {
   quadsym_real w = 0.0;
   int i;
-  if (c != NULL && quadsym_ctrl_all_finite(&c->omega_stop, 1) && c->omega_stop >= 0.0) {
+  if (c != NULL && quadsym_ctrl_all_finite(&c->omega_stop, 1) && c->omega_stop > 0.0) {
     w = c->omega_stop;
   }
   for (i = 0; i < QUADSYM_CTRL_NU; ++i) rotor_speed[i] = w;
@@ -162,6 +218,7 @@ void quadsym_ctrl_reset(quadsym_ctrl_t *c) {
   for (i = 0; i < QUADSYM_CTRL_NAUX; ++i) c->aux[i] = (quadsym_real)NAN;
   c->n_steps = 0;
   c->n_rejected = 0;
+  c->n_mem_resets = 0;
   c->derived_valid = 0;   /* re-validate the parameters at the next step */
   /* omega_stop is kept: the last accepted limits stay the safe output */
   c->last_status = QUADSYM_CTRL_OK;
@@ -243,6 +300,9 @@ int quadsym_ctrl_step(quadsym_ctrl_t *c, const quadsym_real state[13],
   }
   status = quadsym_ctrl_check_input(state, ref);
   if (status == QUADSYM_CTRL_OK) status = quadsym_ctrl_update_params(c);
+  if (status == QUADSYM_CTRL_OK && !quadsym_ctrl_mem_plausible(c->mem, c->params_accepted.h)) {
+    quadsym_ctrl_mem_reinit(c);     /* recover instead of carrying a bad memory on */
+  }
   if (status == QUADSYM_CTRL_OK) {
     for (i = 0; i < QUADSYM_CTRL_SZ_ARG; ++i) arg[i] = NULL;
     for (i = 0; i < QUADSYM_CTRL_SZ_RES; ++i) res[i] = NULL;
@@ -256,9 +316,10 @@ int quadsym_ctrl_step(quadsym_ctrl_t *c, const quadsym_real state[13],
     if (quadsym_ctrl_casadi(arg, res, iwork, work, 0) != 0) {
       status = QUADSYM_CTRL_ERR_INTERNAL;
     } else if (!quadsym_ctrl_all_finite(w, QUADSYM_CTRL_NU)
-               || !quadsym_ctrl_all_finite(mem_next, QUADSYM_CTRL_NMEM)
+               || !quadsym_ctrl_mem_plausible(mem_next, c->params_accepted.h)
                || !quadsym_ctrl_all_finite(aux, QUADSYM_CTRL_NAUX)) {
       status = QUADSYM_CTRL_ERR_NONFINITE_RESULT;
+      quadsym_ctrl_mem_reinit(c);   /* the next step starts afresh: no latch */
     }
   }
   c->last_status = status;

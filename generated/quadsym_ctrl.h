@@ -29,16 +29,44 @@
  *   rotor_speed[3] = quadsym rotor 4: right       (x = -0.0000 m, y = +0.2250 m), CW
  *
  * Bad input.  The step checks, before any arithmetic: every element of state and ref
- * is finite (NaN and +-Inf are rejected), every parameter is finite and within the
- * ranges the arithmetic needs and that quadsym.params enforces in Python (m, g, b,
- * kappa, d, h, filter_wn, filter_zeta, K_p*, K_d*, beta_1, beta_2 > 0;
- * 0 <= omega_min < omega_max; K_pz + K_dz < g (Remark 2); |psi_d| < pi/2; J positive
- * definite; filter_wn h <= 0.2; a zero b would give T/(4b) = Inf, which the clip would
- * turn into a plausible command), and the state
- * quaternion's norm is within QUADSYM_CTRL_QUATERNION_NORM_TOLERANCE of 1 (a smaller
- * deviation is normalised inside the step).  After the arithmetic it checks that the
- * rotor speeds, the next memory and all diagnostics are finite (the saturations
- * fmin/fmax would turn an internal NaN into a plausible finite command).
+ * is finite (NaN and +-Inf are rejected), the state quaternion's norm is within
+ * QUADSYM_CTRL_QUATERNION_NORM_TOLERANCE of 1 (a smaller deviation is normalised inside
+ * the step), and every parameter is finite and PLAUSIBLE: within the range below and
+ * the rules across parameters, the same bounds Python's validation enforces
+ * (quadsym.plausible, one source for both).  The ranges are wide (a 1 g micro quadrotor
+ * to a 1 t multirotor) but exclude the values no aircraft has and a corrupted write
+ * produces (a damping ratio of 1e280 would drive the filter memory to 1e279; a rotor
+ * limit of 1e-157 rad/s would be clipped in the subnormal range; a zero b would give
+ * T/(4b) = Inf); they keep every division and the clip away from 0 and overflow.
+ * Plausible ranges (SI units):
+ *   m [0.001, 1000], g [0.1, 100], Jxx [1e-09, 10000], Jxy [-10000, 10000]
+ *   Jxz [-10000, 10000], Jyy [1e-09, 10000], Jyz [-10000, 10000], Jzz [1e-09, 10000]
+ *   b [1e-12, 1], kappa [1e-14, 1], d [0.001, 10], omega_min [0, 100000]
+ *   omega_max [1, 100000], K_px [1e-06, 1000], K_py [1e-06, 1000], K_pz [1e-06, 1000]
+ *   K_dx [1e-06, 1000], K_dy [1e-06, 1000], K_dz [1e-06, 1000], beta_1 [1e-06, 10000]
+ *   beta_2 [1e-06, 10000], psi_d (-1.5708, 1.5708), h [1e-06, 1]
+ *   filter_wn [0.001, 100000], filter_zeta [0.001, 100], arm_cos [-1, 1]
+ *   arm_sin [-1, 1]
+ * Rules across parameters:
+ *   omega_min is not -0 (the safe output would be -0);
+ *   omega_min < omega_max;
+ *   K_pz + K_dz < g (Remark 2);
+ *   filter_wn h <= 0.2 (the discrete command filter is accurate);
+ *   4 filter_zeta filter_wn h + (filter_wn h)^2 < 4 (the discrete command filter is stable, Jury's test);
+ *   arm_cos^2 + arm_sin^2 = 1 (to 1e-6);
+ *   J positive definite (leading minors > 0);
+ * After the arithmetic it checks that the rotor speeds and all diagnostics are finite
+ * (the saturations fmin/fmax would turn an internal NaN into a plausible finite
+ * command) and that the next memory is within its bounds (below).
+ *
+ * Recovery: the controller never latches itself off.  The memory (init, mq0, mq1, mq2, mq3, mw1, mw2, mw3, zq0, zq1, zq2, zq3)
+ * is PLAUSIBLE when finite and within the bounds a correct step stays in
+ * (quadsym.plausible.MEMORY_BOUNDS: |init| <= 2, |mq| <= 2, |mw| <= 8 / h, |zq| <= 2).  A memory outside them when a step
+ * starts (written by a step whose parameters were then replaced, or by a stray write)
+ * is re-initialised from the current measurement, as reset does, before the step runs;
+ * a step whose result fails its checks (rc 6) re-initialises it too, so the next step
+ * starts afresh.  Both count in n_mem_resets.  After good parameters and a good state
+ * return, at most one step is rejected.
  *
  * Output policy.  Every call writes all four rotor_speed[i] (unless rotor_speed itself
  * is NULL) and returns one code:
@@ -58,8 +86,9 @@
  * changed but not yet accepted (rc 2-4 are decided before the parameters are read).
  * Parameters are accepted when a step finds them valid (rc 0, or rc 6/7 whose
  * parameters passed); reset keeps the last accepted limits, init clears them (0).
- * On every rejection mem and aux are left unchanged, the code is stored in last_status
- * and counted in n_rejected.  What to do next (retry, land, disarm) is the caller's
+ * On every rejection aux is left unchanged and so is mem, except after rc 6 (memory
+ * re-initialised, see Recovery); the code is stored in last_status and counted in
+ * n_rejected.  What to do next (retry, land, disarm) is the caller's
  * decision.
  *
  * quadsym_ctrl_casadi.c holds CasADi's code of the step and of its parameter-only
@@ -99,7 +128,7 @@ typedef double quadsym_real;
 #define QUADSYM_CTRL_ERR_REF_NONFINITE 3    /* NaN or Inf in ref */
 #define QUADSYM_CTRL_ERR_QUATERNION 4       /* | |q| - 1 | > QUATERNION_NORM_TOLERANCE */
 #define QUADSYM_CTRL_ERR_PARAMS 5          /* a parameter is NaN/Inf or out of range */
-#define QUADSYM_CTRL_ERR_NONFINITE_RESULT 6 /* the step produced NaN/Inf (e.g. overflow) */
+#define QUADSYM_CTRL_ERR_NONFINITE_RESULT 6 /* NaN/Inf (overflow) or memory out of bounds */
 #define QUADSYM_CTRL_ERR_INTERNAL 7         /* the generated function reported failure */
 
 /** Run-time parameters (tunable without regenerating); defaults: the paper's section 4. */
@@ -177,6 +206,7 @@ struct quadsym_ctrl {
   quadsym_real aux[QUADSYM_CTRL_NAUX];
   uint32_t n_steps;     /* successful steps since reset (wraps modulo 2^32) */
   uint32_t n_rejected;  /* rejected steps since reset (wraps modulo 2^32) */
+  uint32_t n_mem_resets; /* memory re-initialised since reset (out of bounds or after rc 6) */
   int last_status;      /* return code of the last step */
   /* Internal (written by init and step only): the parameters last accepted and the
      parameter-only terms of the step computed from them (cos(psi_d/2),

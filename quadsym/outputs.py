@@ -109,6 +109,8 @@ def check_destination(dest, manifest=MANIFEST, _locked=False):
     manifest : str
         File name of the manifest that marks an earlier quadsym output set (besides
         ``manifest.json``).
+    _locked : bool
+        Internal: the caller holds the swap lock of the parent (do not take it again).
 
     Returns
     -------

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import plausible
 from . import validation as V
 from .validation import ParameterError
 
@@ -162,6 +163,7 @@ class Vehicle:
         show = lambda name: V.show(raw[name])        # noqa: E731 - for messages only
         if lo < 0:
             V.fail(c, "omega_min", raw["omega_min"], "must be >= 0")
+        object.__setattr__(self, "omega_min", lo + 0.0)      # -0.0 -> +0.0 (the safe output)
         if lo >= hi:
             V.fail(c, "omega_min", raw["omega_min"], f"must be < omega_max = {show('omega_max')}")
 
@@ -207,6 +209,11 @@ class Vehicle:
             V.finite_result(c, lambda: f"{values('J', 'b', 'kappa', 'd', 'omega_max')}: the "
                                        "largest angular acceleration |J^-1| tau_max",
                             float(np.abs(J_inv).sum() * torque))
+        for name in ("m", "g", "b", "kappa", "d", "omega_min", "omega_max"):
+            plausible.check(c, name, getattr(self, name), raw[name])
+        for (i, j), name in zip(((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)),
+                                ("Jxx", "Jxy", "Jxz", "Jyy", "Jyz", "Jzz")):
+            plausible.check(c, "J", self.J[i][j], raw["J"], name)
 
     @property
     def J_matrix(self):
@@ -318,6 +325,11 @@ class Gains:
                            "beta_1^(1/r_2) of (32)", _pow(self.beta_1, 1 / self.r_2), nonzero=True)
         if abs(self.psi_d) >= math.pi / 2:
             V.fail(c, "psi_d", raw["psi_d"], "must satisfy |psi_d| < pi/2 (Assumption 1)")
+        for field in ("K_p", "K_d"):
+            for i, ax in enumerate("xyz"):
+                plausible.check(c, field, getattr(self, field)[i], raw[field], f"{field}{ax}")
+        for name in ("beta_1", "beta_2"):
+            plausible.check(c, name, getattr(self, name), raw[name])
 
     @classmethod
     def pd(cls, **overrides):
@@ -403,6 +415,14 @@ class ControllerConfig:
         V.finite_result(c, f"filter_zeta = {V.show(raw['filter_zeta'])}, filter_wn = "
                            f"{V.show(raw['filter_wn'])}: "
                            "2 filter_zeta filter_wn", 2 * zeta * wn)
+        plausible.check_rate(c, "rate_hz", self.rate_hz, raw["rate_hz"])
+        plausible.check(c, "filter_wn", wn, raw["filter_wn"])
+        plausible.check(c, "filter_zeta", zeta, raw["filter_zeta"])
+        if not plausible.filter_is_stable(wn, zeta, self.h):
+            V.fail(c, "filter_zeta", raw["filter_zeta"],
+                   f"must satisfy 4 filter_zeta filter_wn h + (filter_wn h)^2 < 4 for the "
+                   f"discrete command filter to be stable (filter_wn = {V.show(raw['filter_wn'])}"
+                   f" rad/s, h = {self.h!r} s; Jury's test, quadsym.plausible)")
         if not 0.0 < self.hysteresis_band < 1.0:
             V.fail(c, "hysteresis_band", raw["hysteresis_band"],
                    "must be in (0, 1) (the hybrid law's band delta on e0; Mayhew, Sanfelice & "

@@ -181,7 +181,8 @@ def _constructed():
     d["m"][1] *= 3.0                                     # cannot carry itself: falls
     d["q0"][2], d["q1"][2], d["q2"][2], d["q3"][2] = 0.0, 1.0, 0.0, 0.0   # upside down
     d["omega_max_p"][3] = v.hover_rotor_speed            # thrust-to-weight 1 at best
-    d["Jxx"][4] = 1e-300                                 # overflows in the first step
+    d["Jxx"][4] = 1e-9       # the smallest plausible inertia (quadsym.plausible): diverges
+                             # in the first step (1e-300, which overflowed, is now refused)
     d["px0"][5] = np.nan                                 # a broken initial state
     d["m"][6] *= 1.1                                     # no integral action: z offset
     return spec, d
@@ -205,7 +206,7 @@ def test_failure_classes_from_constructed_cases():
                         C.LocalBackend(1), progress=False, draws=d)
     for c in ("ft", "pd"):
         t = r.table[c]
-        assert list(t["failure"]) == ["none", "diverged", "not_converged", "diverged", "numerical",
+        assert list(t["failure"]) == ["none", "diverged", "not_converged", "diverged", "diverged",
                                       "numerical", "not_converged"], c
         assert 0 < t["t_stop"][1] < 8.0 and t["t_stop"][5] == 0.0 and t["t_stop"][4] == 1e-3
         # a start upside down that is recovered from is not a failure of Assumption 1 in flight
@@ -387,7 +388,8 @@ def test_wilson_and_newcombe_intervals():
     (["-n", "4", "--knob", "mass=0.1", "--scheduler", "tcp://127.0.0.1:9"], "unreachable"),
     (["-n", "2", "--knob", "mass=0.1", "--duration", "1e9"], "samples per run must be <= 5,000,000"),
     (["-n", "2", "--knob", "mass=0.1", "--duration", "1e300", "--rate", "1e300"],
-     "samples per run must be <= 5,000,000"),
+     "--rate 1e+300 with the defaults: ControllerConfig.rate_hz = 1e+300 Hz must be in [1, 1e+06]"),
+    (["-n", "2", "--knob", "mass=0.1", "--duration", "1e300"], "samples per run must be <= 5,000,000"),
     (["-n", "4"], "no --knob > 0 given"),
     (["-n", "4", "--knob", "mass=0,attitude=0"], "no --knob > 0 given"),
     (["-n", "1000000000", "--knob", "mass=0.1"], "of memory and the machine has"),

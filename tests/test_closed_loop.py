@@ -150,6 +150,8 @@ def test_zero_size_step_has_no_relative_settling_time_and_huge_runs_are_refused(
     assert np.isnan(settling_time(t, [0, 0.4, 0.1, 0, 0], 0.0, 0.02))
     assert settling_time(t, [0, 0.4, 0.1, 0, 0], 0.0, 0.05, absolute=True) == 3.0
     with pytest.raises(ParameterError, match=r"5,000,000"):
+        simulate(duration=1e4, rate_hz=1e6)
+    with pytest.raises(ParameterError, match=r"rate_hz = 1000000000.0 Hz must be in \[1, 1e\+06\]"):
         simulate(duration=2.0, rate_hz=1e9)
 
 

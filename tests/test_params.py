@@ -129,8 +129,18 @@ ODD_VALUES = [
     (lambda: ControllerConfig(rate_hz=1e300, filter_wn=1e299), r"^ControllerConfig.filter_wn = 1e\+299: filter_wn\^2 overflows"),
     (lambda: Scenario(p0=(-1.7e308, 0, 0), references=((0.0, (1.7e308, 0, 0)),)),
      r"^Scenario.p0 = .*references\[0\].position = .*: the position error p_d - p0 overflows"),
-    (lambda: Params(vehicle=Vehicle(m=1e306, b=1e300, omega_max=2000, J=np.eye(3) * 1e300), gains=Gains(K_p=(1e306, 1, 1))),
-     r"^Params.gains.K_p = .*the largest thrust .* overflows"),
+    # finite, but no vehicle or gain anyone flies: the plausible ranges (quadsym.plausible),
+    # shared with the exported C controller's parameter check
+    (lambda: Vehicle(m=1e306, b=1e300, omega_max=2000, J=np.eye(3) * 1e300),
+     r"^Vehicle.m = 1e\+306 kg must be in \[0.001, 1000\] \(the plausible range shared with the "
+     r"exported C controller's parameter check"),
+    (lambda: ControllerConfig(filter_zeta=2.56e280), r"^ControllerConfig.filter_zeta = 2.56e\+280 1 must be in \[0.001, 100\]"),
+    (lambda: ControllerConfig(filter_zeta=99.0, filter_wn=200.0),
+     r"^ControllerConfig.filter_zeta = 99.0 must satisfy 4 filter_zeta filter_wn h \+ \(filter_wn h\)\^2 < 4"),
+    (lambda: Vehicle(omega_max=1e-157), r"^Vehicle.omega_max = 1e-157"),
+    (lambda: Vehicle(J=np.diag([0.0049, 0.0049, 2e4])), r"^Vehicle.J = .* has Jzz = 20000.0 kg m\^2, which must be in \[1e-09, 10000\]"),
+    (lambda: Gains(K_d=(3.8, 3.8, 1e-9)), r"^Gains.K_d = \(3.8, 3.8, 1e-09\) has K_dz = 1e-09 m/s\^2, which must be in \[1e-06, 1000\]"),
+    (lambda: ControllerConfig(rate_hz=1e7, filter_wn=15.0), r"^ControllerConfig.rate_hz = 10000000.0 Hz must be in \[1, 1e\+06\]"),
     (lambda: Params(config=ControllerConfig(exact_floor=1e-300)),
      r"^Params.config.exact_floor = 1e-300 with gains.alpha_1 = 0.75: the derivative bound .* overflows"),
 ]
@@ -143,6 +153,11 @@ def test_odd_values_of_issue_9_raise_parameter_error(make, match):
         warnings.simplefilter("error")
         with pytest.raises(ParameterError, match=match):
             make()
+
+
+def test_minus_zero_omega_min_is_stored_as_plus_zero():
+    """-0.0 passes "omega_min >= 0"; stored as it is, the safe output would be -0.0."""
+    assert math.copysign(1.0, Vehicle(omega_min=-0.0).omega_min) == 1.0
 
 
 def test_good_values_are_stored_normalised():

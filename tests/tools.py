@@ -8,8 +8,11 @@ so CI (whose ``.ci/run`` installs them all) still proves every check.  The hook 
 everything else: the model, both controllers, the simulator, the analysis, the C export
 compiled and run with gcc against the Python reference.
 """
+import functools
 import os
 import shutil
+import subprocess
+import tempfile
 
 #: newlib's headers (Debian's libnewlib-arm-none-eabi), which the M4F builds include
 NEWLIB_MATH_H = "/usr/lib/arm-none-eabi/include/math.h"
@@ -27,6 +30,9 @@ TOOLS = {
     "make": (("make",), "the C test program's Makefile (codegen/ctest)", "apt-get install make"),
     "valgrind": (("valgrind",), "the C test program under valgrind's memcheck",
                  "apt-get install valgrind"),
+    # not a program: the C compiler's sanitizer runtimes (libasan, libubsan), probed
+    "sanitizers": (("cc",), "the C controller's fuzz harness under ASan/UBSan",
+                   "apt-get install gcc (Debian's gcc brings libasan and libubsan)"),
 }
 
 
@@ -39,8 +45,28 @@ def missing(tool):
     """The programs of ``tool`` that are not on PATH (empty when it is usable)."""
     if tool not in TOOLS:
         raise KeyError(f"tool = {tool!r} is not one of {sorted(TOOLS)} (tests/tools.py)")
+    if tool == "sanitizers":
+        return [] if _sanitizers_link() else ["the sanitizer runtimes (libasan, libubsan)"]
     return [p for p in TOOLS[tool][0]
             if (not os.path.exists(p) if os.path.isabs(p) else shutil.which(p) is None)]
+
+
+@functools.lru_cache(maxsize=None)
+def _sanitizers_link():
+    """True when ``$CC`` (default cc) builds and runs a program under ASan and UBSan."""
+    cc = os.environ.get("CC", "cc")
+    if shutil.which(cc) is None:
+        return False
+    with tempfile.TemporaryDirectory() as tmp:
+        src, exe = os.path.join(tmp, "probe.c"), os.path.join(tmp, "probe")
+        with open(src, "w") as fh:
+            fh.write("int main(void) { return 0; }\n")
+        try:
+            build = subprocess.run([cc, "-fsanitize=address,undefined", src, "-o", exe],
+                                   capture_output=True, timeout=60)
+            return build.returncode == 0 and subprocess.run([exe], timeout=60).returncode == 0
+        except (OSError, subprocess.SubprocessError):
+            return False
 
 
 def reason(tool):
