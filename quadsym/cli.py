@@ -384,6 +384,30 @@ def build_parser():
     return parser
 
 
+#: The arguments :func:`main` parsed (without the program name), for a command that tells
+#: the user how to run it again (the campaign's ``--resume`` line).
+INVOCATION = []
+
+
+def invocation(*extra):
+    """The command line :func:`main` ran, as a shell line, with ``extra`` words appended
+    (those already in it are not repeated).
+
+    Parameters
+    ----------
+    *extra : str
+        Words to append, e.g. ``"--resume"``.
+
+    Returns
+    -------
+    str
+        ``"quadsym ..."``, quoted for a POSIX shell.
+    """
+    import shlex
+    words = list(INVOCATION) + [w for w in extra if w not in INVOCATION]
+    return shlex.join(["quadsym", *words])
+
+
 def _interrupted_line(args):
     """The one line printed after Ctrl-C: what was interrupted and what was kept."""
     from .outputs import HISTORY
@@ -398,7 +422,9 @@ def _interrupted_line(args):
     else:
         kept = "nothing was written"
     from .interrupts import what_happened
-    return f"quadsym {args.command}: {what_happened()}; {kept}"
+    journal = sys.modules.get("quadsym.campaign.journal")     # loaded only by a campaign
+    more = journal.kept_line() if journal is not None else ""
+    return f"quadsym {args.command}: {what_happened()}; {kept}{more}"
 
 
 #: Values argparse would take for an option (they start with "-" but are not a number it
@@ -455,7 +481,9 @@ def main(argv=None):
         from .params import ParameterError      # numpy and CasADi load here, interruptibly
         from .simulation import SimulationError
         parser = build_parser()
-        args = parser.parse_args(_glue_negative_words(sys.argv[1:] if argv is None else argv))
+        words = _glue_negative_words(sys.argv[1:] if argv is None else argv)
+        INVOCATION[:] = words
+        args = parser.parse_args(words)
         try:
             return args.func(args)
         except (ParameterError, UsageError, ValueError, FileExistsError, FileNotFoundError,

@@ -5,7 +5,10 @@ commands of codegen and analysis are.  Bad input, a campaign that does not fit i
 a campaign without any ``--knob`` and an unreachable scheduler exit with code 2 and one
 line before any work.  Ctrl-C (SIGINT to the process group or to this process alone), SIGTERM or SIGHUP
 stops the workers (local pool terminated, Dask futures cancelled) and exits with code
-128 + the signal's number (130, 143, 129) and one line saying what was kept: nothing is written before every run is done.
+128 + the signal's number (130, 143, 129) and one line saying what was kept: the output
+set appears only when every run is done, but every batch that came back is kept in a
+journal beside it (quadsym.campaign.journal), and the same command with ``--resume``
+continues from there.
 """
 import signal
 import sys
@@ -21,7 +24,13 @@ from .progress import EVERY, Progress
 from ..outputs import OutputSet
 from .report import write_outputs
 from .runner import prebuild, run_campaign
+from . import journal as campaign_journal
 from .spec import KNOBS, CampaignError, CampaignSpec, Criteria, parse_knobs
+
+#: Arguments that do not change a campaign's results (left out of the journal's fingerprint,
+#: so --resume may change them).
+NOT_RESULTS = ("func", "command", "workers", "scheduler", "quiet", "no_plots", "progress_every",
+               "resume", "out_dir")
 
 #: The gains of :class:`quadsym.Gains` a flag sets (``--beta-1``, ``--beta-2``); the others
 #: stay the paper's.
@@ -72,6 +81,9 @@ def register(sub):
     p.add_argument("--kernel", choices=campaign_kernel.KERNELS, default=CampaignSpec.kernel,
                    help="compiled loop: SIMD over runs (avx512/avx2) or CasADi's scalar C (default %(default)s)")
     p.add_argument("--out-dir", required=True, help="folder of the outputs (required)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted campaign of the same arguments from the batches "
+                        "its journal kept beside --out-dir (default off: start afresh)")
     p.add_argument("--no-plots", action="store_true", help="no PNG figures (default: plots on)")
     p.add_argument("--quiet", action="store_true", help="no progress bar (default off)")
     p.add_argument("--progress-every", type=positive_float, default=EVERY, metavar="S",
@@ -116,6 +128,15 @@ def _main(args):
     outset = OutputSet(args.out_dir, "campaign", {**vars(args), **flown}, seed=args.seed)   # checked now
     workers = 1 if args.scheduler else (args.workers or LocalBackend().workers)
     check_fits(spec, workers)
+    from ..cli import invocation
+    settings = {k: v for k, v in {**vars(args), **flown}.items()
+                if k not in NOT_RESULTS and not callable(v)}
+    settings["kernel"] = campaign_kernel.resolve_kernel(spec.kernel)   # what flies, not "auto"
+    journal, note = campaign_journal.Journal.open(outset.dest, settings, args.resume)
+    if note:
+        print(f"quadsym campaign: {note}", file=sys.stderr)
+    if journal is not None:
+        campaign_journal.ACTIVE.update(journal=journal, n=spec.n, command=invocation("--resume"))
     backend = bar = None
     stage = "flying"
     try:
@@ -126,10 +147,13 @@ def _main(args):
             raise CampaignError(f"building the campaign loop failed: {str(exc).splitlines()[0]}") from None
         bar = Progress(spec.n * len(spec.controllers), enabled=not args.quiet,
                        every=args.progress_every)
-        res = run_campaign(spec, backend, progress=bar)
+        res = run_campaign(spec, backend, progress=bar, journal=journal)
         stage = "writing"
         with outset as out:                 # the set appears whole, or not at all
             files, s = write_outputs(out.path, res, plots=not args.no_plots)
+        if journal is not None:
+            journal.discard()               # the set is in place: nothing left to resume
+            journal = None
     except KeyboardInterrupt:
         from ..interrupts import ENDING_SIGNALS, exit_code, handling_interrupt, what_happened
         for sig in ENDING_SIGNALS:          # a second signal must not cut the clean-up
@@ -140,12 +164,25 @@ def _main(args):
         _close(backend)
         done = 0 if bar is None else bar.done
         kept = f"nothing was written to {args.out_dir} (an earlier set there is kept as it was)"
+        resume = ""
+        if journal is not None:
+            n_kept = journal.kept_draws()
+            if n_kept:
+                resume = (f"; {n_kept}/{spec.n} draws ({n_kept * len(spec.controllers)} flights) "
+                          f"are kept in the journal {journal.folder}; resume with: "
+                          f"{invocation('--resume')}")
+            else:
+                journal.discard()
+            journal = None
         print(f"quadsym campaign: {what_happened()} {stage if stage == 'writing' else 'after'}"
               f"{'' if stage == 'writing' else f' {done}/{spec.n * len(spec.controllers)} flights'}; "
-              f"{kept} (workers stopped)", file=sys.stderr)
+              f"{kept} (workers stopped){resume}", file=sys.stderr)
         return exit_code()
     finally:
         _close(backend)
+        if journal is not None:
+            journal.close()                 # an error: what came back stays resumable
+        campaign_journal.ACTIVE.clear()
     parts = [f"{c.upper()} {r['success_rate']:.3f} [{r['success_ci95'][0]:.3f}, {r['success_ci95'][1]:.3f}]"
              for c, r in s["controllers"].items()]
     print(f"wrote {', '.join(files)} to {args.out_dir}: {spec.n} draws x {len(spec.controllers)} "

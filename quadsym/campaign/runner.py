@@ -291,7 +291,7 @@ def _constructed(spec, draws):
     return draws
 
 
-def run_campaign(spec, backend=None, progress=True, draws=None):
+def run_campaign(spec, backend=None, progress=True, draws=None, journal=None):
     """Fly a campaign: every draw with every controller of ``spec``.
 
     Parameters
@@ -308,6 +308,9 @@ def run_campaign(spec, backend=None, progress=True, draws=None):
         Arrays (N,) over :func:`quadsym.campaign.sampling.draw_names` that replace the
         sampled draws (constructed cases); noise and lag terms are built in if a draw asks
         for them.
+    journal : quadsym.campaign.journal.Journal, optional
+        Keeps every batch as it comes back; its ``records`` (batches kept by an
+        interrupted run of the same campaign) are taken as they are, not flown again.
 
     Returns
     -------
@@ -327,6 +330,9 @@ def run_campaign(spec, backend=None, progress=True, draws=None):
     else:
         sampled = _constructed(spec, draws)
         source = tasks(spec, sampled)
+    kept = {} if journal is None else dict(journal.records)
+    if kept:
+        source = (t for t in source if t[0] not in kept)
     table = {c: None for c in spec.controllers}
     flown = {c: 0 for c in spec.controllers}
     bar = progress if isinstance(progress, Progress) else Progress(spec.n * len(spec.controllers),
@@ -350,8 +356,17 @@ def run_campaign(spec, backend=None, progress=True, draws=None):
             flown[c] += end - start
             bar.update(end - start)
 
+    def on_done_kept(key, out):
+        journal.append(key, out)        # on disk (fsynced) before it counts
+        on_done(key, out)
+
+    expected = {(s, min(spec.n, s + spec.batch)) for s in range(0, spec.n, spec.batch)}
+    for key in sorted(kept):
+        if key in expected:
+            on_done(key, kept[key])
     t0 = time.perf_counter()
-    backend.map(spec, source, on_done, None if draws is None else sampled)
+    backend.map(spec, source, on_done if journal is None else on_done_kept,
+                None if draws is None else sampled)
     wall = time.perf_counter() - t0
     short = {c: k for c, k in flown.items() if k != spec.n}
     if short:  # every batch reports (flown or failed); anything else is a bug
