@@ -175,8 +175,8 @@ def run_linearize(out_dir, controller="pd", gains=None, rate_hz=None, step=0.2, 
         The content of ``linearize.json`` (non-finite numbers as floats; null in the file).
     """
     _check(controller, step, samples)
-    from quadsym.outputs import check_destination
-    check_destination(out_dir)          # before the maths' imports (python-control) and work
+    from quadsym.outputs import check_output_set
+    check_output_set(out_dir, "linearize")          # before the maths' imports (python-control) and work
     params = Params() if params is None else params
     if gains is not None:
         params = replace(params, gains=gains)

@@ -79,8 +79,8 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
     """
     if controller not in CONTROLLERS:
         raise ValueError(f"controller = {controller!r} must be one of {CONTROLLERS}")
-    from quadsym.outputs import check_destination
-    check_destination(out_dir)          # before the maths' imports (scipy, 0.5 s) and work
+    from quadsym.outputs import check_output_set
+    check_output_set(out_dir, "lyapunov")          # before the maths' imports (scipy, 0.5 s) and work
     from .lyapunov import LEMMA2_GAINS, LyapunovSettings, lyapunov_results
     lemma2_gains = LEMMA2_GAINS if lemma2_gains is None else lemma2_gains
     s = LyapunovSettings(samples=samples, seed=seed, omega_box=omega_box, e_box=e_box,

@@ -482,7 +482,8 @@ def main(argv=None):
         from .simulation import SimulationError
         parser = build_parser()
         words = _glue_negative_words(sys.argv[1:] if argv is None else argv)
-        INVOCATION[:] = words
+        import quadsym.cli as this      # the imported module too, when run as __main__ (-m)
+        INVOCATION[:] = this.INVOCATION[:] = words
         args = parser.parse_args(words)
         try:
             return args.func(args)
@@ -495,6 +496,16 @@ def main(argv=None):
                 return 1
             print(f"quadsym {args.command}: error: {exc}", file=sys.stderr)
             return 2
+        except (OSError, RuntimeError) as exc:
+            from .outputs import DiskFullError, is_disk_full
+            if not (isinstance(exc, DiskFullError) or is_disk_full(exc)):
+                raise
+            if watchdog.interrupt_seen(0.05):
+                raise KeyboardInterrupt from exc
+            where = exc if isinstance(exc, DiskFullError) else (
+                f"no space left on device ({getattr(exc, 'filename', None) or 'while writing'})")
+            print(f"quadsym {args.command}: error: {where}", file=sys.stderr)
+            return 1
     except KeyboardInterrupt:
         if watchdog is None:
             from .interrupts import exit_code, what_happened

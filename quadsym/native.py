@@ -194,6 +194,11 @@ def _fallback_cache():
         return _fallback[0]
 
 
+#: Free space (B) below which a cache counts as full: a build writes a few MB of C source,
+#: object and library before it is published.
+CACHE_MIN_FREE = 64 * 2 ** 20
+
+
 def _usable(d):
     """Whether new entries can be written to directory ``d`` (creating it if needed)."""
     try:
@@ -201,9 +206,20 @@ def _usable(d):
         fd, probe = tempfile.mkstemp(dir=d, prefix=".probe-")
         os.close(fd)
         os.unlink(probe)
-        return True, ""
+        free = shutil.disk_usage(d).free
     except OSError as exc:
         return False, exc.strerror or str(exc)
+    if free < CACHE_MIN_FREE:
+        return False, (f"full: {free / 2 ** 20:.3g} MiB free, a build needs "
+                       f"{CACHE_MIN_FREE // 2 ** 20} MiB")
+    return True, ""
+
+
+def _disk_full(exc):
+    """Whether a build failed because its device is full (an OSError, or the compiler's)."""
+    from .outputs import is_disk_full
+    return is_disk_full(exc) or (isinstance(exc, CompileError)
+                                 and "No space left on device" in str(exc))
 
 
 def cache_dir():
@@ -408,6 +424,23 @@ def build(stem, key, source, flags=DEFAULT_FLAGS, libs=("-lm",), meta=None):
     src = source() if callable(source) else source
     extra = meta() if callable(meta) else (meta or {})
     cache = cache_dir()
+    try:
+        final = _build_in(cache, stem, key, src, flags, libs, extra)
+    except (OSError, CompileError) as exc:
+        if not _disk_full(exc) or (_fallback and cache == _fallback[0]):
+            raise
+        fb = _fallback_cache()      # the cache filled up during the build: once more there
+        _warn(f"cache {cache} is full (no space left on device); using a private cache {fb} "
+              "for this run")
+        final = _build_in(fb, stem, key, src, flags, libs, extra)
+    meta_ = _verified_meta(final)
+    if not isinstance(meta_, dict):
+        raise CompileError(f"cache entry {final} failed verification right after its build")
+    return Build(final, meta_)
+
+
+def _build_in(cache, stem, key, src, flags, libs, extra):
+    """Compile ``src`` into a new entry of ``cache`` and publish it; its final path."""
     final = cache / f"{stem}_{_key(stem, key, flags, libs)}"
     from .leftovers import clear_dead, owner_tag
     clear_dead(cache, (".build-", ".trash-"))       # of builds killed by kill -9
@@ -421,14 +454,10 @@ def build(stem, key, source, flags=DEFAULT_FLAGS, libs=("-lm",), meta=None):
                       source_sha256=hashlib.sha256(data).hexdigest(),
                       size=lib.stat().st_size, sha256=_sha256(lib))
         (tmp / "meta.json").write_text(json.dumps(record, indent=1, default=repr))
-        final = _publish(tmp, final)
+        return _publish(tmp, final)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    meta_ = _verified_meta(final)
-    if not isinstance(meta_, dict):
-        raise CompileError(f"cache entry {final} failed verification right after its build")
-    return Build(final, meta_)
 
 
 def _job_of(spec):

@@ -86,6 +86,88 @@ class OutputError(ValueError):
     """A destination that cannot receive an output set (the CLI exits with code 2)."""
 
 
+class DiskFullError(RuntimeError):
+    """No space was left on the device while writing (the CLI exits with code 1, one line).
+
+    Raised instead of the ``OSError`` (ENOSPC, EDQUOT) of a write into an output set, a
+    single output file or a campaign journal, after the partial output was removed.
+    """
+
+
+#: errno values of a full device (no space, or the user's quota exhausted).
+DISK_FULL = (errno.ENOSPC, errno.EDQUOT)
+
+#: Estimated size (B) of each command's output set with its default arguments, checked
+#: against the free space before any work: about 2.5 times what the defaults write
+#: (measured: reproduce 1.5 MB, lyapunov 1.2 MB, precision 0.93 MB, linearize 0.16 MB,
+#: export-c 0.13 MB).  The campaign passes its own estimate (it grows with N).
+ESTIMATED_BYTES = {"reproduce": 4_000_000, "lyapunov": 3_000_000, "precision": 2_500_000,
+                   "linearize": 500_000, "export-c": 500_000}
+
+#: Set to 1 to skip the free-space check before the work (the write path is then what
+#: meets a full disk; used by the tests of that path).
+SKIP_SPACE_CHECK_ENV = "QUADSYM_SKIP_SPACE_CHECK"
+
+
+def is_disk_full(exc):
+    """Whether ``exc`` (or what caused it) is a full device's OSError.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The exception.
+
+    Returns
+    -------
+    bool
+        True for an ``OSError`` with errno ENOSPC or EDQUOT in its chain.
+    """
+    while exc is not None:
+        if isinstance(exc, OSError) and exc.errno in DISK_FULL:
+            return True
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def _size(n):
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if n >= scale or unit == "MB":
+            return f"{n / scale:.3g} {unit}"
+
+
+def check_free_space(dest, need_bytes, what="the outputs"):
+    """Raise :class:`OutputError` unless the filesystem of ``dest`` has ``need_bytes`` free.
+
+    Parameters
+    ----------
+    dest : str or Path
+        The destination (its nearest existing ancestor's filesystem is checked).
+    need_bytes : int
+        The estimated size of what will be written (bytes).
+    what : str
+        What needs the space, for the message.
+
+    Raises
+    ------
+    OutputError
+        If the filesystem has less free space than ``need_bytes`` (and the check is not
+        turned off by ``QUADSYM_SKIP_SPACE_CHECK=1``).
+    """
+    if os.environ.get(SKIP_SPACE_CHECK_ENV, "") == "1" or not need_bytes:
+        return
+    here = Path(dest)
+    while not here.exists() and here != here.parent:
+        here = here.parent
+    try:
+        free = shutil.disk_usage(here).free
+    except OSError:
+        return
+    if free < need_bytes:
+        raise OutputError(f"out-dir {dest}: {what} need about {_size(need_bytes)} and its "
+                          f"filesystem has {_size(free)} free (no space left); free some space "
+                          "or choose another folder")
+
+
 @contextlib.contextmanager
 def _swap_lock(folder):
     """Hold the lock that serialises swaps into ``folder`` (an flock on the folder itself)."""
@@ -158,6 +240,33 @@ def check_destination(dest, manifest=MANIFEST, _locked=False):
     return dest
 
 
+def check_output_set(dest, command):
+    """:func:`check_destination` and :func:`check_free_space` of ``command``'s estimate
+    (:data:`ESTIMATED_BYTES`): what :class:`OutputSet` checks, for a command that checks
+    before its imports and opens the set later.
+
+    Parameters
+    ----------
+    dest : str or Path
+        The destination folder (``--out-dir``).
+    command : str
+        The command (a key of :data:`ESTIMATED_BYTES`).
+
+    Returns
+    -------
+    pathlib.Path
+        The absolute destination path.
+
+    Raises
+    ------
+    OutputError
+        As :func:`check_destination` and :func:`check_free_space`.
+    """
+    dest = check_destination(dest)
+    check_free_space(dest, ESTIMATED_BYTES.get(command), f"the {command} outputs")
+    return dest
+
+
 _libc = None
 
 
@@ -215,10 +324,22 @@ class OutputSet:
     manifest : str
         File name of the manifest (``manifest.json``; ``export-c`` writes its own
         ``manifest.json`` of the generated code, so it passes another name).
+    estimate : int, optional
+        The set's estimated size (bytes), checked against the free space of the
+        destination's filesystem now, before any work (:func:`check_free_space`);
+        default :data:`ESTIMATED_BYTES` of ``command``.
+
+    A write that meets a full device (ENOSPC, EDQUOT) inside the ``with`` block, or while
+    the manifest is written, removes the temporary folder and raises
+    :class:`DiskFullError` (one line naming the destination); an earlier set there is
+    kept as it was.
     """
 
-    def __init__(self, dest, command, arguments=None, seed=None, manifest=MANIFEST):
+    def __init__(self, dest, command, arguments=None, seed=None, manifest=MANIFEST,
+                 estimate=None):
         self.dest = check_destination(dest, manifest)
+        check_free_space(self.dest, ESTIMATED_BYTES.get(command) if estimate is None else estimate,
+                         f"the {command} outputs")
         self.command = command
         self.arguments = {k: v for k, v in dict(arguments or {}).items() if not callable(v)}
         self.seed = seed
@@ -267,12 +388,21 @@ class OutputSet:
         if exc_type is None:
             try:
                 self.commit()
-            except BaseException:
+            except BaseException as err:
                 self.abort()
+                if is_disk_full(err):
+                    raise self._disk_full() from None
                 raise
         else:
             self.abort()
+            if is_disk_full(exc):
+                raise self._disk_full() from None
         return False
+
+    def _disk_full(self):
+        return DiskFullError(f"out-dir {self.dest}: no space left on its device while writing "
+                             f"the {self.command} outputs; nothing was written (an earlier set "
+                             "there is kept as it was)")
 
     def abort(self):
         """Remove the temporary folder; the destination is left as it was."""
@@ -406,9 +536,12 @@ def atomic_file(path):
                 raise KeyboardInterrupt
             os.replace(tmp, path)
             HISTORY.append((str(path), "committed"))
-    except BaseException:
+    except BaseException as exc:
         with _LOCK:
             _OPEN.pop(key, None)
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(tmp)
+        if is_disk_full(exc):
+            raise DiskFullError(f"{path}: no space left on its device; nothing was written "
+                                "(an earlier file there is kept as it was)") from None
         raise

@@ -23,6 +23,7 @@ campaign):
   ``layout="constrained"`` (solved once, in the figure's single draw by ``savefig``);
   never a ``tight_layout`` pass on top.
 """
+import errno
 import json
 import math
 import os
@@ -333,9 +334,14 @@ def save_figure(fig, path, dpi=DPI):
     pathlib.Path
         ``path``.
     """
+    import io
     path = Path(path)
-    fig.savefig(path, dpi=dpi)
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=dpi, format="png")
     fig.clear()
+    # written by us, not by PIL: on a full disk PIL's own writer fails with an
+    # AttributeError ('_idat' object has no attribute 'fileno'), this gives ENOSPC
+    path.write_bytes(buf.getvalue())
     return path
 
 
@@ -347,6 +353,10 @@ def _warm_up():
     ax.semilogy([1.0, 2.0], [1e-3, 1.0])
     ax.set_title("t (s)")
     fig.savefig(io.BytesIO(), format="png", dpi=20)
+
+
+#: What the figure child writes first when a figure met a full device.
+_DISK_FULL_MARK = b"QUADSYM-ENOSPC\n"
 
 
 class BackgroundFigures:
@@ -390,9 +400,11 @@ class BackgroundFigures:
                 for task in self._tasks:
                     task()
                 code = 0
-            except BaseException:                         # noqa: BLE001 - sent to the parent
+            except BaseException as exc:                  # noqa: BLE001 - sent to the parent
+                from .outputs import is_disk_full
                 try:
-                    os.write(w, traceback.format_exc().encode()[-8000:])
+                    full = _DISK_FULL_MARK if is_disk_full(exc) else b""
+                    os.write(w, full + traceback.format_exc().encode()[-8000:])
                 except OSError:
                     pass
             finally:
@@ -423,7 +435,10 @@ class BackgroundFigures:
         _, status = os.waitpid(self._pid, 0)
         self._pid = self._read = None
         if status != 0:
-            detail = b"".join(chunks).decode(errors="replace").strip() or f"wait status {status}"
+            data = b"".join(chunks)
+            if data.startswith(_DISK_FULL_MARK):          # the device filled up: say so
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), "the figures")
+            detail = data.decode(errors="replace").strip() or f"wait status {status}"
             raise RuntimeError(f"drawing figures in the background failed:\n{detail}")
 
     def close(self):

@@ -30,6 +30,10 @@ TOOLS = {
     "make": (("make",), "the C test program's Makefile (codegen/ctest)", "apt-get install make"),
     "valgrind": (("valgrind",), "the C test program under valgrind's memcheck",
                  "apt-get install valgrind"),
+    # a small tmpfs in a private mount namespace (util-linux's unshare), probed
+    "tmpfs": (("unshare",), "full-disk tests on a small tmpfs in a private mount namespace",
+              "apt-get install util-linux (and a kernel that allows unprivileged user "
+              "namespaces, or root)"),
     # not a program: the C compiler's sanitizer runtimes (libasan, libubsan), probed
     "sanitizers": (("cc",), "the C controller's fuzz harness under ASan/UBSan",
                    "apt-get install gcc (Debian's gcc brings libasan and libubsan)"),
@@ -47,8 +51,26 @@ def missing(tool):
         raise KeyError(f"tool = {tool!r} is not one of {sorted(TOOLS)} (tests/tools.py)")
     if tool == "sanitizers":
         return [] if _sanitizers_link() else ["the sanitizer runtimes (libasan, libubsan)"]
+    if tool == "tmpfs" and shutil.which("unshare") and not _tmpfs_mounts():
+        return ["a tmpfs mount in a private namespace (unshare --mount --map-root-user)"]
     return [p for p in TOOLS[tool][0]
             if (not os.path.exists(p) if os.path.isabs(p) else shutil.which(p) is None)]
+
+
+#: The prefix of a shell command that runs in a private mount namespace (as its root).
+UNSHARE = ("unshare", "--mount", "--map-root-user")
+
+
+@functools.lru_cache(maxsize=None)
+def _tmpfs_mounts():
+    """True when a tmpfs can be mounted in a private mount namespace here."""
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            res = subprocess.run([*UNSHARE, "sh", "-c", f"mount -t tmpfs -o size=64k tmpfs {tmp}"],
+                                 capture_output=True, timeout=60)
+        except (OSError, subprocess.SubprocessError):
+            return False
+        return res.returncode == 0
 
 
 @functools.lru_cache(maxsize=None)

@@ -19,9 +19,9 @@ from ..params import ATTITUDE_LAWS, DISTURBANCE_MODES, OMEGA_D_MODES, Controller
 from . import kernel as campaign_kernel
 from .loop import FLIPS
 from .backends import DaskBackend, LocalBackend
-from .memory import check_fits
+from .memory import check_fits, disk_bytes
 from .progress import EVERY, Progress
-from ..outputs import OutputSet
+from ..outputs import DiskFullError, OutputSet, check_free_space, is_disk_full
 from .report import write_outputs
 from .runner import prebuild, run_campaign
 from . import journal as campaign_journal
@@ -128,6 +128,7 @@ def _main(args):
     outset = OutputSet(args.out_dir, "campaign", {**vars(args), **flown}, seed=args.seed)   # checked now
     workers = 1 if args.scheduler else (args.workers or LocalBackend().workers)
     check_fits(spec, workers)
+    check_free_space(outset.dest, disk_bytes(spec), "the campaign outputs")
     from ..cli import invocation
     settings = {k: v for k, v in {**vars(args), **flown}.items()
                 if k not in NOT_RESULTS and not callable(v)}
@@ -154,6 +155,19 @@ def _main(args):
         if journal is not None:
             journal.discard()               # the set is in place: nothing left to resume
             journal = None
+    except (OSError, DiskFullError) as exc:
+        if not (isinstance(exc, DiskFullError) or is_disk_full(exc)):
+            raise
+        _close(backend)
+        done = 0 if bar is None else bar.done
+        where = exc if isinstance(exc, DiskFullError) else \
+            f"no space left on the device of {journal.folder if journal else args.out_dir}"
+        resume = ""
+        if journal is not None and journal.kept_draws():
+            resume = (f"; {journal.kept_draws()}/{spec.n} draws are kept in the journal "
+                      f"{journal.folder}: free some space and resume with: {invocation('--resume')}")
+        raise DiskFullError(f"{where} (after {done}/{spec.n * len(spec.controllers)} flights)"
+                            f"{resume}") from None
     except KeyboardInterrupt:
         from ..interrupts import ENDING_SIGNALS, exit_code, handling_interrupt, what_happened
         for sig in ENDING_SIGNALS:          # a second signal must not cut the clean-up

@@ -9,6 +9,7 @@ adds its own interpreter, CasADi and kernel (:data:`WORKER_BYTES`).
 """
 import os
 
+from . import loop
 from .outcomes import OUTCOME_NAMES
 from .sampling import DRAW_NAMES, draw_names
 
@@ -71,6 +72,36 @@ def available_bytes(meminfo="/proc/meminfo"):
 
 def _gb(b):
     return f"{b / 1e9:.3g} GB"
+
+
+#: B per row of runs.csv, an upper bound (about 310 measured).
+CSV_BYTES_PER_ROW = 400
+#: B per batch of the journal's record framing and .npz headers (about 600 measured).
+JOURNAL_BYTES_PER_BATCH = 1024
+#: B of summary.json, summary.md, the manifest and the two figures (about 80 KB measured).
+FIXED_OUTPUT_BYTES = 400 * 1024
+
+
+def disk_bytes(spec):
+    """Bytes a campaign writes beside and into its ``--out-dir``: runs.csv (one row per
+    draw and controller), the summary and figures, and the journal of the batches
+    (:mod:`quadsym.campaign.journal`: the draws and every controller's accumulators as
+    float64), which exists until the output set is in place.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign (N, controllers, batch).
+
+    Returns
+    -------
+    int
+        Estimated bytes (B).
+    """
+    n, c = int(spec.n), len(spec.controllers)
+    journal = n * 8 * (len(draw_names(spec)) + c * loop.NACC) + \
+        -(-n // spec.batch) * JOURNAL_BYTES_PER_BATCH
+    return n * c * CSV_BYTES_PER_ROW + journal + FIXED_OUTPUT_BYTES
 
 
 def check_fits(spec, workers=1, meminfo="/proc/meminfo"):
