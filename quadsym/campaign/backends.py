@@ -20,6 +20,18 @@ from .spec import CampaignError
 
 #: Tasks in flight per worker (enough to keep a worker busy while its next batch is sampled).
 IN_FLIGHT_PER_WORKER = 4
+#: Seconds a Dask campaign waits for a worker (none joined, or all left) before it ends.
+WORKER_TIMEOUT_S = 60.0
+#: Seconds between the lines that say a Dask campaign is waiting for workers.
+WAITING_EVERY_S = 5.0
+
+
+class ClusterError(RuntimeError):
+    """The Dask cluster cannot go on: the scheduler was lost, or no worker is there.
+
+    The campaign command ends with this one line and exit code 1; what came back is in
+    the journal, for ``--resume``.
+    """
 
 
 def _ignore_sigint(parent_pid=None):
@@ -206,6 +218,12 @@ class LocalBackend:
                 on_done(key, failed(key, len(spec.controllers), "worker process died (BrokenProcessPool)"))
 
 
+def _chain(exc):
+    while exc is not None:
+        yield exc
+        exc = exc.__cause__ or exc.__context__
+
+
 def _probe(address, timeout):
     """Fail fast on a tcp:// scheduler nobody listens at (Client would retry until timeout)."""
     import socket
@@ -235,12 +253,22 @@ class DaskBackend:
     timeout : float
         Seconds to wait for the scheduler before giving up (s).
 
+    worker_timeout : float
+        Seconds to wait while the scheduler has no worker (none joined yet, or all left)
+        before :meth:`map` raises :class:`ClusterError` (s).
+    say : callable, optional
+        ``say(line)`` for the "waiting for workers" lines (default: print to stderr).
+
     Each worker imports quadsym (the same version as here, with a C compiler: a worker
     builds or loads the campaign kernel into its own ``QUADSYM_CACHE``).  On an interrupt
-    the futures in flight are cancelled.
+    the futures in flight are cancelled.  A lost scheduler (killed, or its connection
+    gone) raises :class:`ClusterError` at once: the batches it had are not recorded as
+    failed runs, since nothing is known about them.
     """
 
-    def __init__(self, address, timeout=5):
+    def __init__(self, address, timeout=5, worker_timeout=WORKER_TIMEOUT_S, say=None):
+        self.worker_timeout = float(worker_timeout)
+        self.say = say or (lambda line: print(line, file=sys.stderr, flush=True))
         try:
             from distributed import Client
         except ImportError as exc:
@@ -290,7 +318,7 @@ class DaskBackend:
         """
         from distributed import as_completed
         source = iter(tasks)
-        limit = IN_FLIGHT_PER_WORKER * max(1, len(self.client.scheduler_info().get("workers", {})))
+        limit = IN_FLIGHT_PER_WORKER * max(1, self._wait_for_workers(lambda: None))
         futs = {}
 
         def submit(n):
@@ -304,10 +332,15 @@ class DaskBackend:
         try:
             with _DeferredInterrupt() as guard:
                 ac = as_completed(list(submit(limit)), loop=self.client.loop, with_results=False)
+                last_check = time.monotonic()
                 while futs:
                     ready = ac.next_batch(block=False)
                     guard.check()
+                    self._check_scheduler()
                     if not ready:
+                        if time.monotonic() - last_check > WAITING_EVERY_S:   # workers gone?
+                            self._wait_for_workers(guard.check)
+                            last_check = time.monotonic()
                         time.sleep(POLL)
                         continue
                     for f in ready:
@@ -315,17 +348,71 @@ class DaskBackend:
                         try:
                             result = f.result()
                         except Exception as exc:  # a lost worker or a task that could not run
+                            if self._lost(exc):
+                                raise self._lost_error() from None
                             result = failed(key, len(spec.controllers), f"dask task failed: {message(exc)}")
                         on_done(key, result)
                         for g in submit(1):
                             ac.add(g)
-        except BaseException:   # KeyboardInterrupt included: cancel what is in flight
-            if futs:
+        except BaseException as exc:   # KeyboardInterrupt included: cancel what is in flight
+            if futs and self.client.status == "running" and not isinstance(exc, ClusterError):
                 self.client.cancel(list(futs), force=True)
+            if not isinstance(exc, (ClusterError, KeyboardInterrupt)) and self._lost(exc):
+                raise self._lost_error() from None
             raise
+
+    def _workers(self):
+        return len(self.client.scheduler_info(n_workers=-1).get("workers", {}))
+
+    def _wait_for_workers(self, check):
+        """The number of workers, once there is one; with none, a line every few seconds,
+        and :class:`ClusterError` after ``worker_timeout`` s.  ``check()`` is called while
+        waiting (it raises on an interrupt)."""
+        t0 = last = time.monotonic()
+        while True:
+            self._check_scheduler()
+            try:
+                n = self._workers()
+            except Exception as exc:
+                if self._lost(exc):
+                    raise self._lost_error() from None
+                raise
+            if n:
+                return n
+            waited = time.monotonic() - t0
+            if waited >= self.worker_timeout:
+                raise ClusterError(f"no Dask worker at the scheduler {self.address} for "
+                                   f"{self.worker_timeout:g} s (--worker-timeout; start one with: "
+                                   f"dask worker {self.address})")
+            if last == t0 or time.monotonic() - last >= WAITING_EVERY_S:
+                self.say(f"quadsym campaign: waiting for Dask workers at {self.address} "
+                         f"(0 connected, {waited:.0f}/{self.worker_timeout:g} s)")
+                last = time.monotonic() + 1e-9
+            check()
+            time.sleep(min(0.5, self.worker_timeout))
+
+    def _check_scheduler(self):
+        if self.client.status not in ("running", "newly-created"):
+            raise self._lost_error()
+
+    def _lost(self, exc):
+        """Whether ``exc`` means the scheduler (not one task) is gone."""
+        from concurrent.futures import CancelledError
+        names = {type(e).__name__ for e in _chain(exc)}
+        return (self.client.status != "running" or "scheduler-connection-lost" in str(exc)
+                or bool(names & {"ClosedClientError", "CommClosedError"})) and (
+                    isinstance(exc, (CancelledError, OSError))
+                    or bool(names & {"ClosedClientError", "CommClosedError", "CancelledError",
+                                     "FutureCancelledError", "TimeoutError"}))
+
+    def _lost_error(self):
+        return ClusterError(f"lost the Dask scheduler at {self.address}")
 
     def close(self):
         """Close the client this backend opened (not one it was given); idempotent."""
         if self._own:
             self._own = False
-            self.client.close()
+            try:
+                self.client.close(timeout=5)
+            except Exception:   # a lost scheduler: nothing left to close cleanly
+                pass

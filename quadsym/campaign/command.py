@@ -18,7 +18,7 @@ from ..params_flags import TypedValue, add_params_flags, announce, resolve
 from ..params import ATTITUDE_LAWS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig, Gains, ParameterError
 from . import kernel as campaign_kernel
 from .loop import FLIPS
-from .backends import DaskBackend, LocalBackend
+from .backends import WORKER_TIMEOUT_S, ClusterError, DaskBackend, LocalBackend
 from .memory import check_fits, disk_bytes
 from .progress import EVERY, Progress
 from ..outputs import DiskFullError, OutputSet, check_free_space, is_disk_full
@@ -29,8 +29,8 @@ from .spec import KNOBS, CampaignError, CampaignSpec, Criteria, parse_knobs
 
 #: Arguments that do not change a campaign's results (left out of the journal's fingerprint,
 #: so --resume may change them).
-NOT_RESULTS = ("func", "command", "workers", "scheduler", "quiet", "no_plots", "progress_every",
-               "resume", "out_dir")
+NOT_RESULTS = ("func", "command", "workers", "scheduler", "worker_timeout", "quiet", "no_plots",
+               "progress_every", "resume", "out_dir")
 
 #: The gains of :class:`quadsym.Gains` a flag sets (``--beta-1``, ``--beta-2``); the others
 #: stay the paper's.
@@ -77,6 +77,9 @@ def register(sub):
     p.add_argument("--hold", type=positive_float, default=Criteria.hold, help="time in the band at the end, s (default %(default)g)")
     p.add_argument("--workers", type=_pos_int, default=None, help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler, e.g. tcp://host:8786 (default: none, local workers)")
+    p.add_argument("--worker-timeout", type=positive_float, default=WORKER_TIMEOUT_S, metavar="S",
+                   help="with --scheduler: seconds to wait while the scheduler has no worker "
+                        "before ending with exit code 1 (default %(default)g)")
     p.add_argument("--batch", type=_pos_int, default=CampaignSpec.batch, help="runs per native call (default %(default)s)")
     p.add_argument("--kernel", choices=campaign_kernel.KERNELS, default=CampaignSpec.kernel,
                    help="compiled loop: SIMD over runs (avx512/avx2) or CasADi's scalar C (default %(default)s)")
@@ -141,7 +144,11 @@ def _main(args):
     backend = bar = None
     stage = "flying"
     try:
-        backend = DaskBackend(args.scheduler) if args.scheduler else LocalBackend(args.workers)
+        if args.scheduler:
+            _quiet_dask_client()        # the one line below says it; not dask's own ERROR lines
+            backend = DaskBackend(args.scheduler, worker_timeout=args.worker_timeout)
+        else:
+            backend = LocalBackend(args.workers)
         try:
             prebuild(spec)  # a loop that does not compile is reported before any run
         except Exception as exc:
@@ -155,6 +162,18 @@ def _main(args):
         if journal is not None:
             journal.discard()               # the set is in place: nothing left to resume
             journal = None
+    except ClusterError as exc:
+        _close(backend)
+        done = 0 if bar is None else bar.done
+        if bar is not None:
+            bar.close()
+        resume = ""
+        if journal is not None and journal.kept_draws():
+            resume = (f"; {journal.kept_draws()}/{spec.n} draws are kept in the journal "
+                      f"{journal.folder}; resume with: {invocation('--resume')}")
+        print(f"quadsym campaign: {exc}, after {done}/{spec.n * len(spec.controllers)} flights; "
+              f"nothing was written to {args.out_dir}{resume}", file=sys.stderr)
+        return 1
     except (OSError, DiskFullError) as exc:
         if not (isinstance(exc, DiskFullError) or is_disk_full(exc)):
             raise
@@ -202,6 +221,18 @@ def _main(args):
     print(f"wrote {', '.join(files)} to {args.out_dir}: {spec.n} draws x {len(spec.controllers)} "
           f"controllers in {res.wall:.1f} s ({res.backend}); success {'; '.join(parts)}")
     return 0
+
+
+def _quiet_dask_client():
+    """Silence distributed's client logger (its ERROR tracebacks when the scheduler goes):
+    the campaign's own line says what happened.  distributed configures its loggers when it
+    is imported, so it is imported first."""
+    import logging
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        return              # DaskBackend says what to install
+    logging.getLogger("distributed.client").setLevel(logging.CRITICAL)
 
 
 def _close(backend):
