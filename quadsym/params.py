@@ -404,6 +404,10 @@ class ControllerConfig:
                            V.choice(c, "backward_start", self.backward_start, BACKWARD_STARTS))
         V.finite_result(c, f"rate_hz = {V.show(raw['rate_hz'])}: the period h = 1/rate_hz",
                         1 / self.rate_hz)
+        # each value in its own range first, then the rules that combine them
+        plausible.check_rate(c, "rate_hz", self.rate_hz, raw["rate_hz"])
+        plausible.check(c, "filter_wn", self.filter_wn, raw["filter_wn"])
+        plausible.check(c, "filter_zeta", self.filter_zeta, raw["filter_zeta"])
         if not self.filter_wn / self.rate_hz <= FILTER_WN_H_MAX:
             V.fail(c, "filter_wn", raw["filter_wn"],
                    f"rad/s must be <= {FILTER_WN_H_MAX} rate_hz = {FILTER_WN_H_MAX * self.rate_hz!r} "
@@ -415,9 +419,6 @@ class ControllerConfig:
         V.finite_result(c, f"filter_zeta = {V.show(raw['filter_zeta'])}, filter_wn = "
                            f"{V.show(raw['filter_wn'])}: "
                            "2 filter_zeta filter_wn", 2 * zeta * wn)
-        plausible.check_rate(c, "rate_hz", self.rate_hz, raw["rate_hz"])
-        plausible.check(c, "filter_wn", wn, raw["filter_wn"])
-        plausible.check(c, "filter_zeta", zeta, raw["filter_zeta"])
         if not plausible.filter_is_stable(wn, zeta, self.h):
             V.fail(c, "filter_zeta", raw["filter_zeta"],
                    f"must satisfy 4 filter_zeta filter_wn h + (filter_wn h)^2 < 4 for the "

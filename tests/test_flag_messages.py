@@ -32,3 +32,15 @@ def test_too_many_workers_names_workers_not_the_draw_count(tmp_path):
     last = res.stderr.strip().splitlines()[-1]
     assert last.startswith(f"quadsym campaign: error: --workers {workers}: {workers} worker processes need")
     assert "workers fit" in last and not (tmp_path / "c").exists()
+
+
+@pytest.mark.parametrize("rate", ["0.001", "1e-300"])
+def test_a_rate_out_of_its_range_is_named_before_the_rules_that_combine_it(tmp_path, rate):
+    """Before: "--rate 0.001" was refused by the filter rule (filter_wn <= 0.2 rate_hz), and
+    earlier by a duration rule; the rate itself is out of its plausible range."""
+    res = _run("reproduce", "--rate", rate, "--out-dir", "r", cwd=tmp_path)
+    assert res.returncode == 2
+    assert res.stderr.strip().splitlines()[-1].startswith(
+        f"quadsym reproduce: error: --rate {rate} with the defaults: ControllerConfig.rate_hz = "
+        f"{float(rate)!r} Hz must be in [1, 1e+06]")
+    assert not (tmp_path / "r").exists()

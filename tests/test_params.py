@@ -126,7 +126,7 @@ ODD_VALUES = [
     (lambda: Gains(beta_1=1e300), r"^Gains.beta_1 = 1e\+300 \(r = -0.2857142857142857\): beta_1\^\(1/r_2\) of \(32\) overflows"),
     (lambda: Gains(K_p=(1e308, 1.0, 1.0), K_d=(1e308, 1.0, 1.0)), r"^Gains.K_p = .*the bound K_px \+ K_dx .* overflows"),
     (lambda: ControllerConfig(rate_hz=1e-310), r"^ControllerConfig.rate_hz = 1e-310: the period h = 1/rate_hz overflows"),
-    (lambda: ControllerConfig(rate_hz=1e300, filter_wn=1e299), r"^ControllerConfig.filter_wn = 1e\+299: filter_wn\^2 overflows"),
+    (lambda: ControllerConfig(rate_hz=1e300, filter_wn=1e299), r"^ControllerConfig.rate_hz = 1e\+300 Hz must be in \[1, 1e\+06\]"),
     (lambda: Scenario(p0=(-1.7e308, 0, 0), references=((0.0, (1.7e308, 0, 0)),)),
      r"^Scenario.p0 = .*references\[0\].position = .*: the position error p_d - p0 overflows"),
     # finite, but no vehicle or gain anyone flies: the plausible ranges (quadsym.plausible),
