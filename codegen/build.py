@@ -229,11 +229,10 @@ class CController:
                              export.manifest["params_function"]["n_derived"])
         self._check_layout(Ctrl)
         self.ctrl = Ctrl()
-        pre = export.prefix
         P = ctypes.POINTER
-        self._init = getattr(self.lib, f"{pre}_ctrl_init")
-        self._reset = getattr(self.lib, f"{pre}_ctrl_reset")
-        self._step = getattr(self.lib, f"{pre}_ctrl_step")
+        self._init = getattr(self.lib, export.symbol("init"))
+        self._reset = getattr(self.lib, export.symbol("reset"))
+        self._step = getattr(self.lib, export.symbol("step"))
         for fn in (self._init, self._reset):
             fn.argtypes, fn.restype = [P(Ctrl)], None
         self._step.argtypes = [P(Ctrl), ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]

@@ -36,12 +36,15 @@ def _export_c(args):
     params, record = resolve(args)
     announce(record)
     # the export writes its own provenance manifest.json; the output set's is outputs.json
-    with OutputSet(args.out_dir, "export-c", {**vars(args), "params": record},
-                   manifest="outputs.json") as out:
+    # the arguments as resolved (attitude_law None means "the parameters'")
+    arguments = {**vars(args), "params": record,
+                 "attitude_law": args.attitude_law or params.config.attitude_law}
+    with OutputSet(args.out_dir, "export-c", arguments, manifest="outputs.json") as out:
         exp = export_c(out.path, controller=args.controller, precision=args.precision,
                        prefix=args.prefix, attitude_law=args.attitude_law, params=params,
                        motor_order=args.motor_order)
-    names = sorted(exp.manifest["files"]) + ["test_vectors.txt", "manifest.json"]
+    import os
+    names = sorted(os.listdir(out.dest))      # every file of the set, outputs.json included
     print(f"wrote {len(names)} files to {out.dest}: {', '.join(names)}")
     print(f"inputs sha256 {exp.manifest['inputs_sha256']}")
     return 0

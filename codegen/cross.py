@@ -117,7 +117,7 @@ def cortex_m4(export, build_dir):
     undefined = sorted({ln.split()[-1] for ln in _run([ARM_NM, "-u", *objs]).splitlines()
                         if ln.strip() and not ln.endswith(":")})
     elf_syms = set(re.findall(r"\s[TtWw]\s(\S+)", _run([ARM_NM, elf])))
-    step_stack = stack.get(f"{export.prefix}_ctrl_step", 0) + stack.get(f"{export.prefix}_ctrl_casadi", 0) \
+    step_stack = stack.get(export.symbol("step"), 0) + stack.get(f"{export.prefix}_ctrl_casadi", 0) \
         + max(stack.get(f"{export.prefix}_ctrl_casadi_f0", 0), 0)
     return {
         "precision": export.options.precision,

@@ -203,6 +203,49 @@ class Export:
     def sources(self):
         return [self.path("_ctrl.c"), self.path("_ctrl_casadi.c")]
 
+    def symbol(self, function):
+        """The linker symbol of a public function: ``symbol("step")`` ->
+        ``"<prefix>_ctrl_step_<abi tag>"`` (the header maps the plain name to it, see
+        :func:`abi_tag`; an export without a tag, from before, has the plain name).
+
+        Parameters
+        ----------
+        function : str
+            ``"init"``, ``"reset"`` or ``"step"``.
+
+        Returns
+        -------
+        str
+            The symbol's name.
+        """
+        tag = self.manifest.get("abi_tag")
+        return f"{self.prefix}_ctrl_{function}" + (f"_{tag}" if tag else "")
+
+
+def abi_tag(precision, n_derived):
+    """The tag the public symbols carry: the arithmetic type and a hash of the struct's
+    layout (parameters, memory, diagnostics, derived terms, counters), so a program built
+    with one export's header links only against the same export's library.
+
+    Parameters
+    ----------
+    precision : str
+        ``"double"`` or ``"float"``.
+    n_derived : int
+        Number of parameter-only terms in the struct.
+
+    Returns
+    -------
+    str
+        ``"f64_xxxxxxxx"`` or ``"f32_xxxxxxxx"`` (8 hex digits).
+    """
+    layout_desc = {"params": list(CONTROLLER_THETA_NAMES), "nmem": layout.NMEM,
+                   "naux": layout.NAUX, "nderived": int(n_derived),
+                   "counters": ["n_steps", "n_rejected", "n_mem_resets", "last_status"],
+                   "internal": ["params_accepted", "derived", "derived_valid", "omega_stop"]}
+    h = _sha256(json.dumps(layout_desc, sort_keys=True))[:8]
+    return f"{'f32' if precision == 'float' else 'f64'}_{h}"
+
 
 def _sha256(data):
     return hashlib.sha256(data if isinstance(data, bytes) else data.encode()).hexdigest()
@@ -374,6 +417,7 @@ def export_c(out_dir, controller=DEFAULT_CONTROLLER, precision="double", omega_d
     }
     manifest = {
         "generator": "quadsym export-c",
+        "abi_tag": subs["abi_tag"],
         "inputs_sha256": _sha256(json.dumps(inputs, sort_keys=True)),
         "inputs": inputs,
         "function": {"name": cname, "n_instructions": step_fn.n_instructions(),
@@ -479,7 +523,7 @@ def _substitutions(opts, f, params_fn, theta, exponents, model_sha, vehicle):
         mem_checks=plausible_c.memory_checks(lit), mem_doc=plausible_c.memory_doc(),
         mem_rate_bound=plausible_c.memory_rate_bound(lit),
         sz_arg=f.sz_arg(), sz_res=f.sz_res(), sz_iw=f.sz_iw(), sz_w=f.sz_w(),
-        nderived=params_fn.size1_out(0),
+        nderived=params_fn.size1_out(0), abi_tag=abi_tag(prec, params_fn.size1_out(0)),
         uint="uint32_t" if prec == "float" else "uint64_t",
         exp_mask="UINT32_C(0x7F800000)" if prec == "float" else "UINT64_C(0x7FF0000000000000)",
         exp_lsb="UINT32_C(0x00800000)" if prec == "float" else "UINT64_C(0x0010000000000000)",

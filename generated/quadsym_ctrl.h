@@ -18,8 +18,11 @@
  *                                              checked, at the next step)
  *     rc = quadsym_ctrl_step(&ctrl, state, ref, rotor_speed);   (every h seconds)
  *
- * state = [p (3, m), v (3, m/s), q (4, scalar first, body -> inertial), Omega (3, rad/s)]
- * in the inertial NED frame; ref = desired position (3, m); rotor_speed (4, rad/s).
+ * state = [p (3, m), v (3, m/s), q (4), Omega (3, rad/s)]: p and v in the inertial NED
+ * frame (x north, y east, z down); q the unit quaternion, scalar first (Hamilton
+ * product), that maps body vectors to NED; Omega the body angular rate in the body frame
+ * (x forward, y right, z down).  ref = desired position (3, m, NED); rotor_speed (4,
+ * rad/s, >= 0; the order and the rotors below).
  *
  * Rotors ('plus' frame, arm d = 0.225 m; body x forward, y right, z down;
  * output order 'quadsym'; spin seen from above):
@@ -108,6 +111,17 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/* Link-time check of the ABI.  The public functions' symbols carry the arithmetic type
+   and a hash of the struct's layout; callers write the plain names, which these macros
+   map.  A program compiled with this header therefore links only against a library built
+   from an export of the same precision and layout: a float header with a double library
+   is an undefined reference to quadsym_ctrl_step_f64_56c5c54f at link time, not a struct
+   misread at run time (a valid q = (1, 0, 0, 0) read as rc 4). */
+#define QUADSYM_CTRL_ABI_TAG "f64_56c5c54f"
+#define quadsym_ctrl_init quadsym_ctrl_init_f64_56c5c54f
+#define quadsym_ctrl_reset quadsym_ctrl_reset_f64_56c5c54f
+#define quadsym_ctrl_step quadsym_ctrl_step_f64_56c5c54f
 
 /** Arithmetic type of the whole controller, chosen at export (--precision). */
 typedef double quadsym_real;

@@ -422,7 +422,8 @@ def test_prefix_renames_every_symbol(tmp_path):
     c = CController(exp, build_dir=tmp_path / "b")
     syms = defined_symbols(c.objects)
     assert syms and all(s.startswith("myctl_") for s in syms), syms
-    assert {"myctl_ctrl_init", "myctl_ctrl_reset", "myctl_ctrl_step"} <= set(syms)
+    assert {f"myctl_ctrl_{f}_{exp.manifest['abi_tag']}" for f in ("init", "reset", "step")} <= set(syms)
+    assert exp.manifest["abi_tag"].startswith("f32_")
     import re
     for p in exp.out_dir.glob("myctl_ctrl*"):
         assert not re.findall(r"\b(?:quadsym|QUADSYM)_\w+", p.read_text()), p.name

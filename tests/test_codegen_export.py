@@ -116,7 +116,10 @@ def test_cli_export_c_writes_the_export(tmp_path, capsys):
     assert man["inputs"]["options"] == {"controller": "pd", "precision": "float",
                                         "omega_d": "backward", "prefix": "fc",
                                         "attitude_law": "paper", "motor_order": "quadsym"}
-    assert "wrote 6 files" in capsys.readouterr().out
+    out = capsys.readouterr().out      # the count and the names are the files there
+    assert out.startswith(f"wrote {len(names)} files to {tmp_path}: {', '.join(sorted(names))}\n")
+    sets = json.loads((tmp_path / "outputs.json").read_text())
+    assert sets["arguments"]["attitude_law"] == "paper"      # resolved, not null
 
 
 @pytest.mark.parametrize("argv", [

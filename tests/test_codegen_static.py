@@ -34,7 +34,7 @@ def test_no_recursion_and_bounded_stack(tmp_path, precision, omega_d):
     nodes, edges = call_graph(exp, tmp_path)
     prefix = exp.prefix
     ours = {n for n in nodes if n.startswith(prefix)}
-    assert {f"{prefix}_ctrl_step", f"{prefix}_ctrl_casadi", f"{prefix}_ctrl_init"} <= ours
+    assert {exp.symbol("step"), f"{prefix}_ctrl_casadi", exp.symbol("init")} <= ours
     for n in ours:
         m = re.search(r"(\d+) bytes \((\w+)\)", nodes[n])
         assert m, f"{n} has no stack information"
@@ -57,7 +57,7 @@ def test_no_recursion_and_bounded_stack(tmp_path, precision, omega_d):
             visit(n, [n])
     # the step's calls are the generated function and (possibly) libm / the export's helpers
     callees = set()
-    stack = [f"{prefix}_ctrl_step"]
+    stack = [exp.symbol("step")]
     while stack:
         for m in succ.get(stack.pop(), ()):
             if m not in callees:
