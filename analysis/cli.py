@@ -5,7 +5,7 @@ parser and sets ``func``.  Bad values raise ValueError/ParameterError in the han
 which ``quadsym.cli.main`` turns into a one-line error and exit code 2.
 """
 
-from quadsym.cli import (add_controller_flag, add_omega_d_flag, add_rate_flag, integer_at_least,
+from quadsym.cli import (add_controller_flag, command_parser, real_or_fraction, add_omega_d_flag, add_rate_flag, integer_at_least,
                          nonnegative_float, param_help, positive_float)
 from quadsym.params import ATTITUDE_LAWS, ControllerConfig, Gains
 from quadsym.params_flags import add_params_flags, announce, resolve
@@ -21,11 +21,12 @@ def _add_gain_flags(p):
                    help=param_help(Gains, "K_p"))
     p.add_argument("--K-d", type=float, nargs=3, metavar=("KX", "KY", "KZ"), default=None,
                    help=param_help(Gains, "K_d"))
-    p.add_argument("--alpha-1", type=float, default=None,
+    p.add_argument("--alpha-1", type=real_or_fraction, default=None,
                    help=param_help(Gains, "alpha_1") + "; alpha_2 follows Theorem 1")
     p.add_argument("--beta-1", type=float, default=None, help=param_help(Gains, "beta_1"))
     p.add_argument("--beta-2", type=float, default=None, help=param_help(Gains, "beta_2"))
-    p.add_argument("--r", type=float, default=None, help=param_help(Gains, "r"))
+    p.add_argument("--r", type=real_or_fraction, default=None,
+                   help=param_help(Gains, "r") + "; a number or a fraction, e.g. --r -2/7")
     add_rate_flag(p)
     add_params_flags(p)
     p.add_argument("--seed", type=_nonneg_int, default=0,
@@ -149,7 +150,7 @@ def register_lyapunov(sub):
     sub : argparse._SubParsersAction
         The subparsers of the ``quadsym`` command line.
     """
-    p = sub.add_parser("lyapunov", help="numerical checks of the Lyapunov arguments (18)-(23), (34)-(52) and Lemma 2")
+    p = command_parser(sub, "lyapunov", help="numerical checks of the Lyapunov arguments (18)-(23), (34)-(52) and Lemma 2")
     _add_gain_flags(p)
     p.add_argument("--samples", type=_nonneg_int, default=200_000,
                    help="sampled states per domain (default %(default)s)")
@@ -231,7 +232,7 @@ def register_linearize(sub):
     sub : argparse._SubParsersAction
         The subparsers of the ``quadsym`` command line.
     """
-    p = sub.add_parser("linearize", help="hover linearization, PD poles and margins, FT Jacobian growth")
+    p = command_parser(sub, "linearize", help="hover linearization, PD poles and margins, FT Jacobian growth")
     _add_gain_flags(p)
     p.add_argument("--samples", type=_nonneg_int, default=200,
                    help="operating points along the trajectory for the FT linearization "
@@ -276,7 +277,7 @@ def register_precision(sub):
     sub : argparse._SubParsersAction
         The subparsers of the ``quadsym`` command line.
     """
-    p = sub.add_parser("precision", help="where finite-time precision is lost: ultimate bound vs "
+    p = command_parser(sub, "precision", help="where finite-time precision is lost: ultimate bound vs "
                                           "rate, filter bandwidth, Omega_d mode, motor lag, "
                                           "delay, noise")
     p.add_argument("--out-dir", required=True, help="directory for precision.json, .md and PNGs "

@@ -13,7 +13,7 @@ import argparse
 
 import numpy as np
 
-from quadsym.cli import (add_controller_flag, add_disturbance_flag, add_duration_flag,
+from quadsym.cli import (add_controller_flag, command_parser, add_disturbance_flag, add_duration_flag,
                          add_omega_d_flag, add_rate_flag, param_help, positive_float as _positive)
 from quadsym.params_flags import TypedValue, add_params_flags, announce, resolve
 from quadsym.params import ATTITUDE_LAWS, ControllerConfig
@@ -58,9 +58,7 @@ def register_export_c(sub):
     sub : argparse._SubParsersAction
         The subparsers of the ``quadsym`` command line (``add_subparsers()``).
     """
-    p = sub.add_parser("export-c", help="export the controller step as embedded C",
-                       description="Export one controller step as C99 (CasADi-generated "
-                                   "mathematics plus a struct/init/reset/step API).")
+    p = command_parser(sub, "export-c", help="export the controller step as embedded C")
     p.add_argument("--out-dir", required=True, help="directory to write (required)")
     add_controller_flag(p)
     p.add_argument("--precision", choices=PRECISIONS, default=ExportOptions.precision,
@@ -122,9 +120,7 @@ def register_sil(sub):
     sub : argparse._SubParsersAction
         The subparsers of the ``quadsym`` command line (``add_subparsers()``).
     """
-    p = sub.add_parser("sil", help="software in the loop with the compiled C controller",
-                       description="Fly the section 4 scenario with the compiled C controller "
-                                   "against the CasADi plant; compare with the Python closed loop.")
+    p = command_parser(sub, "sil", help="software in the loop with the compiled C controller")
     add_controller_flag(p)
     p.add_argument("--precision", choices=PRECISIONS, default=ExportOptions.precision,
                    help="arithmetic type of the compiled controller (default %(default)s)")

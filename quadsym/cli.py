@@ -52,7 +52,51 @@ class UsageError(Exception):
 def _format_default(value):
     if isinstance(value, tuple):
         return " ".join(_format_default(v) for v in value)
-    return f"{value:g}" if isinstance(value, float) else str(value)
+    if isinstance(value, float):
+        shown = f"{value:g}"
+        if float(shown) != value:               # -0.285714 is not -2/7: show the fraction
+            frac = _simple_fraction(value)
+            return frac if frac is not None else shown
+        return shown
+    return str(value)
+
+
+def _simple_fraction(value):
+    """``-2/7`` for -0.2857142857142857 (a fraction with a denominator up to 12 that is the
+    float exactly), else None: exponents are fractions in the paper."""
+    from fractions import Fraction
+    f = Fraction(value).limit_denominator(12)
+    return str(f) if float(f) == value else None
+
+
+def real_or_fraction(text):
+    """An argparse type: a finite real number, or a fraction ``p/q`` (``-2/7``).
+
+    Parameters
+    ----------
+    text : str
+        The flag's value.
+
+    Returns
+    -------
+    float
+        The number.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        If ``text`` is neither a finite number nor a fraction of two integers.
+    """
+    from fractions import Fraction
+    import math
+    try:
+        value = float(Fraction(text.strip())) if "/" in text else float(text)
+    except (ValueError, ZeroDivisionError):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a number or a fraction p/q "
+                                         "(e.g. -2/7)") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number")
+    return value
 
 
 def param_default(cls, name):
@@ -329,6 +373,29 @@ def _reproduce(args):
     return 0
 
 
+def command_parser(sub, name, help):
+    """Add subcommand ``name`` with its one-line ``help`` and the description of
+    :mod:`quadsym.command_docs` (what it does, writes and costs, an example).
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``quadsym`` subparsers.
+    name : str
+        The command (a key of :data:`quadsym.command_docs.COMMANDS`).
+    help : str
+        Its line in ``quadsym --help``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The command's parser.
+    """
+    from .command_docs import description
+    return sub.add_parser(name, help=help, description=description(name),
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
 def build_parser():
     """The ``quadsym`` parser: ``simulate``, ``reproduce`` and the entry-point subcommands.
 
@@ -342,12 +409,14 @@ def build_parser():
     from . import __version__
     from .integrators import INTEGRATORS
     from .params import ATTITUDE_LAWS, ControllerConfig
-    parser = _Parser(prog="quadsym", description=__doc__.splitlines()[0])
+    from .command_docs import OVERVIEW, START
+    parser = _Parser(prog="quadsym", description=OVERVIEW, epilog=START,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}",
                         help="print the package version and exit")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    p = sub.add_parser("simulate", help="fly the section 4 scenario and write a CSV")
+    p = command_parser(sub, "simulate", help="fly the section 4 scenario and write a CSV")
     add_common_flags(p)
     add_disturbance_flag(p)
     add_duration_flag(p)
@@ -360,7 +429,7 @@ def build_parser():
     add_params_flags(p)
     p.set_defaults(func=_simulate)
 
-    p = sub.add_parser("reproduce", help="reproduce section 4: Table 1, Figs 3-5")
+    p = command_parser(sub, "reproduce", help="reproduce section 4: Table 1, Figs 3-5")
     p.add_argument("--out-dir", required=True, help="directory for tables, figures and JSON "
                                                      "(required)")
     p.add_argument("--band", type=positive_float, default=0.02,
@@ -430,6 +499,11 @@ def _interrupted_line(args):
 #: Values argparse would take for an option (they start with "-" but are not a number it
 #: knows): glued to their flag, so the flag's own type names the value and its rule.
 _NEGATIVE_WORDS = {"-inf", "-infinity", "-nan"}
+#: Negative numbers argparse does not know as numbers: exponent forms and fractions
+#: ("-1e-3", "-2/7").
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)(e[+-]?\d+)?(/\d+)?$", re.I)
+#: The negative numbers argparse itself takes as values (argparse._negative_number_matcher).
+_ARGPARSE_NEGATIVE = re.compile(r"^-\d+$|^-\d*\.\d+$")
 
 
 def _glue_negative_words(argv):
@@ -438,8 +512,9 @@ def _glue_negative_words(argv):
     out = []
     for tok in argv:
         tok = str(tok)
-        if (tok.lower() in _NEGATIVE_WORDS and out and out[-1].startswith("--")
-                and "=" not in out[-1]):
+        if ((tok.lower() in _NEGATIVE_WORDS
+             or (_NEGATIVE_NUMBER.match(tok) and not _ARGPARSE_NEGATIVE.match(tok))) and out
+                and out[-1].startswith("--") and "=" not in out[-1]):
             out[-1] = f"{out[-1]}={tok}"
         else:
             out.append(tok)
@@ -482,6 +557,9 @@ def main(argv=None):
         from .simulation import SimulationError
         parser = build_parser()
         words = _glue_negative_words(sys.argv[1:] if argv is None else argv)
+        if not words:                   # bare `quadsym`: what there is, not one error line
+            parser.print_help(sys.stderr)
+            return 2
         import quadsym.cli as this      # the imported module too, when run as __main__ (-m)
         INVOCATION[:] = this.INVOCATION[:] = words
         args = parser.parse_args(words)

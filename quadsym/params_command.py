@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import sys
 
+from .cli import command_parser
+
 #: Exit code of ``params check`` when the vehicle cannot fly its gains.
 EXIT_CANNOT_FLY = 1
 
@@ -80,9 +82,10 @@ def register(sub):
     sub : argparse._SubParsersAction
         The ``quadsym`` parser's sub-command group.
     """
-    p = sub.add_parser("params", help="parameter files and presets of real vehicles: list, "
+    p = command_parser(sub, "params", help="parameter files and presets of real vehicles: list, "
                                       "write, show, check")
-    ps = p.add_subparsers(dest="params_command", required=True, parser_class=type(p))
+    ps = p.add_subparsers(dest="params_command", required=True, parser_class=type(p),
+                          help="what to do with parameter files (required)")
     q = ps.add_parser("list", help="list the shipped presets")
     q.set_defaults(func=_list)
     q = ps.add_parser("write", help="write a complete, commented parameter file")

@@ -24,8 +24,9 @@ ROOT = Path(__file__).resolve().parents[1]
 #: A unit as a numeric option's help states it: ", Hz", ", m/s^2 (default ...)", "seconds"...
 UNIT = re.compile(r", (Hz|rad/s|m/s\^2|m/s|rad|N m|1/s|kg|s|m|dimensionless)(?=[ ;,)]|$)"
                   r"|\b(seconds|fraction of)\b")
-#: Every subcommand (campaign's parser is quadsym/campaign.py's).
-COMMANDS = ("simulate", "reproduce", "export-c", "sil", "lyapunov", "linearize", "campaign")
+#: Every subcommand, as the parser the command builds has them (plugins included).
+COMMANDS = tuple(next(a for a in build_parser()._actions
+                      if isinstance(a, argparse._SubParsersAction)).choices)
 
 
 def run(*args, cwd=None):
@@ -77,7 +78,7 @@ def test_help_shows_the_dataclass_defaults_and_units():
     assert "m/s^2 (default " + " ".join(f"{k:g}" for k in g.K_p) + ")" in text
     assert "m/s^2 (default " + " ".join(f"{k:g}" for k in g.K_d) + ")" in text
     assert f"attitude gain beta_2 of (32), 1/s for r = 0 (default {g.beta_2:g})" in text
-    assert f"dimensionless (default {g.r:g})" in text
+    assert "dimensionless (default -2/7)" in text and g.r == -2 / 7     # a fraction, as printed
     # and the paper's numbers themselves (an oracle independent of the dataclass)
     assert "Hz (default 1000)" in text and "(default 4.2 4.5 4.5)" in text and "(default 0.75)" in text
 
@@ -123,3 +124,59 @@ def test_bad_flag_values_name_the_flag_in_one_line(tmp_path):
     res = run("lyapunov", "--K-p", "1", "2", "--out-dir", "d", cwd=tmp_path)
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
     assert "argument --K-p: expected 3 arguments" in res.stderr
+
+
+def test_the_command_list_is_every_command():
+    assert set(COMMANDS) == {"simulate", "reproduce", "campaign", "export-c", "sil", "lyapunov",
+                             "linearize", "precision", "params"}
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_command_says_what_it_does_writes_and_costs_with_an_example(command):
+    from quadsym.command_docs import COMMANDS as DOCS
+    res = run(command, "--help")
+    assert res.returncode == 0, res.stderr
+    text = res.stdout
+    what, writes, cost, example = DOCS[command]
+    flat = " ".join(text.split())
+    assert " ".join(what.split()) in flat and " ".join(cost.split()) in flat
+    assert re.search(r"\b(Writes|writes|Prints|print)\b", writes)
+    assert f"example:\n  {example}\n" in text
+    assert example.startswith(f"quadsym {command}")
+
+
+def test_bare_quadsym_shows_the_commands_not_one_error_line():
+    res = run()
+    assert res.returncode == 2 and res.stdout == ""
+    assert res.stderr.startswith("usage: quadsym") and "first steps:" in res.stderr
+    for command in COMMANDS:
+        assert f"    {command} " in res.stderr, command
+
+
+def test_top_level_help_says_what_quadsym_is():
+    res = run("--help")
+    assert res.returncode == 0
+    assert "The quadrotor and the two hovering controllers of Zhu, Du, Cheng & Chu" in res.stdout
+    assert "The ``quadsym`` command" not in res.stdout
+
+
+def test_campaign_help_lists_every_knob_with_its_unit_and_meaning():
+    from quadsym.campaign.spec import KNOBS
+    res = run("campaign", "--help")
+    assert res.returncode == 0
+    flat = " ".join(res.stdout.split())
+    for k, (unit, _, meaning) in KNOBS.items():
+        assert f"{k} ({unit}" in flat and " ".join(meaning.split()) in flat, k
+
+
+@pytest.mark.parametrize("value,ok", [("-2/7", True), ("-0.25", True), ("-1e-1", True),
+                                      ("-1/0", False), ("abc", False)])
+def test_exponents_are_taken_as_fractions(tmp_path, value, ok):
+    """--r -2/7 and --r=-2/7 (the paper writes exponents as fractions); --help after the
+    flag ends the parse once the value is taken, so nothing runs."""
+    for argv in (["--r", value], [f"--r={value}"]):
+        res = run("lyapunov", *argv, "--out-dir", "d", "--help", cwd=tmp_path)
+        if ok:
+            assert res.returncode == 0, res.stderr
+        else:
+            assert res.returncode == 2 and "must be a number or a fraction p/q" in res.stderr, res.stderr

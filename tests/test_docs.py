@@ -159,3 +159,59 @@ def test_sphinx_builds_the_guide_and_api_reference_without_warnings(tmp_path):
                  "quadsym.controller.Controller"):
         assert f'id="{name}"' in api, f"{name} is not documented"
     assert "Parameters" in api
+
+
+def _synopses(text):
+    """{command: set of flags} of every ``quadsym CMD ...`` line (with its continuation
+    lines) inside the fenced blocks of a Markdown text."""
+    import re
+    out = {}
+    for block in re.findall(r"```[a-z]*\n(.*?)```", text, re.S):
+        lines = block.splitlines()
+        i = 0
+        while i < len(lines):
+            m = re.match(r"\s*quadsym ([a-z-]+)(.*)", lines[i])
+            if not m:
+                i += 1
+                continue
+            cmd, rest = m.group(1), m.group(2)
+            while rest.rstrip().endswith("\\") and i + 1 < len(lines):
+                i += 1
+                rest += " " + lines[i]
+            rest = rest.split("#")[0]
+            out.setdefault(cmd, set()).update(re.findall(r"(?<![\w-])(--[a-z][a-z0-9-]*|-n)(?![\w-])", rest))
+            i += 1
+    return out
+
+
+def _parser_flags():
+    import argparse
+    from quadsym.cli import build_parser
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+
+    def flags(p):               # a command's flags, and those of its own subcommands (params)
+        out = {o for a in p._actions for o in a.option_strings if o not in ("-h", "--help")}
+        for a in p._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                for q in a.choices.values():
+                    out |= flags(q)
+        return out
+    return {name: flags(p) for name, p in sub.choices.items()}
+
+
+def test_every_flag_in_a_synopsis_exists():
+    """No synopsis in the README or docs/ names a flag the command does not have."""
+    flags = _parser_flags()
+    for path in markdown_files():
+        for cmd, used in _synopses(path.read_text()).items():
+            if cmd not in flags:
+                continue                      # e.g. `quadsym params list` is a sub-subcommand
+            assert used <= flags[cmd], (path.name, cmd, sorted(used - flags[cmd]))
+
+
+def test_the_simulation_guide_synopsis_is_complete():
+    """docs/simulation.md gives the full synopsis of simulate and reproduce."""
+    flags = _parser_flags()
+    syn = _synopses((DOCS / "simulation.md").read_text())
+    for cmd in ("simulate", "reproduce"):
+        assert syn[cmd] == flags[cmd], (cmd, sorted(flags[cmd] - syn[cmd]), sorted(syn[cmd] - flags[cmd]))

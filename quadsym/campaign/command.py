@@ -13,7 +13,7 @@ continues from there.
 import signal
 import sys
 
-from ..cli import integer_at_least, param_help, positive_float
+from ..cli import command_parser, integer_at_least, param_help, positive_float
 from ..params_flags import TypedValue, add_params_flags, announce, resolve
 from ..params import ATTITUDE_LAWS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig, Gains, ParameterError
 from . import kernel as campaign_kernel
@@ -25,7 +25,7 @@ from ..outputs import DiskFullError, OutputSet, check_free_space, is_disk_full
 from .report import write_outputs
 from .runner import prebuild, run_campaign
 from . import journal as campaign_journal
-from .spec import KNOBS, CampaignError, CampaignSpec, Criteria, parse_knobs
+from .spec import KNOBS, OPEN_BOUND_KNOBS, CampaignError, CampaignSpec, Criteria, parse_knobs
 
 #: Arguments that do not change a campaign's results (left out of the journal's fingerprint,
 #: so --resume may change them).
@@ -46,16 +46,18 @@ def register(sub):
         The subparsers of the ``quadsym`` command line (``add_subparsers()``).
     """
     _pos_int = integer_at_least(1)
-    p = sub.add_parser("campaign", help="Monte Carlo robustness campaign, FT vs PD (paired)",
-                       description=__doc__.splitlines()[0])
+    p = command_parser(sub, "campaign", help="Monte Carlo robustness campaign, FT vs PD (paired)")
+    p.epilog = _knob_table()
     p.add_argument("-n", "--n", type=_pos_int, required=True, help="number of draws, each flown by every controller (required)")
     p.add_argument("--seed", type=integer_at_least(0), default=CampaignSpec.seed,
                    help="draw i comes from SeedSequence([seed, i]) (default %(default)s)")
     p.add_argument("--duration", type=positive_float, default=CampaignSpec.duration, help="flight time per run, s (default %(default)g)")
     p.add_argument("--rate", type=positive_float, default=CampaignSpec.rate_hz, action=TypedValue, help="controller rate, Hz (default %(default)g)")
     p.add_argument("--knob", action="append", default=None, metavar="NAME=VALUE",
-                   help="spread or fault maximum, repeatable or comma-separated; at least one > 0 "
-                        "is required (default: none given); names: " + ", ".join(KNOBS))
+                   help="spread or fault maximum s, repeatable or comma-separated; at least one > 0 "
+                        "is required (default: none given); names (unit of s): "
+                        + ", ".join(f"{k} ({unit})" for k, (unit, _, _) in KNOBS.items())
+                        + "; their meaning is listed below")
     p.add_argument("--disturbance", choices=DISTURBANCE_MODES, default=CampaignSpec.disturbance,
                    help="section 4.2's d(t) in the plant (default %(default)s)")
     p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=ControllerConfig.omega_d, action=TypedValue,
@@ -94,6 +96,17 @@ def register(sub):
                         "(besides one per tenth of the work; default %(default)g)")
     add_params_flags(p)
     p.set_defaults(func=_main)
+
+
+def _knob_table():
+    """The epilog of ``campaign --help``: each knob, the unit of its value s and what it
+    draws (u uniform in [-1, 1], v uniform in [0, 1], one per draw)."""
+    lines = ["knobs (--knob NAME=s; u ~ U(-1, 1), v ~ U(0, 1), drawn per run):"]
+    for k, (unit, top, meaning) in KNOBS.items():
+        bound = ("" if top == float("inf") else
+                 f", s < {top:g}" if k in OPEN_BOUND_KNOBS else f", s <= {top:g}")
+        lines.append(f"  {k:<10} ({unit}{bound}): {meaning}")
+    return "\n".join(lines)
 
 
 def _spec(args):

@@ -18,7 +18,7 @@ from . import kernel as campaign_kernel
 from . import loop
 
 
-#: name -> (unit, upper bound (exclusive if the name is in _OPEN), meaning).  Every knob is
+#: name -> (unit, upper bound (exclusive if the name is in OPEN_BOUND_KNOBS), meaning).  Every knob is
 #: 0 by default (the paper's scenario); u ~ U(-1, 1) and v ~ U(0, 1) are per-run draws.
 KNOBS = {
     "mass": ("relative", 1.0, "true m = m (1 + s u)"),
@@ -42,7 +42,8 @@ KNOBS = {
     "noise_rate": ("rad/s", math.inf, "body-rate noise, standard deviation s v"),
     "delay": ("probability", 1.0, "one-sample actuation delay with probability s"),
 }
-_OPEN = {"mass", "inertia", "b", "kappa", "dist_amp", "dist_freq", "omega_max"}
+#: The knobs whose upper bound is exclusive (a relative spread of 1 would reach 0).
+OPEN_BOUND_KNOBS = {"mass", "inertia", "b", "kappa", "dist_amp", "dist_freq", "omega_max"}
 
 
 class CampaignError(ValueError):
@@ -110,8 +111,8 @@ def check_knobs(knobs):
             raise CampaignError(f"knob {name} = {s!r} must be finite")
         if s < 0:
             raise CampaignError(f"knob {name} = {s!r} must be >= 0 (a spread or a maximum)")
-        if (name in _OPEN and s >= hi) or s > hi:
-            rel = "<" if name in _OPEN else "<="
+        if (name in OPEN_BOUND_KNOBS and s >= hi) or s > hi:
+            rel = "<" if name in OPEN_BOUND_KNOBS else "<="
             raise CampaignError(f"knob {name} = {s!r} must be {rel} {hi:g} ({unit})")
 
 
