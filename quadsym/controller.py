@@ -278,7 +278,8 @@ def _controller_function(structure, name):
 
 
 def check_vector(name, value, size):
-    """``value`` as a float vector of ``size``; raises ValueError naming it if not finite.
+    """``value`` as a float vector of ``size``; raises :class:`ParameterError` (a
+    ValueError) naming it if it is not ``size`` finite real numbers.
 
     Parameters
     ----------
@@ -296,15 +297,19 @@ def check_vector(name, value, size):
 
     Raises
     ------
-    ValueError
-        If the size is wrong or an element is not finite.
+    ParameterError
+        If the size is wrong, an element is not a real number or is not finite.
     """
-    arr = np.asarray(value, dtype=float).reshape(-1)
+    from .validation import show
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} = {show(value)} must be {size} real numbers") from None
     if arr.size != size:
-        raise ValueError(f"{name} has {arr.size} elements, expected {size}")
+        raise ParameterError(f"{name} has {arr.size} elements, expected {size}")
     bad = ~np.isfinite(arr)
     if bad.any():
-        raise ValueError(f"{name}[{int(np.argmax(bad))}] = {float(arr[bad][0])!r} must be finite")
+        raise ParameterError(f"{name}[{int(np.argmax(bad))}] = {float(arr[bad][0])!r} must be finite")
     return arr
 
 
@@ -324,13 +329,14 @@ def check_state(state):
 
     Raises
     ------
-    ValueError
-        If the state is wrongly sized, not finite, or its quaternion is not unit.
+    ParameterError
+        If the state is wrongly sized, not finite, or its quaternion is not unit (a
+        ValueError, like every bad input of quadsym).
     """
     x = check_vector("state", state, layout.NX)
     n = float(np.linalg.norm(x[layout.Q]))
     if abs(n - 1.0) > QUATERNION_NORM_TOLERANCE:
-        raise ValueError(f"state quaternion norm = {n:.6g} must be within "
+        raise ParameterError(f"state quaternion norm = {n:.6g} must be within "
                          f"{QUATERNION_NORM_TOLERANCE} of 1")
     return x
 
@@ -384,8 +390,8 @@ class Controller:
     def step(self, state, ref):
         """One controller sample: rotor speeds (4,), rad/s, for ``state`` (13,) and ``ref`` (3,), m.
 
-        Updates the memory and :attr:`aux`; raises ValueError naming a non-finite or
-        wrongly sized input or a quaternion that is not unit.
+        Updates the memory and :attr:`aux`; raises :class:`quadsym.ParameterError` naming a
+        non-finite or wrongly sized input or a quaternion that is not unit.
 
         Parameters
         ----------
@@ -401,8 +407,9 @@ class Controller:
 
         Raises
         ------
-        ValueError
-            For a non-finite or wrongly sized input or a quaternion that is not unit.
+        quadsym.ParameterError
+            For a non-finite or wrongly sized input or a quaternion that is not unit (a
+            ValueError).
         """
         x = check_state(state)
         r = check_vector("ref", ref, layout.NREF)

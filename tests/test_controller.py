@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from numpy_reference import Reference
-from quadsym import Controller, Params, layout
+from quadsym import Controller, ParameterError, Params, layout
 from quadsym.controller import controller_function
 from quadsym.params import OMEGA_D_MODES, Gains
 from quadsym.theta import CONTROLLER_THETA_NAMES
@@ -84,16 +84,24 @@ def test_bad_input_is_rejected_naming_the_argument():
     x = Params().scenario.initial_state()
     bad = x.copy()
     bad[4] = np.nan
-    with pytest.raises(ValueError, match=r"state\[4\] = nan must be finite"):
+    # one error type for bad input: ParameterError (a ValueError), as for parameters
+    with pytest.raises(ParameterError, match=r"state\[4\] = nan must be finite"):
         c.step(bad, [0, 0, 0])
-    with pytest.raises(ValueError, match=r"ref\[2\] = inf must be finite"):
+    with pytest.raises(ParameterError, match=r"ref\[2\] = inf must be finite"):
         c.step(x, [0, 0, np.inf])
     far = x.copy()
     far[6:10] *= 1.5
-    with pytest.raises(ValueError, match=r"state quaternion norm = 1.5 must be within 0.1 of 1"):
+    with pytest.raises(ParameterError, match=r"state quaternion norm = 1.5 must be within 0.1 of 1"):
         c.step(far, [0, 0, 0])
-    with pytest.raises(ValueError, match=r"ref has 2 elements, expected 3"):
+    zero = x.copy()
+    zero[6:10] = 0.0
+    with pytest.raises(ParameterError, match=r"state quaternion norm = 0 must be within 0.1 of 1"):
+        c.step(zero, [0, 0, 0])
+    with pytest.raises(ParameterError, match=r"ref has 2 elements, expected 3"):
         c.step(x, [0, 0])
+    with pytest.raises(ParameterError, match=r"ref = 'abc' must be 3 real numbers"):
+        c.step(x, "abc")
+    assert issubclass(ParameterError, ValueError)
     slightly = x.copy()
     slightly[6:10] *= 1.01                      # normalised, same command as the unit quaternion
     assert Controller().step(slightly, [2, 2, -3]) == pytest.approx(Controller().step(x, [2, 2, -3]), rel=1e-13)

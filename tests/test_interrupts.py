@@ -126,7 +126,7 @@ class Parser:
         return argparse.Namespace(command="linearize", out_dir={out!r}, func=swallowing_call)
 
 cli.build_parser = Parser
-sys.exit(cli.main([]))
+sys.exit(cli.main(["linearize"]))
 """
 
 
