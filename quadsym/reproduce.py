@@ -65,6 +65,15 @@ def _improve(ft, pd):
 SCAN_WN = (5.0, 8.0, 10.0, 15.0, 20.0, 30.0, 50.0)
 
 
+#: What each disturbance case's figures correspond to in the paper (report.md's captions).
+FIGURE_CASES = {
+    "none": "No disturbance: the paper has no figure of this case; its Table 1 comes from it.",
+    "accel": "Disturbance of section 4.2 read as an angular acceleration: the paper's Figs 3-5 "
+             "under the reading in which both controllers keep the vehicle.",
+    "torque": "Disturbance of section 4.2 as printed, a torque (N m): the paper's Figs 3-5 as "
+              "printed; it exceeds what the rotors can produce, and both controllers lose the "
+              "vehicle (marked in the figures)."}
+
 #: The attitude's peak is reported after this time (s): before it, it is the initial attitude.
 PEAK_AFTER_S = 1.0
 
@@ -116,8 +125,10 @@ def _table1(summ, mode0, band, rate_hz):
     rel = {c: [None if not np.isfinite(m) else float(100 * (m - p) / p)
                for m, p in zip(v, PAPER_TABLE1[c])] for c, v in (("ft", ft), ("pd", pd))}
     table1 = dict(definition=(f"time after which |p_i - p_d,i| stays within {HEADLINE['band']:g} m "
-                              "for the rest of the first segment of (53) (0 <= t < 20 s); the "
-                              "choice is justified in docs/paper_notes.md"),
+                              "for the rest of the first segment of (53) (0 <= t < 20 s). The "
+                              "paper never defines its convergence time; this reading of its "
+                              "finite convergence time was chosen before comparing (why: "
+                              "docs/paper_notes.md)"),
                   band_m=HEADLINE["band"], omega_d=mode0, rate_hz=rate_hz,
                   measured=dict(ft=ft, pd=pd, improve_percent=_improve(ft, pd)),
                   paper=PAPER_TABLE1, difference_to_paper_percent=rel,
@@ -185,7 +196,11 @@ def _modes_table(summ, mode0):
     md = ["## Omega_d modes (no disturbance)", "",
           f"Settling under the headline definition ({fmt(HEADLINE['band'])} m). A clipped sample is "
           "a controller sample at which at least one rotor's commanded w^2 was outside "
-          "[omega_min^2, omega_max^2] and was clipped.", "",
+          "[omega_min^2, omega_max^2] and was clipped. 'initial attitude' is the largest "
+          "|roll|, |pitch|, |yaw| of the initial attitude of section 4 (the same start in every "
+          f"row); 'peak attitude after t = {fmt(PEAK_AFTER_S)} s' is the largest |roll|, |pitch|, "
+          "|yaw| (Euler angles Z-Y-X) from then on, so the initial attitude is left out; near "
+          "180 it means the vehicle tumbled (the angles wrap), not that it settled there.", "",
           md_table(["mode", "controller", "settle x, y, z (s), segment 1", "segment 2",
                     "clipped samples", "initial attitude (deg)",
                     f"peak attitude after t = {fmt(PEAK_AFTER_S)} s (deg)"], rows)]
@@ -409,9 +424,16 @@ def _run(out, band, duration, rate_hz, params, animation=False, readings=False):
         "tables in degrees. Omega_d mode of the main runs: "
         f"`{mode0}`; controller rate {fmt(rate_hz)} Hz; settling (headline): within "
         f"{fmt(HEADLINE['band'])} m for the rest of the segment; 'not settled': never within it.")
-    fig_md = ["## Figures", ""]
+    fig_md = ["## Figures", "",
+              "The paper's Figs 3-5 (position, attitude, torque) are all of the disturbed flight; "
+              "here each comes for every disturbance case.", ""]
     for case in CASES:
-        fig_md += [f"![{n}]({n})" for n in case_figure_names(case)]
+        fig_md += [f"**{FIGURE_CASES[case]}**", ""]
+        for n, what in zip(case_figure_names(case), ("position and its error (log scale, with "
+                                                     "Table 1's 1 mm band)", "attitude and the "
+                                                     "desired attitude of (26)", "torque the "
+                                                     "rotors produce")):
+            fig_md += [f"![{n}]({n})", "", f"*{n}: {what}.*", ""]
     fig_md += ["![convergence_log.png](convergence_log.png)"]
     if animation:
         fig_md += ["", "![flight.gif: FT and PD side by side](flight.gif)"]

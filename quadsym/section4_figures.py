@@ -95,11 +95,16 @@ def plot_case(out, trs, case):
               ("x (m)", "y (m)", "z (m)")),
              (CASE_FIGURES[1], "attitude (deg), dotted: desired (26)", attitude_until_lost,
               ("roll phi (deg)", "pitch theta (deg)", "yaw psi (deg)")),
-             (CASE_FIGURES[2], "torque produced by the clipped rotors (N m)", lambda tr: tr.tau,
+             (CASE_FIGURES[2], "torque the speed-limited rotors produce (N m)", lambda tr: tr.tau,
               ("tau1 (N m)", "tau2 (N m)", "tau3 (N m)"))]
     names = []
     for stem, ylabel, get, labels in specs:
-        fig, axs = figure(3, 1, figsize=(8, 7.5), sharex=True)
+        if stem == CASE_FIGURES[0]:         # + the error on a log scale: Table 1's 1 mm shows
+            fig, axs = figure(4, 1, figsize=(8, 9.5), sharex=True)
+            err_ax, axs = axs[3], axs[:3]
+        else:
+            fig, axs = figure(3, 1, figsize=(8, 7.5), sharex=True)
+            err_ax = None
         for c, tr in trs.items():
             y = get(tr)
             for i, ax in enumerate(axs):
@@ -116,9 +121,7 @@ def plot_case(out, trs, case):
                                     transform=ax.get_xaxis_transform(), fontsize=7,
                                     color=styles[c]["color"])
         if stem == "fig3_position":
-            for i, ax in enumerate(axs):
-                ax.plot(trs["ft"].t, trs["ft"].ref[:, i], color="k", lw=0.6, ls=":",
-                        label="reference (53)")
+            _position_extras(axs, err_ax, trs, styles)
         if stem == "fig5_torque":
             # scale by the bulk of the signal, not by one start-up spike (and say so)
             for i, ax in enumerate(axs):
@@ -126,17 +129,56 @@ def plot_case(out, trs, case):
                 lim = float(np.quantile(vals, 0.995)) * 1.2
                 if 0 < lim < vals.max():
                     ax.set_ylim(-lim, lim)
-                    ax.text(0.99, 0.03, f"clipped at +-{lim:.2g} (peak {vals.max():.2g})",
+                    ax.text(0.99, 0.03, f"axis cut at +-{lim:.2g} (peak {vals.max():.2g})",
                             transform=ax.transAxes, ha="right", fontsize=7)
         for i, ax in enumerate(axs):
             ax.set_ylabel(labels[i])
             ax.grid(alpha=0.3)
-        axs[0].legend(loc="upper right", fontsize=8)
+        if err_ax is None:
+            axs[0].legend(loc="upper right", fontsize=8)
         axs[0].set_title(f"{ylabel}: {title}")
-        axs[-1].set_xlabel("t (s)")
+        (axs[-1] if err_ax is None else err_ax).set_xlabel("t (s)")
         save_figure(fig, out / f"{stem}_{case}.png")
         names.append(f"{stem}_{case}.png")
     return names
+
+
+#: The band of the headline Table 1 (m), drawn on the error panel of Fig 3.
+_HEADLINE_BAND_M = 1e-3
+
+
+def _position_extras(axs, err_ax, trs, styles):
+    """Fig 3's reference, the loss of a run, and the error panel (log scale, 1 mm line)."""
+    ref = trs["ft"].ref
+    for i, ax in enumerate(axs):
+        ax.plot(trs["ft"].t, ref[:, i], color="k", lw=0.6, ls=":", label="reference (53)")
+    lost = {c: lost_index(tr) for c, tr in trs.items()}
+    if any(k is not None for k in lost.values()):
+        # a lost vehicle leaves for kilometres: keep the reference readable, say where it went
+        for i, ax in enumerate(axs):
+            lo, hi = float(ref[:, i].min()), float(ref[:, i].max())
+            pad = max(1.0, 0.5 * (hi - lo))
+            ax.set_ylim(lo - pad, hi + pad)
+        for c, k in lost.items():
+            if k is None:
+                continue
+            tr = trs[c]
+            far = float(np.abs(tr.p - tr.ref).max())
+            for i, ax in enumerate(axs):
+                ax.axvline(tr.t[k], color=styles[c]["color"], lw=0.8)
+            axs[0].text(tr.t[k], 0.92 if c == "ft" else 0.8,
+                        f" {c.upper()} lost (tilt > 90 deg) at {tr.t[k]:.2f} s; it leaves the "
+                        f"axes (largest error {far:.3g} m)", transform=axs[0].get_xaxis_transform(),
+                        fontsize=7, color=styles[c]["color"])
+    for c, tr in trs.items():
+        e = np.linalg.norm(tr.p - tr.ref, axis=1)
+        err_ax.semilogy(tr.t, np.maximum(e, 1e-300), lw=1.0, **styles[c])
+    err_ax.axhline(_HEADLINE_BAND_M, color="k", lw=0.7, ls="-.", label="1 mm (Table 1's band)")
+    err_ax.set_ylim(1e-9, None)          # below 1 nm: off the axis, not a floor line
+    err_ax.set_ylabel("|p - p_d| (m)")
+    err_ax.grid(alpha=0.3, which="both")
+    handles = axs[0].get_legend_handles_labels()[0][-1:] + err_ax.get_legend_handles_labels()[0]
+    err_ax.legend(handles=handles, loc="lower left", fontsize=8, ncol=2)
 
 
 def plot_convergence_log(out, trs):
