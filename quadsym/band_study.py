@@ -157,11 +157,18 @@ def plot(res, mode, path):
                 ax.plot(xs, y, ls=ls, marker=mk, ms=3, color=colors[a], label=f"{c.upper()} {a}")
                 ax.axhline(PAPER_TABLE1[c][i], color=colors[a], ls=ls, lw=0.8, alpha=0.5)
         ax.set_xscale("log")
+        if kind == "relative":          # plain percentages at the bands studied, no 3x10^0
+            from matplotlib.ticker import FixedLocator, NullLocator
+            ax.xaxis.set_major_locator(FixedLocator(xs))
+            ax.xaxis.set_minor_locator(NullLocator())
+            ax.set_xticklabels([f"{x:g}" for x in xs])
         ax.set_xlabel(xlabel)
         ax.set_title(f"{kind} band" + (f" ({missing} points not settled)" if missing else ""))
         ax.grid(alpha=0.3, which="both")
         if kind == "absolute":
-            ax.axvline(HEADLINE["band"], color="0.5", ls=":", lw=1)
+            ax.axvline(HEADLINE["band"], color="0.5", ls=":", lw=1,
+                       label=f"{HEADLINE['band'] * 1e3:g} mm: the headline Table 1")
+            ax.legend(handles=ax.get_legend_handles_labels()[0][-1:], fontsize=7, loc="upper right")
     axes[0].set_ylabel("settling time, first segment (s)")
     axes[1].legend(fontsize=7, ncol=2, loc="upper right",
                    title="thin lines: the paper's Table 1", title_fontsize=7)
