@@ -481,3 +481,13 @@ def test_a_campaign_loads_no_scipy(tmp_path):
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_success_plot_axes_name_what_is_plotted_in_its_unit():
+    """A relative knob draws the true value: the mass axis is in kg, not 'relative'."""
+    from quadsym.campaign.report import KNOB_AXES
+    from quadsym.campaign.sampling import draw_names
+    assert set(KNOB_AXES) == set(C.KNOBS)
+    assert KNOB_AXES["mass"] == ("m", "true mass m (kg)")
+    names = set(draw_names(C.CampaignSpec(n=1, knobs={"mass": 0.1})))
+    assert all(col is None or col in names for col, _ in KNOB_AXES.values())

@@ -12,7 +12,6 @@ from ..params import Params
 from ..report import figure, save_figure, write_json, write_text
 from .outcomes import FAILURE_CLASSES, OUTCOME_NAMES
 from .sampling import draw_names
-from .spec import KNOBS
 from .statistics import summarize
 
 #: Files every campaign writes (figures come in addition unless plots are off).
@@ -137,12 +136,7 @@ def plot(out_dir, result):
     written.append("histograms.png")
     active = [k for k, v in result.spec.knobs if v > 0]
     if active:
-        var = {"mass": "m", "inertia": "Jxx", "b": "b", "kappa": "kappa", "attitude": "tilt0_deg",
-               "position": None, "velocity": None, "target": None, "dist_amp": "dist_amp_1",
-               "dist_freq": "dist_freq_1", "motor_lag": "tau_m", "loe": "loe",
-               "omega_max": "omega_max_p", "omega_min": "omega_min_p", "noise_pos": "noise_pos",
-               "noise_vel": "noise_vel", "noise_att": "noise_att", "noise_rate": "noise_rate",
-               "delay": "delay"}
+        var = {k: col for k, (col, _) in KNOB_AXES.items()}
         ncol = min(4, len(active))
         nrow = -(-len(active) // ncol)
         fig, axs = figure(nrow, ncol, figsize=(4 * ncol, 3.2 * nrow),
@@ -159,7 +153,7 @@ def plot(out_dir, result):
                         for j in range(edges.size - 1)]
                 ax.plot(mids, rate, "o-", color=colors.get(c), label=c.upper())
             ax.set_ylim(-0.05, 1.05)
-            ax.set_xlabel(f"{k} draw ({KNOBS[k][0]})" if var[k] else f"{k}: |offset| (m or m/s)")
+            ax.set_xlabel(f"{k}: {KNOB_AXES[k][1]}")    # what is plotted, in its own unit
             ax.set_ylabel("success rate")
             ax.legend()
         for ax in list(axs.flat)[len(active):]:
@@ -167,6 +161,32 @@ def plot(out_dir, result):
         save_figure(fig, os.path.join(out_dir, "success_vs_knobs.png"))
         written.append("success_vs_knobs.png")
     return written
+
+
+#: knob -> (the draw column success is plotted against (None: the offset's norm), the axis
+#: label with that column's unit).  A relative knob draws the true value, so its axis is
+#: in the parameter's unit (kg for mass), not relative.
+KNOB_AXES = {
+    "mass": ("m", "true mass m (kg)"),
+    "inertia": ("Jxx", "true inertia Jxx (kg m^2)"),
+    "b": ("b", "true rotor lift coefficient b (N/(rad/s)^2)"),
+    "kappa": ("kappa", "true rotor drag coefficient kappa (N m/(rad/s)^2)"),
+    "attitude": ("tilt0_deg", "initial tilt (deg)"),
+    "position": (None, "|p0 - p0_paper| (m)"),
+    "velocity": (None, "|v0| (m/s)"),
+    "target": (None, "|p_d - p_d,paper| (m)"),
+    "dist_amp": ("dist_amp_1", "disturbance amplitude A_1 (the case's unit)"),
+    "dist_freq": ("dist_freq_1", "disturbance frequency w_1 (rad/s)"),
+    "motor_lag": ("tau_m", "motor time constant tau_m (s)"),
+    "loe": ("loe", "loss of effectiveness of one rotor (fraction)"),
+    "omega_max": ("omega_max_p", "true top rotor speed (rad/s)"),
+    "omega_min": ("omega_min_p", "true idle rotor speed (rad/s)"),
+    "noise_pos": ("noise_pos", "position noise std (m)"),
+    "noise_vel": ("noise_vel", "velocity noise std (m/s)"),
+    "noise_att": ("noise_att", "attitude noise std (rad)"),
+    "noise_rate": ("noise_rate", "body-rate noise std (rad/s)"),
+    "delay": ("delay", "probability of a one-sample delay"),
+}
 
 
 def _knob_value(result, k, col):
