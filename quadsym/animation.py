@@ -112,6 +112,8 @@ class FlightAnimation:
             ax = self.fig.add_subplot(1, len(self.trs), i + 1, projection="3d")
             ax.set_xlim(lo[0], hi[0]); ax.set_ylim(lo[1], hi[1]); ax.set_zlim(lo[2], hi[2])
             ax.set_xlabel("x (m, north)"); ax.set_ylabel("y (m, east)"); ax.set_zlabel("altitude -z (m)")
+            # a 3D box fills its panel to the edge: shrink it so the z label is not cut off
+            ax.set_box_aspect(None, zoom=0.85)
             sp = np.unique(_to_plot(tr.ref), axis=0)
             ax.scatter(sp[:, 0], sp[:, 1], sp[:, 2], marker="x", color="k", label="set-points (53)")
             path, = ax.plot([], [], [], color="0.5", lw=1, label="path")
