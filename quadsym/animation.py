@@ -174,20 +174,102 @@ class FlightAnimation:
         ValueError
             For another suffix, or ``.mp4`` without ffmpeg.
         """
-        import matplotlib.animation as anim
         import shutil
         path = str(path)
         if path.endswith(".mp4"):
             if shutil.which("ffmpeg") is None:
                 raise ValueError(f"path = {path!r}: MP4 needs ffmpeg, which is not installed; "
                                  "write a .gif")
-            writer = anim.FFMpegWriter(fps=self.fps)
-        elif path.endswith(".gif"):
-            writer = anim.PillowWriter(fps=self.fps)
-        else:
+        elif not path.endswith(".gif"):
             raise ValueError(f"path = {path!r} must end in .gif or .mp4")
-        ani = anim.FuncAnimation(self.fig, self.draw, frames=len(self.frames), blit=False)
-        ani.save(path, writer=writer)
+        # the panels' limits are fixed, so the constrained layout of the first frame holds
+        # for all: solved once, then frozen (half the time of the GIF's 400 frames)
+        self.draw(0)
+        self.fig.canvas.draw()
+        self.fig.set_layout_engine("none")
+        if path.endswith(".mp4"):
+            import matplotlib.animation as anim
+            ani = anim.FuncAnimation(self.fig, self.draw, frames=len(self.frames), blit=False)
+            ani.save(path, writer=anim.FFMpegWriter(fps=self.fps))
+        else:
+            self._save_gif(path)
         import matplotlib.pyplot as plt
         plt.close(self.fig)
         return path
+
+    def _rgba(self, frame):
+        """Frame ``frame`` drawn and rendered: raw RGBA bytes, as matplotlib's PillowWriter
+        grabs them (savefig, format rgba, the figure's dpi)."""
+        import io
+        self.draw(frame)
+        buf = io.BytesIO()
+        self.fig.savefig(buf, format="rgba", dpi=self.fig.dpi)
+        return buf.getvalue()
+
+    def _save_gif(self, path):
+        """The GIF, its frames rendered in two processes where fork and two CPUs exist (the
+        second half in a forked child, sent back raw through a pipe), then written as
+        matplotlib's PillowWriter writes it: the same bytes as one process would give."""
+        import os
+        import threading
+        from PIL import Image
+        n = len(self.frames)
+        w, h = (int(round(v)) for v in self.fig.get_size_inches() * self.fig.dpi)
+        size = w * h * 4
+        raw = [None] * n
+        if n >= 2 and hasattr(os, "fork") and (os.cpu_count() or 1) > 1:
+            mid = n // 2
+            r, wfd = os.pipe()
+            parent = os.getpid()
+            pid = os.fork()
+            if pid == 0:                                   # the child: frames mid .. n-1
+                code = 1
+                try:
+                    os.close(r)
+                    from .interrupts import die_with_parent
+                    die_with_parent(parent)
+                    with os.fdopen(wfd, "wb") as fh:
+                        for k in range(mid, n):
+                            fh.write(self._rgba(k))
+                    code = 0
+                finally:
+                    os._exit(code)
+            os.close(wfd)
+            got = []
+
+            def read():                                    # drain the pipe meanwhile
+                with os.fdopen(r, "rb") as fh:
+                    for _ in range(mid, n):
+                        chunk = fh.read(size)
+                        if len(chunk) != size:
+                            return
+                        got.append(chunk)
+            reader = threading.Thread(target=read, daemon=True)
+            reader.start()
+            try:
+                for k in range(mid):
+                    raw[k] = self._rgba(k)
+                reader.join()
+                _, status = os.waitpid(pid, 0)
+                pid = None
+            finally:
+                if pid is not None:                        # an error or Ctrl-C: end the child
+                    import signal
+                    try:
+                        os.kill(pid, signal.SIGKILL)
+                        os.waitpid(pid, 0)
+                    except (ProcessLookupError, ChildProcessError):
+                        pass
+            if status != 0 or len(got) != n - mid:
+                raise RuntimeError(f"rendering the GIF's frames in a child process failed "
+                                   f"(wait status {status}, {len(got)}/{n - mid} frames)")
+            raw[mid:] = got
+        else:
+            for k in range(n):
+                raw[k] = self._rgba(k)
+        frames = []
+        for data in raw:
+            im = Image.frombuffer("RGBA", (w, h), data, "raw", "RGBA", 0, 1)
+            frames.append(im if im.getextrema()[3][0] < 255 else im.convert("RGB"))
+        frames[0].save(path, save_all=True, append_images=frames[1:],
+                       duration=int(1000 / self.fps), loop=0)

@@ -439,7 +439,7 @@ def build_parser():
     add_duration_flag(p, "simulated time of each run")
     add_rate_flag(p)
     p.add_argument("--animation", action="store_true",
-                   help="also write flight.gif, FT and PD side by side in 3D (about a minute; "
+                   help="also write flight.gif, FT and PD side by side in 3D (about 75 s on 2 cores; "
                         "default off)")
     p.add_argument("--readings", action="store_true",
                    help="also fly the readings the paper points to: ideal actuators, the "
