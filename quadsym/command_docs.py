@@ -22,7 +22,8 @@ COMMANDS = {
         "modes and the command-filter scan.",
         "Writes one output set: report.md, each table as .md and .json, summary.json and "
         "the figures as PNG.",
-        "About 3 s (6 s on an empty cache); --animation and --readings add minutes.",
+        "About 3 s (6 s on an empty cache); --animation adds about 75 s, --readings about "
+        "2 minutes.",
         "quadsym reproduce --out-dir out/"),
     "campaign": (
         "Fly N random draws (parameter errors, initial states, faults, disturbance), each by "
