@@ -176,3 +176,37 @@ def test_discrete_eigenvalues_print_with_one_sign():
     from quadsym_analysis.linearize_report import _z
     assert _z([1.0001937, 0.003315]) == "1 + 0.0001937 + 0.003315j"
     assert _z([0.99, -0.5]) == "1 - 0.01 - 0.5j"
+
+
+def test_the_lowest_stable_rate_is_one_number_in_linearize_the_readme_and_the_notes(tmp_path):
+    """`quadsym linearize` (through the CLI), the README and docs/paper_notes.md quote the
+    same lowest stable rate of the PD loop with the command filter."""
+    import json
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+    res = subprocess.run([sys.executable, "-m", "quadsym.cli", "linearize", "--controller", "pd",
+                          "--out-dir", str(tmp_path / "lin")], capture_output=True, text=True,
+                         timeout=600)
+    assert res.returncode == 0, res.stderr
+    d = json.loads((tmp_path / "lin" / "linearize.json").read_text())
+    found = [v for k, v in _walk(d) if k == "stability_boundary" and isinstance(v, dict)]
+    assert found, "linearize.json has no stability_boundary"
+    rate = found[0]["rate_hz"]
+    root = Path(__file__).resolve().parents[1]
+    readme = " ".join((root / "README.md").read_text().split())
+    notes = " ".join((root / "docs" / "paper_notes.md").read_text().split())
+    assert f"stable down to {rate:g} Hz" in readme
+    assert f"{rate:g} Hz, the lowest rate the filter allows" in notes
+    assert not re.search(r"\b80 Hz \(the lowest rate", notes)
+
+
+def _walk(d):
+    if isinstance(d, dict):
+        for k, v in d.items():
+            yield k, v
+            yield from _walk(v)
+    elif isinstance(d, list):
+        for v in d:
+            yield from _walk(v)
