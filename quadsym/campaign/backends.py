@@ -158,7 +158,11 @@ class LocalBackend:
             On Ctrl-C, after the worker processes are terminated.
         """
         prebuild(spec, draws)  # compile once here; workers load the cached shared object
-        if self.workers == 1:
+        # never more workers than batches: one batch flies here, without a pool to start
+        # (the pool's start is most of a small campaign's fixed cost); results are the same
+        # for any worker count
+        workers = min(self.workers, -(-spec.n // spec.batch))
+        if workers == 1:
             with _DeferredInterrupt() as guard:
                 for key, args in tasks:
                     on_done(key, fly_batch(*args))
@@ -210,9 +214,9 @@ class LocalBackend:
             ex.shutdown(wait=True)
             return None
 
-        left = fly(iter(tasks), self.workers)
+        left = fly(iter(tasks), workers)
         if left is not None:  # a worker died: once more on a fresh pool ...
-            left = fly(left, self.workers)
+            left = fly(left, workers)
         for key, args in left or ():  # ... then each batch alone, to find the culprit
             if fly(iter([(key, args)]), 1) is not None:
                 on_done(key, failed(key, len(spec.controllers), "worker process died (BrokenProcessPool)"))
