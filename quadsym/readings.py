@@ -113,8 +113,9 @@ def rotor_summary(tr):
                 clipped_samples=int(np.count_nonzero(tr.n_clipped)))
 
 
-def peak_attitude_after_start_deg(tr, t_after=1.0):
-    """Largest tilt from level (deg) after ``t_after`` s (the start is the given q0's).
+def peak_tilt_after_start_deg(tr, t_after=1.0):
+    """Largest tilt from level (deg) after ``t_after`` s (the start is the given q0's):
+    the tilt of :func:`quadsym.quaternion_numpy.tilt_deg`, not an Euler angle.
 
     Parameters
     ----------
@@ -126,11 +127,10 @@ def peak_attitude_after_start_deg(tr, t_after=1.0):
     Returns
     -------
     float
-        The largest tilt 2 arcsin(hypot(q1, q2)) at t >= ``t_after`` (deg).
+        The largest tilt at t >= ``t_after`` (deg).
     """
-    q = tr.q[tr.t >= t_after]
-    tilt = 2.0 * np.arcsin(np.clip(np.hypot(q[:, 1], q[:, 2]), 0.0, 1.0))
-    return float(np.degrees(tilt.max()))
+    from .quaternion_numpy import tilt_deg
+    return float(tilt_deg(tr.q[tr.t >= t_after]).max())
 
 
 def _runs(controllers, modes, rotor_options, params):
@@ -169,7 +169,7 @@ def ideal_actuators(controllers=CONTROLLERS, modes=OMEGA_D_MODES, params=None, w
         out.setdefault(kw["omega_d"], {}).setdefault(kw["controller"], {})[
             kw["params"].vehicle.rotor_limits] = dict(
                 settle=_json_times(headline_times(tr)), rotors=rotor_summary(tr),
-                peak_tilt_after_1s_deg=peak_attitude_after_start_deg(tr))
+                peak_tilt_after_1s_deg=peak_tilt_after_start_deg(tr))
     return out
 
 
