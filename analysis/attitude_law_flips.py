@@ -33,12 +33,15 @@ import numpy as np
 from quadsym import layout, native
 from quadsym.controller import controller_function, hoist_parameters
 from quadsym.horizon import BUILDER_MODULES, CompiledHorizon, loop_job
-from quadsym.closed_loop import closed_loop_period
+from quadsym.closed_loop import SIGN_PATTERNS, closed_loop_period
 from quadsym.params import ATTITUDE_LAWS, CONTROLLERS, ControllerConfig, Params
 from quadsym.structure import LoopStructure
 from quadsym.theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, controller_theta, plant_theta
 
-PATTERNS = ("none", "alternate", "resets", "random", "canonical")
+#: The flip patterns of the study, named and described in quadsym.closed_loop.SIGN_PATTERNS
+#: (``resets`` toggles the sign :data:`RESETS` times; the campaign's ``reset`` once).
+PATTERNS = tuple(k for k in SIGN_PATTERNS
+                 if k in ("none", "alternate", "resets", "random", "canonical"))
 #: Sign toggles of the "resets" pattern per flight.
 RESETS = 6
 #: Convergence: position error (m) and attitude error (rad) over the last second.

@@ -47,7 +47,7 @@ import numpy as np
 from .. import layout
 from ..native import NativeFunction
 from ..attitude_control import angular_velocity_error
-from ..closed_loop import closed_loop_period
+from ..closed_loop import SIGN_PATTERNS, closed_loop_period
 from ..controller import controller_function
 from ..structure import LoopStructure
 from ..theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, Theta
@@ -98,11 +98,9 @@ NNOISE = len(NOISE_NAMES)
 FINITE_BOUND = 1e300
 
 
-#: Sign patterns of the measured quaternion fed to the controller (q and -q are one
-#: attitude, so an estimator may output either; the same as analysis/attitude_law_flips.py): ``none``; ``alternate`` (-q on odd samples, the worst
-#: case); ``reset`` (-q from a per-run time ``t_flip`` on, like an estimator reset);
-#: ``canonical`` (the representative with q0 >= 0, as many estimators output).
-FLIPS = ("none", "alternate", "reset", "canonical")
+#: The sign patterns of the measured quaternion a campaign flies (``--flip``), named and
+#: described in :data:`quadsym.closed_loop.SIGN_PATTERNS`.
+FLIPS = tuple(k for k in SIGN_PATTERNS if k in ("none", "alternate", "reset", "canonical"))
 
 
 @dataclass(frozen=True)
