@@ -44,6 +44,8 @@ from quadsym.params import (ATTITUDE_LAWS, CONTROLLERS, DEFAULT_CONTROLLER,
                             OMEGA_D_MODES, ControllerConfig, Params, Vehicle)
 from quadsym.theta import CONTROLLER_THETA_NAMES, controller_theta
 
+from quadsym.errors import QuadsymError
+
 from . import plausible_c, postprocess
 
 PRECISIONS = ("double", "float")
@@ -93,7 +95,7 @@ MOTOR_ORDER_FRAME = {"quadsym": None, "px4": "x", "crazyflie": "x"}
 _C_IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 
-class ExportError(ValueError):
+class ExportError(QuadsymError, ValueError):
     """An export option is not acceptable (the message names it)."""
 
 

@@ -35,6 +35,7 @@ import difflib  # noqa: E402
 import re  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+from .errors import QuadsymError  # noqa: E402
 from .params_flags import TypedValue, add_params_flags, announce, resolve  # noqa: E402
 
 
@@ -45,7 +46,7 @@ def _p():
     return params
 
 
-class UsageError(Exception):
+class UsageError(QuadsymError):
     """A command-line value that is well-formed but not acceptable (exit code 2)."""
 
 

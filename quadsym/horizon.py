@@ -36,7 +36,8 @@ MAPACCUM_BASE = 40
 #: cache key: an edit of any of them rebuilds; an edit elsewhere, e.g. a report or
 #: simulate(), does not).  tests/test_native_cache.py checks that building the loop loads
 #: no other quadsym module.
-BUILDER_MODULES = ("quadsym.layout", "quadsym.params", "quadsym.plausible", "quadsym.theta",
+BUILDER_MODULES = ("quadsym.layout", "quadsym.errors", "quadsym.params", "quadsym.plausible",
+                   "quadsym.theta",
                    "quadsym.validation",
                    "quadsym.structure",
                    "quadsym.powers", "quadsym.quaternion", "quadsym.model",

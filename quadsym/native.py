@@ -42,13 +42,15 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .errors import QuadsymError
+
 #: Bump when the layout of a cache entry or the way objects are built changes.
 CACHE_FORMAT = 2
 #: Flags of a plain build of CasADi-generated C.
 DEFAULT_FLAGS = ("-O2",)
 
 
-class CompileError(RuntimeError):
+class CompileError(QuadsymError, RuntimeError):
     """No compiler, or the compiler or linker failed (the message has its output)."""
 
 

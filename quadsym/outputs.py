@@ -44,6 +44,7 @@ import time
 from pathlib import Path
 
 from . import __version__
+from .errors import QuadsymError
 
 MANIFEST = "manifest.json"
 _TMP_PREFIX = ".quadsym-tmp-"
@@ -82,11 +83,11 @@ def abort_open():
         return len(items)
 
 
-class OutputError(ValueError):
+class OutputError(QuadsymError, ValueError):
     """A destination that cannot receive an output set (the CLI exits with code 2)."""
 
 
-class DiskFullError(RuntimeError):
+class DiskFullError(QuadsymError, RuntimeError):
     """No space was left on the device while writing (the CLI exits with code 1, one line).
 
     Raised instead of the ``OSError`` (ENOSPC, EDQUOT) of a write into an output set, a

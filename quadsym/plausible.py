@@ -108,8 +108,8 @@ RULES = (
      "J positive definite (leading minors > 0)"),
 )
 
-#: Memory name (quadsym.layout.MEM_NAMES) prefix -> the bound of |value|: ("abs", B) for
-#: |value| <= B, ("per_h", B) for |value| <= B / h.  init is the sample flag 0, 1, 2; mq
+#: Memory name (quadsym.layout.MEM_NAMES) prefix -> the bound of ``abs(value)``: ("abs", B)
+#: for ``abs(value) <= B``, ("per_h", B) for ``abs(value) <= B / h``.  init is the sample flag 0, 1, 2; mq
 #: is a unit quaternion (q_d or the filter's q_f); mw is a rate (backward differences stay
 #: below 2/h, the stable command filter below about 2 pi wn <= 1.3/h); zq is +-q (unit).
 MEMORY_BOUNDS = {"init": ("abs", 2.0), "mq": ("abs", 2.0), "mw": ("per_h", 8.0),
@@ -117,7 +117,7 @@ MEMORY_BOUNDS = {"init": ("abs", 2.0), "mq": ("abs", 2.0), "mw": ("per_h", 8.0),
 
 
 def memory_bound(name, h):
-    """The bound of |mem[name]| from :data:`MEMORY_BOUNDS`.
+    """The bound of ``abs(mem[name])`` from :data:`MEMORY_BOUNDS`.
 
     Parameters
     ----------

@@ -21,6 +21,7 @@ from .params import (CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES, OMEGA_D
 from .theta import PLANT_THETA_NAMES, controller_theta, plant_theta
 from .validation import show, to_float
 from .quaternion_numpy import quaternion_to_euler as _euler_np
+from .errors import QuadsymError
 
 CSV_COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "q0", "q1", "q2", "q3", "wx", "wy", "wz",
                "phi", "theta", "psi", "T", "tau1", "tau2", "tau3", "w1", "w2", "w3", "w4",
@@ -31,7 +32,7 @@ MAX_SAMPLES = 5_000_000
 FLIGHT_THREADS = 2
 
 
-class SimulationError(RuntimeError):
+class SimulationError(QuadsymError, RuntimeError):
     """The simulation produced non-finite numbers or the integrator failed."""
 
 

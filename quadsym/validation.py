@@ -15,11 +15,13 @@ import numbers
 
 import numpy as np
 
+from .errors import QuadsymError
+
 #: Longest shown value in a message (longer reprs are cut and say how long they were).
 MAX_SHOWN = 80
 
 
-class ParameterError(ValueError):
+class ParameterError(QuadsymError, ValueError):
     """A parameter value breaks a rule; the message names field, value and rule."""
 
 

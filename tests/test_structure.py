@@ -125,3 +125,25 @@ def test_no_module_is_over_about_400_lines_unless_it_is_one_concept():
     over = {k: n for k, n in long.items() if n > 420}
     assert set(over) <= set(LONG_MODULES), over
     assert all(n <= 500 for n in over.values()), over
+
+
+def test_every_error_quadsym_raises_on_purpose_is_a_quadsym_error():
+    """One hierarchy (quadsym.errors): each class keeps its built-in base (ValueError for
+    bad input, RuntimeError for a run that failed), and one except catches them all."""
+    import quadsym
+    from quadsym.campaign.backends import ClusterError
+    from quadsym.campaign.spec import CampaignError
+    from quadsym.cli import UsageError
+    from quadsym.native import CompileError
+    from quadsym.outputs import DiskFullError, OutputError
+    from quadsym_codegen.build import BuildError
+    from quadsym_codegen.export import ExportError
+    usage = (quadsym.ParameterError, CampaignError, ExportError, OutputError)
+    failed = (quadsym.SimulationError, CompileError, BuildError, DiskFullError, ClusterError)
+    for cls in usage + failed + (UsageError,):
+        assert issubclass(cls, quadsym.QuadsymError), cls
+    assert all(issubclass(c, ValueError) for c in usage)
+    assert all(issubclass(c, RuntimeError) for c in failed)
+    import quadsym.errors as E
+    for cls in usage + failed + (UsageError,):
+        assert f".{cls.__name__}``" in E.__doc__, cls        # documented in the one list

@@ -17,6 +17,7 @@ import time
 
 from .runner import failed, fly_batch, message, prebuild
 from .spec import CampaignError
+from ..errors import QuadsymError
 
 #: Tasks in flight per worker (enough to keep a worker busy while its next batch is sampled).
 IN_FLIGHT_PER_WORKER = 4
@@ -26,7 +27,7 @@ WORKER_TIMEOUT_S = 60.0
 WAITING_EVERY_S = 5.0
 
 
-class ClusterError(RuntimeError):
+class ClusterError(QuadsymError, RuntimeError):
     """The Dask cluster cannot go on: the scheduler was lost, or no worker is there.
 
     The campaign command ends with this one line and exit code 1; what came back is in

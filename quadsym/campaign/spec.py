@@ -16,6 +16,7 @@ from ..structure import LoopStructure
 from ..theta import CONTROLLER_THETA_NAMES, controller_theta
 from . import kernel as campaign_kernel
 from . import loop
+from ..errors import QuadsymError
 
 
 #: name -> (unit, upper bound (exclusive if the name is in OPEN_BOUND_KNOBS), meaning).  Every knob is
@@ -46,7 +47,7 @@ KNOBS = {
 OPEN_BOUND_KNOBS = {"mass", "inertia", "b", "kappa", "dist_amp", "dist_freq", "omega_max"}
 
 
-class CampaignError(ValueError):
+class CampaignError(QuadsymError, ValueError):
     """Bad campaign input (the command exits with code 2 before any work)."""
 
 

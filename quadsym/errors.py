@@ -1,0 +1,25 @@
+"""The error hierarchy: every error quadsym raises on purpose is a :class:`QuadsymError`.
+
+One ``except quadsym.QuadsymError`` catches them all.  Each class keeps the built-in base it
+always had, so existing ``except ValueError`` or ``except RuntimeError`` code still works:
+
+- ``quadsym.ParameterError`` (a ``ValueError``): a bad parameter or input value;
+- ``quadsym.outputs.OutputError`` (``ValueError``): a destination that cannot take a set;
+- ``quadsym.campaign.CampaignError`` (``ValueError``): bad campaign input;
+- ``quadsym_codegen.export.ExportError`` (``ValueError``): bad export options;
+- ``quadsym.cli.UsageError``: a command line that cannot run;
+- ``quadsym.SimulationError`` (``RuntimeError``): a flight that failed (non-finite);
+- ``quadsym.native.CompileError`` (``RuntimeError``): a C build that failed
+  (``quadsym_codegen.build.BuildError`` for an export's build);
+- ``quadsym.outputs.DiskFullError`` (``RuntimeError``): no space left while writing;
+- ``quadsym.campaign.backends.ClusterError`` (``RuntimeError``): a lost Dask scheduler, or
+  no worker.
+
+The command line turns the ``ValueError`` kinds and ``UsageError`` into one line and exit
+code 2 (usage), the ``RuntimeError`` kinds into one line and exit code 1 (the run failed).
+This module imports nothing, so any module can define its error on this base.
+"""
+
+
+class QuadsymError(Exception):
+    """The base of every error quadsym raises on purpose (module doc)."""
