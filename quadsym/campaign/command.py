@@ -237,7 +237,8 @@ def _main(args):
 
 
 def _quiet_dask_client():
-    """Silence distributed's client logger (its ERROR tracebacks when the scheduler goes):
+    """Silence distributed's loggers in this process (its ERROR tracebacks and INFO lines
+    when the scheduler goes):
     the campaign's own line says what happened.  distributed configures its loggers when it
     is imported, so it is imported first."""
     import logging
@@ -245,7 +246,13 @@ def _quiet_dask_client():
         import distributed  # noqa: F401
     except ImportError:
         return              # DaskBackend says what to install
-    logging.getLogger("distributed.client").setLevel(logging.CRITICAL)
+    # every logger of distributed's (it sets levels per logger in its config): the client's
+    # ERROR tracebacks and the comms' INFO lines when the scheduler goes
+    names = ["distributed", "distributed.client", "distributed.batched", "distributed.core",
+             "distributed.comm"] + [n for n in logging.root.manager.loggerDict
+                                    if n.startswith("distributed")]
+    for name in names:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
 def _close(backend):
