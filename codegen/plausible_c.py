@@ -2,8 +2,8 @@
 
 Python's validation and the C step's check read the same table (``RANGES``, ``RULES``,
 ``MEMORY_BOUNDS``), so the two cannot drift apart; ``tests/test_codegen_recovery.py``
-checks that a value at each bound is accepted by both and one just outside by both
-rejected.
+checks that a value just outside each range is rejected by both and that Python accepts
+the ends.
 """
 from quadsym import layout, plausible
 from quadsym.params import FILTER_WN_H_MAX
@@ -67,7 +67,7 @@ def memory_checks(lit):
     """
     terms = []
     for i, name in enumerate(layout.MEM_NAMES):
-        kind, bound = plausible.MEMORY_BOUNDS[name.rstrip("0123456789")]
+        kind, bound = plausible.memory_bound(name)
         b = "rate_max" if kind == "per_h" else lit(bound)
         terms.append(f"mem[{i}] >= -{b} && mem[{i}] <= {b}")
     return "\n      && ".join(terms)

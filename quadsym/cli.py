@@ -35,7 +35,7 @@ import difflib  # noqa: E402
 import re  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from .errors import QuadsymError  # noqa: E402
+from .errors import QuadsymError, exception_chain  # noqa: E402
 from .params_flags import TypedValue, add_params_flags, announce, resolve  # noqa: E402
 
 
@@ -604,11 +604,7 @@ def main(argv=None):
 
 
 def _caused_by_interrupt(exc):
-    while exc is not None:
-        if isinstance(exc, KeyboardInterrupt):
-            return True
-        exc = exc.__cause__ or exc.__context__
-    return False
+    return any(isinstance(e, KeyboardInterrupt) for e in exception_chain(exc))
 
 
 def _interrupted(watchdog, line):

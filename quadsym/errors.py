@@ -23,3 +23,21 @@ This module imports nothing, so any module can define its error on this base.
 
 class QuadsymError(Exception):
     """The base of every error quadsym raises on purpose (module doc)."""
+
+
+def exception_chain(exc):
+    """``exc`` and what caused it (``__cause__``, else ``__context__``), in order.
+
+    Parameters
+    ----------
+    exc : BaseException or None
+        The exception.
+
+    Yields
+    ------
+    BaseException
+        ``exc``, its cause, the cause's cause, ...
+    """
+    while exc is not None:
+        yield exc
+        exc = exc.__cause__ or exc.__context__

@@ -44,7 +44,7 @@ import time
 from pathlib import Path
 
 from . import __version__
-from .errors import QuadsymError
+from .errors import QuadsymError, exception_chain
 
 MANIFEST = "manifest.json"
 _TMP_PREFIX = ".quadsym-tmp-"
@@ -123,11 +123,7 @@ def is_disk_full(exc):
     bool
         True for an ``OSError`` with errno ENOSPC or EDQUOT in its chain.
     """
-    while exc is not None:
-        if isinstance(exc, OSError) and exc.errno in DISK_FULL:
-            return True
-        exc = exc.__cause__ or exc.__context__
-    return False
+    return any(isinstance(e, OSError) and e.errno in DISK_FULL for e in exception_chain(exc))
 
 
 def _size(n):

@@ -116,23 +116,20 @@ MEMORY_BOUNDS = {"init": ("abs", 2.0), "mq": ("abs", 2.0), "mw": ("per_h", 8.0),
                  "zq": ("abs", 2.0)}
 
 
-def memory_bound(name, h):
-    """The bound of ``abs(mem[name])`` from :data:`MEMORY_BOUNDS`.
+def memory_bound(name):
+    """The bound of ``abs(mem[name])``: its entry of :data:`MEMORY_BOUNDS`.
 
     Parameters
     ----------
     name : str
-        A memory name of :data:`quadsym.layout.MEM_NAMES` (e.g. ``"mw2"``).
-    h : float
-        The controller period (s).
+        A memory name of :data:`quadsym.layout.MEM_NAMES` (e.g. ``"mw2"``: group ``mw``).
 
     Returns
     -------
-    float
-        The bound (the memory's unit).
+    (str, float)
+        ``("abs", B)`` for ``abs(value) <= B``, ``("per_h", B)`` for ``abs(value) <= B / h``.
     """
-    kind, value = MEMORY_BOUNDS[name.rstrip("0123456789")]
-    return value / h if kind == "per_h" else value
+    return MEMORY_BOUNDS[name.rstrip("0123456789")]
 
 
 def check(owner, name, value, raw=None, theta_name=None):

@@ -15,9 +15,9 @@ import sys
 import threading
 import time
 
-from .runner import failed, fly_batch, message, prebuild
+from .runner import batch_keys, failed, fly_batch, message, prebuild
 from .spec import CampaignError
-from ..errors import QuadsymError
+from ..errors import QuadsymError, exception_chain
 
 #: Tasks in flight per worker (enough to keep a worker busy while its next batch is sampled).
 IN_FLIGHT_PER_WORKER = 4
@@ -162,7 +162,7 @@ class LocalBackend:
         # never more workers than batches: one batch flies here, without a pool to start
         # (the pool's start is most of a small campaign's fixed cost); results are the same
         # for any worker count
-        workers = min(self.workers, -(-spec.n // spec.batch))
+        workers = min(self.workers, len(batch_keys(spec)))
         if workers == 1:
             with _DeferredInterrupt() as guard:
                 for key, args in tasks:
@@ -221,12 +221,6 @@ class LocalBackend:
         for key, args in left or ():  # ... then each batch alone, to find the culprit
             if fly(iter([(key, args)]), 1) is not None:
                 on_done(key, failed(key, len(spec.controllers), "worker process died (BrokenProcessPool)"))
-
-
-def _chain(exc):
-    while exc is not None:
-        yield exc
-        exc = exc.__cause__ or exc.__context__
 
 
 def _probe(address, timeout):
@@ -403,7 +397,7 @@ class DaskBackend:
     def _lost(self, exc):
         """Whether ``exc`` means the scheduler (not one task) is gone."""
         from concurrent.futures import CancelledError
-        names = {type(e).__name__ for e in _chain(exc)}
+        names = {type(e).__name__ for e in exception_chain(exc)}
         return (self.client.status != "running" or "scheduler-connection-lost" in str(exc)
                 or bool(names & {"ClosedClientError", "CommClosedError"})) and (
                     isinstance(exc, (CancelledError, OSError))

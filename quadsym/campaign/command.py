@@ -180,10 +180,7 @@ def _main(args):
         done = 0 if bar is None else bar.done
         if bar is not None:
             bar.close()
-        resume = ""
-        if journal is not None and journal.kept_draws():
-            resume = (f"; {journal.kept_draws()}/{spec.n} draws are kept in the journal "
-                      f"{journal.folder}; resume with: {invocation('--resume')}")
+        resume = "" if journal is None else journal.kept_hint(spec.n, invocation("--resume"))
         print(f"quadsym campaign: {exc}, after {done}/{spec.n * len(spec.controllers)} flights; "
               f"nothing was written to {args.out_dir}{resume}", file=sys.stderr)
         return 1
@@ -194,10 +191,8 @@ def _main(args):
         done = 0 if bar is None else bar.done
         where = exc if isinstance(exc, DiskFullError) else \
             f"no space left on the device of {journal.folder if journal else args.out_dir}"
-        resume = ""
-        if journal is not None and journal.kept_draws():
-            resume = (f"; {journal.kept_draws()}/{spec.n} draws are kept in the journal "
-                      f"{journal.folder}: free some space and resume with: {invocation('--resume')}")
+        resume = "" if journal is None else journal.kept_hint(
+            spec.n, invocation("--resume"), then=": free some space and resume with: ")
         raise DiskFullError(f"{where} (after {done}/{spec.n * len(spec.controllers)} flights)"
                             f"{resume}") from None
     except KeyboardInterrupt:
@@ -212,13 +207,10 @@ def _main(args):
         kept = f"nothing was written to {args.out_dir} (an earlier set there is kept as it was)"
         resume = ""
         if journal is not None:
-            n_kept = journal.kept_draws()
-            if n_kept:
-                resume = (f"; {n_kept}/{spec.n} draws ({n_kept * len(spec.controllers)} flights) "
-                          f"are kept in the journal {journal.folder}; resume with: "
-                          f"{invocation('--resume')}")
-            else:
-                journal.discard()
+            resume = journal.kept_hint(spec.n, invocation("--resume"),
+                                       flights_per_draw=len(spec.controllers))
+            if not resume:
+                journal.discard()           # nothing came back: nothing to resume
             journal = None
         print(f"quadsym campaign: {what_happened()} {stage if stage == 'writing' else 'after'}"
               f"{'' if stage == 'writing' else f' {done}/{spec.n * len(spec.controllers)} flights'}; "

@@ -77,7 +77,7 @@ def fingerprint(settings):
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _encode(key, out):
+def _encode(out):
     """One batch as three arrays: the draws (names x b), the accumulators (loops x b x
     NACC) and a JSON ``meta`` (draw names, errors), in an ``.npz``."""
     draws, results = out
@@ -159,7 +159,7 @@ class Journal:
         self._lock = lock_fd
         self.records = records
         self._fh = handle
-        self.appended = 0
+        self._kept = sum(e - s for s, e in records)     # draws on disk, intact
 
     @classmethod
     def open(cls, dest, settings, resume):
@@ -238,15 +238,37 @@ class Journal:
             ``(draws or None, [(acc, error)] per controller)`` as
             :func:`quadsym.campaign.runner.fly_batch` returns it.
         """
-        payload = _encode(key, out)
+        payload = _encode(out)
         self._fh.write(_HEAD.pack(MAGIC, key[0], key[1], len(payload),
                                   hashlib.sha256(payload).digest()) + payload)
         _fsync(self._fh)
-        self.appended += 1
+        self._kept += key[1] - key[0]       # counted once it is on disk
 
-    def kept_draws(self):
-        """Draws kept in the journal (resumed and appended)."""
-        return sum(e - s for s, e in read_records(self.folder / "journal.bin")[0])
+    def kept_hint(self, n, command, then="; resume with: ", flights_per_draw=None):
+        """``"; K/N draws are kept in the journal FOLDER; resume with: COMMAND"``, or "" when
+        nothing is kept: the end of the line that tells the user what an ended run kept.
+
+        Parameters
+        ----------
+        n : int
+            The campaign's draws.
+        command : str
+            The command that resumes.
+        then : str
+            The words between the folder and the command.
+        flights_per_draw : int, optional
+            Also say the flights (draws times controllers).
+
+        Returns
+        -------
+        str
+            The text, or "".
+        """
+        k = self._kept
+        if not k:
+            return ""
+        flights = f" ({k * flights_per_draw} flights)" if flights_per_draw else ""
+        return f"; {k}/{n} draws{flights} are kept in the journal {self.folder}{then}{command}"
 
     def close(self):
         """Leave the journal for a later ``--resume`` (release the lock)."""
@@ -266,16 +288,7 @@ class Journal:
 def kept_line():
     """``"; kept K draws ... resume with: ..."`` for the journal this process keeps, or ""."""
     jr = ACTIVE.get("journal")
-    if jr is None:
-        return ""
-    try:
-        kept = jr.kept_draws()
-    except OSError:
-        return ""
-    if not kept:
-        return ""
-    return (f"; {kept}/{ACTIVE['n']} draws are kept in the journal {jr.folder}; resume with: "
-            f"{ACTIVE['command']}")
+    return "" if jr is None else jr.kept_hint(ACTIVE["n"], ACTIVE["command"])
 
 
 def _fsync(fh):

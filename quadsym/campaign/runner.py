@@ -251,6 +251,22 @@ class CampaignResult:
     backend: str
 
 
+def batch_keys(spec):
+    """The ``(start, end)`` of every batch of ``spec``, in order (the keys of its tasks).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign (its N and batch).
+
+    Returns
+    -------
+    list of (int, int)
+        Draws ``start .. end - 1`` of each batch.
+    """
+    return [(s, min(spec.n, s + spec.batch)) for s in range(0, spec.n, spec.batch)]
+
+
 def tasks(spec, draws=None):
     """One task ``((start, end), args of fly_batch)`` per batch of draws, in order.
 
@@ -275,8 +291,7 @@ def tasks(spec, draws=None):
     specs = tuple(spec.loop_spec(c, draws) for c in spec.controllers)
     thcs = tuple(spec.theta_c(c) for c in spec.controllers)
     crit = criteria_vector(spec)
-    for start in range(0, spec.n, spec.batch):
-        end = min(spec.n, start + spec.batch)
+    for start, end in batch_keys(spec):
         d = None if draws is None else {k: v[start:end] for k, v in draws.items()}
         yield (start, end), (spec, start, end, specs, thcs, crit, n_seg, d)
 
@@ -360,7 +375,7 @@ def run_campaign(spec, backend=None, progress=True, draws=None, journal=None):
         journal.append(key, out)        # on disk (fsynced) before it counts
         on_done(key, out)
 
-    expected = {(s, min(spec.n, s + spec.batch)) for s in range(0, spec.n, spec.batch)}
+    expected = set(batch_keys(spec))
     for key in sorted(kept):
         if key in expected:
             on_done(key, kept[key])
