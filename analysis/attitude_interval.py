@@ -44,6 +44,7 @@ tested against arb at random points (tests/test_analysis_interval.py); the prove
 only on an upper bound < 0 (proved) or on a lower bound > 0 at its centre (a counterexample).
 """
 import time
+import zipfile
 from functools import lru_cache
 
 import numpy as np
@@ -53,6 +54,8 @@ from .interval import POW_REL, Iv, branch_and_bound, check_boxes
 
 #: What :func:`interval_check` can prove: dV2/dt < 0, or the residual of (48) < 0.
 CHECKS = ("dV2", "eq48")
+#: How the enclosure is evaluated: compiled C (default) or numpy intervals (the reference).
+ENGINES = ("c", "numpy")
 #: Bits of the arb precision used for the tables and constants.
 ARB_PREC = 96
 _DN, _UP = -np.inf, np.inf
@@ -82,24 +85,57 @@ def m_arb(a, b, r):
     flint.arb
         A ball containing M(a, b), at :data:`ARB_PREC` bits.
     """
+    a, b = float(a), float(b)
+    if b < a:
+        return -m_arb(-a, -b, r)
+    return kernel_arb(a, b, r, "M")
+
+
+def kernel_arb(a, b, r, which):
+    """r_2 int_a^b (u - a)^p' |u|^(r_2-1) du for b >= a, as an arb ball (a, b floats, exact).
+
+    ``which="M"``: p' = 1 - r_2, M of (*) (:func:`m_arb`); ``"W"``: p' = 2 - r_2, the
+    integral W of (39) (:func:`quadsym_analysis.attitude_region.w_arb`).  With L = b - a,
+    q = r_2 - 1 and s = p' + q + 1: a > 0: r_2 a^q L^(p'+1)/(p'+1) 2F1(-q, p'+1; p'+2; -L/a);
+    a = 0: r_2 b^s / s; a < 0, b <= 0: r_2 |a|^s B(L/|a|; p'+1, q+1); a < 0 < b:
+    r_2 (|a|^s B(p'+1, q+1) + |a|^p' b^(q+1)/(q+1) 2F1(-p', q+1; q+2; -b/|a|)).
+
+    Parameters
+    ----------
+    a, b : float
+        Limits, b >= a (dimensionless).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0) (dimensionless).
+    which : {"M", "W"}
+        The integral: p' = 1 - r_2 (M) or 2 - r_2 (W).
+
+    Returns
+    -------
+    flint.arb
+        A ball containing the integral, at :data:`ARB_PREC` bits.
+    """
     from flint import arb, ctx
     old, ctx.prec = ctx.prec, ARB_PREC
     try:
         a, b = float(a), float(b)
         if b < a:
-            return -m_arb(-a, -b, r)
+            raise ValueError(f"kernel_arb: b = {b!r} must be >= a = {a!r}")
+        if which not in ("M", "W"):
+            raise ValueError(f"kernel_arb: which = {which!r} must be 'M' or 'W'")
         r2 = 1 + arb(float(r))
-        pp, q = 1 - r2, r2 - 1
+        pp = (1 - r2) if which == "M" else (2 - r2)
+        q = r2 - 1
+        s = pp + q + 1
         A, B, L = arb(a), arb(b), arb(b) - arb(a)
         if a > 0:
             return r2 * A ** q * L ** (pp + 1) / (pp + 1) * (-L / A).hypgeom_2f1(-q, pp + 1, pp + 2)
         if a == 0:
-            return r2 * B
+            return r2 * B ** s / s if b > 0 else arb(0)
         Aa = -A
         if b <= 0:
-            return r2 * Aa * (L / Aa).beta_lower(pp + 1, q + 1)
+            return r2 * Aa ** s * (L / Aa).beta_lower(pp + 1, q + 1)
         full = arb(1).beta_lower(pp + 1, q + 1)
-        return r2 * (Aa * full + Aa ** pp * B ** (q + 1) / (q + 1) * (-B / Aa).hypgeom_2f1(-pp, q + 1, q + 2))
+        return r2 * (Aa ** s * full + Aa ** pp * B ** (q + 1) / (q + 1) * (-B / Aa).hypgeom_2f1(-pp, q + 1, q + 2))
     finally:
         ctx.prec = old
 
@@ -113,11 +149,60 @@ def _bounds(x):
     return lo, hi
 
 
+#: Format of the tables kept on disk (``<cache>/m_tables/``); bump when m_arb changes.
+TABLE_FORMAT = 1
+
+
+def _table_file(r, bits):
+    from quadsym.native import cache_dir
+    return cache_dir() / "m_tables" / f"m_r{float(r).hex()}_b{int(bits)}_p{ARB_PREC}_v{TABLE_FORMAT}.npz"
+
+
+def _digest(arrays):
+    import hashlib
+    h = hashlib.sha256()
+    for a in arrays:
+        h.update(np.ascontiguousarray(a, dtype="<f8").tobytes())
+    return h.hexdigest()
+
+
+def _load_tables(path):
+    """The tables stored at ``path`` if the file is whole (its SHA-256 matches), else None."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = tuple(np.array(z[k]) for k in ("x", "m1l", "m1h", "m2l", "m2h"))
+            ok = str(z["sha256"]) == _digest(arrays)
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        return None
+    return arrays if ok else None
+
+
+def _store_tables(path, arrays):
+    """Write the tables atomically (a temporary file renamed into place); never raises."""
+    import os
+    import tempfile
+    from quadsym.leftovers import owner_tag
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".tmp-{owner_tag()}-", suffix=".npz")
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **dict(zip(("x", "m1l", "m1h", "m2l", "m2h"), arrays)), sha256=_digest(arrays))
+        os.replace(tmp, path)
+    except OSError:
+        try:
+            os.unlink(tmp)
+        except (OSError, UnboundLocalError):
+            pass
+
+
 @lru_cache(maxsize=8)
 def m_tables(r, bits=12):
     """Nodes x_k = -1 + 2k/2^bits and bounds of m1(x_k) = M(1, x_k), m2(x_k) = M(x_k, 1).
 
-    Returns (nodes, m1_lo, m1_hi, m2_lo, m2_hi), numpy arrays of length 2^bits + 1.
+    Returns (nodes, m1_lo, m1_hi, m2_lo, m2_hi), numpy arrays of length 2^bits + 1.  The
+    arb evaluations (about 0.15 ms each) are done once per (r, bits) and kept in the
+    build cache (``<cache>/m_tables/``, :func:`quadsym.native.cache_dir`), each file with
+    the SHA-256 of its arrays; a file that does not match is recomputed.
 
     Parameters
     ----------
@@ -131,11 +216,17 @@ def m_tables(r, bits=12):
     tuple of numpy.ndarray
         (nodes, m1_lo, m1_hi, m2_lo, m2_hi).
     """
+    path = _table_file(r, bits)
+    hit = _load_tables(path)
     n = 2 ** int(bits)
     x = -1.0 + 2.0 * np.arange(n + 1) / n          # exact: n is a power of 2
+    if hit is not None and np.array_equal(hit[0], x):
+        return hit
     m1 = np.array([_bounds(m_arb(1.0, xk, r)) for xk in x])
     m2 = np.array([_bounds(m_arb(xk, 1.0, r)) for xk in x])
-    return x, m1[:, 0], m1[:, 1], m2[:, 0], m2[:, 1]
+    out = (x, m1[:, 0], m1[:, 1], m2[:, 0], m2[:, 1])
+    _store_tables(path, out)
+    return out
 
 
 def m_point(a, b, tables):
@@ -453,7 +544,7 @@ def _witness(point, beta_1, beta_2, r, check, tables):
 
 
 def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 ** 8, max_depth=60,
-                   table_bits=12, margin=0.0, refine=3, progress=None):
+                   table_bits=12, margin=0.0, refine=3, progress=None, engine="c"):
     """Prove dV2/dt < 0 (``check="dV2"``) or (48) (``"eq48"``) on the whole state space, or say how far it got.
 
     Parameters
@@ -479,6 +570,10 @@ def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 
         N^(1+r_2) with N = max(|a|_inf, |xi|_inf) the homogeneous norm; 0: strict negativity.
     progress : callable, optional
         Receives a progress line about every 2 s.
+    engine : {"c", "numpy"}
+        Evaluate the enclosure and the split rule compiled
+        (:mod:`quadsym_analysis.attitude_interval_c`, the default; threads on every core) or
+        with the numpy intervals of :func:`sup_g` (the reference).
 
     Returns
     -------
@@ -500,13 +595,26 @@ def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 
         raise ValueError(f"refine = {refine!r} must be in 1..8")
     if not 6 <= int(table_bits) <= 18:
         raise ValueError(f"table_bits = {table_bits!r} must be in 6..18")
+    if engine not in ENGINES:
+        raise ValueError(f"engine = {engine!r} must be one of {ENGINES}")
     t0 = time.perf_counter()
     tables = m_tables(float(r), int(table_bits))
     b1, b2, r = float(beta_1), float(beta_2), float(r)
     lo, hi = sphere_faces()
-    res = branch_and_bound(lambda l, h: sup_g(l, h, b1, b2, r, check, tables, refine=int(refine)) + float(margin), lo, hi,
-                           budget_s=budget_s, max_boxes=int(max_boxes), max_depth=int(max_depth),
-                           progress=progress)
+    split_fn = compiled = None
+    if engine == "c":
+        from .attitude_interval_c import CompiledEnclosure
+        compiled = CompiledEnclosure(constants(b1, b2, r, check), r, tables, int(refine), float(margin))
+        enclose, split_fn = compiled.enclose, compiled.split
+    else:
+        def enclose(l, h):
+            return sup_g(l, h, b1, b2, r, check, tables, refine=int(refine)) + float(margin)
+    try:
+        res = branch_and_bound(enclose, lo, hi, budget_s=budget_s, max_boxes=int(max_boxes),
+                               max_depth=int(max_depth), progress=progress, split_fn=split_fn)
+    finally:
+        if compiled is not None:
+            compiled.close()
     cex = [_witness(c["point"], b1, b2, r, check, tables) | dict(lower_bound=c["lower_bound"])
            for c in res["counterexamples"][:3]]
     return dict(
@@ -526,6 +634,7 @@ def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 
         max_centre_value=(None if res["max_centre_value"] is None else res["max_centre_value"] - float(margin)),
         counterexample=cex[0] if cex else None, undecided_hull=res.get("undecided_hull"),
         budget_s=float(budget_s), seconds=time.perf_counter() - t0, table_bits=int(table_bits),
-        refine=int(refine),
-        arithmetic=("numpy intervals rounded outward by nextafter; libm pow widened by "
+        refine=int(refine), engine=engine,
+        arithmetic=(("compiled C, every operation rounded outward by >= 2 ulps" if engine == "c" else
+                     "numpy intervals rounded outward by nextafter") + f"; libm pow widened by "
                     f"{POW_REL:g} relative; M from arb (python-flint) tables by monotonicity"))

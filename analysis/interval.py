@@ -268,7 +268,7 @@ def _progress_line(st, total, stack, seconds):
 
 
 def branch_and_bound(enclose, lo, hi, budget_s=60.0, max_boxes=10 ** 7, max_depth=60, batch=8192,
-                     stop_on_counterexample=True, progress=None, split="best"):
+                     stop_on_counterexample=True, progress=None, split="best", split_fn=None):
     """Decide the sign of a function on boxes: prove ``upper < 0`` or find a point with ``lower > 0``.
 
     ``enclose(lo, hi)`` returns an :class:`Iv` enclosing the function on each box (rows of
@@ -302,6 +302,9 @@ def branch_and_bound(enclose, lo, hi, budget_s=60.0, max_boxes=10 ** 7, max_dept
         Receives a progress line (str) about every 2 s, and a final one.
     split : {"best", "widest"}
         Rule choosing the side to bisect (:func:`_split_axis`).
+    split_fn : callable or None
+        ``split_fn(lo, hi) -> sides`` used instead of :func:`_split_axis` (a compiled
+        version of the same rule, :mod:`quadsym_analysis.attitude_interval_c`).
 
     Returns
     -------
@@ -367,7 +370,7 @@ def branch_and_bound(enclose, lo, hi, budget_s=60.0, max_boxes=10 ** 7, max_dept
                 given_up.append((l[deep], h[deep]))
             l, h, d = l[~deep], h[~deep], d[~deep]
             if len(l):
-                k = _split_axis(enclose, l, h, split)
+                k = split_fn(l, h) if split_fn is not None else _split_axis(enclose, l, h, split)
                 mid = 0.5 * (l[np.arange(len(l)), k] + h[np.arange(len(l)), k])
                 h1, l2 = h.copy(), l.copy()
                 h1[np.arange(len(l)), k] = mid

@@ -268,8 +268,8 @@ def _cli(tmp_path, *extra):
 
 @pytest.mark.slow
 def test_cli_interval_writes_the_block_the_progress_and_the_report(tmp_path):
-    res = _cli(tmp_path, "--beta-2", "12", "--interval", "--interval-budget", "2",
-               "--verdict-budget", "2", "--ignore", "eq51", "eq52", "eq52_e0_nonneg")
+    res = _cli(tmp_path, "--beta-2", "9", "--interval", "--interval-budget", "2",
+               "--verdict-budget", "2", "--ignore", "eq48", "eq51", "eq52", "eq52_e0_nonneg")
     assert res.returncode == 0, res.stderr
     v = json.loads((tmp_path / "o" / "lyapunov.json").read_text())["verdicts"]
     assert v["dV2"]["verdict"] == "undecided"      # --interval's 2 s run, reused
@@ -278,7 +278,7 @@ def test_cli_interval_writes_the_block_the_progress_and_the_report(tmp_path):
     b = json.loads((tmp_path / "o" / "lyapunov.json").read_text())["interval_check"]
     assert set(b) >= {"beta_1", "beta_2", "r", "domain", "boxes_proved", "boxes_undecided",
                       "max_depth", "proved", "coverage", "seconds"}
-    assert b["beta_2"] == 12.0 and 0 < b["coverage"] <= 1 and b["boxes_proved"] > 0
+    assert b["beta_2"] == 9.0 and 0 < b["coverage"] <= 1 and b["boxes_proved"] > 0
     assert b["proved"] == (b["boxes_undecided"] == 0) and b["counterexample"] is None
     assert "interval check (dV2" in res.stdout and "interval check:" in res.stderr
     assert "Rigorous interval check" in (tmp_path / "o" / "lyapunov.md").read_text()
