@@ -153,9 +153,9 @@ def _bounds(x):
 TABLE_FORMAT = 1
 
 
-def _table_file(r, bits):
+def _table_file(kind, r, bits):
     from quadsym.native import cache_dir
-    return cache_dir() / "m_tables" / f"m_r{float(r).hex()}_b{int(bits)}_p{ARB_PREC}_v{TABLE_FORMAT}.npz"
+    return cache_dir() / "m_tables" / f"{kind}_r{float(r).hex()}_b{int(bits)}_p{ARB_PREC}_v{TABLE_FORMAT}.npz"
 
 
 def _digest(arrays):
@@ -216,15 +216,41 @@ def m_tables(r, bits=12):
     tuple of numpy.ndarray
         (nodes, m1_lo, m1_hi, m2_lo, m2_hi).
     """
-    path = _table_file(r, bits)
+    return cached_tables("m", r, bits, lambda xk: _bounds(m_arb(1.0, xk, r)),
+                         lambda xk: _bounds(m_arb(xk, 1.0, r)))
+
+
+def cached_tables(kind, r, bits, first, second):
+    """Nodes x_k = -1 + 2k/2^bits and the bounds ``first(x_k)``, ``second(x_k)`` (each (lo, hi)).
+
+    Computed once per (kind, r, bits) and kept in ``<cache>/m_tables/`` with the SHA-256
+    of the arrays (a file that does not match is recomputed; writes are atomic).
+
+    Parameters
+    ----------
+    kind : str
+        Name of the tables in the file name ("m": M, "w": W of (39)).
+    r : float
+        Exponent r of Theorem 2 (dimensionless).
+    bits : int
+        2^bits + 1 nodes on [-1, 1].
+    first, second : callable
+        ``f(x_k) -> (lo, hi)`` floats.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (nodes, first_lo, first_hi, second_lo, second_hi).
+    """
+    path = _table_file(kind, r, bits)
     hit = _load_tables(path)
     n = 2 ** int(bits)
     x = -1.0 + 2.0 * np.arange(n + 1) / n          # exact: n is a power of 2
     if hit is not None and np.array_equal(hit[0], x):
         return hit
-    m1 = np.array([_bounds(m_arb(1.0, xk, r)) for xk in x])
-    m2 = np.array([_bounds(m_arb(xk, 1.0, r)) for xk in x])
-    out = (x, m1[:, 0], m1[:, 1], m2[:, 0], m2[:, 1])
+    t1 = np.array([first(xk) for xk in x])
+    t2 = np.array([second(xk) for xk in x])
+    out = (x, t1[:, 0], t1[:, 1], t2[:, 0], t2[:, 1])
     _store_tables(path, out)
     return out
 

@@ -355,22 +355,17 @@ def _warm_up():
     fig.savefig(io.BytesIO(), format="png", dpi=20)
 
 
-#: What the figure child writes first when a figure met a full device.
-_DISK_FULL_MARK = b"QUADSYM-ENOSPC\n"
-
-
 class BackgroundFigures:
     """Draw figures in a forked child process while the caller goes on with other work.
 
-    ``BackgroundFigures(tasks)`` starts one child (``os.fork``: it shares the caller's
-    trajectories without copying them) that calls every task (a callable that draws and
-    saves its figures) in order; :meth:`wait` returns once it has ended, and raises
-    :class:`RuntimeError` with the child's traceback if a task failed.  Where fork is
-    missing or the machine has one CPU, the tasks run at :meth:`wait` instead.  Use it as
-    a context manager: leaving the block early (an error, Ctrl-C) ends the child, so no
-    process outlives the command and no figure is half-written after it.  The child
-    ignores nothing and prints nothing: on SIGINT it ends at once (the default action),
-    and the caller's interrupt handling does the rest.
+    ``BackgroundFigures(tasks)`` starts one child (:class:`quadsym.background.Background`:
+    ``os.fork``, so it shares the caller's trajectories without copying them) that calls
+    every task (a callable that draws and saves its figures) in order; :meth:`wait` returns
+    once it has ended, and raises :class:`RuntimeError` with the child's traceback if a task
+    failed (``OSError(ENOSPC)`` if the device filled up).  Where fork is missing or the
+    machine has one CPU, the tasks run at :meth:`wait` instead.  Use it as a context
+    manager: leaving the block early (an error, Ctrl-C) ends the child, so no process
+    outlives the command and no figure is half-written after it.
 
     Parameters
     ----------
@@ -379,38 +374,23 @@ class BackgroundFigures:
     """
 
     def __init__(self, tasks):
-        self._tasks, self._pid, self._read = list(tasks), None, None
-        if not (self._tasks and hasattr(os, "fork") and (os.cpu_count() or 1) > 1):
+        from .background import Background
+        self._tasks, self._bg = list(tasks), None
+        if not self._tasks:
             return
-        _warm_up()          # fonts and the mathtext parser loaded once, before the fork
-        sys.stdout.flush()
-        sys.stderr.flush()
-        r, w = os.pipe()
-        parent = os.getpid()
-        pid = os.fork()
-        if pid == 0:                                      # the child: draw, report, exit
-            code = 1
-            try:
-                os.close(r)
-                for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-                    signal.signal(sig, signal.SIG_DFL)
-                signal.set_wakeup_fd(-1)
-                from .interrupts import die_with_parent
-                die_with_parent(parent)                   # no figures after the parent died
-                for task in self._tasks:
-                    task()
-                code = 0
-            except BaseException as exc:                  # noqa: BLE001 - sent to the parent
-                from .outputs import is_disk_full
-                try:
-                    full = _DISK_FULL_MARK if is_disk_full(exc) else b""
-                    os.write(w, full + traceback.format_exc().encode()[-8000:])
-                except OSError:
-                    pass
-            finally:
-                os._exit(code)
-        os.close(w)
-        self._pid, self._read = pid, r
+        if hasattr(os, "fork") and (os.cpu_count() or 1) > 1:
+            _warm_up()      # fonts and the mathtext parser loaded once, before the fork
+        tasks = self._tasks
+
+        def draw():
+            for task in tasks:
+                task()
+        self._bg = Background(draw, "drawing figures")
+
+    @property
+    def pid(self):
+        """The drawing child's pid (None: no child, or it has ended)."""
+        return None if self._bg is None else self._bg.pid
 
     def wait(self):
         """Block until every figure is drawn (here, if there is no child).
@@ -420,37 +400,18 @@ class BackgroundFigures:
         RuntimeError
             If a task failed in the child (the message has its traceback).
         """
-        if self._pid is None:
-            tasks, self._tasks = self._tasks, []
-            for task in tasks:
-                task()
-            return
-        chunks = []
-        while True:
-            data = os.read(self._read, 65536)
-            if not data:
-                break
-            chunks.append(data)
-        os.close(self._read)
-        _, status = os.waitpid(self._pid, 0)
-        self._pid = self._read = None
-        if status != 0:
-            data = b"".join(chunks)
-            if data.startswith(_DISK_FULL_MARK):          # the device filled up: say so
-                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), "the figures")
-            detail = data.decode(errors="replace").strip() or f"wait status {status}"
-            raise RuntimeError(f"drawing figures in the background failed:\n{detail}")
+        if self._bg is not None:
+            bg, self._bg = self._bg, None
+            try:
+                bg.result()
+            finally:
+                bg.close()
 
     def close(self):
         """End the child if it is still drawing (after an error or an interrupt)."""
-        if self._pid is not None:
-            try:
-                os.kill(self._pid, signal.SIGKILL)
-                os.waitpid(self._pid, 0)
-            except (ProcessLookupError, ChildProcessError):
-                pass
-            os.close(self._read)
-            self._pid = self._read = None
+        if self._bg is not None:
+            self._bg.close()
+            self._bg = None
         self._tasks = []
 
     def __enter__(self):

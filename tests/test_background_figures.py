@@ -23,7 +23,7 @@ def test_the_child_draws_every_figure_and_the_parent_goes_on(tmp_path):
     before = _others()
     paths = [tmp_path / f"f{i}.png" for i in range(3)]
     with BackgroundFigures([lambda p=p: _draw(p) for p in paths]) as bg:
-        assert bg._pid is not None and bg._pid != os.getpid()   # a real child process
+        assert bg.pid is not None and bg.pid != os.getpid()   # a real child process
         parent = tmp_path / "parent.png"
         _draw(parent)
     for p in paths + [parent]:

@@ -19,7 +19,7 @@ FIGURES = textwrap.dedent("""
         time.sleep(3.0)
         open(marker, "w").write("drawn after the parent died")
     figs = BackgroundFigures([task])
-    print(figs._pid, flush=True)
+    print(figs.pid, flush=True)
     time.sleep(0.5)
     os.kill(os.getpid(), signal.SIGKILL)
 """)
