@@ -570,7 +570,7 @@ def _witness(point, beta_1, beta_2, r, check, tables):
 
 
 def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 ** 8, max_depth=60,
-                   table_bits=12, margin=0.0, refine=3, progress=None, engine="c"):
+                   table_bits=12, margin=0.0, refine=3, progress=None, engine="c", threads=None):
     """Prove dV2/dt < 0 (``check="dV2"``) or (48) (``"eq48"``) on the whole state space, or say how far it got.
 
     Parameters
@@ -600,6 +600,8 @@ def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 
         Evaluate the enclosure and the split rule compiled
         (:mod:`quadsym_analysis.attitude_interval_c`, the default; threads on every core) or
         with the numpy intervals of :func:`sup_g` (the reference).
+    threads : int or None
+        Threads of the compiled engine (None: every core).
 
     Returns
     -------
@@ -630,7 +632,8 @@ def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 
     split_fn = compiled = None
     if engine == "c":
         from .attitude_interval_c import CompiledEnclosure
-        compiled = CompiledEnclosure(constants(b1, b2, r, check), r, tables, int(refine), float(margin))
+        compiled = CompiledEnclosure(constants(b1, b2, r, check), r, tables, int(refine), float(margin),
+                                     threads=threads)
         enclose, split_fn = compiled.enclose, compiled.split
     else:
         def enclose(l, h):

@@ -65,7 +65,7 @@ def w_arb(a, b, r):
     return kernel_arb(a, b, r, "W") if b >= a else kernel_arb(-a, -b, r, "W")
 
 
-def w_tables(r, bits=10):
+def w_tables(r, bits=12):
     """Tables (nodes, w1_lo, w1_hi, w2_lo, w2_hi) of w1(x) = W(1, x) and w2(y) = W(y, 1).
 
     Parameters
@@ -124,6 +124,20 @@ def w_box(a_lo, a_hi, b_lo, b_hi, tables):
     W grows with |b - a| at fixed a and falls as a moves towards b at fixed b, so its sup is
     at a corner and its inf is 0 on boxes that meet the diagonal b = a, else at the corner
     nearest to it.
+
+    Parameters
+    ----------
+    a_lo, a_hi : array_like
+        Range of a on each box (dimensionless).
+    b_lo, b_hi : array_like
+        Range of b on each box (dimensionless).
+    tables : tuple of numpy.ndarray
+        :func:`w_tables`.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (lo, hi) with lo <= W <= hi on each box.
     """
     corners = [w_point(a, b, tables)[1] for a in (a_lo, a_hi) for b in (b_lo, b_hi)]
     hi = np.max(corners, axis=0)
@@ -210,7 +224,7 @@ def torque_bounds(levels, gains, J, unit):
     om = _up_pow(B1 * root, r2) * (1 + 1e-15)                       # |Omega_k|
     J = np.asarray(J, float)
     fb = float(gains.beta_2) * (np.abs(J) @ xr) * (1 + 1e-14)
-    gyro = np.stack([gyro_bound(J, om[:, i]) for i in range(om.shape[1])], axis=1)
+    gyro = gyro_bound(J, om)
     return (fb + gyro) * (1 + 1e-14)
 
 
@@ -220,35 +234,35 @@ def gyro_bound(J, omega):
     (Omega x J Omega)_i = sum_{j,l} C_i[j, l] Omega_j Omega_l with C_i[j, l] =
     sum_k eps_ijk J_kl; the symmetric coefficient C_i[j, l] + C_i[l, j] of each product is
     summed first, so the terms of a diagonal J that cancel exactly ((J_y - J_x) Omega_x Omega_y
-    about z) do cancel.
+    about z) do cancel.  Sums of non-negative products, widened by 1e-13 relative.
 
     Parameters
     ----------
     J : array_like
         (3, 3) inertia, kg m^2.
-    omega : float or array_like
-        Bounds of |Omega_k|, rad/s (one for all axes, or three).
+    omega : array_like
+        Bounds of |Omega_k|, rad/s: (3,) or (3, N).
 
     Returns
     -------
     numpy.ndarray
-        (3,) bounds, N m.
+        (3,) or (3, N) bounds, N m.
     """
     J = np.asarray(J, float)
-    om = np.broadcast_to(np.asarray(omega, float), (3,))
+    om = np.asarray(omega, float)
     eps = np.zeros((3, 3, 3))
     for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
         eps[i, j, k], eps[i, k, j] = 1.0, -1.0
-    out = np.zeros(3)
+    out = []
     for i in range(3):
         C = eps[i] @ J                                   # C[j, l] = sum_k eps_ijk J_kl
-        total = Iv(0.0)
+        total = np.zeros(om.shape[1:])
         for j in range(3):
             for l in range(j, 3):
-                coef = C[j, l] + (C[l, j] if l != j else 0.0)
-                total = total + Iv(abs(coef)) * Iv(om[j]) * Iv(om[l])
-        out[i] = float(total.hi) * (1 + 1e-12)
-    return out
+                coef = abs(C[j, l] + (C[l, j] if l != j else 0.0))
+                total = total + coef * om[j] * om[l]
+        out.append(total * (1 + 1e-13))
+    return np.array(out)
 
 
 def rotors_hold(t, vehicle):
@@ -399,7 +413,7 @@ def boundary(level, beta_1, r, tables, angles_deg=None, steps=40):
     tables : tuple of numpy.ndarray
         :func:`w_tables`.
     angles_deg : array_like, optional
-        Angles (default 0..180 degrees every 2 degrees).
+        Angles (default: 41 from 0 to the largest angle at rest, found by bisection).
     steps : int
         Bisection steps per angle.
 
@@ -409,7 +423,16 @@ def boundary(level, beta_1, r, tables, angles_deg=None, steps=40):
         (angles_deg, rates): every box (error <= A, rates <= w(A)) lies in {V2 <= level};
         the rate is -1 where even the state at rest with error A may be outside.
     """
-    angles = np.arange(0.0, 181.0, 2.0) if angles_deg is None else np.asarray(angles_deg, float)
+    if angles_deg is None:                      # 0 .. the largest angle at rest, 41 points
+        lo, hi = 0.0, 180.0
+        if box_level(hi, 0.0, beta_1, r, tables)[0] <= level:
+            lo = hi
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if box_level(mid, 0.0, beta_1, r, tables)[0] <= level else (lo, mid)
+        angles = np.linspace(0.0, lo, 41)
+    else:
+        angles = np.asarray(angles_deg, float)
     ok0 = box_level(angles, 0.0, beta_1, r, tables) <= level
     lo, hi = np.zeros(angles.size), np.ones(angles.size)
     for _ in range(40):                          # an upper end outside the set
@@ -422,3 +445,55 @@ def boundary(level, beta_1, r, tables, angles_deg=None, steps=40):
         inside = box_level(angles, mid, beta_1, r, tables) <= level
         lo, hi = np.where(inside, mid, lo), np.where(inside, hi, mid)
     return angles, np.where(ok0, lo, -1.0)
+
+
+#: What the certificate assumes (reported with it).
+ASSUMPTIONS = ("continuous time (the sampled loop is not covered)", "instantaneous rotors (motor_tau = 0)",
+               "hover: Omega_d = 0, thrust held at m g", "no disturbance",
+               "dV2/dt < 0 proved on the whole state space for these gains")
+
+
+def region_of_attraction(gains, vehicle, angles_deg=None):
+    """The certified level, its torque bounds and the pilot's boundary for ``gains`` and ``vehicle``.
+
+    Only meaningful where dV2/dt < 0 is proved for ``gains`` (the caller says whether it is).
+
+    Parameters
+    ----------
+    gains : quadsym.Gains
+        Gains of (32), r in (-1/2, 0).
+    vehicle : quadsym.Vehicle
+        The vehicle (inertia, mixer, rotor limits).
+    angles_deg : array_like, optional
+        Angles of the boundary (default: :func:`boundary`'s).
+
+    Returns
+    -------
+    dict
+        ``level``, ``torque_bound`` and ``hover_authority`` (N m), ``boundary`` (angles_deg,
+        rates_rad_s), ``boxes`` (the largest angle at rest, the largest rate at zero
+        error, the largest box in normalised terms), ``statement``, ``assumptions``.
+    """
+    tables = w_tables(float(gains.r))
+    out = certified_level(gains, vehicle, tables)
+    out.update(beta_1=float(gains.beta_1), beta_2=float(gains.beta_2), r=float(gains.r),
+               assumptions=list(ASSUMPTIONS))
+    if out["level"] <= 0:
+        out.update(boundary=None, boxes=None, statement="no sublevel set of V2 keeps the commanded "
+                   "torque within the rotors' limits")
+        return out
+    ang, rate = boundary(out["level"], gains.beta_1, gains.r, tables, angles_deg)
+    out["boundary"] = dict(angles_deg=ang.tolist(), rates_rad_s=rate.tolist())
+    ok = rate >= 0
+    a_max = float(ang[ok].max()) if ok.any() else 0.0
+    w_max = float(rate[ok].max()) if ok.any() else 0.0
+    score = np.where(ok, (ang / max(a_max, 1e-300)) * (rate / max(w_max, 1e-300)), -1.0)
+    k = int(np.argmax(score))
+    out["boxes"] = dict(at_rest=dict(angle_deg=a_max, rate_rad_s=0.0),
+                        level_attitude=dict(angle_deg=0.0, rate_rad_s=w_max),
+                        balanced=dict(angle_deg=float(ang[k]), rate_rad_s=float(rate[k])))
+    b = out["boxes"]["balanced"]
+    out["statement"] = (f"every initial attitude error up to {b['angle_deg']:.0f} deg with body rates up "
+                        f"to {b['rate_rad_s']:.3g} rad/s about each axis is proved to converge with these "
+                        f"rotors (and up to {a_max:.0f} deg at rest, up to {w_max:.3g} rad/s at zero error)")
+    return out

@@ -78,7 +78,8 @@ def _lyapunov(args):
                        beta_2_scan=args.beta_2_scan, attitude_law=args.attitude_law == "hybrid",
                        robustness_n=args.robustness_n, interval=interval, params=params,
                        params_record=record, verdict_budget=args.verdict_budget,
-                       progress=lambda m: print(m, file=sys.stderr, flush=True))
+                       progress=lambda m: print(m, file=sys.stderr, flush=True),
+                       scan_boxes=args.scan_boxes, region_flights=args.region_flights)
     for name, v in res["verdicts"].items():
         if v["verdict"] == "refuted":
             w = v["witness"]
@@ -106,6 +107,8 @@ def _lyapunov(args):
         print("hybrid attitude law: checks in lyapunov.json (attitude_law_hybrid)")
     if "interval_check" in res:
         print(_interval_line(res["interval_check"]))
+    for line in _rigorous_extras_lines(res):
+        print(line)
     print(f"wrote {args.out_dir}/lyapunov.md, lyapunov.json")
     counts = verdict_counts(res["verdicts"])
     code = exit_code(res["verdicts"], args.require, args.ignore)
@@ -113,6 +116,38 @@ def _lyapunov(args):
           + f"; exit code {code} (--require {args.require}"
           + (f", ignoring {', '.join(args.ignore)})" if args.ignore else ")"))
     return code
+
+
+def _rigorous_extras_lines(res):
+    """The terminal lines of the beta_2 bracket and the region of attraction."""
+    from .verdicts import verdict_counts
+    t = res.get("beta_2_threshold")
+    if not t:
+        return []
+    out = []
+    for c in ("dV2", "eq48"):
+        rec = t[c]
+        top = "not proved up to the tries" if rec["proved_from"] is None else f"proved from {rec['proved_from']:.4g}"
+        out.append(f"beta_2 bracket [{c}]: refuted below {rec['refuted_below']:.4g} ({rec['refuted_by']}), {top}")
+    b = t["smallest_passing"]
+    if b is not None:
+        v = t["verdicts"]
+        out.append(f"smallest passing beta_2 found: {b:.4g}; its verdicts: "
+                   + ", ".join(f"{n} {k}" for k, n in verdict_counts(v).items()))
+    for key, label in (("own", "these gains"), ("scan", f"beta_2 = {b:.4g}" if b else "")):
+        r = res.get("region_of_attraction", {}).get(key)
+        if r is None:
+            continue
+        out.append(f"region of attraction [{label}]: "
+                   + (r["statement"] if r.get("certified") else f"not certified ({r['reason']})"))
+        fl = r.get("flights")
+        if fl:
+            o = fl["outside"]
+            out.append(f"region flights: {len(fl['inside'])} corner starts, all converged: "
+                       f"{fl['all_converged']}, none clipped: {fl['none_clipped']}"
+                       + (f"; outside (rates x{o['rate_factor']}): {o['clipped_steps']} clipped steps, "
+                          f"converged: {o['converged']}" if o else ""))
+    return out
 
 
 def _interval_settings(args, g):
@@ -188,6 +223,15 @@ def register_lyapunov(sub):
     p.add_argument("--verdict-budget", type=nonnegative_float, default=INTERVAL_BUDGET_S,
                    help="wall-clock budget of each rigorous interval check behind the verdicts "
                         "(dV2/dt, (48)), seconds; 0: none (default %(default)s)")
+    from .beta2_proof import SCAN_BOXES
+    p.add_argument("--scan-boxes", type=_nonneg_int, default=SCAN_BOXES,
+                   help="budget of the rigorous beta_2 scan (the smallest beta_2 the interval "
+                        "check proves, its verdicts and the region of attraction the rotors "
+                        "hold), run beside the sampled checks, in boxes per inequality (the same "
+                        "answer on any machine); 0: none (default %(default)s)")
+    p.add_argument("--region-flights", action="store_true",
+                   help="also fly the whole aircraft from the certified region's box corners and "
+                        "from a start outside it (default off)")
     p.add_argument("--require", choices=REQUIREMENTS, default=REQUIREMENTS[0],
                    help="exit code 1 when an inequality is refuted ('not-refuted'), or also when "
                         "one is only 'not refuted' or 'undecided' ('proved'); default %(default)s")

@@ -348,6 +348,39 @@ def attitude_checks(g, s, rng, Xa_traj):
     return checks, dict(Xs=Xs, o_s=o_s, Xl=Xl, o_l=o_l)
 
 
+def samples_at(g, beta_2, samples, names=("eq52",)):
+    """Per-domain summaries of attitude checks at another beta_2, on the run's own sampled states.
+
+    Parameters
+    ----------
+    g : quadsym.params.Gains
+        The run's gains (beta_1, r).
+    beta_2 : float
+        The gain to evaluate at.
+    samples : dict
+        ``Xs`` (sphere x box) and ``Xl`` (local) states of :func:`attitude_checks`.
+    names : sequence of str
+        Checks to summarise (each also on e0 >= 0 where :func:`attitude_checks` does).
+
+    Returns
+    -------
+    dict
+        ``{name: {domain: summary}}`` (names with ``_e0_nonneg`` for the hemisphere).
+    """
+    afun = al.check_function(g.r)
+    P = al.params_vector(g.beta_1, beta_2)
+    Xs, Xl = samples["Xs"], samples["Xl"]
+    o_s, o_l = lc.evaluate(afun, Xs, P), lc.evaluate(afun, Xl, P)
+    out = {}
+    for name in names:
+        for hemi in (False, True):
+            ms = Xs[:, 0] >= 0 if hemi else None
+            out[name + ("_e0_nonneg" if hemi else "")] = dict(
+                sampled_sphere_box=lc.summarise(o_s[name], Xs, al.STATE_NAMES, ms),
+                sampled_local=lc.summarise(o_l[name], Xl, al.STATE_NAMES))
+    return out
+
+
 def lyapunov_results(controller, params, s):
     """Every check for ``controller`` under ``params`` and settings ``s``.
 

@@ -19,7 +19,8 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
                  e_box=5.0, de_box=5.0, local_eps=1e-3, starts=20, duration=20.0, rate_hz=ControllerConfig.rate_hz,
                  lemma2_duration=10.0, settle_threshold=1e-6, lemma2_gains=None,
                  plots=True, beta_2_scan=False, attitude_law=False, robustness_n=None,
-                 interval=None, params=None, params_record=None, verdict_budget=None, progress=None):
+                 interval=None, params=None, params_record=None, verdict_budget=None, progress=None,
+                 scan_boxes=None, region_flights=False):
     """Run every check and write ``lyapunov.json``, ``lyapunov.md`` and PNGs into ``out_dir``.
 
     Parameters
@@ -71,6 +72,13 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
         :data:`quadsym_analysis.verdicts.INTERVAL_BUDGET_S`; 0: no interval check.
     progress : callable, optional
         Receives progress lines of the rigorous checks.
+    scan_boxes : int, optional
+        Budget in boxes per inequality of the rigorous beta_2 scan run beside the sampled
+        checks (:mod:`quadsym_analysis.region_report`; the ``beta_2_threshold`` and
+        ``region_of_attraction`` blocks); default
+        :data:`quadsym_analysis.beta2_proof.SCAN_BOXES`; 0: neither block.
+    region_flights : bool
+        Also fly the certified region's box (:mod:`quadsym_analysis.region_flights`).
 
     Returns
     -------
@@ -99,9 +107,18 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
         args.update(interval={k: v for k, v in interval.items() if k != "progress"})
     from .verdicts import INTERVAL_BUDGET_S, verdicts
     verdict_budget = INTERVAL_BUDGET_S if verdict_budget is None else float(verdict_budget)
-    args.update(verdict_budget=verdict_budget)
+    from .beta2_proof import SCAN_BOXES
+    from . import region_report
+    scan_boxes = SCAN_BOXES if scan_boxes is None else int(scan_boxes)
+    args.update(verdict_budget=verdict_budget, scan_boxes=scan_boxes, region_flights=bool(region_flights))
     with OutputSet(out_dir, "lyapunov", args, seed=seed) as out:
-        result, data = lyapunov_results(controller, params, s)
+        extras = region_report.start(params, controller, scan_boxes)
+        try:
+            result, data = lyapunov_results(controller, params, s)
+        except BaseException:
+            if extras is not None:
+                extras.close()
+            raise
         known = {}
         if interval:        # --interval's own check first, then reused by the verdicts
             from .attitude_interval import interval_check
@@ -110,6 +127,11 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
             if controller == "ft":
                 known[interval.get("check", "dV2")] = result["interval_check"]
         result = dict(verdicts=verdicts(result, verdict_budget, progress, known), **result)
+        try:
+            curves = region_report.finish(extras, result, data, params, region_flights)
+        finally:
+            if extras is not None:
+                extras.close()
         g = params.gains_for("ft")
         if beta_2_scan:
             from .beta2_scan import SCAN_STARTS, scan
@@ -131,10 +153,13 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
                 beta_2=g.beta_2, r=g.r)
         write_json(out.path / "lyapunov.json", result)
         names = _plots(out.path, data) if plots else []
+        if plots and region_report.plot(out.path, result, curves):
+            names.append("region_of_attraction.png")
         if plots and "beta_2_scan" in result:
-            names.append(_plot_beta_2_scan(out.path, result["beta_2_scan"]))
+            from .beta2_report import plot_robustness, plot_scan
+            names.append(plot_scan(out.path, result["beta_2_scan"]))
             if "robustness" in result["beta_2_scan"]:
-                names.append(_plot_beta_2_robustness(out.path, result["beta_2_scan"]["robustness"]))
+                names.append(plot_robustness(out.path, result["beta_2_scan"]["robustness"]))
         write_text(out.path / "lyapunov.md", markdown(result, names))
     return result
 
@@ -182,70 +207,6 @@ def _violation_panels(path, x, y, outcomes, k, xlabel, ylabel, domain):
         ax.legend(loc="upper right", markerscale=5)
     save_figure(fig, path)
     return path.name
-
-
-def _plot_beta_2_scan(out, b):
-    """beta2_scan.png: the worst residual of each attitude inequality at every bisected beta_2
-    (symmetric log scale: > 0 is a violation), the bracket shaded, the proof's bound named."""
-    from . import lyapunov_checks as lc
-    steps = sorted(b["steps"], key=lambda st: st["beta_2"])
-    fig, ax = figure(figsize=(8, 4.5))
-    x = [st["beta_2"] for st in steps]
-    for name in steps[0]["worst"]:
-        y = [st["worst"][name]["value"] for st in steps]
-        ax.plot(x, y, "o-", ms=4, label=name)
-    ax.set_yscale("symlog", linthresh=1e-6)
-    ax.axhline(lc.TOLERANCE, color="k", lw=0.6)
-    ax.axvspan(*b["bracket"], color="0.85", label="final bracket [fails, holds]")
-    ax.set_xlabel("beta_2 of (32), 1/s (beta_1 = %g, r = %.4g)" % (b["beta_1"], b["r"]))
-    ax.set_ylabel("worst residual (> 0: violated)")
-    ax.set_title(f"Attitude inequalities hold from beta_2 = {b['beta_2_min_empirical']:.3g}; "
-                 f"the proof's (47) needs {b['beta_2_min_proof']:.4g}")
-    ax.legend(fontsize=8, loc="upper right")
-    save_figure(fig, out / "beta2_scan.png")
-    return "beta2_scan.png"
-
-
-def _plot_beta_2_robustness(out, rob):
-    """beta2_robustness.png: per robustness campaign, the outcome fractions of FT and PD for
-    each beta_2 (stacked bars) and the success rate per octile of the motor-lag draw."""
-    classes = [k for k in rob["campaigns"][0]["runs"][0]["controllers"]["ft"]["fractions"]]
-    ncamp = len(rob["campaigns"])
-    fig, axs = figure(ncamp, 2, figsize=(12, 3.8 * ncamp), layout="constrained", squeeze=False)
-    for (ax_bar, ax_tau), camp in zip(axs, rob["campaigns"]):
-        bars = [(f"{c.upper()}\nbeta_2 = {fmt(run['beta_2'], sig=4)}", run["controllers"][c]["fractions"])
-                for c in _run_controllers(camp) for run in camp["runs"]]
-        bottoms = np.zeros(len(bars))
-        for j, k in enumerate(classes):
-            h = np.array([fr[k] for _, fr in bars])
-            if np.any(h > 0):
-                ax_bar.bar(range(len(bars)), h, bottom=bottoms, color=f"C{j}", label=k)
-            bottoms += h
-        ax_bar.set_xticks(range(len(bars)), [lab for lab, _ in bars], fontsize=8)
-        ax_bar.set_ylabel("fraction of runs")
-        ax_bar.set_ylim(0, 1)
-        knobs = ", ".join(f"{k}={fmt(v)}" for k, v in camp["knobs"].items())
-        ax_bar.set_title(f"{camp['name']} ({knobs}): outcomes", fontsize=9)
-        ax_bar.legend(fontsize=7, loc="upper right")
-        e = np.array(camp["tau_m_edges_s"])
-        mids = 0.5 * (e[1:] + e[:-1])
-        for c, ls in zip(_run_controllers(camp), ("-", "--")):
-            for i, run in enumerate(camp["runs"]):
-                y = [np.nan if v is None else v for v in run["success_by_tau_m"][c]]
-                ax_tau.plot(mids * 1e3, y, "o" + ls, color=f"C{i}", ms=4,
-                            label=f"{c.upper()}, beta_2 = {fmt(run['beta_2'], sig=4)}")
-        ax_tau.set_ylim(-0.05, 1.05)
-        ax_tau.set_xlabel("motor time constant tau_m drawn (ms), octiles")
-        ax_tau.set_ylabel("success rate")
-        ax_tau.set_title(f"{camp['name']}: success against motor lag", fontsize=9)
-        ax_tau.legend(fontsize=7)
-    save_figure(fig, out / "beta2_robustness.png")
-    return "beta2_robustness.png"
-
-
-def _run_controllers(camp):
-    """The controllers a robustness campaign flew, in order."""
-    return list(camp["runs"][0]["controllers"])
 
 
 def _plots(out, data):
@@ -365,35 +326,16 @@ def markdown(res, plots=()):
                            "within", "c empirical", "bound with c empirical (s)"], rows,
                           align=("l",) + ("r",) * 6 + ("l", "r", "r")))
     if "beta_2_scan" in res:
-        b = res["beta_2_scan"]
-        L += ["", "## The smallest beta_2 the attitude inequalities hold for", "",
-              f"beta_1 = {fmt(b['beta_1'])}, r = {fmt(b['r'])}: every attitude inequality holds on the "
-              f"sampled domains and survives IPOPT from beta_2 = {fmt(b['beta_2_min_empirical'], sig=3)} "
-              f"(bracket: {fmt(b['bracket'][0], sig=3)} fails, {fmt(b['bracket'][1], sig=3)} holds; "
-              f"both ends verified); the proof's own bound (47) needs beta_2 >= "
-              f"{fmt(b['beta_2_min_proof'], sig=4)} (as printed: {fmt(b['beta_2_min_proof_as_printed'], sig=4)}).", ""]
-        L.append(md_table(["beta_2", "holds", "worst residual (check: value)"],
-                          [[fmt(st["beta_2"], sig=4), fmt(st["holds"]),
-                            "; ".join(f"{k}: {fmt(v['value'], sig=3)}" for k, v in st["worst"].items())]
-                           for st in b["steps"]], align=("r", "l", "l")))
-        if b.get("flight"):
-            L += ["", "What the gains cost or buy in flight (FT, section 4; Table 1 under the "
-                  "headline 1 mm settling definition; residual over 10-20 s under the 4.2 "
-                  "disturbance as an angular acceleration):", "",
-                  md_table(["beta_2", "settling x, y, z (s)", "disturbed residual x, y, z (m)",
-                            "peak rotor speed (rad/s)", "clipped samples"],
-                           [[fmt(f["beta_2"], sig=4), ", ".join(fmt(v, decimals=3) for v in f["table1_ft_s"]),
-                             ", ".join(fmt(v, sig=3) for v in f["disturbed_residual_m"]),
-                             fmt(f["peak_rotor_speed_rad_s"], decimals=1), fmt(f["clipped_samples"])]
-                            for f in b["flight"]], align=("r", "l", "l", "r", "r"))]
-        if b.get("robustness"):
-            L += _robustness_markdown(b["robustness"])
+        from .beta2_report import scan_markdown
+        L += scan_markdown(res["beta_2_scan"])
     if "attitude_law_hybrid" in res:
         L += ["", "## The sign-invariant hybrid attitude law", "",
               "Checks of the hybrid law (docs/attitude_law.md) are in lyapunov.json under "
               "`attitude_law_hybrid`; `python -m quadsym_analysis.attitude_law_lyapunov --out-dir DIR` "
               "writes their own report."]
     L += interval_markdown(res)
+    from .region_report import markdown as region_markdown
+    L += region_markdown(res)
     L += ["", ("Plots: " + ", ".join(plots) + ".") if plots else "Plots: not written (--no-plots).", ""]
     return "\n".join(L)
 
@@ -443,57 +385,6 @@ def verdict_markdown(block):
     L.append(md_table(["inequality", "verdict", "method", "evidence", "seconds"], rows,
                       align=("l", "l", "l", "l", "r")))
     L.append("")
-    return L
-
-
-def _robustness_markdown(rob):
-    """The robustness part of the beta_2 section: outcome fractions and statistics per
-    campaign, beta_2 and controller, and the paired comparison of the beta_2 values."""
-    ref = rob["beta_2"][0]
-    crit = rob["criteria"]
-    L = ["", "### Robustness: the same campaigns for each beta_2", "",
-         "The campaigns " + "; ".join(f"{c['name']} ({', '.join(f'{k}={fmt(v)}' for k, v in c['knobs'].items())})"
-                                      for c in rob["campaigns"])
-         + f" ({rob['n']} draws, seed {rob['seed']}, "
-         f"{fmt(rob['duration_s'])} s, band {fmt(crit['band'])} m), flown by FT and PD for beta_2 = "
-         + ", ".join(fmt(b, sig=4) for b in rob["beta_2"]) + " (the other gains unchanged; PD is "
-         "Remark 3's with the same beta), the same draws and noise for every beta_2; "
-         f"{fmt(rob['wall_s'], decimals=1)} s of flying. Fractions of the runs per outcome "
-         "class; medians over the runs where defined; 'flipped' = left Assumption 1 in flight.", ""]
-    classes = list(rob["campaigns"][0]["runs"][0]["controllers"]["ft"]["fractions"])
-    rows = []
-    for camp in rob["campaigns"]:
-        for run in camp["runs"]:
-            for c, r in run["controllers"].items():
-                lo, hi = r["success_ci95"]
-                rows.append([camp["name"], fmt(run["beta_2"], sig=4), c.upper(),
-                             fmt(run["theta_c_beta_2"][c], sig=4)]
-                            + [fmt(r["fractions"][k], decimals=3) for k in classes]
-                            + [f"[{fmt(lo, decimals=3)}, {fmt(hi, decimals=3)}]",
-                               fmt(r["t_conv_median_s"], sig=3), fmt(r["res_norm_median_m"], sig=3),
-                               fmt(r["peak_tilt_median_deg"], sig=3), fmt(r["left_a1_in_flight"])])
-    L.append(md_table(["campaign", "beta_2", "controller", "beta_2 in theta_c"] + classes
-                      + ["success 95 % CI", "median t_conv (s)", "median residual (m)",
-                         "median peak tilt (deg)", "flipped"], rows,
-                      align=("l", "r", "l", "r") + ("r",) * (len(classes) + 5)))
-    L += [f"Paired by draw against beta_2 = {fmt(ref, sig=4)} (the same draw converges with this "
-          "beta_2 only / with the reference only; Newcombe 95 % interval; exact McNemar test; "
-          "'runs differing': draws whose final position differs, i.e. the gains reached the loop):", ""]
-    rows = []
-    for camp in rob["campaigns"]:
-        for pair in camp["paired_beta_2"]:
-            for c in _run_controllers(camp):
-                p = pair[c]
-                lo, hi = p["success_diff_ci95"]
-                rows.append([camp["name"], fmt(pair["beta_2"], sig=4), c.upper(), fmt(p["this_only"]),
-                             fmt(p["reference_only"]), fmt(p["both"]), fmt(p["neither"]),
-                             f"{p['success_diff']:+.3f}", f"[{lo:+.3f}, {hi:+.3f}]",
-                             fmt(p["mcnemar_exact_p"], sig=3), fmt(p["runs_differing"])])
-    L.append(md_table(["campaign", "beta_2", "controller", "this only", "reference only", "both",
-                       "neither", "success difference", "95 % CI", "McNemar p", "runs differing"],
-                      rows, align=("l", "r", "l") + ("r",) * 8))
-    L += ["Each campaign again: " + "; ".join(f"`{cmd}`" for camp in rob["campaigns"]
-                                               for cmd in camp["commands"]) + "."]
     return L
 
 

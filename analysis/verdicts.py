@@ -258,6 +258,52 @@ def verdicts(result, budget_s=INTERVAL_BUDGET_S, progress=None, known=None):
     return out
 
 
+#: Inequalities whose residual does not depend on beta_2 (their verdict carries over).
+BETA_2_FREE = ("eq18", "eq20", "eq37", "eq51")
+
+
+def verdicts_at(beta_2, base, samples, scan):
+    """The verdicts at another beta_2 (the scan's smallest passing one), same beta_1 and r.
+
+    dV2/dt and (48) are proved there by the rigorous scan (a proof at a smaller beta_2 holds
+    above it, :mod:`quadsym_analysis.beta2_proof`); (18), (20), (37) and (51) do not depend
+    on beta_2, so their verdicts carry over; (52) is decided again from the closed form on
+    e_v = 0 and the same sampled states, evaluated at this beta_2.
+
+    Parameters
+    ----------
+    beta_2 : float
+        The gain the verdicts are for.
+    base : dict
+        The verdicts of the run's own gains (:func:`verdicts`).
+    samples : dict
+        ``{name: {domain: summary}}`` of eq52 and eq52_e0_nonneg at ``beta_2``.
+    scan : dict
+        The result of :func:`quadsym_analysis.beta2_proof.scan`.
+
+    Returns
+    -------
+    dict
+        ``{inequality: verdict record}``, in the order of ``base``.
+    """
+    g_b1, g_r = scan["beta_1"], scan["r"]
+    out = {}
+    for name, rec in base.items():
+        root = name.split("_")[0]
+        if root in BETA_2_FREE:
+            out[name] = dict(rec, carried="does not depend on beta_2: the verdict of the run's gains")
+        elif name in ("dV2", "eq48"):
+            b = scan[name]["proved_from"]
+            out[name] = dict(name=name, verdict="proved", domain=rec.get("domain", ""),
+                             method=f"interval branch and bound at beta_2 = {b:.6g} <= {beta_2:.6g} "
+                                    "(the residual falls as beta_2 grows)",
+                             samples={}, worst=None, witness=None, coverage=1.0, seconds=0.0)
+        else:
+            w = closed_form_witness(name, g_b1, beta_2, g_r)
+            out[name] = decide(name, samples.get(name, {}), w, domain=rec.get("domain", ""))
+    return out
+
+
 def exit_code(verdict_block, require=REQUIREMENTS[0], ignore=()):
     """The exit code of ``quadsym lyapunov`` for these verdicts.
 
@@ -313,5 +359,5 @@ def verdict_counts(verdict_block):
     return {v: got.count(v) for v in VERDICTS}
 
 
-__all__ = ["VERDICTS", "VERDICT_NAMES", "REQUIREMENTS", "decide", "closed_form_witness", "verdicts", "exit_code",
-           "verdict_counts"]
+__all__ = ["VERDICTS", "VERDICT_NAMES", "REQUIREMENTS", "decide", "closed_form_witness", "verdicts",
+           "verdicts_at", "exit_code", "verdict_counts"]

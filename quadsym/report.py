@@ -23,13 +23,9 @@ campaign):
   ``layout="constrained"`` (solved once, in the figure's single draw by ``savefig``);
   never a ``tight_layout`` pass on top.
 """
-import errno
 import json
 import math
 import os
-import signal
-import sys
-import traceback
 from numbers import Integral, Real
 from pathlib import Path
 

@@ -70,7 +70,7 @@ def test_cli_lyapunov_beta_2_scan_block(tmp_path):
 
 
 def test_beta_2_scan_figure_is_drawn_from_the_block(tmp_path):
-    from quadsym_analysis.lyapunov_report import _plot_beta_2_scan
+    from quadsym_analysis.beta2_report import plot_scan as _plot_beta_2_scan
     steps = [dict(beta_2=b, holds=b >= 10, worst={"eq48": dict(value=100.0 / b - 9.0, source="s"),
                                                  "eq52": dict(value=50.0 / b - 4.5, source="s")})
              for b in (5.0, 9.0, 12.0, 20.0)]
@@ -130,7 +130,7 @@ def test_robustness_block_is_the_campaign_its_command_runs(robustness, tmp_path)
 
 
 def test_robustness_report_and_figure_are_drawn_from_the_block(robustness, tmp_path):
-    from quadsym_analysis.lyapunov_report import _plot_beta_2_robustness, _robustness_markdown
+    from quadsym_analysis.beta2_report import plot_robustness as _plot_beta_2_robustness, robustness_markdown as _robustness_markdown
     text = "\n".join(_robustness_markdown(robustness))
     rows = [ln for ln in text.splitlines() if ln.startswith("| lag |")]
     assert len(rows) == 2 * 2 + 2      # (beta_2, controller) rows, then (controller) paired rows
