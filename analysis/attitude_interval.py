@@ -50,10 +50,17 @@ from functools import lru_cache
 import numpy as np
 
 from .attitude_lyapunov import exponents
-from .interval import POW_REL, Iv, branch_and_bound, check_boxes
+from .interval import POW_ABS, POW_REL, Iv, branch_and_bound, check_boxes
 
 #: What :func:`interval_check` can prove: dV2/dt < 0, or the residual of (48) < 0.
-CHECKS = ("dV2", "eq48")
+CHECKS = ("dV2", "eq48", "eq52_e0_nonneg")
+#: Statements of what each check proves.
+STATEMENTS = {
+    "dV2": "dV2/dt < 0",
+    "eq48": "dV2/dt + sum|e_j|^(1+r_2) + sum|xi_j|^(1+r_2) < 0 (48)",
+    "eq52_e0_nonneg": "dV2/dt + rho^(-(1+r_2)/2) V2^((1+r_2)/2) < 0 (52) where e0 >= 0, through the "
+                      "bound V2 <= lam^2 (2|e^|^2 + sum_j W^_j) (V1 <= 2|e_v|^2 on e0 >= 0)",
+}
 #: How the enclosure is evaluated: compiled C (default) or numpy intervals (the reference).
 ENGINES = ("c", "numpy")
 #: Bits of the arb precision used for the tables and constants.
@@ -346,13 +353,15 @@ def constants(beta_1, beta_2, r, check):
         Attitude gain beta_2 of eqs. (32), (47) (1/s for r = 0).
     r : float
         Exponent r of Theorem 2, in (-1/2, 0) (dimensionless).
-    check : {"dV2", "eq48"}
-        The checked quantity: dV2/dt (k = 0) or the residual of (48) (k = 1).
+    check : {"dV2", "eq48", "eq52_e0_nonneg"}
+        The checked quantity: dV2/dt (k = 0), the residual of (48) (k = 1), or the bound of
+        (52)'s residual (dV2/dt plus rho^-kappa (2|e|^2 + sum W)^kappa, k = 0).
 
     Returns
     -------
     dict
-        ``inv_c``, ``half_pc``, ``beta_2_k`` (:class:`Iv`) and ``k`` (float).
+        ``inv_c``, ``half_pc``, ``beta_2_k`` (:class:`Iv`), ``k`` (float); for (52) also
+        ``rhok_hi`` (rho^-kappa rounded up) and ``kappa``.
     """
     from flint import arb, ctx
     old, ctx.prec = ctx.prec, ARB_PREC
@@ -360,8 +369,13 @@ def constants(beta_1, beta_2, r, check):
         r2 = 1 + arb(float(r))
         c = arb(float(beta_1)) ** (1 / r2)
         k = 1.0 if check == "eq48" else 0.0
-        return dict(inv_c=Iv(*_bounds(1 / c)), half_pc=Iv(*_bounds((2 - r2) * c / 2)),
-                    beta_2_k=Iv(*_bounds(arb(float(beta_2)) - k)), k=k)
+        out = dict(inv_c=Iv(*_bounds(1 / c)), half_pc=Iv(*_bounds((2 - r2) * c / 2)),
+                   beta_2_k=Iv(*_bounds(arb(float(beta_2)) - k)), k=k, eq52=check == "eq52_e0_nonneg")
+        if out["eq52"]:
+            from .attitude_lyapunov import rho
+            kappa = (1.0 + (1.0 + float(r))) / 2.0
+            out.update(kappa=kappa, rhok_hi=_bounds(arb(float(rho(r))) ** (-arb(kappa)))[1])
+        return out
     finally:
         ctx.prec = old
 
@@ -480,6 +494,15 @@ def sup_g(lo, hi, beta_1, beta_2, r, check="dV2", tables=None, parts=False, refi
                     extra = np.where(den > 0, cp[rows] ** 2 * (1 + 1e-14) / den, cp[rows])
                 up = np.nextafter(ref + np.nextafter(extra, _UP), _UP)
                 G.hi[rows] = np.minimum(G.hi[rows], up)
+    if k["eq52"]:                  # V2 <= lam^2 (2|e^|^2 + sum W^) on e0 >= 0
+        from .attitude_region import w_box, w_tables
+        wt = w_tables(float(r))
+        u = np.zeros(len(lo))
+        for j in range(3):
+            u = np.nextafter(u + np.nextafter(2.0 * e[:, j].sqr().hi, _UP)
+                             + w_box(a.lo[:, j], a.hi[:, j], b.lo[:, j], b.hi[:, j], wt)[1], _UP)
+        term = k["rhok_hi"] * (u ** k["kappa"] * (1 + POW_REL) + POW_ABS) * (1 + 1e-15)
+        G = Iv(G.lo, np.nextafter(G.hi + term, _UP))
     return G
 
 
@@ -646,10 +669,12 @@ def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 
             compiled.close()
     cex = [_witness(c["point"], b1, b2, r, check, tables) | dict(lower_bound=c["lower_bound"])
            for c in res["counterexamples"][:3]]
+    bound_fails = None
+    if check == "eq52_e0_nonneg" and cex:      # a point where the sufficient bound fails is no
+        bound_fails, cex = cex[0], []            # counterexample of (52) itself
     return dict(
         beta_1=b1, beta_2=b2, r=r, check=check,
-        statement=("dV2/dt < 0" if check == "dV2" else "dV2/dt + sum|e_j|^(1+r_2) + sum|xi_j|^(1+r_2) < 0 (48)")
-        + " at every state (e in S^3, Omega_e in R^3) except the equilibria e_v = 0, Omega_e = 0",
+        statement=STATEMENTS[check] + " at every state (e in S^3, Omega_e in R^3) except the equilibria e_v = 0, Omega_e = 0",
         domain=dict(sphere="max(|a|_inf, |xi|_inf) = 1, a = -beta_1^(1/r_2) e_v, xi of (38)",
                     faces="a_1 = 1, (a_2, a_3) in [0, 1]^2; xi_1 = 1, (xi_2, xi_3) in [0, 1]^2 "
                           "(the 12 faces up to the 24 rotations of the axes)",
@@ -661,7 +686,8 @@ def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 
         non_finite=res["non_finite"], margin=float(margin),
         certified_sup=(None if res["certified_sup"] is None else res["certified_sup"] - float(margin)),
         max_centre_value=(None if res["max_centre_value"] is None else res["max_centre_value"] - float(margin)),
-        counterexample=cex[0] if cex else None, undecided_hull=res.get("undecided_hull"),
+        counterexample=cex[0] if cex else None, sufficient_bound_fails_at=bound_fails,
+        undecided_hull=res.get("undecided_hull"),
         budget_s=float(budget_s), seconds=time.perf_counter() - t0, table_bits=int(table_bits),
         refine=int(refine), engine=engine,
         arithmetic=(("compiled C, every operation rounded outward by >= 2 ulps" if engine == "c" else

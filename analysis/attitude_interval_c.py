@@ -31,7 +31,10 @@ class _Params(ctypes.Structure):
     _fields_ = [(n, ctypes.c_double) for n in ("inv_c_lo", "inv_c_hi", "half_pc_lo", "half_pc_hi",
                                                "b2k_lo", "b2k_hi", "k", "r2", "margin")] + [
         ("refine", ctypes.c_int), ("n", ctypes.c_int)] + [
-        (n, ctypes.POINTER(ctypes.c_double)) for n in ("x", "m1l", "m1h", "m2l", "m2h")]
+        (n, ctypes.POINTER(ctypes.c_double)) for n in ("x", "m1l", "m1h", "m2l", "m2h")] + [
+        ("eq52", ctypes.c_int), ("kappa", ctypes.c_double), ("rhok_hi", ctypes.c_double),
+        ("nw", ctypes.c_int)] + [
+        (n, ctypes.POINTER(ctypes.c_double)) for n in ("xw", "w1l", "w1h", "w2l", "w2h")]
 
 
 def _library():
@@ -89,10 +92,17 @@ class CompiledEnclosure:
         self._lib = library()
         self._tables = [np.ascontiguousarray(t, dtype=float) for t in tables]
         k = constants
+        if k.get("eq52"):
+            from .attitude_region import w_tables
+            self._wt = [np.ascontiguousarray(t, dtype=float) for t in w_tables(float(r))]
+        else:
+            self._wt = [np.zeros(2) for _ in range(5)]
         self._p = _Params(float(k["inv_c"].lo), float(k["inv_c"].hi), float(k["half_pc"].lo),
                           float(k["half_pc"].hi), float(k["beta_2_k"].lo), float(k["beta_2_k"].hi),
                           float(k["k"]), 1.0 + float(r), float(margin), int(refine),
-                          int(self._tables[0].size - 1), *(_ptr(t) for t in self._tables))
+                          int(self._tables[0].size - 1), *(_ptr(t) for t in self._tables),
+                          int(bool(k.get("eq52"))), float(k.get("kappa", 0.0)), float(k.get("rhok_hi", 0.0)),
+                          int(self._wt[0].size - 1), *(_ptr(t) for t in self._wt))
         self.threads = max(1, int(threads or os.cpu_count() or 1))
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
 

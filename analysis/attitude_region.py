@@ -497,3 +497,52 @@ def region_of_attraction(gains, vehicle, angles_deg=None):
                         f"to {b['rate_rad_s']:.3g} rad/s about each axis is proved to converge with these "
                         f"rotors (and up to {a_max:.0f} deg at rest, up to {w_max:.3g} rad/s at zero error)")
     return out
+
+
+def prove_eq51_hemisphere(r, tables=None, cells=1536):
+    """Prove (51) on e0 >= 0: V2 <= rho (sum e_j^2 + sum xi_j^2) with rho = 2, for every beta_1.
+
+    On e0 >= 0, V1 = (1 - e0)^2 + |e_v|^2 <= 2 |e_v|^2 ((49)), so (51) follows from
+    W(a, b) <= 2 (b - a)^2 on each axis (a, b as in the module docstring; beta_1 drops out).
+    W and (b - a)^2 are homogeneous of degree 2 and W is even, so it suffices on the faces
+    b = 1, a in [-1, 1] and a = 1, b in [-1, 1].  Near the diagonal (|xi| = |b - a| <= 1/2)
+    W(a, a + xi) <= r_2 m^(r_2-1) |xi|^(3-r_2) / (3 - r_2), m = min |u| on [a, b] >= 1 - |xi|,
+    so W / xi^2 <= (r_2 / (3 - r_2)) (|xi| / (1 - |xi|))^(1-r_2) <= r_2 / (3 - r_2) < 2; on
+    the rest, ``cells`` cells per face, each with W's corner bound against 2 min xi^2.
+
+    Parameters
+    ----------
+    r : float
+        Exponent r, in (-1/2, 0).
+    tables : tuple of numpy.ndarray, optional
+        :func:`w_tables`.
+    cells : int
+        Cells per face.
+
+    Returns
+    -------
+    dict
+        ``proved`` (bool), ``max_ratio`` (upper bound of W / (2 xi^2) on the cells, < 1 when
+        proved), ``near_diagonal_bound`` (the bound of W / xi^2 there), ``method``.
+    """
+    r2 = 1.0 + float(r)
+    tables = w_tables(float(r)) if tables is None else tables
+    near = r2 / (3.0 - r2) * (1 + 1e-12)                 # times (|xi|/(1-|xi|))^(1-r_2) <= 1
+    worst = 0.0
+    for face in ("b=1", "a=1"):
+        # the part of the face with |xi| >= 1/2: a in [-1, 1/2] (b = 1), b in [-1, 1/2] (a = 1)
+        edges = np.linspace(-1.0, 0.5, int(cells) + 1)
+        lo, hi = edges[:-1], edges[1:]
+        if face == "b=1":
+            _, w_hi = w_box(lo, hi, np.ones_like(lo), np.ones_like(lo), tables)
+            xi_min = 1.0 - hi
+        else:
+            _, w_hi = w_box(np.ones_like(lo), np.ones_like(lo), lo, hi, tables)
+            xi_min = 1.0 - hi
+        ratio = w_hi / (2.0 * xi_min ** 2 * (1 - 1e-15)) * (1 + 1e-15)
+        worst = max(worst, float(ratio.max()))
+    proved = worst < 1.0 and near < 2.0
+    return dict(proved=bool(proved), max_ratio=worst, near_diagonal_bound=near,
+                method="W(a, b) <= 2 (b - a)^2 per axis (V1 <= 2|e_v|^2 on e0 >= 0): a closed-form "
+                       "bound near the diagonal, W's monotone corner bounds (arb tables) elsewhere",
+                domain="every state with e0 >= 0, any beta_1 (the inequality does not involve beta_2)")

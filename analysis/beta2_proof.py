@@ -1,10 +1,11 @@
 """The smallest beta_2 the interval check proves, for given beta_1 and r: a rigorous bracket.
 
-dV2/dt and the residual of (48) are affine in beta_2 with slope -sum_j |xi_j|^(1+r_2) <= 0
+dV2/dt and the residuals of (48) and (52) are affine in beta_2 with slope -sum_j |xi_j|^(1+r_2) <= 0
 ((*) of :mod:`quadsym_analysis.attitude_interval`).  So a proof at beta_2 holds for every
 larger beta_2, and a certified counterexample at beta_2 for every smaller one.  The closed
 form on e_v = 0 refutes dV2/dt for beta_2 < k and (48) for beta_2 < k + 1
-(k = (2 - r_2) beta_1^(1/r_2) r_2 / 2, :mod:`quadsym_analysis.verdicts`).
+(k = (2 - r_2) beta_1^(1/r_2) r_2 / 2, :mod:`quadsym_analysis.verdicts`), and (52) (on
+e0 >= 0 too, where the paper's V2 is meant) for beta_2 < k + (r_2 / (2 rho))^((1+r_2)/2).
 
 :func:`scan` starts there: it tries to prove each check at 3 (k or k + 1), then at 5 and 8
 times it, until one is proved, and then steps down from the smallest proved beta_2 towards the largest
@@ -14,18 +15,18 @@ check's budget of boxes (each step a quarter of the way down, :data:`STEP`).  An
 that runs out of time is "undecided" and ends the steps (the bracket is then wider than it
 could be; more boxes narrow it).  The result names, per check, the
 bracket [refuted below, proved from] and every attempt; ``smallest_passing`` is the larger
-of the two "proved from" values: at and above it both dV2/dt < 0 and (48) are proved on the
-whole state space.
+of the "proved from" values: at and above it dV2/dt < 0 and (48) are proved on the whole
+state space and (52) where e0 >= 0.
 """
 import time
 
 from .verdicts import _attitude_coefficients
 
-#: What the scan brackets.
-CHECKS = ("dV2", "eq48")
+#: What the scan brackets (each residual falls as beta_2 grows).
+CHECKS = ("dV2", "eq48", "eq52_e0_nonneg")
 #: Default budget of the scan, in boxes evaluated per check (deterministic: the same answer on
 #: any machine; about 4 s per check on one core of the 2-core development machine).
-SCAN_BOXES = 1_000_000
+SCAN_BOXES = 700_000
 #: Wall-clock cap of each check, seconds (a safety net on a very slow machine: an attempt it
 #: stops is "undecided", and only then can the answer depend on the machine).
 SCAN_CAP_S = 120.0
@@ -56,6 +57,11 @@ def closed_form_bound(check, beta_1, r):
         k (dV2) or k + 1 (eq48), rounded down (every beta_2 below it is refuted).
     """
     k = _attitude_coefficients(beta_1, 1.0, r)["k"]
+    if check == "eq52_e0_nonneg":        # the closed form of (52) at e = (1, 0, 0, 0)
+        from .attitude_lyapunov import rho
+        from .interval import Iv
+        r2 = 1.0 + float(r)
+        return float((k + Iv(r2 / (2.0 * rho(r))).abs_pow((1.0 + r2) / 2.0)).lo)
     return float(k.lo) + (1.0 if check == "eq48" else 0.0)
 
 

@@ -125,7 +125,8 @@ def _rigorous_extras_lines(res):
     if not t:
         return []
     out = []
-    for c in ("dV2", "eq48"):
+    from .beta2_proof import CHECKS
+    for c in CHECKS:
         rec = t[c]
         top = "not proved up to the tries" if rec["proved_from"] is None else f"proved from {rec['proved_from']:.4g}"
         out.append(f"beta_2 bracket [{c}]: refuted below {rec['refuted_below']:.4g} ({rec['refuted_by']}), {top}")

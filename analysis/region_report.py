@@ -13,6 +13,8 @@ import numpy as np
 
 from quadsym.report import figure, fmt, md_table, save_figure
 
+from .beta2_proof import CHECKS
+
 
 def _extras(g, vehicle, boxes):
     from .attitude_region import region_of_attraction
@@ -122,7 +124,7 @@ def markdown(res):
               f"beta_1 = {fmt(t['beta_1'])}, r = {fmt(t['r'], sig=4)}; {t['statement']} "
               f"(budget {t['boxes']:,} boxes per inequality, {t['table_bits']}-bit tables of M).", ""]
         rows = []
-        for c in ("dV2", "eq48"):
+        for c in CHECKS:
             rec = t[c]
             tries = "; ".join(f"{fmt(a['beta_2'], sig=4)}: {a['verdict']}" for a in rec["attempts"])
             rows.append([c, fmt(rec["refuted_below"], sig=4), rec["refuted_by"],

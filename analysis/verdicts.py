@@ -50,22 +50,20 @@ VERDICT_NAMES = tuple(f"{n}_{a}" for n in ("eq18", "eq20") for a in "xyz") + (
 #: Default wall-clock budget of each rigorous interval check in the verdicts, seconds.
 INTERVAL_BUDGET_S = 10.0
 #: The checks whose residual has an interval enclosure on the whole state space.
-INTERVAL_CHECKS = ("dV2", "eq48")
-#: Why the other inequalities have no enclosure yet (they get "not refuted" at best).
+INTERVAL_CHECKS = ("dV2", "eq48", "eq52_e0_nonneg")
+#: Why the other inequalities have no enclosure yet (they get "not refuted" at best); (37)
+#: and (51) on e0 >= 0 are proved without one (:func:`static_proof`).
 NO_ENCLOSURE = {
     "eq18": "no interval enclosure of V of (18) is implemented: (16)'s saturation makes it "
             "piecewise; the samples and IPOPT are the evidence",
     "eq20": "no interval enclosure of dV/dt of (20) is implemented (piecewise, saturated)",
-    "eq37": "no enclosure of (37) is implemented: f* = -beta_1 sig^(r_2)(e_v) has an unbounded "
-            "slope at e_j = 0",
-    "eq51": "no enclosure of V2 itself (the integral W of (39)) is implemented; only its "
-            "derivative's M is tabulated",
+    "eq51": "(51) fails at e0 = -1 whatever the gains; on e0 >= 0 it is proved",
     "eq52": "no enclosure of V2 itself (the integral W of (39)) is implemented; only its "
             "derivative's M is tabulated",
 }
 
 
-def decide(name, samples, witness=None, enclosure=None, budget_s=INTERVAL_BUDGET_S, domain=""):
+def decide(name, samples, witness=None, enclosure=None, budget_s=INTERVAL_BUDGET_S, domain="", proof=None):
     """The verdict of one inequality from its evidence.
 
     Parameters
@@ -85,6 +83,9 @@ def decide(name, samples, witness=None, enclosure=None, budget_s=INTERVAL_BUDGET
         Its wall-clock budget, seconds (0: not run).
     domain : str
         The domain the verdict is about, in words.
+    proof : dict, optional
+        A proof already made (``proved`` True, ``method``, ``domain``): the closed form of
+        (37), the per-axis bound of (51) on e0 >= 0 (:func:`static_proof`).
 
     Returns
     -------
@@ -105,6 +106,9 @@ def decide(name, samples, witness=None, enclosure=None, budget_s=INTERVAL_BUDGET
                worst=None if worst is None else worst["worst"], witness=None, coverage=None)
     if witness is not None and witness.get("certified"):
         out.update(verdict="refuted", method=witness["method"], witness=witness)
+    elif proof is not None and proof.get("proved"):
+        out.update(verdict="proved", method=proof["method"], domain=proof.get("domain", domain),
+                   coverage=1.0)
     elif enclosure is not None and budget_s > 0:
         res = enclosure(budget_s)
         out["coverage"] = res.get("coverage")
@@ -125,10 +129,47 @@ def decide(name, samples, witness=None, enclosure=None, budget_s=INTERVAL_BUDGET
                    reason="no counterexample in "
                           + ", ".join(f"{v['count']} {k}" for k, v in per.items()))
     if out["verdict"] in ("not refuted", "undecided") and name.split("_")[0] in NO_ENCLOSURE \
-            and enclosure is None:
+            and enclosure is None and proof is None:
         out["no_enclosure"] = NO_ENCLOSURE[name.split("_")[0]]
     out["seconds"] = time.perf_counter() - t0
     return out
+
+
+def static_proof(name, r):
+    """A proof of (37) or of (51) on e0 >= 0 that needs no search, or None.
+
+    (37): along (30) dV1/dt = e_v.Omega_e (V1 = (e0 - 1)^2 + |e_v|^2, any e), and
+    e_v.f* = -beta_1 sum |e_j|^(1+r_2), so the residual of (37) is identically 0: it holds
+    with equality, for every gain.  (51) on e0 >= 0: per axis W <= 2 xi^2
+    (:func:`quadsym_analysis.attitude_region.prove_eq51_hemisphere`; W = xi^2 / 2 when r = 0).
+
+    Parameters
+    ----------
+    name : str
+        The inequality.
+    r : float
+        Exponent r, in (-1/2, 0].
+
+    Returns
+    -------
+    dict or None
+        ``proved``, ``method``, ``domain``.
+    """
+    if name == "eq37":
+        return dict(proved=True, domain="every state (an identity)",
+                    method="closed form: dV1/dt = e_v.Omega_e along (30) and e_v.f* = -beta_1 "
+                           "sum|e_j|^(1+r_2), so (37) holds with equality")
+    if name == "eq51_e0_nonneg":
+        if float(r) == 0.0:
+            return dict(proved=True, domain="every state with e0 >= 0",
+                        method="closed form: r = 0 gives W = xi^2 / 2 <= 2 xi^2, V1 <= 2|e_v|^2 on e0 >= 0")
+        if -0.5 < float(r) < 0:
+            from importlib.util import find_spec
+            if find_spec("flint") is None:
+                return None
+            from .attitude_region import prove_eq51_hemisphere
+            return prove_eq51_hemisphere(r)
+    return None
 
 
 def _attitude_coefficients(beta_1, beta_2, r):
@@ -208,8 +249,12 @@ def _interval_enclosure(check, beta_1, beta_2, r, progress=None, known=None):
         witness = None if cex is None else dict(
             state=cex["state"], value=[cex["lower_bound"], None], certified=True,
             sphere_point=cex["sphere_point"], theta=cex["theta"], method=method)
-        return dict(proved=res["proved"], coverage=res["coverage"], counterexample=witness,
-                    method=method, domain=res["statement"], seconds=res["seconds"])
+        out = dict(proved=res["proved"], coverage=res["coverage"], counterexample=witness,
+                   method=method, domain=res["statement"], seconds=res["seconds"])
+        if res.get("sufficient_bound_fails_at"):
+            out["reason"] = ("the bound V2 <= lam^2 (2|e^|^2 + sum W^) is too weak at a state "
+                             "(not a counterexample of (52))")
+        return out
     return run
 
 
@@ -249,12 +294,13 @@ def verdicts(result, budget_s=INTERVAL_BUDGET_S, progress=None, known=None):
                                              domain=f"axis {ax}: (e, de) in the position box")
             continue
         witness = closed_form_witness(name, g["beta_1"], g["beta_2"], g["r"])
+        proof = static_proof(name, g["r"])
         enclosure = None
         if ft and name in INTERVAL_CHECKS:
             enclosure = _interval_enclosure(name, g["beta_1"], g["beta_2"], g["r"], progress,
                                             (known or {}).get(name))
         dom = c["domain"].get("sphere", "")
-        out[name] = decide(name, parts, witness, enclosure, budget_s, domain=dom)
+        out[name] = decide(name, parts, witness, enclosure, budget_s, domain=dom, proof=proof)
     return out
 
 
@@ -265,10 +311,11 @@ BETA_2_FREE = ("eq18", "eq20", "eq37", "eq51")
 def verdicts_at(beta_2, base, samples, scan):
     """The verdicts at another beta_2 (the scan's smallest passing one), same beta_1 and r.
 
-    dV2/dt and (48) are proved there by the rigorous scan (a proof at a smaller beta_2 holds
-    above it, :mod:`quadsym_analysis.beta2_proof`); (18), (20), (37) and (51) do not depend
-    on beta_2, so their verdicts carry over; (52) is decided again from the closed form on
-    e_v = 0 and the same sampled states, evaluated at this beta_2.
+    dV2/dt, (48) and (52) on e0 >= 0 are proved there by the rigorous scan (a proof at a
+    smaller beta_2 holds above it, :mod:`quadsym_analysis.beta2_proof`); (18), (20), (37) and
+    (51) do not depend on beta_2, so their verdicts carry over; (52) on the whole sphere is
+    decided again from the closed form on e_v = 0 and the same sampled states, evaluated at
+    this beta_2.
 
     Parameters
     ----------
@@ -286,13 +333,14 @@ def verdicts_at(beta_2, base, samples, scan):
     dict
         ``{inequality: verdict record}``, in the order of ``base``.
     """
+    from .beta2_proof import CHECKS as scan_checks
     g_b1, g_r = scan["beta_1"], scan["r"]
     out = {}
     for name, rec in base.items():
         root = name.split("_")[0]
         if root in BETA_2_FREE:
             out[name] = dict(rec, carried="does not depend on beta_2: the verdict of the run's gains")
-        elif name in ("dV2", "eq48"):
+        elif name in scan_checks:
             b = scan[name]["proved_from"]
             out[name] = dict(name=name, verdict="proved", domain=rec.get("domain", ""),
                              method=f"interval branch and bound at beta_2 = {b:.6g} <= {beta_2:.6g} "

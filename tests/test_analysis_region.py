@@ -201,3 +201,45 @@ def test_cli_says_why_the_papers_gains_have_no_region(tmp_path):
     none = _cli(tmp_path, "--scan-boxes", "0", "--no-plots")
     out = json.loads((tmp_path / "out" / "lyapunov.json").read_text())
     assert none.returncode == 1 and "region_of_attraction" not in out and "beta_2_threshold" not in out
+
+
+def test_eq51_on_the_hemisphere_is_proved_and_holds_at_sampled_states(tables):
+    res = ar.prove_eq51_hemisphere(R, tables)
+    assert res["proved"] and res["max_ratio"] < 1 and res["near_diagonal_bound"] < 2
+    rng = np.random.default_rng(7)
+    X = _states(rng, 50000, omega=20.0)
+    X[:, 0] = np.abs(X[:, 0])
+    xi = _sig(X[:, 4:7], 1 / R2) + C * X[:, 1:4]
+    rhs = 2.0 * (np.sum(X[:, 1:4] ** 2, axis=1) + np.sum(xi ** 2, axis=1))
+    assert np.all(al.v2_numpy(X, 6.0, R) <= rhs * (1 + 1e-12))
+    a = np.linspace(-1, 1, 20001)                            # the per-axis ratio on the two faces
+    ratio = al.w_closed_form(1.0, _sig(a, R2), R) / (2 * (1 - a) ** 2 + 1e-300)
+    assert np.nanmax(ratio[a < 1]) < res["max_ratio"] + 1e-3
+
+
+def test_eq52_hemisphere_enclosure_bounds_the_residual_of_52():
+    from quadsym_analysis import attitude_interval as ai
+    from quadsym_analysis import lyapunov_checks as lc
+    from quadsym_analysis.attitude_interval_c import CompiledEnclosure
+    rng = np.random.default_rng(8)
+    X = _states(rng, 400)
+    X[:, 0] = np.abs(X[:, 0])
+    f = al.fast_check_function(R, nodes=64)
+    res = lc.evaluate(f, X, al.params_vector(6.0, 14.0), backend="casadi")["eq52"]
+    a = -C * X[:, 1:4]
+    xi = _sig(X[:, 4:7], 1 / R2) - a
+    y = np.hstack([a, xi])
+    lam = np.max(np.abs(y), axis=1)
+    y = y / lam[:, None]
+    G = ai.sup_g(y, y, 6.0, 14.0, R, check="eq52_e0_nonneg")
+    assert np.all(res <= lam ** (1 + R2) * G.hi + 1e-6 * (1 + np.abs(res)))
+    ce = CompiledEnclosure(ai.constants(6.0, 14.0, R, "eq52_e0_nonneg"), R, ai.m_tables(R), 3, 0.0)
+    try:
+        g = ce.enclose(y, y)
+    finally:
+        ce.close()
+    assert np.all(np.abs(g.hi - G.hi) <= 1e-12 * (1 + np.abs(G.hi)))
+    ok = ai.interval_check(6.0, 20.0, R, "eq52_e0_nonneg", budget_s=60)
+    assert ok["proved"] and ok["counterexample"] is None
+    weak = ai.interval_check(6.0, 6.0, R, "eq52_e0_nonneg", budget_s=30)
+    assert not weak["proved"] and weak["counterexample"] is None   # a failing bound refutes nothing

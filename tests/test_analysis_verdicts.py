@@ -130,11 +130,12 @@ def test_the_papers_gains_are_refuted_with_exit_code_1(tmp_path):
     for name in ("dV2", "eq48", "eq52", "eq51"):
         assert v[name]["verdict"] == "refuted", name
         assert v[name]["witness"]["value"][0] > 0
-    assert v["eq37"]["verdict"] == "not refuted"
+    assert v["eq37"]["verdict"] == "proved"                  # an identity (static_proof)
+    assert v["eq51_e0_nonneg"]["verdict"] == "proved"        # W <= 2 xi^2 per axis
     assert v["eq18_x"]["samples"]["sampled_x"]["count"] == 2000
     md = (tmp_path / "out" / "lyapunov.md").read_text()
     assert md.splitlines()[2] == "## Verdicts"
-    assert "verdicts: 0 proved, 5 refuted, 8 not refuted, 0 undecided; exit code 1" in res.stdout
+    assert "verdicts: 2 proved, 5 refuted, 6 not refuted, 0 undecided; exit code 1" in res.stdout
 
 
 @pytest.mark.slow

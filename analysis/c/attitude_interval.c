@@ -34,6 +34,12 @@ typedef struct {
     int refine;                      /* sub-boxes per side in the separable bound (<= 1: off) */
     int n;                           /* the tables have n + 1 nodes x_k = -1 + 2k/n */
     const double *x, *m1l, *m1h, *m2l, *m2h;
+    /* (52) on e0 >= 0: + rho^-kappa (2 |e|^2 + sum_j W_j)^kappa, W from its own tables */
+    int eq52;                        /* 0: off */
+    double kappa;                    /* (1 + r_2) / 2 */
+    double rhok_hi;                  /* rho^-kappa, rounded up */
+    int nw;                          /* the W tables have nw + 1 nodes */
+    const double *xw, *w1l, *w1h, *w2l, *w2h;
 } qs_att_params;
 
 static inline double DN(double x) { return x - (fabs(x) * 0x1p-51 + 0x1p-1060); }
@@ -106,6 +112,29 @@ static iv m_box(iv a, iv b, iv xi, const qs_att_params *p)
     if (xi.lo >= 0) lo = dmax(lo, 0.0);
     if (xi.hi <= 0) hi = dmin(hi, 0.0);
     return I(lo, hi);
+}
+
+/* ---- W(a, b) of (39) from its monotone tables (attitude_region.w_point, w_box) ---- */
+
+static double w_point_hi(double a, double b, const qs_att_params *p)
+{
+    int use1 = (fabs(b) <= fabs(a)) && (a != 0), use2 = !use1 && (b != 0);
+    if (!use1 && !use2)
+        return 0.0;
+    double num = use1 ? b : a, den = use1 ? a : b;
+    double rl = nextafter(num / den, -INFINITY);
+    int n = p->nw;
+    double fl = floor((rl + 1.0) * (n / 2.0));
+    int klo = fl < 0 ? 0 : (fl > n ? n : (int)fl);
+    if (!(p->xw[klo] <= rl)) klo = klo > 0 ? klo - 1 : 0;
+    double t = use1 ? p->w1h[klo] : p->w2h[klo];      /* decreasing: the upper end at the lower node */
+    return mul(sqr(P(den)), P(t)).hi;
+}
+
+static double w_box_hi(iv a, iv b, const qs_att_params *p)
+{
+    return dmax(dmax(w_point_hi(a.lo, b.lo, p), w_point_hi(a.lo, b.hi, p)),
+                dmax(w_point_hi(a.hi, b.lo, p), w_point_hi(a.hi, b.hi, p)));
 }
 
 /* ---- the separable refined bound (_axis_terms, _refined_sum) ---- */
@@ -214,6 +243,12 @@ static iv sup_g_box(const double *lo, const double *hi, const qs_att_params *p)
             double up = nextafter(ref + nextafter(extra, INFINITY), INFINITY);
             G.hi = dmin(G.hi, up);
         }
+    }
+    if (p->eq52) {           /* V2 <= lam^2 (2 |e^|^2 + sum W^) on e0 >= 0 */
+        double u = 0.0;
+        for (int j = 0; j < 3; j++)
+            u = UP(u + UP(2.0 * sqr(e[j]).hi) + w_box_hi(a[j], b[j], p));
+        G.hi = UP(G.hi + UP(p->rhok_hi * pow_up(u, p->kappa, POW_REL)));
     }
     if (p->margin != 0) G = add(G, P(p->margin));
     return G;
