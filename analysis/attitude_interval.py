@@ -51,9 +51,10 @@ import numpy as np
 
 from .attitude_lyapunov import exponents
 from .interval import POW_ABS, POW_REL, Iv, branch_and_bound, check_boxes
+from .verdicts import INTERVAL_CHECKS
 
 #: What :func:`interval_check` can prove: dV2/dt < 0, or the residual of (48) < 0.
-CHECKS = ("dV2", "eq48", "eq52_e0_nonneg")
+CHECKS = INTERVAL_CHECKS
 #: Statements of what each check proves.
 STATEMENTS = {
     "dV2": "dV2/dt < 0",

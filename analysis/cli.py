@@ -216,8 +216,10 @@ def register_lyapunov(sub):
                    help="also prove the attitude inequality --interval-check for these gains on the "
                         "whole state space by interval branch and bound (adds interval_check to "
                         "lyapunov.json; default off)")
-    p.add_argument("--interval-check", choices=("dV2", "eq48"), default="dV2",
-                   help="what --interval proves: dV2/dt < 0, or (48) (default %(default)s)")
+    from .verdicts import INTERVAL_CHECKS       # light: the maths load when the check runs
+    p.add_argument("--interval-check", choices=INTERVAL_CHECKS, default="dV2",
+                   help="what --interval proves: dV2/dt < 0, (48), or (52) where e0 >= 0 "
+                        "(default %(default)s)")
     p.add_argument("--interval-budget", type=positive_float, default=120.0,
                    help="wall-clock budget of --interval, seconds (default %(default)s)")
     from .verdicts import INTERVAL_BUDGET_S, REQUIREMENTS, VERDICT_NAMES

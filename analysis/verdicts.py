@@ -49,17 +49,16 @@ VERDICT_NAMES = tuple(f"{n}_{a}" for n in ("eq18", "eq20") for a in "xyz") + (
     "eq37", "dV2", "eq48", "eq51", "eq51_e0_nonneg", "eq52", "eq52_e0_nonneg")
 #: Default wall-clock budget of each rigorous interval check in the verdicts, seconds.
 INTERVAL_BUDGET_S = 10.0
-#: The checks whose residual has an interval enclosure on the whole state space.
+#: The checks whose residual has an interval enclosure on the homogeneous sphere (the home of
+#: :data:`quadsym_analysis.attitude_interval.CHECKS` and of ``--interval-check``'s choices).
 INTERVAL_CHECKS = ("dV2", "eq48", "eq52_e0_nonneg")
-#: Why the other inequalities have no enclosure yet (they get "not refuted" at best); (37)
-#: and (51) on e0 >= 0 are proved without one (:func:`static_proof`).
+#: Why an inequality has no rigorous check on its whole domain (it gets "not refuted" at
+#: best there); (18), (20), (37) and (51) on e0 >= 0 are proved in closed form
+#: (:func:`static_proof`).
 NO_ENCLOSURE = {
-    "eq18": "no interval enclosure of V of (18) is implemented: (16)'s saturation makes it "
-            "piecewise; the samples and IPOPT are the evidence",
-    "eq20": "no interval enclosure of dV/dt of (20) is implemented (piecewise, saturated)",
     "eq51": "(51) fails at e0 = -1 whatever the gains; on e0 >= 0 it is proved",
-    "eq52": "no enclosure of V2 itself (the integral W of (39)) is implemented; only its "
-            "derivative's M is tabulated",
+    "eq52": "(52) fails at e0 = -1 with the paper's V2 (the proof needs e0 >= 0); on e0 >= 0 "
+            "the interval check encloses it (eq52_e0_nonneg)",
 }
 
 
@@ -135,26 +134,38 @@ def decide(name, samples, witness=None, enclosure=None, budget_s=INTERVAL_BUDGET
     return out
 
 
-def static_proof(name, r):
-    """A proof of (37) or of (51) on e0 >= 0 that needs no search, or None.
+def static_proof(name, gains):
+    """A proof of (18), (20), (37) or (51) on e0 >= 0 that needs no search, or None.
 
-    (37): along (30) dV1/dt = e_v.Omega_e (V1 = (e0 - 1)^2 + |e_v|^2, any e), and
-    e_v.f* = -beta_1 sum |e_j|^(1+r_2), so the residual of (37) is identically 0: it holds
-    with equality, for every gain.  (51) on e0 >= 0: per axis W <= 2 xi^2
+    (18): V = K_p int_0^e sat_alpha1 + de^2/2 > 0 off the origin when K_p > 0 (the integral is
+    |e|^(1+a)/(1+a) or 1/(1+a) + |e| - 1, both > 0 for e != 0).  (20): (16) gives
+    d^2e/dt^2 = -K_p sat_alpha1(e) - K_d sat_alpha2(de), so dV/dt = -K_d de sat_alpha2(de) <= 0
+    when K_d >= 0 (sat is odd and keeps the sign; the AD of the simulator's (16) matches this
+    to rounding, the ``eq20_identity`` check).  (37): along (30) dV1/dt = e_v.Omega_e
+    (V1 = (e0 - 1)^2 + |e_v|^2, any e) and e_v.f* = -beta_1 sum |e_j|^(1+r_2), so its residual
+    is identically 0.  (51) on e0 >= 0: per axis W <= 2 xi^2
     (:func:`quadsym_analysis.attitude_region.prove_eq51_hemisphere`; W = xi^2 / 2 when r = 0).
 
     Parameters
     ----------
     name : str
-        The inequality.
-    r : float
-        Exponent r, in (-1/2, 0].
+        The inequality (``eq18``, ``eq20``, ``eq37``, ``eq51_e0_nonneg``; others give None).
+    gains : dict
+        The run's gains (``K_p``, ``K_d`` per axis, ``r``).
 
     Returns
     -------
     dict or None
         ``proved``, ``method``, ``domain``.
     """
+    r = gains["r"]
+    if name == "eq18" and min(gains["K_p"]) > 0:
+        return dict(proved=True, domain="every (e, de) of the axis (the whole plane)",
+                    method="closed form: K_p int_0^e sat_alpha1(s) ds > 0 for e != 0 and de^2/2 >= 0")
+    if name == "eq20" and min(gains["K_d"]) >= 0:
+        return dict(proved=True, domain="every (e, de) of the axis (the whole plane)",
+                    method="closed form: (16) in (17) gives dV/dt = -K_d de sat_alpha2(de) <= 0 "
+                           "(the identity (20); the AD of the simulator's law matches it, eq20_identity)")
     if name == "eq37":
         return dict(proved=True, domain="every state (an identity)",
                     method="closed form: dV1/dt = e_v.Omega_e along (30) and e_v.f* = -beta_1 "
@@ -290,11 +301,11 @@ def verdicts(result, budget_s=INTERVAL_BUDGET_S, progress=None, known=None):
         if name in ("eq18", "eq20"):
             for ax in "xyz":
                 own = {k: v for k, v in parts.items() if k.endswith("_" + ax)}
-                out[f"{name}_{ax}"] = decide(f"{name}_{ax}", own,
+                out[f"{name}_{ax}"] = decide(f"{name}_{ax}", own, proof=static_proof(name, g),
                                              domain=f"axis {ax}: (e, de) in the position box")
             continue
         witness = closed_form_witness(name, g["beta_1"], g["beta_2"], g["r"])
-        proof = static_proof(name, g["r"])
+        proof = static_proof(name, g)
         enclosure = None
         if ft and name in INTERVAL_CHECKS:
             enclosure = _interval_enclosure(name, g["beta_1"], g["beta_2"], g["r"], progress,

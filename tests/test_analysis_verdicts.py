@@ -135,7 +135,9 @@ def test_the_papers_gains_are_refuted_with_exit_code_1(tmp_path):
     assert v["eq18_x"]["samples"]["sampled_x"]["count"] == 2000
     md = (tmp_path / "out" / "lyapunov.md").read_text()
     assert md.splitlines()[2] == "## Verdicts"
-    assert "verdicts: 2 proved, 5 refuted, 6 not refuted, 0 undecided; exit code 1" in res.stdout
+    for name in ("eq18_x", "eq18_z", "eq20_y"):            # closed forms of (16)-(20)
+        assert v[name]["verdict"] == "proved" and "closed form" in v[name]["method"]
+    assert "verdicts: 8 proved, 5 refuted, 0 not refuted, 0 undecided; exit code 1" in res.stdout
 
 
 @pytest.mark.slow
@@ -147,8 +149,9 @@ def test_gains_the_interval_check_proves_and_require_proved(tmp_path):
     assert v["eq51"]["verdict"] == "refuted"          # e0 = -1, whatever the gains
     assert res.returncode == 0, res.stdout + res.stderr
     strict = _cli(tmp_path, "--beta-1", "2", "--beta-2", "20", "--ignore", "eq51", "eq52",
-                  "--require", "proved")
-    assert strict.returncode == 1                     # eq37 etc. are only "not refuted"
+                  "--require", "proved", "--verdict-budget", "0")
+    assert strict.returncode == 1                     # without the interval checks: "not refuted"
+    assert "dV2: not refuted" in strict.stdout.replace("  ", " ").replace("  ", " ")
     bad = _cli(tmp_path, "--ignore", "eq99")
     assert bad.returncode == 2 and "invalid choice: 'eq99'" in bad.stderr
 
