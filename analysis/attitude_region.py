@@ -493,10 +493,22 @@ def region_of_attraction(gains, vehicle, angles_deg=None):
                         level_attitude=dict(angle_deg=0.0, rate_rad_s=w_max),
                         balanced=dict(angle_deg=float(ang[k]), rate_rad_s=float(rate[k])))
     b = out["boxes"]["balanced"]
-    out["statement"] = (f"every initial attitude error up to {b['angle_deg']:.0f} deg with body rates up "
-                        f"to {b['rate_rad_s']:.3g} rad/s about each axis is proved to converge with these "
-                        f"rotors (and up to {a_max:.0f} deg at rest, up to {w_max:.3g} rad/s at zero error)")
+    out["statement"] = (f"every initial attitude error up to {_down(b['angle_deg'])} deg with body rates up "
+                        f"to {_down(b['rate_rad_s'])} rad/s about each axis is proved to converge with "
+                        f"these rotors (and up to {_down(a_max)} deg at rest, up to {_down(w_max)} rad/s "
+                        "at zero error)")
     return out
+
+
+def _down(x, sig=3):
+    """``x`` >= 0 printed to ``sig`` significant figures, rounded down (a certified bound
+    must not be overstated by its rounding)."""
+    import math
+    if not x > 0:
+        return "0"
+    m = 10.0 ** (math.floor(math.log10(x)) - (sig - 1))
+    v = math.floor(x / m) * m
+    return f"{v:.{max(0, -int(math.floor(math.log10(m))))}f}"
 
 
 def prove_eq51_hemisphere(r, tables=None, cells=1536):

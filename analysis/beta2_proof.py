@@ -105,8 +105,8 @@ def scan(beta_1, r, boxes=SCAN_BOXES, threads=None, table_bits=12, progress=None
         raise ValueError(f"beta_1 = {beta_1!r} must be > 0")
     t0 = time.perf_counter()
     out = dict(beta_1=float(beta_1), r=float(r), boxes=int(boxes), table_bits=int(table_bits),
-               statement="dV2/dt and the residual of (48) fall as beta_2 grows, so a proof at beta_2 "
-                         "holds above it and a counterexample below it")
+               statement="dV2/dt and the residuals of (48) and (52) fall as beta_2 grows, so a proof "
+                         "at beta_2 holds above it and a counterexample below it")
     for check in CHECKS:
         tc = time.perf_counter()
         used = [0]
