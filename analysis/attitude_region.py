@@ -470,7 +470,7 @@ def region_of_attraction(gains, vehicle, angles_deg=None):
     Returns
     -------
     dict
-        ``level``, ``torque_bound`` and ``hover_authority`` (N m), ``boundary`` (angles_deg,
+        ``level``, ``limited_by``, ``torque_bound`` and ``hover_authority`` (N m), ``boundary`` (angles_deg,
         rates_rad_s), ``boxes`` (the largest angle at rest, the largest rate at zero
         error, the largest box in normalised terms), ``statement``, ``assumptions``.
     """
@@ -478,6 +478,9 @@ def region_of_attraction(gains, vehicle, angles_deg=None):
     out = certified_level(gains, vehicle, tables)
     out.update(beta_1=float(gains.beta_1), beta_2=float(gains.beta_2), r=float(gains.r),
                assumptions=list(ASSUMPTIONS))
+    capped = out["level"] >= LEVEL_MAX * (1 - 1e-6)
+    out["limited_by"] = ("V2 < 4, the unstable equilibrium e0 = -1 (the rotors hold every torque below it)"
+                         if capped else "the rotors (a larger level commands a torque they cannot make)")
     if out["level"] <= 0:
         out.update(boundary=None, boxes=None, statement="no sublevel set of V2 keeps the commanded "
                    "torque within the rotors' limits")
@@ -496,7 +499,7 @@ def region_of_attraction(gains, vehicle, angles_deg=None):
     out["statement"] = (f"every initial attitude error up to {_down(b['angle_deg'])} deg with body rates up "
                         f"to {_down(b['rate_rad_s'])} rad/s about each axis is proved to converge with "
                         f"these rotors (and up to {_down(a_max)} deg at rest, up to {_down(w_max)} rad/s "
-                        "at zero error)")
+                        f"at zero error); limited by {out['limited_by'].split(' (')[0]}")
     return out
 
 

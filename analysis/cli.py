@@ -148,6 +148,11 @@ def _rigorous_extras_lines(res):
                        f"{fl['all_converged']}, none clipped: {fl['none_clipped']}"
                        + (f"; outside (rates x{o['rate_factor']}): {o['clipped_steps']} clipped steps, "
                           f"converged: {o['converged']}" if o else ""))
+            lag = fl.get("with_motor_lag")
+            if lag:
+                out.append(f"region flights with the vehicle's {lag['motor_tau_s']:g} s motor lag (not "
+                           f"certified): {lag['converged']} of {lag['flights']} converged, worst final "
+                           f"error {lag['worst_final_error_deg']:.3g} deg")
     return out
 
 

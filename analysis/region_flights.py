@@ -2,7 +2,9 @@
 
 :func:`region_flights` flies the whole aircraft (the simulator of ``quadsym simulate``: the
 sampled loop at the configured rate, RK4, the rotor speeds clipped to [omega_min,
-omega_max]) from the corners of the certified box "attitude error <= A, |Omega_j| <= w"
+omega_max]) under the certificate's assumption of instantaneous rotors (the vehicle's
+``motor_tau`` set to 0; with a lag, the same corners are flown again with it and summarised
+apart), from the corners of the certified box "attitude error <= A, |Omega_j| <= w"
 (:func:`quadsym_analysis.attitude_region.region_of_attraction`): the error a rotation by A
 about each body axis and two diagonals, the body rates (+-w, +-w, +-w), hovering at the
 origin, no disturbance.  Each flight converges when its attitude error is below
@@ -78,11 +80,18 @@ def region_flights(params, box, duration=DURATION):
     dict
         ``inside`` (per corner: q0, omega0, final error, max rotors clipped, converged),
         ``all_converged``, ``none_clipped``, ``outside`` (the start, its final error and
-        clipped steps) and ``curves`` (times and errors for the figure; not for JSON).
+        clipped steps), ``with_motor_lag`` (None, or the corners flown with the vehicle's
+        lag: converged count, worst final error) and ``curves`` (times and errors for the
+        figure; not for JSON).
     """
+    from dataclasses import replace
+
     from quadsym.simulation import fly_many
     A, w = float(box["angle_deg"]), float(box["rate_rad_s"])
     starts = corner_starts(A, w)
+    lag = float(params.vehicle.motor_tau)
+    lagged = params
+    params = replace(params, vehicle=replace(params.vehicle, motor_tau=0.0))   # as certified
     inside, curves = [], []
     for (q0, om), run in zip(starts, fly_many(lambda s: _fly(params, s[0], s[1], duration), starts)):
         inside.append(dict(q0=list(q0), omega0=list(om), final_error_deg=float(run["error_deg"][-1]),
@@ -100,7 +109,14 @@ def region_flights(params, box, duration=DURATION):
                            converged=bool(run["error_deg"][-1] < CONVERGED_DEG),
                            curve=(run["t"], run["error_deg"], run["w"]))
             break
+    with_lag = None
+    if lag > 0:
+        finals = [float(run["error_deg"][-1]) for run in
+                  fly_many(lambda s: _fly(lagged, s[0], s[1], duration), starts)]
+        with_lag = dict(motor_tau_s=lag, converged=sum(f < CONVERGED_DEG for f in finals),
+                        flights=len(finals), worst_final_error_deg=max(finals))
     return dict(box=dict(angle_deg=A, rate_rad_s=w), duration_s=float(duration), inside=inside,
+                motor_tau_s=0.0, with_motor_lag=with_lag,
                 all_converged=all(f["converged"] for f in inside),
                 none_clipped=all(f["max_clipped"] == 0 for f in inside),
                 converged_below_deg=CONVERGED_DEG, outside=outside, curves=curves)

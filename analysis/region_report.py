@@ -172,6 +172,12 @@ def markdown(res):
                           f"{fmt(fl['duration_s'])} s): all converged below "
                           f"{fmt(fl['converged_below_deg'])} deg: {fmt(fl['all_converged'])}; no rotor "
                           f"clipped: {fmt(fl['none_clipped'])}."]
+                lag = fl.get("with_motor_lag")
+                if lag:
+                    L.append(f"The certificate assumes instantaneous rotors, so these flights set motor_tau "
+                             f"= 0. With the vehicle's {fmt(lag['motor_tau_s'])} s lag, {lag['converged']} of "
+                             f"{lag['flights']} corners converge; the worst final error is "
+                             f"{fmt(lag['worst_final_error_deg'], sig=3)} deg.")
                 if o:
                     L.append(f"Outside: rates x{o['rate_factor']} ({fmt(o['omega0'][0], sig=3)} rad/s): "
                              f"rotors clipped in {o['clipped_steps']} steps, final error "

@@ -243,3 +243,17 @@ def test_eq52_hemisphere_enclosure_bounds_the_residual_of_52():
     assert ok["proved"] and ok["counterexample"] is None
     weak = ai.interval_check(6.0, 6.0, R, "eq52_e0_nonneg", budget_s=30)
     assert not weak["proved"] and weak["counterexample"] is None   # a failing bound refutes nothing
+
+
+def test_region_flights_fly_as_certified_and_report_the_motor_lag_apart():
+    from quadsym import presets
+    from quadsym_analysis.region_flights import region_flights
+    p = presets.load("crazyflie2")
+    assert p.vehicle.motor_tau > 0
+    res = region_of = ar.region_of_attraction(p.gains, p.vehicle)
+    assert region_of["limited_by"].startswith("V2 < 4")        # its rotors hold every torque below it
+    fl = region_flights(p, res["boxes"]["balanced"])
+    assert fl["motor_tau_s"] == 0.0 and fl["all_converged"] and fl["none_clipped"]
+    lag = fl["with_motor_lag"]
+    assert lag["motor_tau_s"] == p.vehicle.motor_tau and lag["flights"] == 40
+    assert 0 <= lag["converged"] <= 40 and lag["worst_final_error_deg"] >= 0
