@@ -250,8 +250,8 @@ def test_region_flights_fly_as_certified_and_report_the_motor_lag_apart():
     from quadsym_analysis.region_flights import region_flights
     p = presets.load("crazyflie2")
     assert p.vehicle.motor_tau > 0
-    res = region_of = ar.region_of_attraction(p.gains, p.vehicle)
-    assert region_of["limited_by"].startswith("V2 < 4")        # its rotors hold every torque below it
+    res = ar.region_of_attraction(p.gains, p.vehicle)
+    assert res["limited_by"].startswith("V2 < 4")        # its rotors hold every torque below it
     fl = region_flights(p, res["boxes"]["balanced"])
     assert fl["motor_tau_s"] == 0.0 and fl["all_converged"] and fl["none_clipped"]
     lag = fl["with_motor_lag"]
