@@ -21,6 +21,8 @@ import numpy as np
 CONVERGED_DEG = 0.5
 #: Seconds of each flight.
 DURATION = 6.0
+#: The rotors' lag the certificate assumes (instantaneous rotors), s.
+CERTIFIED_LAG_S = 0.0
 #: Rotation axes of the corner starts (normalised).
 AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (1.0, 1.0, 1.0), (1.0, -1.0, 1.0))
 
@@ -91,7 +93,7 @@ def region_flights(params, box, duration=DURATION):
     starts = corner_starts(A, w)
     lag = float(params.vehicle.motor_tau)
     lagged = params
-    params = replace(params, vehicle=replace(params.vehicle, motor_tau=0.0))   # as certified
+    params = replace(params, vehicle=replace(params.vehicle, motor_tau=CERTIFIED_LAG_S))   # as certified
     inside, curves = [], []
     for (q0, om), run in zip(starts, fly_many(lambda s: _fly(params, s[0], s[1], duration), starts)):
         inside.append(dict(q0=list(q0), omega0=list(om), final_error_deg=float(run["error_deg"][-1]),
@@ -116,7 +118,7 @@ def region_flights(params, box, duration=DURATION):
         with_lag = dict(motor_tau_s=lag, converged=sum(f < CONVERGED_DEG for f in finals),
                         flights=len(finals), worst_final_error_deg=max(finals))
     return dict(box=dict(angle_deg=A, rate_rad_s=w), duration_s=float(duration), inside=inside,
-                motor_tau_s=0.0, with_motor_lag=with_lag,
+                motor_tau_s=CERTIFIED_LAG_S, with_motor_lag=with_lag,
                 all_converged=all(f["converged"] for f in inside),
                 none_clipped=all(f["max_clipped"] == 0 for f in inside),
                 converged_below_deg=CONVERGED_DEG, outside=outside, curves=curves)
