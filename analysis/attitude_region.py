@@ -46,6 +46,20 @@ LEVEL_STEPS = 30
 ROTOR_MARGIN = 1e-9
 
 
+def _check(name, value, ok, rule):
+    """ValueError naming the argument, its value and the rule unless ``ok(value)``."""
+    try:
+        good = bool(ok(value))
+    except (TypeError, ValueError):
+        good = False
+    if not good:
+        raise ValueError(f"{name} = {value!r} must be {rule}")
+
+
+def _check_r(r):
+    _check("r", r, lambda v: -0.5 < float(v) < 0.0, "in (-1/2, 0): the finite-time exponents of Theorem 2")
+
+
 def w_arb(a, b, r):
     """W(a, b) = r_2 int_a^b sig^(2-r_2)(u - a) |u|^(r_2-1) du (>= 0, even) as an arb ball.
 
@@ -80,6 +94,8 @@ def w_tables(r, bits=12):
     tuple of numpy.ndarray
         Kept in the build cache (:func:`quadsym_analysis.attitude_interval.cached_tables`).
     """
+    _check_r(r)
+    _check("bits", bits, lambda v: 6 <= int(v) <= 18 and int(v) == v, "an integer in 6..18")
     return cached_tables("w", r, bits, lambda x: _bounds(w_arb(1.0, x, r)),
                          lambda y: _bounds(w_arb(y, 1.0, r)))
 
@@ -175,6 +191,8 @@ def unit_bounds(beta_1, r, tables, grid=GRID):
     tuple of float
         (X1, B1), dimensionless ((rad/s)^(1/r_2)).
     """
+    _check_r(r)
+    _check("beta_1", beta_1, lambda v: np.isfinite(v) and v > 0, "a finite number > 0")
     r2 = 1.0 + float(r)
     cb = Iv(float(beta_1)).abs_pow(1.0 / r2)                  # beta_1^(1/r_2)
     c_lo, A = float(cb.lo), float(cb.hi)
@@ -332,6 +350,8 @@ def certified_level(gains, vehicle, tables=None, steps=LEVEL_STEPS, grid=GRID):
         worst split), ``hover_authority`` (N m per axis, the others 0), ``unit_bounds``.
     """
     from quadsym.authority import torque_authority
+    _check_r(gains.r)
+    _check("steps", steps, lambda v: int(v) >= 1, "an integer >= 1")
     tables = w_tables(float(gains.r)) if tables is None else tables
     unit = unit_bounds(gains.beta_1, gains.r, tables, grid)
     cells = _simplex_cells()
@@ -376,6 +396,11 @@ def box_level(angle_deg, rate, beta_1, r, tables, split_grid=SPLIT_GRID):
     numpy.ndarray
         Upper bounds of V2, one per box.
     """
+    _check_r(r)
+    _check("angle_deg", angle_deg, lambda v: np.all((np.asarray(v, float) >= 0) & (np.asarray(v, float) <= 180)),
+           "in [0, 180] degrees")
+    _check("rate", rate, lambda v: np.all(np.isfinite(np.asarray(v, float)) & (np.asarray(v, float) >= 0)),
+           "a finite rate >= 0 (rad/s)")
     r2 = 1.0 + float(r)
     ang, rate = np.broadcast_arrays(np.asarray(angle_deg, float), np.asarray(rate, float))
     ang, rate = ang.reshape(-1), rate.reshape(-1)
@@ -423,6 +448,7 @@ def boundary(level, beta_1, r, tables, angles_deg=None, steps=40):
         (angles_deg, rates): every box (error <= A, rates <= w(A)) lies in {V2 <= level};
         the rate is -1 where even the state at rest with error A may be outside.
     """
+    _check("level", level, lambda v: np.isfinite(v) and 0 < v <= LEVEL_MAX, f"in (0, {LEVEL_MAX:g}]")
     if angles_deg is None:                      # 0 .. the largest angle at rest, 41 points
         lo, hi = 0.0, 180.0
         if box_level(hi, 0.0, beta_1, r, tables)[0] <= level:
@@ -540,6 +566,8 @@ def prove_eq51_hemisphere(r, tables=None, cells=1536):
         ``proved`` (bool), ``max_ratio`` (upper bound of W / (2 xi^2) on the cells, < 1 when
         proved), ``near_diagonal_bound`` (the bound of W / xi^2 there), ``method``.
     """
+    _check_r(r)
+    _check("cells", cells, lambda v: int(v) >= 1 and int(v) == v, "an integer >= 1")
     r2 = 1.0 + float(r)
     tables = w_tables(float(r)) if tables is None else tables
     near = r2 / (3.0 - r2) * (1 + 1e-12)                 # times (|xi|/(1-|xi|))^(1-r_2) <= 1

@@ -8,6 +8,8 @@ certified set (the torque box, the rotor inequalities through the mixer's invers
 direct cross product for the gyroscopic bound; the closed form on e_v = 0 and a re-run of
 the interval check at the scan's answer.
 """
+import re
+
 import numpy as np
 import pytest
 
@@ -257,3 +259,21 @@ def test_region_flights_fly_as_certified_and_report_the_motor_lag_apart():
     lag = fl["with_motor_lag"]
     assert lag["motor_tau_s"] == p.vehicle.motor_tau and lag["flights"] == 40
     assert 0 <= lag["converged"] <= 40 and lag["worst_final_error_deg"] >= 0
+
+
+def test_bad_arguments_are_rejected_by_name(tables):
+    from quadsym_analysis.region_flights import region_flights
+    from quadsym.params import Params
+    cases = [(lambda: ar.w_tables(0.0), "r = 0.0 must be in (-1/2, 0)"),
+             (lambda: ar.w_tables(R, bits=3), "bits = 3 must be an integer in 6..18"),
+             (lambda: ar.unit_bounds(-1.0, R, tables), "beta_1 = -1.0 must be a finite number > 0"),
+             (lambda: ar.box_level(200.0, 0.0, 6.0, R, tables), "angle_deg = 200.0 must be in [0, 180]"),
+             (lambda: ar.box_level(10.0, float("nan"), 6.0, R, tables), "rate = nan must be a finite rate"),
+             (lambda: ar.boundary(0.0, 6.0, R, tables), "level = 0.0 must be in (0, 4]"),
+             (lambda: ar.prove_eq51_hemisphere(-0.6), "r = -0.6 must be in (-1/2, 0)"),
+             (lambda: region_flights(Params(), dict(angle_deg=-1.0, rate_rad_s=0.1)), "angle_deg must be in"),
+             (lambda: region_flights(Params(), dict(angle_deg=1.0, rate_rad_s=0.1), duration=0.0),
+              "duration = 0.0 must be")]
+    for call, msg in cases:
+        with pytest.raises(ValueError, match=re.escape(msg)):
+            call()
