@@ -35,6 +35,11 @@ COMMANDS = {
 }
 
 
+#: Exit codes that are the command's answer, not a failure: lyapunov exits 1 when an
+#: inequality is refuted, as it is for the paper's gains (docs/analysis.md).
+EXPECTED_RC = {"lyapunov": (0, 1)}
+
+
 def numpy_workload():
     """Seconds of a fixed numpy workload (the yardstick of every ratio)."""
     rng = np.random.default_rng(0)
@@ -63,7 +68,7 @@ def run(name, out, cache):
     t0 = time.perf_counter()
     res = subprocess.run(cmd, env=env, capture_output=True, text=True)
     dt = time.perf_counter() - t0
-    if res.returncode != 0:
+    if res.returncode not in EXPECTED_RC.get(name, (0,)):
         raise SystemExit(f"{' '.join(cmd)} failed (rc {res.returncode}):\n{res.stderr[-2000:]}")
     return dt
 
