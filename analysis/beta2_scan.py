@@ -11,7 +11,9 @@ True when no sampled state and no IPOPT solution violates any of them.
 and the upper end holds) and bisects the bracket.  The proof's own bound is (47),
 beta_2 >= 1 + c_1 + c_2, with the constants of :mod:`quadsym_analysis.constants`.
 """
-import numpy as np
+from quadsym.lazy import lazy_module
+
+np = lazy_module("numpy", __name__)   # numpy on first use: the command line reads this module's defaults
 
 from quadsym.params import CONTROLLERS, Gains
 

@@ -191,7 +191,7 @@ def register_lyapunov(sub):
     sub : argparse._SubParsersAction
         The subparsers of the ``quadsym`` command line.
     """
-    p = command_parser(sub, "lyapunov", help="numerical checks of the Lyapunov arguments (18)-(23), (34)-(52) and Lemma 2")
+    p = command_parser(sub, "lyapunov")
     _add_gain_flags(p)
     p.add_argument("--samples", type=_nonneg_int, default=200_000,
                    help="sampled states per domain (default %(default)s)")
@@ -284,7 +284,7 @@ def register_linearize(sub):
     sub : argparse._SubParsersAction
         The subparsers of the ``quadsym`` command line.
     """
-    p = command_parser(sub, "linearize", help="hover linearization, PD poles and margins, FT Jacobian growth")
+    p = command_parser(sub, "linearize")
     _add_gain_flags(p)
     p.add_argument("--samples", type=_nonneg_int, default=200,
                    help="operating points along the trajectory for the FT linearization "
@@ -329,9 +329,7 @@ def register_precision(sub):
     sub : argparse._SubParsersAction
         The subparsers of the ``quadsym`` command line.
     """
-    p = command_parser(sub, "precision", help="where finite-time precision is lost: ultimate bound vs "
-                                          "rate, filter bandwidth, Omega_d mode, motor lag, "
-                                          "delay, noise")
+    p = command_parser(sub, "precision")
     p.add_argument("--out-dir", required=True, help="directory for precision.json, .md and PNGs "
                                                      "(required)")
     p.add_argument("--factors", default=None,

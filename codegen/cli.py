@@ -58,7 +58,7 @@ def register_export_c(sub):
     sub : argparse._SubParsersAction
         The subparsers of the ``quadsym`` command line (``add_subparsers()``).
     """
-    p = command_parser(sub, "export-c", help="export the controller step as embedded C")
+    p = command_parser(sub, "export-c")
     p.add_argument("--out-dir", required=True, help="directory to write (required)")
     add_controller_flag(p)
     p.add_argument("--precision", choices=PRECISIONS, default=ExportOptions.precision,
@@ -120,7 +120,7 @@ def register_sil(sub):
     sub : argparse._SubParsersAction
         The subparsers of the ``quadsym`` command line (``add_subparsers()``).
     """
-    p = command_parser(sub, "sil", help="software in the loop with the compiled C controller")
+    p = command_parser(sub, "sil")
     add_controller_flag(p)
     p.add_argument("--precision", choices=PRECISIONS, default=ExportOptions.precision,
                    help="arithmetic type of the compiled controller (default %(default)s)")

@@ -374,31 +374,37 @@ def _reproduce(args):
     return 0
 
 
-def command_parser(sub, name, help):
-    """Add subcommand ``name`` with its one-line ``help`` and the description of
-    :mod:`quadsym.command_docs` (what it does, writes and costs, an example).
+def command_parser(sub, name):
+    """Add subcommand ``name`` with its line in ``quadsym --help`` and its description, both
+    from :mod:`quadsym.command_docs` (what it does, writes and costs, an example).
 
     Parameters
     ----------
     sub : argparse._SubParsersAction
         The ``quadsym`` subparsers.
     name : str
-        The command (a key of :data:`quadsym.command_docs.COMMANDS`).
-    help : str
-        Its line in ``quadsym --help``.
+        The command (a key of :data:`quadsym.command_docs.COMMANDS` and ``SUMMARIES``).
 
     Returns
     -------
     argparse.ArgumentParser
         The command's parser.
     """
-    from .command_docs import description
-    return sub.add_parser(name, help=help, description=description(name),
+    from .command_docs import SUMMARIES, description
+    return sub.add_parser(name, help=SUMMARIES[name], description=description(name),
                           formatter_class=argparse.RawDescriptionHelpFormatter)
 
 
-def build_parser():
+def build_parser(load=None):
     """The ``quadsym`` parser: ``simulate``, ``reproduce`` and the entry-point subcommands.
+
+    Parameters
+    ----------
+    load : collection of str, optional
+        The entry-point commands whose flags are built (their modules imported); each other
+        one gets a placeholder with its help line only.  None (default): all of them.
+        :func:`main` loads only the command it runs, so ``quadsym --help``, ``--version`` and
+        ``simulate``/``reproduce`` import no plugin.
 
     Returns
     -------
@@ -408,7 +414,7 @@ def build_parser():
     from importlib.metadata import entry_points
 
     from . import __version__
-    from .integrators import INTEGRATORS
+    from .structure import INTEGRATORS
     from .params import ATTITUDE_LAWS, ControllerConfig
     from .command_docs import OVERVIEW, START
     parser = _Parser(prog="quadsym", description=OVERVIEW, epilog=START,
@@ -417,7 +423,7 @@ def build_parser():
                         help="print the package version and exit")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    p = command_parser(sub, "simulate", help="fly the section 4 scenario and write a CSV")
+    p = command_parser(sub, "simulate")
     add_common_flags(p)
     add_disturbance_flag(p)
     add_duration_flag(p)
@@ -430,7 +436,7 @@ def build_parser():
     add_params_flags(p)
     p.set_defaults(func=_simulate)
 
-    p = command_parser(sub, "reproduce", help="reproduce section 4: Table 1, Figs 3-5")
+    p = command_parser(sub, "reproduce")
     p.add_argument("--out-dir", required=True, help="directory for tables, figures and JSON "
                                                      "(required)")
     p.add_argument("--band", type=positive_float, default=0.02,
@@ -450,8 +456,12 @@ def build_parser():
     p.set_defaults(func=_reproduce)
 
     for ep in sorted(entry_points(group="quadsym.commands"), key=lambda e: e.name):
-        ep.load()(sub)
+        if load is None or ep.name in load:
+            ep.load()(sub)
+        else:
+            command_parser(sub, ep.name)      # listed in --help; its flags load when it runs
     return parser
+
 
 
 #: The arguments :func:`main` parsed (without the program name), for a command that tells
@@ -554,10 +564,11 @@ def main(argv=None):
                for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)):
             from .interrupts import install_handlers
             install_handlers()      # now SIGINT, SIGTERM and SIGHUP raise KeyboardInterrupt
-        from .params import ParameterError      # numpy and CasADi load here, interruptibly
-        from .simulation import SimulationError
-        parser = build_parser()
+        from .errors import SimulationError
+        from .params import ParameterError      # numpy and CasADi load with a command, interruptibly
         words = _glue_negative_words(sys.argv[1:] if argv is None else argv)
+        command = next((w for w in words if not w.startswith("-")), None)   # the one to load
+        parser = build_parser(load={command} - {None})
         if not words:                   # bare `quadsym`: what there is, not one error line
             parser.print_help(sys.stderr)
             return 2

@@ -97,6 +97,21 @@ START = """first steps:
   quadsym COMMAND --help                    what a command does, writes and costs"""
 
 
+#: Each command's line in ``quadsym --help`` (its one home: the command's parser and the
+#: placeholder of a command not loaded both read it).
+SUMMARIES = {
+    'simulate': 'fly the section 4 scenario and write a CSV',
+    'reproduce': 'reproduce section 4: Table 1, Figs 3-5',
+    'campaign': 'Monte Carlo robustness campaign, FT vs PD (paired)',
+    'params': 'parameter files and presets of real vehicles: list, write, show, check',
+    'export-c': 'export the controller step as embedded C',
+    'sil': 'software in the loop with the compiled C controller',
+    'lyapunov': 'numerical checks of the Lyapunov arguments (18)-(23), (34)-(52) and Lemma 2',
+    'linearize': 'hover linearization, PD poles and margins, FT Jacobian growth',
+    'precision': 'where finite-time precision is lost: ultimate bound vs rate, filter bandwidth, Omega_d mode, motor lag, delay, noise',
+}
+
+
 def description(command):
     """The ``--help`` description of ``command``: what, writes, time, example.
 

@@ -8,7 +8,7 @@ always had, so existing ``except ValueError`` or ``except RuntimeError`` code st
 - ``quadsym.campaign.CampaignError`` (``ValueError``): bad campaign input;
 - ``quadsym_codegen.export.ExportError`` (``ValueError``): bad export options;
 - ``quadsym.cli.UsageError``: a command line that cannot run;
-- ``quadsym.SimulationError`` (``RuntimeError``): a flight that failed (non-finite);
+- ``quadsym.SimulationError`` (``RuntimeError``, defined here): a flight that failed (non-finite);
 - ``quadsym.native.CompileError`` (``RuntimeError``): a C build that failed
   (``quadsym_codegen.build.BuildError`` for an export's build);
 - ``quadsym.outputs.DiskFullError`` (``RuntimeError``): no space left while writing;
@@ -23,6 +23,12 @@ This module imports nothing, so any module can define its error on this base.
 
 class QuadsymError(Exception):
     """The base of every error quadsym raises on purpose (module doc)."""
+
+
+class SimulationError(QuadsymError, RuntimeError):
+    """The simulation produced non-finite numbers or the integrator failed (defined here, so
+    the command line can catch it without importing the simulator; ``quadsym.simulation``
+    re-exports it)."""
 
 
 def exception_chain(exc):

@@ -15,9 +15,8 @@ import casadi as ca
 from . import layout
 from .model import plant_rhs
 from .params import ParameterError
+from .structure import INTEGRATORS  # noqa: F401  (its home: the loop's structure)
 from .theta import PLANT_THETA_NAMES, Theta
-
-INTEGRATORS = ("rk4", "cvodes")
 
 
 def renormalise(x):

@@ -21,7 +21,9 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-import numpy as np
+from .lazy import lazy_module
+
+np = lazy_module("numpy", __name__)   # numpy loads on first use: `quadsym --help` needs none
 
 from . import plausible
 from . import validation as V

@@ -82,8 +82,7 @@ def register(sub):
     sub : argparse._SubParsersAction
         The ``quadsym`` parser's sub-command group.
     """
-    p = command_parser(sub, "params", help="parameter files and presets of real vehicles: list, "
-                                      "write, show, check")
+    p = command_parser(sub, "params")
     ps = p.add_subparsers(dest="params_command", required=True, parser_class=type(p),
                           help="what to do with parameter files (required)")
     q = ps.add_parser("list", help="list the shipped presets")

@@ -15,9 +15,12 @@ homes in :mod:`quadsym.params`.
 from dataclasses import asdict, dataclass, fields, replace
 
 from . import validation as V
-from .integrators import INTEGRATORS
 from .params import (ATTITUDE_LAWS, BACKWARD_STARTS, DEFAULT_CONTROLLER, OMEGA_D_MODES,
                      ROTOR_LIMITS, ControllerConfig, NO_DISTURBANCE, ParameterError, Vehicle)
+
+#: The plant integrators: RK4 over each period (the default) or CVODES
+#: (:mod:`quadsym.integrators`).
+INTEGRATORS = ("rk4", "cvodes")
 
 
 @dataclass(frozen=True)

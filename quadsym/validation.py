@@ -13,7 +13,9 @@ from __future__ import annotations
 import math
 import numbers
 
-import numpy as np
+from .lazy import lazy_module
+
+np = lazy_module("numpy", __name__)   # numpy loads on first use: `quadsym --help` needs none
 
 from .errors import QuadsymError
 

@@ -180,3 +180,24 @@ def test_exponents_are_taken_as_fractions(tmp_path, value, ok):
             assert res.returncode == 0, res.stderr
         else:
             assert res.returncode == 2 and "must be a number or a fraction p/q" in res.stderr, res.stderr
+
+
+def test_help_and_version_import_neither_casadi_nor_numpy():
+    """The user's path: `quadsym --version`, `quadsym --help` and the help of the commands
+    whose flags have light homes run without loading the numerical stack (a subprocess each)."""
+    light = ["--version", "--help", "simulate --help", "reproduce --help", "params --help",
+             "lyapunov --help", "linearize --help", "precision --help"]
+    code = ("import sys, runpy\n"
+            "sys.argv = ['quadsym'] + sys.argv[1:]\n"
+            "try:\n    runpy.run_module('quadsym.cli', run_name='__main__')\n"
+            "except SystemExit:\n    pass\n"
+            "print([m for m in ('casadi', 'numpy') if m in sys.modules], file=sys.stderr)")
+    for words in light:
+        res = subprocess.run([sys.executable, "-c", code, *words.split()], capture_output=True,
+                             text=True, timeout=120)
+        assert res.stderr.strip().splitlines()[-1] == "[]", (words, res.stderr[-500:])
+        assert res.stdout.strip(), words                  # the help or the version was printed
+    # a command that runs still loads only its own plugin
+    res = subprocess.run([sys.executable, "-c", code.replace("'casadi', 'numpy'", "'quadsym.campaign.command', 'quadsym_codegen.cli'"),
+                          "lyapunov", "--help"], capture_output=True, text=True, timeout=120)
+    assert res.stderr.strip().splitlines()[-1] == "[]"

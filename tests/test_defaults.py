@@ -2,7 +2,7 @@
 
 The homes are the dataclasses of quadsym/params.py (defaults, units) and its choice lists
 (CONTROLLERS, OMEGA_D_MODES, DISTURBANCE_MODES), plus INTEGRATORS in
-quadsym/integrators.py.  ``test_no_default_is_written_twice`` scans the source of every
+quadsym/structure.py.  ``test_no_default_is_written_twice`` scans the source of every
 module of the tree (the packages and tests/benchmarks; the tests themselves hold oracles
 and are not scanned) with ``ast`` and fails, per file, on each site that writes one of
 those values again:
@@ -36,7 +36,7 @@ SCANNED = sorted(str(p.relative_to(ROOT)) for d in ("quadsym", "analysis", "code
 CHOICE_LISTS = {"CONTROLLERS": CONTROLLERS, "OMEGA_D_MODES": OMEGA_D_MODES,
                 "DISTURBANCE_MODES": DISTURBANCE_MODES, "INTEGRATORS": INTEGRATORS}
 #: Where a choice list is defined outside params.py (that one definition is not a retyping).
-CHOICE_HOMES = {"INTEGRATORS": "quadsym/integrators.py"}
+CHOICE_HOMES = {"INTEGRATORS": "quadsym/structure.py"}
 ALIASES = {"rate_hz": ("rate",), "omega_d": ("omega_d_mode",)}
 
 

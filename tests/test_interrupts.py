@@ -122,6 +122,9 @@ def swallowing_call(args):
     return 0
 
 class Parser:
+    def __init__(self, load=None):
+        pass
+
     def parse_args(self, argv):
         return argparse.Namespace(command="linearize", out_dir={out!r}, func=swallowing_call)
 

@@ -46,7 +46,7 @@ def register(sub):
         The subparsers of the ``quadsym`` command line (``add_subparsers()``).
     """
     _pos_int = integer_at_least(1)
-    p = command_parser(sub, "campaign", help="Monte Carlo robustness campaign, FT vs PD (paired)")
+    p = command_parser(sub, "campaign")
     p.epilog = _knob_table()
     p.add_argument("-n", "--n", type=_pos_int, required=True, help="number of draws, each flown by every controller (required)")
     p.add_argument("--seed", type=integer_at_least(0), default=CampaignSpec.seed,

@@ -27,6 +27,10 @@ COMMANDS = {
     "simulate": ["simulate", "--duration", "40", "--out", "{out}/run.csv"],
     "lyapunov": ["lyapunov", "--out-dir", "{out}/lyapunov"],
     "linearize": ["linearize", "--out-dir", "{out}/linearize"],
+    # the start-up of the command line itself: help and version (no numerical stack loaded)
+    "version": ["--version"],
+    "help": ["--help"],
+    "lyapunov-help": ["lyapunov", "--help"],
     # the campaign's fixed cost: one draw of 3 s flights, 2 workers, without and with figures
     "campaign-1": ["campaign", "-n", "1", "--knob", "mass=0.1", "--duration", "3", "--workers", "2",
                    "--no-plots", "--quiet", "--out-dir", "{out}/campaign1"],
