@@ -38,7 +38,7 @@ MAPACCUM_BASE = 40
 #: no other quadsym module.
 BUILDER_MODULES = ("quadsym.layout", "quadsym.errors", "quadsym.params", "quadsym.plausible",
                    "quadsym.theta",
-                   "quadsym.validation",
+                   "quadsym.validation", "quadsym.lazy",
                    "quadsym.structure",
                    "quadsym.powers", "quadsym.quaternion", "quadsym.model",
                    "quadsym.position_control", "quadsym.desired_attitude",
