@@ -23,7 +23,21 @@ LONG = {
                   "--out-dir", True),
     "sil": (["sil", "--duration", "100"], "--out", False),
     "simulate": (["simulate", "--integrator", "cvodes", "--duration", "100"], "--out", False),
+    "precision": (["precision"], "--out-dir", True),
 }
+#: the commands whose interrupt is tested elsewhere, or that have no long work to interrupt
+ELSEWHERE = {"campaign": "tests/test_campaign_interrupt.py (workers, journal, resume)",
+             "export-c": "a few seconds of generation and compilation",
+             "params": "instant: reads and writes one parameter file"}
+
+
+def test_every_command_of_the_parser_is_covered():
+    """The command list comes from the parser itself, so a new command cannot go untested."""
+    import argparse
+
+    from quadsym.cli import build_parser
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    assert set(sub.choices) == set(LONG) | set(ELSEWHERE)
 #: the commands whose interrupt takes over 2.5 s (more set-up before the work): -m slow
 SLOW = ("simulate", "lyapunov")
 
