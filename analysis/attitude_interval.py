@@ -263,6 +263,43 @@ def cached_tables(kind, r, bits, first, second):
     return out
 
 
+def table_brackets(a, b, x):
+    """The table nodes around the ratio of each point, for a function F homogeneous in (a, b).
+
+    F(a, b) = a^k f1(b/a) where |b| <= |a| (a != 0), else b^k f2(a/b) (b != 0); f1, f2 are
+    tabulated at the nodes ``x`` on [-1, 1].  For each of the two cases yields ``(use, den,
+    k_lo, k_hi, first)``: the points it covers, the denominator, node indices with
+    x[k_lo] <= ratio <= x[k_hi] for the exact ratio (the float ratio is widened by one ulp),
+    and ``first`` (the f1 table).  Points with a = b = 0 are in neither.  Shared by M
+    (:func:`m_point`) and W (:func:`quadsym_analysis.attitude_region.w_point`).
+
+    Parameters
+    ----------
+    a, b : array_like
+        The points, broadcast together (dimensionless).
+    x : numpy.ndarray
+        The nodes -1 + 2k/n, k = 0..n.
+
+    Yields
+    ------
+    tuple
+        (use, den, k_lo, k_hi, first) as above (arrays of the broadcast shape, and a bool).
+    """
+    n = x.size - 1
+    a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
+    use1 = (np.abs(b) <= np.abs(a)) & (a != 0)
+    use2 = ~use1 & (b != 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for use, num, den, first in ((use1, b, a, True), (use2, a, b, False)):
+            ratio = np.where(use, num / np.where(use, den, 1.0), 0.0)   # |ratio| <= 1
+            rl, rh = np.nextafter(ratio, _DN), np.nextafter(ratio, _UP)  # the true ratio is between
+            k_lo = np.clip(np.floor((rl + 1.0) * (n / 2)).astype(int), 0, n)
+            k_lo = np.where(x[k_lo] > rl, np.maximum(k_lo - 1, 0), k_lo)   # now x[k_lo] <= ratio
+            k_hi = np.clip(np.ceil((rh + 1.0) * (n / 2)).astype(int), 0, n)
+            k_hi = np.where(x[k_hi] < rh, np.minimum(k_hi + 1, n), k_hi)   # now x[k_hi] >= ratio
+            yield use, den, k_lo, k_hi, first
+
+
 def m_point(a, b, tables):
     """Bounds (lo, hi) of M(a, b) at float points (arrays) from :func:`m_tables`.
 
@@ -279,22 +316,12 @@ def m_point(a, b, tables):
         (lo, hi) with lo <= M(a, b) <= hi.
     """
     x, m1l, m1h, m2l, m2h = tables
-    n = x.size - 1
-    a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
-    lo, hi = np.zeros(a.shape), np.zeros(a.shape)
-    use1 = (np.abs(b) <= np.abs(a)) & (a != 0)
-    use2 = ~use1 & (b != 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for use, num, den, tl, th, inc in ((use1, b, a, m1l, m1h, True), (use2, a, b, m2l, m2h, False)):
-            ratio = np.where(use, num / np.where(use, den, 1.0), 0.0)   # |ratio| <= 1
-            rl, rh = np.nextafter(ratio, _DN), np.nextafter(ratio, _UP)  # the true ratio is between
-            k_lo = np.clip(np.floor((rl + 1.0) * (n / 2)).astype(int), 0, n)
-            k_lo = np.where(x[k_lo] > rl, np.maximum(k_lo - 1, 0), k_lo)   # now x[k_lo] <= ratio
-            k_hi = np.clip(np.ceil((rh + 1.0) * (n / 2)).astype(int), 0, n)
-            k_hi = np.where(x[k_hi] < rh, np.minimum(k_hi + 1, n), k_hi)   # now x[k_hi] >= ratio
-            m_lo, m_hi = (tl[k_lo], th[k_hi]) if inc else (tl[k_hi], th[k_lo])
-            v = Iv(den) * Iv(m_lo, m_hi)                            # M = den * m(ratio)
-            lo, hi = np.where(use, v.lo, lo), np.where(use, v.hi, hi)
+    lo, hi = np.zeros(np.broadcast(a, b).shape), np.zeros(np.broadcast(a, b).shape)
+    for use, den, k_lo, k_hi, first in table_brackets(a, b, x):
+        tl, th = (m1l, m1h) if first else (m2l, m2h)
+        m_lo, m_hi = (tl[k_lo], th[k_hi]) if first else (tl[k_hi], th[k_lo])   # m1 up, m2 down
+        v = Iv(den) * Iv(m_lo, m_hi)                            # M = den * m(ratio)
+        lo, hi = np.where(use, v.lo, lo), np.where(use, v.hi, hi)
     return lo, hi
 
 

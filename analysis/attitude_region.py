@@ -33,8 +33,8 @@ largest w for each A.
 """
 import numpy as np
 
-from .attitude_interval import _bounds, cached_tables, kernel_arb
-from .interval import POW_ABS, POW_REL, Iv
+from .attitude_interval import _bounds, cached_tables, kernel_arb, table_brackets
+from .interval import Iv
 
 #: Largest level considered: V2 = 4 at the unstable equilibrium e0 = -1.
 LEVEL_MAX = 4.0
@@ -116,21 +116,11 @@ def w_point(a, b, tables):
         (lo, hi) with lo <= W(a, b) <= hi.
     """
     x, t1l, t1h, t2l, t2h = tables
-    n = x.size - 1
-    a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
-    lo, hi = np.zeros(a.shape), np.zeros(a.shape)
-    use1 = (np.abs(b) <= np.abs(a)) & (a != 0)
-    use2 = ~use1 & (b != 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for use, num, den, tl, th in ((use1, b, a, t1l, t1h), (use2, a, b, t2l, t2h)):
-            ratio = np.where(use, num / np.where(use, den, 1.0), 0.0)
-            rl, rh = np.nextafter(ratio, -np.inf), np.nextafter(ratio, np.inf)
-            k_lo = np.clip(np.floor((rl + 1.0) * (n / 2)).astype(int), 0, n)
-            k_lo = np.where(x[k_lo] > rl, np.maximum(k_lo - 1, 0), k_lo)
-            k_hi = np.clip(np.ceil((rh + 1.0) * (n / 2)).astype(int), 0, n)
-            k_hi = np.where(x[k_hi] < rh, np.minimum(k_hi + 1, n), k_hi)
-            v = Iv(den).sqr() * Iv(tl[k_hi], th[k_lo])          # decreasing: ends swap
-            lo, hi = np.where(use, v.lo, lo), np.where(use, v.hi, hi)
+    lo, hi = np.zeros(np.broadcast(a, b).shape), np.zeros(np.broadcast(a, b).shape)
+    for use, den, k_lo, k_hi, first in table_brackets(a, b, x):
+        tl, th = (t1l, t1h) if first else (t2l, t2h)
+        v = Iv(den).sqr() * Iv(tl[k_hi], th[k_lo])              # w1, w2 decreasing: ends swap
+        lo, hi = np.where(use, v.lo, lo), np.where(use, v.hi, hi)
     return np.maximum(lo, 0.0), hi
 
 
@@ -164,7 +154,8 @@ def w_box(a_lo, a_hi, b_lo, b_hi, tables):
 
 
 def _up_pow(x, k):
-    return np.asarray(x, float) ** k * (1 + POW_REL) + POW_ABS
+    """x^k (x >= 0) rounded up, with the widening of every power (:meth:`Iv.abs_pow`)."""
+    return Iv(x).abs_pow(k).hi
 
 
 def unit_bounds(beta_1, r, tables, grid=GRID):
@@ -576,12 +567,9 @@ def prove_eq51_hemisphere(r, tables=None, cells=1536):
         # the part of the face with |xi| >= 1/2: a in [-1, 1/2] (b = 1), b in [-1, 1/2] (a = 1)
         edges = np.linspace(-1.0, 0.5, int(cells) + 1)
         lo, hi = edges[:-1], edges[1:]
-        if face == "b=1":
-            _, w_hi = w_box(lo, hi, np.ones_like(lo), np.ones_like(lo), tables)
-            xi_min = 1.0 - hi
-        else:
-            _, w_hi = w_box(np.ones_like(lo), np.ones_like(lo), lo, hi, tables)
-            xi_min = 1.0 - hi
+        one = np.ones_like(lo)
+        _, w_hi = w_box(lo, hi, one, one, tables) if face == "b=1" else w_box(one, one, lo, hi, tables)
+        xi_min = 1.0 - hi                                # |xi| = 1 - (the free coordinate)
         ratio = w_hi / (2.0 * xi_min ** 2 * (1 - 1e-15)) * (1 + 1e-15)
         worst = max(worst, float(ratio.max()))
     proved = worst < 1.0 and near < 2.0

@@ -66,7 +66,7 @@ def closed_form_bound(check, beta_1, r):
 
 
 def scan(beta_1, r, boxes=SCAN_BOXES, threads=None, table_bits=12, progress=None, cap_s=SCAN_CAP_S):
-    """Bracket the smallest beta_2 at which dV2/dt < 0 and (48) are proved (module docstring).
+    """Bracket the smallest beta_2 at which dV2/dt < 0, (48) and (52) on e0 >= 0 are proved (module docstring).
 
     Parameters
     ----------

@@ -20,7 +20,8 @@ def _extras(g, vehicle, boxes):
     from .attitude_region import region_of_attraction
     from .beta2_proof import scan
     out = dict(scan=scan(g.beta_1, g.r, boxes=boxes, threads=1))
-    out["region_own"] = region_of_attraction(g, vehicle)
+    if g.beta_2 > out["scan"]["dV2"]["refuted_below"]:     # else dV2/dt fails there: no region
+        out["region_own"] = region_of_attraction(g, vehicle)
     b = out["scan"]["smallest_passing"]
     if b is not None:
         out["region_scan"] = region_of_attraction(replace(g, beta_2=b), vehicle)
@@ -84,8 +85,10 @@ def finish(bg, result, samples, params, flights=False):
         scan["verdicts"] = verdicts_at(b, result["verdicts"], samples_at(g, b, samples), scan)
     result["beta_2_threshold"] = scan
     own_proved = result["verdicts"].get("dV2", {}).get("verdict") == "proved"
-    own = dict(ex["region_own"], certified=own_proved)
-    if not own_proved:
+    if own_proved:
+        from .attitude_region import region_of_attraction
+        own = dict(ex.get("region_own") or region_of_attraction(g, params.vehicle), certified=True)
+    else:
         own = dict(beta_2=g.beta_2, certified=False,
                    reason="dV2/dt < 0 is not proved for these gains, so no sublevel set of V2 is "
                           "known to be invariant")

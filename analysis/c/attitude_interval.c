@@ -77,20 +77,27 @@ static inline iv sig_pow(iv a, double k)
 
 /* ---- M(a, b) from the monotone tables (m_point, m_box of attitude_interval.py) ---- */
 
+/* Node indices around the ratio num/den of the homogeneous reduction (table_brackets in
+ * attitude_interval.py): x[*klo] <= ratio <= x[*khi] for the exact ratio. */
+static void bracket(double num, double den, const double *x, int n, int *klo, int *khi)
+{
+    double ratio = num / den;
+    double rl = nextafter(ratio, -INFINITY), rh = nextafter(ratio, INFINITY);
+    double fl = floor((rl + 1.0) * (n / 2.0)), fh = ceil((rh + 1.0) * (n / 2.0));
+    *klo = fl < 0 ? 0 : (fl > n ? n : (int)fl);
+    *khi = fh < 0 ? 0 : (fh > n ? n : (int)fh);
+    if (!(x[*klo] <= rl)) *klo = *klo > 0 ? *klo - 1 : 0;
+    if (!(x[*khi] >= rh)) *khi = *khi < n ? *khi + 1 : n;
+}
+
 static iv m_point(double a, double b, const qs_att_params *p)
 {
     int use1 = (fabs(b) <= fabs(a)) && (a != 0), use2 = !use1 && (b != 0);
     if (!use1 && !use2)
         return P(0.0);
-    double num = use1 ? b : a, den = use1 ? a : b;
-    double ratio = num / den;
-    double rl = nextafter(ratio, -INFINITY), rh = nextafter(ratio, INFINITY);
-    int n = p->n;
-    double fl = floor((rl + 1.0) * (n / 2.0)), fh = ceil((rh + 1.0) * (n / 2.0));
-    int klo = fl < 0 ? 0 : (fl > n ? n : (int)fl);
-    int khi = fh < 0 ? 0 : (fh > n ? n : (int)fh);
-    if (!(p->x[klo] <= rl)) klo = klo > 0 ? klo - 1 : 0;
-    if (!(p->x[khi] >= rh)) khi = khi < n ? khi + 1 : n;
+    double den = use1 ? a : b;
+    int klo, khi;
+    bracket(use1 ? b : a, den, p->x, p->n, &klo, &khi);
     double mlo, mhi;
     if (use1) { mlo = p->m1l[klo]; mhi = p->m1h[khi]; }
     else      { mlo = p->m2l[khi]; mhi = p->m2h[klo]; }
@@ -121,12 +128,9 @@ static double w_point_hi(double a, double b, const qs_att_params *p)
     int use1 = (fabs(b) <= fabs(a)) && (a != 0), use2 = !use1 && (b != 0);
     if (!use1 && !use2)
         return 0.0;
-    double num = use1 ? b : a, den = use1 ? a : b;
-    double rl = nextafter(num / den, -INFINITY);
-    int n = p->nw;
-    double fl = floor((rl + 1.0) * (n / 2.0));
-    int klo = fl < 0 ? 0 : (fl > n ? n : (int)fl);
-    if (!(p->xw[klo] <= rl)) klo = klo > 0 ? klo - 1 : 0;
+    double den = use1 ? a : b;
+    int klo, khi;
+    bracket(use1 ? b : a, den, p->xw, p->nw, &klo, &khi);
     double t = use1 ? p->w1h[klo] : p->w2h[klo];      /* decreasing: the upper end at the lower node */
     return mul(sqr(P(den)), P(t)).hi;
 }
