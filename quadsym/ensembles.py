@@ -39,6 +39,7 @@ import numpy as np
 from .band_study import HEADLINE
 from .params import CONTROLLERS, OMEGA_D_MODES, ROTOR_LIMITS, ParameterError, Params
 from .readings import headline_times, with_readings
+from .report import to_jsonable
 from .simulation import SimulationError, fly_many, prebuild, simulate
 
 #: Members of an ensemble by default.
@@ -271,28 +272,6 @@ def readings(n=ENSEMBLE_SIZE, seed=0, controllers=CONTROLLERS, modes=OMEGA_D_MOD
     return [ensemble(params=params, n=n, seed=seed, build=False, **k) for k in cases]
 
 
-def to_json(obj):
-    """``obj`` with inf as None (JSON has no infinity).
-
-    Parameters
-    ----------
-    obj : object
-        Nested dicts, lists, tuples and numbers (e.g. an :func:`ensemble` result).
-
-    Returns
-    -------
-    object
-        The same structure with tuples as lists and non-finite floats as None.
-    """
-    if isinstance(obj, dict):
-        return {k: to_json(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_json(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if np.isfinite(obj) else None
-    return obj
-
-
 def _cell(s):
     def f(v):
         return "n.s." if not np.isfinite(v) else f"{v:.2f}"
@@ -355,7 +334,7 @@ def main(argv=None):
     print(table(res))
     if args.out:
         with open(args.out, "w") as fh:
-            json.dump(to_json(res), fh, indent=1)
+            json.dump(to_jsonable(res), fh, indent=1)
     return 0
 
 

@@ -34,7 +34,7 @@ from .band_study import HEADLINE, PAPER_TABLE1
 from .metrics import convergence_times
 from .outputs import OutputSet
 from .params import CONTROLLERS, FILTER_MODE, NO_DISTURBANCE, OMEGA_D_MODES, ParameterError, Params
-from .report import BackgroundFigures, fmt, md_table, write_json, write_text
+from .report import BackgroundFigures, fmt, md_table, to_jsonable, write_json, write_text
 from .section4_figures import case_figure_names, plot_case, plot_convergence_log, plot_ensembles
 from .simulation import fly_many, prebuild, simulate
 
@@ -274,7 +274,7 @@ def _readings(out, params, n_ensemble=20):
                backward_start=readings.backward_start(params=params))
     _progress(f"readings: ensembles of {n_ensemble} one-ulp perturbations per mode")
     ens = ensembles.readings(n=n_ensemble)
-    res["ensembles"] = ensembles.to_json(ens)
+    res["ensembles"] = to_jsonable(ens)
     plot_ensembles(out / "ensembles.png", ens)
     md = ["## Readings the paper points to", "",
           "Ideal actuators (signed thrust per rotor, no limits) and the clipped rotors, every "
