@@ -35,6 +35,7 @@ import numpy as np
 
 from .attitude_interval import _bounds, cached_tables, kernel_arb, table_brackets
 from .interval import Iv
+from quadsym.validation import ParameterError
 
 #: Largest level considered: V2 = 4 at the unstable equilibrium e0 = -1.
 LEVEL_MAX = 4.0
@@ -53,7 +54,7 @@ def _check(name, value, ok, rule):
     except (TypeError, ValueError):
         good = False
     if not good:
-        raise ValueError(f"{name} = {value!r} must be {rule}")
+        raise ParameterError(f"{name} = {value!r} must be {rule}")
 
 
 def _check_r(r):

@@ -21,6 +21,7 @@ state space and (52) where e0 >= 0.
 import time
 
 from .verdicts import _attitude_coefficients
+from quadsym.validation import ParameterError
 
 #: What the scan brackets (each residual falls as beta_2 grows).
 CHECKS = ("dV2", "eq48", "eq52_e0_nonneg")
@@ -98,11 +99,11 @@ def scan(beta_1, r, boxes=SCAN_BOXES, threads=None, table_bits=12, progress=None
     """
     from .attitude_interval import interval_check
     if not (int(boxes) >= 1):
-        raise ValueError(f"boxes = {boxes!r} must be an integer >= 1")
+        raise ParameterError(f"boxes = {boxes!r} must be an integer >= 1")
     if not -0.5 < float(r) < 0:
-        raise ValueError(f"r = {r!r} must be in (-1/2, 0): the finite-time exponents of Theorem 2")
+        raise ParameterError(f"r = {r!r} must be in (-1/2, 0): the finite-time exponents of Theorem 2")
     if not (float(beta_1) > 0):
-        raise ValueError(f"beta_1 = {beta_1!r} must be > 0")
+        raise ParameterError(f"beta_1 = {beta_1!r} must be > 0")
     t0 = time.perf_counter()
     out = dict(beta_1=float(beta_1), r=float(r), boxes=int(boxes), table_bits=int(table_bits),
                statement="dV2/dt and the residuals of (48) and (52) fall as beta_2 grows, so a proof "

@@ -16,6 +16,7 @@ from quadsym.lazy import lazy_module
 np = lazy_module("numpy", __name__)   # numpy on first use: the command line reads this module's defaults
 
 from quadsym.params import CONTROLLERS, Gains
+from quadsym.validation import ParameterError
 
 #: (check, on the hemisphere e_0 >= 0 only)
 CHECKS = (("eq37", False), ("dV2", False), ("eq48", False), ("eq51", True), ("eq52", True))
@@ -77,7 +78,7 @@ def holds(beta_1, beta_2, r, samples=50_000, seed=0, omega_box=5.0, local_eps=1e
         If ``beta_2`` is not a finite number > 0.
     """
     if not (np.isfinite(beta_2) and beta_2 > 0):
-        raise ValueError(f"beta_2 = {beta_2!r} must be a finite number > 0")
+        raise ParameterError(f"beta_2 = {beta_2!r} must be a finite number > 0")
     from . import attitude_lyapunov as al      # the maths' imports (scipy, CasADi) when used:
     from . import lyapunov_checks as lc        # the command line reads this module's defaults
     from .lyapunov import local_attitude_samples
@@ -153,10 +154,10 @@ def scan(beta_1=Gains.beta_1, r=Gains.r, lower=Gains.beta_2, upper=20.0, tol=0.0
         return ok
 
     if test(lower):
-        raise ValueError(f"lower = {lower!r}: every attitude inequality already holds there; "
+        raise ParameterError(f"lower = {lower!r}: every attitude inequality already holds there; "
                          "choose a smaller lower end")
     if not test(upper):
-        raise ValueError(f"upper = {upper!r}: the attitude inequalities still fail there; "
+        raise ParameterError(f"upper = {upper!r}: the attitude inequalities still fail there; "
                          "choose a larger upper end")
     lo, hi = float(lower), float(upper)
     while (hi - lo) > tol * hi:
@@ -261,7 +262,7 @@ def robustness_comparison(beta_2_values, params=None, n=ROBUSTNESS_N, seed=ROBUS
     params = Params() if params is None else params
     values = [float(b) for b in beta_2_values]
     if not values:
-        raise ValueError(f"beta_2_values = {beta_2_values!r} must hold at least one beta_2")
+        raise ParameterError(f"beta_2_values = {beta_2_values!r} must hold at least one beta_2")
     gains = [replace(params.gains, beta_2=b) for b in values]   # Gains checks each beta_2
     backend = LocalBackend(workers)
     out = dict(beta_2=values, n=int(n), seed=int(seed), duration_s=float(duration), campaigns=[])

@@ -1,14 +1,15 @@
 """Subcommands contributed by analysis (entry-point group ``quadsym.commands``).
 
 ``quadsym lyapunov``, ``quadsym linearize`` and ``quadsym precision``; each ``register_*(subparsers)`` adds its
-parser and sets ``func``.  Bad values raise ValueError/ParameterError in the handler,
+parser and sets ``func``.  Bad values raise ParameterError or UsageError in the handler,
 which ``quadsym.cli.main`` turns into a one-line error and exit code 2.
 """
 
-from quadsym.cli import (add_controller_flag, command_parser, real_or_fraction, add_omega_d_flag, add_rate_flag, integer_at_least,
-                         nonnegative_float, param_help, positive_float)
+from quadsym.flags import (add_controller_flag, command_parser, real_or_fraction, add_omega_d_flag, add_rate_flag, integer_at_least,
+                           nonnegative_float, param_help, positive_float)
 from quadsym.params import ATTITUDE_LAWS, ControllerConfig, Gains
 from quadsym.params_flags import add_params_flags, announce, resolve
+from quadsym.errors import UsageError
 
 
 _nonneg_int = integer_at_least(0)
@@ -58,7 +59,7 @@ def params_from_args(args):
         If ``--alpha-1`` or ``--r`` is given with ``--controller pd``.
     """
     if getattr(args, "controller", None) == "pd" and (args.alpha_1 is not None or args.r is not None):
-        raise ValueError("--alpha-1 and --r are exponents of the finite-time controller; "
+        raise UsageError("--alpha-1 and --r are exponents of the finite-time controller; "
                          "--controller pd fixes alpha_1 = alpha_2 = 1, r = 0 (Remark 3)")
     params, record = resolve(args)
     announce(record)
@@ -164,9 +165,9 @@ def _interval_settings(args, g):
     import sys
     from importlib.util import find_spec
     if find_spec("flint") is None:
-        raise ValueError("--interval needs python-flint (arb balls), a dependency of quadsym: pip install python-flint")
+        raise UsageError("--interval needs python-flint (arb balls), a dependency of quadsym: pip install python-flint")
     if not -0.5 < g.r < 0:
-        raise ValueError(f"--interval: r = {g.r!r} must be in (-1/2, 0): the interval check is of "
+        raise UsageError(f"--interval: r = {g.r!r} must be in (-1/2, 0): the interval check is of "
                          "the finite-time proof (Theorem 2), for the run's finite-time gains")
     return dict(check=args.interval_check, budget_s=args.interval_budget,
                 progress=lambda m: print(m, file=sys.stderr, flush=True))
@@ -306,7 +307,7 @@ def _precision(args):
     factors = tuple(args.factors.split(",")) if args.factors else tuple(FACTORS)
     for f in factors:
         if f not in FACTORS:
-            raise ValueError(f"--factors: {f!r} must be one of {', '.join(FACTORS)}")
+            raise UsageError(f"--factors: {f!r} must be one of {', '.join(FACTORS)}")
     params, _ = resolve(args)
     res = run_precision(args.out_dir, params, factors=factors, plots=not args.no_plots,
                         progress=lambda m: print(m, file=sys.stderr, flush=True))

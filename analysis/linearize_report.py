@@ -14,15 +14,16 @@ import numpy as np
 from quadsym.outputs import OutputSet
 from quadsym.params import CONTROLLERS, Params
 from quadsym.report import figure, fmt, md_table, save_figure, write_json, write_text
+from quadsym.validation import ParameterError
 
 
 def _check(controller, step, samples):
     if controller not in CONTROLLERS:
-        raise ValueError(f"controller = {controller!r} must be one of {CONTROLLERS}")
+        raise ParameterError(f"controller = {controller!r} must be one of {CONTROLLERS}")
     if not 0 < step <= 1.0:
-        raise ValueError(f"step = {step!r} m must be in (0, 1] (the linear region of sat)")
+        raise ParameterError(f"step = {step!r} m must be in (0, 1] (the linear region of sat)")
     if int(samples) < 2:
-        raise ValueError(f"samples = {samples!r} must be >= 2")
+        raise ParameterError(f"samples = {samples!r} must be >= 2")
 
 
 def _pairs(values):

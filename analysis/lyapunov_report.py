@@ -12,6 +12,7 @@ import numpy as np
 from quadsym.outputs import OutputSet
 from quadsym.params import CONTROLLERS, DEFAULT_CONTROLLER, ControllerConfig, Params
 from quadsym.report import figure, fmt, md_table, save_figure, write_json, write_text
+from quadsym.validation import ParameterError
 
 
 
@@ -86,7 +87,7 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
         The content of ``lyapunov.json`` (its ``verdicts`` block first among the results).
     """
     if controller not in CONTROLLERS:
-        raise ValueError(f"controller = {controller!r} must be one of {CONTROLLERS}")
+        raise ParameterError(f"controller = {controller!r} must be one of {CONTROLLERS}")
     from quadsym.outputs import check_output_set
     check_output_set(out_dir, "lyapunov")          # before the maths' imports (scipy, 0.5 s) and work
     from .lyapunov import LEMMA2_GAINS, LyapunovSettings, lyapunov_results

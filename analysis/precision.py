@@ -27,6 +27,7 @@ from dataclasses import replace
 import numpy as np
 
 from quadsym.params import CONTROLLERS, FILTER_MODE, NO_DISTURBANCE, OMEGA_D_MODES, Params
+from quadsym.validation import ParameterError
 
 #: Measured quantities, in order, with units.
 QUANTITIES = {"pos_x": "m", "pos_y": "m", "pos_z": "m", "att": "1", "rate": "rad/s"}
@@ -71,7 +72,7 @@ def _run_kwargs(params, factor, value, controller, disturbance):
         kw["omega_d"] = value
         kw["rate_hz"] = cfg.rate_hz
     else:
-        raise ValueError(f"factor = {factor!r} must be one of {tuple(FACTORS)}")
+        raise ParameterError(f"factor = {factor!r} must be one of {tuple(FACTORS)}")
     return kw
 
 
@@ -116,7 +117,7 @@ def ultimate_bound(tr, t_window=T_WINDOW_S):
     from quadsym_analysis.lyapunov_checks import trajectory_states
     sel = tr.t >= t_window
     if not sel.any():
-        raise ValueError(f"t_window = {t_window!r} s is after the last sample ({tr.t[-1]:g} s)")
+        raise ParameterError(f"t_window = {t_window!r} s is after the last sample ({tr.t[-1]:g} s)")
     e = np.abs(tr.p[sel] - tr.ref[sel])
     Xa, _ = trajectory_states(tr)
     return dict(pos_x=float(e[:, 0].max()), pos_y=float(e[:, 1].max()), pos_z=float(e[:, 2].max()),
@@ -296,7 +297,7 @@ def _campaign_nominal(params):
     carried = ("rate_hz", "omega_d", "attitude_law")
     config = replace(params.config, **{k: getattr(default.config, k) for k in carried})
     if config != default.config or params.scenario != default.scenario:
-        raise ValueError("params: the fault factors fly the campaign's fault loop, which takes "
+        raise ParameterError("params: the fault factors fly the campaign's fault loop, which takes "
                          "the vehicle, the gains, the rate, the Omega_d mode and the attitude "
                          "law from params; its other [config] and [scenario] values must be "
                          "the defaults")
@@ -341,14 +342,14 @@ def fault_spec(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed
     from quadsym.campaign.sampling import sample_draws
     from quadsym.campaign.spec import CampaignSpec, Criteria
     if factor not in FAULT_FACTORS:
-        raise ValueError(f"factor = {factor!r} must be one of {tuple(FAULT_FACTORS)}")
+        raise ParameterError(f"factor = {factor!r} must be one of {tuple(FAULT_FACTORS)}")
     spec_f = FAULT_FACTORS[factor]
     values = np.array(spec_f["values"] if values is None else values, float).reshape(-1)
     if values.size == 0 or not np.all(np.isfinite(values) & (values >= 0)):
-        raise ValueError(f"values = {values.tolist()!r} for {factor} must be finite numbers >= 0 "
+        raise ParameterError(f"values = {values.tolist()!r} for {factor} must be finite numbers >= 0 "
                          "(at least one)")
     if factor == "delay" and not np.all(np.isin(values, (0.0, 1.0))):
-        raise ValueError(f"values = {values.tolist()!r} for delay must be 0 or 1 (samples)")
+        raise ParameterError(f"values = {values.tolist()!r} for delay must be 0 or 1 (samples)")
     knob_max = float(values.max()) if spec_f["knob"] != "delay" else 1.0
     fly = {} if params is None else _campaign_nominal(params)
     spec = CampaignSpec(n=values.size, seed=seed, duration=DURATION_S, disturbance=disturbance,
@@ -444,7 +445,7 @@ def measure(params=None, factors=tuple(FACTORS), controllers=CONTROLLERS,
         _campaign_nominal(params)      # what the fault loop can fly, checked before any run
     unknown = [f for f in factors if f not in FACTORS]
     if unknown:
-        raise ValueError(f"factors = {unknown!r} must be among {tuple(FACTORS)}")
+        raise ParameterError(f"factors = {unknown!r} must be among {tuple(FACTORS)}")
     sim_factors = [f for f in factors if f not in FAULT_FACTORS]
     runs = [(f, v, c, d) for f in sim_factors for v in FACTORS[f]["values"]
             for c in controllers for d in disturbances]

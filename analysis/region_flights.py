@@ -17,6 +17,8 @@ import itertools
 
 import numpy as np
 
+from quadsym.validation import ParameterError
+
 #: Attitude error (deg) below which a flight has converged at its end.
 CONVERGED_DEG = 0.5
 #: Seconds of each flight.
@@ -91,9 +93,9 @@ def region_flights(params, box, duration=DURATION):
     from quadsym.simulation import fly_many
     A, w = float(box["angle_deg"]), float(box["rate_rad_s"])
     if not (0 <= A <= 180 and np.isfinite(w) and w >= 0):
-        raise ValueError(f"box = {box!r}: angle_deg must be in [0, 180] and rate_rad_s a finite rate >= 0")
+        raise ParameterError(f"box = {box!r}: angle_deg must be in [0, 180] and rate_rad_s a finite rate >= 0")
     if not (np.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration = {duration!r} must be a finite number of seconds > 0")
+        raise ParameterError(f"duration = {duration!r} must be a finite number of seconds > 0")
     starts = corner_starts(A, w)
     lag = float(params.vehicle.motor_tau)
     lagged = params

@@ -37,6 +37,8 @@ linear system in the tests); :func:`verdicts` applies it to a ``lyapunov.json`` 
 """
 import time
 
+from quadsym.validation import ParameterError
+
 #: The four verdicts, in the order of their strength.
 VERDICTS = ("proved", "refuted", "not refuted", "undecided")
 #: Exit codes of ``quadsym lyapunov``: nothing refuted; something refuted.  ``--require
@@ -388,10 +390,10 @@ def exit_code(verdict_block, require=REQUIREMENTS[0], ignore=()):
         ``require`` is not one of :data:`REQUIREMENTS`.
     """
     if require not in REQUIREMENTS:
-        raise ValueError(f"require = {require!r} must be one of {REQUIREMENTS}")
+        raise ParameterError(f"require = {require!r} must be one of {REQUIREMENTS}")
     unknown = sorted(set(ignore) - set(verdict_block))
     if unknown:
-        raise ValueError(f"ignore = {unknown!r} must name inequalities of the verdicts "
+        raise ParameterError(f"ignore = {unknown!r} must name inequalities of the verdicts "
                          f"{tuple(verdict_block)}")
     got = [v["verdict"] for k, v in verdict_block.items() if k not in ignore]
     if "refuted" in got:

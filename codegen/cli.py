@@ -13,8 +13,8 @@ import argparse
 
 import numpy as np
 
-from quadsym.cli import (add_controller_flag, command_parser, add_disturbance_flag, add_duration_flag,
-                         add_omega_d_flag, add_rate_flag, param_help, positive_float as _positive)
+from quadsym.flags import (add_controller_flag, command_parser, add_disturbance_flag, add_duration_flag,
+                           add_omega_d_flag, add_rate_flag, param_help, positive_float as _positive)
 from quadsym.params_flags import TypedValue, add_params_flags, announce, resolve
 from quadsym.params import ATTITUDE_LAWS, ControllerConfig
 

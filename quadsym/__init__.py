@@ -9,7 +9,7 @@ from importlib import import_module
 _EXPORTS = {"ControllerConfig": "params", "Gains": "params", "ParameterError": "params",
             "Params": "params", "Scenario": "params", "Vehicle": "params",
             "Controller": "controller", "SimulationError": "simulation",
-            "LoopStructure": "structure", "QuadsymError": "errors",
+            "LoopStructure": "structure", "QuadsymError": "errors", "UsageError": "errors",
             "Trajectory": "simulation", "simulate": "simulation"}
 __all__ = sorted(_EXPORTS) + ["__version__"]
 

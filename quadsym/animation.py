@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 
 from . import quaternion as quat
+from .validation import ParameterError
 
 #: Rotor positions in body axes, as multiples of the arm length d (eq. 10's geometry).
 ROTOR_BODY = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -95,9 +96,9 @@ class FlightAnimation:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         if not trajectories:
-            raise ValueError("trajectories = {} must name at least one run")
+            raise ParameterError("trajectories = {} must name at least one run")
         if not (isinstance(stride, int) and stride >= 1):
-            raise ValueError(f"stride = {stride!r} must be an integer >= 1")
+            raise ParameterError(f"stride = {stride!r} must be an integer >= 1")
         self.trs = dict(trajectories)
         self.arm, self.fps, self.stride = float(arm), int(fps), stride
         n = min(tr.t.size for tr in self.trs.values())
@@ -178,10 +179,10 @@ class FlightAnimation:
         path = str(path)
         if path.endswith(".mp4"):
             if shutil.which("ffmpeg") is None:
-                raise ValueError(f"path = {path!r}: MP4 needs ffmpeg, which is not installed; "
+                raise ParameterError(f"path = {path!r}: MP4 needs ffmpeg, which is not installed; "
                                  "write a .gif")
         elif not path.endswith(".gif"):
-            raise ValueError(f"path = {path!r} must end in .gif or .mp4")
+            raise ParameterError(f"path = {path!r} must end in .gif or .mp4")
         # the panels' limits are fixed, so the constrained layout of the first frame holds
         # for all: solved once, then frozen (half the time of the GIF's 400 frames)
         self.draw(0)

@@ -10,6 +10,7 @@ from scipy.optimize import linprog
 
 from .model import mixer_matrix
 from .params import Vehicle
+from .validation import ParameterError
 
 
 def torque_authority(vehicle=None, thrust=None):
@@ -37,7 +38,7 @@ def torque_authority(vehicle=None, thrust=None):
     v = Vehicle() if vehicle is None else vehicle
     T = v.m * v.g if thrust is None else float(thrust)
     if not (np.isfinite(T) and T > 0):
-        raise ValueError(f"thrust = {thrust!r} must be a finite number > 0")
+        raise ParameterError(f"thrust = {thrust!r} must be a finite number > 0")
     M = np.array(mixer_matrix(v.b, v.kappa, v.d, v.arm))     # eq. (10), the plant's own
     bounds = [(v.omega_min ** 2, v.omega_max ** 2)] * 4
     out = []
@@ -47,6 +48,6 @@ def torque_authority(vehicle=None, thrust=None):
         b_eq = [T, 0.0, 0.0]
         res = linprog(-M[i], A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
         if res.status != 0:
-            raise ValueError(f"thrust = {T!r} N cannot be produced within the rotor limits")
+            raise ParameterError(f"thrust = {T!r} N cannot be produced within the rotor limits")
         out.append(float(-res.fun))
     return np.array(out)

@@ -35,6 +35,7 @@ from . import layout
 from .integrators import plant_step_function, rk4_period
 from .theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, Theta
 from .quaternion import E
+from .validation import ParameterError
 
 #: What :func:`closed_loop_period` returns (expressions): the state the controller saw,
 #: its command and memory, the command after the delay and after the true limits (what
@@ -250,7 +251,7 @@ def closed_loop_period(controller, x, ref, mem, theta_c, theta_p, t, integrator=
         x_next, w_end = plant(x, w_tgt, t, h, theta_p), w_tgt
     else:
         if integrator != "rk4":
-            raise ValueError(f"integrator = {integrator!r}: the motor lag needs 'rk4'")
+            raise ParameterError(f"integrator = {integrator!r}: the motor lag needs 'rk4'")
         on, a_half, a, w_motor = lag
         u = motor_lag_input(w_tgt, w_motor, on, a_half, a, substeps)
         x_next = rk4_period(x, u, t, h, Theta(theta_p, PLANT_THETA_NAMES), substeps, disturbance,

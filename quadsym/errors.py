@@ -7,7 +7,7 @@ always had, so existing ``except ValueError`` or ``except RuntimeError`` code st
 - ``quadsym.outputs.OutputError`` (``ValueError``): a destination that cannot take a set;
 - ``quadsym.campaign.CampaignError`` (``ValueError``): bad campaign input;
 - ``quadsym_codegen.export.ExportError`` (``ValueError``): bad export options;
-- ``quadsym.cli.UsageError``: a command line that cannot run;
+- ``quadsym.UsageError`` (defined here): a command line that cannot run;
 - ``quadsym.SimulationError`` (``RuntimeError``, defined here): a flight that failed (non-finite);
 - ``quadsym.native.CompileError`` (``RuntimeError``): a C build that failed
   (``quadsym_codegen.build.BuildError`` for an export's build);
@@ -17,12 +17,18 @@ always had, so existing ``except ValueError`` or ``except RuntimeError`` code st
 
 The command line turns the ``ValueError`` kinds and ``UsageError`` into one line and exit
 code 2 (usage), the ``RuntimeError`` kinds into one line and exit code 1 (the run failed).
+An exception that is not a ``QuadsymError`` (a plain ``ValueError`` included) is a bug: the
+command keeps its traceback and exits with code 1, it is never reported as a usage error.
 This module imports nothing, so any module can define its error on this base.
 """
 
 
 class QuadsymError(Exception):
     """The base of every error quadsym raises on purpose (module doc)."""
+
+
+class UsageError(QuadsymError):
+    """A command-line value that is well-formed but not acceptable (exit code 2)."""
 
 
 class SimulationError(QuadsymError, RuntimeError):

@@ -18,6 +18,8 @@ import sys
 import threading
 import time
 
+from .validation import ParameterError
+
 #: Seconds the watchdog waits for a command stopping its pool of workers (extend_grace).
 STOP_POOL_GRACE_S = 6.0
 #: Exit code of an interrupted command (128 + SIGINT, as a shell reports it).
@@ -261,7 +263,7 @@ class Watchdog:
 
     def __init__(self, line, grace=1.5):
         if not grace > 0:
-            raise ValueError(f"grace = {grace!r} s must be > 0")
+            raise ParameterError(f"grace = {grace!r} s must be > 0")
         self.line = line
         self.grace = grace
         self.finished = threading.Event()

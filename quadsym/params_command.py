@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 
-from .cli import command_parser
+from .flags import command_parser
 
 #: Exit code of ``params check`` when the vehicle cannot fly its gains.
 EXIT_CANNOT_FLY = 1

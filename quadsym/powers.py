@@ -7,11 +7,13 @@ Remark 3 is linear and differentiates correctly at 0 (CasADi differentiates
 """
 import casadi as ca
 
+from .validation import ParameterError
+
 
 def _check_exponent(a, rule_low=0.0):
     a = float(a)
     if not (a >= rule_low) or a != a or a in (float("inf"),):
-        raise ValueError(f"exponent a = {a!r} must be a finite number >= {rule_low}")
+        raise ParameterError(f"exponent a = {a!r} must be a finite number >= {rule_low}")
     return a
 
 
@@ -111,7 +113,7 @@ def sig_floored(x, a, floor):
     if a == 1.0:
         return x
     if not floor > 0:
-        raise ValueError(f"floor = {floor!r} must be > 0")
+        raise ParameterError(f"floor = {floor!r} must be > 0")
     return x * ca.fmax(ca.fabs(x), floor) ** (a - 1.0)
 
 
@@ -143,5 +145,5 @@ def sat(x, a, signed_power=sig):
     """
     a = _check_exponent(a)
     if not a <= 1.0:
-        raise ValueError(f"exponent a = {a!r} of sat_a must be in [0, 1] (Definition 2)")
+        raise ParameterError(f"exponent a = {a!r} of sat_a must be in [0, 1] (Definition 2)")
     return signed_power(ca.fmin(ca.fmax(x, -1.0), 1.0), a)

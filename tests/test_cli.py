@@ -46,6 +46,36 @@ def test_bad_flags_give_one_line_and_exit_2(args, needle, tmp_path):
     assert needle in last, res.stderr
 
 
+#: A ``quadsym simulate`` whose handler raises ``error`` (a subprocess runs it as the command).
+_RAISING = ("import sys\n"
+            "import quadsym.flight_commands as f\n"
+            "from quadsym import ParameterError, UsageError\n"
+            "def handler(args):\n    raise {error}\n"
+            "f._simulate = handler\n"
+            "from quadsym.cli import main\n"
+            "sys.exit(main(['simulate', '--out', 'x.csv']))\n")
+
+
+@pytest.mark.parametrize("error,code,one_line", [
+    ("ValueError('a bug: shapes (3,) and (4,)')", 1, False),
+    ("KeyError('a bug')", 1, False),
+    ("ParameterError('Vehicle.m = -1 must be > 0')", 2, True),
+    ("UsageError('--factors: x must be one of a, b')", 2, True),
+])
+def test_a_plain_valueerror_is_a_bug_with_its_traceback_not_a_usage_error(tmp_path, error, code, one_line):
+    """Only errors quadsym raises on purpose (QuadsymError) are one line with exit code 2;
+    a plain ValueError from a bug keeps its traceback and exits with 1."""
+    res = subprocess.run([sys.executable, "-c", _RAISING.format(error=error)], capture_output=True,
+                         text=True, cwd=tmp_path, timeout=120)
+    assert res.returncode == code, res.stderr
+    lines = res.stderr.strip().splitlines()
+    if one_line:
+        assert len(lines) == 1 and lines[0].startswith("quadsym simulate: error: "), res.stderr
+    else:
+        assert lines[0].startswith("Traceback") and lines[-1].startswith(error.split("(")[0] + ":"), res.stderr
+    assert not (tmp_path / "x.csv").exists()
+
+
 @pytest.mark.slow
 def test_reproduce_writes_tables_figures_and_json(shared_reproduce):
     tmp_path, stderr = shared_reproduce       # `quadsym reproduce --duration 22`, a subprocess

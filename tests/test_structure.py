@@ -133,7 +133,7 @@ def test_every_error_quadsym_raises_on_purpose_is_a_quadsym_error():
     import quadsym
     from quadsym.campaign.backends import ClusterError
     from quadsym.campaign.spec import CampaignError
-    from quadsym.cli import UsageError
+    from quadsym import UsageError
     from quadsym.native import CompileError
     from quadsym.outputs import DiskFullError, OutputError
     from quadsym_codegen.build import BuildError

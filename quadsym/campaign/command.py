@@ -13,7 +13,7 @@ continues from there.
 import signal
 import sys
 
-from ..cli import command_parser, integer_at_least, param_help, positive_float
+from ..flags import command_parser, integer_at_least, param_help, positive_float
 from ..params_flags import TypedValue, add_params_flags, announce, resolve
 from ..params import ATTITUDE_LAWS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig, Gains, ParameterError
 from . import kernel as campaign_kernel

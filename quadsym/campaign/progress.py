@@ -2,6 +2,8 @@
 import sys
 import time
 
+from ..validation import ParameterError
+
 #: Seconds between progress lines in a log (not a terminal), besides one per tenth of the work.
 EVERY = 10.0
 
@@ -38,7 +40,7 @@ class Progress:
     def __init__(self, total, label="campaign", stream=None, enabled=True, every=EVERY,
                  clock=time.perf_counter):
         if not (isinstance(every, (int, float)) and not isinstance(every, bool) and every > 0):
-            raise ValueError(f"every = {every!r} must be a number of seconds > 0")
+            raise ParameterError(f"every = {every!r} must be a number of seconds > 0")
         self.total, self.label, self.done = total, label, 0
         self.stream = sys.stderr if stream is None else stream
         self.enabled = enabled

@@ -13,6 +13,7 @@ import numpy as np
 from ..theta import plant_theta
 from ..quaternion_numpy import multiply, tilt_deg
 from . import loop
+from ..validation import ParameterError
 
 #: Drawn quantities, in the order they are drawn from each run's generator (fixed, so
 #: switching one knob on does not change the others' draws).
@@ -93,7 +94,7 @@ def sample_draws(spec, start=0, stop=None):
     """
     stop = spec.n if stop is None else stop
     if not (0 <= start <= stop <= spec.n):
-        raise ValueError(f"draws [{start!r}, {stop!r}) must lie in [0, N = {spec.n}]")
+        raise ParameterError(f"draws [{start!r}, {stop!r}) must lie in [0, N = {spec.n}]")
     p = spec.params()
     v, sc = p.vehicle, p.scenario
     k = spec.knob

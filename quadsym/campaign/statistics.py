@@ -9,6 +9,7 @@ import numpy as np
 from . import kernel as campaign_kernel
 from .outcomes import FAILURE_CLASSES
 from .spec import spec_json, theta_c_json
+from ..validation import ParameterError
 
 
 def wilson(k, n, z=1.959963984540054):
@@ -133,7 +134,7 @@ def student_t_quantile(p, df):
         t_p, > 0.
     """
     if not (0.5 < p < 1.0 and df > 0):
-        raise ValueError(f"p = {p!r} must be in (0.5, 1) and df = {df!r} > 0")
+        raise ParameterError(f"p = {p!r} must be in (0.5, 1) and df = {df!r} > 0")
     target = 2.0 * (1.0 - p)
     lo, hi = 0.0, 1.0
     while betainc(df / 2.0, 0.5, df / (df + hi * hi)) > target:

@@ -1,0 +1,26 @@
+"""The one home of every command and study default that is not a parameter of the loop.
+
+The loop's parameters (vehicle, gains, controller configuration, scenario) have their home
+in the dataclasses of :mod:`quadsym.params`; the settings of a command or a study (a
+random seed, how long a study flies, a settling band, ...) have theirs here.  Every
+signature and every flag reads these names, and ``tests/test_defaults.py`` fails on a
+literal default retyped anywhere in the tree.  This module imports nothing, so the command
+line's help can read it without numpy or CasADi.
+"""
+
+#: Seed of every random draw a command or study makes unless told otherwise.
+SEED = 0
+
+#: s: how long a study flies the section 4 scenario (the Lyapunov checks' flights, the
+#: campaign, the precision scan): section 4's own 20 s (the last step is at 10 s).
+STUDY_DURATION_S = 20.0
+
+#: s: how long ``linearize`` flies the scenario when it measures the FT Jacobian's growth.
+LINEARIZE_DURATION_S = 10.0
+
+#: Relative band of ``reproduce``'s secondary settling table: a fraction of each step.
+RELATIVE_BAND = 0.02
+
+#: Exit code of a command whose answer is "no" (a refuted inequality, a vehicle that
+#: cannot fly its gains); 2 is a usage error, 128 + n a signal (quadsym.interrupts).
+EXIT_REFUTED = 1

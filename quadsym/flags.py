@@ -1,0 +1,301 @@
+"""The flag library of the ``quadsym`` command: number types and flags built from fields.
+
+Every subcommand (``simulate`` and ``reproduce`` here, ``campaign``, ``export-c``, ``sil``,
+``lyapunov``, ``linearize``, ``precision``, ``params`` through the entry-point group
+``quadsym.commands``) builds its parser from these, so a flag that sets a parameter takes
+its default, unit and meaning from the dataclass field (:func:`param_help`) and a number
+type names the value and its rule in one line (exit code 2).  The host that parses the
+command line and runs the command is :mod:`quadsym.cli`; the flags that read a parameter
+file are :mod:`quadsym.params_flags`.
+
+This module imports neither numpy nor CasADi (``quadsym --help`` and ``CMD --help`` stay
+fast): :mod:`quadsym.params` is imported when a flag first needs a default.
+"""
+import argparse
+
+from .params_flags import TypedValue
+
+
+def _p():
+    """quadsym.params, imported when first needed: importing this module stays cheap, so
+    :func:`main` has its interrupt handling in place before numpy and CasADi load."""
+    from . import params
+    return params
+
+
+def _format_default(value):
+    if isinstance(value, tuple):
+        return " ".join(_format_default(v) for v in value)
+    if isinstance(value, float):
+        shown = f"{value:g}"
+        if float(shown) != value:               # -0.285714 is not -2/7: show the fraction
+            frac = _simple_fraction(value)
+            return frac if frac is not None else shown
+        return shown
+    return str(value)
+
+
+def _simple_fraction(value):
+    """``-2/7`` for -0.2857142857142857 (a fraction with a denominator up to 12 that is the
+    float exactly), else None: exponents are fractions in the paper."""
+    from fractions import Fraction
+    f = Fraction(value).limit_denominator(12)
+    return str(f) if float(f) == value else None
+
+
+def real_or_fraction(text):
+    """An argparse type: a finite real number, or a fraction ``p/q`` (``-2/7``).
+
+    Parameters
+    ----------
+    text : str
+        The flag's value.
+
+    Returns
+    -------
+    float
+        The number.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        If ``text`` is neither a finite number nor a fraction of two integers.
+    """
+    from fractions import Fraction
+    import math
+    try:
+        value = float(Fraction(text.strip())) if "/" in text else float(text)
+    except (ValueError, ZeroDivisionError):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a number or a fraction p/q "
+                                         "(e.g. -2/7)") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number")
+    return value
+
+
+def param_default(cls, name):
+    """The default of field ``name`` of a parameter dataclass (its one home, quadsym.params).
+
+    Parameters
+    ----------
+    cls : type
+        A parameter dataclass of :mod:`quadsym.params` (e.g. ``ControllerConfig``).
+    name : str
+        Name of one of its fields.
+
+    Returns
+    -------
+    object
+        The field's default value (in the field's unit).
+    """
+    return _p().describe(cls, name)[0]
+
+
+def param_help(cls, name, text=None):
+    """Help for a flag that sets ``cls.name``: its meaning, unit and default, from the dataclass.
+
+    ``"controller sample rate (zero-order hold), Hz (default 1000)"``; ``text`` replaces
+    the field's own description.
+
+    Parameters
+    ----------
+    cls : type
+        A parameter dataclass of :mod:`quadsym.params`.
+    name : str
+        Name of one of its fields.
+    text : str, optional
+        Description replacing the field's own.
+
+    Returns
+    -------
+    str
+        The help text (``%`` escaped for argparse).
+    """
+    default, unit, doc = _p().describe(cls, name)
+    unit = "dimensionless" if unit == "1" else unit
+    shown = "Theorem 1's rule" if default is None else _format_default(default)
+    return f"{text or doc}{', ' + unit if unit else ''} (default {shown})".replace("%", "%%")
+
+
+def nonnegative_float(text):
+    """An argparse type: a finite float >= 0 (the message names the value and the rule).
+
+    Parameters
+    ----------
+    text : str
+        The command-line value.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        If ``text`` is not a number, or not finite and >= 0.
+    """
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (0 <= val < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
+    return val
+
+
+def positive_float(text):
+    """An argparse type: a finite float > 0 (the message names the value and the rule).
+
+    Parameters
+    ----------
+    text : str
+        The command-line value.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        If ``text`` is not a number, or not finite and > 0.
+    """
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (val > 0 and val != float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+    return val
+
+
+def integer_at_least(minimum):
+    """An argparse type: an integer >= ``minimum`` (the message names the value and the rule).
+
+    Parameters
+    ----------
+    minimum : int
+        Smallest accepted value.
+
+    Returns
+    -------
+    callable
+        ``parse(text) -> int``, raising ``argparse.ArgumentTypeError`` for a bad value.
+    """
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"{text!r} must be an integer >= {minimum}")
+        return v
+    return parse
+
+
+def add_controller_flag(p, text="finite-time (16)+(32) or the PD baseline of Remark 3"):
+    """Add ``--controller`` (``ft`` or ``pd``, default the finite-time controller).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The (sub)command's parser the flag is added to.
+    text : str
+        Help text of the flag (the default is appended).
+    """
+    P = _p()
+    p.add_argument("--controller", choices=P.CONTROLLERS, default=P.DEFAULT_CONTROLLER,
+                   help=f"{text} (default {P.DEFAULT_CONTROLLER})")
+
+
+def add_omega_d_flag(p):
+    """Add ``--omega-d``: how Omega_d and dOmega_d/dt are obtained (``ControllerConfig.omega_d``).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The (sub)command's parser the flag is added to.
+    """
+    P = _p()
+    p.add_argument("--omega-d", choices=P.OMEGA_D_MODES, action=TypedValue,
+                   default=param_default(P.ControllerConfig, "omega_d"),
+                   help=param_help(P.ControllerConfig, "omega_d"))
+
+
+def add_rate_flag(p):
+    """Add ``--rate``: the controller sample rate in Hz (``ControllerConfig.rate_hz``).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The (sub)command's parser the flag is added to.
+    """
+    C = _p().ControllerConfig
+    p.add_argument("--rate", type=positive_float, default=param_default(C, "rate_hz"), action=TypedValue,
+                   help=param_help(C, "rate_hz"))
+
+
+def add_duration_flag(p, text=None):
+    """Add ``--duration``: the simulated time in s (``Scenario.duration``).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The (sub)command's parser the flag is added to.
+    text : str, optional
+        Help text replacing the field's own description.
+    """
+    S = _p().Scenario
+    p.add_argument("--duration", type=positive_float, default=param_default(S, "duration"),
+                   action=TypedValue,
+                   help=param_help(S, "duration", text))
+
+
+def add_disturbance_flag(p):
+    """Add ``--disturbance``: section 4.2's d(t) (``Scenario.disturbance``).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The (sub)command's parser the flag is added to.
+    """
+    P = _p()
+    p.add_argument("--disturbance", choices=P.DISTURBANCE_MODES, action=TypedValue,
+                   default=param_default(P.Scenario, "disturbance"),
+                   help=param_help(P.Scenario, "disturbance"))
+
+
+def add_common_flags(p):
+    """Flags shared by commands that fly the paper's controllers.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The (sub)command's parser the flag is added to.
+    """
+    add_controller_flag(p)
+    add_omega_d_flag(p)
+    add_rate_flag(p)
+
+
+def command_parser(sub, name):
+    """Add subcommand ``name`` with its line in ``quadsym --help`` and its description, both
+    from :mod:`quadsym.command_docs` (what it does, writes and costs, an example).
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``quadsym`` subparsers.
+    name : str
+        The command (a key of :data:`quadsym.command_docs.COMMANDS` and ``SUMMARIES``).
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The command's parser.
+    """
+    from .command_docs import SUMMARIES, description
+    return sub.add_parser(name, help=SUMMARIES[name], description=description(name),
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
