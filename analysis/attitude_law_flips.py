@@ -33,12 +33,13 @@ import numpy as np
 from quadsym import layout, native
 from quadsym.controller import controller_function, hoist_parameters
 from quadsym.horizon import BUILDER_MODULES, CompiledHorizon, loop_job
-from quadsym.closed_loop import SIGN_PATTERNS, closed_loop_period
+from quadsym.closed_loop import closed_loop_period
 from quadsym.params import ATTITUDE_LAWS, CONTROLLERS, ControllerConfig, Params
-from quadsym.structure import LoopStructure
+from quadsym.report import md_table
+from quadsym.structure import SIGN_PATTERNS, LoopStructure
 from quadsym.theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, controller_theta, plant_theta
 
-#: The flip patterns of the study, named and described in quadsym.closed_loop.SIGN_PATTERNS
+#: The flip patterns of the study, named and described in quadsym.structure.SIGN_PATTERNS
 #: (``resets`` toggles the sign :data:`RESETS` times; the campaign's ``reset`` once).
 PATTERNS = tuple(k for k in SIGN_PATTERNS
                  if k in ("none", "alternate", "resets", "random", "canonical"))
@@ -344,14 +345,12 @@ def markdown_table(rows):
     str
         The table.
     """
-    lines = ["| controller | law | pattern | converged | lost (> 50 m) | worst max distance (m) "
-             "| worst settle (s) |", "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        ws = "-" if r["worst_settle_s"] is None else f"{r['worst_settle_s']:.2f}"
-        lines.append(f"| {r['controller']} | {r['law']} | {r['pattern']} | "
-                     f"{r['converged']}/{r['flights']} | {r['lost']} | "
-                     f"{r['worst_max_distance_m']:.3g} | {ws} |")
-    return "\n".join(lines)
+    return md_table(["controller", "law", "pattern", "converged", "lost (> 50 m)",
+                     "worst max distance (m)", "worst settle (s)"],
+                    [[r["controller"], r["law"], r["pattern"], f"{r['converged']}/{r['flights']}",
+                      r["lost"], f"{r['worst_max_distance_m']:.3g}",
+                      "-" if r["worst_settle_s"] is None else f"{r['worst_settle_s']:.2f}"]
+                     for r in rows]).rstrip("\n")
 
 
 def main(argv=None):

@@ -40,6 +40,7 @@ from quadsym.attitude_law import attitude_error
 from quadsym.params import ControllerConfig, Gains, Params, Scenario, Vehicle
 from quadsym.powers import sig
 from quadsym.quaternion import error_rotation
+from quadsym.report import md_table
 
 from . import attitude_lyapunov as al
 from . import lyapunov_checks as lc
@@ -440,22 +441,22 @@ def markdown(res):
              f"rho = {res['rho_paper']} (paper), rho_delta = {res['rho_delta']:.6g} (hybrid).", "",
              f"Invariance (e, h) -> (-e, -h): max |difference| of every output "
              f"{res['invariance_max_abs_difference']:.3g}.", "",
-             "| check | points | holds | worst residual |", "|---|---|---|---|"]
-    for k, s in res["checks"].items():
-        hf = "-" if s["holds_fraction"] is None else f"{s['holds_fraction']:.6f}"
-        w = "-" if s["worst"] is None else f"{s['worst']['value']:.3g}"
-        lines.append(f"| {k} | {s['points']} | {hf} | {w} |")
+             md_table(["check", "points", "holds", "worst residual"],
+                      [[k, s["points"],
+                        "-" if s["holds_fraction"] is None else f"{s['holds_fraction']:.6f}",
+                        "-" if s["worst"] is None else f"{s['worst']['value']:.3g}"]
+                       for k, s in res["checks"].items()]).rstrip("\n")]
     j = res["jumps"]
     lines += ["", f"Jumps (e~0 = -delta, {j['points']} states): Delta V1 = {j['delta_V1']:.6g}; "
               f"Delta V2 in [{j['delta_V2_min']:.3g}, {j['delta_V2_max']:.3g}], "
               f"V2 increases at {100 * j['fraction_V2_increases']:.1f}% of them.", ""]
     if res["lemma2"]:
-        lines += ["| start | law | e0(0) | jumps | rho | bound (s) | settling of V2 (s) | within |",
-                  "|---|---|---|---|---|---|---|---|"]
-        for L in res["lemma2"]:
-            ts = "-" if L["settling_time_s"] is None else f"{L['settling_time_s']:.3f}"
-            lines.append(f"| {L['label']} | {L['law']} | {L['e0_initial']:.3f} | {L['jumps']} | "
-                         f"{L['rho']:.4g} | {L['bound_s']:.3f} | {ts} | {L['within_bound']} |")
+        lines.append(md_table(
+            ["start", "law", "e0(0)", "jumps", "rho", "bound (s)", "settling of V2 (s)", "within"],
+            [[L["label"], L["law"], f"{L['e0_initial']:.3f}", L["jumps"], f"{L['rho']:.4g}",
+              f"{L['bound_s']:.3f}",
+              "-" if L["settling_time_s"] is None else f"{L['settling_time_s']:.3f}",
+              L["within_bound"]] for L in res["lemma2"]]).rstrip("\n"))
     return "\n".join(lines) + "\n"
 
 

@@ -39,7 +39,7 @@ import numpy as np
 from .band_study import HEADLINE
 from .params import CONTROLLERS, OMEGA_D_MODES, ROTOR_LIMITS, ParameterError, Params
 from .readings import headline_times, with_readings
-from .report import to_jsonable
+from .report import md_table, to_jsonable
 from .simulation import SimulationError, fly_many, prebuild, simulate
 
 #: Members of an ensemble by default.
@@ -291,17 +291,18 @@ def table(results):
     str
         The Markdown table, one row per ensemble (times in s, D in m).
     """
-    lines = ["| rotors | mode | start | ctrl | x seg. 1 | y seg. 1 | z seg. 1 | seg. 2: settled, "
-             "widest IQR (s) | max D (m) | max G | chaotic |", "|" + "---|" * 11]
+    header = ["rotors", "mode", "start", "ctrl", "x seg. 1", "y seg. 1", "z seg. 1",
+              "seg. 2: settled, widest IQR (s)", "max D (m)", "max G", "chaotic"]
+    rows = []
     for r in results:
         seg2 = min(s["fraction_settled"] for s in r["stats"][1])
         iqr2 = max(s["iqr"] for s in r["stats"][1])
         start = r["backward_start"] if r["omega_d"] == "backward" else ""
-        lines.append(f"| {r['rotor_limits']} | {r['omega_d']} | {start} | {r['controller']} | "
-                     + " | ".join(_cell(s) for s in r["stats"][0])
-                     + f" | {100 * seg2:.0f}%, {iqr2:.2f} | {r['divergence_m']['max']:.2g} | "
-                     f"{r['growth']['max']:.2g} | {'yes' if r['chaotic'] else 'no'} |")
-    return "\n".join(lines)
+        rows.append([r["rotor_limits"], r["omega_d"], start, r["controller"],
+                     *(_cell(s) for s in r["stats"][0]), f"{100 * seg2:.0f}%, {iqr2:.2f}",
+                     f"{r['divergence_m']['max']:.2g}", f"{r['growth']['max']:.2g}",
+                     "yes" if r["chaotic"] else "no"])
+    return md_table(header, rows, blank="").rstrip("\n")
 
 
 def main(argv=None):

@@ -24,6 +24,7 @@ from . import layout
 from .band_study import HEADLINE
 from .metrics import convergence_times
 from .params import BACKWARD_STARTS, CONTROLLERS, OMEGA_D_MODES, ROTOR_LIMITS, ParameterError, Params
+from .report import md_table
 from .simulation import prebuild, simulate
 
 #: Samples at the start whose commands :func:`backward_start` reports one by one.
@@ -260,28 +261,30 @@ def tables(res):
     str
         The two tables, separated by a blank line.
     """
-    lines = ["| mode | ctrl | rotors | settle seg. 1; seg. 2 (s) | w max, min (rad/s) | "
-             "reversed / clipped samples | peak tilt after 1 s (deg) |", "|" + "---|" * 7]
+    ideal = []
     for mode, by_c in res["ideal_actuators"].items():
         for c, by_r in by_c.items():
             for r, v in by_r.items():
                 ro = v["rotors"]
-                lines.append(f"| {mode} | {c} | {r} | {_fmt(v['settle'])} | {ro['w_max']:.0f}, "
-                             f"{ro['w_min']:.0f} | {ro['reversed_samples']} / "
-                             f"{ro['clipped_samples']} | {v['peak_tilt_after_1s_deg']:.1f} |")
-    lines += ["", "| ctrl | backward_start | settle seg. 1; seg. 2 (s) | sample 1: dOmega_d "
-              "(rad/s^2) | sample 1: tau_cmd (N m) | sample 1: w (rad/s) | max abs(tau_cmd), "
-              "samples 0-9 (N m) |", "|" + "---|" * 7]
+                ideal.append([mode, c, r, _fmt(v["settle"]), f"{ro['w_max']:.0f}, {ro['w_min']:.0f}",
+                              f"{ro['reversed_samples']} / {ro['clipped_samples']}",
+                              f"{v['peak_tilt_after_1s_deg']:.1f}"])
+
+    def vec(x, fmt):
+        return ", ".join(format(e, fmt) for e in x)
+    backward = []
     for c, by_s in res["backward_start"].items():
         for s, v in by_s.items():
             f1 = v["first"]
-
-            def vec(x, fmt):
-                return ", ".join(format(e, fmt) for e in x)
-            lines.append(f"| {c} | {s} | {_fmt(v['settle'])} | {vec(f1['dOmega_d'][1], '.0f')} | "
-                         f"{vec(f1['tau_cmd'][1], '.3g')} | {vec(f1['w'][1], '.0f')} | "
-                         f"{vec(v['peak_abs_tau_cmd_first_10'], '.3g')} |")
-    return "\n".join(lines)
+            backward.append([c, s, _fmt(v["settle"]), vec(f1["dOmega_d"][1], ".0f"),
+                             vec(f1["tau_cmd"][1], ".3g"), vec(f1["w"][1], ".0f"),
+                             vec(v["peak_abs_tau_cmd_first_10"], ".3g")])
+    return (md_table(["mode", "ctrl", "rotors", "settle seg. 1; seg. 2 (s)", "w max, min (rad/s)",
+                      "reversed / clipped samples", "peak tilt after 1 s (deg)"], ideal)
+            + "\n" + md_table(["ctrl", "backward_start", "settle seg. 1; seg. 2 (s)",
+                               "sample 1: dOmega_d (rad/s^2)", "sample 1: tau_cmd (N m)",
+                               "sample 1: w (rad/s)", "max abs(tau_cmd), samples 0-9 (N m)"],
+                              backward)).rstrip("\n")
 
 
 def main(argv=None):

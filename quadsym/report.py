@@ -118,7 +118,7 @@ def escape_cell(text):
     return text.replace("\\|", "|").replace("|", "\\|").replace("\r\n", " ").replace("\n", " ")
 
 
-def md_table(header, rows, align=None):
+def md_table(header, rows, align=None, blank=" "):
     """A Markdown (GFM) table whose cells are escaped (:func:`escape_cell`).
 
     Parameters
@@ -130,6 +130,9 @@ def md_table(header, rows, align=None):
         formatted by the caller with :func:`fmt`).
     align : sequence of "l", "r", "c" or "", optional
         Column alignment (default left).
+    blank : str
+        What an empty cell holds between its separators (default one space, ``|   |``;
+        ``""`` gives ``|  |``).
 
     Returns
     -------
@@ -151,7 +154,7 @@ def md_table(header, rows, align=None):
         if len(row) != n:
             raise ValueError(f"rows[{i}] has {len(row)} cells, must have {n} (one per column of "
                              f"the header {header!r})")
-        lines.append("| " + " | ".join(escape_cell(c) if str(c) != "" else " " for c in row)
+        lines.append("| " + " | ".join(escape_cell(c) if str(c) != "" else blank for c in row)
                      + " |")
     return "\n".join(lines) + "\n"
 

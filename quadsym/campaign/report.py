@@ -9,7 +9,7 @@ import os
 import numpy as np
 
 from ..params import Params
-from ..report import figure, save_figure, write_json, write_text
+from ..report import figure, md_table, save_figure, write_json, write_text
 from .outcomes import FAILURE_CLASSES, OUTCOME_NAMES
 from .sampling import draw_names
 from .statistics import summarize
@@ -243,17 +243,18 @@ def markdown(s):
              f"Converged: every axis error within {spec['criteria']['band']:g} m from t_conv on, "
              f"t_conv <= T - {spec['criteria']['hold']:g} s; residual = max |p - p_d| over the last "
              f"{spec['criteria']['window']:g} s. Failure classes in order of precedence "
-             "(see quadsym.campaign.outcomes).", "",
-             "| controller | success | 95 % CI | " + " | ".join(FAILURE_CLASSES[1:]) +
-             " | median t_conv (s) | median residual (m) | median peak tilt (deg) | left Ass. 1 in flight |",
-             "|---|---|---|" + "---|" * (len(FAILURE_CLASSES) - 1) + "---|---|---|---|"]
+             "(see quadsym.campaign.outcomes)."]
     f = lambda v, p=3: "-" if v is None else f"{v:.{p}g}"
+    header = ["controller", "success", "95 % CI", *FAILURE_CLASSES[1:], "median t_conv (s)",
+              "median residual (m)", "median peak tilt (deg)", "left Ass. 1 in flight"]
+    rows = []
     for c, r in s["controllers"].items():
         lo, hi = r["success_ci95"]
-        lines.append(f"| {c.upper()} | {r['success_rate']:.3f} | [{lo:.3f}, {hi:.3f}] | " +
-                     " | ".join(str(r["failures"][k]) for k in FAILURE_CLASSES[1:]) +
-                     f" | {f(r['t_conv_median_s'])} | {f(r['res_norm_median_m'])} | {f(r['peak_tilt_median_deg'])}"
-                     f" | {r['left_a1_in_flight']} ({r['left_a1_in_flight_converged']} converged) |")
+        rows.append([c.upper(), f"{r['success_rate']:.3f}", f"[{lo:.3f}, {hi:.3f}]",
+                     *(str(r["failures"][k]) for k in FAILURE_CLASSES[1:]),
+                     f(r["t_conv_median_s"]), f(r["res_norm_median_m"]), f(r["peak_tilt_median_deg"]),
+                     f"{r['left_a1_in_flight']} ({r['left_a1_in_flight_converged']} converged)"])
+    lines += ["", md_table(header, rows).rstrip("\n")]
     if "paired" in s:
         p = s["paired"]
         lo, hi = p["success_diff_ci95"]
