@@ -1,11 +1,11 @@
 """Outward-rounded interval arithmetic on numpy arrays, and a branch and bound that decides a sign.
 
-:class:`Iv` holds arrays of closed intervals [lo, hi].  Every +, -, *, 1/x, x^2 and sqrt is
+:class:`Iv` holds arrays of closed intervals [lo, hi].  Every ``+``, ``-``, ``*``, ``1/x``, ``x^2`` and sqrt is
 rounded outward with ``np.nextafter`` (IEEE 754 makes these operations correctly rounded, so
-one ulp outward contains the exact result).  Powers |x|^k and sig^k(x) = sign(x)|x|^k use
+one ulp outward contains the exact result).  Powers ``|x|^k`` and ``sig^k(x) = sign(x)|x|^k`` use
 libm's ``pow`` at the end points (they are monotone), widened by :data:`POW_REL` relative and
 :data:`POW_ABS` absolute: glibc documents pow to <= 1 ulp, and the widening also covers the
-rounding of a rational exponent such as 5/7 to a double for |ln x| < 400; the test suite
+rounding of a rational exponent such as 5/7 to a double for ``|ln x| < 400``; the test suite
 checks pow against arb (python-flint).
 
 :func:`branch_and_bound` proves that a function is < 0 on a union of boxes, or finds a point
@@ -97,27 +97,27 @@ class Iv:
         return Iv.out(1.0 / self.hi, 1.0 / self.lo)
 
     def mag(self):
-        """max |x| (exact).
+        """``max |x|`` (exact).
 
         Returns
         -------
         numpy.ndarray
-            max |x| of each interval.
+            ``max |x|`` of each interval.
         """
         return np.maximum(np.abs(self.lo), np.abs(self.hi))
 
     def mig(self):
-        """min |x| (exact; 0 if the interval contains 0).
+        """``min |x|`` (exact; 0 if the interval contains 0).
 
         Returns
         -------
         numpy.ndarray
-            min |x| of each interval.
+            ``min |x|`` of each interval.
         """
         return np.where((self.lo <= 0) & (self.hi >= 0), 0.0, np.minimum(np.abs(self.lo), np.abs(self.hi)))
 
     def sqr(self):
-        """x^2, rounded outward (its lower end from min |x|).
+        """x^2, rounded outward (its lower end from ``min |x|``).
 
         Returns
         -------
@@ -144,7 +144,7 @@ class Iv:
         return Iv.out(np.sqrt(self.lo), np.sqrt(self.hi))
 
     def abs_pow(self, k):
-        """|x|^k for a fixed k > 0 (increasing in |x|).
+        """``|x|^k`` for a fixed k > 0 (increasing in ``|x|``).
 
         Parameters
         ----------
@@ -154,12 +154,12 @@ class Iv:
         Returns
         -------
         Iv
-            Enclosure of |x|^k, widened by :data:`POW_REL` and :data:`POW_ABS`.
+            Enclosure of ``|x|^k``, widened by :data:`POW_REL` and :data:`POW_ABS`.
         """
         return _pow_out(self.mig(), self.mag(), k)
 
     def sig_pow(self, k):
-        """sig^k(x) = sign(x) |x|^k, k > 0 (odd and increasing).
+        """``sig^k(x) = sign(x) |x|^k``, k > 0 (odd and increasing).
 
         Parameters
         ----------
