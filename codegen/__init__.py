@@ -5,4 +5,18 @@ quadsym_codegen.build compiles it with the strict flags and loads it (ctypes);
 quadsym_codegen.sil flies it against the CasADi plant; quadsym_codegen.cross sizes it for a
 Cortex-M4F; quadsym_codegen.bench times it.  ``quadsym`` never imports this package.
 """
-from .export import export_c, load_export  # noqa: F401
+from importlib import import_module
+
+#: Public name -> its module; loaded on first use (PEP 562), so that ``quadsym export-c
+#: --help`` (:mod:`quadsym_codegen.cli`) imports neither numpy nor CasADi.
+_EXPORTS = {"export_c": "export", "load_export": "export", "ExportOptions": "options",
+            "ExportError": "options"}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        value = getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'quadsym_codegen' has no attribute {name!r}")

@@ -11,18 +11,15 @@ within the tolerance and no step was rejected, 1 otherwise.
 """
 import argparse
 
-import numpy as np
-
 from quadsym.flags import (add_controller_flag, command_parser, add_disturbance_flag, add_duration_flag,
                            add_omega_d_flag, add_rate_flag, param_help, positive_float as _positive)
 from quadsym.params_flags import TypedValue, add_params_flags, announce, resolve
 from quadsym.params import ATTITUDE_LAWS, ControllerConfig
 
-from .export import MOTOR_ORDERS, PRECISIONS, ExportOptions
+from .options import MOTOR_ORDERS, PRECISIONS, ExportError, ExportOptions
 
 
 def _prefix(text):
-    from .export import ExportError
     try:
         ExportOptions(prefix=text)
     except ExportError as exc:
@@ -99,6 +96,7 @@ def _sil(args):
     if res.rotor_speed_error > 1e3 * max(res.position_error, 1e-300) and args.controller == "ft":
         from .sil_divergence import divergence
         d = divergence(res, args.controller, params.config.omega_d)
+        import numpy as np
         j = int(np.argmax(d["channels_worst"][1:]))
         print(f"  why the rotor speeds differ more than the positions: the two loops' states "
               f"differ by {d['dq']:.1e} in q and {d['dOmega']:.1e} rad/s in Omega (last-bit "

@@ -25,8 +25,6 @@
 """
 import hashlib
 import json
-import math
-import re
 import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -40,15 +38,13 @@ from quadsym import layout
 from quadsym.structure import LoopStructure
 from quadsym.controller import (QUATERNION_NORM_TOLERANCE, controller_function,
                                 controller_split)
-from quadsym.params import (ATTITUDE_LAWS, CONTROLLERS, DEFAULT_CONTROLLER,
-                            OMEGA_D_MODES, ControllerConfig, Params, Vehicle)
+from quadsym.params import DEFAULT_CONTROLLER, ControllerConfig, Params, Vehicle
 from quadsym.theta import CONTROLLER_THETA_NAMES, controller_theta
 
-from quadsym.errors import QuadsymError
 
 from . import plausible_c, postprocess
+from .options import MOTOR_ORDER_FRAME, MOTOR_ORDERS, ExportError, ExportOptions
 
-PRECISIONS = ("double", "float")
 TEMPLATES = Path(__file__).with_name("templates")
 FORMAT_VERSION = 1
 
@@ -82,74 +78,6 @@ PARAM_DOC = {
     "arm_cos": ("-", "cos of rotor 1's arm angle: 1 on the + frame, sqrt(1/2) on the X frame"),
     "arm_sin": ("-", "sin of rotor 1's arm angle: 0 on the + frame, sqrt(1/2) on the X frame"),
 }
-
-#: Orders of the exported rotor_speed[] outputs: output j is quadsym's rotor map[j] + 1.
-#: "quadsym": rotors 1-4 as Vehicle.rotor_table() lists them; "px4": PX4's quad-X order
-#: (1 front right CCW, 2 back left CCW, 3 front left CW, 4 back right CW); "crazyflie":
-#: the Crazyflie's M1-M4 (front right CCW, back right CW, back left CCW, front left CW).
-#: The flight-stack orders name X-frame positions, so they need ``Vehicle.frame == "x"``.
-MOTOR_ORDERS = {"quadsym": (0, 1, 2, 3), "px4": (0, 2, 1, 3), "crazyflie": (0, 3, 2, 1)}
-#: The frame each motor order belongs to (None: any).
-MOTOR_ORDER_FRAME = {"quadsym": None, "px4": "x", "crazyflie": "x"}
-
-_C_IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
-
-
-class ExportError(QuadsymError, ValueError):
-    """An export option is not acceptable (the message names it)."""
-
-
-@dataclass(frozen=True)
-class ExportOptions:
-    """The options of one export (checked on construction; they are fixed in the C).
-
-    Parameters
-    ----------
-    controller : "ft" or "pd"
-        Finite-time controller (16), (32) or the PD baseline of Remark 3.
-    precision : "double" or "float"
-        Arithmetic type ``<prefix>_real`` (:data:`PRECISIONS`).
-    omega_d : str
-        How the controller obtains Omega_d (one of :data:`quadsym.params.OMEGA_D_MODES`).
-    prefix : str
-        C identifier ([A-Za-z][A-Za-z0-9_]*, at most 40 characters) prefixed to every
-        exported symbol and file name.
-    attitude_law : str
-        "paper" ((29) + (32) as printed) or "hybrid" (sign-invariant;
-        :data:`quadsym.params.ATTITUDE_LAWS`).
-    motor_order : str
-        Order of the ``rotor_speed`` outputs, one of :data:`MOTOR_ORDERS` ("quadsym",
-        "px4", "crazyflie"; the last two need an X-frame vehicle).
-
-    Raises
-    ------
-    ExportError
-        An option is not one of its accepted values.
-    """
-
-    controller: str = DEFAULT_CONTROLLER
-    precision: str = "double"
-    omega_d: str = ControllerConfig.omega_d
-    prefix: str = "quadsym"
-    attitude_law: str = ControllerConfig.attitude_law
-    motor_order: str = "quadsym"
-
-    def __post_init__(self):
-        if self.controller not in CONTROLLERS:
-            raise ExportError(f"controller = {self.controller!r} must be one of {CONTROLLERS}")
-        if self.precision not in PRECISIONS:
-            raise ExportError(f"precision = {self.precision!r} must be one of {PRECISIONS}")
-        if self.omega_d not in OMEGA_D_MODES:
-            raise ExportError(f"omega_d = {self.omega_d!r} must be one of {OMEGA_D_MODES}")
-        if self.attitude_law not in ATTITUDE_LAWS:
-            raise ExportError(f"attitude_law = {self.attitude_law!r} must be one of {ATTITUDE_LAWS}")
-        if self.motor_order not in MOTOR_ORDERS:
-            raise ExportError(f"motor_order = {self.motor_order!r} must be one of {tuple(MOTOR_ORDERS)}")
-        if not (isinstance(self.prefix, str) and _C_IDENT.match(self.prefix)
-                and len(self.prefix) <= 40):
-            raise ExportError(f"prefix = {self.prefix!r} must be a C identifier "
-                              "([A-Za-z][A-Za-z0-9_]*, at most 40 characters)")
-
 
 @dataclass
 class Export:

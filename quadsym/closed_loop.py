@@ -75,20 +75,6 @@ def noisy_measurement(x, std_p, std_v, std_att, std_rate, nz):
                       x[layout.OMEGA] + std_rate * nz[9:12])
 
 
-#: Sign patterns s_k of the measured quaternion fed to the controller (q and -q are one
-#: attitude, so an estimator may output either), by name: the one list that the campaign's
-#: ``--flip`` (quadsym.campaign.loop.FLIPS) and the flip study
-#: (analysis/attitude_law_flips.PATTERNS) take theirs from, so one name means one pattern.
-SIGN_PATTERNS = {
-    "none": "as measured (s = +1)",
-    "alternate": "-q on odd samples, (-1)^k (the worst case flight-stack tests use)",
-    "reset": "-q from one random time t_flip of the flight on (one estimator reset)",
-    "resets": "the sign toggled at several random times of a flight (repeated resets)",
-    "random": "an independent fair sign at every sample",
-    "canonical": "the representative with q0 >= 0 (+1 at q0 = 0), as many estimators output",
-}
-
-
 def signed_measurement(x, q_sign=None, canonical=False):
     """``x`` with its quaternion q replaced by ``s c q``: ``s = q_sign`` (an expression in
     {-1, +1}; None for +1) and, when ``canonical``, c = sign(q0) (+1 at q0 = 0), the

@@ -1,4 +1,4 @@
-"""The one home of every command and study default that is not a parameter of the loop.
+"""The one home of every command and study default (and limit) that is not a parameter of the loop.
 
 The loop's parameters (vehicle, gains, controller configuration, scenario) have their home
 in the dataclasses of :mod:`quadsym.params`; the settings of a command or a study (a
@@ -24,3 +24,10 @@ RELATIVE_BAND = 0.02
 #: Exit code of a command whose answer is "no" (a refuted inequality, a vehicle that
 #: cannot fly its gains); 2 is a usage error, 128 + n a signal (quadsym.interrupts).
 EXIT_REFUTED = 1
+
+#: Largest run simulate() and a campaign accept (duration x rate samples; a flight's states,
+#: commands and diagnostics take about 900 bytes a sample).
+MAX_SAMPLES = 5_000_000
+
+#: s: with a Dask scheduler, how long a campaign waits while the scheduler has no worker.
+WORKER_TIMEOUT_S = 60.0

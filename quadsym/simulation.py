@@ -22,12 +22,11 @@ from .theta import PLANT_THETA_NAMES, controller_theta, plant_theta
 from .validation import show, to_float
 from .quaternion_numpy import quaternion_to_euler as _euler_np
 from .errors import SimulationError  # noqa: F401  (its home is quadsym.errors; re-exported here)
+from .defaults import MAX_SAMPLES
 
 CSV_COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "q0", "q1", "q2", "q3", "wx", "wy", "wz",
                "phi", "theta", "psi", "T", "tau1", "tau2", "tau3", "w1", "w2", "w3", "w4",
                "xd", "yd", "zd")
-#: Largest run simulate() accepts (states, commands and diagnostics take ~900 bytes a sample).
-MAX_SAMPLES = 5_000_000
 #: Flights :func:`fly_many` runs side by side (the cores of this project's 2-core machine).
 FLIGHT_THREADS = 2
 

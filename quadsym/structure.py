@@ -18,6 +18,19 @@ from . import validation as V
 from .params import (ATTITUDE_LAWS, BACKWARD_STARTS, DEFAULT_CONTROLLER, OMEGA_D_MODES,
                      ROTOR_LIMITS, ControllerConfig, NO_DISTURBANCE, ParameterError, Vehicle)
 
+#: Sign patterns s_k of the measured quaternion fed to the controller (q and -q are one
+#: attitude, so an estimator may output either), by name: the one list that the campaign's
+#: ``--flip`` (quadsym.campaign.spec.FLIPS) and the flip study
+#: (analysis/attitude_law_flips.PATTERNS) take theirs from, so one name means one pattern.
+SIGN_PATTERNS = {
+    "none": "as measured (s = +1)",
+    "alternate": "-q on odd samples, (-1)^k (the worst case flight-stack tests use)",
+    "reset": "-q from one random time t_flip of the flight on (one estimator reset)",
+    "resets": "the sign toggled at several random times of a flight (repeated resets)",
+    "random": "an independent fair sign at every sample",
+    "canonical": "the representative with q0 >= 0 (+1 at q0 = 0), as many estimators output",
+}
+
 #: The plant integrators: RK4 over each period (the default) or CVODES
 #: (:mod:`quadsym.integrators`).
 INTEGRATORS = ("rk4", "cvodes")

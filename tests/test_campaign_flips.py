@@ -161,10 +161,10 @@ def test_cli_reset_writes_the_flip_time_per_run(tmp_path):
 
 def test_one_home_names_every_sign_pattern():
     """The campaign's --flip values and the flip study's patterns are names of one table,
-    quadsym.closed_loop.SIGN_PATTERNS, where 'reset' (once) and 'resets' (repeatedly) are
+    quadsym.structure.SIGN_PATTERNS, where 'reset' (once) and 'resets' (repeatedly) are
     two described patterns, not two spellings of one."""
-    from quadsym.campaign.loop import FLIPS
-    from quadsym.closed_loop import SIGN_PATTERNS
+    from quadsym.campaign.spec import FLIPS
+    from quadsym.structure import SIGN_PATTERNS
     from quadsym_analysis.attitude_law_flips import PATTERNS
     assert set(FLIPS) <= set(SIGN_PATTERNS) and set(PATTERNS) <= set(SIGN_PATTERNS)
     assert "once" in SIGN_PATTERNS["reset"] or "one " in SIGN_PATTERNS["reset"]

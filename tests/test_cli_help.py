@@ -183,10 +183,9 @@ def test_exponents_are_taken_as_fractions(tmp_path, value, ok):
 
 
 def test_help_and_version_import_neither_casadi_nor_numpy():
-    """The user's path: `quadsym --version`, `quadsym --help` and the help of the commands
-    whose flags have light homes run without loading the numerical stack (a subprocess each)."""
-    light = ["--version", "--help", "simulate --help", "reproduce --help", "params --help",
-             "lyapunov --help", "linearize --help", "precision --help"]
+    """The user's path: `quadsym --version`, `quadsym --help` and every command's `--help`
+    run without loading the numerical stack (a subprocess each)."""
+    light = ["--version", "--help"] + [f"{c} --help" for c in COMMANDS]
     code = ("import sys, runpy\n"
             "sys.argv = ['quadsym'] + sys.argv[1:]\n"
             "try:\n    runpy.run_module('quadsym.cli', run_name='__main__')\n"

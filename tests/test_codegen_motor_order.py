@@ -27,7 +27,7 @@ def _cli(*args):
 
 @pytest.mark.parametrize("order", sorted(STACKS))
 def test_motor_map_puts_each_stack_motor_on_its_rotor(order):
-    from quadsym_codegen.export import MOTOR_ORDERS
+    from quadsym_codegen.options import MOTOR_ORDERS
     rows = presets.load("x500").vehicle.rotor_table()
     got = [(rows[i]["position"], rows[i]["spin"]) for i in MOTOR_ORDERS[order]]
     assert got == STACKS[order]
@@ -45,7 +45,8 @@ def test_exported_outputs_come_in_the_stacks_order(tmp_path, order):
         line = next(l for l in header.splitlines() if f"rotor_speed[{j}] = quadsym rotor" in l)
         assert where in line and line.rstrip().endswith(spin), line
     from quadsym_codegen.build import CController
-    from quadsym_codegen.export import MOTOR_ORDERS, load_export
+    from quadsym_codegen.export import load_export
+    from quadsym_codegen.options import MOTOR_ORDERS
     exp = load_export(tmp_path / "c")
     assert exp.options.motor_order == order
     ctrl = CController(exp, build_dir=tmp_path / "b")

@@ -137,7 +137,7 @@ def test_every_error_quadsym_raises_on_purpose_is_a_quadsym_error():
     from quadsym.native import CompileError
     from quadsym.outputs import DiskFullError, OutputError
     from quadsym_codegen.build import BuildError
-    from quadsym_codegen.export import ExportError
+    from quadsym_codegen.options import ExportError
     usage = (quadsym.ParameterError, CampaignError, ExportError, OutputError)
     failed = (quadsym.SimulationError, CompileError, BuildError, DiskFullError, ClusterError)
     for cls in usage + failed + (UsageError,):

@@ -22,15 +22,24 @@ module             concept
 ``bench``          the speed benchmark (``python -m quadsym.campaign.bench``)
 =================  ======================================================================
 """
-from .backends import DaskBackend, LocalBackend
-from .outcomes import FAILURE_CLASSES, OUTCOME_NAMES, classify
-from .report import write_outputs
-from .runner import CampaignResult, run_campaign
-from .sampling import DRAW_NAMES, sample_draws
-from .spec import KNOBS, CampaignError, CampaignSpec, Criteria, parse_knobs
-from .statistics import newcombe_paired, summarize, wilson
+from importlib import import_module
 
-__all__ = ["CampaignError", "CampaignResult", "CampaignSpec", "Criteria", "DRAW_NAMES",
-           "DaskBackend", "FAILURE_CLASSES", "KNOBS", "LocalBackend", "OUTCOME_NAMES",
-           "classify", "newcombe_paired", "parse_knobs", "run_campaign", "sample_draws",
-           "summarize", "wilson", "write_outputs"]
+#: Public name -> the module of this package that defines it.  The names load on first use
+#: (PEP 562), so that ``quadsym campaign --help`` (:mod:`quadsym.campaign.command`) imports
+#: neither numpy nor CasADi.
+_EXPORTS = {"DaskBackend": "backends", "LocalBackend": "backends",
+            "FAILURE_CLASSES": "outcomes", "OUTCOME_NAMES": "outcomes", "classify": "outcomes",
+            "write_outputs": "report", "CampaignResult": "runner", "run_campaign": "runner",
+            "DRAW_NAMES": "sampling", "sample_draws": "sampling",
+            "KNOBS": "spec", "CampaignError": "spec", "CampaignSpec": "spec", "Criteria": "spec",
+            "parse_knobs": "spec", "newcombe_paired": "statistics", "summarize": "statistics",
+            "wilson": "statistics"}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        value = getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'quadsym.campaign' has no attribute {name!r}")

@@ -17,12 +17,11 @@ import time
 
 from .runner import batch_keys, failed, fly_batch, message, prebuild
 from .spec import CampaignError
+from ..defaults import WORKER_TIMEOUT_S
 from ..errors import QuadsymError, exception_chain
 
 #: Tasks in flight per worker (enough to keep a worker busy while its next batch is sampled).
 IN_FLIGHT_PER_WORKER = 4
-#: Seconds a Dask campaign waits for a worker (none joined, or all left) before it ends.
-WORKER_TIMEOUT_S = 60.0
 #: Seconds between the lines that say a Dask campaign is waiting for workers.
 WAITING_EVERY_S = 5.0
 

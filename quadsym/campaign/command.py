@@ -15,17 +15,11 @@ import sys
 
 from ..flags import command_parser, integer_at_least, param_help, positive_float
 from ..params_flags import TypedValue, add_params_flags, announce, resolve
+from ..defaults import WORKER_TIMEOUT_S
 from ..params import ATTITUDE_LAWS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig, Gains, ParameterError
-from . import kernel as campaign_kernel
-from .loop import FLIPS
-from .backends import WORKER_TIMEOUT_S, ClusterError, DaskBackend, LocalBackend
-from .memory import check_fits, disk_bytes
-from .progress import EVERY, Progress
-from ..outputs import DiskFullError, OutputSet, check_free_space, is_disk_full
-from .report import write_outputs
-from .runner import prebuild, run_campaign
-from . import journal as campaign_journal
-from .spec import KNOBS, OPEN_BOUND_KNOBS, CampaignError, CampaignSpec, Criteria, parse_knobs
+from .progress import EVERY
+from .spec import (FLIPS, KERNELS, KNOBS, OPEN_BOUND_KNOBS, CampaignError, CampaignSpec, Criteria,
+                   parse_knobs)
 
 #: Arguments that do not change a campaign's results (left out of the journal's fingerprint,
 #: so --resume may change them).
@@ -83,7 +77,7 @@ def register(sub):
                    help="with --scheduler: seconds to wait while the scheduler has no worker "
                         "before ending with exit code 1 (default %(default)g)")
     p.add_argument("--batch", type=_pos_int, default=CampaignSpec.batch, help="runs per native call (default %(default)s)")
-    p.add_argument("--kernel", choices=campaign_kernel.KERNELS, default=CampaignSpec.kernel,
+    p.add_argument("--kernel", choices=KERNELS, default=CampaignSpec.kernel,
                    help="compiled loop: SIMD over runs (avx512/avx2) or CasADi's scalar C (default %(default)s)")
     p.add_argument("--out-dir", required=True, help="folder of the outputs (required)")
     p.add_argument("--resume", action="store_true",
@@ -137,6 +131,14 @@ def _spec(args):
 
 
 def _main(args):
+    from ..outputs import DiskFullError, OutputSet, check_free_space, is_disk_full
+    from . import journal as campaign_journal
+    from . import kernel as campaign_kernel
+    from .backends import ClusterError, DaskBackend, LocalBackend
+    from .memory import check_fits, disk_bytes
+    from .progress import Progress
+    from .report import write_outputs
+    from .runner import prebuild, run_campaign
     spec, record = _spec(args)
     flown = {name: getattr(spec.gains, name) for name in GAIN_FLAGS}   # the gains that fly, not None
     flown.update(rate=spec.rate_hz, omega_d=spec.omega_d, attitude_law=spec.attitude_law,
@@ -248,5 +250,6 @@ def _quiet_dask_client():
 
 
 def _close(backend):
+    from .backends import DaskBackend
     if isinstance(backend, DaskBackend):
         backend.close()

@@ -23,11 +23,7 @@ import numpy as np
 
 from .. import simd
 from . import loop
-
-#: Kernels: ``scalar`` is CasADi's generated C (a ``map`` of a ``mapaccum``, compiled as
-#: the simulator is); ``avx2`` / ``avx512`` are this module's SIMD kernel for x86-64-v3
-#: (4 runs per instruction) / x86-64-v4 (8); ``auto`` picks the widest this machine has.
-KERNELS = ("auto", "avx512", "avx2", "scalar")
+from .spec import KERNELS
 
 
 def resolve_kernel(name):
@@ -36,7 +32,7 @@ def resolve_kernel(name):
     Parameters
     ----------
     name : "auto", "avx512", "avx2" or "scalar"
-        A kernel of :data:`KERNELS`.
+        A kernel of :data:`~quadsym.campaign.spec.KERNELS`.
 
     Returns
     -------
@@ -47,7 +43,7 @@ def resolve_kernel(name):
     Raises
     ------
     ValueError
-        ``name`` is not one of :data:`KERNELS`.
+        ``name`` is not one of :data:`~quadsym.campaign.spec.KERNELS`.
     """
     if name not in KERNELS:
         raise ValueError(f"kernel = {name!r} must be one of {KERNELS}")

@@ -4,7 +4,7 @@ One sample of this loop is :func:`quadsym.closed_loop.closed_loop_period` -- the
 loop of the simulator (controller of section 3, ZOH, RK4 plant (3), (7)-(10)) -- with its
 plant-side fault options fed from the per-run parameters (all off by default, so that
 the paper's scenario is unchanged), the attitude law and the measured quaternion's sign
-pattern of :class:`LoopSpec` (:data:`FLIPS`).  The fault terms, as a run's parameters set them:
+pattern of :class:`LoopSpec` (:data:`~quadsym.campaign.spec.FLIPS`).  The fault terms, as a run's parameters set them:
 
 * **sensor noise** -- the controller sees ``x + noise`` (position, velocity, a small
   rotation ``dq = 1/2 E(q) delta`` of the quaternion, body rate); the noise is a per-step
@@ -47,9 +47,10 @@ import numpy as np
 from .. import layout
 from ..native import NativeFunction
 from ..attitude_control import angular_velocity_error
-from ..closed_loop import SIGN_PATTERNS, closed_loop_period
+from ..closed_loop import closed_loop_period
 from ..controller import controller_function
 from ..structure import LoopStructure
+from .spec import BATCH, FLIPS, SEGMENT
 from ..theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES, Theta
 from ..horizon import COMPILE_FLAGS
 
@@ -98,11 +99,6 @@ NNOISE = len(NOISE_NAMES)
 FINITE_BOUND = 1e300
 
 
-#: The sign patterns of the measured quaternion a campaign flies (``--flip``), named and
-#: described in :data:`quadsym.closed_loop.SIGN_PATTERNS`.
-FLIPS = tuple(k for k in SIGN_PATTERNS if k in ("none", "alternate", "reset", "canonical"))
-
-
 @dataclass(frozen=True)
 class LoopSpec:
     """Structure of a campaign loop (everything that changes the compiled code).
@@ -112,7 +108,7 @@ class LoopSpec:
     whether section 4.2's disturbance is in it); the campaign's own terms come on top:
     ``with_noise``/``with_lag`` leave the sensor noise and the per-run motor lag out of the
     expression when a campaign does not use them (faster, and then the nominal loop is the
-    simulator's expression exactly), ``flip`` is one of :data:`FLIPS`.
+    simulator's expression exactly), ``flip`` is one of :data:`~quadsym.campaign.spec.FLIPS`.
 
     Parameters
     ----------
@@ -124,7 +120,7 @@ class LoopSpec:
     with_lag : bool
         Include the first-order motor lag (per run: ``lag_on``, ``lag_a``).
     flip : str
-        Sign pattern of the measured quaternion, one of :data:`FLIPS`.
+        Sign pattern of the measured quaternion, one of :data:`~quadsym.campaign.spec.FLIPS`.
     segment : int
         Samples per native call (L).
     batch : int
@@ -138,8 +134,8 @@ class LoopSpec:
     with_noise: bool = False
     with_lag: bool = False
     flip: str = FLIPS[0]
-    segment: int = 1000
-    batch: int = 16
+    segment: int = SEGMENT
+    batch: int = BATCH
     kernel: str = "scalar"   # "scalar" (CasADi's C) or a SIMD kernel (quadsym.campaign.kernel)
 
     def key(self):
@@ -174,7 +170,7 @@ def campaign_step(spec):
     Raises
     ------
     ValueError
-        ``spec.flip`` is not one of :data:`FLIPS`.
+        ``spec.flip`` is not one of :data:`~quadsym.campaign.spec.FLIPS`.
     """
     if spec.flip not in FLIPS:
         raise ValueError(f"LoopSpec.flip = {spec.flip!r} must be one of {FLIPS}")

@@ -5,18 +5,31 @@ Every knob is 0 by default (the paper's section 4 scenario); see :data:`KNOBS` f
 and what each one draws.
 """
 import math
+import numbers
 from dataclasses import asdict, dataclass, field, replace
 
-import numpy as np
-
+from ..defaults import MAX_SAMPLES, SEED, STUDY_DURATION_S
+from ..errors import QuadsymError
+from ..lazy import lazy_module
 from ..params import (ATTITUDE_LAWS, CONTROLLERS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig,
                       Gains, ParameterError, Params, Scenario, Vehicle)
-from ..simulation import MAX_SAMPLES
-from ..structure import LoopStructure
-from ..theta import CONTROLLER_THETA_NAMES, controller_theta
-from . import kernel as campaign_kernel
-from . import loop
-from ..errors import QuadsymError
+from ..structure import SIGN_PATTERNS, LoopStructure
+
+np = lazy_module("numpy", __name__)
+
+#: Kernels: ``scalar`` is CasADi's generated C (a ``map`` of a ``mapaccum``, compiled as
+#: the simulator is); ``avx2`` / ``avx512`` are this module's SIMD kernel for x86-64-v3
+#: (4 runs per instruction) / x86-64-v4 (8); ``auto`` picks the widest this machine has.
+KERNELS = ("auto", "avx512", "avx2", "scalar")
+
+#: The sign patterns of the measured quaternion a campaign flies (``--flip``), named and
+#: described in :data:`quadsym.structure.SIGN_PATTERNS`.
+FLIPS = tuple(k for k in SIGN_PATTERNS if k in ("none", "alternate", "reset", "canonical"))
+
+#: Runs per native call, and samples per native call, of a campaign loop (its defaults'
+#: one home: :class:`CampaignSpec` and :class:`quadsym.campaign.loop.LoopSpec`).
+BATCH = 16
+SEGMENT = 1000
 
 
 #: name -> (unit, upper bound (exclusive if the name is in OPEN_BOUND_KNOBS), meaning).  Every knob is
@@ -182,13 +195,13 @@ class CampaignSpec:
     segment : int
         Samples per native call.
     kernel : "auto", "avx512", "avx2" or "scalar"
-        The compiled loop (:mod:`quadsym.campaign.kernel`).
+        The compiled loop (:data:`KERNELS`, :mod:`quadsym.campaign.kernel`).
     attitude_law : str
         The controller's attitude law (:data:`quadsym.params.ATTITUDE_LAWS`:
         ``"paper"``, (29) + (32) as printed, or the sign-invariant ``"hybrid"``).
     flip : "none", "alternate", "reset" or "canonical"
         Sign pattern of the measured quaternion fed to the controller
-        (:data:`quadsym.campaign.loop.FLIPS`): as measured, -q on odd samples, -q from a
+        (:data:`FLIPS`): as measured, -q on odd samples, -q from a
         per-run time t_flip ~ U(0, duration) on (draw ``t_flip``), or the q0 >= 0
         representative.
     gains : quadsym.Gains, optional
@@ -203,19 +216,19 @@ class CampaignSpec:
     """
 
     n: int = 100
-    seed: int = 0
-    duration: float = 20.0          # s
+    seed: int = SEED
+    duration: float = STUDY_DURATION_S  # s
     rate_hz: float = ControllerConfig.rate_hz   # Hz
     knobs: tuple = ()               # ((name, value), ...); see KNOBS
     disturbance: str = Scenario.disturbance     # DISTURBANCE_MODES: section 4.2's d(t) in the plant
     omega_d: str = ControllerConfig.omega_d   # the controller's default mode
     controllers: tuple = CONTROLLERS
     criteria: Criteria = field(default_factory=Criteria)
-    batch: int = 16                 # runs per native call
-    segment: int = 1000             # samples per native call
-    kernel: str = "auto"            # campaign_kernel.KERNELS
+    batch: int = BATCH              # runs per native call
+    segment: int = SEGMENT          # samples per native call
+    kernel: str = KERNELS[0]        # KERNELS: "auto"
     attitude_law: str = ControllerConfig.attitude_law   # ATTITUDE_LAWS
-    flip: str = loop.FLIPS[0]       # loop.FLIPS: sign pattern of the measured quaternion
+    flip: str = FLIPS[0]            # FLIPS: sign pattern of the measured quaternion
     gains: Gains = None             # None: Gains(), the paper's; "pd" flies Params.gains_for("pd")
     vehicle: Vehicle = None         # None: Vehicle(), the paper's
 
@@ -233,9 +246,9 @@ class CampaignSpec:
         if isinstance(self.knobs, dict):
             object.__setattr__(self, "knobs", tuple(sorted(self.knobs.items())))
         check_knobs(dict(self.knobs))
-        if not (isinstance(self.n, (int, np.integer)) and self.n >= 1):
+        if not (isinstance(self.n, numbers.Integral) and self.n >= 1):
             raise CampaignError(f"N = {self.n!r} must be an integer >= 1")
-        if not (isinstance(self.seed, (int, np.integer)) and self.seed >= 0):
+        if not (isinstance(self.seed, numbers.Integral) and self.seed >= 0):
             raise CampaignError(f"seed = {self.seed!r} must be an integer >= 0")
         for name in ("duration", "rate_hz"):
             v = getattr(self, name)
@@ -253,10 +266,10 @@ class CampaignSpec:
                 raise CampaignError(f"{name} = {v!r} must be an integer >= 1")
         if self.attitude_law not in ATTITUDE_LAWS:
             raise CampaignError(f"attitude_law = {self.attitude_law!r} must be one of {ATTITUDE_LAWS}")
-        if self.flip not in loop.FLIPS:
-            raise CampaignError(f"flip = {self.flip!r} must be one of {loop.FLIPS}")
-        if self.kernel not in campaign_kernel.KERNELS:
-            raise CampaignError(f"kernel = {self.kernel!r} must be one of {campaign_kernel.KERNELS}")
+        if self.flip not in FLIPS:
+            raise CampaignError(f"flip = {self.flip!r} must be one of {FLIPS}")
+        if self.kernel not in KERNELS:
+            raise CampaignError(f"kernel = {self.kernel!r} must be one of {KERNELS}")
         samples = self.duration * self.rate_hz
         if not (math.isfinite(samples) and int(round(samples)) <= MAX_SAMPLES):
             raise CampaignError(f"duration * rate = {samples:.6g} samples per run must be <= "
@@ -319,6 +332,7 @@ class CampaignSpec:
         numpy.ndarray, shape (25,)
             theta_c, each entry in its SI unit (kg, m/s^2, kg m^2, rad/s, s, ...).
         """
+        from ..theta import controller_theta
         p = self.params()
         return controller_theta(p.vehicle, p.gains_for(controller), p.config)
 
@@ -339,6 +353,7 @@ class CampaignSpec:
         quadsym.campaign.loop.LoopSpec
             The loop structure, with the kernel resolved.
         """
+        from . import kernel, loop
         p = self.params()
         k = self.knob
         noise = ("noise_pos", "noise_vel", "noise_att", "noise_rate")
@@ -349,7 +364,7 @@ class CampaignSpec:
             structure, with_noise=any(k(n) > 0 or drawn(n) for n in noise),
             with_lag=k("motor_lag") > 0 or p.vehicle.motor_tau > 0 or drawn("tau_m"),
             flip=self.flip, segment=min(self.segment, self.n_samples), batch=self.batch,
-            kernel=campaign_kernel.resolve_kernel(self.kernel))
+            kernel=kernel.resolve_kernel(self.kernel))
 
 
 
@@ -390,4 +405,5 @@ def theta_c_json(spec):
     dict of str to dict of str to float
         Controller -> parameter name -> value (SI units, CONTROLLER_THETA_NAMES).
     """
+    from ..theta import CONTROLLER_THETA_NAMES
     return {c: dict(zip(CONTROLLER_THETA_NAMES, map(float, spec.theta_c(c)))) for c in spec.controllers}
