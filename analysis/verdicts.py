@@ -17,10 +17,10 @@ verdicts a CI job can act on:
   given), or the samples found violations that no certifier confirms.
 
 The closed form on e_v = 0.  With e_v = 0 (e0 = +-1) the error f* of (36) is 0, so
-a = 0, xi = sig^(1/r_2)(Omega_e), the integral of (39) is W_j = (r_2/2) |Omega_e,j|^(2/r_2)
+a = 0, xi = sig^(1/r_2)(Omega_e), the integral of (39) is ``W_j = (r_2/2) |Omega_e,j|^(2/r_2)``
 and M(0, b) = r_2 b in :mod:`quadsym_analysis.attitude_interval`'s (*).  With
-q = (1 + r_2)/r_2, S = sum_j |Omega_e,j|^q, c = beta_1^(1/r_2), p = 2 - r_2 and
-k = p c r_2 / 2:
+q = (1 + r_2)/r_2, ``S = sum_j |Omega_e,j|^q``, c = beta_1^(1/r_2), p = 2 - r_2 and
+k = p c r_2 / 2::
 
     dV2/dt = S (e0 k - beta_2),           V2 = (e0 - 1)^2 + (r_2/2) sum_j |Omega_e,j|^(2/r_2),
     (48): S (1 + e0 k - beta_2),          (52) at Omega_e = (w, 0, 0), e0 = 1:
@@ -140,11 +140,11 @@ def static_proof(name, gains):
     """A proof of (18), (20), (37) or (51) on e0 >= 0 that needs no search, or None.
 
     (18): V = K_p int_0^e sat_alpha1 + de^2/2 > 0 off the origin when K_p > 0 (the integral is
-    |e|^(1+a)/(1+a) or 1/(1+a) + |e| - 1, both > 0 for e != 0).  (20): (16) gives
+    ``|e|^(1+a)/(1+a)`` or ``1/(1+a) + |e| - 1``, both > 0 for e != 0).  (20): (16) gives
     d^2e/dt^2 = -K_p sat_alpha1(e) - K_d sat_alpha2(de), so dV/dt = -K_d de sat_alpha2(de) <= 0
     when K_d >= 0 (sat is odd and keeps the sign; the AD of the simulator's (16) matches this
     to rounding, the ``eq20_identity`` check).  (37): along (30) dV1/dt = e_v.Omega_e
-    (V1 = (e0 - 1)^2 + |e_v|^2, any e) and e_v.f* = -beta_1 sum |e_j|^(1+r_2), so its residual
+    (``V1 = (e0 - 1)^2 + |e_v|^2``, any e) and ``e_v.f* = -beta_1 sum |e_j|^(1+r_2)``, so its residual
     is identically 0.  (51) on e0 >= 0: per axis W <= 2 xi^2
     (:func:`quadsym_analysis.attitude_region.prove_eq51_hemisphere`; W = xi^2 / 2 when r = 0).
 
