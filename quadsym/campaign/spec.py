@@ -141,9 +141,9 @@ class Criteria:
     hold : float
         A converged run stays in the band for at least this long at the end (s).
     div_pos : float
-        |p - p_d|_inf beyond this (m) is "diverged".
+        ``|p - p_d|_inf`` beyond this (m) is "diverged".
     div_rate : float
-        |Omega|_inf beyond this (rad/s) is "diverged".
+        ``|Omega|_inf`` beyond this (rad/s) is "diverged".
     sat_frac : float
         Fraction of samples with a clipped rotor command that makes a run "saturated".
     window : float
