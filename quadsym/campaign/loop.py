@@ -87,15 +87,15 @@ FAULT_NAMES = ("omega_min_p", "omega_max_p", "lag_on", "lag_a_half", "lag_a", "d
 #: Per-run parameter vector: true plant, set-point, faults.
 RUN_PARAM_NAMES = PLANT_THETA_NAMES + layout.REF_NAMES + FAULT_NAMES
 NRUN = len(RUN_PARAM_NAMES)
-#: Shared criteria: convergence band (m), divergence bounds on |p - p_d|_inf (m) and
-#: |Omega|_inf (rad/s), start of the residual window (s), number of samples.
+#: Shared criteria: convergence band (m), divergence bounds on ``|p - p_d|_inf`` (m) and
+#: ``|Omega|_inf`` (rad/s), start of the residual window (s), number of samples.
 #: Samples k >= n_samples are not flown (the state and metrics are held), so a horizon
 #: need not be a multiple of the segment length.
 CRITERIA_NAMES = ("band", "div_pos", "div_rate", "t_window", "n_samples")
 NOISE_NAMES = ("np1", "np2", "np3", "nv1", "nv2", "nv3", "na1", "na2", "na3", "nr1", "nr2", "nr3")
 NNOISE = len(NOISE_NAMES)
 
-#: |value| above this counts as non-finite (an overflowing run).
+#: ``|value|`` above this counts as non-finite (an overflowing run).
 FINITE_BOUND = 1e300
 
 
