@@ -5,9 +5,9 @@ de/dt = E(e) Omega_e / 2 (31), dOmega_e/dt = -beta_2 sig^(r_3)(xi), xi of (38). 
 with a_j = -c e_j (c = beta_1^(1/r_2)), b_j = sig^(1/r_2)(Omega_e,j), xi = b - a, p = 2 - r_2
 and the chain rule of :func:`quadsym_analysis.attitude_lyapunov.fast_check_expressions`,
 
-    dV2/dt = e_v.Omega_e - beta_2 sum_j |xi_j|^(1+r_2)
+    ``dV2/dt = e_v.Omega_e - beta_2 sum_j |xi_j|^(1+r_2)``
              + (p c / 2) sum_j M_j (e0 Omega_e,j + (e_v x Omega_e)_j),             (*)
-    M(a, b) = r_2 int_a^b |u - a|^(1-r_2) |u|^(r_2-1) du                          (the derivative of
+    ``M(a, b) = r_2 int_a^b |u - a|^(1-r_2) |u|^(r_2-1) du``                          (the derivative of
                                                                                   (39)'s integral in a).
 
 (V2 is C^1: dW/df = sig^p(xi), dW/da = -p M, both continuous, so (*) is the classical
@@ -15,23 +15,23 @@ derivative along every solution.)  dV1/dt = e_v.Omega_e holds off the unit spher
 
 Homogeneity.  (a, b) -> (lam a, lam b), i.e. e_v -> lam e_v, Omega_e -> lam^(r_2) Omega_e,
 scales every term of (*) by lam^(1+r_2) except through e0 and e_v x Omega_e.  Write a state
-with y = (a, xi) != 0 as lam y^ with y^ on the "sphere" S = {max(|a|_inf, |xi|_inf) = 1},
-t = |e_v| = sin(theta), e0 = cos(theta), theta in [0, pi], and n = e_v/|e_v| = -a/|a|.  Then
+with y = (a, xi) != 0 as lam y^ with y^ on the "sphere" ``S = {max(|a|_inf, |xi|_inf) = 1}``,
+``t = |e_v| = sin(theta)``, e0 = cos(theta), theta in [0, pi], and ``n = e_v/|e_v| = -a/|a|``.  Then
 
     dV2/dt = lam^(1+r_2) G,   G = A + B cos(theta) + C_n sin(theta),
-    A = e^.W^ - beta_2 sum|xi^_j|^(1+r_2),  B = (p c/2) sum M^_j W^_j,  C_n = (p c/2) n.(W^ x M^),
+    ``A = e^.W^ - beta_2 sum|xi^_j|^(1+r_2)``,  B = (p c/2) sum M^_j W^_j,  C_n = (p c/2) n.(W^ x M^),
 
 (e^ = -a^/c, W^ = sig^(r_2)(b^), M^ = M(a^, b^)).  For every y^ on S every theta in (0, pi)
-is a state (lam = t/|e^| is free) and every state but the two equilibria (e_v, Omega_e) = 0
+is a state (``lam = t/|e^|`` is free) and every state but the two equilibria (e_v, Omega_e) = 0
 is one of these, so dV2/dt < 0 off the equilibria if (and, up to the closure in theta, only
 if) sup_theta G = A + sqrt(B^2 + max(C_n, 0)^2) < 0 on S.  The
 unbounded domain becomes the compact 5-dimensional S (12 faces of a 6-cube) with no
 neighbourhood of the origin cut out.  Where a box of S contains a = 0 the direction n is
-unknown and n.v is bounded by |v| (the limit Omega_e -> infinity, where e_v is arbitrary).
+unknown and n.v is bounded by ``|v|`` (the limit Omega_e -> infinity, where e_v is arbitrary).
 G is invariant under the 24 rotations among the signed permutations of the axes (sig and M
 are odd, a x b is equivariant under rotations; tested), so two faces suffice: a_1 = 1 with
 (a_2, a_3) in [0, 1]^2 and xi_1 = 1 with (xi_2, xi_3) in [0, 1]^2.  ``check="eq48"`` proves
-the residual of (48) instead: A gets + sum|e^_j|^(1+r_2) + sum|xi^_j|^(1+r_2).
+the residual of (48) instead: A gets ``+ sum|e^_j|^(1+r_2) + sum|xi^_j|^(1+r_2)``.
 
 Soundness.  The arithmetic is :mod:`quadsym_analysis.interval` (numpy intervals rounded
 outward after every operation; libm powers widened by 1e-13 relative).  M has
@@ -72,12 +72,12 @@ _DN, _UP = -np.inf, np.inf
 # ---- M(a, b): closed forms in arb, monotone tables -------------------------------------
 
 def m_arb(a, b, r):
-    """M(a, b) = r_2 int_a^b |u - a|^(1-r_2) |u|^(r_2-1) du as an arb ball (a, b floats, exact).
+    """``M(a, b) = r_2 int_a^b |u - a|^(1-r_2) |u|^(r_2-1) du`` as an arb ball (a, b floats, exact).
 
     With b >= a (else M(a, b) = -M(-a, -b)), L = b - a, p' = 1 - r_2, q = r_2 - 1:
     a > 0: r_2 a^q L^(p'+1)/(p'+1) 2F1(-q, p'+1; p'+2; -L/a);  a = 0: r_2 b;
-    a < 0, b <= 0: r_2 |a| B(L/|a|; p'+1, q+1);
-    a < 0 < b: r_2 (|a| B(p'+1, q+1) + |a|^p' b^(q+1)/(q+1) 2F1(-p', q+1; q+2; -b/|a|)).
+    a < 0, b <= 0: ``r_2 |a| B(L/|a|; p'+1, q+1)``;
+    a < 0 < b: ``r_2 (|a| B(p'+1, q+1) + |a|^p' b^(q+1)/(q+1) 2F1(-p', q+1; q+2; -b/|a|))``.
 
     Parameters
     ----------
@@ -100,13 +100,13 @@ def m_arb(a, b, r):
 
 
 def kernel_arb(a, b, r, which):
-    """r_2 int_a^b (u - a)^p' |u|^(r_2-1) du for b >= a, as an arb ball (a, b floats, exact).
+    """``r_2 int_a^b (u - a)^p' |u|^(r_2-1) du`` for b >= a, as an arb ball (a, b floats, exact).
 
     ``which="M"``: p' = 1 - r_2, M of (*) (:func:`m_arb`); ``"W"``: p' = 2 - r_2, the
     integral W of (39) (:func:`quadsym_analysis.attitude_region.w_arb`).  With L = b - a,
     q = r_2 - 1 and s = p' + q + 1: a > 0: r_2 a^q L^(p'+1)/(p'+1) 2F1(-q, p'+1; p'+2; -L/a);
-    a = 0: r_2 b^s / s; a < 0, b <= 0: r_2 |a|^s B(L/|a|; p'+1, q+1); a < 0 < b:
-    r_2 (|a|^s B(p'+1, q+1) + |a|^p' b^(q+1)/(q+1) 2F1(-p', q+1; q+2; -b/|a|)).
+    a = 0: r_2 b^s / s; a < 0, b <= 0: ``r_2 |a|^s B(L/|a|; p'+1, q+1)``; a < 0 < b:
+    ``r_2 (|a|^s B(p'+1, q+1) + |a|^p' b^(q+1)/(q+1) 2F1(-p', q+1; q+2; -b/|a|))``.
 
     Parameters
     ----------
@@ -266,7 +266,7 @@ def cached_tables(kind, r, bits, first, second):
 def table_brackets(a, b, x):
     """The table nodes around the ratio of each point, for a function F homogeneous in (a, b).
 
-    F(a, b) = a^k f1(b/a) where |b| <= |a| (a != 0), else b^k f2(a/b) (b != 0); f1, f2 are
+    F(a, b) = a^k f1(b/a) where ``|b| <= |a|`` (a != 0), else b^k f2(a/b) (b != 0); f1, f2 are
     tabulated at the nodes ``x`` on [-1, 1].  For each of the two cases yields ``(use, den,
     k_lo, k_hi, first)``: the points it covers, the denominator, node indices with
     x[k_lo] <= ratio <= x[k_hi] for the exact ratio (the float ratio is widened by one ulp),
@@ -329,7 +329,7 @@ def m_box(a, b, xi, tables):
     """Enclosure of M(a, a + xi) over a box of (a, xi) (b = a + xi its exact range).
 
     Always: M increases in b and decreases in a, and sign(M) = sign(xi).  Sharper, with
-    M = r_2 int_0^xi (|v| / |a + v|)^(1-r_2) dv: for xi >= 0 it decreases in a on a >= 0 and
+    ``M = r_2 int_0^xi (|v| / |a + v|)^(1-r_2) dv``: for xi >= 0 it decreases in a on a >= 0 and
     increases in a on a <= -xi; for xi <= 0 the mirror images (M(-a, -xi) = -M(a, xi)).
 
     Parameters
@@ -445,8 +445,8 @@ def sup_g(lo, hi, beta_1, beta_2, r, check="dV2", tables=None, parts=False, refi
     the same way.  Returns an :class:`Iv` of shape (N,).  Where the plain enclosure
     A + sqrt(B^2 + max(C, 0)^2) does not decide the sign and B keeps one sign s, the upper
     bound is also taken as sum_j (A_j + s B_j) (each axis refined ``refine`` x ``refine``,
-    :func:`_refined_sum`) + C+^2 / (sqrt(B_min^2 + C+^2) + B_min), B_min = min |B|: the same
-    sup written as (A + |B|) + (sqrt(B^2 + C+^2) - |B|); 0 or 1 turns this off.
+    :func:`_refined_sum`) + C+^2 / (sqrt(B_min^2 + C+^2) + B_min), ``B_min = min |B|``: the same
+    sup written as ``(A + |B|) + (sqrt(B^2 + C+^2) - |B|)``; 0 or 1 turns this off.
 
     Parameters
     ----------
@@ -537,7 +537,7 @@ def sup_g(lo, hi, beta_1, beta_2, r, check="dV2", tables=None, parts=False, refi
 # ---- the sphere --------------------------------------------------------------------------
 
 def sphere_faces():
-    """Root boxes (lo, hi) of S = {max(|a|_inf, |xi|_inf) = 1} up to the 24 rotations of the axes.
+    """Root boxes (lo, hi) of ``S = {max(|a|_inf, |xi|_inf) = 1}`` up to the 24 rotations of the axes.
 
     a_1 = 1 with (a_2, a_3) in [0, 1]^2 and xi_1 = 1 with (xi_2, xi_3) in [0, 1]^2: a rotation
     takes any face to a_1 = 1 or xi_1 = 1, and the quarter turns about axis 1 take (a_2, a_3)
@@ -562,7 +562,7 @@ def sphere_faces():
 def sphere_to_state(y, theta, beta_1, r):
     """The state X = (e0, e_v, Omega_e) (rad/s) of a point y = (a, xi) of S and theta in [0, pi].
 
-    e_v = sin(theta) n with n = -a/|a|, e0 = cos(theta), lam = |e_v|/|e^|, Omega_e =
+    e_v = sin(theta) n with ``n = -a/|a|``, e0 = cos(theta), ``lam = |e_v|/|e^|``, Omega_e =
     lam^(r_2) sig^(r_2)(a + xi).  With a = 0 (e_v = 0), lam = 1.
 
     Parameters
@@ -570,7 +570,7 @@ def sphere_to_state(y, theta, beta_1, r):
     y : array_like
         Point (a_1..3, xi_1..3) of S (dimensionless).
     theta : float
-        Angle with e0 = cos(theta), |e_v| = sin(theta), in [0, pi] (rad).
+        Angle with e0 = cos(theta), ``|e_v| = sin(theta)``, in [0, pi] (rad).
     beta_1 : float
         Attitude gain beta_1 of eqs. (32), (36) (1/s).
     r : float
@@ -598,7 +598,7 @@ def _witness(point, beta_1, beta_2, r, check, tables):
 
     G(theta) = A + B cos(theta) + C sin(theta) at the point's midpoint values; theta is its
     maximiser on a grid of (0, pi), or, when that is at an end (a limit state with e_v = 0),
-    the largest theta with G(theta) >= G_max / 2 (a state with |e_v| = sin(theta) > 0).  At
+    the largest theta with G(theta) >= G_max / 2 (a state with ``|e_v| = sin(theta) > 0``).  At
     a = 0 the state has e_v = 0, so theta is 0 or pi.
     """
     y = np.asarray(point, float)
@@ -644,7 +644,7 @@ def interval_check(beta_1, beta_2, r, check="dV2", budget_s=120.0, max_boxes=10 
         Sub-boxes per side of each axis's (a_j, xi_j) box in the separable bound (1..8; 1: off).
     margin : float
         Prove sup_theta G <= -margin on S (>= 0; dimensionless), i.e. dV2/dt <= -margin
-        N^(1+r_2) with N = max(|a|_inf, |xi|_inf) the homogeneous norm; 0: strict negativity.
+        N^(1+r_2) with ``N = max(|a|_inf, |xi|_inf)`` the homogeneous norm; 0: strict negativity.
     progress : callable, optional
         Receives a progress line about every 2 s.
     engine : {"c", "numpy"}
