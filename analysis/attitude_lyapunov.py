@@ -7,7 +7,7 @@ Everything is built on the simulator's own expressions: the closed-loop field is
 
 Reading of the paper's powers (r = -2/7: r_2 = 5/7, 1/r_2 = 7/5, r_3 = 3/7).  Powers
 whose exponent is a ratio of odd integers are sign-preserving (``sig``); the exponents
-1 + r_2 = 12/7 and 1 - r_2 = 2/7 have an even numerator, so x^(12/7) = |x|^(12/7).
+1 + r_2 = 12/7 and 1 - r_2 = 2/7 have an even numerator, so ``x^(12/7) = |x|^(12/7)``.
 Notation: f = Omega_e, f* = -beta_1 sig^(r_2)(e_v) (36),
 xi = sig^(1/r_2)(f) - sig^(1/r_2)(f*) = sig^(1/r_2)(Omega_e) + beta_1^(1/r_2) e_v (38).
 
@@ -39,8 +39,8 @@ from quadsym.powers import sig, sig_floored
 STATE_NAMES = ("e0", "e1", "e2", "e3", "We1", "We2", "We3")
 #: Names of the parameters of the attitude checks, in order.
 PARAM_NAMES = ("beta_1", "beta_2", "Wd1", "Wd2", "Wd3", "dWd1", "dWd2", "dWd3")
-#: |x| floor of the powers at the quadrature nodes (exponents > 1): CasADi differentiates
-#: sign(x)|x|^a as a |x|^a / x, which is 0/0 at x = 0; x max(|x|, floor)^(a-1) is not.
+#: ``|x|`` floor of the powers at the quadrature nodes (exponents > 1): CasADi differentiates
+#: ``sign(x)|x|^a`` as ``a |x|^a / x``, which is 0/0 at x = 0; ``x max(|x|, floor)^(a-1)`` is not.
 NODE_FLOOR = 1e-150
 #: Gauss-Legendre nodes per half-interval in :func:`w_gauss_legendre`.
 GL_NODES = 8
@@ -92,14 +92,14 @@ def rho(r):
 def w_closed_form(f, f_star, r):
     """W(f, f*) of eq. (39) in closed form (numpy arrays or scalars; result in rad^2/s^2 units of V).
 
-    With u = sig^(1/r_2)(s), W = r_2 int_a^b sig^p(u - a) |u|^q du, a = sig^(1/r_2)(f*),
+    With u = sig^(1/r_2)(s), ``W = r_2 int_a^b sig^p(u - a) |u|^q du``, a = sig^(1/r_2)(f*),
     b = sig^(1/r_2)(f), p = 2 - r_2, q = r_2 - 1 (p + q = 1).  By symmetry take b >= a;
     then, with L = b - a and B the (complete / incomplete, unregularised) beta function:
 
     * a > 0:         r_2 a^q L^(p+1)/(p+1) 2F1(-q, p+1; p+2; -L/a)
     * a = 0:         r_2 b^2 / 2
-    * a < 0, b <= 0: r_2 |a|^2 B(L/|a|; p+1, q+1)
-    * a < 0 < b:     r_2 (|a|^2 B(p+1, q+1) + |a|^p b^(q+1)/(q+1) 2F1(-p, q+1; q+2; -b/|a|))
+    * a < 0, b <= 0: ``r_2 |a|^2 B(L/|a|; p+1, q+1)``
+    * a < 0 < b:     ``r_2 (|a|^2 B(p+1, q+1) + |a|^p b^(q+1)/(q+1) 2F1(-p, q+1; q+2; -b/|a|))``
 
     Parameters
     ----------
@@ -179,7 +179,7 @@ def _gl_pieces(f, f_star, nodes, r):
     """Nodes and weights of the split quadrature rule on [f*, f] (``nodes`` per piece).
 
     Pieces [f*, m] and [m, f] with m = 0 if 0 lies strictly between f* and f, else the
-    midpoint.  Near s = f* both integrands of this module behave like |s - f*|^(1 - r_2)
+    midpoint.  Near s = f* both integrands of this module behave like ``|s - f*|^(1 - r_2)``
     times a smooth factor, so the first piece uses Gauss-Jacobi nodes for the weight
     t^(1 - r_2) (t = (s - f*)/(m - f*)), with the weight divided back out of the constant
     node weights; the second piece is Gauss-Legendre.  ``nodes`` is an int or a pair.
@@ -480,9 +480,9 @@ def fast_check_expressions(X, P, r, J=None, nodes=GL_NODES):
     """The residuals of :func:`check_expressions` with dV2/dt by the chain rule.
 
     dW_j/dt = sig^(2-r_2)(xi_j) dOmega_ej/dt - (2 - r_2) M_j da_j/dt, with
-    a_j = -beta_1^(1/r_2) e_j and M_j = int_{f*}^{f} |sig^(1/r_2)(s) - a_j|^(1-r_2) ds on the
+    a_j = -beta_1^(1/r_2) e_j and ``M_j = int_{f*}^{f} |sig^(1/r_2)(s) - a_j|^(1-r_2) ds`` on the
     same Gauss-Legendre nodes as W_j, so every node costs two powers, sig^(1/r_2)(s) and
-    |d|^(1-r_2), with sig^(2-r_2)(d) = d |d|^(1-r_2) (no AD of the quadrature).  Agrees with the AD reference to the quadrature accuracy (tested); it is
+    ``|d|^(1-r_2)``, with ``sig^(2-r_2)(d) = d |d|^(1-r_2)`` (no AD of the quadrature).  Agrees with the AD reference to the quadrature accuracy (tested); it is
     what the throughput benchmark times.
 
     Parameters
