@@ -14,21 +14,21 @@ xi_j = b_j - a_j, b_j = sig^(1/r_2)(Omega_j), a_j = -beta_1^(1/r_2) e_j.  The ro
 produce tau when u = M^-1 [m g, tau] (M of eq. (10), the vehicle's frame) has every
 u_i = omega_i^2 in [omega_min^2, omega_max^2]: eight linear inequalities in tau.
 
-Bounds on the set.  V1 = 2 - 2 e0 <= V2 <= c and |e_j| <= |e_v| <= sqrt(1 - e0^2) give
-|e_j| <= s(c) = sqrt(c - c^2/4) (1 for c >= 2) and V1 >= 2 - 2 sqrt(1 - e_j^2); each
+Bounds on the set.  V1 = 2 - 2 e0 <= V2 <= c and ``|e_j| <= |e_v| <= sqrt(1 - e0^2)`` give
+``|e_j| <= s(c) = sqrt(c - c^2/4)`` (1 for c >= 2) and V1 >= 2 - 2 sqrt(1 - e_j^2); each
 axis's W_j of (39) is <= c - V1.  W is homogeneous of degree 2 in (a, b):
 W(a, b) = a^2 w1(b/a) = b^2 w2(a/b) with w1(x) = W(1, x), w2(y) = W(y, 1), both decreasing on
 [-1, 1], tabulated from arb's closed forms (:func:`quadsym_analysis.attitude_interval.
 kernel_arb`), so W on a box of (a, b) is enclosed by its corners.  A grid of boxes covering
 a in [0, A] and b in [-B, B] (W(a, b) = W(-a, -b)) keeps every box that may meet the set;
-their extents bound |xi_j| <= X(c) and |Omega_j| <= Omega(c), hence every torque the set can
-command lies in the box |tau_j| <= beta_2 sum_k |J_jk| X^(r_3) + |Omega x J Omega|_j (interval
-arithmetic over |Omega_k| <= Omega(c)).  :func:`certified_level` bisects the largest c whose box
+their extents bound ``|xi_j| <= X(c)`` and ``|Omega_j| <= Omega(c)``, hence every torque the set can
+command lies in the box ``|tau_j| <= beta_2 sum_k |J_jk| X^(r_3) + |Omega x J Omega|_j`` (interval
+arithmetic over ``|Omega_k| <= Omega(c)``).  :func:`certified_level` bisects the largest c whose box
 passes the rotor inequalities (in floating point with a relative margin of 1e-9).
 
 For a pilot.  A box "attitude error up to A (rotation angle), body rates up to w on each
-axis" lies in {V2 <= c} when 2 - 2 cos(A/2) + 3 max W <= c, the max over |a_j| <=
-beta_1^(1/r_2) sin(A/2), |b_j| <= w^(1/r_2) at the corners; :func:`boundary` gives the
+axis" lies in {V2 <= c} when 2 - 2 cos(A/2) + 3 max W <= c, the max over ``|a_j| <=
+beta_1^(1/r_2) sin(A/2)``, ``|b_j| <= w^(1/r_2)`` at the corners; :func:`boundary` gives the
 largest w for each A.
 """
 import numpy as np
@@ -62,7 +62,7 @@ def _check_r(r):
 
 
 def w_arb(a, b, r):
-    """W(a, b) = r_2 int_a^b sig^(2-r_2)(u - a) |u|^(r_2-1) du (>= 0, even) as an arb ball.
+    """``W(a, b) = r_2 int_a^b sig^(2-r_2)(u - a) |u|^(r_2-1) du`` (>= 0, even) as an arb ball.
 
     Parameters
     ----------
@@ -128,7 +128,7 @@ def w_point(a, b, tables):
 def w_box(a_lo, a_hi, b_lo, b_hi, tables):
     """Enclosure (lo, hi) of W over boxes [a_lo, a_hi] x [b_lo, b_hi] (arrays).
 
-    W grows with |b - a| at fixed a and falls as a moves towards b at fixed b, so its sup is
+    W grows with ``|b - a|`` at fixed a and falls as a moves towards b at fixed b, so its sup is
     at a corner and its inf is 0 on boxes that meet the diagonal b = a, else at the corner
     nearest to it.
 
@@ -160,9 +160,9 @@ def _up_pow(x, k):
 
 
 def unit_bounds(beta_1, r, tables, grid=GRID):
-    """Upper bounds (X1, B1) of |b - a| and |b| on the set {(a/beta_1^(1/r_2))^2 + W(a, b) <= 1}.
+    """Upper bounds (X1, B1) of ``|b - a|`` and ``|b|`` on the set {(a/beta_1^(1/r_2))^2 + W(a, b) <= 1}.
 
-    Axis j's share of V2 is at least phi_j = e_j^2 + W_j (V1 = 2 - 2 e0 >= 1 - e0^2 = |e_v|^2),
+    Axis j's share of V2 is at least phi_j = e_j^2 + W_j (``V1 = 2 - 2 e0 >= 1 - e0^2 = |e_v|^2``),
     and phi_j is homogeneous of degree 2 in (a_j, b_j), so {phi_j <= c_j} is sqrt(c_j) times
     this set.  A grid of boxes over a in [0, beta_1^(1/r_2)], b in [-B, B] (B doubled until the
     outer boxes leave the set; W(a, b) = W(-a, -b)) keeps every box that may meet it.
@@ -208,7 +208,7 @@ def unit_bounds(beta_1, r, tables, grid=GRID):
 
 
 def torque_bounds(levels, gains, J, unit):
-    """Upper bounds t_i (N m) of |tau_i| of (32) at hover when axis k's share phi_k <= levels[k].
+    """Upper bounds t_i (N m) of ``|tau_i|`` of (32) at hover when axis k's share phi_k <= levels[k].
 
     Parameters
     ----------
@@ -239,7 +239,7 @@ def torque_bounds(levels, gains, J, unit):
 
 
 def gyro_bound(J, omega):
-    """Upper bounds of |(Omega x J Omega)_i| (N m) over |Omega_k| <= omega[k] (rad/s).
+    """Upper bounds of ``|(Omega x J Omega)_i|`` (N m) over ``|Omega_k| <= omega[k]`` (rad/s).
 
     (Omega x J Omega)_i = sum_{j,l} C_i[j, l] Omega_j Omega_l with C_i[j, l] =
     sum_k eps_ijk J_kl; the symmetric coefficient C_i[j, l] + C_i[l, j] of each product is
@@ -251,7 +251,7 @@ def gyro_bound(J, omega):
     J : array_like
         (3, 3) inertia, kg m^2.
     omega : array_like
-        Bounds of |Omega_k|, rad/s: (3,) or (3, N).
+        Bounds of ``|Omega_k|``, rad/s: (3,) or (3, N).
 
     Returns
     -------
@@ -276,7 +276,7 @@ def gyro_bound(J, omega):
 
 
 def rotors_hold(t, vehicle):
-    """Whether every torque with |tau_j| <= t_j is produced at thrust m g within the rotor limits.
+    """Whether every torque with ``|tau_j| <= t_j`` is produced at thrust m g within the rotor limits.
 
     Parameters
     ----------
@@ -362,11 +362,11 @@ def certified_level(gains, vehicle, tables=None, steps=LEVEL_STEPS, grid=GRID):
 
 
 def box_level(angle_deg, rate, beta_1, r, tables, split_grid=SPLIT_GRID):
-    """Upper bounds of V2 on the boxes (rotation angle <= angle_deg, |Omega_j| <= rate rad/s).
+    """Upper bounds of V2 on the boxes (rotation angle <= angle_deg, ``|Omega_j| <= rate`` rad/s).
 
-    V1 <= 2 - 2 cos(A/2); the error's vector part is sin(A/2) n with |n| = 1, so
+    V1 <= 2 - 2 cos(A/2); the error's vector part is sin(A/2) n with ``|n| = 1``, so
     a_j = -beta_1^(1/r_2) e_j has sum a_j^2 = T = beta_1^(2/r_2) sin^2(A/2).  Each axis adds
-    at most h(|a_j|) = W(-|a_j|, w^(1/r_2)) (increasing in |a_j|), and the sup of
+    at most ``h(|a_j|) = W(-|a_j|, w^(1/r_2))`` (increasing in ``|a_j|``), and the sup of
     h(sqrt t_1) + h(sqrt t_2) + h(sqrt t_3) over t_1 + t_2 + t_3 = T is bounded on a grid of
     (t_1, t_2) cells by the cells' upper corners.
 
@@ -535,12 +535,12 @@ def _down(x, sig=3):
 def prove_eq51_hemisphere(r, tables=None, cells=1536):
     """Prove (51) on e0 >= 0: V2 <= rho (sum e_j^2 + sum xi_j^2) with rho = 2, for every beta_1.
 
-    On e0 >= 0, V1 = (1 - e0)^2 + |e_v|^2 <= 2 |e_v|^2 ((49)), so (51) follows from
+    On e0 >= 0, ``V1 = (1 - e0)^2 + |e_v|^2 <= 2 |e_v|^2`` ((49)), so (51) follows from
     W(a, b) <= 2 (b - a)^2 on each axis (a, b as in the module docstring; beta_1 drops out).
     W and (b - a)^2 are homogeneous of degree 2 and W is even, so it suffices on the faces
-    b = 1, a in [-1, 1] and a = 1, b in [-1, 1].  Near the diagonal (|xi| = |b - a| <= 1/2)
-    W(a, a + xi) <= r_2 m^(r_2-1) |xi|^(3-r_2) / (3 - r_2), m = min |u| on [a, b] >= 1 - |xi|,
-    so W / xi^2 <= (r_2 / (3 - r_2)) (|xi| / (1 - |xi|))^(1-r_2) <= r_2 / (3 - r_2) < 2; on
+    b = 1, a in [-1, 1] and a = 1, b in [-1, 1].  Near the diagonal (``|xi| = |b - a| <= 1/2``)
+    ``W(a, a + xi) <= r_2 m^(r_2-1) |xi|^(3-r_2) / (3 - r_2)``, ``m = min |u|`` on ``[a, b] >= 1 - |xi|``,
+    so ``W / xi^2 <= (r_2 / (3 - r_2)) (|xi| / (1 - |xi|))^(1-r_2) <= r_2 / (3 - r_2) < 2``; on
     the rest, ``cells`` cells per face, each with W's corner bound against 2 min xi^2.
 
     Parameters
