@@ -34,6 +34,7 @@ from quadsym import layout, native
 from quadsym.controller import controller_function, hoist_parameters
 from quadsym.horizon import BUILDER_MODULES, CompiledHorizon, loop_job
 from quadsym.closed_loop import closed_loop_period
+from quadsym.metrics import settled_from
 from quadsym.params import ATTITUDE_LAWS, CONTROLLERS, ControllerConfig, Params
 from quadsym.report import md_table
 from quadsym.structure import SIGN_PATTERNS, LoopStructure
@@ -282,9 +283,7 @@ def fly(controller, law, q0, pattern, seed=0, duration=DURATION, rate_hz=RATE_HZ
     ok = (dist < POSITION_TOL) & (ang < ANGLE_TOL)
     last = int(round(rate_hz))
     converged = finite and bool(np.all(ok[-last:]))
-    bad = np.nonzero(~ok)[0]
-    settle = (0.0 if bad.size == 0 else (float(t[bad[-1] + 1]) if bad[-1] + 1 < n else None)) \
-        if converged else None
+    settle = settled_from(t, ~ok) if converged else None
     max_d = float(np.nanmax(dist)) if finite else math.inf
     return dict(converged=converged, lost=(not finite) or max_d > LOST_DISTANCE,
                 max_distance_m=max_d, final_distance_m=float(dist[-1]),

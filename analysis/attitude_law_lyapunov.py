@@ -37,6 +37,7 @@ import numpy as np
 
 from quadsym.attitude_control import attitude_control, error_dynamics
 from quadsym.attitude_law import attitude_error
+from quadsym.metrics import settled_from
 from quadsym.params import ControllerConfig, Gains, Params, Scenario, Vehicle
 from quadsym.powers import sig
 from quadsym.quaternion import error_rotation
@@ -309,12 +310,7 @@ def lemma2_hybrid(label, q0, law, beta_1=Gains.beta_1, beta_2=Gains.beta_2, r=Ga
     jumps = list(np.nonzero(np.abs(np.diff(e0)) > delta)[0] + 1) if law == "hybrid" else []
     k0 = jumps[-1] if jumps else 0
     bound = tr.t[k0] + V2[k0] ** (1 - a) / (c * (1 - a))
-    ts = None
-    above = np.nonzero(V2 > threshold)[0]
-    if above.size == 0:
-        ts = 0.0
-    elif above[-1] + 1 < V2.size:
-        ts = float(tr.t[above[-1] + 1])
+    ts = settled_from(tr.t, V2 > threshold)
     return dict(label=label, law=law, q0=[float(v) for v in q0], omega0=list(map(float, omega0)),
                 e0_initial=float(e0[0]),
                 rho=rho, c=c, alpha=a, jumps=len(jumps),

@@ -10,6 +10,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 
+from quadsym.metrics import settled_from
 from quadsym.params import ControllerConfig, Gains
 
 from . import attitude_lyapunov as al
@@ -102,30 +103,6 @@ def local_attitude_samples(n, rng, eps, omega_scale=5.0, r=Gains.r):
     return np.column_stack([e0, ev, We])
 
 
-def settling_time(t, v, threshold):
-    """First time after which v stays <= threshold (s); None if it never does.
-
-    Parameters
-    ----------
-    t : numpy.ndarray
-        Sample times (s).
-    v : numpy.ndarray
-        Values at those times (e.g. V2).
-    threshold : float
-        Level below which ``v`` counts as settled (units of ``v``).
-
-    Returns
-    -------
-    float or None
-        The settling time (s), or None.
-    """
-    above = np.nonzero(v > threshold)[0]
-    if above.size == 0:
-        return float(t[0])
-    k = above[-1] + 1
-    return float(t[k]) if k < t.size else None
-
-
 def lemma2(params, label, beta_1, beta_2, r, duration, threshold, rate_hz):
     """Lemma 2 bound V2(0)^(1-a)/(c(1-a)) vs the settling time of V2 in simulation.
 
@@ -169,7 +146,7 @@ def lemma2(params, label, beta_1, beta_2, r, duration, threshold, rate_hz):
     a = (1 + r2) / 2
     c = al.rho(r) ** (-a)
     bound = V2[0] ** (1 - a) / (c * (1 - a))
-    ts = settling_time(tr.t, V2, threshold)
+    ts = settled_from(tr.t, V2 > threshold)
     live = V2 > threshold
     ratio = -out["dV2"][live] / V2[live] ** a
     c_emp = float(np.min(ratio)) if ratio.size else None

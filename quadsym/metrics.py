@@ -8,6 +8,33 @@ a 2 % settling time, by default; absolute instead with ``absolute=True``, in m).
 import numpy as np
 
 
+def settled_from(t, outside):
+    """First sample time from which a signal stays settled: ``outside`` is False from there on.
+
+    The one settling rule of the project: :func:`settling_time` applies it to
+    ``abs(y - target) > tol``, the Lyapunov reports to ``V2 > threshold`` and the flip test
+    to its position and angle tolerances.
+
+    Parameters
+    ----------
+    t : array_like
+        Sample times, s.
+    outside : array_like of bool
+        Per sample, whether the signal is outside its settled set.
+
+    Returns
+    -------
+    float or None
+        ``t[k]`` for the first k with ``outside[k:]`` all False, s (``t[0]`` if it is never
+        outside); None if it is outside at the last sample (never settles).
+    """
+    above = np.nonzero(outside)[0]
+    if above.size == 0:
+        return float(t[0])
+    k = above[-1] + 1
+    return float(t[k]) if k < len(t) else None
+
+
 def settling_time(t, y, target, band, t_start=None, t_end=None, absolute=False):
     """Settling time (s, from ``t_start``) of ``y`` to ``target`` within ``band``.
 
@@ -52,12 +79,10 @@ def settling_time(t, y, target, band, t_start=None, t_end=None, absolute=False):
     if tol == 0:
         return float("nan")
     out = np.abs(ys - target) > tol
-    if out[-1]:
-        return float("inf")
     if not out.any():
         return 0.0
-    last = np.nonzero(out)[0][-1]
-    return float(ts[last + 1] - t_start)
+    settled = settled_from(ts, out)
+    return float("inf") if settled is None else float(settled - t_start)
 
 
 def convergence_times(traj, band=0.02, absolute=False):

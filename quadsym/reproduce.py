@@ -30,7 +30,7 @@ from functools import partial
 import numpy as np
 
 from . import band_study
-from .band_study import HEADLINE, PAPER_TABLE1
+from .band_study import HEADLINE, PAPER_TABLE1, improve
 from .metrics import convergence_times
 from .outputs import OutputSet
 from .params import CONTROLLERS, FILTER_MODE, NO_DISTURBANCE, OMEGA_D_MODES, ParameterError, Params
@@ -54,11 +54,6 @@ def _t(v):
 
 def _ts(times):
     return ", ".join(_t(v) for v in times)
-
-
-def _improve(ft, pd):
-    return [float(100 * (p - f) / p) if np.isfinite(f) and np.isfinite(p) and p > 0 else None
-            for f, p in zip(ft, pd)]
 
 
 #: filter_wn values (rad/s) of the command-filter bandwidth scan
@@ -130,10 +125,10 @@ def _table1(summ, mode0, band, rate_hz):
                               "finite convergence time was chosen before comparing (why: "
                               "docs/paper_notes.md)"),
                   band_m=HEADLINE["band"], omega_d=mode0, rate_hz=rate_hz,
-                  measured=dict(ft=ft, pd=pd, improve_percent=_improve(ft, pd)),
+                  measured=dict(ft=ft, pd=pd, improve_percent=improve(ft, pd)),
                   paper=PAPER_TABLE1, difference_to_paper_percent=rel,
                   ft_beats_pd_on_every_axis=bool(all(np.isfinite(f) and f < p for f, p in zip(ft, pd))),
-                  relative_band=dict(band=band, ft=ft_r, pd=pd_r, improve_percent=_improve(ft_r, pd_r)))
+                  relative_band=dict(band=band, ft=ft_r, pd=pd_r, improve_percent=improve(ft_r, pd_r)))
     imp = table1["measured"]["improve_percent"]
     header = [""] + [f"{a} ({w})" for a in AXES for w in ("measured", "paper")]
     rows = [["FT controller"] + [c for i in range(3) for c in (_t(ft[i]), fmt(PAPER_TABLE1["ft"][i], decimals=3))],
@@ -156,7 +151,7 @@ def _table1(summ, mode0, band, rate_hz):
     if len(conv_ft) > 1:
         seg2_ft, seg2_pd = conv_ft[1]["times"], conv_pd[1]["times"]
         table1["measured_second_segment"] = dict(ft=seg2_ft, pd=seg2_pd,
-                                                 improve_percent=_improve(seg2_ft, seg2_pd))
+                                                 improve_percent=improve(seg2_ft, seg2_pd))
         md += [f"Second segment (t > 20 s, not in the paper's table): FT {_ts(seg2_ft)}; "
                f"PD {_ts(seg2_pd)} s (x, y, z).", ""]
     return table1, "\n".join(md)

@@ -237,11 +237,12 @@ def test_wrong_position_gain_produces_violations():
     assert np.mean(out["eq20"] > 0) > 0.9
 
 
-def test_settling_time():
-    from quadsym_analysis.lyapunov import settling_time
+def test_settling_time_of_v2_is_the_metrics_rule():
+    from quadsym.metrics import settled_from
     t = np.arange(6.0)
-    assert settling_time(t, np.array([5, 1, 1e-9, 2, 1e-9, 0]), 1e-6) == 4.0
-    assert settling_time(t, np.ones(6), 1e-6) is None
+    assert settled_from(t, np.array([5, 1, 1e-9, 2, 1e-9, 0]) > 1e-6) == 4.0
+    assert settled_from(t, np.ones(6) > 1e-6) is None
+    assert settled_from(t + 1.0, np.zeros(6) > 1e-6) == 1.0       # never outside: t[0]
 
 
 def test_ev_zero_constant_matches_the_sampled_threshold():
