@@ -1,6 +1,6 @@
 """The smallest beta_2 the interval check proves, for given beta_1 and r: a rigorous bracket.
 
-dV2/dt and the residuals of (48) and (52) are affine in beta_2 with slope -sum_j |xi_j|^(1+r_2) <= 0
+dV2/dt and the residuals of (48) and (52) are affine in beta_2 with slope ``-sum_j |xi_j|^(1+r_2) <= 0``
 ((*) of :mod:`quadsym_analysis.attitude_interval`).  So a proof at beta_2 holds for every
 larger beta_2, and a certified counterexample at beta_2 for every smaller one.  The closed
 form on e_v = 0 refutes dV2/dt for beta_2 < k and (48) for beta_2 < k + 1
