@@ -63,7 +63,7 @@ def holds(beta_1, beta_2, r, samples=50_000, seed=0, omega_box=5.0, local_eps=1e
     omega_box : float
         Half-width of the box of Omega_e (rad/s).
     local_eps : float
-        Radius of |e_v| of the local samples, in (0, 1) (dimensionless).
+        Radius of ``|e_v|`` of the local samples, in (0, 1) (dimensionless).
     starts : int
         IPOPT starts per check; 0 skips falsification.
 
