@@ -2,14 +2,14 @@
 
 The paper says only "for a positive constant c_1 (c_2)", obtained from Lemmas 3 and 4.
 Here they are computed by following the printed chain of inequalities with the
-Lemma 4 weight gamma chosen so that the |e_j|^(1+r_2) coefficient is exactly 1/2 (as
+Lemma 4 weight gamma chosen so that the ``|e_j|^(1+r_2)`` coefficient is exactly 1/2 (as
 (41) and (45) require); that choice fixes c_1 and c_2.
 
-* (41): 2^(1-r_2) |e||xi|^r_2 <= 1/2 |e|^(1+r_2) + c_1 |xi|^(1+r_2), Lemma 4 with
+* (41): ``2^(1-r_2) |e||xi|^r_2 <= 1/2 |e|^(1+r_2) + c_1 |xi|^(1+r_2)``, Lemma 4 with
   (c, d) = (1, r_2): gamma_1 = (1 + r_2) / (2 * 2^(1-r_2)),
   c_1 = 2^(1-r_2) r_2/(1 + r_2) gamma_1^(-1/r_2).
 * (45): with K = k beta_1^(1/r_2)/2 * 2^(1-r_2) the product of (43) and (44) is
-  K sum_j sum_k (|xi_k|^r_2 + beta_1 |e_k|^r_2) |xi_j|; Lemma 4 on each of the 9 + 9
+  ``K sum_j sum_k (|xi_k|^r_2 + beta_1 |e_k|^r_2) |xi_j|``; Lemma 4 on each of the 9 + 9
   cross terms gives c_2 = 3 K + 3 K beta_1 gamma_2^(-r_2)/(1 + r_2), with
   gamma_2 = (1 + r_2) / (6 r_2 K beta_1).  ``k`` = 1 as printed in (40); the derivative
   of the integral in (39) with respect to its parameter carries a factor (2 - r_2)
@@ -63,9 +63,9 @@ def c2(beta_1, r, corrected=True):
 
 
 def ev_zero_coefficient(beta_1, r):
-    """k with dV2/dt = (k - beta_2) sum_j |Omega_e,j|^(1 + 1/r_2) on the set e_v = 0 (e0 = 1).
+    """k with ``dV2/dt = (k - beta_2) sum_j |Omega_e,j|^(1 + 1/r_2)`` on the set e_v = 0 (e0 = 1).
 
-    There f* = 0, M_j = int_0^f |s|^((1-r_2)/r_2) ds = r_2 sig^(1/r_2)(f_j) and
+    There f* = 0, ``M_j = int_0^f |s|^((1-r_2)/r_2) ds = r_2 sig^(1/r_2)(f_j)`` and
     de_j/dt = Omega_e,j / 2, so the chain rule of (39) gives k = (2 - r_2) r_2 beta_1^(1/r_2) / 2.
     V2 increases on e_v = 0 whenever beta_2 < k, and (48) needs beta_2 >= k + 1 there.
 
@@ -79,7 +79,7 @@ def ev_zero_coefficient(beta_1, r):
     Returns
     -------
     float
-        The coefficient k = (2 - r_2) r_2 beta_1^(1/r_2) / 2 of sum_j |Omega_e,j|^(1 + 1/r_2).
+        The coefficient k = (2 - r_2) r_2 beta_1^(1/r_2) / 2 of ``sum_j |Omega_e,j|^(1 + 1/r_2)``.
     """
     r2, _ = exponents(r)
     return (2.0 - r2) * r2 * beta_1 ** (1.0 / r2) / 2.0
