@@ -11,7 +11,7 @@ whose Jacobian at hover (CasADi AD of the very expression the simulator compiles
 discrete-time closed loop ``s_{k+1} = A_d s_k``, dt = h = 1/rate_hz.
 
 Coordinates: the plant's minimal 12-state ``z = (p, v, dq_v, Omega)``, the quaternion as
-q = q_h (x) (sqrt(1 - |dq_v|^2), dq_v) around the hover attitude q_h (yaw psi_d); the
+q = q_h (x) (``sqrt(1 - |dq_v|^2)``, dq_v) around the hover attitude q_h (yaw psi_d); the
 memory's quaternion likewise around its own hover value, plus its three rates.  The
 memory's ``init`` counter is constant once the loop runs (it only selects start-up
 branches) and is not a state.  Modes whose memory does not feed back (``exact``,
@@ -58,7 +58,7 @@ def _config(params, omega_d, rate_hz):
 
 
 def _chart(q_ref, dv):
-    """q_ref (x) (sqrt(1 - |dv|^2), dv): the unit quaternion near q_ref with vector part dv."""
+    """q_ref (x) (``sqrt(1 - |dv|^2)``, dv): the unit quaternion near q_ref with vector part dv."""
     return quat.multiply(ca.DM(q_ref), ca.vertcat(ca.sqrt(1.0 - ca.dot(dv, dv)), dv))
 
 
@@ -238,7 +238,7 @@ class SampledLoop:
         Returns
         -------
         numpy.ndarray
-            The eigenvalues z (complex; stable iff all |z| < 1).
+            The eigenvalues z (complex; stable iff all ``|z| < 1``).
         """
         return np.linalg.eigvals(self.matrices()[0])
 
