@@ -204,9 +204,9 @@ def summarise(residual, X, state_names, mask=None, tolerance=TOLERANCE):
 def attitude_concentration(residual, X, P, r, tolerance=TOLERANCE):
     """Where violations of an attitude residual lie (dict of figures).
 
-    Angle error = 2 arccos|e0| (rad); the fractions of violations with e0 < 0, with
-    |xi| < |e_v| (near the sliding manifold xi = 0), and the quartiles of |e_v| and
-    |Omega_e| among the violations.
+    Angle error = ``2 arccos|e0|`` (rad); the fractions of violations with e0 < 0, with
+    ``|xi| < |e_v|`` (near the sliding manifold xi = 0), and the quartiles of ``|e_v|`` and
+    ``|Omega_e|`` among the violations.
 
     Parameters
     ----------
@@ -277,7 +277,7 @@ def falsify(function, output, P, starts, lbx, ubx, unit_quaternion=True, max_ite
     """Maximise ``output`` of ``function(X, P)`` with IPOPT from each start.
 
     X is constrained to the box [lbx, ubx] and, for the attitude checks, to
-    |e|^2 = 1 (first four entries).  L-BFGS Hessian (the residuals have unbounded
+    ``|e|^2 = 1`` (first four entries).  L-BFGS Hessian (the residuals have unbounded
     second derivatives where components of e_v, Omega_e or xi vanish; IPOPT backtracks
     where a gradient is NaN, and CasADi prints a warning).  Returns a dict: starts, solved
     (IPOPT success), failed (exception or non-finite final value; counted, not hidden),
@@ -296,7 +296,7 @@ def falsify(function, output, P, starts, lbx, ubx, unit_quaternion=True, max_ite
     lbx, ubx : array_like
         Lower and upper bounds of X (units of the state).
     unit_quaternion : bool
-        Constrain |X[0:4]|^2 = 1 (attitude checks).
+        Constrain ``|X[0:4]|^2 = 1`` (attitude checks).
     max_iter : int
         IPOPT iteration limit per start.
 
