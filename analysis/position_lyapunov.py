@@ -3,7 +3,7 @@
 The closed loop (17) is built from the simulator's own controller
 :func:`quadsym.position_control.position_control` (16): with e = x_d - x and
 de/dt = -v, d^2e/dt^2 = -mu.  V (18) = K_p int_0^e sat_alpha1(s) ds + de^2/2, with the
-integral in closed form: |e|^(1+a)/(1+a) for |e| <= 1, 1/(1+a) + |e| - 1 beyond.  dV/dt is
+integral in closed form: ``|e|^(1+a)/(1+a)`` for ``|e| <= 1``, ``1/(1+a) + |e| - 1`` beyond.  dV/dt is
 CasADi AD (``jtimes``) of V along (17); it is compared with the right-hand side of (20),
 -K_d sat_alpha2(de) de.
 
@@ -24,7 +24,7 @@ OUTPUT_NAMES = ("V", "dV") + CHECK_NAMES
 
 
 def sat_integral(e, alpha_1):
-    """int_0^e sat_alpha1(s) ds in closed form (m^(1+alpha_1) inside, m beyond |e| = 1).
+    """int_0^e sat_alpha1(s) ds in closed form (m^(1+alpha_1) inside, m beyond ``|e| = 1``).
 
     Parameters
     ----------
@@ -69,7 +69,7 @@ def closed_loop_field(X, P, alpha_1, alpha_2):
 
 def check_expressions(X, P, alpha_1, alpha_2):
     """V (18), dV/dt by AD, and residuals (<= 0 holds): ``eq18`` = -V (V > 0 off 0),
-    ``eq20`` = dV/dt (eq. 22: dV/dt <= 0), ``eq20_identity`` = |dV/dt - rhs(20)|
+    ``eq20`` = dV/dt (eq. 22: dV/dt <= 0), ``eq20_identity`` = ``|dV/dt - rhs(20)|``
     (should be 0 up to rounding).
 
     Parameters
