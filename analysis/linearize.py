@@ -4,7 +4,7 @@ The command's runner, plots and Markdown are in :mod:`quadsym_analysis.linearize
 hand-derived oracles the results are tested against are in tests/linearize_oracle.py.
 
 Minimal state (12): ``z = (x, y, z, vx, vy, vz, q1, q2, q3, wx, wy, wz)``: the quaternion
-constraint |q| = 1 removes q0, which is recovered as q0 = +sqrt(1 - |q_v|^2) (the chart
+constraint ``|q| = 1`` removes q0, which is recovered as ``q0 = +sqrt(1 - |q_v|^2)`` (the chart
 around hover q = (1, 0, 0, 0)).  Inputs: the rotor speeds ``w1..w4`` (rad/s) of
 :func:`quadsym.model.plant_rhs`; for loop breaking, the generalised inputs (T, tau) of
 eq. (10).  All Jacobians are CasADi ``jacobian`` of the simulator's expressions:
@@ -37,7 +37,7 @@ CHANNELS = (("thrust (z)", 0), ("roll tau1 (y, phi)", 1), ("pitch tau2 (x, theta
 
 
 def full_state(z):
-    """The 13-state of layout.STATE_NAMES from the minimal 12-state (q0 = +sqrt(1 - |q_v|^2)).
+    """The 13-state of layout.STATE_NAMES from the minimal 12-state (``q0 = +sqrt(1 - |q_v|^2)``).
 
     Parameters
     ----------
@@ -347,8 +347,8 @@ def margin_figures(L, omega, gm, pm_deg, wc):
         ("gain increase" when the loop goes unstable as its gain grows by gm > 1, "gain
         reduction" when it does as its gain shrinks to gm < 1, None when infinite),
         ``delay_margin_s`` (pm / wc: the extra loop delay that uses the phase margin up),
-        ``sensitivity_peak`` Ms = max |1/(1 + L)|, ``complementary_peak`` Mt =
-        max |L/(1 + L)| and their frequencies (rad/s).
+        ``sensitivity_peak`` Ms = ``max |1/(1 + L)|``, ``complementary_peak`` Mt =
+        ``max |L/(1 + L)|`` and their frequencies (rad/s).
     """
     L, omega = np.asarray(L, complex), np.asarray(omega, float)
     S, T = 1.0 / (1.0 + L), L / (1.0 + L)
@@ -548,7 +548,7 @@ def position_axis_jacobian_eigs(e, de, K_p, K_d, alpha_1, alpha_2):
 
 
 def attitude_error_jacobian_function(r):
-    """Function (e_v[3], Omega_e[3], P[8]) -> 6x6 Jacobian of (30) under (32), e0 = +sqrt(1-|e_v|^2).
+    """Function (e_v[3], Omega_e[3], P[8]) -> 6x6 Jacobian of (30) under (32), ``e0 = +sqrt(1-|e_v|^2)``.
 
     Parameters
     ----------
