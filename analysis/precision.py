@@ -5,9 +5,9 @@ oscillation.  Here each candidate cause is varied alone, FT and PD, undisturbed 
 section 4.2's disturbance (as an angular acceleration), and the *ultimate bound* is
 measured on the window ``[t_window, duration)`` of the first reference segment of (53):
 
-* ``pos_x``, ``pos_y``, ``pos_z``: max |p_i - p_d,i| (m);
-* ``att``: max |e_v| of the quaternion error (29) the controller used (dimensionless);
-* ``rate``: max |Omega_e| = |Omega - C Omega_d| (30) (rad/s).
+* ``pos_x``, ``pos_y``, ``pos_z``: ``max |p_i - p_d,i|`` (m);
+* ``att``: ``max |e_v|`` of the quaternion error (29) the controller used (dimensionless);
+* ``rate``: ``max |Omega_e| = |Omega - C Omega_d|`` (30) (rad/s).
 
 Factors (:data:`FACTORS`): the controller rate, the command-filter bandwidth and the
 Omega_d mode, flown by :func:`quadsym.simulation.simulate`; and first-order motor lag, a
@@ -42,7 +42,7 @@ FACTORS = {
 }
 #: Plant-side fault factors, flown through the campaign's fault loop (quadsym.campaign.loop):
 #: factor -> (draw column, campaign knob, values).  Every quantity is measured there: the
-#: loop accumulates max |p_i - p_d,i|, max |e_v| and max |Omega_e| over the window.
+#: loop accumulates ``max |p_i - p_d,i|``, ``max |e_v|`` and ``max |Omega_e|`` over the window.
 FAULT_FACTORS = {
     "motor_lag": dict(unit="s", values=(0.001, 0.002, 0.005, 0.01, 0.015, 0.02, 0.03, 0.05),
                       kind="parasitic", column="tau_m", knob="motor_lag", regime=(0.005, 0.03)),
@@ -166,18 +166,18 @@ def predicted_exponents(gains):
     for (e_v, Omega_e) (:func:`quadsym_analysis.linearize.homogeneity`).  A homogeneous loop of
     degree kappa < 0 perturbed on a time scale tau (a sampling period, or a parasitic
     time constant such as the command filter's 1/wn or a motor lag) has an ultimate bound
-    |x_i| ~ tau^(w_i / -kappa) (Levant 2005; Bernuau et al. 2014): the time has weight
+    ``|x_i| ~ tau^(w_i / -kappa)`` (Levant 2005; Bernuau et al. 2014): the time has weight
     -kappa.  For the rate (tau = 1/rate) and the filter (tau = 1/wn) the exponent in the
     factor itself is therefore -w_i/-kappa; a motor lag is tau itself.  A measurement error
-    of amplitude eps on a coordinate of weight w_m leaves |x_i| ~ eps^(w_i / w_m): position
-    noise (w_m = 2) gives |e| ~ eps.  Assumptions: each loop is taken alone (the cascade
+    of amplitude eps on a coordinate of weight w_m leaves ``|x_i| ~ eps^(w_i / w_m)``: position
+    noise (w_m = 2) gives ``|e| ~ eps``.  Assumptions: each loop is taken alone (the cascade
     couples them: an attitude residual tilts the thrust and acts on the position loop as a
-    disturbance of size ~ 2 g |e_v|, giving |e| ~ |e_v|^(w_e / (w_e + 2 kappa_p)) -- the
+    disturbance of size ~ ``2 g |e_v|``, giving ``|e| ~ |e_v|^(w_e / (w_e + 2 kappa_p))`` -- the
     ``ft_cascade`` entries of the time-scale factors); the perturbation is the only one (all
     others vanish).  Position noise reaches the attitude loop only through the cascade:
     the tilt command is mu/g with mu = e'' of weight w_e + 2 kappa_p = 2 alpha_1, so it
     moves by ~ eps^alpha_1, which perturbs the attitude loop's e_v coordinate (weight 1):
-    |e_v| ~ eps^alpha_1, |Omega_e| ~ eps^(alpha_1 r_2) (the ``ft_cascade`` entries of
+    ``|e_v| ~ eps^alpha_1``, ``|Omega_e| ~ eps^(alpha_1 r_2)`` (the ``ft_cascade`` entries of
     noise_pos).  PD (degree 0, linear) has no finite-time limit cycle: its undisturbed
     residual against a time scale decays below any floor (no exponent); every signal of a
     linear loop is proportional to a measurement noise (exponent 1); disturbed, its bound
