@@ -3,13 +3,13 @@
 Criteria (all on the true state at the samples t_k = k h, k = 0 .. n-1; the thresholds
 are :class:`quadsym.campaign.spec.Criteria`):
 
-* **converged**: not frozen, and every axis error |p_i - p_d,i| stays <= ``band`` from
+* **converged**: not frozen, and every axis error ``|p_i - p_d,i|`` stays <= ``band`` from
   its convergence time t_conv,i on, with t_conv,i <= T - ``hold``  (T = n h).
-  t_conv,i = (last sample with |e_i| > band) + h, or 0 if never outside.
+  t_conv,i = (last sample with ``|e_i|`` > band) + h, or 0 if never outside.
 * **failure class** of a run that did not converge, the first that applies:
   ``numerical`` (a non-finite state or command, or the batch raised), ``diverged``
-  (|p - p_d|_inf > ``div_pos`` or |Omega|_inf > ``div_rate``), ``attitude`` (outside
-  Assumption 1 at a sample of the final ``window`` -- |phi|, |theta| < pi/2 is
+  (``|p - p_d|_inf`` > ``div_pos`` or ``|Omega|_inf`` > ``div_rate``), ``attitude`` (outside
+  Assumption 1 at a sample of the final ``window`` -- ``|phi|``, ``|theta| < pi/2`` is
   R33 = cos(phi) cos(theta) > 0, i.e. tilt < 90 deg -- or never inside it), ``saturated``
   (a rotor command was clipped in at least ``sat_frac`` of the samples), else
   ``not_converged`` (none of the above: slow, or a steady offset larger than the band).
