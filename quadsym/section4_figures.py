@@ -182,7 +182,7 @@ def _position_extras(axs, err_ax, trs, styles):
 
 
 def plot_convergence_log(out, trs):
-    """``convergence_log.png``: log |p - p_d| (m) and log |e_v| of (29) on the first segment.
+    """``convergence_log.png``: ``log |p - p_d|`` (m) and ``log |e_v|`` of (29) on the first segment.
 
     Finite-time (FT) against exponential (PD) convergence, for t <= 20 s.
 
