@@ -35,7 +35,7 @@ M4_MAIN = Path(__file__).with_name("c") / "m4_main.c"
 M4_RUN = Path(__file__).with_name("c") / "m4_run.c"
 M4_RUN_LD = Path(__file__).with_name("c") / "m4_run.ld"
 QEMU = "qemu-system-arm"
-#: |w_C^2 - w_py^2| / omega_max^2 accepted on the target: the stated float tolerance, and
+#: ``|w_C^2 - w_py^2| / omega_max^2`` accepted on the target: the stated float tolerance, and
 #: for double 1e-12 (newlib's exp/log are not glibc's, so not bit-identical there).
 EMULATOR_TOLERANCE = {"float": 1e-5, "double": 1e-12}
 
@@ -162,7 +162,7 @@ def run_on_emulator(export, build_dir, n=300, seed=7, timeout=300, tolerance=Non
     """Build ``export`` for the M4F with ``m4_run.c``, run it in QEMU (mps2-an386).
 
     Returns ``{"steps", "rc_bad", "max_err", "tolerance", "passed", "output"}``; max_err
-    is max |w_C^2 - w_py^2| / omega_max^2 over the n steps, computed on the target.
+    is ``max |w_C^2 - w_py^2| / omega_max^2`` over the n steps, computed on the target.
 
     Parameters
     ----------
@@ -177,7 +177,7 @@ def run_on_emulator(export, build_dir, n=300, seed=7, timeout=300, tolerance=Non
     timeout : float
         Seconds QEMU may run before the run is a :class:`BuildError` (s).
     tolerance : float, optional
-        Largest accepted |w_C^2 - w_py^2| / omega_max^2 (dimensionless); default
+        Largest accepted ``|w_C^2 - w_py^2| / omega_max^2`` (dimensionless); default
         :data:`EMULATOR_TOLERANCE` of the export's precision.
 
     Returns
