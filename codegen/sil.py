@@ -30,7 +30,7 @@ from .export import export_c
 #: Columns of the CSV written by :func:`write_csv` (SI units; rc = C return code).
 CSV_COLUMNS = ("t", "x", "y", "z", "x_py", "y_py", "z_py", "w1", "w2", "w3", "w4", "rc")
 
-#: Largest accepted |p_C - p_python| (m) over the run, per precision (docs/c_export.md, Tolerances).
+#: Largest accepted ``|p_C - p_python|`` (m) over the run, per precision (docs/c_export.md, Tolerances).
 POSITION_TOLERANCE = {"double": 1e-6, "float": 1e-3}
 
 
@@ -68,25 +68,25 @@ class SilResult:
 
     @property
     def same_loop_error(self):
-        """max |x_C - x_python controller in the same loop| (None if not computed)."""
+        """``max |x_C - x_same|``, x_same the state under the Python controller in the same loop (None if not computed)."""
         return None if self.x_same_loop is None else float(np.max(np.abs(self.x - self.x_same_loop)))
 
     @property
     def position_error(self):
-        """max_k |p_C(t_k) - p_python(t_k)| (m)."""
+        """``max_k |p_C(t_k) - p_python(t_k)|`` (m)."""
         return float(np.max(np.abs(self.x[:, layout.P] - self.reference.p)))
 
     @property
     def rotor_speed_error(self):
-        """max_k |w_C - w_python| (rad/s)."""
+        """``max_k |w_C - w_python|`` (rad/s)."""
         return float(np.max(np.abs(self.w - self.reference.w)))
 
     @property
     def attitude_error(self):
         """max_k of the angle (rad) between the two attitudes.
 
-        theta = 4 arcsin(|q_a - s q_b| / 2), s = sign(q_a . q_b) (q and -q are one
-        attitude): accurate for small angles, where 2 arccos(|q_a . q_b|) cannot resolve
+        ``theta = 4 arcsin(|q_a - s q_b| / 2)``, s = sign(q_a . q_b) (q and -q are one
+        attitude): accurate for small angles, where ``2 arccos(|q_a . q_b|)`` cannot resolve
         less than 2 arccos(1 - 2^-52) = 4.2e-8 rad.
         """
         qa, qb = self.x[:, layout.Q], self.reference.q
@@ -106,7 +106,7 @@ class SilResult:
         Returns
         -------
         bool
-            True if all return codes are 0 and max |p_C - p_python| <= tolerance.
+            True if all return codes are 0 and ``max |p_C - p_python| <= tolerance``.
         """
         tol = POSITION_TOLERANCE[self.precision] if tolerance is None else tolerance
         return bool(np.all(self.rc == 0)) and self.position_error <= tol
