@@ -68,7 +68,7 @@ class SilResult:
 
     @property
     def same_loop_error(self):
-        """``max |x_C - x_same|``, x_same the state under the Python controller in the same loop (None if not computed)."""
+        """``max |x - x_same_loop|``: C against the Python controller in the same loop (None if not computed)."""
         return None if self.x_same_loop is None else float(np.max(np.abs(self.x - self.x_same_loop)))
 
     @property
