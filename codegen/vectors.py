@@ -2,14 +2,14 @@
 
 :func:`random_inputs` draws controller inputs that exercise every regime the
 comparison must cover: position and velocity errors inside and outside the saturation
-of sat_a (|e| < 1, |e| > 1), errors near zero where sig^a is steep (|e| down to
+of sat_a (``|e| < 1``, ``|e| > 1``), errors near zero where sig^a is steep (``|e|`` down to
 1e-12, and exactly 0), a near-hover regime where the attitude error and Omega_e are
-tiny (sig^(r_3) steep), yaw near Assumption 1's limit |psi| -> pi/2, antipodal
+tiny (sig^(r_3) steep), yaw near Assumption 1's limit ``|psi| -> pi/2``, antipodal
 quaternions (a sample repeated with -q), and slightly non-unit quaternions (which the
 step normalises).
 
 :func:`write_vectors` runs the Python reference (:class:`quadsym.Controller`) on a
-fixed script of such inputs, bad inputs (NaN, +-Inf, |q| far from 1, a NaN parameter,
+fixed script of such inputs, bad inputs (NaN, +-Inf, ``|q|`` far from 1, a NaN parameter,
 parameters out of range, a finite state whose result overflows), a reset and run-time parameter changes,
 the safe output after corrupted parameters (the last accepted omega_min: before and after
 an accepted step, after reset and init),
@@ -32,7 +32,7 @@ from quadsym.params import Params
 from quadsym.theta import CONTROLLER_THETA_NAMES
 
 #: Stated tolerances of the C export against the Python reference, on rotor speeds:
-#: |w_C^2 - w_py^2| <= TOL omega_max^2 (the error in each rotor's thrust as a fraction of
+#: ``|w_C^2 - w_py^2| <= TOL omega_max^2`` (the error in each rotor's thrust as a fraction of
 #: its full thrust; w^2 rather than w because w = sqrt(w^2) amplifies any error near
 #: w = 0).  Double: 1e-12 (measured: 0, the generated C performs the same operations as
 #: CasADi's virtual machine).  Float: 1e-5 (measured max 1.0e-6 over 100,000 random
@@ -65,7 +65,7 @@ def _signed(rng, mag):
 
 
 def _errors(rng, n, outside):
-    """Errors: 0 inside (-1, 1); 1 outside (1 < |e| < outside); 2 near 0; 3 exactly 0."""
+    """Errors: 0 inside (-1, 1); 1 outside (``1 < |e| < outside``); 2 near 0; 3 exactly 0."""
     kind = rng.choice(4, size=(n, 3), p=[0.45, 0.25, 0.25, 0.05])
     inside = rng.uniform(-1, 1, (n, 3))
     out = _signed(rng, rng.uniform(1, outside, (n, 3)))
