@@ -14,7 +14,7 @@ from .validation import ParameterError
 
 
 def torque_authority(vehicle=None, thrust=None):
-    """Max |tau_i| (N m) for i = 1, 2, 3 at ``thrust`` (default m g), others held at 0.
+    """Max ``|tau_i|`` (N m) for i = 1, 2, 3 at ``thrust`` (default m g), others held at 0.
 
     Parameters
     ----------
