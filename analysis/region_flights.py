@@ -4,7 +4,7 @@
 sampled loop at the configured rate, RK4, the rotor speeds clipped to [omega_min,
 omega_max]) under the certificate's assumption of instantaneous rotors (the vehicle's
 ``motor_tau`` set to 0; with a lag, the same corners are flown again with it and summarised
-apart), from the corners of the certified box "attitude error <= A, |Omega_j| <= w"
+apart), from the corners of the certified box "attitude error <= A, ``|Omega_j| <= w``"
 (:func:`quadsym_analysis.attitude_region.region_of_attraction`): the error a rotation by A
 about each body axis and two diagonals, the body rates (+-w, +-w, +-w), hovering at the
 origin, no disturbance.  Each flight converges when its attitude error is below
