@@ -40,7 +40,7 @@ class ExportOptions:
     omega_d : str
         How the controller obtains Omega_d (one of :data:`quadsym.params.OMEGA_D_MODES`).
     prefix : str
-        C identifier ([A-Za-z][A-Za-z0-9_]*, at most 40 characters) prefixed to every
+        C identifier (``[A-Za-z][A-Za-z0-9_]*``, at most 40 characters) prefixed to every
         exported symbol and file name.
     attitude_law : str
         "paper" ((29) + (32) as printed) or "hybrid" (sign-invariant;
