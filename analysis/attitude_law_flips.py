@@ -156,8 +156,8 @@ def flip_key(controller, law, hysteresis_band):
 def flip_step(controller, law, hysteresis_band=ControllerConfig.hysteresis_band):
     """``(cl_step, flip_params)``: one flip-harness period split at the parameters.
 
-    ``cl_step(x, mem, t, s, phi) -> (x_next, mem_next, y)`` with y = (|p - ref| (m),
-    2 acos|q_d . q| (rad)) at the controller instant, q_d the controller's desired
+    ``cl_step(x, mem, t, s, phi) -> (x_next, mem_next, y)`` with y = (``|p - ref|`` (m),
+    ``2 acos|q_d . q|`` (rad)) at the controller instant, q_d the controller's desired
     quaternion (26)-(27) and q the plant's attitude; ``phi = flip_params(theta_c, theta_p,
     ref, canonical)``: the parameter-only subexpressions, the reference and the flag.
 
