@@ -6,13 +6,13 @@ F = {h e0 >= -delta} and jump set D = {h e0 <= -delta} (jump h -> -h).  Since E(
 (31) is linear in e and C of (30) is quadratic, e~ obeys (30) exactly as e does, and the
 torque is (32) of e~: on F the closed loop in e~ *is* the paper's.  Hence, eq. by eq.:
 
-* (34)  V1 = (e~0 - 1)^2 + e~_v.e~_v = 2 - 2 h e0  (= 2 - 2|e0| outside the band
-  |e0| < delta; up to 2 + 2 delta inside it).
+* (34)  V1 = (e~0 - 1)^2 + e~_v.e~_v = 2 - 2 h e0  (= ``2 - 2|e0|`` outside the band
+  ``|e0| < delta``; up to 2 + 2 delta inside it).
 * (35)-(48), (50): unchanged with e -> e~ (same field, same V2 integrand); checked here on
   F through the code's own :func:`quadsym.attitude_law.attitude_error`, in the raw
   coordinates (e, Omega_e) with h a parameter.
 * (49): the paper needs e0 >= 0 "after a finite t*" (the unstable e0 = -1).  On F,
-  V1 = 2 (1 - e~0) = 2 |e~_v|^2 / (1 + e~0) <= 2/(1 - delta) |e~_v|^2 with no t*:
+  ``V1 = 2 (1 - e~0) = 2 |e~_v|^2 / (1 + e~0) <= 2/(1 - delta) |e~_v|^2`` with no t*:
   (49') V1 <= 2/(1 - delta) sum e~_j^2.
 * (51'), (52'): rho_delta = max{2/(1 - delta), 2^(1 - r_2)} = 2/(1 - delta) replaces rho = 2;
   (52') holds (where it holds) on all of F, not only on the hemisphere e0 >= 0.
