@@ -31,7 +31,7 @@ import casadi as ca
 import numpy as np
 from scipy import integrate, special
 
-from quadsym.attitude_control import attitude_control, error_dynamics
+from quadsym.attitude_control import attitude_control, attitude_xi, error_dynamics
 from quadsym.params import Vehicle
 from quadsym.powers import sig, sig_floored
 
@@ -306,7 +306,7 @@ def xi_expression(X, P, r):
         The 3-vector xi of eq. (38).
     """
     r2, _ = exponents(r)
-    return sig(X[4:7], 1.0 / r2) + P[0] ** (1.0 / r2) * X[1:4]
+    return attitude_xi(X[4:7], X[1:4], P[0] ** (1.0 / r2), r2)
 
 
 def v2_expression(X, P, r, f_star=None):
@@ -448,6 +448,29 @@ def params_vector(beta_1, beta_2, Omega_d=(0.0, 0.0, 0.0), dOmega_d=(0.0, 0.0, 0
     """
     return np.concatenate([[float(beta_1), float(beta_2)], np.asarray(Omega_d, float),
                            np.asarray(dOmega_d, float)])
+
+
+def xi_numpy(ev, We, beta_1, r):
+    """xi of (38) for arrays of states: numpy's :func:`xi_expression` (same formula, plain powers).
+
+    Parameters
+    ----------
+    ev : numpy.ndarray
+        (N, 3) vector parts e_v of the error quaternion (dimensionless).
+    We : numpy.ndarray
+        (N, 3) angular-velocity errors Omega_e (rad/s).
+    beta_1 : float
+        Attitude gain beta_1 > 0 of eqs. (32), (36) (1/s).
+    r : float
+        Exponent r of Theorem 2, in (-1/2, 0] (dimensionless).
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, 3) xi, (rad/s)^(1/r_2).
+    """
+    r2, _ = exponents(r)
+    return np.sign(We) * np.abs(We) ** (1 / r2) + beta_1 ** (1 / r2) * ev
 
 
 def v2_numpy(X, beta_1, r):

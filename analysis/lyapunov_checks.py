@@ -231,9 +231,8 @@ def attitude_concentration(residual, X, P, r, tolerance=TOLERANCE):
     if n == 0:
         return dict(violations=0)
     Xb = X[bad]
-    r2, _ = al.exponents(r)
     ev, We = Xb[:, 1:4], Xb[:, 4:7]
-    xi = np.sign(We) * np.abs(We) ** (1 / r2) + P[0] ** (1 / r2) * ev
+    xi = al.xi_numpy(ev, We, P[0], r)
     q = lambda v: [float(x) for x in np.quantile(v, [0.25, 0.5, 0.75])]
     return dict(
         violations=n,

@@ -32,7 +32,7 @@ import numpy as np
 
 import quadsym
 from quadsym import layout
-from quadsym.attitude_control import angular_velocity_error
+from quadsym.attitude_control import angular_velocity_error, attitude_xi
 from quadsym.model import mixer_matrix
 from quadsym.params import CONTROLLERS, DEFAULT_CONTROLLER, Params
 from quadsym.theta import CONTROLLER_THETA_NAMES
@@ -44,7 +44,7 @@ from .vectors import reference_run
 def _xi_function(r_2, beta_1):
     """xi(e, Omega, Omega_d) of eq. (32) (the argument of sig^(r_3))."""
     e, om, om_d = ca.SX.sym("e", 4), ca.SX.sym("Omega", 3), ca.SX.sym("Omega_d", 3)
-    xi = sig(angular_velocity_error(e, om, om_d), 1.0 / r_2) + sig(beta_1, 1.0 / r_2) * e[1:4]
+    xi = attitude_xi(angular_velocity_error(e, om, om_d), e[1:4], sig(beta_1, 1.0 / r_2), r_2)
     return ca.Function("xi", [e, om, om_d], [xi])
 
 

@@ -25,6 +25,37 @@ def angular_velocity_error(e, Omega, Omega_d):
     return Omega - error_rotation(e) @ Omega_d
 
 
+def attitude_xi(Omega_e, e_v, beta_1_power, r_2, signed_power=sig):
+    """xi = sig^(1/r_2)(Omega_e) + beta_1^(1/r_2) e_v, the argument of sig^(r_3) in eq. (32).
+
+    The same xi is that of the proof, eq. (38): sig^(1/r_2)(f) - sig^(1/r_2)(f*) with
+    f = Omega_e and f* = -beta_1 sig^(r_2)(e_v).  The one builder of it: the controller
+    (:func:`attitude_control`), the Lyapunov checks and the SIL divergence analysis call it.
+
+    Parameters
+    ----------
+    Omega_e : casadi.SX
+        (3,) angular velocity error of eq. (30), rad/s.
+    e_v : casadi.SX
+        (3,) vector part of the quaternion error of eq. (29), dimensionless.
+    beta_1_power : float or casadi.SX
+        beta_1^(1/r_2) of the gain beta_1 > 0 ((1/s)^(1/r_2)), computed by the caller: the
+        controller takes ``signed_power(beta_1, 1 / r_2)``, the Lyapunov checks a plain
+        power of their parameter (the two agree to a few ulp; each keeps its own rounding).
+    r_2 : float
+        Exponent r_2 = 1 + r of eq. (36), dimensionless (structural).
+    signed_power : callable
+        ``signed_power(x, a)``, the elementwise sig^a of eq. (11) (default
+        :func:`quadsym.powers.sig`).
+
+    Returns
+    -------
+    casadi.SX
+        (3,) xi, (rad/s)^(1/r_2).
+    """
+    return signed_power(Omega_e, 1.0 / r_2) + beta_1_power * e_v
+
+
 def attitude_control(e, Omega, Omega_d, dOmega_d, J, beta_1, beta_2, r_2, r_3, signed_power=sig):
     """Control torque tau (N m) of eq. (32).
 
@@ -68,7 +99,7 @@ def attitude_control(e, Omega, Omega_d, dOmega_d, J, beta_1, beta_2, r_2, r_3, s
     """
     C = error_rotation(e)
     Omega_e = Omega - C @ Omega_d
-    xi = signed_power(Omega_e, 1.0 / r_2) + signed_power(beta_1, 1.0 / r_2) * e[1:4]  # beta_1 > 0
+    xi = attitude_xi(Omega_e, e[1:4], signed_power(beta_1, 1.0 / r_2), r_2, signed_power)  # beta_1 > 0
     feedforward = ca.cross(Omega, J @ Omega) - J @ (skew(Omega_e) @ (C @ Omega_d) - C @ dOmega_d)
     return -beta_2 * (J @ signed_power(xi, r_3)) + feedforward
 
