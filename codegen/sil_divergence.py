@@ -10,14 +10,14 @@ comparison of docs/c_export.md):
    ``simulate`` and alone in the SIL: last-bit differences), and much more in attitude
    and body rate than in position (``dp``, ``dq``, ``dOmega``);
 3. the rotor-speed difference, mapped through the mixer (10), is almost only a yaw
-   torque (``channels_worst`` = |M (w_C^2 - w_py^2)| = [dT, dtau1, dtau2, dtau3] at the
+   torque (``channels_worst`` = ``|M (w_C^2 - w_py^2)| = [dT, dtau1, dtau2, dtau3]`` at the
    worst sample, ``channels`` its maximum over the run): yaw moves the position only
    through the attitude, hence positions agree;
 4. at the worst sample the yaw component xi_3 of the inner term of (32),
    xi = sig^(1/r_2)(Omega_e) + beta_1^(1/r_2) e_v, is ~1e-8 and changes sign from
    sample to sample (the discrete-time finite-time law chatters at zero), where the
-   slope r_3 |xi|^(r_3 - 1) of sig^(r_3) is ~1e4: a 3e-8 difference of xi_3 becomes
-   beta_2 J_zz |d sig^(r_3)(xi_3)| ~ 4e-5 N m of yaw torque, i.e. 4e-5 / (4 kappa) =
+   slope ``r_3 |xi|^(r_3 - 1)`` of sig^(r_3) is ~1e4: a 3e-8 difference of xi_3 becomes
+   ``beta_2 J_zz |d sig^(r_3)(xi_3)| ~ 4e-5`` N m of yaw torque, i.e. 4e-5 / (4 kappa) =
    8.7 (rad/s)^2 of w^2 and 8.7 / (2 w) = 0.023 rad/s at w = 190 rad/s;
 5. the PD baseline (r_2 = r_3 = 1: Lipschitz) in the same comparison differs by ~1e-11
    rad/s (``python -m quadsym_codegen.sil_divergence`` prints both).
@@ -73,7 +73,7 @@ def divergence(res, controller=DEFAULT_CONTROLLER, omega_d=None, params=None):
         (rad/s), the state differences ``dp`` (m), ``dq`` (quaternion, dimensionless) and
         ``dOmega`` (rad/s), ``channels`` / ``channels_worst`` ([dT in N, dtau1..3 in N m],
         over the run / at ``t_worst``), ``xi_c`` and ``xi_python`` (xi of (32) at
-        ``t_worst``), ``slope`` (r_3 |xi|^(r_3 - 1)), ``dtau3_predicted`` (N m),
+        ``t_worst``), ``slope`` (``r_3 |xi|^(r_3 - 1)``), ``dtau3_predicted`` (N m),
         ``chatter_dw`` (rad/s, within +-50 ms of ``t_worst``) and ``xi3_sign_changes``.
     """
     params = Params() if params is None else params
