@@ -16,7 +16,6 @@ parameters.  :func:`horizon_function` runs it over n samples:
 Time k h: the controller sees x_k, commands w_k, held for [k h, (k+1) h).
 """
 import ctypes
-import threading
 from functools import lru_cache
 
 import casadi as ca
@@ -240,7 +239,11 @@ class CompiledHorizon:
         self._fn = self._lib.quadsym_horizon
         self._fn.restype = ctypes.c_int
         self._fn.argtypes = [ctypes.c_longlong] + [ctypes.c_void_p] * 9
-        self._local = threading.local()
+        self._work = native.PerThread(self._new_work)
+
+    def _new_work(self):
+        return (np.zeros(max(1, self._sz_iw), dtype=np.int64),
+                np.zeros(self._sz_w + 2 * layout.NMEM))
 
     def __call__(self, x0, mem0, t, ref, phi, X, Y):
         """Run ``n = len(t)`` samples from (x0, mem0): X (n, NX) <- x_1 .. x_n,
@@ -254,13 +257,10 @@ class CompiledHorizon:
             if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == shape
                     and a.flags.c_contiguous):
                 raise ValueError(f"{name} must be a C-contiguous float64 array of shape {shape}")
-        loc = self._local
-        if not hasattr(loc, "w"):
-            loc.w = np.zeros(self._sz_w + 2 * layout.NMEM)
-            loc.iw = np.zeros(max(1, self._sz_iw), dtype=np.int64)
+        iw, w = self._work.get()
         flag = self._fn(n, x0.ctypes.data, mem0.ctypes.data, t.ctypes.data, ref.ctypes.data,
-                        phi.ctypes.data, X.ctypes.data, Y.ctypes.data, loc.iw.ctypes.data,
-                        loc.w.ctypes.data)
+                        phi.ctypes.data, X.ctypes.data, Y.ctypes.data, iw.ctypes.data,
+                        w.ctypes.data)
         if flag != 0:
             raise RuntimeError(f"quadsym_horizon returned {flag}")
 

@@ -38,6 +38,7 @@ import tempfile
 import threading
 from functools import lru_cache
 from pathlib import Path
+from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
@@ -602,6 +603,45 @@ def compile_function(f, flags=DEFAULT_FLAGS):
     return ca.external(f.name(), str(b.path))
 
 
+class PerThread:
+    """Values made once per calling thread and key: the one home of per-thread work buffers.
+
+    A compiled function's work vectors (``iw``, ``w``, the argument pointers) must not be
+    shared by threads that call it at the same time; ``PerThread(make).get(*key)`` returns
+    this thread's value for ``key``, calling ``make(*key)`` the first time (so objects that
+    own such buffers may themselves be shared, or made once per thread).
+
+    Parameters
+    ----------
+    make : callable
+        ``make(*key)`` -> the value of one thread for ``key``.
+    """
+
+    def __init__(self, make):
+        self._make = make
+        self._local = threading.local()
+
+    def get(self, *key):
+        """This thread's value for ``key`` (made on first use).
+
+        Parameters
+        ----------
+        *key : hashable
+            What the value depends on besides the thread (none for one value per thread).
+
+        Returns
+        -------
+        object
+            ``make(*key)``, made once in this thread.
+        """
+        values = getattr(self._local, "values", None)
+        if values is None:
+            values = self._local.values = {}
+        if key not in values:
+            values[key] = self._make(*key)
+        return values[key]
+
+
 class NativeFunction:
     """Call a compiled CasADi Function through ctypes with numpy buffers (no copies).
 
@@ -632,19 +672,16 @@ class NativeFunction:
         self._fn = getattr(self._lib, self.name)
         self._fn.restype = ctypes.c_int
         self._fn.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
-        self._local = threading.local()
+        self._buffers = PerThread(self._new_buffers)
         self._in_shapes = [tuple(s) for s in sig["shapes_in"]]
         self._out_shapes = [tuple(s) for s in sig["shapes_out"]]
 
-    def _buffers(self):
-        loc = self._local
-        if not hasattr(loc, "w"):
-            s = self._sig
-            loc.iw = np.zeros(max(1, s["sz_iw"]), dtype=np.int64)
-            loc.w = np.zeros(max(1, s["sz_w"]), dtype=np.float64)
-            loc.arg = (ctypes.c_void_p * max(1, s["sz_arg"]))()
-            loc.res = (ctypes.c_void_p * max(1, s["sz_res"]))()
-        return loc
+    def _new_buffers(self):
+        s = self._sig
+        return SimpleNamespace(iw=np.zeros(max(1, s["sz_iw"]), dtype=np.int64),
+                               w=np.zeros(max(1, s["sz_w"]), dtype=np.float64),
+                               arg=(ctypes.c_void_p * max(1, s["sz_arg"]))(),
+                               res=(ctypes.c_void_p * max(1, s["sz_res"]))())
 
     def __call__(self, *args, out=None):
         """Evaluate; ``out`` may give, per output, a preallocated C-contiguous float64 array
@@ -664,7 +701,7 @@ class NativeFunction:
         """
         if len(args) != len(self._in_shapes):
             raise ValueError(f"{self.name} takes {len(self._in_shapes)} inputs, got {len(args)}")
-        buf = self._buffers()
+        buf = self._buffers.get()
         keep = []
         for i, (a, shp) in enumerate(zip(args, self._in_shapes)):
             a = np.ascontiguousarray(a, dtype=np.float64)

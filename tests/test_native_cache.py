@@ -189,3 +189,21 @@ def test_the_cache_key_covers_every_module_that_builds_the_loop():
                          env=_env(ROOT / "unused-cache"), timeout=300)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "[]"
+
+
+def test_per_thread_values_are_made_once_per_thread_and_key():
+    """native.PerThread, the one home of per-thread work buffers: a thread reuses its own
+    value for a key; another thread gets one of its own."""
+    import threading
+
+    from quadsym.native import PerThread
+    made = []
+    per = PerThread(lambda *key: made.append(key) or [key, len(made)])
+    a, b = per.get(1), per.get(2)
+    assert per.get(1) is a and per.get(2) is b and per.get() is per.get()
+    other = {}
+    t = threading.Thread(target=lambda: other.update(v=per.get(1)))
+    t.start()
+    t.join()
+    assert other["v"] == [(1,), 4] and other["v"] is not a
+    assert made == [(1,), (2,), (), (1,)]

@@ -16,12 +16,12 @@ same kernel, so a campaign is still reproducible run by run for any batch, worke
 or backend; machines with another instruction set may differ in the last bits.
 """
 import ctypes
-import threading
 from functools import lru_cache
 
 import numpy as np
 
 from .. import simd
+from ..native import PerThread
 from . import loop
 from .spec import KERNELS
 
@@ -106,9 +106,6 @@ def _library(spec, flags=None):
     return fn
 
 
-_local = threading.local()
-
-
 def batch_callable(spec):
     """The per-thread batch function of ``spec.kernel`` (see :func:`quadsym.campaign.loop.batch_function`).
 
@@ -135,12 +132,7 @@ def batch_callable(spec):
     if spec.kernel not in simd.KERNEL_MARCH:
         raise ValueError(f"kernel = {spec.kernel!r} must be resolved to one of "
                          f"{tuple(simd.KERNEL_MARCH) + ('scalar',)}")
-    cache = getattr(_local, "cache", None)
-    if cache is None:
-        cache = _local.cache = {}
-    if spec not in cache:
-        cache[spec] = SimdBatch(spec)
-    return cache[spec]
+    return _simd_batches.get(spec)
 
 
 class SimdBatch:
@@ -177,3 +169,7 @@ class SimdBatch:
         self._fn(a.ctypes.data, tmp.ctypes.data, r.ctypes.data, th.ctypes.data, cr.ctypes.data,
                  None if nz is None else nz.ctypes.data, B, L)
         return [a.T.copy()]
+
+
+#: One SimdBatch per thread and spec (:func:`batch_callable`).
+_simd_batches = PerThread(SimdBatch)

@@ -45,7 +45,7 @@ import casadi as ca
 import numpy as np
 
 from .. import layout
-from ..native import NativeFunction
+from ..native import NativeFunction, PerThread
 from ..attitude_control import angular_velocity_error
 from ..closed_loop import closed_loop_period
 from ..controller import controller_function
@@ -330,7 +330,14 @@ def _batch_casadi(spec):
 
 
 _build_lock = threading.Lock()
-_local = threading.local()
+
+
+def _new_batch_function(spec):
+    with _build_lock:
+        return NativeFunction(_batch_casadi(spec), flags=COMPILE_FLAGS)
+
+
+_batch_functions = PerThread(_new_batch_function)
 
 
 def batch_function(spec):
@@ -350,13 +357,7 @@ def batch_function(spec):
     quadsym.native.NativeFunction
         The compiled batch function of this thread.
     """
-    cache = getattr(_local, "cache", None)
-    if cache is None:
-        cache = _local.cache = {}
-    if spec not in cache:
-        with _build_lock:
-            cache[spec] = NativeFunction(_batch_casadi(spec), flags=COMPILE_FLAGS)
-    return cache[spec]
+    return _batch_functions.get(spec)
 
 
 @lru_cache(maxsize=None)
