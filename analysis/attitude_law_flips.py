@@ -34,6 +34,7 @@ from quadsym import layout, native
 from quadsym.controller import controller_function, hoist_parameters
 from quadsym.horizon import BUILDER_MODULES, CompiledHorizon, loop_job
 from quadsym.closed_loop import closed_loop_period
+from quadsym.defaults import SEED
 from quadsym.metrics import settled_from
 from quadsym.params import ATTITUDE_LAWS, CONTROLLERS, ControllerConfig, Params
 from quadsym.report import md_table
@@ -52,7 +53,7 @@ ANGLE_TOL = 0.05
 #: A flight whose position error ever exceeds this (m) is counted as lost.
 LOST_DISTANCE = 50.0
 DURATION = 12.0      # s
-RATE_HZ = 1000.0     # Hz
+RATE_HZ = ControllerConfig.rate_hz     # Hz
 
 
 def _axis_angle(axis, angle):
@@ -61,7 +62,7 @@ def _axis_angle(axis, angle):
     return np.r_[math.cos(angle / 2), math.sin(angle / 2) * a]
 
 
-def initial_attitudes(n_random=8, seed=0):
+def initial_attitudes(n_random=8, seed=SEED):
     """(labels, (N, 4) unit quaternions): tilts of 45, 90, 135, 170 and 180 deg about x, y
     and (1, 1, 0), yaw 90 and 180 deg (upright), and ``n_random`` uniform on S^3.
 
@@ -235,7 +236,7 @@ def flip_horizon(controller, law, hysteresis_band=ControllerConfig.hysteresis_ba
     return run
 
 
-def fly(controller, law, q0, pattern, seed=0, duration=DURATION, rate_hz=RATE_HZ,
+def fly(controller, law, q0, pattern, seed=SEED, duration=DURATION, rate_hz=RATE_HZ,
         hysteresis_band=ControllerConfig.hysteresis_band):
     """One flight from attitude ``q0`` at the set-point; returns a dict of outcomes.
 
@@ -290,7 +291,7 @@ def fly(controller, law, q0, pattern, seed=0, duration=DURATION, rate_hz=RATE_HZ
                 final_angle_rad=float(ang[-1]), settle_s=settle)
 
 
-def campaign(controllers=CONTROLLERS, laws=ATTITUDE_LAWS, patterns=PATTERNS, n_random=8, seed=0,
+def campaign(controllers=CONTROLLERS, laws=ATTITUDE_LAWS, patterns=PATTERNS, n_random=8, seed=SEED,
              duration=DURATION):
     """Every (controller, law, pattern) over :func:`initial_attitudes`; list of row dicts.
 
@@ -369,7 +370,7 @@ def main(argv=None):
                                 description="flip-test table of docs/attitude_law.md")
     p.add_argument("--duration", type=float, default=DURATION, help="seconds per flight")
     p.add_argument("--random", type=int, default=8, help="random initial attitudes")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=SEED)
     p.add_argument("--failed", action="store_true", help="also list the failed initial attitudes")
     a = p.parse_args(argv)
     rows = campaign(n_random=a.random, seed=a.seed, duration=a.duration)

@@ -37,6 +37,7 @@ import numpy as np
 
 from quadsym.attitude_control import attitude_control, error_dynamics
 from quadsym.attitude_law import attitude_error
+from quadsym.defaults import SEED
 from quadsym.metrics import settled_from
 from quadsym.params import ControllerConfig, Gains, Params, Scenario, Vehicle
 from quadsym.powers import sig
@@ -45,6 +46,7 @@ from quadsym.report import md_table
 
 from . import attitude_lyapunov as al
 from . import lyapunov_checks as lc
+from .settings import LyapunovSettings
 
 #: Parameters of the hybrid checks: those of attitude_lyapunov, then the sign h.
 PARAM_NAMES = al.PARAM_NAMES + ("h",)
@@ -187,7 +189,7 @@ def check_function(r, delta=DELTA):
                        ["X", "P"], list(OUTPUT_NAMES))
 
 
-def sample_flow_set(n, rng, delta, omega_box=5.0, h=1.0):
+def sample_flow_set(n, rng, delta, omega_box=LyapunovSettings.omega_box, h=1.0):
     """(n, 7) states (e, Omega_e) with e uniform on S^3 restricted to h e0 > -delta
     (strictly inside F, where the law is smooth), Omega_e uniform in the box (rad/s).
 
@@ -216,7 +218,7 @@ def sample_flow_set(n, rng, delta, omega_box=5.0, h=1.0):
     return out[:n]
 
 
-def jump_changes(n, rng, beta_1, r, delta, omega_box=5.0):
+def jump_changes(n, rng, beta_1, r, delta, omega_box=LyapunovSettings.omega_box):
     """Delta V1 and Delta V2 (closed form of (39)) at n states of the jump boundary
     e~0 = -delta (e~_v uniform on its sphere, Omega_e in the box): e~ -> -e~.
 
@@ -255,7 +257,8 @@ def jump_changes(n, rng, beta_1, r, delta, omega_box=5.0):
 
 
 def lemma2_hybrid(label, q0, law, beta_1=Gains.beta_1, beta_2=Gains.beta_2, r=Gains.r,
-                  duration=10.0, threshold=1e-6, rate_hz=ControllerConfig.rate_hz, delta=DELTA,
+                  duration=LyapunovSettings.lemma2_duration, threshold=LyapunovSettings.settle_threshold,
+                  rate_hz=ControllerConfig.rate_hz, delta=DELTA,
                   omega0=Scenario.omega0):
     """Lemma 2's bound vs the settling time of V2 along a simulated flight (section 4's
     references) from attitude ``q0`` and body rate ``omega0`` (rad/s), for ``law`` ("paper": c = rho^(-a) with rho = 2 of
@@ -332,9 +335,9 @@ LEMMA2_STARTS = (
 )
 
 
-def run_attitude_law_lyapunov(out_dir=None, samples=100_000, seed=0, omega_box=5.0,
+def run_attitude_law_lyapunov(out_dir=None, samples=100_000, seed=SEED, omega_box=LyapunovSettings.omega_box,
                               beta_1=Gains.beta_1, beta_2=Gains.beta_2, r=Gains.r, delta=DELTA,
-                              lemma2_duration=10.0, lemma2=True):
+                              lemma2_duration=LyapunovSettings.lemma2_duration, lemma2=True):
     """Every check of the hybrid law and the paper's for comparison; returns a dict and
     writes ``attitude_law_lyapunov.json`` / ``.md`` into ``out_dir`` if given.
 
@@ -472,7 +475,7 @@ def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m quadsym_analysis.attitude_law_lyapunov")
     p.add_argument("--out-dir", default=None)
     p.add_argument("--samples", type=int, default=100_000)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=SEED)
     p.add_argument("--delta", type=float, default=DELTA)
     a = p.parse_args(argv)
     res = run_attitude_law_lyapunov(a.out_dir, samples=a.samples, seed=a.seed, delta=a.delta)

@@ -11,12 +11,14 @@ True when no sampled state and no IPOPT solution violates any of them.
 and the upper end holds) and bisects the bracket.  The proof's own bound is (47),
 beta_2 >= 1 + c_1 + c_2, with the constants of :mod:`quadsym_analysis.constants`.
 """
+from quadsym.defaults import SEED, STUDY_DURATION_S
 from quadsym.lazy import lazy_module
-
-np = lazy_module("numpy", __name__)   # numpy on first use: the command line reads this module's defaults
-
 from quadsym.params import CONTROLLERS, Gains
 from quadsym.validation import ParameterError
+
+from .settings import LyapunovSettings
+
+np = lazy_module("numpy", __name__)   # numpy on first use: the command line reads this module's defaults
 
 #: (check, on the hemisphere e_0 >= 0 only)
 CHECKS = (("eq37", False), ("dV2", False), ("eq48", False), ("eq51", True), ("eq52", True))
@@ -34,14 +36,15 @@ ROBUSTNESS_N = 400
 #: Seed of the robustness campaigns: every beta_2 flies the same draws and noise.
 ROBUSTNESS_SEED = 1
 #: Flight time of each robustness run, s.
-ROBUSTNESS_DURATION = 20.0
+ROBUSTNESS_DURATION = STUDY_DURATION_S
 
 
 #: IPOPT starts per check and scan step (at most: ``lyapunov --starts`` lowers it).
 SCAN_STARTS = 6
 
 
-def holds(beta_1, beta_2, r, samples=50_000, seed=0, omega_box=5.0, local_eps=1e-3,
+def holds(beta_1, beta_2, r, samples=50_000, seed=SEED, omega_box=LyapunovSettings.omega_box,
+          local_eps=LyapunovSettings.local_eps,
           starts=SCAN_STARTS):
     """Whether every attitude inequality holds for (beta_1, beta_2, r); and the worst residuals.
 

@@ -5,11 +5,15 @@ parser and sets ``func``.  Bad values raise ParameterError or UsageError in the 
 which ``quadsym.cli.main`` turns into a one-line error and exit code 2.
 """
 
-from quadsym.flags import (add_controller_flag, command_parser, real_or_fraction, add_omega_d_flag, add_rate_flag, integer_at_least,
-                           nonnegative_float, param_help, positive_float)
-from quadsym.params import ATTITUDE_LAWS, ControllerConfig, Gains
-from quadsym.params_flags import add_params_flags, announce, resolve
+from quadsym.defaults import SEED
 from quadsym.errors import UsageError
+from quadsym.flags import (add_controller_flag, add_deprecated_alias, add_omega_d_flag, add_rate_flag,
+                           add_settings_flags, command_parser, integer_at_least, nonnegative_float,
+                           param_help, positive_float, real_or_fraction, settings_from_args)
+from quadsym.params import ATTITUDE_LAWS, Gains
+from quadsym.params_flags import add_params_flags, announce, resolve
+
+from .settings import LinearizeSettings, LyapunovSettings
 
 
 _nonneg_int = integer_at_least(0)
@@ -30,7 +34,7 @@ def _add_gain_flags(p):
                    help=param_help(Gains, "r") + "; a number or a fraction, e.g. --r -2/7")
     add_rate_flag(p)
     add_params_flags(p)
-    p.add_argument("--seed", type=_nonneg_int, default=0,
+    p.add_argument("--seed", type=_nonneg_int, default=SEED,
                    help="seed of the random samples (default %(default)s)")
     p.add_argument("--out-dir", required=True, help="directory for the report, JSON and PNGs "
                                                      "(required)")
@@ -72,11 +76,10 @@ def _lyapunov(args):
     interval = _interval_settings(args, params.gains)
     import sys
     from .verdicts import exit_code, verdict_counts
-    res = run_lyapunov(args.out_dir, controller=args.controller, samples=args.samples,
-                       seed=args.seed, omega_box=args.omega_box, local_eps=args.local_eps,
-                       starts=args.starts, duration=args.duration, rate_hz=params.config.rate_hz,
-                       lemma2_duration=args.lemma2_duration, plots=not args.no_plots,
-                       beta_2_scan=args.beta_2_scan, attitude_law=args.attitude_law == "hybrid",
+    settings = settings_from_args(LyapunovSettings, args, rate_hz=params.config.rate_hz)
+    res = run_lyapunov(args.out_dir, controller=args.controller, settings=settings,
+                       plots=not args.no_plots,
+                       beta_2_scan=args.beta_2_scan, check_hybrid_law=args.check_hybrid_law,
                        robustness_n=args.robustness_n, interval=interval, params=params,
                        params_record=record, verdict_budget=args.verdict_budget,
                        progress=lambda m: print(m, file=sys.stderr, flush=True),
@@ -194,30 +197,19 @@ def register_lyapunov(sub):
     """
     p = command_parser(sub, "lyapunov")
     _add_gain_flags(p)
-    p.add_argument("--samples", type=_nonneg_int, default=200_000,
-                   help="sampled states per domain (default %(default)s)")
-    p.add_argument("--omega-box", type=positive_float, default=5.0,
-                   help="half-width of the sampled Omega_e box, rad/s (default %(default)s)")
-    p.add_argument("--local-eps", type=positive_float, default=1e-3,
-                   help="|e_v| radius of the near-equilibrium samples, dimensionless "
-                        "(default %(default)s)")
-    from .beta2_scan import ROBUSTNESS_N, SCAN_STARTS   # light: the scan's maths load when it runs
-    p.add_argument("--starts", type=_nonneg_int, default=20,
-                   help=f"IPOPT starts per inequality (default %(default)s; --beta-2-scan uses "
-                        f"at most {SCAN_STARTS} per check and step)")
-    p.add_argument("--duration", type=positive_float, default=20.0,
-                   help="simulated time of the run whose states are checked, s (default %(default)s)")
-    p.add_argument("--lemma2-duration", type=positive_float, default=10.0,
-                   help="simulated time of each Lemma 2 run, s (default %(default)s)")
+    add_settings_flags(p, LyapunovSettings)
+    from .beta2_scan import ROBUSTNESS_N        # light: the scan's maths load when it runs
     p.add_argument("--beta-2-scan", action="store_true",
                    help="also bisect the smallest beta_2 at which every attitude inequality holds "
                         "(adds beta_2_scan to lyapunov.json; default off)")
     p.add_argument("--robustness-n", type=_nonneg_int, default=ROBUSTNESS_N,
                    help="draws per robustness campaign of --beta-2-scan (motor lag, faults; FT and "
                         "PD for each compared beta_2); 0: none (default %(default)s)")
-    p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, default=ControllerConfig.attitude_law,
-                   help="'hybrid' also checks the sign-invariant attitude law (adds "
-                        "attitude_law_hybrid; default %(default)s)")
+    p.add_argument("--check-hybrid-law", action="store_true",
+                   help="also check the sign-invariant attitude law of docs/attitude_law.md (adds "
+                        "attitude_law_hybrid; default off)")
+    add_deprecated_alias(p, "--attitude-law", "--check-hybrid-law", "check_hybrid_law",
+                         choices=ATTITUDE_LAWS, convert=lambda law: law == "hybrid")
     p.add_argument("--interval", action="store_true",
                    help="also prove the attitude inequality --interval-check for these gains on the "
                         "whole state space by interval branch and bound (adds interval_check to "
@@ -254,8 +246,8 @@ def register_lyapunov(sub):
 def _linearize(args):
     from .linearize_report import run_linearize
     params, record = params_from_args(args)
-    res = run_linearize(args.out_dir, controller=args.controller, step=args.step,
-                        duration=args.duration, samples=args.samples, seed=args.seed,
+    res = run_linearize(args.out_dir, controller=args.controller,
+                        settings=settings_from_args(LinearizeSettings, args), seed=args.seed,
                         plots=not args.no_plots, params=params, params_record=record)
     print(f"hover linearization: {len(res['state_names'])} states, {len(res['input_names'])} "
           f"inputs, controllable = {res['controllable']} (rank {res['controllability_rank']})")
@@ -287,14 +279,7 @@ def register_linearize(sub):
     """
     p = command_parser(sub, "linearize")
     _add_gain_flags(p)
-    p.add_argument("--samples", type=_nonneg_int, default=200,
-                   help="operating points along the trajectory for the FT linearization "
-                        "(default %(default)s)")
-    p.add_argument("--step", type=positive_float, default=0.2,
-                   help="size of the position step for the linear-vs-nonlinear comparison, m "
-                        "(default %(default)s)")
-    p.add_argument("--duration", type=positive_float, default=10.0,
-                   help="simulated time of each run, s (default %(default)s)")
+    add_settings_flags(p, LinearizeSettings)
     add_omega_d_flag(p)
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (default: plots on)")
     p.set_defaults(func=_linearize)

@@ -68,6 +68,13 @@ def _unchart(q_ref, q):
     return ca.if_else(d[0] >= 0, 1.0, -1.0) * d[1:4]
 
 
+#: The controller these functions default to: the PD of Remark 3 is the only one with a
+#: Jacobian at hover (the finite-time law's is unbounded there, :mod:`quadsym_analysis.linearize`),
+#: so the as-flown loop's eigenvalues and margins are its.  (``quadsym linearize`` defaults to
+#: the finite-time controller and still reports this block for the PD.)
+LINEARIZABLE = "pd"
+
+
 class SampledLoop:
     """The one-period map of the loop as flown, its hover equilibrium and its Jacobian.
 
@@ -83,7 +90,7 @@ class SampledLoop:
         Controller rate in Hz (default ``params.config.rate_hz``).
     """
 
-    def __init__(self, params=None, controller="pd", omega_d=None, rate_hz=None):
+    def __init__(self, params=None, controller=LINEARIZABLE, omega_d=None, rate_hz=None):
         self.params = Params() if params is None else params
         if not isinstance(self.params, Params):
             raise ParameterError(f"params = {params!r} must be a quadsym.Params")
@@ -369,7 +376,7 @@ def loop_margins(loop):
     return out
 
 
-def rate_scan(params=None, controller="pd", omega_d=None, rates_hz=SCAN_RATES_HZ):
+def rate_scan(params=None, controller=LINEARIZABLE, omega_d=None, rates_hz=SCAN_RATES_HZ):
     """Spectral radius of the sampled loop at hover for each rate; the lowest stable rate.
 
     Returns ``(rows, lowest_stable_rate_hz)``: rows of ``{"rate_hz", "spectral_radius"}``
@@ -414,7 +421,7 @@ def rate_scan(params=None, controller="pd", omega_d=None, rates_hz=SCAN_RATES_HZ
 BOUNDARY_TOL_HZ = 0.1
 
 
-def stability_boundary(params=None, controller="pd", omega_d=None, rows=None,
+def stability_boundary(params=None, controller=LINEARIZABLE, omega_d=None, rows=None,
                        tol_hz=BOUNDARY_TOL_HZ):
     """The lowest rate from which the sampled loop at hover is stable, and what binds there.
 
@@ -494,7 +501,7 @@ def _pairs(z):
     return [[float(np.real(v)), float(np.imag(v))] for v in z]
 
 
-def discrete_report(params=None, controller="pd", omega_d=None, rate_hz=None,
+def discrete_report(params=None, controller=LINEARIZABLE, omega_d=None, rate_hz=None,
                     rates_hz=SCAN_RATES_HZ):
     """The ``discrete`` block of linearize.json (see docs/analysis.md) and the python-control objects.
 

@@ -28,6 +28,8 @@ from quadsym.params import NO_DISTURBANCE, ControllerConfig, Gains, Params, Scen
 from quadsym.structure import LoopStructure
 from quadsym.theta import PLANT_THETA_NAMES, Theta, controller_theta, plant_theta
 
+from .settings import LinearizeSettings
+
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "q1", "q2", "q3", "wx", "wy", "wz")
 INPUT_NAMES = layout.ROTOR_NAMES
 GENERALISED_INPUT_NAMES = ("T", "tau1", "tau2", "tau3")
@@ -407,7 +409,8 @@ def loop_transfer_functions(A, Bu, K):
     return out
 
 
-def pd_analysis(params, rate_hz=ControllerConfig.rate_hz, step=0.2, duration=10.0):
+def pd_analysis(params, rate_hz=ControllerConfig.rate_hz, step=LinearizeSettings.step,
+                duration=LinearizeSettings.duration):
     """Closed-loop linearization of the PD baseline at hover and its comparison with simulation.
 
     Parameters
@@ -609,7 +612,8 @@ def dilation_slopes(gains, lambdas=(1e-1, 1e-2, 1e-3, 1e-4)):
                 attitude_slope=float(sa), attitude_expected=float(gains.r))
 
 
-def ft_analysis(params, rate_hz=ControllerConfig.rate_hz, duration=10.0, samples=200):
+def ft_analysis(params, rate_hz=ControllerConfig.rate_hz, duration=LinearizeSettings.duration,
+                samples=LinearizeSettings.operating_points):
     """Jacobians of the FT closed loop at operating points along a simulated run.
 
     Parameters

@@ -11,19 +11,24 @@ from dataclasses import replace
 
 import numpy as np
 
+from quadsym.defaults import SEED
 from quadsym.outputs import OutputSet
-from quadsym.params import CONTROLLERS, Params
+from quadsym.params import CONTROLLERS, DEFAULT_CONTROLLER, Params
 from quadsym.report import figure, fmt, md_table, save_figure, write_json, write_text
+from quadsym.settings import record
 from quadsym.validation import ParameterError
 
+from .settings import LinearizeSettings
 
-def _check(controller, step, samples):
+
+def _check(controller, settings):
     if controller not in CONTROLLERS:
         raise ParameterError(f"controller = {controller!r} must be one of {CONTROLLERS}")
-    if not 0 < step <= 1.0:
-        raise ParameterError(f"step = {step!r} m must be in (0, 1] (the linear region of sat)")
-    if int(samples) < 2:
-        raise ParameterError(f"samples = {samples!r} must be >= 2")
+    if not isinstance(settings, LinearizeSettings):
+        raise ParameterError(f"settings = {settings!r} must be a LinearizeSettings")
+    if not settings.step <= 1.0:
+        raise ParameterError(f"LinearizeSettings.step = {settings.step!r} m must be in (0, 1] "
+                             "(the linear region of sat)")
 
 
 def _pairs(values):
@@ -53,7 +58,7 @@ def discrete_block(params, rate_hz, omega_d):
         The ``discrete`` block (:func:`quadsym_analysis.discrete.discrete_report`).
     """
     from .discrete import discrete_report
-    block, _ = discrete_report(params, "pd", omega_d, rate_hz)
+    block, _ = discrete_report(params, LINEARIZABLE, omega_d, rate_hz)
     return block
 
 
@@ -132,8 +137,8 @@ def linearize_results(params, controller, rate_hz, step, duration, samples, omeg
     return res, pd, ft
 
 
-def run_linearize(out_dir, controller="pd", gains=None, rate_hz=None, step=0.2, duration=10.0,
-                  samples=200, seed=0, plots=True, omega_d=None, params=None, params_record=None):
+def run_linearize(out_dir, controller=DEFAULT_CONTROLLER, gains=None, rate_hz=None, settings=None,
+                  seed=SEED, plots=True, omega_d=None, params=None, params_record=None):
     """Write ``linearize.json``, ``linearize.md`` and PNG plots into ``out_dir``.
 
     Parameters
@@ -147,15 +152,11 @@ def run_linearize(out_dir, controller="pd", gains=None, rate_hz=None, step=0.2, 
         under dilation instead.  The plant linearization (A, B) is written for both.
     gains : quadsym.params.Gains, optional
         Default: the paper's section 4 gains.
-    rate_hz : float
-        Controller rate of the simulations, Hz.
-    step : float
-        Reference step for the linear-vs-nonlinear comparison, m (kept inside |e| <= 1,
-        where sat is linear).
-    duration : float
-        Seconds simulated.
-    samples : int
-        Operating points along the run (FT).
+    rate_hz : float, optional
+        Controller rate of the simulations, Hz; default ``params.config.rate_hz``.
+    settings : quadsym_analysis.settings.LinearizeSettings, optional
+        The reference step (m), the simulated time (s) and the operating points of the FT
+        linearization; default ``LinearizeSettings()``.
     seed : int
         Unused (the analysis is deterministic); accepted for a uniform command line.
     plots : bool
@@ -175,7 +176,9 @@ def run_linearize(out_dir, controller="pd", gains=None, rate_hz=None, step=0.2, 
     dict
         The content of ``linearize.json`` (non-finite numbers as floats; null in the file).
     """
-    _check(controller, step, samples)
+    settings = LinearizeSettings() if settings is None else settings
+    _check(controller, settings)
+    step, duration, samples = settings.step, settings.duration, settings.operating_points
     from quadsym.outputs import check_output_set
     check_output_set(out_dir, "linearize")          # before the maths' imports (python-control) and work
     params = Params() if params is None else params
@@ -183,8 +186,8 @@ def run_linearize(out_dir, controller="pd", gains=None, rate_hz=None, step=0.2, 
         params = replace(params, gains=gains)
     rate_hz = params.config.rate_hz if rate_hz is None else rate_hz
     omega_d = params.config.omega_d if omega_d is None else omega_d
-    args = dict(controller=controller, rate_hz=rate_hz, step=step, duration=duration,
-                samples=int(samples), plots=bool(plots), gains=vars(params.gains), omega_d=omega_d)
+    args = dict(controller=controller, rate_hz=rate_hz, settings=record(settings),
+                plots=bool(plots), gains=vars(params.gains), omega_d=omega_d)
     if params_record is not None:
         args["params"] = params_record
     with OutputSet(out_dir, "linearize", args, seed=seed) as out:

@@ -2,16 +2,16 @@
 
 :func:`lyapunov_results` evaluates every inequality on sampled states, along a simulated
 closed-loop run and by IPOPT falsification, and checks Lemma 2's settling-time bound
-against simulations; the settings are one :class:`LyapunovSettings`.  The command's
+against simulations; the settings are one :class:`quadsym_analysis.settings.LyapunovSettings`.  The command's
 runner, plots and Markdown (``quadsym lyapunov``) are in :mod:`quadsym_analysis.lyapunov_report`.
 """
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
 
 from quadsym.metrics import settled_from
-from quadsym.params import ControllerConfig, Gains
+from quadsym.params import Gains
 
 from . import attitude_lyapunov as al
 from . import lyapunov_checks as lc
@@ -29,13 +29,6 @@ DESCRIPTIONS = {
     "eq52": "dV2/dt + rho^(-(1+r_2)/2) V2^((1+r_2)/2) <= 0 (52), '2 + tau' read as 1 + r_2",
 }
 
-#: Lemma 2 gain sets: (label, beta_1, beta_2, r).
-LEMMA2_GAINS = (
-    ("paper", 6.0, 5.0, -2 / 7),
-    ("beta_2=10", 6.0, 10.0, -2 / 7),
-    ("r=-0.1", 6.0, 5.0, -0.1),
-    ("proof-consistent beta_1=2, beta_2=50", 2.0, 50.0, -2 / 7),
-)
 
 
 def _gains_dict(g):
@@ -160,59 +153,6 @@ def lemma2(params, label, beta_1, beta_2, r, duration, threshold, rate_hz):
                 V2_final=float(V2[-1]), duration_s=duration), (tr.t, V2)
 
 
-@dataclass(frozen=True)
-class LyapunovSettings:
-    """What the checks sample and simulate (validated on construction).
-
-    Attributes
-    ----------
-    samples : int
-        Sampled states per domain (attitude sphere x box, attitude local, position box), >= 10.
-    seed : int
-        Seed of numpy's default_rng.
-    omega_box : float
-        Half-width of the Omega_e box, rad/s.
-    e_box, de_box : float
-        Half-widths of the position-error box, m and m/s.
-    local_eps : float
-        Radius of |e_v| of the local (near-equilibrium) samples, in (0, 1).
-    starts : int
-        IPOPT starts per inequality (half from the worst sampled states, half random).
-    duration : float
-        Seconds of the closed-loop run whose states are checked.
-    rate_hz : float
-        Controller rate of the simulations, Hz.
-    lemma2_duration : float
-        Seconds of each Lemma 2 simulation.
-    settle_threshold : float
-        V2 level (dimensionless) below which a run counts as settled.
-    lemma2_gains : tuple of (label, beta_1, beta_2, r)
-        Gain sets for Lemma 2 (finite-time controller only).
-    """
-    samples: int = 200_000
-    seed: int = 0
-    omega_box: float = 5.0
-    e_box: float = 5.0
-    de_box: float = 5.0
-    local_eps: float = 1e-3
-    starts: int = 20
-    duration: float = 20.0
-    rate_hz: float = ControllerConfig.rate_hz
-    lemma2_duration: float = 10.0
-    settle_threshold: float = 1e-6
-    lemma2_gains: tuple = LEMMA2_GAINS
-
-    def __post_init__(self):
-        if int(self.samples) < 10:
-            raise ValueError(f"samples = {self.samples!r} must be >= 10")
-        for name in ("omega_box", "e_box", "de_box", "local_eps", "duration"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} = {v!r} must be a finite number > 0")
-        if not 0 < self.local_eps < 1:
-            raise ValueError(f"local_eps = {self.local_eps!r} must be in (0, 1)")
-
-
 def position_checks(g, s, rng, Xp_traj):
     """Theorem 1's inequalities per axis: sampled box, trajectory, IPOPT falsification.
 
@@ -222,7 +162,7 @@ def position_checks(g, s, rng, Xp_traj):
     ----------
     g : quadsym.params.Gains
         Gains of the controller (K_p, K_d, alpha_1, alpha_2 of (16)).
-    s : LyapunovSettings
+    s : quadsym_analysis.settings.LyapunovSettings
         Sample sizes, boxes and IPOPT starts.
     rng : numpy.random.Generator
         Random generator.
@@ -273,7 +213,7 @@ def attitude_checks(g, s, rng, Xa_traj):
     ----------
     g : quadsym.params.Gains
         Gains of the controller (beta_1, beta_2, r of (32)).
-    s : LyapunovSettings
+    s : quadsym_analysis.settings.LyapunovSettings
         Sample sizes, boxes and IPOPT starts.
     rng : numpy.random.Generator
         Random generator.
@@ -370,7 +310,7 @@ def lyapunov_results(controller, params, s):
         Controller name ("ft" or "pd").
     params : quadsym.params.Params
         Simulation parameters.
-    s : LyapunovSettings
+    s : quadsym_analysis.settings.LyapunovSettings
         What to sample and simulate.
 
     Returns

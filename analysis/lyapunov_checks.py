@@ -18,6 +18,7 @@ import numpy as np
 from quadsym.attitude_control import angular_velocity_error
 
 from . import attitude_lyapunov as al
+from .settings import LyapunovSettings
 
 #: A residual <= TOLERANCE counts as "holds".  It absorbs rounding and the quadrature
 #: error of V2 (< 1e-4 relative) at states where an inequality is tight (e.g. (51) holds
@@ -44,7 +45,7 @@ def unit_quaternions(n, rng):
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
-def sample_attitude(n, rng, omega_box=5.0):
+def sample_attitude(n, rng, omega_box=LyapunovSettings.omega_box):
     """(n, 7) states (e, Omega_e): e uniform on S^3, Omega_e uniform in the box (rad/s).
 
     Parameters
@@ -64,7 +65,7 @@ def sample_attitude(n, rng, omega_box=5.0):
     return np.hstack([unit_quaternions(n, rng), rng.uniform(-omega_box, omega_box, (n, 3))])
 
 
-def sample_position(n, rng, e_box=5.0, de_box=5.0):
+def sample_position(n, rng, e_box=LyapunovSettings.e_box, de_box=LyapunovSettings.de_box):
     """(n, 2) states (e, de) uniform in the box (m, m/s).
 
     Parameters

@@ -10,16 +10,17 @@ from dataclasses import replace
 import numpy as np
 
 from quadsym.outputs import OutputSet
-from quadsym.params import CONTROLLERS, DEFAULT_CONTROLLER, ControllerConfig, Params
+from quadsym.params import CONTROLLERS, DEFAULT_CONTROLLER, Params
 from quadsym.report import figure, fmt, md_table, save_figure, write_json, write_text
+from quadsym.settings import record
 from quadsym.validation import ParameterError
 
+from .settings import LyapunovSettings
 
 
-def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200_000, seed=0, omega_box=5.0,
-                 e_box=5.0, de_box=5.0, local_eps=1e-3, starts=20, duration=20.0, rate_hz=ControllerConfig.rate_hz,
-                 lemma2_duration=10.0, settle_threshold=1e-6, lemma2_gains=None,
-                 plots=True, beta_2_scan=False, attitude_law=False, robustness_n=None,
+
+def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, settings=None,
+                 plots=True, beta_2_scan=False, check_hybrid_law=False, robustness_n=None,
                  interval=None, params=None, params_record=None, verdict_budget=None, progress=None,
                  scan_boxes=None, region_flights=False):
     """Run every check and write ``lyapunov.json``, ``lyapunov.md`` and PNGs into ``out_dir``.
@@ -33,23 +34,16 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
         Finite-time gains or the PD of Remark 3 (exponents 1).
     gains : quadsym.params.Gains, optional
         Default: the paper's section 4 gains.
-    samples, seed, omega_box, e_box, de_box, local_eps, starts, duration, rate_hz : int, int, float, float, float, float, int, float, float
-        See :class:`quadsym_analysis.lyapunov.LyapunovSettings` (samples : int, seed : int,
-        omega_box : float rad/s, e_box, de_box : float m and m/s, local_eps : float,
-        starts : int, duration : float s, rate_hz : float Hz).
-    lemma2_duration : float
-        Seconds of each Lemma 2 simulation.
-    settle_threshold : float
-        V2 level (dimensionless) below which a run counts as settled.
-    lemma2_gains : sequence of (label, beta_1, beta_2, r), optional
-        Gain sets for Lemma 2 (finite-time controller only); default
-        :data:`quadsym_analysis.lyapunov.LEMMA2_GAINS`.
+    settings : quadsym_analysis.settings.LyapunovSettings, optional
+        Sample sizes (states per domain), seed, boxes (rad/s, m, m/s), IPOPT starts, run
+        lengths (s), rate (Hz) and Lemma 2 gain sets; default ``LyapunovSettings()``, at
+        the rate of ``params``.
     plots : bool
         Write the PNG plots.
     beta_2_scan : bool
         Also bisect the smallest beta_2 at which every attitude inequality holds for these
         beta_1 and r (:func:`quadsym_analysis.beta2_scan.scan`): the ``beta_2_scan`` block.
-    attitude_law : bool
+    check_hybrid_law : bool
         Also check the sign-invariant hybrid attitude law
         (:func:`quadsym_analysis.attitude_law_lyapunov.run_attitude_law_lyapunov`): the
         ``attitude_law_hybrid`` block.
@@ -90,16 +84,14 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
         raise ParameterError(f"controller = {controller!r} must be one of {CONTROLLERS}")
     from quadsym.outputs import check_output_set
     check_output_set(out_dir, "lyapunov")          # before the maths' imports (scipy, 0.5 s) and work
-    from .lyapunov import LEMMA2_GAINS, LyapunovSettings, lyapunov_results
-    lemma2_gains = LEMMA2_GAINS if lemma2_gains is None else lemma2_gains
-    s = LyapunovSettings(samples=samples, seed=seed, omega_box=omega_box, e_box=e_box,
-                         de_box=de_box, local_eps=local_eps, starts=starts, duration=duration,
-                         rate_hz=rate_hz, lemma2_duration=lemma2_duration,
-                         settle_threshold=settle_threshold, lemma2_gains=tuple(lemma2_gains))
+    from .lyapunov import lyapunov_results
     params = Params() if params is None else params
+    s = LyapunovSettings(rate_hz=params.config.rate_hz) if settings is None else settings
+    if not isinstance(s, LyapunovSettings):
+        raise ParameterError(f"settings = {s!r} must be a LyapunovSettings")
     if gains is not None:
         params = replace(params, gains=gains)
-    args = {k: v for k, v in vars(s).items() if k != "seed"}
+    args = {k: v for k, v in record(s).items() if k != "seed"}
     if params_record is not None:
         args["params"] = params_record
     args.update(controller=controller, plots=bool(plots), gains=vars(params.gains),
@@ -112,7 +104,7 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
     from . import region_report
     scan_boxes = SCAN_BOXES if scan_boxes is None else int(scan_boxes)
     args.update(verdict_budget=verdict_budget, scan_boxes=scan_boxes, region_flights=bool(region_flights))
-    with OutputSet(out_dir, "lyapunov", args, seed=seed) as out:
+    with OutputSet(out_dir, "lyapunov", args, seed=s.seed) as out:
         extras = region_report.start(params, controller, scan_boxes)
         try:
             result, data = lyapunov_results(controller, params, s)
@@ -138,8 +130,8 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
             from .beta2_scan import SCAN_STARTS, scan
             result["beta_2_scan"] = scan(beta_1=g.beta_1, r=g.r, lower=g.beta_2,
                                          upper=max(20.0, 4 * g.beta_2), tol=0.05,
-                                         samples=min(int(samples), 50_000), seed=seed,
-                                         starts=min(int(starts), SCAN_STARTS))
+                                         samples=min(s.samples, 50_000), seed=s.seed,
+                                         starts=min(s.starts, SCAN_STARTS))
             from .beta2_scan import flight_comparison
             compared = (g.beta_2, result["beta_2_scan"]["beta_2_min_empirical"])
             result["beta_2_scan"]["flight"] = flight_comparison(compared, params)
@@ -147,10 +139,10 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, samples=200
             n_rob = ROBUSTNESS_N if robustness_n is None else int(robustness_n)
             if n_rob > 0:
                 result["beta_2_scan"]["robustness"] = robustness_comparison(compared, params, n=n_rob)
-        if attitude_law:
+        if check_hybrid_law:
             from .attitude_law_lyapunov import run_attitude_law_lyapunov
             result["attitude_law_hybrid"] = run_attitude_law_lyapunov(
-                None, samples=min(int(samples), 100_000), seed=seed, beta_1=g.beta_1,
+                None, samples=min(s.samples, 100_000), seed=s.seed, beta_1=g.beta_1,
                 beta_2=g.beta_2, r=g.r)
         write_json(out.path / "lyapunov.json", result)
         names = _plots(out.path, data) if plots else []

@@ -26,6 +26,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from quadsym.defaults import SEED, STUDY_DURATION_S
 from quadsym.params import CONTROLLERS, FILTER_MODE, NO_DISTURBANCE, OMEGA_D_MODES, Params
 from quadsym.validation import ParameterError
 
@@ -56,7 +57,7 @@ FACTORS.update({k: {kk: v[kk] for kk in ("unit", "values", "kind", "regime") if 
 #: ``regime`` (above): the values, chosen from the measurement and stated in the report,
 #: over which the factor sets FT's attitude residual (above the sampling and filter
 #: floors, below the loop's degradation); ``fit_regime`` is the fit over them.
-DURATION_S = 20.0
+DURATION_S = STUDY_DURATION_S
 T_WINDOW_S = 12.0
 
 
@@ -305,7 +306,7 @@ def _campaign_nominal(params):
                 omega_d=params.config.omega_d, attitude_law=params.config.attitude_law)
 
 
-def fault_spec(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed=0, values=None,
+def fault_spec(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed=SEED, values=None,
                params=None):
     """``(spec, draws)``: one campaign of N = len(values) constructed draws, everything
     nominal but the factor's column (all other fault columns 0), over ``DURATION_S`` s
@@ -366,7 +367,7 @@ def fault_spec(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed
     return spec, draws
 
 
-def fault_bounds(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed=0, values=None,
+def fault_bounds(factor, controllers=CONTROLLERS, disturbance=NO_DISTURBANCE, seed=SEED, values=None,
                  params=None):
     """Bounds against a plant-side fault factor, through the campaign's fault loop.
 

@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from quadsym import layout
+from quadsym.defaults import SEED
 from quadsym.controller import Controller
 from quadsym.params import Params
 from quadsym.theta import CONTROLLER_THETA_NAMES
@@ -95,7 +96,7 @@ def euler_to_quaternion(phi, theta, psi):
     return np.array(f.map(phi.size)(np.vstack([phi, theta, psi]))).T
 
 
-def random_inputs(n, seed=0, antipodal_fraction=0.1, hover_fraction=0.15):
+def random_inputs(n, seed=SEED, antipodal_fraction=0.1, hover_fraction=0.15):
     """``(states (n, 13), refs (n, 3))`` covering the regimes listed in the module doc.
 
     Parameters

@@ -18,6 +18,9 @@ STUDY_DURATION_S = 20.0
 #: s: how long ``linearize`` flies the scenario when it measures the FT Jacobian's growth.
 LINEARIZE_DURATION_S = 10.0
 
+#: s: how long each Lemma 2 run of ``lyapunov`` flies.
+LEMMA2_DURATION_S = 10.0
+
 #: Relative band of ``reproduce``'s secondary settling table: a fraction of each step.
 RELATIVE_BAND = 0.02
 

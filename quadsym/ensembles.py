@@ -37,6 +37,7 @@ from dataclasses import replace
 import numpy as np
 
 from .band_study import HEADLINE
+from .defaults import SEED
 from .params import CONTROLLERS, OMEGA_D_MODES, ROTOR_LIMITS, ParameterError, Params
 from .readings import headline_times, with_readings
 from .report import md_table, to_jsonable
@@ -58,7 +59,7 @@ def _with_state(scenario, vec):
     return replace(scenario, p0=tuple(vec[:3]), q0=tuple(vec[3:]))
 
 
-def perturbations(scenario, n=ENSEMBLE_SIZE, seed=0):
+def perturbations(scenario, n=ENSEMBLE_SIZE, seed=SEED):
     """``n`` distinct one-ulp perturbations of ``scenario``'s p0 and q0.
 
     Returns a list of ``(pattern, Scenario)``: ``pattern`` is a tuple over
@@ -148,7 +149,7 @@ def _fly(controller, omega_d, params):
         return None
 
 
-def ensemble(controller, omega_d, params=None, n=ENSEMBLE_SIZE, seed=0, rotor_limits=None,
+def ensemble(controller, omega_d, params=None, n=ENSEMBLE_SIZE, seed=SEED, rotor_limits=None,
              backward_start=None, build=True):
     """Fly ``n`` one-ulp perturbed copies of section 4 and summarise them.
 
@@ -232,7 +233,7 @@ def ensemble(controller, omega_d, params=None, n=ENSEMBLE_SIZE, seed=0, rotor_li
                 chaos_threshold_m=CHAOS_DIVERGENCE_M)
 
 
-def readings(n=ENSEMBLE_SIZE, seed=0, controllers=CONTROLLERS, modes=OMEGA_D_MODES,
+def readings(n=ENSEMBLE_SIZE, seed=SEED, controllers=CONTROLLERS, modes=OMEGA_D_MODES,
              rotor_options=ROTOR_LIMITS, params=None, workers=None):
     """:func:`ensemble` of every (rotor option, mode, controller), plus the backward
     mode's non-default start-up with clipped rotors; the horizons are compiled first, in
@@ -321,7 +322,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m quadsym.ensembles",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("-n", type=int, default=ENSEMBLE_SIZE, help="members per ensemble")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the perturbation patterns")
+    ap.add_argument("--seed", type=int, default=SEED, help="seed of the perturbation patterns")
     ap.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS),
                     help="controllers flown (default: all)")
     ap.add_argument("--modes", nargs="+", choices=OMEGA_D_MODES, default=list(OMEGA_D_MODES),

@@ -299,3 +299,117 @@ def command_parser(sub, name):
     from .command_docs import SUMMARIES, description
     return sub.add_parser(name, help=SUMMARIES[name], description=description(name),
                           formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
+class DeprecatedFlag(argparse.Action):
+    """An earlier spelling of a flag: it still works for one release, and says once, on one
+    line, which flag replaces it (hidden from ``--help``).
+
+    Parameters
+    ----------
+    option_strings : list of str
+        The old spelling (argparse passes it).
+    dest : str
+        The attribute the new flag sets.
+    new : str
+        The flag that replaces it.
+    convert : callable, optional
+        Turns the old flag's value into the new one's (default: the same value).
+    kw : dict
+        The rest of argparse's keyword arguments (``type``, ``choices``, ``nargs``, ...).
+    """
+
+    def __init__(self, option_strings, dest, new=None, convert=None, **kw):
+        self.new, self.convert = new, convert
+        super().__init__(option_strings, dest, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        import sys
+        print(f"{parser.prog}: {option_string} is deprecated, use {self.new} (the old spelling "
+              "is removed in the next release)", file=sys.stderr)
+        setattr(namespace, self.dest, self.convert(values) if self.convert else values)
+
+
+def add_deprecated_alias(p, old, new, dest, convert=None, **kw):
+    """Keep flag ``old`` working as ``new`` for one release, with a one-line notice.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The (sub)command's parser.
+    old : str
+        The earlier spelling (e.g. ``"--samples"``).
+    new : str
+        The flag that replaces it (e.g. ``"--states-per-domain"``).
+    dest : str
+        The attribute both set.
+    convert : callable, optional
+        Old value -> new value (e.g. ``"hybrid"`` -> True); default: unchanged.
+    kw : dict
+        ``type``, ``choices``, ``nargs`` of the old flag.
+    """
+    p.add_argument(old, dest=dest, action=DeprecatedFlag, new=new, convert=convert,
+                   default=argparse.SUPPRESS, help=argparse.SUPPRESS, **kw)
+
+
+def _rule_type(rule):
+    """The argparse type that checks a rule of :func:`quadsym.settings.setting`."""
+    from .settings import RULE_INTEGER
+    m = RULE_INTEGER.match(rule or "")
+    if m:
+        return integer_at_least(int(m.group(1)))
+    return {"> 0": positive_float, ">= 0": nonnegative_float, None: None}.get(rule, float)
+
+
+def add_settings_flags(p, cls, skip=()):
+    """Add a flag for every field of the settings dataclass ``cls`` (:mod:`quadsym.settings`).
+
+    Each flag's default is the field's, its type checks the field's rule, its help says what
+    it is, its unit and its default; earlier spellings stay as deprecated aliases.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The (sub)command's parser.
+    cls : type
+        A dataclass whose fields come from :func:`quadsym.settings.setting`.
+    skip : collection of str
+        Fields the command sets otherwise (no flag).
+    """
+    import dataclasses
+    for f in dataclasses.fields(cls):
+        md = f.metadata
+        if not md.get("cli", False) or f.name in skip:
+            continue
+        flag = md["flag"] or "--" + f.name.replace("_", "-")
+        unit = md["unit"]
+        text = f"{md['help']}{', ' + unit if unit else ''} (default {_format_default(f.default)})"
+        kind = _rule_type(md["rule"])
+        if kind is None and not isinstance(f.default, str):
+            kind = type(f.default)
+        p.add_argument(flag, dest=f.name, type=kind, default=f.default, help=text.replace("%", "%%"))
+        for old in md["old_flags"]:
+            add_deprecated_alias(p, old, flag, f.name, type=kind)
+
+
+def settings_from_args(cls, args, **values):
+    """The settings dataclass ``cls`` from parsed flags (:func:`add_settings_flags`).
+
+    Parameters
+    ----------
+    cls : type
+        The settings dataclass.
+    args : argparse.Namespace
+        The parsed flags; a field without a flag keeps its default.
+    values : dict
+        Fields the command sets otherwise (e.g. ``rate_hz`` from the parameter file).
+
+    Returns
+    -------
+    object
+        ``cls(...)``.
+    """
+    import dataclasses
+    kw = {f.name: getattr(args, f.name) for f in dataclasses.fields(cls) if hasattr(args, f.name)}
+    kw.update(values)
+    return cls(**kw)

@@ -6,8 +6,8 @@ and the simulator loads only when a command runs, so ``--help`` needs neither nu
 CasADi.
 """
 from .defaults import RELATIVE_BAND
-from .flags import (add_common_flags, add_disturbance_flag, add_duration_flag, add_rate_flag,
-                    command_parser, param_default, param_help, positive_float)
+from .flags import (add_common_flags, add_deprecated_alias, add_disturbance_flag, add_duration_flag,
+                    add_rate_flag, command_parser, param_default, param_help, positive_float)
 from .params_flags import TypedValue, add_params_flags, announce, resolve
 
 
@@ -71,10 +71,11 @@ def register_reproduce(sub):
     p = command_parser(sub, "reproduce")
     p.add_argument("--out-dir", required=True, help="directory for tables, figures and JSON "
                                                      "(required)")
-    p.add_argument("--band", type=positive_float, default=RELATIVE_BAND,
+    p.add_argument("--relative-band", dest="band", type=positive_float, default=RELATIVE_BAND,
                    help="relative band of the secondary settling table, a fraction of each "
                         "step (default %(default)s; the headline Table 1 uses 1 mm, "
                         "quadsym.band_study.HEADLINE)")
+    add_deprecated_alias(p, "--band", "--relative-band", "band", type=positive_float)
     add_duration_flag(p, "simulated time of each run")
     add_rate_flag(p)
     p.add_argument("--animation", action="store_true",

@@ -7,6 +7,8 @@ a 2 % settling time, by default; absolute instead with ``absolute=True``, in m).
 """
 import numpy as np
 
+from .defaults import RELATIVE_BAND
+
 
 def settled_from(t, outside):
     """First sample time from which a signal stays settled: ``outside`` is False from there on.
@@ -85,7 +87,7 @@ def settling_time(t, y, target, band, t_start=None, t_end=None, absolute=False):
     return float("inf") if settled is None else float(settled - t_start)
 
 
-def convergence_times(traj, band=0.02, absolute=False):
+def convergence_times(traj, band=RELATIVE_BAND, absolute=False):
     """Per reference segment, per axis settling times: list of dicts.
 
     Each dict: ``t_start``, ``t_end``, ``target`` (3,), ``times`` (3,) in s.

@@ -31,9 +31,11 @@ import numpy as np
 
 from . import band_study
 from .band_study import HEADLINE, PAPER_TABLE1, improve
+from .defaults import RELATIVE_BAND
 from .metrics import convergence_times
 from .outputs import OutputSet
-from .params import CONTROLLERS, FILTER_MODE, NO_DISTURBANCE, OMEGA_D_MODES, ParameterError, Params
+from .params import (CONTROLLERS, FILTER_MODE, FILTER_WN_H_MAX, NO_DISTURBANCE, OMEGA_D_MODES,
+                     ParameterError, Params)
 from .report import BackgroundFigures, fmt, md_table, to_jsonable, write_json, write_text
 from .section4_figures import case_figure_names, plot_case, plot_convergence_log, plot_ensembles
 from .simulation import fly_many, prebuild, simulate
@@ -305,13 +307,13 @@ def check_arguments(band, duration, rate_hz):
     if not duration >= 10.0 + 2.0 / rate_hz:
         raise ParameterError(f"duration = {duration!r} s must be > 10 s (the residuals are "
                              "taken over 10-20 s)")
-    if max(SCAN_WN) / rate_hz > 0.2:
-        raise ParameterError(f"rate_hz = {rate_hz!r} must be >= {5 * max(SCAN_WN):g} Hz (the "
-                             f"filter scan flies filter_wn up to {max(SCAN_WN):g} rad/s, which "
-                             "needs filter_wn < 0.2 rate_hz)")
+    if max(SCAN_WN) / rate_hz > FILTER_WN_H_MAX:
+        raise ParameterError(f"rate_hz = {rate_hz!r} must be >= {max(SCAN_WN) / FILTER_WN_H_MAX:g} Hz "
+                             f"(the filter scan flies filter_wn up to {max(SCAN_WN):g} rad/s, which "
+                             f"needs filter_wn < {FILTER_WN_H_MAX:g} rate_hz)")
 
 
-def reproduce(out_dir, band=0.02, duration=None, rate_hz=None, params=None, animation=False,
+def reproduce(out_dir, band=RELATIVE_BAND, duration=None, rate_hz=None, params=None, animation=False,
               readings=False, params_record=None):
     """Run section 4 and write tables, figures and JSON into ``out_dir`` (see module doc).
 

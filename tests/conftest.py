@@ -10,7 +10,7 @@ import subprocess
 import pytest
 
 #: The one ``quadsym reproduce`` output set that several test files read (made once a session).
-SHARED_REPRODUCE_ARGS = ("reproduce", "--band", "0.02", "--duration", "22", "--readings")
+SHARED_REPRODUCE_ARGS = ("reproduce", "--relative-band", "0.02", "--duration", "22", "--readings")
 
 
 @pytest.fixture(scope="session")

@@ -47,7 +47,7 @@ def test_cli_lyapunov_beta_2_scan_block(tmp_path):
     from pathlib import Path
     root = Path(__file__).resolve().parents[1]
     res = subprocess.run([sys.executable, "-m", "quadsym.cli", "lyapunov", "--out-dir",
-                          str(tmp_path / "o"), "--samples", "4000", "--starts", "2",
+                          str(tmp_path / "o"), "--states-per-domain", "4000", "--starts", "2",
                           "--lemma2-duration", "2", "--duration", "4", "--beta-2-scan", "--no-plots",
                           "--robustness-n", "16"],
                          capture_output=True, text=True, timeout=900,

@@ -260,7 +260,7 @@ def test_bad_arguments_are_rejected_by_name():
 
 def _cli(tmp_path, *extra):
     return subprocess.run([sys.executable, "-m", "quadsym.cli", "lyapunov", "--out-dir",
-                           str(tmp_path / "o"), "--samples", "10", "--starts", "0", "--duration", "1",
+                           str(tmp_path / "o"), "--states-per-domain", "10", "--starts", "0", "--duration", "1",
                            "--lemma2-duration", "0.5", "--no-plots", *extra],
                           capture_output=True, text=True, timeout=300,
                           env=dict(os.environ, PYTHONPATH=str(ROOT)))

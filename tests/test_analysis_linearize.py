@@ -7,6 +7,7 @@ import pytest
 
 from quadsym_analysis import linearize as lz
 from quadsym_analysis import linearize_report as lzr
+from quadsym_analysis.settings import LinearizeSettings
 from linearize_oracle import hand_closed_loop_blocks, hand_linearization
 from quadsym.params import Gains, Params
 
@@ -103,7 +104,7 @@ def test_position_jacobian_is_infinite_at_zero_and_reported_as_nan():
 
 
 def test_run_linearize_writes_documented_keys(tmp_path):
-    res = lzr.run_linearize(str(tmp_path), "pd", duration=4.0, plots=True)
+    res = lzr.run_linearize(str(tmp_path), "pd", settings=LinearizeSettings(duration=4.0), plots=True)
     data = json.loads((tmp_path / "linearize.json").read_text())
     for key in ("A", "B", "state_names", "input_names", "controllable", "closed_loop_eigenvalues",
                 "loops", "step_comparison", "homogeneity"):
@@ -125,7 +126,8 @@ def test_run_linearize_writes_documented_keys(tmp_path):
 
 
 def test_run_linearize_ft_reports_unbounded_jacobian(tmp_path):
-    res = lzr.run_linearize(str(tmp_path), "ft", duration=6.0, samples=60, plots=True)
+    res = lzr.run_linearize(str(tmp_path), "ft", settings=LinearizeSettings(duration=6.0, operating_points=60),
+                            plots=True)
     f = res["finite_time"]
     assert "closed_loop_eigenvalues" not in res
     assert f["equilibrium_jacobian"].startswith("unbounded")

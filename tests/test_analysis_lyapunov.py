@@ -261,7 +261,7 @@ def test_ev_zero_constant_matches_the_sampled_threshold():
 def test_cli_lyapunov_end_to_end(tmp_path, capsys):
     import json
     from quadsym.cli import main
-    rc = main(["lyapunov", "--out-dir", str(tmp_path), "--samples", "2000", "--starts", "2",
+    rc = main(["lyapunov", "--out-dir", str(tmp_path), "--states-per-domain", "2000", "--starts", "2",
                "--duration", "3", "--lemma2-duration", "4", "--seed", "3"])
     assert rc == 1          # refuted: dV2/dt, (48), (51), (52) (tests/test_analysis_verdicts.py)
     data = json.loads((tmp_path / "lyapunov.json").read_text())
@@ -288,12 +288,16 @@ def test_cli_lyapunov_end_to_end(tmp_path, capsys):
     (["--beta-2", "-1"], "beta_2"),
     (["--K-d", "3.8", "3.8", "6"], "Remark 2"),
     (["--r", "-0.7"], "r = -0.7"),
-    (["--samples", "3"], "samples"),
+    (["--states-per-domain", "3"], "--states-per-domain: '3' must be an integer >= 10"),
     (["--controller", "pd", "--r", "-0.2"], "--controller pd fixes"),
 ])
 def test_cli_lyapunov_bad_values_exit_2(tmp_path, capsys, argv, msg):
     from quadsym.cli import main
-    assert main(["lyapunov", "--out-dir", str(tmp_path)] + argv) == 2
+    try:
+        rc = main(["lyapunov", "--out-dir", str(tmp_path)] + argv)
+    except SystemExit as exc:       # a flag's own type refused it (argparse)
+        rc = exc.code
+    assert rc == 2
     err = capsys.readouterr().err
     assert msg in err and err.count("\n") == 1
 

@@ -163,7 +163,7 @@ def _cli(tmp_path, *args):
     import subprocess
     import sys
     return subprocess.run([sys.executable, "-m", "quadsym.cli", "lyapunov", "--out-dir",
-                           str(tmp_path / "out"), "--samples", "2000", "--starts", "2",
+                           str(tmp_path / "out"), "--states-per-domain", "2000", "--starts", "2",
                            "--duration", "3", "--lemma2-duration", "2", *args],
                           capture_output=True, text=True, timeout=600)
 

@@ -115,7 +115,7 @@ def test_exit_codes():
 
 def _cli(tmp_path, *args):
     return subprocess.run([sys.executable, "-m", "quadsym.cli", "lyapunov", "--out-dir",
-                           str(tmp_path / "out"), "--samples", "2000", "--starts", "4",
+                           str(tmp_path / "out"), "--states-per-domain", "2000", "--starts", "4",
                            "--duration", "3", "--lemma2-duration", "2", "--no-plots", *args],
                           capture_output=True, text=True)
 

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from quadsym.cli import build_parser
+from quadsym.flags import DeprecatedFlag
 from quadsym.params import ControllerConfig, Gains, Scenario
 
 try:
@@ -44,8 +45,8 @@ def _subparsers():
 def test_every_option_has_help_with_its_default_and_unit(command):
     sub = _subparsers()[1][command]
     for a in sub._actions:
-        if isinstance(a, (argparse._HelpAction, argparse._VersionAction)):
-            continue
+        if isinstance(a, (argparse._HelpAction, argparse._VersionAction, DeprecatedFlag)):
+            continue                    # an old spelling is hidden; its new flag is checked
         flag = a.option_strings[0] if a.option_strings else a.dest
         assert a.help and a.help is not argparse.SUPPRESS, f"{command} {flag} has no help"
         text = a.help % {"default": a.default} if "%(default)" in a.help else a.help
@@ -200,3 +201,37 @@ def test_help_and_version_import_neither_casadi_nor_numpy():
     res = subprocess.run([sys.executable, "-c", code.replace("'casadi', 'numpy'", "'quadsym.campaign.command', 'quadsym_codegen.cli'"),
                           "lyapunov", "--help"], capture_output=True, text=True, timeout=120)
     assert res.stderr.strip().splitlines()[-1] == "[]"
+
+
+@pytest.mark.parametrize("args,old,new,last", [
+    (["linearize", "--samples", "2", "--step", "5", "--out-dir", "d"], "--samples", "--operating-points",
+     "LinearizeSettings.step = 5.0 m must be in (0, 1]"),
+    (["lyapunov", "--samples", "4000", "--beta-2", "-1", "--out-dir", "d"], "--samples",
+     "--states-per-domain", "beta_2"),
+    (["lyapunov", "--attitude-law", "hybrid", "--beta-2", "-1", "--out-dir", "d"], "--attitude-law",
+     "--check-hybrid-law", "beta_2"),
+    (["reproduce", "--band", "0.05", "--duration", "10", "--out-dir", "d"], "--band", "--relative-band",
+     "must be > 10 s"),
+])
+def test_an_old_flag_spelling_works_for_one_release_and_says_its_new_name(tmp_path, args, old, new, last):
+    """One name is one quantity in one unit: reproduce's fraction --band is --relative-band
+    (campaign's --band stays metres), lyapunov's --samples (states per domain) and
+    linearize's (operating points) have their own names, lyapunov's "also check the hybrid
+    law" is --check-hybrid-law.  The old spellings still run, with one line saying so."""
+    res = run(*args, cwd=tmp_path)
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 2, res.stderr
+    assert f"{old} is deprecated, use {new}" in lines[0]
+    assert last in lines[1]
+    assert not (tmp_path / "d").exists()
+
+
+def test_the_old_spellings_set_the_new_settings():
+    p = build_parser()
+    assert p.parse_args(["linearize", "--samples", "7", "--out-dir", "d"]).operating_points == 7
+    assert p.parse_args(["lyapunov", "--samples", "4000", "--out-dir", "d"]).samples == 4000
+    assert p.parse_args(["lyapunov", "--attitude-law", "hybrid", "--out-dir", "d"]).check_hybrid_law is True
+    assert p.parse_args(["lyapunov", "--attitude-law", "paper", "--out-dir", "d"]).check_hybrid_law is False
+    assert p.parse_args(["lyapunov", "--out-dir", "d"]).check_hybrid_law is False
+    assert p.parse_args(["reproduce", "--band", "0.05", "--out-dir", "d"]).band == 0.05
+    assert p.parse_args(["reproduce", "--out-dir", "d"]).band == 0.02

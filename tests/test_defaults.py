@@ -1,16 +1,19 @@
-"""One home for every default and every choice list (issue 10), and simulate() reads them.
+"""One home for every default and every choice list, and simulate() reads them.
 
 The homes are the dataclasses of quadsym/params.py (defaults, units) and its choice lists
 (CONTROLLERS, OMEGA_D_MODES, DISTURBANCE_MODES), plus INTEGRATORS in
-quadsym/structure.py.  ``test_no_default_is_written_twice`` scans the source of every
+quadsym/structure.py; the command and study defaults of quadsym/defaults.py (the seed, a
+study's flight time, reproduce's relative band, ...) and the settings dataclasses of the
+analysis commands (analysis/settings.py).  ``test_no_default_is_written_twice`` scans the source of every
 module of the tree (the packages and tests/benchmarks; the tests themselves hold oracles
 and are not scanned) with ``ast`` and fails, per file, on each site that writes one of
 those values again:
 
 - a parameter default, keyword argument or assignment binding a field's name (or its
-  alias: ``rate`` for ``rate_hz``, ``omega_d_mode`` for ``omega_d``, ``controller``) to
-  that field's default value, e.g. ``rate_hz=1000.0``, ``exact_floor: float = 1e-4``,
-  ``add_argument("--rate", default=1000.0)``;
+  alias: ``rate`` for ``rate_hz``, ``omega_d_mode`` for ``omega_d``, ``controller``; a
+  module constant's lower-case name: ``RATE_HZ``, ``DURATION_S``) to that field's default
+  value, e.g. ``rate_hz=1000.0``, ``exact_floor: float = 1e-4``,
+  ``add_argument("--rate", default=1000.0)``, ``seed=0``;
 - a CLI help string that retypes the default of its flag's field ("(default 4.2 4.5 4.5)");
 - a tuple/list literal equal to a whole choice list, e.g. ``("ft", "pd")``;
 - a (non-docstring) string listing three or more of a choice list's quoted names;
@@ -24,12 +27,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadsym import ControllerConfig, Gains, Params, Scenario, Vehicle, simulate
+from quadsym import ControllerConfig, Gains, Params, Scenario, Vehicle, defaults, simulate
+from quadsym_analysis.settings import LinearizeSettings, LyapunovSettings
 from quadsym.integrators import INTEGRATORS
 from quadsym.params import CONTROLLERS, DEFAULT_CONTROLLER, DISTURBANCE_MODES, OMEGA_D_MODES
 
 ROOT = Path(__file__).resolve().parents[1]
-HOMES = {"quadsym/params.py"}      # not scanned: the home of the defaults
+#: Not scanned: the homes of the defaults (the loop's parameters; the commands' and studies'
+#: defaults and limits; the analysis commands' settings).
+HOMES = {"quadsym/params.py", "quadsym/defaults.py", "analysis/settings.py"}
 
 SCANNED = sorted(str(p.relative_to(ROOT)) for d in ("quadsym", "analysis", "codegen", "tests/benchmarks")
                  for p in (ROOT / d).rglob("*.py"))
@@ -40,15 +46,26 @@ CHOICE_HOMES = {"INTEGRATORS": "quadsym/structure.py"}
 ALIASES = {"rate_hz": ("rate",), "omega_d": ("omega_d_mode",)}
 
 
+#: Command and study defaults of quadsym.defaults, by the names a signature, a field or a
+#: flag binds them to.
+STUDY_DEFAULTS = {"seed": ("SEED",), "duration": ("STUDY_DURATION_S", "LINEARIZE_DURATION_S"),
+                  "lemma2_duration": ("LEMMA2_DURATION_S",), "band": ("RELATIVE_BAND",),
+                  "worker_timeout": ("WORKER_TIMEOUT_S",)}
+
+
 def _defaults():
-    """{binding name: (home, default)} for every field default of every dataclass."""
-    out = {"controller": ("params.DEFAULT_CONTROLLER", DEFAULT_CONTROLLER)}
-    for cls in (Vehicle, Gains, ControllerConfig, Scenario):
+    """{binding name: [(home, default), ...]} for every field default of every parameter and
+    settings dataclass, and every default of quadsym.defaults."""
+    out = {"controller": [("params.DEFAULT_CONTROLLER", DEFAULT_CONTROLLER)]}
+    for name, constants in STUDY_DEFAULTS.items():
+        for c in constants:
+            out.setdefault(name, []).append((f"quadsym.defaults.{c}", getattr(defaults, c)))
+    for cls in (Vehicle, Gains, ControllerConfig, Scenario, LyapunovSettings, LinearizeSettings):
         for f in dataclasses.fields(cls):
-            if f.default is None or isinstance(f.default, bool):
+            if f.default is None or isinstance(f.default, (bool, tuple)) and cls not in (Vehicle, Gains):
                 continue
             for name in (f.name, *ALIASES.get(f.name, ())):
-                out[name] = (f"{cls.__name__}.{f.name}", f.default)
+                out.setdefault(name, []).append((f"{cls.__name__}.{f.name}", f.default))
     return out
 
 
@@ -141,11 +158,14 @@ def default_sites(path, root=ROOT):
     docs, sites = _docstrings(tree), []
 
     def bound(name, value_node, line, how):
-        if name in DEFAULTS:
-            home, default = DEFAULTS[name]
+        # a module constant binds its lower-case name (RATE_HZ = 1000.0 is rate_hz; DURATION_S
+        # is duration)
+        key = name.lower().removesuffix("_s") if name.isupper() else name
+        for home, default in DEFAULTS.get(key, ()):
             value = _const(value_node)
             if value is not NOT_CONSTANT and _same(value, default):
                 sites.append(f"{line}: {how} {name}={ast.unparse(value_node)} (home: {home})")
+                return
 
     for node in ast.walk(tree):
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
@@ -162,12 +182,14 @@ def default_sites(path, root=ROOT):
                 if kw.arg == "default" and flag:
                     bound(flag, kw.value, kw.value.lineno, f"CLI default of --{flag}:")
                 elif kw.arg == "help" and flag in DEFAULTS and isinstance(kw.value, ast.Constant):
-                    text, (home, default) = str(kw.value.value), DEFAULTS[flag]
-                    if re.search(r"default", text) and any(
-                            re.search(rf"default[^)]*(?<![\w.]){re.escape(r)}(?![\w.])", text)
-                            for r in _render(default)):
-                        sites.append(f"{kw.value.lineno}: help of --{flag} retypes its default "
-                                     f"{default!r} (home: {home})")
+                    text = str(kw.value.value)
+                    for home, default in DEFAULTS[flag]:
+                        if re.search(r"default", text) and any(
+                                re.search(rf"default[^)]*(?<![\w.]){re.escape(r)}(?![\w.])", text)
+                                for r in _render(default)):
+                            sites.append(f"{kw.value.lineno}: help of --{flag} retypes its default "
+                                         f"{default!r} (home: {home})")
+                            break
                 elif kw.arg:
                     bound(kw.arg, kw.value, kw.value.lineno, "keyword argument")
         elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and node.value:
@@ -218,6 +240,8 @@ def f(x, rate_hz=1000.0, exact_floor=1e-4, tol=1e-4, controller="ft", omega_d_mo
     ok = 2 * a1 / (1 + b1)
     g(rate_hz=500.0, K_d=(3.8, 3.8, 3.8), r=-2 / 7)
     duration: float = 40.0
+    RATE_HZ = 1000.0
+def h(seed=0, band=0.02, lemma2_duration=10.0, starts=3): pass
 '''
     (tmp_path / "probe.py").write_text(src)
     sites = default_sites("probe.py", root=tmp_path)
@@ -228,11 +252,15 @@ def f(x, rate_hz=1000.0, exact_floor=1e-4, tol=1e-4, controller="ft", omega_d_mo
                    "6: help of --r retypes", "8: the choice list ('ft', 'pd')",
                    "10: the choice list ('rk4', 'cvodes')", "11: a string listing",
                    "12: the alpha_2 rule", "14: keyword argument K_d=(3.8, 3.8, 3.8)",
-                   "14: keyword argument r=-2 / 7", "15: assignment duration=40.0"]:
+                   "14: keyword argument r=-2 / 7", "15: assignment duration=40.0",
+                   "16: assignment RATE_HZ=1000.0 (home: ControllerConfig.rate_hz)",
+                   "17: parameter default seed=0 (home: quadsym.defaults.SEED)",
+                   "17: parameter default band=0.02 (home: quadsym.defaults.RELATIVE_BAND)",
+                   "17: parameter default lemma2_duration=10.0 (home: quadsym.defaults.LEMMA2_DURATION_S)"]:
         assert needle in text, (needle, sites)
     assert "tol" not in text and "samples" not in text and "13:" not in text and "3:" not in text
     assert "rate_hz=500.0" not in text
-    assert len(sites) == 14, sites
+    assert len(sites) == 18, sites
 
 
 # ---- simulate() takes its defaults from the params it is given (issue 10's bug) ----------

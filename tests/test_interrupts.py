@@ -18,8 +18,8 @@ from interrupt_helpers import (earlier_set, group_alive, interrupt, leftovers, s
 #: command -> (arguments, output flag, output is a folder); each runs for many seconds
 LONG = {
     "reproduce": (["reproduce"], "--out-dir", True),
-    "lyapunov": (["lyapunov", "--samples", "200000"], "--out-dir", True),
-    "linearize": (["linearize", "--controller", "ft", "--samples", "20000", "--duration", "60"],
+    "lyapunov": (["lyapunov", "--states-per-domain", "200000"], "--out-dir", True),
+    "linearize": (["linearize", "--controller", "ft", "--operating-points", "20000", "--duration", "60"],
                   "--out-dir", True),
     "sil": (["sil", "--duration", "100"], "--out", False),
     "simulate": (["simulate", "--integrator", "cvodes", "--duration", "100"], "--out", False),

@@ -35,7 +35,7 @@ def test_interrupted_reproduce_leaves_the_earlier_band_run_whole(tmp_path, band_
     shutil.copytree(band_002_run, out)
     before = snapshot(out)
     assert json.loads((out / "manifest.json").read_text())["arguments"]["band"] == 0.02
-    proc = start(["reproduce", "--band", "0.05", "--duration", "22", "--out-dir", str(out)],
+    proc = start(["reproduce", "--relative-band", "0.05", "--duration", "22", "--out-dir", str(out)],
                  cwd=tmp_path)
     # interrupt once the new table1, omega_d_modes, disturbance, filter_scan .md/.json are written
     # (into the set being built): the moment issue 9 saw them mixed with the old set
@@ -58,7 +58,7 @@ def test_interrupted_reproduce_leaves_the_earlier_band_run_whole(tmp_path, band_
 
 @pytest.mark.parametrize("args", [
     ["reproduce"],
-    ["lyapunov", "--samples", "2000"],
+    ["lyapunov", "--states-per-domain", "2000"],
     ["linearize", "--controller", "pd"],
 ], ids=lambda a: a[0])
 @pytest.mark.parametrize("where", ["out-dir-read-only", "parent-read-only"])
@@ -121,7 +121,7 @@ def test_pd_then_ft_into_one_folder_leaves_only_the_ft_set(tmp_path):
     assert run(["linearize", "--controller", "pd", "--duration", "3", "--out-dir", str(out)],
                tmp_path).returncode == 0
     assert (out / "poles_pd.png").exists()
-    res = run(["linearize", "--controller", "ft", "--duration", "3", "--samples", "20",
+    res = run(["linearize", "--controller", "ft", "--duration", "3", "--operating-points", "20",
                "--out-dir", str(out)], tmp_path)
     assert res.returncode == 0, res.stderr
     names = sorted(p.name for p in out.iterdir())
@@ -136,7 +136,7 @@ def test_pd_then_ft_into_one_folder_leaves_only_the_ft_set(tmp_path):
 @pytest.mark.slow
 def test_two_commands_at_once_into_one_folder_never_mix(tmp_path):
     out = tmp_path / "lin"
-    procs = [start(["linearize", "--controller", c, "--duration", "3", "--samples", "20",
+    procs = [start(["linearize", "--controller", c, "--duration", "3", "--operating-points", "20",
                     "--out-dir", str(out)], cwd=tmp_path) for c in ("pd", "ft")]
     for p in procs:
         _, err = p.communicate(timeout=600)

@@ -245,7 +245,7 @@ def test_a_campaign_flies_the_presets_vehicle(tmp_path):
 def test_lyapunov_checks_the_files_gains_and_a_flag_overrides_one(tmp_path):
     (tmp_path / "g.toml").write_text("[gains]\nbeta_1 = 7.0\nbeta_2 = 9.69\n")
     rc, out, err = run_cli("lyapunov", "--params", tmp_path / "g.toml", "--beta-1", "6.5",
-                           "--samples", "2000", "--starts", "2", "--lemma2-duration", "2",
+                           "--states-per-domain", "2000", "--starts", "2", "--lemma2-duration", "2",
                            "--duration", "4", "--no-plots", "--out-dir", tmp_path / "o")
     assert rc == 1, err            # (51) is refuted at e0 = -1 for any gains
     assert "verdicts:" in out

@@ -137,12 +137,12 @@ def test_json_policy_non_finite_is_null_and_numpy_is_python():
 
 COMMANDS = {
     "reproduce": ["reproduce", "--duration", "22"],
-    "lyapunov_ft": ["lyapunov", "--samples", "2000", "--starts", "2", "--duration", "3",
+    "lyapunov_ft": ["lyapunov", "--states-per-domain", "2000", "--starts", "2", "--duration", "3",
                     "--lemma2-duration", "4"],
-    "lyapunov_pd": ["lyapunov", "--controller", "pd", "--samples", "2000", "--starts", "2",
+    "lyapunov_pd": ["lyapunov", "--controller", "pd", "--states-per-domain", "2000", "--starts", "2",
                     "--duration", "3", "--no-plots"],
     "linearize_pd": ["linearize", "--controller", "pd", "--duration", "3"],
-    "linearize_ft": ["linearize", "--controller", "ft", "--duration", "4", "--samples", "40",
+    "linearize_ft": ["linearize", "--controller", "ft", "--duration", "4", "--operating-points", "40",
                      "--no-plots"],
 }
 

@@ -42,7 +42,7 @@ def main(argv=None):
     """
     ap = argparse.ArgumentParser(prog="python -m quadsym.campaign.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--flights", type=int, default=10000, help="flights in the full run (2 per draw)")
-    ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--duration", type=float, default=specs.CampaignSpec.duration, help="flight time, s (default %(default)g)")
     ap.add_argument("--rate", type=float, default=ControllerConfig.rate_hz, help="controller rate, Hz")
     ap.add_argument("--knob", default=DEFAULT_KNOBS)
     ap.add_argument("--disturbance", default=Scenario.disturbance, choices=DISTURBANCE_MODES)
