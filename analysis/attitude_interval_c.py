@@ -22,7 +22,7 @@ from .interval import Iv
 
 SOURCE = Path(__file__).with_name("c") / "attitude_interval.c"
 #: No -ffast-math (it would break the rounding argument); no contraction into FMAs.
-FLAGS = ("-O3", "-march=native", "-fno-fast-math", "-ffp-contract=off")
+FLAGS = native.PROFILES["interval"]
 #: Boxes below which a batch is not shared between threads.
 MIN_PER_THREAD = 256
 

@@ -25,7 +25,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from quadsym.native import NativeFunction
+from quadsym.native import PROFILES, NativeFunction
 from quadsym.params import Gains
 
 from . import attitude_lyapunov as al
@@ -33,7 +33,7 @@ from .lyapunov_checks import sample_attitude
 from .simd_eval import isa, simd_function
 
 CHUNK = 16384
-FLAGS = ("-O3", "-march=native", "-ffast-math")
+FLAGS = PROFILES["bench"]
 #: Gauss-Legendre nodes per piece of the timed fast path (the AD reference uses
 #: quadsym_analysis.attitude_lyapunov.GL_NODES = 8).
 BENCH_NODES = 6

@@ -21,11 +21,10 @@ from quadsym.theta import CONTROLLER_THETA_NAMES
 
 from .export import Export, load_export
 
-STRICT_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")
-FLOAT_FLAGS = ("-Wdouble-promotion", "-Wfloat-conversion", "-Wconversion")
-#: Library flags: -fno-semantic-interposition lets gcc inline CasADi's small helpers
-#: (casadi_sq, casadi_sign, ...) inside the shared object, as a static firmware link would.
-OPT_FLAGS = ("-O2", "-fno-semantic-interposition")
+#: The profiles of quadsym.native.PROFILES an export is built with: warnings, library flags.
+STRICT_FLAGS = native.PROFILES["strict"]
+FLOAT_FLAGS = native.PROFILES["float_warnings"]
+OPT_FLAGS = native.PROFILES["export"]
 HARNESS = Path(__file__).with_name("c") / "harness.c"
 
 

@@ -24,13 +24,18 @@ import sys
 import tempfile
 from pathlib import Path
 
+from quadsym import native
+
 from .build import BuildError, FLOAT_FLAGS, STRICT_FLAGS, harness_defines
+from .build import _run as _build_run
 from .export import Export, export_c, load_export
 
 ARM_CC = "arm-none-eabi-gcc"
 ARM_SIZE = "arm-none-eabi-size"
 ARM_NM = "arm-none-eabi-nm"
-CPU_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard")
+#: The M4F's flags and the size-optimised sections (quadsym.native.PROFILES).
+CPU_FLAGS = native.PROFILES["embedded"]
+SIZE_FLAGS = native.PROFILES["embedded_size"]
 M4_MAIN = Path(__file__).with_name("c") / "m4_main.c"
 M4_RUN = Path(__file__).with_name("c") / "m4_run.c"
 M4_RUN_LD = Path(__file__).with_name("c") / "m4_run.ld"
@@ -46,10 +51,8 @@ def available():
 
 
 def _run(cmd):
-    res = subprocess.run([str(c) for c in cmd], capture_output=True, text=True)
-    if res.returncode != 0:
-        raise BuildError(f"{' '.join(map(str, cmd))} failed:\n{res.stderr[-4000:]}")
-    return res.stdout
+    """One cross-compiler, linker, size or nm command (quadsym.native.run_compiler); its stdout."""
+    return _build_run(cmd).stdout
 
 
 def _size(paths):
@@ -90,8 +93,7 @@ def cortex_m4(export, build_dir):
         export = load_export(export)
     build_dir = Path(build_dir)
     build_dir.mkdir(parents=True, exist_ok=True)
-    flags = [*STRICT_FLAGS, *FLOAT_FLAGS, *CPU_FLAGS, "-Os", "-ffunction-sections",
-             "-fdata-sections", "-fstack-usage"]
+    flags = [*STRICT_FLAGS, *FLOAT_FLAGS, *CPU_FLAGS, *SIZE_FLAGS, "-fstack-usage"]
     objs = []
     for src in export.sources:
         obj = build_dir / (src.stem + ".o")
@@ -198,8 +200,7 @@ def run_on_emulator(export, build_dir, n=300, seed=7, timeout=300, tolerance=Non
     build_dir.mkdir(parents=True, exist_ok=True)
     tol = EMULATOR_TOLERANCE[export.options.precision] if tolerance is None else tolerance
     (build_dir / "m4_vectors.h").write_text(_vectors_header(export, n, seed, tol))
-    flags = [*STRICT_FLAGS, *FLOAT_FLAGS, *CPU_FLAGS, "-Os", "-ffunction-sections",
-             "-fdata-sections"]
+    flags = [*STRICT_FLAGS, *FLOAT_FLAGS, *CPU_FLAGS, *SIZE_FLAGS]
     objs = []
     for src in [*export.sources, M4_RUN]:
         obj = build_dir / (src.stem + "_run.o")

@@ -16,13 +16,14 @@ import sys
 import tempfile
 from pathlib import Path
 
+from quadsym import native
+
 from .build import BuildError, STRICT_FLAGS, _run, compiler, harness_defines
 from .export import Export, export_c, load_export
 
 FUZZ = Path(__file__).with_name("c") / "fuzz.c"
 #: The sanitizers, every report fatal (exit code != 0 at the first one).
-SANITIZE = ("-fsanitize=address,undefined,float-divide-by-zero", "-fno-sanitize-recover=all",
-            "-fno-omit-frame-pointer")
+SANITIZE = native.PROFILES["sanitize"]
 
 
 def build_fuzzer(export, build_dir):

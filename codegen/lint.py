@@ -25,17 +25,18 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from quadsym import native
+
 from .build import BuildError, harness_defines
 from .export import Export, export_c, load_export
 
 CLANG = "clang"
-BASE_FLAGS = ("-std=c99", "-pedantic")
-CONVERSION_FLAGS = ("-Wall", "-Wextra", "-Wconversion", "-Wdouble-promotion")
-#: every diagnostic, not the first 20
-REPORT_FLAGS = ("-ferror-limit=0", "-fno-color-diagnostics")
-#: clang's target for the Cortex-M4F of codegen/cross.py, and newlib's headers.
-M4_FLAGS = ("--target=thumbv7em-none-eabihf", "-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16",
-            "-mfloat-abi=hard")
+#: The language, the conversion warnings, every diagnostic (not the first 20) and clang's
+#: target for the Cortex-M4F of codegen/cross.py (quadsym.native.PROFILES); newlib's headers.
+BASE_FLAGS = native.PROFILES["lint"]
+CONVERSION_FLAGS = native.PROFILES["lint_warnings"]
+REPORT_FLAGS = native.PROFILES["lint_report"]
+M4_FLAGS = native.PROFILES["lint_embedded"]
 NEWLIB_SYSROOT = Path("/usr/lib/arm-none-eabi")
 C_DIR = Path(__file__).with_name("c")
 CTEST = Path(__file__).with_name("ctest") / "ctrl_test.c"

@@ -28,7 +28,7 @@ from .controller import controller_function, hoist_parameters
 from .structure import as_structure
 from .theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES
 
-COMPILE_FLAGS = ("-O3", "-fno-math-errno", "-fno-semantic-interposition")
+COMPILE_FLAGS = native.PROFILES["loop"]
 #: Unrolled iterations per level of CasADi's mapaccum tower (the virtual-machine path).
 MAPACCUM_BASE = 40
 #: The modules whose code shapes the compiled closed loop (their source is part of the

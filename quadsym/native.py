@@ -47,8 +47,47 @@ from .errors import QuadsymError
 
 #: Bump when the layout of a cache entry or the way objects are built changes.
 CACHE_FORMAT = 2
+#: Every compiler flag set of the project, by name (the one place they are written; each
+#: build reads its profile, and the flags are part of a cached build's key).
+PROFILES = {
+    # a plain build of CasADi-generated C (NativeFunction, compile_function)
+    "plain": ("-O2",),
+    # the compiled closed loop (quadsym.horizon) and the campaign's batch function
+    "loop": ("-O3", "-fno-math-errno", "-fno-semantic-interposition"),
+    # the campaign's SIMD kernels, plus the kernel's -march (quadsym.simd.KERNEL_MARCH);
+    # -fdisable-tree-sincos keeps sin/cos pairs apart (GCC would merge them into a
+    # complex-valued call that does not vectorise)
+    "simd": ("-O3", "-ffast-math", "-fno-finite-math-only", "-fopenmp-simd",
+             "-fdisable-tree-sincos"),
+    # the interval proof of analysis/attitude_interval_c.py: no -ffast-math (it would break
+    # the rounding argument), no contraction into FMAs
+    "interval": ("-O3", "-march=native", "-fno-fast-math", "-ffp-contract=off"),
+    # the timed Lyapunov checks of analysis/bench.py
+    "bench": ("-O3", "-march=native", "-ffast-math"),
+    # an export's library (codegen/build.py): -fno-semantic-interposition lets gcc inline
+    # CasADi's small helpers (casadi_sq, casadi_sign, ...) inside the shared object, as a
+    # static firmware link would
+    "export": ("-O2", "-fno-semantic-interposition"),
+    # the warnings every build of an export is held to (gcc): strict C99, float conversions
+    "strict": ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror"),
+    "float_warnings": ("-Wdouble-promotion", "-Wfloat-conversion", "-Wconversion"),
+    # the export under the sanitizers (codegen/fuzz.py), every report fatal
+    "sanitize": ("-fsanitize=address,undefined,float-divide-by-zero", "-fno-sanitize-recover=all",
+                 "-fno-omit-frame-pointer"),
+    # the Cortex-M4F with its single-precision FPU (arm-none-eabi-gcc, codegen/cross.py), and
+    # the size-optimised sections its images are linked from (--gc-sections)
+    "embedded": ("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"),
+    "embedded_size": ("-Os", "-ffunction-sections", "-fdata-sections"),
+    # clang's static checks of an export (codegen/lint.py): the language, the conversion
+    # warnings, every diagnostic (not the first 20), and clang's target for the M4F
+    "lint": ("-std=c99", "-pedantic"),
+    "lint_warnings": ("-Wall", "-Wextra", "-Wconversion", "-Wdouble-promotion"),
+    "lint_report": ("-ferror-limit=0", "-fno-color-diagnostics"),
+    "lint_embedded": ("--target=thumbv7em-none-eabihf", "-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16",
+                      "-mfloat-abi=hard"),
+}
 #: Flags of a plain build of CasADi-generated C.
-DEFAULT_FLAGS = ("-O2",)
+DEFAULT_FLAGS = PROFILES["plain"]
 
 
 class CompileError(QuadsymError, RuntimeError):

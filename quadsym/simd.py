@@ -22,9 +22,8 @@ from .native import CompileError
 KERNEL_MARCH = {"avx2": "x86-64-v3", "avx512": "x86-64-v4"}
 CPU_FLAGS = {"avx2": {"avx2", "fma", "bmi2"},
              "avx512": {"avx512f", "avx512bw", "avx512dq", "avx512vl", "avx512cd"}}
-#: ``-fdisable-tree-sincos`` keeps sin/cos pairs apart (GCC would merge them into a
-#: complex-valued call that does not vectorise).
-SIMD_FLAGS = ("-O3", "-ffast-math", "-fno-finite-math-only", "-fopenmp-simd", "-fdisable-tree-sincos")
+#: The SIMD kernels' flags (``quadsym.native.PROFILES["simd"]``), before the ``-march``.
+SIMD_FLAGS = native.PROFILES["simd"]
 
 
 def cpu_flags():

@@ -207,3 +207,23 @@ def test_per_thread_values_are_made_once_per_thread_and_key():
     t.join()
     assert other["v"] == [(1,), 4] and other["v"] is not a
     assert made == [(1,), (2,), (), (1,)]
+
+
+def test_every_flag_set_is_a_profile_of_native():
+    """One place for compiler flags (quadsym.native.PROFILES): each build reads its profile,
+    and the loop's flags (part of its cache key) are pinned."""
+    from quadsym import horizon, native, simd
+    from quadsym_analysis import attitude_interval_c, bench
+    from quadsym_codegen import build, cross, fuzz, lint
+    P = native.PROFILES
+    assert P["loop"] == ("-O3", "-fno-math-errno", "-fno-semantic-interposition")
+    reads = [(native.DEFAULT_FLAGS, "plain"), (horizon.COMPILE_FLAGS, "loop"),
+             (simd.SIMD_FLAGS, "simd"), (build.STRICT_FLAGS, "strict"),
+             (build.FLOAT_FLAGS, "float_warnings"), (build.OPT_FLAGS, "export"),
+             (cross.CPU_FLAGS, "embedded"), (cross.SIZE_FLAGS, "embedded_size"),
+             (lint.BASE_FLAGS, "lint"), (lint.CONVERSION_FLAGS, "lint_warnings"),
+             (lint.REPORT_FLAGS, "lint_report"), (lint.M4_FLAGS, "lint_embedded"),
+             (fuzz.SANITIZE, "sanitize"), (bench.FLAGS, "bench"),
+             (attitude_interval_c.FLAGS, "interval")]
+    assert all(flags is P[name] for flags, name in reads)
+    assert {name for _, name in reads} == set(P)
