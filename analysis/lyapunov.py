@@ -67,8 +67,8 @@ def _falsify_summary(res, names):
 
 
 def local_attitude_samples(n, rng, eps, omega_scale=5.0, r=Gains.r):
-    """States near the equilibrium in homogeneous coordinates: |e_v| <= eps (uniform in the
-    ball), e0 = +sqrt(1 - |e_v|^2), Omega_e uniform in [-1, 1]^3 * omega_scale eps^(r_2).
+    """States near the equilibrium in homogeneous coordinates: ``|e_v| <= eps`` (uniform in the
+    ball), ``e0 = +sqrt(1 - |e_v|^2)``, Omega_e uniform in [-1, 1]^3 * omega_scale eps^(r_2).
 
     Parameters
     ----------
