@@ -32,10 +32,11 @@ import numpy as np
 
 from quadsym import layout, native
 from quadsym.controller import controller_function, hoist_parameters
-from quadsym.horizon import BUILDER_MODULES, CompiledHorizon, loop_job
+from quadsym.horizon import BUILDER_MODULES
 from quadsym.closed_loop import closed_loop_period
 from quadsym.defaults import SEED
 from quadsym.metrics import settled_from
+from quadsym.native_loop import CompiledHorizon, loop_job
 from quadsym.params import ATTITUDE_LAWS, CONTROLLERS, ControllerConfig, Params
 from quadsym.report import md_table
 from quadsym.structure import SIGN_PATTERNS, LoopStructure

@@ -5,17 +5,16 @@ one plant period; :func:`quadsym.closed_loop.closed_loop_period`) split at the
 parameters.  :func:`horizon_function` runs it over n samples:
 
 * compiled (the default, RK4): CasADi's generated C of the one step, called from a C loop
-  over the samples (:data:`DRIVER`).  The shared object depends only on the structure
-  (exponents, Omega_d mode, attitude law, ... :func:`horizon_key`), not on n, so one build
-  serves every duration and rate, and a cached build costs a load: the CasADi graph is made
-  only on a miss.  The loop calls the same generated step function as CasADi's
+  over the samples (:data:`quadsym.native_loop.DRIVER`).  The shared object depends only
+  on the structure (exponents, Omega_d mode, attitude law, ... :func:`horizon_key`), not
+  on n, so one build serves every duration and rate, and a cached build costs a load: the
+  CasADi graph is made only on a miss.  The loop calls the same generated step function as CasADi's
   ``mapaccum`` does, so the results are the same, bit for bit
   (tests/test_horizon.py checks it against ``mapaccum`` compiled);
 * otherwise: the step ``mapaccum``-ed over n samples in CasADi's virtual machine.
 
 Time k h: the controller sees x_k, commands w_k, held for [k h, (k+1) h).
 """
-import ctypes
 from functools import lru_cache
 
 import casadi as ca
@@ -25,6 +24,7 @@ from . import layout
 from . import native
 from .closed_loop import closed_loop_period, lag_factors
 from .controller import controller_function, hoist_parameters
+from .native_loop import CompiledHorizon, loop_job
 from .structure import as_structure
 from .theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES
 
@@ -43,36 +43,9 @@ BUILDER_MODULES = ("quadsym.layout", "quadsym.errors", "quadsym.params", "quadsy
                    "quadsym.position_control", "quadsym.desired_attitude",
                    "quadsym.attitude_control", "quadsym.attitude_law", "quadsym.omega_d",
                    "quadsym.controller", "quadsym.integrators", "quadsym.closed_loop",
-                   "quadsym.horizon", "quadsym.native")
+                   "quadsym.horizon", "quadsym.native", "quadsym.native_loop")
 #: Outputs per sample: the rotor command and the diagnostics, y = [w; aux].
 NY = layout.NU + layout.NAUX
-
-#: The C loop around CasADi's ``cl_step(arg, res, iw, w, mem)``: x and the controller
-#: memory are carried from sample to sample; the memory history is not kept (two slots
-#: at the end of the work vector ``w``, after the step's own ``CL_SZ_W`` entries).
-DRIVER = r"""
-/* ---- quadsym horizon driver (quadsym/horizon.py) ---- */
-CASADI_SYMBOL_EXPORT int quadsym_horizon(long long n, const casadi_real* x0,
-    const casadi_real* m0, const casadi_real* t, const casadi_real* ref,
-    const casadi_real* phi, casadi_real* X, casadi_real* Y, casadi_int* iw, casadi_real* w) {
-  const casadi_real* arg[CL_SZ_ARG];
-  casadi_real* res[CL_SZ_RES];
-  casadi_real* slots = w + CL_SZ_W;
-  const casadi_real* x = x0;
-  const casadi_real* m = m0;
-  long long k;
-  for (k = 0; k < n; ++k) {
-    casadi_real* m_next = slots + (k & 1) * CL_NMEM;
-    arg[0] = x; arg[1] = m; arg[2] = t + k; arg[3] = ref + CL_NREF * k; arg[4] = phi;
-    res[0] = X + CL_NX * k; res[1] = m_next; res[2] = Y + CL_NY * k;
-    if (cl_step(arg, res, iw, w, 0)) return 1;
-    x = res[0];
-    m = m_next;
-  }
-  return 0;
-}
-"""
-
 
 def closed_loop_step(structure, h_cvodes=None):
     """``(cl_step, cl_params)``: one closed-loop period split at the parameters.
@@ -168,7 +141,8 @@ def horizon_job(structure):
     Returns
     -------
     dict
-        Keyword arguments of :func:`quadsym.native.build` (see :func:`loop_job`).
+        Keyword arguments of :func:`quadsym.native.build` (see
+        :func:`quadsym.native_loop.loop_job`).
 
     Raises
     ------
@@ -184,87 +158,6 @@ def horizon_job(structure):
     return loop_job("horizon", horizon_key(st), step)
 
 
-def loop_job(stem, key, step):
-    """The :func:`quadsym.native.build` job of :data:`DRIVER` around ``step()``, a CasADi
-    Function ``cl_step(x, mem, t, seq_k, phi) -> (x_next, mem_next, y_k)`` (made only on a
-    miss); the widths of ``seq_k`` (per-sample input) and ``y_k`` are the step's own.
-
-    Parameters
-    ----------
-    stem : str
-        File-name stem of the shared object in the build cache.
-    key : dict
-        Cache key of the build (e.g. :func:`horizon_key`).
-    step : callable
-        ``step()`` -> the CasADi step Function wrapped by the C loop (called only on a miss).
-
-    Returns
-    -------
-    dict
-        Keyword arguments of :func:`quadsym.native.build`: ``stem``, ``key``, ``source``,
-        ``flags`` and ``meta``.
-    """
-    def source():
-        f = step()
-        sizes = dict(CL_SZ_ARG=f.sz_arg(), CL_SZ_RES=f.sz_res(), CL_SZ_W=f.sz_w(),
-                     CL_NX=f.size1_in(0), CL_NMEM=layout.NMEM, CL_NREF=f.size1_in(3),
-                     CL_NY=f.size1_out(2))
-        defs = "".join(f"#define {k} {v}\n" for k, v in sizes.items())
-        return native.casadi_source(f) + "\n" + defs + DRIVER
-
-    def meta():
-        f = step()
-        return {"sizes": dict(sz_w=f.sz_w(), sz_iw=f.sz_iw(), n_phi=f.size1_in(4), n_x=f.size1_in(0),
-                              n_seq=f.size1_in(3), n_y=f.size1_out(2))}
-    return dict(stem=stem, key=key, source=source, flags=COMPILE_FLAGS, meta=meta)
-
-
-class CompiledHorizon:
-    """The compiled loop of a :func:`horizon_job` build, called through ctypes on numpy
-    buffers (work vectors preallocated once per calling thread, so threads may share it).
-
-    Parameters
-    ----------
-    build : quadsym.native.Build
-        A build of :func:`horizon_job` or :func:`loop_job` (its path, its ``meta["sizes"]``).
-    """
-
-    def __init__(self, build):
-        self.path = str(build.path)
-        sizes = build.meta["sizes"]
-        self._sz_w, self._sz_iw, self.n_phi = sizes["sz_w"], sizes["sz_iw"], sizes["n_phi"]
-        self.n_seq, self.n_y = sizes["n_seq"], sizes["n_y"]
-        self.n_x = sizes.get("n_x", layout.NX)
-        self._lib = build.load()
-        self._fn = self._lib.quadsym_horizon
-        self._fn.restype = ctypes.c_int
-        self._fn.argtypes = [ctypes.c_longlong] + [ctypes.c_void_p] * 9
-        self._work = native.PerThread(self._new_work)
-
-    def _new_work(self):
-        return (np.zeros(max(1, self._sz_iw), dtype=np.int64),
-                np.zeros(self._sz_w + 2 * layout.NMEM))
-
-    def __call__(self, x0, mem0, t, ref, phi, X, Y):
-        """Run ``n = len(t)`` samples from (x0, mem0): X (n, NX) <- x_1 .. x_n,
-        Y (n, n_y) <- y_0 .. y_(n-1), with ``ref`` (n, n_seq) the per-sample input (the
-        reference, for :func:`closed_loop_step`); every array float64 and C-contiguous."""
-        n = t.shape[0]
-        arrays = dict(x0=(x0, (self.n_x,)), mem0=(mem0, (layout.NMEM,)), t=(t, (n,)),
-                      ref=(ref, (n, self.n_seq)), phi=(phi, (self.n_phi,)),
-                      X=(X, (n, self.n_x)), Y=(Y, (n, self.n_y)))
-        for name, (a, shape) in arrays.items():
-            if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == shape
-                    and a.flags.c_contiguous):
-                raise ValueError(f"{name} must be a C-contiguous float64 array of shape {shape}")
-        iw, w = self._work.get()
-        flag = self._fn(n, x0.ctypes.data, mem0.ctypes.data, t.ctypes.data, ref.ctypes.data,
-                        phi.ctypes.data, X.ctypes.data, Y.ctypes.data, iw.ctypes.data,
-                        w.ctypes.data)
-        if flag != 0:
-            raise RuntimeError(f"quadsym_horizon returned {flag}")
-
-
 def horizon_function(n, structure, compiled=True, h_cvodes=None):
     """The closed loop over ``n`` samples.
 
@@ -272,7 +165,7 @@ def horizon_function(n, structure, compiled=True, h_cvodes=None):
     X (n, 13) = x_1 .. x_n (n, 17 with ``structure.motor_lag``: the motor speeds last) into
     the given array and returns Y (n, 4 + NAUX); the memory history is not kept.  The
     parameter-only part ``phi`` is evaluated once per run.  Compiled (RK4):
-    :class:`CompiledHorizon`, built only if the cache (keyed on :func:`horizon_key`) does
+    :class:`quadsym.native_loop.CompiledHorizon`, built only if the cache (keyed on :func:`horizon_key`) does
     not hold it, and loaded once per structure whatever ``n``; otherwise CasADi's virtual
     machine evaluates the step ``mapaccum``-ed over the horizon.
 
