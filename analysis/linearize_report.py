@@ -57,7 +57,7 @@ def discrete_block(params, rate_hz, omega_d):
     dict
         The ``discrete`` block (:func:`quadsym_analysis.discrete.discrete_report`).
     """
-    from .discrete import discrete_report
+    from .discrete import LINEARIZABLE, discrete_report
     block, _ = discrete_report(params, LINEARIZABLE, omega_d, rate_hz)
     return block
 

@@ -189,8 +189,12 @@ def _parser_flags():
     from quadsym.cli import build_parser
     sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
 
-    def flags(p):               # a command's flags, and those of its own subcommands (params)
-        out = {o for a in p._actions for o in a.option_strings if o not in ("-h", "--help")}
+    from quadsym.flags import DeprecatedFlag
+
+    def flags(p):               # a command's flags, and those of its own subcommands (params);
+        # an old spelling kept for one release is not documented
+        out = {o for a in p._actions for o in a.option_strings
+               if o not in ("-h", "--help") and not isinstance(a, DeprecatedFlag)}
         for a in p._actions:
             if isinstance(a, argparse._SubParsersAction):
                 for q in a.choices.values():
