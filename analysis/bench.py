@@ -25,6 +25,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from quadsym.defaults import SEED
 from quadsym.native import PROFILES, NativeFunction
 from quadsym.params import Gains
 
@@ -126,7 +127,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m quadsym_analysis.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--states", type=int, default=2_000_000)
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=SEED)
     ap.add_argument("--nodes", type=int, default=BENCH_NODES,
                     help="Gauss-Legendre nodes per piece of the fast path (accuracy vs speed)")
     args = ap.parse_args(argv)

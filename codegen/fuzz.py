@@ -17,6 +17,7 @@ import tempfile
 from pathlib import Path
 
 from quadsym import native
+from quadsym.defaults import SEED
 
 from .build import BuildError, STRICT_FLAGS, _run, compiler, harness_defines
 from .export import Export, export_c, load_export
@@ -56,7 +57,7 @@ def build_fuzzer(export, build_dir):
     return exe
 
 
-def run_fuzzer(exe, steps, seed=0):
+def run_fuzzer(exe, steps, seed=SEED):
     """Run the fuzz program; its counts as a dict, and its stderr.
 
     Parameters
@@ -111,7 +112,7 @@ def main(argv=None):
     """
     ap = argparse.ArgumentParser(prog="python -m quadsym_codegen.fuzz", description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=1_000_000, help="controller steps (default 1000000)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the hostile writes (default 0)")
+    ap.add_argument("--seed", type=int, default=SEED, help="seed of the hostile writes (default %(default)s)")
     ap.add_argument("--precision", choices=("double", "float"), default="double",
                     help="the export's arithmetic (default double)")
     ap.add_argument("--export", metavar="DIR", help="an existing export (default: a fresh "
