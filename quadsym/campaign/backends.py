@@ -128,7 +128,13 @@ class LocalBackend:
         self.start_method = start_method
 
     def describe(self):
-        """One line naming this backend (``"local, W worker(s)"``), for the summary."""
+        """One line naming this backend (``"local, W worker(s)"``), for the summary.
+
+        Returns
+        -------
+        str
+            ``"local, W worker(s)"``, W the worker processes asked for.
+        """
         return f"local, {self.workers} worker(s)"
 
     def map(self, spec, tasks, on_done, draws=None):
@@ -284,7 +290,14 @@ class DaskBackend:
         self.address = self.client.scheduler.address
 
     def describe(self):
-        """One line naming this backend (``"dask ADDRESS, W worker(s)"``), for the summary."""
+        """One line naming this backend (``"dask ADDRESS, W worker(s)"``), for the summary.
+
+        Returns
+        -------
+        str
+            ``"dask ADDRESS, W worker(s)"``: the scheduler's address and the workers
+            connected to it now.
+        """
         n = len(self.client.scheduler_info().get("workers", {}))
         return f"dask {self.address}, {n} worker(s)"
 
