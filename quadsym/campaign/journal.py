@@ -286,7 +286,14 @@ class Journal:
 
 
 def kept_line():
-    """``"; kept K draws ... resume with: ..."`` for the journal this process keeps, or ""."""
+    """``"; kept K draws ... resume with: ..."`` for the journal this process keeps, or "".
+
+    Returns
+    -------
+    str
+        :meth:`Journal.kept_hint` of the active journal (its draws and resume command),
+        or "" when this process keeps no journal or the journal keeps nothing.
+    """
     jr = ACTIVE.get("journal")
     return "" if jr is None else jr.kept_hint(ACTIVE["n"], ACTIVE["command"])
 
