@@ -139,7 +139,13 @@ class LoopSpec:
     kernel: str = "scalar"   # "scalar" (CasADi's C) or a SIMD kernel (quadsym.campaign.kernel)
 
     def key(self):
-        """A 10-hex-digit hash of this structure, in the compiled functions' names."""
+        """A 10-hex-digit hash of this structure, in the compiled functions' names.
+
+        Returns
+        -------
+        str
+            The first 10 hex digits of the SHA-1 of ``repr(self)``.
+        """
         import hashlib
         return hashlib.sha1(repr(self).encode()).hexdigest()[:10]
 
