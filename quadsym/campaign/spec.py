@@ -312,7 +312,14 @@ class CampaignSpec:
         return dict(self.knobs).get(name, 0.0)
 
     def params(self):
-        """The nominal :class:`quadsym.Params`: the gains, rate, Omega_d mode and attitude law of this campaign."""
+        """The nominal :class:`quadsym.Params`: the gains, rate, Omega_d mode and attitude law of this campaign.
+
+        Returns
+        -------
+        quadsym.Params
+            The default parameters with this campaign's gains and vehicle, and its
+            ``rate_hz`` (Hz), ``omega_d`` and ``attitude_law`` in ``config``.
+        """
         p = Params(gains=self.gains, vehicle=self.vehicle)
         return replace(p, config=replace(p.config, rate_hz=float(self.rate_hz), omega_d=self.omega_d,
                                          attitude_law=self.attitude_law))
