@@ -193,7 +193,14 @@ def machine_json():
     """The machine the flights ran on, as far as it decides their last bits: architecture
     and the SIMD features of :data:`quadsym.simd.CPU_FLAGS` it has.  summary.json's floats
     are bit-identical on one machine (any worker count or backend) and agree to 1e-9
-    relative across machines (docs/campaigns.md, "Determinism")."""
+    relative across machines (docs/campaigns.md, "Determinism").
+
+    Returns
+    -------
+    dict
+        ``arch`` (str, :func:`platform.machine`) and ``cpu_features`` (sorted list of
+        str, the CPU's flags among those of :data:`quadsym.simd.CPU_FLAGS`).
+    """
     import platform
     from .. import simd
     known = set().union(*simd.CPU_FLAGS.values())
