@@ -33,7 +33,13 @@ class BuildError(CompileError):
 
 
 def compiler():
-    """The C compiler of :mod:`quadsym.native` (``$CC``, default ``cc``)."""
+    """The C compiler of :mod:`quadsym.native` (``$CC``, default ``cc``).
+
+    Returns
+    -------
+    str
+        The compiler command (``$CC`` or ``"cc"``); :class:`BuildError` if it is not found.
+    """
     try:
         return native.compiler()
     except CompileError as exc:
