@@ -46,7 +46,13 @@ EMULATOR_TOLERANCE = {"float": 1e-5, "double": 1e-12}
 
 
 def available():
-    """True if the cross compiler and its size/nm tools are on PATH."""
+    """True if the cross compiler and its size/nm tools are on PATH.
+
+    Returns
+    -------
+    bool
+        Whether ``ARM_CC``, ``ARM_SIZE`` and ``ARM_NM`` are all found on PATH.
+    """
     return all(shutil.which(t) for t in (ARM_CC, ARM_SIZE, ARM_NM))
 
 
@@ -134,7 +140,13 @@ def cortex_m4(export, build_dir):
 
 
 def emulator_available():
-    """True if the cross tools (:func:`available`) and ``qemu-system-arm`` are on PATH."""
+    """True if the cross tools (:func:`available`) and ``qemu-system-arm`` are on PATH.
+
+    Returns
+    -------
+    bool
+        Whether :func:`run_on_emulator` (the Cortex-M4F under QEMU) can run here.
+    """
     return available() and shutil.which(QEMU) is not None
 
 
