@@ -67,7 +67,13 @@ class Unit:
 
 
 def clang():
-    """The clang executable's name; raises :class:`BuildError` when it is not on PATH."""
+    """The clang executable's name; raises :class:`BuildError` when it is not on PATH.
+
+    Returns
+    -------
+    str
+        ``CLANG`` (``"clang"``), a name looked up on PATH.
+    """
     if shutil.which(CLANG) is None:
         raise BuildError(f"{CLANG} not found (apt-get install clang; .ci/run installs it)")
     return CLANG
