@@ -22,7 +22,14 @@ from quadsym.native import CompileError
 
 
 def isa():
-    """"avx512", "avx2" or None (see :func:`quadsym.simd.widest_kernel`)."""
+    """"avx512", "avx2" or None (see :func:`quadsym.simd.widest_kernel`).
+
+    Returns
+    -------
+    str or None
+        The widest SIMD kernel this machine runs (a key of
+        :data:`quadsym.simd.KERNEL_MARCH`), or None.
+    """
     return qsimd.widest_kernel()
 
 
