@@ -97,12 +97,45 @@ def raise_interrupt(signum, frame):
 def install_handlers():
     """Make SIGINT, SIGTERM and SIGHUP raise KeyboardInterrupt in the main thread
     (:func:`raise_interrupt`); a no-op outside the main thread.  Signals set to be ignored
-    (``nohup``) stay ignored."""
+    (``nohup``) stay ignored.  An interrupt that lands inside a finalizer or a weakref
+    callback (where Python would print "Exception ignored" and drop it) is raised again in
+    the main thread (:func:`redeliver_unraisable_interrupt`)."""
     if threading.current_thread() is not threading.main_thread():
         return
     for sig in ENDING_SIGNALS:
         if signal.getsignal(sig) is not signal.SIG_IGN:
             signal.signal(sig, raise_interrupt)
+    if sys.unraisablehook is not redeliver_unraisable_interrupt:
+        global _PREVIOUS_UNRAISABLEHOOK
+        _PREVIOUS_UNRAISABLEHOOK = sys.unraisablehook
+        sys.unraisablehook = redeliver_unraisable_interrupt
+
+
+#: The hook :func:`redeliver_unraisable_interrupt` hands every other unraisable error to.
+_PREVIOUS_UNRAISABLEHOOK = sys.__unraisablehook__
+
+
+def redeliver_unraisable_interrupt(unraisable):
+    """``sys.unraisablehook``: a KeyboardInterrupt raised where Python cannot propagate it
+    (a ``__del__``, a weakref callback run by the garbage collector, e.g. matplotlib's
+    transforms) is not printed as "Exception ignored" and lost: the signal is delivered
+    again to the main thread (``_thread.interrupt_main``, from a helper thread 10 ms later, once
+    this hook has returned), which then ends the command the usual way.  Any other unraisable error goes to the previous hook.
+
+    Parameters
+    ----------
+    unraisable : object
+        What Python passes (``exc_type``, ``exc_value``, ``exc_traceback``, ``object``, ...).
+    """
+    if unraisable.exc_type is not None and issubclass(unraisable.exc_type, KeyboardInterrupt):
+        import _thread
+
+        def again(sig=received_signal()):
+            time.sleep(0.01)            # after this hook has returned to the main thread's code
+            _thread.interrupt_main(sig)
+        threading.Thread(target=again, name="quadsym-redeliver-interrupt", daemon=True).start()
+        return
+    _PREVIOUS_UNRAISABLEHOOK(unraisable)
 
 
 #: prctl option of Linux: the signal a process gets when its parent thread exits.

@@ -158,3 +158,33 @@ def test_an_interrupt_a_c_extension_turned_into_another_error_is_still_an_interr
     assert "Traceback" not in res.stderr
     assert res.stderr.strip().splitlines() == [
         f"quadsym linearize: interrupted; nothing was written ({tmp_path / 'new'} does not exist)"]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupt_inside_a_weakref_callback_is_not_lost_or_printed(tmp_path, sig):
+    """A signal whose KeyboardInterrupt is raised inside a callback the garbage collector
+    runs (matplotlib's transforms use weakref callbacks) would be "Exception ignored",
+    printed with a traceback and lost; quadsym raises it again in the main thread."""
+    import subprocess
+    import sys
+    code = f"""
+import os, signal, sys, time, weakref
+from quadsym import interrupts
+interrupts.install_handlers()
+class Node: pass
+def callback(_):
+    os.kill(os.getpid(), {int(sig)})    # the signal arrives while the callback runs
+    for _ in range(10 ** 5):             # ... and its handler raises here
+        pass
+n = Node()
+ref = weakref.ref(n, callback)
+try:
+    del n                                # the callback runs now
+    time.sleep(2.0)
+    print("lost", file=sys.stderr)
+except KeyboardInterrupt:
+    print("caught", interrupts.received_signal(), file=sys.stderr)
+"""
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         cwd=tmp_path)
+    assert res.stderr.strip() == f"caught {int(sig)}", res.stderr

@@ -200,7 +200,8 @@ def test_per_thread_values_are_made_once_per_thread_and_key():
     made = []
     per = PerThread(lambda *key: made.append(key) or [key, len(made)])
     a, b = per.get(1), per.get(2)
-    assert per.get(1) is a and per.get(2) is b and per.get() is per.get()
+    empty = per.get()
+    assert per.get(1) is a and per.get(2) is b and per.get() is empty
     other = {}
     t = threading.Thread(target=lambda: other.update(v=per.get(1)))
     t.start()
