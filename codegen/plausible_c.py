@@ -36,7 +36,15 @@ def range_checks(lit):
 
 
 def range_doc():
-    """The header's comment lines listing every range and rule."""
+    """The header's comment lines listing every range and rule.
+
+    Returns
+    -------
+    str
+        C comment lines (each starting ``" *"``, joined by newlines, no final
+        newline): every parameter's range of :data:`quadsym.plausible.RANGES` (SI
+        units) and every rule of :data:`quadsym.plausible.RULES`.
+    """
     lines = [" * Plausible ranges (SI units):"]
     items = [f"{n} {plausible.RANGES[n].text()}" for n in CONTROLLER_THETA_NAMES]
     line = " *  "
@@ -91,7 +99,14 @@ def memory_rate_bound(lit):
 
 
 def memory_doc():
-    """One phrase: each memory group and its bound."""
+    """One phrase: each memory group and its bound.
+
+    Returns
+    -------
+    str
+        ``|GROUP| <= BOUND`` per group of :data:`quadsym.plausible.MEMORY_BOUNDS`
+        (followed by ``" / h"`` for a bound per step size h in s), comma-separated.
+    """
     out = []
     for group, (kind, bound) in plausible.MEMORY_BOUNDS.items():
         out.append(f"|{group}| <= {bound:g}" + (" / h" if kind == "per_h" else ""))
