@@ -57,6 +57,14 @@ class Range:
                ((value < self.hi) if self.open_hi else (value <= self.hi))
 
     def text(self):
+        """The range in interval notation, e.g. ``"[0.001, 1000]"``.
+
+        Returns
+        -------
+        str
+            ``lo`` and ``hi`` (in ``unit``, ``%.6g``) between ``[``/``(`` and ``]``/``)``
+            (a parenthesis at an open end).
+        """
         return (f"{'(' if self.open_lo else '['}{self.lo:.6g}, {self.hi:.6g}"
                 f"{')' if self.open_hi else ']'}")
 
