@@ -231,7 +231,7 @@ def predicted_exponents(gains):
 
 def fly_constructed(spec, draws):
     """Fly constructed ``draws`` (N,) of the campaign ``spec`` in this process, through the
-    campaign's own path (:func:`quadsym.campaign.runner.tasks` on a one-worker
+    campaign's own path (:func:`quadsym.campaign.batches.tasks` on a one-worker
     :class:`~quadsym.campaign.backends.LocalBackend`), and return the final accumulators
     ``{controller: (acc (N, NACC), errors (N,))}`` (:data:`quadsym.campaign.loop.ACC_NAMES`):
     the window metrics ``res_att`` and ``res_rate`` are there, not in the campaign's table.
@@ -250,7 +250,7 @@ def fly_constructed(spec, draws):
     """
     from quadsym.campaign import loop
     from quadsym.campaign.backends import LocalBackend
-    from quadsym.campaign.runner import tasks
+    from quadsym.campaign.batches import tasks
     out = {c: (np.full((spec.n, loop.NACC), np.nan), np.full(spec.n, "", dtype=object))
            for c in spec.controllers}
 

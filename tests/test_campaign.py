@@ -12,7 +12,7 @@ from quadsym import campaign as C
 from quadsym.campaign import kernel as campaign_kernel
 from quadsym.campaign import loop as F
 from quadsym.campaign import sampling
-from quadsym.campaign.runner import run_batch
+from quadsym.campaign.batches import run_batch
 from quadsym import layout
 from quadsym.cli import main
 from quadsym.controller import controller_function

@@ -11,6 +11,7 @@ module             concept
 ``sampling``       the seeded draws and the loop's per-run inputs built from them
 ``loop``           quadsym.closed_loop with the fault knobs fed per run, and in-loop metrics
 ``kernel``         the SIMD batch kernel (4 or 8 runs per instruction) of that loop
+``batches``        one task: a batch of draws sampled and flown (what a worker runs)
 ``runner``         the batch runner :func:`run_campaign` and :class:`CampaignResult`
 ``backends``       where batches run: :class:`LocalBackend`, :class:`DaskBackend`
 ``outcomes``       convergence and failure classes of each flight

@@ -2,7 +2,7 @@
 (:class:`DaskBackend`).
 
 A backend's ``map(spec, tasks, on_done, draws)`` runs every task ``(key, args)`` of
-:func:`quadsym.campaign.runner.tasks` with :func:`quadsym.campaign.runner.fly_batch` and
+:func:`quadsym.campaign.batches.tasks` with :func:`quadsym.campaign.batches.fly_batch` and
 calls ``on_done(key, result)`` in this process for each, in any order.  It holds only a
 few tasks in flight at once (tasks are sampled as they are handed out), and on an
 interrupt (KeyboardInterrupt) it stops its work before re-raising: the local pool's
@@ -15,7 +15,7 @@ import sys
 import threading
 import time
 
-from .runner import batch_keys, failed, fly_batch, message, prebuild
+from .batches import batch_keys, failed, fly_batch, message, prebuild
 from .spec import CampaignError
 from ..defaults import WORKER_TIMEOUT_S
 from ..errors import QuadsymError, exception_chain
@@ -140,7 +140,7 @@ class LocalBackend:
     def map(self, spec, tasks, on_done, draws=None):
         """Run every task on this machine and report each through ``on_done``.
 
-        The compiled loops are built first (:func:`quadsym.campaign.runner.prebuild`) in
+        The compiled loops are built first (:func:`quadsym.campaign.batches.prebuild`) in
         this process, so the workers load them from the cache.
 
         Parameters
@@ -149,11 +149,11 @@ class LocalBackend:
             The campaign (its controllers, for the results of a failed batch).
         tasks : iterable of (tuple, tuple)
             ``((start, end), args of fly_batch)`` per batch
-            (:func:`quadsym.campaign.runner.tasks`); consumed lazily.
+            (:func:`quadsym.campaign.batches.tasks`); consumed lazily.
         on_done : callable
             ``on_done(key, result)``, called in this process for every task, in any
-            order, with ``result`` as :func:`quadsym.campaign.runner.fly_batch` returns it
-            (or :func:`quadsym.campaign.runner.failed` for a batch that could not run).
+            order, with ``result`` as :func:`quadsym.campaign.batches.fly_batch` returns it
+            (or :func:`quadsym.campaign.batches.failed` for a batch that could not run).
         draws : dict, optional
             Constructed draws (arrays (N,)), so that the loops built beforehand include
             the noise and lag terms they ask for; None for sampled draws.
@@ -305,7 +305,7 @@ class DaskBackend:
         """Run every task on the Dask cluster and report each through ``on_done``.
 
         A task that fails on the cluster (a lost worker, an exception) is reported as
-        :func:`quadsym.campaign.runner.failed` with the message.
+        :func:`quadsym.campaign.batches.failed` with the message.
 
         Parameters
         ----------
@@ -313,11 +313,11 @@ class DaskBackend:
             The campaign (its controllers, for the results of a failed batch).
         tasks : iterable of (tuple, tuple)
             ``((start, end), args of fly_batch)`` per batch
-            (:func:`quadsym.campaign.runner.tasks`); consumed lazily.
+            (:func:`quadsym.campaign.batches.tasks`); consumed lazily.
         on_done : callable
             ``on_done(key, result)``, called in this process for every task, in any
-            order, with ``result`` as :func:`quadsym.campaign.runner.fly_batch` returns it
-            (or :func:`quadsym.campaign.runner.failed` for a batch that could not run).
+            order, with ``result`` as :func:`quadsym.campaign.batches.fly_batch` returns it
+            (or :func:`quadsym.campaign.batches.failed` for a batch that could not run).
         draws : dict, optional
             Constructed draws (arrays (N,)), so that the loops built beforehand include
             the noise and lag terms they ask for; None for sampled draws.

@@ -13,7 +13,7 @@ import argparse
 import os
 import time
 
-from . import backends, kernel, runner, spec as specs, statistics
+from . import backends, batches, kernel, runner, spec as specs, statistics
 from ..params import CONTROLLERS, DISTURBANCE_MODES, ControllerConfig, Scenario
 
 DEFAULT_KNOBS = "mass=0.1,inertia=0.2,b=0.05,kappa=0.05,attitude=60,position=1,velocity=0.5,target=1"
@@ -60,7 +60,7 @@ def main(argv=None):
           f"load average {os.getloadavg()[0]:.2f}")
 
     t0 = time.perf_counter()
-    runner.prebuild(base)
+    batches.prebuild(base)
     print(f"build (codegen + cc, or load from cache): {time.perf_counter() - t0:.2f} s")
 
     per = {}

@@ -138,7 +138,8 @@ def _main(args):
     from .memory import check_fits, disk_bytes
     from .progress import Progress
     from .report import write_outputs
-    from .runner import prebuild, run_campaign
+    from .batches import prebuild
+    from .runner import run_campaign
     spec, record = _spec(args)
     flown = {name: getattr(spec.gains, name) for name in GAIN_FLAGS}   # the gains that fly, not None
     flown.update(rate=spec.rate_hz, omega_d=spec.omega_d, attitude_law=spec.attitude_law,

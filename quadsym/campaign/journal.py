@@ -236,7 +236,7 @@ class Journal:
             ``(start, end)`` of the batch.
         out : tuple
             ``(draws or None, [(acc, error)] per controller)`` as
-            :func:`quadsym.campaign.runner.fly_batch` returns it.
+            :func:`quadsym.campaign.batches.fly_batch` returns it.
         """
         payload = _encode(out)
         self._fh.write(_HEAD.pack(MAGIC, key[0], key[1], len(payload),
