@@ -147,3 +147,45 @@ def test_every_error_quadsym_raises_on_purpose_is_a_quadsym_error():
     import quadsym.errors as E
     for cls in usage + failed + (UsageError,):
         assert f".{cls.__name__}``" in E.__doc__, cls        # documented in the one list
+
+
+def _module_level_imports(path, package):
+    """The modules of ``package`` that ``path`` imports at module level (not inside functions)."""
+    tree = ast.parse(path.read_text())
+    out = set()
+    for node in tree.body:
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
+            mod = f"{base}.{node.module}" if node.module else base
+            out |= {mod} if node.module else {f"{base}.{a.name}" for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            out.add(node.module)
+        elif isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+    return out
+
+
+def test_the_campaign_modules_import_each_other_without_a_circle_and_the_definition_only_parameters():
+    """The definition (spec) imports parameters only, never the loop, kernel or simulator;
+    the worker's side (batches, backends) never imports the runner: no import circle."""
+    import quadsym
+    root = Path(quadsym.__file__).parent / "campaign"
+    graph = {f"quadsym.campaign.{p.stem}": {m for m in _module_level_imports(p, "quadsym.campaign")
+                                            if m.startswith("quadsym.campaign.")}
+             for p in root.glob("*.py") if p.stem != "__init__"}
+    spec = _module_level_imports(root / "spec.py", "quadsym.campaign")
+    heavy = {"numpy", "casadi", "quadsym.simulation", "quadsym.theta", "quadsym.horizon"}
+    assert not spec & heavy and not {m for m in spec if m.startswith("quadsym.campaign.")}, spec
+    state = {}
+
+    def visit(m, path):
+        assert state.get(m) != "open", " -> ".join(path + [m])
+        if state.get(m) == "done":
+            return
+        state[m] = "open"
+        for n in graph.get(m, ()):
+            visit(n, path + [m])
+        state[m] = "done"
+    for m in graph:
+        visit(m, [])
+    assert "quadsym.campaign.runner" not in graph["quadsym.campaign.backends"]
