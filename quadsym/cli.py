@@ -296,14 +296,14 @@ def _interrupted(watchdog, line):
     one line, exit 128 + the signal's number."""
     import os
     import signal
-    from .interrupts import ENDING_SIGNALS, end_children, exit_code
+    from .interrupts import ENDING_SIGNALS, command_line, end_children, exit_code
     from .outputs import abort_open
     for sig in ENDING_SIGNALS:                       # a second signal cannot break the exit
         signal.signal(sig, signal.SIG_IGN)
     watchdog.finish()
     abort_open()
     end_children()
-    print(line(), file=sys.stderr, flush=True)
+    print(command_line() or line(), file=sys.stderr, flush=True)
     main_module = sys.modules.get("__main__")
     if (getattr(main_module, "main", None) is main
             or getattr(getattr(main_module, "__spec__", None), "name", None) == __name__):

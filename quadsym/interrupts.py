@@ -283,6 +283,54 @@ def handling_interrupt():
     return True
 
 
+#: The one line the running command gave for its interrupt (:func:`on_interrupt`).
+_COMMAND_LINE = [None]
+
+
+class on_interrupt:
+    """A block after whose interrupt the command cleans up itself, on the one ending path.
+
+    If the block ends with the KeyboardInterrupt of an ending signal: further signals are
+    ignored, the watchdog stands down (:func:`handling_interrupt`: stopping a pool of
+    workers may outlast its grace), ``clean_up()`` runs and returns the command's one line
+    (:func:`command_line`), and the interrupt propagates to :func:`quadsym.cli.main`, which
+    removes the open output set, ends the children, prints that line and exits with
+    :func:`exit_code`, as it does for every command.
+
+    Parameters
+    ----------
+    clean_up : callable
+        ``clean_up() -> str``: stops what the command started and returns its line.
+    """
+
+    def __init__(self, clean_up):
+        self.clean_up = clean_up
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None or not issubclass(exc_type, KeyboardInterrupt):
+            return False
+        if threading.current_thread() is threading.main_thread():
+            for sig in ENDING_SIGNALS:          # a second signal must not cut the clean-up
+                signal.signal(sig, signal.SIG_IGN)
+        handling_interrupt()
+        _COMMAND_LINE[0] = self.clean_up()
+        return False                            # the interrupt goes on to quadsym.cli.main
+
+
+def command_line():
+    """The line the running command gave for its interrupt (:class:`on_interrupt`), or None.
+
+    Returns
+    -------
+    str or None
+        The line, or None if the command left it to the generic one.
+    """
+    return _COMMAND_LINE[0]
+
+
 class Watchdog:
     """Exit with :func:`exit_code` ``grace`` s after an ending signal unless :meth:`finish`\\ ed.
 
@@ -317,6 +365,7 @@ class Watchdog:
         """
         if threading.current_thread() is not threading.main_thread():
             return self
+        _COMMAND_LINE[0] = None             # a new command: no line of an earlier one
         r, w = os.pipe()
         os.set_blocking(w, False)
         try:

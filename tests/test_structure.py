@@ -189,3 +189,26 @@ def test_the_campaign_modules_import_each_other_without_a_circle_and_the_definit
     for m in graph:
         visit(m, [])
     assert "quadsym.campaign.runner" not in graph["quadsym.campaign.backends"]
+
+
+def test_one_interrupt_path_only_the_host_catches_keyboardinterrupt():
+    """Every command ends after Ctrl-C, SIGTERM or SIGHUP through quadsym.cli.main: no other
+    module catches KeyboardInterrupt (a command that cleans up itself does it in
+    quadsym.interrupts.on_interrupt, which re-raises; clean-ups under ``except BaseException``
+    re-raise too)."""
+    root = Path(quadsym.__file__).parents[1]
+    found = []
+    for pkg in ("quadsym", "codegen", "analysis"):
+        for path in (root / pkg).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if not isinstance(node, ast.ExceptHandler) or node.type is None:
+                    continue
+                names = {n.id for n in ast.walk(node.type) if isinstance(n, ast.Name)}
+                if "KeyboardInterrupt" in names:
+                    found.append(f"{path.relative_to(root)}:{node.lineno}")
+                elif "BaseException" in names and not any(isinstance(n, ast.Raise) for n in ast.walk(node)):
+                    found.append(f"{path.relative_to(root)}:{node.lineno} (BaseException, not re-raised)")
+    # the host; and a forked child (quadsym.background) that sends every error to its parent
+    # and exits with os._exit
+    allowed = ("quadsym/cli.py:", "quadsym/background.py:")
+    assert [f for f in found if not f.startswith(allowed)] == [], found

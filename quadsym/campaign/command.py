@@ -10,7 +10,6 @@ set appears only when every run is done, but every batch that came back is kept 
 journal beside it (quadsym.campaign.journal), and the same command with ``--resume``
 continues from there.
 """
-import signal
 import sys
 
 from ..flags import command_parser, integer_at_least, param_help, positive_float
@@ -131,6 +130,7 @@ def _spec(args):
 
 
 def _main(args):
+    from ..interrupts import on_interrupt
     from ..outputs import DiskFullError, OutputSet, check_free_space, is_disk_full
     from . import journal as campaign_journal
     from . import kernel as campaign_kernel
@@ -159,25 +159,48 @@ def _main(args):
         campaign_journal.ACTIVE.update(journal=journal, n=spec.n, command=invocation("--resume"))
     backend = bar = None
     stage = "flying"
-    try:
-        if args.scheduler:
-            _quiet_dask_client()        # the one line below says it; not dask's own ERROR lines
-            backend = DaskBackend(args.scheduler, worker_timeout=args.worker_timeout)
-        else:
-            backend = LocalBackend(args.workers)
-        try:
-            prebuild(spec)  # a loop that does not compile is reported before any run
-        except Exception as exc:
-            raise CampaignError(f"building the campaign loop failed: {str(exc).splitlines()[0]}") from None
-        bar = Progress(spec.n * len(spec.controllers), enabled=not args.quiet,
-                       every=args.progress_every)
-        res = run_campaign(spec, backend, progress=bar, journal=journal)
-        stage = "writing"
-        with outset as out:                 # the set appears whole, or not at all
-            files, s = write_outputs(out.path, res, plots=not args.no_plots)
+
+    def ended():
+        """After Ctrl-C, SIGTERM or SIGHUP: stop the workers, keep what came back for
+        --resume, and say so in the one line quadsym.cli.main prints."""
+        nonlocal journal
+        from ..interrupts import what_happened
+        if bar is not None:
+            bar.close()
+        _close(backend)
+        done = 0 if bar is None else bar.done
+        kept = f"nothing was written to {args.out_dir} (an earlier set there is kept as it was)"
+        resume = ""
         if journal is not None:
-            journal.discard()               # the set is in place: nothing left to resume
+            resume = journal.kept_hint(spec.n, invocation("--resume"),
+                                       flights_per_draw=len(spec.controllers))
+            if not resume:
+                journal.discard()           # nothing came back: nothing to resume
             journal = None
+        return (f"quadsym campaign: {what_happened()} {stage if stage == 'writing' else 'after'}"
+                f"{'' if stage == 'writing' else f' {done}/{spec.n * len(spec.controllers)} flights'}; "
+                f"{kept} (workers stopped){resume}")
+
+    try:
+        with on_interrupt(ended):       # the one ending path (quadsym.cli.main) prints its line
+            if args.scheduler:
+                _quiet_dask_client()        # the one line below says it; not dask's own ERROR lines
+                backend = DaskBackend(args.scheduler, worker_timeout=args.worker_timeout)
+            else:
+                backend = LocalBackend(args.workers)
+            try:
+                prebuild(spec)  # a loop that does not compile is reported before any run
+            except Exception as exc:
+                raise CampaignError(f"building the campaign loop failed: {str(exc).splitlines()[0]}") from None
+            bar = Progress(spec.n * len(spec.controllers), enabled=not args.quiet,
+                           every=args.progress_every)
+            res = run_campaign(spec, backend, progress=bar, journal=journal)
+            stage = "writing"
+            with outset as out:                 # the set appears whole, or not at all
+                files, s = write_outputs(out.path, res, plots=not args.no_plots)
+            if journal is not None:
+                journal.discard()               # the set is in place: nothing left to resume
+                journal = None
     except ClusterError as exc:
         _close(backend)
         done = 0 if bar is None else bar.done
@@ -198,27 +221,6 @@ def _main(args):
             spec.n, invocation("--resume"), then=": free some space and resume with: ")
         raise DiskFullError(f"{where} (after {done}/{spec.n * len(spec.controllers)} flights)"
                             f"{resume}") from None
-    except KeyboardInterrupt:
-        from ..interrupts import ENDING_SIGNALS, exit_code, handling_interrupt, what_happened
-        for sig in ENDING_SIGNALS:          # a second signal must not cut the clean-up
-            signal.signal(sig, signal.SIG_IGN)
-        handling_interrupt()    # stopping the workers may outlast the watchdog's grace
-        if bar is not None:
-            bar.close()
-        _close(backend)
-        done = 0 if bar is None else bar.done
-        kept = f"nothing was written to {args.out_dir} (an earlier set there is kept as it was)"
-        resume = ""
-        if journal is not None:
-            resume = journal.kept_hint(spec.n, invocation("--resume"),
-                                       flights_per_draw=len(spec.controllers))
-            if not resume:
-                journal.discard()           # nothing came back: nothing to resume
-            journal = None
-        print(f"quadsym campaign: {what_happened()} {stage if stage == 'writing' else 'after'}"
-              f"{'' if stage == 'writing' else f' {done}/{spec.n * len(spec.controllers)} flights'}; "
-              f"{kept} (workers stopped){resume}", file=sys.stderr)
-        return exit_code()
     finally:
         _close(backend)
         if journal is not None:
