@@ -383,11 +383,18 @@ def add_settings_flags(p, cls, skip=()):
             continue
         flag = md["flag"] or "--" + f.name.replace("_", "-")
         unit = md["unit"]
-        text = f"{md['help']}{', ' + unit if unit else ''} (default {_format_default(f.default)})"
+        shown = "required" if md.get("required") else f"default {_format_default(f.default)}"
+        text = f"{md['help']}{', ' + unit if unit else ''} ({shown})"
         kind = _rule_type(md["rule"])
-        if kind is None and not isinstance(f.default, str):
+        if kind is None and not isinstance(f.default, str) and md.get("choices") is None:
             kind = type(f.default)
-        p.add_argument(flag, dest=f.name, type=kind, default=f.default, help=text.replace("%", "%%"))
+        names = [md["short"], flag] if md.get("short") else [flag]
+        extra = dict(choices=md["choices"]) if md.get("choices") is not None else {}
+        if md.get("required"):
+            extra["required"] = True
+        else:
+            extra["default"] = f.default
+        p.add_argument(*names, dest=f.name, type=kind, help=text.replace("%", "%%"), **extra)
         for old in md["old_flags"]:
             add_deprecated_alias(p, old, flag, f.name, type=kind)
 

@@ -27,7 +27,8 @@ RULE_INTEGER = re.compile(r"^integer >= (-?\d+)$")
 REAL_RULES = ("> 0", ">= 0", "in (0, 1)")
 
 
-def setting(default, help, unit="", rule=None, flag=None, old_flags=(), cli=True):
+def setting(default, help, unit="", rule=None, flag=None, old_flags=(), cli=True, choices=None,
+            required=False, short=None):
     """A dataclass field of a settings class: its default, and its unit, meaning and rule.
 
     Parameters
@@ -47,6 +48,12 @@ def setting(default, help, unit="", rule=None, flag=None, old_flags=(), cli=True
         deprecation notice (:func:`quadsym.flags.add_deprecated_alias`).
     cli : bool
         Whether the command has a flag for it (False: settable from Python only).
+    choices : tuple, optional
+        The accepted values (the flag's choices; :func:`check` refuses any other).
+    required : bool
+        The flag must be given (its default serves the Python API only).
+    short : str, optional
+        A one-letter spelling of the flag besides ``flag`` (e.g. ``"-n"``).
 
     Returns
     -------
@@ -61,7 +68,51 @@ def setting(default, help, unit="", rule=None, flag=None, old_flags=(), cli=True
     if rule is not None and rule not in REAL_RULES and not RULE_INTEGER.match(rule):
         raise ParameterError(f"rule = {rule!r} must be one of {REAL_RULES} or 'integer >= N'")
     return dataclasses.field(default=default, metadata=dict(
-        help=help, unit=unit, rule=rule, flag=flag, old_flags=tuple(old_flags), cli=cli))
+        help=help, unit=unit, rule=rule, flag=flag, old_flags=tuple(old_flags), cli=cli,
+        choices=None if choices is None else tuple(choices), required=required, short=short))
+
+
+def rule_text(rule):
+    """How a message states ``rule``: ``"an integer >= 1"``, ``"a finite number > 0"``.
+
+    Parameters
+    ----------
+    rule : str
+        A rule of :func:`setting`.
+
+    Returns
+    -------
+    str
+        The words after "must be".
+    """
+    return f"an {rule}" if RULE_INTEGER.match(rule) else f"a finite number {rule}"
+
+
+def breaking(obj, names=None):
+    """The first field of ``obj`` (of ``names``, default all) that breaks its rule or choices.
+
+    Parameters
+    ----------
+    obj : dataclass instance
+        A settings object whose fields come from :func:`setting`.
+    names : iterable of str, optional
+        The fields to check; default every field with a rule or choices.
+
+    Returns
+    -------
+    tuple or None
+        ``(name, value, "an integer >= 10" or "one of (...)")``, or None if all hold.
+    """
+    for f in dataclasses.fields(obj):
+        if names is not None and f.name not in names:
+            continue
+        rule, choices = f.metadata.get("rule"), f.metadata.get("choices")
+        value = getattr(obj, f.name)
+        if breaks(value, rule):
+            return f.name, value, rule_text(rule)
+        if choices is not None and value not in choices:
+            return f.name, value, f"one of {choices}"
+    return None
 
 
 def breaks(value, rule):
@@ -105,15 +156,12 @@ def check(obj):
         breaks its rule.
     """
     from .validation import show
-    for f in dataclasses.fields(obj):
-        rule = f.metadata.get("rule")
-        value = getattr(obj, f.name)
-        if breaks(value, rule):
-            what = rule if RULE_INTEGER.match(rule or "") else (
-                f"a finite number {rule}" if rule != "in (0, 1)" else "a finite number in (0, 1)")
-            unit = f.metadata.get("unit")
-            raise ParameterError(f"{type(obj).__name__}.{f.name} = {show(value)}"
-                                 f"{' ' + unit if unit else ''} must be {what}")
+    bad = breaking(obj)
+    if bad is not None:
+        name, value, what = bad
+        unit = {f.name: f.metadata.get("unit") for f in dataclasses.fields(obj)}[name]
+        raise ParameterError(f"{type(obj).__name__}.{name} = {show(value)}"
+                             f"{' ' + unit if unit else ''} must be {what}")
 
 
 def record(obj):

@@ -12,13 +12,12 @@ continues from there.
 """
 import sys
 
-from ..flags import command_parser, integer_at_least, param_help, positive_float
+from ..flags import add_settings_flags, command_parser, integer_at_least, param_help, positive_float
 from ..params_flags import TypedValue, add_params_flags, announce, resolve
 from ..defaults import WORKER_TIMEOUT_S
-from ..params import ATTITUDE_LAWS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig, Gains, ParameterError
+from ..params import ATTITUDE_LAWS, OMEGA_D_MODES, ControllerConfig, Gains, ParameterError
 from .progress import EVERY
-from .spec import (FLIPS, KERNELS, KNOBS, OPEN_BOUND_KNOBS, CampaignError, CampaignSpec, Criteria,
-                   parse_knobs)
+from .spec import KNOBS, OPEN_BOUND_KNOBS, CampaignError, CampaignSpec, Criteria, parse_knobs
 
 #: Arguments that do not change a campaign's results (left out of the journal's fingerprint,
 #: so --resume may change them).
@@ -41,43 +40,30 @@ def register(sub):
     _pos_int = integer_at_least(1)
     p = command_parser(sub, "campaign")
     p.epilog = _knob_table()
-    p.add_argument("-n", "--n", type=_pos_int, required=True, help="number of draws, each flown by every controller (required)")
-    p.add_argument("--seed", type=integer_at_least(0), default=CampaignSpec.seed,
-                   help="draw i comes from SeedSequence([seed, i]) (default %(default)s)")
-    p.add_argument("--duration", type=positive_float, default=CampaignSpec.duration, help="flight time per run, s (default %(default)g)")
+    add_settings_flags(p, CampaignSpec)          # -n, --seed, --duration, --disturbance, --batch, --kernel, --flip
     p.add_argument("--rate", type=positive_float, default=CampaignSpec.rate_hz, action=TypedValue, help="controller rate, Hz (default %(default)g)")
     p.add_argument("--knob", action="append", default=None, metavar="NAME=VALUE",
                    help="spread or fault maximum s, repeatable or comma-separated; at least one > 0 "
                         "is required (default: none given); names (unit of s): "
                         + ", ".join(f"{k} ({unit})" for k, (unit, _, _) in KNOBS.items())
                         + "; their meaning is listed below")
-    p.add_argument("--disturbance", choices=DISTURBANCE_MODES, default=CampaignSpec.disturbance,
-                   help="section 4.2's d(t) in the plant (default %(default)s)")
     p.add_argument("--omega-d", choices=OMEGA_D_MODES, default=ControllerConfig.omega_d, action=TypedValue,
                    help="how the controller obtains Omega_d (default %(default)s)")
     p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, default=CampaignSpec.attitude_law,
                    action=TypedValue,
                    help="quaternion error fed to (32): 'paper' = (29) as printed, 'hybrid' = "
                         "sign-invariant (docs/attitude_law.md); default %(default)s")
-    p.add_argument("--flip", choices=FLIPS, default=CampaignSpec.flip,
-                   help="sign of the measured quaternion fed to the controller: as measured, -q on "
-                        "odd samples, -q from a random time t_flip ~ U(0, duration) on, or the "
-                        "q0 >= 0 representative; default %(default)s")
     for name in GAIN_FLAGS:
         p.add_argument("--" + name.replace("_", "-"), type=float, default=None,
                        help=param_help(Gains, name) + "; flown by FT, and by PD (Remark 3)")
     p.add_argument("--controllers", default=",".join(CampaignSpec.controllers),
                    help="comma-separated subset of ft,pd (default %(default)s)")
-    p.add_argument("--band", type=positive_float, default=Criteria.band, help="convergence band on each axis error, m (default %(default)g)")
-    p.add_argument("--hold", type=positive_float, default=Criteria.hold, help="time in the band at the end, s (default %(default)g)")
+    add_settings_flags(p, Criteria)              # --band, --hold
     p.add_argument("--workers", type=_pos_int, default=None, help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler, e.g. tcp://host:8786 (default: none, local workers)")
     p.add_argument("--worker-timeout", type=positive_float, default=WORKER_TIMEOUT_S, metavar="S",
                    help="with --scheduler: seconds to wait while the scheduler has no worker "
                         "before ending with exit code 1 (default %(default)g)")
-    p.add_argument("--batch", type=_pos_int, default=CampaignSpec.batch, help="runs per native call (default %(default)s)")
-    p.add_argument("--kernel", choices=KERNELS, default=CampaignSpec.kernel,
-                   help="compiled loop: SIMD over runs (avx512/avx2) or CasADi's scalar C (default %(default)s)")
     p.add_argument("--out-dir", required=True, help="folder of the outputs (required)")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted campaign of the same arguments from the batches "

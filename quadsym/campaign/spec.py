@@ -5,7 +5,6 @@ Every knob is 0 by default (the paper's section 4 scenario); see :data:`KNOBS` f
 and what each one draws.
 """
 import math
-import numbers
 from dataclasses import asdict, dataclass, field, replace
 
 from ..defaults import MAX_SAMPLES, SEED, STUDY_DURATION_S
@@ -13,6 +12,7 @@ from ..errors import QuadsymError
 from ..lazy import lazy_module
 from ..params import (ATTITUDE_LAWS, CONTROLLERS, DISTURBANCE_MODES, OMEGA_D_MODES, ControllerConfig,
                       Gains, ParameterError, Params, Scenario, Vehicle)
+from ..settings import breaking, setting
 from ..structure import SIGN_PATTERNS, LoopStructure
 
 np = lazy_module("numpy", __name__)
@@ -150,18 +150,21 @@ class Criteria:
         The last ``window`` seconds give the residual error band and the final-attitude check.
     """
 
-    band: float = 0.05       # m, convergence band on each axis error
-    hold: float = 2.0        # s, a converged run stays in the band for at least this long
-    div_pos: float = 50.0    # m, |p - p_d|_inf beyond this is "diverged"
-    div_rate: float = 100.0  # rad/s, |Omega|_inf beyond this is "diverged"
-    sat_frac: float = 0.5    # fraction of samples with a clipped rotor for "saturated"
-    window: float = 5.0      # s, residual error band: max error over the last `window` s
+    band: float = setting(0.05, "convergence band on each axis error", "m", "> 0")
+    hold: float = setting(2.0, "time in the band at the end", "s", "> 0")
+    div_pos: float = setting(50.0, "|p - p_d|_inf beyond this is 'diverged'", "m", "> 0", cli=False)
+    div_rate: float = setting(100.0, "|Omega|_inf beyond this is 'diverged'", "rad/s", "> 0",
+                              cli=False)
+    sat_frac: float = setting(0.5, "fraction of samples with a clipped rotor for 'saturated'",
+                              rule="> 0", cli=False)
+    window: float = setting(5.0, "residual error band: max error over the last window", "s",
+                            "> 0", cli=False)
 
     def __post_init__(self):
-        for name in ("band", "hold", "div_pos", "div_rate", "sat_frac", "window"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise CampaignError(f"Criteria.{name} = {v!r} must be a finite number > 0")
+        bad = breaking(self)
+        if bad is not None:
+            name, value, what = bad
+            raise CampaignError(f"Criteria.{name} = {value!r} must be {what}")
         if self.sat_frac > 1:
             raise CampaignError(f"Criteria.sat_frac = {self.sat_frac!r} must be <= 1")
 
@@ -215,20 +218,28 @@ class CampaignSpec:
         inertia kg m^2, rotor coefficients and limits); None (default): the paper's.
     """
 
-    n: int = 100
-    seed: int = SEED
-    duration: float = STUDY_DURATION_S  # s
-    rate_hz: float = ControllerConfig.rate_hz   # Hz
+    n: int = setting(100, "number of draws, each flown by every controller", rule="integer >= 1",
+                     flag="--n", short="-n", required=True)
+    seed: int = setting(SEED, "draw i comes from SeedSequence([seed, i])", rule="integer >= 0")
+    duration: float = setting(STUDY_DURATION_S, "flight time per run", "s", "> 0")
+    rate_hz: float = setting(ControllerConfig.rate_hz, "controller rate", "Hz", "> 0",
+                             cli=False)      # the typed --rate of the parameter flags
     knobs: tuple = ()               # ((name, value), ...); see KNOBS
-    disturbance: str = Scenario.disturbance     # DISTURBANCE_MODES: section 4.2's d(t) in the plant
-    omega_d: str = ControllerConfig.omega_d   # the controller's default mode
+    disturbance: str = setting(Scenario.disturbance, "section 4.2's d(t) in the plant",
+                               choices=DISTURBANCE_MODES)
+    omega_d: str = setting(ControllerConfig.omega_d, "how the controller obtains Omega_d",
+                           choices=OMEGA_D_MODES, cli=False)   # the typed --omega-d
     controllers: tuple = CONTROLLERS
     criteria: Criteria = field(default_factory=Criteria)
-    batch: int = BATCH              # runs per native call
-    segment: int = SEGMENT          # samples per native call
-    kernel: str = KERNELS[0]        # KERNELS: "auto"
-    attitude_law: str = ControllerConfig.attitude_law   # ATTITUDE_LAWS
-    flip: str = FLIPS[0]            # FLIPS: sign pattern of the measured quaternion
+    batch: int = setting(BATCH, "runs per native call", rule="integer >= 1")
+    segment: int = setting(SEGMENT, "samples per native call", rule="integer >= 1", cli=False)
+    kernel: str = setting(KERNELS[0], "compiled loop: SIMD over runs (avx512/avx2) or CasADi's "
+                          "scalar C", choices=KERNELS)
+    attitude_law: str = setting(ControllerConfig.attitude_law, "quaternion error fed to (32)",
+                                choices=ATTITUDE_LAWS, cli=False)   # the typed --attitude-law
+    flip: str = setting(FLIPS[0], "sign of the measured quaternion fed to the controller: as "
+                        "measured, -q on odd samples, -q from a random time t_flip ~ U(0, "
+                        "duration) on, or the q0 >= 0 representative", choices=FLIPS)
     gains: Gains = None             # None: Gains(), the paper's; "pd" flies Params.gains_for("pd")
     vehicle: Vehicle = None         # None: Vehicle(), the paper's
 
@@ -246,30 +257,12 @@ class CampaignSpec:
         if isinstance(self.knobs, dict):
             object.__setattr__(self, "knobs", tuple(sorted(self.knobs.items())))
         check_knobs(dict(self.knobs))
-        if not (isinstance(self.n, numbers.Integral) and self.n >= 1):
-            raise CampaignError(f"N = {self.n!r} must be an integer >= 1")
-        if not (isinstance(self.seed, numbers.Integral) and self.seed >= 0):
-            raise CampaignError(f"seed = {self.seed!r} must be an integer >= 0")
-        for name in ("duration", "rate_hz"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise CampaignError(f"{name} = {v!r} must be a finite number > 0")
-        if self.disturbance not in DISTURBANCE_MODES:
-            raise CampaignError(f"disturbance = {self.disturbance!r} must be one of {DISTURBANCE_MODES}")
-        if self.omega_d not in OMEGA_D_MODES:
-            raise CampaignError(f"omega_d = {self.omega_d!r} must be one of {OMEGA_D_MODES}")
+        bad = breaking(self)              # the fields' rules and choices (their one home)
+        if bad is not None:
+            name, value, what = bad
+            raise CampaignError(f"{'N' if name == 'n' else name} = {value!r} must be {what}")
         if not self.controllers or any(c not in CONTROLLERS for c in self.controllers):
             raise CampaignError(f"controllers = {self.controllers!r} must be from {CONTROLLERS}")
-        for name in ("batch", "segment"):
-            v = getattr(self, name)
-            if not (isinstance(v, int) and v >= 1):
-                raise CampaignError(f"{name} = {v!r} must be an integer >= 1")
-        if self.attitude_law not in ATTITUDE_LAWS:
-            raise CampaignError(f"attitude_law = {self.attitude_law!r} must be one of {ATTITUDE_LAWS}")
-        if self.flip not in FLIPS:
-            raise CampaignError(f"flip = {self.flip!r} must be one of {FLIPS}")
-        if self.kernel not in KERNELS:
-            raise CampaignError(f"kernel = {self.kernel!r} must be one of {KERNELS}")
         samples = self.duration * self.rate_hz
         if not (math.isfinite(samples) and int(round(samples)) <= MAX_SAMPLES):
             raise CampaignError(f"duration * rate = {samples:.6g} samples per run must be <= "
