@@ -11,12 +11,12 @@ within the tolerance and no step was rejected, 1 otherwise.
 """
 import argparse
 
-from quadsym.flags import (add_controller_flag, command_parser, add_disturbance_flag, add_duration_flag,
+from quadsym.flags import (add_controller_flag, add_settings_flags, command_parser, add_disturbance_flag, add_duration_flag,
                            add_omega_d_flag, add_rate_flag, param_help, positive_float as _positive)
 from quadsym.params_flags import TypedValue, add_params_flags, announce, resolve
 from quadsym.params import ATTITUDE_LAWS, ControllerConfig
 
-from .options import MOTOR_ORDERS, PRECISIONS, ExportError, ExportOptions
+from .options import PRECISIONS, ExportError, ExportOptions
 
 
 def _prefix(text):
@@ -58,17 +58,12 @@ def register_export_c(sub):
     p = command_parser(sub, "export-c")
     p.add_argument("--out-dir", required=True, help="directory to write (required)")
     add_controller_flag(p)
-    p.add_argument("--precision", choices=PRECISIONS, default=ExportOptions.precision,
-                   help="arithmetic type quadsym_real (default %(default)s)")
+    add_settings_flags(p, ExportOptions)         # --precision, --motor-order
     add_omega_d_flag(p)
     p.add_argument("--attitude-law", choices=ATTITUDE_LAWS, default=None,
                    help=param_help(ControllerConfig, "attitude_law"))
     p.add_argument("--prefix", type=_prefix, default=ExportOptions.prefix,
                    help="C identifier prefixed to all symbols and files (default %(default)s)")
-    p.add_argument("--motor-order", choices=tuple(MOTOR_ORDERS), default=ExportOptions.motor_order,
-                   help="order of the rotor_speed outputs: quadsym's rotors 1-4, PX4's quad-X "
-                        "order or the Crazyflie's M1-M4 (the last two for an X-frame vehicle; "
-                        "the header lists which output is which rotor; default %(default)s)")
     add_params_flags(p)
     p.set_defaults(func=_export_c)
 

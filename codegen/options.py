@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 from quadsym.errors import QuadsymError
 from quadsym.params import ATTITUDE_LAWS, CONTROLLERS, DEFAULT_CONTROLLER, OMEGA_D_MODES, ControllerConfig
+from quadsym.settings import breaking, setting
 
 PRECISIONS = ("double", "float")
 #: Orders of the exported rotor_speed[] outputs: output j is quadsym's rotor map[j] + 1.
@@ -55,24 +56,25 @@ class ExportOptions:
         An option is not one of its accepted values.
     """
 
-    controller: str = DEFAULT_CONTROLLER
-    precision: str = "double"
-    omega_d: str = ControllerConfig.omega_d
-    prefix: str = "quadsym"
-    attitude_law: str = ControllerConfig.attitude_law
-    motor_order: str = "quadsym"
+    controller: str = setting(DEFAULT_CONTROLLER, "the controller", choices=CONTROLLERS,
+                              cli=False)         # the command's --controller
+    precision: str = setting(PRECISIONS[0], "arithmetic type quadsym_real", choices=PRECISIONS)
+    omega_d: str = setting(ControllerConfig.omega_d, "how the controller obtains Omega_d",
+                           choices=OMEGA_D_MODES, cli=False)     # the typed --omega-d
+    prefix: str = setting("quadsym", "C identifier prefixed to all symbols and files",
+                          cli=False)             # a flag of its own: its type checks the identifier
+    attitude_law: str = setting(ControllerConfig.attitude_law, "quaternion error fed to (32)",
+                                choices=ATTITUDE_LAWS, cli=False)
+    motor_order: str = setting(tuple(MOTOR_ORDERS)[0], "order of the rotor_speed outputs: "
+                               "quadsym's rotors 1-4, PX4's quad-X order or the Crazyflie's "
+                               "M1-M4 (the last two for an X-frame vehicle; the header lists "
+                               "which output is which rotor)", choices=tuple(MOTOR_ORDERS))
 
     def __post_init__(self):
-        if self.controller not in CONTROLLERS:
-            raise ExportError(f"controller = {self.controller!r} must be one of {CONTROLLERS}")
-        if self.precision not in PRECISIONS:
-            raise ExportError(f"precision = {self.precision!r} must be one of {PRECISIONS}")
-        if self.omega_d not in OMEGA_D_MODES:
-            raise ExportError(f"omega_d = {self.omega_d!r} must be one of {OMEGA_D_MODES}")
-        if self.attitude_law not in ATTITUDE_LAWS:
-            raise ExportError(f"attitude_law = {self.attitude_law!r} must be one of {ATTITUDE_LAWS}")
-        if self.motor_order not in MOTOR_ORDERS:
-            raise ExportError(f"motor_order = {self.motor_order!r} must be one of {tuple(MOTOR_ORDERS)}")
+        bad = breaking(self)                  # the fields' choices (their one home)
+        if bad is not None:
+            name, value, what = bad
+            raise ExportError(f"{name} = {value!r} must be {what}")
         if not (isinstance(self.prefix, str) and _C_IDENT.match(self.prefix)
                 and len(self.prefix) <= 40):
             raise ExportError(f"prefix = {self.prefix!r} must be a C identifier "
