@@ -31,6 +31,9 @@ COMMANDS = {
     "version": ["--version"],
     "help": ["--help"],
     "lyapunov-help": ["lyapunov", "--help"],
+    "campaign-help": ["campaign", "--help"],
+    "export-c-help": ["export-c", "--help"],
+    "sil-help": ["sil", "--help"],
     # the campaign's fixed cost: one draw of 3 s flights, 2 workers, without and with figures
     "campaign-1": ["campaign", "-n", "1", "--knob", "mass=0.1", "--duration", "3", "--workers", "2",
                    "--no-plots", "--quiet", "--out-dir", "{out}/campaign1"],
