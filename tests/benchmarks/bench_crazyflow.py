@@ -93,8 +93,9 @@ def run_quadsym(draws, duration, workers):
 
 def run_peer(python, flights, duration, devices):
     """The peer's figures (dict: compile_s, run_s, process_s, version, ...)."""
-    res = subprocess.run([python, "-c", PEER, str(flights), f"{duration:g}", "1000", str(devices)],
-                         capture_output=True, text=True, timeout=1800)
+    with tempfile.TemporaryDirectory(prefix="crazyflow-bench-") as cwd:   # MuJoCo's log lands there
+        res = subprocess.run([python, "-c", PEER, str(flights), f"{duration:g}", "1000", str(devices)],
+                             capture_output=True, text=True, timeout=1800, cwd=cwd)
     if res.returncode != 0:
         raise RuntimeError("crazyflow run failed: " + res.stderr.strip().splitlines()[-1])
     return json.loads(res.stdout.strip().splitlines()[-1])
