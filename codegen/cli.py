@@ -16,7 +16,7 @@ from quadsym.flags import (add_controller_flag, add_settings_flags, command_pars
 from quadsym.params_flags import TypedValue, add_params_flags, announce, resolve
 from quadsym.params import ATTITUDE_LAWS, ControllerConfig
 
-from .options import PRECISIONS, ExportError, ExportOptions
+from .options import ExportError, ExportOptions
 
 
 def _prefix(text):
@@ -115,8 +115,7 @@ def register_sil(sub):
     """
     p = command_parser(sub, "sil")
     add_controller_flag(p)
-    p.add_argument("--precision", choices=PRECISIONS, default=ExportOptions.precision,
-                   help="arithmetic type of the compiled controller (default %(default)s)")
+    add_settings_flags(p, ExportOptions, skip=("motor_order",))    # --precision
     add_omega_d_flag(p)
     add_disturbance_flag(p)
     add_duration_flag(p)
