@@ -59,7 +59,7 @@ def params_from_args(args):
 
     Raises
     ------
-    ValueError
+    quadsym.UsageError
         If ``--alpha-1`` or ``--r`` is given with ``--controller pd``.
     """
     if getattr(args, "controller", None) == "pd" and (args.alpha_1 is not None or args.r is not None):
@@ -209,7 +209,9 @@ def register_lyapunov(sub):
                    help="also check the sign-invariant attitude law of docs/attitude_law.md (adds "
                         "attitude_law_hybrid; default off)")
     add_deprecated_alias(p, "--attitude-law", "--check-hybrid-law", "check_hybrid_law",
-                         choices=ATTITUDE_LAWS, convert=lambda law: law == "hybrid")
+                         choices=ATTITUDE_LAWS, convert=lambda law: True if law == "hybrid" else None,
+                         advice=lambda law: ("use --check-hybrid-law" if law == "hybrid" else
+                                             "drop it (the paper's law is always checked)"))
     p.add_argument("--interval", action="store_true",
                    help="also prove the attitude inequality --interval-check for these gains on the "
                         "whole state space by interval branch and bound (adds interval_check to "

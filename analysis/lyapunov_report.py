@@ -95,7 +95,8 @@ def run_lyapunov(out_dir, controller=DEFAULT_CONTROLLER, gains=None, settings=No
     if params_record is not None:
         args["params"] = params_record
     args.update(controller=controller, plots=bool(plots), gains=vars(params.gains),
-                beta_2_scan=bool(beta_2_scan), robustness_n=robustness_n)
+                beta_2_scan=bool(beta_2_scan), robustness_n=robustness_n,
+                check_hybrid_law=bool(check_hybrid_law))
     if interval:
         args.update(interval={k: v for k, v in interval.items() if k != "progress"})
     from .verdicts import INTERVAL_BUDGET_S, verdicts

@@ -66,7 +66,8 @@ class _Parser(argparse.ArgumentParser):
     def _suggestion(self, message):
         m = re.match(r"unrecognized arguments: (.*)", message)
         if m:
-            options = [o for a in self._subcommand_parser()._actions for o in a.option_strings]
+            options = [o for a in self._subcommand_parser()._actions for o in a.option_strings
+                       if a.help is not argparse.SUPPRESS]     # not an old spelling kept one release
             hints = [(tok.split("=")[0], hint) for tok in m.group(1).split()
                      if tok.startswith("-") and (hint := _close(tok.split("=")[0], options))]
             if len(hints) == 1:

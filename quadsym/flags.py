@@ -314,23 +314,29 @@ class DeprecatedFlag(argparse.Action):
     new : str
         The flag that replaces it.
     convert : callable, optional
-        Turns the old flag's value into the new one's (default: the same value).
+        Turns the old flag's value into the new one's (default: the same value); a result of
+        None leaves the attribute as it is (an old value that asked for nothing).
+    advice : callable, optional
+        ``advice(value) -> str``: what to write instead, when it is not just ``new``.
     kw : dict
         The rest of argparse's keyword arguments (``type``, ``choices``, ``nargs``, ...).
     """
 
-    def __init__(self, option_strings, dest, new=None, convert=None, **kw):
-        self.new, self.convert = new, convert
+    def __init__(self, option_strings, dest, new=None, convert=None, advice=None, **kw):
+        self.new, self.convert, self.advice = new, convert, advice
         super().__init__(option_strings, dest, **kw)
 
     def __call__(self, parser, namespace, values, option_string=None):
         import sys
-        print(f"{parser.prog}: {option_string} is deprecated, use {self.new} (the old spelling "
+        instead = self.advice(values) if self.advice else f"use {self.new}"
+        print(f"{parser.prog}: {option_string} is deprecated, {instead} (the old spelling "
               "is removed in the next release)", file=sys.stderr)
-        setattr(namespace, self.dest, self.convert(values) if self.convert else values)
+        value = self.convert(values) if self.convert else values
+        if value is not None:
+            setattr(namespace, self.dest, value)
 
 
-def add_deprecated_alias(p, old, new, dest, convert=None, **kw):
+def add_deprecated_alias(p, old, new, dest, convert=None, advice=None, **kw):
     """Keep flag ``old`` working as ``new`` for one release, with a one-line notice.
 
     Parameters
@@ -344,12 +350,42 @@ def add_deprecated_alias(p, old, new, dest, convert=None, **kw):
     dest : str
         The attribute both set.
     convert : callable, optional
-        Old value -> new value (e.g. ``"hybrid"`` -> True); default: unchanged.
+        Old value -> new value (e.g. ``"hybrid"`` -> True; None: leave the new flag's value);
+        default: unchanged.
+    advice : callable, optional
+        ``advice(value) -> str``: what to write instead (default ``"use NEW"``).
     kw : dict
         ``type``, ``choices``, ``nargs`` of the old flag.
     """
-    p.add_argument(old, dest=dest, action=DeprecatedFlag, new=new, convert=convert,
+    p.add_argument(old, dest=dest, action=DeprecatedFlag, new=new, convert=convert, advice=advice,
                    default=argparse.SUPPRESS, help=argparse.SUPPRESS, **kw)
+
+
+def open_unit_interval(text):
+    """An argparse type: a float in (0, 1) (the message names the value and the rule).
+
+    Parameters
+    ----------
+    text : str
+        The command-line value.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        If ``text`` is not a number, or not in (0, 1).
+    """
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0 < val < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a number in (0, 1)")
+    return val
 
 
 def _rule_type(rule):
@@ -358,7 +394,8 @@ def _rule_type(rule):
     m = RULE_INTEGER.match(rule or "")
     if m:
         return integer_at_least(int(m.group(1)))
-    return {"> 0": positive_float, ">= 0": nonnegative_float, None: None}.get(rule, float)
+    return {"> 0": positive_float, ">= 0": nonnegative_float, "in (0, 1)": open_unit_interval,
+            None: None}[rule]
 
 
 def add_settings_flags(p, cls, skip=()):
@@ -396,7 +433,8 @@ def add_settings_flags(p, cls, skip=()):
             extra["default"] = f.default
         p.add_argument(*names, dest=f.name, type=kind, help=text.replace("%", "%%"), **extra)
         for old in md["old_flags"]:
-            add_deprecated_alias(p, old, flag, f.name, type=kind)
+            add_deprecated_alias(p, old, flag, f.name, type=kind,
+                                 **{k: v for k, v in extra.items() if k == "choices"})
 
 
 def settings_from_args(cls, args, **values):

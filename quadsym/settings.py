@@ -160,8 +160,8 @@ def check(obj):
     if bad is not None:
         name, value, what = bad
         unit = {f.name: f.metadata.get("unit") for f in dataclasses.fields(obj)}[name]
-        raise ParameterError(f"{type(obj).__name__}.{name} = {show(value)}"
-                             f"{' ' + unit if unit else ''} must be {what}")
+        unit = "" if unit in ("", "dimensionless") else f" {unit}"
+        raise ParameterError(f"{type(obj).__name__}.{name} = {show(value)}{unit} must be {what}")
 
 
 def record(obj):

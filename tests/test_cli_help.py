@@ -235,3 +235,22 @@ def test_the_old_spellings_set_the_new_settings():
     assert p.parse_args(["lyapunov", "--out-dir", "d"]).check_hybrid_law is False
     assert p.parse_args(["reproduce", "--band", "0.05", "--out-dir", "d"]).band == 0.05
     assert p.parse_args(["reproduce", "--out-dir", "d"]).band == 0.02
+
+
+def test_an_old_spelling_is_never_suggested_and_paper_asks_for_nothing(tmp_path):
+    """A misspelt flag is matched against the current flags only; lyapunov's old
+    ``--attitude-law paper`` asked for nothing, so it leaves --check-hybrid-law as given."""
+    res = run("reproduce", "--out-dir", "d", "--bnd", "0.1", cwd=tmp_path)
+    assert res.returncode == 2 and "did you mean --band" not in res.stderr, res.stderr
+    res = run("reproduce", "--out-dir", "d", "--relative-bnd", "0.1", cwd=tmp_path)
+    assert res.returncode == 2 and "did you mean --relative-band?" in res.stderr, res.stderr
+    p = build_parser()
+    assert p.parse_args(["lyapunov", "--check-hybrid-law", "--attitude-law", "paper",
+                         "--out-dir", "d"]).check_hybrid_law is True
+    res = run("lyapunov", "--attitude-law", "paper", "--beta-2", "-1", "--out-dir", "d", cwd=tmp_path)
+    assert "--attitude-law is deprecated, drop it" in res.stderr.splitlines()[0], res.stderr
+
+
+def test_a_settings_rule_is_checked_when_the_flag_is_parsed(tmp_path):
+    res = run("lyapunov", "--local-eps", "2", "--out-dir", "d", cwd=tmp_path)
+    assert res.returncode == 2 and "--local-eps: '2' must be a number in (0, 1)" in res.stderr, res.stderr
