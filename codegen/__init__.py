@@ -5,7 +5,7 @@ quadsym_codegen.build compiles it with the strict flags and loads it (ctypes);
 quadsym_codegen.sil flies it against the CasADi plant; quadsym_codegen.cross sizes it for a
 Cortex-M4F; quadsym_codegen.bench times it.  ``quadsym`` never imports this package.
 """
-from importlib import import_module
+from quadsym.lazy import lazy_exports
 
 #: Public name -> its module; loaded on first use (PEP 562), so that ``quadsym export-c
 #: --help`` (:mod:`quadsym_codegen.cli`) imports neither numpy nor CasADi.
@@ -13,10 +13,4 @@ _EXPORTS = {"export_c": "export", "load_export": "export", "ExportOptions": "opt
             "ExportError": "options"}
 __all__ = sorted(_EXPORTS)
 
-
-def __getattr__(name):
-    if name in _EXPORTS:
-        value = getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'quadsym_codegen' has no attribute {name!r}")
+__getattr__ = lazy_exports(__name__, _EXPORTS)

@@ -3,7 +3,7 @@
 The names below are loaded on first use (PEP 562), so that ``import quadsym.cli`` stays
 cheap and the command has its interrupt handling in place before numpy and CasADi load.
 """
-from importlib import import_module
+from .lazy import lazy_exports
 
 #: Public name -> the module that defines it.
 _EXPORTS = {"ControllerConfig": "params", "Gains": "params", "ParameterError": "params",
@@ -24,16 +24,11 @@ def _package_version():
         return "0+unknown"
 
 
+_exported = lazy_exports(__name__, _EXPORTS)
+
+
 def __getattr__(name):
     if name == "__version__":
         globals()[name] = v = _package_version()
         return v
-    if name in _EXPORTS:
-        value = getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'quadsym' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(list(globals()) + __all__)
+    return _exported(name)

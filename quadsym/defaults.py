@@ -24,10 +24,6 @@ LEMMA2_DURATION_S = 10.0
 #: Relative band of ``reproduce``'s secondary settling table: a fraction of each step.
 RELATIVE_BAND = 0.02
 
-#: Exit code of a command whose answer is "no" (a refuted inequality, a vehicle that
-#: cannot fly its gains); 2 is a usage error, 128 + n a signal (quadsym.interrupts).
-EXIT_REFUTED = 1
-
 #: Largest run simulate() and a campaign accept (duration x rate samples; a flight's states,
 #: commands and diagnostics take about 900 bytes a sample).
 MAX_SAMPLES = 5_000_000

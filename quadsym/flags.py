@@ -117,58 +117,43 @@ def param_help(cls, name, text=None):
     return f"{text or doc}{', ' + unit if unit else ''} (default {shown})".replace("%", "%%")
 
 
-def nonnegative_float(text):
-    """An argparse type: a finite float >= 0 (the message names the value and the rule).
+def real_type(rule, words, name):
+    """An argparse type: a real number that keeps ``rule`` (the message names the value and
+    the rule; the rule is :func:`quadsym.settings.breaks`'s, its one home).
 
     Parameters
     ----------
-    text : str
-        The command-line value.
+    rule : str
+        ``"> 0"``, ``">= 0"`` or ``"in (0, 1)"`` (:func:`quadsym.settings.setting`).
+    words : str
+        How the message states the rule (``"a finite number > 0"``).
+    name : str
+        The type's ``__name__`` (argparse and the help checks read it).
 
     Returns
     -------
-    float
-        The value.
-
-    Raises
-    ------
-    argparse.ArgumentTypeError
-        If ``text`` is not a number, or not finite and >= 0.
+    callable
+        ``parse(text) -> float``, raising ``argparse.ArgumentTypeError`` for a bad value.
     """
-    try:
-        val = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (0 <= val < float("inf")):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
-    return val
+    from .settings import breaks
+
+    def parse(text):
+        try:
+            val = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if breaks(val, rule):
+            raise argparse.ArgumentTypeError(f"{text!r} must be {words}")
+        return val
+    parse.__name__ = parse.__qualname__ = name
+    parse.__doc__ = f"An argparse type: a float that is {words} (``{rule}``)."
+    return parse
 
 
-def positive_float(text):
-    """An argparse type: a finite float > 0 (the message names the value and the rule).
-
-    Parameters
-    ----------
-    text : str
-        The command-line value.
-
-    Returns
-    -------
-    float
-        The value.
-
-    Raises
-    ------
-    argparse.ArgumentTypeError
-        If ``text`` is not a number, or not finite and > 0.
-    """
-    try:
-        val = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (val > 0 and val != float("inf")):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
-    return val
+#: The argparse types of the real-number rules: a finite float > 0, >= 0, or in (0, 1).
+positive_float = real_type("> 0", "a finite number > 0", "positive_float")
+nonnegative_float = real_type(">= 0", "a finite number >= 0", "nonnegative_float")
+open_unit_interval = real_type("in (0, 1)", "a number in (0, 1)", "open_unit_interval")
 
 
 def integer_at_least(minimum):
@@ -359,33 +344,6 @@ def add_deprecated_alias(p, old, new, dest, convert=None, advice=None, **kw):
     """
     p.add_argument(old, dest=dest, action=DeprecatedFlag, new=new, convert=convert, advice=advice,
                    default=argparse.SUPPRESS, help=argparse.SUPPRESS, **kw)
-
-
-def open_unit_interval(text):
-    """An argparse type: a float in (0, 1) (the message names the value and the rule).
-
-    Parameters
-    ----------
-    text : str
-        The command-line value.
-
-    Returns
-    -------
-    float
-        The value.
-
-    Raises
-    ------
-    argparse.ArgumentTypeError
-        If ``text`` is not a number, or not in (0, 1).
-    """
-    try:
-        val = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0 < val < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be a number in (0, 1)")
-    return val
 
 
 def _rule_type(rule):

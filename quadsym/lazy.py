@@ -45,3 +45,29 @@ def lazy_module(name, owner, alias="np"):
         The stand-in (module attributes resolve through it until the first use rebinds).
     """
     return _LazyModule(name, owner, alias)
+
+
+def lazy_exports(package, exports):
+    """A package's ``__getattr__`` (PEP 562) that imports each public name from its module on
+    first use: ``__getattr__ = lazy_exports(__name__, {"Params": "params"})``.
+
+    Parameters
+    ----------
+    package : str
+        ``__name__`` of the package.
+    exports : dict of str to str
+        Public name -> the submodule (relative to ``package``) that defines it.
+
+    Returns
+    -------
+    callable
+        ``__getattr__(name)``: the value, bound in the package once loaded; AttributeError
+        for a name not in ``exports``.
+    """
+    def __getattr__(name):
+        if name not in exports:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        value = getattr(importlib.import_module(f".{exports[name]}", package), name)
+        setattr(sys.modules[package], name, value)
+        return value
+    return __getattr__

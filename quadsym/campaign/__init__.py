@@ -23,7 +23,7 @@ module             concept
 ``bench``          the speed benchmark (``python -m quadsym.campaign.bench``)
 =================  ======================================================================
 """
-from importlib import import_module
+from ..lazy import lazy_exports
 
 #: Public name -> the module of this package that defines it.  The names load on first use
 #: (PEP 562), so that ``quadsym campaign --help`` (:mod:`quadsym.campaign.command`) imports
@@ -37,10 +37,4 @@ _EXPORTS = {"DaskBackend": "backends", "LocalBackend": "backends",
             "wilson": "statistics"}
 __all__ = sorted(_EXPORTS)
 
-
-def __getattr__(name):
-    if name in _EXPORTS:
-        value = getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'quadsym.campaign' has no attribute {name!r}")
+__getattr__ = lazy_exports(__name__, _EXPORTS)
