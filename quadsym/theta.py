@@ -104,18 +104,71 @@ def plant_theta(vehicle: Vehicle, scenario: Scenario, effectiveness=(1.0, 1.0, 1
         If an argument has the wrong class or ``effectiveness`` is not 4 values in [0, 1].
     """
     _require("plant_theta", vehicle=(vehicle, Vehicle), scenario=(scenario, Scenario))
-    amp = np.array(scenario.disturbance_amplitude)
-    torque = amp if scenario.disturbance == "torque" else np.zeros(3)
-    accel = amp if scenario.disturbance == "accel" else np.zeros(3)
+    amp = np.array(scenario.disturbance_amplitude, dtype=float)
     eff = V.vector("plant_theta", "effectiveness", effectiveness, 4, "rotors 1-4")
     if not all(0 <= e <= 1 for e in eff):
         V.fail("plant_theta", "effectiveness", effectiveness, "must be 4 values in [0, 1]")
-    Ji = np.linalg.inv(vehicle.J_matrix)  # precomputed: the plant multiplies by J^-1
-    vals = _vehicle_vector(vehicle) + [Ji[0, 0], Ji[0, 1], Ji[0, 2], Ji[1, 1], Ji[1, 2], Ji[2, 2]]
-    vals += list(torque) + list(accel)
-    vals += list(scenario.disturbance_frequency) + list(eff)
-    vals += list(vehicle.arm) + [vehicle.motor_tau]
-    return np.array(vals, dtype=float)
+    return plant_thetas(vehicle, scenario.disturbance, amp[None], np.array(scenario.disturbance_frequency)[None],
+                        np.array(eff, dtype=float)[None])[0]
+
+
+def plant_thetas(vehicle, disturbance, amplitude, frequency, effectiveness, m=None, J=None,
+                 b=None, kappa=None):
+    """Plant parameters of n vehicles at once, rows in the order of :data:`PLANT_THETA_NAMES`:
+    ``vehicle`` with its mass, inertia and rotor coefficients replaced per row (the
+    campaign's draws).  The arguments are not checked here: the rows are the values of
+    validated :class:`~quadsym.params.Vehicle` and :class:`~quadsym.params.Scenario`
+    objects (:func:`plant_theta`, :func:`quadsym.campaign.sampling.run_vectors`).
+
+    Parameters
+    ----------
+    vehicle : quadsym.params.Vehicle
+        The vehicle whose g, arm d, frame and motor_tau every row shares (and whose m, J,
+        b, kappa a row takes where the argument is None).
+    disturbance : str
+        The disturbance kind of section 4.2: ``"torque"`` (N m), ``"accel"`` (m/s^2) or
+        ``"none"``.
+    amplitude, frequency : numpy.ndarray, shape (n, 3)
+        Disturbance amplitude per axis (in the kind's unit) and frequency (rad/s).
+    effectiveness : numpy.ndarray, shape (n, 4)
+        Effectiveness of rotors 1-4, each in [0, 1].
+    m, b, kappa : numpy.ndarray, shape (n,), optional
+        Mass (kg), lift (N/(rad/s)^2) and drag torque (N m/(rad/s)^2) coefficients.
+    J : numpy.ndarray, shape (n, 3, 3), optional
+        Inertia matrices (kg m^2).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, len(PLANT_THETA_NAMES))
+        theta_p of each row, float, SI units.
+
+    Raises
+    ------
+    quadsym.params.ParameterError
+        If an array has the wrong shape or a non-finite value, or an effectiveness lies
+        outside [0, 1].
+    """
+    amp = np.asarray(amplitude, dtype=float)
+    n = amp.shape[0] if amp.ndim == 2 else -1
+    for name, x, shape in (("amplitude", amp, (n, 3)), ("frequency", frequency, (n, 3)),
+                           ("effectiveness", effectiveness, (n, 4)), ("m", m, (n,)),
+                           ("J", J, (n, 3, 3)), ("b", b, (n,)), ("kappa", kappa, (n,))):
+        if x is not None and (np.shape(x) != shape or not np.all(np.isfinite(x))):
+            V.fail("plant_thetas", name, x, f"must be finite values of shape {shape} (n = {n} rows)")
+    if not np.all((np.asarray(effectiveness) >= 0) & (np.asarray(effectiveness) <= 1)):
+        V.fail("plant_thetas", "effectiveness", effectiveness, "must be values in [0, 1]")
+    col = lambda x, default: np.broadcast_to(np.asarray(default if x is None else x, dtype=float), (n,))  # noqa: E731
+    Js = np.broadcast_to(vehicle.J_matrix if J is None else np.asarray(J, dtype=float), (n, 3, 3))
+    Ji = np.linalg.inv(Js)  # precomputed: the plant multiplies by J^-1
+    zeros = np.zeros((n, 3))
+    cols = [col(m, vehicle.m), col(None, vehicle.g), Js[:, 0, 0], Js[:, 0, 1], Js[:, 0, 2], Js[:, 1, 1],
+            Js[:, 1, 2], Js[:, 2, 2], col(b, vehicle.b), col(kappa, vehicle.kappa), col(None, vehicle.d),
+            Ji[:, 0, 0], Ji[:, 0, 1], Ji[:, 0, 2], Ji[:, 1, 1], Ji[:, 1, 2], Ji[:, 2, 2]]
+    return np.column_stack(cols + [amp if disturbance == "torque" else zeros,
+                                   amp if disturbance == "accel" else zeros,
+                                   np.asarray(frequency, dtype=float), np.asarray(effectiveness, dtype=float),
+                                   np.tile(np.array(vehicle.arm, dtype=float), (n, 1)),
+                                   col(None, vehicle.motor_tau)])
 
 
 class Theta:

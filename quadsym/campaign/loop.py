@@ -289,13 +289,32 @@ def initial_accumulator(x0, w0):
     numpy.ndarray, shape (NACC,)
         The accumulator, in :data:`ACC_NAMES` order.
     """
-    a = np.zeros(NACC)
-    a[0:layout.NX] = x0
-    a[_I["wm1"]:_I["wm4"] + 1] = w0
-    a[_I["wp1"]:_I["wp4"] + 1] = w0
+    return initial_accumulators(np.asarray(x0, dtype=float)[None], w0)[0]
+
+
+def initial_accumulators(x0, w0):
+    """:func:`initial_accumulator` of n runs at once.
+
+    Parameters
+    ----------
+    x0 : numpy.ndarray, shape (n, 13)
+        Initial states, one row per run.
+    w0 : float or array_like, shape (4,)
+        Initial motor speeds and delay-buffer content of every run (rad/s).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, NACC)
+        The accumulators, in :data:`ACC_NAMES` order.
+    """
+    x0 = np.asarray(x0, dtype=float)
+    a = np.zeros((x0.shape[0], NACC))
+    a[:, 0:layout.NX] = x0
+    a[:, _I["wm1"]:_I["wm4"] + 1] = w0
+    a[:, _I["wp1"]:_I["wp4"] + 1] = w0
     for n in ("t_stop", "t_out_x", "t_out_y", "t_out_z"):
-        a[_I[n]] = -1.0
-    a[_I["min_r33"]] = 1.0
+        a[:, _I[n]] = -1.0
+    a[:, _I["min_r33"]] = 1.0
     return a
 
 

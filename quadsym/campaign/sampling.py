@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..theta import plant_theta
+from ..theta import plant_thetas
 from ..quaternion_numpy import multiply, tilt_deg
 from . import loop
 from ..validation import ParameterError
@@ -101,36 +101,35 @@ def sample_draws(spec, start=0, stop=None):
     J = v.J_matrix
     amp0 = np.array(sc.disturbance_amplitude) if spec.disturbance != "none" else np.zeros(3)
     freq0 = np.array(sc.disturbance_frequency)
-    names = draw_names(spec)
-    out = np.empty((stop - start, len(names)))
+    n = stop - start
+    u = np.empty((n, _NUNIFORM))
     for i in range(start, stop):
-        rng = np.random.default_rng(np.random.SeedSequence([spec.seed, i]))
-        u = rng.random(_NUNIFORM)
-        s = 2 * u - 1  # U(-1, 1)
-        row = [v.m * (1 + k("mass") * s[0]),
-               J[0, 0] * (1 + k("inertia") * s[1]), J[1, 1] * (1 + k("inertia") * s[2]),
-               J[2, 2] * (1 + k("inertia") * s[3]),
-               v.b * (1 + k("b") * s[4]), v.kappa * (1 + k("kappa") * s[5])]
-        q = np.array(sc.q0)
-        if k("attitude") > 0:
-            r = _random_rotation(u[6:9], math.radians(k("attitude")))
-            q = multiply(r, q)
-            q = q / np.linalg.norm(q) * (1.0 if u[9] < 0.5 else -1.0)
-        row += list(q) + [float(tilt_deg(q)[0])]
-        row += list(np.array(sc.p0) + k("position") * s[10:13])
-        row += list(np.array(sc.v0) + k("velocity") * s[13:16])
-        row += list(np.array(sc.references[0][1]) + k("target") * s[16:19])
-        row += list(amp0 * (1 + k("dist_amp") * s[19:22]))
-        row += list(freq0 * (1 + k("dist_freq") * s[22:25]))
-        row += [v.motor_tau + k("motor_lag") * u[25], float(min(3, int(u[26] * 4))), k("loe") * u[27],
-                v.omega_max * (1 - k("omega_max") * u[28]),
-                max(v.omega_min, k("omega_min") * u[29])]
-        row += [k("noise_pos") * u[30], k("noise_vel") * u[31], k("noise_att") * u[32],
-                k("noise_rate") * u[33], float(u[34] < k("delay"))]
-        if spec.flip == "reset":
-            row.append(spec.duration * u[_U_FLIP])
-        out[i - start] = row
-    return {name: out[:, j] for j, name in enumerate(names)}
+        u[i - start] = np.random.default_rng(np.random.SeedSequence([spec.seed, i])).random(_NUNIFORM)
+    s = 2 * u - 1  # U(-1, 1)
+    q = np.tile(np.array(sc.q0, dtype=float), (n, 1))
+    if k("attitude") > 0:   # one draw at a time: brentq and the product as for one draw
+        max_angle = math.radians(k("attitude"))
+        for i in range(n):
+            qi = multiply(_random_rotation(u[i, 6:9], max_angle), q[i])
+            q[i] = qi / np.linalg.norm(qi) * (1.0 if u[i, 9] < 0.5 else -1.0)
+    cols = [v.m * (1 + k("mass") * s[:, 0]),
+            J[0, 0] * (1 + k("inertia") * s[:, 1]), J[1, 1] * (1 + k("inertia") * s[:, 2]),
+            J[2, 2] * (1 + k("inertia") * s[:, 3]),
+            v.b * (1 + k("b") * s[:, 4]), v.kappa * (1 + k("kappa") * s[:, 5]),
+            *q.T, tilt_deg(q)]
+    cols += list((np.array(sc.p0) + k("position") * s[:, 10:13]).T)
+    cols += list((np.array(sc.v0) + k("velocity") * s[:, 13:16]).T)
+    cols += list((np.array(sc.references[0][1]) + k("target") * s[:, 16:19]).T)
+    cols += list((amp0 * (1 + k("dist_amp") * s[:, 19:22])).T)
+    cols += list((freq0 * (1 + k("dist_freq") * s[:, 22:25])).T)
+    cols += [v.motor_tau + k("motor_lag") * u[:, 25], np.minimum(3, (u[:, 26] * 4).astype(int)).astype(float),
+             k("loe") * u[:, 27], v.omega_max * (1 - k("omega_max") * u[:, 28]),
+             np.maximum(v.omega_min, k("omega_min") * u[:, 29])]
+    cols += [k("noise_pos") * u[:, 30], k("noise_vel") * u[:, 31], k("noise_att") * u[:, 32],
+             k("noise_rate") * u[:, 33], (u[:, 34] < k("delay")).astype(float)]
+    if spec.flip == "reset":
+        cols.append(spec.duration * u[:, _U_FLIP])
+    return {name: np.array(col, dtype=float) for name, col in zip(draw_names(spec), cols)}
 
 
 def run_vectors(spec, draws):
@@ -154,31 +153,34 @@ def run_vectors(spec, draws):
     """
     p = spec.params()
     v, sc = p.vehicle, p.scenario
-    n = len(draws[DRAW_NAMES[0]])
-    acc0 = np.empty((n, loop.NACC))
-    run = np.empty((n, loop.NRUN))
-    h = spec.h
+    d = {k: np.asarray(draws[k], dtype=float) for k in DRAW_NAMES}
+    n = len(d[DRAW_NAMES[0]])
+    J = np.tile(v.J_matrix, (n, 1, 1))
+    for i, name in enumerate(("Jxx", "Jyy", "Jzz")):
+        J[:, i, i] = d[name]
+    eff = np.ones((n, 4))
+    eff[np.arange(n), d["loe_rotor"].astype(int)] = 1.0 - d["loe"]
+    amp = np.stack([d["dist_amp_1"], d["dist_amp_2"], d["dist_amp_3"]], axis=1)
+    freq = np.stack([d["dist_freq_1"], d["dist_freq_2"], d["dist_freq_3"]], axis=1)
     scen = replace(sc, disturbance=spec.disturbance)
-    for i in range(n):
-        d = {k: draws[k][i] for k in DRAW_NAMES}
-        J = np.array(v.J)
-        J[0, 0], J[1, 1], J[2, 2] = d["Jxx"], d["Jyy"], d["Jzz"]
-        veh = replace(v, m=d["m"], b=d["b"], kappa=d["kappa"], J=tuple(map(tuple, J)))
-        eff = np.ones(4)
-        eff[int(d["loe_rotor"])] = 1.0 - d["loe"]
-        s_i = replace(scen, disturbance_amplitude=(d["dist_amp_1"], d["dist_amp_2"], d["dist_amp_3"]),
-                      disturbance_frequency=(d["dist_freq_1"], d["dist_freq_2"], d["dist_freq_3"]))
-        thp = plant_theta(veh, s_i, eff)
-        tau = d["tau_m"]
-        lag = [1.0, math.exp(-h / (2 * tau)), math.exp(-h / tau)] if tau > 0 else [0.0, 0.0, 0.0]
-        run[i] = np.concatenate([thp, [d["xd"], d["yd"], d["zd"]],
-                                 [d["omega_min_p"], d["omega_max_p"]], lag,
-                                 [d["delay"], d["noise_pos"], d["noise_vel"], d["noise_att"],
-                                  d["noise_rate"]],
-                                 [float(draws["t_flip"][i]) if "t_flip" in draws else 0.0]])
-        x0 = np.array([d["px0"], d["py0"], d["pz0"], d["vx0"], d["vy0"], d["vz0"],
-                       d["q0"], d["q1"], d["q2"], d["q3"], *sc.omega0])
-        acc0[i] = loop.initial_accumulator(x0, v.hover_rotor_speed)
+    for i in range(n):   # each flown vehicle and disturbance passes its class's rules (a bad
+        # draw fails its batch)
+        replace(v, m=float(d["m"][i]), b=float(d["b"][i]), kappa=float(d["kappa"][i]),
+                J=tuple(map(tuple, J[i])))
+        replace(scen, disturbance_amplitude=tuple(amp[i].tolist()),
+                disturbance_frequency=tuple(freq[i].tolist()))
+    thp = plant_thetas(v, spec.disturbance, amp, freq, eff, m=d["m"], J=J, b=d["b"], kappa=d["kappa"])
+    tau = d["tau_m"]
+    h = spec.h
+    lag = np.array([[1.0, math.exp(-h / (2 * t)), math.exp(-h / t)] if t > 0 else [0.0, 0.0, 0.0]
+                    for t in tau.tolist()]).reshape(n, 3)
+    t_flip = np.asarray(draws["t_flip"], dtype=float) if "t_flip" in draws else np.zeros(n)
+    run = np.column_stack([thp, d["xd"], d["yd"], d["zd"], d["omega_min_p"], d["omega_max_p"], lag,
+                           d["delay"], d["noise_pos"], d["noise_vel"], d["noise_att"],
+                           d["noise_rate"], t_flip])
+    x0 = np.column_stack([d["px0"], d["py0"], d["pz0"], d["vx0"], d["vy0"], d["vz0"],
+                          d["q0"], d["q1"], d["q2"], d["q3"], np.tile(np.array(sc.omega0, dtype=float), (n, 1))])
+    acc0 = loop.initial_accumulators(x0, v.hover_rotor_speed)
     return acc0, run
 
 
