@@ -72,8 +72,11 @@ def run_draws(loop_specs, thcs, crit, acc0, run, noise_keys, n_segments):
     pad = B - b
     stop = loop.acc_index("stop")
     state = []
-    for ls in loop_specs:
+    for ls, thc in zip(loop_specs, thcs):
         try:
+            mismatch = loop.fixed_mismatch(ls, run, thc)
+            if mismatch:
+                raise ValueError(mismatch)
             fn = campaign_kernel.batch_callable(ls)
             acc = np.vstack([acc0, np.repeat(acc0[:1], pad, 0)]) if pad else acc0.copy()
             state.append({"fn": fn, "acc": acc, "err": None, "done": False})

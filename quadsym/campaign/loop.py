@@ -128,6 +128,14 @@ class LoopSpec:
     kernel : str
         ``"scalar"`` (CasADi's C) or a SIMD kernel, ``"avx2"`` / ``"avx512"``
         (:mod:`quadsym.campaign.kernel`; resolved, never ``"auto"``).
+    fixed : tuple of (str, str, float)
+        Entries that every run of the campaign has at exactly 0.0 or 1.0, as
+        ``(input, name, value)`` with input ``"run"`` (:data:`RUN_PARAM_NAMES`) or
+        ``"theta_c"`` (:data:`~quadsym.theta.CONTROLLER_THETA_NAMES`): built into the
+        expression as constants, so that CasADi drops the terms they zero (an X-free
+        inertia's products, a healthy rotor's effectiveness, the + frame's arm).  The
+        inputs keep their layout; :func:`fixed_mismatch` checks that a run's inputs have
+        these values.
     """
 
     structure: LoopStructure
@@ -137,6 +145,15 @@ class LoopSpec:
     segment: int = SEGMENT
     batch: int = BATCH
     kernel: str = "scalar"   # "scalar" (CasADi's C) or a SIMD kernel (quadsym.campaign.kernel)
+    fixed: tuple = ()
+
+    def __post_init__(self):
+        names = {"run": RUN_PARAM_NAMES, "theta_c": CONTROLLER_THETA_NAMES}
+        for entry in self.fixed:
+            if not (isinstance(entry, tuple) and len(entry) == 3 and entry[0] in names
+                    and entry[1] in names[entry[0]] and entry[2] in (0.0, 1.0)):
+                raise ValueError(f"LoopSpec.fixed entry {entry!r} must be (input, name, value) with "
+                                 f"input 'run' or 'theta_c', one of its names and value 0.0 or 1.0")
 
     def key(self):
         """A 10-hex-digit hash of this structure, in the compiled functions' names.
@@ -186,9 +203,11 @@ def campaign_step(spec):
                          "run's own motor lag (with_lag)")
     ctrl = controller_function(st)
     acc = ca.SX.sym("acc", NACC)
-    run = ca.SX.sym("run", NRUN)
-    thc = ca.SX.sym("theta_c", len(CONTROLLER_THETA_NAMES))
+    run_in = ca.SX.sym("run", NRUN)
+    thc_in = ca.SX.sym("theta_c", len(CONTROLLER_THETA_NAMES))
     crit = ca.SX.sym("crit", len(CRITERIA_NAMES))
+    run, thc = _with_fixed(run_in, RUN_PARAM_NAMES, spec.fixed, "run"), \
+        _with_fixed(thc_in, CONTROLLER_THETA_NAMES, spec.fixed, "theta_c")
     R = Theta(run, RUN_PARAM_NAMES)
     C = Theta(crit, CRITERIA_NAMES)
     thp = run[0:len(PLANT_THETA_NAMES)]
@@ -202,7 +221,7 @@ def campaign_step(spec):
     t = k * h
     ref = ca.vertcat(R.xd, R.yd, R.zd)
 
-    ins = [acc, run, thc, crit]
+    ins = [acc, run_in, thc_in, crit]
     noise = None
     if spec.with_noise:
         nz = ca.SX.sym("noise", NNOISE)
@@ -271,6 +290,39 @@ def campaign_step(spec):
     outs = ca.cse([acc_next, ca.vertcat(x, w_end)])
     names = ["acc", "run", "theta_c", "crit"] + (["noise"] if spec.with_noise else [])
     return ca.Function(f"cstep_{spec.key()}", ins, outs, names, ["acc_next", "y"])
+
+
+def _with_fixed(sym, names, fixed, which):
+    values = {name: value for w, name, value in fixed if w == which}
+    return ca.vertcat(*[ca.SX(values[n]) if n in values else sym[i] for i, n in enumerate(names)])
+
+
+def fixed_mismatch(spec, run, theta_c):
+    """Why ``run``/``theta_c`` cannot be flown by ``spec``'s loop, or None.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop structure (its :attr:`LoopSpec.fixed` entries).
+    run : numpy.ndarray, shape (b, NRUN)
+        Per-run parameters (:data:`RUN_PARAM_NAMES`).
+    theta_c : numpy.ndarray, shape (25,)
+        The controller's parameters.
+
+    Returns
+    -------
+    str or None
+        A one-line message naming the first entry that differs from the value built
+        into the loop, or None when every fixed entry has its value.
+    """
+    cols = {"run": (np.atleast_2d(run), RUN_PARAM_NAMES), "theta_c": (np.atleast_2d(theta_c), CONTROLLER_THETA_NAMES)}
+    for which, name, value in spec.fixed:
+        x, names = cols[which]
+        col = x[:, names.index(name)]
+        if not np.all(col == value):
+            return (f"{which} {name} = {float(col[col != value][0])!r} but the compiled loop has it fixed at "
+                    f"{value!r} (LoopSpec.fixed)")
+    return None
 
 
 def initial_accumulator(x0, w0):

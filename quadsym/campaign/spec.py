@@ -364,7 +364,40 @@ class CampaignSpec:
             structure, with_noise=any(k(n) > 0 or drawn(n) for n in noise),
             with_lag=k("motor_lag") > 0 or p.vehicle.motor_tau > 0 or drawn("tau_m"),
             flip=self.flip, segment=min(self.segment, self.n_samples), batch=self.batch,
-            kernel=kernel.resolve_kernel(self.kernel))
+            kernel=kernel.resolve_kernel(self.kernel), fixed=self.fixed_entries(controller, draws))
+
+    def fixed_entries(self, controller, draws=None):
+        """The loop inputs that every run of this campaign has at exactly 0.0 or 1.0
+        (:attr:`quadsym.campaign.loop.LoopSpec.fixed`): theta_c's zeros and ones (it is
+        the same for every run), the products of inertia and their inverse's when the
+        vehicle's are zero (no knob or draw sets them), the arm of the frame, and the
+        rotors' effectiveness when no knob or constructed draw takes any away.
+
+        Parameters
+        ----------
+        controller : "ft" or "pd"
+            The controller.
+        draws : dict, optional
+            Constructed draws (arrays keyed by draw name); a nonzero ``loe`` draw keeps the
+            effectiveness free.
+
+        Returns
+        -------
+        tuple of (str, str, float)
+            ``(input, name, value)`` entries, input ``"run"`` or ``"theta_c"``.
+        """
+        from ..theta import CONTROLLER_THETA_NAMES
+        fixed = [("theta_c", n, float(v)) for n, v in zip(CONTROLLER_THETA_NAMES, self.theta_c(controller))
+                 if v in (0.0, 1.0)]
+        J = np.array(self.vehicle.J, dtype=float)
+        if not (J[0, 1] or J[0, 2] or J[1, 2]):
+            fixed += [("run", n, 0.0) for n in ("Jxy", "Jxz", "Jyz", "Jixy", "Jixz", "Jiyz")]
+        fixed += [("run", n, float(v)) for n, v in zip(("arm_cos", "arm_sin"), self.vehicle.arm)
+                  if v in (0.0, 1.0)]
+        loe_drawn = draws is not None and bool(np.any(np.asarray(draws["loe"]) != 0))
+        if self.knob("loe") == 0 and not loe_drawn:
+            fixed += [("run", f"eff_{i}", 1.0) for i in range(1, 5)]
+        return tuple(fixed)
 
 
 
