@@ -161,3 +161,31 @@ def test_kill_9_of_the_main_process_leaves_no_worker(tmp_path):
     while alive(tree) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not alive(tree), f"left behind after kill -9: {alive(tree)}"
+
+
+def test_beside_a_thread_the_workers_come_from_the_fork_server_and_fly_the_same_runs():
+    """The command's interrupt watchdog is a thread, so its pool cannot be forked from it:
+    the workers come from multiprocessing's fork server (started before the campaign is
+    prepared, its imports done once), and fly what one worker flies."""
+    code = """
+import threading, time
+from quadsym.campaign import CampaignSpec, LocalBackend, run_campaign, backends
+assert backends.start_method() == "fork"
+threading.Thread(target=time.sleep, args=(30,), daemon=True).start()
+assert backends.start_method() == "forkserver"
+spec = CampaignSpec(n=8, duration=3.0, batch=4, knobs={"mass": 0.1, "attitude": 20})
+b = LocalBackend(2)
+b.start(spec)
+from multiprocessing import forkserver
+server = forkserver._forkserver._forkserver_pid
+assert server is not None
+two = run_campaign(spec, b, progress=False)
+one = run_campaign(spec, LocalBackend(1), progress=False)
+for c in spec.controllers:
+    assert (two.table[c]["final_pos"] == one.table[c]["final_pos"]).all()
+    assert list(two.table[c]["failure"]) == list(one.table[c]["failure"])
+print("ok", server)
+"""
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith("ok ")

@@ -34,9 +34,19 @@ class ClusterError(QuadsymError, RuntimeError):
     """
 
 
-def _ignore_sigint(parent_pid=None):
+def _ignore_sigint(parent_pid=None, forked_by_server=False):
     """Pool worker initializer: Ctrl-C is the main process's to handle (it stops the pool),
-    SIGTERM/SIGHUP end the worker, and the worker dies with the main process (``kill -9``)."""
+    SIGTERM/SIGHUP end the worker, and the worker dies with the main process (``kill -9``).
+
+    A worker of the fork server dies with the server (``parent_pid``), and closes its copy
+    of the server's keep-alive pipe: the server then ends when the main process does, and
+    takes the workers with it."""
+    if forked_by_server:
+        from multiprocessing import forkserver
+        fd = forkserver._forkserver._forkserver_alive_fd
+        if fd is not None:
+            os.close(fd)
+            forkserver._forkserver._forkserver_alive_fd = None
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for sig in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, signal.SIG_DFL)
@@ -100,6 +110,43 @@ def _stop_pool(ex):
     ex.shutdown(wait=True, cancel_futures=True)
 
 
+#: What a fork server loads before it forks the workers (so that they import nothing).
+FORK_SERVER_PRELOAD = ("quadsym.campaign.batches",)
+
+
+def start_method():
+    """The start method of the local workers: ``fork`` while this process has no other
+    thread (fast: nothing imported again, the loaded kernel inherited), else
+    ``forkserver`` on Linux (a single-threaded server forks them, e.g. beside the
+    command's interrupt watchdog or a Dask client's threads), else ``spawn``.
+
+    Returns
+    -------
+    str
+        ``"fork"``, ``"forkserver"`` or ``"spawn"``.
+    """
+    if not sys.platform.startswith("linux"):
+        return "spawn"
+    return "fork" if threading.active_count() == 1 else "forkserver"
+
+
+def start_fork_server():
+    """Start multiprocessing's fork server (if not running), with
+    :data:`FORK_SERVER_PRELOAD`; returns at once (the server imports in its own process).
+
+    Returns
+    -------
+    int
+        The fork server's pid (the parent of the workers it forks).
+    """
+    from multiprocessing import forkserver
+    server = forkserver._forkserver        # the standard library's one server per process
+    if server._forkserver_pid is None:
+        server.set_forkserver_preload(list(FORK_SERVER_PRELOAD))
+    server.ensure_running()
+    return server._forkserver_pid
+
+
 class LocalBackend:
     """This machine: ``workers`` processes (1: in this process), each flying whole batches.
 
@@ -108,8 +155,7 @@ class LocalBackend:
     workers : int, optional
         Worker processes (default: all cores); 1 flies in this process.
     start_method : "fork", "spawn" or "forkserver", optional
-        multiprocessing's start method (default: fork while this process has no other
-        threads, else spawn).
+        multiprocessing's start method (default: :func:`start_method`).
 
     A worker that dies (e.g. a crash in native code) breaks the pool: the batches left
     are run again on a fresh pool, and if that breaks too, each alone in a pool of its
@@ -126,6 +172,20 @@ class LocalBackend:
             raise CampaignError(f"start_method = {start_method!r} must be fork, spawn or forkserver")
         self.workers = workers
         self.start_method = start_method
+
+    def start(self, spec):
+        """Start what the workers of ``spec`` will come from, before :meth:`map`: the fork
+        server, so that it imports while this process prepares the campaign (nothing to
+        start for one batch, which flies in this process, or for forked workers).
+
+        Parameters
+        ----------
+        spec : CampaignSpec
+            The campaign (its number of batches).
+        """
+        if (min(self.workers, len(batch_keys(spec))) > 1
+                and (self.start_method or start_method()) == "forkserver"):
+            start_fork_server()
 
     def describe(self):
         """One line naming this backend (``"local, W worker(s)"``), for the summary.
@@ -177,17 +237,17 @@ class LocalBackend:
         import multiprocessing as mp
         from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
         from concurrent.futures.process import BrokenProcessPool
-        # fork is fast (no re-import, the compiled kernel is inherited); only safe while
-        # this process has no other threads (e.g. a Dask client's), else spawn
-        method = self.start_method or (
-            "fork" if sys.platform.startswith("linux") and threading.active_count() == 1 else "spawn")
+        method = self.start_method or start_method()
         ctx = mp.get_context(method)
 
         def fly(source, workers):
             """Run the tasks of the iterator ``source`` in a pool; when the pool breaks,
             return the tasks not done (the ones in flight, then the rest of ``source``)."""
+            # a worker dies with its parent: this process, or the fork server (which ends
+            # when this process does)
+            parent = start_fork_server() if method == "forkserver" else os.getpid()
             ex = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_ignore_sigint,
-                                     initargs=(os.getpid(),))
+                                     initargs=(parent, method == "forkserver"))
             pending = {}
             try:
                 with _DeferredInterrupt() as guard:

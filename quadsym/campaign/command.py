@@ -174,6 +174,7 @@ def _main(args):
                 backend = DaskBackend(args.scheduler, worker_timeout=args.worker_timeout)
             else:
                 backend = LocalBackend(args.workers)
+                backend.start(spec)         # the workers' fork server loads meanwhile
             try:
                 prebuild(spec)  # a loop that does not compile is reported before any run
             except Exception as exc:
