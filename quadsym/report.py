@@ -317,7 +317,9 @@ def figure(nrows=1, ncols=1, figsize=(8, 5), layout="fixed", **subplot_kw):
 def save_figure(fig, path, dpi=DPI):
     """Draw ``fig`` once into a PNG at ``path`` (the layout is solved in this one draw).
 
-    The figure is cleared afterwards.
+    The figure is not cleared afterwards: no pyplot registry holds it, so it is freed
+    with its last reference (``Figure.clear`` rebuilds every axis's ticks only to drop
+    them, a third of the cost of a small figure).
 
     Parameters
     ----------
@@ -337,7 +339,6 @@ def save_figure(fig, path, dpi=DPI):
     path = Path(path)
     buf = io.BytesIO()
     fig.savefig(buf, dpi=dpi, format="png")
-    fig.clear()
     # written by us, not by PIL: on a full disk PIL's own writer fails with an
     # AttributeError ('_idat' object has no attribute 'fileno'), this gives ENOSPC
     path.write_bytes(buf.getvalue())

@@ -9,7 +9,7 @@ import os
 import numpy as np
 
 from ..params import Params
-from ..report import figure, md_table, save_figure, write_json, write_text
+from ..report import FIXED_MARGINS, figure, fmt, md_table, save_figure, write_json, write_text
 from .outcomes import FAILURE_CLASSES, OUTCOME_NAMES
 from .sampling import draw_names
 from .statistics import summarize
@@ -97,6 +97,10 @@ def write_csv(path, result):
 def plot(out_dir, result):
     """Histograms of the outcomes and success rate against each active knob (PNG); the file names.
 
+    What they show is :func:`figure_data`; each is drawn for the cost of one draw: one
+    artist per histogram, one legend per figure, at most 5 ticks per axis, fixed margins
+    (:func:`quadsym.report.figure`).
+
     Parameters
     ----------
     out_dir : str or path
@@ -109,58 +113,178 @@ def plot(out_dir, result):
     list of str
         ``histograms.png`` and, when a knob is > 0, ``success_vs_knobs.png``.
     """
-    written = []
-    colors = {"ft": "C0", "pd": "C1"}
-    fig, axs = figure(1, 4, figsize=(16, 3.6))
-    for ax, (col, lab) in zip(axs, (("t_conv", "convergence time (s)"),
-                                     ("res_norm", "log10 residual |p - p_d| (m), last window"),
-                                     ("peak_tilt_deg", "peak tilt (deg)"),
-                                     ("sat_frac", "fraction of samples saturated"))):
+    data = figure_data(result)
+    written = [_histograms(os.path.join(out_dir, "histograms.png"), data["histograms"])]
+    if data["knobs"]:
+        written.append(_success_vs_knobs(os.path.join(out_dir, "success_vs_knobs.png"),
+                                         data["knobs"]))
+    return written
+
+
+#: Colour of each controller in every figure.
+COLORS = {"ft": "C0", "pd": "C1"}
+
+#: The histograms' panels: outcome column, x label.
+HISTOGRAMS = (("t_conv", "convergence time (s)"),
+              ("res_norm", "log10 residual |p - p_d| (m), last window"),
+              ("peak_tilt_deg", "peak tilt (deg)"),
+              ("sat_frac", "fraction of samples saturated"))
+
+
+def figure_data(result):
+    """What the figures show, as numbers: a small dict whatever the number of draws.
+
+    Parameters
+    ----------
+    result : CampaignResult
+        What :func:`quadsym.campaign.runner.run_campaign` returned.
+
+    Returns
+    -------
+    dict
+        ``histograms``: per panel of :data:`HISTOGRAMS`, its x label and ``None`` (no
+        finite value) or ``(bin edges, {controller: counts})`` (the residual as its
+        log10); ``knobs``: per active knob, its axis label (:data:`KNOB_AXES`), the middles
+        of 8 quantile bins of the knob's value and ``{controller: success rate per bin}``
+        (NaN for an empty bin).
+    """
+    hists = []
+    for col, lab in HISTOGRAMS:
         # the residual spans decades: its log10 on a linear axis (a log axis's minor tick
         # labels cost more than the rest of the figure)
         tr = (lambda x: np.log10(x[x > 0])) if col == "res_norm" else (lambda x: x)
         vals = {c: tr(t[col][np.isfinite(t[col])]) for c, t in result.table.items()}
         allv = np.concatenate(list(vals.values())) if vals else np.array([])
         if not allv.size:
+            hists.append((lab, None))
+            continue
+        bins = _bins(allv)
+        hists.append((lab, (bins, {c: np.histogram(v, bins=bins)[0] for c, v in vals.items()})))
+    knobs = []
+    for k in (k for k, v in result.spec.knobs if v > 0):
+        col, lab = KNOB_AXES[k]
+        x = _knob_value(result, k, col)
+        edges = np.unique(np.quantile(x, np.linspace(0, 1, 9)))
+        if edges.size < 2:
+            edges = np.array([x.min(), x.max() + 1e-12])
+        idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, edges.size - 2)
+        rates = {c: np.array([t["converged"][idx == j].mean() if np.any(idx == j) else np.nan
+                              for j in range(edges.size - 1)])
+                 for c, t in result.table.items()}
+        knobs.append((f"{k}: {lab}", 0.5 * (edges[1:] + edges[:-1]), rates))
+    return {"histograms": hists, "knobs": knobs}
+
+
+def _few_ticks(axis, integer=False):
+    """At most 5 major ticks on ``axis`` (matplotlib's default makes up to 9, and each tick
+    is five artists: the figures' largest cost after the import), labelled by
+    :func:`tick_labels` (no offset or multiplier text, which overlaps a long axis label)."""
+    from matplotlib.ticker import Formatter, MaxNLocator
+
+    class ExactLabels(Formatter):
+        def __call__(self, x, pos=None):
+            return tick_labels([x])[0]
+
+        def format_ticks(self, values):
+            return tick_labels(values)
+    axis.set_major_locator(MaxNLocator(4, integer=integer))
+    axis.set_major_formatter(ExactLabels())
+
+
+def tick_labels(values):
+    """Tick labels that write each tick exactly, with the fewest digits.
+
+    Parameters
+    ----------
+    values : sequence of float
+        The ticks of one axis.
+
+    Returns
+    -------
+    list of str
+        One label per tick, the same number of decimals for all (the fewest, at most 12,
+        with which every label reads back as its tick to 1e-6 of the ticks' span; a tick
+        that close to 0 is ``0``): ``0.425``, ``0.450`` (not ``0.42``), ``150``; when
+        the largest tick is below 1e-3 or from 1e6 on, the fewest significant figures
+        instead (:func:`quadsym.report.fmt`: ``2.8e-5``, ``2.88e-5``).
+    """
+    values = [float(v) for v in values]
+    if not values:
+        return []
+    tol = 1e-6 * ((max(values) - min(values)) or max(abs(v) for v in values) or 1.0)
+    values = [0.0 if abs(v) <= tol else v for v in values]
+    big = max(abs(v) for v in values)
+    fixed = big == 0 or 1e-3 <= big < 1e6
+    for digits in range(13):
+        labels = [f"{v:.{digits}f}" if fixed else fmt(v, digits + 1) for v in values]
+        if all(abs(float(lab) - v) <= tol for lab, v in zip(labels, values)):
+            break
+    return labels
+
+
+def _bins(values):
+    """29 bins over ``values``; a single value (or all equal) gets bins of +-5 % around it
+    (not a 1e-12-wide range, whose tick labels would be an unreadable offset)."""
+    lo, hi = float(values.min()), float(values.max())
+    if hi - lo <= 1e-9 * max(1.0, abs(lo)):
+        pad = 0.05 * max(abs(lo), 1.0)
+        lo, hi = lo - pad, hi + pad
+    return np.linspace(lo, hi + 1e-12, 30)
+
+
+def _legend(fig, axes):
+    """One legend for the whole figure (the same colours in every panel), top right."""
+    handles, labels = [], []
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    if handles:
+        fig.legend(handles, labels, loc="upper right", ncols=len(handles), frameon=False)
+
+
+def _histograms(path, panels):
+    fig, axs = figure(1, len(panels), figsize=(16, 3.6))
+    for ax, (lab, hist) in zip(axs, panels):
+        if hist is None:                # no ticks: there is no scale to read
             ax.text(0.5, 0.5, "no run", ha="center", va="center", transform=ax.transAxes)
-        if allv.size:
-            bins = np.linspace(allv.min(), allv.max() + 1e-12, 30)
-            for c, v in vals.items():    # one artist per histogram (not one per bar)
-                counts, _ = np.histogram(v, bins=bins)
-                ax.stairs(counts, bins, fill=True, alpha=0.55, color=colors.get(c), label=c.upper())
+            ax.set_xticks([])
+            ax.set_yticks([])
+        else:
+            bins, counts = hist
+            for c, n in counts.items():     # one artist per histogram (not one per bar)
+                ax.stairs(n, bins, fill=True, alpha=0.55, color=COLORS.get(c), label=c.upper())
+            _few_ticks(ax.xaxis)
+            _few_ticks(ax.yaxis, integer=True)
         ax.set_xlabel(lab)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend()
     axs[0].set_ylabel("runs")
-    save_figure(fig, os.path.join(out_dir, "histograms.png"))
-    written.append("histograms.png")
-    active = [k for k, v in result.spec.knobs if v > 0]
-    if active:
-        var = {k: col for k, (col, _) in KNOB_AXES.items()}
-        ncol = min(4, len(active))
-        nrow = -(-len(active) // ncol)
-        fig, axs = figure(nrow, ncol, figsize=(4 * ncol, 3.2 * nrow),
-                          squeeze=False)
-        for ax, k in zip(axs.flat, active):
-            x = _knob_value(result, k, var[k])
-            edges = np.unique(np.quantile(x, np.linspace(0, 1, 9)))
-            if edges.size < 2:
-                edges = np.array([x.min(), x.max() + 1e-12])
-            mids = 0.5 * (edges[1:] + edges[:-1])
-            for c, t in result.table.items():
-                idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, edges.size - 2)
-                rate = [t["converged"][idx == j].mean() if np.any(idx == j) else np.nan
-                        for j in range(edges.size - 1)]
-                ax.plot(mids, rate, "o-", color=colors.get(c), label=c.upper())
-            ax.set_ylim(-0.05, 1.05)
-            ax.set_xlabel(f"{k}: {KNOB_AXES[k][1]}")    # what is plotted, in its own unit
-            ax.set_ylabel("success rate")
-            ax.legend()
-        for ax in list(axs.flat)[len(active):]:
-            ax.axis("off")
-        save_figure(fig, os.path.join(out_dir, "success_vs_knobs.png"))
-        written.append("success_vs_knobs.png")
-    return written
+    _legend(fig, axs)
+    return save_figure(fig, path).name
+
+
+def _success_vs_knobs(path, knobs):
+    ncol = min(4, len(knobs))
+    nrow = -(-len(knobs) // ncol)
+    w, h = 4 * ncol, 3.2 * nrow
+    fig, axs = figure(nrow, ncol, figsize=(w, h), squeeze=False)
+    # room between panels for tick labels and axis labels: 0.8 in between rows, 0.95 in
+    # between columns (matplotlib's spacing is a fraction of a panel's size)
+    m, gh, gw = FIXED_MARGINS, 0.8, 0.95
+    fig.subplots_adjust(hspace=gh * nrow / (h - m["top"] - m["bottom"] - gh * (nrow - 1)),
+                        wspace=gw * ncol / (w - m["left"] - m["right"] - gw * (ncol - 1)))
+    for ax, (lab, mids, rates) in zip(axs.flat, knobs):
+        for c, rate in rates.items():
+            ax.plot(mids, rate, "o-", color=COLORS.get(c), label=c.upper())
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_yticks([0, 0.25, 0.5, 0.75, 1])
+        _few_ticks(ax.xaxis)
+        ax.set_xlabel(lab)              # what is plotted, in its own unit
+        ax.set_ylabel("success rate")
+    for ax in list(axs.flat)[len(knobs):]:
+        ax.axis("off")
+    _legend(fig, axs.flat)
+    return save_figure(fig, path).name
 
 
 #: knob -> (the draw column success is plotted against (None: the offset's norm), the axis
