@@ -161,6 +161,22 @@ def test_simd_kernels_agree_with_the_scalar_kernel():
                 np.testing.assert_allclose(b[k], a[k], rtol=1e-9, atol=1e-9, err_msg=f"{kernel} {c} {k}")
 
 
+def test_the_simd_kernel_has_its_batch_built_in_and_refuses_another():
+    """The batch B is a constant of the kernel's C (constant strides); a call with another
+    B returns 2 before touching memory, which the wrapper raises."""
+    import ctypes
+    spec = C.CampaignSpec(n=4, duration=0.5, batch=4, segment=100, criteria=C.Criteria(hold=0.1))
+    ls = replace(spec.loop_spec("pd"), kernel="avx2")
+    assert "const long B = 4;" in campaign_kernel.kernel_source(ls)
+    fn = campaign_kernel._library(ls)
+    acc, tmp = np.zeros((F.NACC, 8)), np.zeros((F.NACC, 8))
+    run, crit = np.zeros((F.NRUN, 8)), np.zeros(len(F.CRITERIA_NAMES))
+    thc = spec.theta_c("pd")
+    ptr = lambda a: a.ctypes.data_as(ctypes.c_void_p)  # noqa: E731
+    assert fn(ptr(acc), ptr(tmp), ptr(run), ptr(thc), ptr(crit), None, 8, 1) == 2
+    assert not acc.any() and not tmp.any()
+
+
 def test_loading_the_simd_kernel_leaves_the_process_fp_mode_alone():
     """A -ffast-math shared object linked with crtfastmath.o would switch the whole
     process to flush-to-zero on load (and change every later computation)."""

@@ -65,7 +65,7 @@ def kernel_source(spec):
     str
         C: the prelude, the input/output macros (run-minor layout) and
         ``campaign_kernel(acc, tmp, run, thc, crit, noise, B, L)``, which advances B runs
-        by L samples.
+        by L samples (B is ``spec.batch``, built in; another B returns 2).
     """
     f = loop.campaign_step(spec)
     body = simd.casadi_body(f)
@@ -77,10 +77,13 @@ def kernel_source(spec):
 #define IN3(i) (crit[(i)])
 #define {noise}
 #define OUT0(i) out0[(i) * B + j]
-/* advance B runs by L samples; acc and tmp are NACC x B (run-minor); noise L x 12 x B */
+/* advance B runs by L samples; acc and tmp are NACC x B (run-minor); noise L x 12 x B.
+   B is built in (constant strides: immediate offsets, no remainder loop); another B_ is
+   refused (returns 2) */
 int campaign_kernel(double *acc, double *tmp, const double *run, const double *thc,
                     const double *crit, const double *noise, int B_, int L) {{
-  const long B = B_;
+  const long B = {spec.batch};
+  if (B_ != B) return 2;
   for (int k = 0; k < L; ++k) {{
     const double *in0 = (k % 2 == 0) ? acc : tmp;
     double *out0 = (k % 2 == 0) ? tmp : acc;
@@ -166,8 +169,10 @@ class SimdBatch:
             nz = np.ascontiguousarray(np.asarray(noise, dtype=float).transpose(1, 2, 0))  # L, 12, B
             if nz.shape != (L, loop.NNOISE, B):
                 raise ValueError(f"noise has shape {np.shape(noise)}, expected ({B}, {L}, {loop.NNOISE})")
-        self._fn(a.ctypes.data, tmp.ctypes.data, r.ctypes.data, th.ctypes.data, cr.ctypes.data,
-                 None if nz is None else nz.ctypes.data, B, L)
+        rc = self._fn(a.ctypes.data, tmp.ctypes.data, r.ctypes.data, th.ctypes.data, cr.ctypes.data,
+                      None if nz is None else nz.ctypes.data, B, L)
+        if rc != 0:
+            raise RuntimeError(f"campaign_kernel returned {rc} (B = {B} is not the built-in batch)")
         return [a.T.copy()]
 
 
