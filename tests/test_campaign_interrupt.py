@@ -189,3 +189,38 @@ print("ok", server)
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     assert p.stdout.startswith("ok ")
+
+
+def test_ctrl_c_while_the_fork_server_imports_is_one_line(tmp_path):
+    """The fork server starts before the campaign is prepared and imports numpy, CasADi and
+    the loop for about half a second; a Ctrl-C to the process group then is the command's
+    alone (the server ignores SIGINT from its start): one line, exit 130, nothing left."""
+    import os
+    import time
+    from campaign_processes import alive
+
+    def server(pid):
+        for p in process_tree(pid) - {pid}:
+            try:
+                with open(f"/proc/{p}/cmdline", "rb") as fh:
+                    if b"multiprocessing.forkserver" in fh.read():
+                        return p
+            except OSError:
+                continue
+        return None
+
+    p = start_cli(*LONG, "--workers", "2", "--quiet", "--out-dir", str(tmp_path / "out"))
+    deadline = time.monotonic() + 60
+    while server(p.pid) is None and p.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+    assert server(p.pid) is not None, "no fork server started"
+    tree = process_tree(p.pid)
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert err.startswith("quadsym campaign: interrupted")
+    deadline = time.monotonic() + 5
+    while alive(tree - {p.pid}) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not alive(tree - {p.pid})

@@ -34,19 +34,26 @@ class ClusterError(QuadsymError, RuntimeError):
     """
 
 
-def _ignore_sigint(parent_pid=None, forked_by_server=False):
+def _ignore_sigint(parent_pid=None, forked_by_server=False, environ=None):
     """Pool worker initializer: Ctrl-C is the main process's to handle (it stops the pool),
     SIGTERM/SIGHUP end the worker, and the worker dies with the main process (``kill -9``).
 
     A worker of the fork server dies with the server (``parent_pid``), and closes its copy
     of the server's keep-alive pipe: the server then ends when the main process does, and
-    takes the workers with it."""
+    takes the workers with it.  It also takes the main process's environment of now
+    (``environ``): the server's is the one it started with."""
     if forked_by_server:
-        from multiprocessing import forkserver
-        fd = forkserver._forkserver._forkserver_alive_fd
+        server = _fork_server()
+        fd = getattr(server, "_forkserver_alive_fd", None)
         if fd is not None:
-            os.close(fd)
-            forkserver._forkserver._forkserver_alive_fd = None
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+            server._forkserver_alive_fd = None
+    if environ is not None:
+        os.environ.clear()
+        os.environ.update(environ)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for sig in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, signal.SIG_DFL)
@@ -114,6 +121,18 @@ def _stop_pool(ex):
 FORK_SERVER_PRELOAD = ("quadsym.campaign.batches",)
 
 
+def _fork_server():
+    """multiprocessing's one fork server object of this process, or None if the standard
+    library no longer has the parts used here (its pid and keep-alive pipe)."""
+    try:
+        from multiprocessing import forkserver
+    except ImportError:
+        return None
+    server = getattr(forkserver, "_forkserver", None)
+    needed = ("_forkserver_pid", "_forkserver_alive_fd", "ensure_running", "set_forkserver_preload")
+    return server if server is not None and all(hasattr(server, n) for n in needed) else None
+
+
 def start_method():
     """The start method of the local workers: ``fork`` while this process has no other
     thread (fast: nothing imported again, the loaded kernel inherited), else
@@ -127,23 +146,46 @@ def start_method():
     """
     if not sys.platform.startswith("linux"):
         return "spawn"
-    return "fork" if threading.active_count() == 1 else "forkserver"
+    if threading.active_count() == 1:
+        return "fork"
+    return "forkserver" if _fork_server() is not None else "spawn"
 
 
 def start_fork_server():
     """Start multiprocessing's fork server (if not running), with
-    :data:`FORK_SERVER_PRELOAD`; returns at once (the server imports in its own process).
+    :data:`FORK_SERVER_PRELOAD`; returns at once (the server imports in its own process,
+    ignoring Ctrl-C from its start, so that an interrupt while it imports is the command's
+    alone).
 
     Returns
     -------
     int
         The fork server's pid (the parent of the workers it forks).
+
+    Raises
+    ------
+    RuntimeError
+        This Python's multiprocessing has no fork server of the kind used here (see
+        :func:`start_method`, which then picks spawn).
     """
-    from multiprocessing import forkserver
-    server = forkserver._forkserver        # the standard library's one server per process
+    server = _fork_server()
+    if server is None:
+        raise RuntimeError("multiprocessing.forkserver has no usable fork server here; use spawn")
     if server._forkserver_pid is None:
         server.set_forkserver_preload(list(FORK_SERVER_PRELOAD))
-    server.ensure_running()
+    # The server is started with SIGINT ignored (a disposition exec keeps), so that a Ctrl-C
+    # while it imports is not its to report; here SIGINT is blocked meanwhile (a blocked
+    # signal is kept pending even while ignored) and delivered when the handler is back
+    main = threading.current_thread() is threading.main_thread()
+    if main:
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        server.ensure_running()
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, handler)
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
     return server._forkserver_pid
 
 
@@ -247,7 +289,8 @@ class LocalBackend:
             # when this process does)
             parent = start_fork_server() if method == "forkserver" else os.getpid()
             ex = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_ignore_sigint,
-                                     initargs=(parent, method == "forkserver"))
+                                     initargs=(parent, method == "forkserver",
+                                               dict(os.environ) if method == "forkserver" else None))
             pending = {}
             try:
                 with _DeferredInterrupt() as guard:
