@@ -317,9 +317,10 @@ def figure(nrows=1, ncols=1, figsize=(8, 5), layout="fixed", **subplot_kw):
 def save_figure(fig, path, dpi=DPI):
     """Draw ``fig`` once into a PNG at ``path`` (the layout is solved in this one draw).
 
-    The figure is not cleared afterwards: no pyplot registry holds it, so it is freed
-    with its last reference (``Figure.clear`` rebuilds every axis's ticks only to drop
-    them, a third of the cost of a small figure).
+    The figure is not cleared afterwards (``Figure.clear`` rebuilds every axis's ticks only
+    to drop them, a third of the cost of a small figure): no pyplot registry holds it, and
+    the garbage collector frees it once it is no longer referenced (the figure and its
+    canvas refer to each other, so not at once).
 
     Parameters
     ----------

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import validation as V
-from .params import ControllerConfig, Gains, Scenario, Vehicle
+from .params import DISTURBANCE_MODES, ControllerConfig, Gains, Scenario, Vehicle
 
 CONTROLLER_THETA_NAMES = (
     "m", "g", "Jxx", "Jxy", "Jxz", "Jyy", "Jyz", "Jzz", "b", "kappa", "d",
@@ -116,9 +116,10 @@ def plant_thetas(vehicle, disturbance, amplitude, frequency, effectiveness, m=No
                  b=None, kappa=None):
     """Plant parameters of n vehicles at once, rows in the order of :data:`PLANT_THETA_NAMES`:
     ``vehicle`` with its mass, inertia and rotor coefficients replaced per row (the
-    campaign's draws).  The arguments are not checked here: the rows are the values of
-    validated :class:`~quadsym.params.Vehicle` and :class:`~quadsym.params.Scenario`
-    objects (:func:`plant_theta`, :func:`quadsym.campaign.sampling.run_vectors`).
+    campaign's draws).  The rows are meant to be the values of validated
+    :class:`~quadsym.params.Vehicle` and :class:`~quadsym.params.Scenario` objects
+    (:func:`plant_theta`, :func:`quadsym.campaign.sampling.run_vectors`); here the kind,
+    the shapes, the finiteness and the effectiveness range are checked.
 
     Parameters
     ----------
@@ -145,18 +146,37 @@ def plant_thetas(vehicle, disturbance, amplitude, frequency, effectiveness, m=No
     Raises
     ------
     quadsym.params.ParameterError
-        If an array has the wrong shape or a non-finite value, or an effectiveness lies
-        outside [0, 1].
+        If ``disturbance`` is not a kind of :data:`~quadsym.params.DISTURBANCE_MODES`, an
+        array has the wrong shape or is not real, a value is not finite, or an
+        effectiveness lies outside [0, 1] (the message names the first bad row).
     """
+    c = "plant_thetas"
+    if disturbance not in DISTURBANCE_MODES:
+        V.fail(c, "disturbance", disturbance, f"must be one of {DISTURBANCE_MODES}")
+    n = np.shape(amplitude)[0] if np.ndim(amplitude) == 2 else None
+    if n is None or np.shape(amplitude)[1] != 3:
+        V.fail(c, "amplitude", amplitude, f"must have shape (n, 3); its shape is {np.shape(amplitude)}")
+    for name, x, tail in (("amplitude", amplitude, (3,)), ("frequency", frequency, (3,)),
+                          ("effectiveness", effectiveness, (4,)), ("m", m, ()), ("J", J, (3, 3)),
+                          ("b", b, ()), ("kappa", kappa, ())):
+        if x is None:
+            continue
+        a = np.asarray(x)
+        if a.shape != (n,) + tail:
+            V.fail(c, name, x, f"must have shape {(n,) + tail} (the n = {n} rows of amplitude); "
+                               f"its shape is {a.shape}")
+        if a.dtype.kind not in "iuf":
+            V.fail(c, name, x, f"must be real numbers, not {a.dtype}")
+        bad = ~np.isfinite(a.reshape(n, -1)).all(axis=1)
+        if bad.any():
+            i = int(np.argmax(bad))
+            V.fail(c, f"{name}[{i}]", a[i], "must be finite (no NaN or Inf)")
     amp = np.asarray(amplitude, dtype=float)
-    n = amp.shape[0] if amp.ndim == 2 else -1
-    for name, x, shape in (("amplitude", amp, (n, 3)), ("frequency", frequency, (n, 3)),
-                           ("effectiveness", effectiveness, (n, 4)), ("m", m, (n,)),
-                           ("J", J, (n, 3, 3)), ("b", b, (n,)), ("kappa", kappa, (n,))):
-        if x is not None and (np.shape(x) != shape or not np.all(np.isfinite(x))):
-            V.fail("plant_thetas", name, x, f"must be finite values of shape {shape} (n = {n} rows)")
-    if not np.all((np.asarray(effectiveness) >= 0) & (np.asarray(effectiveness) <= 1)):
-        V.fail("plant_thetas", "effectiveness", effectiveness, "must be values in [0, 1]")
+    eff = np.asarray(effectiveness, dtype=float)
+    out = ~((eff >= 0) & (eff <= 1)).all(axis=1)
+    if out.any():
+        i = int(np.argmax(out))
+        V.fail(c, f"effectiveness[{i}]", eff[i], "must be 4 values in [0, 1] (rotors 1-4)")
     col = lambda x, default: np.broadcast_to(np.asarray(default if x is None else x, dtype=float), (n,))  # noqa: E731
     Js = np.broadcast_to(vehicle.J_matrix if J is None else np.asarray(J, dtype=float), (n, 3, 3))
     Ji = np.linalg.inv(Js)  # precomputed: the plant multiplies by J^-1

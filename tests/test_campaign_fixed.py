@@ -86,3 +86,9 @@ def test_loop_spec_rejects_a_bad_fixed_entry(entry):
     ls = specs.CampaignSpec(n=1).loop_spec("pd")
     with pytest.raises(ValueError, match=r"LoopSpec.fixed entry .* must be \(input, name, value\)"):
         replace(ls, fixed=(entry,))
+
+
+def test_loop_spec_fixed_must_be_a_tuple():
+    ls = specs.CampaignSpec(n=1).loop_spec("pd")
+    with pytest.raises(ValueError, match=r"LoopSpec.fixed = \[.*\] must be a tuple"):
+        replace(ls, fixed=list(ls.fixed))

@@ -124,17 +124,20 @@ def test_plant_thetas_rows_are_plant_theta_of_each_vehicle():
 
 
 @pytest.mark.parametrize("name, value, needle", [
-    ("amplitude", np.zeros((2, 2)), "shape (2, 3)"),
-    ("frequency", np.array([[1.0, np.nan, 1.0]] * 2), "finite"),
-    ("effectiveness", np.full((2, 4), 1.5), "[0, 1]"),
-    ("m", np.ones(3), "shape (2,)"),
+    ("amplitude", np.zeros((2, 2)), "amplitude = array(.*) must have shape \\(n, 3\\); its shape is \\(2, 2\\)"),
+    ("frequency", np.array([[1.0, 1.0, 1.0], [1.0, np.nan, 1.0]]), r"frequency\[1\] = .*nan.* must be finite"),
+    ("effectiveness", np.array([[1.0, 1.0, 1.0, 1.0], [1.0, -0.5, 1.0, 1.0]]),
+     r"effectiveness\[1\] = .*-0\.5.* must be 4 values in \[0, 1\]"),
+    ("m", np.ones(3), r"m = array\(\[1., 1., 1.\]\) must have shape \(2,\) \(the n = 2 rows of amplitude\); its shape is \(3,\)"),
+    ("m", np.array([1.0 + 1j, 1.0]), r"m = .* must be real numbers, not complex128"),
+    ("disturbance", "Torque", "disturbance = 'Torque' must be one of \\('none', 'torque', 'accel'\\)"),
 ])
-def test_plant_thetas_rejects_bad_rows_naming_the_argument(name, value, needle):
-    args = dict(amplitude=np.zeros((2, 3)), frequency=np.ones((2, 3)), effectiveness=np.ones((2, 4)))
+def test_plant_thetas_rejects_bad_rows_naming_the_argument_and_the_row(name, value, needle):
+    args = dict(disturbance="torque", amplitude=np.zeros((2, 3)), frequency=np.ones((2, 3)),
+                effectiveness=np.ones((2, 4)))
     args[name] = value
-    with pytest.raises(ParameterError, match=rf"plant_thetas\.{name} = .*") as e:
-        plant_thetas(Vehicle(), "torque", **args)
-    assert needle in str(e.value)
+    with pytest.raises(ParameterError, match="plant_thetas." + needle):
+        plant_thetas(Vehicle(), **args)
 
 
 def test_a_draw_that_breaks_the_vehicle_rules_still_fails_its_batch():
@@ -148,4 +151,12 @@ def test_a_draw_that_breaks_the_vehicle_rules_still_fails_its_batch():
     draws["m"][1] = 0.5
     draws["dist_freq_2"][2] = np.inf
     with pytest.raises(ParameterError, match="Scenario.disturbance_frequency"):
+        sampling.run_vectors(spec, draws)
+
+
+def test_run_vectors_refuses_draws_that_are_not_real_numbers():
+    spec = specs.CampaignSpec(n=2)
+    draws = sampling.sample_draws(spec)
+    draws["m"] = draws["m"] + 1j
+    with pytest.raises(ParameterError, match=r"draws\['m'\] = .* must be real numbers, not complex128"):
         sampling.run_vectors(spec, draws)

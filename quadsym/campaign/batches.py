@@ -46,7 +46,7 @@ def run_draws(loop_specs, thcs, crit, acc0, run, noise_keys, n_segments):
     ----------
     loop_specs : sequence of LoopSpec
         One loop structure per controller (same ``batch`` B and ``segment`` L).
-    thcs : sequence of numpy.ndarray, shape (25,)
+    thcs : sequence of numpy.ndarray, shape (len(CONTROLLER_THETA_NAMES),)
         Each controller's theta_c (CONTROLLER_THETA_NAMES order, SI units).
     crit : numpy.ndarray, shape (5,)
         The criteria vector (:func:`quadsym.campaign.sampling.criteria_vector`: m, m,
@@ -117,7 +117,7 @@ def run_batch(loop_spec, thc, crit, acc0, run, noise_keys, n_segments):
     ----------
     loop_spec : LoopSpec
         The controller's loop structure.
-    thc : numpy.ndarray, shape (25,)
+    thc : numpy.ndarray, shape (len(CONTROLLER_THETA_NAMES),)
         Its theta_c (CONTROLLER_THETA_NAMES order, SI units).
     crit : numpy.ndarray, shape (5,)
         The criteria vector (:func:`quadsym.campaign.sampling.criteria_vector`).
@@ -177,7 +177,7 @@ def fly_batch(spec, start, end, loop_specs, thcs, crit, n_segments, draws=None):
         The batch's draws are ``start .. end - 1`` (end - start <= ``spec.batch``).
     loop_specs : sequence of LoopSpec
         One loop structure per controller (same ``batch`` B and ``segment`` L).
-    thcs : sequence of numpy.ndarray, shape (25,)
+    thcs : sequence of numpy.ndarray, shape (len(CONTROLLER_THETA_NAMES),)
         Each controller's theta_c (CONTROLLER_THETA_NAMES order, SI units).
     crit : numpy.ndarray, shape (5,)
         The criteria vector (:func:`quadsym.campaign.sampling.criteria_vector`: m, m,

@@ -172,7 +172,9 @@ class SimdBatch:
         rc = self._fn(a.ctypes.data, tmp.ctypes.data, r.ctypes.data, th.ctypes.data, cr.ctypes.data,
                       None if nz is None else nz.ctypes.data, B, L)
         if rc != 0:
-            raise RuntimeError(f"campaign_kernel returned {rc} (B = {B} is not the built-in batch)")
+            raise RuntimeError(f"campaign_kernel returned {rc}: the library loaded for batch "
+                               f"{self.spec.batch} was called with B = {B} (a stale or wrong "
+                               f"cached build)")
         return [a.T.copy()]
 
 

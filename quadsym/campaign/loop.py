@@ -148,6 +148,8 @@ class LoopSpec:
     fixed: tuple = ()
 
     def __post_init__(self):
+        if not isinstance(self.fixed, tuple):
+            raise ValueError(f"LoopSpec.fixed = {self.fixed!r} must be a tuple of (input, name, value)")
         names = {"run": RUN_PARAM_NAMES, "theta_c": CONTROLLER_THETA_NAMES}
         for entry in self.fixed:
             if not (isinstance(entry, tuple) and len(entry) == 3 and entry[0] in names
@@ -173,7 +175,7 @@ def _any(v):
 
 @lru_cache(maxsize=None)
 def campaign_step(spec):
-    """``step(acc[NACC], run[NRUN], theta_c[25], crit[5], noise[12]) -> (acc_next, y)``.
+    """``step(acc[NACC], run[NRUN], theta_c[27], crit[5], noise[12]) -> (acc_next, y)``.
 
     ``y`` = [x_k (13), rotor speeds reaching the plant over the period's end (4)].
     Without ``spec.with_noise`` the ``noise`` input is absent.
@@ -306,7 +308,7 @@ def fixed_mismatch(spec, run, theta_c):
         The loop structure (its :attr:`LoopSpec.fixed` entries).
     run : numpy.ndarray, shape (b, NRUN)
         Per-run parameters (:data:`RUN_PARAM_NAMES`).
-    theta_c : numpy.ndarray, shape (25,)
+    theta_c : numpy.ndarray, shape (len(CONTROLLER_THETA_NAMES),)
         The controller's parameters.
 
     Returns

@@ -223,12 +223,16 @@ def tick_labels(values):
 
 
 def _bins(values):
-    """29 bins over ``values``; a single value (or all equal) gets bins of +-5 % around it
-    (not a 1e-12-wide range, whose tick labels would be an unreadable offset)."""
+    """29 bins over ``values``; a single value (or all equal) gets bins of +-5 % around it,
+    or of width 0.1 from it for a value 0 (not a 1e-12-wide range, whose tick labels would
+    be an unreadable offset; a zero fraction or time keeps a non-negative axis)."""
     lo, hi = float(values.min()), float(values.max())
     if hi - lo <= 1e-9 * max(1.0, abs(lo)):
-        pad = 0.05 * max(abs(lo), 1.0)
-        lo, hi = lo - pad, hi + pad
+        if lo == 0.0:
+            hi = 0.1
+        else:
+            pad = 0.05 * abs(lo)
+            lo, hi = lo - pad, hi + pad
     return np.linspace(lo, hi + 1e-12, 30)
 
 

@@ -129,7 +129,7 @@ def sample_draws(spec, start=0, stop=None):
              k("noise_rate") * u[:, 33], (u[:, 34] < k("delay")).astype(float)]
     if spec.flip == "reset":
         cols.append(spec.duration * u[:, _U_FLIP])
-    return {name: np.array(col, dtype=float) for name, col in zip(draw_names(spec), cols)}
+    return {name: np.array(col, dtype=float) for name, col in zip(draw_names(spec), cols, strict=True)}
 
 
 def run_vectors(spec, draws):
@@ -153,6 +153,10 @@ def run_vectors(spec, draws):
     """
     p = spec.params()
     v, sc = p.vehicle, p.scenario
+    for k in DRAW_NAMES:
+        if np.asarray(draws[k]).dtype.kind not in "iuf":
+            raise ParameterError(f"draws[{k!r}] = {draws[k]!r} must be real numbers, "
+                                 f"not {np.asarray(draws[k]).dtype}")
     d = {k: np.asarray(draws[k], dtype=float) for k in DRAW_NAMES}
     n = len(d[DRAW_NAMES[0]])
     J = np.tile(v.J_matrix, (n, 1, 1))

@@ -329,7 +329,7 @@ class CampaignSpec:
 
         Returns
         -------
-        numpy.ndarray, shape (25,)
+        numpy.ndarray, shape (len(CONTROLLER_THETA_NAMES),)
             theta_c, each entry in its SI unit (kg, m/s^2, kg m^2, rad/s, s, ...).
         """
         from ..theta import controller_theta
@@ -357,7 +357,7 @@ class CampaignSpec:
         p = self.params()
         k = self.knob
         noise = ("noise_pos", "noise_vel", "noise_att", "noise_rate")
-        drawn = (lambda n: bool(np.any(np.asarray(draws[n]) != 0))) if draws is not None else (lambda n: False)
+        drawn = lambda n: _drawn(draws, n)  # noqa: E731
         structure = LoopStructure.of(p, controller, disturbance=self.disturbance != "none",
                                      motor_lag=False)
         return loop.LoopSpec(
@@ -394,11 +394,15 @@ class CampaignSpec:
             fixed += [("run", n, 0.0) for n in ("Jxy", "Jxz", "Jyz", "Jixy", "Jixz", "Jiyz")]
         fixed += [("run", n, float(v)) for n, v in zip(("arm_cos", "arm_sin"), self.vehicle.arm)
                   if v in (0.0, 1.0)]
-        loe_drawn = draws is not None and bool(np.any(np.asarray(draws["loe"]) != 0))
-        if self.knob("loe") == 0 and not loe_drawn:
+        if self.knob("loe") == 0 and not _drawn(draws, "loe"):
             fixed += [("run", f"eff_{i}", 1.0) for i in range(1, 5)]
         return tuple(fixed)
 
+
+
+def _drawn(draws, name):
+    """True when constructed ``draws`` (None: sampled) have a nonzero ``name``."""
+    return draws is not None and bool(np.any(np.asarray(draws[name]) != 0))
 
 
 def spec_json(spec):
