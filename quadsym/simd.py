@@ -131,19 +131,23 @@ def casadi_body(f):
 
 
 
-def build_library(code, kernel, stem, flags=None):
+def build_library(code, kernel, stem, flags=None, key=None):
     """Compile C ``code`` (bytes) for ``kernel`` into a cached shared object; returns its path.
 
     Parameters
     ----------
-    code : bytes
-        The complete C source (its SHA-256 is the cache key).
+    code : bytes or callable
+        The complete C source (its SHA-256 is the cache key), or, with ``key``, a callable
+        returning it (called only when the cache does not hold ``key``'s object).
     kernel : str
         ``"avx2"`` or ``"avx512"`` (the ``-march`` of :data:`KERNEL_MARCH`).
     stem : str
         File name stem of the cached object.
     flags : sequence of str, optional
         Compiler flags instead of :data:`SIMD_FLAGS` plus the kernel's ``-march``.
+    key : dict, optional
+        The cache key instead of the source's SHA-256: everything that decides the source
+        (e.g. :func:`quadsym.campaign.kernel.kernel_key`).
 
     Returns
     -------
@@ -151,5 +155,8 @@ def build_library(code, kernel, stem, flags=None):
         The shared object, linked with libmvec and libm.
     """
     flags = SIMD_FLAGS + (f"-march={KERNEL_MARCH[kernel]}",) if flags is None else tuple(flags)
-    key = {"source_sha256": hashlib.sha256(code).hexdigest()}
+    if key is None:
+        if callable(code):
+            raise ValueError("build_library: code is a callable, so key must be given")
+        key = {"source_sha256": hashlib.sha256(code).hexdigest()}
     return native.build(stem, key, code, flags, libs=("-lmvec", "-lm")).path

@@ -228,3 +228,25 @@ def test_every_flag_set_is_a_profile_of_native():
              (attitude_interval_c.FLAGS, "interval")]
     assert all(flags is P[name] for flags, name in reads)
     assert {name for _, name in reads} == set(P)
+
+
+def test_the_campaign_kernel_key_covers_every_module_that_writes_its_c():
+    """Writing a campaign kernel's C (FT and PD, every flip, noise and lag terms) loads only
+    quadsym modules listed in KERNEL_MODULES, whose source is in its cache key: a cached
+    kernel is loaded without building its expression, and an edit that changes the C
+    rebuilds it."""
+    code = ("import sys\n"
+            "import quadsym.campaign.kernel as K\n"
+            "from quadsym.campaign.spec import CampaignSpec, FLIPS\n"
+            "for flip in FLIPS:\n"
+            "    s = CampaignSpec(n=1, knobs={'noise_pos': 0.01, 'motor_lag': 0.01}, flip=flip, kernel='avx2')\n"
+            "    for c in s.controllers:\n"
+            "        K.kernel_source(s.loop_spec(c))\n"
+            "light = ('quadsym.campaign', 'quadsym.campaign.kernel', 'quadsym.defaults', 'quadsym.settings')\n"
+            "extra = sorted(m for m in sys.modules if m.startswith('quadsym') and m != 'quadsym'\n"
+            "               and m not in K.KERNEL_MODULES and m not in light)\n"
+            "print(extra)\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=_env(ROOT / "unused-cache"), timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[]"

@@ -20,7 +20,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from .. import simd
+from .. import native, simd
+from ..horizon import BUILDER_MODULES
 from ..native import PerThread
 from . import loop
 from .spec import KERNELS
@@ -100,9 +101,40 @@ int campaign_kernel(double *acc, double *tmp, const double *run, const double *t
 """
 
 
+#: The modules whose source decides a campaign kernel's C: quadsym's expression builders,
+#: the campaign loop and this module's template (with the toolchain and CasADi's version,
+#: which :func:`quadsym.native.build` adds, the key of a cached kernel).
+KERNEL_MODULES = BUILDER_MODULES + ("quadsym.simd", "quadsym.campaign.spec", "quadsym.campaign.loop",
+                                    "quadsym.campaign.kernel")
+
+
+@lru_cache(maxsize=None)
+def _builders_version():
+    return native.source_version(*KERNEL_MODULES)
+
+
+def kernel_key(spec):
+    """The cache key of ``spec``'s kernel: the loop structure and the builders' source, so
+    that a cached kernel is loaded without building its expression or its C.
+
+    Parameters
+    ----------
+    spec : quadsym.campaign.loop.LoopSpec
+        The loop structure (resolved kernel).
+
+    Returns
+    -------
+    dict
+        JSON-serialisable: ``kind``, ``loop`` (the spec's repr) and ``builders`` (the
+        SHA-256 of :data:`KERNEL_MODULES`' source).
+    """
+    return dict(kind="campaign_kernel", loop=repr(spec), builders=_builders_version())
+
+
 @lru_cache(maxsize=None)
 def _library(spec, flags=None):
-    so = simd.build_library(kernel_source(spec).encode(), spec.kernel, "campaign_kernel", flags)
+    so = simd.build_library(lambda: kernel_source(spec).encode(), spec.kernel, "campaign_kernel",
+                            flags, key=kernel_key(spec))
     fn = ctypes.CDLL(str(so)).campaign_kernel
     fn.restype = ctypes.c_int
     fn.argtypes = [ctypes.c_void_p] * 6 + [ctypes.c_int, ctypes.c_int]
