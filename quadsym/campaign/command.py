@@ -10,6 +10,7 @@ set appears only when every run is done, but every batch that came back is kept 
 journal beside it (quadsym.campaign.journal), and the same command with ``--resume``
 continues from there.
 """
+import os
 import sys
 
 from ..flags import add_settings_flags, command_parser, integer_at_least, param_help, positive_float
@@ -118,22 +119,26 @@ def _spec(args):
 def _main(args):
     from ..interrupts import on_interrupt
     from ..outputs import DiskFullError, OutputSet, check_free_space, is_disk_full
-    from . import journal as campaign_journal
-    from . import kernel as campaign_kernel
-    from .backends import ClusterError, DaskBackend, LocalBackend
     from .memory import check_fits, disk_bytes
-    from .progress import Progress
-    from .report import write_outputs
-    from .batches import prebuild
-    from .runner import run_campaign
+    from .pool import start_fork_server, start_method
     spec, record = _spec(args)
     flown = {name: getattr(spec.gains, name) for name in GAIN_FLAGS}   # the gains that fly, not None
     flown.update(rate=spec.rate_hz, omega_d=spec.omega_d, attitude_law=spec.attitude_law,
                  params_record=record)                  # as flown, a parameter file's included
     outset = OutputSet(args.out_dir, "campaign", {**vars(args), **flown}, seed=args.seed)   # checked now
-    workers = 1 if args.scheduler else (args.workers or LocalBackend().workers)
+    workers = 1 if args.scheduler else (args.workers or os.cpu_count() or 1)
     check_fits(spec, workers)
     check_free_space(outset.dest, disk_bytes(spec), "the campaign outputs")
+    if workers > 1 and spec.n > spec.batch and start_method() == "forkserver":
+        # the workers' fork server imports numpy, CasADi and the loop while this process does
+        start_fork_server()
+    from . import journal as campaign_journal
+    from . import kernel as campaign_kernel
+    from .backends import ClusterError, DaskBackend, LocalBackend
+    from .progress import Progress
+    from .report import write_outputs
+    from .batches import prebuild
+    from .runner import run_campaign
     from ..cli import invocation
     settings = {k: v for k, v in {**vars(args), **flown}.items()
                 if k not in NOT_RESULTS and not callable(v)}
@@ -174,7 +179,6 @@ def _main(args):
                 backend = DaskBackend(args.scheduler, worker_timeout=args.worker_timeout)
             else:
                 backend = LocalBackend(args.workers)
-                backend.start(spec)         # the workers' fork server loads meanwhile
             try:
                 prebuild(spec)  # a loop that does not compile is reported before any run
             except Exception as exc:
