@@ -507,3 +507,18 @@ def test_success_plot_axes_name_what_is_plotted_in_its_unit():
     assert KNOB_AXES["mass"] == ("m", "true mass m (kg)")
     names = set(draw_names(C.CampaignSpec(n=1, knobs={"mass": 0.1})))
     assert all(col is None or col in names for col, _ in KNOB_AXES.values())
+
+
+def test_the_campaign_benchmark_runs_and_prints_its_best_of_repeat():
+    """``python -m quadsym.campaign.bench`` as a user runs it, tiny: it prints the best of
+    ``--repeat`` runs per figure, and refuses a repeat below 1 in one line."""
+    import subprocess
+    import sys
+    args = [sys.executable, "-m", "quadsym.campaign.bench", "--flights", "4", "--scaling-flights", "4",
+            "--duration", "3", "--repeat", "2"]
+    p = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "best of 2" in p.stdout and "identical results: True" in p.stdout
+    assert "full: 4 flights" in p.stdout
+    p = subprocess.run(args[:-1] + ["0"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "--repeat = 0 must be >= 1" in p.stderr

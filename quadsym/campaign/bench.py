@@ -1,6 +1,6 @@
 """Speed benchmark of ``quadsym campaign`` (prints figures; not a test).
 
-    python -m quadsym.campaign.bench [--flights 10000] [--duration 20] [--rate 1000]
+    python -m quadsym.campaign.bench [--flights 10000] [--duration 20] [--rate 1000] [--repeat 1]
 
 A *flight* is one draw flown by one controller; a campaign of N draws flies 2N (FT and
 PD, paired).  Measures, on the representative uncertainty campaign below (or
@@ -19,10 +19,14 @@ from ..params import CONTROLLERS, DISTURBANCE_MODES, ControllerConfig, Scenario
 DEFAULT_KNOBS = "mass=0.1,inertia=0.2,b=0.05,kappa=0.05,attitude=60,position=1,velocity=0.5,target=1"
 
 
-def _run(spec, workers):
-    t0 = time.perf_counter()
-    res = runner.run_campaign(spec, backends.LocalBackend(workers), progress=False)
-    return time.perf_counter() - t0, res
+def _run(spec, workers, repeat=1):
+    """Best wall time (s) of ``repeat`` runs of ``spec`` on ``workers``, and a result."""
+    best, res = float("inf"), None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = runner.run_campaign(spec, backends.LocalBackend(workers), progress=False)
+        best = min(best, time.perf_counter() - t0)
+    return best, res
 
 
 def main(argv=None):
@@ -33,7 +37,7 @@ def main(argv=None):
     argv : list of str, optional
         Command-line arguments (default ``sys.argv[1:]``): ``--flights``, ``--duration``
         (s), ``--rate`` (Hz), ``--knob``, ``--disturbance``, ``--scaling-flights``,
-        ``--workers``, ``--target`` (s), ``--kernel``.
+        ``--workers``, ``--target`` (s), ``--kernel``, ``--repeat`` (best of so many runs).
 
     Returns
     -------
@@ -50,13 +54,17 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--target", type=float, default=60.0, help="s allowed for --flights")
     ap.add_argument("--kernel", default="auto", choices=kernel.KERNELS)
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="runs of each timed figure, the best printed (a shared machine's noise)")
     a = ap.parse_args(argv)
+    if a.repeat < 1:
+        ap.error(f"--repeat = {a.repeat} must be >= 1")
     knobs = specs.parse_knobs([a.knob])
     base = specs.CampaignSpec(n=1, duration=a.duration, rate_hz=a.rate, knobs=knobs, disturbance=a.disturbance, kernel=a.kernel)
     steps = base.n_samples
     print(f"campaign benchmark: {a.duration:g} s at {a.rate:g} Hz = {steps} samples per flight; "
           f"knobs {a.knob}; disturbance {a.disturbance}; kernel {a.kernel} -> "
-          f"{kernel.resolve_kernel(a.kernel)}; {os.cpu_count()} cores; "
+          f"{kernel.resolve_kernel(a.kernel)}; {os.cpu_count()} cores; best of {a.repeat}; "
           f"load average {os.getloadavg()[0]:.2f}")
 
     t0 = time.perf_counter()
@@ -72,7 +80,7 @@ def main(argv=None):
     for c in CONTROLLERS:
         spec = specs.CampaignSpec(n=n1, duration=a.duration, rate_hz=a.rate, knobs=knobs,
                               disturbance=a.disturbance, controllers=(c,), kernel=a.kernel)
-        wall, _ = _run(spec, 1)
+        wall, _ = _run(spec, 1, a.repeat)
         per[c] = wall / n1
         print(f"  {c.upper()}: {1e3 * per[c]:.2f} ms per flight on 1 worker ({1e6 * per[c] / steps:.3f} us per "
               f"sample, {n1} flights)")
@@ -81,15 +89,15 @@ def main(argv=None):
           f"{mean * a.flights:.1f} s")
 
     spec = specs.CampaignSpec(n=n1, duration=a.duration, rate_hz=a.rate, knobs=knobs, disturbance=a.disturbance, kernel=a.kernel)
-    w1, r1 = _run(spec, 1)
-    w2, r2 = _run(spec, 2)
+    w1, r1 = _run(spec, 1, a.repeat)
+    w2, r2 = _run(spec, 2, a.repeat)
     same = all((r1.table[c]["final_pos"] == r2.table[c]["final_pos"]).all() for c in r1.table)
     print(f"scaling on {2 * n1} flights: 1 worker {w1:.2f} s, 2 workers {w2:.2f} s (incl. process start-up): "
           f"speed-up {w1 / w2:.2f}x; identical results: {same}")
 
     n = max(1, a.flights // 2)
     spec = specs.CampaignSpec(n=n, duration=a.duration, rate_hz=a.rate, knobs=knobs, disturbance=a.disturbance, kernel=a.kernel)
-    wall, res = _run(spec, a.workers)
+    wall, res = _run(spec, a.workers, a.repeat)
     flights = 2 * n
     verdict = "meets" if wall <= a.target else "misses"
     print(f"full: {flights} flights ({n} draws x FT, PD) on {a.workers} workers in {wall:.1f} s "
