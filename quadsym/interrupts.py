@@ -152,7 +152,8 @@ def die_with_parent(parent_pid):
     Parameters
     ----------
     parent_pid : int
-        The pid of the process that started this one (read before the fork or spawn).
+        The pid of the process that started this one (read before the fork or spawn; a
+        fork server's worker passes the server's pid).
     """
     if sys.platform.startswith("linux"):
         try:

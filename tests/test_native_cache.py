@@ -174,21 +174,28 @@ def test_nothing_changes_the_working_directory():
 def test_the_cache_key_covers_every_module_that_builds_the_loop():
     """Building the closed loop loads only quadsym modules listed in BUILDER_MODULES (whose
     source is in the cache key), so an edit that changes the generated code rebuilds."""
-    code = ("import sys\n"
-            "from quadsym.horizon import BUILDER_MODULES, closed_loop_step, horizon_job\n"
-            "from quadsym.params import Params\n"
-            "g = Params().gains\n"
-            "from quadsym.structure import LoopStructure\n"
-            "for law in ('paper', 'hybrid'):\n"
-            "    closed_loop_step(LoopStructure(g.exponents(), 'filter', 1e-4, law, 0.1))\n"
-            "horizon_job(LoopStructure(g.exponents(), 'filter', 1e-4))['source']()\n"
-            "extra = sorted(m for m in sys.modules if m.startswith('quadsym') and m != 'quadsym'\n"
-            "               and m not in BUILDER_MODULES)\n"
-            "print(extra)\n")
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env=_env(ROOT / "unused-cache"), timeout=300)
+    res = _modules_beyond(
+        "from quadsym.horizon import BUILDER_MODULES, closed_loop_step, horizon_job\n"
+        "from quadsym.params import Params\n"
+        "g = Params().gains\n"
+        "from quadsym.structure import LoopStructure\n"
+        "for law in ('paper', 'hybrid'):\n"
+        "    closed_loop_step(LoopStructure(g.exponents(), 'filter', 1e-4, law, 0.1))\n"
+        "horizon_job(LoopStructure(g.exponents(), 'filter', 1e-4))['source']()\n",
+        "BUILDER_MODULES")
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "[]"
+
+
+def _modules_beyond(build, allowed):
+    """Run ``build`` (Python source) in a fresh interpreter; it prints the quadsym modules
+    then loaded that the expression ``allowed`` (evaluated after ``build``) does not list."""
+    code = ("import sys\n" + build +
+            f"allowed = set({allowed})\n"
+            "print(sorted(m for m in sys.modules if m.startswith('quadsym') and m != 'quadsym'\n"
+            "             and m not in allowed))\n")
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=_env(ROOT / "unused-cache"), timeout=300)
 
 
 def test_per_thread_values_are_made_once_per_thread_and_key():
@@ -235,18 +242,13 @@ def test_the_campaign_kernel_key_covers_every_module_that_writes_its_c():
     quadsym modules listed in KERNEL_MODULES, whose source is in its cache key: a cached
     kernel is loaded without building its expression, and an edit that changes the C
     rebuilds it."""
-    code = ("import sys\n"
-            "import quadsym.campaign.kernel as K\n"
-            "from quadsym.campaign.spec import CampaignSpec, FLIPS\n"
-            "for flip in FLIPS:\n"
-            "    s = CampaignSpec(n=1, knobs={'noise_pos': 0.01, 'motor_lag': 0.01}, flip=flip, kernel='avx2')\n"
-            "    for c in s.controllers:\n"
-            "        K.kernel_source(s.loop_spec(c))\n"
-            "light = ('quadsym.campaign', 'quadsym.campaign.kernel', 'quadsym.defaults', 'quadsym.settings')\n"
-            "extra = sorted(m for m in sys.modules if m.startswith('quadsym') and m != 'quadsym'\n"
-            "               and m not in K.KERNEL_MODULES and m not in light)\n"
-            "print(extra)\n")
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env=_env(ROOT / "unused-cache"), timeout=300)
+    res = _modules_beyond(
+        "import quadsym.campaign.kernel as K\n"
+        "from quadsym.campaign.spec import CampaignSpec, FLIPS\n"
+        "for flip in FLIPS:\n"
+        "    s = CampaignSpec(n=1, knobs={'noise_pos': 0.01, 'motor_lag': 0.01}, flip=flip, kernel='avx2')\n"
+        "    for c in s.controllers:\n"
+        "        K.kernel_source(s.loop_spec(c))\n",
+        "K.KERNEL_MODULES + ('quadsym.campaign', 'quadsym.defaults', 'quadsym.settings')")
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "[]"

@@ -16,7 +16,7 @@ import threading
 import time
 
 from .batches import batch_keys, failed, fly_batch, message, prebuild
-from .pool import _fork_server, start_fork_server, start_method
+from .pool import _fork_server, default_workers, start_early, start_fork_server, start_method
 from .spec import CampaignError
 from ..defaults import WORKER_TIMEOUT_S
 from ..errors import QuadsymError, exception_chain
@@ -35,7 +35,7 @@ class ClusterError(QuadsymError, RuntimeError):
     """
 
 
-def _ignore_sigint(parent_pid=None, forked_by_server=False, environ=None):
+def _init_worker(parent_pid=None, forked_by_server=False, environ=None):
     """Pool worker initializer: Ctrl-C is the main process's to handle (it stops the pool),
     SIGTERM/SIGHUP end the worker, and the worker dies with the main process (``kill -9``).
 
@@ -136,7 +136,7 @@ class LocalBackend:
     """
 
     def __init__(self, workers=None, start_method=None):
-        workers = (os.cpu_count() or 1) if workers is None else workers
+        workers = default_workers() if workers is None else workers
         if not (isinstance(workers, int) and not isinstance(workers, bool) and workers >= 1):
             raise CampaignError(f"workers = {workers!r} must be an integer >= 1")
         if start_method not in (None, "fork", "spawn", "forkserver"):
@@ -154,9 +154,7 @@ class LocalBackend:
         spec : CampaignSpec
             The campaign (its number of batches).
         """
-        if (min(self.workers, len(batch_keys(spec))) > 1
-                and (self.start_method or start_method()) == "forkserver"):
-            start_fork_server()
+        start_early(self.workers, len(batch_keys(spec)), self.start_method)
 
     def describe(self):
         """One line naming this backend (``"local, W worker(s)"``), for the summary.
@@ -217,7 +215,7 @@ class LocalBackend:
             # a worker dies with its parent: this process, or the fork server (which ends
             # when this process does)
             parent = start_fork_server() if method == "forkserver" else os.getpid()
-            ex = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_ignore_sigint,
+            ex = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
                                      initargs=(parent, method == "forkserver",
                                                dict(os.environ) if method == "forkserver" else None))
             pending = {}

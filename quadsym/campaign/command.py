@@ -10,7 +10,6 @@ set appears only when every run is done, but every batch that came back is kept 
 journal beside it (quadsym.campaign.journal), and the same command with ``--resume``
 continues from there.
 """
-import os
 import sys
 
 from ..flags import add_settings_flags, command_parser, integer_at_least, param_help, positive_float
@@ -120,18 +119,17 @@ def _main(args):
     from ..interrupts import on_interrupt
     from ..outputs import DiskFullError, OutputSet, check_free_space, is_disk_full
     from .memory import check_fits, disk_bytes
-    from .pool import start_fork_server, start_method
+    from .pool import default_workers, start_early
     spec, record = _spec(args)
     flown = {name: getattr(spec.gains, name) for name in GAIN_FLAGS}   # the gains that fly, not None
     flown.update(rate=spec.rate_hz, omega_d=spec.omega_d, attitude_law=spec.attitude_law,
                  params_record=record)                  # as flown, a parameter file's included
     outset = OutputSet(args.out_dir, "campaign", {**vars(args), **flown}, seed=args.seed)   # checked now
-    workers = 1 if args.scheduler else (args.workers or os.cpu_count() or 1)
+    workers = 1 if args.scheduler else (args.workers or default_workers())
     check_fits(spec, workers)
     check_free_space(outset.dest, disk_bytes(spec), "the campaign outputs")
-    if workers > 1 and spec.n > spec.batch and start_method() == "forkserver":
-        # the workers' fork server imports numpy, CasADi and the loop while this process does
-        start_fork_server()
+    # the workers' fork server imports numpy, CasADi and the loop while this process does
+    start_early(workers, -(-spec.n // spec.batch))
     from . import journal as campaign_journal
     from . import kernel as campaign_kernel
     from .backends import ClusterError, DaskBackend, LocalBackend

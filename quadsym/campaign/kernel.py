@@ -132,9 +132,9 @@ def kernel_key(spec):
 
 
 @lru_cache(maxsize=None)
-def _library(spec, flags=None):
+def _library(spec):
     so = simd.build_library(lambda: kernel_source(spec).encode(), spec.kernel, "campaign_kernel",
-                            flags, key=kernel_key(spec))
+                            key=kernel_key(spec))
     fn = ctypes.CDLL(str(so)).campaign_kernel
     fn.restype = ctypes.c_int
     fn.argtypes = [ctypes.c_void_p] * 6 + [ctypes.c_int, ctypes.c_int]

@@ -5,6 +5,7 @@ that the command can start the fork server before it imports numpy and CasADi it
 watchdog, a Dask client's), multiprocessing's fork server, which loads
 :data:`FORK_SERVER_PRELOAD` once and forks the workers from it; ``spawn`` off Linux.
 """
+import os
 import signal
 import sys
 import threading
@@ -12,6 +13,17 @@ import threading
 
 #: What a fork server loads before it forks the workers (so that they import nothing).
 FORK_SERVER_PRELOAD = ("quadsym.campaign.batches",)
+
+
+def default_workers():
+    """The local workers when none are asked for: every core.
+
+    Returns
+    -------
+    int
+        ``os.cpu_count()``, at least 1.
+    """
+    return os.cpu_count() or 1
 
 
 def _fork_server():
@@ -80,3 +92,27 @@ def start_fork_server():
             signal.signal(signal.SIGINT, handler)
             signal.pthread_sigmask(signal.SIG_SETMASK, mask)
     return server._forkserver_pid
+
+
+def start_early(workers, n_batches, method=None):
+    """Start the fork server now if the workers will come from one: more than one worker
+    with work (``min(workers, n_batches) > 1``: one batch flies in the calling process)
+    and start method ``method`` (default :func:`start_method`) ``"forkserver"``.
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes asked for.
+    n_batches : int
+        Batches of the campaign (tasks to share out).
+    method : str, optional
+        The start method the pool will use (default :func:`start_method`).
+
+    Returns
+    -------
+    int or None
+        The fork server's pid, or None when nothing was started.
+    """
+    if min(workers, n_batches) > 1 and (method or start_method()) == "forkserver":
+        return start_fork_server()
+    return None
