@@ -487,16 +487,19 @@ def test_the_summary_statistics_without_scipy_equal_scipys():
                                        rtol=1e-13)
 
 
-def test_a_campaign_loads_no_scipy(tmp_path):
+def test_a_campaign_loads_no_scipy_and_no_matplotlib(tmp_path):
+    """With its figures: they are drawn with Pillow (quadsym.charts), matplotlib's import
+    alone costing more than the campaign's whole fixed cost."""
     import subprocess
     import sys
     code = ("import sys\nfrom quadsym.cli import main\n"
-            f"main(['campaign', '-n', '2', '--knob', 'mass=0.1', '--duration', '1', '--workers', '1',"
-            f" '--no-plots', '--quiet', '--out-dir', {str(tmp_path / 'c')!r}])\n"
-            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'))\n")
+            f"main(['campaign', '-n', '2', '--knob', 'mass=0.1', '--duration', '3', '--workers', '1',"
+            f" '--quiet', '--out-dir', {str(tmp_path / 'c')!r}])\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('scipy', 'matplotlib')))\n")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip().splitlines()[-1] == "[]"
+    assert (tmp_path / "c" / "histograms.png").exists()
 
 
 def test_success_plot_axes_name_what_is_plotted_in_its_unit():

@@ -1,5 +1,5 @@
-"""The campaign's figures (quadsym.campaign.report): what they show (figure_data), tick
-labels that need no offset text, and a layout in which every axis label can be read."""
+"""The campaign's figures (quadsym.campaign.report): what they show (figure_data) and a
+layout in which every axis label can be read (the drawing itself: tests/test_charts.py)."""
 import numpy as np
 import pytest
 
@@ -24,19 +24,6 @@ def _result(n, knobs, seed=0):
                     "peak_tilt_deg": rng.uniform(20, 60, n), "sat_frac": rng.uniform(0, 0.1, n),
                     "converged": np.isfinite(t_conv)}
     return CampaignResult(CampaignSpec(n=n, knobs=knobs), draws, table, 0.0, "made up")
-
-
-@pytest.mark.parametrize("ticks, labels", [
-    ([0.425, 0.45, 0.475, 0.5], ["0.425", "0.450", "0.475", "0.500"]),    # never 0.42
-    ([2.8e-5, 2.88e-5, 2.96e-5], ["2.8e-5", "2.88e-5", "2.96e-5"]),        # no 1e-5 offset
-    ([-1e-17, 0.5, 1.0], ["0.0", "0.5", "1.0"]),                           # float noise at 0
-    ([50, 100, 150], ["50", "100", "150"]),
-    ([1000.0, 1000.1, 1000.2], ["1000.0", "1000.1", "1000.2"]),
-    ([42.0], ["42"]),
-    ([], []),
-])
-def test_tick_labels_write_each_tick_exactly_with_the_fewest_digits(ticks, labels):
-    assert R.tick_labels(ticks) == labels
 
 
 def test_one_value_gets_histogram_bins_of_a_readable_width():
@@ -66,30 +53,62 @@ def test_figure_data_holds_what_the_figures_show():
             assert rate.shape == mids.shape and np.all((rate >= 0) & (rate <= 1))
 
 
-def test_every_axis_label_is_clear_of_the_other_panels(tmp_path, monkeypatch):
-    """Five knobs: two rows of panels; no axis label (nor offset text) is hidden under
-    another panel, and no tick label carries an offset or multiplier."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    figs, save = [], R.save_figure
+def _overlap(a, b):
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
 
-    def keep(fig, path):
-        figs.append(fig)
-        return save(fig, path)
-    monkeypatch.setattr(R, "save_figure", keep)
+
+def test_every_axis_label_is_clear_of_the_other_panels(tmp_path, monkeypatch):
+    """Five knobs: two rows of panels; every tick and axis label lies inside the PNG and
+    clear of the other panels' frames, and the legend clear of every panel."""
+    from PIL import Image
+    charts = []
+
+    class Kept(R.Chart):
+        def save(self, path):
+            charts.append(self)
+            return super().save(path)
+    monkeypatch.setattr(R, "Chart", Kept)
     assert R.plot(tmp_path, _result(64, KNOBS)) == ["histograms.png", "success_vs_knobs.png"]
-    assert all((tmp_path / name).stat().st_size > 0 for name in ("histograms.png", "success_vs_knobs.png"))
-    for fig in figs:
-        canvas = FigureCanvasAgg(fig)
-        canvas.draw()
-        renderer = canvas.get_renderer()
-        panels = [ax for ax in fig.axes if ax.axison]
-        for ax in panels:
-            assert ax.xaxis.get_offset_text().get_text() == ""
-            for label in (ax.xaxis.label, ax.yaxis.label):
-                if not label.get_text():
-                    continue
-                box = label.get_window_extent(renderer)
-                assert fig.bbox.contains(box.x0, box.y0) and fig.bbox.contains(box.x1, box.y1)
-                for other in panels:
-                    if other is not ax:
-                        assert not box.overlaps(other.get_window_extent(renderer)), label.get_text()
+    sizes = {"histograms.png": (1760, 396), "success_vs_knobs.png": (1760, 704)}   # inches x 110 dpi
+    for name, size in sizes.items():
+        assert Image.open(tmp_path / name).size == size
+    assert len(charts) == 2
+    for chart, drawn in zip(charts, (4, 5)):         # 4 histograms; 5 knobs of a 2 x 4 grid
+        w, h = chart.size
+        frames = {b["panel"]: b["box"] for b in chart.boxes if b["kind"] == "panel"}
+        assert sorted(frames) == list(range(drawn))
+        texts = [b for b in chart.boxes if b["kind"] != "panel"]
+        assert {"tick", "xlabel", "ylabel", "legend"} <= {b["kind"] for b in texts}
+        for b in texts:
+            x0, y0, x1, y1 = b["box"]
+            assert 0 <= x0 < x1 <= w and 0 <= y0 < y1 <= h, b
+            for i, frame in frames.items():
+                if i != b["panel"] and b["kind"] != "note":
+                    assert not _overlap(b["box"], frame), (b, i)
+
+
+def test_a_histogram_fills_the_pixels_its_counts_say(tmp_path):
+    """Independent oracle: the bar of a count n over [e0, e1] covers the pixels that the
+    panel's frame and limits give for it, computed here by hand, and nothing above it."""
+    from PIL import Image
+    from quadsym import charts
+    chart = charts.Chart(1, 1, figsize=(4, 3))
+    (ax,) = chart.panels
+    ax.limits((0.0, 4.0), (0.0, 10.0))
+    ax.stairs([0.0, 1.0, 2.0, 3.0, 4.0], [10, 5, 0, 2.5], "C0", alpha=1.0)
+    img = Image.open(chart.save(tmp_path / "h.png")).convert("RGB")
+    m, dpi = charts.FIXED_MARGINS, charts.DPI
+    left, top = m["left"] * dpi, m["top"] * dpi
+    right, bottom = (4 - m["right"]) * dpi, (3 - m["bottom"]) * dpi
+    for i, n in enumerate((10, 5, 0, 2.5)):
+        x = left + (i + 0.5) / 4 * (right - left)              # the middle of bin i
+        y_top = bottom - n / 10 * (bottom - top)
+        inside = img.getpixel((int(x), int(bottom - 3)))
+        above = img.getpixel((int(x), int(y_top - 3)))
+        if n:
+            assert inside == charts.COLORS["C0"], (i, inside)
+            assert img.getpixel((int(x), int(y_top + 3))) == charts.COLORS["C0"]
+        else:
+            assert inside == (255, 255, 255)
+        if y_top - 3 > top + 2:
+            assert above == (255, 255, 255), (i, above)

@@ -9,7 +9,8 @@ import os
 import numpy as np
 
 from ..params import Params
-from ..report import FIXED_MARGINS, figure, fmt, md_table, save_figure, write_json, write_text
+from ..charts import Chart, nice_ticks, padded
+from ..report import md_table, write_json, write_text
 from .outcomes import FAILURE_CLASSES, OUTCOME_NAMES
 from .sampling import draw_names
 from .statistics import summarize
@@ -97,9 +98,9 @@ def write_csv(path, result):
 def plot(out_dir, result):
     """Histograms of the outcomes and success rate against each active knob (PNG); the file names.
 
-    What they show is :func:`figure_data`; each is drawn for the cost of one draw: one
-    artist per histogram, one legend per figure, at most 5 ticks per axis, fixed margins
-    (:func:`quadsym.report.figure`).
+    What they show is :func:`figure_data`; they are drawn with Pillow
+    (:class:`quadsym.charts.Chart`: no matplotlib import, about 30 ms for both), at most
+    5 ticks per axis, one legend per figure.
 
     Parameters
     ----------
@@ -175,53 +176,6 @@ def figure_data(result):
     return {"histograms": hists, "knobs": knobs}
 
 
-def _few_ticks(axis, integer=False):
-    """At most 5 major ticks on ``axis`` (matplotlib's default makes up to 9, and each tick
-    is five artists: the figures' largest cost after the import), labelled by
-    :func:`tick_labels` (no offset or multiplier text, which overlaps a long axis label)."""
-    from matplotlib.ticker import Formatter, MaxNLocator
-
-    class ExactLabels(Formatter):
-        def __call__(self, x, pos=None):
-            return tick_labels([x])[0]
-
-        def format_ticks(self, values):
-            return tick_labels(values)
-    axis.set_major_locator(MaxNLocator(4, integer=integer))
-    axis.set_major_formatter(ExactLabels())
-
-
-def tick_labels(values):
-    """Tick labels that write each tick exactly, with the fewest digits.
-
-    Parameters
-    ----------
-    values : sequence of float
-        The ticks of one axis.
-
-    Returns
-    -------
-    list of str
-        One label per tick, the same number of decimals for all (the fewest, at most 12,
-        with which every label reads back as its tick to 1e-6 of the ticks' span; a tick
-        that close to 0 is ``0``): ``0.425``, ``0.450`` (not ``0.42``), ``150``; when
-        the largest tick is below 1e-3 or from 1e6 on, the fewest significant figures
-        instead (:func:`quadsym.report.fmt`: ``2.8e-5``, ``2.88e-5``).
-    """
-    values = [float(v) for v in values]
-    if not values:
-        return []
-    tol = 1e-6 * ((max(values) - min(values)) or max(abs(v) for v in values) or 1.0)
-    values = [0.0 if abs(v) <= tol else v for v in values]
-    big = max(abs(v) for v in values)
-    fixed = big == 0 or 1e-3 <= big < 1e6
-    for digits in range(13):
-        labels = [f"{v:.{digits}f}" if fixed else fmt(v, digits + 1) for v in values]
-        if all(abs(float(lab) - v) <= tol for lab, v in zip(labels, values)):
-            break
-    return labels
-
-
 def _bins(values):
     """29 bins over ``values``; a single value (or all equal) gets bins of +-5 % around it,
     or of width 0.1 from it for a value 0 (not a 1e-12-wide range, whose tick labels would
@@ -236,59 +190,50 @@ def _bins(values):
     return np.linspace(lo, hi + 1e-12, 30)
 
 
-def _legend(fig, axes):
-    """One legend for the whole figure (the same colours in every panel), top right."""
-    handles, labels = [], []
-    for ax in axes:
-        for h, lab in zip(*ax.get_legend_handles_labels()):
-            if lab not in labels:
-                handles.append(h)
-                labels.append(lab)
-    if handles:
-        fig.legend(handles, labels, loc="upper right", ncols=len(handles), frameon=False)
-
-
 def _histograms(path, panels):
-    fig, axs = figure(1, len(panels), figsize=(16, 3.6))
-    for ax, (lab, hist) in zip(axs, panels):
+    chart = Chart(1, len(panels), figsize=(16, 3.6))
+    for ax, (lab, hist) in zip(chart.panels, panels):
         if hist is None:                # no ticks: there is no scale to read
-            ax.text(0.5, 0.5, "no run", ha="center", va="center", transform=ax.transAxes)
-            ax.set_xticks([])
-            ax.set_yticks([])
-        else:
-            bins, counts = hist
-            for c, n in counts.items():     # one artist per histogram (not one per bar)
-                ax.stairs(n, bins, fill=True, alpha=0.55, color=COLORS.get(c), label=c.upper())
-            _few_ticks(ax.xaxis)
-            _few_ticks(ax.yaxis, integer=True)
-        ax.set_xlabel(lab)
-    axs[0].set_ylabel("runs")
-    _legend(fig, axs)
-    return save_figure(fig, path).name
+            ax.limits((0, 1), (0, 1))
+            ax.note("no run")
+            ax.axes([], [], lab, "runs" if ax.index == 0 else "")
+            continue
+        bins, counts = hist
+        top = max(max((int(n.max()) for n in counts.values()), default=0), 1)
+        xlim, ylim = padded(bins[0], bins[-1]), (0.0, 1.05 * top)
+        ax.limits(xlim, ylim)
+        for c, n in counts.items():
+            ax.stairs(bins, n, COLORS.get(c, "C2"))
+        ax.axes(nice_ticks(*xlim), nice_ticks(*ylim, integer=True), lab,
+                "runs" if ax.index == 0 else "")
+    chart.legend([(c.upper(), COLORS.get(c, "C2"), "patch") for c in _controllers(panels)])
+    return chart.save(path).name
+
+
+def _controllers(panels):
+    """The controllers of the histograms, in the order they are drawn."""
+    for _, hist in panels:
+        if hist is not None:
+            return list(hist[1])
+    return []
 
 
 def _success_vs_knobs(path, knobs):
     ncol = min(4, len(knobs))
     nrow = -(-len(knobs) // ncol)
-    w, h = 4 * ncol, 3.2 * nrow
-    fig, axs = figure(nrow, ncol, figsize=(w, h), squeeze=False)
     # room between panels for tick labels and axis labels: 0.8 in between rows, 0.95 in
-    # between columns (matplotlib's spacing is a fraction of a panel's size)
-    m, gh, gw = FIXED_MARGINS, 0.8, 0.95
-    fig.subplots_adjust(hspace=gh * nrow / (h - m["top"] - m["bottom"] - gh * (nrow - 1)),
-                        wspace=gw * ncol / (w - m["left"] - m["right"] - gw * (ncol - 1)))
-    for ax, (lab, mids, rates) in zip(axs.flat, knobs):
+    # between columns
+    chart = Chart(nrow, ncol, figsize=(4 * ncol, 3.2 * nrow), hgap=0.8, wgap=0.95)
+    names = []
+    for ax, (lab, mids, rates) in zip(chart.panels, knobs):
+        xlim = padded(float(np.min(mids)), float(np.max(mids)))
+        ax.limits(xlim, (-0.05, 1.05))
         for c, rate in rates.items():
-            ax.plot(mids, rate, "o-", color=COLORS.get(c), label=c.upper())
-        ax.set_ylim(-0.05, 1.05)
-        ax.set_yticks([0, 0.25, 0.5, 0.75, 1])
-        _few_ticks(ax.xaxis)
-        ax.set_xlabel(lab)              # what is plotted, in its own unit
-        ax.set_ylabel("success rate")
-    for ax in list(axs.flat)[len(knobs):]:
-        ax.axis("off")
-    _legend(fig, axs.flat)
-    return save_figure(fig, path).name
+            ax.line(mids, rate, COLORS.get(c, "C2"))
+            names += [] if c in names else [c]
+        ax.axes(nice_ticks(*xlim), [0, 0.25, 0.5, 0.75, 1], lab, "success rate")
+    chart.legend([(c.upper(), COLORS.get(c, "C2"), "line") for c in names])
+    return chart.save(path).name
 
 
 #: knob -> (the draw column success is plotted against (None: the offset's norm), the axis

@@ -73,7 +73,8 @@ def run(name, out, cache):
     cmd = [sys.executable, "-m", "quadsym.cli"] + [c.format(out=out) for c in COMMANDS[name]]
     env = dict(os.environ, QUADSYM_CACHE=str(cache), PYTHONPATH=str(ROOT))
     t0 = time.perf_counter()
-    res = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    # cwd: python -m puts it first on sys.path, so the quadsym measured is this tree's
+    res = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=ROOT)
     dt = time.perf_counter() - t0
     if res.returncode not in EXPECTED_RC.get(name, (0,)):
         raise SystemExit(f"{' '.join(cmd)} failed (rc {res.returncode}):\n{res.stderr[-2000:]}")
