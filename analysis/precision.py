@@ -233,7 +233,7 @@ def fly_constructed(spec, draws):
     """Fly constructed ``draws`` (N,) of the campaign ``spec`` in this process, through the
     campaign's own path (:func:`quadsym.campaign.batches.tasks` on a one-worker
     :class:`~quadsym.campaign.backends.LocalBackend`), and return the final accumulators
-    ``{controller: (acc (N, NACC), errors (N,))}`` (:data:`quadsym.campaign.loop.ACC_NAMES`):
+    ``{controller: (acc (N, NACC), errors (N,))}`` (:data:`quadsym.campaign.vectors.ACC_NAMES`):
     the window metrics ``res_att`` and ``res_rate`` are there, not in the campaign's table.
 
     Parameters
@@ -248,10 +248,10 @@ def fly_constructed(spec, draws):
     dict
         ``{controller: (acc (N, NACC), errors (N,))}``.
     """
-    from quadsym.campaign import loop
+    from quadsym.campaign import vectors
     from quadsym.campaign.backends import LocalBackend
     from quadsym.campaign.batches import tasks
-    out = {c: (np.full((spec.n, loop.NACC), np.nan), np.full(spec.n, "", dtype=object))
+    out = {c: (np.full((spec.n, vectors.NACC), np.nan), np.full(spec.n, "", dtype=object))
            for c in spec.controllers}
 
     def on_done(key, res):
@@ -280,8 +280,8 @@ def window_bounds(acc, errors=None):
     dict
         ``{quantity: [bound or None, ...]}`` (m, dimensionless, rad/s as in :data:`QUANTITIES`).
     """
-    from quadsym.campaign import loop
-    I = loop.acc_index
+    from quadsym.campaign import vectors
+    I = vectors.acc_index
     acc = np.asarray(acc, float)
     errors = np.full(acc.shape[0], "", dtype=object) if errors is None else np.asarray(errors)
     ok = np.isfinite(acc[:, I("stop"):]).all(axis=1) & (acc[:, I("stop")] == 0) & (errors == "")

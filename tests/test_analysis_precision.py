@@ -129,7 +129,7 @@ def test_fault_loop_window_metrics_are_the_max_over_the_recorded_trajectory():
     gives the same window maxima for the same noise sequence."""
     from numpy_reference import Emat
     from quadsym import layout
-    from quadsym.campaign import loop as F
+    from quadsym.campaign import loop as F, vectors as V
     from quadsym.campaign.sampling import criteria_vector, run_vectors
     from quadsym.campaign.spec import Criteria
     from quadsym.controller import controller_function
@@ -148,13 +148,13 @@ def test_fault_loop_window_metrics_are_the_max_over_the_recorded_trajectory():
     crit = criteria_vector(spec)
     n, L = spec.n_samples, ls.segment
     g = np.random.default_rng(np.random.SeedSequence([spec.seed, 0, 1]))   # the runner's noise
-    noise = np.vstack([g.standard_normal((L, F.NNOISE)) for _ in range(-(-n // L))])[:n]
+    noise = np.vstack([g.standard_normal((L, V.NNOISE)) for _ in range(-(-n // L))])[:n]
     A, Y = F.trajectory_function(ls, n)(acc0[0], run[0], thc, crit, noise.T)
     A = np.column_stack([acc0[0], np.array(A)])          # acc_0 .. acc_n
     X = np.array(Y).T[:, :layout.NX]                      # x_0 .. x_(n-1)
     np.testing.assert_array_equal(X, A[:layout.NX, :n].T)
     mem = A[layout.NX:layout.NX + layout.NMEM, :n].T
-    R = Theta(run[0], F.RUN_PARAM_NAMES)
+    R = Theta(run[0], V.RUN_PARAM_NAMES)
     q = X[:, 6:10]
     Xm = np.column_stack([X[:, 0:3] + R.noise_p * noise[:, 0:3], X[:, 3:6] + R.noise_v * noise[:, 3:6],
                           q + 0.5 * np.einsum("nij,nj->ni", np.array([Emat(qq) for qq in q]),
@@ -167,10 +167,10 @@ def test_fault_loop_window_metrics_are_the_max_over_the_recorded_trajectory():
     e = aux[:, layout.aux_index("e0"):layout.aux_index("e3") + 1]
     wd = aux[:, layout.aux_index("Wd1"):layout.aux_index("Wd3") + 1]
     om_e = X[:, 10:13] - np.einsum("nij,nj->ni", _rotation_error_numpy(e), wd)
-    win = np.arange(n) * spec.h >= crit[F.CRITERIA_NAMES.index("t_window")]
+    win = np.arange(n) * spec.h >= crit[V.CRITERIA_NAMES.index("t_window")]
     want_att = np.linalg.norm(e[win, 1:4], axis=1).max()
     want_rate = np.linalg.norm(om_e[win], axis=1).max()
-    I = F.acc_index
+    I = V.acc_index
     assert want_att > 1e-5 and want_rate > 1e-3           # the faults show
     assert A[I("res_att"), -1] == pytest.approx(want_att, rel=1e-12)
     assert A[I("res_rate"), -1] == pytest.approx(want_rate, rel=1e-12)

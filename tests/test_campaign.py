@@ -10,7 +10,7 @@ import pytest
 
 from quadsym import campaign as C
 from quadsym.campaign import kernel as campaign_kernel
-from quadsym.campaign import loop as F
+from quadsym.campaign import loop as F, vectors as V
 from quadsym.campaign import sampling
 from quadsym.campaign.batches import run_batch
 from quadsym import layout
@@ -169,8 +169,8 @@ def test_the_simd_kernel_has_its_batch_built_in_and_refuses_another():
     ls = replace(spec.loop_spec("pd"), kernel="avx2")
     assert "const long B = 4;" in campaign_kernel.kernel_source(ls)
     fn = campaign_kernel._library(ls)
-    acc, tmp = np.zeros((F.NACC, 8)), np.zeros((F.NACC, 8))
-    run, crit = np.zeros((F.NRUN, 8)), np.zeros(len(F.CRITERIA_NAMES))
+    acc, tmp = np.zeros((V.NACC, 8)), np.zeros((V.NACC, 8))
+    run, crit = np.zeros((V.NRUN, 8)), np.zeros(len(V.CRITERIA_NAMES))
     thc = spec.theta_c("pd")
     ptr = lambda a: a.ctypes.data_as(ctypes.c_void_p)  # noqa: E731
     assert fn(ptr(acc), ptr(tmp), ptr(run), ptr(thc), ptr(crit), None, 8, 1) == 2
@@ -263,7 +263,7 @@ def test_a_batch_that_raises_is_recorded_not_raised():
     p = spec.params()
     thc = controller_theta(p.vehicle, p.gains_for("ft"), p.config)
     acc, err = run_batch(spec.loop_spec("ft"), thc, crit, acc0[:, :-1], run, [(0, 0), (0, 1)], 1)
-    assert np.isnan(acc).all() and acc.shape == (2, F.NACC)
+    assert np.isnan(acc).all() and acc.shape == (2, V.NACC)
     assert err.startswith("ValueError") and "\n" not in err
     t = C.classify(spec, acc, np.array([err, err], dtype=object))
     assert list(t["failure"]) == ["numerical", "numerical"] and list(t["error"]) == [err, err]
@@ -282,7 +282,7 @@ def test_a_batch_that_kills_its_worker_is_recorded_and_the_rest_completes(monkey
         fn = real(ls)
 
         def call(acc, run, *rest):
-            if np.any(run[:, F.RUN_PARAM_NAMES.index("xd")] == 2.5):
+            if np.any(run[:, V.RUN_PARAM_NAMES.index("xd")] == 2.5):
                 os._exit(3)
             return fn(acc, run, *rest)
         return call
@@ -320,12 +320,12 @@ def test_delay_noise_and_motor_lag_against_the_controller_and_an_ode_solver():
     assert ls.with_noise and ls.with_lag
     thc = controller_theta(p.vehicle, p.gains_for("ft"), p.config)
     n = spec.n_samples
-    noise = np.random.default_rng(5).standard_normal((n, F.NNOISE))
+    noise = np.random.default_rng(5).standard_normal((n, V.NNOISE))
     A, Y = F.trajectory_function(ls, n)(acc0[0], run[0], thc, crit, noise.T)
     A = np.column_stack([acc0[0], np.array(A)])  # acc_0 .. acc_n
-    R = Theta(run[0], F.RUN_PARAM_NAMES)
+    R = Theta(run[0], V.RUN_PARAM_NAMES)
     ctrl = controller_function(ls.structure)
-    I = F.acc_index
+    I = V.acc_index
     h = spec.h
     tau = draws["tau_m"][0]
     ref = np.array([R.xd, R.yd, R.zd])

@@ -6,7 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from quadsym.campaign import batches, loop, sampling, spec as specs
+from quadsym.campaign import batches, loop, sampling, spec as specs, vectors
 from quadsym.params import Vehicle
 from quadsym.theta import CONTROLLER_THETA_NAMES
 
@@ -71,7 +71,7 @@ def test_a_run_that_breaks_a_fixed_value_is_refused_and_recorded():
     thc, crit = spec.theta_c("pd"), sampling.criteria_vector(spec)
     assert loop.fixed_mismatch(ls, run, thc) is None
     bad = run.copy()
-    bad[1, loop.RUN_PARAM_NAMES.index("eff_3")] = 0.5
+    bad[1, vectors.RUN_PARAM_NAMES.index("eff_3")] = 0.5
     msg = loop.fixed_mismatch(ls, bad, thc)
     assert msg.startswith("run eff_3 = 0.5 but the compiled loop has it fixed at 1.0")
     (acc, err), = batches.run_draws([ls], [thc], crit, acc0, bad, [(0, 0), (0, 1)], 1)

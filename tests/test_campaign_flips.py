@@ -12,7 +12,7 @@ import pytest
 
 from quadsym import campaign as C
 from quadsym import layout
-from quadsym.campaign import loop as F
+from quadsym.campaign import loop as F, vectors as V
 from quadsym.campaign import sampling
 from quadsym.controller import Controller
 from quadsym.theta import controller_theta
@@ -43,8 +43,8 @@ def test_the_loop_feeds_the_controller_the_flipped_quaternion(flip, law):
     assert draws["q0"][i] < 0
     acc0, run = sampling.run_vectors(spec, draws)
     if flip == "reset":
-        assert run[i, F.RUN_PARAM_NAMES.index("t_flip")] == draws["t_flip"][i]
-        run[i, F.RUN_PARAM_NAMES.index("t_flip")] = 0.1503   # mid-run, between samples
+        assert run[i, V.RUN_PARAM_NAMES.index("t_flip")] == draws["t_flip"][i]
+        run[i, V.RUN_PARAM_NAMES.index("t_flip")] = 0.1503   # mid-run, between samples
     p = spec.params()
     thc = controller_theta(p.vehicle, p.gains_for("ft"), p.config)
     n = spec.n_samples

@@ -11,7 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from quadsym.campaign import loop, sampling, spec as specs
+from quadsym.campaign import sampling, spec as specs, vectors
 from quadsym.campaign.sampling import DRAW_NAMES, _NUNIFORM, _U_FLIP, _random_rotation, draw_names
 from quadsym.params import ParameterError, Scenario, Vehicle
 from quadsym.quaternion_numpy import multiply, tilt_deg
@@ -70,8 +70,8 @@ def oracle_vectors(spec, draws):
     p = spec.params()
     v, sc = p.vehicle, p.scenario
     n = len(draws[DRAW_NAMES[0]])
-    acc0 = np.empty((n, loop.NACC))
-    run = np.empty((n, loop.NRUN))
+    acc0 = np.empty((n, vectors.NACC))
+    run = np.empty((n, vectors.NRUN))
     h = spec.h
     scen = replace(sc, disturbance=spec.disturbance)
     for i in range(n):
@@ -93,7 +93,7 @@ def oracle_vectors(spec, draws):
                                  [float(draws["t_flip"][i]) if "t_flip" in draws else 0.0]])
         x0 = np.array([d["px0"], d["py0"], d["pz0"], d["vx0"], d["vy0"], d["vz0"],
                        d["q0"], d["q1"], d["q2"], d["q3"], *sc.omega0])
-        acc0[i] = loop.initial_accumulator(x0, v.hover_rotor_speed)
+        acc0[i] = vectors.initial_accumulator(x0, v.hover_rotor_speed)
     return acc0, run
 
 

@@ -11,7 +11,7 @@ imports this module and never the runner.
 import numpy as np
 
 from . import kernel as campaign_kernel
-from . import loop
+from . import loop, vectors
 from .sampling import criteria_vector, run_vectors, sample_draws
 
 
@@ -53,9 +53,9 @@ def run_draws(loop_specs, thcs, crit, acc0, run, noise_keys, n_segments):
         rad/s, s, samples).
     acc0 : numpy.ndarray, shape (b, NACC)
         Initial accumulators of the b <= B runs
-        (:func:`quadsym.campaign.loop.initial_accumulator`).
+        (:func:`quadsym.campaign.vectors.initial_accumulator`).
     run : numpy.ndarray, shape (b, NRUN)
-        Per-run parameters (:data:`quadsym.campaign.loop.RUN_PARAM_NAMES`: true plant,
+        Per-run parameters (:data:`quadsym.campaign.vectors.RUN_PARAM_NAMES`: true plant,
         set-point in m, faults).
     noise_keys : list of (int, int)
         ``(seed, run index)`` of each run, for its noise stream.
@@ -70,7 +70,7 @@ def run_draws(loop_specs, thcs, crit, acc0, run, noise_keys, n_segments):
     b = acc0.shape[0]
     B, L = loop_specs[0].batch, loop_specs[0].segment
     pad = B - b
-    stop = loop.acc_index("stop")
+    stop = vectors.acc_index("stop")
     state = []
     for ls, thc in zip(loop_specs, thcs):
         try:
@@ -87,13 +87,13 @@ def run_draws(loop_specs, thcs, crit, acc0, run, noise_keys, n_segments):
         gens = None
         if any(ls.with_noise for ls in loop_specs):
             gens = [np.random.default_rng(np.random.SeedSequence([s, i, 1])) for s, i in noise_keys]
-            noise = np.zeros((B, L, loop.NNOISE))
+            noise = np.zeros((B, L, vectors.NNOISE))
         for _ in range(n_segments):
             if all(st["done"] for st in state):
                 break  # every run frozen: nothing left to fly
             if gens is not None:
                 for j, g in enumerate(gens):
-                    noise[j] = g.standard_normal((L, loop.NNOISE))
+                    noise[j] = g.standard_normal((L, vectors.NNOISE))
             for ls, thc, st in zip(loop_specs, thcs, state):
                 if st["done"]:
                     continue
@@ -106,7 +106,7 @@ def run_draws(loop_specs, thcs, crit, acc0, run, noise_keys, n_segments):
     except Exception as exc:
         for st in state:
             st["err"] = st["err"] or message(exc)
-    return [(np.full((b, loop.NACC), np.nan), st["err"]) if st["err"] else (st["acc"][:b], None)
+    return [(np.full((b, vectors.NACC), np.nan), st["err"]) if st["err"] else (st["acc"][:b], None)
             for st in state]
 
 
@@ -123,9 +123,9 @@ def run_batch(loop_spec, thc, crit, acc0, run, noise_keys, n_segments):
         The criteria vector (:func:`quadsym.campaign.sampling.criteria_vector`).
     acc0 : numpy.ndarray, shape (b, NACC)
         Initial accumulators of the b <= B runs
-        (:func:`quadsym.campaign.loop.initial_accumulator`).
+        (:func:`quadsym.campaign.vectors.initial_accumulator`).
     run : numpy.ndarray, shape (b, NRUN)
-        Per-run parameters (:data:`quadsym.campaign.loop.RUN_PARAM_NAMES`: true plant,
+        Per-run parameters (:data:`quadsym.campaign.vectors.RUN_PARAM_NAMES`: true plant,
         set-point in m, faults).
     noise_keys : list of (int, int)
         ``(seed, run index)`` of each run, for its noise stream.
@@ -158,7 +158,7 @@ def failed(key, n_loops, msg):
     (None, list of (numpy.ndarray, str))
         No draws, and per loop NaN accumulators (end - start, NACC) with ``msg``.
     """
-    return None, [(np.full((key[1] - key[0], loop.NACC), np.nan), msg)] * n_loops
+    return None, [(np.full((key[1] - key[0], vectors.NACC), np.nan), msg)] * n_loops
 
 
 def fly_batch(spec, start, end, loop_specs, thcs, crit, n_segments, draws=None):

@@ -23,7 +23,7 @@ import numpy as np
 from .. import native, simd
 from ..horizon import BUILDER_MODULES
 from ..native import PerThread
-from . import loop
+from . import loop, vectors
 from .spec import KERNELS
 
 
@@ -88,14 +88,14 @@ int campaign_kernel(double *acc, double *tmp, const double *run, const double *t
   for (int k = 0; k < L; ++k) {{
     const double *in0 = (k % 2 == 0) ? acc : tmp;
     double *out0 = (k % 2 == 0) ? tmp : acc;
-    const double *nz = noise ? noise + (long)k * {loop.NNOISE} * B : 0;
+    const double *nz = noise ? noise + (long)k * {vectors.NNOISE} * B : 0;
     (void)nz;
 #pragma omp simd
     for (long j = 0; j < B; ++j) {{
 {body}
     }}
   }}
-  if (L % 2 == 1) memcpy(acc, tmp, sizeof(double) * {loop.NACC} * (long)B);
+  if (L % 2 == 1) memcpy(acc, tmp, sizeof(double) * {vectors.NACC} * (long)B);
   return 0;
 }}
 """
@@ -105,7 +105,7 @@ int campaign_kernel(double *acc, double *tmp, const double *run, const double *t
 #: the campaign loop and this module's template (with the toolchain and CasADi's version,
 #: which :func:`quadsym.native.build` adds, the key of a cached kernel).
 KERNEL_MODULES = BUILDER_MODULES + ("quadsym.simd", "quadsym.campaign.spec", "quadsym.campaign.loop",
-                                    "quadsym.campaign.kernel")
+                                    "quadsym.campaign.vectors", "quadsym.campaign.kernel")
 
 
 @lru_cache(maxsize=None)
@@ -188,19 +188,19 @@ class SimdBatch:
     def __call__(self, acc, run, thc, crit, noise=None):
         B, L = self.spec.batch, self.spec.segment
         a = np.ascontiguousarray(np.asarray(acc, dtype=float).T)
-        if a.shape != (loop.NACC, B):
-            raise ValueError(f"acc has shape {np.shape(acc)}, expected ({B}, {loop.NACC})")
+        if a.shape != (vectors.NACC, B):
+            raise ValueError(f"acc has shape {np.shape(acc)}, expected ({B}, {vectors.NACC})")
         r = np.ascontiguousarray(np.asarray(run, dtype=float).T)
-        if r.shape != (loop.NRUN, B):
-            raise ValueError(f"run has shape {np.shape(run)}, expected ({B}, {loop.NRUN})")
+        if r.shape != (vectors.NRUN, B):
+            raise ValueError(f"run has shape {np.shape(run)}, expected ({B}, {vectors.NRUN})")
         th = np.ascontiguousarray(thc, dtype=float)
         cr = np.ascontiguousarray(crit, dtype=float)
         tmp = np.empty_like(a)
         nz = None
         if self.spec.with_noise:
             nz = np.ascontiguousarray(np.asarray(noise, dtype=float).transpose(1, 2, 0))  # L, 12, B
-            if nz.shape != (L, loop.NNOISE, B):
-                raise ValueError(f"noise has shape {np.shape(noise)}, expected ({B}, {L}, {loop.NNOISE})")
+            if nz.shape != (L, vectors.NNOISE, B):
+                raise ValueError(f"noise has shape {np.shape(noise)}, expected ({B}, {L}, {vectors.NNOISE})")
         rc = self._fn(a.ctypes.data, tmp.ctypes.data, r.ctypes.data, th.ctypes.data, cr.ctypes.data,
                       None if nz is None else nz.ctypes.data, B, L)
         if rc != 0:

@@ -9,7 +9,7 @@ adds its own interpreter, CasADi and kernel (:data:`WORKER_BYTES`).
 """
 import os
 
-from . import loop
+from . import vectors
 from .outcomes import OUTCOME_NAMES
 from .sampling import DRAW_NAMES, draw_names
 
@@ -99,7 +99,7 @@ def disk_bytes(spec):
         Estimated bytes (B).
     """
     n, c = int(spec.n), len(spec.controllers)
-    journal = n * 8 * (len(draw_names(spec)) + c * loop.NACC) + \
+    journal = n * 8 * (len(draw_names(spec)) + c * vectors.NACC) + \
         -(-n // spec.batch) * JOURNAL_BYTES_PER_BATCH
     return n * c * CSV_BYTES_PER_ROW + journal + FIXED_OUTPUT_BYTES
 

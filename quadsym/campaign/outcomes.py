@@ -22,7 +22,7 @@ Every column is computed run by run, so a batch's outcomes are those of the whol
 """
 import numpy as np
 
-from . import loop
+from . import vectors
 
 FAILURE_CLASSES = ("none", "numerical", "diverged", "attitude", "saturated", "not_converged")
 
@@ -40,7 +40,7 @@ def classify(spec, acc, errors):
     spec : CampaignSpec
         The campaign (its period h in s, number of samples and :class:`Criteria`).
     acc : numpy.ndarray, shape (n, NACC)
-        Final accumulators (:data:`quadsym.campaign.loop.ACC_NAMES`); NaN rows for runs
+        Final accumulators (:data:`quadsym.campaign.vectors.ACC_NAMES`); NaN rows for runs
         that could not be flown.
     errors : array_like of str, shape (n,)
         One-line error message per run, ``""`` when it flew.
@@ -52,7 +52,7 @@ def classify(spec, acc, errors):
         body rate in rad/s, residuals in m, fractions dimensionless; NaN where not
         defined) plus ``final_pos`` (n, 3) in m.
     """
-    I = loop.acc_index
+    I = vectors.acc_index
     h, n, T = spec.h, spec.n_samples, spec.n_samples * spec.h
     crit = spec.criteria
     stop = acc[:, I("stop")]

@@ -12,8 +12,8 @@ import numpy as np
 
 from ..theta import plant_thetas
 from ..quaternion_numpy import multiply, tilt_deg
-from . import loop
 from ..validation import ParameterError
+from . import vectors
 
 #: Drawn quantities, in the order they are drawn from each run's generator (fixed, so
 #: switching one knob on does not change the others' draws).
@@ -147,9 +147,9 @@ def run_vectors(spec, draws):
     Returns
     -------
     acc0 : numpy.ndarray, shape (n, NACC)
-        Initial accumulators (:func:`quadsym.campaign.loop.initial_accumulator`).
+        Initial accumulators (:func:`quadsym.campaign.vectors.initial_accumulator`).
     run : numpy.ndarray, shape (n, NRUN)
-        Per-run parameters (:data:`quadsym.campaign.loop.RUN_PARAM_NAMES`).
+        Per-run parameters (:data:`quadsym.campaign.vectors.RUN_PARAM_NAMES`).
     """
     p = spec.params()
     v, sc = p.vehicle, p.scenario
@@ -184,12 +184,12 @@ def run_vectors(spec, draws):
                            d["noise_rate"], t_flip])
     x0 = np.column_stack([d["px0"], d["py0"], d["pz0"], d["vx0"], d["vy0"], d["vz0"],
                           d["q0"], d["q1"], d["q2"], d["q3"], np.tile(np.array(sc.omega0, dtype=float), (n, 1))])
-    acc0 = loop.initial_accumulators(x0, v.hover_rotor_speed)
+    acc0 = vectors.initial_accumulators(x0, v.hover_rotor_speed)
     return acc0, run
 
 
 def criteria_vector(spec):
-    """The loop's shared criteria input (:data:`quadsym.campaign.loop.CRITERIA_NAMES`).
+    """The loop's shared criteria input (:data:`quadsym.campaign.vectors.CRITERIA_NAMES`).
 
     Parameters
     ----------
