@@ -6,7 +6,7 @@ colours of the matplotlib figures of the other commands (DejaVu Sans, which matp
 its ``C0``/``C1`` colours), drawn at twice the resolution and reduced (smooth lines and
 text).  It draws what a campaign's figures need: filled histograms (:meth:`Panel.stairs`),
 lines with markers (:meth:`Panel.line`), ticks of at most five values
-(:func:`nice_ticks`) labelled exactly (:func:`tick_labels`), axis labels, a centred note and
+(:func:`quadsym.ticks.nice_ticks`) labelled exactly (:func:`quadsym.ticks.tick_labels`), axis labels, a centred note and
 one legend per chart.  Importing Pillow and drawing both campaign figures takes about
 30 ms, against 0.5 s for importing matplotlib alone (docs/performance.md).
 
@@ -17,9 +17,12 @@ or hidden under another panel.
 import importlib.util
 import math
 import os
+from numbers import Integral, Real
 from pathlib import Path
 
-from .report import DPI, FIXED_MARGINS, fmt
+from .report import DPI, FIXED_MARGINS
+from . import validation as V
+from .ticks import tick_labels
 
 #: matplotlib's default colour cycle, first colours (RGB): the colours of the other figures
 COLORS = {"C0": (31, 119, 180), "C1": (255, 127, 14), "C2": (44, 160, 44), "C3": (214, 39, 40)}
@@ -30,6 +33,9 @@ POINTS = dict(font=10.0, frame=0.8, tick=3.5, tick_pad=3.5, label_pad=4.0, line=
 
 #: Drawn at this many times the PNG's resolution, then reduced (antialiasing).
 SUPERSAMPLE = 2
+
+#: Keys of a legend entry: a filled box (histograms) or a line with a marker.
+LEGEND_KEYS = ("patch", "line")
 
 _FONTS = {}
 
@@ -54,122 +60,37 @@ def _font(px):
     return _FONTS[px]
 
 
-def _finite(name, value):
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{name} = {value!r} must be a finite number")
-    return v
+def _pair(owner, name, value):
+    """``value`` as two finite floats (a range or a size)."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
+        V.fail(owner, name, value, "must be a pair of finite numbers")
+    return tuple(V.real(owner, name, v) for v in value)
 
 
-def nice_ticks(lo, hi, intervals=4, integer=False):
-    """Ticks at round values inside ``[lo, hi]``: at most ``intervals + 1`` of them.
-
-    The step is the smallest of 1, 2, 2.5, 5 and 10 times a power of ten (with ``integer``:
-    1, 2, 4, 5 and 10 times a power of ten, at least 1) that cuts ``[lo, hi]`` into at
-    most ``intervals`` steps; the ticks are its multiples in ``[lo, hi]``.
-
-    Parameters
-    ----------
-    lo, hi : float
-        The axis's limits, finite, ``lo < hi``.
-    intervals : int
-        The most steps between ticks (default 4: at most 5 ticks).
-    integer : bool
-        Integer ticks only (counts).
-
-    Returns
-    -------
-    list of float
-        The ticks, increasing, every one in ``[lo, hi]``: at least 2, except with
-        ``integer`` over a range shorter than 2 (then the integers in it, maybe none).
-
-    Raises
-    ------
-    ValueError
-        If a limit is not finite, ``lo >= hi`` or ``intervals < 1``.
-    """
-    lo, hi = _finite("lo", lo), _finite("hi", hi)
-    if not lo < hi:
-        raise ValueError(f"lo = {lo!r}, hi = {hi!r}: must have lo < hi")
-    if int(intervals) != intervals or intervals < 1:
-        raise ValueError(f"intervals = {intervals!r} must be an integer >= 1")
-    raw = (hi - lo) / intervals
-    scale = 10.0 ** math.floor(math.log10(raw))
-    if integer:             # 4, not 2.5: 2.5 x 1 is no integer and 5 is too coarse after 2
-        steps = [max(1.0, float(round(s * scale))) for s in (1, 2, 4, 5, 10, 20)]
-    else:
-        steps = [s * scale for s in (1, 2, 2.5, 5, 10, 20)]
-    step = next(s for s in steps if s >= raw * (1 - 1e-9))
-    tol = 1e-9 * step
-    first = math.ceil(lo / step - 1e-9)
-    ticks = []
-    k = first
-    while k * step <= hi + tol:
-        ticks.append(0.0 if k == 0 else k * step)
-        k += 1
-    return ticks
+def _color(owner, value):
+    if not isinstance(value, str) or value not in COLORS:
+        V.fail(owner, "color", value, f"must be one of {', '.join(COLORS)}")
+    return COLORS[value]
 
 
-def tick_labels(values):
-    """Tick labels that write each tick exactly, with the fewest digits.
-
-    Parameters
-    ----------
-    values : sequence of float
-        The ticks of one axis.
-
-    Returns
-    -------
-    list of str
-        One label per tick, the same number of decimals for all (the fewest, at most 12,
-        with which every label reads back as its tick to 1e-6 of the ticks' span; a tick
-        that close to 0 is ``0``): ``0.425``, ``0.450`` (not ``0.42``), ``150``; when
-        the largest tick is below 1e-3 or from 1e6 on, the fewest significant figures
-        instead (:func:`quadsym.report.fmt`: ``2.8e-5``, ``2.88e-5``).
-    """
-    values = [float(v) for v in values]
-    if not values:
-        return []
-    tol = 1e-6 * ((max(values) - min(values)) or max(abs(v) for v in values) or 1.0)
-    values = [0.0 if abs(v) <= tol else v for v in values]
-    big = max(abs(v) for v in values)
-    fixed = big == 0 or 1e-3 <= big < 1e6
-    for digits in range(13):
-        labels = [f"{v:.{digits}f}" if fixed else fmt(v, digits + 1) for v in values]
-        if all(abs(float(lab) - v) <= tol for lab, v in zip(labels, values)):
-            break
-    return labels
-
-
-def padded(lo, hi, margin=0.05):
-    """``(lo, hi)`` widened by ``margin`` of its span on each side (matplotlib's default
-    margins); a single value gets +-5 % of itself, or +-0.5 if it is 0.
-
-    Parameters
-    ----------
-    lo, hi : float
-        The data's smallest and largest value, finite, ``lo <= hi``.
-    margin : float
-        Fraction of ``hi - lo`` added on each side (default 0.05).
-
-    Returns
-    -------
-    (float, float)
-        The limits of an axis that shows the data with that room.
-
-    Raises
-    ------
-    ValueError
-        If a value is not finite or ``lo > hi``.
-    """
-    lo, hi = _finite("lo", lo), _finite("hi", hi)
-    if hi < lo:
-        raise ValueError(f"lo = {lo!r}, hi = {hi!r}: must have lo <= hi")
-    if hi == lo:
-        d = 0.05 * abs(lo) or 0.5
-        return lo - d, hi + d
-    d = margin * (hi - lo)
-    return lo - d, hi + d
+def _clip(p0, p1, box):
+    """The part of the segment p0-p1 inside ``box`` (x0, y0, x1, y1), or None (Liang-Barsky)."""
+    (x0, y0), (x1, y1) = p0, p1
+    dx, dy = x1 - x0, y1 - y0
+    lo, hi = 0.0, 1.0
+    for p, q in ((-dx, x0 - box[0]), (dx, box[2] - x0), (-dy, y0 - box[1]), (dy, box[3] - y0)):
+        if p == 0:
+            if q < 0:
+                return None
+        else:
+            t = q / p
+            if p < 0:
+                lo = max(lo, t)
+            else:
+                hi = min(hi, t)
+    if lo > hi:
+        return None
+    return (x0 + lo * dx, y0 + lo * dy), (x0 + hi * dx, y0 + hi * dy)
 
 
 class Chart:
@@ -200,17 +121,20 @@ class Chart:
     def __init__(self, nrows, ncols, figsize, hgap=None, wgap=None, dpi=DPI):
         from PIL import Image, ImageDraw
         for name, v in (("nrows", nrows), ("ncols", ncols)):
-            if int(v) != v or v < 1:
-                raise ValueError(f"{name} = {v!r} must be an integer >= 1")
-        w, h = (_finite("figsize", v) for v in figsize)
+            if isinstance(v, bool) or not isinstance(v, Integral) or v < 1:
+                V.fail("Chart", name, v, "must be an integer >= 1")
+        w, h = _pair("Chart", "figsize", figsize)
         if not (w > 2 and h > 2):
-            raise ValueError(f"figsize = {figsize!r} must be > (2, 2) inches")
-        dpi = _finite("dpi", dpi)
+            V.fail("Chart", "figsize", figsize, "must be > (2, 2) inches")
+        dpi = V.real("Chart", "dpi", dpi)
         if dpi <= 0:
-            raise ValueError(f"dpi = {dpi!r} must be > 0")
+            V.fail("Chart", "dpi", dpi, "must be > 0")
         m = FIXED_MARGINS
-        hgap = m["hspace"] if hgap is None else _finite("hgap", hgap)
-        wgap = m["wspace"] if wgap is None else _finite("wgap", wgap)
+        hgap = m["hspace"] if hgap is None else V.real("Chart", "hgap", hgap)
+        wgap = m["wspace"] if wgap is None else V.real("Chart", "wgap", wgap)
+        for name, v in (("hgap", hgap), ("wgap", wgap)):
+            if v < 0:
+                V.fail("Chart", name, v, "must be >= 0 inches")
         self.dpi, self.scale = dpi, dpi * SUPERSAMPLE     # drawing pixels per inch
         self.size = (int(round(w * dpi)), int(round(h * dpi)))
         self.image = Image.new("RGB", tuple(n * SUPERSAMPLE for n in self.size), "white")
@@ -218,7 +142,7 @@ class Chart:
         pw = (w - m["left"] - m["right"] - wgap * (ncols - 1)) / ncols
         ph = (h - m["top"] - m["bottom"] - hgap * (nrows - 1)) / nrows
         if pw <= 0 or ph <= 0:
-            raise ValueError(f"figsize = {figsize!r} leaves no room for {nrows} x {ncols} panels")
+            V.fail("Chart", "figsize", figsize, f"leaves no room for {nrows} x {ncols} panels")
         self.boxes, self.panels = [], []
         for i in range(nrows):
             for j in range(ncols):
@@ -259,12 +183,21 @@ class Chart:
         Parameters
         ----------
         entries : list of (str, str, str)
-            Per entry its label, its colour's name in :data:`COLORS` and its key:
-            ``"patch"`` (a filled box, as the histograms) or ``"line"`` (a line with a
-            marker).  Empty: no legend.
+            Per entry its label, its colour's name in :data:`COLORS` and its key
+            (:data:`LEGEND_KEYS`): ``"patch"`` (a filled box, as the histograms) or
+            ``"line"`` (a line with a marker).  Empty: no legend.
+
+        Raises
+        ------
+        quadsym.validation.ParameterError
+            If a colour or a key is unknown.
         """
         if not entries:
             return
+        for label, color, kind in entries:
+            _color("Chart.legend", color)
+            if kind not in LEGEND_KEYS:
+                V.fail("Chart.legend", "kind", kind, f"must be one of {', '.join(LEGEND_KEYS)}")
         f, em = _font(self._px(POINTS["font"])), self._px(POINTS["font"])
         right = x = self.image.width - 0.5 * em
         y = 0.9 * em                                   # the row's middle
@@ -334,13 +267,20 @@ class Panel:
     index : int
         Its place in :attr:`Chart.panels`.
     x0, y0, w, h : float
-        Its frame, inches: the top left corner from the chart's, width and height.
+        Its frame, inches: the top left corner from the chart's, width and height (on
+        whole pixels of the PNG, so that its lines are sharp).
+
+    Attributes
+    ----------
+    frame : (float, float, float, float)
+        The frame's corners (x0, y0, x1, y1) on the drawing image (:data:`SUPERSAMPLE`
+        times the PNG's pixels); data are drawn inside it only.
     """
 
     def __init__(self, chart, index, x0, y0, w, h):
-        s = chart.scale
+        d, s = chart.dpi, SUPERSAMPLE
         self.chart, self.index = chart, index
-        self.frame = (x0 * s, y0 * s, (x0 + w) * s, (y0 + h) * s)
+        self.frame = tuple(float(round(v * d) * s) for v in (x0, y0, x0 + w, y0 + h))
         self.xlim = self.ylim = None
 
     def limits(self, xlim, ylim):
@@ -353,14 +293,16 @@ class Panel:
 
         Raises
         ------
-        ValueError
+        quadsym.validation.ParameterError
             If a limit is not finite or a range is not increasing.
         """
-        for name, (lo, hi) in (("xlim", xlim), ("ylim", ylim)):
-            lo, hi = _finite(name, lo), _finite(name, hi)
+        lims = []
+        for name, value in (("xlim", xlim), ("ylim", ylim)):
+            lo, hi = _pair("Panel.limits", name, value)
             if not lo < hi:
-                raise ValueError(f"{name} = {(lo, hi)!r} must be increasing")
-        self.xlim, self.ylim = tuple(map(float, xlim)), tuple(map(float, ylim))
+                V.fail("Panel.limits", name, value, "must be increasing")
+            lims.append((lo, hi))
+        self.xlim, self.ylim = lims
 
     def to_pixel(self, x, y):
         """Where the data point ``(x, y)`` is drawn.
@@ -388,54 +330,84 @@ class Panel:
         return fx0 + (x - a) / (b - a) * (fx1 - fx0), fy1 - (y - c) / (d - c) * (fy1 - fy0)
 
     def stairs(self, edges, counts, color, alpha=0.55):
-        """A filled histogram, one polygon (overlapping histograms blend once).
+        """A filled histogram, one polygon (overlapping histograms blend once), cut at the
+        frame.
 
         Parameters
         ----------
         edges : sequence of float
-            Bin edges, increasing.
+            Bin edges, finite and increasing.
         counts : sequence of float
-            ``counts[i]`` is drawn over ``[edges[i], edges[i + 1]]``, from 0; one fewer
-            than ``edges``.
+            ``counts[i] >= 0`` is drawn over ``[edges[i], edges[i + 1]]``, from 0; one
+            fewer than ``edges``.
         color : str
             A name in :data:`COLORS`.
         alpha : float
-            Opacity (default 0.55).
+            Opacity, in [0, 1] (default 0.55).
 
         Raises
         ------
-        ValueError
-            If ``edges`` is not one longer than ``counts``.
+        quadsym.validation.ParameterError
+            If ``edges`` is not one longer than ``counts``, not finite and increasing, a
+            count is negative or not finite, or ``color`` or ``alpha`` is bad.
         """
+        rgb = _color("Panel.stairs", color)
+        alpha = V.real("Panel.stairs", "alpha", alpha)
+        if not 0 <= alpha <= 1:
+            V.fail("Panel.stairs", "alpha", alpha, "must be in [0, 1]")
+        edges = [V.real("Panel.stairs", "edges", e) for e in edges]
+        counts = [V.real("Panel.stairs", "counts", n) for n in counts]
         if len(edges) != len(counts) + 1:
-            raise ValueError(f"edges has {len(edges)} values, counts {len(counts)}: "
-                             "edges must have one more")
-        pts = [self.to_pixel(edges[0], 0.0)]
+            V.fail("Panel.stairs", "edges", edges, f"has {len(edges)} values and counts "
+                   f"{len(counts)}: edges must have one more")
+        if any(b <= a for a, b in zip(edges, edges[1:])):
+            V.fail("Panel.stairs", "edges", edges, "must be increasing")
+        if any(n < 0 for n in counts):
+            V.fail("Panel.stairs", "counts", counts, "must be >= 0")
+        fx0, fy0, fx1, fy1 = self.frame
+
+        def at(x, y):                   # clamped to the frame: the step outline cut at it
+            px, py = self.to_pixel(x, y)  # (a polygon covers its last row and column)
+            return min(max(px, fx0), fx1 - 1), min(max(py, fy0), fy1 - 1)
+        pts = [at(edges[0], 0.0)]
         for i, n in enumerate(counts):
-            pts += [self.to_pixel(edges[i], n), self.to_pixel(edges[i + 1], n)]
-        pts.append(self.to_pixel(edges[-1], 0.0))
-        self.chart.draw.polygon(pts, fill=COLORS[color] + (int(round(255 * alpha)),))
+            pts += [at(edges[i], n), at(edges[i + 1], n)]
+        pts.append(at(edges[-1], 0.0))
+        self.chart.draw.polygon(pts, fill=rgb + (int(round(255 * alpha)),))
 
     def line(self, x, y, color):
-        """A line with a round marker at each point.
+        """A line with a round marker at each point, cut at the frame (a marker only for a
+        point inside it or on its edge).
 
         Parameters
         ----------
         x, y : sequence of float
-            The points; a non-finite value leaves its point out and breaks the line there.
+            The points, as many of each; a non-finite value leaves its point out and
+            breaks the line there.
         color : str
             A name in :data:`COLORS`.
+
+        Raises
+        ------
+        quadsym.validation.ParameterError
+            If ``x`` and ``y`` differ in length or ``color`` is unknown.
         """
-        rgb, width = COLORS[color], self.chart._px(POINTS["line"])
-        run = []
-        for xi, yi in list(zip(x, y)) + [(None, None)]:
-            if xi is not None and math.isfinite(xi) and math.isfinite(yi):
-                run.append(self.to_pixel(xi, yi))
-                continue
-            self.chart._polyline(run, rgb, width)
-            for p in run:
-                self.chart._marker(p[0], p[1], rgb)
-            run = []
+        rgb = _color("Panel.line", color)
+        x, y = [float(v) for v in x], [float(v) for v in y]
+        if len(x) != len(y):
+            V.fail("Panel.line", "x", x, f"has {len(x)} values and y {len(y)}: they must have as many")
+        c, width = self.chart, self.chart._px(POINTS["line"])
+        box = (self.frame[0], self.frame[1], self.frame[2] - 1, self.frame[3] - 1)
+        pts = [self.to_pixel(a, b) if math.isfinite(a) and math.isfinite(b) else None
+               for a, b in zip(x, y)]
+        for p0, p1 in zip(pts, pts[1:]):
+            seg = None if p0 is None or p1 is None else _clip(p0, p1, box)
+            if seg is not None:
+                c._polyline(list(seg), rgb, width)
+        f = self.frame
+        for p in pts:                   # a point on the frame's edge keeps its whole marker
+            if p is not None and f[0] <= p[0] <= f[2] and f[1] <= p[1] <= f[3]:
+                c._marker(p[0], p[1], rgb)
 
     def note(self, s):
         """Write a note in the frame's middle.
@@ -454,15 +426,27 @@ class Panel:
         Parameters
         ----------
         xticks, yticks : sequence of float
-            Data values inside the limits (e.g. :func:`nice_ticks`), ticked outwards and
-            labelled by :func:`tick_labels`; empty: none.
+            Data values inside the limits (e.g. :func:`quadsym.ticks.nice_ticks`), ticked
+            outwards and labelled by :func:`quadsym.ticks.tick_labels`; empty: none.
         xlabel, ylabel : str
             Below the x tick labels; left of the y tick labels, turned a quarter left.
             Empty: none.
+
+        Raises
+        ------
+        quadsym.validation.ParameterError
+            If a tick is not a number inside the limits.
         """
         c, fx0, fy0, fx1, fy1 = self.chart, *self.frame
-        lw, tick = max(1, round(c._px(POINTS["frame"]))), c._px(POINTS["tick"])
-        c.draw.rectangle(self.frame, outline=(0, 0, 0), width=lw)
+        for name, ticks, (lo, hi) in (("xticks", xticks, self.xlim), ("yticks", yticks, self.ylim)):
+            tol = 1e-9 * (hi - lo)
+            bad = [v for v in ticks if isinstance(v, bool) or not isinstance(v, Real)
+                   or not lo - tol <= v <= hi + tol]
+            if bad:
+                V.fail("Panel.axes", name, list(ticks), f"has {bad[0]!r}, not inside the limits {(lo, hi)!r}")
+        # one PNG pixel wide (0.8 pt at 110 dpi), on whole pixels: sharp on every side
+        lw, tick = SUPERSAMPLE, c._px(POINTS["tick"])
+        c.draw.rectangle((fx0, fy0, fx1 - 1, fy1 - 1), outline=(0, 0, 0), width=lw)
         c._keep("panel", self.index, "", self.frame)
         pad = tick + c._px(POINTS["tick_pad"])
         bottom = fy1 + (pad if xticks else 0)

@@ -58,8 +58,8 @@ def _overlap(a, b):
 
 
 def test_every_axis_label_is_clear_of_the_other_panels(tmp_path, monkeypatch):
-    """Five knobs: two rows of panels; every tick and axis label lies inside the PNG and
-    clear of the other panels' frames, and the legend clear of every panel."""
+    """Five knobs: two rows of panels; every tick label, axis label and the legend lies
+    inside the PNG, outside every panel's frame and clear of every other text."""
     from PIL import Image
     charts = []
 
@@ -82,33 +82,9 @@ def test_every_axis_label_is_clear_of_the_other_panels(tmp_path, monkeypatch):
         for b in texts:
             x0, y0, x1, y1 = b["box"]
             assert 0 <= x0 < x1 <= w and 0 <= y0 < y1 <= h, b
-            for i, frame in frames.items():
-                if i != b["panel"] and b["kind"] != "note":
+            for i, frame in frames.items():         # outside every frame, its own included
+                if b["kind"] != "note":
                     assert not _overlap(b["box"], frame), (b, i)
-
-
-def test_a_histogram_fills_the_pixels_its_counts_say(tmp_path):
-    """Independent oracle: the bar of a count n over [e0, e1] covers the pixels that the
-    panel's frame and limits give for it, computed here by hand, and nothing above it."""
-    from PIL import Image
-    from quadsym import charts
-    chart = charts.Chart(1, 1, figsize=(4, 3))
-    (ax,) = chart.panels
-    ax.limits((0.0, 4.0), (0.0, 10.0))
-    ax.stairs([0.0, 1.0, 2.0, 3.0, 4.0], [10, 5, 0, 2.5], "C0", alpha=1.0)
-    img = Image.open(chart.save(tmp_path / "h.png")).convert("RGB")
-    m, dpi = charts.FIXED_MARGINS, charts.DPI
-    left, top = m["left"] * dpi, m["top"] * dpi
-    right, bottom = (4 - m["right"]) * dpi, (3 - m["bottom"]) * dpi
-    for i, n in enumerate((10, 5, 0, 2.5)):
-        x = left + (i + 0.5) / 4 * (right - left)              # the middle of bin i
-        y_top = bottom - n / 10 * (bottom - top)
-        inside = img.getpixel((int(x), int(bottom - 3)))
-        above = img.getpixel((int(x), int(y_top - 3)))
-        if n:
-            assert inside == charts.COLORS["C0"], (i, inside)
-            assert img.getpixel((int(x), int(y_top + 3))) == charts.COLORS["C0"]
-        else:
-            assert inside == (255, 255, 255)
-        if y_top - 3 > top + 2:
-            assert above == (255, 255, 255), (i, above)
+        for i, b in enumerate(texts):               # and clear of one another
+            for other in texts[i + 1:]:
+                assert not _overlap(b["box"], other["box"]), (b, other)

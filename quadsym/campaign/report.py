@@ -9,7 +9,8 @@ import os
 import numpy as np
 
 from ..params import Params
-from ..charts import Chart, nice_ticks, padded
+from ..charts import Chart
+from ..ticks import nice_ticks, padded
 from ..report import md_table, write_json, write_text
 from .outcomes import FAILURE_CLASSES, OUTCOME_NAMES
 from .sampling import draw_names
@@ -203,10 +204,10 @@ def _histograms(path, panels):
         xlim, ylim = padded(bins[0], bins[-1]), (0.0, 1.05 * top)
         ax.limits(xlim, ylim)
         for c, n in counts.items():
-            ax.stairs(bins, n, COLORS.get(c, "C2"))
+            ax.stairs(bins, n, COLORS[c])
         ax.axes(nice_ticks(*xlim), nice_ticks(*ylim, integer=True), lab,
                 "runs" if ax.index == 0 else "")
-    chart.legend([(c.upper(), COLORS.get(c, "C2"), "patch") for c in _controllers(panels)])
+    chart.legend([(c.upper(), COLORS[c], "patch") for c in _controllers(panels)])
     return chart.save(path).name
 
 
@@ -229,10 +230,10 @@ def _success_vs_knobs(path, knobs):
         xlim = padded(float(np.min(mids)), float(np.max(mids)))
         ax.limits(xlim, (-0.05, 1.05))
         for c, rate in rates.items():
-            ax.line(mids, rate, COLORS.get(c, "C2"))
+            ax.line(mids, rate, COLORS[c])
             names += [] if c in names else [c]
         ax.axes(nice_ticks(*xlim), [0, 0.25, 0.5, 0.75, 1], lab, "success rate")
-    chart.legend([(c.upper(), COLORS.get(c, "C2"), "line") for c in names])
+    chart.legend([(c.upper(), COLORS[c], "line") for c in names])
     return chart.save(path).name
 
 
