@@ -85,7 +85,8 @@ def run_quadsym(draws, duration, workers):
         subprocess.run([sys.executable, "-m", "quadsym.cli", "campaign", "-n", str(draws), "--knob",
                         "mass=0.1,attitude=30", "--duration", f"{duration:g}", "--workers",
                         str(workers), "--quiet", "--out-dir", str(out)], check=True,
-                       capture_output=True, timeout=1800)
+                       capture_output=True, timeout=1800,
+                       cwd=Path(__file__).resolve().parents[2])   # this tree's quadsym (python -m)
         return time.perf_counter() - t0
     finally:
         shutil.rmtree(out.parent, ignore_errors=True)
