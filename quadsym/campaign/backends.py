@@ -104,8 +104,21 @@ class _DeferredInterrupt:
 POLL = 0.1
 
 
+#: s the executor's manager thread is given to end once the workers are stopped, before
+#: its result pipe is closed under it (see :func:`_stop_pool`).
+MANAGER_GRACE_S = 2.0
+
+
 def _stop_pool(ex):
-    """Terminate a ProcessPoolExecutor's workers now (no waiting for running batches)."""
+    """Terminate a ProcessPoolExecutor's workers now (no waiting for running batches).
+
+    A worker terminated while it was sending a result leaves half a message in the result
+    pipe, and the executor's manager thread then waits for the rest forever (so would
+    ``shutdown(wait=True)`` and the interpreter's exit, which joins that thread).  So the
+    thread is given :data:`MANAGER_GRACE_S`, and if it is still reading, this process's
+    own copy of the pipe's write end, the last one once the workers are dead, is closed:
+    the thread reads end-of-file, takes the pool as broken and ends.
+    """
     procs = list((getattr(ex, "_processes", None) or {}).values())  # the executor's own record
     for p in procs:
         if p.is_alive():
@@ -115,7 +128,16 @@ def _stop_pool(ex):
         if p.is_alive():
             p.kill()
             p.join(5)
-    ex.shutdown(wait=True, cancel_futures=True)
+    # taken before shutdown, which drops the executor's references to them
+    manager = getattr(ex, "_executor_manager_thread", None)
+    writer = getattr(getattr(ex, "_result_queue", None), "_writer", None)
+    ex.shutdown(wait=False, cancel_futures=True)
+    if manager is None:
+        return
+    manager.join(MANAGER_GRACE_S)
+    if manager.is_alive() and writer is not None:
+        writer.close()
+        manager.join(5 * MANAGER_GRACE_S)
 
 
 class LocalBackend:

@@ -1,0 +1,42 @@
+"""Stopping the local pool ends even when a worker died half-way through sending a result.
+
+A worker terminated (or killed) while it writes its result leaves half a message in the
+executor's result pipe; CPython's manager thread then waits for the rest forever, and with
+it ``shutdown(wait=True)`` and the interpreter's exit.  That hung a campaign whose journal
+hit a full disk (tests/test_full_disk.py, under load).  Here a real worker writes half a
+message and waits; ``_stop_pool`` must return, and the manager thread end.
+"""
+import gc
+import multiprocessing as mp
+import os
+import struct
+import threading
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+from quadsym.campaign import backends
+
+
+def half_sent():
+    """In a worker: begin a 1 MB result message on the result pipe, then never finish it."""
+    from multiprocessing.queues import SimpleQueue
+    for q in (o for o in gc.get_objects() if isinstance(o, SimpleQueue)):
+        os.write(q._writer.fileno(), struct.pack("!i", 1 << 20) + b"half a result")
+    time.sleep(120)
+
+
+def test_stopping_the_pool_ends_when_a_worker_left_half_a_result(monkeypatch):
+    monkeypatch.setattr(backends, "MANAGER_GRACE_S", 0.5, raising=False)
+    ex = ProcessPoolExecutor(2, mp_context=mp.get_context("fork"))
+    ex.submit(time.sleep, 0).result()                  # the pool is up
+    ex.submit(half_sent)
+    time.sleep(1.0)                                    # the half message is in the pipe
+    manager = ex._executor_manager_thread
+    stopper = threading.Thread(target=backends._stop_pool, args=(ex,), daemon=True)
+    t0 = time.monotonic()
+    stopper.start()
+    stopper.join(30)
+    assert not stopper.is_alive(), "_stop_pool hung on a half-sent result"
+    assert time.monotonic() - t0 < 10
+    manager.join(10)
+    assert not manager.is_alive()                      # nothing left for the exit to wait on
