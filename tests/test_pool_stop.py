@@ -40,3 +40,38 @@ def test_stopping_the_pool_ends_when_a_worker_left_half_a_result(monkeypatch):
     assert time.monotonic() - t0 < 10
     manager.join(10)
     assert not manager.is_alive()                      # nothing left for the exit to wait on
+
+
+def half_sent_then_dead():
+    """In a worker: begin a result message, then die (as the OOM killer would kill it)."""
+    from multiprocessing.queues import SimpleQueue
+    for q in (o for o in gc.get_objects() if isinstance(o, SimpleQueue)):
+        os.write(q._writer.fileno(), struct.pack("!i", 1 << 20) + b"half a result")
+    os._exit(1)
+
+
+def test_a_worker_dead_half_way_through_a_result_breaks_the_pool_instead_of_hanging(monkeypatch):
+    """The backend's poll loop: without the watch the future never completes (the manager
+    thread waits for the rest of the message); with it, the pool is reported broken, which
+    LocalBackend.map answers by flying the batches again on a fresh pool."""
+    from concurrent.futures import FIRST_COMPLETED, wait
+    from concurrent.futures.process import BrokenProcessPool
+    monkeypatch.setattr(backends, "MANAGER_GRACE_S", 0.5, raising=False)
+    ex = ProcessPoolExecutor(2, mp_context=mp.get_context("fork"))
+    ex.submit(time.sleep, 0).result()
+    watch = backends._HalfResultWatch(ex)
+    future = ex.submit(half_sent_then_dead)
+    other = ex.submit(time.sleep, 60)                    # a live worker, holding a write end
+    deadline = time.monotonic() + 30
+    while not future.done() and time.monotonic() < deadline:
+        done, _ = wait([future], timeout=0.1, return_when=FIRST_COMPLETED)
+        if not done:
+            watch.check()
+    assert future.done(), "the pool hung on a dead worker's half-sent result"
+    for f in (future, other):
+        try:
+            f.result(timeout=10)
+            raise AssertionError("a batch of the lost pool came back")
+        except BrokenProcessPool:
+            pass
+    ex.shutdown(wait=True)

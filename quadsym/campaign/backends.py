@@ -140,6 +140,39 @@ def _stop_pool(ex):
         manager.join(5 * MANAGER_GRACE_S)
 
 
+class _HalfResultWatch:
+    """Unblocks a pool whose manager thread waits for the rest of a result that a dead
+    worker (killed while sending, e.g. by the kernel's OOM killer) will never send: once a
+    worker has been dead for :data:`MANAGER_GRACE_S` and the pool is still not marked
+    broken, the other workers are stopped and this process's copy of the result pipe's
+    write end is closed, so that the manager thread reads end-of-file and fails the pending
+    batches with ``BrokenProcessPool`` (which :meth:`LocalBackend.map` retries on a fresh
+    pool)."""
+
+    def __init__(self, ex):
+        self._ex, self._dead_since = ex, None
+        self._writer = getattr(getattr(ex, "_result_queue", None), "_writer", None)
+
+    def check(self):
+        """Call while no batch came back: close the write end if a worker died unnoticed."""
+        procs = (getattr(self._ex, "_processes", None) or {}).values()
+        if self._writer is None or not any(p.exitcode is not None for p in procs):
+            return
+        now = time.monotonic()
+        if self._dead_since is None:
+            self._dead_since = now
+        elif now - self._dead_since > MANAGER_GRACE_S and not getattr(self._ex, "_broken", False):
+            # the pipe holds half a message: the pool is lost.  The other workers hold
+            # write ends too, so they are stopped first (their batches are retried)
+            for p in procs:
+                if p.exitcode is None:
+                    p.terminate()
+            for p in procs:
+                p.join(5)
+            self._writer.close()
+            self._writer = None
+
+
 class LocalBackend:
     """This machine: ``workers`` processes (1: in this process), each flying whole batches.
 
@@ -241,6 +274,7 @@ class LocalBackend:
                                      initargs=(parent, method == "forkserver",
                                                dict(os.environ) if method == "forkserver" else None))
             pending = {}
+            watch = _HalfResultWatch(ex)
             try:
                 with _DeferredInterrupt() as guard:
                     limit = IN_FLIGHT_PER_WORKER * workers
@@ -249,6 +283,8 @@ class LocalBackend:
                     while pending:
                         done, _ = wait(pending, timeout=POLL, return_when=FIRST_COMPLETED)
                         guard.check()
+                        if not done:
+                            watch.check()
                         for f in done:
                             key, args = pending[f]
                             try:
