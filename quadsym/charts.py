@@ -18,9 +18,8 @@ import importlib.util
 import math
 import os
 from numbers import Integral, Real
-from pathlib import Path
 
-from .report import DPI, FIXED_MARGINS
+from .report import DPI, FIXED_MARGINS, write_png
 from . import validation as V
 from .ticks import tick_labels
 
@@ -237,21 +236,17 @@ class Chart:
         Parameters
         ----------
         path : str or Path
-            The file (overwritten).  Written by us, not by Pillow: on a full disk this
-            raises ``OSError(ENOSPC)``, as :func:`quadsym.report.save_figure` does.
+            The file (overwritten), through :func:`quadsym.report.write_png` (ENOSPC on a
+            full disk).
 
         Returns
         -------
         pathlib.Path
             ``path``.
         """
-        import io
-        path = Path(path)
-        buf = io.BytesIO()
-        self.image.reduce(SUPERSAMPLE).save(buf, format="png", dpi=(self.dpi, self.dpi),
-                                           compress_level=3)   # the fastest here
-        path.write_bytes(buf.getvalue())
-        return path
+        image = self.image.reduce(SUPERSAMPLE)
+        return write_png(path, lambda buf: image.save(buf, format="png", dpi=(self.dpi, self.dpi),
+                                                      compress_level=3))   # the fastest here
 
 
 class Panel:

@@ -336,12 +336,31 @@ def save_figure(fig, path, dpi=DPI):
     pathlib.Path
         ``path``.
     """
+    return write_png(path, lambda buf: fig.savefig(buf, dpi=dpi, format="png"))
+
+
+def write_png(path, render):
+    """Write the PNG that ``render(buffer)`` writes into an in-memory buffer to ``path``.
+
+    Written by us, not by PIL: on a full disk PIL's own writer fails with an
+    AttributeError ('_idat' object has no attribute 'fileno'); this raises ENOSPC.
+
+    Parameters
+    ----------
+    path : str or Path
+        The PNG file to write (overwritten).
+    render : callable
+        Called with a binary file object (``io.BytesIO``) to write the PNG into.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     import io
     path = Path(path)
     buf = io.BytesIO()
-    fig.savefig(buf, dpi=dpi, format="png")
-    # written by us, not by PIL: on a full disk PIL's own writer fails with an
-    # AttributeError ('_idat' object has no attribute 'fileno'), this gives ENOSPC
+    render(buf)
     path.write_bytes(buf.getvalue())
     return path
 

@@ -4,7 +4,7 @@ A worker terminated (or killed) while it writes its result leaves half a message
 executor's result pipe; CPython's manager thread then waits for the rest forever, and with
 it ``shutdown(wait=True)`` and the interpreter's exit.  That hung a campaign whose journal
 hit a full disk (tests/test_full_disk.py, under load).  Here a real worker writes half a
-message and waits; ``_stop_pool`` must return, and the manager thread end.
+message and waits; ``pool.stop_pool`` must return, and the manager thread end.
 """
 import gc
 import multiprocessing as mp
@@ -14,7 +14,7 @@ import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from quadsym.campaign import backends
+from quadsym.campaign import pool
 
 
 def half_sent():
@@ -26,17 +26,17 @@ def half_sent():
 
 
 def test_stopping_the_pool_ends_when_a_worker_left_half_a_result(monkeypatch):
-    monkeypatch.setattr(backends, "MANAGER_GRACE_S", 0.5, raising=False)
+    monkeypatch.setattr(pool, "MANAGER_GRACE_S", 0.5)
     ex = ProcessPoolExecutor(2, mp_context=mp.get_context("fork"))
     ex.submit(time.sleep, 0).result()                  # the pool is up
     ex.submit(half_sent)
     time.sleep(1.0)                                    # the half message is in the pipe
     manager = ex._executor_manager_thread
-    stopper = threading.Thread(target=backends._stop_pool, args=(ex,), daemon=True)
+    stopper = threading.Thread(target=pool.stop_pool, args=(ex,), daemon=True)
     t0 = time.monotonic()
     stopper.start()
     stopper.join(30)
-    assert not stopper.is_alive(), "_stop_pool hung on a half-sent result"
+    assert not stopper.is_alive(), "stop_pool hung on a half-sent result"
     assert time.monotonic() - t0 < 10
     manager.join(10)
     assert not manager.is_alive()                      # nothing left for the exit to wait on
@@ -56,10 +56,10 @@ def test_a_worker_dead_half_way_through_a_result_breaks_the_pool_instead_of_hang
     LocalBackend.map answers by flying the batches again on a fresh pool."""
     from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
-    monkeypatch.setattr(backends, "MANAGER_GRACE_S", 0.5, raising=False)
+    monkeypatch.setattr(pool, "MANAGER_GRACE_S", 0.5)
     ex = ProcessPoolExecutor(2, mp_context=mp.get_context("fork"))
     ex.submit(time.sleep, 0).result()
-    watch = backends._HalfResultWatch(ex)
+    watch = pool.HalfResultWatch(ex)
     future = ex.submit(half_sent_then_dead)
     other = ex.submit(time.sleep, 60)                    # a live worker, holding a write end
     deadline = time.monotonic() + 30

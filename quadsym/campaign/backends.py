@@ -16,7 +16,8 @@ import threading
 import time
 
 from .batches import batch_keys, failed, fly_batch, message, prebuild
-from .pool import _fork_server, default_workers, start_early, start_fork_server, start_method
+from .pool import (HalfResultWatch, _fork_server, default_workers, start_early, start_fork_server,
+                   start_method, stop_pool)
 from .spec import CampaignError
 from ..defaults import WORKER_TIMEOUT_S
 from ..errors import QuadsymError, exception_chain
@@ -102,75 +103,6 @@ class _DeferredInterrupt:
 
 #: s between checks for an interrupt while waiting for results.
 POLL = 0.1
-
-
-#: s the executor's manager thread is given to end once the workers are stopped, before
-#: its result pipe is closed under it (see :func:`_stop_pool`).
-MANAGER_GRACE_S = 2.0
-
-
-def _stop_pool(ex):
-    """Terminate a ProcessPoolExecutor's workers now (no waiting for running batches).
-
-    A worker terminated while it was sending a result leaves half a message in the result
-    pipe, and the executor's manager thread then waits for the rest forever (so would
-    ``shutdown(wait=True)`` and the interpreter's exit, which joins that thread).  So the
-    thread is given :data:`MANAGER_GRACE_S`, and if it is still reading, this process's
-    own copy of the pipe's write end, the last one once the workers are dead, is closed:
-    the thread reads end-of-file, takes the pool as broken and ends.
-    """
-    procs = list((getattr(ex, "_processes", None) or {}).values())  # the executor's own record
-    for p in procs:
-        if p.is_alive():
-            p.terminate()
-    for p in procs:
-        p.join(5)
-        if p.is_alive():
-            p.kill()
-            p.join(5)
-    # taken before shutdown, which drops the executor's references to them
-    manager = getattr(ex, "_executor_manager_thread", None)
-    writer = getattr(getattr(ex, "_result_queue", None), "_writer", None)
-    ex.shutdown(wait=False, cancel_futures=True)
-    if manager is None:
-        return
-    manager.join(MANAGER_GRACE_S)
-    if manager.is_alive() and writer is not None:
-        writer.close()
-        manager.join(5 * MANAGER_GRACE_S)
-
-
-class _HalfResultWatch:
-    """Unblocks a pool whose manager thread waits for the rest of a result that a dead
-    worker (killed while sending, e.g. by the kernel's OOM killer) will never send: once a
-    worker has been dead for :data:`MANAGER_GRACE_S` and the pool is still not marked
-    broken, the other workers are stopped and this process's copy of the result pipe's
-    write end is closed, so that the manager thread reads end-of-file and fails the pending
-    batches with ``BrokenProcessPool`` (which :meth:`LocalBackend.map` retries on a fresh
-    pool)."""
-
-    def __init__(self, ex):
-        self._ex, self._dead_since = ex, None
-        self._writer = getattr(getattr(ex, "_result_queue", None), "_writer", None)
-
-    def check(self):
-        """Call while no batch came back: close the write end if a worker died unnoticed."""
-        procs = (getattr(self._ex, "_processes", None) or {}).values()
-        if self._writer is None or not any(p.exitcode is not None for p in procs):
-            return
-        now = time.monotonic()
-        if self._dead_since is None:
-            self._dead_since = now
-        elif now - self._dead_since > MANAGER_GRACE_S and not getattr(self._ex, "_broken", False):
-            # the pipe holds half a message: the pool is lost.  The other workers hold
-            # write ends too, so they are stopped first (their batches are retried)
-            for p in procs:
-                if p.exitcode is None:
-                    p.terminate()
-            for p in procs:
-                p.join(5)
-            self._writer.close()
-            self._writer = None
 
 
 class LocalBackend:
@@ -274,7 +206,7 @@ class LocalBackend:
                                      initargs=(parent, method == "forkserver",
                                                dict(os.environ) if method == "forkserver" else None))
             pending = {}
-            watch = _HalfResultWatch(ex)
+            watch = HalfResultWatch(ex)
             try:
                 with _DeferredInterrupt() as guard:
                     limit = IN_FLIGHT_PER_WORKER * workers
@@ -303,7 +235,7 @@ class LocalBackend:
                     # it still ends the process if the stop itself hangs
                     from ..interrupts import STOP_POOL_GRACE_S, extend_grace
                     extend_grace(STOP_POOL_GRACE_S)
-                _stop_pool(ex)
+                stop_pool(ex)
                 raise
             ex.shutdown(wait=True)
             return None

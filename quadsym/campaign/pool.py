@@ -1,5 +1,6 @@
-"""How the local backend's worker processes are started (light: imports nothing heavy, so
-that the command can start the fork server before it imports numpy and CasADi itself).
+"""How the local backend's worker processes are started and stopped (light: imports nothing
+heavy, so that the command can start the fork server before it imports numpy and CasADi
+itself).
 
 ``fork`` while the process has no other thread; beside a thread (the command's interrupt
 watchdog, a Dask client's), multiprocessing's fork server, which loads
@@ -9,6 +10,7 @@ import os
 import signal
 import sys
 import threading
+import time
 
 
 #: What a fork server loads before it forks the workers (so that they import nothing).
@@ -116,3 +118,85 @@ def start_early(workers, n_batches, method=None):
     if min(workers, n_batches) > 1 and (method or start_method()) == "forkserver":
         return start_fork_server()
     return None
+
+
+#: s the executor's manager thread is given to end once workers are stopped, before its
+#: result pipe is closed under it (:func:`stop_pool`, :class:`HalfResultWatch`).
+MANAGER_GRACE_S = 2.0
+
+
+def _result_writer(ex):
+    """This process's copy of a ProcessPoolExecutor's result-pipe write end (or None)."""
+    return getattr(getattr(ex, "_result_queue", None), "_writer", None)
+
+
+def _end_workers(procs):
+    """Terminate the live processes of ``procs``, then kill any still alive after 5 s."""
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(5)
+        if p.is_alive():
+            p.kill()
+            p.join(5)
+
+
+def stop_pool(ex):
+    """Terminate a ProcessPoolExecutor's workers now (no waiting for running batches).
+
+    A worker terminated while it was sending a result leaves half a message in the result
+    pipe, and the executor's manager thread then waits for the rest forever (so would
+    ``shutdown(wait=True)`` and the interpreter's exit, which joins that thread).  So the
+    thread is given :data:`MANAGER_GRACE_S`, and if it is still reading, this process's
+    own copy of the pipe's write end, the last one once the workers are dead, is closed:
+    the thread reads end-of-file, takes the pool as broken and ends.
+
+    Parameters
+    ----------
+    ex : concurrent.futures.ProcessPoolExecutor
+        The pool.
+    """
+    _end_workers(list((getattr(ex, "_processes", None) or {}).values()))   # the executor's record
+    # taken before shutdown, which drops the executor's references to them
+    manager, writer = getattr(ex, "_executor_manager_thread", None), _result_writer(ex)
+    ex.shutdown(wait=False, cancel_futures=True)
+    if manager is None:
+        return
+    manager.join(MANAGER_GRACE_S)
+    if manager.is_alive() and writer is not None:
+        writer.close()
+        manager.join(5 * MANAGER_GRACE_S)
+
+
+class HalfResultWatch:
+    """Unblocks a pool whose manager thread waits for the rest of a result that a dead
+    worker (killed while sending, e.g. by the kernel's OOM killer) will never send: once a
+    worker has been dead for :data:`MANAGER_GRACE_S` and the pool is still not marked
+    broken, the other workers are stopped and this process's copy of the result pipe's
+    write end is closed, so that the manager thread reads end-of-file and fails the pending
+    batches with ``BrokenProcessPool`` (which the local backend retries on a fresh pool).
+
+    Parameters
+    ----------
+    ex : concurrent.futures.ProcessPoolExecutor
+        The pool to watch.
+    """
+
+    def __init__(self, ex):
+        self._ex, self._dead_since, self._writer = ex, None, _result_writer(ex)
+
+    def check(self):
+        """Call while no batch came back: close the write end if a worker died unnoticed."""
+        procs = list((getattr(self._ex, "_processes", None) or {}).values())
+        if self._writer is None or not any(p.exitcode is not None for p in procs):
+            return
+        now = time.monotonic()
+        if self._dead_since is None:
+            self._dead_since = now
+        elif now - self._dead_since > MANAGER_GRACE_S and not getattr(self._ex, "_broken", False):
+            # the pipe holds half a message: the pool is lost.  The other workers hold
+            # write ends too, so they are stopped first (their batches are retried)
+            _end_workers(procs)
+            self._writer.close()
+            self._writer = None
