@@ -55,10 +55,9 @@ PROFILES = {
     # the compiled closed loop (quadsym.horizon) and the campaign's batch function
     "loop": ("-O3", "-fno-math-errno", "-fno-semantic-interposition"),
     # the campaign's SIMD kernels, plus the kernel's -march (quadsym.simd.KERNEL_MARCH);
-    # -fdisable-tree-sincos keeps sin/cos pairs apart (GCC would merge them into a
-    # complex-valued call that does not vectorise)
-    "simd": ("-O3", "-ffast-math", "-fno-finite-math-only", "-fopenmp-simd",
-             "-fdisable-tree-sincos"),
+    # quadsym.simd.C_PRELUDE keeps sin/cos pairs apart (GCC would merge them into a call
+    # of sincos, which does not vectorise)
+    "simd": ("-O3", "-ffast-math", "-fno-finite-math-only", "-fopenmp-simd"),
     # the interval proof of analysis/attitude_interval_c.py: no -ffast-math (it would break
     # the rounding argument), no contraction into FMAs
     "interval": ("-O3", "-march=native", "-fno-fast-math", "-ffp-contract=off"),

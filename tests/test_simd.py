@@ -1,0 +1,94 @@
+"""quadsym.simd: what GCC makes of a CasADi body in the SIMD loop.
+
+Two ways the loop silently loses its speed, each checked in the compiled object's imported
+symbols (its dynamic string table) and by running it against numpy:
+
+* sin(x) and cos(x) of one x merged into one call of ``sincos``, which has no vector
+  variant: the whole loop then runs one point at a time;
+* ``sqrt(sqrt(y))`` (how :func:`quadsym.powers.abs_power` takes y^(1/4) and y^(3/4)) folded
+  by -ffast-math into ``pow(y, 0.25)``, a call of libmvec's vector pow that costs several
+  exp/log pairs, instead of two square-root instructions.
+"""
+import ctypes
+import platform
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from quadsym import powers, simd
+
+pytestmark = pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"),
+                                reason="the SIMD kernels are built for x86-64 only")
+
+B = 8
+
+
+def _source(f):
+    return simd.C_PRELUDE + f"""
+#define IN0(i) (in0[(i) * {B} + j])
+#define OUT0(i) out0[(i) * {B} + j]
+void qs_test_eval(const double *in0, double *out0) {{
+#pragma omp simd
+  for (long j = 0; j < {B}; ++j) {{
+{simd.casadi_body(f)}
+  }}
+}}
+"""
+
+
+def _imports(so):
+    """The names in the shared object's symbol strings (what it calls from libm/libmvec)."""
+    data = so.read_bytes()
+    return {s.decode() for s in data.split(b"\0") if s and len(s) < 64 and s.isascii()}
+
+
+def _trig_and_quarter_powers():
+    x = ca.SX.sym("x")
+    y = ca.fabs(x)
+    out = ca.vertcat(ca.sin(x) * ca.cos(x), ca.cos(x), powers.abs_power(y, 0.25),
+                     powers.abs_power(y, 0.75), powers.sig(x, 0.75))
+    return ca.Function("trig_quarter", [x], [out])
+
+
+def test_sin_cos_pairs_and_quarter_powers_stay_vector_instructions():
+    f = _trig_and_quarter_powers()
+    so = simd.build_library(_source(f).encode(), "avx2", "test_simd_calls")
+    names = _imports(so)
+    assert {"_ZGVdN4v_sin", "_ZGVdN4v_cos"} <= names, sorted(n for n in names if "ZGV" in n)
+    assert not {"sincos", "_ZGVdN4vvv_sincos"} & names
+    assert not [n for n in names if "pow" in n], sorted(names)
+
+
+@pytest.mark.skipif(simd.widest_kernel() is None, reason="this CPU runs no SIMD kernel")
+def test_the_simd_body_computes_what_numpy_computes():
+    f = _trig_and_quarter_powers()
+    so = simd.build_library(_source(f).encode(), "avx2", "test_simd_calls")
+    fn = ctypes.CDLL(str(so)).qs_test_eval
+    fn.restype = None
+    fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    x = np.array([-2.5, -1e-3, 0.0, 1e-300, 0.3, 1.0, 7.0, 1e3])
+    out = np.zeros((5, B))
+    fn(x.ctypes.data, out.ctypes.data)
+    y = np.abs(x)
+    want = np.vstack([np.sin(x) * np.cos(x), np.cos(x), y ** 0.25, y ** 0.75,
+                      np.sign(x) * y ** 0.75])
+    np.testing.assert_allclose(out, want, rtol=4e-16 * 8, atol=0)
+    assert out[2, 2] == 0.0 and out[3, 2] == 0.0     # exactly 0 at 0
+
+
+def test_the_campaign_kernel_calls_no_vector_pow():
+    """The paper's FT loop (alpha_1 = 3/4: two square roots per sat) in the avx2 kernel:
+    its exp/log pairs are libmvec calls, its quarter powers square roots."""
+    from quadsym.campaign import kernel as campaign_kernel, spec as specs
+    spec = specs.CampaignSpec(n=1, duration=1.0, criteria=specs.Criteria(hold=0.5), kernel="avx2")
+    ls = spec.loop_spec("ft")
+    assert ls.structure.exponents[0] == 0.75
+    src = campaign_kernel.kernel_source(ls)
+    assert "sqrt(" in src
+    so = simd.build_library(lambda: src.encode(), "avx2", "campaign_kernel",
+                            key=campaign_kernel.kernel_key(replace(ls, kernel="avx2")))
+    names = _imports(so)
+    assert {"_ZGVdN4v_exp", "_ZGVdN4v_log"} <= names
+    assert not [n for n in names if "pow" in n], sorted(n for n in names if "ZGV" in n)
