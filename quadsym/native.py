@@ -55,9 +55,14 @@ PROFILES = {
     # the compiled closed loop (quadsym.horizon) and the campaign's batch function
     "loop": ("-O3", "-fno-math-errno", "-fno-semantic-interposition"),
     # the campaign's SIMD kernels, plus the kernel's -march (quadsym.simd.KERNEL_MARCH);
-    # quadsym.simd.C_PRELUDE keeps sin/cos pairs apart (GCC would merge them into a call
-    # of sincos, which does not vectorise)
-    "simd": ("-O3", "-ffast-math", "-fno-finite-math-only", "-fopenmp-simd"),
+    # -fdisable-tree-sincos keeps sin/cos pairs apart (GCC would merge them into a call of
+    # sincos, which does not vectorise).  -ffast-math but for -funsafe-math-optimizations
+    # itself (its four parts are set back): under it GCC folds sqrt(sqrt(y)), the quarter
+    # powers of quadsym.powers.abs_power, into pow(y, 0.25), which only the disabled pass
+    # would expand back, so that it was a call of libmvec's vector pow (tests/test_simd.py)
+    "simd": ("-O3", "-ffast-math", "-fno-unsafe-math-optimizations", "-fno-signed-zeros",
+             "-fno-trapping-math", "-fassociative-math", "-freciprocal-math",
+             "-fno-finite-math-only", "-fopenmp-simd", "-fdisable-tree-sincos"),
     # the interval proof of analysis/attitude_interval_c.py: no -ffast-math (it would break
     # the rounding argument), no contraction into FMAs
     "interval": ("-O3", "-march=native", "-fno-fast-math", "-ffp-contract=off"),

@@ -71,13 +71,8 @@ typedef double casadi_real;
 #define QS_SIMD __attribute__((__simd__("notinbranch")))
 QS_SIMD double exp(double);
 QS_SIMD double log(double);
-/* sin and cos under names GCC does not know as built-ins (the same libm/libmvec symbols):
-   it would merge sin(x) and cos(x) of one x into a call of sincos, which has no vector
-   variant, and run the whole loop one point at a time.  So GCC's sincos pass can stay on,
-   which also expands pow(x, k/4) into square roots (with -ffast-math GCC folds
-   sqrt(sqrt(x)) into pow(x, 0.25), and libmvec's pow costs several exp/log pairs) */
-QS_SIMD double qs_sin(double) __asm__("sin");
-QS_SIMD double qs_cos(double) __asm__("cos");
+QS_SIMD double sin(double);
+QS_SIMD double cos(double);
 QS_SIMD double atan2(double, double);
 QS_SIMD double asin(double);
 QS_SIMD double acos(double);
@@ -121,7 +116,6 @@ def casadi_body(f):
     body = re.sub(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0", r"IN\1(\2)", body)
     body = re.sub(r"if \(res\[0\]!=0\) res\[0\]\[(\d+)\]=([^;]+);", r"OUT0(\1) = \2;", body)
     body = re.sub(r"if \(res\[[1-9]\]!=0\) res\[[1-9]\]\[(\d+)\]=([^;]+);", "", body)
-    body = re.sub(r"\b(sin|cos)\(", r"qs_\1(", body)
     a = r"(a\d+)"
     body = re.sub(rf"\({a}(<|<=|==|!=){a}\)", r"QS_B(\1\2\3)", body)
     body = re.sub(rf"\({a}&&{a}\)", r"(QS_B(\1!=0)*QS_B(\2!=0))", body)

@@ -7,12 +7,12 @@ symbols (its dynamic string table) and by running it against numpy:
   variant: the whole loop then runs one point at a time;
 * ``sqrt(sqrt(y))`` (how :func:`quadsym.powers.abs_power` takes y^(1/4) and y^(3/4)) folded
   by -ffast-math into ``pow(y, 0.25)``, a call of libmvec's vector pow that costs several
-  exp/log pairs, instead of two square-root instructions.
+  exp/log pairs, instead of two square-root instructions;
+* a call moved into the branch of a select (GCC's code sinking), which leaves the loop with
+  control flow, so that it is not vectorised at all: every call is then a scalar libm call.
 """
 import ctypes
 import platform
-from dataclasses import replace
-
 import casadi as ca
 import numpy as np
 import pytest
@@ -44,21 +44,32 @@ def _imports(so):
     return {s.decode() for s in data.split(b"\0") if s and len(s) < 64 and s.isascii()}
 
 
+#: libm's scalar functions: a SIMD loop of constant length that imports one is not vectorised
+SCALAR_MATH = {"sin", "cos", "sincos", "exp", "log", "pow", "atan2", "asin", "acos"}
+
+
 def _trig_and_quarter_powers():
     x = ca.SX.sym("x")
     y = ca.fabs(x)
     out = ca.vertcat(ca.sin(x) * ca.cos(x), ca.cos(x), powers.abs_power(y, 0.25),
-                     powers.abs_power(y, 0.75), powers.sig(x, 0.75))
+                     powers.abs_power(y, 0.75), powers.sig(x, 0.75),
+                     ca.if_else(x > 0, ca.sin(2 * x), 0), ca.if_else(x < 1, ca.exp(x), 1))
     return ca.Function("trig_quarter", [x], [out])
 
 
-def test_sin_cos_pairs_and_quarter_powers_stay_vector_instructions():
+def _want(x):
+    y = np.abs(x)
+    return np.vstack([np.sin(x) * np.cos(x), np.cos(x), y ** 0.25, y ** 0.75, np.sign(x) * y ** 0.75,
+                      np.where(x > 0, np.sin(2 * x), 0.0), np.where(x < 1, np.exp(x), 1.0)])
+
+
+def test_sin_cos_pairs_selects_and_quarter_powers_stay_vector_instructions():
     f = _trig_and_quarter_powers()
     so = simd.build_library(_source(f).encode(), "avx2", "test_simd_calls")
     names = _imports(so)
-    assert {"_ZGVdN4v_sin", "_ZGVdN4v_cos"} <= names, sorted(n for n in names if "ZGV" in n)
-    assert not {"sincos", "_ZGVdN4vvv_sincos"} & names
-    assert not [n for n in names if "pow" in n], sorted(names)
+    assert {"_ZGVdN4v_sin", "_ZGVdN4v_cos", "_ZGVdN4v_exp"} <= names, sorted(n for n in names if "ZGV" in n)
+    assert not SCALAR_MATH & names, sorted(SCALAR_MATH & names)
+    assert not [n for n in names if "pow" in n or "sincos" in n], sorted(names)
 
 
 @pytest.mark.skipif(simd.widest_kernel() is None, reason="this CPU runs no SIMD kernel")
@@ -69,26 +80,32 @@ def test_the_simd_body_computes_what_numpy_computes():
     fn.restype = None
     fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
     x = np.array([-2.5, -1e-3, 0.0, 1e-300, 0.3, 1.0, 7.0, 1e3])
-    out = np.zeros((5, B))
+    want = _want(x)
+    out = np.zeros(want.shape)
     fn(x.ctypes.data, out.ctypes.data)
-    y = np.abs(x)
-    want = np.vstack([np.sin(x) * np.cos(x), np.cos(x), y ** 0.25, y ** 0.75,
-                      np.sign(x) * y ** 0.75])
-    np.testing.assert_allclose(out, want, rtol=4e-16 * 8, atol=0)
+    np.testing.assert_allclose(out, want, rtol=4e-16 * 8, atol=1e-300)
     assert out[2, 2] == 0.0 and out[3, 2] == 0.0     # exactly 0 at 0
 
 
-def test_the_campaign_kernel_calls_no_vector_pow():
-    """The paper's FT loop (alpha_1 = 3/4: two square roots per sat) in the avx2 kernel:
-    its exp/log pairs are libmvec calls, its quarter powers square roots."""
+@pytest.mark.parametrize("knobs, disturbance", [
+    ({}, "none"),                                                       # the paper's FT loop
+    ({"dist_amp": 0.5, "noise_pos": 0.001, "motor_lag": 0.01}, "accel"),  # sin of t, noise, lag
+])
+def test_every_call_of_the_campaign_kernel_is_a_vector_call(knobs, disturbance):
+    """The FT loop (alpha_1 = 3/4: two square roots per sat) in the avx2 kernel, with and
+    without section 4.2's disturbance: its exp/log (and sin) are libmvec's vector calls, its
+    quarter powers square roots, and nothing is left to scalar libm."""
     from quadsym.campaign import kernel as campaign_kernel, spec as specs
-    spec = specs.CampaignSpec(n=1, duration=1.0, criteria=specs.Criteria(hold=0.5), kernel="avx2")
-    ls = spec.loop_spec("ft")
+    spec = specs.CampaignSpec(n=1, duration=1.0, criteria=specs.Criteria(hold=0.5), kernel="avx2",
+                              knobs=knobs, disturbance=disturbance)
+    ls = spec.loop_spec("ft", None)
     assert ls.structure.exponents[0] == 0.75
     src = campaign_kernel.kernel_source(ls)
-    assert "sqrt(" in src
+    assert "sqrt(" in src and ("=sin(" in src) == (disturbance != "none")
     so = simd.build_library(lambda: src.encode(), "avx2", "campaign_kernel",
-                            key=campaign_kernel.kernel_key(replace(ls, kernel="avx2")))
+                            key=campaign_kernel.kernel_key(ls))
     names = _imports(so)
     assert {"_ZGVdN4v_exp", "_ZGVdN4v_log"} <= names
+    assert (disturbance != "none") == ("_ZGVdN4v_sin" in names)
+    assert not SCALAR_MATH & names, sorted(SCALAR_MATH & names)
     assert not [n for n in names if "pow" in n], sorted(n for n in names if "ZGV" in n)

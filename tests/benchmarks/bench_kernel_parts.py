@@ -15,8 +15,8 @@ this process (best of ``--repeat``), so that the differences are what each kind 
 
 and one variant with the right numbers, the kernel's C built as it was before 63f229a:
 
-- ``sincos pass off``: ``-fdisable-tree-sincos`` added, so that GCC's folding of
-  ``sqrt(sqrt(y))`` into ``pow(y, 0.25)`` is not expanded back (a vector pow call).
+- ``unsafe math``: ``-funsafe-math-optimizations`` added back (all of -ffast-math), under
+  which GCC folds ``sqrt(sqrt(y))`` into ``pow(y, 0.25)``, a call of libmvec's vector pow.
 """
 import argparse
 import ctypes
@@ -33,7 +33,7 @@ VARIANTS = {
     "no exp/log": (lambda s: s.replace("=exp(", "=(").replace("=log(", "=("), ()),
     "no sqrt": (lambda s: re.sub(r"=sqrt\(", "=(", s), ()),
     "no division": (lambda s: s.replace(")/(", ")*("), ()),
-    "sincos pass off": (lambda s: s, ("-fdisable-tree-sincos",)),
+    "unsafe math": (lambda s: s, ("-funsafe-math-optimizations",)),
 }
 
 
