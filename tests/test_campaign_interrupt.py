@@ -90,17 +90,23 @@ def test_refusals_are_one_line_and_exit_2_before_any_work(tmp_path, argv, needle
     assert not out.exists()
 
 
-def _peak_rss_kib(n, tmp_path):
+def _peak_rss_kib(n, tmp_path, runs=2):
     """Peak RSS (KiB) of ``quadsym campaign -n n`` on one worker (a short horizon), measured
-    by a parent process of its own (RUSAGE_CHILDREN covers that one child only)."""
-    cmd = [sys.executable, "-m", "quadsym.cli", "campaign", "-n", str(n), "--duration", "0.002",
-           "--hold", "0.001", "--knob", "mass=0.1", "--workers", "1", "--no-plots", "--quiet",
-           "--out-dir", str(tmp_path / f"m{n}")]
-    code = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, "
-            "stdout=subprocess.DEVNULL); print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
-    p = subprocess.run([sys.executable, "-c", code, *cmd], capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stderr
-    return int(p.stdout.split()[-1])
+    by a parent process of its own (RUSAGE_CHILDREN covers that one child only): the
+    smallest of ``runs`` runs.  What the campaign needs is in every run; a run can take a few
+    MB more on a loaded machine (seen once in the full suite under CI: +5 MB in one run of
+    N = 10,500, where alone five pairs of runs grew by 7.6-7.8 MB), never less."""
+    peaks = []
+    for i in range(runs):
+        cmd = [sys.executable, "-m", "quadsym.cli", "campaign", "-n", str(n), "--duration", "0.002",
+               "--hold", "0.001", "--knob", "mass=0.1", "--workers", "1", "--no-plots", "--quiet",
+               "--out-dir", str(tmp_path / f"m{n}-{i}")]
+        code = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, "
+                "stdout=subprocess.DEVNULL); print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+        p = subprocess.run([sys.executable, "-c", code, *cmd], capture_output=True, text=True, timeout=300)
+        assert p.returncode == 0, p.stderr
+        peaks.append(int(p.stdout.split()[-1]))
+    return min(peaks)
 
 
 @pytest.mark.slow

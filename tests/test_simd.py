@@ -60,7 +60,7 @@ def _trig_and_quarter_powers():
 def _want(x):
     y = np.abs(x)
     return np.vstack([np.sin(x) * np.cos(x), np.cos(x), y ** 0.25, y ** 0.75, np.sign(x) * y ** 0.75,
-                      np.where(x > 0, np.sin(2 * x), 0.0), np.where(x < 1, np.exp(x), 1.0)])
+                      np.where(x > 0, np.sin(2 * x), 0.0), np.where(x < 1, np.exp(np.minimum(x, 1.0)), 1.0)])
 
 
 def test_sin_cos_pairs_selects_and_quarter_powers_stay_vector_instructions():

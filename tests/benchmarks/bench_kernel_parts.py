@@ -27,6 +27,7 @@ import numpy as np
 
 from quadsym import simd
 from quadsym.campaign import batches, bench, kernel, spec as specs
+from quadsym.params import CONTROLLERS
 
 #: name -> (the C source from the kernel's, compiler flags added)
 VARIANTS = {
@@ -84,8 +85,11 @@ def main(argv=None):
     ap.add_argument("--calls", type=int, default=4, help="kernel calls (1000 samples each) per timing")
     ap.add_argument("--repeat", type=int, default=8, help="timings of each build, the best printed")
     a = ap.parse_args(argv)
+    for name in ("calls", "repeat"):
+        if getattr(a, name) < 1:
+            ap.error(f"--{name} = {getattr(a, name)} must be an integer >= 1")
     print(f"kernel {a.kernel}; ns per sample of one run, best of {a.repeat} (the no-variants give wrong numbers)")
-    for controller in ("ft", "pd"):
+    for controller in CONTROLLERS:
         args = recorded_inputs(controller, a.kernel)
         src = kernel.kernel_source(args[0])
         builds = {"kernel": load(src, a.kernel, "bench_kernel")}
