@@ -1,6 +1,6 @@
 """quadsym.simd: what GCC makes of a CasADi body in the SIMD loop.
 
-Two ways the loop silently loses its speed, each checked in the compiled object's imported
+Three ways the loop silently loses its speed, each checked in the compiled object's imported
 symbols (its dynamic string table) and by running it against numpy:
 
 * sin(x) and cos(x) of one x merged into one call of ``sincos``, which has no vector
@@ -8,11 +8,13 @@ symbols (its dynamic string table) and by running it against numpy:
 * ``sqrt(sqrt(y))`` (how :func:`quadsym.powers.abs_power` takes y^(1/4) and y^(3/4)) folded
   by -ffast-math into ``pow(y, 0.25)``, a call of libmvec's vector pow that costs several
   exp/log pairs, instead of two square-root instructions;
-* a call moved into the branch of a select (GCC's code sinking), which leaves the loop with
-  control flow, so that it is not vectorised at all: every call is then a scalar libm call.
+* a call GCC does not know as free of side effects (a sin declared under another name, as
+  tried once) left in the branch of a select: the loop then has control flow and is not
+  vectorised at all, every call a scalar libm call.
 """
 import ctypes
 import platform
+
 import casadi as ca
 import numpy as np
 import pytest
