@@ -32,7 +32,7 @@ import numpy as np
 
 from quadsym import layout, native
 from quadsym.controller import controller_function, hoist_parameters
-from quadsym.horizon import BUILDER_MODULES
+from quadsym.structure import BUILDER_MODULES
 from quadsym.closed_loop import closed_loop_period
 from quadsym.defaults import SEED
 from quadsym.metrics import settled_from

@@ -25,25 +25,12 @@ from . import native
 from .closed_loop import closed_loop_period, lag_factors
 from .controller import controller_function, hoist_parameters
 from .native_loop import CompiledHorizon, loop_job
-from .structure import as_structure
+from .structure import BUILDER_MODULES, as_structure
 from .theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES
 
 COMPILE_FLAGS = native.PROFILES["loop"]
 #: Unrolled iterations per level of CasADi's mapaccum tower (the virtual-machine path).
 MAPACCUM_BASE = 40
-#: The modules whose code shapes the compiled closed loop (their source is part of the
-#: cache key: an edit of any of them rebuilds; an edit elsewhere, e.g. a report or
-#: simulate(), does not).  tests/test_native_cache.py checks that building the loop loads
-#: no other quadsym module.
-BUILDER_MODULES = ("quadsym.layout", "quadsym.errors", "quadsym.params", "quadsym.plausible",
-                   "quadsym.theta",
-                   "quadsym.validation", "quadsym.lazy",
-                   "quadsym.structure",
-                   "quadsym.powers", "quadsym.quaternion", "quadsym.model",
-                   "quadsym.position_control", "quadsym.desired_attitude",
-                   "quadsym.attitude_control", "quadsym.attitude_law", "quadsym.omega_d",
-                   "quadsym.controller", "quadsym.integrators", "quadsym.closed_loop",
-                   "quadsym.horizon", "quadsym.native", "quadsym.native_loop")
 #: Outputs per sample: the rotor command and the diagnostics, y = [w; aux].
 NY = layout.NU + layout.NAUX
 

@@ -40,7 +40,6 @@ from functools import lru_cache
 from pathlib import Path
 from types import SimpleNamespace
 
-import casadi as ca
 import numpy as np
 
 from .errors import QuadsymError
@@ -133,7 +132,19 @@ def toolchain_id():
     str
         ``"<compiler path> <its first --version line>; casadi <version>; format <n>"``.
     """
-    return f"{_compiler_identity(compiler())}; casadi {ca.__version__}; format {CACHE_FORMAT}"
+    return f"{_compiler_identity(compiler())}; casadi {_casadi_version()}; format {CACHE_FORMAT}"
+
+
+@lru_cache(maxsize=None)
+def _casadi_version():
+    """CasADi's version from its install metadata: a cached object is looked up without
+    importing CasADi (about 30 ms of a command that only loads compiled code)."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("casadi")
+    except PackageNotFoundError:          # not installed as a distribution
+        import casadi
+        return casadi.__version__
 
 
 @lru_cache(maxsize=None)
@@ -152,11 +163,19 @@ def source_version(*modules):
     -------
     str
         The hex SHA-256 of the names and contents of their source files.
+
+    Raises
+    ------
+    ModuleNotFoundError
+        A name is not an importable module with a source file.
     """
-    import importlib
+    from importlib.util import find_spec
     h = hashlib.sha256()
     for name in modules or ("quadsym",):
-        path = Path(importlib.import_module(name).__file__)
+        spec = find_spec(name)                  # located, not imported (nor CasADi with it)
+        if spec is None or not spec.origin or not spec.origin.endswith(".py"):
+            raise ModuleNotFoundError(f"source_version: module {name!r} has no Python source file")
+        path = Path(spec.origin)
         files = sorted(path.parent.rglob("*.py")) if path.name == "__init__.py" else [path]
         for p in files:
             h.update(name.encode() + b"\0" + p.name.encode() + b"\0" + p.read_bytes() + b"\0")
@@ -200,6 +219,7 @@ def casadi_source(*functions):
     str
         The C source.
     """
+    import casadi as ca
     cg = ca.CodeGenerator("quadsym_native.c", {"with_header": False})
     for f in functions:
         cg.add(f)
@@ -643,6 +663,7 @@ def compile_function(f, flags=DEFAULT_FLAGS):
     """
     code = casadi_source(f)
     b = build(f.name(), {"source_sha256": hashlib.sha256(code.encode()).hexdigest()}, code, flags)
+    import casadi as ca
     return ca.external(f.name(), str(b.path))
 
 

@@ -7,7 +7,7 @@ step of ``quadsym_analysis.attitude_law_flips``); :class:`CompiledHorizon` loads
 build and calls it through ctypes on numpy buffers, beside
 :class:`quadsym.native.NativeFunction`, which calls one CasADi function the same way.
 Built with the ``"loop"`` profile of :data:`quadsym.native.PROFILES`.  Its source is part
-of the loop's cache key (:data:`quadsym.horizon.BUILDER_MODULES`).
+of the loop's cache key (:data:`quadsym.structure.BUILDER_MODULES`).
 """
 import ctypes
 

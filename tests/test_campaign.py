@@ -502,6 +502,27 @@ def test_a_campaign_loads_no_scipy_and_no_matplotlib(tmp_path):
     assert (tmp_path / "c" / "histograms.png").exists()
 
 
+@pytest.mark.slow
+def test_a_campaign_whose_kernels_are_cached_imports_no_casadi(tmp_path):
+    """A warm campaign loads its compiled kernels without building them: the command's
+    process imports neither CasADi (about 30 ms) nor the expression builders, on one worker
+    (the flights in this process) or two (the fork server imports them for its workers)."""
+    import subprocess
+    import sys
+    code = ("import sys\nfrom quadsym.cli import main\n"
+            "main(['campaign', '-n', '2', '--knob', 'mass=0.1', '--duration', '3', '--workers', sys.argv[1],"
+            " '--no-plots', '--quiet', '--out-dir', sys.argv[2]])\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'casadi' or m in\n"
+            "             ('quadsym.controller', 'quadsym.horizon', 'quadsym.campaign.loop')))\n")
+    loaded = []
+    for i, workers in enumerate(("1", "1", "2")):     # the first run builds the kernels if need be
+        res = subprocess.run([sys.executable, "-c", code, workers, str(tmp_path / f"c{i}")],
+                             capture_output=True, text=True, timeout=300)
+        assert res.returncode == 0, res.stderr
+        loaded.append(res.stdout.strip().splitlines()[-1])
+    assert loaded[1:] == ["[]", "[]"], loaded
+
+
 def test_success_plot_axes_name_what_is_plotted_in_its_unit():
     """A relative knob draws the true value: the mass axis is in kg, not 'relative'."""
     from quadsym.campaign.report import KNOB_AXES

@@ -6,7 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from quadsym.campaign import batches, loop, sampling, spec as specs, vectors
+from quadsym.campaign import batches, loop, loop_spec, sampling, spec as specs, vectors
 from quadsym.params import Vehicle
 from quadsym.theta import CONTROLLER_THETA_NAMES
 
@@ -69,16 +69,16 @@ def test_a_run_that_breaks_a_fixed_value_is_refused_and_recorded():
     ls = spec.loop_spec("pd")
     acc0, run = sampling.run_vectors(spec, sampling.sample_draws(spec))
     thc, crit = spec.theta_c("pd"), sampling.criteria_vector(spec)
-    assert loop.fixed_mismatch(ls, run, thc) is None
+    assert loop_spec.fixed_mismatch(ls, run, thc) is None
     bad = run.copy()
     bad[1, vectors.RUN_PARAM_NAMES.index("eff_3")] = 0.5
-    msg = loop.fixed_mismatch(ls, bad, thc)
+    msg = loop_spec.fixed_mismatch(ls, bad, thc)
     assert msg.startswith("run eff_3 = 0.5 but the compiled loop has it fixed at 1.0")
     (acc, err), = batches.run_draws([ls], [thc], crit, acc0, bad, [(0, 0), (0, 1)], 1)
     assert err == "ValueError: " + msg and np.isnan(acc).all()
     thc_bad = thc.copy()
     thc_bad[CONTROLLER_THETA_NAMES.index("psi_d")] = 0.1
-    assert loop.fixed_mismatch(ls, run, thc_bad).startswith("theta_c psi_d = 0.1")
+    assert loop_spec.fixed_mismatch(ls, run, thc_bad).startswith("theta_c psi_d = 0.1")
 
 
 @pytest.mark.parametrize("entry", [("run", "Jxy", 0.5), ("plant", "Jxy", 0.0), ("run", "nope", 0.0), ("run", "m")])

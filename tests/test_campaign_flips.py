@@ -12,7 +12,7 @@ import pytest
 
 from quadsym import campaign as C
 from quadsym import layout
-from quadsym.campaign import loop as F, vectors as V
+from quadsym.campaign import loop as F, loop_spec, vectors as V
 from quadsym.campaign import sampling
 from quadsym.controller import Controller
 from quadsym.theta import controller_theta
@@ -103,7 +103,7 @@ def test_bad_flip_or_law_is_refused_naming_it(kw, needle):
 
 def test_a_loop_spec_with_an_unknown_flip_is_refused():
     from quadsym.structure import LoopStructure
-    ls = F.LoopSpec(LoopStructure((1.0, 1.0, 1.0, 1.0)), flip="often")
+    ls = loop_spec.LoopSpec(LoopStructure((1.0, 1.0, 1.0, 1.0)), flip="often")
     with pytest.raises(ValueError, match=r"LoopSpec.flip = 'often' must be one of \('none'"):
         F.campaign_step(ls)
 

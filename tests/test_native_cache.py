@@ -175,7 +175,8 @@ def test_the_cache_key_covers_every_module_that_builds_the_loop():
     """Building the closed loop loads only quadsym modules listed in BUILDER_MODULES (whose
     source is in the cache key), so an edit that changes the generated code rebuilds."""
     res = _modules_beyond(
-        "from quadsym.horizon import BUILDER_MODULES, closed_loop_step, horizon_job\n"
+        "from quadsym.horizon import closed_loop_step, horizon_job\n"
+        "from quadsym.structure import BUILDER_MODULES\n"
         "from quadsym.params import Params\n"
         "g = Params().gains\n"
         "from quadsym.structure import LoopStructure\n"

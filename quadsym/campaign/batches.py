@@ -11,7 +11,8 @@ imports this module and never the runner.
 import numpy as np
 
 from . import kernel as campaign_kernel
-from . import loop, vectors
+from . import vectors
+from .loop_spec import fixed_mismatch
 from .sampling import criteria_vector, run_vectors, sample_draws
 
 
@@ -74,7 +75,7 @@ def run_draws(loop_specs, thcs, crit, acc0, run, noise_keys, n_segments):
     state = []
     for ls, thc in zip(loop_specs, thcs):
         try:
-            mismatch = loop.fixed_mismatch(ls, run, thc)
+            mismatch = fixed_mismatch(ls, run, thc)
             if mismatch:
                 raise ValueError(mismatch)
             fn = campaign_kernel.batch_callable(ls)

@@ -21,9 +21,9 @@ from functools import lru_cache
 import numpy as np
 
 from .. import native, simd
-from ..horizon import BUILDER_MODULES
+from ..structure import BUILDER_MODULES
 from ..native import PerThread
-from . import loop, vectors
+from . import vectors
 from .spec import KERNELS
 
 
@@ -58,7 +58,7 @@ def kernel_source(spec):
 
     Parameters
     ----------
-    spec : quadsym.campaign.loop.LoopSpec
+    spec : quadsym.campaign.loop_spec.LoopSpec
         The loop structure (its :func:`quadsym.campaign.loop.campaign_step` is the body).
 
     Returns
@@ -68,6 +68,7 @@ def kernel_source(spec):
         ``campaign_kernel(acc, tmp, run, thc, crit, noise, B, L)``, which advances B runs
         by L samples (B is ``spec.batch``, built in; another B returns 2).
     """
+    from . import loop                   # CasADi and the builders: only to build the kernel
     f = loop.campaign_step(spec)
     body = simd.casadi_body(f)
     noise = "IN4(i) (nz[(i) * B + j])" if spec.with_noise else "IN4(i) 0"
@@ -105,6 +106,7 @@ int campaign_kernel(double *acc, double *tmp, const double *run, const double *t
 #: the campaign loop and this module's template (with the toolchain and CasADi's version,
 #: which :func:`quadsym.native.build` adds, the key of a cached kernel).
 KERNEL_MODULES = BUILDER_MODULES + ("quadsym.simd", "quadsym.campaign.spec", "quadsym.campaign.loop",
+                                    "quadsym.campaign.loop_spec",
                                     "quadsym.campaign.vectors", "quadsym.campaign.kernel")
 
 
@@ -119,7 +121,7 @@ def kernel_key(spec):
 
     Parameters
     ----------
-    spec : quadsym.campaign.loop.LoopSpec
+    spec : quadsym.campaign.loop_spec.LoopSpec
         The loop structure (resolved kernel).
 
     Returns
@@ -146,7 +148,7 @@ def batch_callable(spec):
 
     Parameters
     ----------
-    spec : quadsym.campaign.loop.LoopSpec
+    spec : quadsym.campaign.loop_spec.LoopSpec
         The loop structure, with a resolved kernel (``"scalar"``, ``"avx2"`` or
         ``"avx512"``; :func:`resolve_kernel`).
 
@@ -163,6 +165,7 @@ def batch_callable(spec):
         ``spec.kernel`` is ``auto`` or unknown.
     """
     if spec.kernel == "scalar":
+        from . import loop
         return loop.batch_function(spec)
     if spec.kernel not in simd.KERNEL_MARCH:
         raise ValueError(f"kernel = {spec.kernel!r} must be resolved to one of "
@@ -176,7 +179,7 @@ class SimdBatch:
 
     Parameters
     ----------
-    spec : quadsym.campaign.loop.LoopSpec
+    spec : quadsym.campaign.loop_spec.LoopSpec
         The loop structure; ``spec.kernel`` is ``"avx2"`` or ``"avx512"`` (the kernel is
         built, or loaded from the cache, on construction).
     """

@@ -27,7 +27,7 @@ KERNELS = ("auto", "avx512", "avx2", "scalar")
 FLIPS = tuple(k for k in SIGN_PATTERNS if k in ("none", "alternate", "reset", "canonical"))
 
 #: Runs per native call, and samples per native call, of a campaign loop (its defaults'
-#: one home: :class:`CampaignSpec` and :class:`quadsym.campaign.loop.LoopSpec`).
+#: one home: :class:`CampaignSpec` and :class:`quadsym.campaign.loop_spec.LoopSpec`).
 BATCH = 16
 SEGMENT = 1000
 
@@ -350,17 +350,18 @@ class CampaignSpec:
 
         Returns
         -------
-        quadsym.campaign.loop.LoopSpec
+        quadsym.campaign.loop_spec.LoopSpec
             The loop structure, with the kernel resolved.
         """
-        from . import kernel, loop
+        from . import kernel
+        from .loop_spec import LoopSpec
         p = self.params()
         k = self.knob
         noise = ("noise_pos", "noise_vel", "noise_att", "noise_rate")
         drawn = lambda n: _drawn(draws, n)  # noqa: E731
         structure = LoopStructure.of(p, controller, disturbance=self.disturbance != "none",
                                      motor_lag=False)
-        return loop.LoopSpec(
+        return LoopSpec(
             structure, with_noise=any(k(n) > 0 or drawn(n) for n in noise),
             with_lag=k("motor_lag") > 0 or p.vehicle.motor_tau > 0 or drawn("tau_m"),
             flip=self.flip, segment=min(self.segment, self.n_samples), batch=self.batch,
@@ -368,7 +369,7 @@ class CampaignSpec:
 
     def fixed_entries(self, controller, draws=None):
         """The loop inputs that every run of this campaign has at exactly 0.0 or 1.0
-        (:attr:`quadsym.campaign.loop.LoopSpec.fixed`): theta_c's zeros and ones (it is
+        (:attr:`quadsym.campaign.loop_spec.LoopSpec.fixed`): theta_c's zeros and ones (it is
         the same for every run), the products of inertia and their inverse's when the
         vehicle's are zero (no knob or draw sets them), the arm of the frame, and the
         rotors' effectiveness when no knob or constructed draw takes any away.
