@@ -4,9 +4,12 @@
 
 Each command runs as the user runs it (``python -m quadsym.cli ...`` in a subprocess):
 *cold* on an empty compiled-code cache (``QUADSYM_CACHE`` pointed at a fresh directory),
-then *warm* on the cache the cold run left.  A fixed numpy workload (element-wise maths
-on 2e6 doubles, single-threaded by construction) is timed in this process before and
-after; every time is also printed as a multiple of it, because this shared VM's
+then *warm* on the cache the cold run left.  Python keeps its bytecode cache as it does by
+default: ``PYTHONDONTWRITEBYTECODE``, which this VM's environment sets, is removed for the
+commands (with it, a tree without ``__pycache__``, such as a fresh clone, compiles every
+module it imports at every run: about 0.05 s more for a one-draw campaign here).  A fixed
+numpy workload (element-wise maths on 2e6 doubles, single-threaded by construction) is
+timed in this process before and after; every time is also printed as a multiple of it, because this shared VM's
 absolute speed drifts by tens of per cent from one hour to the next.
 """
 import argparse
@@ -72,6 +75,7 @@ def selected(ap, only, choices):
 def run(name, out, cache):
     cmd = [sys.executable, "-m", "quadsym.cli"] + [c.format(out=out) for c in COMMANDS[name]]
     env = dict(os.environ, QUADSYM_CACHE=str(cache), PYTHONPATH=str(ROOT))
+    env.pop("PYTHONDONTWRITEBYTECODE", None)      # a user's Python caches its bytecode
     t0 = time.perf_counter()
     # cwd: python -m puts it first on sys.path, so the quadsym measured is this tree's
     res = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=ROOT)
