@@ -138,13 +138,21 @@ def toolchain_id():
 @lru_cache(maxsize=None)
 def _casadi_version():
     """CasADi's version from its install metadata: a cached object is looked up without
-    importing CasADi (about 30 ms of a command that only loads compiled code)."""
-    from importlib.metadata import PackageNotFoundError, version
+    importing CasADi (about 30 ms of a command that only loads compiled code).  Imported
+    after all when the CasADi that ``import casadi`` would load is not that distribution's
+    (e.g. a build on ``PYTHONPATH`` in front of the installed one)."""
+    from importlib.metadata import PackageNotFoundError, distribution
+    from importlib.util import find_spec
     try:
-        return version("casadi")
+        dist = distribution("casadi")
+        spec = find_spec("casadi")
+        if spec is not None and spec.origin and \
+                Path(dist.locate_file("casadi/__init__.py")).resolve() == Path(spec.origin).resolve():
+            return dist.version
     except PackageNotFoundError:          # not installed as a distribution
-        import casadi
-        return casadi.__version__
+        pass
+    import casadi
+    return casadi.__version__
 
 
 @lru_cache(maxsize=None)

@@ -503,24 +503,32 @@ def test_a_campaign_loads_no_scipy_and_no_matplotlib(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(campaign_kernel.resolve_kernel("auto") == "scalar",
+                    reason="no SIMD kernel on this machine: the scalar kernel is CasADi's own code")
 def test_a_campaign_whose_kernels_are_cached_imports_no_casadi(tmp_path):
     """A warm campaign loads its compiled kernels without building them: the command's
-    process imports neither CasADi (about 30 ms) nor the expression builders, on one worker
-    (the flights in this process) or two (the fork server imports them for its workers)."""
+    process imports neither CasADi (about 30 ms) nor the expression builders, whether it
+    flies in this process (one batch) or on a pool of two (two batches of one draw); nor
+    does the fork server's preload, which every local worker inherits."""
     import subprocess
     import sys
+    from quadsym.campaign.pool import FORK_SERVER_PRELOAD
+    shown = ("print(sorted(m for m in sys.modules if m.split('.')[0] == 'casadi' or m in\n"
+             "             ('quadsym.controller', 'quadsym.horizon', 'quadsym.campaign.loop')))\n")
     code = ("import sys\nfrom quadsym.cli import main\n"
-            "main(['campaign', '-n', '2', '--knob', 'mass=0.1', '--duration', '3', '--workers', sys.argv[1],"
-            " '--no-plots', '--quiet', '--out-dir', sys.argv[2]])\n"
-            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'casadi' or m in\n"
-            "             ('quadsym.controller', 'quadsym.horizon', 'quadsym.campaign.loop')))\n")
+            "main(['campaign', '-n', '2', '--batch', sys.argv[1], '--knob', 'mass=0.1', '--duration', '3',"
+            " '--workers', '2', '--no-plots', '--quiet', '--out-dir', sys.argv[2]])\n" + shown)
     loaded = []
-    for i, workers in enumerate(("1", "1", "2")):     # the first run builds the kernels if need be
-        res = subprocess.run([sys.executable, "-c", code, workers, str(tmp_path / f"c{i}")],
+    # the first two runs build the kernels if the cache has none (the batch is built in)
+    for i, batch in enumerate(("2", "1", "2", "1")):
+        res = subprocess.run([sys.executable, "-c", code, batch, str(tmp_path / f"c{i}")],
                              capture_output=True, text=True, timeout=300)
         assert res.returncode == 0, res.stderr
         loaded.append(res.stdout.strip().splitlines()[-1])
-    assert loaded[1:] == ["[]", "[]"], loaded
+    preload = subprocess.run([sys.executable, "-c", "import sys\n" + "".join(
+        f"import {m}\n" for m in FORK_SERVER_PRELOAD) + shown], capture_output=True, text=True, timeout=300)
+    assert preload.returncode == 0, preload.stderr
+    assert loaded[2:] + [preload.stdout.strip()] == ["[]", "[]", "[]"], loaded
 
 
 def test_success_plot_axes_name_what_is_plotted_in_its_unit():

@@ -114,6 +114,7 @@ def test_memory_estimate_matches_the_measured_growth(tmp_path):
     """The estimate of the N-dependent memory is within 20 % above / 50 % below the
     growth of the real peak RSS from N = 500 to N = 10,500."""
     spec = lambda n: CampaignSpec(n=n, duration=0.002, criteria=Criteria(hold=0.001), knobs={"mass": 0.1})
+    _peak_rss_kib(1, tmp_path, runs=1)      # builds the kernels if the cache has none (CasADi)
     measured = (_peak_rss_kib(10_500, tmp_path) - _peak_rss_kib(500, tmp_path)) * 1024
     estimated = estimate_bytes(spec(10_500)) - estimate_bytes(spec(500))
     assert 0.5 * estimated <= measured <= 1.2 * estimated, (measured, estimated)

@@ -14,6 +14,7 @@ symbols (its dynamic string table) and by running it against numpy:
 """
 import ctypes
 import platform
+import re
 
 import casadi as ca
 import numpy as np
@@ -46,8 +47,9 @@ def _imports(so):
     return {s.decode() for s in data.split(b"\0") if s and len(s) < 64 and s.isascii()}
 
 
-#: libm's scalar functions: a SIMD loop of constant length that imports one is not vectorised
-SCALAR_MATH = {"sin", "cos", "sincos", "exp", "log", "pow", "atan2", "asin", "acos"}
+#: libm's scalar functions: every one the prelude declares a vector variant of, sincos, and
+#: sqrt (an instruction).  A SIMD loop of constant length that imports one is not vectorised.
+SCALAR_MATH = set(re.findall(r"QS_SIMD double (\w+)\(", simd.C_PRELUDE)) | {"sincos", "sqrt"}
 
 
 def _trig_and_quarter_powers():
@@ -89,25 +91,27 @@ def test_the_simd_body_computes_what_numpy_computes():
     assert out[2, 2] == 0.0 and out[3, 2] == 0.0     # exactly 0 at 0
 
 
+@pytest.mark.parametrize("kernel, prefix", [("avx2", "_ZGVdN4"), ("avx512", "_ZGVeN8")])
 @pytest.mark.parametrize("knobs, disturbance", [
     ({}, "none"),                                                       # the paper's FT loop
     ({"dist_amp": 0.5, "noise_pos": 0.001, "motor_lag": 0.01}, "accel"),  # sin of t, noise, lag
 ])
-def test_every_call_of_the_campaign_kernel_is_a_vector_call(knobs, disturbance):
-    """The FT loop (alpha_1 = 3/4: two square roots per sat) in the avx2 kernel, with and
-    without section 4.2's disturbance: its exp/log (and sin) are libmvec's vector calls, its
-    quarter powers square roots, and nothing is left to scalar libm."""
+def test_every_call_of_the_campaign_kernel_is_a_vector_call(knobs, disturbance, kernel, prefix):
+    """The FT loop (alpha_1 = 3/4: two square roots per sat) in both SIMD kernels (built
+    here, run or not), with and without section 4.2's disturbance: its exp/log (and sin)
+    are libmvec's vector calls, its quarter powers square roots, and nothing is left to
+    scalar libm."""
     from quadsym.campaign import kernel as campaign_kernel, spec as specs
-    spec = specs.CampaignSpec(n=1, duration=1.0, criteria=specs.Criteria(hold=0.5), kernel="avx2",
+    spec = specs.CampaignSpec(n=1, duration=1.0, criteria=specs.Criteria(hold=0.5), kernel=kernel,
                               knobs=knobs, disturbance=disturbance)
     ls = spec.loop_spec("ft", None)
     assert ls.structure.exponents[0] == 0.75
     src = campaign_kernel.kernel_source(ls)
     assert "sqrt(" in src and ("=sin(" in src) == (disturbance != "none")
-    so = simd.build_library(lambda: src.encode(), "avx2", "campaign_kernel",
+    so = simd.build_library(lambda: src.encode(), kernel, "campaign_kernel",
                             key=campaign_kernel.kernel_key(ls))
     names = _imports(so)
-    assert {"_ZGVdN4v_exp", "_ZGVdN4v_log"} <= names
-    assert (disturbance != "none") == ("_ZGVdN4v_sin" in names)
+    assert {f"{prefix}v_exp", f"{prefix}v_log"} <= names, sorted(n for n in names if "ZGV" in n)
+    assert (disturbance != "none") == (f"{prefix}v_sin" in names)
     assert not SCALAR_MATH & names, sorted(SCALAR_MATH & names)
     assert not [n for n in names if "pow" in n], sorted(n for n in names if "ZGV" in n)

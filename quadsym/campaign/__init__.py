@@ -10,6 +10,7 @@ module             concept
 ``spec``           knobs, criteria and :class:`CampaignSpec`
 ``sampling``       the seeded draws and the loop's per-run inputs built from them
 ``loop``           quadsym.closed_loop with the fault knobs fed per run, and in-loop metrics
+``loop_spec``      the loop's structure (what changes its compiled code), without CasADi
 ``kernel``         the SIMD batch kernel (4 or 8 runs per instruction) of that loop
 ``batches``        one task: a batch of draws sampled and flown (what a worker runs)
 ``runner``         the batch runner :func:`run_campaign` and :class:`CampaignResult`

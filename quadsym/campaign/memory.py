@@ -5,7 +5,8 @@ The main process holds, per draw, the draws (:data:`quadsym.campaign.sampling.DR
 float64) and per controller the outcome columns (15 float64, a bool, two object pointers,
 the final position) plus the few N-sized temporaries of the summary and figures; loop
 inputs and accumulators exist only for the batches in flight.  Each local worker process
-adds its own interpreter, CasADi and kernel (:data:`WORKER_BYTES`).
+adds its own interpreter, numpy and kernel, and CasADi where the kernel is CasADi's own
+(``scalar``) or must be built (:data:`WORKER_BYTES`, an upper bound).
 """
 import os
 

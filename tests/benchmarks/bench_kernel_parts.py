@@ -3,7 +3,7 @@
     python3 tests/benchmarks/bench_kernel_parts.py [--kernel avx2] [--calls 4] [--repeat 8]
 
 Records the inputs of the first native call of the benchmark's representative campaign
-(``quadsym.campaign.bench``'s knobs, one batch of 16 draws), then calls the kernel's C alone
+(``quadsym.campaign.bench``'s knobs, one batch of draws), then calls the kernel's C alone
 on them: no pool, no Python between segments.  Besides the kernel itself it builds variants
 of the same C with one kind of operation replaced by the identity -- the **wrong numbers**,
 lower bounds for any faster form of that operation -- and times all of them interleaved in
@@ -40,7 +40,7 @@ VARIANTS = {
 
 def recorded_inputs(controller, kernel_name):
     """The loop spec and the arguments of the first kernel call of one 16-draw batch."""
-    spec = specs.CampaignSpec(n=16, knobs=specs.parse_knobs([bench.DEFAULT_KNOBS]),
+    spec = specs.CampaignSpec(n=specs.BATCH, knobs=specs.parse_knobs([bench.DEFAULT_KNOBS]),
                               kernel=kernel_name, controllers=(controller,))
     rec = {}
     call = kernel.SimdBatch.__call__
@@ -55,6 +55,8 @@ def recorded_inputs(controller, kernel_name):
         batches.fly_batch(*args)
     finally:
         kernel.SimdBatch.__call__ = call
+    if rec["args"][0].with_noise:
+        raise SystemExit("the benchmark's campaign has sensor noise: this script passes none")
     return rec["args"]
 
 
@@ -81,10 +83,13 @@ def ns_per_sample(fn, args, calls):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--kernel", default=simd.widest_kernel() or "avx2", choices=tuple(simd.KERNEL_MARCH))
-    ap.add_argument("--calls", type=int, default=4, help="kernel calls (1000 samples each) per timing")
+    ap.add_argument("--kernel", default=simd.widest_kernel(), choices=tuple(simd.KERNEL_MARCH))
+    ap.add_argument("--calls", type=int, default=4,
+                    help=f"kernel calls ({specs.SEGMENT} samples each) per timing")
     ap.add_argument("--repeat", type=int, default=8, help="timings of each build, the best printed")
     a = ap.parse_args(argv)
+    if a.kernel is None:
+        ap.error("this machine runs no SIMD kernel (x86-64 with AVX2 and a C compiler)")
     for name in ("calls", "repeat"):
         if getattr(a, name) < 1:
             ap.error(f"--{name} = {getattr(a, name)} must be an integer >= 1")
