@@ -129,11 +129,19 @@ def redeliver_unraisable_interrupt(unraisable):
     """
     if unraisable.exc_type is not None and issubclass(unraisable.exc_type, KeyboardInterrupt):
         import _thread
+        sig, started = received_signal(), threading.Event()
 
-        def again(sig=received_signal()):
+        def again():
+            # counted from the end of Thread.start(), not from the helper's own start: on a
+            # loaded machine start() can take longer than the delay, and the interrupt would
+            # land in this hook (printed as "Exception ignored in sys.unraisablehook" and lost)
+            started.wait()
             time.sleep(0.01)            # after this hook has returned to the main thread's code
             _thread.interrupt_main(sig)
-        threading.Thread(target=again, name="quadsym-redeliver-interrupt", daemon=True).start()
+        try:
+            threading.Thread(target=again, name="quadsym-redeliver-interrupt", daemon=True).start()
+        finally:
+            started.set()
         return
     _PREVIOUS_UNRAISABLEHOOK(unraisable)
 

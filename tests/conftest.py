@@ -5,6 +5,7 @@ sys.path.insert(0, str(Path(__file__).parent))   # numpy_reference (the independ
 
 import fcntl
 import os
+import signal
 import subprocess
 
 import pytest
@@ -37,6 +38,12 @@ import tools  # noqa: E402 - tests/ is on sys.path above
 
 
 def pytest_configure(config):
+    # A suite started in the background of a non-interactive shell has SIGINT ignored
+    # (POSIX), and every command it starts would inherit that: its Ctrl-C tests would see
+    # the command run on.  A Python handler here is reset to the default at exec, so the
+    # commands start as from a terminal (tests/test_interrupts.py runs the suite that way).
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     config.addinivalue_line("markers", "needs(tool): the test needs an external tool of "
                                        "tests/tools.py (skipped without it, failed under CI=true)")
     config.addinivalue_line("markers", "quadsym_missing_tool(tool): set by conftest under CI=true")

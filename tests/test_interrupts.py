@@ -160,15 +160,29 @@ def test_an_interrupt_a_c_extension_turned_into_another_error_is_still_an_interr
         f"quadsym linearize: interrupted; nothing was written ({tmp_path / 'new'} does not exist)"]
 
 
+#: Makes every Thread.start() return 50 ms late, as on a loaded machine.
+SLOW_THREAD_START = """
+import threading
+_start = threading.Thread.start
+def _slow_start(self):
+    _start(self)
+    time.sleep(0.05)
+threading.Thread.start = _slow_start
+"""
+
+
+@pytest.mark.parametrize("slow_start", [False, True])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_an_interrupt_inside_a_weakref_callback_is_not_lost_or_printed(tmp_path, sig):
+def test_an_interrupt_inside_a_weakref_callback_is_not_lost_or_printed(tmp_path, sig, slow_start):
     """A signal whose KeyboardInterrupt is raised inside a callback the garbage collector
     runs (matplotlib's transforms use weakref callbacks) would be "Exception ignored",
-    printed with a traceback and lost; quadsym raises it again in the main thread."""
+    printed with a traceback and lost; quadsym raises it again in the main thread, also when
+    starting the thread that does so is slow (a loaded machine: the full suite once lost it)."""
     import subprocess
     import sys
     code = f"""
 import os, signal, sys, time, weakref
+{SLOW_THREAD_START if slow_start else ""}
 from quadsym import interrupts
 interrupts.install_handlers()
 class Node: pass
@@ -188,3 +202,19 @@ except KeyboardInterrupt:
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                          cwd=tmp_path)
     assert res.stderr.strip() == f"caught {int(sig)}", res.stderr
+
+
+@pytest.mark.slow
+def test_a_suite_started_with_sigint_ignored_still_tests_ctrl_c(tmp_path):
+    """A non-interactive shell starts background jobs with SIGINT ignored, which their
+    children inherit (``python3 -m pytest -q &`` in a script): conftest restores it, so the
+    Ctrl-C tests still reach a command that handles it."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    test = "tests/test_interrupts.py::test_interrupt_before_any_output_says_nothing_was_written"
+    res = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-n", "0", test],
+                         cwd=Path(__file__).resolve().parents[1], capture_output=True, text=True,
+                         timeout=300, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-2000:]
+    assert "1 passed" in res.stdout
