@@ -131,6 +131,22 @@ def casadi_body(f):
 
 
 
+def kernel_flags(kernel):
+    """The compiler flags of a SIMD kernel: :data:`SIMD_FLAGS` and its ``-march``.
+
+    Parameters
+    ----------
+    kernel : str
+        ``"avx2"`` or ``"avx512"`` (a key of :data:`KERNEL_MARCH`).
+
+    Returns
+    -------
+    tuple of str
+        The flags.
+    """
+    return SIMD_FLAGS + (f"-march={KERNEL_MARCH[kernel]}",)
+
+
 def build_library(code, kernel, stem, flags=None, key=None):
     """Compile C ``code`` (bytes) for ``kernel`` into a cached shared object; returns its path.
 
@@ -144,7 +160,7 @@ def build_library(code, kernel, stem, flags=None, key=None):
     stem : str
         File name stem of the cached object.
     flags : sequence of str, optional
-        Compiler flags instead of :data:`SIMD_FLAGS` plus the kernel's ``-march``.
+        Compiler flags instead of :func:`kernel_flags`.
     key : dict, optional
         The cache key instead of the source's SHA-256: everything that decides the source
         (e.g. :func:`quadsym.campaign.kernel.kernel_key`).
@@ -154,7 +170,7 @@ def build_library(code, kernel, stem, flags=None, key=None):
     pathlib.Path
         The shared object, linked with libmvec and libm.
     """
-    flags = SIMD_FLAGS + (f"-march={KERNEL_MARCH[kernel]}",) if flags is None else tuple(flags)
+    flags = kernel_flags(kernel) if flags is None else tuple(flags)
     if key is None:
         if callable(code):
             raise ValueError("build_library: code is a callable, so key must be given")

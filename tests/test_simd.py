@@ -108,9 +108,7 @@ def test_every_call_of_the_campaign_kernel_is_a_vector_call(knobs, disturbance, 
     assert ls.structure.exponents[0] == 0.75
     src = campaign_kernel.kernel_source(ls)
     assert "sqrt(" in src and ("=sin(" in src) == (disturbance != "none")
-    so = simd.build_library(lambda: src.encode(), kernel, "campaign_kernel",
-                            key=campaign_kernel.kernel_key(ls))
-    names = _imports(so)
+    names = _imports(campaign_kernel.library_path(ls))      # the object the campaign loads
     assert {f"{prefix}v_exp", f"{prefix}v_log"} <= names, sorted(n for n in names if "ZGV" in n)
     assert (disturbance != "none") == (f"{prefix}v_sin" in names)
     assert not SCALAR_MATH & names, sorted(SCALAR_MATH & names)

@@ -133,11 +133,27 @@ def kernel_key(spec):
     return dict(kind="campaign_kernel", loop=repr(spec), builders=_builders_version())
 
 
+def library_path(spec):
+    """The shared object of ``spec``'s SIMD kernel, built or found in the cache (not loaded).
+
+    Parameters
+    ----------
+    spec : quadsym.campaign.loop_spec.LoopSpec
+        The loop structure; ``spec.kernel`` is ``"avx2"`` or ``"avx512"`` (built here whatever
+        this CPU runs).
+
+    Returns
+    -------
+    pathlib.Path
+        The cached object (:func:`quadsym.simd.build_library`).
+    """
+    return simd.build_library(lambda: kernel_source(spec).encode(), spec.kernel, "campaign_kernel",
+                              key=kernel_key(spec))
+
+
 @lru_cache(maxsize=None)
 def _library(spec):
-    so = simd.build_library(lambda: kernel_source(spec).encode(), spec.kernel, "campaign_kernel",
-                            key=kernel_key(spec))
-    fn = ctypes.CDLL(str(so)).campaign_kernel
+    fn = ctypes.CDLL(str(library_path(spec))).campaign_kernel
     fn.restype = ctypes.c_int
     fn.argtypes = [ctypes.c_void_p] * 6 + [ctypes.c_int, ctypes.c_int]
     return fn

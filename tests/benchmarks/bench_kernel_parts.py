@@ -61,7 +61,7 @@ def recorded_inputs(controller, kernel_name):
 
 
 def load(source, kernel_name, stem, extra=()):
-    flags = simd.SIMD_FLAGS + (f"-march={simd.KERNEL_MARCH[kernel_name]}",) + tuple(extra)
+    flags = simd.kernel_flags(kernel_name) + tuple(extra)
     so = simd.build_library(source.encode(), kernel_name, stem, flags=flags)
     fn = ctypes.CDLL(str(so)).campaign_kernel
     fn.restype = ctypes.c_int
