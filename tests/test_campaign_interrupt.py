@@ -201,7 +201,7 @@ print("ok", server)
 def test_ctrl_c_while_the_fork_server_imports_is_one_line(tmp_path):
     """The fork server starts before the campaign is prepared and imports numpy, CasADi and
     the loop for about half a second; a Ctrl-C to the process group then is the command's
-    alone (the server ignores SIGINT from its start): one line, exit 130, nothing left."""
+    alone (the server blocks SIGINT from its start): one line, exit 130, nothing left."""
     import os
     import time
     from campaign_processes import alive
@@ -231,3 +231,51 @@ def test_ctrl_c_while_the_fork_server_imports_is_one_line(tmp_path):
     while alive(tree - {p.pid}) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not alive(tree - {p.pid})
+
+
+def test_a_ctrl_c_while_the_fork_server_is_started_is_not_lost_beside_a_thread():
+    """The command's main thread blocks SIGINT while it starts the fork server (the server
+    inherits the mask); the kernel hands a Ctrl-C of that moment to another thread of the
+    process (numpy's BLAS threads, the watchdog), so the command's own handler must stay in
+    place: the interrupt arrives. The server then ignores SIGINT, and its workers ignore it
+    without blocking it (their own Ctrl-C rule, and the subprocesses they start)."""
+    code = """
+import os, signal, threading, time
+from concurrent.futures import ProcessPoolExecutor
+import multiprocessing
+from quadsym.campaign import backends, pool
+server = pool._fork_server()
+started = server.ensure_running
+def starting_and_interrupted():
+    started()
+    os.kill(os.getpid(), signal.SIGINT)   # the Ctrl-C, while the server is being started
+    time.sleep(0.3)
+server.ensure_running = starting_and_interrupted
+threading.Thread(target=time.sleep, args=(60,), daemon=True).start()
+try:
+    pid = pool.start_fork_server()
+    time.sleep(2)
+    raise SystemExit("the Ctrl-C was lost")
+except KeyboardInterrupt:
+    pass
+server.ensure_running = started
+pid = server._forkserver_pid
+def bits(pid, field):
+    with open(f"/proc/{pid}/status") as fh:
+        line = next(l for l in fh if l.startswith(field + ":"))
+    return bool(int(line.split()[1], 16) & (1 << (signal.SIGINT - 1)))
+deadline = time.monotonic() + 60
+while not bits(pid, "SigIgn") and time.monotonic() < deadline:   # its imports done
+    time.sleep(0.05)
+assert bits(pid, "SigIgn") and bits(pid, "SigBlk"), "the server must ignore SIGINT"
+assert not bits(os.getpid(), "SigBlk"), "the command's mask must be back"
+with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("forkserver"),
+                         initializer=backends._init_worker, initargs=(pid, True, None)) as ex:
+    worker = ex.submit(os.getpid).result()   # its initializer has run
+    ign, blk = bits(worker, "SigIgn"), bits(worker, "SigBlk")
+assert ign and not blk, (ign, blk)
+print("ok")
+"""
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "ok"

@@ -57,6 +57,7 @@ def _init_worker(parent_pid=None, forked_by_server=False, environ=None):
         os.environ.clear()
         os.environ.update(environ)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})   # the fork server's mask
     for sig in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, signal.SIG_DFL)
     if parent_pid is not None:

@@ -61,8 +61,8 @@ def start_method():
 def start_fork_server():
     """Start multiprocessing's fork server (if not running), with
     :data:`FORK_SERVER_PRELOAD`; returns at once (the server imports in its own process,
-    ignoring Ctrl-C from its start, so that an interrupt while it imports is the command's
-    alone).
+    with SIGINT blocked from its start, so that an interrupt while it imports is the
+    command's alone).
 
     Returns
     -------
@@ -80,18 +80,23 @@ def start_fork_server():
         raise RuntimeError("multiprocessing.forkserver has no usable fork server here; use spawn")
     if server._forkserver_pid is None:
         server.set_forkserver_preload(list(FORK_SERVER_PRELOAD))
-    # The server is started with SIGINT ignored (a disposition exec keeps), so that a Ctrl-C
-    # while it imports is not its to report; here SIGINT is blocked meanwhile (a blocked
-    # signal is kept pending even while ignored) and delivered when the handler is back
+    # The server is started with SIGINT blocked: a signal mask survives fork and exec, so a
+    # Ctrl-C while it imports stays pending there, and is dropped when the server sets SIGINT
+    # to SIG_IGN after its imports (its workers unblock it in _init_worker, once ignored).
+    # Only the mask of this thread is changed, never the disposition: setting SIG_IGN here,
+    # even with SIGINT blocked, would lose a Ctrl-C that the kernel hands to another thread
+    # of this process (numpy's BLAS threads, a progress thread), which does not block it.
+    from multiprocessing import resource_tracker
+    # The resource tracker is started first: starting it (inside ensure_running) unblocks
+    # SIGINT in this thread, whatever the mask was before.
+    resource_tracker.ensure_running()
     main = threading.current_thread() is threading.main_thread()
     if main:
         mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         server.ensure_running()
     finally:
         if main:
-            signal.signal(signal.SIGINT, handler)
             signal.pthread_sigmask(signal.SIG_SETMASK, mask)
     return server._forkserver_pid
 
