@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from quadsym.campaign import sampling, spec as specs, vectors
-from quadsym.campaign.sampling import DRAW_NAMES, _NUNIFORM, _U_FLIP, _random_rotation, draw_names
+from quadsym.campaign.sampling import DRAW_NAMES, _NUNIFORM, _U_FLIP, _brent_root, draw_names
 from quadsym.params import ParameterError, Scenario, Vehicle
 from quadsym.quaternion_numpy import multiply, tilt_deg
 from quadsym.theta import plant_theta, plant_thetas
@@ -24,6 +24,17 @@ CASES = [
     ("mass=0.2,attitude=170,omega_max=0.1,omega_min=30,dist_amp=0.5,dist_freq=0.3",
      dict(flip="reset", disturbance="accel")),
 ]
+
+
+def oracle_rotation(u3, max_angle):
+    """The rotation draw with scipy's brentq (the code before :func:`_brent_root`)."""
+    from scipy.optimize import brentq
+    cdf = lambda a: (a - math.sin(a)) / math.pi
+    target = u3[0] * cdf(max_angle)
+    a = 0.0 if target <= 0 else brentq(lambda x: cdf(x) - target, 0.0, max_angle, xtol=1e-14)
+    z, phi = 2 * u3[1] - 1, 2 * math.pi * u3[2]
+    r = math.sqrt(max(0.0, 1 - z * z))
+    return np.concatenate([[math.cos(a / 2)], math.sin(a / 2) * np.array([r * math.cos(phi), r * math.sin(phi), z])])
 
 
 def oracle_draws(spec, start=0, stop=None):
@@ -46,7 +57,7 @@ def oracle_draws(spec, start=0, stop=None):
                v.b * (1 + k("b") * s[4]), v.kappa * (1 + k("kappa") * s[5])]
         q = np.array(sc.q0)
         if k("attitude") > 0:
-            r = _random_rotation(u[6:9], math.radians(k("attitude")))
+            r = oracle_rotation(u[6:9], math.radians(k("attitude")))
             q = multiply(r, q)
             q = q / np.linalg.norm(q) * (1.0 if u[9] < 0.5 else -1.0)
         row += list(q) + [float(tilt_deg(q)[0])]
@@ -160,3 +171,41 @@ def test_run_vectors_refuses_draws_that_are_not_real_numbers():
     draws["m"] = draws["m"] + 1j
     with pytest.raises(ParameterError, match=r"draws\['m'\] = .* must be real numbers, not complex128"):
         sampling.run_vectors(spec, draws)
+
+
+@pytest.mark.parametrize("deg", [1e-3, 1, 30, 60, 90, 170, 180])
+def test_the_rotation_angle_root_is_scipys_brentq_bit_for_bit(deg):
+    """:func:`_brent_root` (so that sampling imports no scipy) gives scipy.optimize.brentq's
+    result to the bit on the angle CDF's inversion, and on cubics (other step patterns)."""
+    from scipy.optimize import brentq
+    rng = np.random.default_rng(7)
+    cdf = lambda a: (a - math.sin(a)) / math.pi
+    m = math.radians(deg)
+    for u in rng.random(3000):
+        f = lambda x, t=u * cdf(m): cdf(x) - t
+        assert _brent_root(f, 0.0, m, 1e-14) == brentq(f, 0.0, m, xtol=1e-14)
+    for c in rng.normal(size=(300, 3)) * deg:
+        f = lambda x, c=c: ((x + c[0]) * x + c[1]) * x + c[2]
+        if f(-1e3) * f(1e3) <= 0:
+            assert _brent_root(f, -1e3, 1e3, 1e-12) == brentq(f, -1e3, 1e3, xtol=1e-12)
+
+
+def test_brent_root_refuses_an_unbracketed_interval_and_gives_an_exact_end():
+    with pytest.raises(ValueError, match=r"f\(1.0\) = 2.0 and f\(2.0\) = 5.0 must bracket a root"):
+        _brent_root(lambda x: x * x + 1, 1.0, 2.0, 1e-14)
+    assert _brent_root(lambda x: x - 1.0, 1.0, 2.0, 1e-14) == 1.0
+    assert _brent_root(lambda x: x - 2.0, 1.0, 2.0, 1e-14) == 2.0
+
+
+def test_sampling_an_attitude_campaign_imports_no_scipy():
+    """The rotation draw was scipy.optimize.brentq: 0.7 s of imports in every worker of a
+    campaign with an attitude knob (the issue's own campaign)."""
+    import subprocess
+    import sys
+    code = ("import sys\nfrom quadsym.campaign import CampaignSpec, sampling\n"
+            "spec = CampaignSpec(n=4, knobs={'attitude': 30, 'mass': 0.1})\n"
+            "sampling.run_vectors(spec, sampling.sample_draws(spec))\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'))\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "[]"

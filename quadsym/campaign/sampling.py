@@ -49,14 +49,70 @@ def draw_names(spec):
     return DRAW_NAMES + (FLIP_DRAW_NAMES if spec.flip == "reset" else ())
 
 
+#: Relative tolerance of :func:`_brent_root`: 4 machine epsilons (scipy's brentq's least).
+_BRENT_RTOL = 4 * 2.220446049250313e-16
+_BRENT_MAXITER = 100
+
+
+def _brent_root(f, a, b, xtol):
+    """The root of ``f`` bracketed by [a, b], by Brent's method [Brent 1973, ch. 4] in the
+    variant of scipy.optimize.brentq (bisection, secant and inverse quadratic steps, the
+    same tests in the same order, rtol 4 eps, 100 iterations), so that a draw is bitwise
+    what scipy gives (``tests/test_campaign_sampling.py`` compares them) without importing
+    scipy.optimize (0.7 s in every worker of a campaign with an attitude knob).
+
+    Raises
+    ------
+    ValueError
+        f(a) and f(b) do not bracket a root, or 100 iterations do not converge.
+    """
+    x_old, x = a, b
+    f_old, fx = f(x_old), f(x)
+    if f_old * fx > 0:
+        raise ValueError(f"f({a!r}) = {f_old!r} and f({b!r}) = {fx!r} must bracket a root")
+    if f_old == 0:
+        return x_old
+    if fx == 0:
+        return x
+    x_far = f_far = 0.0            # the bracket's other end, and f there
+    step_old = step = 0.0
+    for _ in range(_BRENT_MAXITER):
+        if f_old != 0 and fx != 0 and (f_old < 0) != (fx < 0):
+            x_far, f_far = x_old, f_old
+            step_old = step = x - x_old
+        if abs(f_far) < abs(fx):   # x is the end nearer the root
+            x_old, x, x_far = x, x_far, x
+            f_old, fx, f_far = fx, f_far, fx
+        tol = (xtol + _BRENT_RTOL * abs(x)) / 2
+        half = (x_far - x) / 2
+        if fx == 0 or abs(half) < tol:
+            return x
+        if abs(step_old) > tol and abs(fx) < abs(f_old):
+            if x_old == x_far:     # secant through the two ends
+                trial = -fx * (x - x_old) / (fx - f_old)
+            else:                  # inverse quadratic through the three points
+                d_old = (f_old - fx) / (x_old - x)
+                d_far = (f_far - fx) / (x_far - x)
+                trial = -fx * (f_far * d_far - f_old * d_old) / (d_far * d_old * (f_far - f_old))
+            if 2 * abs(trial) < min(abs(step_old), 3 * abs(half) - tol):
+                step_old, step = step, trial
+            else:
+                step_old = step = half
+        else:
+            step_old = step = half
+        x_old, f_old = x, fx
+        x += step if abs(step) > tol else (tol if half > 0 else -tol)
+        fx = f(x)
+    raise ValueError(f"Brent's method did not converge in {_BRENT_MAXITER} iterations on [{a!r}, {b!r}]")
+
+
 def _random_rotation(u3, max_angle):
     """Unit quaternion uniform over rotations with angle <= max_angle (rad), from 3
     uniforms: the rotation angle has density (1 - cos a)/pi on [0, pi] (Haar measure),
     sampled by inverting its CDF restricted to [0, max_angle]; the axis is uniform."""
-    from scipy.optimize import brentq
     cdf = lambda a: (a - math.sin(a)) / math.pi
     target = u3[0] * cdf(max_angle)
-    a = 0.0 if target <= 0 else brentq(lambda x: cdf(x) - target, 0.0, max_angle, xtol=1e-14)
+    a = 0.0 if target <= 0 else _brent_root(lambda x: cdf(x) - target, 0.0, max_angle, xtol=1e-14)
     z = 2 * u3[1] - 1
     phi = 2 * math.pi * u3[2]
     r = math.sqrt(max(0.0, 1 - z * z))
