@@ -42,6 +42,9 @@ COMMANDS = {
                    "--no-plots", "--quiet", "--out-dir", "{out}/campaign1"],
     "campaign-1-plots": ["campaign", "-n", "1", "--knob", "mass=0.1", "--duration", "3",
                          "--workers", "2", "--quiet", "--out-dir", "{out}/campaign1p"],
+    # the knobs (an attitude draw: the rotation's angle root, once scipy's brentq)
+    "campaign-1-attitude": ["campaign", "-n", "1", "--knob", "mass=0.1,attitude=30", "--duration", "3",
+                            "--workers", "2", "--no-plots", "--quiet", "--out-dir", "{out}/campaign1a"],
 }
 
 
