@@ -16,13 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
-from quadsym import native
+from quadsym import native, toolchain
 
 from .interval import Iv
 
 SOURCE = Path(__file__).with_name("c") / "attitude_interval.c"
 #: No -ffast-math (it would break the rounding argument); no contraction into FMAs.
-FLAGS = native.PROFILES["interval"]
+FLAGS = toolchain.PROFILES["interval"]
 #: Boxes below which a batch is not shared between threads.
 MIN_PER_THREAD = 256
 
@@ -53,7 +53,7 @@ _LIB = []
 
 
 def library():
-    """The loaded shared object (built on first use; :class:`quadsym.native.CompileError` if it cannot be).
+    """The loaded shared object (built on first use; :class:`quadsym.toolchain.CompileError` if it cannot be).
 
     Returns
     -------

@@ -30,7 +30,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from quadsym import layout, native
+from quadsym import layout, native, toolchain
 from quadsym.controller import controller_function, hoist_parameters
 from quadsym.structure import BUILDER_MODULES
 from quadsym.closed_loop import closed_loop_period
@@ -151,7 +151,7 @@ def flip_key(controller, law, hysteresis_band):
     """
     return dict(kind="flip_horizon", controller=controller, law=law,
                 hysteresis_band=float(hysteresis_band),
-                builders=native.source_version(*BUILDER_MODULES, "quadsym_analysis.attitude_law_flips"))
+                builders=toolchain.source_version(*BUILDER_MODULES, "quadsym_analysis.attitude_law_flips"))
 
 
 @lru_cache(maxsize=None)

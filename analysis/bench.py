@@ -9,7 +9,7 @@ Function (built with Omega_d = 0, on which the closed loop does not depend):
 * ``simd``: CasADi's generated C of one state in an ``omp simd`` loop over the states
   (:func:`quadsym_analysis.simd_eval.simd_function`; 4 or 8 states per instruction), the default;
 * ``scalar``: the Function ``map``-ed over a chunk and compiled
-  (:class:`quadsym.native.NativeFunction`).
+  (:class:`quadsym.native_function.NativeFunction`).
 
 Paths: the chain-rule dV2/dt (:func:`quadsym_analysis.attitude_lyapunov.fast_check_function`,
 ``--nodes`` per quadrature piece) and the AD reference
@@ -26,7 +26,8 @@ import casadi as ca
 import numpy as np
 
 from quadsym.defaults import SEED
-from quadsym.native import PROFILES, NativeFunction
+from quadsym.toolchain import PROFILES
+from quadsym.native_function import NativeFunction
 from quadsym.params import Gains
 
 from . import attitude_lyapunov as al

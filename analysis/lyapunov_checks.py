@@ -94,7 +94,7 @@ def _simd_caller(function):
     """The SIMD build of ``function`` (quadsym_analysis.simd_eval), or None where it is unavailable."""
     key = id(function)
     if key not in _SIMD:
-        from quadsym.native import CompileError
+        from quadsym.toolchain import CompileError
         from .simd_eval import isa, simd_function
         try:
             X, P = ca.SX.sym("X", function.size1_in(0)), ca.SX.sym("P", function.size1_in(1))

@@ -4,7 +4,7 @@ CasADi's ``map`` is a loop of calls, one state at a time.  Here CasADi's own gen
 of one evaluation (straight-line code over scalars ``a00 ..``) is placed in the body of a
 ``#pragma omp simd`` loop over the states of a chunk, with inputs and outputs stored
 state-minor (element i of state j at ``[i * B + j]``), and compiled with the SIMD flags of
-``quadsym.native.PROFILES["simd"]`` and ``-march=x86-64-v3`` (or v4): GCC then evaluates 4 (AVX2) or 8
+``quadsym.toolchain.PROFILES["simd"]`` and ``-march=x86-64-v3`` (or v4): GCC then evaluates 4 (AVX2) or 8
 (AVX-512) states per instruction, calling glibc's vector maths library (libmvec) for
 exp, log and pow.  The machinery (C prelude, body
 extraction, compile-and-link-apart) is ``quadsym.simd``, shared with the campaign kernel.
@@ -18,7 +18,7 @@ import ctypes
 import numpy as np
 
 from quadsym import simd as qsimd
-from quadsym.native import CompileError
+from quadsym.toolchain import CompileError
 
 
 def isa():

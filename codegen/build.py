@@ -15,25 +15,25 @@ from pathlib import Path
 
 import numpy as np
 
-from quadsym import layout, native
-from quadsym.native import CompileError
+from quadsym import layout, toolchain
+from quadsym.toolchain import CompileError
 from quadsym.theta import CONTROLLER_THETA_NAMES
 
 from .export import Export, load_export
 
-#: The profiles of quadsym.native.PROFILES an export is built with: warnings, library flags.
-STRICT_FLAGS = native.PROFILES["strict"]
-FLOAT_FLAGS = native.PROFILES["float_warnings"]
-OPT_FLAGS = native.PROFILES["export"]
+#: The profiles of quadsym.toolchain.PROFILES an export is built with: warnings, library flags.
+STRICT_FLAGS = toolchain.PROFILES["strict"]
+FLOAT_FLAGS = toolchain.PROFILES["float_warnings"]
+OPT_FLAGS = toolchain.PROFILES["export"]
 HARNESS = Path(__file__).with_name("c") / "harness.c"
 
 
 class BuildError(CompileError):
-    """The export's build failed (a :class:`quadsym.native.CompileError`)."""
+    """The export's build failed (a :class:`quadsym.toolchain.CompileError`)."""
 
 
 def compiler():
-    """The C compiler of :mod:`quadsym.native` (``$CC``, default ``cc``).
+    """The C compiler of :mod:`quadsym.toolchain` (``$CC``, default ``cc``).
 
     Returns
     -------
@@ -41,7 +41,7 @@ def compiler():
         The compiler command (``$CC`` or ``"cc"``); :class:`BuildError` if it is not found.
     """
     try:
-        return native.compiler()
+        return toolchain.compiler()
     except CompileError as exc:
         raise BuildError(str(exc)) from None
 
@@ -65,9 +65,9 @@ def compile_flags(export, opt=OPT_FLAGS):
 
 
 def _run(cmd):
-    """One compiler, linker or nm command through :func:`quadsym.native.run_compiler`."""
+    """One compiler, linker or nm command through :func:`quadsym.toolchain.run_compiler`."""
     try:
-        return native.run_compiler(cmd)
+        return toolchain.run_compiler(cmd)
     except CompileError as exc:
         raise BuildError(str(exc)) from None
 

@@ -24,7 +24,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from quadsym import native
+from quadsym import toolchain
 
 from .build import BuildError, FLOAT_FLAGS, STRICT_FLAGS, harness_defines
 from .build import _run as _build_run
@@ -33,9 +33,9 @@ from .export import Export, export_c, load_export
 ARM_CC = "arm-none-eabi-gcc"
 ARM_SIZE = "arm-none-eabi-size"
 ARM_NM = "arm-none-eabi-nm"
-#: The M4F's flags and the size-optimised sections (quadsym.native.PROFILES).
-CPU_FLAGS = native.PROFILES["embedded"]
-SIZE_FLAGS = native.PROFILES["embedded_size"]
+#: The M4F's flags and the size-optimised sections (quadsym.toolchain.PROFILES).
+CPU_FLAGS = toolchain.PROFILES["embedded"]
+SIZE_FLAGS = toolchain.PROFILES["embedded_size"]
 M4_MAIN = Path(__file__).with_name("c") / "m4_main.c"
 M4_RUN = Path(__file__).with_name("c") / "m4_run.c"
 M4_RUN_LD = Path(__file__).with_name("c") / "m4_run.ld"
@@ -57,7 +57,7 @@ def available():
 
 
 def _run(cmd):
-    """One cross-compiler, linker, size or nm command (quadsym.native.run_compiler); its stdout."""
+    """One cross-compiler, linker, size or nm command (quadsym.toolchain.run_compiler); its stdout."""
     return _build_run(cmd).stdout
 
 

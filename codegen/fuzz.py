@@ -16,7 +16,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from quadsym import native
+from quadsym import toolchain
 from quadsym.defaults import SEED
 
 from .build import BuildError, STRICT_FLAGS, _run, compiler, harness_defines
@@ -24,7 +24,7 @@ from .export import Export, export_c, load_export
 
 FUZZ = Path(__file__).with_name("c") / "fuzz.c"
 #: The sanitizers, every report fatal (exit code != 0 at the first one).
-SANITIZE = native.PROFILES["sanitize"]
+SANITIZE = toolchain.PROFILES["sanitize"]
 
 
 def build_fuzzer(export, build_dir):

@@ -25,18 +25,18 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from quadsym import native
+from quadsym import toolchain
 
 from .build import BuildError, harness_defines
 from .export import Export, export_c, load_export
 
 CLANG = "clang"
 #: The language, the conversion warnings, every diagnostic (not the first 20) and clang's
-#: target for the Cortex-M4F of codegen/cross.py (quadsym.native.PROFILES); newlib's headers.
-BASE_FLAGS = native.PROFILES["lint"]
-CONVERSION_FLAGS = native.PROFILES["lint_warnings"]
-REPORT_FLAGS = native.PROFILES["lint_report"]
-M4_FLAGS = native.PROFILES["lint_embedded"]
+#: target for the Cortex-M4F of codegen/cross.py (quadsym.toolchain.PROFILES); newlib's headers.
+BASE_FLAGS = toolchain.PROFILES["lint"]
+CONVERSION_FLAGS = toolchain.PROFILES["lint_warnings"]
+REPORT_FLAGS = toolchain.PROFILES["lint_report"]
+M4_FLAGS = toolchain.PROFILES["lint_embedded"]
 NEWLIB_SYSROOT = Path("/usr/lib/arm-none-eabi")
 C_DIR = Path(__file__).with_name("c")
 CTEST = Path(__file__).with_name("ctest") / "ctrl_test.c"

@@ -15,7 +15,7 @@ import numpy as np
 import quadsym
 
 from quadsym import layout
-from quadsym.native import NativeFunction
+from quadsym.native_function import NativeFunction
 from quadsym.integrators import plant_step_function
 from quadsym.outputs import atomic_file, check_file_destination
 from quadsym.params import DEFAULT_CONTROLLER, NO_DISTURBANCE, Params

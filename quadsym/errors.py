@@ -9,7 +9,7 @@ always had, so existing ``except ValueError`` or ``except RuntimeError`` code st
 - ``quadsym_codegen.export.ExportError`` (``ValueError``): bad export options;
 - ``quadsym.UsageError`` (defined here): a command line that cannot run;
 - ``quadsym.SimulationError`` (``RuntimeError``, defined here): a flight that failed (non-finite);
-- ``quadsym.native.CompileError`` (``RuntimeError``): a C build that failed
+- ``quadsym.toolchain.CompileError`` (``RuntimeError``): a C build that failed
   (``quadsym_codegen.build.BuildError`` for an export's build);
 - ``quadsym.outputs.DiskFullError`` (``RuntimeError``): no space left while writing;
 - ``quadsym.campaign.backends.ClusterError`` (``RuntimeError``): a lost Dask scheduler, or

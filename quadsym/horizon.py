@@ -21,14 +21,14 @@ import casadi as ca
 import numpy as np
 
 from . import layout
-from . import native
+from . import native, toolchain
 from .closed_loop import closed_loop_period, lag_factors
 from .controller import controller_function, hoist_parameters
 from .native_loop import CompiledHorizon, loop_job
 from .structure import BUILDER_MODULES, as_structure
 from .theta import CONTROLLER_THETA_NAMES, PLANT_THETA_NAMES
 
-COMPILE_FLAGS = native.PROFILES["loop"]
+COMPILE_FLAGS = toolchain.PROFILES["loop"]
 #: Unrolled iterations per level of CasADi's mapaccum tower (the virtual-machine path).
 MAPACCUM_BASE = 40
 #: Outputs per sample: the rotor command and the diagnostics, y = [w; aux].
@@ -112,7 +112,7 @@ def horizon_key(structure):
         JSON-serialisable cache key (the structure and the builder modules' source version).
     """
     return dict(kind="closed_loop_horizon", structure=as_structure(structure).to_dict(),
-                builders=native.source_version(*BUILDER_MODULES))
+                builders=toolchain.source_version(*BUILDER_MODULES))
 
 
 def horizon_job(structure):

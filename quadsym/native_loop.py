@@ -5,8 +5,8 @@ the samples around a CasADi step ``cl_step(x, mem, t, seq_k, phi) -> (x_next, me
 y_k)`` (the closed loop of :func:`quadsym.horizon.closed_loop_step`, or the flip test's
 step of ``quadsym_analysis.attitude_law_flips``); :class:`CompiledHorizon` loads such a
 build and calls it through ctypes on numpy buffers, beside
-:class:`quadsym.native.NativeFunction`, which calls one CasADi function the same way.
-Built with the ``"loop"`` profile of :data:`quadsym.native.PROFILES`.  Its source is part
+:class:`quadsym.native_function.NativeFunction`, which calls one CasADi function the same way.
+Built with the ``"loop"`` profile of :data:`quadsym.toolchain.PROFILES`.  Its source is part
 of the loop's cache key (:data:`quadsym.structure.BUILDER_MODULES`).
 """
 import ctypes
@@ -14,7 +14,7 @@ import ctypes
 import numpy as np
 
 from . import layout
-from . import native
+from . import native_function, toolchain
 
 #: The C loop around CasADi's ``cl_step(arg, res, iw, w, mem)``: x and the controller
 #: memory are carried from sample to sample; the memory history is not kept (two slots
@@ -69,13 +69,13 @@ def loop_job(stem, key, step):
                      CL_NX=f.size1_in(0), CL_NMEM=layout.NMEM, CL_NREF=f.size1_in(3),
                      CL_NY=f.size1_out(2))
         defs = "".join(f"#define {k} {v}\n" for k, v in sizes.items())
-        return native.casadi_source(f) + "\n" + defs + DRIVER
+        return toolchain.casadi_source(f) + "\n" + defs + DRIVER
 
     def meta():
         f = step()
         return {"sizes": dict(sz_w=f.sz_w(), sz_iw=f.sz_iw(), n_phi=f.size1_in(4), n_x=f.size1_in(0),
                               n_seq=f.size1_in(3), n_y=f.size1_out(2))}
-    return dict(stem=stem, key=key, source=source, flags=native.PROFILES["loop"], meta=meta)
+    return dict(stem=stem, key=key, source=source, flags=toolchain.PROFILES["loop"], meta=meta)
 
 
 class CompiledHorizon:
@@ -99,7 +99,7 @@ class CompiledHorizon:
         self._fn = self._lib.quadsym_horizon
         self._fn.restype = ctypes.c_int
         self._fn.argtypes = [ctypes.c_longlong] + [ctypes.c_void_p] * 9
-        self._work = native.PerThread(self._new_work)
+        self._work = native_function.PerThread(self._new_work)
 
     def _new_work(self):
         return (np.zeros(max(1, self._sz_iw), dtype=np.int64),

@@ -14,16 +14,16 @@ import os
 import re
 import shutil
 
-from . import native
-from .native import CompileError
+from . import native, toolchain
+from .toolchain import CompileError
 
 #: ``-march`` of each SIMD kernel (never ``native``: workers of one instruction-set level
 #: run the same code).
 KERNEL_MARCH = {"avx2": "x86-64-v3", "avx512": "x86-64-v4"}
 CPU_FLAGS = {"avx2": {"avx2", "fma", "bmi2"},
              "avx512": {"avx512f", "avx512bw", "avx512dq", "avx512vl", "avx512cd"}}
-#: The SIMD kernels' flags (``quadsym.native.PROFILES["simd"]``), before the ``-march``.
-SIMD_FLAGS = native.PROFILES["simd"]
+#: The SIMD kernels' flags (``quadsym.toolchain.PROFILES["simd"]``), before the ``-march``.
+SIMD_FLAGS = toolchain.PROFILES["simd"]
 
 
 def cpu_flags():
@@ -107,10 +107,10 @@ def casadi_body(f):
 
     Raises
     ------
-    quadsym.native.CompileError
+    quadsym.toolchain.CompileError
         If the generated code has logic or constructs that cannot be placed in a SIMD loop.
     """
-    src = native.casadi_source(f)
+    src = toolchain.casadi_source(f)
     start = src.index("static int casadi_f0(")
     body = src[src.index("{", start) + 1: src.index("  return 0;\n}", start)]
     body = re.sub(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0", r"IN\1(\2)", body)

@@ -193,7 +193,7 @@ def as_structure(value):
 #: the closed loop (:mod:`quadsym.horizon`) and of the campaign's kernels, so an edit of any
 #: of them rebuilds, and an edit elsewhere (a report, simulate()) does not.
 #: tests/test_native_cache.py checks that building the loop loads no other quadsym module.
-#: Named here, not imported: :func:`quadsym.native.source_version` locates their files, so a
+#: Named here, not imported: :func:`quadsym.toolchain.source_version` locates their files, so a
 #: cached object is loaded without importing its builders (nor CasADi).
 BUILDER_MODULES = ("quadsym.layout", "quadsym.errors", "quadsym.params", "quadsym.plausible",
                    "quadsym.theta",
@@ -203,7 +203,8 @@ BUILDER_MODULES = ("quadsym.layout", "quadsym.errors", "quadsym.params", "quadsy
                    "quadsym.position_control", "quadsym.desired_attitude",
                    "quadsym.attitude_control", "quadsym.attitude_law", "quadsym.omega_d",
                    "quadsym.controller", "quadsym.integrators", "quadsym.closed_loop",
-                   "quadsym.horizon", "quadsym.native", "quadsym.native_loop")
+                   "quadsym.horizon", "quadsym.toolchain", "quadsym.native", "quadsym.native_function",
+                   "quadsym.native_loop")
 
 
 __all__ = ["BUILDER_MODULES", "LoopStructure", "PLANT_FIELDS", "as_structure"]

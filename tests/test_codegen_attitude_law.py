@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from quadsym import ControllerConfig, Params, layout
-from quadsym.native import compile_function
+from quadsym.native_function import compile_function
 from quadsym.controller import controller_function
 from quadsym.theta import controller_theta
 

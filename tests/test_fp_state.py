@@ -20,7 +20,7 @@ def test_compiled_kernels_keep_subnormals():
     quadsym.simulate(duration=0.01)
     assert subnormal_survives()
     import casadi as ca
-    from quadsym.native import compile_function
+    from quadsym.native_function import compile_function
     y = ca.SX.sym("y")
     f = compile_function(ca.Function("fm", [y], [ca.exp(y)]), flags=("-O3", "-ffast-math"))
     assert float(f(1.0)) == np.e or abs(float(f(1.0)) - np.e) < 1e-15

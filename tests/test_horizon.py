@@ -10,7 +10,7 @@ import pytest
 from quadsym import Params, layout
 from quadsym.horizon import (COMPILE_FLAGS, MAPACCUM_BASE, NY, closed_loop_step,
                              horizon_function)
-from quadsym.native import NativeFunction
+from quadsym.native_function import NativeFunction
 from quadsym.theta import controller_theta, plant_theta
 
 ROOT = Path(__file__).resolve().parents[1]

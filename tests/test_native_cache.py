@@ -200,11 +200,11 @@ def _modules_beyond(build, allowed):
 
 
 def test_per_thread_values_are_made_once_per_thread_and_key():
-    """native.PerThread, the one home of per-thread work buffers: a thread reuses its own
+    """native_function.PerThread, the one home of per-thread work buffers: a thread reuses its own
     value for a key; another thread gets one of its own."""
     import threading
 
-    from quadsym.native import PerThread
+    from quadsym.native_function import PerThread
     made = []
     per = PerThread(lambda *key: made.append(key) or [key, len(made)])
     a, b = per.get(1), per.get(2)
@@ -219,14 +219,14 @@ def test_per_thread_values_are_made_once_per_thread_and_key():
 
 
 def test_every_flag_set_is_a_profile_of_native():
-    """One place for compiler flags (quadsym.native.PROFILES): each build reads its profile,
+    """One place for compiler flags (quadsym.toolchain.PROFILES): each build reads its profile,
     and the loop's flags (part of its cache key) are pinned."""
-    from quadsym import horizon, native, simd
+    from quadsym import horizon, simd, toolchain
     from quadsym_analysis import attitude_interval_c, bench
     from quadsym_codegen import build, cross, fuzz, lint
-    P = native.PROFILES
+    P = toolchain.PROFILES
     assert P["loop"] == ("-O3", "-fno-math-errno", "-fno-semantic-interposition")
-    reads = [(native.DEFAULT_FLAGS, "plain"), (horizon.COMPILE_FLAGS, "loop"),
+    reads = [(toolchain.DEFAULT_FLAGS, "plain"), (horizon.COMPILE_FLAGS, "loop"),
              (simd.SIMD_FLAGS, "simd"), (build.STRICT_FLAGS, "strict"),
              (build.FLOAT_FLAGS, "float_warnings"), (build.OPT_FLAGS, "export"),
              (cross.CPU_FLAGS, "embedded"), (cross.SIZE_FLAGS, "embedded_size"),

@@ -114,7 +114,6 @@ def test_code_lines_leave_out_docstrings_only(tmp_path):
 #: Modules over about 400 lines, each one concept (the issue's rule); any other is a failure.
 LONG_MODULES = {
     "quadsym/params.py": "the parameter dataclasses, each with its validation",
-    "quadsym/native.py": "native builds: compiler, hash, atomic verified cache, parallel builds, load",
 }
 
 
@@ -134,7 +133,7 @@ def test_every_error_quadsym_raises_on_purpose_is_a_quadsym_error():
     from quadsym.campaign.backends import ClusterError
     from quadsym.campaign.spec import CampaignError
     from quadsym import UsageError
-    from quadsym.native import CompileError
+    from quadsym.toolchain import CompileError
     from quadsym.outputs import DiskFullError, OutputError
     from quadsym_codegen.build import BuildError
     from quadsym_codegen.options import ExportError

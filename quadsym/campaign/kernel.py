@@ -20,9 +20,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from .. import native, simd
+from .. import simd, toolchain
 from ..structure import BUILDER_MODULES
-from ..native import PerThread
+from ..native_function import PerThread
 from . import vectors
 from .spec import KERNELS
 
@@ -112,7 +112,7 @@ KERNEL_MODULES = BUILDER_MODULES + ("quadsym.simd", "quadsym.campaign.spec", "qu
 
 @lru_cache(maxsize=None)
 def _builders_version():
-    return native.source_version(*KERNEL_MODULES)
+    return toolchain.source_version(*KERNEL_MODULES)
 
 
 def kernel_key(spec):
@@ -172,7 +172,7 @@ def batch_callable(spec):
     -------
     callable
         ``(acc0 (B, NACC), run (B, NRUN), theta_c, crit[, noise (B, L, 12)]) -> [acc (B, NACC)]``:
-        a :class:`quadsym.native.NativeFunction` for ``scalar``, else a
+        a :class:`quadsym.native_function.NativeFunction` for ``scalar``, else a
         :class:`SimdBatch` (one per thread).
 
     Raises

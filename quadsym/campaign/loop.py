@@ -35,7 +35,7 @@ and its cause and time are latched.  The orders of its vectors are :mod:`quadsym
 ``batch_function(spec)`` returns the compiled ``map`` over ``spec.batch`` runs of a
 ``mapaccum`` over ``spec.segment`` samples: one native call advances a batch of runs by a
 segment, carrying only the accumulator (no per-sample output), through
-:class:`quadsym.native.NativeFunction`.
+:class:`quadsym.native_function.NativeFunction`.
 """
 import threading
 from functools import lru_cache
@@ -43,7 +43,7 @@ from functools import lru_cache
 import casadi as ca
 
 from .. import layout
-from ..native import NativeFunction, PerThread
+from ..native_function import NativeFunction, PerThread
 from ..attitude_control import angular_velocity_error
 from ..closed_loop import closed_loop_period
 from ..controller import controller_function
@@ -231,7 +231,7 @@ def batch_function(spec):
 
     Returns
     -------
-    quadsym.native.NativeFunction
+    quadsym.native_function.NativeFunction
         The compiled batch function of this thread.
     """
     return _batch_functions.get(spec)
