@@ -199,7 +199,9 @@ class Vehicle:
         with np.errstate(all="ignore"):
             J = np.array(self.J)
             scale = float(np.abs(J).max())
-            if not np.allclose(J, J.T, rtol=0, atol=1e-12 * max(1.0, scale)):
+            # np.allclose(J, J.T, rtol=0, atol=...)'s rule for a finite J (V.matrix3), without
+            # its machinery (a quarter of a campaign draw's validation)
+            if not float(np.abs(J - J.T).max()) <= 1e-12 * max(1.0, scale):
                 V.fail(c, "J", raw["J"], "must be symmetric")
             eig = np.linalg.eigvalsh(J / scale) * scale if scale > 0 else np.zeros(3)
             if not (np.all(np.isfinite(eig)) and eig.min() > 0):

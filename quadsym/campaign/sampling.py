@@ -110,9 +110,11 @@ def _random_rotation(u3, max_angle):
     """Unit quaternion uniform over rotations with angle <= max_angle (rad), from 3
     uniforms: the rotation angle has density (1 - cos a)/pi on [0, pi] (Haar measure),
     sampled by inverting its CDF restricted to [0, max_angle]; the axis is uniform."""
-    cdf = lambda a: (a - math.sin(a)) / math.pi
-    target = u3[0] * cdf(max_angle)
-    a = 0.0 if target <= 0 else _brent_root(lambda x: cdf(x) - target, 0.0, max_angle, xtol=1e-14)
+    sin, pi = math.sin, math.pi
+    target = u3[0] * ((max_angle - sin(max_angle)) / pi)
+    # the CDF minus the target, in one call (the draws' root finding is most of sampling)
+    a = 0.0 if target <= 0 else _brent_root(lambda x: (x - sin(x)) / pi - target, 0.0, max_angle,
+                                            xtol=1e-14)
     z = 2 * u3[1] - 1
     phi = 2 * math.pi * u3[2]
     r = math.sqrt(max(0.0, 1 - z * z))
@@ -227,8 +229,9 @@ def run_vectors(spec, draws):
         # draw fails its batch)
         replace(v, m=float(d["m"][i]), b=float(d["b"][i]), kappa=float(d["kappa"][i]),
                 J=tuple(map(tuple, J[i])))
-        replace(scen, disturbance_amplitude=tuple(amp[i].tolist()),
-                disturbance_frequency=tuple(freq[i].tolist()))
+    # each distinct disturbance once (without a dist_amp or dist_freq knob they are all one)
+    for a, f in dict.fromkeys(zip(map(tuple, amp.tolist()), map(tuple, freq.tolist()))):
+        replace(scen, disturbance_amplitude=a, disturbance_frequency=f)
     thp = plant_thetas(v, spec.disturbance, amp, freq, eff, m=d["m"], J=J, b=d["b"], kappa=d["kappa"])
     tau = d["tau_m"]
     h = spec.h
