@@ -13,7 +13,7 @@ object, ``<stem>_<key>/`` holding ``lib.so``, ``source.c`` and ``meta.json``.
 * **Keyed on what determines the code.**  The key hashes a caller-given description of
   the build (e.g. the exponents and Omega_d mode of a controller), the flags, the
   compiler's identity, CasADi's version and the source of the Python packages that build
-  the expressions (:func:`source_version`): a cached build is a load, the CasADi graph
+  the expressions (:func:`quadsym.toolchain.source_version`): a cached build is a load, the CasADi graph
   and its C are produced only on a miss (:func:`build` takes the source as a callable).
 * **Published atomically.**  A build is compiled inside a fresh directory next to its
   final name (same filesystem: never a temporary directory elsewhere) and renamed into

@@ -136,7 +136,7 @@ def source_version(*modules):
     """SHA-256 of the source files of the named modules (a package: all its ``.py`` files).
 
     The builders' version: an edit of the code that builds the expressions changes the
-    keys of :func:`build`, so a cached object never outlives the code that made it.
+    keys of :func:`quadsym.native.build`, so a cached object never outlives the code that made it.
 
     Parameters
     ----------

@@ -176,18 +176,26 @@ def test_run_vectors_refuses_draws_that_are_not_real_numbers():
 @pytest.mark.parametrize("deg", [1e-3, 1, 30, 60, 90, 170, 180])
 def test_the_rotation_angle_root_is_scipys_brentq_bit_for_bit(deg):
     """:func:`_brent_root` (so that sampling imports no scipy) gives scipy.optimize.brentq's
-    result to the bit on the angle CDF's inversion, and on cubics (other step patterns)."""
+    result to the bit on the angle CDF's inversion, and on cubics (other step patterns).
+    To the bit where scipy's C is compiled without fused multiply-adds (x86-64 wheels);
+    elsewhere (aarch64 builds may contract them) within the tolerance asked for."""
+    import platform
     from scipy.optimize import brentq
+    exact = platform.machine().lower() in ("x86_64", "amd64")
     rng = np.random.default_rng(7)
     cdf = lambda a: (a - math.sin(a)) / math.pi
     m = math.radians(deg)
+
+    def same(f, a, b, xtol):
+        got, want = _brent_root(f, a, b, xtol), brentq(f, a, b, xtol=xtol)
+        assert got == want if exact else abs(got - want) <= 2 * xtol + 1e-15 * abs(want), (got, want)
+
     for u in rng.random(3000):
-        f = lambda x, t=u * cdf(m): cdf(x) - t
-        assert _brent_root(f, 0.0, m, 1e-14) == brentq(f, 0.0, m, xtol=1e-14)
+        same(lambda x, t=u * cdf(m): cdf(x) - t, 0.0, m, 1e-14)
     for c in rng.normal(size=(300, 3)) * deg:
         f = lambda x, c=c: ((x + c[0]) * x + c[1]) * x + c[2]
         if f(-1e3) * f(1e3) <= 0:
-            assert _brent_root(f, -1e3, 1e3, 1e-12) == brentq(f, -1e3, 1e3, xtol=1e-12)
+            same(f, -1e3, 1e3, 1e-12)
 
 
 def test_brent_root_refuses_an_unbracketed_interval_and_gives_an_exact_end():

@@ -92,8 +92,10 @@ def start_fork_server():
     resource_tracker.ensure_running()
     main = threading.current_thread() is threading.main_thread()
     if main:
-        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, ())    # the mask as it is
     try:
+        if main:        # blocked inside the try: an interrupt on its return still restores
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         server.ensure_running()
     finally:
         if main:

@@ -64,7 +64,9 @@ def _brent_root(f, a, b, xtol):
     Raises
     ------
     ValueError
-        f(a) and f(b) do not bracket a root, or 100 iterations do not converge.
+        f(a) and f(b) do not bracket a root.
+    RuntimeError
+        100 iterations do not converge.
     """
     x_old, x = a, b
     f_old, fx = f(x_old), f(x)
@@ -103,7 +105,7 @@ def _brent_root(f, a, b, xtol):
         x_old, f_old = x, fx
         x += step if abs(step) > tol else (tol if half > 0 else -tol)
         fx = f(x)
-    raise ValueError(f"Brent's method did not converge in {_BRENT_MAXITER} iterations on [{a!r}, {b!r}]")
+    raise RuntimeError(f"Brent's method did not converge in {_BRENT_MAXITER} iterations on [{a!r}, {b!r}]")
 
 
 def _random_rotation(u3, max_angle):
@@ -165,7 +167,7 @@ def sample_draws(spec, start=0, stop=None):
         u[i - start] = np.random.default_rng(np.random.SeedSequence([spec.seed, i])).random(_NUNIFORM)
     s = 2 * u - 1  # U(-1, 1)
     q = np.tile(np.array(sc.q0, dtype=float), (n, 1))
-    if k("attitude") > 0:   # one draw at a time: brentq and the product as for one draw
+    if k("attitude") > 0:   # one draw at a time: the angle root and the product as for one draw
         max_angle = math.radians(k("attitude"))
         for i in range(n):
             qi = multiply(_random_rotation(u[i, 6:9], max_angle), q[i])
