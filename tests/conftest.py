@@ -46,24 +46,30 @@ def pytest_configure(config):
         signal.signal(signal.SIGINT, signal.default_int_handler)
     config.addinivalue_line("markers", "needs(tool): the test needs an external tool of "
                                        "tests/tools.py (skipped without it, failed under CI=true)")
-    config.addinivalue_line("markers", "quadsym_missing_tool(tool): set by conftest under CI=true")
+    config.addinivalue_line("markers", "machine(ok, reason): the test needs something of the machine "
+                                       "itself (e.g. an x86-64 CPU with AVX2; skipped where ok is "
+                                       "false, failed under CI=true, whose machine has it)")
+    config.addinivalue_line("markers", "quadsym_missing(reason): set by conftest under CI=true")
 
 
 def pytest_collection_modifyitems(config, items):
-    """A ``needs`` test whose tool is not installed: skipped (reported at the test, with the
-    tool and its install command), or under CI=true failed in its set-up, before any of
+    """A ``needs`` test whose tool is not installed, or a ``machine`` test on a machine
+    without what it needs: skipped (reported at the test, with the tool and its install
+    command, or the machine's lack), or under CI=true failed in its set-up, before any of
     its fixtures run."""
     for item in items:
-        gone = [t for mark in item.iter_markers("needs") for t in mark.args if tools.missing(t)]
+        gone = [tools.reason(t) for mark in item.iter_markers("needs") for t in mark.args
+                if tools.missing(t)]
+        gone += [mark.args[1] for mark in item.iter_markers("machine") if not mark.args[0]]
         if not gone:
             continue
         if tools.in_ci():
-            item.add_marker(pytest.mark.quadsym_missing_tool(gone[0]))
+            item.add_marker(pytest.mark.quadsym_missing(gone[0]))
         else:
-            item.add_marker(pytest.mark.skip(reason=tools.reason(gone[0])))
+            item.add_marker(pytest.mark.skip(reason=gone[0]))
 
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_runtest_setup(item):
-    for mark in item.iter_markers("quadsym_missing_tool"):
-        pytest.fail(f"CI=true and {tools.reason(mark.args[0])}", pytrace=False)
+    for mark in item.iter_markers("quadsym_missing"):
+        pytest.fail(f"CI=true and {mark.args[0]}", pytrace=False)

@@ -503,8 +503,8 @@ def test_a_campaign_loads_no_scipy_and_no_matplotlib(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(campaign_kernel.resolve_kernel("auto") == "scalar",
-                    reason="no SIMD kernel on this machine: the scalar kernel is CasADi's own code")
+@pytest.mark.machine(campaign_kernel.resolve_kernel("auto") != "scalar",
+                     "no SIMD kernel on this machine: the scalar kernel is CasADi's own code")
 def test_a_campaign_whose_kernels_are_cached_imports_no_casadi(tmp_path):
     """A warm campaign loads its compiled kernels without building them: the command's
     process imports neither CasADi (about 30 ms) nor the expression builders, whether it

@@ -22,8 +22,8 @@ import pytest
 
 from quadsym import powers, simd
 
-pytestmark = pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"),
-                                reason="the SIMD kernels are built for x86-64 only")
+pytestmark = pytest.mark.machine(platform.machine() in ("x86_64", "AMD64"),
+                                 "the SIMD kernels are built for x86-64 only")
 
 B = 8
 
@@ -76,7 +76,7 @@ def test_sin_cos_pairs_selects_and_quarter_powers_stay_vector_instructions():
     assert not [n for n in names if "pow" in n or "sincos" in n], sorted(names)
 
 
-@pytest.mark.skipif(simd.widest_kernel() is None, reason="this CPU runs no SIMD kernel")
+@pytest.mark.machine(simd.widest_kernel() is not None, "this CPU runs no SIMD kernel (AVX2 or AVX-512)")
 def test_the_simd_body_computes_what_numpy_computes():
     f = _trig_and_quarter_powers()
     so = simd.build_library(_source(f).encode(), "avx2", "test_simd_calls")

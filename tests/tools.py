@@ -7,6 +7,10 @@ so CI (whose ``.ci/run`` installs them all) still proves every check.  The hook 
 ``conftest.py``.  A plain ``python3 -m pytest -q`` with only Python and gcc still runs
 everything else: the model, both controllers, the simulator, the analysis, the C export
 compiled and run with gcc against the Python reference.
+
+``@pytest.mark.machine(ok, reason)`` is the same rule for what the machine itself must have
+(an x86-64 CPU with AVX2 for the SIMD kernels' tests): skipped with ``reason`` where ``ok``
+is false, failed under ``CI=true`` (CI's machine has it).
 """
 import functools
 import os

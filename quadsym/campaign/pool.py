@@ -86,9 +86,9 @@ def start_fork_server():
     # Only the mask of this thread is changed, never the disposition: setting SIG_IGN here,
     # even with SIGINT blocked, would lose a Ctrl-C that the kernel hands to another thread
     # of this process (numpy's BLAS threads, a progress thread), which does not block it.
+    # The resource tracker is started first, since starting it (inside ensure_running)
+    # unblocks SIGINT in this thread whatever the mask was.
     from multiprocessing import resource_tracker
-    # The resource tracker is started first: starting it (inside ensure_running) unblocks
-    # SIGINT in this thread, whatever the mask was before.
     resource_tracker.ensure_running()
     main = threading.current_thread() is threading.main_thread()
     if main:

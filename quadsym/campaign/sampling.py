@@ -112,11 +112,9 @@ def _random_rotation(u3, max_angle):
     """Unit quaternion uniform over rotations with angle <= max_angle (rad), from 3
     uniforms: the rotation angle has density (1 - cos a)/pi on [0, pi] (Haar measure),
     sampled by inverting its CDF restricted to [0, max_angle]; the axis is uniform."""
-    sin, pi = math.sin, math.pi
-    target = u3[0] * ((max_angle - sin(max_angle)) / pi)
-    # the CDF minus the target, in one call (the draws' root finding is most of sampling)
-    a = 0.0 if target <= 0 else _brent_root(lambda x: (x - sin(x)) / pi - target, 0.0, max_angle,
-                                            xtol=1e-14)
+    cdf = lambda a: (a - math.sin(a)) / math.pi
+    target = u3[0] * cdf(max_angle)
+    a = 0.0 if target <= 0 else _brent_root(lambda x: cdf(x) - target, 0.0, max_angle, xtol=1e-14)
     z = 2 * u3[1] - 1
     phi = 2 * math.pi * u3[2]
     r = math.sqrt(max(0.0, 1 - z * z))
